@@ -1,0 +1,220 @@
+"""Emission of a derived model: CasADi functions, C code and a manifest.
+
+Follows the acados pipeline: every function is *declared* first
+(:func:`declare_functions`), then all are emitted in one pass with common-subexpression
+elimination into a temporary folder that replaces the output folder only when
+everything succeeded. ``manifest.json`` records a hash of the inputs (the spec bytes,
+the generator and CasADi versions) so that stale artifacts are detected, and a hash of
+every file written so that damaged artifacts are detected.
+
+Layout of ``generated/<robot>/``::
+
+    manifest.json          inputs hash, versions, functions (I/O names, shapes, op counts)
+    spec.yaml              the spec the folder was generated from (a byte copy)
+    <robot>_model.c/.h     C code of all functions (CasADi code generator)
+    <name>.casadi          each function serialized (loadable without a compiler)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import sympy
+
+from modelgen import __version__
+from modelgen.derive import SymbolicModel, derive_casadi
+from modelgen.spec import RobotSpec
+
+__all__ = [
+    "MANIFEST",
+    "FunctionDecl",
+    "GenerationResult",
+    "build_functions",
+    "declare_functions",
+    "generate",
+    "op_count",
+]
+
+MANIFEST = "manifest.json"
+MANIFEST_SCHEMA = 1
+
+
+@dataclass(frozen=True)
+class FunctionDecl:
+    """One function to generate: its inputs and outputs as (name, expression) pairs."""
+
+    name: str
+    """Short name (``B``); the C symbol is ``<robot>_<name>``."""
+    inputs: tuple[tuple[str, ca.SX], ...]
+    """Input names and symbols."""
+    outputs: tuple[tuple[str, ca.SX], ...]
+    """Output names and expressions."""
+    doc: str
+    """One-line description, recorded in the manifest."""
+
+
+@dataclass
+class GenerationResult:
+    """What :func:`generate` wrote."""
+
+    out_dir: Path
+    """The output folder."""
+    functions: dict[str, ca.Function]
+    """The generated functions by short name."""
+    op_counts: dict[str, int]
+    """Operation count of each function."""
+    seconds: float
+    """Wall time of derivation and emission."""
+    files: list[str] = field(default_factory=list)
+    """Files written into ``out_dir``."""
+
+
+def op_count(f: ca.Function) -> int:
+    """Operation count of a CasADi function: ``n_instructions - nnz_in - nnz_out``."""
+    return int(f.n_instructions() - f.nnz_in() - f.nnz_out())
+
+
+def declare_functions(model: SymbolicModel) -> list[FunctionDecl]:
+    """All functions generated for a robot, declared before any is emitted."""
+    q, qd = ("q", model.q), ("qd", model.qd)
+    return [
+        FunctionDecl("fk", (q,), (("p", model.p),), "tool-point position p(q), base frame"),
+        FunctionDecl("J", (q,), (("J", model.J),), "translational Jacobian, eq. (2)"),
+        FunctionDecl("Jdot", (q, qd), (("Jdot", model.Jdot),), "time derivative of J"),
+        FunctionDecl("B", (q,), (("B", model.B),), "inertia matrix incl. rotor inertia, eq. (1)"),
+        FunctionDecl("C", (q, qd), (("C", model.C),), "Coriolis matrix, Christoffel form, eq. (1)"),
+        FunctionDecl("g", (q,), (("g", model.g),), "gravity torques, eq. (1)"),
+        FunctionDecl("friction", (qd,), (("d", model.d),), "friction torques d(qd), eq. (1)"),
+        FunctionDecl("terms", (q, qd),
+                     (("p", model.p), ("J", model.J), ("Jdot", model.Jdot), ("B", model.B),
+                      ("C", model.C), ("g", model.g), ("d", model.d)),
+                     "all of the above in one call, sharing subexpressions"),
+    ]
+
+
+def build_functions(spec: RobotSpec, decls: list[FunctionDecl]) -> dict[str, ca.Function]:
+    """CasADi Functions (with cse) named ``<robot>_<name>`` from the declarations."""
+    out = {}
+    for d in decls:
+        out[d.name] = ca.Function(
+            f"{spec.name}_{d.name}",
+            [e for _, e in d.inputs], [ca.densify(e) for _, e in d.outputs],
+            [n for n, _ in d.inputs], [n for n, _ in d.outputs], {"cse": True})
+    return out
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _io(f: ca.Function, kind: str) -> list[dict]:
+    n = f.n_in() if kind == "in" else f.n_out()
+    name = f.name_in if kind == "in" else f.name_out
+    size = f.size_in if kind == "in" else f.size_out
+    return [{"name": name(i), "shape": list(size(i))} for i in range(n)]
+
+
+def _write_all(spec: RobotSpec, spec_bytes: bytes, funcs: dict[str, ca.Function],
+               decls: list[FunctionDecl], tmp: Path, say: Callable[[str], None]) -> list[str]:
+    files = []
+    (tmp / "spec.yaml").write_bytes(spec_bytes)
+    files.append("spec.yaml")
+    say("emitting serialized CasADi functions")
+    for name, f in funcs.items():
+        f.save(str(tmp / f"{name}.casadi"))
+        files.append(f"{name}.casadi")
+    say("emitting C code")
+    cname = f"{spec.name}_model"
+    cg = ca.CodeGenerator(f"{cname}.c", {"with_header": True, "verbose": False})
+    for f in funcs.values():
+        cg.add(f)
+    cg.generate(str(tmp) + os.sep)
+    files += [f"{cname}.c", f"{cname}.h"]
+    manifest = {
+        "schema": MANIFEST_SCHEMA,
+        "robot": spec.name,
+        "n": spec.n,
+        "convention": spec.convention,
+        "generator": {"name": "modelgen", "version": __version__},
+        "casadi_version": ca.__version__,
+        "sympy_version": sympy.__version__,
+        "spec": {"file": Path(spec.source).name, "sha256": spec.sha256},
+        "c": {"source": f"{cname}.c", "header": f"{cname}.h"},
+        "functions": {
+            d.name: {
+                "symbol": funcs[d.name].name(),
+                "doc": d.doc,
+                "serialized": f"{d.name}.casadi",
+                "inputs": _io(funcs[d.name], "in"),
+                "outputs": _io(funcs[d.name], "out"),
+                "op_count": op_count(funcs[d.name]),
+            }
+            for d in decls
+        },
+        "files": {name: _sha256(tmp / name) for name in sorted(files)},
+    }
+    (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    return [*files, MANIFEST]
+
+
+def _replace_dir(tmp: Path, out_dir: Path) -> None:
+    """Put ``tmp`` in place of ``out_dir`` (renames only, so a failure keeps the old folder)."""
+    if not out_dir.exists():
+        os.replace(tmp, out_dir)
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.parent))
+    os.rmdir(old)
+    os.replace(out_dir, old)
+    try:
+        os.replace(tmp, out_dir)
+    except OSError:
+        os.replace(old, out_dir)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def generate(spec: RobotSpec, out_dir: str | Path,
+             progress: Callable[[str], None] | None = None) -> GenerationResult:
+    """Derive the model of ``spec`` and write all artifacts to ``out_dir`` atomically.
+
+    Parameters
+    ----------
+    spec : RobotSpec
+        Validated spec; ``spec.source`` must be the file it was read from.
+    out_dir : str or Path
+        Target folder; replaced as a whole only when every artifact was written.
+    progress : callable, optional
+        Receives a message at each stage.
+    """
+    say = progress or (lambda _msg: None)
+    t0 = time.perf_counter()
+    out_dir = Path(out_dir).resolve()
+    spec_bytes = Path(spec.source).read_bytes()
+    if hashlib.sha256(spec_bytes).hexdigest() != spec.sha256:
+        raise RuntimeError(f"{spec.source} changed while generating; run again")
+    model = derive_casadi(spec, say)
+    decls = declare_functions(model)
+    say(f"building {len(decls)} CasADi functions with common-subexpression elimination")
+    funcs = build_functions(spec, decls)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)
+        files = _write_all(spec, spec_bytes, funcs, decls, tmp, say)
+        _replace_dir(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return GenerationResult(out_dir, funcs, {k: op_count(f) for k, f in funcs.items()},
+                            time.perf_counter() - t0, files)

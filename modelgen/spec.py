@@ -1,0 +1,374 @@
+"""Robot specification: parsing and strict validation of the YAML robot files.
+
+A spec describes a serial chain by its Denavit-Hartenberg table (standard or
+modified convention) together with the inertial and friction data of each link.
+Every error names the file, the field path (for instance ``joints[2].inertia``)
+and the reason, so that a user can fix the file without reading this code.
+
+Examples
+--------
+>>> from modelgen.spec import load_spec, shipped_spec_path
+>>> spec = load_spec(shipped_spec_path("planar2r"))
+>>> spec.n, spec.convention
+(2, 'standard')
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import math
+import operator
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+__all__ = [
+    "ROBOTS_DIR",
+    "JointSpec",
+    "RobotSpec",
+    "SpecError",
+    "load_spec",
+    "parse_spec",
+    "shipped_robots",
+    "shipped_spec_path",
+]
+
+ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
+
+_TOP_REQUIRED = ("name", "convention", "gravity", "tool", "joints")
+_JOINT_REQUIRED = ("type", "a", "alpha", "d", "theta", "mass", "com", "inertia")
+_JOINT_DEFAULTS = {"rotor_inertia": 0.0, "viscous": 0.0, "coulomb": 0.0, "coulomb_velocity": 0.01}
+_NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
+_FLOAT_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+#: relative tolerance of the physical-consistency checks on inertia tensors
+_INERTIA_TOL = 1e-12
+
+
+class SpecError(ValueError):
+    """A robot spec that cannot be used, with the file, field path and reason.
+
+    Parameters
+    ----------
+    source : str
+        The file (or ``"<string>"``) the spec came from.
+    field : str
+        Field path inside the spec, e.g. ``joints[2].inertia``; empty for the whole file.
+    reason : str
+        Human-readable reason.
+    """
+
+    def __init__(self, source: str, field: str, reason: str) -> None:
+        self.source = source
+        self.field = field
+        self.reason = reason
+        where = f"{source}: {field}" if field else source
+        super().__init__(f"{where}: {reason}")
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """One row of the DH table with the data of the link it moves.
+
+    Angles are in radians, lengths in metres, masses in kg, inertias in kg m^2.
+    """
+
+    type: str
+    """``"revolute"`` or ``"prismatic"``."""
+    a: float
+    """DH link length (standard: along x_i; modified: along x_{i-1})."""
+    alpha: float
+    """DH link twist (standard: about x_i; modified: about x_{i-1})."""
+    d: float
+    """DH offset along the joint axis; for a prismatic joint, added to the joint variable."""
+    theta: float
+    """DH angle about the joint axis; for a revolute joint, added to the joint variable."""
+    mass: float
+    """Link mass."""
+    com: tuple[float, float, float]
+    """Centre of mass in the link frame."""
+    inertia: tuple[float, float, float, float, float, float]
+    """Ixx, Iyy, Izz, Ixy, Ixz, Iyz about the centre of mass, link-frame axes."""
+    rotor_inertia: float
+    """Motor inertia reflected to the joint side, added to the diagonal of B."""
+    viscous: float
+    """Viscous friction coefficient (N m s/rad or N s/m)."""
+    coulomb: float
+    """Coulomb friction level (N m or N)."""
+    coulomb_velocity: float
+    """Velocity scale of the smooth Coulomb law ``coulomb * tanh(qd / coulomb_velocity)``."""
+    alpha_text: str
+    """The alpha value as written in the file (kept for exact symbolic display)."""
+    theta_text: str
+    """The theta value as written in the file (kept for exact symbolic display)."""
+
+    @property
+    def inertia_matrix(self) -> np.ndarray:
+        """The 3x3 inertia tensor about the centre of mass."""
+        ixx, iyy, izz, ixy, ixz, iyz = self.inertia
+        return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A validated robot specification (see ``modelgen/robots/*.yaml``)."""
+
+    name: str
+    """Robot name: names the generated folder and prefixes the C symbols."""
+    convention: str
+    """``"standard"`` (Denavit-Hartenberg) or ``"modified"`` (Craig)."""
+    gravity: tuple[float, float, float]
+    """Gravity acceleration in the base frame (m/s^2)."""
+    tool: tuple[float, float, float]
+    """The controlled point in the last link frame (m)."""
+    joints: tuple[JointSpec, ...]
+    """The joints, base to tip."""
+    source: str
+    """Where the spec came from (a path or ``"<string>"``)."""
+    sha256: str
+    """SHA-256 of the spec file's bytes, recorded in the manifest to detect stale output."""
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.joints)
+
+
+# --------------------------------------------------------------------------- angle expressions
+_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
+           ast.Div: operator.truediv, ast.Pow: operator.pow}
+_UNOPS = {ast.UAdd: operator.pos, ast.USub: operator.neg}
+
+
+def _eval_expr(text: str) -> float:
+    """Evaluate an arithmetic expression of numbers and ``pi`` (no names, no calls)."""
+
+    def ev(node: ast.AST) -> float:
+        if isinstance(node, ast.Expression):
+            return ev(node.body)
+        if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+            return float(node.value)
+        if isinstance(node, ast.Name) and node.id == "pi":
+            return math.pi
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
+            return _BINOPS[type(node.op)](ev(node.left), ev(node.right))
+        if isinstance(node, ast.UnaryOp) and type(node.op) in _UNOPS:
+            return _UNOPS[type(node.op)](ev(node.operand))
+        raise ValueError("only numbers, pi, + - * / ** and parentheses are allowed")
+
+    try:
+        return ev(ast.parse(text.strip(), mode="eval"))
+    except SyntaxError as exc:
+        raise ValueError(f"cannot parse {text!r}") from exc
+    except ZeroDivisionError as exc:
+        raise ValueError(f"division by zero in {text!r}") from exc
+
+
+# --------------------------------------------------------------------------- yaml loading
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate mapping keys (PyYAML silently keeps the last)."""
+
+
+def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False):
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r}", key_node.start_mark)
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+class _Checker:
+    """Field-by-field validation helpers that raise :class:`SpecError` with the path."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, field: str, reason: str) -> SpecError:
+        return SpecError(self.source, field, reason)
+
+    def mapping(self, value: Any, field: str, required: tuple[str, ...],
+                optional: tuple[str, ...] = ()) -> Mapping[str, Any]:
+        if not isinstance(value, Mapping):
+            raise self.fail(field, f"expected a mapping, got {type(value).__name__}")
+        allowed = set(required) | set(optional)
+        for key in value:
+            if key not in allowed:
+                raise self.fail(_join(field, str(key)),
+                                f"unknown key (allowed: {', '.join(sorted(allowed))})")
+        for key in required:
+            if key not in value:
+                raise self.fail(_join(field, key), "missing required field")
+        return value
+
+    def number(self, value: Any, field: str, *, angle: bool = False) -> float:
+        if isinstance(value, bool):
+            raise self.fail(field, f"expected a number, got {value!r}")
+        if isinstance(value, int | float):
+            x = float(value)
+        elif isinstance(value, str) and _FLOAT_RE.match(value.strip()):
+            # PyYAML (YAML 1.1) reads exponent notation without a dot, e.g. 1e-3, as a string
+            x = float(value)
+        elif angle and isinstance(value, str):
+            try:
+                x = _eval_expr(value)
+            except ValueError as exc:
+                raise self.fail(field, f"invalid angle expression: {exc}") from None
+        else:
+            kind = "a number or an expression of pi" if angle else "a number"
+            raise self.fail(field, f"expected {kind}, got {value!r}")
+        if not math.isfinite(x):
+            raise self.fail(field, f"must be finite, got {x}")
+        return x
+
+    def nonneg(self, value: Any, field: str) -> float:
+        x = self.number(value, field)
+        if x < 0:
+            raise self.fail(field, f"must be >= 0, got {x}")
+        return x
+
+    def vector(self, value: Any, field: str, length: int) -> tuple[float, ...]:
+        if not isinstance(value, list | tuple):
+            raise self.fail(field, f"expected a list of {length} numbers, got {value!r}")
+        if len(value) != length:
+            raise self.fail(field, f"expected {length} numbers, got {len(value)}")
+        return tuple(self.number(v, f"{field}[{i}]") for i, v in enumerate(value))
+
+
+def _join(field: str, key: str) -> str:
+    return f"{field}.{key}" if field else key
+
+
+def _check_inertia(chk: _Checker, field: str, inertia: tuple[float, ...]) -> None:
+    ixx, iyy, izz, ixy, ixz, iyz = inertia
+    tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    scale = max(float(np.max(np.abs(tensor))), 1e-300)
+    eig = np.linalg.eigvalsh(tensor)
+    if eig[0] < -_INERTIA_TOL * scale:
+        raise chk.fail(field, f"inertia tensor is not positive semi-definite "
+                              f"(eigenvalues {np.array2string(eig, precision=4)})")
+    # principal moments of a rigid body satisfy I1 + I2 >= I3 for every permutation
+    for k in range(3):
+        others = eig.sum() - eig[k]
+        if others < eig[k] - _INERTIA_TOL * scale:
+            raise chk.fail(field, "inertia tensor breaks the triangle inequality: principal "
+                                  f"moments {np.array2string(eig, precision=4)} have "
+                                  f"{others:.6g} < {eig[k]:.6g}; no rigid body has it")
+
+
+def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
+    """Parse and validate a robot spec given as YAML text.
+
+    Parameters
+    ----------
+    text : str or bytes
+        The YAML document.
+    source : str
+        Name used in error messages and recorded in the result.
+
+    Returns
+    -------
+    RobotSpec
+
+    Raises
+    ------
+    SpecError
+        On any schema or physical-consistency violation.
+    """
+    raw = text.encode() if isinstance(text, str) else bytes(text)
+    chk = _Checker(source)
+    try:
+        doc = yaml.load(raw.decode("utf-8"), Loader=_UniqueKeyLoader)
+    except UnicodeDecodeError as exc:
+        raise chk.fail("", f"not UTF-8 text ({exc})") from None
+    except yaml.YAMLError as exc:
+        raise chk.fail("", f"invalid YAML: {exc}") from None
+    top = chk.mapping(doc, "", _TOP_REQUIRED)
+
+    name = top["name"]
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        raise chk.fail("name", f"must match [a-z][a-z0-9_]* (it names C symbols), got {name!r}")
+    convention = top["convention"]
+    if convention not in ("standard", "modified"):
+        raise chk.fail("convention", f"must be 'standard' or 'modified', got {convention!r}")
+    gravity = chk.vector(top["gravity"], "gravity", 3)
+    tool = chk.vector(top["tool"], "tool", 3)
+
+    rows = top["joints"]
+    if not isinstance(rows, list):
+        raise chk.fail("joints", f"expected a list of joints, got {type(rows).__name__}")
+    if not rows:
+        raise chk.fail("joints", "a robot needs at least one joint")
+    joints = []
+    for i, row in enumerate(rows):
+        f = f"joints[{i}]"
+        row = chk.mapping(row, f, _JOINT_REQUIRED, tuple(_JOINT_DEFAULTS))
+        jtype = row["type"]
+        if jtype not in ("revolute", "prismatic"):
+            raise chk.fail(f"{f}.type", f"must be 'revolute' or 'prismatic', got {jtype!r}")
+        inertia = chk.vector(row["inertia"], f"{f}.inertia", 6)
+        _check_inertia(chk, f"{f}.inertia", inertia)
+        extra = {k: chk.nonneg(row.get(k, v), f"{f}.{k}") for k, v in _JOINT_DEFAULTS.items()}
+        if extra["coulomb_velocity"] <= 0:
+            raise chk.fail(f"{f}.coulomb_velocity",
+                           f"must be > 0, got {extra['coulomb_velocity']}")
+        joints.append(JointSpec(
+            type=jtype,
+            a=chk.number(row["a"], f"{f}.a"),
+            alpha=chk.number(row["alpha"], f"{f}.alpha", angle=True),
+            d=chk.number(row["d"], f"{f}.d"),
+            theta=chk.number(row["theta"], f"{f}.theta", angle=True),
+            mass=chk.nonneg(row["mass"], f"{f}.mass"),
+            com=chk.vector(row["com"], f"{f}.com", 3),  # type: ignore[arg-type]
+            inertia=inertia,  # type: ignore[arg-type]
+            alpha_text=str(row["alpha"]),
+            theta_text=str(row["theta"]),
+            **extra,
+        ))
+    return RobotSpec(name=name, convention=convention, gravity=gravity,  # type: ignore[arg-type]
+                     tool=tool, joints=tuple(joints), source=source,  # type: ignore[arg-type]
+                     sha256=hashlib.sha256(raw).hexdigest())
+
+
+def load_spec(path: str | Path) -> RobotSpec:
+    """Read and validate a robot spec file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file.
+
+    Raises
+    ------
+    SpecError
+        If the file cannot be read or is not a valid spec.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SpecError(str(path), "", f"cannot read file ({exc.strerror})") from None
+    return parse_spec(raw, source=str(path))
+
+
+def shipped_robots() -> list[str]:
+    """Names of the robot specs shipped in ``modelgen/robots/``."""
+    return sorted(p.stem for p in ROBOTS_DIR.glob("*.yaml"))
+
+
+def shipped_spec_path(name: str) -> Path:
+    """Path of a shipped robot spec by name."""
+    path = ROBOTS_DIR / f"{name}.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(f"no shipped robot {name!r} (have: {', '.join(shipped_robots())})")
+    return path

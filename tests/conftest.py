@@ -1,0 +1,32 @@
+"""Shared fixtures: specs, derived models and random states."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from modelgen.spec import load_spec, shipped_spec_path
+
+TESTS = Path(__file__).resolve().parent
+REPO = TESTS.parent
+SHIPPED = ["planar2r", "puma3", "puma560", "smart3"]
+TEST_SPECS = {"rprr_modified": TESTS / "specs" / "rprr_modified.yaml",
+              "arm7_standard": TESTS / "specs" / "arm7_standard.yaml"}
+
+
+def spec_path(name: str) -> Path:
+    """Path of a shipped or test robot spec."""
+    return TEST_SPECS[name] if name in TEST_SPECS else shipped_spec_path(name)
+
+
+def random_states(n: int, count: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(q, qd) pairs: angles over the full circle, velocities up to 3 rad/s."""
+    rng = np.random.default_rng(seed)
+    return [(rng.uniform(-np.pi, np.pi, n), rng.uniform(-3, 3, n)) for _ in range(count)]
+
+
+@pytest.fixture(scope="session")
+def specs():
+    return {name: load_spec(spec_path(name)) for name in [*SHIPPED, *TEST_SPECS]}

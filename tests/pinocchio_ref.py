@@ -1,0 +1,71 @@
+"""Independent reference: the same DH chain built in Pinocchio.
+
+Each joint of the spec becomes a Pinocchio revolute (RZ) or prismatic (PZ) joint; the
+constant parts of the DH transform become joint placements and body placements, the
+rotor inertia becomes ``model.armature``. Nothing here uses modelgen's kinematics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from modelgen.spec import RobotSpec
+
+
+def _rx(a: float) -> pin.SE3:
+    return pin.SE3(pin.utils.rotate("x", a), np.zeros(3))
+
+
+def _rz(a: float) -> pin.SE3:
+    return pin.SE3(pin.utils.rotate("z", a), np.zeros(3))
+
+
+def _t(x: float, y: float, z: float) -> pin.SE3:
+    return pin.SE3(np.eye(3), np.array([x, y, z]))
+
+
+class PinocchioArm:
+    """Pinocchio model and data of a spec, with helpers returning eq. (1)-(2) terms."""
+
+    def __init__(self, spec: RobotSpec) -> None:
+        model = pin.Model()
+        model.gravity.linear = np.array(spec.gravity, dtype=float)
+        parent, placement = 0, pin.SE3.Identity()
+        armature = []
+        for i, j in enumerate(spec.joints):
+            if spec.convention == "standard":
+                joint_placement = placement
+                # after the joint motion about/along z_{i-1}: fixed Rz(theta) Tz(d) Tx(a) Rx(alpha)
+                fixed = (_t(0, 0, j.d) if j.type == "revolute" else _rz(j.theta)) * \
+                        (_rz(j.theta) if j.type == "revolute" else _t(0, 0, j.d)) * \
+                        _t(j.a, 0, 0) * _rx(j.alpha)
+            else:
+                joint_placement = placement * _rx(j.alpha) * _t(j.a, 0, 0)
+                fixed = _rz(j.theta) * _t(0, 0, j.d)
+            jmodel = pin.JointModelRZ() if j.type == "revolute" else pin.JointModelPZ()
+            jid = model.addJoint(parent, jmodel, joint_placement, f"j{i + 1}")
+            inertia = pin.Inertia(j.mass, np.array(j.com), j.inertia_matrix)
+            model.appendBodyToJoint(jid, fixed.act(inertia), pin.SE3.Identity())
+            armature.append(j.rotor_inertia)
+            parent, placement = jid, fixed
+        tool = placement * _t(*spec.tool)
+        self.frame_id = model.addFrame(
+            pin.Frame("tool", parent, 0, tool, pin.FrameType.OP_FRAME))
+        model.armature = np.array(armature)
+        self.model, self.data = model, model.createData()
+
+    def terms(self, q: np.ndarray, qd: np.ndarray) -> dict[str, np.ndarray]:
+        """fk, J, Jdot*qd, B, C, g at (q, qd)."""
+        m, d, f = self.model, self.data, self.frame_id
+        B = pin.crba(m, d, q)
+        B = np.triu(B) + np.triu(B, 1).T
+        C = pin.computeCoriolisMatrix(m, d, q, qd).copy()
+        g = pin.computeGeneralizedGravity(m, d, q).copy()
+        pin.forwardKinematics(m, d, q, qd, np.zeros(m.nv))
+        pin.updateFramePlacements(m, d)
+        p = d.oMf[f].translation.copy()
+        J = pin.computeFrameJacobian(m, d, q, f, pin.LOCAL_WORLD_ALIGNED)[:3].copy()
+        pin.forwardKinematics(m, d, q, qd, np.zeros(m.nv))
+        acc = pin.getFrameClassicalAcceleration(m, d, f, pin.LOCAL_WORLD_ALIGNED)
+        return {"fk": p, "J": J, "Jdot_qd": acc.linear.copy(), "B": B, "C": C, "g": g}

@@ -1,0 +1,101 @@
+"""Generated artifacts: C compiles strictly, equals the serialized functions, and is fresh."""
+
+from __future__ import annotations
+
+import filecmp
+import shutil
+import subprocess
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from forcectrl import load_model
+from modelgen.emit import generate
+from modelgen.spec import load_spec
+from tests.conftest import REPO, SHIPPED, spec_path
+
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wno-unused-parameter", "-pedantic", "-Werror"]
+
+
+def _cc() -> str:
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler: install gcc to run the C tests")
+    return cc
+
+
+@pytest.mark.parametrize("robot", SHIPPED)
+def test_c_compiles_warning_free(robot, tmp_path):
+    src = REPO / "generated" / robot / f"{robot}_model.c"
+    proc = subprocess.run([_cc(), *STRICT, "-c", str(src), "-o", str(tmp_path / "m.o")],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.parametrize("robot", SHIPPED)
+def test_compiled_equals_serialized(robot):
+    _cc()
+    compiled = load_model(robot, backend="compiled")
+    assert compiled.backend == "compiled"
+    rng = np.random.default_rng(11)
+    for name, f in compiled.functions.items():
+        ext = compiled.evaluators[name]
+        for _ in range(50):
+            args = [rng.uniform(-4, 4, f.size1_in(i)) for i in range(f.n_in())]
+            for a, b in zip(f.call(args), ext.call(args), strict=True):
+                a, b = np.array(a), np.array(b)
+                assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(a).max()), name
+
+
+def test_c_has_no_heap_and_static_work_sizes():
+    src = (REPO / "generated" / "smart3" / "smart3_model.c").read_text()
+    header = (REPO / "generated" / "smart3" / "smart3_model.h").read_text()
+    for bad in ("malloc", "calloc", "realloc", "free("):
+        assert bad not in src
+    for fn in ("fk", "J", "Jdot", "B", "C", "g", "friction", "terms"):
+        assert f"int smart3_{fn}_work(" in header
+        assert f"void smart3_{fn}_incref(void);" in header
+        assert f"#define smart3_{fn}_SZ_W " in header
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", SHIPPED)
+def test_committed_generated_is_fresh(robot, tmp_path):
+    """Regenerate into a temporary folder: every file must equal the committed one."""
+    out = tmp_path / robot
+    generate(load_spec(spec_path(robot)), out)
+    committed = REPO / "generated" / robot
+    cmp = filecmp.dircmp(committed, out)
+    assert not cmp.left_only and not cmp.right_only, (cmp.left_only, cmp.right_only)
+    for name in cmp.common_files:
+        assert (committed / name).read_bytes() == (out / name).read_bytes(), (
+            f"generated/{robot}/{name} is stale: run modelgen generate "
+            f"modelgen/robots/{robot}.yaml")
+
+
+def test_generation_is_deterministic(tmp_path):
+    spec = load_spec(spec_path("rprr_modified"))
+    generate(spec, tmp_path / "a")
+    generate(spec, tmp_path / "b")
+    for f in sorted((tmp_path / "a").iterdir()):
+        assert f.read_bytes() == (tmp_path / "b" / f.name).read_bytes(), f.name
+
+
+def test_serialized_functions_compose_symbolically():
+    m = load_model("smart3", backend="serialized")
+    q = ca.SX.sym("q", 3)
+    expr = m.functions["B"](q) @ ca.DM.ones(3)
+    f = ca.Function("h", [q], [expr])
+    np.testing.assert_allclose(np.array(f([0.1, 0.2, 0.3])).ravel(),
+                               m.B([0.1, 0.2, 0.3]) @ np.ones(3), rtol=1e-14)
+
+
+def test_manifest_records_io_and_op_counts():
+    m = load_model("puma560", backend="serialized")
+    fn = m.manifest["functions"]
+    assert fn["C"]["inputs"] == [{"name": "q", "shape": [6, 1]}, {"name": "qd", "shape": [6, 1]}]
+    assert fn["J"]["outputs"] == [{"name": "J", "shape": [3, 6]}]
+    for name, f in m.functions.items():
+        assert fn[name]["op_count"] == f.n_instructions() - f.nnz_in() - f.nnz_out()
+    assert m.manifest["casadi_version"] == ca.__version__
