@@ -18,8 +18,17 @@ from typing import Any
 from modelgen import dynamics, kinematics
 from modelgen.spec import RobotSpec
 from modelgen.symbolic import Backend, CasadiBackend, SympyBackend
+from modelgen.trigpoly import PolyBackend
 
-__all__ = ["SymbolicModel", "derive", "derive_casadi", "derive_sympy"]
+__all__ = [
+    "METHODS",
+    "PolynomialModel",
+    "SymbolicModel",
+    "derive",
+    "derive_casadi",
+    "derive_polynomial",
+    "derive_sympy",
+]
 
 
 @dataclass(frozen=True)
@@ -79,10 +88,71 @@ def derive(spec: RobotSpec, bk: Backend,
     return SymbolicModel(spec, bk.name, q, qd, p, J, Jdot, B, C, g, d)
 
 
-def derive_casadi(spec: RobotSpec,
-                  progress: Callable[[str], None] | None = None) -> SymbolicModel:
-    """CasADi SX model: the form that is emitted as functions and C code."""
-    return derive(spec, CasadiBackend(), progress)
+METHODS = ("trigpoly", "spatial")
+
+
+def derive_casadi(spec: RobotSpec, progress: Callable[[str], None] | None = None,
+                  method: str = "trigpoly") -> SymbolicModel:
+    """CasADi SX model: the form that is emitted as functions and C code.
+
+    Parameters
+    ----------
+    spec : RobotSpec
+        Validated robot spec.
+    progress : callable, optional
+        Called with a short message before each stage.
+    method : {"trigpoly", "spatial"}
+        ``trigpoly`` (default) runs the derivation over exact polynomials in the sines and
+        cosines of the joint angles (:mod:`modelgen.trigpoly`) and converts the canonical
+        result to CasADi in Horner form; ``spatial`` keeps the expression trees of the
+        spatial recursions as they are. Both are exact; ``trigpoly`` needs far fewer
+        operations.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    direct = derive(spec, CasadiBackend(), progress)
+    if method == "spatial":
+        return direct
+    say = progress or (lambda _msg: None)
+    say("trigonometric polynomials: canonical forms of p, J, Jdot, B, C, g")
+    poly = derive_polynomial(spec)
+    say("converting to CasADi (Horner form)")
+    p, J, Jdot, B, C, g = poly.backend_obj.to_casadi(
+        [poly.p, poly.J, poly.Jdot, poly.B, poly.C, poly.g], direct.q, direct.qd)
+    return SymbolicModel(spec, "casadi", direct.q, direct.qd, p, J, Jdot, B, C, g, direct.d)
+
+
+@dataclass(frozen=True)
+class PolynomialModel:
+    """p, J, Jdot, B, C, g as exact polynomials (see :mod:`modelgen.trigpoly`)."""
+
+    backend_obj: PolyBackend
+    """The backend, whose ring and generators the polynomials live in."""
+    p: Any
+    """Tool-point position."""
+    J: Any
+    """Translational Jacobian."""
+    Jdot: Any
+    """Its time derivative."""
+    B: Any
+    """Inertia matrix."""
+    C: Any
+    """Coriolis matrix (Christoffel form)."""
+    g: Any
+    """Gravity torques."""
+
+
+def derive_polynomial(spec: RobotSpec) -> PolynomialModel:
+    """Run the derivation (friction excepted) over exact trigonometric polynomials."""
+    bk = PolyBackend(spec)
+    q, qd = bk.sym("q", spec.n), bk.sym("qd", spec.n)
+    p = kinematics.tool_position(bk, spec, q)
+    J = kinematics.tool_jacobian(bk, p, q)
+    Jdot = kinematics.tool_jacobian_dot(bk, J, q, qd)
+    B = dynamics.inertia_matrix(bk, spec, q)
+    C = dynamics.coriolis_matrix(bk, B, q, qd)
+    g = dynamics.gravity_torque(bk, spec, q)
+    return PolynomialModel(bk, p, J, Jdot, B, C, g)
 
 
 def derive_sympy(spec: RobotSpec) -> SymbolicModel:

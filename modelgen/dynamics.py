@@ -60,7 +60,7 @@ def spatial_inertia(bk: Backend, joint: JointSpec) -> Any:
     ixx, iyy, izz, ixy, ixz, iyz = (bk.num(x) for x in joint.inertia)
     Ic = bk.mat([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     eye = bk.mat([[m, 0, 0], [0, m, 0], [0, 0, m]])
-    return _blocks(bk, Ic + m * (cx @ cx.T), m * cx, m * cx.T, eye)
+    return _blocks(bk, Ic + (cx @ cx.T) * m, cx * m, cx.T * m, eye)
 
 
 def joint_motion_subspace(bk: Backend, joint: JointSpec, convention: str) -> Any:

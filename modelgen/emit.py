@@ -96,8 +96,8 @@ def declare_functions(model: SymbolicModel) -> list[FunctionDecl]:
         FunctionDecl("friction", (qd,), (("d", model.d),), "friction torques d(qd), eq. (1)"),
         FunctionDecl("terms", (q, qd),
                      (("p", model.p), ("J", model.J), ("Jdot", model.Jdot), ("B", model.B),
-                      ("C", model.C), ("g", model.g), ("d", model.d)),
-                     "all of the above in one call, sharing subexpressions"),
+                      ("C", model.C), ("g", model.g)),
+                     "p, J, Jdot, B, C, g in one call, sharing subexpressions"),
     ]
 
 

@@ -45,7 +45,7 @@ def _joint_trig(bk: Backend, joint: JointSpec, qi: Any) -> tuple[Any, Any, Any, 
         d = bk.num(joint.d)
     else:
         st, ct = bk.sincos_const(joint.theta, joint.theta_text)
-        d = qi + bk.num(joint.d) if joint.d != 0 else qi
+        d = qi + bk.num(joint.d)
     return st, ct, sa, ca_, d
 
 

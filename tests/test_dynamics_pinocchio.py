@@ -19,11 +19,12 @@ def _close(ours: np.ndarray, ref: np.ndarray, what: str) -> None:
     assert err < RTOL, f"{what}: relative error {err:.2e}"
 
 
+@pytest.mark.parametrize("method", ["trigpoly", "spatial"])
 @pytest.mark.parametrize("robot", ["puma3", "puma560", "smart3", "planar2r",
                                    "rprr_modified", "arm7_standard"])
-def test_terms_match_pinocchio(robot, specs):
+def test_terms_match_pinocchio(robot, method, specs):
     spec = specs[robot]
-    m = derive_casadi(spec)
+    m = derive_casadi(spec, method=method)
     f = ca.Function("f", [m.q, m.qd], [m.p, m.J, m.Jdot @ m.qd, m.B, m.C, m.g])
     arm = PinocchioArm(spec)
     for k, (q, qd) in enumerate(random_states(spec.n, 100, seed=hash(robot) % 1000)):
