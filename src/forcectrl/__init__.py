@@ -4,10 +4,17 @@ Public API
 ----------
 load_model
     Load a generated robot model (:mod:`forcectrl.model`).
+load_scenario
+    Read and validate a scenario file (:mod:`forcectrl.scenario`).
+simulate
+    Run a scenario and get a :class:`~forcectrl.simulate.Result` (:mod:`forcectrl.simulate`).
 """
 
 from forcectrl.model import ModelError, RobotModel, load_model
+from forcectrl.scenario import Scenario, ScenarioError, load_scenario
+from forcectrl.simulate import Result, SimulationError, simulate
 
 __version__ = "0.1.0"
 
-__all__ = ["ModelError", "RobotModel", "__version__", "load_model"]
+__all__ = ["ModelError", "Result", "RobotModel", "Scenario", "ScenarioError",
+           "SimulationError", "__version__", "load_model", "load_scenario", "simulate"]

@@ -1,13 +1,106 @@
-"""Command line of the runtime (``forcectrl``)."""
+"""Command line of the runtime: ``forcectrl simulate``, ``forcectrl paper``, ``forcectrl info``.
+
+Exit status: 0 on success, 2 for a bad scenario or model folder, 3 for a run that stopped
+(singular Jacobian, divergence). Outputs are written to a temporary folder and moved into
+place only when complete, so a failed run leaves previous results intact.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import shutil
 import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
 
 from forcectrl.model import ModelError, load_model
+from forcectrl.scenario import SCENARIOS_DIR, ScenarioError
+from forcectrl.simulate import Result, SimulationError, simulate
 
-__all__ = ["main"]
+__all__ = ["main", "write_result"]
+
+_PAPER = ("paper_known_stiffness", "paper_adaptive")
+
+
+def write_result(r: Result, folder: Path) -> None:
+    """trajectory.npz, metrics.json and figure.png of one run into ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(folder / "trajectory.npz", **r.arrays())
+    (folder / "metrics.json").write_text(json.dumps(r.metrics, indent=2) + "\n")
+    r.plot(folder / "figure.png")
+
+
+def _atomic(out: Path, fill) -> None:
+    out = out.resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        fill(tmp)
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+            os.rmdir(old)
+            os.replace(out, old)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _print_metrics(name: str, m: dict) -> None:
+    print(f"{name}:")
+    for k, v in m.items():
+        print(f"  {k:<24} {v if v is None or isinstance(v, list) else f'{v:.6g}'}")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    r = simulate(args.scenario)
+    out = Path(args.out or f"out/{r.scenario.name}")
+    _atomic(out, lambda tmp: write_result(r, tmp))
+    _print_metrics(r.scenario.name, r.metrics)
+    print(f"wrote {out}/trajectory.npz, metrics.json, figure.png")
+    return 0
+
+
+_METRIC_ROWS = ("t_contact", "force_rms_error", "force_max_error", "second_tooth_rms_error",
+                "force_min", "theta_final", "tangential_max_error")
+
+
+def _table(results: list[Result]) -> str:
+    head = "| metric | " + " | ".join(r.scenario.name for r in results) + " |"
+    lines = [head, "|---" * (len(results) + 1) + "|"]
+    for k in _METRIC_ROWS:
+        vals = [r.metrics[k] for r in results]
+        lines.append(f"| {k} | " + " | ".join("-" if v is None else f"{v:.6g}" for v in vals)
+                     + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from forcectrl.plots import plot_comparison
+
+    results = []
+    for name in _PAPER:
+        print(f"running {name} ...", flush=True)
+        results.append(simulate(SCENARIOS_DIR / f"{name}.yaml"))
+
+    def fill(tmp: Path) -> None:
+        for r in results:
+            write_result(r, tmp / r.scenario.name)
+        plot_comparison(results, tmp / "paper_comparison.png")
+        (tmp / "metrics.md").write_text("# Paper experiments (section 6)\n\n" + _table(results))
+
+    out = Path(args.out or "out/paper")
+    _atomic(out, fill)
+    print(_table(results))
+    print(f"wrote {out}/paper_comparison.png, {out}/metrics.md and one folder per run")
+    return 0
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
@@ -18,19 +111,34 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``forcectrl`` console script."""
-    parser = argparse.ArgumentParser(prog="forcectrl", description=__doc__)
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser."""
+    parser = argparse.ArgumentParser(prog="forcectrl", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
+    sim = sub.add_parser("simulate", help="run a scenario; write trajectory, metrics, figure")
+    sim.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
+    sim.add_argument("--out", help="output folder (default out/<scenario>)")
+    sim.set_defaults(func=_cmd_simulate)
+    pap = sub.add_parser("paper", help="run both experiments of the paper, side by side")
+    pap.add_argument("--out", help="output folder (default out/paper)")
+    pap.set_defaults(func=_cmd_paper)
     info = sub.add_parser("info", help="load a generated model and list its functions")
     info.add_argument("robot", help="robot name (generated/<robot>) or folder")
     info.set_defaults(func=_cmd_info)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``forcectrl`` console script."""
+    args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ModelError as exc:
+    except (ScenarioError, ModelError) as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 2
+    except SimulationError as exc:
+        print(f"forcectrl: error: {exc}", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

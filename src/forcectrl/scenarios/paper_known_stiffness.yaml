@@ -1,0 +1,30 @@
+# The paper's first experiment (section 6, Fig. 1): known-stiffness law (15)-(16) with a
+# stiffness estimate k_hat = 10000 N/m while the true plane has k = 5000 N/m.
+# The start point and the plane height are this project's choices (the paper gives
+# displacements only): the plane obstructs the downward motion by 0.06 m.
+robot: smart3
+environment:
+  normal: [0, 0, 1]
+  rest_point: [0, 0, 0.74]
+  stiffness: 5000
+start:
+  point: [0.80, -0.125, 0.80]
+  seed: [-0.155, 0.895, -0.653]
+motion:
+  displacement: [0, 0.25, -0.125]
+  duration: 6.0
+force:
+  peak: [0, 0, -40]
+  teeth: 2
+  contact_threshold: 1.0
+controller:
+  law: known_stiffness
+  kP: 2500
+  kD: 90
+  lambda1: 180
+  lambda2: 30
+  k_hat: 10000
+simulation:
+  Ts: 0.001
+  substeps: 4
+  duration: 10.0

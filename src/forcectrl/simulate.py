@@ -1,0 +1,272 @@
+"""Closed-loop simulation: controller at Ts over the RK4 plant, with contact-triggered teeth.
+
+The whole sample — force sensing, the contact trigger, the references, the controller
+(:mod:`forcectrl.controller`) and the plant substeps (:mod:`forcectrl.plant`) — is one
+CasADi function of a closed-loop state, composed from the generated model functions. A
+run is that function accumulated over all samples (``mapaccum``): one call. The plain
+Python loop over the same per-sample functions (``engine="loop"``) is kept as the
+reference the compiled run is tested against.
+
+Examples
+--------
+>>> import forcectrl
+>>> r = forcectrl.simulate("paper_adaptive", duration=0.5)
+>>> r.q.shape
+(500, 3)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import tempfile
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from forcectrl.controller import N_STATE, controller_step, initial_state
+from forcectrl.environment import contact_force
+from forcectrl.model import RobotModel, _compiler, build_dir, load_model
+from forcectrl.plant import plant_dynamics, rk4_step
+from forcectrl.references import linear_motion
+from forcectrl.scenario import Scenario, load_scenario
+
+__all__ = ["LOG_FIELDS", "Result", "SimulationError", "closed_loop_step", "compute_metrics",
+           "simulate"]
+
+#: logged signals per sample and their sizes (n = 3 joints)
+LOG_FIELDS = (("t", 1), ("q", 3), ("qd", 3), ("p", 3), ("p_d", 3), ("f", 3), ("f_d", 3),
+              ("u", 3), ("theta_hat", 1), ("xi", 3))
+_N_PARAMS = 7 + 7 + 1 + 3 + 7  # gains, plane, threshold, peak, motion
+
+
+class SimulationError(RuntimeError):
+    """A run that cannot go on: singular Jacobian or a diverging (non-finite) state."""
+
+
+def _params(sc: Scenario) -> list[float]:
+    return (sc.gains.vector() + sc.environment.vector() + [sc.contact_threshold]
+            + list(sc.force.peak) + sc.motion.vector())
+
+
+def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
+    """One sample of the closed loop as a CasADi function ``(s, params) -> (s_next, log)``.
+
+    The state is ``s = [q, qd, controller state, t_contact, k]`` (``t_contact = -1`` before
+    the trigger, ``k`` the sample index); ``log`` holds :data:`LOG_FIELDS` at sample k.
+    """
+    terms, friction = model.functions["terms"], model.functions["friction"]
+    n = model.n
+    ns = 2 * n + N_STATE + 2
+    s, prm = ca.SX.sym("s", ns), ca.SX.sym("params", _N_PARAMS)
+    gains, k_env, nrm, p0 = prm[0:7], prm[7], prm[8:11], prm[11:14]
+    thr, peak, start, disp, T = prm[14], prm[15:18], prm[18:21], prm[21:24], prm[24]
+    z, xc, t_c, k = s[:2 * n], s[2 * n:2 * n + N_STATE], s[ns - 2], s[ns - 1]
+    q, qd = z[:n], z[n:]
+    t = k * sc.Ts
+    p = terms(q, qd)[0]
+    f = contact_force(p, nrm, p0, k_env)                          # sensor reading, eq. (7)
+    t_c = ca.if_else(ca.logic_and(t_c < 0, ca.norm_2(f) >= thr), t, t_c)
+    p_d, pd_d, pdd_d = linear_motion(t, start, disp, T)
+    f_d, fd_d, fdd_d = sc.force(t, t_c, peak)
+    ctrl = controller_step(terms, friction, sc.gains.law, sc.Ts)
+    u, xc_next, _, _ = ctrl(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, xc, gains)
+    # the plant sees the true plane through the same run-time parameters
+    rk4 = rk4_step(plant_dynamics(terms, friction), sc.Ts, sc.substeps)
+    z_next = rk4(z, u, prm[7:14])
+    log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u, xc[9], xc[0:3])
+    s_next = ca.vertcat(z_next, xc_next, t_c, k + 1)
+    return ca.Function("closed_loop_step", [s, prm], [s_next, log], ["s", "params"],
+                       ["s_next", "log"], {"cse": True})
+
+
+def _initial(sc: Scenario) -> np.ndarray:
+    return np.array([*sc.q0, 0.0, 0.0, 0.0, *initial_state(sc.gains), -1.0, 0.0])
+
+
+def _compiled_run(step: ca.Function, steps: int, key: str) -> ca.Function:
+    """``mapaccum`` of the step over all samples, compiled to C and cached by content hash."""
+    acc = step.mapaccum("run", steps, [0], [0])
+    s0, prm = ca.MX.sym("s0", step.size1_in(0)), ca.MX.sym("params", step.size1_in(1), steps)
+    run = ca.Function("closed_loop_run", [s0, prm], acc(s0, prm), ["s0", "params"],
+                      ["s", "log"])
+    cc = _compiler()
+    if cc is None:
+        return run
+    folder = build_dir() / "closed_loop"
+    lib = folder / f"run-{key}.so"
+    if not lib.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=folder) as tmp:
+            src = Path(tmp) / "run.c"
+            cg = ca.CodeGenerator("run.c")
+            cg.add(run)
+            cg.generate(tmp + os.sep)
+            out = Path(tmp) / "run.so"
+            proc = subprocess.run([cc, "-O2", "-fPIC", "-shared", str(src), "-o", str(out),
+                                   "-lm"], capture_output=True, text=True, check=False)
+            if proc.returncode != 0:
+                warnings.warn(f"compiling the closed loop failed, using CasADi's VM:\n"
+                              f"{proc.stderr[-2000:]}", stacklevel=3)
+                return run
+            os.replace(out, lib)
+    return ca.external("closed_loop_run", str(lib))
+
+
+def _key(model: RobotModel, sc: Scenario, steps: int) -> str:
+    src = model.folder / model.manifest["c"]["source"]
+    h = hashlib.sha256(src.read_bytes())
+    h.update(json.dumps([sc.gains.law, sc.Ts, sc.substeps, steps, sc.force.teeth,
+                         sc.force.rise, sc.force.hold, sc.force.fall, sc.force.rest,
+                         ca.__version__, 1]).encode())
+    return h.hexdigest()[:20]
+
+
+@dataclass
+class Result:
+    """A simulated run: arrays per sample, metrics and figures."""
+
+    scenario: Scenario
+    """The scenario that was run (with overrides applied)."""
+    t: np.ndarray
+    """Sample times (s), shape (N,)."""
+    q: np.ndarray
+    """Joint positions (N, 3)."""
+    qd: np.ndarray
+    """Joint velocities (N, 3)."""
+    p: np.ndarray
+    """Tool position (N, 3)."""
+    p_d: np.ndarray
+    """Desired position (N, 3)."""
+    f: np.ndarray
+    """Measured force on the environment (N, 3)."""
+    f_d: np.ndarray
+    """Desired force (N, 3)."""
+    u: np.ndarray
+    """Joint torques (N, 3)."""
+    theta_hat: np.ndarray
+    """Compliance estimate (N,) (constant unless adaptive)."""
+    xi: np.ndarray
+    """Force-filter state xi (N, 3)."""
+    metrics: dict[str, Any] = field(default_factory=dict)
+    """See :func:`compute_metrics`."""
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The logged arrays by name (as saved in trajectory.npz)."""
+        return {k: getattr(self, k) for k, _ in LOG_FIELDS}
+
+    def plot(self, path: str | Path | None = None):
+        """Figure in the paper's form (path in yz, force along z, theta_hat); saved if path."""
+        from forcectrl.plots import plot_result
+
+        return plot_result(self, path)
+
+
+def compute_metrics(r: Result) -> dict[str, Any]:
+    """Metrics on the normal components f_n = n^T f, f_d,n = n^T f_d (see the README)."""
+    sc = r.scenario
+    n = np.array(sc.environment.normal)
+    fn, fdn = r.f @ n, r.f_d @ n
+    hit = np.flatnonzero(np.linalg.norm(r.f, axis=1) >= sc.contact_threshold)
+    out: dict[str, Any] = {"t_contact": None, "force_rms_error": None, "force_max_error": None,
+                           "second_tooth_rms_error": None}
+    if hit.size:
+        tc = float(r.t[hit[0]])
+        out["t_contact"] = tc
+        e = fdn - fn
+        w = (r.t >= tc - 1e-12) & (r.t <= tc + 6 + 1e-12)
+        w2 = (r.t >= tc + 3 - 1e-12) & (r.t <= tc + 6 + 1e-12)
+        out["force_rms_error"] = float(np.sqrt(np.mean(e[w] ** 2)))
+        out["force_max_error"] = float(np.max(np.abs(e[w])))
+        if w2.any():
+            out["second_tooth_rms_error"] = float(np.sqrt(np.mean(e[w2] ** 2)))
+    out["force_min"] = float(fn.min())
+    out["theta_final"] = float(r.theta_hat[-1]) if sc.gains.law == "adaptive" else None
+    P = np.eye(3) - np.outer(n, n)
+    tang = np.abs((r.p_d - r.p) @ P.T).max(axis=1)
+    late = r.t >= 1.0
+    out["tangential_max_error"] = float(tang[late].max()) if late.any() else None
+    return out
+
+
+def _check_run(model: RobotModel, sc: Scenario, s_hist: np.ndarray, logs: np.ndarray) -> int:
+    """Index of the last valid sample; raise SimulationError on NaN or a singular J."""
+    bad = np.flatnonzero(~np.all(np.isfinite(logs), axis=1))
+    last = bad[0] if bad.size else logs.shape[0]
+    q = logs[:last, 1:4]
+    Jf = model.functions["J"].map(max(last, 1))
+    if last:
+        Js = np.array(Jf(q.T)).reshape(3, last, 3).transpose(1, 0, 2)
+        cond = np.linalg.cond(Js)
+        over = np.flatnonzero(~(cond <= sc.max_condition))
+        if over.size:
+            i = over[0]
+            raise SimulationError(
+                f"{sc.source}: singular Jacobian at t = {logs[i, 0]:.3f} s "
+                f"(cond(J) = {cond[i]:.3g} > controller.max_condition = {sc.max_condition:.3g})"
+                f", q = {np.round(q[i], 6).tolist()}")
+    if bad.size:
+        i = bad[0]
+        raise SimulationError(f"{sc.source}: the simulation diverged at t = {i * sc.Ts:.3f} s "
+                              f"(non-finite state); reduce Ts or the gains")
+    return last
+
+
+def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
+             **overrides: Any) -> Result:
+    """Run a scenario and return its :class:`Result`.
+
+    Parameters
+    ----------
+    scenario : Scenario, str or Path
+        A scenario, a scenario file, or the name of a shipped scenario.
+    engine : {"compiled", "loop"}
+        ``compiled`` runs the whole scenario as one compiled ``mapaccum`` call (cached in
+        ``build/closed_loop``); ``loop`` calls the per-sample function from Python.
+    **overrides
+        Scenario fields (``duration``, ``Ts``, ...), gain fields (``kP``, ``gamma``,
+        ``k_hat``, ``law``...) or environment fields (``stiffness``, ...).
+
+    Raises
+    ------
+    SimulationError
+        On a singular Jacobian or a diverging run; the message names the time.
+    """
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if overrides:
+        sc = sc.with_overrides(**overrides)
+    model = load_model(sc.robot)
+    step = closed_loop_step(model, sc)
+    steps = sc.steps
+    s0, prm = _initial(sc), np.array(_params(sc))
+    if engine == "loop":
+        logs = np.empty((steps, sum(k for _, k in LOG_FIELDS)))
+        s = s0
+        with np.errstate(all="ignore"):
+            for i in range(steps):
+                s_next, log = step(s, prm)
+                logs[i] = np.asarray(log).ravel()
+                s = np.asarray(s_next).ravel()
+                if not np.all(np.isfinite(s)):
+                    logs[i + 1:] = np.nan
+                    break
+    elif engine == "compiled":
+        run = _compiled_run(step, steps, _key(model, sc, steps))
+        _, log = run(s0, ca.repmat(ca.DM(prm), 1, steps))
+        logs = np.asarray(log).T
+    else:
+        raise ValueError(f"engine must be 'compiled' or 'loop', got {engine!r}")
+    _check_run(model, sc, s0, logs)
+    cols, i = {}, 0
+    for name, size in LOG_FIELDS:
+        cols[name] = logs[:, i] if size == 1 else logs[:, i:i + size]
+        i += size
+    r = Result(sc, **cols)
+    r.metrics = compute_metrics(r)
+    return r
