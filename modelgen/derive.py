@@ -59,6 +59,20 @@ class SymbolicModel:
     """Friction torques (n x 1)."""
 
 
+def _rigid_body_terms(spec: RobotSpec, bk: Backend, q: Any, qd: Any,
+                      say: Callable[[str], None]) -> tuple[Any, ...]:
+    """p, J, Jdot, B, C, g: every term of eqs. (1)-(2) but friction."""
+    say("kinematics: tool position, J, Jdot")
+    p = kinematics.tool_position(bk, spec, q)
+    J = kinematics.tool_jacobian(bk, p, q)
+    Jdot = kinematics.tool_jacobian_dot(bk, J, q, qd)
+    say("dynamics: B (composite rigid body), C (Christoffel form), g (Newton-Euler)")
+    B = dynamics.inertia_matrix(bk, spec, q)
+    C = dynamics.coriolis_matrix(bk, B, q, qd)
+    g = dynamics.gravity_torque(bk, spec, q)
+    return p, J, Jdot, B, C, g
+
+
 def derive(spec: RobotSpec, bk: Backend,
            progress: Callable[[str], None] | None = None) -> SymbolicModel:
     """Derive p, J, Jdot, B, C, g, d for ``spec`` with backend ``bk``.
@@ -74,16 +88,7 @@ def derive(spec: RobotSpec, bk: Backend,
     """
     say = progress or (lambda _msg: None)
     q, qd = bk.sym("q", spec.n), bk.sym("qd", spec.n)
-    say("kinematics: tool position, J, Jdot")
-    p = kinematics.tool_position(bk, spec, q)
-    J = kinematics.tool_jacobian(bk, p, q)
-    Jdot = kinematics.tool_jacobian_dot(bk, J, q, qd)
-    say("dynamics: B (composite rigid body)")
-    B = dynamics.inertia_matrix(bk, spec, q)
-    say("dynamics: C (Christoffel form)")
-    C = dynamics.coriolis_matrix(bk, B, q, qd)
-    say("dynamics: g (Newton-Euler), friction")
-    g = dynamics.gravity_torque(bk, spec, q)
+    p, J, Jdot, B, C, g = _rigid_body_terms(spec, bk, q, qd, say)
     d = dynamics.friction(bk, spec, qd)
     return SymbolicModel(spec, bk.name, q, qd, p, J, Jdot, B, C, g, d)
 
@@ -146,13 +151,7 @@ def derive_polynomial(spec: RobotSpec) -> PolynomialModel:
     """Run the derivation (friction excepted) over exact trigonometric polynomials."""
     bk = PolyBackend(spec)
     q, qd = bk.sym("q", spec.n), bk.sym("qd", spec.n)
-    p = kinematics.tool_position(bk, spec, q)
-    J = kinematics.tool_jacobian(bk, p, q)
-    Jdot = kinematics.tool_jacobian_dot(bk, J, q, qd)
-    B = dynamics.inertia_matrix(bk, spec, q)
-    C = dynamics.coriolis_matrix(bk, B, q, qd)
-    g = dynamics.gravity_torque(bk, spec, q)
-    return PolynomialModel(bk, p, J, Jdot, B, C, g)
+    return PolynomialModel(bk, *_rigid_body_terms(spec, bk, q, qd, lambda _msg: None))
 
 
 def derive_sympy(spec: RobotSpec) -> SymbolicModel:

@@ -52,13 +52,7 @@ def _draw(r: Result, axes) -> None:
 
 def plot_result(r: Result, path: str | Path | None = None):
     """Path in the yz-plane, force along z and theta_hat versus time; saved as PNG if path."""
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
-    _draw(r, axes)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-    return fig
+    return plot_comparison([r], path)
 
 
 def plot_comparison(results: list[Result], path: str | Path | None = None):
