@@ -9,7 +9,6 @@ derivation is measured against it.
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 
 from modelgen.kinematics import forward_kinematics, link_transform, tool_position
 from modelgen.spec import RobotSpec
@@ -57,9 +56,4 @@ def baseline_function(spec: RobotSpec) -> ca.Function:
     return ca.Function("baseline", [q, qd], [B, C, gvec, J, Jdot], {"cse": True})
 
 
-def op_count(f: ca.Function) -> int:
-    """Operations of a CasADi function: n_instructions - nnz_in - nnz_out."""
-    return int(f.n_instructions() - f.nnz_in() - f.nnz_out())
-
-
-__all__ = ["baseline_function", "np", "op_count"]
+__all__ = ["baseline_function"]

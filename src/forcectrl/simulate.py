@@ -195,8 +195,8 @@ def compute_metrics(r: Result) -> dict[str, Any]:
     return out
 
 
-def _check_run(model: RobotModel, sc: Scenario, s_hist: np.ndarray, logs: np.ndarray) -> int:
-    """Index of the last valid sample; raise SimulationError on NaN or a singular J."""
+def _check_run(model: RobotModel, sc: Scenario, logs: np.ndarray) -> None:
+    """Raise SimulationError on the first non-finite sample or singular J, naming the time."""
     bad = np.flatnonzero(~np.all(np.isfinite(logs), axis=1))
     last = bad[0] if bad.size else logs.shape[0]
     q = logs[:last, 1:4]
@@ -215,7 +215,6 @@ def _check_run(model: RobotModel, sc: Scenario, s_hist: np.ndarray, logs: np.nda
         i = bad[0]
         raise SimulationError(f"{sc.source}: the simulation diverged at t = {i * sc.Ts:.3f} s "
                               f"(non-finite state); reduce Ts or the gains")
-    return last
 
 
 def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
@@ -262,7 +261,7 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
         logs = np.asarray(log).T
     else:
         raise ValueError(f"engine must be 'compiled' or 'loop', got {engine!r}")
-    _check_run(model, sc, s0, logs)
+    _check_run(model, sc, logs)
     cols, i = {}, 0
     for name, size in LOG_FIELDS:
         cols[name] = logs[:, i] if size == 1 else logs[:, i:i + size]
