@@ -13,6 +13,10 @@ Layout of ``generated/<robot>/``::
     spec.yaml              the spec the folder was generated from (a byte copy)
     <robot>_model.c/.h     C code of all functions (CasADi code generator)
     <name>.casadi          each function serialized (loadable without a compiler)
+
+The functions are the model terms (fk, J, Jdot, B, C, g, friction, terms) and, for a
+3-joint arm, the controller step of each force law (``controller_<law>``, see
+:mod:`modelgen.controller`).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ import casadi as ca
 import sympy
 
 from modelgen import __version__
+from modelgen.controller import LAWS, PARAMS, STATE, declare_controllers
 from modelgen.derive import SymbolicModel, derive_casadi
 from modelgen.spec import RobotSpec
 
@@ -98,6 +103,7 @@ def declare_functions(model: SymbolicModel) -> list[FunctionDecl]:
                      (("p", model.p), ("J", model.J), ("Jdot", model.Jdot), ("B", model.B),
                       ("C", model.C), ("g", model.g)),
                      "p, J, Jdot, B, C, g in one call, sharing subexpressions"),
+        *declare_controllers(model),
     ]
 
 
@@ -160,6 +166,8 @@ def _write_all(spec: RobotSpec, spec_bytes: bytes, funcs: dict[str, ca.Function]
             }
             for d in decls
         },
+        "controller": ({"laws": list(LAWS), "state": list(STATE), "params": list(PARAMS)}
+                       if "controller_adaptive" in funcs else None),
         "files": {name: _sha256(tmp / name) for name in sorted(files)},
     }
     (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")

@@ -9,7 +9,7 @@ import yaml
 
 from forcectrl import ScenarioError, SimulationError, load_model, load_scenario, simulate
 from forcectrl.cli import main
-from forcectrl.controller import controller_step, initial_state
+from forcectrl.controller import controller_function, initial_state
 from forcectrl.plant import plant_dynamics
 from forcectrl.references import linear_motion
 from forcectrl.scenario import parse_scenario, shipped_scenario_path
@@ -83,7 +83,7 @@ def test_rk4_against_cvodes():
     z, u, env = ca.SX.sym("z", 6), ca.SX.sym("u", 3), ca.SX.sym("env", 7)
     F = ca.integrator("F", "cvodes", {"x": z, "p": ca.vertcat(u, env), "ode": dyn(z, u, env)},
                       0, sc.Ts, {"abstol": 1e-11, "reltol": 1e-11})
-    ctrl = controller_step(terms, fric, sc.gains.law, sc.Ts)
+    ctrl = controller_function(model, sc.gains.law)
     envv = np.array(sc.environment.vector())
     zk, xc, t_c = np.array([*sc.q0, 0, 0, 0]), np.array(initial_state(sc.gains)), -1.0
     fk = terms
@@ -99,7 +99,7 @@ def test_rk4_against_cvodes():
                                                            ca.DM(sc.motion.displacement),
                                                            sc.motion.duration)]
         frefs = [np.array(v).ravel() for v in sc.force(t, t_c)]
-        uk, xn, _, _ = ctrl(zk[:3], zk[3:], f, *refs, *frefs, xc, sc.gains.vector())
+        uk, xn = ctrl(zk[:3], zk[3:], f, *refs, *frefs, xc, sc.gains.vector(sc.Ts))
         worst = max(worst, float(np.abs(f - rk4.f[k]).max()))
         zk = np.array(F(x0=zk, p=np.concatenate([np.array(uk).ravel(), envv]))["xf"]).ravel()
         xc = np.array(xn).ravel()

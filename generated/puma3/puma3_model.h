@@ -161,6 +161,60 @@ int puma3_terms_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *s
 #define puma3_terms_SZ_RES 6
 #define puma3_terms_SZ_IW 0
 #define puma3_terms_SZ_W 0
+int puma3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma3_controller_regulation_checkout(void);
+void puma3_controller_regulation_release(int mem);
+void puma3_controller_regulation_incref(void);
+void puma3_controller_regulation_decref(void);
+casadi_int puma3_controller_regulation_n_in(void);
+casadi_int puma3_controller_regulation_n_out(void);
+casadi_real puma3_controller_regulation_default_in(casadi_int i);
+const char* puma3_controller_regulation_name_in(casadi_int i);
+const char* puma3_controller_regulation_name_out(casadi_int i);
+const casadi_int* puma3_controller_regulation_sparsity_in(casadi_int i);
+const casadi_int* puma3_controller_regulation_sparsity_out(casadi_int i);
+int puma3_controller_regulation_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma3_controller_regulation_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma3_controller_regulation_SZ_ARG 11
+#define puma3_controller_regulation_SZ_RES 2
+#define puma3_controller_regulation_SZ_IW 0
+#define puma3_controller_regulation_SZ_W 0
+int puma3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma3_controller_known_stiffness_checkout(void);
+void puma3_controller_known_stiffness_release(int mem);
+void puma3_controller_known_stiffness_incref(void);
+void puma3_controller_known_stiffness_decref(void);
+casadi_int puma3_controller_known_stiffness_n_in(void);
+casadi_int puma3_controller_known_stiffness_n_out(void);
+casadi_real puma3_controller_known_stiffness_default_in(casadi_int i);
+const char* puma3_controller_known_stiffness_name_in(casadi_int i);
+const char* puma3_controller_known_stiffness_name_out(casadi_int i);
+const casadi_int* puma3_controller_known_stiffness_sparsity_in(casadi_int i);
+const casadi_int* puma3_controller_known_stiffness_sparsity_out(casadi_int i);
+int puma3_controller_known_stiffness_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma3_controller_known_stiffness_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma3_controller_known_stiffness_SZ_ARG 11
+#define puma3_controller_known_stiffness_SZ_RES 2
+#define puma3_controller_known_stiffness_SZ_IW 0
+#define puma3_controller_known_stiffness_SZ_W 0
+int puma3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma3_controller_adaptive_checkout(void);
+void puma3_controller_adaptive_release(int mem);
+void puma3_controller_adaptive_incref(void);
+void puma3_controller_adaptive_decref(void);
+casadi_int puma3_controller_adaptive_n_in(void);
+casadi_int puma3_controller_adaptive_n_out(void);
+casadi_real puma3_controller_adaptive_default_in(casadi_int i);
+const char* puma3_controller_adaptive_name_in(casadi_int i);
+const char* puma3_controller_adaptive_name_out(casadi_int i);
+const casadi_int* puma3_controller_adaptive_sparsity_in(casadi_int i);
+const casadi_int* puma3_controller_adaptive_sparsity_out(casadi_int i);
+int puma3_controller_adaptive_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma3_controller_adaptive_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma3_controller_adaptive_SZ_ARG 11
+#define puma3_controller_adaptive_SZ_RES 2
+#define puma3_controller_adaptive_SZ_IW 0
+#define puma3_controller_adaptive_SZ_W 0
 void puma3_model_casadi_version(int* major, int* minor, int* patch);
 int puma3_model_casadi_int_size(void);
 int puma3_model_casadi_real_size(void);

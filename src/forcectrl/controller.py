@@ -1,7 +1,10 @@
-"""Inverse-dynamics parallel force/position controller (sections 3-5) as a CasADi function.
+"""Inverse-dynamics parallel force/position controller (sections 3-5): gains and the step.
 
-One control sample (Ts) of eq. (8) with the parallel action (10)-(12), the force filter
-(14) and one of three force laws:
+The control step itself is generated code: modelgen emits one step per force law into
+``generated/<robot>/`` (``controller_<law>``), which the simulation composes with the plant
+and which an embedded target compiles; this module holds the gains, the state layout and
+the lookup of the generated step. One control sample (Ts) is eq. (8) with the parallel
+action (10)-(12), the force filter (14) and one of three force laws:
 
 * ``regulation``: f_c = f_tilde (eq. (13));
 * ``known_stiffness``: f_c = phi / k_hat with phi = f_tilde + (fdd_d + lambda2 fd_d) / lambda1
@@ -20,13 +23,19 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-__all__ = ["LAWS", "N_PARAMS", "N_STATE", "Gains", "controller_step", "initial_state"]
+from forcectrl.model import ModelError, RobotModel
+
+__all__ = ["LAWS", "N_PARAMS", "N_STATE", "PARAMS", "STATE", "Gains", "controller_function",
+           "initial_state"]
 
 LAWS = ("regulation", "known_stiffness", "adaptive")
-#: controller state: xi (3), xi' (3), phibar (3), theta_hat (1), initialised flag (1)
-N_STATE = 11
-#: parameter vector: kP, kD, lambda1, lambda2, lambda3, gamma, k_hat
-N_PARAMS = 7
+#: controller state, as laid out by the generated step (``phibar_set`` is 0 before sample 0)
+STATE = ("xi_x", "xi_y", "xi_z", "xid_x", "xid_y", "xid_z", "phibar_x", "phibar_y",
+         "phibar_z", "theta_hat", "phibar_set")
+#: run-time parameter vector of the generated step
+PARAMS = ("kP", "kD", "lambda1", "lambda2", "lambda3", "gamma", "k_hat", "Ts")
+N_STATE = len(STATE)
+N_PARAMS = len(PARAMS)
 
 
 @dataclass(frozen=True)
@@ -52,10 +61,10 @@ class Gains:
     theta0: float = 0.0
     """Initial compliance estimate theta_hat(0) (m/N), adaptive law only."""
 
-    def vector(self) -> list[float]:
-        """The run-time parameter vector (kP, kD, lambda1, lambda2, lambda3, gamma, k_hat)."""
+    def vector(self, Ts: float) -> list[float]:
+        """The run-time parameter vector :data:`PARAMS` for sample time ``Ts`` (s)."""
         return [self.kP, self.kD, self.lambda1, self.lambda2, self.lambda3, self.gamma,
-                self.k_hat]
+                self.k_hat, Ts]
 
 
 def initial_state(gains: Gains) -> list[float]:
@@ -63,64 +72,42 @@ def initial_state(gains: Gains) -> list[float]:
     return [0.0] * 9 + [gains.theta0, 0.0]
 
 
-def controller_step(terms: ca.Function, friction: ca.Function, law: str, Ts: float,
-                    name: str = "controller_step") -> ca.Function:
-    """Build one control sample as a CasADi Function.
+def controller_function(model: RobotModel, law: str, compiled: bool = False) -> ca.Function:
+    """The generated control step of ``law`` for a loaded model.
 
     Parameters
     ----------
-    terms, friction : casadi.Function
-        The generated model functions ``terms(q, qd) -> p, J, Jdot, B, C, g`` and
-        ``friction(qd) -> d``.
+    model : RobotModel
+        A model loaded with :func:`forcectrl.load_model`.
     law : str
         One of :data:`LAWS`.
-    Ts : float
-        Sample time (s).
+    compiled : bool
+        Return the compiled C function (``model.evaluators``) instead of the serialized,
+        SX-composable one.
 
     Returns
     -------
     casadi.Function
-        ``(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, x, params) -> (u, x_next, a, f_c)``
-        where ``f`` is the measured force on the environment, ``x`` the controller state
-        (:data:`N_STATE`) and ``params`` the gain vector (:data:`N_PARAMS`).
+        ``(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, x, params) -> (u, x_next)``: eq. (8)
+        with (10)-(12), (14) and the force law; ``f`` is the measured force on the
+        environment, ``x`` the controller state (:data:`STATE`), ``params`` the vector
+        :data:`PARAMS` (see :meth:`Gains.vector`).
+
+    Raises
+    ------
+    ModelError
+        If the folder has no controller step (an arm with n != 3 joints, or a folder
+        generated before controllers were emitted) or a different state/parameter layout.
     """
     if law not in LAWS:
         raise ValueError(f"law must be one of {LAWS}, got {law!r}")
-    n = terms.size1_in(0)
-    q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
-    f = ca.SX.sym("f", 3)
-    p_d, pd_d, pdd_d = ca.SX.sym("p_d", 3), ca.SX.sym("pd_d", 3), ca.SX.sym("pdd_d", 3)
-    f_d, fd_d, fdd_d = ca.SX.sym("f_d", 3), ca.SX.sym("fd_d", 3), ca.SX.sym("fdd_d", 3)
-    x = ca.SX.sym("x", N_STATE)
-    prm = ca.SX.sym("params", N_PARAMS)
-    kP, kD, l1, l2, l3, gamma, k_hat = (prm[i] for i in range(N_PARAMS))
-    xi, xid, phibar, theta, init = x[0:3], x[3:6], x[6:9], x[9], x[10]
-
-    p, J, Jdot, B, C, g = terms(q, qd)
-    d = friction(qd)
-    f_t = f_d - f                                     # force error f_tilde
-    phi = f_t + (fdd_d + l2 * fd_d) / l1              # eq. (16)
-    theta_dot = ca.SX(0)
-    phibar_dot = ca.SX.zeros(3)
-    if law == "regulation":
-        f_c = f_t                                     # eq. (13)
-    elif law == "known_stiffness":
-        f_c = phi / k_hat                             # eq. (15)
-    else:
-        phibar = ca.if_else(init > 0.5, phibar, phi)  # phibar(0) = phi(0)
-        theta_dot = gamma * ca.dot(phibar, f_t)       # eq. (26)
-        f_c = theta * phi + theta_dot * phibar        # eq. (24)
-        phibar_dot = phi - l3 * phibar                # eq. (25)
-    xidd = -l2 * xid + l1 * f_c                       # eq. (14)
-    a_f = xidd + kD * xid + kP * xi                   # eq. (12)
-    pdot = J @ qd
-    a_p = pdd_d + kD * (pd_d - pdot) + kP * (p_d - p)  # eq. (11), corrected
-    a = a_p + a_f                                     # eq. (10)
-    # eq. (8): u = B J^-1 (a - Jdot qd) + C qd + d + g + J^T f
-    u = B @ ca.solve(J, a - Jdot @ qd) + C @ qd + d + g + J.T @ f
-    x_next = ca.vertcat(xi + Ts * xid, xid + Ts * xidd, phibar + Ts * phibar_dot,
-                        theta + Ts * theta_dot, 1)
-    return ca.Function(
-        name, [q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, x, prm], [u, x_next, a, f_c],
-        ["q", "qd", "f", "p_d", "pd_d", "pdd_d", "f_d", "fd_d", "fdd_d", "x", "params"],
-        ["u", "x_next", "a", "f_c"], {"cse": True})
+    info = model.manifest.get("controller")
+    hint = f"regenerate it with: modelgen generate modelgen/robots/{model.name}.yaml"
+    if info is None:
+        raise ModelError(f"{model.folder} has no controller step: the controller of eq. (8) "
+                         f"needs a 3-joint arm (this one has {model.n}) and a folder made by "
+                         f"modelgen >= 0.1; {hint}")
+    if tuple(info.get("state", ())) != STATE or tuple(info.get("params", ())) != PARAMS:
+        raise ModelError(f"{model.folder}: the controller's state/parameter layout differs "
+                         f"from this forcectrl's; {hint}")
+    return (model.evaluators if compiled else model.functions)[f"controller_{law}"]

@@ -30,7 +30,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from forcectrl.controller import N_STATE, controller_step, initial_state
+from forcectrl.controller import N_PARAMS, N_STATE, controller_function, initial_state
 from forcectrl.environment import contact_force
 from forcectrl.model import RobotModel, _compiler, build_dir, load_model
 from forcectrl.plant import plant_dynamics, rk4_step
@@ -43,7 +43,7 @@ __all__ = ["LOG_FIELDS", "Result", "SimulationError", "closed_loop_step", "compu
 #: logged signals per sample and their sizes (n = 3 joints)
 LOG_FIELDS = (("t", 1), ("q", 3), ("qd", 3), ("p", 3), ("p_d", 3), ("f", 3), ("f_d", 3),
               ("u", 3), ("theta_hat", 1), ("xi", 3))
-_N_PARAMS = 7 + 7 + 1 + 3 + 7  # gains, plane, threshold, peak, motion
+_N_PARAMS = N_PARAMS + 7 + 1 + 3 + 7  # gains and Ts, plane, threshold, peak, motion
 
 
 class SimulationError(RuntimeError):
@@ -51,7 +51,7 @@ class SimulationError(RuntimeError):
 
 
 def _params(sc: Scenario) -> list[float]:
-    return (sc.gains.vector() + sc.environment.vector() + [sc.contact_threshold]
+    return (sc.gains.vector(sc.Ts) + sc.environment.vector() + [sc.contact_threshold]
             + list(sc.force.peak) + sc.motion.vector())
 
 
@@ -65,8 +65,11 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     n = model.n
     ns = 2 * n + N_STATE + 2
     s, prm = ca.SX.sym("s", ns), ca.SX.sym("params", _N_PARAMS)
-    gains, k_env, nrm, p0 = prm[0:7], prm[7], prm[8:11], prm[11:14]
-    thr, peak, start, disp, T = prm[14], prm[15:18], prm[18:21], prm[21:24], prm[24]
+    g = N_PARAMS
+    gains, env = prm[0:g], prm[g:g + 7]
+    k_env, nrm, p0 = env[0], env[1:4], env[4:7]
+    thr, peak, start = prm[g + 7], prm[g + 8:g + 11], prm[g + 11:g + 14]
+    disp, T = prm[g + 14:g + 17], prm[g + 17]
     z, xc, t_c, k = s[:2 * n], s[2 * n:2 * n + N_STATE], s[ns - 2], s[ns - 1]
     q, qd = z[:n], z[n:]
     t = k * sc.Ts
@@ -75,11 +78,11 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     t_c = ca.if_else(ca.logic_and(t_c < 0, ca.norm_2(f) >= thr), t, t_c)
     p_d, pd_d, pdd_d = linear_motion(t, start, disp, T)
     f_d, fd_d, fdd_d = sc.force(t, t_c, peak)
-    ctrl = controller_step(terms, friction, sc.gains.law, sc.Ts)
-    u, xc_next, _, _ = ctrl(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, xc, gains)
+    ctrl = controller_function(model, sc.gains.law)
+    u, xc_next = ctrl(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, xc, gains)
     # the plant sees the true plane through the same run-time parameters
     rk4 = rk4_step(plant_dynamics(terms, friction), sc.Ts, sc.substeps)
-    z_next = rk4(z, u, prm[7:14])
+    z_next = rk4(z, u, env)
     log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u, xc[9], xc[0:3])
     s_next = ca.vertcat(z_next, xc_next, t_c, k + 1)
     return ca.Function("closed_loop_step", [s, prm], [s_next, log], ["s", "params"],
