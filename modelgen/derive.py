@@ -57,6 +57,8 @@ class SymbolicModel:
     """Gravity torques (n x 1)."""
     d: Any
     """Friction torques (n x 1)."""
+    nle: Any
+    """Nonlinear effects C qd + g (n x 1), expanded on its own (fewer operations)."""
 
 
 def _rigid_body_terms(spec: RobotSpec, bk: Backend, q: Any, qd: Any,
@@ -90,7 +92,7 @@ def derive(spec: RobotSpec, bk: Backend,
     q, qd = bk.sym("q", spec.n), bk.sym("qd", spec.n)
     p, J, Jdot, B, C, g = _rigid_body_terms(spec, bk, q, qd, say)
     d = dynamics.friction(bk, spec, qd)
-    return SymbolicModel(spec, bk.name, q, qd, p, J, Jdot, B, C, g, d)
+    return SymbolicModel(spec, bk.name, q, qd, p, J, Jdot, B, C, g, d, C @ qd + g)
 
 
 METHODS = ("trigpoly", "spatial")
@@ -122,9 +124,12 @@ def derive_casadi(spec: RobotSpec, progress: Callable[[str], None] | None = None
     say("trigonometric polynomials: canonical forms of p, J, Jdot, B, C, g")
     poly = derive_polynomial(spec)
     say("converting to CasADi (Horner form)")
-    p, J, Jdot, B, C, g = poly.backend_obj.to_casadi(
-        [poly.p, poly.J, poly.Jdot, poly.B, poly.C, poly.g], direct.q, direct.qd)
-    return SymbolicModel(spec, "casadi", direct.q, direct.qd, p, J, Jdot, B, C, g, direct.d)
+    bk = poly.backend_obj
+    nle = poly.C @ bk.sym("qd", spec.n) + poly.g
+    p, J, Jdot, B, C, g, nle = bk.to_casadi(
+        [poly.p, poly.J, poly.Jdot, poly.B, poly.C, poly.g, nle], direct.q, direct.qd)
+    return SymbolicModel(spec, "casadi", direct.q, direct.qd, p, J, Jdot, B, C, g, direct.d,
+                         nle)
 
 
 @dataclass(frozen=True)

@@ -99,6 +99,8 @@ def declare_functions(model: SymbolicModel) -> list[FunctionDecl]:
         FunctionDecl("C", (q, qd), (("C", model.C),), "Coriolis matrix, Christoffel form, eq. (1)"),
         FunctionDecl("g", (q,), (("g", model.g),), "gravity torques, eq. (1)"),
         FunctionDecl("friction", (qd,), (("d", model.d),), "friction torques d(qd), eq. (1)"),
+        FunctionDecl("nle", (q, qd), (("h", model.nle),),
+                     "nonlinear effects C qd + g of eq. (1), expanded as one polynomial"),
         FunctionDecl("terms", (q, qd),
                      (("p", model.p), ("J", model.J), ("Jdot", model.Jdot), ("B", model.B),
                       ("C", model.C), ("g", model.g)),

@@ -56,16 +56,18 @@ class PinocchioArm:
         self.model, self.data = model, model.createData()
 
     def terms(self, q: np.ndarray, qd: np.ndarray) -> dict[str, np.ndarray]:
-        """fk, J, Jdot*qd, B, C, g at (q, qd)."""
+        """fk, J, Jdot*qd, B, C, g and nle (C qd + g by Newton-Euler) at (q, qd)."""
         m, d, f = self.model, self.data, self.frame_id
         B = pin.crba(m, d, q)
         B = np.triu(B) + np.triu(B, 1).T
         C = pin.computeCoriolisMatrix(m, d, q, qd).copy()
         g = pin.computeGeneralizedGravity(m, d, q).copy()
+        nle = pin.nonLinearEffects(m, d, q, qd).copy()
         pin.forwardKinematics(m, d, q, qd, np.zeros(m.nv))
         pin.updateFramePlacements(m, d)
         p = d.oMf[f].translation.copy()
         J = pin.computeFrameJacobian(m, d, q, f, pin.LOCAL_WORLD_ALIGNED)[:3].copy()
         pin.forwardKinematics(m, d, q, qd, np.zeros(m.nv))
         acc = pin.getFrameClassicalAcceleration(m, d, f, pin.LOCAL_WORLD_ALIGNED)
-        return {"fk": p, "J": J, "Jdot_qd": acc.linear.copy(), "B": B, "C": C, "g": g}
+        return {"fk": p, "J": J, "Jdot_qd": acc.linear.copy(), "B": B, "C": C, "g": g,
+                "nle": nle}

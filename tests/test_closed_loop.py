@@ -78,8 +78,8 @@ def test_rk4_against_cvodes():
     sc = load_scenario("paper_adaptive")
     rk4 = simulate(sc, engine="loop")
     model = load_model(sc.robot)
-    terms, fric = model.functions["terms"], model.functions["friction"]
-    dyn = plant_dynamics(terms, fric)
+    terms = model.functions["terms"]
+    dyn = plant_dynamics(model)
     z, u, env = ca.SX.sym("z", 6), ca.SX.sym("u", 3), ca.SX.sym("env", 7)
     F = ca.integrator("F", "cvodes", {"x": z, "p": ca.vertcat(u, env), "ode": dyn(z, u, env)},
                       0, sc.Ts, {"abstol": 1e-11, "reltol": 1e-11})

@@ -25,12 +25,12 @@ def _close(ours: np.ndarray, ref: np.ndarray, what: str) -> None:
 def test_terms_match_pinocchio(robot, method, specs):
     spec = specs[robot]
     m = derive_casadi(spec, method=method)
-    f = ca.Function("f", [m.q, m.qd], [m.p, m.J, m.Jdot @ m.qd, m.B, m.C, m.g])
+    f = ca.Function("f", [m.q, m.qd], [m.p, m.J, m.Jdot @ m.qd, m.B, m.C, m.g, m.nle])
     arm = PinocchioArm(spec)
     for k, (q, qd) in enumerate(random_states(spec.n, 100, seed=hash(robot) % 1000)):
         if robot == "rprr_modified":
             q[1] = 0.5 * q[1] / np.pi  # prismatic travel within +-0.5 m
         ref = arm.terms(q, qd)
         ours = [np.array(x) for x in f(q, qd)]
-        for name, val in zip(["fk", "J", "Jdot_qd", "B", "C", "g"], ours, strict=True):
+        for name, val in zip(["fk", "J", "Jdot_qd", "B", "C", "g", "nle"], ours, strict=True):
             _close(val, ref[name], f"{robot} state {k} {name}")

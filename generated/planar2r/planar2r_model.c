@@ -37,10 +37,12 @@ extern "C" {
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
 #ifndef CASADI_SYMBOL_EXPORT
@@ -56,6 +58,8 @@ extern "C" {
     #define CASADI_SYMBOL_EXPORT
   #endif
 #endif
+
+casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void planar2r_model_casadi_version(int* major, int* minor, int* patch) {
@@ -782,8 +786,121 @@ CASADI_SYMBOL_EXPORT int planar2r_friction_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* planar2r_terms:(q[2],qd[2])->(p[3],J[3x2],Jdot[3x2],B[2x2],C[2x2],g[2]) */
+/* planar2r_nle:(q[2],qd[2])->(h[2]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  a0=arg[0]? arg[0][1] : 0;
+  a1=sin(a0);
+  a2=arg[1]? arg[1][1] : 0;
+  a3=-1.2000000000000000e+00;
+  a4=arg[1]? arg[1][0] : 0;
+  a3=(a3*a4);
+  a5=-5.9999999999999998e-01;
+  a5=(a5*a2);
+  a3=(a3+a5);
+  a2=(a2*a3);
+  a3=-5.8860000000000001e+00;
+  a5=arg[0]? arg[0][0] : 0;
+  a6=sin(a5);
+  a3=(a3*a6);
+  a2=(a2+a3);
+  a2=(a1*a2);
+  a5=cos(a5);
+  a6=5.8860000000000001e+00;
+  a0=cos(a0);
+  a7=(a6*a0);
+  a8=2.4524999999999999e+01;
+  a7=(a7+a8);
+  a7=(a5*a7);
+  a2=(a2+a7);
+  if (res[0]!=0) res[0][0]=a2;
+  a2=5.9999999999999998e-01;
+  a4=casadi_sq(a4);
+  a2=(a2*a4);
+  a3=(a3+a2);
+  a1=(a1*a3);
+  a5=(a5*a0);
+  a6=(a6*a5);
+  a1=(a1+a6);
+  if (res[0]!=0) res[0][1]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_nle(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_nle_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_nle_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_nle_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_nle_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_nle_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_nle_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2r_nle_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_nle_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_nle_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_nle_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_nle_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_nle_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_nle_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar2r_terms:(q[2],qd[2])->(p[3],J[3x2],Jdot[3x2],B[2x2],C[2x2],g[2]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
   a00=arg[0]? arg[0][0] : 0;
@@ -900,7 +1017,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2r_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2r_terms_checkout(void) {

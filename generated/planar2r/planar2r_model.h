@@ -143,6 +143,24 @@ int planar2r_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define planar2r_friction_SZ_RES 1
 #define planar2r_friction_SZ_IW 0
 #define planar2r_friction_SZ_W 0
+int planar2r_nle(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int planar2r_nle_checkout(void);
+void planar2r_nle_release(int mem);
+void planar2r_nle_incref(void);
+void planar2r_nle_decref(void);
+casadi_int planar2r_nle_n_in(void);
+casadi_int planar2r_nle_n_out(void);
+casadi_real planar2r_nle_default_in(casadi_int i);
+const char* planar2r_nle_name_in(casadi_int i);
+const char* planar2r_nle_name_out(casadi_int i);
+const casadi_int* planar2r_nle_sparsity_in(casadi_int i);
+const casadi_int* planar2r_nle_sparsity_out(casadi_int i);
+int planar2r_nle_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int planar2r_nle_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define planar2r_nle_SZ_ARG 2
+#define planar2r_nle_SZ_RES 1
+#define planar2r_nle_SZ_IW 0
+#define planar2r_nle_SZ_W 0
 int planar2r_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar2r_terms_checkout(void);
 void planar2r_terms_release(int mem);

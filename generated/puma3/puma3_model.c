@@ -32,6 +32,7 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -1077,8 +1078,232 @@ CASADI_SYMBOL_EXPORT int puma3_friction_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* puma3_terms:(q[3],qd[3])->(p[3],J[3x3],Jdot[3x3],B[3x3],C[3x3],g[3]) */
+/* puma3_nle:(q[3],qd[3])->(h[3]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0]? arg[0][1] : 0;
+  a01=cos(a00);
+  a02=arg[1]? arg[1][0] : 0;
+  a00=sin(a00);
+  a03=arg[1]? arg[1][1] : 0;
+  a04=5.8033920000000006e-01;
+  a05=arg[0]? arg[0][2] : 0;
+  a06=sin(a05);
+  a04=(a04*a06);
+  a07=3.3807999999999999e-01;
+  a05=cos(a05);
+  a08=casadi_sq(a05);
+  a09=(a07*a08);
+  a04=(a04+a09);
+  a10=-2.9066343039999998e+00;
+  a04=(a04+a10);
+  a04=(a03*a04);
+  a10=arg[1]? arg[1][2] : 0;
+  a11=2.9016960000000003e-01;
+  a12=(a11*a06);
+  a12=(a12+a09);
+  a09=-1.6904000000000000e-01;
+  a12=(a12+a09);
+  a12=(a10*a12);
+  a04=(a04+a12);
+  a04=(a00*a04);
+  a12=(a07*a03);
+  a07=(a07*a10);
+  a12=(a12+a07);
+  a12=(a06*a12);
+  a07=-5.8033920000000006e-01;
+  a07=(a07*a03);
+  a13=-2.9016960000000003e-01;
+  a14=(a13*a10);
+  a07=(a07+a14);
+  a12=(a12+a07);
+  a12=(a05*a12);
+  a07=-2.8396800000000000e-02;
+  a07=(a07*a03);
+  a12=(a12+a07);
+  a12=(a01*a12);
+  a04=(a04+a12);
+  a04=(a02*a04);
+  a12=5.5154399999999999e-02;
+  a07=(a12*a03);
+  a14=1.1030880000000000e-01;
+  a14=(a14*a10);
+  a07=(a07+a14);
+  a14=(a03*a07);
+  a15=casadi_sq(a10);
+  a15=(a12*a15);
+  a14=(a14+a15);
+  a14=(a06*a14);
+  a15=-6.0940185599999996e-01;
+  a16=casadi_sq(a03);
+  a15=(a15*a16);
+  a14=(a14+a15);
+  a04=(a04+a14);
+  a04=(a01*a04);
+  a07=(a00*a07);
+  a14=(a09*a06);
+  a11=(a14+a11);
+  a15=(a02*a11);
+  a07=(a07+a15);
+  a07=(a03*a07);
+  a12=(a12*a10);
+  a12=(a00*a12);
+  a15=(a06*a02);
+  a15=(a09*a15);
+  a12=(a12+a15);
+  a12=(a10*a12);
+  a07=(a07+a12);
+  a07=(a05*a07);
+  a12=2.3751000000000001e-02;
+  a12=(a12*a03);
+  a12=(a00*a12);
+  a15=1.4198400000000000e-02;
+  a17=(a15*a02);
+  a12=(a12+a17);
+  a12=(a03*a12);
+  a07=(a07+a12);
+  a04=(a04+a07);
+  if (res[0]!=0) res[0][0]=a04;
+  a04=(a13*a06);
+  a09=(a09*a08);
+  a04=(a04+a09);
+  a08=1.4533171519999999e+00;
+  a04=(a04+a08);
+  a04=(a00*a04);
+  a11=(a05*a11);
+  a11=(a11+a15);
+  a11=(a01*a11);
+  a04=(a04+a11);
+  a04=(a01*a04);
+  a11=8.4519999999999998e-02;
+  a15=(a11*a06);
+  a08=-1.4508480000000001e-01;
+  a15=(a15+a08);
+  a15=(a05*a15);
+  a04=(a04+a15);
+  a15=-7.0992000000000000e-03;
+  a04=(a04+a15);
+  a04=(a02*a04);
+  a04=(a02*a04);
+  a13=(a13*a03);
+  a03=(a08*a10);
+  a13=(a13+a03);
+  a10=(a10*a13);
+  a13=-3.2961600000000000e+00;
+  a03=(a13*a00);
+  a10=(a10+a03);
+  a10=(a05*a10);
+  a13=(a13*a06);
+  a15=3.1939790400000000e+01;
+  a15=(a13+a15);
+  a15=(a01*a15);
+  a07=-1.0241640000000001e+00;
+  a07=(a07*a00);
+  a15=(a15+a07);
+  a10=(a10+a15);
+  a04=(a04+a10);
+  if (res[0]!=0) res[0][1]=a04;
+  a08=(a08*a06);
+  a08=(a08+a09);
+  a08=(a08+a11);
+  a00=(a00*a08);
+  a08=1.4508480000000001e-01;
+  a14=(a14+a08);
+  a14=(a05*a14);
+  a14=(a01*a14);
+  a00=(a00+a14);
+  a00=(a02*a00);
+  a00=(a02*a00);
+  a00=(a00+a13);
+  a01=(a01*a00);
+  a02=casadi_sq(a02);
+  a11=(a11*a02);
+  a06=(a06*a11);
+  a08=(a08*a16);
+  a06=(a06+a08);
+  a03=(a03+a06);
+  a05=(a05*a03);
+  a01=(a01+a05);
+  if (res[0]!=0) res[0][2]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_nle(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_nle_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_nle_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_nle_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_nle_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_nle_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_nle_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_nle_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_nle_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_nle_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_nle_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_nle_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_nle_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_nle_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma3_terms:(q[3],qd[3])->(p[3],J[3x3],Jdot[3x3],B[3x3],C[3x3],g[3]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
@@ -1412,7 +1637,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_terms_checkout(void) {
@@ -1495,7 +1720,7 @@ CASADI_SYMBOL_EXPORT int puma3_terms_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -2039,7 +2264,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation_checkout(void) {
@@ -2132,7 +2357,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work_bytes(casadi_int *sz_a
 }
 
 /* puma3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -2699,7 +2924,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_checkout(void) {
@@ -2792,7 +3017,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work_bytes(casadi_int 
 }
 
 /* puma3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3399,7 +3624,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_checkout(void) {

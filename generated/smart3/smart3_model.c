@@ -32,6 +32,7 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -44,6 +45,7 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
 #ifndef CASADI_SYMBOL_EXPORT
@@ -59,6 +61,8 @@ extern "C" {
     #define CASADI_SYMBOL_EXPORT
   #endif
 #endif
+
+casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void smart3_model_casadi_version(int* major, int* minor, int* patch) {
@@ -1186,8 +1190,305 @@ CASADI_SYMBOL_EXPORT int smart3_friction_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* smart3_terms:(q[3],qd[3])->(p[3],J[3x3],Jdot[3x3],B[3x3],C[3x3],g[3]) */
+/* smart3_nle:(q[3],qd[3])->(h[3]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=cos(a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=cos(a03);
+  a05=arg[1]? arg[1][1] : 0;
+  a01=sin(a01);
+  a06=-5.;
+  a03=sin(a03);
+  a06=(a06*a03);
+  a07=7.8499999999999996e+00;
+  a08=(a07*a04);
+  a06=(a06+a08);
+  a08=-6.5000000000000000e+00;
+  a09=(a06+a08);
+  a09=(a01*a09);
+  a07=(a07*a03);
+  a10=5.;
+  a10=(a10*a04);
+  a07=(a07+a10);
+  a10=1.6250000000000000e+01;
+  a10=(a07+a10);
+  a10=(a02*a10);
+  a09=(a09+a10);
+  a10=1.8750000000000000e+00;
+  a09=(a09+a10);
+  a09=(a05*a09);
+  a11=arg[1]? arg[1][2] : 0;
+  a12=-3.2500000000000000e+00;
+  a06=(a06+a12);
+  a06=(a01*a06);
+  a13=8.1250000000000000e+00;
+  a07=(a07+a13);
+  a07=(a02*a07);
+  a06=(a06+a07);
+  a06=(a06+a10);
+  a06=(a11*a06);
+  a09=(a09+a06);
+  a09=(a04*a09);
+  a06=-1.6250000000000000e+01;
+  a06=(a06*a01);
+  a08=(a08*a02);
+  a06=(a06+a08);
+  a08=-7.5000000000000000e-01;
+  a06=(a06+a08);
+  a06=(a05*a06);
+  a10=-8.1250000000000000e+00;
+  a07=(a10*a01);
+  a14=(a12*a02);
+  a07=(a07+a14);
+  a07=(a07+a08);
+  a07=(a11*a07);
+  a06=(a06+a07);
+  a06=(a03*a06);
+  a07=-3.3387500000000003e+01;
+  a07=(a07*a05);
+  a14=-3.9249999999999998e+00;
+  a15=(a14*a11);
+  a07=(a07+a15);
+  a07=(a01*a07);
+  a15=-2.5000000000000000e+00;
+  a16=(a15*a05);
+  a17=(a15*a11);
+  a16=(a16+a17);
+  a16=(a02*a16);
+  a07=(a07+a16);
+  a06=(a06+a07);
+  a09=(a09+a06);
+  a09=(a02*a09);
+  a08=(a08*a01);
+  a06=(a14*a03);
+  a15=(a15*a04);
+  a06=(a06+a15);
+  a08=(a08+a06);
+  a15=(a08+a10);
+  a15=(a04*a15);
+  a07=-1.8750000000000000e+00;
+  a16=(a07*a03);
+  a17=-7.7999999999999998e+00;
+  a16=(a16+a17);
+  a16=(a01*a16);
+  a17=3.2500000000000000e+00;
+  a18=(a17*a03);
+  a16=(a16+a18);
+  a15=(a15+a16);
+  a16=1.2500000000000000e+00;
+  a15=(a15+a16);
+  a15=(a05*a15);
+  a08=(a04*a08);
+  a18=(a01*a03);
+  a07=(a07*a18);
+  a08=(a08+a07);
+  a08=(a08+a16);
+  a08=(a11*a08);
+  a15=(a15+a08);
+  a09=(a09+a15);
+  a09=(a00*a09);
+  a15=-4.8749999999999999e-01;
+  a08=(a02*a05);
+  a08=(a08*a05);
+  a15=(a15*a08);
+  a09=(a09+a15);
+  if (res[0]!=0) res[0][0]=a09;
+  a09=2.5000000000000000e+00;
+  a09=(a09*a03);
+  a14=(a14*a04);
+  a09=(a09+a14);
+  a14=(a09+a17);
+  a14=(a01*a14);
+  a10=(a06+a10);
+  a10=(a02*a10);
+  a14=(a14+a10);
+  a10=-9.3750000000000000e-01;
+  a14=(a14+a10);
+  a14=(a04*a14);
+  a15=(a13*a01);
+  a17=(a17*a02);
+  a15=(a15+a17);
+  a17=3.7500000000000000e-01;
+  a15=(a15+a17);
+  a15=(a03*a15);
+  a08=1.6693750000000001e+01;
+  a08=(a08*a01);
+  a07=(a16*a02);
+  a08=(a08+a07);
+  a15=(a15+a08);
+  a14=(a14+a15);
+  a14=(a02*a14);
+  a15=(a17*a01);
+  a08=1.9624999999999999e+00;
+  a19=(a08*a03);
+  a16=(a16*a04);
+  a19=(a19+a16);
+  a15=(a15+a19);
+  a19=4.0625000000000000e+00;
+  a16=(a15+a19);
+  a16=(a04*a16);
+  a20=9.3750000000000000e-01;
+  a21=(a20*a03);
+  a22=3.8999999999999999e+00;
+  a21=(a21+a22);
+  a21=(a01*a21);
+  a22=-1.6250000000000000e+00;
+  a23=(a22*a03);
+  a21=(a21+a23);
+  a16=(a16+a21);
+  a14=(a14+a16);
+  a16=-6.2500000000000000e-01;
+  a14=(a14+a16);
+  a14=(a00*a14);
+  a14=(a00*a14);
+  a12=(a12*a05);
+  a22=(a22*a11);
+  a12=(a12+a22);
+  a12=(a11*a12);
+  a22=-2.4524999999999999e+01;
+  a22=(a22*a01);
+  a21=6.1312500000000000e+01;
+  a23=(a21*a02);
+  a24=(a22+a23);
+  a12=(a12+a24);
+  a12=(a03*a12);
+  a13=(a13*a05);
+  a24=(a19*a11);
+  a13=(a13+a24);
+  a11=(a11*a13);
+  a21=(a21*a01);
+  a13=2.4524999999999999e+01;
+  a13=(a13*a02);
+  a24=(a21+a13);
+  a11=(a11+a24);
+  a11=(a04*a11);
+  a24=2.5506000000000000e+02;
+  a24=(a24*a02);
+  a11=(a11+a24);
+  a12=(a12+a11);
+  a14=(a14+a12);
+  if (res[0]!=0) res[0][1]=a14;
+  a14=1.6250000000000000e+00;
+  a09=(a09+a14);
+  a09=(a01*a09);
+  a12=-4.0625000000000000e+00;
+  a06=(a06+a12);
+  a06=(a02*a06);
+  a09=(a09+a06);
+  a09=(a09+a10);
+  a09=(a04*a09);
+  a19=(a19*a01);
+  a10=(a14*a02);
+  a19=(a19+a10);
+  a19=(a19+a17);
+  a19=(a03*a19);
+  a08=(a08*a01);
+  a08=(a08+a07);
+  a19=(a19+a08);
+  a09=(a09+a19);
+  a02=(a02*a09);
+  a15=(a04*a15);
+  a20=(a20*a18);
+  a15=(a15+a20);
+  a02=(a02+a15);
+  a02=(a02+a16);
+  a02=(a00*a02);
+  a00=(a00*a02);
+  a05=casadi_sq(a05);
+  a14=(a14*a05);
+  a23=(a23+a14);
+  a22=(a22+a23);
+  a03=(a03*a22);
+  a12=(a12*a05);
+  a13=(a13+a12);
+  a21=(a21+a13);
+  a04=(a04*a21);
+  a03=(a03+a04);
+  a00=(a00+a03);
+  if (res[0]!=0) res[0][2]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_nle(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int smart3_nle_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void smart3_nle_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_nle_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_nle_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_nle_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_nle_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real smart3_nle_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_nle_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_nle_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_nle_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_nle_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int smart3_nle_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_nle_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* smart3_terms:(q[3],qd[3])->(p[3],J[3x3],Jdot[3x3],B[3x3],C[3x3],g[3]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -1621,7 +1922,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int smart3_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_terms_checkout(void) {
@@ -1704,7 +2005,7 @@ CASADI_SYMBOL_EXPORT int smart3_terms_work_bytes(casadi_int *sz_arg, casadi_int*
 }
 
 /* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -2341,7 +2642,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation_checkout(void) {
@@ -2434,7 +2735,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_regulation_work_bytes(casadi_int *sz_
 }
 
 /* smart3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3093,7 +3394,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_checkout(void) {
@@ -3186,7 +3487,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_work_bytes(casadi_int
 }
 
 /* smart3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3886,7 +4187,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive_checkout(void) {

@@ -143,6 +143,24 @@ int smart3_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define smart3_friction_SZ_RES 1
 #define smart3_friction_SZ_IW 0
 #define smart3_friction_SZ_W 0
+int smart3_nle(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smart3_nle_checkout(void);
+void smart3_nle_release(int mem);
+void smart3_nle_incref(void);
+void smart3_nle_decref(void);
+casadi_int smart3_nle_n_in(void);
+casadi_int smart3_nle_n_out(void);
+casadi_real smart3_nle_default_in(casadi_int i);
+const char* smart3_nle_name_in(casadi_int i);
+const char* smart3_nle_name_out(casadi_int i);
+const casadi_int* smart3_nle_sparsity_in(casadi_int i);
+const casadi_int* smart3_nle_sparsity_out(casadi_int i);
+int smart3_nle_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smart3_nle_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smart3_nle_SZ_ARG 2
+#define smart3_nle_SZ_RES 1
+#define smart3_nle_SZ_IW 0
+#define smart3_nle_SZ_W 0
 int smart3_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smart3_terms_checkout(void);
 void smart3_terms_release(int mem);

@@ -5,24 +5,54 @@ from __future__ import annotations
 import casadi as ca
 
 from forcectrl.environment import contact_force
+from forcectrl.model import RobotModel
 
-__all__ = ["plant_dynamics", "rk4_step"]
+__all__ = ["plant_dynamics", "rk4_step", "spd_solve"]
 
 
-def plant_dynamics(terms: ca.Function, friction: ca.Function) -> ca.Function:
+def spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
+    """Solve A x = b for a symmetric positive-definite A by an unpivoted LDL^T factorization.
+
+    Written out entry by entry: fewer operations than :func:`casadi.solve` (QR) for the
+    small inertia matrices of eq. (1), which are positive definite at every q.
+    """
+    n = A.shape[0]
+    L = [[None] * n for _ in range(n)]
+    D = [None] * n
+    for j in range(n):
+        D[j] = A[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), ca.SX(0))
+        for i in range(j + 1, n):
+            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)),
+                                     ca.SX(0))) / D[j]
+    y = [None] * n
+    for i in range(n):
+        y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
+    x = [None] * n
+    for i in reversed(range(n)):
+        x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
+    return ca.vertcat(*x)
+
+
+def plant_dynamics(model: RobotModel) -> ca.Function:
     """State derivative of eq. (1): B qdd + C qd + d + g = u - J^T f, f from eq. (7).
+
+    Parameters
+    ----------
+    model : RobotModel
+        Its generated ``terms`` (p, J, B), ``nle`` (C qd + g) and ``friction`` are used.
 
     Returns
     -------
     casadi.Function
         ``(z, u, env) -> zdot`` with ``z = [q; qd]`` and ``env = [k, n (3), p0 (3)]``.
     """
-    n = terms.size1_in(0)
+    terms, friction, nle = (model.functions[k] for k in ("terms", "friction", "nle"))
+    n = model.n
     z, u, env = ca.SX.sym("z", 2 * n), ca.SX.sym("u", n), ca.SX.sym("env", 7)
     q, qd = z[:n], z[n:]
-    p, J, _, B, C, g = terms(q, qd)
+    p, J, _, B, _, _ = terms(q, qd)
     f = contact_force(p, env[1:4], env[4:7], env[0])
-    qdd = ca.solve(B, u - J.T @ f - C @ qd - friction(qd) - g)
+    qdd = spd_solve(B, u - J.T @ f - nle(q, qd) - friction(qd))
     return ca.Function("plant", [z, u, env], [ca.vertcat(qd, qdd)], ["z", "u", "env"], ["zdot"])
 
 

@@ -46,6 +46,12 @@ LOG_FIELDS = (("t", 1), ("q", 3), ("qd", 3), ("p", 3), ("p_d", 3), ("f", 3), ("f
 _N_PARAMS = N_PARAMS + 7 + 1 + 3 + 7  # gains and Ts, plane, threshold, peak, motion
 
 
+#: flags for the closed-loop library, tried in order. The library is a local cache, so it
+#: may use this CPU's instruction set (FMA contraction included: the compiled run then
+#: differs from CasADi's virtual machine by rounding only, ~1e-12 in q and f).
+_RUN_CFLAGS = (["-O3", "-march=native"], ["-O2"])
+
+
 class SimulationError(RuntimeError):
     """A run that cannot go on: singular Jacobian or a diverging (non-finite) state."""
 
@@ -61,7 +67,7 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     The state is ``s = [q, qd, controller state, t_contact, k]`` (``t_contact = -1`` before
     the trigger, ``k`` the sample index); ``log`` holds :data:`LOG_FIELDS` at sample k.
     """
-    terms, friction = model.functions["terms"], model.functions["friction"]
+    terms = model.functions["terms"]
     n = model.n
     ns = 2 * n + N_STATE + 2
     s, prm = ca.SX.sym("s", ns), ca.SX.sym("params", _N_PARAMS)
@@ -81,7 +87,7 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     ctrl = controller_function(model, sc.gains.law)
     u, xc_next = ctrl(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, xc, gains)
     # the plant sees the true plane through the same run-time parameters
-    rk4 = rk4_step(plant_dynamics(terms, friction), sc.Ts, sc.substeps)
+    rk4 = rk4_step(plant_dynamics(model), sc.Ts, sc.substeps)
     z_next = rk4(z, u, env)
     log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u, xc[9], xc[0:3])
     s_next = ca.vertcat(z_next, xc_next, t_c, k + 1)
@@ -112,8 +118,12 @@ def _compiled_run(step: ca.Function, steps: int, key: str) -> ca.Function:
             cg.add(run)
             cg.generate(tmp + os.sep)
             out = Path(tmp) / "run.so"
-            proc = subprocess.run([cc, "-O2", "-fPIC", "-shared", str(src), "-o", str(out),
-                                   "-lm"], capture_output=True, text=True, check=False)
+            for flags in _RUN_CFLAGS:
+                proc = subprocess.run([cc, *flags, "-fPIC", "-shared", str(src), "-o",
+                                       str(out), "-lm"], capture_output=True, text=True,
+                                      check=False)
+                if proc.returncode == 0:
+                    break
             if proc.returncode != 0:
                 warnings.warn(f"compiling the closed loop failed, using CasADi's VM:\n"
                               f"{proc.stderr[-2000:]}", stacklevel=3)
@@ -127,7 +137,7 @@ def _key(model: RobotModel, sc: Scenario, steps: int) -> str:
     h = hashlib.sha256(src.read_bytes())
     h.update(json.dumps([sc.gains.law, sc.Ts, sc.substeps, steps, sc.force.teeth,
                          sc.force.rise, sc.force.hold, sc.force.fall, sc.force.rest,
-                         ca.__version__, 1]).encode())
+                         ca.__version__, _RUN_CFLAGS, 2]).encode())
     return h.hexdigest()[:20]
 
 
