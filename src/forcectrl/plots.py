@@ -39,8 +39,12 @@ def _draw(r: Result, axes) -> None:
     ax_f.set_ylabel("f_z [N]")
     ax_f.set_title("contact force along z")
     ax_f.legend(fontsize=8)
-    ax_th.plot(r.t, r.theta_hat, "b-")
-    if sc.gains.law == "adaptive":
+    if sc.gains.law == "regulation":
+        ax_th.text(0.5, 0.5, "regulation law (13):\nno stiffness estimate", ha="center",
+                   va="center", transform=ax_th.transAxes)
+    else:
+        label = "theta_hat" if sc.gains.law == "adaptive" else "1/k_hat (fixed, eq. (15))"
+        ax_th.plot(r.t, r.theta_hat, "b-", label=label)
         ax_th.axhline(1 / sc.environment.stiffness, color="k", ls="--", label="1/k (true)")
         ax_th.legend(fontsize=8)
     ax_th.set_xlabel("t [s]")

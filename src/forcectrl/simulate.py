@@ -164,7 +164,8 @@ class Result:
     u: np.ndarray
     """Joint torques (N, 3)."""
     theta_hat: np.ndarray
-    """Compliance estimate (N,) (constant unless adaptive)."""
+    """Compliance estimate (N,) (m/N): theta_hat of eq. (24) for the adaptive law, the fixed
+    1/k_hat for the known-stiffness law (eq. (15)), NaN for regulation (no estimate)."""
     xi: np.ndarray
     """Force-filter state xi (N, 3)."""
     metrics: dict[str, Any] = field(default_factory=dict)
@@ -279,6 +280,10 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
     for name, size in LOG_FIELDS:
         cols[name] = logs[:, i] if size == 1 else logs[:, i:i + size]
         i += size
+    if sc.gains.law == "known_stiffness":
+        cols["theta_hat"] = np.full(steps, 1.0 / sc.gains.k_hat)
+    elif sc.gains.law == "regulation":
+        cols["theta_hat"] = np.full(steps, np.nan)
     r = Result(sc, **cols)
     r.metrics = compute_metrics(r)
     return r
