@@ -1,4 +1,4 @@
-"""Command line of the runtime: ``forcectrl simulate``, ``forcectrl paper``, ``forcectrl info``.
+"""Command line of the runtime: ``forcectrl simulate|paper|analyze|info``.
 
 Exit status: 0 on success, 2 for a bad scenario or model folder, 3 for a run that stopped
 (singular Jacobian, divergence). Outputs are written to a temporary folder and moved into
@@ -13,13 +13,14 @@ import os
 import shutil
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from forcectrl.model import ModelError, load_model
-from forcectrl.scenario import SCENARIOS_DIR, ScenarioError
-from forcectrl.simulate import Result, SimulationError, simulate
+from forcectrl.scenario import SCENARIOS_DIR, ScenarioError, load_scenario
+from forcectrl.simulate import GainWarning, Result, SimulationError, simulate
 
 __all__ = ["main", "write_result"]
 
@@ -59,8 +60,21 @@ def _print_metrics(name: str, m: dict) -> None:
         print(f"  {k:<24} {v if v is None or isinstance(v, list) else f'{v:.6g}'}")
 
 
+def _simulate(scenario: str | Path) -> Result:
+    """simulate() with its GainWarnings printed as ``warning:`` lines on stderr."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", GainWarning)
+        r = simulate(scenario)
+    for w in caught:
+        if issubclass(w.category, GainWarning):
+            print(f"forcectrl: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return r
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    r = simulate(args.scenario)
+    r = _simulate(args.scenario)
     out = Path(args.out or f"out/{r.scenario.name}")
     _atomic(out, lambda tmp: write_result(r, tmp))
     _print_metrics(r.scenario.name, r.metrics)
@@ -88,7 +102,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     results = []
     for name in _PAPER:
         print(f"running {name} ...", flush=True)
-        results.append(simulate(SCENARIOS_DIR / f"{name}.yaml"))
+        results.append(_simulate(SCENARIOS_DIR / f"{name}.yaml"))
 
     def fill(tmp: Path) -> None:
         for r in results:
@@ -100,6 +114,30 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     _atomic(out, fill)
     print(_table(results))
     print(f"wrote {out}/paper_comparison.png, {out}/metrics.md and one folder per run")
+    return 0
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from forcectrl.analysis import analyze, plot_spr
+
+    sc = load_scenario(args.scenario)
+    rep = analyze(sc)
+    if args.json:
+        print(json.dumps(rep.to_dict(), indent=2))
+    else:
+        print(rep.to_markdown(), end="")
+    if rep.spr is not None and not args.no_figure:
+        fig = Path(args.figure or f"out/{sc.name}/spr.png")
+        fig.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".png", dir=fig.parent)
+        os.close(fd)
+        try:
+            plot_spr(rep.spr, tmp)
+            os.replace(tmp, fig)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        print(f"wrote {fig}", file=sys.stderr if args.json else sys.stdout)
     return 0
 
 
@@ -122,6 +160,17 @@ def build_parser() -> argparse.ArgumentParser:
     pap = sub.add_parser("paper", help="run both experiments of the paper, side by side")
     pap.add_argument("--out", help="output folder (default out/paper)")
     pap.set_defaults(func=_cmd_paper)
+    ana = sub.add_parser("analyze", help="check a scenario's gains: theorems, SPR/KYP, poles",
+                         description="Theorem 1/2 hypotheses (with the corrected (40)), "
+                                     "strict positive realness of G(s) of eq. (37) and a KYP "
+                                     "pair, position/force loop poles and their forward-Euler "
+                                     "discretization at Ts. Markdown to stdout, or JSON.")
+    ana.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
+    ana.add_argument("--json", action="store_true", help="print the report as JSON")
+    ana.add_argument("--figure", help="Re G(jw) figure (default out/<scenario>/spr.png; "
+                                      "adaptive law only)")
+    ana.add_argument("--no-figure", action="store_true", help="do not write the figure")
+    ana.set_defaults(func=_cmd_analyze)
     info = sub.add_parser("info", help="load a generated model and list its functions")
     info.add_argument("robot", help="robot name (generated/<robot>) or folder")
     info.set_defaults(func=_cmd_info)

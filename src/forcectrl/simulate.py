@@ -30,6 +30,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from forcectrl.analysis import gain_warnings
 from forcectrl.controller import N_PARAMS, N_STATE, controller_function, initial_state
 from forcectrl.environment import contact_force
 from forcectrl.model import RobotModel, _compiler, build_dir, load_model
@@ -37,8 +38,8 @@ from forcectrl.plant import plant_dynamics, rk4_step
 from forcectrl.references import linear_motion
 from forcectrl.scenario import Scenario, load_scenario
 
-__all__ = ["LOG_FIELDS", "Result", "SimulationError", "closed_loop_step", "compute_metrics",
-           "simulate"]
+__all__ = ["LOG_FIELDS", "GainWarning", "Result", "SimulationError", "closed_loop_step",
+           "compute_metrics", "simulate"]
 
 #: logged signals per sample and their sizes (n = 3 joints)
 LOG_FIELDS = (("t", 1), ("q", 3), ("qd", 3), ("p", 3), ("p_d", 3), ("f", 3), ("f_d", 3),
@@ -50,6 +51,10 @@ _N_PARAMS = N_PARAMS + 7 + 1 + 3 + 7  # gains and Ts, plane, threshold, peak, mo
 #: may use this CPU's instruction set (FMA contraction included: the compiled run then
 #: differs from CasADi's virtual machine by rounding only, ~1e-12 in q and f).
 _RUN_CFLAGS = (["-O3", "-march=native"], ["-O2"])
+
+
+class GainWarning(UserWarning):
+    """Gains outside the region the paper's theorems prove stable (the run still goes on)."""
 
 
 class SimulationError(RuntimeError):
@@ -250,6 +255,12 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
     ------
     SimulationError
         On a singular Jacobian or a diverging run; the message names the time.
+
+    Warns
+    -----
+    GainWarning
+        When the gains lie outside the region proven stable (:func:`forcectrl.analysis.analyze`);
+        the warnings are also listed in ``Result.metrics["warnings"]``.
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if overrides:
@@ -286,4 +297,7 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
         cols["theta_hat"] = np.full(steps, np.nan)
     r = Result(sc, **cols)
     r.metrics = compute_metrics(r)
+    r.metrics["warnings"] = found = gain_warnings(sc)
+    for w in found:
+        warnings.warn(f"{sc.name}: {w}", GainWarning, stacklevel=2)
     return r

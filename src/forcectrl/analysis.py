@@ -1,0 +1,534 @@
+"""Stability analysis of the force/position loops: the theorems' conditions, SPR and KYP.
+
+The adaptive law's proof (section 5) rests on the transfer function of eq. (37),
+
+    G(s) = c^T (sI - A)^-1 b1 = k lambda1 (s + lambda3) / (s^2 + lambda2 s + lambda1),
+
+being strictly positive real (SPR), so that the Kalman-Yakubovich-Popov lemma gives a
+symmetric positive-definite P and a positive-definite Q with A^T P + P A = -Q (41) and
+P b1 = c (42) for the realization (32)-(36). On the imaginary axis
+
+    Re G(jw) = k lambda1 [lambda1 lambda3 + w^2 (lambda2 - lambda3)]
+               / |lambda1 - w^2 + j lambda2 w|^2,
+
+so SPR needs 0 < lambda3 < lambda2: the printed condition (40), lambda3 > lambda2, is
+reversed (``../shared/paper-errata.md``) and the paper's own gains (lambda2 = 30,
+lambda3 = 45) lie outside the proven region.
+
+Examples
+--------
+>>> from forcectrl.analysis import spr_check, kyp_pair
+>>> r = spr_check(180, 30, 45)
+>>> r.spr, round(r.band[0], 2), r.band[1]
+(False, 23.24, inf)
+>>> spr_check(180, 30, 20).spr
+True
+>>> kyp = kyp_pair(180, 30, 20, k=5000)
+>>> bool(kyp.exists and kyp.residual_lyapunov < 1e-9 and kyp.residual_kyp < 1e-9)
+True
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from forcectrl.scenario import Scenario
+
+__all__ = [
+    "AnalysisReport",
+    "Condition",
+    "KYPResult",
+    "LoopPoles",
+    "SPRResult",
+    "analyze",
+    "force_loop_known_stiffness",
+    "gain_warnings",
+    "kyp_pair",
+    "plot_spr",
+    "position_loop",
+    "realization",
+    "spr_check",
+    "theorem1_conditions",
+    "theorem2_conditions",
+]
+
+
+# --------------------------------------------------------------------------- SPR and KYP
+
+def realization(lambda1: float, lambda2: float, lambda3: float,
+                k: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The minimal realization (32)-(36): ``A``, ``b1``, ``b2``, ``c``.
+
+    ``A = [[0, -lambda1], [1, -lambda2]]``, ``b1 = [k lambda1 lambda3, k lambda1]``,
+    ``b2 = [1, 0]``, ``c = [0, 1]``; ``c^T (sI - A)^-1 b1`` is G(s) of eq. (37).
+    """
+    A = np.array([[0.0, -lambda1], [1.0, -lambda2]])
+    b1 = np.array([k * lambda1 * lambda3, k * lambda1])
+    return A, b1, np.array([1.0, 0.0]), np.array([0.0, 1.0])
+
+
+def re_G(w: np.ndarray | float, lambda1: float, lambda2: float, lambda3: float,
+         k: float = 1.0) -> np.ndarray:
+    """Re G(jw) of eq. (37) (closed form, see the module docstring)."""
+    w = np.asarray(w, dtype=float)
+    num = k * lambda1 * (lambda1 * lambda3 + w**2 * (lambda2 - lambda3))
+    return num / ((lambda1 - w**2) ** 2 + (lambda2 * w) ** 2)
+
+
+@dataclass(frozen=True)
+class SPRResult:
+    """Outcome of :func:`spr_check` for G(s) of eq. (37)."""
+
+    lambda1: float
+    """Force-filter gain lambda1."""
+    lambda2: float
+    """Force-filter damping lambda2 (1/s)."""
+    lambda3: float
+    """Filter pole lambda3 of eq. (25) (1/s)."""
+    k: float
+    """Contact stiffness k (N/m), a positive gain of G."""
+    hurwitz: bool
+    """The denominator s^2 + lambda2 s + lambda1 has both roots in the open left half-plane."""
+    positive_on_axis: bool
+    """Re G(jw) > 0 for every finite w >= 0 (decided from the numerator's coefficients)."""
+    high_frequency: bool
+    """lim_{w->inf} w^2 Re G(jw) = k lambda1 (lambda2 - lambda3) > 0."""
+    spr: bool
+    """All three hold: G is strictly positive real (Khalil, Lemma 6.1)."""
+    numerator: tuple[float, float]
+    """Re G(jw) |D(jw)|^2 = a + b w^2: the coefficients (a, b)."""
+    band: tuple[float, float] | None
+    """Frequencies (rad/s) where Re G(jw) <= 0, ``(w_lo, w_hi)`` (``inf`` allowed), or None."""
+    sweep_min: float
+    """Smallest Re G(jw) over a logarithmic sweep (a numerical cross-check)."""
+    reasons: tuple[str, ...] = ()
+    """Why G is not SPR, in words (empty when it is)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields (``inf`` as the string ``"inf"``)."""
+        d = asdict(self)
+        if self.band is not None:
+            d["band"] = [b if math.isfinite(b) else "inf" for b in self.band]
+        d["reasons"] = list(self.reasons)
+        d["numerator"] = list(self.numerator)
+        return d
+
+
+def _sweep(lambda1: float, lambda2: float, lambda3: float,
+           band: tuple[float, float] | None) -> np.ndarray:
+    w = np.logspace(-3, 5, 4001)
+    extra = [x for x in (band or ()) if math.isfinite(x) and x > 0]
+    extra += [math.sqrt(lambda1)] if lambda1 > 0 else []
+    return np.unique(np.concatenate([w, extra, [0.0]]))
+
+
+def spr_check(lambda1: float, lambda2: float, lambda3: float, k: float = 1.0) -> SPRResult:
+    """Decide whether G(s) = k lambda1 (s + lambda3) / (s^2 + lambda2 s + lambda1) is SPR.
+
+    Implements the conditions behind eqs. (37)-(40) with the corrected (40): G is SPR iff
+    the denominator is Hurwitz (lambda1 > 0, lambda2 > 0), Re G(jw) > 0 for all w, and
+    ``lim w^2 Re G(jw) > 0``. The sign of ``Re G(jw) |D(jw)|^2 = a + b w^2`` with
+    ``a = k lambda1^2 lambda3`` and ``b = k lambda1 (lambda2 - lambda3)`` decides the axis
+    condition exactly; a logarithmic sweep is recorded as a cross-check.
+
+    Parameters
+    ----------
+    lambda1, lambda2, lambda3 : float
+        The gains of eqs. (14) and (25).
+    k : float
+        Contact stiffness (only its sign matters for SPR).
+
+    Returns
+    -------
+    SPRResult
+        With ``band`` the frequency interval where Re G(jw) <= 0 when the axis condition
+        fails (e.g. ``(23.24, inf)`` for the paper's lambda1 = 180, lambda2 = 30,
+        lambda3 = 45).
+    """
+    l1, l2, l3 = float(lambda1), float(lambda2), float(lambda3)
+    hurwitz = l1 > 0 and l2 > 0
+    a, b = k * l1 * l1 * l3, k * l1 * (l2 - l3)
+    # a + b x over x = w^2 >= 0
+    band: tuple[float, float] | None
+    if a > 0 and b >= 0:
+        band = None
+    elif a > 0 and b < 0:
+        band = (math.sqrt(a / -b), math.inf)
+    elif a <= 0 and b > 0:
+        band = (0.0, math.sqrt(-a / b))
+    else:  # a <= 0 and b <= 0
+        band = (0.0, math.inf)
+    positive = band is None
+    high = b > 0
+    reasons = []
+    if not hurwitz:
+        reasons.append(f"s^2 + lambda2 s + lambda1 is not Hurwitz (needs lambda1 > 0 and "
+                       f"lambda2 > 0; lambda1 = {l1:g}, lambda2 = {l2:g})")
+    if band is not None:
+        lo, hi = band
+        where = (f"for w >= {lo:.4g} rad/s" if math.isinf(hi) and lo > 0 else
+                 "at every w" if math.isinf(hi) else
+                 f"for {lo:.4g} <= w <= {hi:.4g} rad/s")
+        reasons.append(f"Re G(jw) <= 0 {where}")
+    if not high:
+        reasons.append(f"lim w^2 Re G(jw) = k lambda1 (lambda2 - lambda3) = {b:.4g} is not > 0 "
+                       f"(needs lambda3 < lambda2)")
+    if l3 <= 0:
+        reasons.append(f"lambda3 = {l3:g} must be > 0")
+    spr = hurwitz and positive and high
+    w = _sweep(l1, l2, l3, band)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vals = re_G(w, l1, l2, l3, k)
+    sweep_min = float(np.nanmin(vals)) if np.isfinite(vals).any() else math.nan
+    return SPRResult(l1, l2, l3, float(k), hurwitz, positive, high, spr, (a, b), band,
+                     sweep_min, tuple(reasons) if not spr else ())
+
+
+@dataclass(frozen=True)
+class KYPResult:
+    """Outcome of :func:`kyp_pair`: the matrices of eqs. (41)-(42), or why none exist."""
+
+    exists: bool
+    """A pair (P, Q) was found (G is SPR)."""
+    P: np.ndarray | None
+    """Symmetric positive-definite P with P b1 = c (42)."""
+    Q: np.ndarray | None
+    """Positive-definite Q = -(A^T P + P A) (41)."""
+    p: float | None
+    """Largest eigenvalue of P (the p of eq. (44))."""
+    q: float | None
+    """Smallest eigenvalue of Q (the q of eq. (44))."""
+    mu_min: float | None
+    """p^2 / q: any mu above it makes Vdot <= 0 in eq. (44)."""
+    residual_lyapunov: float | None
+    """max |A^T P + P A + Q|."""
+    residual_kyp: float | None
+    """max |P b1 - c|."""
+    statement: str
+    """A sentence stating the result."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields."""
+        d = asdict(self)
+        for key in ("P", "Q"):
+            if d[key] is not None:
+                d[key] = np.asarray(d[key]).tolist()
+        return d
+
+
+def kyp_pair(lambda1: float, lambda2: float, lambda3: float, k: float = 1.0) -> KYPResult:
+    """A KYP pair (P, Q) of eqs. (41)-(42) for the realization (32)-(36), and mu of (44).
+
+    P b1 = c fixes two of P's three entries; the free entry ``t = P[0, 1]`` is chosen to
+    maximize the smallest eigenvalue of Q subject to P > 0 (a bounded scalar search), so
+    the returned Q is as well conditioned as this family allows.
+
+    Returns
+    -------
+    KYPResult
+        ``exists = False`` with the reason when G of eq. (37) is not SPR (by the KYP lemma
+        no such pair exists then).
+    """
+    spr = spr_check(lambda1, lambda2, lambda3, k)
+    if not spr.spr:
+        return KYPResult(False, None, None, None, None, None, None, None,
+                         "no symmetric P > 0, Q > 0 with A^T P + P A = -Q and P b1 = c exist: "
+                         "G(s) of eq. (37) is not strictly positive real ("
+                         + "; ".join(spr.reasons) + ")")
+    A, b1, _, c = realization(lambda1, lambda2, lambda3, k)
+    beta1, beta2 = b1
+
+    def P_of(t: float) -> np.ndarray:
+        # P b1 = c: p11 beta1 + t beta2 = 0, t beta1 + p22 beta2 = 1
+        return np.array([[-t * beta2 / beta1, t], [t, (1 - t * beta1) / beta2]])
+
+    def margin(t: float) -> float:
+        P = P_of(t)
+        Q = -(A.T @ P + P @ A)
+        return min(np.linalg.eigvalsh(P).min(), np.linalg.eigvalsh(Q).min())
+
+    # P > 0 needs t < 0 (p11 > 0); scan decades for a feasible start, then refine.
+    ts = -np.logspace(-16, 4, 400) / max(abs(beta1), abs(beta2), 1.0)
+    vals = np.array([margin(t) for t in ts])
+    i = int(np.argmax(vals))
+    lo, hi = ts[min(i + 1, len(ts) - 1)], ts[max(i - 1, 0)]
+    res = minimize_scalar(lambda t: -margin(t), bounds=(lo, hi), method="bounded",
+                          options={"xatol": abs(ts[i]) * 1e-10})
+    t = res.x if -res.fun >= vals[i] else ts[i]
+    if margin(t) <= 0:
+        return KYPResult(False, None, None, None, None, None, None, None,
+                         "G(s) is SPR but the search found no positive-definite pair "
+                         "(numerically ill-conditioned gains)")
+    P = P_of(t)
+    P = (P + P.T) / 2
+    Q = -(A.T @ P + P @ A)
+    p, q = float(np.linalg.eigvalsh(P).max()), float(np.linalg.eigvalsh(Q).min())
+    r_lyap = float(np.abs(A.T @ P + P @ A + Q).max())
+    r_kyp = float(np.abs(P @ b1 - c).max())
+    return KYPResult(True, P, Q, p, q, p * p / q, r_lyap, r_kyp,
+                     f"P > 0 and Q > 0 satisfy (41)-(42) (residuals {r_lyap:.1e}, {r_kyp:.1e}); "
+                     f"any mu > p^2/q = {p * p / q:.4g} gives Vdot <= 0 in (44)")
+
+
+# --------------------------------------------------------------------------- theorems, poles
+
+@dataclass(frozen=True)
+class Condition:
+    """One hypothesis of a theorem and whether the gains meet it."""
+
+    name: str
+    """The hypothesis, e.g. ``0 < lambda3 < lambda2``."""
+    holds: bool
+    """Whether it holds."""
+    detail: str
+    """The values it was checked on."""
+
+
+def theorem1_conditions(kP: float, kD: float, lambda1: float, lambda2: float) -> list[Condition]:
+    """Hypotheses of Theorem 1 (known stiffness): kP, kD, lambda1, lambda2 > 0."""
+    return [Condition(f"{n} > 0", v > 0, f"{n} = {v:g}")
+            for n, v in (("kP", kP), ("kD", kD), ("lambda1", lambda1), ("lambda2", lambda2))]
+
+
+def theorem2_conditions(kP: float, kD: float, gamma: float, lambda1: float, lambda2: float,
+                        lambda3: float) -> list[Condition]:
+    """Hypotheses of Theorem 2 (adaptive), with (40) corrected to 0 < lambda3 < lambda2."""
+    out = [Condition(f"{n} > 0", v > 0, f"{n} = {v:g}")
+           for n, v in (("kP", kP), ("kD", kD), ("gamma", gamma), ("lambda1", lambda1),
+                        ("lambda2", lambda2))]
+    out.append(Condition("0 < lambda3 < lambda2 (corrected (40))", 0 < lambda3 < lambda2,
+                         f"lambda3 = {lambda3:g}, lambda2 = {lambda2:g}"))
+    return out
+
+
+@dataclass(frozen=True)
+class LoopPoles:
+    """Poles of one second-order loop, continuous and discretized by forward Euler at Ts."""
+
+    name: str
+    """Which loop."""
+    polynomial: tuple[float, float, float]
+    """Characteristic polynomial s^2 + a1 s + a0 as (1, a1, a0)."""
+    poles: tuple[complex, ...]
+    """Continuous-time poles."""
+    stable: bool
+    """All poles in the open left half-plane."""
+    Ts: float
+    """Sample time of the discretization (s)."""
+    z_poles: tuple[complex, ...]
+    """Forward-Euler poles z = 1 + Ts s (eigenvalues of I + Ts A)."""
+    z_stable: bool
+    """All z-poles strictly inside the unit circle."""
+    z_radius: float
+    """Largest |z|."""
+    Ts_max: float
+    """Largest Ts keeping the forward-Euler poles inside the unit circle (inf if none)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields (complex numbers as [re, im])."""
+        d = asdict(self)
+        d["poles"] = [[z.real, z.imag] for z in self.poles]
+        d["z_poles"] = [[z.real, z.imag] for z in self.z_poles]
+        d["Ts_max"] = self.Ts_max if math.isfinite(self.Ts_max) else "inf"
+        return d
+
+
+def _loop(name: str, a1: float, a0: float, Ts: float) -> LoopPoles:
+    poles = tuple(complex(s) for s in np.roots([1.0, a1, a0]))
+    z = tuple(1 + Ts * s for s in poles)
+    # |1 + Ts s| < 1  <=>  Ts < -2 Re(s) / |s|^2 (for Re s < 0)
+    limits = [-2 * s.real / abs(s) ** 2 if s.real < 0 else 0.0 for s in poles if abs(s) > 0]
+    ts_max = min(limits) if limits else math.inf
+    radius = max(abs(v) for v in z)
+    return LoopPoles(name, (1.0, float(a1), float(a0)), poles,
+                     all(s.real < 0 for s in poles), Ts, z, radius < 1, radius, ts_max)
+
+
+def position_loop(kP: float, kD: float, Ts: float) -> LoopPoles:
+    """Tangential position error dynamics (17)-(18): s^2 + kD s + kP."""
+    return _loop("position, eqs. (17)-(18)", kD, kP, Ts)
+
+
+def force_loop_known_stiffness(lambda1: float, lambda2: float, ratio: float,
+                               Ts: float, name: str | None = None) -> LoopPoles:
+    """Force error dynamics of the known-stiffness law with k_hat != k.
+
+    Substituting f_c = phi / k_hat (15)-(16) and (22) into (14) gives
+    ``f~'' + lambda2 f~' + (k/k_hat) lambda1 f~ = (1 - k/k_hat)(fdd_d + lambda2 fd_d) + eps'``,
+    which is eq. (23) when k_hat = k: the poles are those of s^2 + lambda2 s + r lambda1 with
+    ``r = k / k_hat``.
+    """
+    return _loop(name or f"force, known stiffness, k/k_hat = {ratio:.4g}", lambda2,
+                 ratio * lambda1, Ts)
+
+
+# --------------------------------------------------------------------------- report
+
+@dataclass
+class AnalysisReport:
+    """Everything :func:`analyze` finds for one scenario."""
+
+    scenario: str
+    """Scenario name."""
+    law: str
+    """Force law."""
+    theorem: str
+    """``Theorem 1``, ``Theorem 2`` or ``none`` (regulation has no theorem in the paper)."""
+    conditions: list[Condition]
+    """The theorem's hypotheses."""
+    spr: SPRResult | None
+    """SPR of eq. (37) (adaptive law)."""
+    kyp: KYPResult | None
+    """KYP pair (adaptive law)."""
+    loops: list[LoopPoles]
+    """Position loop and force loop poles (continuous and discrete)."""
+    warnings: list[str] = field(default_factory=list)
+    """Gains outside the proven region or an unstable discretization, in words."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready report."""
+        return {"scenario": self.scenario, "law": self.law, "theorem": self.theorem,
+                "conditions": [asdict(c) for c in self.conditions],
+                "spr": self.spr.to_dict() if self.spr else None,
+                "kyp": self.kyp.to_dict() if self.kyp else None,
+                "loops": [lp.to_dict() for lp in self.loops], "warnings": list(self.warnings)}
+
+    def to_markdown(self) -> str:
+        """A readable report."""
+        out = [f"# Stability analysis: {self.scenario} ({self.law} law)", ""]
+        if self.conditions:
+            out += [f"## Hypotheses of {self.theorem}", "", "| condition | holds | values |",
+                    "|---|---|---|"]
+            out += [f"| {c.name} | {'yes' if c.holds else '**no**'} | {c.detail} |"
+                    for c in self.conditions]
+            out.append("")
+        if self.spr is not None:
+            s = self.spr
+            a, b = s.numerator
+            out += ["## Strict positive realness of G(s), eq. (37)", "",
+                    f"G(s) = {s.k:g} * {s.lambda1:g} (s + {s.lambda3:g}) / "
+                    f"(s^2 + {s.lambda2:g} s + {s.lambda1:g})", "",
+                    f"- denominator Hurwitz: {'yes' if s.hurwitz else 'no'}",
+                    f"- Re G(jw) |D(jw)|^2 = {a:.6g} {'-' if b < 0 else '+'} {abs(b):.6g} w^2: "
+                    f"{'> 0 for all w' if s.positive_on_axis else 'not > 0 everywhere'}",
+                    f"- lim w^2 Re G(jw) = {b:.6g}: {'> 0' if s.high_frequency else 'not > 0'}",
+                    f"- sweep (1e-3 ... 1e5 rad/s): min Re G(jw) = {s.sweep_min:.4g}",
+                    f"- **SPR: {'yes' if s.spr else 'no'}**"]
+            if s.band is not None:
+                lo, hi = s.band
+                out.append(f"- violating band: {lo:.4g} <= w <= "
+                           f"{'inf' if math.isinf(hi) else f'{hi:.4g}'} rad/s")
+            out.append("")
+        if self.kyp is not None:
+            out += ["## KYP pair, eqs. (41)-(42)", "", self.kyp.statement]
+            if self.kyp.exists:
+                out += ["", f"P = {np.array2string(self.kyp.P, precision=6)}",
+                        f"Q = {np.array2string(self.kyp.Q, precision=6)}",
+                        f"p = {self.kyp.p:.6g}, q = {self.kyp.q:.6g}, "
+                        f"mu > {self.kyp.mu_min:.6g}"]
+            out.append("")
+        out += ["## Loop poles", "", "| loop | poles (s) | stable | z = 1 + Ts s (Ts = "
+                f"{self.loops[0].Ts:g} s) | max abs z | Ts limit |", "|---|---|---|---|---|---|"]
+        for lp in self.loops:
+            ps = ", ".join(f"{p:.4g}" for p in lp.poles)
+            zs = ", ".join(f"{z:.6g}" for z in lp.z_poles)
+            lim = "inf" if math.isinf(lp.Ts_max) else f"{lp.Ts_max:.4g} s"
+            out.append(f"| {lp.name} | {ps} | {'yes' if lp.stable else '**no**'} | {zs} | "
+                       f"{lp.z_radius:.6f}{'' if lp.z_stable else ' (**unstable**)'} | {lim} |")
+        out.append("")
+        out += ["## Warnings", ""] + ([f"- {w}" for w in self.warnings] or ["none"])
+        return "\n".join(out) + "\n"
+
+
+def analyze(sc: Scenario) -> AnalysisReport:
+    """Check a scenario's gains against Theorems 1 and 2 and the discrete implementation.
+
+    Parameters
+    ----------
+    sc : Scenario
+        A loaded scenario (its gains, law, true stiffness and Ts are used).
+    """
+    g, k = sc.gains, sc.environment.stiffness
+    loops = [position_loop(g.kP, g.kD, sc.Ts)]
+    spr = kyp = None
+    warn: list[str] = []
+    if g.law == "known_stiffness":
+        theorem, conds = "Theorem 1", theorem1_conditions(g.kP, g.kD, g.lambda1, g.lambda2)
+        ratio = k / g.k_hat
+        loops.append(force_loop_known_stiffness(g.lambda1, g.lambda2, ratio, sc.Ts))
+        if not math.isclose(ratio, 1.0, rel_tol=1e-9):
+            warn.append(f"k_hat = {g.k_hat:g} N/m differs from the true stiffness {k:g} N/m "
+                        f"(k/k_hat = {ratio:.4g}): Theorem 1 assumes k known; the force loop "
+                        f"s^2 + {g.lambda2:g} s + {ratio * g.lambda1:.4g} is stable but the "
+                        f"force error is driven by (1 - k/k_hat)(fdd_d + lambda2 fd_d)")
+    elif g.law == "adaptive":
+        theorem = "Theorem 2"
+        conds = theorem2_conditions(g.kP, g.kD, g.gamma, g.lambda1, g.lambda2, g.lambda3)
+        spr = spr_check(g.lambda1, g.lambda2, g.lambda3, k)
+        kyp = kyp_pair(g.lambda1, g.lambda2, g.lambda3, k)
+        loops.append(force_loop_known_stiffness(g.lambda1, g.lambda2, 1.0, sc.Ts,
+                                                "force, eq. (23) (estimate at 1/k)"))
+        if not spr.spr:
+            warn.append("gains outside the proven region of Theorem 2: G(s) of eq. (37) is "
+                        "not strictly positive real (" + "; ".join(spr.reasons) + "); the "
+                        "corrected condition (40) is 0 < lambda3 < lambda2 (lambda3 = "
+                        f"{g.lambda3:g}, lambda2 = {g.lambda2:g}). The run is an experiment "
+                        "the theorem does not cover.")
+        z = 1 - sc.Ts * g.lambda3  # phibar filter (25) by forward Euler
+        if abs(z) >= 1:
+            warn.append(f"the phibar filter (25) is unstable at Ts = {sc.Ts:g} s "
+                        f"(|1 - Ts lambda3| = {abs(z):.4g} >= 1)")
+    else:
+        theorem, conds = "none", []
+        loops.append(_loop("force, regulation (13), k lambda1", g.lambda2, k * g.lambda1,
+                           sc.Ts))
+    for c in conds:
+        if not c.holds and "lambda3" not in c.name:
+            warn.append(f"{theorem} needs {c.name} ({c.detail})")
+    for lp in loops:
+        if not lp.z_stable:
+            warn.append(f"{lp.name}: the forward-Euler discretization at Ts = {sc.Ts:g} s is "
+                        f"unstable (max |z| = {lp.z_radius:.4g}; Ts must be below "
+                        f"{lp.Ts_max:.4g} s)")
+    return AnalysisReport(sc.name, g.law, theorem, conds, spr, kyp, loops, warn)
+
+
+def gain_warnings(sc: Scenario) -> list[str]:
+    """The warnings of :func:`analyze` alone (used by ``forcectrl simulate``)."""
+    return analyze(sc).warnings
+
+
+def plot_spr(spr: SPRResult, path: str | Path | None = None):
+    """Re G(jw) of eq. (37) over w (log axis), the violating band shaded; PNG if path."""
+    from forcectrl.plots import plt
+
+    w = np.logspace(-2, 4, 2000)
+    vals = re_G(w, spr.lambda1, spr.lambda2, spr.lambda3, spr.k)
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    ax.semilogx(w, vals, "b-", label="Re G(jw)")
+    ax.axhline(0, color="k", lw=0.8)
+    # symmetric log scale: the negative lobe is small next to Re G(0) = k lambda3
+    ax.set_yscale("symlog", linthresh=max(float(np.abs(vals).max()) * 1e-4, 1e-300))
+    if spr.band is not None:
+        lo, hi = spr.band
+        ax.axvspan(max(lo, w[0]), min(hi, w[-1]), color="r", alpha=0.15,
+                   label=f"Re G <= 0 (w >= {lo:.3g} rad/s)" if math.isinf(hi)
+                   else f"Re G <= 0 ({lo:.3g} .. {hi:.3g} rad/s)")
+    ax.set_xlabel("w [rad/s]")
+    ax.set_ylabel("Re G(jw) (symmetric log scale)")
+    ax.set_title(f"eq. (37): lambda1 = {spr.lambda1:g}, lambda2 = {spr.lambda2:g}, "
+                 f"lambda3 = {spr.lambda3:g}, k = {spr.k:g}: "
+                 f"{'SPR' if spr.spr else 'not SPR'}")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return fig
