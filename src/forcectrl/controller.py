@@ -24,9 +24,10 @@ from dataclasses import dataclass
 import casadi as ca
 
 from forcectrl.model import ModelError, RobotModel
+from forcectrl.references import ForceTeeth, linear_motion
 
-__all__ = ["LAWS", "N_PARAMS", "N_STATE", "PARAMS", "STATE", "Gains", "controller_function",
-           "initial_state"]
+__all__ = ["LAWS", "N_PARAMS", "N_STATE", "PARAMS", "REFERENCE_PARAMS", "STATE", "Gains",
+           "controller_function", "initial_state", "reference_controller_step"]
 
 LAWS = ("regulation", "known_stiffness", "adaptive")
 #: controller state, as laid out by the generated step (``phibar_set`` is 0 before sample 0)
@@ -36,6 +37,11 @@ STATE = ("xi_x", "xi_y", "xi_z", "xid_x", "xid_y", "xid_z", "phibar_x", "phibar_
 PARAMS = ("kP", "kD", "lambda1", "lambda2", "lambda3", "gamma", "k_hat", "Ts")
 N_STATE = len(STATE)
 N_PARAMS = len(PARAMS)
+#: parameters of the references, after :data:`PARAMS` in :func:`reference_controller_step`
+REFERENCE_PARAMS = ("contact_threshold", "force_peak_x", "force_peak_y", "force_peak_z",
+                    "motion_start_x", "motion_start_y", "motion_start_z",
+                    "motion_displacement_x", "motion_displacement_y", "motion_displacement_z",
+                    "motion_duration")
 
 
 @dataclass(frozen=True)
@@ -111,3 +117,39 @@ def controller_function(model: RobotModel, law: str, compiled: bool = False) -> 
         raise ModelError(f"{model.folder}: the controller's state/parameter layout differs "
                          f"from this forcectrl's; {hint}")
     return (model.evaluators if compiled else model.functions)[f"controller_{law}"]
+
+
+def reference_controller_step(model: RobotModel, law: str, teeth: ForceTeeth,
+                              name: str = "reference_controller_step") -> ca.Function:
+    """The controller as deployed: contact trigger, references and the generated step.
+
+    One sample: the contact trigger (first sample with ``|f| >= contact_threshold``), the
+    quintic position segment and the force teeth of section 6 with their analytic
+    derivatives, then ``controller_<law>`` (eqs. (8), (10)-(16), (24)-(26)). The tooth
+    timing (rise, hold, fall, rest, number of teeth) is fixed by ``teeth``; the gains, the
+    sample time, the threshold, the tooth peak and the segment are run-time parameters.
+
+    Returns
+    -------
+    casadi.Function
+        ``(q, qd, f, s, params) -> (u, s_next, p_d, f_d)`` with ``s = [x (STATE), t_contact,
+        k]`` (``t_contact = -1`` before the trigger, ``k`` the sample index, t = k Ts) and
+        ``params = [PARAMS, REFERENCE_PARAMS]``.
+    """
+    ctrl = controller_function(model, law)
+    n = model.n
+    q, qd, f = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("f", 3)
+    s = ca.SX.sym("s", N_STATE + 2)
+    prm = ca.SX.sym("params", N_PARAMS + len(REFERENCE_PARAMS))
+    gains, Ts = prm[0:N_PARAMS], prm[N_PARAMS - 1]
+    thr, peak = prm[N_PARAMS], prm[N_PARAMS + 1:N_PARAMS + 4]
+    start, disp, T = prm[N_PARAMS + 4:N_PARAMS + 7], prm[N_PARAMS + 7:N_PARAMS + 10], prm[-1]
+    x, t_c, k = s[0:N_STATE], s[N_STATE], s[N_STATE + 1]
+    t = k * Ts
+    t_c = ca.if_else(ca.logic_and(t_c < 0, ca.norm_2(f) >= thr), t, t_c)
+    p_d, pd_d, pdd_d = linear_motion(t, start, disp, T)
+    f_d, fd_d, fdd_d = teeth(t, t_c, peak)
+    u, x_next = ctrl(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, x, gains)
+    return ca.Function(name, [q, qd, f, s, prm], [u, ca.vertcat(x_next, t_c, k + 1), p_d, f_d],
+                       ["q", "qd", "f", "s", "params"], ["u", "s_next", "p_d", "f_d"],
+                       {"cse": True})

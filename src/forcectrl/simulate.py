@@ -31,20 +31,25 @@ import casadi as ca
 import numpy as np
 
 from forcectrl.analysis import gain_warnings
-from forcectrl.controller import N_PARAMS, N_STATE, controller_function, initial_state
+from forcectrl.controller import (
+    N_PARAMS,
+    N_STATE,
+    REFERENCE_PARAMS,
+    initial_state,
+    reference_controller_step,
+)
 from forcectrl.environment import contact_force
 from forcectrl.model import RobotModel, _compiler, build_dir, load_model
 from forcectrl.plant import plant_dynamics, rk4_step
-from forcectrl.references import linear_motion
 from forcectrl.scenario import Scenario, load_scenario
 
 __all__ = ["LOG_FIELDS", "GainWarning", "Result", "SimulationError", "closed_loop_step",
-           "compute_metrics", "simulate"]
+           "compute_metrics", "controller_params", "initial_controller_state", "simulate"]
 
 #: logged signals per sample and their sizes (n = 3 joints)
 LOG_FIELDS = (("t", 1), ("q", 3), ("qd", 3), ("p", 3), ("p_d", 3), ("f", 3), ("f_d", 3),
               ("u", 3), ("theta_hat", 1), ("xi", 3))
-_N_PARAMS = N_PARAMS + 7 + 1 + 3 + 7  # gains and Ts, plane, threshold, peak, motion
+_N_PARAMS = N_PARAMS + len(REFERENCE_PARAMS) + 7  # gains and Ts, references, plane
 
 
 #: flags for the closed-loop library, tried in order. The library is a local cache, so it
@@ -61,47 +66,54 @@ class SimulationError(RuntimeError):
     """A run that cannot go on: singular Jacobian or a diverging (non-finite) state."""
 
 
+def controller_params(sc: Scenario) -> list[float]:
+    """Run-time parameters of :func:`~forcectrl.controller.reference_controller_step`."""
+    return [*sc.gains.vector(sc.Ts), sc.contact_threshold, *sc.force.peak,
+            *sc.motion.vector()]
+
+
 def _params(sc: Scenario) -> list[float]:
-    return (sc.gains.vector(sc.Ts) + sc.environment.vector() + [sc.contact_threshold]
-            + list(sc.force.peak) + sc.motion.vector())
+    return controller_params(sc) + sc.environment.vector()
 
 
 def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     """One sample of the closed loop as a CasADi function ``(s, params) -> (s_next, log)``.
 
     The state is ``s = [q, qd, controller state, t_contact, k]`` (``t_contact = -1`` before
-    the trigger, ``k`` the sample index); ``log`` holds :data:`LOG_FIELDS` at sample k.
+    the trigger, ``k`` the sample index); ``log`` holds :data:`LOG_FIELDS` at sample k. The
+    controller part is :func:`~forcectrl.controller.reference_controller_step`, the same
+    function ``forcectrl export-c`` emits for a board.
     """
     terms = model.functions["terms"]
     n = model.n
     ns = 2 * n + N_STATE + 2
     s, prm = ca.SX.sym("s", ns), ca.SX.sym("params", _N_PARAMS)
-    g = N_PARAMS
-    gains, env = prm[0:g], prm[g:g + 7]
-    k_env, nrm, p0 = env[0], env[1:4], env[4:7]
-    thr, peak, start = prm[g + 7], prm[g + 8:g + 11], prm[g + 11:g + 14]
-    disp, T = prm[g + 14:g + 17], prm[g + 17]
-    z, xc, t_c, k = s[:2 * n], s[2 * n:2 * n + N_STATE], s[ns - 2], s[ns - 1]
+    nc = _N_PARAMS - 7
+    env = prm[nc:]
+    z, sc_state = s[:2 * n], s[2 * n:]
     q, qd = z[:n], z[n:]
-    t = k * sc.Ts
     p = terms(q, qd)[0]
-    f = contact_force(p, nrm, p0, k_env)                          # sensor reading, eq. (7)
-    t_c = ca.if_else(ca.logic_and(t_c < 0, ca.norm_2(f) >= thr), t, t_c)
-    p_d, pd_d, pdd_d = linear_motion(t, start, disp, T)
-    f_d, fd_d, fdd_d = sc.force(t, t_c, peak)
-    ctrl = controller_function(model, sc.gains.law)
-    u, xc_next = ctrl(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, xc, gains)
+    f = contact_force(p, env[1:4], env[4:7], env[0])              # sensor reading, eq. (7)
+    ctrl = reference_controller_step(model, sc.gains.law, sc.force)
+    u, sc_next, p_d, f_d = ctrl(q, qd, f, sc_state, prm[:nc])
     # the plant sees the true plane through the same run-time parameters
     rk4 = rk4_step(plant_dynamics(model), sc.Ts, sc.substeps)
     z_next = rk4(z, u, env)
+    xc = sc_state[:N_STATE]
+    t = sc_state[N_STATE + 1] * prm[N_PARAMS - 1]
     log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u, xc[9], xc[0:3])
-    s_next = ca.vertcat(z_next, xc_next, t_c, k + 1)
+    s_next = ca.vertcat(z_next, sc_next)
     return ca.Function("closed_loop_step", [s, prm], [s_next, log], ["s", "params"],
                        ["s_next", "log"], {"cse": True})
 
 
+def initial_controller_state(sc: Scenario) -> list[float]:
+    """State ``[x, t_contact = -1, k = 0]`` of the reference controller step at t = 0."""
+    return [*initial_state(sc.gains), -1.0, 0.0]
+
+
 def _initial(sc: Scenario) -> np.ndarray:
-    return np.array([*sc.q0, 0.0, 0.0, 0.0, *initial_state(sc.gains), -1.0, 0.0])
+    return np.array([*sc.q0, 0.0, 0.0, 0.0, *initial_controller_state(sc)])
 
 
 def _compiled_run(step: ca.Function, steps: int, key: str) -> ca.Function:
@@ -142,7 +154,7 @@ def _key(model: RobotModel, sc: Scenario, steps: int) -> str:
     h = hashlib.sha256(src.read_bytes())
     h.update(json.dumps([sc.gains.law, sc.Ts, sc.substeps, steps, sc.force.teeth,
                          sc.force.rise, sc.force.hold, sc.force.fall, sc.force.rest,
-                         ca.__version__, _RUN_CFLAGS, 2]).encode())
+                         ca.__version__, _RUN_CFLAGS, 3]).encode())
     return h.hexdigest()[:20]
 
 
