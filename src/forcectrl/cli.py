@@ -1,4 +1,4 @@
-"""Command line of the runtime: ``forcectrl simulate|paper|analyze|info``.
+"""Command line of the runtime: ``forcectrl simulate|paper|analyze|export-c|info``.
 
 Exit status: 0 on success, 2 for a bad scenario or model folder, 3 for a run that stopped
 (singular Jacobian, divergence). Outputs are written to a temporary folder and moved into
@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import sys
 import tempfile
 import warnings
@@ -18,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from forcectrl.atomic import replace_folder
 from forcectrl.model import ModelError, load_model
 from forcectrl.scenario import SCENARIOS_DIR, ScenarioError, load_scenario
 from forcectrl.simulate import GainWarning, Result, SimulationError, simulate
@@ -33,25 +33,6 @@ def write_result(r: Result, folder: Path) -> None:
     np.savez_compressed(folder / "trajectory.npz", **r.arrays())
     (folder / "metrics.json").write_text(json.dumps(r.metrics, indent=2) + "\n")
     r.plot(folder / "figure.png")
-
-
-def _atomic(out: Path, fill) -> None:
-    out = out.resolve()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
-        fill(tmp)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-            os.rmdir(old)
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
 
 
 def _print_metrics(name: str, m: dict) -> None:
@@ -76,7 +57,7 @@ def _simulate(scenario: str | Path) -> Result:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     r = _simulate(args.scenario)
     out = Path(args.out or f"out/{r.scenario.name}")
-    _atomic(out, lambda tmp: write_result(r, tmp))
+    replace_folder(out, lambda tmp: write_result(r, tmp))
     _print_metrics(r.scenario.name, r.metrics)
     print(f"wrote {out}/trajectory.npz, metrics.json, figure.png")
     return 0
@@ -111,7 +92,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         (tmp / "metrics.md").write_text("# Paper experiments (section 6)\n\n" + _table(results))
 
     out = Path(args.out or "out/paper")
-    _atomic(out, fill)
+    replace_folder(out, fill)
     print(_table(results))
     print(f"wrote {out}/paper_comparison.png, {out}/metrics.md and one folder per run")
     return 0
@@ -138,6 +119,19 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
             if os.path.exists(tmp):
                 os.unlink(tmp)
         print(f"wrote {fig}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _cmd_export_c(args: argparse.Namespace) -> int:
+    from forcectrl.export import export_c
+
+    res = export_c(args.scenario, args.out, real=args.real,
+                   progress=lambda m: print(f"  .. {m}", flush=True))
+    sizes = (f"Cortex-M4F text {res.sizes['text']} B, data {res.sizes['data']} B, "
+             f"bss {res.sizes['bss']} B" if res.sizes else
+             "Cortex-M4F sizes not measured (install gcc-arm-none-eabi)")
+    print(f"wrote {res.out}: {', '.join(res.files)}")
+    print(f"  {res.real}: {res.flops} floating-point operations per step; {sizes}")
     return 0
 
 
@@ -171,6 +165,15 @@ def build_parser() -> argparse.ArgumentParser:
                                       "adaptive law only)")
     ana.add_argument("--no-figure", action="store_true", help="do not write the figure")
     ana.set_defaults(func=_cmd_analyze)
+    exp = sub.add_parser("export-c", help="write a self-contained C controller for a board",
+                         description="The scenario's force law with references, the robot "
+                                     "model baked in, a fixed C99 API (fc_init/fc_step), "
+                                     "Makefile, CMakeLists.txt and README.")
+    exp.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
+    exp.add_argument("--out", required=True, help="output folder (replaced as a whole)")
+    exp.add_argument("--real", choices=("double", "float"), default="double",
+                     help="floating-point type (float for single-precision FPUs)")
+    exp.set_defaults(func=_cmd_export_c)
     info = sub.add_parser("info", help="load a generated model and list its functions")
     info.add_argument("robot", help="robot name (generated/<robot>) or folder")
     info.set_defaults(func=_cmd_info)

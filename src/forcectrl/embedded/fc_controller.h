@@ -1,0 +1,88 @@
+/*
+ * forcectrl embedded controller: the inverse-dynamics parallel force/position controller of
+ * Villani, Natale, Siciliano and Canudas de Wit, for one robot and one force law (see
+ * fc_config.h), with the contact trigger and the references of section 6 built in.
+ *
+ * One call of fc_step() is one control sample (period params.Ts, 1 ms in the paper):
+ *   eq. (8)        u = B(q) J(q)^-1 (a - Jdot(q, qd) qd) + C(q, qd) qd + d(qd) + g(q) + J^T f
+ *   eq. (10)       a = a_p + a_f
+ *   eq. (11)       a_p = pdd_d + kD (pd_d - J qd) + kP (p_d - p)     (corrected form)
+ *   eq. (12)       a_f = xi'' + kD xi' + kP xi
+ *   eq. (14)       xi'' + lambda2 xi' = lambda1 f_c
+ *   force law      regulation (13), known stiffness (15)-(16) or adaptive (24)-(26)
+ * The controller states advance by forward Euler over Ts.
+ *
+ * No heap, no recursion, no static mutable data: all state lives in the caller's
+ * fc_controller, so any number of controllers can run side by side. C99.
+ *
+ * Units: SI (m, s, N, rad, N m). Vectors in the robot's base frame.
+ */
+#ifndef FC_CONTROLLER_H
+#define FC_CONTROLLER_H
+
+#include "fc_config.h"
+#include "fc_core.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** Run-time parameters; may be changed between two calls of fc_step(). */
+typedef struct fc_params {
+    fc_real kP;                    /**< position stiffness of eqs. (11)-(12), 1/s^2 */
+    fc_real kD;                    /**< position damping of eqs. (11)-(12), 1/s */
+    fc_real lambda1;               /**< force-filter gain of eq. (14), 1/s^2 */
+    fc_real lambda2;               /**< force-filter damping of eq. (14), 1/s */
+    fc_real lambda3;               /**< filter pole of eq. (25), 1/s (adaptive law) */
+    fc_real gamma;                 /**< adaptation gain of eq. (26), m/(N^2 s) (adaptive law) */
+    fc_real k_hat;                 /**< stiffness estimate of eq. (15), N/m (known stiffness) */
+    fc_real Ts;                    /**< sample time, s */
+    fc_real contact_threshold;     /**< |f| (N) whose first sample starts the force teeth */
+    fc_real force_peak[3];         /**< force at the top of a tooth, N (on the environment) */
+    fc_real motion_start[3];       /**< start of the straight segment p_d, m */
+    fc_real motion_displacement[3]; /**< displacement of the segment, m */
+    fc_real motion_duration;       /**< duration of the segment (quintic time law), s */
+    fc_real theta0;                /**< initial compliance estimate theta_hat(0), m/N (fc_init) */
+} fc_params;
+
+/** Sensor readings of one sample. */
+typedef struct fc_inputs {
+    fc_real q[FC_N_JOINTS];        /**< joint positions, rad (m for a prismatic joint) */
+    fc_real qd[FC_N_JOINTS];       /**< joint velocities, rad/s */
+    fc_real f[3];                  /**< force exerted by the tool on the environment, N */
+} fc_inputs;
+
+/** Results of one sample. */
+typedef struct fc_outputs {
+    fc_real u[FC_N_JOINTS];        /**< joint torques to apply over the next sample, N m */
+    fc_real p_d[3];                /**< desired position at this sample, m */
+    fc_real f_d[3];                /**< desired force at this sample, N */
+    fc_real theta_hat;             /**< compliance estimate after this sample, m/N */
+    int in_contact;                /**< 1 once the contact trigger has fired */
+} fc_outputs;
+
+/** One controller instance: parameters, state and work memory (FC_CONTROLLER_BYTES). */
+typedef struct fc_controller {
+    fc_params params;              /**< run-time parameters (copied by fc_init) */
+    fc_real state[FC_N_STATE];     /**< xi, xi', phibar, theta_hat, phibar_set, t_contact, k */
+    fc_real work[FC_SZ_W];         /**< work array of the generated step */
+} fc_controller;
+
+enum {
+    FC_OK = 0,                     /**< torques computed, state advanced */
+    FC_ERR_EVAL = 1,               /**< the generated step reported an error */
+    FC_ERR_NONFINITE = 2           /**< a torque or state is NaN/inf; state not advanced */
+};
+
+/** Set the parameters and the state at t = 0 (xi = xi' = 0, theta_hat = theta0). */
+void fc_init(fc_controller *c, const fc_params *p);
+
+/** One control sample at t = k Ts: torques for the readings in `in`. Returns FC_OK or an
+ *  FC_ERR_* code; on error the state is left unchanged and `out` must not be applied. */
+int fc_step(fc_controller *c, const fc_inputs *in, fc_outputs *out);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* FC_CONTROLLER_H */

@@ -1,0 +1,200 @@
+"""Export of a scenario's controller as a self-contained C99 folder for a controller board.
+
+``forcectrl export-c SCENARIO --out DIR [--real float|double]`` writes::
+
+    fc_config.h        robot, force law, precision, sizes (state, parameters, work), flops
+    fc_core.c/.h       the generated step: contact trigger, references of section 6 and the
+                       controller step of the scenario's force law, with the robot model
+                       baked in (CasADi code generation; single-precision math for float)
+    fc_controller.h/.c the small hand-written API: fc_init(), fc_step() on fixed-size structs
+    fc_scenario.h      FC_SCENARIO_PARAMS_INIT: the scenario's parameters as an initializer
+    Makefile, CMakeLists.txt, README.md
+
+The step is :func:`forcectrl.controller.reference_controller_step`, the function the
+simulation runs, so the board computes what ``forcectrl simulate`` computed.
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> from forcectrl.export import export_c
+>>> out = pathlib.Path(tempfile.mkdtemp()) / "fc"
+>>> res = export_c("paper_adaptive", out, real="float")
+>>> sorted(p.name for p in out.iterdir())[:3]
+['CMakeLists.txt', 'Makefile', 'README.md']
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from string import Template
+
+import casadi as ca
+
+from forcectrl.atomic import replace_folder
+from forcectrl.controller import N_STATE, reference_controller_step
+from forcectrl.model import load_model
+from forcectrl.scenario import Scenario, load_scenario
+from forcectrl.simulate import controller_params
+
+__all__ = ["REALS", "ExportResult", "arm_sizes", "export_c"]
+
+REALS = ("double", "float")
+TEMPLATES = Path(__file__).resolve().parent / "embedded"
+_MATH = ("sin", "cos", "tan", "tanh", "sinh", "cosh", "exp", "log", "sqrt", "floor", "ceil",
+         "fabs", "fmin", "fmax", "fmod", "pow", "atan", "atan2", "asin", "acos", "erf")
+#: target flags of the single-precision build (Cortex-M4F)
+ARM_FLAGS = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-O2"]
+
+
+@dataclass(frozen=True)
+class ExportResult:
+    """What :func:`export_c` wrote."""
+
+    out: Path
+    """The folder."""
+    real: str
+    """``double`` or ``float``."""
+    flops: int
+    """Floating-point operations of one step (CasADi's operation count of the step)."""
+    files: tuple[str, ...]
+    """Files written."""
+    sizes: dict[str, int] | None
+    """text/data/bss bytes of the Cortex-M4F object files (None without arm-none-eabi-gcc)."""
+
+
+_DOUBLE_LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
+
+
+#: functions taken from fc_math.h in the float export (identical results on every target)
+_OWN_MATH = ("sin", "cos", "exp", "tanh")
+
+
+def _single_precision_math(src: str) -> str:
+    """Float literals and float math so that no double arithmetic remains.
+
+    sin, cos, exp and tanh come from ``fc_math.h`` (plain float arithmetic, bit-identical
+    on every target); the exactly rounded ones (sqrt, floor, fmin, ...) from libm's
+    float variants.
+    """
+    unsupported = sorted(set(re.findall(r"\b(" + "|".join(_MATH) + r")\(", src))
+                         - set(_OWN_MATH) - {"sqrt", "floor", "ceil", "fabs", "fmin", "fmax"})
+    if unsupported:
+        raise RuntimeError(f"float export: no single-precision implementation of "
+                           f"{', '.join(unsupported)} in fc_math.h")
+    src = re.sub(r"\b(" + "|".join(_OWN_MATH) + r")\(", r"fc_\1f(", src)
+    src = re.sub(r"\b(" + "|".join(_MATH) + r")\(", r"\1f(", src)
+    src = src.replace("#include <math.h>\n", '#include <math.h>\n#include "fc_math.h"\n', 1)
+    return _DOUBLE_LITERAL.sub(r"\1f", src)
+
+
+def _c_number(x: float, real: str) -> str:
+    text = repr(float(x))
+    if "e" not in text and "." not in text and "inf" not in text and "nan" not in text:
+        text += ".0"
+    return text + ("f" if real == "float" else "")
+
+
+def _scenario_init(sc: Scenario, real: str) -> str:
+    v = [_c_number(x, real) for x in controller_params(sc)]
+    theta0 = _c_number(sc.gains.theta0, real)
+    return ("{ " + ", ".join(v[:9]) + ", {" + ", ".join(v[9:12]) + "}, {" + ", ".join(v[12:15])
+            + "}, {" + ", ".join(v[15:18]) + "}, " + v[18] + ", " + theta0 + " }")
+
+
+def arm_sizes(folder: Path) -> dict[str, int] | None:
+    """text/data/bss (bytes) of the controller's objects built for Cortex-M4F, or None.
+
+    Compiles ``fc_core.c`` and ``fc_controller.c`` with :data:`ARM_FLAGS` and sums
+    ``arm-none-eabi-size`` over the two objects.
+    """
+    cc, size = shutil.which("arm-none-eabi-gcc"), shutil.which("arm-none-eabi-size")
+    if cc is None or size is None:
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        objs = []
+        for name in ("fc_core.c", "fc_controller.c"):
+            obj = Path(tmp) / (name[:-2] + ".o")
+            proc = subprocess.run([cc, *ARM_FLAGS, "-std=c99", "-c", str(folder / name), "-o",
+                                   str(obj)], capture_output=True, text=True, check=False)
+            if proc.returncode != 0:
+                raise RuntimeError(f"arm-none-eabi-gcc failed on {name}:\n{proc.stderr}")
+            objs.append(str(obj))
+        out = subprocess.run([size, *objs], capture_output=True, text=True, check=True).stdout
+    total = {"text": 0, "data": 0, "bss": 0}
+    for line in out.splitlines()[1:]:
+        text, data, bss = (int(x) for x in line.split()[:3])
+        total["text"] += text
+        total["data"] += data
+        total["bss"] += bss
+    return total
+
+
+def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "double",
+             progress: Callable[[str], None] | None = None) -> ExportResult:
+    """Write the board folder for ``scenario`` (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario, str or Path
+        The scenario whose robot, force law, tooth timing and parameters are exported.
+    out : str or Path
+        Target folder; replaced as a whole only when everything was written.
+    real : {"double", "float"}
+        Floating-point type of the generated code (``float`` for single-precision FPUs).
+    progress : callable, optional
+        Receives a message at each stage.
+    """
+    if real not in REALS:
+        raise ValueError(f"real must be one of {REALS}, got {real!r}")
+    say = progress or (lambda _msg: None)
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    model = load_model(sc.robot, backend="serialized")
+    say(f"building the {sc.gains.law} step of {sc.robot} with references")
+    step = reference_controller_step(model, sc.gains.law, sc.force, name="fc_core")
+    flops = int(step.n_instructions() - step.nnz_in() - step.nnz_out())
+    out = Path(out)
+    measured: dict[str, dict[str, int] | None] = {"sizes": None}
+
+    def fill(tmp: Path) -> None:
+        say(f"generating C ({real})")
+        cg = ca.CodeGenerator("fc_core.c", {"with_header": True, "casadi_real": real,
+                                            "casadi_int": "int", "verbose": False})
+        cg.add(step)
+        cg.generate(str(tmp) + "/")
+        if real == "float":
+            src = tmp / "fc_core.c"
+            src.write_text(_single_precision_math(src.read_text()))
+        for name in ("fc_controller.h", "fc_controller.c") + (
+                ("fc_math.h",) if real == "float" else ()):
+            shutil.copyfile(TEMPLATES / name, tmp / name)
+        fields = {
+            "robot": sc.robot, "law": sc.gains.law, "real": real, "scenario": sc.name,
+            "n": model.n, "n_state": N_STATE + 2, "n_params": step.size1_in(4),
+            "theta_index": 9, "tc_index": N_STATE, "k_index": N_STATE + 1, "flops": flops,
+            "init": _scenario_init(sc, real), "teeth": sc.force.teeth,
+            "rise": sc.force.rise, "hold": sc.force.hold, "fall": sc.force.fall,
+            "rest": sc.force.rest, "arm_flags": " ".join(ARM_FLAGS),
+        }
+        for name in ("fc_config.h", "fc_scenario.h", "Makefile", "CMakeLists.txt"):
+            text = Template((TEMPLATES / f"{name}.in").read_text()).substitute(fields)
+            (tmp / name).write_text(text)
+        say("measuring Cortex-M4F code size")
+        sizes = arm_sizes(tmp)
+        size_text = ("text {text} B, data {data} B, bss {bss} B (fc_core.o + fc_controller.o, "
+                     "arm-none-eabi-gcc " + " ".join(ARM_FLAGS) + ")").format(**sizes) \
+            if sizes else "not measured (arm-none-eabi-gcc not installed); run `make size`"
+        fields["sizes"] = size_text
+        fields["real_bytes"] = 4 if real == "float" else 8
+        (tmp / "README.md").write_text(
+            Template((TEMPLATES / "README.md.in").read_text()).substitute(fields))
+        measured["sizes"] = sizes
+
+    replace_folder(out, fill)
+    files = tuple(sorted(p.name for p in out.iterdir()))
+    return ExportResult(out, real, flops, files, measured["sizes"])
