@@ -24,7 +24,7 @@ def main() -> None:
     step = closed_loop_step(model, sc)
     s0, prm = _initial(sc), np.array(_params(sc))
     t0 = time.perf_counter()
-    run = _compiled_run(step, sc.steps, _key(model, sc, sc.steps))
+    run = _compiled_run(step, sc.steps, _key(step, sc.steps))
     print(f"{name}: {sc.steps} samples; build/load of the compiled run "
           f"{time.perf_counter() - t0:.2f} s (cached after the first time)")
     P = ca.repmat(ca.DM(prm), 1, sc.steps)

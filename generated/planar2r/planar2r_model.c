@@ -42,7 +42,6 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
-#define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
 #ifndef CASADI_SYMBOL_EXPORT
@@ -58,8 +57,6 @@ extern "C" {
     #define CASADI_SYMBOL_EXPORT
   #endif
 #endif
-
-casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void planar2r_model_casadi_version(int* major, int* minor, int* patch) {
@@ -290,44 +287,52 @@ CASADI_SYMBOL_EXPORT int planar2r_J_work_bytes(casadi_int *sz_arg, casadi_int* s
 
 /* planar2r_Jdot:(q[2],qd[2])->(Jdot[3x2]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
-  a0=arg[0]? arg[0][0] : 0;
-  a1=cos(a0);
-  a2=arg[0]? arg[0][1] : 0;
-  a3=cos(a2);
-  a4=-8.0000000000000004e-01;
-  a5=arg[1]? arg[1][0] : 0;
-  a6=(a4*a5);
-  a7=arg[1]? arg[1][1] : 0;
-  a4=(a4*a7);
-  a6=(a6+a4);
-  a3=(a3*a6);
-  a4=(a3-a5);
-  a8=(a1*a4);
-  a0=sin(a0);
-  a2=sin(a2);
-  a9=8.0000000000000004e-01;
-  a5=(a9*a5);
-  a9=(a9*a7);
-  a5=(a5+a9);
-  a5=(a2*a5);
-  a5=(a0*a5);
-  a8=(a8+a5);
-  if (res[0]!=0) res[0][0]=a8;
-  a4=(a0*a4);
-  a2=(a2*a6);
-  a2=(a1*a2);
-  a4=(a4+a2);
-  if (res[0]!=0) res[0][1]=a4;
-  a4=0.;
-  if (res[0]!=0) res[0][2]=a4;
-  a1=(a1*a3);
-  a5=(a5+a1);
-  if (res[0]!=0) res[0][3]=a5;
-  a0=(a0*a3);
-  a0=(a0+a2);
-  if (res[0]!=0) res[0][4]=a0;
-  if (res[0]!=0) res[0][5]=a4;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=cos(a01);
+  a03=-8.0000000000000004e-01;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=cos(a04);
+  a06=(a03*a05);
+  a07=-1.;
+  a07=(a06+a07);
+  a08=(a02*a07);
+  a09=8.0000000000000004e-01;
+  a01=sin(a01);
+  a04=sin(a04);
+  a10=(a01*a04);
+  a10=(a09*a10);
+  a08=(a08+a10);
+  a08=(a00*a08);
+  a10=arg[1]? arg[1][1] : 0;
+  a09=(a09*a04);
+  a09=(a01*a09);
+  a05=(a02*a05);
+  a05=(a03*a05);
+  a09=(a09+a05);
+  a05=(a10*a09);
+  a08=(a08+a05);
+  if (res[0]!=0) res[0][0]=a08;
+  a07=(a01*a07);
+  a02=(a02*a04);
+  a03=(a03*a02);
+  a07=(a07+a03);
+  a07=(a00*a07);
+  a01=(a01*a06);
+  a01=(a01+a03);
+  a10=(a10*a01);
+  a07=(a07+a10);
+  if (res[0]!=0) res[0][1]=a07;
+  a07=0.;
+  if (res[0]!=0) res[0][2]=a07;
+  a09=(a00*a09);
+  a09=(a09+a05);
+  if (res[0]!=0) res[0][3]=a09;
+  a00=(a00*a01);
+  a00=(a00+a10);
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a07;
   return 0;
 }
 
@@ -503,21 +508,20 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1=arg[0]? arg[0][1] : 0;
   a1=sin(a1);
   a2=arg[1]? arg[1][1] : 0;
-  a3=(a1*a2);
-  a3=(a0*a3);
-  if (res[0]!=0) res[0][0]=a3;
+  a2=(a1*a2);
+  a2=(a0*a2);
+  if (res[0]!=0) res[0][0]=a2;
   a3=5.9999999999999998e-01;
   a4=arg[1]? arg[1][0] : 0;
   a5=(a1*a4);
   a3=(a3*a5);
   if (res[0]!=0) res[0][1]=a3;
-  a4=(a0*a4);
-  a0=(a0*a2);
-  a4=(a4+a0);
-  a1=(a1*a4);
-  if (res[0]!=0) res[0][2]=a1;
-  a1=0.;
-  if (res[0]!=0) res[0][3]=a1;
+  a0=(a0*a1);
+  a4=(a4*a0);
+  a4=(a4+a2);
+  if (res[0]!=0) res[0][2]=a4;
+  a4=0.;
+  if (res[0]!=0) res[0][3]=a4;
   return 0;
 }
 
@@ -788,40 +792,44 @@ CASADI_SYMBOL_EXPORT int planar2r_friction_work_bytes(casadi_int *sz_arg, casadi
 
 /* planar2r_nle:(q[2],qd[2])->(h[2]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
-  a0=arg[0]? arg[0][1] : 0;
-  a1=sin(a0);
-  a2=arg[1]? arg[1][1] : 0;
-  a3=-1.2000000000000000e+00;
-  a4=arg[1]? arg[1][0] : 0;
-  a3=(a3*a4);
-  a5=-5.9999999999999998e-01;
-  a5=(a5*a2);
-  a3=(a3+a5);
-  a2=(a2*a3);
-  a3=-5.8860000000000001e+00;
-  a5=arg[0]? arg[0][0] : 0;
-  a6=sin(a5);
-  a3=(a3*a6);
-  a2=(a2+a3);
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[1]? arg[1][1] : 0;
+  a1=arg[1]? arg[1][0] : 0;
+  a2=-1.2000000000000000e+00;
+  a3=arg[0]? arg[0][1] : 0;
+  a4=sin(a3);
+  a2=(a2*a4);
   a2=(a1*a2);
-  a5=cos(a5);
+  a5=-5.9999999999999998e-01;
+  a6=(a4*a0);
+  a5=(a5*a6);
+  a2=(a2+a5);
+  a0=(a0*a2);
+  a2=arg[0]? arg[0][0] : 0;
+  a5=cos(a2);
   a6=5.8860000000000001e+00;
-  a0=cos(a0);
-  a7=(a6*a0);
+  a3=cos(a3);
+  a7=(a6*a3);
   a8=2.4524999999999999e+01;
   a7=(a7+a8);
   a7=(a5*a7);
-  a2=(a2+a7);
-  if (res[0]!=0) res[0][0]=a2;
-  a2=5.9999999999999998e-01;
-  a4=casadi_sq(a4);
-  a2=(a2*a4);
-  a3=(a3+a2);
-  a1=(a1*a3);
-  a5=(a5*a0);
+  a8=-5.8860000000000001e+00;
+  a2=sin(a2);
+  a9=(a2*a4);
+  a9=(a8*a9);
+  a7=(a7+a9);
+  a0=(a0+a7);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=5.9999999999999998e-01;
+  a7=(a4*a1);
+  a0=(a0*a7);
+  a1=(a1*a0);
+  a8=(a8*a4);
+  a2=(a2*a8);
+  a5=(a5*a3);
   a6=(a6*a5);
-  a1=(a1+a6);
+  a2=(a2+a6);
+  a1=(a1+a2);
   if (res[0]!=0) res[0][1]=a1;
   return 0;
 }
@@ -902,7 +910,7 @@ CASADI_SYMBOL_EXPORT int planar2r_nle_work_bytes(casadi_int *sz_arg, casadi_int*
 /* planar2r_terms:(q[2],qd[2])->(p[3],J[3x2],Jdot[3x2],B[2x2],C[2x2],g[2]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14;
+  casadi_real a12, a13;
   a00=arg[0]? arg[0][0] : 0;
   a01=cos(a00);
   a02=8.0000000000000004e-01;
@@ -929,80 +937,76 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a07*a04);
   a11=-1.;
   a11=(a10+a11);
-  a11=(a00*a11);
+  a12=(a00*a11);
   a09=(a07*a09);
-  a11=(a11+a09);
-  if (res[1]!=0) res[1][0]=a11;
+  a12=(a12+a09);
+  if (res[1]!=0) res[1][0]=a12;
   if (res[1]!=0) res[1][1]=a06;
   if (res[1]!=0) res[1][2]=a05;
   a10=(a00*a10);
   a10=(a10+a09);
   if (res[1]!=0) res[1][3]=a10;
-  a10=(a07*a03);
-  a10=(a00*a10);
-  a09=(a01*a04);
-  a06=(a02*a09);
-  a10=(a10+a06);
-  if (res[1]!=0) res[1][4]=a10;
+  a09=(a07*a03);
+  a09=(a00*a09);
+  a06=(a01*a04);
+  a13=(a02*a06);
+  a09=(a09+a13);
+  if (res[1]!=0) res[1][4]=a09;
   if (res[1]!=0) res[1][5]=a05;
-  a10=arg[1]? arg[1][0] : 0;
-  a06=(a07*a10);
-  a11=arg[1]? arg[1][1] : 0;
-  a07=(a07*a11);
-  a06=(a06+a07);
-  a07=(a04*a06);
-  a12=(a07-a10);
-  a13=(a01*a12);
-  a14=(a02*a10);
-  a02=(a02*a11);
-  a14=(a14+a02);
-  a14=(a03*a14);
-  a14=(a00*a14);
-  a13=(a13+a14);
-  if (res[2]!=0) res[2][0]=a13;
-  a12=(a00*a12);
-  a06=(a03*a06);
-  a06=(a01*a06);
-  a12=(a12+a06);
+  a09=arg[1]? arg[1][0] : 0;
+  a11=(a01*a11);
+  a13=(a02*a08);
+  a11=(a11+a13);
+  a11=(a09*a11);
+  a13=arg[1]? arg[1][1] : 0;
+  a02=(a02*a03);
+  a02=(a00*a02);
+  a07=(a07*a06);
+  a02=(a02+a07);
+  a07=(a13*a02);
+  a11=(a11+a07);
+  if (res[2]!=0) res[2][0]=a11;
+  a12=(a09*a12);
+  a11=(a13*a10);
+  a12=(a12+a11);
   if (res[2]!=0) res[2][1]=a12;
   if (res[2]!=0) res[2][2]=a05;
-  a12=(a01*a07);
-  a14=(a14+a12);
-  if (res[2]!=0) res[2][3]=a14;
-  a07=(a00*a07);
-  a07=(a07+a06);
-  if (res[2]!=0) res[2][4]=a07;
+  a02=(a09*a02);
+  a02=(a02+a07);
+  if (res[2]!=0) res[2][3]=a02;
+  a10=(a09*a10);
+  a10=(a10+a11);
+  if (res[2]!=0) res[2][4]=a10;
   if (res[2]!=0) res[2][5]=a05;
-  a07=1.2000000000000000e+00;
-  a07=(a07*a04);
-  a06=2.5400000000000000e+00;
-  a07=(a07+a06);
-  if (res[3]!=0) res[3][0]=a07;
-  a07=5.9999999999999998e-01;
-  a06=(a07*a04);
-  a14=3.2000000000000001e-01;
-  a06=(a06+a14);
-  if (res[3]!=0) res[3][1]=a06;
-  if (res[3]!=0) res[3][2]=a06;
-  a06=3.4000000000000002e-01;
-  if (res[3]!=0) res[3][3]=a06;
-  a06=-5.9999999999999998e-01;
-  a14=(a03*a11);
-  a14=(a06*a14);
-  if (res[4]!=0) res[4][0]=a14;
-  a14=(a03*a10);
-  a07=(a07*a14);
-  if (res[4]!=0) res[4][1]=a07;
-  a10=(a06*a10);
-  a06=(a06*a11);
-  a10=(a10+a06);
-  a10=(a03*a10);
-  if (res[4]!=0) res[4][2]=a10;
+  a10=1.2000000000000000e+00;
+  a10=(a10*a04);
+  a11=2.5400000000000000e+00;
+  a10=(a10+a11);
+  if (res[3]!=0) res[3][0]=a10;
+  a10=5.9999999999999998e-01;
+  a11=(a10*a04);
+  a02=3.2000000000000001e-01;
+  a11=(a11+a02);
+  if (res[3]!=0) res[3][1]=a11;
+  if (res[3]!=0) res[3][2]=a11;
+  a11=3.4000000000000002e-01;
+  if (res[3]!=0) res[3][3]=a11;
+  a11=-5.9999999999999998e-01;
+  a13=(a03*a13);
+  a13=(a11*a13);
+  if (res[4]!=0) res[4][0]=a13;
+  a02=(a03*a09);
+  a10=(a10*a02);
+  if (res[4]!=0) res[4][1]=a10;
+  a11=(a11*a03);
+  a09=(a09*a11);
+  a09=(a09+a13);
+  if (res[4]!=0) res[4][2]=a09;
   if (res[4]!=0) res[4][3]=a05;
   a05=5.8860000000000001e+00;
   a04=(a05*a04);
-  a10=2.4524999999999999e+01;
-  a04=(a04+a10);
+  a09=2.4524999999999999e+01;
+  a04=(a04+a09);
   a01=(a01*a04);
   a04=-5.8860000000000001e+00;
   a08=(a04*a08);
@@ -1010,7 +1014,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[5]!=0) res[5][0]=a01;
   a04=(a04*a03);
   a00=(a00*a04);
-  a05=(a05*a09);
+  a05=(a05*a06);
   a00=(a00+a05);
   if (res[5]!=0) res[5][1]=a00;
   return 0;

@@ -149,12 +149,12 @@ def _compiled_run(step: ca.Function, steps: int, key: str) -> ca.Function:
     return ca.external("closed_loop_run", str(lib))
 
 
-def _key(model: RobotModel, sc: Scenario, steps: int) -> str:
-    src = model.folder / model.manifest["c"]["source"]
-    h = hashlib.sha256(src.read_bytes())
-    h.update(json.dumps([sc.gains.law, sc.Ts, sc.substeps, steps, sc.force.teeth,
-                         sc.force.rise, sc.force.hold, sc.force.fall, sc.force.rest,
-                         ca.__version__, _RUN_CFLAGS, 3]).encode())
+def _key(step: ca.Function, steps: int) -> str:
+    """Cache key of a compiled run: the step function itself (serialized), the number of
+    samples, the compiler flags and the CasADi version, so any change to the model, the
+    controller, the references or the plant compiles anew."""
+    h = hashlib.sha256(step.serialize().encode())
+    h.update(json.dumps([steps, _RUN_CFLAGS, ca.__version__]).encode())
     return h.hexdigest()[:20]
 
 
@@ -293,7 +293,7 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
                     logs[i + 1:] = np.nan
                     break
     elif engine == "compiled":
-        run = _compiled_run(step, steps, _key(model, sc, steps))
+        run = _compiled_run(step, steps, _key(step, steps))
         _, log = run(s0, ca.repmat(ca.DM(prm), 1, steps))
         logs = np.asarray(log).T
     else:
