@@ -2,8 +2,10 @@
 
 Prints the step's floating-point operation count, host ns per fc_step for both precisions
 (a C loop over the sensor readings recorded from the simulation, timed inside the
-program), the same step evaluated by CasADi's virtual machine from Python as a baseline,
-and the Cortex-M4F code sizes when arm-none-eabi-gcc is installed.
+program, best of 7) with callgrind's instruction count per step (repeatable on a busy
+machine, where wall time is not), the same step evaluated by CasADi's virtual machine
+from Python as a baseline, and the Cortex-M4F code sizes when arm-none-eabi-gcc is
+installed.
 Run: ``python benchmarks/embedded.py [scenario]``.
 """
 
@@ -60,6 +62,18 @@ int main(void) {
 """
 
 
+def _instructions(exe: Path, tmp: Path, steps: int) -> str:
+    """x86 instructions per step counted by callgrind (repeatable, unlike wall time)."""
+    if shutil.which("valgrind") is None:
+        return "no valgrind for an instruction count"
+    proc = subprocess.run(["valgrind", "--tool=callgrind",
+                           f"--callgrind-out-file={tmp / 'cg.out'}", str(exe)],
+                          capture_output=True, text=True, check=True)
+    total = next(int(line.split()[-1].replace(",", "")) for line in proc.stderr.splitlines()
+                 if "Collected" in line)
+    return f"{total / steps:.0f} instructions per step (callgrind, whole program)"
+
+
 def main() -> None:
     name = sys.argv[1] if len(sys.argv) > 1 else "paper_adaptive"
     r = simulate(name)
@@ -82,10 +96,11 @@ def main() -> None:
                            check=True)
             ns = float(subprocess.run([str(exe)], capture_output=True, text=True,
                                       check=True).stdout.split()[0])
+            instr = _instructions(exe, tmp, 7 * data.shape[0])
             size = (f"Cortex-M4F text {res.sizes['text']} B, data {res.sizes['data']} B, "
                     f"bss {res.sizes['bss']} B" if res.sizes else "no arm-none-eabi-gcc")
             print(f"  C {real:<6}: {res.flops} flops per step, {ns:6.1f} ns per fc_step "
-                  f"(gcc -O2, host); {size}")
+                  f"(gcc -O2, host), {instr}; {size}")
     sc = r.scenario
     step = reference_controller_step(load_model(sc.robot), sc.gains.law, sc.force)
     s, prm = np.array(initial_controller_state(sc)), np.array(controller_params(sc))
