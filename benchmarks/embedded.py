@@ -98,7 +98,8 @@ def main() -> None:
                                       check=True).stdout.split()[0])
             instr = _instructions(exe, tmp, 7 * data.shape[0])
             size = (f"Cortex-M4F text {res.sizes['text']} B, data {res.sizes['data']} B, "
-                    f"bss {res.sizes['bss']} B" if res.sizes else "no arm-none-eabi-gcc")
+                    f"bss {res.sizes['bss']} B, stack {res.sizes['stack']} B" if res.sizes
+                    else "no arm-none-eabi-gcc")
             print(f"  C {real:<6}: {res.flops} flops per step, {ns:6.1f} ns per fc_step "
                   f"(gcc -O2, host), {instr}; {size}")
     sc = r.scenario

@@ -128,7 +128,7 @@ def _cmd_export_c(args: argparse.Namespace) -> int:
     res = export_c(args.scenario, args.out, real=args.real,
                    progress=lambda m: print(f"  .. {m}", flush=True))
     sizes = (f"Cortex-M4F text {res.sizes['text']} B, data {res.sizes['data']} B, "
-             f"bss {res.sizes['bss']} B" if res.sizes else
+             f"bss {res.sizes['bss']} B, stack {res.sizes['stack']} B" if res.sizes else
              "Cortex-M4F sizes not measured (install gcc-arm-none-eabi)")
     print(f"wrote {res.out}: {', '.join(res.files)}")
     print(f"  {res.real}: {res.flops} floating-point operations per step; {sizes}")

@@ -65,7 +65,8 @@ class ExportResult:
     files: tuple[str, ...]
     """Files written."""
     sizes: dict[str, int] | None
-    """text/data/bss bytes of the Cortex-M4F object files (None without arm-none-eabi-gcc)."""
+    """text/data/bss bytes of the Cortex-M4F object files and the stack of one fc_step
+    (gcc -fstack-usage, libm leaves excluded); None without arm-none-eabi-gcc."""
 
 
 _DOUBLE_LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
@@ -108,25 +109,33 @@ def _scenario_init(sc: Scenario, real: str) -> str:
 
 
 def arm_sizes(folder: Path) -> dict[str, int] | None:
-    """text/data/bss (bytes) of the controller's objects built for Cortex-M4F, or None.
+    """text/data/bss and stack (bytes) of the controller built for Cortex-M4F, or None.
 
-    Compiles ``fc_core.c`` and ``fc_controller.c`` with :data:`ARM_FLAGS` and sums
-    ``arm-none-eabi-size`` over the two objects.
+    Compiles ``fc_core.c`` and ``fc_controller.c`` with :data:`ARM_FLAGS`, sums
+    ``arm-none-eabi-size`` over the two objects and adds up the ``-fstack-usage`` frames
+    of the call chain of one ``fc_step``.
     """
     cc, size = shutil.which("arm-none-eabi-gcc"), shutil.which("arm-none-eabi-size")
     if cc is None or size is None:
         return None
+    frames: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as tmp:
         objs = []
         for name in ("fc_core.c", "fc_controller.c"):
             obj = Path(tmp) / (name[:-2] + ".o")
-            proc = subprocess.run([cc, *ARM_FLAGS, "-std=c99", "-c", str(folder / name), "-o",
-                                   str(obj)], capture_output=True, text=True, check=False)
+            proc = subprocess.run([cc, *ARM_FLAGS, "-std=c99", "-fstack-usage", "-c",
+                                   str(folder / name), "-o", str(obj)], capture_output=True,
+                                  text=True, check=False)
             if proc.returncode != 0:
                 raise RuntimeError(f"arm-none-eabi-gcc failed on {name}:\n{proc.stderr}")
             objs.append(str(obj))
+            for line in obj.with_suffix(".su").read_text().splitlines():
+                where, nbytes = line.split("\t")[:2]
+                frames[where.rsplit(":", 1)[-1]] = int(nbytes)
         out = subprocess.run([size, *objs], capture_output=True, text=True, check=True).stdout
-    total = {"text": 0, "data": 0, "bss": 0}
+    # the call chain fc_step -> fc_core -> fc_core_f0 (inlined at -O2 when it is absent)
+    total = {"text": 0, "data": 0, "bss": 0,
+             "stack": sum(frames.get(f, 0) for f in ("fc_step", "fc_core", "fc_core_f0"))}
     for line in out.splitlines()[1:]:
         text, data, bss = (int(x) for x in line.split()[:3])
         total["text"] += text
@@ -187,7 +196,8 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         say("measuring Cortex-M4F code size")
         sizes = arm_sizes(tmp)
         size_text = ("text {text} B, data {data} B, bss {bss} B (fc_core.o + fc_controller.o, "
-                     "arm-none-eabi-gcc " + " ".join(ARM_FLAGS) + ")").format(**sizes) \
+                     "arm-none-eabi-gcc " + " ".join(ARM_FLAGS) + "); stack of one fc_step "
+                     "{stack} B plus libm leaf calls (gcc -fstack-usage)").format(**sizes) \
             if sizes else "not measured (arm-none-eabi-gcc not installed); run `make size`"
         fields["sizes"] = size_text
         fields["real_bytes"] = 4 if real == "float" else 8
