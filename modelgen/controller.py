@@ -90,8 +90,9 @@ def controller_expressions(model: SymbolicModel, law: str) -> tuple[dict[str, ca
     J, B = model.J, model.B
     a_p = pdd_d + kD * (pd_d - J @ qd) + kP * (p_d - model.p)  # eq. (11), corrected
     a = a_p + a_f                                     # eq. (10)
-    # eq. (8): u = B J^-1 (a - Jdot qd) + C qd + d + g + J^T f
-    u = B @ ca.solve(J, a - model.Jdot @ qd) + model.C @ qd + model.d + model.g + J.T @ f
+    # eq. (8): u = B J^-1 (a - Jdot qd) + C qd + d + g + J^T f, with C qd + g as the one
+    # polynomial nle (fewer operations, and shared with the plant in a simulation)
+    u = B @ ca.solve(J, a - model.Jdot @ qd) + model.nle + model.d + J.T @ f
     x_next = ca.vertcat(xi + Ts * xid, xid + Ts * xidd, phibar + Ts * phibar_dot,
                         theta + Ts * theta_dot, 1)
     return ins, {"u": u, "x_next": x_next}
