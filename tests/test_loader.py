@@ -40,6 +40,20 @@ def test_stale_spec_is_refused(fake_repo):
         load_model("smart3")
 
 
+def test_changed_generator_is_refused(fake_repo):
+    for f in (REPO / "modelgen").glob("*.py"):
+        shutil.copy(f, fake_repo / "modelgen")
+    load_model("smart3")  # the same generator: fresh
+    src = fake_repo / "modelgen" / "dynamics.py"
+    src.write_text(src.read_text() + "\n# changed\n")
+    with pytest.raises(ModelError, match=r"stale: modelgen/dynamics.py changed.*modelgen "
+                                          r"generate modelgen/robots/smart3.yaml"):
+        load_model("smart3")
+    src.unlink()
+    with pytest.raises(ModelError, match=r"stale: modelgen/dynamics.py"):
+        load_model("smart3")
+
+
 @pytest.mark.parametrize("victim", ["B.casadi", "smart3_model.c", "spec.yaml"])
 def test_missing_or_corrupt_file_is_refused(fake_repo, victim):
     path = fake_repo / "generated" / "smart3" / victim

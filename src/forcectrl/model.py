@@ -114,6 +114,15 @@ def _check(folder: Path, manifest: dict) -> None:
     if shipped and source.is_file() and _sha256(source) != manifest["spec"]["sha256"]:
         raise ModelError(f"{folder} is stale: {source.relative_to(REPO_ROOT)} changed "
                          f"since it was generated; {hint}")
+    # ... and the generator code that wrote it (when the checkout has the generator)
+    sources = manifest.get("generator", {}).get("sources", {})
+    if shipped and (REPO_ROOT / "modelgen" / "__init__.py").is_file():
+        present = {f"modelgen/{f.name}" for f in (REPO_ROOT / "modelgen").glob("*.py")}
+        for rel in sorted(present | set(sources)):
+            f = REPO_ROOT / rel
+            if rel not in sources or not f.is_file() or _sha256(f) != sources[rel]:
+                raise ModelError(f"{folder} is stale: {rel} changed since it was generated; "
+                                 f"{hint}")
     major_minor = ".".join(ca.__version__.split(".")[:2])
     if not str(manifest.get("casadi_version", "")).startswith(major_minor + "."):
         raise ModelError(f"{folder} was generated with CasADi {manifest.get('casadi_version')}"
