@@ -8,6 +8,8 @@ Cortex-M4F (QEMU mps2-an386) and is compared with the host float build.
 from __future__ import annotations
 
 import ctypes
+import hashlib
+import json
 import shutil
 import subprocess
 from pathlib import Path
@@ -314,6 +316,10 @@ def test_export_cli_and_bad_input(tmp_path, capsys):
     out = tmp_path / "fc"
     assert main(["export-c", "paper_adaptive", "--out", str(out), "--real", "float"]) == 0
     assert "floating-point operations per step" in capsys.readouterr().out
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["law"] == "adaptive" and manifest["real"] == "float"
+    for name, digest in manifest["files"].items():
+        assert hashlib.sha256((out / name).read_bytes()).hexdigest() == digest, name
     before = (out / "fc_core.c").read_bytes()
     bad = tmp_path / "bad.yaml"
     bad.write_text("robot: smart3\n")

@@ -8,7 +8,9 @@
                        baked in (CasADi code generation; single-precision math for float)
     fc_controller.h/.c the small hand-written API: fc_init(), fc_step() on fixed-size structs
     fc_scenario.h      FC_SCENARIO_PARAMS_INIT: the scenario's parameters as an initializer
+    fc_math.h          (float only) sin, cos, exp, tanh in plain float arithmetic
     Makefile, CMakeLists.txt, README.md
+    manifest.json      inputs (scenario and model manifest sha256), flops, sizes, file hashes
 
 The step is :func:`forcectrl.controller.reference_controller_step`, the function the
 simulation runs, so the board computes what ``forcectrl simulate`` computed.
@@ -25,6 +27,8 @@ Examples
 
 from __future__ import annotations
 
+import hashlib
+import json
 import re
 import shutil
 import subprocess
@@ -144,6 +148,11 @@ def arm_sizes(folder: Path) -> dict[str, int] | None:
     return total
 
 
+def _scenario_sha(sc: Scenario) -> str | None:
+    path = Path(sc.source)
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+
+
 def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "double",
              progress: Callable[[str], None] | None = None) -> ExportResult:
     """Write the board folder for ``scenario`` (see the module docstring).
@@ -204,6 +213,19 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         (tmp / "README.md").write_text(
             Template((TEMPLATES / "README.md.in").read_text()).substitute(fields))
         measured["sizes"] = sizes
+        files = sorted(p.name for p in tmp.iterdir())
+        manifest = {
+            "scenario": sc.name, "robot": sc.robot, "law": sc.gains.law, "real": real,
+            "flops": flops, "sizes_cortex_m4f": sizes,
+            "inputs": {"scenario_sha256": _scenario_sha(sc),
+                       "model_manifest_sha256": hashlib.sha256(
+                           (model.folder / "manifest.json").read_bytes()).hexdigest(),
+                       "casadi_version": ca.__version__},
+            "files": {name: hashlib.sha256((tmp / name).read_bytes()).hexdigest()
+                      for name in files},
+        }
+        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True)
+                                           + "\n")
 
     replace_folder(out, fill)
     files = tuple(sorted(p.name for p in out.iterdir()))
