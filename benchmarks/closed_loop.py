@@ -1,7 +1,8 @@
 """Wall time of the 10-s paper scenario: one compiled mapaccum call vs a Python loop.
 
 Both use the same per-sample closed-loop function (controller + 4 RK4 substeps); the
-compiled run's one-off code generation and compilation are excluded (printed apart).
+compiled run's one-off code generation and compilation are excluded (printed apart); the
+compiled time is the best of 20 calls (the shared machine is noisy).
 Run: ``python benchmarks/closed_loop.py [scenario]``.
 """
 
@@ -28,7 +29,7 @@ def main() -> None:
     print(f"{name}: {sc.steps} samples; build/load of the compiled run "
           f"{time.perf_counter() - t0:.2f} s (cached after the first time)")
     P = ca.repmat(ca.DM(prm), 1, sc.steps)
-    best = min(_timed(lambda: run(s0, P)) for _ in range(5))
+    best = min(_timed(lambda: run(s0, P)) for _ in range(20))
     print(f"  compiled mapaccum: {best * 1e3:.1f} ms per scenario "
           f"({best / sc.steps * 1e9:.0f} ns per sample)")
     def loop():
