@@ -446,13 +446,16 @@ class AnalysisReport:
         return "\n".join(out) + "\n"
 
 
-def analyze(sc: Scenario) -> AnalysisReport:
+def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
     """Check a scenario's gains against Theorems 1 and 2 and the discrete implementation.
 
     Parameters
     ----------
     sc : Scenario
         A loaded scenario (its gains, law, true stiffness and Ts are used).
+    with_kyp : bool
+        Search for the KYP pair (adaptive law). The warnings do not depend on it, so
+        :func:`gain_warnings` skips the search (it is most of the cost).
     """
     g, k = sc.gains, sc.environment.stiffness
     loops = [position_loop(g.kP, g.kD, sc.Ts)]
@@ -471,7 +474,7 @@ def analyze(sc: Scenario) -> AnalysisReport:
         theorem = "Theorem 2"
         conds = theorem2_conditions(g.kP, g.kD, g.gamma, g.lambda1, g.lambda2, g.lambda3)
         spr = spr_check(g.lambda1, g.lambda2, g.lambda3, k)
-        kyp = kyp_pair(g.lambda1, g.lambda2, g.lambda3, k)
+        kyp = kyp_pair(g.lambda1, g.lambda2, g.lambda3, k) if with_kyp else None
         loops.append(force_loop_known_stiffness(g.lambda1, g.lambda2, 1.0, sc.Ts,
                                                 "force, eq. (23) (estimate at 1/k)"))
         if not spr.spr:
@@ -501,7 +504,7 @@ def analyze(sc: Scenario) -> AnalysisReport:
 
 def gain_warnings(sc: Scenario) -> list[str]:
     """The warnings of :func:`analyze` alone (used by ``forcectrl simulate``)."""
-    return analyze(sc).warnings
+    return analyze(sc, with_kyp=False).warnings
 
 
 def plot_spr(spr: SPRResult, path: str | Path | None = None):
