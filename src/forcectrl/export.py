@@ -27,7 +27,6 @@ Examples
 
 from __future__ import annotations
 
-import hashlib
 import json
 import re
 import shutil
@@ -42,7 +41,7 @@ import casadi as ca
 
 from forcectrl.atomic import replace_folder
 from forcectrl.controller import N_STATE, reference_controller_step
-from forcectrl.model import load_model
+from forcectrl.model import _sha256, load_model
 from forcectrl.scenario import Scenario, load_scenario
 from forcectrl.simulate import controller_params
 
@@ -150,7 +149,7 @@ def arm_sizes(folder: Path) -> dict[str, int] | None:
 
 def _scenario_sha(sc: Scenario) -> str | None:
     path = Path(sc.source)
-    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+    return _sha256(path) if path.is_file() else None
 
 
 def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "double",
@@ -218,11 +217,9 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
             "scenario": sc.name, "robot": sc.robot, "law": sc.gains.law, "real": real,
             "flops": flops, "sizes_cortex_m4f": sizes,
             "inputs": {"scenario_sha256": _scenario_sha(sc),
-                       "model_manifest_sha256": hashlib.sha256(
-                           (model.folder / "manifest.json").read_bytes()).hexdigest(),
+                       "model_manifest_sha256": _sha256(model.folder / "manifest.json"),
                        "casadi_version": ca.__version__},
-            "files": {name: hashlib.sha256((tmp / name).read_bytes()).hexdigest()
-                      for name in files},
+            "files": {name: _sha256(tmp / name) for name in files},
         }
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True)
                                            + "\n")

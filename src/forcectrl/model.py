@@ -38,6 +38,8 @@ __all__ = [
     "ModelError",
     "RobotModel",
     "build_dir",
+    "compile_library",
+    "compile_shared",
     "generated_root",
     "load_model",
 ]
@@ -133,33 +135,45 @@ def _compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
 
 
+def compile_shared(source: Path, target: Path,
+                   flag_sets: Sequence[Sequence[str]] = (_CFLAGS,)) -> Path:
+    """Compile C ``source`` into the shared library ``target``, trying ``flag_sets`` in order.
+
+    The library is written to a temporary name and renamed into place, so ``target`` is
+    either complete or absent.
+
+    Raises
+    ------
+    ModelError
+        Without a C compiler, or when every flag set fails (with the compiler's message).
+    """
+    cc = _compiler()
+    if cc is None:
+        raise ModelError("no C compiler found (set CC or install gcc)")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
+    os.close(fd)
+    try:
+        for flags in flag_sets:
+            proc = subprocess.run([cc, *flags, str(source), "-o", tmp, "-lm"],
+                                  capture_output=True, text=True, check=False)
+            if proc.returncode == 0:
+                os.replace(tmp, target)
+                return target
+        raise ModelError(f"compiling {source} failed:\n{proc.stderr.strip()}")
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
 def compile_library(source: Path, robot: str, out_dir: Path | None = None) -> Path:
     """Compile generated C into a shared library named after the source's hash.
 
     The library lands in ``build/<robot>/``; an existing library for the same source
     bytes is reused, so a changed C file is rebuilt automatically.
     """
-    cc = _compiler()
-    if cc is None:
-        raise ModelError("no C compiler found (set CC or install gcc)")
-    digest = _sha256(source)[:16]
-    folder = (out_dir or build_dir()) / robot
-    lib = folder / f"{source.stem}-{digest}.so"
-    if lib.is_file():
-        return lib
-    folder.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=folder)
-    os.close(fd)
-    try:
-        proc = subprocess.run([cc, *_CFLAGS, str(source), "-o", tmp, "-lm"],
-                              capture_output=True, text=True, check=False)
-        if proc.returncode != 0:
-            raise ModelError(f"compiling {source} failed:\n{proc.stderr.strip()}")
-        os.replace(tmp, lib)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return lib
+    lib = (out_dir or build_dir()) / robot / f"{source.stem}-{_sha256(source)[:16]}.so"
+    return lib if lib.is_file() else compile_shared(source, lib)
 
 
 @dataclass(frozen=True)

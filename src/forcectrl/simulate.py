@@ -20,7 +20,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import subprocess
 import tempfile
 import warnings
 from dataclasses import dataclass, field
@@ -39,7 +38,7 @@ from forcectrl.controller import (
     reference_controller_step,
 )
 from forcectrl.environment import contact_force
-from forcectrl.model import RobotModel, _compiler, build_dir, load_model
+from forcectrl.model import ModelError, RobotModel, _compiler, build_dir, compile_shared, load_model
 from forcectrl.plant import plant_dynamics, rk4_step
 from forcectrl.scenario import Scenario, load_scenario
 
@@ -55,7 +54,7 @@ _N_PARAMS = N_PARAMS + len(REFERENCE_PARAMS) + 7  # gains and Ts, references, pl
 #: flags for the closed-loop library, tried in order. The library is a local cache, so it
 #: may use this CPU's instruction set (FMA contraction included: the compiled run then
 #: differs from CasADi's virtual machine by rounding only, ~1e-12 in q and f).
-_RUN_CFLAGS = (["-O3", "-march=native"], ["-O2"])
+_RUN_CFLAGS = (["-O3", "-march=native", "-fPIC", "-shared"], ["-O2", "-fPIC", "-shared"])
 
 
 class GainWarning(UserWarning):
@@ -122,30 +121,22 @@ def _compiled_run(step: ca.Function, steps: int, key: str) -> ca.Function:
     s0, prm = ca.MX.sym("s0", step.size1_in(0)), ca.MX.sym("params", step.size1_in(1), steps)
     run = ca.Function("closed_loop_run", [s0, prm], acc(s0, prm), ["s0", "params"],
                       ["s", "log"])
-    cc = _compiler()
-    if cc is None:
+    if _compiler() is None:
         return run
     folder = build_dir() / "closed_loop"
     lib = folder / f"run-{key}.so"
     if not lib.is_file():
         folder.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=folder) as tmp:
-            src = Path(tmp) / "run.c"
             cg = ca.CodeGenerator("run.c")
             cg.add(run)
             cg.generate(tmp + os.sep)
-            out = Path(tmp) / "run.so"
-            for flags in _RUN_CFLAGS:
-                proc = subprocess.run([cc, *flags, "-fPIC", "-shared", str(src), "-o",
-                                       str(out), "-lm"], capture_output=True, text=True,
-                                      check=False)
-                if proc.returncode == 0:
-                    break
-            if proc.returncode != 0:
+            try:
+                compile_shared(Path(tmp) / "run.c", lib, _RUN_CFLAGS)
+            except ModelError as exc:
                 warnings.warn(f"compiling the closed loop failed, using CasADi's VM:\n"
-                              f"{proc.stderr[-2000:]}", stacklevel=3)
+                              f"{str(exc)[-2000:]}", stacklevel=3)
                 return run
-            os.replace(out, lib)
     return ca.external("closed_loop_run", str(lib))
 
 
