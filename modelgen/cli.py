@@ -1,7 +1,11 @@
 """Command line: ``modelgen generate SPEC [--out DIR]`` and ``modelgen validate SPEC``.
 
-Exit status: 0 on success, 2 for a bad spec (the message names the file, the field and
-the reason, and nothing is written), 1 for any other failure.
+Exit status: 0 on success, 2 for a bad spec or an unusable output folder (the message names
+the file, the field and the reason, and nothing is written), 1 for any other failure.
+
+``generate`` writes ``./generated/<robot>`` in the current folder unless ``--out`` is given;
+an existing folder holding files modelgen did not write is refused (``--force`` writes beside
+them), see :mod:`forcectrl.outputs`.
 """
 
 from __future__ import annotations
@@ -10,6 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from forcectrl.outputs import OutputError
 from modelgen.emit import generate
 from modelgen.spec import SpecError, load_spec
 
@@ -17,8 +22,8 @@ __all__ = ["default_out_dir", "main"]
 
 
 def default_out_dir(robot: str) -> Path:
-    """``generated/<robot>`` at the repository top (next to the ``modelgen`` package)."""
-    return Path(__file__).resolve().parent.parent / "generated" / robot
+    """``generated/<robot>`` in the current folder (where ``forcectrl`` looks first)."""
+    return Path("generated") / robot
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
@@ -33,7 +38,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
     out = Path(args.out) if args.out else default_out_dir(spec.name)
     print(f"generating {spec.name} ({spec.n} joints) from {args.spec}", flush=True)
-    res = generate(spec, out, progress=lambda m: print(f"  .. {m}", flush=True))
+    res = generate(spec, out, progress=lambda m: print(f"  .. {m}", flush=True),
+                   force=args.force)
     print(f"wrote {out}")
     width = max(len(k) for k in res.op_counts)
     for name, f in res.functions.items():
@@ -54,7 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Derive p, J, Jdot, B, C, g, d and write serialized "
                                      "CasADi functions, C source/header and manifest.json.")
     gen.add_argument("spec", help="robot spec YAML, e.g. modelgen/robots/smart3.yaml")
-    gen.add_argument("--out", help="output folder (default: generated/<robot>)")
+    gen.add_argument("--out", help="output folder (default: ./generated/<robot>)")
+    gen.add_argument("--force", action="store_true",
+                     help="write into a folder that holds other files, beside them")
     gen.set_defaults(func=_cmd_generate)
     val = sub.add_parser("validate", help="check a spec and report problems",
                          description="Validate a robot spec; exit 2 with the field path "
@@ -69,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except SpecError as exc:
+    except (SpecError, OutputError) as exc:
         print(f"modelgen: error: {exc}", file=sys.stderr)
         return 2
     except (OSError, RuntimeError) as exc:

@@ -24,8 +24,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -34,6 +32,7 @@ from pathlib import Path
 import casadi as ca
 import sympy
 
+from forcectrl.outputs import plan_output, write_folder
 from modelgen import __version__
 from modelgen.controller import LAWS, PARAMS, STATE, declare_controllers
 from modelgen.derive import SymbolicModel, derive_casadi
@@ -48,6 +47,7 @@ __all__ = [
     "generate",
     "generator_sources",
     "op_count",
+    "spec_relpath",
 ]
 
 MANIFEST = "manifest.json"
@@ -143,8 +143,23 @@ def _io(f: ca.Function, kind: str) -> list[dict]:
     return [{"name": name(i), "shape": list(size(i))} for i in range(n)]
 
 
+def spec_relpath(spec_file: str | Path, out_dir: Path) -> str:
+    """The spec's path relative to the output folder (posix), as the manifest records it.
+
+    Relative, so that a folder and its spec moved or cloned together still find each
+    other (``generated/smart3`` records ``../../modelgen/robots/smart3.yaml``); absolute
+    where no relative path exists (another drive).
+    """
+    src = Path(os.path.abspath(spec_file))
+    try:
+        return Path(os.path.relpath(src, out_dir)).as_posix()
+    except ValueError:
+        return src.as_posix()
+
+
 def _write_all(spec: RobotSpec, spec_bytes: bytes, funcs: dict[str, ca.Function],
-               decls: list[FunctionDecl], tmp: Path, say: Callable[[str], None]) -> list[str]:
+               decls: list[FunctionDecl], tmp: Path, spec_path: str,
+               say: Callable[[str], None]) -> list[str]:
     files = []
     (tmp / "spec.yaml").write_bytes(spec_bytes)
     files.append("spec.yaml")
@@ -168,7 +183,8 @@ def _write_all(spec: RobotSpec, spec_bytes: bytes, funcs: dict[str, ca.Function]
                       "sources": generator_sources()},
         "casadi_version": ca.__version__,
         "sympy_version": sympy.__version__,
-        "spec": {"file": Path(spec.source).name, "sha256": spec.sha256},
+        "spec": {"file": Path(spec.source).name, "sha256": spec.sha256,
+                 "path": spec_path},
         "c": {"source": f"{cname}.c", "header": f"{cname}.h"},
         "functions": {
             d.name: {
@@ -189,24 +205,9 @@ def _write_all(spec: RobotSpec, spec_bytes: bytes, funcs: dict[str, ca.Function]
     return [*files, MANIFEST]
 
 
-def _replace_dir(tmp: Path, out_dir: Path) -> None:
-    """Put ``tmp`` in place of ``out_dir`` (renames only, so a failure keeps the old folder)."""
-    if not out_dir.exists():
-        os.replace(tmp, out_dir)
-        return
-    old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.parent))
-    os.rmdir(old)
-    os.replace(out_dir, old)
-    try:
-        os.replace(tmp, out_dir)
-    except OSError:
-        os.replace(old, out_dir)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
-
-
 def generate(spec: RobotSpec, out_dir: str | Path,
-             progress: Callable[[str], None] | None = None) -> GenerationResult:
+             progress: Callable[[str], None] | None = None,
+             force: bool = False) -> GenerationResult:
     """Derive the model of ``spec`` and write all artifacts to ``out_dir`` atomically.
 
     Parameters
@@ -214,13 +215,22 @@ def generate(spec: RobotSpec, out_dir: str | Path,
     spec : RobotSpec
         Validated spec; ``spec.source`` must be the file it was read from.
     out_dir : str or Path
-        Target folder; replaced as a whole only when every artifact was written.
+        Target folder; replaced as a whole only when every artifact was written. An
+        existing folder that holds files modelgen did not write is refused before any work
+        (:func:`forcectrl.outputs.plan_output`).
     progress : callable, optional
         Receives a message at each stage.
+    force : bool
+        Write into a folder holding other files, beside them (nothing is deleted).
+
+    Raises
+    ------
+    forcectrl.outputs.OutputError
+        If ``out_dir`` cannot be used (checked before the derivation starts).
     """
     say = progress or (lambda _msg: None)
     t0 = time.perf_counter()
-    out_dir = Path(out_dir).resolve()
+    plan = plan_output(out_dir, force=force, tool="modelgen")
     spec_bytes = Path(spec.source).read_bytes()
     if hashlib.sha256(spec_bytes).hexdigest() != spec.sha256:
         raise RuntimeError(f"{spec.source} changed while generating; run again")
@@ -228,16 +238,9 @@ def generate(spec: RobotSpec, out_dir: str | Path,
     decls = declare_functions(model)
     say(f"building {len(decls)} CasADi functions with common-subexpression elimination")
     funcs = build_functions(spec, decls)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)
-        files = _write_all(spec, spec_bytes, funcs, decls, tmp, say)
-        _replace_dir(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return GenerationResult(out_dir, funcs, {k: op_count(f) for k, f in funcs.items()},
-                            time.perf_counter() - t0, files)
+    rel = spec_relpath(spec.source, plan.path)
+    written: list[str] = []
+    write_folder(plan, lambda tmp: written.extend(
+        _write_all(spec, spec_bytes, funcs, decls, tmp, rel, say)))
+    return GenerationResult(plan.path, funcs, {k: op_count(f) for k, f in funcs.items()},
+                            time.perf_counter() - t0, written)

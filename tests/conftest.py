@@ -2,12 +2,22 @@
 
 from __future__ import annotations
 
+import atexit
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from modelgen.spec import load_spec, shipped_spec_path
+
+# compiled libraries of the test session go to a cache of its own, never the user's (set
+# before forcectrl is used; notebooks run in kernels that inherit the environment)
+_CACHE = tempfile.mkdtemp(prefix="forcectrl-test-cache-")
+os.environ["FORCECTRL_CACHE"] = _CACHE
+atexit.register(shutil.rmtree, _CACHE, True)
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent

@@ -10,6 +10,7 @@ import yaml
 from forcectrl import ScenarioError, SimulationError, load_model, load_scenario, simulate
 from forcectrl.cli import main
 from forcectrl.controller import controller_function, initial_state
+from forcectrl.outputs import plan_output, write_folder
 from forcectrl.plant import plant_dynamics
 from forcectrl.references import linear_motion
 from forcectrl.scenario import parse_scenario, shipped_scenario_path
@@ -154,11 +155,11 @@ def test_diverging_run_is_reported_with_time(tmp_path, capsys):
     f = tmp_path / "div.yaml"
     f.write_text(yaml.safe_dump(doc))
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "keep.txt").write_text("previous")
+    write_folder(plan_output(out), lambda tmp: (tmp / "keep.txt").write_text("previous"))
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
     assert main(["simulate", str(f), "--out", str(out)]) == 3
     assert "t = " in capsys.readouterr().err
-    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # previous run intact
 
 
 def test_singular_jacobian_bound_names_time_and_q():

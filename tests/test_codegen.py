@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import filecmp
+import json
+import os
 import shutil
 import subprocess
 
@@ -69,9 +71,15 @@ def test_committed_generated_is_fresh(robot, tmp_path):
     cmp = filecmp.dircmp(committed, out)
     assert not cmp.left_only and not cmp.right_only, (cmp.left_only, cmp.right_only)
     for name in cmp.common_files:
-        assert (committed / name).read_bytes() == (out / name).read_bytes(), (
+        fresh = (out / name).read_bytes()
+        if name == "manifest.json":  # the spec's path is recorded relative to the folder
+            doc = json.loads(fresh)
+            assert doc["spec"]["path"] == os.path.relpath(spec_path(robot), out)
+            doc["spec"]["path"] = f"../../modelgen/robots/{robot}.yaml"
+            fresh = (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode()
+        assert (committed / name).read_bytes() == fresh, (
             f"generated/{robot}/{name} is stale: run modelgen generate "
-            f"modelgen/robots/{robot}.yaml")
+            f"modelgen/robots/{robot}.yaml (from the repository top)")
 
 
 def test_generation_is_deterministic(tmp_path):

@@ -1,24 +1,27 @@
-"""Command line of the runtime: ``forcectrl simulate|paper|analyze|export-c|info``.
+"""Command line of the runtime: ``forcectrl simulate|paper|analyze|export-c|info|cache``.
 
-Exit status: 0 on success, 2 for a bad scenario or model folder, 3 for a run that stopped
-(singular Jacobian, divergence). Outputs are written to a temporary folder and moved into
-place only when complete, so a failed run leaves previous results intact.
+Exit status: 0 on success, 2 for a bad scenario, model folder or output location, 3 for a
+run that stopped (singular Jacobian, divergence). Output locations are checked before the
+work starts and written by the rules of :mod:`forcectrl.outputs`: nothing the tool did not
+write is deleted, and a failed run leaves previous results intact.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
-import os
 import sys
-import tempfile
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
-from forcectrl.atomic import replace_folder
-from forcectrl.model import ModelError, load_model
+from forcectrl import cache
+from forcectrl.cache import CacheWarning
+from forcectrl.model import ModelError, StaleSpecWarning, load_model
+from forcectrl.outputs import OutputError, plan_file, plan_output, write_file, write_folder
 from forcectrl.scenario import SCENARIOS_DIR, ScenarioError, load_scenario
 from forcectrl.simulate import GainWarning, Result, SimulationError, simulate
 
@@ -41,25 +44,36 @@ def _print_metrics(name: str, m: dict) -> None:
         print(f"  {k:<24} {v if v is None or isinstance(v, list) else f'{v:.6g}'}")
 
 
-def _simulate(scenario: str | Path) -> Result:
-    """simulate() with its GainWarnings printed as ``warning:`` lines on stderr."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", GainWarning)
-        r = simulate(scenario)
-    for w in caught:
-        if issubclass(w.category, GainWarning):
-            print(f"forcectrl: warning: {w.message}", file=sys.stderr)
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    return r
+#: warnings of ours, printed as one ``forcectrl: warning:`` line each
+_OUR_WARNINGS = (GainWarning, CacheWarning, StaleSpecWarning)
+
+
+@contextlib.contextmanager
+def _one_line_warnings() -> Iterator[None]:
+    """Print each warning of forcectrl once, as it happens, as a ``forcectrl: warning:`` line."""
+    said: set[str] = set()
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        default = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if not issubclass(category, _OUR_WARNINGS):
+                default(message, category, filename, lineno, file, line)
+            elif str(message) not in said:
+                said.add(str(message))
+                print(f"forcectrl: warning: {message}", file=sys.stderr, flush=True)
+
+        warnings.showwarning = show
+        yield
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    r = _simulate(args.scenario)
-    out = Path(args.out or f"out/{r.scenario.name}")
-    replace_folder(out, lambda tmp: write_result(r, tmp))
+    sc = load_scenario(args.scenario)
+    plan = plan_output(args.out or f"out/{sc.name}", force=args.force)
+    r = simulate(sc)
+    write_folder(plan, lambda tmp: write_result(r, tmp))
     _print_metrics(r.scenario.name, r.metrics)
-    print(f"wrote {out}/trajectory.npz, metrics.json, figure.png")
+    print(f"wrote {plan.path}: trajectory.npz, metrics.json, figure.png")
     return 0
 
 
@@ -80,10 +94,11 @@ def _table(results: list[Result]) -> str:
 def _cmd_paper(args: argparse.Namespace) -> int:
     from forcectrl.plots import plot_comparison
 
+    plan = plan_output(args.out or "out/paper", force=args.force)
     results = []
     for name in _PAPER:
         print(f"running {name} ...", flush=True)
-        results.append(_simulate(SCENARIOS_DIR / f"{name}.yaml"))
+        results.append(simulate(SCENARIOS_DIR / f"{name}.yaml"))
 
     def fill(tmp: Path) -> None:
         for r in results:
@@ -91,10 +106,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         plot_comparison(results, tmp / "paper_comparison.png")
         (tmp / "metrics.md").write_text("# Paper experiments (section 6)\n\n" + _table(results))
 
-    out = Path(args.out or "out/paper")
-    replace_folder(out, fill)
+    write_folder(plan, fill)
     print(_table(results))
-    print(f"wrote {out}/paper_comparison.png, {out}/metrics.md and one folder per run")
+    print(f"wrote {plan.path}: paper_comparison.png, metrics.md and one folder per run")
     return 0
 
 
@@ -103,22 +117,17 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
     sc = load_scenario(args.scenario)
     rep = analyze(sc)
+    fig = None
+    if rep.spr is not None and not args.no_figure:
+        fig = plan_file(args.figure or f"out/{sc.name}/spr.png", force=args.force)
     if args.json:
         print(json.dumps(rep.to_dict(), indent=2))
     else:
         print(rep.to_markdown(), end="")
-    if rep.spr is not None and not args.no_figure:
-        fig = Path(args.figure or f"out/{sc.name}/spr.png")
-        fig.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".png", dir=fig.parent)
-        os.close(fd)
-        try:
-            plot_spr(rep.spr, tmp)
-            os.replace(tmp, fig)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        print(f"wrote {fig}", file=sys.stderr if args.json else sys.stdout)
+    if fig is not None:
+        spr = rep.spr
+        write_file(fig, lambda tmp: plot_spr(spr, tmp))
+        print(f"wrote {fig.path}", file=sys.stderr if args.json else sys.stdout)
     return 0
 
 
@@ -126,7 +135,7 @@ def _cmd_export_c(args: argparse.Namespace) -> int:
     from forcectrl.export import export_c
 
     res = export_c(args.scenario, args.out, real=args.real,
-                   progress=lambda m: print(f"  .. {m}", flush=True))
+                   progress=lambda m: print(f"  .. {m}", flush=True), force=args.force)
     sizes = (f"Cortex-M4F text {res.sizes['text']} B, data {res.sizes['data']} B, "
              f"bss {res.sizes['bss']} B, stack {res.sizes['stack']} B" if res.sizes else
              "Cortex-M4F sizes not measured (install gcc-arm-none-eabi)")
@@ -143,6 +152,28 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _mib(n: int) -> str:
+    return f"{n / 2**20:.1f} MiB"
+
+
+def _cmd_cache(args: argparse.Namespace) -> int:
+    if args.action == "clear":
+        count, freed = cache.cache_clear()
+        print(f"removed {count} compiled libraries ({_mib(freed)}) from {cache.cache_root()}")
+        return 0
+    info = cache.cache_info()
+    print(f"cache:   {info['root']}  (set FORCECTRL_CACHE to move it)")
+    print(f"limit:   {_mib(info['limit'])}  (set FORCECTRL_CACHE_MAX_MB to change it; least "
+          f"recently used libraries are removed past it)")
+    kinds = ", ".join(f"{k} {v}" for k, v in info["entries"].items())
+    print(f"entries: {sum(info['entries'].values())} ({kinds}), {_mib(info['bytes'])}")
+    return 0
+
+
+_FORCE_HELP = ("write into an existing folder that holds files forcectrl did not write, "
+               "beside them (nothing is deleted)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser."""
     parser = argparse.ArgumentParser(prog="forcectrl", description=__doc__.splitlines()[0])
@@ -150,9 +181,11 @@ def build_parser() -> argparse.ArgumentParser:
     sim = sub.add_parser("simulate", help="run a scenario; write trajectory, metrics, figure")
     sim.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
     sim.add_argument("--out", help="output folder (default out/<scenario>)")
+    sim.add_argument("--force", action="store_true", help=_FORCE_HELP)
     sim.set_defaults(func=_cmd_simulate)
     pap = sub.add_parser("paper", help="run both experiments of the paper, side by side")
     pap.add_argument("--out", help="output folder (default out/paper)")
+    pap.add_argument("--force", action="store_true", help=_FORCE_HELP)
     pap.set_defaults(func=_cmd_paper)
     ana = sub.add_parser("analyze", help="check a scenario's gains: theorems, SPR/KYP, poles",
                          description="Theorem 1/2 hypotheses (with the corrected (40)), "
@@ -164,19 +197,29 @@ def build_parser() -> argparse.ArgumentParser:
     ana.add_argument("--figure", help="Re G(jw) figure (default out/<scenario>/spr.png; "
                                       "adaptive law only)")
     ana.add_argument("--no-figure", action="store_true", help="do not write the figure")
+    ana.add_argument("--force", action="store_true",
+                     help="overwrite an existing figure file that forcectrl did not write")
     ana.set_defaults(func=_cmd_analyze)
     exp = sub.add_parser("export-c", help="write a self-contained C controller for a board",
                          description="The scenario's force law with references, the robot "
                                      "model baked in, a fixed C99 API (fc_init/fc_step), "
                                      "Makefile, CMakeLists.txt and README.")
     exp.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
-    exp.add_argument("--out", required=True, help="output folder (replaced as a whole)")
+    exp.add_argument("--out", required=True, help="output folder (replaced as a whole when "
+                                                  "it is new, empty or written by forcectrl)")
+    exp.add_argument("--force", action="store_true", help=_FORCE_HELP)
     exp.add_argument("--real", choices=("double", "float"), default="double",
                      help="floating-point type (float for single-precision FPUs)")
     exp.set_defaults(func=_cmd_export_c)
     info = sub.add_parser("info", help="load a generated model and list its functions")
     info.add_argument("robot", help="robot name (generated/<robot>) or folder")
     info.set_defaults(func=_cmd_info)
+    cch = sub.add_parser("cache", help="show or clear the cache of compiled libraries",
+                         description="The per-user cache of compiled model and closed-loop "
+                                     "libraries: where it is, its size bound and use "
+                                     "(info), or remove every library in it (clear).")
+    cch.add_argument("action", choices=("info", "clear"))
+    cch.set_defaults(func=_cmd_cache)
     return parser
 
 
@@ -184,8 +227,9 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``forcectrl`` console script."""
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
-    except (ScenarioError, ModelError) as exc:
+        with _one_line_warnings():
+            return args.func(args)
+    except (ScenarioError, ModelError, OutputError) as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 2
     except SimulationError as exc:

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from forcectrl.model import ModelError, RobotModel
+from forcectrl.model import ModelError, RobotModel, _regen_hint
 from forcectrl.references import ForceTeeth, linear_motion
 
 __all__ = ["LAWS", "N_PARAMS", "N_STATE", "PARAMS", "REFERENCE_PARAMS", "STATE", "Gains",
@@ -108,7 +108,7 @@ def controller_function(model: RobotModel, law: str, compiled: bool = False) -> 
     if law not in LAWS:
         raise ValueError(f"law must be one of {LAWS}, got {law!r}")
     info = model.manifest.get("controller")
-    hint = f"regenerate it with: modelgen generate modelgen/robots/{model.name}.yaml"
+    hint = _regen_hint(model.folder, model.manifest)
     if info is None:
         raise ModelError(f"{model.folder} has no controller step: the controller of eq. (8) "
                          f"needs a 3-joint arm (this one has {model.n}) and a folder made by "

@@ -21,8 +21,8 @@ Examples
 >>> from forcectrl.export import export_c
 >>> out = pathlib.Path(tempfile.mkdtemp()) / "fc"
 >>> res = export_c("paper_adaptive", out, real="float")
->>> sorted(p.name for p in out.iterdir())[:3]
-['CMakeLists.txt', 'Makefile', 'README.md']
+>>> res.files[:3]
+('CMakeLists.txt', 'Makefile', 'README.md')
 """
 
 from __future__ import annotations
@@ -39,9 +39,9 @@ from string import Template
 
 import casadi as ca
 
-from forcectrl.atomic import replace_folder
 from forcectrl.controller import N_STATE, reference_controller_step
 from forcectrl.model import _sha256, load_model
+from forcectrl.outputs import MARKER, plan_output, write_folder
 from forcectrl.scenario import Scenario, load_scenario
 from forcectrl.simulate import controller_params
 
@@ -153,7 +153,8 @@ def _scenario_sha(sc: Scenario) -> str | None:
 
 
 def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "double",
-             progress: Callable[[str], None] | None = None) -> ExportResult:
+             progress: Callable[[str], None] | None = None,
+             force: bool = False) -> ExportResult:
     """Write the board folder for ``scenario`` (see the module docstring).
 
     Parameters
@@ -166,16 +167,24 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         Floating-point type of the generated code (``float`` for single-precision FPUs).
     progress : callable, optional
         Receives a message at each stage.
+    force : bool
+        Write into a folder that holds files of someone else's, beside them (nothing is
+        deleted; see :mod:`forcectrl.outputs`).
+
+    Raises
+    ------
+    forcectrl.outputs.OutputError
+        If ``out`` cannot be used; checked before anything is built.
     """
     if real not in REALS:
         raise ValueError(f"real must be one of {REALS}, got {real!r}")
     say = progress or (lambda _msg: None)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    plan = plan_output(out, force=force)
     model = load_model(sc.robot, backend="serialized")
     say(f"building the {sc.gains.law} step of {sc.robot} with references")
     step = reference_controller_step(model, sc.gains.law, sc.force, name="fc_core")
     flops = int(step.n_instructions() - step.nnz_in() - step.nnz_out())
-    out = Path(out)
     measured: dict[str, dict[str, int] | None] = {"sizes": None}
 
     def fill(tmp: Path) -> None:
@@ -212,7 +221,7 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         (tmp / "README.md").write_text(
             Template((TEMPLATES / "README.md.in").read_text()).substitute(fields))
         measured["sizes"] = sizes
-        files = sorted(p.name for p in tmp.iterdir())
+        files = sorted(p.name for p in tmp.iterdir() if p.name != MARKER)
         manifest = {
             "scenario": sc.name, "robot": sc.robot, "law": sc.gains.law, "real": real,
             "flops": flops, "sizes_cortex_m4f": sizes,
@@ -224,6 +233,5 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True)
                                            + "\n")
 
-    replace_folder(out, fill)
-    files = tuple(sorted(p.name for p in out.iterdir()))
-    return ExportResult(out, real, flops, files, measured["sizes"])
+    files = tuple(write_folder(plan, fill))
+    return ExportResult(plan.path, real, flops, files, measured["sizes"])

@@ -1,10 +1,16 @@
 """Runtime loader of generated robot models (``generated/<robot>/``).
 
-The loader never imports :mod:`modelgen`: it reads the manifest, checks that every
-artifact is present and intact and that the spec it came from has not changed, and
-loads the functions, either compiled from the generated C (``casadi.external``, built
-on first use into ``build/<robot>/`` and rebuilt when the C changes) or, without a C
-compiler, from the serialized CasADi functions.
+The loader never imports :mod:`modelgen`: it reads the manifest, checks every field of it,
+that every artifact is present and intact and that the spec it came from has not changed,
+and loads the functions, either compiled from the generated C (``casadi.external``, built
+on first use into the per-user cache of :mod:`forcectrl.cache`, verified by sha256 before
+every load) or, without a C compiler or a writable cache, from the serialized CasADi
+functions.
+
+A robot *name* is looked up, in this order, in ``$FORCECTRL_GENERATED/<name>``,
+``./generated/<name>`` (where ``modelgen generate`` writes by default) and the models
+shipped inside the package (:func:`shipped_root`). A *path* (anything with a folder
+separator) is used as it is.
 
 Examples
 --------
@@ -20,160 +26,324 @@ True
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import json
 import os
-import shutil
-import subprocess
-import tempfile
+import re
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from forcectrl.cache import (
+    CacheError,
+    CacheWarning,
+    CompileError,
+    compile_shared,
+    compiler,
+    load_library,
+)
+from forcectrl.outputs import recover
+
 __all__ = [
-    "REPO_ROOT",
+    "MODEL_FUNCTIONS",
     "ModelError",
     "RobotModel",
-    "build_dir",
-    "compile_library",
-    "compile_shared",
-    "generated_root",
+    "StaleSpecWarning",
     "load_model",
+    "model_candidates",
+    "shipped_root",
 ]
 
-#: the repository top (the loader looks for ``generated/`` and ``modelgen/robots/`` there)
-REPO_ROOT = Path(__file__).resolve().parents[2]
+_PKG = Path(__file__).resolve().parent
 _MANIFEST = "manifest.json"
 _SCHEMA = 1
-_CFLAGS = ["-O2", "-fPIC", "-shared", "-std=c99"]
+_CFLAGS = (["-O2", "-fPIC", "-shared", "-std=c99"],)
+#: functions every generated folder must have (the methods of :class:`RobotModel`)
+MODEL_FUNCTIONS = ("fk", "J", "Jdot", "B", "C", "g", "friction", "nle", "terms")
+_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+_HEX64 = re.compile(r"^[0-9a-f]{64}$")
 
 
 class ModelError(RuntimeError):
     """A generated model folder that cannot be used (missing, corrupt or stale)."""
 
 
-def generated_root() -> Path:
-    """Folder holding ``<robot>/`` model folders: ``$FORCECTRL_GENERATED`` or ``generated/``."""
+class StaleSpecWarning(UserWarning):
+    """The spec a model folder was generated from has changed since (the model is old)."""
+
+
+def shipped_root() -> Path | None:
+    """The folder of the models shipped with the package.
+
+    ``forcectrl/generated`` inside an installed wheel; in a source checkout (an editable
+    install) the checkout's top-level ``generated/``, which is their source.
+    """
+    inside = _PKG / "generated"
+    if inside.is_dir():
+        return inside
+    repo = _PKG.parents[1]
+    if (repo / "pyproject.toml").is_file() and (repo / "generated").is_dir():
+        return repo / "generated"
+    return None
+
+
+def _modelgen_dir() -> Path | None:
+    """Where the ``modelgen`` package is installed (found without importing it)."""
+    try:
+        found = importlib.util.find_spec("modelgen")
+    except (ImportError, ValueError):
+        return None
+    if found is None or not found.submodule_search_locations:
+        return None
+    return Path(next(iter(found.submodule_search_locations))).resolve()
+
+
+def _is_path(name_or_path: str | os.PathLike) -> bool:
+    text = os.fspath(name_or_path)
+    return (isinstance(name_or_path, os.PathLike) or os.sep in text or "/" in text
+            or text.startswith(".") or Path(text).is_absolute())
+
+
+def model_candidates(name: str) -> list[Path]:
+    """Folders looked at for a robot name, in order (see the module docstring)."""
+    out = []
     env = os.environ.get("FORCECTRL_GENERATED")
-    return Path(env) if env else REPO_ROOT / "generated"
-
-
-def build_dir() -> Path:
-    """Folder for compiled libraries: ``$FORCECTRL_BUILD`` or ``build/`` (git-ignored)."""
-    env = os.environ.get("FORCECTRL_BUILD")
-    return Path(env) if env else REPO_ROOT / "build"
-
-
-def _regen_hint(robot: str, spec_file: str | None = None) -> str:
-    spec = f"modelgen/robots/{spec_file or robot + '.yaml'}"
-    return f"regenerate it with: modelgen generate {spec}"
+    if env:
+        out.append(Path(env).expanduser() / name)
+    out.append(Path.cwd() / "generated" / name)
+    shipped = shipped_root()
+    if shipped is not None:
+        out.append(shipped / name)
+    return out
 
 
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _resolve(name_or_path: str | os.PathLike) -> Path:
-    p = Path(name_or_path)
-    if p.is_dir() or len(p.parts) > 1:
-        return p
-    return generated_root() / str(name_or_path)
+def _shipped_spec(name: str) -> Path | None:
+    mg = _modelgen_dir()
+    spec = mg / "robots" / f"{name}.yaml" if mg is not None else None
+    return spec if spec is not None and spec.is_file() else None
+
+
+def _locate(name_or_path: str | os.PathLike) -> Path:
+    """The folder of a robot name or path; ModelError naming every place looked at."""
+    if _is_path(name_or_path):
+        folder = Path(name_or_path).expanduser()
+        recover(folder)
+        if not folder.is_dir():
+            raise ModelError(f"no generated model at {folder}")
+        return folder.resolve()
+    name = str(name_or_path)
+    if not _NAME.match(name) or len(name) > 64:
+        raise ModelError(f"{name!r} is neither a robot name ([a-z][a-z0-9_]*, at most 64 "
+                         f"characters) nor a folder path")
+    places = model_candidates(name)
+    for folder in places:
+        if folder.is_dir() or recover(folder):
+            return folder.resolve()
+    spec = _shipped_spec(name)
+    how = (f"generate it with: modelgen generate {spec}" if spec else
+           "generate it with: modelgen generate SPEC.yaml (it writes ./generated/<name>)")
+    raise ModelError(f"no generated model {name!r} in {', '.join(map(str, places))}; {how}")
+
+
+def _spec_source(folder: Path, manifest: dict) -> Path | None:
+    """The spec file the folder was generated from, where it still exists."""
+    spec = manifest.get("spec")
+    rel = spec.get("path") if isinstance(spec, dict) else None
+    if isinstance(rel, str) and rel:
+        path = Path(rel) if Path(rel).is_absolute() else folder / rel
+        if path.is_file():
+            return path.resolve()
+    return None
+
+
+def _regen_hint(folder: Path, manifest: Any) -> str:
+    """The command that regenerates ``folder``, naming the spec that was actually used."""
+    manifest = manifest if isinstance(manifest, dict) else {}
+    source = _spec_source(folder, manifest)
+    robot = manifest.get("robot") if isinstance(manifest.get("robot"), str) else folder.name
+    spec = manifest.get("spec") if isinstance(manifest.get("spec"), dict) else {}
+    if source is None:
+        source = _shipped_spec(robot) if folder.parent == shipped_root() else None
+    if source is None:
+        name = spec.get("file") if isinstance(spec.get("file"), str) else f"{robot}.yaml"
+        copy = folder / "spec.yaml"
+        kept = f" (a copy is kept in {copy})" if copy.is_file() else ""
+        return (f"regenerate it from its spec {name}{kept} with: modelgen generate {name} "
+                f"--out {folder}")
+    try:
+        shown = os.path.relpath(source)
+        shown = shown if len(shown) < len(str(source)) else str(source)
+    except ValueError:
+        shown = str(source)
+    default = (Path.cwd() / "generated" / robot).resolve()
+    installed = shipped_root() == _PKG / "generated" and folder.parent == shipped_root()
+    out = "" if folder == default or installed else f" --out {folder}"
+    return f"regenerate it with: modelgen generate {shown}{out}"
 
 
 def _read_manifest(folder: Path) -> dict:
-    robot = folder.name
     path = folder / _MANIFEST
-    if not folder.is_dir():
-        raise ModelError(f"no generated model at {folder}; {_regen_hint(robot)}")
     try:
-        manifest = json.loads(path.read_text())
+        manifest = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise ModelError(f"{path} is missing; {_regen_hint(robot)}") from None
+        raise ModelError(f"{path} is missing; {_regen_hint(folder, None)}") from None
     except (OSError, ValueError) as exc:
-        raise ModelError(f"{path} is unreadable ({exc}); {_regen_hint(robot)}") from None
+        raise ModelError(f"{path} is unreadable ({exc}); {_regen_hint(folder, None)}") from None
     if not isinstance(manifest, dict) or manifest.get("schema") != _SCHEMA:
-        raise ModelError(f"{path} has an unknown layout; {_regen_hint(robot)}")
+        raise ModelError(f"{path} has an unknown layout (schema {_SCHEMA} expected); "
+                         f"{_regen_hint(folder, manifest)}")
     return manifest
 
 
+def _is_int(x: Any) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _plain_name(x: Any) -> bool:
+    return (isinstance(x, str) and 0 < len(x) <= 255 and "/" not in x and "\\" not in x
+            and not x.startswith(".") and "\0" not in x)
+
+
+def _io_list(x: Any) -> bool:
+    return isinstance(x, list) and all(
+        isinstance(e, dict) and isinstance(e.get("name"), str)
+        and isinstance(e.get("shape"), list) and len(e["shape"]) == 2
+        and all(_is_int(v) and v >= 0 for v in e["shape"]) for e in x)
+
+
+def _str_list(x: Any) -> bool:
+    return isinstance(x, list) and all(isinstance(e, str) for e in x)
+
+
+#: field path -> (check, what it must be)
+_FIELDS: tuple[tuple[str, Any, str], ...] = (
+    ("robot", lambda x: isinstance(x, str) and bool(_NAME.match(x)), "a robot name"),
+    ("n", lambda x: _is_int(x) and 1 <= x <= 64, "a joint count 1..64"),
+    ("convention", lambda x: isinstance(x, str), "a string"),
+    ("casadi_version", lambda x: isinstance(x, str), "a version string"),
+    ("generator", lambda x: isinstance(x, dict), "a mapping"),
+    ("generator.sources", lambda x: isinstance(x, dict) and all(
+        isinstance(k, str) and isinstance(v, str) for k, v in x.items()),
+     "a mapping of module to sha256"),
+    ("spec", lambda x: isinstance(x, dict), "a mapping"),
+    ("spec.file", _plain_name, "a file name"),
+    ("spec.sha256", lambda x: isinstance(x, str) and bool(_HEX64.match(x)), "a sha256"),
+    ("spec.path", lambda x: isinstance(x, str) and 0 < len(x) < 4096, "a path"),
+    ("c", lambda x: isinstance(x, dict), "a mapping"),
+    ("c.source", _plain_name, "a file name"),
+    ("c.header", _plain_name, "a file name"),
+    ("functions", lambda x: isinstance(x, dict) and len(x) > 0, "a non-empty mapping"),
+    ("files", lambda x: isinstance(x, dict) and len(x) > 0 and all(
+        _plain_name(k) and isinstance(v, str) and bool(_HEX64.match(v)) for k, v in x.items()),
+     "a non-empty mapping of file name to sha256"),
+)
+_FUNCTION_FIELDS: tuple[tuple[str, Any, str], ...] = (
+    ("symbol", lambda x: isinstance(x, str) and bool(re.fullmatch(r"[A-Za-z_]\w*", x)),
+     "a C symbol"),
+    ("doc", lambda x: isinstance(x, str), "a string"),
+    ("serialized", _plain_name, "a file name"),
+    ("inputs", _io_list, "a list of {name, shape: [rows, cols]}"),
+    ("outputs", _io_list, "a list of {name, shape: [rows, cols]}"),
+    ("op_count", lambda x: _is_int(x) and x >= 0, "a non-negative integer"),
+)
+
+
+def _validate_manifest(folder: Path, manifest: dict) -> None:
+    """ModelError naming the first missing or mistyped field of the manifest."""
+    path = folder / _MANIFEST
+
+    def bad(field: str, what: str) -> ModelError:
+        return ModelError(f"{path}: {field}: missing or not {what}; "
+                          f"{_regen_hint(folder, manifest)}")
+
+    for field, ok, what in _FIELDS:
+        node: Any = manifest
+        for part in field.split("."):
+            node = node.get(part, KeyError) if isinstance(node, dict) else KeyError
+        if node is KeyError or not ok(node):
+            raise bad(field, what)
+    for name in MODEL_FUNCTIONS:
+        if name not in manifest["functions"]:
+            raise bad(f"functions.{name}", "a function entry")
+    for name, info in manifest["functions"].items():
+        if not isinstance(info, dict):
+            raise bad(f"functions.{name}", "a mapping")
+        for field, ok, what in _FUNCTION_FIELDS:
+            if not ok(info.get(field, KeyError)):
+                raise bad(f"functions.{name}.{field}", what)
+        if info["serialized"] not in manifest["files"]:
+            raise bad(f"files.{info['serialized']}", "the sha256 of a serialized function")
+    for name in (manifest["c"]["source"], manifest["c"]["header"], "spec.yaml"):
+        if name not in manifest["files"]:
+            raise bad(f"files.{name}", "a sha256")
+    ctrl = manifest.get("controller", KeyError)
+    if ctrl is KeyError:
+        raise bad("controller", "null or a mapping")
+    if ctrl is not None and not (isinstance(ctrl, dict) and all(
+            _str_list(ctrl.get(k)) for k in ("laws", "state", "params"))):
+        raise bad("controller", "null or a mapping of laws, state and params lists")
+
+
 def _check(folder: Path, manifest: dict) -> None:
-    robot = manifest.get("robot", folder.name)
-    spec_file = manifest.get("spec", {}).get("file")
-    hint = _regen_hint(robot, spec_file)
-    for name, digest in manifest.get("files", {}).items():
+    hint = _regen_hint(folder, manifest)
+    for name, digest in manifest["files"].items():
         f = folder / name
         if not f.is_file():
             raise ModelError(f"{folder}: {name} is missing; {hint}")
         if _sha256(f) != digest:
             raise ModelError(f"{folder}: {name} is corrupt (its sha256 differs from the "
                              f"manifest); {hint}")
-    # a shipped robot's folder must match the shipped spec it was generated from
-    source = REPO_ROOT / "modelgen" / "robots" / str(spec_file)
-    shipped = folder.parent == (REPO_ROOT / "generated").resolve()
-    if shipped and source.is_file() and _sha256(source) != manifest["spec"]["sha256"]:
-        raise ModelError(f"{folder} is stale: {source.relative_to(REPO_ROOT)} changed "
-                         f"since it was generated; {hint}")
-    # ... and the generator code that wrote it (when the checkout has the generator)
-    sources = manifest.get("generator", {}).get("sources", {})
-    if shipped and (REPO_ROOT / "modelgen" / "__init__.py").is_file():
-        present = {f"modelgen/{f.name}" for f in (REPO_ROOT / "modelgen").glob("*.py")}
+    major_minor = ".".join(ca.__version__.split(".")[:2])
+    if not manifest["casadi_version"].startswith(major_minor + "."):
+        raise ModelError(f"{folder} was generated with CasADi {manifest['casadi_version']}"
+                         f", this is CasADi {ca.__version__}; {hint}")
+    # a shipped robot's folder must match the shipped spec and the generator code beside it
+    mg = _modelgen_dir()
+    if folder.parent == shipped_root() and mg is not None:
+        source = mg / "robots" / manifest["spec"]["file"]
+        if source.is_file() and _sha256(source) != manifest["spec"]["sha256"]:
+            raise ModelError(f"{folder} is stale: modelgen/robots/{source.name} changed "
+                             f"since it was generated; {hint}")
+        sources = manifest["generator"]["sources"]
+        present = {f"modelgen/{f.name}" for f in mg.glob("*.py")}
         for rel in sorted(present | set(sources)):
-            f = REPO_ROOT / rel
+            f = mg / rel.removeprefix("modelgen/")
             if rel not in sources or not f.is_file() or _sha256(f) != sources[rel]:
                 raise ModelError(f"{folder} is stale: {rel} changed since it was generated; "
                                  f"{hint}")
-    major_minor = ".".join(ca.__version__.split(".")[:2])
-    if not str(manifest.get("casadi_version", "")).startswith(major_minor + "."):
-        raise ModelError(f"{folder} was generated with CasADi {manifest.get('casadi_version')}"
-                         f", this is CasADi {ca.__version__}; {hint}")
+        return
+    source = _spec_source(folder, manifest)
+    if source is not None and _sha256(source) != manifest["spec"]["sha256"]:
+        warnings.warn(f"{folder} is older than its spec {source} (the spec changed since it "
+                      f"was generated; this run uses the old model); {hint}",
+                      StaleSpecWarning, stacklevel=4)
 
 
-def _compiler() -> str | None:
-    return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
-
-
-def compile_shared(source: Path, target: Path,
-                   flag_sets: Sequence[Sequence[str]] = (_CFLAGS,)) -> Path:
-    """Compile C ``source`` into the shared library ``target``, trying ``flag_sets`` in order.
-
-    The library is written to a temporary name and renamed into place, so ``target`` is
-    either complete or absent.
-
-    Raises
-    ------
-    ModelError
-        Without a C compiler, or when every flag set fails (with the compiler's message).
-    """
-    cc = _compiler()
-    if cc is None:
-        raise ModelError("no C compiler found (set CC or install gcc)")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
-    os.close(fd)
-    try:
-        for flags in flag_sets:
-            proc = subprocess.run([cc, *flags, str(source), "-o", tmp, "-lm"],
-                                  capture_output=True, text=True, check=False)
-            if proc.returncode == 0:
-                os.replace(tmp, target)
-                return target
-        raise ModelError(f"compiling {source} failed:\n{proc.stderr.strip()}")
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
-def compile_library(source: Path, robot: str, out_dir: Path | None = None) -> Path:
-    """Compile generated C into a shared library named after the source's hash.
-
-    The library lands in ``build/<robot>/``; an existing library for the same source
-    bytes is reused, so a changed C file is rebuilt automatically.
-    """
-    lib = (out_dir or build_dir()) / robot / f"{source.stem}-{_sha256(source)[:16]}.so"
-    return lib if lib.is_file() else compile_shared(source, lib)
+def _check_shapes(folder: Path, manifest: dict, functions: dict[str, ca.Function]) -> None:
+    """The manifest's n and every declared shape must be those of the functions."""
+    hint = _regen_hint(folder, manifest)
+    n = manifest["n"]
+    for short, f in functions.items():
+        info = manifest["functions"][short]
+        for kind, count, size, name in (("inputs", f.n_in(), f.size_in, f.name_in),
+                                        ("outputs", f.n_out(), f.size_out, f.name_out)):
+            decl = info[kind]
+            got = [{"name": name(i), "shape": list(size(i))} for i in range(count)]
+            if decl != got:
+                raise ModelError(f"{folder / _MANIFEST}: functions.{short}.{kind} says {decl}, "
+                                 f"the serialized function has {got}; {hint}")
+    if list(functions["B"].size_out(0)) != [n, n] or functions["B"].size1_in(0) != n:
+        raise ModelError(f"{folder / _MANIFEST}: n = {n}, but B is "
+                         f"{functions['B'].size_out(0)}; {hint}")
 
 
 @dataclass(frozen=True)
@@ -198,7 +368,15 @@ class RobotModel:
     """The compiled shared library, if any."""
 
     def _eval(self, name: str, *args: Sequence[float] | np.ndarray) -> np.ndarray:
-        out = self.evaluators[name](*[np.asarray(a, dtype=float).reshape(-1) for a in args])
+        f = self.functions[name]
+        vals = []
+        for i, a in enumerate(args):
+            v = np.asarray(a, dtype=float).reshape(-1)
+            if v.size != f.nnz_in(i):
+                raise ValueError(f"{self.name}.{name}: {f.name_in(i)} must have {f.nnz_in(i)} "
+                                 f"entries, got shape {np.shape(a)}")
+            vals.append(v)
+        out = self.evaluators[name](*vals)
         return np.asarray(out.full() if isinstance(out, ca.DM) else out)
 
     def fk(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -231,26 +409,44 @@ class RobotModel:
         return self._eval("friction", qd).reshape(self.n)
 
 
+def _library_key(manifest: dict) -> str:
+    """Cache key of a model library: the C source's sha256, flags, compiler, CasADi."""
+    h = hashlib.sha256(manifest["files"][manifest["c"]["source"]].encode())
+    h.update(json.dumps([_CFLAGS, compiler(), ca.__version__]).encode())
+    return h.hexdigest()
+
+
 def load_model(name_or_path: str | os.PathLike, backend: str = "auto") -> RobotModel:
     """Load a generated model by robot name or folder path.
 
     Parameters
     ----------
     name_or_path : str or path
-        A robot name (looked up in :func:`generated_root`) or a generated folder.
+        A robot name, looked up in ``$FORCECTRL_GENERATED``, ``./generated`` and the shipped
+        models in that order (:func:`model_candidates`), or a folder path.
     backend : {"auto", "compiled", "serialized"}
-        ``auto`` uses the compiled C when a C compiler is available.
+        ``auto`` uses the compiled C when a C compiler and a writable cache are available,
+        else the serialized functions (with a :class:`~forcectrl.cache.CacheWarning`).
 
     Raises
     ------
     ModelError
-        If the folder is missing, incomplete, corrupt or stale; the message names the
-        ``modelgen generate`` command that fixes it.
+        If the folder is missing, incomplete, corrupt, has a damaged manifest or is stale
+        against the shipped generator; the message names the ``modelgen generate``
+        command that fixes it.
+
+    Warns
+    -----
+    StaleSpecWarning
+        When the spec the folder was generated from still exists and has changed since.
+    CacheWarning
+        When a damaged cache entry is rebuilt, or the cache cannot be used.
     """
     if backend not in ("auto", "compiled", "serialized"):
         raise ValueError(f"backend must be auto, compiled or serialized, got {backend!r}")
-    folder = _resolve(name_or_path).resolve()
+    folder = _locate(name_or_path)
     manifest = _read_manifest(folder)
+    _validate_manifest(folder, manifest)
     _check(folder, manifest)
     robot = manifest["robot"]
     functions = {}
@@ -259,18 +455,26 @@ def load_model(name_or_path: str | os.PathLike, backend: str = "auto") -> RobotM
             functions[short] = ca.Function.load(str(folder / info["serialized"]))
         except RuntimeError as exc:
             raise ModelError(f"{folder / info['serialized']} cannot be loaded ({exc}); "
-                             f"{_regen_hint(robot)}") from None
+                             f"{_regen_hint(folder, manifest)}") from None
+    _check_shapes(folder, manifest, functions)
     evaluators, library, used = functions, None, "serialized"
-    if backend == "compiled" or (backend == "auto" and _compiler() is not None):
+    if backend == "compiled" or (backend == "auto" and compiler() is not None):
+        source = folder / manifest["c"]["source"]
+
+        def build(work: Path) -> Path:
+            return compile_shared(source, work / "lib.so", _CFLAGS)
+
+        symbols = {short: info["symbol"] for short, info in manifest["functions"].items()}
         try:
-            library = compile_library(folder / manifest["c"]["source"], robot)
-            evaluators = {short: ca.external(info["symbol"], str(library))
-                          for short, info in manifest["functions"].items()}
+            library, ext = load_library("models", robot, _library_key(manifest), build,
+                                        list(symbols.values()))
+            evaluators = {short: ext[sym] for short, sym in symbols.items()}
             used = "compiled"
-        except ModelError as exc:
+        except (CacheError, CompileError) as exc:
             if backend == "compiled":
-                raise
-            warnings.warn(f"using serialized functions: {exc}", stacklevel=2)
+                raise ModelError(str(exc)) from None
+            warnings.warn(f"{robot}: using the serialized functions: {exc}", CacheWarning,
+                          stacklevel=2)
             library = None
-    return RobotModel(robot, int(manifest["n"]), folder, manifest, functions, evaluators,
+    return RobotModel(robot, manifest["n"], folder, manifest, functions, evaluators,
                       used, library)

@@ -20,7 +20,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +29,14 @@ import casadi as ca
 import numpy as np
 
 from forcectrl.analysis import gain_warnings
+from forcectrl.cache import (
+    CacheError,
+    CacheWarning,
+    CompileError,
+    compile_shared,
+    compiler,
+    load_library,
+)
 from forcectrl.controller import (
     N_PARAMS,
     N_STATE,
@@ -38,7 +45,7 @@ from forcectrl.controller import (
     reference_controller_step,
 )
 from forcectrl.environment import contact_force
-from forcectrl.model import ModelError, RobotModel, _compiler, build_dir, compile_shared, load_model
+from forcectrl.model import RobotModel, load_model
 from forcectrl.plant import plant_dynamics, rk4_step
 from forcectrl.scenario import Scenario, load_scenario
 
@@ -116,28 +123,31 @@ def _initial(sc: Scenario) -> np.ndarray:
 
 
 def _compiled_run(step: ca.Function, steps: int, key: str) -> ca.Function:
-    """``mapaccum`` of the step over all samples, compiled to C and cached by content hash."""
+    """``mapaccum`` of the step over all samples, compiled to C and cached by content hash.
+
+    Falls back to CasADi's virtual machine, with a warning, without a C compiler or a
+    writable cache (:mod:`forcectrl.cache`).
+    """
     acc = step.mapaccum("run", steps, [0], [0])
     s0, prm = ca.MX.sym("s0", step.size1_in(0)), ca.MX.sym("params", step.size1_in(1), steps)
     run = ca.Function("closed_loop_run", [s0, prm], acc(s0, prm), ["s0", "params"],
                       ["s", "log"])
-    if _compiler() is None:
+    if compiler() is None:
         return run
-    folder = build_dir() / "closed_loop"
-    lib = folder / f"run-{key}.so"
-    if not lib.is_file():
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=folder) as tmp:
-            cg = ca.CodeGenerator("run.c")
-            cg.add(run)
-            cg.generate(tmp + os.sep)
-            try:
-                compile_shared(Path(tmp) / "run.c", lib, _RUN_CFLAGS)
-            except ModelError as exc:
-                warnings.warn(f"compiling the closed loop failed, using CasADi's VM:\n"
-                              f"{str(exc)[-2000:]}", stacklevel=3)
-                return run
-    return ca.external("closed_loop_run", str(lib))
+
+    def build(work: Path) -> Path:
+        cg = ca.CodeGenerator("run.c")
+        cg.add(run)
+        cg.generate(str(work) + os.sep)
+        return compile_shared(work / "run.c", work / "run.so", _RUN_CFLAGS)
+
+    try:
+        _, funcs = load_library("runs", "run", key, build, ["closed_loop_run"])
+    except (CacheError, CompileError) as exc:
+        warnings.warn(f"the closed loop runs in CasADi's virtual machine: {str(exc)[-2000:]}",
+                      CacheWarning, stacklevel=3)
+        return run
+    return funcs["closed_loop_run"]
 
 
 def _key(step: ca.Function, steps: int) -> str:
@@ -249,7 +259,8 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
         A scenario, a scenario file, or the name of a shipped scenario.
     engine : {"compiled", "loop"}
         ``compiled`` runs the whole scenario as one compiled ``mapaccum`` call (cached in
-        ``build/closed_loop``); ``loop`` calls the per-sample function from Python.
+        the per-user cache, :mod:`forcectrl.cache`); ``loop`` calls the per-sample function
+        from Python.
     **overrides
         Scenario fields (``duration``, ``Ts``, ...), gain fields (``kP``, ``gamma``,
         ``k_hat``, ``law``...) or environment fields (``stiffness``, ...).

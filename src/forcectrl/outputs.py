@@ -1,0 +1,396 @@
+"""Output folders and files that never lose a user's data.
+
+Every command that writes results (``modelgen generate``, ``forcectrl simulate``,
+``paper``, ``export-c``, ``analyze --figure``) goes through this module. Its rules:
+
+* Nothing the tool did not write is ever deleted. A folder the tool wrote carries a marker
+  file, :data:`MARKER`, listing every file written into it. An existing folder is replaced
+  only when it is empty or holds nothing but the files of its marker; any other folder is
+  refused (:class:`OutputError`), unless ``force`` is given, in which case the new files are
+  written *into* it, beside the user's files, and nothing else is touched.
+* The current working directory and its parents are never replaced, and an existing file is
+  never taken as an output folder.
+* Writability is checked before the work starts (:func:`plan_output`), so a long run does
+  not end in a permission error.
+* The replacement is atomic: the new content is built in a hidden sibling
+  ``.<name>.tmp-*`` and renamed into place; the old folder is first renamed to
+  ``.<name>.old-*`` and removed after the swap. A run killed between the two renames leaves
+  the old copy, which the next run (or :func:`recover`) puts back. Hidden ``.tmp-*`` and
+  ``.old-*`` siblings of ours that are older than :data:`STALE_SECONDS` are removed.
+* New folders follow the user's umask.
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> root = pathlib.Path(tempfile.mkdtemp())
+>>> (root / "mine").mkdir(); _ = (root / "mine" / "thesis.tex").write_text("...")
+>>> try:
+...     plan_output(root / "mine")
+... except OutputError as exc:
+...     print(str(exc).split(": ", 1)[1][:59])
+the folder holds files forcectrl did not write (thesis.tex)
+>>> out = plan_output(root / "run")
+>>> write_folder(out, lambda tmp: (tmp / "metrics.json").write_text("{}"))
+['metrics.json']
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = [
+    "MARKER",
+    "STALE_SECONDS",
+    "FilePlan",
+    "OutputError",
+    "OutputPlan",
+    "our_files",
+    "plan_file",
+    "plan_output",
+    "recover",
+    "write_file",
+    "write_folder",
+]
+
+#: marker file of every folder written through this module: ``{"tool", "files"}``
+MARKER = ".forcectrl-output.json"
+#: hidden ``.tmp-*``/``.old-*`` siblings of ours older than this are garbage (s)
+STALE_SECONDS = 3600.0
+_TOOLS = ("forcectrl", "modelgen")
+
+
+class OutputError(ValueError):
+    """An output location that cannot be used as asked (the message names it and says why)."""
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _files_under(folder: Path) -> set[str]:
+    """Relative paths (posix) of every non-directory entry below ``folder``."""
+    out = set()
+    for dirpath, dirnames, filenames in os.walk(folder):
+        rel = Path(dirpath).relative_to(folder)
+        for name in filenames:
+            out.add((rel / name).as_posix())
+        for name in dirnames:  # links to folders are entries of their own, never followed
+            if (Path(dirpath) / name).is_symlink():
+                out.add((rel / name).as_posix())
+        if not filenames and not dirnames and rel != Path("."):
+            out.add(rel.as_posix() + "/")  # an empty folder is an entry too
+    return out
+
+
+def our_files(folder: Path) -> set[str] | None:
+    """The files the tool wrote into ``folder`` (from its marker), or None if none is ours.
+
+    Folders written by older versions of ``modelgen`` carry no marker; their ``manifest.json``
+    (with ``generator.name == "modelgen"`` and the ``files`` it hashed) counts as one.
+    """
+    try:
+        data = json.loads((folder / MARKER).read_text(encoding="utf-8"))
+        if (isinstance(data, dict) and data.get("tool") in _TOOLS
+                and isinstance(data.get("files"), list)
+                and all(isinstance(f, str) for f in data["files"])):
+            return {*data["files"], MARKER}
+    except (OSError, ValueError):
+        pass
+    try:
+        data = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
+        if (isinstance(data, dict) and isinstance(data.get("generator"), dict)
+                and data["generator"].get("name") == "modelgen"
+                and isinstance(data.get("files"), dict)):
+            return {*data["files"], "manifest.json"}
+    except (OSError, ValueError):
+        pass
+    return None
+
+
+def _foreign(folder: Path) -> list[str]:
+    """Entries below ``folder`` that the tool did not write (sorted)."""
+    present = _files_under(folder)
+    ours = our_files(folder) or set()
+    return sorted(present - ours)
+
+
+def _write_marker(folder: Path, tool: str, files: set[str] | None = None) -> None:
+    files = _files_under(folder) - {MARKER} if files is None else files
+    (folder / MARKER).write_text(json.dumps({"tool": tool, "files": sorted(files)}, indent=1)
+                                 + "\n", encoding="utf-8")
+
+
+def _siblings(target: Path) -> list[Path]:
+    """Hidden ``.<name>.tmp-*`` / ``.<name>.old-*`` siblings of ``target`` that are ours."""
+    try:
+        entries = list(target.parent.iterdir())
+    except OSError:
+        return []
+    pre = (f".{target.name}.tmp-", f".{target.name}.old-")
+    return [p for p in entries if p.name.startswith(pre) and p.is_dir() and not p.is_symlink()
+            and our_files(p) is not None]
+
+
+def _sweep_stale(parent: Path) -> None:
+    """Remove our hidden ``.*.tmp-*`` / ``.*.old-*`` folders older than an hour."""
+    try:
+        entries = list(parent.iterdir())
+    except OSError:
+        return
+    now = time.time()
+    for p in entries:
+        if not (p.name.startswith(".") and (".tmp-" in p.name or ".old-" in p.name)):
+            continue
+        try:
+            old = now - p.lstat().st_mtime > STALE_SECONDS
+        except OSError:
+            continue
+        if old and p.is_dir() and not p.is_symlink() and our_files(p) is not None:
+            shutil.rmtree(p, ignore_errors=True)
+
+
+def recover(target: str | os.PathLike) -> bool:
+    """Put back a folder of ours that a killed replacement left only as ``.<name>.old-*``.
+
+    Returns True when ``target`` was restored. Only a missing ``target`` is restored, from the
+    newest ``.old-*`` sibling that carries our marker.
+    """
+    target = Path(target)
+    if target.exists() or target.is_symlink():
+        return False
+    olds = [p for p in _siblings(target) if ".old-" in p.name]
+    if not olds:
+        return False
+    newest = max(olds, key=lambda p: p.stat().st_mtime)
+    try:
+        os.replace(newest, target)
+    except OSError:
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class OutputPlan:
+    """A checked output folder (see :func:`plan_output`)."""
+
+    path: Path
+    """The folder, absolute."""
+    merge: bool
+    """True when the folder holds files of someone else's and ``force`` was given: new files
+    are written into it beside them instead of replacing the folder."""
+    tool: str
+    """``forcectrl`` or ``modelgen``, recorded in the marker."""
+
+
+def _nearest_existing(path: Path) -> Path:
+    p = path
+    while not p.exists():
+        p = p.parent
+    return p
+
+
+def _probe_writable(folder: Path, what: Path) -> None:
+    """Create and remove a hidden folder in ``folder`` (the real test of writability)."""
+    if not folder.is_dir():
+        raise OutputError(f"{what}: {folder} is not a folder")
+    probe = folder / f".forcectrl-probe-{os.getpid()}-{secrets.token_hex(4)}"
+    try:
+        probe.mkdir()
+        probe.rmdir()
+    except OSError as exc:
+        raise OutputError(f"{what}: cannot write to {folder} ({exc.strerror or exc})") from None
+
+
+def plan_output(out: str | os.PathLike, *, force: bool = False,
+                tool: str = "forcectrl") -> OutputPlan:
+    """Check an output folder before any work is done.
+
+    Parameters
+    ----------
+    out : path
+        The folder to write (created, or replaced as a whole).
+    force : bool
+        Write into a non-empty folder that is not ours, beside its files (nothing is
+        deleted).
+    tool : str
+        Recorded in the marker.
+
+    Raises
+    ------
+    OutputError
+        If ``out`` is an existing file, the current folder or one of its parents, a folder
+        holding files the tool did not write (without ``force``), or cannot be written.
+    """
+    raw = Path(out)
+    path = Path(os.path.abspath(raw))
+    if path.is_symlink() and path.is_dir():
+        path = path.resolve()
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"{raw}: is an existing file, not a folder; choose another --out")
+    cwd = Path.cwd().resolve()
+    real = path.resolve()
+    if real == cwd or real in cwd.parents:
+        raise OutputError(f"{raw}: is the current folder or one of its parents, which is never "
+                          f"replaced; choose a new or empty subfolder as --out")
+    if real == Path(real.anchor):
+        raise OutputError(f"{raw}: the file-system root is never an output folder")
+    recover(path)
+    merge = False
+    if path.is_dir():
+        foreign = _foreign(path)
+        if foreign and not force:
+            shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more"
+                                              if len(foreign) > 5 else "")
+            raise OutputError(f"{raw}: the folder holds files {tool} did not write ({shown}); "
+                              f"choose another --out, or pass --force to write into it beside "
+                              f"them")
+        merge = bool(foreign)
+    _probe_writable(path if merge else _nearest_existing(path.parent), raw)
+    if not merge and path.is_dir():  # replacing it renames it: that needs the folder itself
+        _probe_writable(path, raw)
+    return OutputPlan(path, merge, tool)
+
+
+def _mkdtemp(parent: Path, prefix: str, tool: str) -> Path:
+    """A fresh hidden folder with our marker (so that a kill leaves recognisable garbage)."""
+    tmp = parent / f"{prefix}{secrets.token_hex(6)}"
+    tmp.mkdir(mode=0o777)
+    os.chmod(tmp, 0o777 & ~_umask())
+    _write_marker(tmp, tool, set())
+    return tmp
+
+
+def _merge_into(src: Path, dst: Path) -> None:
+    """Move every file of ``src`` into ``dst`` (same names replaced, nothing else touched)."""
+    for entry in sorted(src.iterdir()):
+        target = dst / entry.name
+        if entry.is_dir() and not entry.is_symlink():
+            if target.is_dir() and not target.is_symlink():
+                _merge_into(entry, target)
+                continue
+            if target.exists() or target.is_symlink():
+                raise OutputError(f"{dst}: {entry.name} exists and is not a folder; "
+                                  f"not replaced")
+        elif target.is_dir() and not target.is_symlink():
+            raise OutputError(f"{dst}: {entry.name} is a folder; not replaced by a file")
+        os.replace(entry, target)
+
+
+def write_folder(plan: OutputPlan, fill: Callable[[Path], None]) -> list[str]:
+    """Call ``fill(tmp)`` on a fresh folder, then put its content at ``plan.path``.
+
+    If ``fill`` raises, nothing at ``plan.path`` changes. Returns the files written
+    (relative paths, sorted, the marker excluded).
+    """
+    path = plan.path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _sweep_stale(path.parent)
+    if plan.merge:
+        _sweep_stale(path)
+        tmp = _mkdtemp(path, ".forcectrl.tmp-", plan.tool)
+    else:
+        tmp = _mkdtemp(path.parent, f".{path.name}.tmp-", plan.tool)
+    try:
+        fill(tmp)
+        (tmp / MARKER).unlink()
+        files = _files_under(tmp)
+        if plan.merge:
+            previous = (our_files(path) or set()) - {MARKER}
+            _merge_into(tmp, path)
+            _write_marker(path, plan.tool, previous | files)
+            tmp.rmdir()
+            return sorted(files)
+        _write_marker(tmp, plan.tool, files)
+        recover(path)
+        if path.is_dir():
+            foreign = _foreign(path)
+            if foreign:  # appeared while we worked: never replace them
+                raise OutputError(f"{path}: files appeared that forcectrl did not write "
+                                  f"({', '.join(foreign[:5])}); nothing was replaced")
+            old = path.parent / f".{path.name}.old-{secrets.token_hex(6)}"
+            os.replace(path, old)
+            try:
+                os.replace(tmp, path)
+            except OSError:
+                os.replace(old, path)
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, path)
+        return sorted(files)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _registered(path: Path) -> bool:
+    ours = our_files(path.parent)
+    return ours is not None and path.name in ours
+
+
+@dataclass(frozen=True)
+class FilePlan:
+    """A checked output file (see :func:`plan_file`)."""
+
+    path: Path
+    """The file, absolute."""
+    tool: str
+    """``forcectrl`` or ``modelgen``, recorded in the folder's marker."""
+
+
+def plan_file(path: str | os.PathLike, *, force: bool = False,
+              tool: str = "forcectrl") -> FilePlan:
+    """Check an output file before any work is done.
+
+    An existing file may be replaced only when the marker of its folder lists it (the tool
+    wrote it) or with ``force``.
+
+    Raises
+    ------
+    OutputError
+        If ``path`` is a folder, an existing file the tool did not write (without
+        ``force``), or its folder cannot be written.
+    """
+    raw = Path(path)
+    path = Path(os.path.abspath(raw))
+    if path.is_dir():
+        raise OutputError(f"{raw}: is a folder; give a file name")
+    if (path.exists() or path.is_symlink()) and not force and not _registered(path):
+        raise OutputError(f"{raw}: exists and was not written by {tool}; choose another name, "
+                          f"or pass --force to overwrite it")
+    _probe_writable(_nearest_existing(path.parent), raw)
+    return FilePlan(path, tool)
+
+
+def write_file(plan: FilePlan, write: Callable[[Path], None]) -> Path:
+    """Write one file atomically: ``write(tmp_path)``, then a rename onto ``plan.path``.
+
+    A new folder is created as ours; the file is recorded in the marker of a folder that is
+    ours, so that a later :func:`write_folder` on that folder may replace it.
+    """
+    path = plan.path
+    if not path.parent.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        os.chmod(path.parent, 0o777 & ~_umask())
+        _write_marker(path.parent, plan.tool, set())
+    tmp = path.parent / f".{path.name}.tmp-{secrets.token_hex(6)}{path.suffix}"
+    try:
+        write(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    ours = our_files(path.parent)
+    if ours is not None and (path.parent / MARKER).is_file():
+        _write_marker(path.parent, plan.tool, (ours - {MARKER}) | {path.name})
+    return path

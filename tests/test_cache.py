@@ -1,0 +1,204 @@
+"""The compiled cache: a damaged library is never loaded, an unusable cache never crashes.
+
+Each case copies a good library into a fresh cache folder (a path never loaded in this
+process), damages it there and loads it: the loader must notice, rebuild and give the
+serialized functions' values, every time.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import forcectrl.cache as fcache
+from forcectrl import load_model, simulate
+from forcectrl.cache import CacheWarning
+from forcectrl.cli import main as forcectrl_main
+from tests.conftest import REPO, random_states
+
+pytestmark = pytest.mark.skipif(fcache.compiler() is None, reason="no C compiler")
+
+
+@pytest.fixture(scope="module")
+def good_library(tmp_path_factory):
+    """smart3's model library and its sha256 record, built in a process of its own."""
+    root = tmp_path_factory.mktemp("good-cache")
+    code = "from forcectrl import load_model; print(load_model('smart3').library)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "FORCECTRL_CACHE": str(root),
+                              "PYTHONPATH": str(REPO)}, check=True, cwd=root)
+    lib = root / "models" / os.path.basename(out.stdout.strip())
+    assert lib.is_file() and lib.with_name(lib.name + ".sha256").is_file()
+    return lib
+
+
+def _fresh_cache(tmp_path, monkeypatch, good_library):
+    root = tmp_path / "cache"
+    (root / "models").mkdir(parents=True)
+    lib = root / "models" / good_library.name
+    shutil.copy(good_library, lib)
+    shutil.copy(good_library.with_name(good_library.name + ".sha256"),
+                lib.with_name(lib.name + ".sha256"))
+    monkeypatch.setenv("FORCECTRL_CACHE", str(root))
+    return lib
+
+
+def _assert_values_right(m):
+    ref = load_model("smart3", backend="serialized")
+    for q, qd in random_states(3, 5, seed=3):
+        np.testing.assert_allclose(m.C(q, qd), ref.C(q, qd), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(m.B(q), ref.B(q), rtol=1e-12, atol=1e-12)
+
+
+def _truncate(data: bytes) -> bytes:
+    return data[: len(data) // 2]
+
+
+def _zero_block(data: bytes) -> bytes:
+    return data[:4096] + bytes(4096) + data[8192:]
+
+
+@pytest.mark.parametrize("damage", [_truncate, _zero_block, lambda d: b"",
+                                    lambda d: d[:1000] + bytes([d[1000] ^ 0x10]) + d[1001:]],
+                         ids=["truncated", "zeroed-4k", "empty", "bit-flip"])
+def test_damaged_model_library_is_rebuilt(tmp_path, monkeypatch, good_library, damage):
+    lib = _fresh_cache(tmp_path, monkeypatch, good_library)
+    lib.write_bytes(damage(lib.read_bytes()))
+    with pytest.warns(CacheWarning, match=r"cache entry .*smart3-.*\.so .*rebuilding"):
+        m = load_model("smart3")
+    assert m.backend == "compiled" and m.library == lib
+    assert lib.read_bytes() == good_library.read_bytes() or fcache._damage(lib) is None
+    _assert_values_right(m)
+
+
+def test_forty_bit_flips_never_load(tmp_path, monkeypatch, good_library):
+    """40 single-bit flips all over the library: each is noticed before it is loaded."""
+    rng = np.random.default_rng(7)
+    data = good_library.read_bytes()
+    side = good_library.with_name(good_library.name + ".sha256").read_text()
+
+    def rebuild(work):
+        shutil.copy(good_library, work / "lib.so")  # the known-good bytes, as a compile would
+        return work / "lib.so"
+
+    for i, pos in enumerate(rng.integers(0, len(data), 40)):
+        root = tmp_path / f"c{i}"
+        lib = root / "models" / good_library.name
+        lib.parent.mkdir(parents=True)
+        flipped = bytearray(data)
+        flipped[pos] ^= 1 << int(rng.integers(0, 8))
+        lib.write_bytes(bytes(flipped))
+        lib.with_name(lib.name + ".sha256").write_text(side)
+        monkeypatch.setenv("FORCECTRL_CACHE", str(root))
+        key = good_library.stem.rsplit("-", 1)[1]
+        with pytest.warns(CacheWarning, match="does not match its sha256"):
+            got, funcs = fcache.load_library("models", "smart3", key, rebuild, ["smart3_g"])
+        assert got == lib and lib.read_bytes() == data
+        q = [0.1 * i, -0.2, 0.3]
+        np.testing.assert_allclose(np.array(funcs["smart3_g"](q)).ravel(),
+                                   load_model("smart3", backend="serialized").g(q), rtol=1e-13)
+
+
+def test_damaged_record_or_missing_symbol_means_rebuild(tmp_path, monkeypatch, good_library):
+    lib = _fresh_cache(tmp_path, monkeypatch, good_library)
+    lib.with_name(lib.name + ".sha256").write_text("not a digest")
+    with pytest.warns(CacheWarning, match="damaged sha256 record"):
+        _assert_values_right(load_model("smart3"))
+    lib.with_name(lib.name + ".sha256").unlink()
+    with pytest.warns(CacheWarning, match="no recorded sha256"):
+        load_model("smart3")
+
+    def rebuild(work):
+        shutil.copy(good_library, work / "lib.so")
+        return work / "lib.so"
+
+    key = good_library.stem.rsplit("-", 1)[1]
+    with pytest.raises(fcache.CompileError, match="cannot be loaded"), \
+            pytest.warns(CacheWarning, match="cannot be loaded"):
+        fcache.load_library("models", "smart3", key, rebuild, ["smart3_no_such_symbol"])
+
+
+@pytest.mark.parametrize("where", ["unwritable", "a-file"])
+def test_unusable_cache_falls_back_with_a_warning(tmp_path, monkeypatch, where):
+    root = "/proc/forcectrl-no-cache" if where == "unwritable" else tmp_path / "file"
+    if where == "a-file":
+        root.write_text("someone's file")
+    monkeypatch.setenv("FORCECTRL_CACHE", str(root))
+    with pytest.warns(CacheWarning, match="using the serialized functions: the cache .* "
+                                          "cannot be written"):
+        m = load_model("smart3")
+    assert m.backend == "serialized"
+    with pytest.warns(CacheWarning, match="virtual machine"):
+        r = simulate("paper_adaptive", duration=0.2)
+    ref = simulate("paper_adaptive", duration=0.2, engine="loop")
+    np.testing.assert_allclose(r.f, ref.f, rtol=1e-12, atol=1e-9)
+    if where == "a-file":
+        assert root.read_text() == "someone's file"
+
+
+def test_damaged_closed_loop_library_is_rebuilt(tmp_path, monkeypatch):
+    root = tmp_path / "cache"
+    env = {**os.environ, "FORCECTRL_CACHE": str(root), "PYTHONPATH": str(REPO)}
+    code = "import forcectrl; forcectrl.simulate('paper_adaptive', duration=0.4)"
+    subprocess.run([sys.executable, "-c", code], env=env, check=True, cwd=tmp_path)
+    (run,) = (root / "runs").glob("run-*.so")
+    data = bytearray(run.read_bytes())
+    data[len(data) // 3] ^= 0x04
+    run.write_bytes(bytes(data))
+    monkeypatch.setenv("FORCECTRL_CACHE", str(root))
+    with pytest.warns(CacheWarning, match=r"runs/run-.*\.so does not match its sha256"):
+        r = simulate("paper_adaptive", duration=0.4)
+    ref = simulate("paper_adaptive", duration=0.4, engine="loop")
+    for k, v in ref.metrics.items():
+        if isinstance(v, float):
+            assert r.metrics[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
+
+
+def test_cache_is_bounded_least_recently_used_first(tmp_path, monkeypatch):
+    root = tmp_path / "cache"
+    monkeypatch.setenv("FORCECTRL_CACHE", str(root))
+    monkeypatch.setenv("FORCECTRL_CACHE_MAX_MB", "1")
+    (root / "runs").mkdir(parents=True)
+    now = time.time()
+    libs = []
+    for i in range(4):  # 4 x 400 KiB, used at t - 4h, t - 3h, ...
+        lib = root / "runs" / f"run-{i:020x}.so"
+        lib.write_bytes(bytes(400 * 1024))
+        lib.with_name(lib.name + ".sha256").write_text("0" * 64)
+        os.utime(lib, (now - (4 - i) * 3600,) * 2)
+        libs.append(lib)
+    users = root / "runs" / "notes.txt"
+    users.write_text("not a cache entry")
+    freed = fcache.prune(keep=libs[0])
+    assert freed > 0
+    assert [lib.exists() for lib in libs] == [True, False, False, True]  # keep, 2 oldest gone
+    assert users.read_text() == "not a cache entry"
+    assert sum(e.size for e in fcache.cache_entries()) <= fcache.cache_limit()
+
+
+def test_cache_info_and_clear(tmp_path, monkeypatch, capsys, good_library):
+    lib = _fresh_cache(tmp_path, monkeypatch, good_library)
+    users = lib.parent.parent / "README.txt"
+    users.write_text("mine")
+    assert forcectrl_main(["cache", "info"]) == 0
+    out = capsys.readouterr().out
+    assert str(lib.parent.parent) in out and "entries: 1 (models 1, runs 0)" in out
+    assert forcectrl_main(["cache", "clear"]) == 0
+    assert "removed 1 compiled libraries" in capsys.readouterr().out
+    assert not lib.exists() and users.read_text() == "mine"
+    assert fcache.cache_info()["entries"] == {"models": 0, "runs": 0}
+
+
+def test_default_cache_is_the_user_cache_folder(monkeypatch, tmp_path):
+    monkeypatch.delenv("FORCECTRL_CACHE")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert fcache.cache_root() == tmp_path / "xdg" / "forcectrl"
+    for bad in ("lots", "nan", "inf", "-3"):
+        monkeypatch.setenv("FORCECTRL_CACHE_MAX_MB", bad)
+        assert fcache.cache_limit() == fcache.DEFAULT_LIMIT_MB * 2**20
