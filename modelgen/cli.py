@@ -26,8 +26,16 @@ def default_out_dir(robot: str) -> Path:
     return Path("generated") / robot
 
 
+def _load(path: str):
+    """The spec, with what the validator reports printed as ``warning:`` lines."""
+    spec = load_spec(path)
+    for note in spec.warnings:
+        print(f"modelgen: warning: {path}: {note}", file=sys.stderr)
+    return spec
+
+
 def _cmd_validate(args: argparse.Namespace) -> int:
-    spec = load_spec(args.spec)
+    spec = _load(args.spec)
     kinds = ", ".join(j.type for j in spec.joints)
     print(f"{args.spec}: ok: robot {spec.name!r}, {spec.n} joints ({kinds}), "
           f"{spec.convention} DH")
@@ -35,7 +43,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
-    spec = load_spec(args.spec)
+    spec = _load(args.spec)
     out = Path(args.out) if args.out else default_out_dir(spec.name)
     print(f"generating {spec.name} ({spec.n} joints) from {args.spec}", flush=True)
     res = generate(spec, out, progress=lambda m: print(f"  .. {m}", flush=True),

@@ -85,8 +85,12 @@ class GenerationResult:
 
 
 def op_count(f: ca.Function) -> int:
-    """Operation count of a CasADi function: ``n_instructions - nnz_in - nnz_out``."""
-    return int(f.n_instructions() - f.nnz_in() - f.nnz_out())
+    """Operation count of a CasADi function: ``n_instructions - nnz_in - nnz_out``.
+
+    Never negative: a function whose outputs are constants (friction of a frictionless
+    robot) counts 0.
+    """
+    return max(0, int(f.n_instructions() - f.nnz_in() - f.nnz_out()))
 
 
 def declare_functions(model: SymbolicModel) -> list[FunctionDecl]:
@@ -184,7 +188,8 @@ def _write_all(spec: RobotSpec, spec_bytes: bytes, funcs: dict[str, ca.Function]
         "casadi_version": ca.__version__,
         "sympy_version": sympy.__version__,
         "spec": {"file": Path(spec.source).name, "sha256": spec.sha256,
-                 "path": spec_path},
+                 "path": spec_path, "inertia_check": spec.inertia_check,
+                 "warnings": list(spec.warnings)},
         "c": {"source": f"{cname}.c", "header": f"{cname}.h"},
         "functions": {
             d.name: {

@@ -26,14 +26,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
+
+from forcectrl.safeyaml import YamlError, load_yaml, read_limited, show
 
 __all__ = [
+    "MAX_JOINTS",
+    "MAX_NAME",
     "ROBOTS_DIR",
     "JointSpec",
     "RobotSpec",
     "SpecError",
     "load_spec",
+    "name_problem",
     "parse_spec",
     "shipped_robots",
     "shipped_spec_path",
@@ -42,9 +46,19 @@ __all__ = [
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
 
 _TOP_REQUIRED = ("name", "convention", "gravity", "tool", "joints")
+_TOP_OPTIONAL = ("inertia_check",)
+#: longest robot name (it prefixes C symbols and names a folder)
+MAX_NAME = 64
+#: longest angle expression read
+_MAX_EXPR = 200
+#: a numeric angle this close to a multiple of pi/12 (but not equal) is reported
+_SNAP_TOL = 1e-4
+_INERTIA_KEYS = ("xx", "yy", "zz", "xy", "xz", "yz")
 _JOINT_REQUIRED = ("type", "a", "alpha", "d", "theta", "mass", "com", "inertia")
 _JOINT_DEFAULTS = {"rotor_inertia": 0.0, "viscous": 0.0, "coulomb": 0.0, "coulomb_velocity": 0.01}
-_NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
+_NAME_RE = re.compile(r"[a-z][a-z0-9_]*")
+#: most joints a spec may have
+MAX_JOINTS = 32
 _FLOAT_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 #: relative tolerance of the physical-consistency checks on inertia tensors
 _INERTIA_TOL = 1e-12
@@ -132,6 +146,11 @@ class RobotSpec:
     """Where the spec came from (a path or ``"<string>"``)."""
     sha256: str
     """SHA-256 of the spec file's bytes, recorded in the manifest to detect stale output."""
+    inertia_check: str = "strict"
+    """``strict``: an inertia tensor breaking the triangle inequality is an error; ``warn``:
+    it is accepted with a warning (positive semi-definiteness is always required)."""
+    warnings: tuple[str, ...] = ()
+    """What the validator accepted but reports (recorded in the manifest)."""
 
     @property
     def n(self) -> int:
@@ -161,31 +180,21 @@ def _eval_expr(text: str) -> float:
             return _UNOPS[type(node.op)](ev(node.operand))
         raise ValueError("only numbers, pi, + - * / ** and parentheses are allowed")
 
+    if len(text) > _MAX_EXPR:
+        raise ValueError(f"longer than {_MAX_EXPR} characters")
     try:
-        return ev(ast.parse(text.strip(), mode="eval"))
+        value = ev(ast.parse(text.strip(), mode="eval"))
     except SyntaxError as exc:
-        raise ValueError(f"cannot parse {text!r}") from exc
+        raise ValueError(f"cannot parse {show(text)}") from exc
     except ZeroDivisionError as exc:
-        raise ValueError(f"division by zero in {text!r}") from exc
-
-
-# --------------------------------------------------------------------------- yaml loading
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate mapping keys (PyYAML silently keeps the last)."""
-
-
-def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False):
-    seen: set[Any] = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r}", key_node.start_mark)
-        seen.add(key)
-    return loader.construct_mapping(node, deep=deep)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+        raise ValueError(f"division by zero in {show(text)}") from exc
+    except OverflowError as exc:
+        raise ValueError(f"{show(text)} overflows") from exc
+    except (RecursionError, MemoryError) as exc:
+        raise ValueError(f"{show(text)} is nested too deeply") from exc
+    if not isinstance(value, float):  # (-1) ** 0.5 is complex
+        raise ValueError(f"{show(text)} is not a real number")
+    return value
 
 
 class _Checker:
@@ -201,6 +210,9 @@ class _Checker:
                 optional: tuple[str, ...] = ()) -> Mapping[str, Any]:
         if not isinstance(value, Mapping):
             raise self.fail(field, f"expected a mapping, got {type(value).__name__}")
+        for key in value:
+            if not isinstance(key, str):
+                raise self.fail(_join(field, show(key, 40)), "keys must be text")
         allowed = set(required) | set(optional)
         for key in value:
             if key not in allowed:
@@ -213,9 +225,12 @@ class _Checker:
 
     def number(self, value: Any, field: str, *, angle: bool = False) -> float:
         if isinstance(value, bool):
-            raise self.fail(field, f"expected a number, got {value!r}")
+            raise self.fail(field, f"expected a number, got {show(value)}")
         if isinstance(value, int | float):
-            x = float(value)
+            try:
+                x = float(value)
+            except OverflowError:
+                raise self.fail(field, f"too large: {show(value, 40)}") from None
         elif isinstance(value, str) and _FLOAT_RE.match(value.strip()):
             # PyYAML (YAML 1.1) reads exponent notation without a dot, e.g. 1e-3, as a string
             x = float(value)
@@ -226,7 +241,7 @@ class _Checker:
                 raise self.fail(field, f"invalid angle expression: {exc}") from None
         else:
             kind = "a number or an expression of pi" if angle else "a number"
-            raise self.fail(field, f"expected {kind}, got {value!r}")
+            raise self.fail(field, f"expected {kind}, got {show(value)}")
         if not math.isfinite(x):
             raise self.fail(field, f"must be finite, got {x}")
         return x
@@ -239,7 +254,7 @@ class _Checker:
 
     def vector(self, value: Any, field: str, length: int) -> tuple[float, ...]:
         if not isinstance(value, list | tuple):
-            raise self.fail(field, f"expected a list of {length} numbers, got {value!r}")
+            raise self.fail(field, f"expected a list of {length} numbers, got {show(value)}")
         if len(value) != length:
             raise self.fail(field, f"expected {length} numbers, got {len(value)}")
         return tuple(self.number(v, f"{field}[{i}]") for i, v in enumerate(value))
@@ -249,7 +264,11 @@ def _join(field: str, key: str) -> str:
     return f"{field}.{key}" if field else key
 
 
-def _check_inertia(chk: _Checker, field: str, inertia: tuple[float, ...]) -> None:
+def _check_inertia(chk: _Checker, field: str, inertia: tuple[float, ...],
+                   mode: str = "strict") -> str | None:
+    """Refuse a non-physical tensor; with ``mode="warn"`` return the triangle-inequality
+    breach as a warning instead (a tensor that is not positive semi-definite is always
+    refused)."""
     ixx, iyy, izz, ixy, ixz, iyz = inertia
     tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     scale = max(float(np.max(np.abs(tensor))), 1e-300)
@@ -261,9 +280,38 @@ def _check_inertia(chk: _Checker, field: str, inertia: tuple[float, ...]) -> Non
     for k in range(3):
         others = eig.sum() - eig[k]
         if others < eig[k] - _INERTIA_TOL * scale:
-            raise chk.fail(field, "inertia tensor breaks the triangle inequality: principal "
-                                  f"moments {np.array2string(eig, precision=4)} have "
-                                  f"{others:.6g} < {eig[k]:.6g}; no rigid body has it")
+            what = ("inertia tensor breaks the triangle inequality: principal "
+                    f"moments {np.array2string(eig, precision=4)} have "
+                    f"{others:.6g} < {eig[k]:.6g}; no rigid body has it")
+            if mode == "warn":
+                return f"{field}: {what} (accepted: inertia_check is warn)"
+            raise chk.fail(field, what + " (inertia_check: warn accepts such published data)")
+    return None
+
+
+def _inertia(chk: _Checker, value: Any, field: str) -> tuple[float, ...]:
+    """The six moments from a list ``[xx, yy, zz, xy, xz, yz]`` or a mapping of those keys."""
+    if isinstance(value, Mapping):
+        chk.mapping(value, field, _INERTIA_KEYS)
+        return tuple(chk.number(value[k], f"{field}.{k}") for k in _INERTIA_KEYS)
+    return chk.vector(value, field, 6)
+
+
+def _snap_warning(field: str, value: Any, x: float) -> str | None:
+    """A numeric DH angle within _SNAP_TOL of a multiple of pi/12, but not equal to it."""
+    if isinstance(value, str) and "pi" in value:
+        return None
+    k = round(x / (math.pi / 12))
+    exact = k * math.pi / 12
+    if x == exact or abs(x - exact) > _SNAP_TOL:
+        return None
+    num, den = k, 12
+    g = math.gcd(num, den)
+    num, den = num // g, den // g
+    expr = "0" if num == 0 else ("pi" if num == 1 else "-pi" if num == -1 else f"{num}*pi")
+    expr += "" if den == 1 or num == 0 else f"/{den}"
+    return (f"{field}: {x!r} is within {_SNAP_TOL:g} of {expr} but not equal to it; it is used "
+            f"as written, which spoils the exact trigonometric cancellation (write {expr})")
 
 
 def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
@@ -285,22 +333,28 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
     SpecError
         On any schema or physical-consistency violation.
     """
-    raw = text.encode() if isinstance(text, str) else bytes(text)
+    try:
+        raw = text.encode("utf-8") if isinstance(text, str) else bytes(text)
+    except UnicodeEncodeError as exc:
+        raise SpecError(source, "", f"not UTF-8 text ({exc.reason})") from None
     chk = _Checker(source)
     try:
-        doc = yaml.load(raw.decode("utf-8"), Loader=_UniqueKeyLoader)
-    except UnicodeDecodeError as exc:
-        raise chk.fail("", f"not UTF-8 text ({exc})") from None
-    except yaml.YAMLError as exc:
-        raise chk.fail("", f"invalid YAML: {exc}") from None
-    top = chk.mapping(doc, "", _TOP_REQUIRED)
+        doc = load_yaml(raw)
+    except YamlError as exc:
+        raise chk.fail("", str(exc)) from None
+    top = chk.mapping(doc, "", _TOP_REQUIRED, _TOP_OPTIONAL)
 
     name = top["name"]
-    if not isinstance(name, str) or not _NAME_RE.match(name):
-        raise chk.fail("name", f"must match [a-z][a-z0-9_]* (it names C symbols), got {name!r}")
+    problem = name_problem(name)
+    if problem:
+        raise chk.fail("name", f"{problem}, got {show(name)}")
     convention = top["convention"]
     if convention not in ("standard", "modified"):
-        raise chk.fail("convention", f"must be 'standard' or 'modified', got {convention!r}")
+        raise chk.fail("convention", f"must be 'standard' or 'modified', got {show(convention)}")
+    mode = top.get("inertia_check", "strict")
+    if mode not in ("strict", "warn"):
+        raise chk.fail("inertia_check", f"must be 'strict' or 'warn', got {show(mode)}")
+    notes: list[str] = []
     gravity = chk.vector(top["gravity"], "gravity", 3)
     tool = chk.vector(top["tool"], "tool", 3)
 
@@ -309,25 +363,34 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
         raise chk.fail("joints", f"expected a list of joints, got {type(rows).__name__}")
     if not rows:
         raise chk.fail("joints", "a robot needs at least one joint")
+    if len(rows) > MAX_JOINTS:
+        raise chk.fail("joints", f"at most {MAX_JOINTS} joints are supported, got {len(rows)}")
     joints = []
     for i, row in enumerate(rows):
         f = f"joints[{i}]"
         row = chk.mapping(row, f, _JOINT_REQUIRED, tuple(_JOINT_DEFAULTS))
         jtype = row["type"]
         if jtype not in ("revolute", "prismatic"):
-            raise chk.fail(f"{f}.type", f"must be 'revolute' or 'prismatic', got {jtype!r}")
-        inertia = chk.vector(row["inertia"], f"{f}.inertia", 6)
-        _check_inertia(chk, f"{f}.inertia", inertia)
+            raise chk.fail(f"{f}.type", f"must be 'revolute' or 'prismatic', got {show(jtype)}")
+        inertia = _inertia(chk, row["inertia"], f"{f}.inertia")
+        note = _check_inertia(chk, f"{f}.inertia", inertia, mode)
+        if note:
+            notes.append(note)
         extra = {k: chk.nonneg(row.get(k, v), f"{f}.{k}") for k, v in _JOINT_DEFAULTS.items()}
         if extra["coulomb_velocity"] <= 0:
             raise chk.fail(f"{f}.coulomb_velocity",
                            f"must be > 0, got {extra['coulomb_velocity']}")
+        angles = {k: chk.number(row[k], f"{f}.{k}", angle=True) for k in ("alpha", "theta")}
+        for k, x in angles.items():
+            note = _snap_warning(f"{f}.{k}", row[k], x)
+            if note:
+                notes.append(note)
         joints.append(JointSpec(
             type=jtype,
             a=chk.number(row["a"], f"{f}.a"),
-            alpha=chk.number(row["alpha"], f"{f}.alpha", angle=True),
+            alpha=angles["alpha"],
             d=chk.number(row["d"], f"{f}.d"),
-            theta=chk.number(row["theta"], f"{f}.theta", angle=True),
+            theta=angles["theta"],
             mass=chk.nonneg(row["mass"], f"{f}.mass"),
             com=chk.vector(row["com"], f"{f}.com", 3),  # type: ignore[arg-type]
             inertia=inertia,  # type: ignore[arg-type]
@@ -337,7 +400,24 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
         ))
     return RobotSpec(name=name, convention=convention, gravity=gravity,  # type: ignore[arg-type]
                      tool=tool, joints=tuple(joints), source=source,  # type: ignore[arg-type]
-                     sha256=hashlib.sha256(raw).hexdigest())
+                     sha256=hashlib.sha256(raw).hexdigest(), inertia_check=mode,
+                     warnings=tuple(notes))
+
+
+def name_problem(name: Any) -> str | None:
+    """Why ``name`` cannot name a robot, or None.
+
+    The rules come from where it is used: C symbols and CasADi function names
+    (``[a-z][a-z0-9_]*``, no double or trailing underscore) and a folder name (at most
+    :data:`MAX_NAME` characters).
+    """
+    if not isinstance(name, str) or not _NAME_RE.fullmatch(name):
+        return "must match [a-z][a-z0-9_]* (it names C symbols and a folder)"
+    if "__" in name or name.endswith("_"):
+        return "must not contain a double underscore or end with one (CasADi's rule)"
+    if len(name) > MAX_NAME:
+        return f"must be at most {MAX_NAME} characters"
+    return None
 
 
 def load_spec(path: str | Path) -> RobotSpec:
@@ -355,9 +435,11 @@ def load_spec(path: str | Path) -> RobotSpec:
     """
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        raw = read_limited(path)
+    except YamlError as exc:
+        raise SpecError(str(path), "", str(exc)) from None
     except OSError as exc:
-        raise SpecError(str(path), "", f"cannot read file ({exc.strerror})") from None
+        raise SpecError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
     return parse_spec(raw, source=str(path))
 
 

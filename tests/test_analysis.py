@@ -173,11 +173,13 @@ def test_simulate_records_gain_warnings(tmp_path, capsys):
     assert main(["simulate", str(sc), "--out", str(out)]) == 0
     assert "warning: " in capsys.readouterr().err
     recorded = json.loads((out / "metrics.json").read_text())["warnings"]
-    assert len(recorded) == 1 and "Theorem 2" in recorded[0]
+    # the gain warning, and (a 0.2-s run stops before the plane) the no-contact warning
+    assert len(recorded) == 2 and "Theorem 2" in recorded[0] and "no contact" in recorded[1]
+    assert json.loads((out / "metrics.json").read_text())["contact"] is False
     with pytest.warns(GainWarning, match="Theorem 2"):
         simulate(str(sc))
     # inside the proven region: no warning
     with warnings.catch_warnings():
         warnings.simplefilter("error", GainWarning)
         r = simulate(str(sc), lambda3=20.0)
-    assert r.metrics["warnings"] == []
+    assert not [w for w in r.metrics["warnings"] if "Theorem" in w]

@@ -23,7 +23,7 @@ from forcectrl.cache import CacheWarning
 from forcectrl.model import ModelError, StaleSpecWarning, load_model
 from forcectrl.outputs import OutputError, plan_file, plan_output, write_file, write_folder
 from forcectrl.scenario import SCENARIOS_DIR, ScenarioError, load_scenario
-from forcectrl.simulate import GainWarning, Result, SimulationError, simulate
+from forcectrl.simulate import GainWarning, Result, RunWarning, SimulationError, simulate
 
 __all__ = ["main", "write_result"]
 
@@ -41,11 +41,14 @@ def write_result(r: Result, folder: Path) -> None:
 def _print_metrics(name: str, m: dict) -> None:
     print(f"{name}:")
     for k, v in m.items():
-        print(f"  {k:<24} {v if v is None or isinstance(v, list) else f'{v:.6g}'}")
+        if k == "warnings":
+            continue  # printed as warning: lines while the run went
+        shown = v if v is None or isinstance(v, bool | list) else f"{v:.6g}"
+        print(f"  {k:<24} {shown}")
 
 
 #: warnings of ours, printed as one ``forcectrl: warning:`` line each
-_OUR_WARNINGS = (GainWarning, CacheWarning, StaleSpecWarning)
+_OUR_WARNINGS = (GainWarning, CacheWarning, StaleSpecWarning, RunWarning)
 
 
 @contextlib.contextmanager

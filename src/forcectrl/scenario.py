@@ -14,21 +14,26 @@ Examples
 
 from __future__ import annotations
 
+import copy
 import math
+import os
+import re
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from forcectrl.controller import LAWS, Gains
 from forcectrl.environment import CompliantPlane
 from forcectrl.model import ModelError, RobotModel, load_model
 from forcectrl.references import ForceTeeth, LinearMotion
+from forcectrl.safeyaml import YamlError, load_yaml, read_limited, show
 
 __all__ = [
+    "LIMITS",
+    "OVERRIDES",
     "SCENARIOS_DIR",
     "Scenario",
     "ScenarioError",
@@ -50,6 +55,40 @@ _SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                    ("lambda3", "gamma", "k_hat", "theta0", "max_condition")),
     "simulation": (("Ts", "duration"), ("substeps",)),
 }
+
+
+def _override_names() -> dict[str, str]:
+    """Short override name -> dotted YAML path: every key that names one field only.
+
+    ``duration`` is the simulated time (``simulation.duration``); the reference segment's is
+    ``motion.duration``.
+    """
+    seen: dict[str, list[str]] = {}
+    for section, (req, opt) in _SCHEMA.items():
+        for key in req + opt:
+            if section:
+                seen.setdefault(key, []).append(f"{section}.{key}")
+    out = {k: v[0] for k, v in seen.items() if len(v) == 1}
+    out["duration"] = "simulation.duration"
+    out["robot"] = "robot"
+    return out
+
+
+#: override names accepted by :meth:`Scenario.with_overrides` besides the dotted YAML paths
+OVERRIDES: dict[str, str] = _override_names()
+
+#: limits on what a scenario may ask for (a run beyond them could not finish or fit)
+LIMITS = {
+    "samples": 2_000_000,  # control samples, duration / Ts
+    "substeps": 1000,  # RK4 steps of the plant per sample
+    "plant_steps": 50_000_000,  # RK4 plant steps of a run, samples x substeps
+    "log_bytes": 1 << 30,  # memory of the logged signals and the per-sample parameters
+    "Ts_min": 1e-6,  # s
+    "Ts_max": 1.0,  # s
+}
+#: bytes of log and parameter memory per sample of a 3-joint run (27 + 30 doubles)
+_BYTES_PER_SAMPLE = 8 * (27 + 30)
+_ROBOT_NAME = re.compile(r"[a-z][a-z0-9_]*")
 
 
 class ScenarioError(ValueError):
@@ -94,6 +133,8 @@ class Scenario:
     """RK4 steps of the plant per sample."""
     duration: float
     """Simulated time (s)."""
+    document: dict = field(default_factory=dict, repr=False, compare=False)
+    """The scenario as read (the YAML mapping), which overrides edit and re-validate."""
 
     @property
     def steps(self) -> int:
@@ -101,24 +142,55 @@ class Scenario:
         return round(self.duration / self.Ts)
 
     def with_overrides(self, **kw: Any) -> Scenario:
-        """A copy with fields replaced: scenario fields, gain fields or ``stiffness``."""
-        gains = {k: kw.pop(k) for k in list(kw) if k in Gains.__dataclass_fields__}
-        env = {k: kw.pop(k) for k in list(kw) if k in ("stiffness", "normal", "rest_point")}
-        out = replace(self, **kw)
-        if gains:
-            out = replace(out, gains=replace(out.gains, **gains))
-        if env:
-            out = replace(out, environment=replace(out.environment, **env))
-        return out
+        """A copy with fields replaced, validated exactly as the YAML file is.
+
+        Keys are dotted YAML paths (``environment.stiffness``, ``controller.gamma``) or the
+        short names of :data:`OVERRIDES` (``stiffness``, ``gamma``, ``Ts``, ``duration``...).
+
+        Raises
+        ------
+        ScenarioError
+            For an unknown key (the message lists the accepted names) or a value the YAML
+            file could not have either.
+        """
+        doc = copy.deepcopy(self.document)
+        src = f"{self.source} (with overrides)"
+        for key, value in kw.items():
+            path = OVERRIDES.get(key, key)
+            parts = path.split(".")
+            section = "" if len(parts) == 1 else parts[0]
+            if len(parts) > 2 or section not in _SCHEMA or parts[-1] not in (
+                    _SCHEMA[section][0] + _SCHEMA[section][1]) or parts[-1] in _SCHEMA:
+                raise ScenarioError(src, key, "unknown override (accepted: "
+                                              f"{', '.join(sorted(OVERRIDES))}, or a dotted "
+                                              f"YAML path such as environment.stiffness)")
+            node = doc if not section else doc.setdefault(section, {})
+            node[parts[-1]] = _plain(value)
+        return _parse_doc(doc, src, self.name)
+
+
+def _plain(value: Any) -> Any:
+    """numpy scalars and arrays, tuples -> the plain values YAML would give."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    return value
 
 
 def _num(src: str, field: str, v: Any, positive: bool = False, nonneg: bool = False) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float | str):
-        raise ScenarioError(src, field, f"expected a number, got {v!r}")
+        raise ScenarioError(src, field, f"expected a number, got {show(v)}")
+    if isinstance(v, str) and len(v) > 64:
+        raise ScenarioError(src, field, f"expected a number, got {show(v)}")
     try:
         x = float(v)
     except ValueError:
-        raise ScenarioError(src, field, f"expected a number, got {v!r}") from None
+        raise ScenarioError(src, field, f"expected a number, got {show(v)}") from None
+    except OverflowError:
+        raise ScenarioError(src, field, f"too large: {show(v, 40)}") from None
     if not math.isfinite(x):
         raise ScenarioError(src, field, f"must be finite, got {x}")
     if positive and x <= 0:
@@ -129,8 +201,9 @@ def _num(src: str, field: str, v: Any, positive: bool = False, nonneg: bool = Fa
 
 
 def _vec(src: str, field: str, v: Any, n: int | None = 3) -> tuple[float, ...]:
-    if not isinstance(v, list) or (n is not None and len(v) != n):
-        raise ScenarioError(src, field, f"expected a list of {n} numbers, got {v!r}")
+    if not isinstance(v, list) or (n is not None and len(v) != n) or len(v) > 64:
+        raise ScenarioError(src, field, f"expected a list of {n or 'joint'} numbers, "
+                                        f"got {show(v)}")
     return tuple(_num(src, f"{field}[{i}]", x) for i, x in enumerate(v))
 
 
@@ -141,7 +214,8 @@ def _section(src: str, doc: Any, key: str) -> Mapping[str, Any]:
         raise ScenarioError(src, key, f"expected a mapping, got {type(node).__name__}")
     for k in node:
         if k not in req + opt:
-            raise ScenarioError(src, f"{key}.{k}" if key else str(k),
+            name = show(k, 40) if not isinstance(k, str) else show(k, 40)[1:-1]
+            raise ScenarioError(src, f"{key}.{name}" if key else name,
                                 f"unknown key (allowed: {', '.join(sorted(req + opt))})")
     for k in req:
         if k not in node:
@@ -173,20 +247,50 @@ def inverse_kinematics(model: RobotModel, target: np.ndarray, seed: np.ndarray,
                      f"after {max_iter} iterations)")
 
 
-def parse_scenario(text: str, source: str = "<string>", name: str = "scenario") -> Scenario:
-    """Parse and validate scenario YAML (see the shipped files for the schema)."""
-    src = source
+def _robot_problem(robot: Any) -> str | None:
+    """Why ``robot`` names no generated model (a name or a folder path), or None."""
+    if not isinstance(robot, str) or not robot:
+        return "expected a robot name or a model folder"
+    if "\0" in robot or len(robot) > 4096:
+        return "not a usable name or path (NUL character, or longer than 4096)"
+    if "/" in robot or os.sep in robot or robot.startswith("."):
+        if any(len(part.encode("utf-8", "surrogatepass")) > 255 for part in Path(robot).parts):
+            return "a folder name in the path is longer than 255 bytes"
+        return None
+    if not _ROBOT_NAME.fullmatch(robot) or len(robot) > 64:
+        return ("expected a robot name ([a-z][a-z0-9_]*, at most 64 characters) or a "
+                "model folder path")
+    return None
+
+
+def parse_scenario(text: str | bytes, source: str = "<string>",
+                   name: str = "scenario") -> Scenario:
+    """Parse and validate scenario YAML (the schema is in the README).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the source, the field and the reason.
+    """
     try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ScenarioError(src, "", f"invalid YAML: {exc}") from None
+        doc = load_yaml(text)
+    except YamlError as exc:
+        raise ScenarioError(source, "", str(exc)) from None
+    return _parse_doc(doc, source, name)
+
+
+def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
+    """Validate a scenario mapping (from YAML, or edited by overrides)."""
     top = _section(src, doc, "")
     env_s, start_s, mot_s, f_s, c_s, sim_s = (
         _section(src, doc, k) for k in ("environment", "start", "motion", "force",
                                         "controller", "simulation"))
     robot = top["robot"]
-    if not isinstance(robot, str) or not robot:
-        raise ScenarioError(src, "robot", f"expected a robot name, got {robot!r}")
+    problem = _robot_problem(robot)
+    if problem:
+        raise ScenarioError(src, "robot", f"{problem}, got {show(robot)}")
+    if "/" in robot and not Path(robot).is_absolute() and Path(src).is_file():
+        robot = str((Path(src).parent / robot).resolve())  # relative to the scenario file
     normal = np.array(_vec(src, "environment.normal", env_s["normal"]))
     if abs(np.linalg.norm(normal) - 1) > 1e-9:
         raise ScenarioError(src, "environment.normal",
@@ -194,9 +298,9 @@ def parse_scenario(text: str, source: str = "<string>", name: str = "scenario") 
     env = CompliantPlane(tuple(normal), _vec(src, "environment.rest_point", env_s["rest_point"]),
                          _num(src, "environment.stiffness", env_s["stiffness"], positive=True))
     law = c_s["law"]
-    if law not in LAWS:
+    if not isinstance(law, str) or law not in LAWS:
         raise ScenarioError(src, "controller.law", f"must be one of {', '.join(LAWS)}, "
-                                                   f"got {law!r}")
+                                                   f"got {show(law)}")
     need = {"known_stiffness": ("k_hat",), "adaptive": ("lambda3", "gamma", "theta0")}
     for k in need.get(law, ()):
         if k not in c_s:
@@ -208,8 +312,9 @@ def parse_scenario(text: str, source: str = "<string>", name: str = "scenario") 
     max_cond = _num(src, "controller.max_condition", c_s.get("max_condition", 1e6),
                     positive=True)
     teeth = f_s["teeth"]
-    if isinstance(teeth, bool) or not isinstance(teeth, int) or teeth < 0:
-        raise ScenarioError(src, "force.teeth", f"must be a whole number >= 0, got {teeth!r}")
+    if isinstance(teeth, bool) or not isinstance(teeth, int) or not 0 <= teeth <= 10_000:
+        raise ScenarioError(src, "force.teeth", f"must be a whole number 0..10000, "
+                                                f"got {show(teeth)}")
     times = {k: _num(src, f"force.{k}", f_s.get(k, d), positive=True)
              for k, d in (("rise", 1.0), ("hold", 0.5), ("fall", 1.0), ("rest", 0.5))}
     force = ForceTeeth(_vec(src, "force.peak", f_s["peak"]), teeth, **times)
@@ -217,18 +322,44 @@ def parse_scenario(text: str, source: str = "<string>", name: str = "scenario") 
     Ts = _num(src, "simulation.Ts", sim_s["Ts"], positive=True)
     duration = _num(src, "simulation.duration", sim_s["duration"], positive=True)
     sub = sim_s.get("substeps", 4)
-    if isinstance(sub, bool) or not isinstance(sub, int) or sub < 1:
-        raise ScenarioError(src, "simulation.substeps", f"must be a whole number >= 1, "
-                                                        f"got {sub!r}")
+    if isinstance(sub, bool) or not isinstance(sub, int) or not 1 <= sub <= LIMITS["substeps"]:
+        raise ScenarioError(src, "simulation.substeps", f"must be a whole number 1.."
+                                                        f"{LIMITS['substeps']}, got {show(sub)}")
+    if not LIMITS["Ts_min"] <= Ts <= LIMITS["Ts_max"]:
+        raise ScenarioError(src, "simulation.Ts", f"must lie in [{LIMITS['Ts_min']:g}, "
+                                                  f"{LIMITS['Ts_max']:g}] s, got {Ts:g}")
     if duration < Ts:
         raise ScenarioError(src, "simulation.duration", "shorter than one sample")
+    samples = duration / Ts
+    if samples > LIMITS["samples"]:
+        raise ScenarioError(src, "simulation.duration",
+                            f"{samples:.4g} samples (duration / Ts) exceed the limit of "
+                            f"{LIMITS['samples']}: shorten the run or raise Ts")
+    if samples * sub > LIMITS["plant_steps"]:
+        raise ScenarioError(src, "simulation.substeps",
+                            f"{samples * sub:.4g} plant steps (samples x substeps) exceed the "
+                            f"limit of {LIMITS['plant_steps']:.3g}")
+    if samples * _BYTES_PER_SAMPLE > LIMITS["log_bytes"]:
+        raise ScenarioError(src, "simulation.duration",
+                            f"the logs would take {samples * _BYTES_PER_SAMPLE / 2**20:.0f} MiB "
+                            f"(limit {LIMITS['log_bytes'] / 2**20:.0f} MiB)")
     start = _vec(src, "start.point", start_s["point"])
+    depth = float(normal @ (np.array(start) - np.array(env.rest_point)))
+    f_start, f_task = -depth * env.stiffness, max(float(np.linalg.norm(force.peak)), thr)
+    if depth < 0 and f_start > f_task:
+        raise ScenarioError(src, "start.point",
+                            f"lies {-depth:.4g} m behind the surface (n^T (p - p0) = {depth:.4g}"
+                            f"): the initial contact force k |n^T (p - p0)| = {f_start:.4g} N "
+                            f"exceeds the largest force of the task ({f_task:.4g} N); start in "
+                            f"free space, on the side the normal points to")
     motion = LinearMotion(start, _vec(src, "motion.displacement", mot_s["displacement"]),
                           _num(src, "motion.duration", mot_s["duration"], positive=True))
     try:
         model = load_model(robot)
     except ModelError as exc:
         raise ScenarioError(src, "robot", str(exc)) from None
+    except OSError as exc:
+        raise ScenarioError(src, "robot", f"cannot be read ({exc.strerror or exc})") from None
     if model.n != 3:
         raise ScenarioError(src, "robot", f"the controller needs a 3-joint arm (square J), "
                                           f"{robot} has {model.n} joints")
@@ -246,19 +377,22 @@ def parse_scenario(text: str, source: str = "<string>", name: str = "scenario") 
         raise ScenarioError(src, "start.point", f"the start configuration is singular "
                                                 f"(cond(J) = {cond:.3g} > {max_cond:.3g})")
     return Scenario(name, src, robot, env, start, seed, tuple(q0.tolist()), motion, force,
-                    thr, gains, max_cond, Ts, sub, duration)
+                    thr, gains, max_cond, Ts, sub, duration, copy.deepcopy(dict(doc)))
 
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file (a path, or the name of a shipped scenario)."""
     p = Path(path)
-    if not p.exists() and not p.suffix and (SCENARIOS_DIR / f"{p}.yaml").is_file():
-        p = SCENARIOS_DIR / f"{p}.yaml"
     try:
-        text = p.read_text()
-    except OSError as exc:
-        raise ScenarioError(str(p), "", f"cannot read file ({exc.strerror})") from None
-    return parse_scenario(text, str(p), p.stem)
+        if not p.exists() and not p.suffix and (SCENARIOS_DIR / f"{p}.yaml").is_file():
+            p = SCENARIOS_DIR / f"{p}.yaml"
+        raw = read_limited(p)
+    except YamlError as exc:
+        raise ScenarioError(str(path), "", str(exc)) from None
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(str(path), "", f"cannot read file "
+                                           f"({getattr(exc, 'strerror', None) or exc})") from None
+    return parse_scenario(raw, str(p), p.stem)
 
 
 def shipped_scenario_path(name: str) -> Path:

@@ -49,7 +49,8 @@ from forcectrl.model import RobotModel, load_model
 from forcectrl.plant import plant_dynamics, rk4_step
 from forcectrl.scenario import Scenario, load_scenario
 
-__all__ = ["LOG_FIELDS", "GainWarning", "Result", "SimulationError", "closed_loop_step",
+__all__ = ["LOG_FIELDS", "GainWarning", "Result", "RunWarning", "SimulationError",
+           "closed_loop_step",
            "compute_metrics", "controller_params", "initial_controller_state", "simulate"]
 
 #: logged signals per sample and their sizes (n = 3 joints)
@@ -66,6 +67,10 @@ _RUN_CFLAGS = (["-O3", "-march=native", "-fPIC", "-shared"], ["-O2", "-fPIC", "-
 
 class GainWarning(UserWarning):
     """Gains outside the region the paper's theorems prove stable (the run still goes on)."""
+
+
+class RunWarning(UserWarning):
+    """A run that finished without doing what the scenario is for (no contact with the plane)."""
 
 
 class SimulationError(RuntimeError):
@@ -311,7 +316,14 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
         cols["theta_hat"] = np.full(steps, np.nan)
     r = Result(sc, **cols)
     r.metrics = compute_metrics(r)
+    r.metrics["contact"] = r.metrics["t_contact"] is not None
     r.metrics["warnings"] = found = gain_warnings(sc)
     for w in found:
         warnings.warn(f"{sc.name}: {w}", GainWarning, stacklevel=2)
+    if not r.metrics["contact"]:
+        msg = (f"no contact: |f| never reached force.contact_threshold = "
+               f"{sc.contact_threshold:g} N in {sc.duration:g} s, so the force teeth never "
+               f"started and the force metrics are empty (does the motion reach the plane?)")
+        r.metrics["warnings"].append(msg)
+        warnings.warn(f"{sc.name}: {msg}", RunWarning, stacklevel=2)
     return r
