@@ -10,13 +10,17 @@ import warnings
 import numpy as np
 import pytest
 import yaml
+from scipy.signal import cont2discrete
 
-from forcectrl import load_scenario, simulate
+from forcectrl import SimulationError, load_scenario, simulate
 from forcectrl.analysis import (
     analyze,
+    contact_step_map,
     force_loop_known_stiffness,
     kyp_pair,
+    largest_stable_Ts,
     position_loop,
+    position_step_map,
     spr_check,
     theorem2_conditions,
 )
@@ -121,30 +125,93 @@ def test_theorem2_uses_the_corrected_condition():
     assert all(c.holds for c in theorem2_conditions(2500, 90, 4e-5, 180, 30, 20))
 
 
-def test_loop_poles_and_forward_euler():
+def _zoh_loop(kP, kD, l1, l2, kg, T):
+    """Independent build of the sampled contact loop: scipy's ZOH of the plant x'' = a,
+    composed with the controller of (10)-(14) whose states advance by forward Euler."""
+    Ad, Bd, *_ = cont2discrete((np.array([[0, 1], [0, 0.0]]), np.array([[0], [1.0]]),
+                                np.eye(2), np.zeros((2, 1))), T, method="zoh")
+    # controller: xidd = -l2 xid + l1 f_c, f_c = -kg x; a = -kD v - kP x + xidd + kD xid + kP xi
+    K_xidd = np.array([-l1 * kg, 0, 0, -l2])
+    K_a = np.array([-kP, -kD, kP, kD]) + K_xidd
+    M = np.zeros((4, 4))
+    M[:2, :2] = Ad
+    M[:2] += Bd @ K_a[None, :]
+    M[2:, 2:] = np.eye(2)
+    M[2, 3] = T
+    M[3] += T * K_xidd
+    return M
+
+
+def test_sampled_position_loop():
     lp = position_loop(2500, 90, 1e-3)
     Ac = np.array([[0, 1], [-2500, -90]], dtype=float)
     assert sorted(np.round(lp.poles, 9), key=lambda z: z.imag) == \
         pytest.approx(sorted(np.linalg.eigvals(Ac), key=lambda z: z.imag))
-    zs = np.linalg.eigvals(np.eye(2) + 1e-3 * Ac)
-    assert max(abs(zs)) == pytest.approx(lp.z_radius) and lp.z_stable
+    # the issue's case: kP = 1600, kD = 80, Ts = 0.03 has |z| = 1.557; the limit is 2/kD
+    bad = position_loop(1600, 80, 0.03)
+    assert bad.z_radius == pytest.approx(1.5568, abs=1e-4) and not bad.z_stable
+    assert bad.Ts_max == pytest.approx(2 / 80, rel=1e-7)
+    assert lp.Ts_max == pytest.approx(2 / 90, rel=1e-7)  # the paper's gains: 0.0222 s
+    # against scipy's zero-order hold of the double integrator with the same feedback
+    for T in (1e-3, 0.01, 0.024, 0.03):
+        Ad, Bd, *_ = cont2discrete((np.array([[0, 1], [0, 0.0]]), np.array([[0], [1.0]]),
+                                    np.eye(2), np.zeros((2, 1))), T, method="zoh")
+        np.testing.assert_allclose(position_step_map(1600, 80, T),
+                                   Ad - Bd @ np.array([[1600, 80]]), rtol=1e-12, atol=1e-14)
     # the reported limit separates stable from unstable sample times
     for factor, stable in ((0.99, True), (1.01, False)):
-        Ts = factor * lp.Ts_max
-        assert bool(max(abs(np.linalg.eigvals(np.eye(2) + Ts * Ac))) < 1) is stable
-        assert position_loop(2500, 90, Ts).z_stable is stable
-    # known-stiffness force loop with mismatch: s^2 + lambda2 s + (k/k_hat) lambda1
-    fl = force_loop_known_stiffness(180, 30, 0.5, 1e-3)
-    assert np.allclose(sorted(np.real(fl.poles)), sorted(np.roots([1, 30, 90]).real))
+        assert position_loop(2500, 90, factor * lp.Ts_max).z_stable is stable
+
+
+def test_sampled_contact_loop():
+    for kP, kD, l1, l2, kg in ((2500, 90, 180, 30, 0.5), (400, 40, 4000, 200, 1.0)):
+        for T in (1e-3, 5e-3, 0.02):
+            np.testing.assert_allclose(contact_step_map(kP, kD, l1, l2, kg, T),
+                                       _zoh_loop(kP, kD, l1, l2, kg, T), rtol=1e-12,
+                                       atol=1e-12)
+    # continuous poles: position s^2 + kD s + kP and force s^2 + lambda2 s + (k/k_hat) lambda1
+    fl = force_loop_known_stiffness(2500, 90, 180, 30, 0.5, 1e-3)
+    want = np.concatenate([np.roots([1, 90, 2500]), np.roots([1, 30, 90])])
+    np.testing.assert_allclose(np.sort_complex(np.array(fl.poles)), np.sort_complex(want),
+                               rtol=1e-6)
+    assert largest_stable_Ts(lambda T: contact_step_map(400, 40, 4000, 200, 1.0, T)) == \
+        pytest.approx(0.01, rel=1e-3)
+
+
+@pytest.mark.parametrize("gains", [{"kP": 1600, "kD": 80}, {"kP": 2500, "kD": 90},
+                                   {"kP": 400, "kD": 40, "lambda1": 4000, "lambda2": 200}],
+                         ids=["issue-1600-80", "paper", "contact-limited"])
+def test_predicted_ts_limit_matches_simulated_divergence(gains):
+    """The largest stable Ts of analyze() is within 10% of the divergence boundary that
+    bisection finds with simulate() (the run diverging or leaving its Jacobian bound)."""
+    sc = load_scenario("paper_known_stiffness").with_overrides(**gains, k_hat=5000)
+    pred = analyze(sc, with_kyp=False).Ts_max
+
+    def diverges(T):
+        try:
+            simulate(sc, engine="loop", Ts=T)
+        except SimulationError:
+            return True
+        return False
+
+    lo, hi = 0.5 * pred, 2.0 * pred
+    assert not diverges(lo) and diverges(hi)
+    while hi - lo > 2e-3 * pred:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if diverges(mid) else (mid, hi)
+    assert abs(0.5 * (lo + hi) / pred - 1) < 0.10, (pred, lo, hi)
 
 
 def test_large_ts_is_flagged():
-    sc = load_scenario("paper_known_stiffness").with_overrides(Ts=0.05)
+    sc = load_scenario("paper_known_stiffness").with_overrides(Ts=0.03)
     rep = analyze(sc)
     assert not rep.loops[0].z_stable
-    assert any("forward-Euler" in w and "unstable" in w for w in rep.warnings)
-    assert not any("forward-Euler" in w for w in analyze(load_scenario(
+    assert any("as sampled" in w and "unstable" in w for w in rep.warnings)
+    assert not any("as sampled" in w for w in analyze(load_scenario(
         "paper_known_stiffness")).warnings)
+    # the issue's case used to be reported stable: kP = 1600, kD = 80, Ts = 0.03
+    rep = analyze(sc.with_overrides(kP=1600, kD=80))
+    assert rep.Ts_max == pytest.approx(0.025, rel=1e-6) and rep.warnings
 
 
 @pytest.mark.parametrize("name", ["paper_adaptive", "paper_known_stiffness"])

@@ -47,11 +47,16 @@ __all__ = [
     "LoopPoles",
     "SPRResult",
     "analyze",
+    "contact_loop",
+    "contact_step_map",
+    "filter_loop",
     "force_loop_known_stiffness",
     "gain_warnings",
     "kyp_pair",
+    "largest_stable_Ts",
     "plot_spr",
     "position_loop",
+    "position_step_map",
     "realization",
     "spr_check",
     "theorem1_conditions",
@@ -309,26 +314,32 @@ def theorem2_conditions(kP: float, kD: float, gamma: float, lambda1: float, lamb
 
 @dataclass(frozen=True)
 class LoopPoles:
-    """Poles of one second-order loop, continuous and discretized by forward Euler at Ts."""
+    """Poles of one loop, continuous and as simulated at Ts (sampled data).
+
+    The sampled loop is the one the simulation runs: the plant is continuous under a
+    zero-order hold (exact inverse dynamics make the task space a double integrator,
+    ``p'' = a`` with ``a`` held over each sample), the controller's states advance by forward
+    Euler, and the force is read at the sample instants.
+    """
 
     name: str
     """Which loop."""
-    polynomial: tuple[float, float, float]
-    """Characteristic polynomial s^2 + a1 s + a0 as (1, a1, a0)."""
+    polynomial: tuple[float, ...]
+    """Continuous characteristic polynomial, highest power first (1, a1, ..., a0)."""
     poles: tuple[complex, ...]
     """Continuous-time poles."""
     stable: bool
     """All poles in the open left half-plane."""
     Ts: float
-    """Sample time of the discretization (s)."""
+    """Sample time (s)."""
     z_poles: tuple[complex, ...]
-    """Forward-Euler poles z = 1 + Ts s (eigenvalues of I + Ts A)."""
+    """Eigenvalues of the sampled loop's one-sample map at Ts."""
     z_stable: bool
     """All z-poles strictly inside the unit circle."""
     z_radius: float
     """Largest |z|."""
     Ts_max: float
-    """Largest Ts keeping the forward-Euler poles inside the unit circle (inf if none)."""
+    """Largest Ts keeping the sampled loop stable (inf if none was found up to 10 s)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields (complex numbers as [re, im])."""
@@ -339,33 +350,114 @@ class LoopPoles:
         return d
 
 
-def _loop(name: str, a1: float, a0: float, Ts: float) -> LoopPoles:
-    poles = tuple(complex(s) for s in np.roots([1.0, a1, a0]))
-    z = tuple(1 + Ts * s for s in poles)
-    # |1 + Ts s| < 1  <=>  Ts < -2 Re(s) / |s|^2 (for Re s < 0)
-    limits = [-2 * s.real / abs(s) ** 2 if s.real < 0 else 0.0 for s in poles if abs(s) > 0]
-    ts_max = min(limits) if limits else math.inf
+def _radius(M: np.ndarray) -> float:
+    return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def largest_stable_Ts(step_map: Any, hi: float = 10.0) -> float:
+    """Largest Ts with the spectral radius of ``step_map(Ts)`` below 1 (bisection).
+
+    The stable set is taken from 0 up: a log scan from 1e-6 s finds the first unstable Ts,
+    bisection refines the edge to 1e-9 relative. Returns inf when none is unstable up to ``hi``.
+    """
+    grid = np.geomspace(1e-6, hi, 150)
+    prev = 0.0
+    for T in grid:
+        if _radius(step_map(T)) >= 1.0:
+            lo, up = prev, float(T)
+            for _ in range(80):
+                mid = 0.5 * (lo + up)
+                if _radius(step_map(mid)) >= 1.0:
+                    up = mid
+                else:
+                    lo = mid
+                if up - lo <= 1e-9 * up:
+                    break
+            return lo
+        prev = float(T)
+    return math.inf
+
+
+def _loop(name: str, A: np.ndarray, step_map: Any, Ts: float) -> LoopPoles:
+    poly = tuple(float(c) for c in np.real(np.poly(A)))
+    poles = tuple(complex(v) for v in np.linalg.eigvals(A))
+    z = tuple(complex(v) for v in np.linalg.eigvals(step_map(Ts)))
     radius = max(abs(v) for v in z)
-    return LoopPoles(name, (1.0, float(a1), float(a0)), poles,
-                     all(s.real < 0 for s in poles), Ts, z, radius < 1, radius, ts_max)
+    return LoopPoles(name, poly, poles, all(v.real < 0 for v in poles), Ts, z, radius < 1,
+                     radius, largest_stable_Ts(step_map))
+
+
+def position_step_map(kP: float, kD: float, Ts: float) -> np.ndarray:
+    """One sample of the position loop: ``[e, e']`` under ZOH of ``a = -kP e - kD e'``."""
+    T = Ts
+    return np.array([[1 - kP * T * T / 2, T - kD * T * T / 2], [-kP * T, 1 - kD * T]])
 
 
 def position_loop(kP: float, kD: float, Ts: float) -> LoopPoles:
-    """Tangential position error dynamics (17)-(18): s^2 + kD s + kP."""
-    return _loop("position, eqs. (17)-(18)", kD, kP, Ts)
+    """Position error dynamics (17)-(18), s^2 + kD s + kP, and its sampled loop.
+
+    Sampled: ``e`` is a double integrator under a zero-order hold of ``a = -kP e - kD e'``;
+    its one-sample map is :func:`position_step_map`, stable for ``Ts < 2 / kD`` when
+    ``kP = kD^2 / 4`` (Jury: ``1 + trace + det = 4 - 2 kD Ts``).
+    """
+    A = np.array([[0.0, 1.0], [-kP, -kD]])
+    return _loop("position, eqs. (17)-(18)", A, lambda T: position_step_map(kP, kD, T), Ts)
 
 
-def force_loop_known_stiffness(lambda1: float, lambda2: float, ratio: float,
-                               Ts: float, name: str | None = None) -> LoopPoles:
-    """Force error dynamics of the known-stiffness law with k_hat != k.
+def contact_step_map(kP: float, kD: float, lambda1: float, lambda2: float, kg: float,
+                     Ts: float) -> np.ndarray:
+    """One sample of the loop along the normal in contact, state ``[x, x', xi, xi']``.
+
+    ``x`` is the penetration n^T (p - p0) (f_n = k x), references constant, and the force
+    action ``f_c = -kg x`` with ``kg = k g`` (g = 1/k_hat for (15), 1 for (13), theta_hat for
+    (24) frozen). Controller: xi'' = -lambda2 xi' + lambda1 f_c (14) and a = a_p + a_f of
+    (10)-(12), xi by forward Euler; plant: x'' = a under a zero-order hold.
+    """
+    T = Ts
+    # xidd = -l2 xid - l1 kg x ; a = -kD v - kP x + xidd + kD xid + kP xi
+    xidd = np.array([-lambda1 * kg, 0.0, 0.0, -lambda2])
+    a = np.array([-kP, -kD, kP, kD]) + xidd
+    M = np.zeros((4, 4))
+    M[0] = np.array([1.0, T, 0.0, 0.0]) + T * T / 2 * a
+    M[1] = np.array([0.0, 1.0, 0.0, 0.0]) + T * a
+    M[2] = np.array([0.0, 0.0, 1.0, T])
+    M[3] = np.array([0.0, 0.0, 0.0, 1.0]) + T * xidd
+    return M
+
+
+def contact_loop(kP: float, kD: float, lambda1: float, lambda2: float, kg: float, Ts: float,
+                 name: str) -> LoopPoles:
+    """The loop along the normal in contact (:func:`contact_step_map`).
+
+    Continuous poles: those of the position loop, s^2 + kD s + kP, and of the force loop,
+    s^2 + lambda2 s + kg lambda1 (eq. (23) when kg = k/k_hat = 1), since a_f cancels the
+    position dynamics (section 3).
+    """
+    xidd = np.array([-lambda1 * kg, 0.0, 0.0, -lambda2])
+    A = np.zeros((4, 4))
+    A[0, 1] = A[2, 3] = 1.0
+    A[1] = np.array([-kP, -kD, kP, kD]) + xidd
+    A[3] = xidd
+    return _loop(name, A, lambda T: contact_step_map(kP, kD, lambda1, lambda2, kg, T), Ts)
+
+
+def force_loop_known_stiffness(kP: float, kD: float, lambda1: float, lambda2: float,
+                               ratio: float, Ts: float, name: str | None = None) -> LoopPoles:
+    """Force loop of the known-stiffness law with k_hat != k, in contact.
 
     Substituting f_c = phi / k_hat (15)-(16) and (22) into (14) gives
     ``f~'' + lambda2 f~' + (k/k_hat) lambda1 f~ = (1 - k/k_hat)(fdd_d + lambda2 fd_d) + eps'``,
-    which is eq. (23) when k_hat = k: the poles are those of s^2 + lambda2 s + r lambda1 with
-    ``r = k / k_hat``.
+    which is eq. (23) when k_hat = k: the force poles are those of s^2 + lambda2 s + r lambda1
+    with ``r = k / k_hat``. The sampled loop is :func:`contact_step_map` with kg = r.
     """
-    return _loop(name or f"force, known stiffness, k/k_hat = {ratio:.4g}", lambda2,
-                 ratio * lambda1, Ts)
+    return contact_loop(kP, kD, lambda1, lambda2, ratio, Ts,
+                        name or f"contact, known stiffness, k/k_hat = {ratio:.4g}")
+
+
+def filter_loop(lambda3: float, Ts: float) -> LoopPoles:
+    """The phibar filter (25), s + lambda3, by forward Euler: z = 1 - Ts lambda3."""
+    A = np.array([[-lambda3]])
+    return _loop("phibar filter, eq. (25)", A, lambda T: np.array([[1 - T * lambda3]]), Ts)
 
 
 # --------------------------------------------------------------------------- report
@@ -387,7 +479,12 @@ class AnalysisReport:
     kyp: KYPResult | None
     """KYP pair (adaptive law)."""
     loops: list[LoopPoles]
-    """Position loop and force loop poles (continuous and discrete)."""
+    """Position loop and contact loop poles (continuous and sampled)."""
+
+    @property
+    def Ts_max(self) -> float:
+        """Largest stable sample time over all loops (s)."""
+        return min(lp.Ts_max for lp in self.loops)
     warnings: list[str] = field(default_factory=list)
     """Gains outside the proven region or an unstable discretization, in words."""
 
@@ -433,8 +530,12 @@ class AnalysisReport:
                         f"p = {self.kyp.p:.6g}, q = {self.kyp.q:.6g}, "
                         f"mu > {self.kyp.mu_min:.6g}"]
             out.append("")
-        out += ["## Loop poles", "", "| loop | poles (s) | stable | z = 1 + Ts s (Ts = "
-                f"{self.loops[0].Ts:g} s) | max abs z | Ts limit |", "|---|---|---|---|---|---|"]
+        limit = min(lp.Ts_max for lp in self.loops)
+        out += ["## Loop poles", "", "Sampled loop: the plant under a zero-order hold, the "
+                "controller states by forward Euler, the force read at the samples. Largest "
+                f"stable Ts over all loops: {'inf' if math.isinf(limit) else f'{limit:.4g} s'}.",
+                "", f"| loop | poles (s) | stable | z-poles (Ts = {self.loops[0].Ts:g} s) | "
+                "max abs z | Ts limit |", "|---|---|---|---|---|---|"]
         for lp in self.loops:
             ps = ", ".join(f"{p:.4g}" for p in lp.poles)
             zs = ", ".join(f"{z:.6g}" for z in lp.z_poles)
@@ -464,7 +565,8 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
     if g.law == "known_stiffness":
         theorem, conds = "Theorem 1", theorem1_conditions(g.kP, g.kD, g.lambda1, g.lambda2)
         ratio = k / g.k_hat
-        loops.append(force_loop_known_stiffness(g.lambda1, g.lambda2, ratio, sc.Ts))
+        loops.append(force_loop_known_stiffness(g.kP, g.kD, g.lambda1, g.lambda2, ratio,
+                                                sc.Ts))
         if not math.isclose(ratio, 1.0, rel_tol=1e-9):
             warn.append(f"k_hat = {g.k_hat:g} N/m differs from the true stiffness {k:g} N/m "
                         f"(k/k_hat = {ratio:.4g}): Theorem 1 assumes k known; the force loop "
@@ -475,30 +577,30 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
         conds = theorem2_conditions(g.kP, g.kD, g.gamma, g.lambda1, g.lambda2, g.lambda3)
         spr = spr_check(g.lambda1, g.lambda2, g.lambda3, k)
         kyp = kyp_pair(g.lambda1, g.lambda2, g.lambda3, k) if with_kyp else None
-        loops.append(force_loop_known_stiffness(g.lambda1, g.lambda2, 1.0, sc.Ts,
-                                                "force, eq. (23) (estimate at 1/k)"))
+        loops.append(contact_loop(g.kP, g.kD, g.lambda1, g.lambda2, k * g.theta0, sc.Ts,
+                                  f"contact, adaptive at theta_hat(0): k theta0 = "
+                                  f"{k * g.theta0:.4g}"))
+        loops.append(contact_loop(g.kP, g.kD, g.lambda1, g.lambda2, 1.0, sc.Ts,
+                                  "contact, adaptive at theta_hat = 1/k, eq. (23)"))
+        loops.append(filter_loop(g.lambda3, sc.Ts))
         if not spr.spr:
             warn.append("gains outside the proven region of Theorem 2: G(s) of eq. (37) is "
                         "not strictly positive real (" + "; ".join(spr.reasons) + "); the "
                         "corrected condition (40) is 0 < lambda3 < lambda2 (lambda3 = "
                         f"{g.lambda3:g}, lambda2 = {g.lambda2:g}). The run is an experiment "
                         "the theorem does not cover.")
-        z = 1 - sc.Ts * g.lambda3  # phibar filter (25) by forward Euler
-        if abs(z) >= 1:
-            warn.append(f"the phibar filter (25) is unstable at Ts = {sc.Ts:g} s "
-                        f"(|1 - Ts lambda3| = {abs(z):.4g} >= 1)")
     else:
         theorem, conds = "none", []
-        loops.append(_loop("force, regulation (13), k lambda1", g.lambda2, k * g.lambda1,
-                           sc.Ts))
+        loops.append(contact_loop(g.kP, g.kD, g.lambda1, g.lambda2, k, sc.Ts,
+                                  "contact, regulation (13), k lambda1"))
     for c in conds:
         if not c.holds and "lambda3" not in c.name:
             warn.append(f"{theorem} needs {c.name} ({c.detail})")
     for lp in loops:
         if not lp.z_stable:
-            warn.append(f"{lp.name}: the forward-Euler discretization at Ts = {sc.Ts:g} s is "
-                        f"unstable (max |z| = {lp.z_radius:.4g}; Ts must be below "
-                        f"{lp.Ts_max:.4g} s)")
+            warn.append(f"{lp.name}: the loop as sampled at Ts = {sc.Ts:g} s (zero-order hold, "
+                        f"controller by forward Euler) is unstable (max |z| = "
+                        f"{lp.z_radius:.4g}); Ts must be below {lp.Ts_max:.4g} s")
     return AnalysisReport(sc.name, g.law, theorem, conds, spr, kyp, loops, warn)
 
 

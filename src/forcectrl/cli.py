@@ -193,8 +193,10 @@ def build_parser() -> argparse.ArgumentParser:
     ana = sub.add_parser("analyze", help="check a scenario's gains: theorems, SPR/KYP, poles",
                          description="Theorem 1/2 hypotheses (with the corrected (40)), "
                                      "strict positive realness of G(s) of eq. (37) and a KYP "
-                                     "pair, position/force loop poles and their forward-Euler "
-                                     "discretization at Ts. Markdown to stdout, or JSON.")
+                                     "pair, the position and contact loop poles, continuous and "
+                                     "as sampled at Ts (plant under a zero-order hold, "
+                                     "controller by forward Euler) with the largest stable Ts. "
+                                     "Markdown to stdout, or JSON.")
     ana.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
     ana.add_argument("--json", action="store_true", help="print the report as JSON")
     ana.add_argument("--figure", help="Re G(jw) figure (default out/<scenario>/spr.png; "
