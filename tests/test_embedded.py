@@ -10,6 +10,8 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import json
+import math
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -17,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from forcectrl import load_model, simulate
+from forcectrl import load_model, load_scenario, simulate
 from forcectrl.cli import main
 from forcectrl.environment import contact_force
-from forcectrl.export import ARM_FLAGS, export_c
+from forcectrl.export import ARM_FLAGS, REALS, export_c
 from forcectrl.plant import plant_dynamics, rk4_step
 from forcectrl.simulate import Result, compute_metrics
 
@@ -353,3 +355,85 @@ def test_float_math_accuracy(tmp_path):
     assert np.max(np.abs(out[:, 2] - np.cos(x)) / np.maximum(ulp, 2**-126)) <= 2.0
     assert np.max(np.abs(out[:, 3] - np.tanh(x * 0.6))) <= 2e-7
     assert np.max(np.abs(out[:, 4] / np.exp(x * 4.0) - 1)) <= 3e-7
+
+
+# ------------------------------------------------------------------ hostile inputs (issue 10)
+_VALUES = (math.nan, math.inf, -math.inf, "huge", "-huge", "denormal", 0.0, -1.0)
+_POSITIVE = {"kP", "kD", "lambda1", "lambda2", "contact_threshold", "motion_duration", "u_max",
+             "f_max"}
+_LAW_POSITIVE = {"adaptive": {"lambda3", "gamma", "theta0"}, "known_stiffness": {"k_hat"}}
+_NONNEG = {"lambda3", "gamma", "k_hat", "theta0"}
+
+
+def _valid(field: str, v, law: str) -> bool:
+    """The scenario validation's ranges, written out independently of fc_controller.c."""
+    x = {"huge": 1e30, "-huge": -1e30, "denormal": 1e-320}.get(v, v)
+    if not math.isfinite(x):
+        return False
+    if field in _POSITIVE or field in _LAW_POSITIVE.get(law, ()):
+        return x > 0
+    if field in _NONNEG:
+        return x >= 0
+    if field == "Ts":
+        return 1e-6 <= x <= 1
+    return True
+
+
+def _sanitizers_available(cc: str, tmp: Path) -> bool:
+    src = tmp / "probe.c"
+    src.write_text("int main(void) { return 0; }\n")
+    return subprocess.run([cc, "-fsanitize=address,undefined", str(src), "-o",
+                           str(tmp / "probe")], capture_output=True, check=False).returncode == 0
+
+
+@pytest.mark.parametrize("real", REALS)
+@pytest.mark.parametrize("name", PAPER)
+def test_c_api_refuses_hostile_parameters_and_readings(exports, name, real, tmp_path):
+    """fc_init refuses every non-finite or out-of-range parameter and names it; fc_step
+    refuses non-finite or out-of-range readings and torques without advancing the state, a
+    single force spike leaves no trace; ASan and UBSan see nothing wrong."""
+    cc = _cc()
+    if not _sanitizers_available(cc, tmp_path):
+        pytest.skip("gcc without ASan/UBSan runtimes (libasan, libubsan)")
+    folder = exports(name, real)
+    sc = load_scenario(name)
+    (tmp_path / "hostile_data.h").write_text(
+        "static const fc_real HOSTILE_Q0[FC_N_JOINTS] = {"
+        + ", ".join(repr(float(v)) for v in sc.q0) + "};\n")
+    exe = tmp_path / "hostile"
+    proc = subprocess.run([cc, "-std=c99", "-g", "-O1", "-fno-omit-frame-pointer",
+                           "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                           "-I", str(folder), "-I", str(tmp_path), str(HERE / "hostile.c"),
+                           str(folder / "fc_core.c"), str(folder / "fc_controller.c"),
+                           "-o", str(exe), "-lm"], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300, check=False,
+                         env={**os.environ, "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=1",
+                              "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1"})
+    assert run.returncode == 0 and "runtime error" not in run.stderr \
+        and "Sanitizer" not in run.stderr, run.stderr[-3000:]
+    law, n = sc.gains.law, len(sc.q0)
+    lines = [line.split() for line in run.stdout.splitlines()]
+    inits = [row for row in lines if row[0] == "init"]
+    assert len(inits) == 22 * len(_VALUES)
+    for _, field, vi, rc, named in inits:
+        ok = _valid(field, _VALUES[int(vi)], law)
+        assert (int(rc) == 0) is ok, (field, _VALUES[int(vi)], rc)
+        assert named == ("-" if ok else field), (field, vi, named)
+    assert all(int(row[3]) == 3 for row in lines if row[0] == "after")  # FC_ERR_PARAM
+    assert [row for row in lines if row[0] == "uninit"] == [["uninit", "3"]]
+    steps = [row for row in lines if row[0] == "step"]
+    assert len(steps) == (2 * n + 3) * len(_VALUES)
+    for _, slot, vi, rc, unchanged, finite in steps:
+        v, rc = _VALUES[int(vi)], int(rc)
+        is_force = int(slot) >= 2 * n
+        non_finite = not isinstance(v, str) and not math.isfinite(v)
+        if non_finite or (is_force and v in ("huge", "-huge")):
+            assert rc == 4, (slot, v, rc)  # FC_ERR_INPUT
+        else:
+            assert rc in (0, 2, 5), (slot, v, rc)
+        assert finite == "1" and (rc == 0 or unchanged == "1"), (slot, v, rc)
+    spike = next(row for row in lines if row[0] == "spike")
+    assert spike[1:] == ["4", "0", "1"]  # refused, then exactly as if it never came
+    assert next(row for row in lines if row[0] == "bound")[1:] == ["5", "1"]
+    assert next(row for row in lines if row[0] == "param")[1:] == ["3", "1"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import sys
 import warnings
 from collections.abc import Iterator
@@ -138,7 +139,8 @@ def _cmd_export_c(args: argparse.Namespace) -> int:
     from forcectrl.export import export_c
 
     res = export_c(args.scenario, args.out, real=args.real,
-                   progress=lambda m: print(f"  .. {m}", flush=True), force=args.force)
+                   progress=lambda m: print(f"  .. {m}", flush=True), force=args.force,
+                   u_max=args.u_max, f_max=args.f_max)
     sizes = (f"Cortex-M4F text {res.sizes['text']} B, data {res.sizes['data']} B, "
              f"bss {res.sizes['bss']} B, stack {res.sizes['stack']} B" if res.sizes else
              "Cortex-M4F sizes not measured (install gcc-arm-none-eabi)")
@@ -171,6 +173,16 @@ def _cmd_cache(args: argparse.Namespace) -> int:
     kinds = ", ".join(f"{k} {v}" for k, v in info["entries"].items())
     print(f"entries: {sum(info['entries'].values())} ({kinds}), {_mib(info['bytes'])}")
     return 0
+
+
+def _positive(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return x
 
 
 _FORCE_HELP = ("write into an existing folder that holds files forcectrl did not write, "
@@ -213,6 +225,10 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--out", required=True, help="output folder (replaced as a whole when "
                                                   "it is new, empty or written by forcectrl)")
     exp.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    exp.add_argument("--u-max", type=_positive, help="largest |torque| fc_step accepts, N m "
+                                                      "(default 1e5; set the actuators' limit)")
+    exp.add_argument("--f-max", type=_positive, help="largest |force reading| fc_step accepts, "
+                                                      "N (default 100 x the task's largest force)")
     exp.add_argument("--real", choices=("double", "float"), default="double",
                      help="floating-point type (float for single-precision FPUs)")
     exp.set_defaults(func=_cmd_export_c)

@@ -28,6 +28,7 @@ Examples
 from __future__ import annotations
 
 import json
+import math
 import re
 import shutil
 import subprocess
@@ -38,6 +39,7 @@ from pathlib import Path
 from string import Template
 
 import casadi as ca
+import numpy as np
 
 from forcectrl.controller import N_STATE, reference_controller_step
 from forcectrl.model import _sha256, load_model
@@ -45,7 +47,7 @@ from forcectrl.outputs import MARKER, plan_output, write_folder
 from forcectrl.scenario import Scenario, load_scenario
 from forcectrl.simulate import controller_params
 
-__all__ = ["REALS", "ExportResult", "arm_sizes", "export_c"]
+__all__ = ["REALS", "ExportResult", "arm_sizes", "default_bounds", "export_c"]
 
 REALS = ("double", "float")
 TEMPLATES = Path(__file__).resolve().parent / "embedded"
@@ -104,11 +106,18 @@ def _c_number(x: float, real: str) -> str:
     return text + ("f" if real == "float" else "")
 
 
-def _scenario_init(sc: Scenario, real: str) -> str:
+def default_bounds(sc: Scenario) -> tuple[float, float]:
+    """Default ``u_max`` (N m) and ``f_max`` (N) of an export: 1e5 N m, and 100 times the
+    largest force of the task. Set them to the actuators' and the force sensor's limits."""
+    f_task = max(float(np.linalg.norm(sc.force.peak)), sc.contact_threshold)
+    return 1e5, 100.0 * f_task
+
+
+def _scenario_init(sc: Scenario, real: str, u_max: float, f_max: float) -> str:
     v = [_c_number(x, real) for x in controller_params(sc)]
-    theta0 = _c_number(sc.gains.theta0, real)
+    tail = ", ".join(_c_number(x, real) for x in (sc.gains.theta0, u_max, f_max))
     return ("{ " + ", ".join(v[:9]) + ", {" + ", ".join(v[9:12]) + "}, {" + ", ".join(v[12:15])
-            + "}, {" + ", ".join(v[15:18]) + "}, " + v[18] + ", " + theta0 + " }")
+            + "}, {" + ", ".join(v[15:18]) + "}, " + v[18] + ", " + tail + " }")
 
 
 def arm_sizes(folder: Path) -> dict[str, int] | None:
@@ -154,7 +163,8 @@ def _scenario_sha(sc: Scenario) -> str | None:
 
 def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "double",
              progress: Callable[[str], None] | None = None,
-             force: bool = False) -> ExportResult:
+             force: bool = False, u_max: float | None = None,
+             f_max: float | None = None) -> ExportResult:
     """Write the board folder for ``scenario`` (see the module docstring).
 
     Parameters
@@ -170,6 +180,10 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     force : bool
         Write into a folder that holds files of someone else's, beside them (nothing is
         deleted; see :mod:`forcectrl.outputs`).
+    u_max, f_max : float, optional
+        Bounds of ``fc_params`` in ``FC_SCENARIO_PARAMS_INIT``: ``fc_step`` refuses a
+        sample whose torque exceeds ``u_max`` (N m) or whose force reading exceeds ``f_max``
+        (N) in magnitude. Defaults: :func:`default_bounds`.
 
     Raises
     ------
@@ -180,6 +194,11 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         raise ValueError(f"real must be one of {REALS}, got {real!r}")
     say = progress or (lambda _msg: None)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    du, df = default_bounds(sc)
+    u_max, f_max = (du if u_max is None else u_max), (df if f_max is None else f_max)
+    for name, v in (("u_max", u_max), ("f_max", f_max)):
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
     plan = plan_output(out, force=force)
     model = load_model(sc.robot, backend="serialized")
     say(f"building the {sc.gains.law} step of {sc.robot} with references")
@@ -203,7 +222,10 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
             "robot": sc.robot, "law": sc.gains.law, "real": real, "scenario": sc.name,
             "n": model.n, "n_state": N_STATE + 2, "n_params": step.size1_in(4),
             "theta_index": 9, "tc_index": N_STATE, "k_index": N_STATE + 1, "flops": flops,
-            "init": _scenario_init(sc, real), "teeth": sc.force.teeth,
+            "init": _scenario_init(sc, real, u_max, f_max), "teeth": sc.force.teeth,
+            "law_id": {"regulation": 0, "known_stiffness": 1, "adaptive": 2}[sc.gains.law],
+            "u_max": f"{u_max:g}", "f_max": f"{f_max:g}",
+            "real_bytes": 4 if real == "float" else 8,
             "rise": sc.force.rise, "hold": sc.force.hold, "fall": sc.force.fall,
             "rest": sc.force.rest, "arm_flags": " ".join(ARM_FLAGS),
         }
@@ -217,7 +239,6 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
                      "{stack} B plus libm leaf calls (gcc -fstack-usage)").format(**sizes) \
             if sizes else "not measured (arm-none-eabi-gcc not installed); run `make size`"
         fields["sizes"] = size_text
-        fields["real_bytes"] = 4 if real == "float" else 8
         (tmp / "README.md").write_text(
             Template((TEMPLATES / "README.md.in").read_text()).substitute(fields))
         measured["sizes"] = sizes

@@ -25,9 +25,56 @@ static void fc_pack_params(const fc_params *p, fc_real v[FC_N_PARAMS])
     v[18] = p->motion_duration;
 }
 
-void fc_init(fc_controller *c, const fc_params *p)
+static fc_real fc_abs(fc_real x)
+{
+    return x < 0 ? -x : x;
+}
+
+static int fc_finite_pos(fc_real x)
+{
+    return isfinite(x) && x > 0;
+}
+
+static int fc_finite3(const fc_real v[3])
+{
+    return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
+}
+
+const char *fc_param_error(const fc_params *p)
+{
+    if (!fc_finite_pos(p->kP)) return "kP";
+    if (!fc_finite_pos(p->kD)) return "kD";
+    if (!fc_finite_pos(p->lambda1)) return "lambda1";
+    if (!fc_finite_pos(p->lambda2)) return "lambda2";
+    if (!(isfinite(p->lambda3) && p->lambda3 >= 0)) return "lambda3";
+    if (!(isfinite(p->gamma) && p->gamma >= 0)) return "gamma";
+    if (!(isfinite(p->k_hat) && p->k_hat >= 0)) return "k_hat";
+    if (!(isfinite(p->theta0) && p->theta0 >= 0)) return "theta0";
+#if FC_LAW_ID == FC_LAW_ADAPTIVE
+    if (!(p->lambda3 > 0)) return "lambda3";
+    if (!(p->gamma > 0)) return "gamma";
+    if (!(p->theta0 > 0)) return "theta0";
+#elif FC_LAW_ID == FC_LAW_KNOWN_STIFFNESS
+    if (!(p->k_hat > 0)) return "k_hat";
+#endif
+    if (!(isfinite(p->Ts) && p->Ts >= (fc_real)1e-6 && p->Ts <= 1)) return "Ts";
+    if (!fc_finite_pos(p->contact_threshold)) return "contact_threshold";
+    if (!fc_finite3(p->force_peak)) return "force_peak";
+    if (!fc_finite3(p->motion_start)) return "motion_start";
+    if (!fc_finite3(p->motion_displacement)) return "motion_displacement";
+    if (!fc_finite_pos(p->motion_duration)) return "motion_duration";
+    if (!fc_finite_pos(p->u_max)) return "u_max";
+    if (!fc_finite_pos(p->f_max)) return "f_max";
+    return 0;
+}
+
+int fc_init(fc_controller *c, const fc_params *p)
 {
     int i;
+    c->ready = 0;
+    if (fc_param_error(p) != 0) {
+        return FC_ERR_PARAM;
+    }
     c->params = *p;
     for (i = 0; i < FC_N_STATE; ++i) {
         c->state[i] = 0;
@@ -38,6 +85,8 @@ void fc_init(fc_controller *c, const fc_params *p)
     for (i = 0; i < FC_SZ_W; ++i) {
         c->work[i] = 0;
     }
+    c->ready = 1;
+    return FC_OK;
 }
 
 int fc_step(fc_controller *c, const fc_inputs *in, fc_outputs *out)
@@ -49,6 +98,19 @@ int fc_step(fc_controller *c, const fc_inputs *in, fc_outputs *out)
     casadi_int iw[FC_SZ_IW + 1];
     int i;
 
+    if (c->ready != 1 || fc_param_error(&c->params) != 0) {
+        return FC_ERR_PARAM;
+    }
+    for (i = 0; i < FC_N_JOINTS; ++i) {
+        if (!isfinite(in->q[i]) || !isfinite(in->qd[i])) {
+            return FC_ERR_INPUT;
+        }
+    }
+    for (i = 0; i < 3; ++i) {
+        if (!isfinite(in->f[i]) || fc_abs(in->f[i]) > c->params.f_max) {
+            return FC_ERR_INPUT;
+        }
+    }
     fc_pack_params(&c->params, prm);
     arg[0] = in->q;
     arg[1] = in->qd;
@@ -70,6 +132,11 @@ int fc_step(fc_controller *c, const fc_inputs *in, fc_outputs *out)
     for (i = 0; i < FC_N_STATE; ++i) {
         if (!isfinite(next[i])) {
             return FC_ERR_NONFINITE;
+        }
+    }
+    for (i = 0; i < FC_N_JOINTS; ++i) {
+        if (fc_abs(out->u[i]) > c->params.u_max) {
+            return FC_ERR_BOUND;
         }
     }
     for (i = 0; i < FC_N_STATE; ++i) {

@@ -43,6 +43,10 @@ typedef struct fc_params {
     fc_real motion_displacement[3]; /**< displacement of the segment, m */
     fc_real motion_duration;       /**< duration of the segment (quintic time law), s */
     fc_real theta0;                /**< initial compliance estimate theta_hat(0), m/N (fc_init) */
+    fc_real u_max;                 /**< largest |u_i| accepted, N m: a sample asking more is
+                                        refused (FC_ERR_BOUND); the actuators' limit */
+    fc_real f_max;                 /**< largest |f_i| reading accepted, N: a larger one is
+                                        refused (FC_ERR_INPUT); the force sensor's range */
 } fc_params;
 
 /** Sensor readings of one sample. */
@@ -64,6 +68,7 @@ typedef struct fc_outputs {
 /** One controller instance: parameters, state and work memory (FC_CONTROLLER_BYTES). */
 typedef struct fc_controller {
     fc_params params;              /**< run-time parameters (copied by fc_init) */
+    int ready;                     /**< 1 after a successful fc_init */
     fc_real state[FC_N_STATE];     /**< xi, xi', phibar, theta_hat, phibar_set, t_contact, k */
     fc_real work[FC_SZ_W];         /**< work array of the generated step */
 } fc_controller;
@@ -71,14 +76,29 @@ typedef struct fc_controller {
 enum {
     FC_OK = 0,                     /**< torques computed, state advanced */
     FC_ERR_EVAL = 1,               /**< the generated step reported an error */
-    FC_ERR_NONFINITE = 2           /**< a torque or state is NaN/inf; state not advanced */
+    FC_ERR_NONFINITE = 2,          /**< a torque or the next state would be NaN/inf */
+    FC_ERR_PARAM = 3,              /**< a parameter is non-finite or out of range (see
+                                        fc_param_error), or fc_init has not succeeded */
+    FC_ERR_INPUT = 4,              /**< a reading is non-finite, or |f_i| > f_max */
+    FC_ERR_BOUND = 5               /**< a torque would exceed u_max in magnitude */
 };
 
-/** Set the parameters and the state at t = 0 (xi = xi' = 0, theta_hat = theta0). */
-void fc_init(fc_controller *c, const fc_params *p);
+/** The name of the first parameter that is non-finite or out of range ("kP", "Ts",
+ *  "force_peak", ...), or NULL when all are valid. The ranges are those of the scenario
+ *  validation: gains > 0, 1e-6 <= Ts <= 1, contact_threshold > 0, motion_duration > 0,
+ *  u_max > 0, f_max > 0, every field finite; lambda3, gamma, theta0 > 0 for the adaptive law
+ *  and k_hat > 0 for the known-stiffness law. */
+const char *fc_param_error(const fc_params *p);
+
+/** Set the parameters and the state at t = 0 (xi = xi' = 0, theta_hat = theta0).
+ *  Returns FC_OK, or FC_ERR_PARAM (the controller is then unusable: fc_step returns
+ *  FC_ERR_PARAM until an fc_init succeeds). */
+int fc_init(fc_controller *c, const fc_params *p);
 
 /** One control sample at t = k Ts: torques for the readings in `in`. Returns FC_OK or an
- *  FC_ERR_* code; on error the state is left unchanged and `out` must not be applied. */
+ *  FC_ERR_* code; on any error the state is left unchanged (a single bad sample never
+ *  poisons the controller) and `out` must not be applied. The parameters are checked again
+ *  at every call, since the caller may change them between calls. */
 int fc_step(fc_controller *c, const fc_inputs *in, fc_outputs *out);
 
 #ifdef __cplusplus
