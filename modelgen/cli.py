@@ -14,6 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from forcectrl.cli import quiet_broken_pipe
 from forcectrl.outputs import OutputError
 from modelgen.emit import generate
 from modelgen.spec import SpecError, load_spec
@@ -62,7 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     parser = argparse.ArgumentParser(
         prog="modelgen",
-        description="Derive a robot's dynamics from its DH spec and emit CasADi functions and C.")
+        description="Derive a robot's dynamics from its DH spec and emit CasADi functions and C.",
+        epilog="Exit status: 0 success, 2 bad spec or output folder, 1 other failure, 130 "
+               "interrupted.")
     sub = parser.add_subparsers(dest="command", required=True)
     gen = sub.add_parser("generate", help="derive the model and write generated/<robot>/",
                          description="Derive p, J, Jdot, B, C, g, d and write serialized "
@@ -88,6 +91,11 @@ def main(argv: list[str] | None = None) -> int:
     except (SpecError, OutputError) as exc:
         print(f"modelgen: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("modelgen: interrupted; nothing was written", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return quiet_broken_pipe()
     except (OSError, RuntimeError) as exc:
         print(f"modelgen: error: {exc}", file=sys.stderr)
         return 1

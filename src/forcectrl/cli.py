@@ -12,6 +12,7 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import sys
 import warnings
 from collections.abc import Iterator
@@ -26,7 +27,7 @@ from forcectrl.outputs import OutputError, plan_file, plan_output, write_file, w
 from forcectrl.scenario import SCENARIOS_DIR, ScenarioError, load_scenario
 from forcectrl.simulate import GainWarning, Result, RunWarning, SimulationError, simulate
 
-__all__ = ["main", "write_result"]
+__all__ = ["main", "quiet_broken_pipe", "write_result"]
 
 _PAPER = ("paper_known_stiffness", "paper_adaptive")
 
@@ -191,7 +192,12 @@ _FORCE_HELP = ("write into an existing folder that holds files forcectrl did not
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser."""
-    parser = argparse.ArgumentParser(prog="forcectrl", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="forcectrl",
+        description="Simulate, analyse and export the adaptive parallel force/position "
+                    "controller on generated robot models.",
+        epilog="Exit status: 0 success, 2 bad input (scenario, model folder, output), 3 a run "
+               "that stopped (singular Jacobian, divergence), 130 interrupted.")
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser("simulate", help="run a scenario; write trajectory, metrics, figure")
     sim.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
@@ -256,6 +262,20 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationError as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 3
+    except KeyboardInterrupt:
+        print("forcectrl: interrupted; outputs of this run were not written", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return quiet_broken_pipe()
+
+
+def quiet_broken_pipe() -> int:
+    """Exit status 141 (128 + SIGPIPE) after the reader of stdout went away (``| head``),
+    with stdout pointed at /dev/null so that the interpreter's final flush stays silent."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return 141
 
 
 if __name__ == "__main__":

@@ -14,30 +14,42 @@ import numpy as np
 if TYPE_CHECKING:
     from forcectrl.simulate import Result
 
-__all__ = ["plot_comparison", "plot_result"]
+__all__ = ["plane_frame", "plot_comparison", "plot_result"]
+
+
+def plane_frame(normal: np.ndarray, along: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit tangent t (``along`` projected on the plane, or any in-plane direction) and n.
+
+    The figures use the plane's own frame, so that a tilted plane is drawn as it is: the
+    path as (t^T (p - p0), n^T (p - p0)) and the force as its normal component n^T f.
+    """
+    n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+    t = np.asarray(along, dtype=float) - n * float(n @ np.asarray(along, dtype=float))
+    if np.linalg.norm(t) < 1e-12:  # motion along the normal: any in-plane direction
+        t = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    return t / np.linalg.norm(t), n
 
 
 def _draw(r: Result, axes) -> None:
     sc = r.scenario
     ax_path, ax_f, ax_th = axes
-    ax_path.plot(r.p_d[:, 1], r.p_d[:, 2], "k--", label="desired")
-    ax_path.plot(r.p[:, 1], r.p[:, 2], "b-", label="actual")
-    n, p0 = np.array(sc.environment.normal), np.array(sc.environment.rest_point)
-    if abs(n[2]) > 1e-9:  # trace of the rest plane in the yz-plane (x = p(0)_x)
-        y = np.array([r.p[:, 1].min() - 0.02, r.p[:, 1].max() + 0.02])
-        x0 = r.p[0, 0]
-        z = p0[2] - (n[0] * (x0 - p0[0]) + n[1] * (y - p0[1])) / n[2]
-        ax_path.plot(y, z, "k-.", label="plane at rest")
-    ax_path.set_xlabel("y [m]")
-    ax_path.set_ylabel("z [m]")
-    ax_path.set_title(f"{sc.name}: path")
+    p0 = np.array(sc.environment.rest_point)
+    t, n = plane_frame(np.array(sc.environment.normal), np.array(sc.motion.displacement))
+    for traj, style, label in ((r.p_d, "k--", "desired"), (r.p, "b-", "actual")):
+        rel = traj - p0
+        ax_path.plot(rel @ t, rel @ n, style, label=label)
+    span = (r.p - p0) @ t
+    ax_path.plot([span.min() - 0.02, span.max() + 0.02], [0, 0], "k-.", label="plane at rest")
+    ax_path.set_xlabel("along the motion, in the plane: t^T (p - p0) [m]")
+    ax_path.set_ylabel("height above the plane: n^T (p - p0) [m]")
+    ax_path.set_title(f"{sc.name}: path in the plane's frame")
     ax_path.legend(fontsize=8)
     ax_path.set_aspect("equal", adjustable="datalim")
-    ax_f.plot(r.t, r.f_d[:, 2], "k--", label="desired")
-    ax_f.plot(r.t, r.f[:, 2], "b-", label="actual")
+    ax_f.plot(r.t, r.f_d @ n, "k--", label="desired")
+    ax_f.plot(r.t, r.f @ n, "b-", label="actual")
     ax_f.set_xlabel("t [s]")
-    ax_f.set_ylabel("f_z [N]")
-    ax_f.set_title("contact force along z")
+    ax_f.set_ylabel("normal force n^T f [N]")
+    ax_f.set_title(f"contact force along n = {np.round(n, 3).tolist()}")
     ax_f.legend(fontsize=8)
     if sc.gains.law == "regulation":
         ax_th.text(0.5, 0.5, "regulation law (13):\nno stiffness estimate", ha="center",
@@ -55,7 +67,7 @@ def _draw(r: Result, axes) -> None:
 
 
 def plot_result(r: Result, path: str | Path | None = None):
-    """Path in the yz-plane, force along z and theta_hat versus time; saved as PNG if path."""
+    """Path and normal force in the plane's frame, theta_hat versus time; PNG if path."""
     return plot_comparison([r], path)
 
 
