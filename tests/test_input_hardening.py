@@ -308,40 +308,20 @@ def _override_case(data):
             assert len(str(exc)) <= MAX_MESSAGE
 
 
-@_fuzz(150)
-@given(st.data())
-def test_fuzz_spec_quick(data):
-    _spec_case(data)
+def _fuzz_test(case, examples: int, slow: bool = False):
+    """A hypothesis test running ``case`` on ``examples`` drawn cases."""
+    @_fuzz(examples)
+    @given(st.data())
+    def test(data):
+        case(data)
+
+    return pytest.mark.slow(test) if slow else test
 
 
-@_fuzz(100)
-@given(st.data())
-def test_fuzz_scenario_quick(data):
-    _scenario_case(data)
-
-
-@_fuzz(100)
-@given(st.data())
-def test_fuzz_overrides_quick(data):
-    _override_case(data)
-
-
-@pytest.mark.slow
-@_fuzz(5000)
-@given(st.data())
-def test_fuzz_spec_many(data):
-    _spec_case(data)
-
-
-@pytest.mark.slow
-@_fuzz(3500)
-@given(st.data())
-def test_fuzz_scenario_many(data):
-    _scenario_case(data)
-
-
-@pytest.mark.slow
-@_fuzz(1500)
-@given(st.data())
-def test_fuzz_overrides_many(data):
-    _override_case(data)
+# a quick profile in the default suite; 10,000 cases in the slow one
+test_fuzz_spec_quick = _fuzz_test(_spec_case, 150)
+test_fuzz_scenario_quick = _fuzz_test(_scenario_case, 100)
+test_fuzz_overrides_quick = _fuzz_test(_override_case, 100)
+test_fuzz_spec_many = _fuzz_test(_spec_case, 5000, slow=True)
+test_fuzz_scenario_many = _fuzz_test(_scenario_case, 3500, slow=True)
+test_fuzz_overrides_many = _fuzz_test(_override_case, 1500, slow=True)
