@@ -87,12 +87,13 @@ def controller_expressions(model: SymbolicModel, law: str) -> tuple[dict[str, ca
         phibar_dot = phi - l3 * phibar                # eq. (25)
     xidd = -l2 * xid + l1 * f_c                       # eq. (14)
     a_f = xidd + kD * xid + kP * xi                   # eq. (12)
-    J, B = model.J, model.B
+    J = model.J
     a_p = pdd_d + kD * (pd_d - J @ qd) + kP * (p_d - model.p)  # eq. (11), corrected
     a = a_p + a_f                                     # eq. (10)
-    # eq. (8): u = B J^-1 (a - Jdot qd) + C qd + d + g + J^T f, with C qd + g as the one
-    # polynomial nle (fewer operations, and shared with the plant in a simulation)
-    u = B @ ca.solve(J, a - model.Jdot @ qd) + model.nle + model.d + J.T @ f
+    # eq. (8): u = B qdd_c + C qd + g + d + J^T f with qdd_c = J^-1 (a - Jdot qd): the inverse
+    # dynamics term as one call of the generated rnea (whichever form had fewer operations)
+    qdd_c = ca.solve(J, a - model.Jdot @ qd)
+    u = ca.substitute(model.rnea, model.qdd, qdd_c) + model.d + J.T @ f
     x_next = ca.vertcat(xi + Ts * xid, xid + Ts * xidd, phibar + Ts * phibar_dot,
                         theta + Ts * theta_dot, 1)
     return ins, {"u": u, "x_next": x_next}

@@ -15,12 +15,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from modelgen import dynamics, kinematics
+import casadi as ca
+
+from modelgen import dynamics, kinematics, recursive
 from modelgen.spec import RobotSpec
 from modelgen.symbolic import Backend, CasadiBackend, SympyBackend
-from modelgen.trigpoly import PolyBackend
+from modelgen.trigpoly import ExpansionBudgetExceeded, PolyBackend
 
 __all__ = [
+    "EXPANSION_BUDGET",
     "METHODS",
     "PolynomialModel",
     "SymbolicModel",
@@ -59,6 +62,20 @@ class SymbolicModel:
     """Friction torques (n x 1)."""
     nle: Any
     """Nonlinear effects C qd + g (n x 1), expanded on its own (fewer operations)."""
+    qdd: Any = None
+    """Joint accelerations (n x 1 symbols), the third input of ``rnea``."""
+    tau: Any = None
+    """Joint torques (n x 1 symbols), the third input of ``fd``."""
+    rnea: Any = None
+    """Inverse dynamics B qdd + C qd + g (n x 1), friction excluded."""
+    fd: Any = None
+    """Forward dynamics B^-1 (tau - C qd - g) (n x 1), friction excluded."""
+    forms: dict | None = None
+    """Which form each term was taken from: ``expanded`` (trigonometric polynomials) or
+    ``recursive`` (Newton-Euler, composite rigid body, ...), by fewer operations."""
+    terms: tuple | None = None
+    """p, J, Jdot, B, C, g for the one-call ``terms`` function: the set (per-term choices,
+    all expanded or all recursive) with fewer operations together (None: the fields)."""
 
 
 def _rigid_body_terms(spec: RobotSpec, bk: Backend, q: Any, qd: Any,
@@ -95,11 +112,24 @@ def derive(spec: RobotSpec, bk: Backend,
     return SymbolicModel(spec, bk.name, q, qd, p, J, Jdot, B, C, g, d, C @ qd + g)
 
 
-METHODS = ("trigpoly", "spatial")
+METHODS = ("auto", "trigpoly", "recursive", "spatial")
+#: largest polynomial (terms) the expansion may build before it is abandoned for the recursive
+#: forms (deterministic, so the same spec gives the same output on every machine): a dense
+#: 5-joint arm peaks at 5,447; dense 6- and 7-joint arms pass it after about 10 s of CPU
+EXPANSION_BUDGET = 8000
+#: inputs of each term: q, qd, qdd
+_TERM_INPUTS = {"p": "q", "J": "q", "Jdot": "q,qd", "B": "q", "C": "q,qd", "g": "q",
+                "nle": "q,qd", "rnea": "q,qd,qdd"}
+
+
+def _ops(expr: Any, inputs: list[Any]) -> int:
+    f = ca.Function("f", inputs, [ca.densify(expr)], {"cse": True})
+    return int(f.n_instructions() - f.nnz_in() - f.nnz_out())
 
 
 def derive_casadi(spec: RobotSpec, progress: Callable[[str], None] | None = None,
-                  method: str = "trigpoly") -> SymbolicModel:
+                  method: str = "auto",
+                  expansion_budget: int | None = EXPANSION_BUDGET) -> SymbolicModel:
     """CasADi SX model: the form that is emitted as functions and C code.
 
     Parameters
@@ -108,28 +138,72 @@ def derive_casadi(spec: RobotSpec, progress: Callable[[str], None] | None = None
         Validated robot spec.
     progress : callable, optional
         Called with a short message before each stage.
-    method : {"trigpoly", "spatial"}
-        ``trigpoly`` (default) runs the derivation over exact polynomials in the sines and
-        cosines of the joint angles (:mod:`modelgen.trigpoly`) and converts the canonical
-        result to CasADi in Horner form; ``spatial`` keeps the expression trees of the
-        spatial recursions as they are. Both are exact; ``trigpoly`` needs far fewer
-        operations.
+    method : {"auto", "trigpoly", "recursive", "spatial"}
+        ``auto`` (default) derives every term both ways and keeps, per term, the form with
+        fewer operations: ``trigpoly``, the derivation over exact polynomials in the sines
+        and cosines of the joint angles (:mod:`modelgen.trigpoly`) in Horner form, or
+        ``recursive``, the O(n)-O(n^2) recursions of :mod:`modelgen.recursive`. Either
+        can be forced; ``spatial`` keeps the expression trees of the plain spatial
+        derivation (a reference).
+    expansion_budget : int or None
+        With ``auto``, the expansion is abandoned for the recursive forms as soon as one of
+        its polynomials passes this many terms (:data:`EXPANSION_BUDGET`); None: no limit.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    direct = derive(spec, CasadiBackend(), progress)
     if method == "spatial":
-        return direct
+        return derive(spec, CasadiBackend(), progress)
     say = progress or (lambda _msg: None)
-    say("trigonometric polynomials: canonical forms of p, J, Jdot, B, C, g")
-    poly = derive_polynomial(spec)
-    say("converting to CasADi (Horner form)")
-    bk = poly.backend_obj
-    nle = poly.C @ bk.sym("qd", spec.n) + poly.g
-    p, J, Jdot, B, C, g, nle = bk.to_casadi(
-        [poly.p, poly.J, poly.Jdot, poly.B, poly.C, poly.g, nle], direct.q, direct.qd)
-    return SymbolicModel(spec, "casadi", direct.q, direct.qd, p, J, Jdot, B, C, g, direct.d,
-                         nle)
+    bk, n = CasadiBackend(), spec.n
+    q, qd, qdd, tau = (bk.sym(name, n) for name in ("q", "qd", "qdd", "tau"))
+    zero = ca.SX.zeros(n)
+    args = {"q": q, "qd": qd, "qdd": qdd}
+    cands: dict[str, dict[str, Any]] = {k: {} for k in _TERM_INPUTS}
+    if method in ("auto", "recursive"):
+        say("recursive: Newton-Euler, composite rigid body, Christoffel C, tool kinematics")
+        p, J, Jdot = recursive.tool_kinematics(spec, q, qd)
+        B, C = recursive.crba_coriolis(spec, q, qd)
+        terms = {"p": p, "J": J, "Jdot": Jdot, "B": B, "C": C,
+                 "g": recursive.rnea(spec, q, zero, zero), "nle": recursive.rnea(spec, q, qd, zero),
+                 "rnea": recursive.rnea(spec, q, qd, qdd)}
+        for k, v in terms.items():
+            cands[k]["recursive"] = v
+    if method in ("auto", "trigpoly"):
+        say("trigonometric polynomials: canonical forms of p, J, Jdot, B, C, g")
+        try:
+            poly = derive_polynomial(spec, expansion_budget if method == "auto" else None)
+        except ExpansionBudgetExceeded as exc:
+            say(f"expanded forms abandoned ({exc}): the recursive forms are used")
+        else:
+            say("converting to CasADi (Horner form)")
+            pb = poly.backend_obj
+            pb.budget = None  # the budget bounds the derivation; its results are kept
+            nle = poly.C @ pb.sym("qd", n) + poly.g
+            vals = pb.to_casadi([poly.p, poly.J, poly.Jdot, poly.B, poly.C, poly.g, nle], q, qd)
+            for k, v in zip(("p", "J", "Jdot", "B", "C", "g", "nle"), vals, strict=True):
+                cands[k]["expanded"] = v
+            cands["rnea"]["expanded"] = cands["B"]["expanded"] @ qdd + cands["nle"]["expanded"]
+    say("choosing, per term, the form with fewer operations")
+    chosen, forms = {}, {}
+    for k, options in cands.items():
+        ins = [args[a] for a in _TERM_INPUTS[k].split(",")]
+        costs = {form: _ops(expr, ins) for form, expr in options.items()}
+        best = min(costs, key=lambda f: (costs[f], f != "expanded"))  # ties: expanded
+        chosen[k], forms[k] = options[best], best
+    fd = recursive.ldl_solve(chosen["B"], tau - chosen["nle"])
+    forms["fd"] = f"B ({forms['B']}) + LDL^T"
+    parts = ("p", "J", "Jdot", "B", "C", "g")
+    sets = {"per term": tuple(chosen[k] for k in parts)}
+    for form in ("expanded", "recursive"):
+        if all(form in cands[k] for k in parts):
+            sets[form] = tuple(cands[k][form] for k in parts)
+    cost = {name: int(ca.Function("t", [q, qd], [ca.densify(e) for e in exprs], {"cse": True})
+                      .n_instructions()) for name, exprs in sets.items()}
+    best = min(cost, key=lambda name: (cost[name], name != "expanded"))
+    forms["terms"] = best
+    return SymbolicModel(spec, "casadi", q, qd, chosen["p"], chosen["J"], chosen["Jdot"],
+                         chosen["B"], chosen["C"], chosen["g"], dynamics.friction(bk, spec, qd),
+                         chosen["nle"], qdd, tau, chosen["rnea"], fd, forms, sets[best])
 
 
 @dataclass(frozen=True)
@@ -152,9 +226,15 @@ class PolynomialModel:
     """Gravity torques."""
 
 
-def derive_polynomial(spec: RobotSpec) -> PolynomialModel:
-    """Run the derivation (friction excepted) over exact trigonometric polynomials."""
-    bk = PolyBackend(spec)
+def derive_polynomial(spec: RobotSpec, budget: int | None = None) -> PolynomialModel:
+    """Run the derivation (friction excepted) over exact trigonometric polynomials.
+
+    Raises
+    ------
+    ExpansionBudgetExceeded
+        When a polynomial passes ``budget`` terms.
+    """
+    bk = PolyBackend(spec, budget)
     q, qd = bk.sym("q", spec.n), bk.sym("qd", spec.n)
     return PolynomialModel(bk, *_rigid_body_terms(spec, bk, q, qd, lambda _msg: None))
 

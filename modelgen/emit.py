@@ -66,6 +66,9 @@ class FunctionDecl:
     """Output names and expressions."""
     doc: str
     """One-line description, recorded in the manifest."""
+    form: str = "composed"
+    """Where the expressions come from: ``expanded`` (trigonometric polynomials),
+    ``recursive``, or ``composed`` of other terms (controller steps, ``terms``, ``fd``)."""
 
 
 @dataclass
@@ -96,20 +99,35 @@ def op_count(f: ca.Function) -> int:
 def declare_functions(model: SymbolicModel) -> list[FunctionDecl]:
     """All functions generated for a robot, declared before any is emitted."""
     q, qd = ("q", model.q), ("qd", model.qd)
+    forms = model.forms or {}
+
+    def form(term: str) -> str:
+        return forms.get(term, "expanded")
+
     return [
-        FunctionDecl("fk", (q,), (("p", model.p),), "tool-point position p(q), base frame"),
-        FunctionDecl("J", (q,), (("J", model.J),), "translational Jacobian, eq. (2)"),
-        FunctionDecl("Jdot", (q, qd), (("Jdot", model.Jdot),), "time derivative of J"),
-        FunctionDecl("B", (q,), (("B", model.B),), "inertia matrix incl. rotor inertia, eq. (1)"),
-        FunctionDecl("C", (q, qd), (("C", model.C),), "Coriolis matrix, Christoffel form, eq. (1)"),
-        FunctionDecl("g", (q,), (("g", model.g),), "gravity torques, eq. (1)"),
+        FunctionDecl("fk", (q,), (("p", model.p),), "tool-point position p(q), base frame",
+                     form("p")),
+        FunctionDecl("J", (q,), (("J", model.J),), "translational Jacobian, eq. (2)", form("J")),
+        FunctionDecl("Jdot", (q, qd), (("Jdot", model.Jdot),), "time derivative of J",
+                     form("Jdot")),
+        FunctionDecl("B", (q,), (("B", model.B),), "inertia matrix incl. rotor inertia, eq. (1)",
+                     form("B")),
+        FunctionDecl("C", (q, qd), (("C", model.C),), "Coriolis matrix, Christoffel form, eq. (1)",
+                     form("C")),
+        FunctionDecl("g", (q,), (("g", model.g),), "gravity torques, eq. (1)", form("g")),
         FunctionDecl("friction", (qd,), (("d", model.d),), "friction torques d(qd), eq. (1)"),
         FunctionDecl("nle", (q, qd), (("h", model.nle),),
-                     "nonlinear effects C qd + g of eq. (1), expanded as one polynomial"),
+                     "nonlinear effects C qd + g of eq. (1)", form("nle")),
+        FunctionDecl("rnea", (q, qd, ("qdd", model.qdd)), (("tau", model.rnea),),
+                     "inverse dynamics B qdd + C qd + g of eq. (1), friction excluded",
+                     form("rnea")),
+        FunctionDecl("fd", (q, qd, ("tau", model.tau)), (("qdd", model.fd),),
+                     "forward dynamics B^-1 (tau - C qd - g), friction excluded"),
         FunctionDecl("terms", (q, qd),
-                     (("p", model.p), ("J", model.J), ("Jdot", model.Jdot), ("B", model.B),
-                      ("C", model.C), ("g", model.g)),
-                     "p, J, Jdot, B, C, g in one call, sharing subexpressions"),
+                     tuple(zip(("p", "J", "Jdot", "B", "C", "g"), model.terms or (
+                         model.p, model.J, model.Jdot, model.B, model.C, model.g), strict=True)),
+                     "p, J, Jdot, B, C, g in one call, sharing subexpressions",
+                     forms.get("terms", "expanded")),
         *declare_controllers(model),
     ]
 
@@ -199,6 +217,7 @@ def _write_all(spec: RobotSpec, spec_bytes: bytes, funcs: dict[str, ca.Function]
                 "inputs": _io(funcs[d.name], "in"),
                 "outputs": _io(funcs[d.name], "out"),
                 "op_count": op_count(funcs[d.name]),
+                "form": d.form,
             }
             for d in decls
         },

@@ -28,7 +28,11 @@ import sympy as sp
 from modelgen.spec import RobotSpec
 from modelgen.symbolic import Backend, _snap
 
-__all__ = ["PolyBackend", "PolyMat"]
+__all__ = ["ExpansionBudgetExceeded", "PolyBackend", "PolyMat"]
+
+
+class ExpansionBudgetExceeded(RuntimeError):
+    """The expanded form grew past its budget: it cannot win against the recursive one."""
 
 
 class PolyMat:
@@ -110,8 +114,14 @@ class PolyBackend(Backend):
 
     name = "poly"
 
-    def __init__(self, spec: RobotSpec) -> None:
+    def __init__(self, spec: RobotSpec, budget: int | None = None) -> None:
         self.spec = spec
+        self.budget = budget
+        """Largest number of polynomial terms the derivation may process (None: no limit)."""
+        self.work = 0
+        """Polynomial terms processed so far."""
+        self.largest = 0
+        """Terms of the largest polynomial so far."""
         names: list[str] = []
         self._joint_gens: list[tuple[int, ...]] = []
         for i, j in enumerate(spec.joints):
@@ -154,9 +164,18 @@ class PolyBackend(Backend):
         return x
 
     def reduce(self, p: Any) -> Any:
-        """Normal form modulo s^2 + c^2 - 1 for every sine/cosine pair."""
+        """Normal form modulo s^2 + c^2 - 1 for every sine/cosine pair.
+
+        Every polynomial of the derivation passes here after its product, so this is where
+        the work is counted against the expansion budget (:attr:`budget`, in terms).
+        """
         if not p:
             return p
+        self.work += len(p)
+        self.largest = max(self.largest, len(p))
+        if self.budget is not None and self.largest > self.budget:
+            raise ExpansionBudgetExceeded(
+                f"an entry of the expanded form of {self.spec.name} passed {self.budget:,} terms")
         if not any(m[i] >= 2 for m in p.monoms() for i in self._rel_idx):
             return p
         return p.rem(self._rel_polys)

@@ -23,7 +23,8 @@ TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
 SHIPPED = ["planar2r", "puma3", "puma560", "smart3"]
 TEST_SPECS = {"rprr_modified": TESTS / "specs" / "rprr_modified.yaml",
-              "arm7_standard": TESTS / "specs" / "arm7_standard.yaml"}
+              "arm7_standard": TESTS / "specs" / "arm7_standard.yaml",
+              **{f"dense{n}": TESTS / "specs" / f"dense{n}.yaml" for n in (3, 5, 6, 7)}}
 
 
 def spec_path(name: str) -> Path:

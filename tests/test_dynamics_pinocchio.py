@@ -1,9 +1,18 @@
-"""Generated terms against Pinocchio (an independent implementation) at random states."""
+"""Generated terms against Pinocchio (an independent implementation) at random states.
+
+Every term in every form (expanded polynomials, recursive algorithms, the plain spatial
+derivation, and the automatic per-term choice) on every shipped and test arm, at 100 random
+states, to 1e-9 relative: fk, J, Jdot qd, B, C (against computeCoriolisMatrix), g, nle,
+rnea (against pin.rnea) and fd (against pin.aba).
+"""
 
 from __future__ import annotations
 
+import zlib
+
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from modelgen.derive import derive_casadi
@@ -11,6 +20,7 @@ from tests.conftest import random_states
 from tests.pinocchio_ref import PinocchioArm
 
 RTOL = 1e-9
+SPARSE = ["puma3", "puma560", "smart3", "planar2r", "rprr_modified", "arm7_standard"]
 
 
 def _close(ours: np.ndarray, ref: np.ndarray, what: str) -> None:
@@ -19,18 +29,44 @@ def _close(ours: np.ndarray, ref: np.ndarray, what: str) -> None:
     assert err < RTOL, f"{what}: relative error {err:.2e}"
 
 
-@pytest.mark.parametrize("method", ["trigpoly", "spatial"])
-@pytest.mark.parametrize("robot", ["puma3", "puma560", "smart3", "planar2r",
-                                   "rprr_modified", "arm7_standard"])
-def test_terms_match_pinocchio(robot, method, specs):
+def _check(robot: str, method: str, specs) -> None:
     spec = specs[robot]
     m = derive_casadi(spec, method=method)
     f = ca.Function("f", [m.q, m.qd], [m.p, m.J, m.Jdot @ m.qd, m.B, m.C, m.g, m.nle])
+    dyn = None
+    if m.rnea is not None:
+        dyn = ca.Function("d", [m.q, m.qd, m.qdd, m.tau], [m.rnea, m.fd])
     arm = PinocchioArm(spec)
-    for k, (q, qd) in enumerate(random_states(spec.n, 100, seed=hash(robot) % 1000)):
+    rng = np.random.default_rng(zlib.crc32(robot.encode()))
+    for k, (q, qd) in enumerate(random_states(spec.n, 100, seed=zlib.crc32(robot.encode()))):
         if robot == "rprr_modified":
             q[1] = 0.5 * q[1] / np.pi  # prismatic travel within +-0.5 m
         ref = arm.terms(q, qd)
         ours = [np.array(x) for x in f(q, qd)]
         for name, val in zip(["fk", "J", "Jdot_qd", "B", "C", "g", "nle"], ours, strict=True):
-            _close(val, ref[name], f"{robot} state {k} {name}")
+            _close(val, ref[name], f"{robot} {method} state {k} {name}")
+        if dyn is not None:
+            qdd, tau = rng.uniform(-5, 5, spec.n), rng.uniform(-20, 20, spec.n)
+            tau_ours, qdd_ours = (np.array(x).ravel() for x in dyn(q, qd, qdd, tau))
+            _close(tau_ours, pin.rnea(arm.model, arm.data, q, qd, qdd), f"{robot} {k} rnea")
+            _close(qdd_ours, pin.aba(arm.model, arm.data, q, qd, tau), f"{robot} {k} fd/aba")
+
+
+@pytest.mark.parametrize("method", ["auto", "trigpoly", "recursive", "spatial"])
+@pytest.mark.parametrize("robot", [*SPARSE, "dense3"])
+def test_terms_match_pinocchio(robot, method, specs):
+    _check(robot, method, specs)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["dense5", "dense6", "dense7"])
+def test_dense_arms_match_pinocchio(robot, specs):
+    _check(robot, "auto", specs)
+
+
+def test_auto_keeps_the_cheaper_form(specs):
+    """auto never does worse than the expanded form, and takes the recursive nle of the
+    6-joint Puma (fewer operations), while the 3-joint arms stay expanded."""
+    m = derive_casadi(specs["smart3"])
+    assert set(m.forms[k] for k in ("B", "C", "g", "nle", "rnea")) == {"expanded"}
+    assert derive_casadi(specs["puma560"]).forms["nle"] == "recursive"

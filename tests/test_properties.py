@@ -9,7 +9,8 @@ import pytest
 from modelgen.derive import derive_casadi
 from tests.conftest import random_states
 
-ROBOTS = ["planar2r", "puma3", "puma560", "smart3", "rprr_modified", "arm7_standard"]
+ROBOTS = ["planar2r", "puma3", "puma560", "smart3", "rprr_modified", "arm7_standard",
+          "dense3", "dense7"]
 
 
 @pytest.fixture(scope="module")

@@ -31,6 +31,7 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
+#define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -38,10 +39,12 @@ extern "C" {
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_f8 CASADI_PREFIX(f8)
+#define casadi_f9 CASADI_PREFIX(f9)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
 #ifndef CASADI_SYMBOL_EXPORT
@@ -57,6 +60,8 @@ extern "C" {
     #define CASADI_SYMBOL_EXPORT
   #endif
 #endif
+
+casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void planar2r_model_casadi_version(int* major, int* minor, int* patch) {
@@ -74,27 +79,25 @@ static const casadi_int casadi_s3[3] = {2, 2, 1};
 
 /* planar2r_fk:(q[2])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  casadi_real a0, a1, a2, a3, a4, a5;
   a0=arg[0]? arg[0][0] : 0;
   a1=cos(a0);
   a2=8.0000000000000004e-01;
   a3=arg[0]? arg[0][1] : 0;
   a4=cos(a3);
   a4=(a2*a4);
-  a5=1.;
-  a4=(a4+a5);
   a5=(a1*a4);
-  a6=-8.0000000000000004e-01;
   a0=sin(a0);
   a3=sin(a3);
-  a7=(a0*a3);
-  a6=(a6*a7);
-  a5=(a5+a6);
+  a2=(a2*a3);
+  a3=(a0*a2);
+  a5=(a5-a3);
+  a5=(a1+a5);
   if (res[0]!=0) res[0][0]=a5;
-  a0=(a0*a4);
-  a1=(a1*a3);
-  a2=(a2*a1);
-  a0=(a0+a2);
+  a4=(a0*a4);
+  a1=(a1*a2);
+  a4=(a4+a1);
+  a0=(a0+a4);
   if (res[0]!=0) res[0][1]=a0;
   a0=0.;
   if (res[0]!=0) res[0][2]=a0;
@@ -174,43 +177,42 @@ CASADI_SYMBOL_EXPORT int planar2r_fk_work_bytes(casadi_int *sz_arg, casadi_int* 
 
 /* planar2r_J:(q[2])->(J[3x2]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=arg[0]? arg[0][0] : 0;
   a1=sin(a0);
-  a2=-8.0000000000000004e-01;
+  a2=8.0000000000000004e-01;
   a3=arg[0]? arg[0][1] : 0;
   a4=cos(a3);
   a5=(a2*a4);
-  a6=-1.;
-  a6=(a5+a6);
-  a6=(a1*a6);
+  a6=(a1*a5);
   a0=cos(a0);
   a3=sin(a3);
+  a7=(a2*a3);
+  a8=(a0*a7);
+  a6=(a6+a8);
+  a6=(a1+a6);
+  a8=(-a6);
+  if (res[0]!=0) res[0][0]=a8;
+  a5=(a0*a5);
+  a7=(a1*a7);
+  a5=(a5-a7);
+  a5=(a0+a5);
+  if (res[0]!=0) res[0][1]=a5;
+  a5=0.;
+  if (res[0]!=0) res[0][2]=a5;
   a7=(a0*a3);
+  a8=(a1*a4);
+  a7=(a7+a8);
   a7=(a2*a7);
-  a6=(a6+a7);
-  if (res[0]!=0) res[0][0]=a6;
-  a6=8.0000000000000004e-01;
-  a8=(a6*a4);
-  a9=1.;
-  a8=(a8+a9);
-  a8=(a0*a8);
-  a9=(a1*a3);
-  a9=(a2*a9);
-  a8=(a8+a9);
-  if (res[0]!=0) res[0][1]=a8;
-  a8=0.;
-  if (res[0]!=0) res[0][2]=a8;
-  a5=(a1*a5);
-  a5=(a5+a7);
-  if (res[0]!=0) res[0][3]=a5;
-  a2=(a2*a3);
-  a1=(a1*a2);
+  a7=(a6-a7);
+  a7=(a7-a6);
+  if (res[0]!=0) res[0][3]=a7;
   a0=(a0*a4);
-  a6=(a6*a0);
-  a1=(a1+a6);
-  if (res[0]!=0) res[0][4]=a1;
-  if (res[0]!=0) res[0][5]=a8;
+  a1=(a1*a3);
+  a0=(a0-a1);
+  a2=(a2*a0);
+  if (res[0]!=0) res[0][4]=a2;
+  if (res[0]!=0) res[0][5]=a5;
   return 0;
 }
 
@@ -907,8 +909,288 @@ CASADI_SYMBOL_EXPORT int planar2r_nle_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* planar2r_terms:(q[2],qd[2])->(p[3],J[3x2],Jdot[3x2],B[2x2],C[2x2],g[2]) */
+/* planar2r_rnea:(q[2],qd[2],qdd[2])->(tau[2]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=1.2000000000000000e+00;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=cos(a01);
+  a00=(a00*a02);
+  a03=2.5400000000000000e+00;
+  a00=(a00+a03);
+  a03=arg[2]? arg[2][0] : 0;
+  a00=(a00*a03);
+  a04=5.9999999999999998e-01;
+  a05=(a04*a02);
+  a06=3.2000000000000001e-01;
+  a05=(a05+a06);
+  a06=arg[2]? arg[2][1] : 0;
+  a07=(a05*a06);
+  a00=(a00+a07);
+  a07=arg[1]? arg[1][1] : 0;
+  a08=arg[1]? arg[1][0] : 0;
+  a09=-1.2000000000000000e+00;
+  a01=sin(a01);
+  a09=(a09*a01);
+  a09=(a08*a09);
+  a10=-5.9999999999999998e-01;
+  a11=(a01*a07);
+  a10=(a10*a11);
+  a09=(a09+a10);
+  a07=(a07*a09);
+  a09=arg[0]? arg[0][0] : 0;
+  a10=cos(a09);
+  a11=5.8860000000000001e+00;
+  a12=(a11*a02);
+  a13=2.4524999999999999e+01;
+  a12=(a12+a13);
+  a12=(a10*a12);
+  a13=-5.8860000000000001e+00;
+  a09=sin(a09);
+  a14=(a09*a01);
+  a14=(a13*a14);
+  a12=(a12+a14);
+  a07=(a07+a12);
+  a00=(a00+a07);
+  if (res[0]!=0) res[0][0]=a00;
+  a05=(a05*a03);
+  a03=3.4000000000000002e-01;
+  a03=(a03*a06);
+  a05=(a05+a03);
+  a03=(a01*a08);
+  a04=(a04*a03);
+  a08=(a08*a04);
+  a13=(a13*a01);
+  a09=(a09*a13);
+  a10=(a10*a02);
+  a11=(a11*a10);
+  a09=(a09+a11);
+  a08=(a08+a09);
+  a05=(a05+a08);
+  if (res[0]!=0) res[0][1]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_rnea(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_rnea_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_rnea_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_rnea_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_rnea_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_rnea_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_rnea_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2r_rnea_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_rnea_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_rnea_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_rnea_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_rnea_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_rnea_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_rnea_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar2r_fd:(q[2],qd[2],tau[2])->(qdd[2]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=arg[2]? arg[2][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=-1.2000000000000000e+00;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=sin(a04);
+  a03=(a03*a05);
+  a03=(a02*a03);
+  a06=-5.9999999999999998e-01;
+  a07=(a05*a01);
+  a06=(a06*a07);
+  a03=(a03+a06);
+  a01=(a01*a03);
+  a03=arg[0]? arg[0][0] : 0;
+  a06=cos(a03);
+  a07=5.8860000000000001e+00;
+  a04=cos(a04);
+  a08=(a07*a04);
+  a09=2.4524999999999999e+01;
+  a08=(a08+a09);
+  a08=(a06*a08);
+  a09=-5.8860000000000001e+00;
+  a03=sin(a03);
+  a10=(a03*a05);
+  a10=(a09*a10);
+  a08=(a08+a10);
+  a01=(a01+a08);
+  a00=(a00-a01);
+  a01=1.2000000000000000e+00;
+  a01=(a01*a04);
+  a08=2.5400000000000000e+00;
+  a01=(a01+a08);
+  a08=(a00/a01);
+  a10=5.9999999999999998e-01;
+  a11=(a10*a04);
+  a12=3.2000000000000001e-01;
+  a11=(a11+a12);
+  a11=(a11/a01);
+  a12=arg[2]? arg[2][1] : 0;
+  a13=(a05*a02);
+  a10=(a10*a13);
+  a02=(a02*a10);
+  a09=(a09*a05);
+  a03=(a03*a09);
+  a06=(a06*a04);
+  a07=(a07*a06);
+  a03=(a03+a07);
+  a02=(a02+a03);
+  a12=(a12-a02);
+  a00=(a11*a00);
+  a12=(a12-a00);
+  a00=3.4000000000000002e-01;
+  a02=casadi_sq(a11);
+  a02=(a02*a01);
+  a00=(a00-a02);
+  a12=(a12/a00);
+  a11=(a11*a12);
+  a08=(a08-a11);
+  if (res[0]!=0) res[0][0]=a08;
+  if (res[0]!=0) res[0][1]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_fd_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_fd_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_fd_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_fd_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_fd_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_fd_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2r_fd_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_fd_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "tau";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_fd_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_fd_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_fd_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_fd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar2r_terms:(q[2],qd[2])->(p[3],J[3x2],Jdot[3x2],B[2x2],C[2x2],g[2]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   a00=arg[0]? arg[0][0] : 0;
@@ -1021,7 +1303,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2r_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2r_terms_checkout(void) {

@@ -161,6 +161,42 @@ int planar2r_nle_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define planar2r_nle_SZ_RES 1
 #define planar2r_nle_SZ_IW 0
 #define planar2r_nle_SZ_W 0
+int planar2r_rnea(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int planar2r_rnea_checkout(void);
+void planar2r_rnea_release(int mem);
+void planar2r_rnea_incref(void);
+void planar2r_rnea_decref(void);
+casadi_int planar2r_rnea_n_in(void);
+casadi_int planar2r_rnea_n_out(void);
+casadi_real planar2r_rnea_default_in(casadi_int i);
+const char* planar2r_rnea_name_in(casadi_int i);
+const char* planar2r_rnea_name_out(casadi_int i);
+const casadi_int* planar2r_rnea_sparsity_in(casadi_int i);
+const casadi_int* planar2r_rnea_sparsity_out(casadi_int i);
+int planar2r_rnea_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int planar2r_rnea_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define planar2r_rnea_SZ_ARG 3
+#define planar2r_rnea_SZ_RES 1
+#define planar2r_rnea_SZ_IW 0
+#define planar2r_rnea_SZ_W 0
+int planar2r_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int planar2r_fd_checkout(void);
+void planar2r_fd_release(int mem);
+void planar2r_fd_incref(void);
+void planar2r_fd_decref(void);
+casadi_int planar2r_fd_n_in(void);
+casadi_int planar2r_fd_n_out(void);
+casadi_real planar2r_fd_default_in(casadi_int i);
+const char* planar2r_fd_name_in(casadi_int i);
+const char* planar2r_fd_name_out(casadi_int i);
+const casadi_int* planar2r_fd_sparsity_in(casadi_int i);
+const casadi_int* planar2r_fd_sparsity_out(casadi_int i);
+int planar2r_fd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int planar2r_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define planar2r_fd_SZ_ARG 3
+#define planar2r_fd_SZ_RES 1
+#define planar2r_fd_SZ_IW 0
+#define planar2r_fd_SZ_W 0
 int planar2r_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar2r_terms_checkout(void);
 void planar2r_terms_release(int mem);

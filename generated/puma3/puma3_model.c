@@ -33,6 +33,8 @@ extern "C" {
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f12 CASADI_PREFIX(f12)
+#define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -1270,8 +1272,575 @@ CASADI_SYMBOL_EXPORT int puma3_nle_work_bytes(casadi_int *sz_arg, casadi_int* sz
   return 0;
 }
 
-/* puma3_terms:(q[3],qd[3])->(p[3],J[3x3],Jdot[3x3],B[3x3],C[3x3],g[3]) */
+/* puma3_rnea:(q[3],qd[3],qdd[3])->(tau[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0]? arg[0][1] : 0;
+  a01=cos(a00);
+  a00=sin(a00);
+  a02=arg[0]? arg[0][2] : 0;
+  a03=cos(a02);
+  a04=1.6904000000000000e-01;
+  a02=sin(a02);
+  a04=(a04*a02);
+  a05=-2.9016960000000003e-01;
+  a04=(a04+a05);
+  a04=(a03*a04);
+  a06=-1.4198400000000000e-02;
+  a04=(a04+a06);
+  a04=(a00*a04);
+  a06=(a05*a02);
+  a07=-1.6904000000000000e-01;
+  a08=casadi_sq(a03);
+  a09=(a07*a08);
+  a10=(a06+a09);
+  a11=1.4533171519999999e+00;
+  a10=(a10+a11);
+  a11=(a01*a10);
+  a04=(a04+a11);
+  a04=(a01*a04);
+  a11=8.4519999999999998e-02;
+  a12=(a11*a08);
+  a04=(a04+a12);
+  a12=2.3070522179999999e+00;
+  a04=(a04+a12);
+  a12=arg[2]? arg[2][0] : 0;
+  a04=(a04*a12);
+  a13=5.5154399999999999e-02;
+  a14=(a13*a02);
+  a15=-6.0940185599999996e-01;
+  a15=(a14+a15);
+  a16=(a00*a15);
+  a17=-5.5154399999999999e-02;
+  a18=(a17*a03);
+  a19=-2.3751000000000001e-02;
+  a18=(a18+a19);
+  a18=(a01*a18);
+  a16=(a16+a18);
+  a18=arg[2]? arg[2][1] : 0;
+  a19=(a16*a18);
+  a04=(a04+a19);
+  a14=(a00*a14);
+  a19=(a01*a03);
+  a17=(a17*a19);
+  a14=(a14+a17);
+  a17=arg[2]? arg[2][2] : 0;
+  a19=(a14*a17);
+  a04=(a04+a19);
+  a19=arg[1]? arg[1][0] : 0;
+  a20=arg[1]? arg[1][1] : 0;
+  a21=5.8033920000000006e-01;
+  a21=(a21*a02);
+  a22=3.3807999999999999e-01;
+  a08=(a22*a08);
+  a21=(a21+a08);
+  a23=-2.9066343039999998e+00;
+  a21=(a21+a23);
+  a21=(a00*a21);
+  a22=(a22*a02);
+  a23=-5.8033920000000006e-01;
+  a23=(a22+a23);
+  a23=(a03*a23);
+  a24=-2.8396800000000000e-02;
+  a23=(a23+a24);
+  a23=(a01*a23);
+  a21=(a21+a23);
+  a21=(a01*a21);
+  a23=(a07*a02);
+  a24=2.9016960000000003e-01;
+  a25=(a23+a24);
+  a25=(a03*a25);
+  a21=(a21+a25);
+  a26=1.4198400000000000e-02;
+  a21=(a21+a26);
+  a21=(a20*a21);
+  a27=arg[1]? arg[1][2] : 0;
+  a24=(a24*a02);
+  a24=(a24+a08);
+  a24=(a24+a07);
+  a24=(a00*a24);
+  a22=(a22+a05);
+  a22=(a03*a22);
+  a22=(a01*a22);
+  a24=(a24+a22);
+  a24=(a01*a24);
+  a22=(a02*a03);
+  a07=(a07*a22);
+  a24=(a24+a07);
+  a24=(a27*a24);
+  a21=(a21+a24);
+  a21=(a19*a21);
+  a24=(a13*a03);
+  a07=2.3751000000000001e-02;
+  a07=(a24+a07);
+  a07=(a00*a07);
+  a15=(a01*a15);
+  a07=(a07+a15);
+  a07=(a20*a07);
+  a15=1.1030880000000000e-01;
+  a08=(a15*a03);
+  a08=(a00*a08);
+  a28=(a01*a02);
+  a15=(a15*a28);
+  a08=(a08+a15);
+  a08=(a27*a08);
+  a07=(a07+a08);
+  a07=(a20*a07);
+  a24=(a00*a24);
+  a13=(a13*a28);
+  a24=(a24+a13);
+  a24=(a27*a24);
+  a24=(a27*a24);
+  a07=(a07+a24);
+  a21=(a21+a07);
+  a04=(a04+a21);
+  if (res[0]!=0) res[0][0]=a04;
+  a16=(a16*a12);
+  a04=3.9493799520000001e+00;
+  a06=(a06+a04);
+  a06=(a06*a18);
+  a16=(a16+a06);
+  a06=-1.4508480000000001e-01;
+  a04=(a06*a02);
+  a21=1.0952000000000001e-01;
+  a21=(a04+a21);
+  a07=(a21*a17);
+  a16=(a16+a07);
+  a10=(a00*a10);
+  a25=(a25+a26);
+  a25=(a01*a25);
+  a10=(a10+a25);
+  a10=(a01*a10);
+  a25=(a11*a02);
+  a25=(a25+a06);
+  a25=(a03*a25);
+  a10=(a10+a25);
+  a25=-7.0992000000000000e-03;
+  a10=(a10+a25);
+  a10=(a19*a10);
+  a10=(a19*a10);
+  a05=(a05*a03);
+  a05=(a20*a05);
+  a25=(a03*a27);
+  a06=(a06*a25);
+  a05=(a05+a06);
+  a27=(a27*a05);
+  a05=-3.2961600000000000e+00;
+  a06=(a05*a03);
+  a25=-1.0241640000000001e+00;
+  a25=(a06+a25);
+  a25=(a00*a25);
+  a02=(a05*a02);
+  a26=3.1939790400000000e+01;
+  a02=(a02+a26);
+  a02=(a01*a02);
+  a25=(a25+a02);
+  a27=(a27+a25);
+  a10=(a10+a27);
+  a16=(a16+a10);
+  if (res[0]!=0) res[0][1]=a16;
+  a14=(a14*a12);
+  a21=(a21*a18);
+  a14=(a14+a21);
+  a21=6.8639300000000003e-01;
+  a21=(a21*a17);
+  a14=(a14+a21);
+  a04=(a04+a09);
+  a04=(a04+a11);
+  a04=(a00*a04);
+  a09=1.4508480000000001e-01;
+  a23=(a23+a09);
+  a23=(a03*a23);
+  a23=(a01*a23);
+  a04=(a04+a23);
+  a01=(a01*a04);
+  a11=(a11*a22);
+  a01=(a01+a11);
+  a01=(a19*a01);
+  a19=(a19*a01);
+  a03=(a03*a20);
+  a09=(a09*a03);
+  a20=(a20*a09);
+  a00=(a00*a06);
+  a05=(a05*a28);
+  a00=(a00+a05);
+  a20=(a20+a00);
+  a19=(a19+a20);
+  a14=(a14+a19);
+  if (res[0]!=0) res[0][2]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_rnea(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_rnea_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_rnea_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_rnea_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_rnea_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_rnea_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_rnea_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_rnea_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_rnea_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_rnea_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_rnea_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_rnea_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_rnea_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_rnea_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma3_fd:(q[3],qd[3],tau[3])->(qdd[3]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=arg[2]? arg[2][0] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a03=sin(a03);
+  a05=5.8033920000000006e-01;
+  a06=arg[0]? arg[0][2] : 0;
+  a07=sin(a06);
+  a05=(a05*a07);
+  a08=3.3807999999999999e-01;
+  a06=cos(a06);
+  a09=casadi_sq(a06);
+  a10=(a08*a09);
+  a05=(a05+a10);
+  a11=-2.9066343039999998e+00;
+  a05=(a05+a11);
+  a05=(a03*a05);
+  a08=(a08*a07);
+  a11=-5.8033920000000006e-01;
+  a11=(a08+a11);
+  a11=(a06*a11);
+  a12=-2.8396800000000000e-02;
+  a11=(a11+a12);
+  a11=(a04*a11);
+  a05=(a05+a11);
+  a05=(a04*a05);
+  a11=-1.6904000000000000e-01;
+  a12=(a11*a07);
+  a13=2.9016960000000003e-01;
+  a14=(a12+a13);
+  a14=(a06*a14);
+  a05=(a05+a14);
+  a15=1.4198400000000000e-02;
+  a05=(a05+a15);
+  a05=(a02*a05);
+  a16=arg[1]? arg[1][2] : 0;
+  a13=(a13*a07);
+  a13=(a13+a10);
+  a13=(a13+a11);
+  a13=(a03*a13);
+  a10=-2.9016960000000003e-01;
+  a08=(a08+a10);
+  a08=(a06*a08);
+  a08=(a04*a08);
+  a13=(a13+a08);
+  a13=(a04*a13);
+  a08=(a07*a06);
+  a17=(a11*a08);
+  a13=(a13+a17);
+  a13=(a16*a13);
+  a05=(a05+a13);
+  a05=(a01*a05);
+  a13=5.5154399999999999e-02;
+  a17=(a13*a06);
+  a18=2.3751000000000001e-02;
+  a18=(a17+a18);
+  a18=(a03*a18);
+  a19=(a13*a07);
+  a20=-6.0940185599999996e-01;
+  a20=(a19+a20);
+  a21=(a04*a20);
+  a18=(a18+a21);
+  a18=(a02*a18);
+  a21=1.1030880000000000e-01;
+  a22=(a21*a06);
+  a22=(a03*a22);
+  a23=(a04*a07);
+  a21=(a21*a23);
+  a22=(a22+a21);
+  a22=(a16*a22);
+  a18=(a18+a22);
+  a18=(a02*a18);
+  a17=(a03*a17);
+  a13=(a13*a23);
+  a17=(a17+a13);
+  a17=(a16*a17);
+  a17=(a16*a17);
+  a18=(a18+a17);
+  a05=(a05+a18);
+  a00=(a00-a05);
+  a05=1.6904000000000000e-01;
+  a05=(a05*a07);
+  a05=(a05+a10);
+  a05=(a06*a05);
+  a18=-1.4198400000000000e-02;
+  a05=(a05+a18);
+  a05=(a03*a05);
+  a18=(a10*a07);
+  a11=(a11*a09);
+  a17=(a18+a11);
+  a13=1.4533171519999999e+00;
+  a17=(a17+a13);
+  a13=(a04*a17);
+  a05=(a05+a13);
+  a05=(a04*a05);
+  a13=8.4519999999999998e-02;
+  a09=(a13*a09);
+  a05=(a05+a09);
+  a09=2.3070522179999999e+00;
+  a05=(a05+a09);
+  a09=(a00/a05);
+  a20=(a03*a20);
+  a22=-5.5154399999999999e-02;
+  a21=(a22*a06);
+  a24=-2.3751000000000001e-02;
+  a21=(a21+a24);
+  a21=(a04*a21);
+  a20=(a20+a21);
+  a20=(a20/a05);
+  a21=arg[2]? arg[2][1] : 0;
+  a17=(a03*a17);
+  a14=(a14+a15);
+  a14=(a04*a14);
+  a17=(a17+a14);
+  a17=(a04*a17);
+  a14=(a13*a07);
+  a15=-1.4508480000000001e-01;
+  a14=(a14+a15);
+  a14=(a06*a14);
+  a17=(a17+a14);
+  a14=-7.0992000000000000e-03;
+  a17=(a17+a14);
+  a17=(a01*a17);
+  a17=(a01*a17);
+  a10=(a10*a06);
+  a10=(a02*a10);
+  a14=(a06*a16);
+  a14=(a15*a14);
+  a10=(a10+a14);
+  a16=(a16*a10);
+  a10=-3.2961600000000000e+00;
+  a14=(a10*a06);
+  a24=-1.0241640000000001e+00;
+  a24=(a14+a24);
+  a24=(a03*a24);
+  a25=(a10*a07);
+  a26=3.1939790400000000e+01;
+  a25=(a25+a26);
+  a25=(a04*a25);
+  a24=(a24+a25);
+  a16=(a16+a24);
+  a17=(a17+a16);
+  a21=(a21-a17);
+  a17=(a20*a00);
+  a21=(a21-a17);
+  a17=3.9493799520000001e+00;
+  a18=(a18+a17);
+  a17=casadi_sq(a20);
+  a17=(a17*a05);
+  a18=(a18-a17);
+  a17=(a21/a18);
+  a15=(a15*a07);
+  a07=1.0952000000000001e-01;
+  a07=(a15+a07);
+  a19=(a03*a19);
+  a16=(a04*a06);
+  a22=(a22*a16);
+  a19=(a19+a22);
+  a19=(a19/a05);
+  a22=(a19*a20);
+  a22=(a22*a05);
+  a07=(a07-a22);
+  a07=(a07/a18);
+  a22=arg[2]? arg[2][2] : 0;
+  a15=(a15+a11);
+  a15=(a15+a13);
+  a15=(a03*a15);
+  a11=1.4508480000000001e-01;
+  a12=(a12+a11);
+  a12=(a06*a12);
+  a12=(a04*a12);
+  a15=(a15+a12);
+  a04=(a04*a15);
+  a13=(a13*a08);
+  a04=(a04+a13);
+  a04=(a01*a04);
+  a01=(a01*a04);
+  a06=(a06*a02);
+  a11=(a11*a06);
+  a02=(a02*a11);
+  a03=(a03*a14);
+  a10=(a10*a23);
+  a03=(a03+a10);
+  a02=(a02+a03);
+  a01=(a01+a02);
+  a22=(a22-a01);
+  a00=(a19*a00);
+  a22=(a22-a00);
+  a21=(a07*a21);
+  a22=(a22-a21);
+  a21=6.8639300000000003e-01;
+  a00=casadi_sq(a19);
+  a00=(a00*a05);
+  a21=(a21-a00);
+  a00=casadi_sq(a07);
+  a00=(a00*a18);
+  a21=(a21-a00);
+  a22=(a22/a21);
+  a07=(a07*a22);
+  a17=(a17-a07);
+  a20=(a20*a17);
+  a09=(a09-a20);
+  a19=(a19*a22);
+  a09=(a09-a19);
+  if (res[0]!=0) res[0][0]=a09;
+  if (res[0]!=0) res[0][1]=a17;
+  if (res[0]!=0) res[0][2]=a22;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_fd_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_fd_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_fd_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_fd_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_fd_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_fd_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_fd_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_fd_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "tau";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_fd_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_fd_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_fd_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_fd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma3_terms:(q[3],qd[3])->(p[3],J[3x3],Jdot[3x3],B[3x3],C[3x3],g[3]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25;
@@ -1566,7 +2135,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_terms_checkout(void) {
@@ -1649,7 +2218,7 @@ CASADI_SYMBOL_EXPORT int puma3_terms_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -2155,7 +2724,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation_checkout(void) {
@@ -2248,7 +2817,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work_bytes(casadi_int *sz_a
 }
 
 /* puma3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -2776,7 +3345,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_checkout(void) {
@@ -2869,7 +3438,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work_bytes(casadi_int 
 }
 
 /* puma3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3438,7 +4007,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_checkout(void) {

@@ -161,6 +161,42 @@ int puma560_nle_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *s
 #define puma560_nle_SZ_RES 1
 #define puma560_nle_SZ_IW 0
 #define puma560_nle_SZ_W 0
+int puma560_rnea(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_rnea_checkout(void);
+void puma560_rnea_release(int mem);
+void puma560_rnea_incref(void);
+void puma560_rnea_decref(void);
+casadi_int puma560_rnea_n_in(void);
+casadi_int puma560_rnea_n_out(void);
+casadi_real puma560_rnea_default_in(casadi_int i);
+const char* puma560_rnea_name_in(casadi_int i);
+const char* puma560_rnea_name_out(casadi_int i);
+const casadi_int* puma560_rnea_sparsity_in(casadi_int i);
+const casadi_int* puma560_rnea_sparsity_out(casadi_int i);
+int puma560_rnea_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_rnea_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_rnea_SZ_ARG 3
+#define puma560_rnea_SZ_RES 1
+#define puma560_rnea_SZ_IW 0
+#define puma560_rnea_SZ_W 0
+int puma560_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_fd_checkout(void);
+void puma560_fd_release(int mem);
+void puma560_fd_incref(void);
+void puma560_fd_decref(void);
+casadi_int puma560_fd_n_in(void);
+casadi_int puma560_fd_n_out(void);
+casadi_real puma560_fd_default_in(casadi_int i);
+const char* puma560_fd_name_in(casadi_int i);
+const char* puma560_fd_name_out(casadi_int i);
+const casadi_int* puma560_fd_sparsity_in(casadi_int i);
+const casadi_int* puma560_fd_sparsity_out(casadi_int i);
+int puma560_fd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_fd_SZ_ARG 3
+#define puma560_fd_SZ_RES 1
+#define puma560_fd_SZ_IW 0
+#define puma560_fd_SZ_W 0
 int puma560_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_terms_checkout(void);
 void puma560_terms_release(int mem);

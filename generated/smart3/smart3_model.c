@@ -33,6 +33,8 @@ extern "C" {
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f12 CASADI_PREFIX(f12)
+#define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -45,6 +47,7 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
 #ifndef CASADI_SYMBOL_EXPORT
@@ -60,6 +63,8 @@ extern "C" {
     #define CASADI_SYMBOL_EXPORT
   #endif
 #endif
+
+casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void smart3_model_casadi_version(int* major, int* minor, int* patch) {
@@ -1428,8 +1433,730 @@ CASADI_SYMBOL_EXPORT int smart3_nle_work_bytes(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-/* smart3_terms:(q[3],qd[3])->(p[3],J[3x3],Jdot[3x3],B[3x3],C[3x3],g[3]) */
+/* smart3_rnea:(q[3],qd[3],qdd[3])->(tau[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
+  a00=arg[0]? arg[0][1] : 0;
+  a01=cos(a00);
+  a02=arg[0]? arg[0][2] : 0;
+  a03=cos(a02);
+  a00=sin(a00);
+  a04=3.9249999999999998e+00;
+  a02=sin(a02);
+  a04=(a04*a02);
+  a05=2.5000000000000000e+00;
+  a06=(a05*a03);
+  a04=(a04+a06);
+  a06=8.1250000000000000e+00;
+  a04=(a04+a06);
+  a04=(a00*a04);
+  a05=(a05*a02);
+  a07=-3.9249999999999998e+00;
+  a08=(a07*a03);
+  a05=(a05+a08);
+  a08=3.2500000000000000e+00;
+  a09=(a05+a08);
+  a10=(a01*a09);
+  a04=(a04+a10);
+  a10=7.5000000000000000e-01;
+  a04=(a04+a10);
+  a04=(a03*a04);
+  a10=-3.2500000000000000e+00;
+  a11=(a10*a00);
+  a12=(a06*a01);
+  a11=(a11+a12);
+  a12=1.8750000000000000e+00;
+  a11=(a11+a12);
+  a11=(a02*a11);
+  a13=-1.2500000000000000e+00;
+  a14=(a13*a00);
+  a15=1.6693750000000001e+01;
+  a16=(a15*a01);
+  a14=(a14+a16);
+  a11=(a11+a14);
+  a04=(a04+a11);
+  a11=7.7999999999999998e+00;
+  a04=(a04+a11);
+  a04=(a01*a04);
+  a11=(a12*a00);
+  a13=(a13*a02);
+  a14=1.9624999999999999e+00;
+  a16=(a14*a03);
+  a13=(a13+a16);
+  a11=(a11+a13);
+  a11=(a03*a11);
+  a13=-7.5000000000000000e-01;
+  a16=(a00*a02);
+  a17=(a13*a16);
+  a11=(a11+a17);
+  a04=(a04+a11);
+  a11=5.9375000000000000e+00;
+  a04=(a04+a11);
+  a11=arg[2]? arg[2][0] : 0;
+  a04=(a04*a11);
+  a17=-4.8749999999999999e-01;
+  a18=(a17*a00);
+  a19=arg[2]? arg[2][1] : 0;
+  a20=(a18*a19);
+  a04=(a04+a20);
+  a20=arg[1]? arg[1][0] : 0;
+  a21=arg[1]? arg[1][1] : 0;
+  a22=-5.;
+  a22=(a22*a02);
+  a23=7.8499999999999996e+00;
+  a24=(a23*a03);
+  a22=(a22+a24);
+  a24=-6.5000000000000000e+00;
+  a25=(a22+a24);
+  a25=(a00*a25);
+  a23=(a23*a02);
+  a26=5.;
+  a26=(a26*a03);
+  a23=(a23+a26);
+  a26=1.6250000000000000e+01;
+  a26=(a23+a26);
+  a26=(a01*a26);
+  a25=(a25+a26);
+  a25=(a25+a12);
+  a25=(a03*a25);
+  a26=-1.6250000000000000e+01;
+  a26=(a26*a00);
+  a24=(a24*a01);
+  a26=(a26+a24);
+  a26=(a26+a13);
+  a26=(a02*a26);
+  a24=-3.3387500000000003e+01;
+  a24=(a24*a00);
+  a27=-2.5000000000000000e+00;
+  a28=(a27*a01);
+  a24=(a24+a28);
+  a26=(a26+a24);
+  a25=(a25+a26);
+  a25=(a01*a25);
+  a26=(a13*a00);
+  a24=(a07*a02);
+  a27=(a27*a03);
+  a24=(a24+a27);
+  a26=(a26+a24);
+  a27=-8.1250000000000000e+00;
+  a29=(a26+a27);
+  a29=(a03*a29);
+  a30=-1.8750000000000000e+00;
+  a31=(a30*a02);
+  a32=-7.7999999999999998e+00;
+  a31=(a31+a32);
+  a31=(a00*a31);
+  a32=(a08*a02);
+  a31=(a31+a32);
+  a29=(a29+a31);
+  a25=(a25+a29);
+  a29=1.2500000000000000e+00;
+  a25=(a25+a29);
+  a25=(a21*a25);
+  a31=arg[1]? arg[1][2] : 0;
+  a22=(a22+a10);
+  a22=(a00*a22);
+  a23=(a23+a06);
+  a23=(a01*a23);
+  a22=(a22+a23);
+  a22=(a22+a12);
+  a22=(a03*a22);
+  a12=(a27*a00);
+  a23=(a10*a01);
+  a12=(a12+a23);
+  a12=(a12+a13);
+  a12=(a02*a12);
+  a07=(a07*a00);
+  a07=(a07+a28);
+  a12=(a12+a07);
+  a22=(a22+a12);
+  a22=(a01*a22);
+  a26=(a03*a26);
+  a30=(a30*a16);
+  a26=(a26+a30);
+  a22=(a22+a26);
+  a22=(a22+a29);
+  a22=(a31*a22);
+  a25=(a25+a22);
+  a25=(a20*a25);
+  a22=(a01*a21);
+  a22=(a22*a21);
+  a17=(a17*a22);
+  a25=(a25+a17);
+  a04=(a04+a25);
+  if (res[0]!=0) res[0][0]=a04;
+  a18=(a18*a11);
+  a11=(a06*a02);
+  a04=(a08*a03);
+  a11=(a11+a04);
+  a04=2.0543749999999999e+01;
+  a11=(a11+a04);
+  a11=(a11*a19);
+  a18=(a18+a11);
+  a11=4.0625000000000000e+00;
+  a04=(a11*a02);
+  a25=1.6250000000000000e+00;
+  a17=(a25*a03);
+  a04=(a04+a17);
+  a17=2.6124999999999998e+00;
+  a04=(a04+a17);
+  a17=arg[2]? arg[2][2] : 0;
+  a22=(a04*a17);
+  a18=(a18+a22);
+  a09=(a00*a09);
+  a27=(a24+a27);
+  a27=(a01*a27);
+  a09=(a09+a27);
+  a27=-9.3750000000000000e-01;
+  a09=(a09+a27);
+  a09=(a03*a09);
+  a22=(a06*a00);
+  a08=(a08*a01);
+  a22=(a22+a08);
+  a08=3.7500000000000000e-01;
+  a22=(a22+a08);
+  a22=(a02*a22);
+  a15=(a15*a00);
+  a26=(a29*a01);
+  a15=(a15+a26);
+  a22=(a22+a15);
+  a09=(a09+a22);
+  a09=(a01*a09);
+  a22=(a08*a00);
+  a15=(a14*a02);
+  a29=(a29*a03);
+  a15=(a15+a29);
+  a22=(a22+a15);
+  a15=(a22+a11);
+  a15=(a03*a15);
+  a29=9.3750000000000000e-01;
+  a30=(a29*a02);
+  a12=3.8999999999999999e+00;
+  a30=(a30+a12);
+  a30=(a00*a30);
+  a12=-1.6250000000000000e+00;
+  a12=(a12*a02);
+  a30=(a30+a12);
+  a15=(a15+a30);
+  a09=(a09+a15);
+  a15=-6.2500000000000000e-01;
+  a09=(a09+a15);
+  a09=(a20*a09);
+  a09=(a20*a09);
+  a10=(a10*a02);
+  a06=(a06*a03);
+  a10=(a10+a06);
+  a10=(a21*a10);
+  a06=(a11*a03);
+  a12=(a12+a06);
+  a12=(a31*a12);
+  a10=(a10+a12);
+  a31=(a31*a10);
+  a10=6.1312500000000000e+01;
+  a12=(a10*a02);
+  a06=2.4524999999999999e+01;
+  a06=(a06*a03);
+  a12=(a12+a06);
+  a06=2.5506000000000000e+02;
+  a06=(a12+a06);
+  a06=(a01*a06);
+  a30=-2.4524999999999999e+01;
+  a30=(a30*a02);
+  a10=(a10*a03);
+  a30=(a30+a10);
+  a30=(a00*a30);
+  a06=(a06+a30);
+  a31=(a31+a06);
+  a09=(a09+a31);
+  a18=(a18+a09);
+  if (res[0]!=0) res[0][1]=a18;
+  a04=(a04*a19);
+  a19=4.1124999999999998e+00;
+  a19=(a19*a17);
+  a04=(a04+a19);
+  a05=(a05+a25);
+  a05=(a00*a05);
+  a19=-4.0625000000000000e+00;
+  a24=(a24+a19);
+  a24=(a01*a24);
+  a05=(a05+a24);
+  a05=(a05+a27);
+  a05=(a03*a05);
+  a11=(a11*a00);
+  a27=(a25*a01);
+  a11=(a11+a27);
+  a11=(a11+a08);
+  a11=(a02*a11);
+  a14=(a14*a00);
+  a14=(a14+a26);
+  a11=(a11+a14);
+  a05=(a05+a11);
+  a05=(a01*a05);
+  a22=(a03*a22);
+  a29=(a29*a16);
+  a22=(a22+a29);
+  a05=(a05+a22);
+  a05=(a05+a15);
+  a05=(a20*a05);
+  a20=(a20*a05);
+  a25=(a25*a02);
+  a19=(a19*a03);
+  a25=(a25+a19);
+  a25=(a21*a25);
+  a21=(a21*a25);
+  a01=(a01*a12);
+  a30=(a30+a01);
+  a21=(a21+a30);
+  a20=(a20+a21);
+  a04=(a04+a20);
+  if (res[0]!=0) res[0][2]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_rnea(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int smart3_rnea_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void smart3_rnea_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_rnea_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_rnea_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_rnea_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_rnea_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real smart3_rnea_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_rnea_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_rnea_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_rnea_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_rnea_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int smart3_rnea_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_rnea_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* smart3_fd:(q[3],qd[3],tau[3])->(qdd[3]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[2]? arg[2][0] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=arg[0]? arg[0][2] : 0;
+  a06=cos(a05);
+  a03=sin(a03);
+  a07=-5.;
+  a05=sin(a05);
+  a07=(a07*a05);
+  a08=7.8499999999999996e+00;
+  a09=(a08*a06);
+  a07=(a07+a09);
+  a09=-6.5000000000000000e+00;
+  a10=(a07+a09);
+  a10=(a03*a10);
+  a08=(a08*a05);
+  a11=5.;
+  a11=(a11*a06);
+  a08=(a08+a11);
+  a11=1.6250000000000000e+01;
+  a11=(a08+a11);
+  a11=(a04*a11);
+  a10=(a10+a11);
+  a11=1.8750000000000000e+00;
+  a10=(a10+a11);
+  a10=(a06*a10);
+  a12=-1.6250000000000000e+01;
+  a12=(a12*a03);
+  a09=(a09*a04);
+  a12=(a12+a09);
+  a09=-7.5000000000000000e-01;
+  a12=(a12+a09);
+  a12=(a05*a12);
+  a13=-3.3387500000000003e+01;
+  a13=(a13*a03);
+  a14=-2.5000000000000000e+00;
+  a15=(a14*a04);
+  a13=(a13+a15);
+  a12=(a12+a13);
+  a10=(a10+a12);
+  a10=(a04*a10);
+  a12=(a09*a03);
+  a13=-3.9249999999999998e+00;
+  a16=(a13*a05);
+  a14=(a14*a06);
+  a16=(a16+a14);
+  a12=(a12+a16);
+  a14=-8.1250000000000000e+00;
+  a17=(a12+a14);
+  a17=(a06*a17);
+  a18=-1.8750000000000000e+00;
+  a19=(a18*a05);
+  a20=-7.7999999999999998e+00;
+  a19=(a19+a20);
+  a19=(a03*a19);
+  a20=3.2500000000000000e+00;
+  a21=(a20*a05);
+  a19=(a19+a21);
+  a17=(a17+a19);
+  a10=(a10+a17);
+  a17=1.2500000000000000e+00;
+  a10=(a10+a17);
+  a10=(a02*a10);
+  a19=arg[1]? arg[1][2] : 0;
+  a21=-3.2500000000000000e+00;
+  a07=(a07+a21);
+  a07=(a03*a07);
+  a22=8.1250000000000000e+00;
+  a08=(a08+a22);
+  a08=(a04*a08);
+  a07=(a07+a08);
+  a07=(a07+a11);
+  a07=(a06*a07);
+  a08=(a14*a03);
+  a23=(a21*a04);
+  a08=(a08+a23);
+  a08=(a08+a09);
+  a08=(a05*a08);
+  a23=(a13*a03);
+  a23=(a23+a15);
+  a08=(a08+a23);
+  a07=(a07+a08);
+  a07=(a04*a07);
+  a12=(a06*a12);
+  a08=(a03*a05);
+  a18=(a18*a08);
+  a12=(a12+a18);
+  a07=(a07+a12);
+  a07=(a07+a17);
+  a07=(a19*a07);
+  a10=(a10+a07);
+  a10=(a01*a10);
+  a07=-4.8749999999999999e-01;
+  a12=(a04*a02);
+  a12=(a12*a02);
+  a12=(a07*a12);
+  a10=(a10+a12);
+  a00=(a00-a10);
+  a10=3.9249999999999998e+00;
+  a10=(a10*a05);
+  a12=2.5000000000000000e+00;
+  a18=(a12*a06);
+  a10=(a10+a18);
+  a10=(a10+a22);
+  a10=(a03*a10);
+  a12=(a12*a05);
+  a13=(a13*a06);
+  a12=(a12+a13);
+  a13=(a12+a20);
+  a18=(a04*a13);
+  a10=(a10+a18);
+  a18=7.5000000000000000e-01;
+  a10=(a10+a18);
+  a10=(a06*a10);
+  a18=(a21*a03);
+  a23=(a22*a04);
+  a18=(a18+a23);
+  a18=(a18+a11);
+  a18=(a05*a18);
+  a23=-1.2500000000000000e+00;
+  a15=(a23*a03);
+  a24=1.6693750000000001e+01;
+  a25=(a24*a04);
+  a15=(a15+a25);
+  a18=(a18+a15);
+  a10=(a10+a18);
+  a18=7.7999999999999998e+00;
+  a10=(a10+a18);
+  a10=(a04*a10);
+  a11=(a11*a03);
+  a23=(a23*a05);
+  a18=1.9624999999999999e+00;
+  a15=(a18*a06);
+  a23=(a23+a15);
+  a11=(a11+a23);
+  a11=(a06*a11);
+  a09=(a09*a08);
+  a11=(a11+a09);
+  a10=(a10+a11);
+  a11=5.9375000000000000e+00;
+  a10=(a10+a11);
+  a11=(a00/a10);
+  a07=(a07*a03);
+  a07=(a07/a10);
+  a09=arg[2]? arg[2][1] : 0;
+  a13=(a03*a13);
+  a14=(a16+a14);
+  a14=(a04*a14);
+  a13=(a13+a14);
+  a14=-9.3750000000000000e-01;
+  a13=(a13+a14);
+  a13=(a06*a13);
+  a23=(a22*a03);
+  a15=(a20*a04);
+  a23=(a23+a15);
+  a15=3.7500000000000000e-01;
+  a23=(a23+a15);
+  a23=(a05*a23);
+  a24=(a24*a03);
+  a25=(a17*a04);
+  a24=(a24+a25);
+  a23=(a23+a24);
+  a13=(a13+a23);
+  a13=(a04*a13);
+  a23=(a15*a03);
+  a24=(a18*a05);
+  a17=(a17*a06);
+  a24=(a24+a17);
+  a23=(a23+a24);
+  a24=4.0625000000000000e+00;
+  a17=(a23+a24);
+  a17=(a06*a17);
+  a26=9.3750000000000000e-01;
+  a27=(a26*a05);
+  a28=3.8999999999999999e+00;
+  a27=(a27+a28);
+  a27=(a03*a27);
+  a28=-1.6250000000000000e+00;
+  a28=(a28*a05);
+  a27=(a27+a28);
+  a17=(a17+a27);
+  a13=(a13+a17);
+  a17=-6.2500000000000000e-01;
+  a13=(a13+a17);
+  a13=(a01*a13);
+  a13=(a01*a13);
+  a21=(a21*a05);
+  a27=(a22*a06);
+  a21=(a21+a27);
+  a21=(a02*a21);
+  a27=(a24*a06);
+  a28=(a28+a27);
+  a28=(a19*a28);
+  a21=(a21+a28);
+  a19=(a19*a21);
+  a21=6.1312500000000000e+01;
+  a28=(a21*a05);
+  a27=2.4524999999999999e+01;
+  a27=(a27*a06);
+  a28=(a28+a27);
+  a27=2.5506000000000000e+02;
+  a27=(a28+a27);
+  a27=(a04*a27);
+  a29=-2.4524999999999999e+01;
+  a29=(a29*a05);
+  a21=(a21*a06);
+  a29=(a29+a21);
+  a29=(a03*a29);
+  a27=(a27+a29);
+  a19=(a19+a27);
+  a13=(a13+a19);
+  a09=(a09-a13);
+  a00=(a07*a00);
+  a09=(a09-a00);
+  a22=(a22*a05);
+  a20=(a20*a06);
+  a22=(a22+a20);
+  a20=2.0543749999999999e+01;
+  a22=(a22+a20);
+  a20=casadi_sq(a07);
+  a20=(a20*a10);
+  a22=(a22-a20);
+  a20=(a09/a22);
+  a10=(a24*a05);
+  a00=1.6250000000000000e+00;
+  a13=(a00*a06);
+  a10=(a10+a13);
+  a13=2.6124999999999998e+00;
+  a10=(a10+a13);
+  a10=(a10/a22);
+  a13=arg[2]? arg[2][2] : 0;
+  a12=(a12+a00);
+  a12=(a03*a12);
+  a19=-4.0625000000000000e+00;
+  a16=(a16+a19);
+  a16=(a04*a16);
+  a12=(a12+a16);
+  a12=(a12+a14);
+  a12=(a06*a12);
+  a24=(a24*a03);
+  a14=(a00*a04);
+  a24=(a24+a14);
+  a24=(a24+a15);
+  a24=(a05*a24);
+  a18=(a18*a03);
+  a18=(a18+a25);
+  a24=(a24+a18);
+  a12=(a12+a24);
+  a12=(a04*a12);
+  a23=(a06*a23);
+  a26=(a26*a08);
+  a23=(a23+a26);
+  a12=(a12+a23);
+  a12=(a12+a17);
+  a12=(a01*a12);
+  a01=(a01*a12);
+  a00=(a00*a05);
+  a19=(a19*a06);
+  a00=(a00+a19);
+  a00=(a02*a00);
+  a02=(a02*a00);
+  a04=(a04*a28);
+  a29=(a29+a04);
+  a02=(a02+a29);
+  a01=(a01+a02);
+  a13=(a13-a01);
+  a09=(a10*a09);
+  a13=(a13-a09);
+  a09=4.1124999999999998e+00;
+  a01=casadi_sq(a10);
+  a01=(a01*a22);
+  a09=(a09-a01);
+  a13=(a13/a09);
+  a10=(a10*a13);
+  a20=(a20-a10);
+  a07=(a07*a20);
+  a11=(a11-a07);
+  if (res[0]!=0) res[0][0]=a11;
+  if (res[0]!=0) res[0][1]=a20;
+  if (res[0]!=0) res[0][2]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int smart3_fd_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void smart3_fd_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_fd_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_fd_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_fd_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_fd_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real smart3_fd_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_fd_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "tau";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_fd_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_fd_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_fd_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int smart3_fd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* smart3_terms:(q[3],qd[3])->(p[3],J[3x3],Jdot[3x3],B[3x3],C[3x3],g[3]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -1811,7 +2538,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int smart3_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_terms_checkout(void) {
@@ -1894,7 +2621,7 @@ CASADI_SYMBOL_EXPORT int smart3_terms_work_bytes(casadi_int *sz_arg, casadi_int*
 }
 
 /* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -2480,7 +3207,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation_checkout(void) {
@@ -2573,7 +3300,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_regulation_work_bytes(casadi_int *sz_
 }
 
 /* smart3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3181,7 +3908,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_checkout(void) {
@@ -3274,7 +4001,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_work_bytes(casadi_int
 }
 
 /* smart3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3923,7 +4650,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive_checkout(void) {

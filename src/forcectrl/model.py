@@ -64,7 +64,7 @@ _MANIFEST = "manifest.json"
 _SCHEMA = 1
 _CFLAGS = (["-O2", "-fPIC", "-shared", "-std=c99"],)
 #: functions every generated folder must have (the methods of :class:`RobotModel`)
-MODEL_FUNCTIONS = ("fk", "J", "Jdot", "B", "C", "g", "friction", "nle", "terms")
+MODEL_FUNCTIONS = ("fk", "J", "Jdot", "B", "C", "g", "friction", "nle", "rnea", "fd", "terms")
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 _HEX64 = re.compile(r"^[0-9a-f]{64}$")
 
@@ -254,6 +254,7 @@ _FUNCTION_FIELDS: tuple[tuple[str, Any, str], ...] = (
     ("inputs", _io_list, "a list of {name, shape: [rows, cols]}"),
     ("outputs", _io_list, "a list of {name, shape: [rows, cols]}"),
     ("op_count", lambda x: _is_int(x) and x >= 0, "a non-negative integer"),
+    ("form", lambda x: isinstance(x, str) and 0 < len(x) < 64, "a form name"),
 )
 
 
@@ -407,6 +408,21 @@ class RobotModel:
     def friction(self, qd: Sequence[float] | np.ndarray) -> np.ndarray:
         """Friction torques d(qd), shape (n,), of eq. (1)."""
         return self._eval("friction", qd).reshape(self.n)
+
+    def nle(self, q: Sequence[float] | np.ndarray,
+            qd: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Nonlinear effects C(q, qd) qd + g(q), shape (n,)."""
+        return self._eval("nle", q, qd).reshape(self.n)
+
+    def rnea(self, q: Sequence[float] | np.ndarray, qd: Sequence[float] | np.ndarray,
+             qdd: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Inverse dynamics B qdd + C qd + g of eq. (1) (friction excluded), shape (n,)."""
+        return self._eval("rnea", q, qd, qdd).reshape(self.n)
+
+    def fd(self, q: Sequence[float] | np.ndarray, qd: Sequence[float] | np.ndarray,
+           tau: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Forward dynamics qdd = B^-1 (tau - C qd - g) (friction excluded), shape (n,)."""
+        return self._eval("fd", q, qd, tau).reshape(self.n)
 
 
 def _library_key(manifest: dict) -> str:

@@ -1,0 +1,322 @@
+"""Recursive algorithms over the chain, emitted as straight-line CasADi SX.
+
+The expanded trigonometric polynomials (:mod:`modelgen.trigpoly`) are unbeatable for a few
+joints, but their size grows like n^4-n^5. The recursive algorithms below cost O(n) or
+O(n^2) and are written with 3-vector spatial algebra, so that the structure of the chain
+folds away: CasADi SX simplifies products with the exact 0 and +-1 of the DH rotations,
+with zero inertia entries and zero offsets when the expressions are built, and one sine
+and cosine per joint are shared by everything.
+
+* :func:`rnea`: inverse dynamics ``tau = B(q) qdd + C(q, qd) qd + g(q)`` by recursive
+  Newton-Euler in link frames (rotor inertia included, friction not);
+* :func:`crba_coriolis`: B by composite rigid bodies and the Christoffel-form C by the
+  factorization of Echeandia and Wensing (2021), both in base-frame spatial coordinates,
+  sharing the composite inertias: with body velocity ``v_i``, spatial inertia ``I_i``,
+  joint columns ``S_k`` and ``Sdot_k = v_k x S_k``,
+  ``B_i = ((v_i x*) I_i - I_i (v_i x) + (I_i v_i) xbar*) / 2`` satisfies
+  ``B_i + B_i^T = dI_i/dt`` and ``B_i v_i = v_i x* I_i v_i``, so that
+  ``C_jk = S_j^T (Bc_m S_k + Ic_m Sdot_k)``, m = max(j, k), with ``Bc_m``, ``Ic_m`` the
+  sums over the bodies m..n, gives ``C qd`` the Coriolis torques and ``Bdot - 2C``
+  skew-symmetric;
+* :func:`forward_dynamics`: ``qdd = B^-1 (tau - C qd - g)`` by an LDL^T factorization of B;
+* :func:`tool_kinematics`: the tool point's p, J and Jdot from the base-frame joint columns.
+
+Examples
+--------
+>>> import casadi as ca
+>>> from modelgen.spec import load_spec, shipped_spec_path
+>>> spec = load_spec(shipped_spec_path("planar2r"))
+>>> q, qd, qdd = (ca.SX.sym(s, 2) for s in ("q", "qd", "qdd"))
+>>> rnea(spec, q, qd, qdd).shape
+(2, 1)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from modelgen.kinematics import joint_axis_in_link, link_transform
+from modelgen.spec import JointSpec, RobotSpec
+from modelgen.symbolic import CasadiBackend
+
+__all__ = ["Chain", "chain", "crba_coriolis", "forward_dynamics", "ldl_solve", "rnea",
+           "tool_kinematics"]
+
+_BK = CasadiBackend()
+
+
+def _v(*xs) -> ca.SX:
+    return ca.vertcat(*xs)
+
+
+def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
+    return _v(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _skew(a: ca.SX) -> ca.SX:
+    return ca.vertcat(ca.horzcat(0, -a[2], a[1]), ca.horzcat(a[2], 0, -a[0]),
+                      ca.horzcat(-a[1], a[0], 0))
+
+
+@dataclass(frozen=True)
+class Body:
+    """Inertial data of one link in its own frame."""
+
+    m: float
+    """Mass."""
+    c: ca.SX
+    """Centre of mass (3)."""
+    Io: ca.SX
+    """Rotational inertia about the frame origin (3x3)."""
+    rotor: float
+    """Reflected rotor inertia of the joint."""
+
+
+@dataclass(frozen=True)
+class Chain:
+    """The chain at joint positions q: link poses, joint axes and bodies."""
+
+    R: list[ca.SX]
+    """Rotation of link frame i in frame i-1."""
+    p: list[ca.SX]
+    """Origin of link frame i in frame i-1."""
+    u: list[ca.SX]
+    """Joint axis direction in link frame i."""
+    r: list[ca.SX]
+    """A point of the joint axis in link frame i."""
+    revolute: list[bool]
+    """Joint types."""
+    bodies: list[Body]
+    """Inertial data."""
+
+
+def _body(j: JointSpec) -> Body:
+    m = float(j.mass)
+    c = _v(*(float(x) for x in j.com))
+    ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in j.inertia)
+    Ic = ca.SX(ca.DM([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+    cx = _skew(c)
+    return Body(m, c, Ic + m * (cx @ cx.T), float(j.rotor_inertia))
+
+
+def chain(spec: RobotSpec, q: ca.SX) -> Chain:
+    """Link transforms (DH, exact constants), joint axes and inertias of ``spec`` at q."""
+    R, p, u, r = [], [], [], []
+    for i, j in enumerate(spec.joints):
+        Ri, pi = link_transform(_BK, j, spec.convention, q[i])
+        ui, ri = joint_axis_in_link(_BK, j, spec.convention)
+        R.append(Ri)
+        p.append(pi)
+        u.append(ui)
+        r.append(ri)
+    return Chain(R, p, u, r, [j.type == "revolute" for j in spec.joints],
+                 [_body(j) for j in spec.joints])
+
+
+def _S(ch: Chain, i: int) -> tuple[ca.SX, ca.SX]:
+    """Joint i's motion subspace in link frame i: (angular, linear)."""
+    if ch.revolute[i]:
+        return ch.u[i], _cross(ch.r[i], ch.u[i])
+    return ca.SX.zeros(3), ch.u[i]
+
+
+def _to_child(ch: Chain, i: int, w: ca.SX, v: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Motion vector (w, v) of frame i-1 coordinates in frame i coordinates."""
+    E = ch.R[i].T
+    return E @ w, E @ (v - _cross(ch.p[i], w))
+
+
+def _to_parent_force(ch: Chain, i: int, n: ca.SX, f: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Force (n, f) of frame i coordinates in frame i-1 coordinates."""
+    fp = ch.R[i] @ f
+    return ch.R[i] @ n + _cross(ch.p[i], fp), fp
+
+
+def _inertia_times(b: Body, w: ca.SX, v: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Spatial inertia about the frame origin times the motion (w, v)."""
+    return b.Io @ w + b.m * _cross(b.c, v), b.m * v - b.m * _cross(b.c, w)
+
+
+def rnea(spec: RobotSpec, q: ca.SX, qd: ca.SX, qdd: ca.SX,
+         gravity: bool = True) -> ca.SX:
+    """Inverse dynamics ``B qdd + C qd + g`` of eq. (1) (friction excluded), O(n).
+
+    Recursive Newton-Euler in link frames: the base accelerates at minus gravity, link i's
+    velocity and acceleration follow from its parent's, and the forces of the links are
+    projected on the joint axes from the tip back; rotor inertia adds ``rotor_i qdd_i``.
+    """
+    n = spec.n
+    ch = chain(spec, q)
+    zero = ca.SX.zeros(3)
+    w, v = zero, zero
+    aw, av = zero, (_v(*(-float(g) for g in spec.gravity)) if gravity else zero)
+    forces = []
+    for i in range(n):
+        sw, sv = _S(ch, i)
+        w, v = _to_child(ch, i, w, v)
+        aw, av = _to_child(ch, i, aw, av)
+        # a_i = X a_{i-1} + S qdd + v_i x (S qd)
+        w = w + sw * qd[i]
+        v = v + sv * qd[i]
+        cw, cv = sw * qd[i], sv * qd[i]
+        aw = aw + sw * qdd[i] + _cross(w, cw)
+        av = av + sv * qdd[i] + _cross(w, cv) + _cross(v, cw)
+        b = ch.bodies[i]
+        hn, hf = _inertia_times(b, w, v)
+        fn, ff = _inertia_times(b, aw, av)
+        # f = I a + v x* (I v),  v x* h = (w x hn + v x hf, w x hf)
+        forces.append([fn + _cross(w, hn) + _cross(v, hf), ff + _cross(w, hf)])
+    tau = [None] * n
+    for i in range(n - 1, -1, -1):
+        sw, sv = _S(ch, i)
+        fn, ff = forces[i]
+        tau[i] = ca.dot(sw, fn) + ca.dot(sv, ff) + ch.bodies[i].rotor * qdd[i]
+        if i > 0:
+            pn, pf = _to_parent_force(ch, i, fn, ff)
+            forces[i - 1][0] = forces[i - 1][0] + pn
+            forces[i - 1][1] = forces[i - 1][1] + pf
+    return ca.vertcat(*tau)
+
+
+def _base_frames(ch: Chain) -> list[tuple[ca.SX, ca.SX]]:
+    out, R, p = [], ca.SX.eye(3), ca.SX.zeros(3)
+    for i in range(len(ch.R)):
+        p = p + R @ ch.p[i]
+        R = R @ ch.R[i]
+        out.append((R, p))
+    return out
+
+
+def _spatial_inertia_base(b: Body, R: ca.SX, p: ca.SX) -> ca.SX:
+    """6x6 spatial inertia of a body about the base origin, base coordinates (w; v)."""
+    c = p + R @ b.c
+    cx = _skew(c)
+    Ic = R @ (b.Io - b.m * (_skew(b.c) @ _skew(b.c).T)) @ R.T
+    top = ca.horzcat(Ic + b.m * (cx @ cx.T), b.m * cx)
+    bottom = ca.horzcat(b.m * cx.T, b.m * ca.SX.eye(3))
+    return ca.vertcat(top, bottom)
+
+
+def _motion_cross(v: ca.SX) -> ca.SX:
+    """6x6 ``v x`` on motion vectors (w; v)."""
+    wx, vx = _skew(v[:3]), _skew(v[3:])
+    return ca.vertcat(ca.horzcat(wx, ca.SX.zeros(3, 3)), ca.horzcat(vx, wx))
+
+
+def _force_cross_bar(f: ca.SX) -> ca.SX:
+    """6x6 ``f xbar*`` with ``(f xbar*) v = v x* f`` for forces f = (n; f)."""
+    nx, fx = _skew(f[:3]), _skew(f[3:])
+    return ca.vertcat(ca.horzcat(-nx, -fx), ca.horzcat(-fx, ca.SX.zeros(3, 3)))
+
+
+def _columns(ch: Chain, frames: list[tuple[ca.SX, ca.SX]]) -> list[ca.SX]:
+    """Joint motion subspaces in base coordinates (6 each, (w; v) at the base origin)."""
+    cols = []
+    for i, (R, p) in enumerate(frames):
+        sw, sv = _S(ch, i)
+        w = R @ sw
+        cols.append(ca.vertcat(w, R @ sv + _cross(p, w)))
+    return cols
+
+
+def crba_coriolis(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """B(q) (rotor inertia included) and the Christoffel-form C(q, qd), O(n^2) entries.
+
+    See the module docstring for the factorization of C.
+    """
+    n = spec.n
+    ch = chain(spec, q)
+    frames = _base_frames(ch)
+    S = _columns(ch, frames)
+    I = [_spatial_inertia_base(b, R, p) for b, (R, p) in zip(ch.bodies, frames, strict=True)]
+    vel, Sdot, Bb = [], [], []
+    v = ca.SX.zeros(6)
+    for i in range(n):
+        v = v + S[i] * qd[i]
+        vel.append(v)
+        Sdot.append(_motion_cross(v) @ S[i])
+        h = I[i] @ v
+        Bb.append(0.5 * (-_motion_cross(v).T @ I[i] - I[i] @ _motion_cross(v)
+                         + _force_cross_bar(h)))
+    Ic, Bc = [None] * n, [None] * n
+    acc_I, acc_B = ca.SX.zeros(6, 6), ca.SX.zeros(6, 6)
+    for i in range(n - 1, -1, -1):
+        acc_I = acc_I + I[i]
+        acc_B = acc_B + Bb[i]
+        Ic[i], Bc[i] = acc_I, acc_B
+    B = [[None] * n for _ in range(n)]
+    C = [[None] * n for _ in range(n)]
+    for j in range(n):
+        for k in range(n):
+            m = max(j, k)
+            if k >= j:
+                val = S[j].T @ (Ic[m] @ S[k])
+                B[j][k] = B[k][j] = val + (ch.bodies[j].rotor if j == k else 0)
+            C[j][k] = S[j].T @ (Bc[m] @ S[k] + Ic[m] @ Sdot[k])
+    return ca.blockcat(B), ca.blockcat(C)
+
+
+def ldl_solve(B: ca.SX, b: ca.SX) -> ca.SX:
+    """Solve B x = b for symmetric positive definite B by LDL^T (no pivoting needed)."""
+    n = B.shape[0]
+    L = [[None] * n for _ in range(n)]
+    D = [None] * n
+    for i in range(n):
+        for j in range(i):
+            s = B[i, j]
+            for k in range(j):
+                s = s - L[i][k] * L[j][k] * D[k]
+            L[i][j] = s / D[j]
+        s = B[i, i]
+        for k in range(i):
+            s = s - L[i][k] * L[i][k] * D[k]
+        D[i] = s
+    y = [None] * n
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s = s - L[i][k] * y[k]
+        y[i] = s
+    x = [None] * n
+    for i in range(n - 1, -1, -1):
+        s = y[i] / D[i]
+        for k in range(i + 1, n):
+            s = s - L[k][i] * x[k]
+        x[i] = s
+    return ca.vertcat(*x)
+
+
+def forward_dynamics(spec: RobotSpec, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
+    """Joint accelerations ``qdd = B^-1 (tau - C qd - g)`` (friction not included).
+
+    B by the composite-rigid-body recursion, ``C qd + g`` by Newton-Euler at qdd = 0,
+    then an LDL^T factorization of B (symmetric positive definite, n^3/6 operations).
+    """
+    B, _ = crba_coriolis(spec, q, qd)
+    h = rnea(spec, q, qd, ca.SX.zeros(spec.n))
+    return ldl_solve(B, tau - h)
+
+
+def tool_kinematics(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """Tool point p (3), translational J (3 x n) and Jdot (3 x n) from the joint columns.
+
+    Column k of J is ``v_k + w_k x p`` for the base-frame joint column (w_k; v_k) at the
+    base origin; its time derivative uses ``Sdot_k = v_k x S_k`` and ``pdot = J qd``.
+    """
+    n = spec.n
+    ch = chain(spec, q)
+    frames = _base_frames(ch)
+    R, o = frames[-1]
+    p = o + R @ _v(*(float(t) for t in spec.tool))
+    S = _columns(ch, frames)
+    J = ca.horzcat(*[S[k][3:] + _cross(S[k][:3], p) for k in range(n)])
+    pd = J @ qd
+    v = ca.SX.zeros(6)
+    cols = []
+    for k in range(n):
+        v = v + S[k] * qd[k]
+        Sd = _motion_cross(v) @ S[k]
+        cols.append(Sd[3:] + _cross(Sd[:3], p) + _cross(S[k][:3], pd))
+    return p, J, ca.horzcat(*cols)
