@@ -1,23 +1,37 @@
-"""Speed of the generated models: generation time, operation counts, ns per call in C.
+"""Speed of the generated models against Pinocchio C++, in one program.
 
-For each shipped robot this prints
+For each robot this prints the generation time (CPU), the operation count and form of every
+generated function, and CPU ns per call of the generated C (gcc -O3 -march=native) beside
+Pinocchio C++ (header-only, g++ -O3 -march=native, -DBOOST_FUSION_INVOKE_MAX_ARITY=12) timed
+in the same process, function against algorithm:
 
-* the generation time (derivation and emission, into a temporary folder);
-* the operation count of every generated function, and of the set (B, C, g, J, Jdot) beside
-  the textbook baseline (``benchmarks/baseline.py``: B from link Jacobians, C from the
-  Christoffel symbols of B, all five in one CasADi Function with cse);
-* ns per evaluation of the set in compiled C (gcc -O2), timed in C over many calls with
-  changing inputs: modelgen's five functions called one after another, modelgen's single
-  ``terms`` function, and the baseline compiled the same way;
-* Pinocchio's Python calls for the same set (crba, computeCoriolisMatrix,
-  computeGeneralizedGravity, frame Jacobian and its time variation), for scale.
+==========  =========================================================================
+generated   Pinocchio
+==========  =========================================================================
+B           crba
+C           computeCoriolisMatrix
+g           computeGeneralizedGravity
+nle         nonLinearEffects
+rnea        rnea
+fd          aba
+B+C+g       crba + computeCoriolisMatrix + computeGeneralizedGravity
+terms       the above + computeJointJacobiansTimeVariation + frame placement, Jacobian and
+            its time variation (p, J, Jdot of the tool)
+==========  =========================================================================
 
-Run: ``python benchmarks/model.py [robot ...]``.
+Each figure is the best of 7 runs of many calls with changing inputs, on
+``CLOCK_THREAD_CPUTIME_ID`` (the machine is shared). Without the Pinocchio headers (the
+``pin`` wheel carries them) or a C++ compiler, only the generated functions are timed.
+
+Run from the repository top: ``python -m benchmarks.model [robot ...]`` (shipped robots,
+or test arms such as ``dense7`` and ``panda_mdh``; default: all of them).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import resource
 import shutil
 import subprocess
 import sys
@@ -25,150 +39,260 @@ import tempfile
 import time
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
-from modelgen.emit import generate, op_count
+from modelgen.emit import generate
 from modelgen.spec import load_spec, shipped_robots, shipped_spec_path
+from tests.conftest import TEST_SPECS
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from baseline import baseline_function
+FUNCS = ("terms", "B", "C", "g", "nle", "rnea", "fd")
+PIN = {"B": "crba(model, data, q)", "C": "computeCoriolisMatrix(model, data, q, v)",
+       "g": "computeGeneralizedGravity(model, data, q)",
+       "nle": "nonLinearEffects(model, data, q, v)", "rnea": "rnea(model, data, q, v, a)",
+       "fd": "aba(model, data, q, v, a)",
+       "B+C+g": "crba(model, data, q); computeCoriolisMatrix(model, data, q, v); "
+                "computeGeneralizedGravity(model, data, q)",
+       "terms": "crba(model, data, q); computeCoriolisMatrix(model, data, q, v); "
+                "computeGeneralizedGravity(model, data, q); "
+                "computeJointJacobiansTimeVariation(model, data, q, v); "
+                "updateFramePlacements(model, data); "
+                "getFrameJacobian(model, data, tool, LOCAL_WORLD_ALIGNED, Jf); "
+                "getFrameJacobianTimeVariation(model, data, tool, LOCAL_WORLD_ALIGNED, dJf)"}
+_DEFINES = ["-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+            "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
 
-SET = ("B", "C", "g", "J", "Jdot")
-
-_HARNESS = r"""#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
+#: timing loop shared by both programs: best of 7 runs of `reps` calls, CPU time
+_TIMING = r"""
 #include <time.h>
-#include <math.h>
-#include "%(header)s"
-#define N %(n)d
-static double now(void) {
-    struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec;
+static double cpu_s(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return t.tv_sec + 1e-9 * t.tv_nsec;
 }
-int main(void) {
-    static double q[N], qd[N], out[%(nout)d][%(maxout)d];
-    const double *arg[8]; double *res[8];
-    static casadi_int iw[4096]; static double w[65536];
-    double sink = 0.0, best[3] = {1e9, 1e9, 1e9};
-    long reps = %(reps)d, r, k;
-    int run, i;
-    for (run = 0; run < 7; ++run) {
-        double t0, t1;
-        /* 1: the five functions one after another */
-        t0 = now();
-        for (r = 0; r < reps; ++r) {
-            for (i = 0; i < N; ++i) { q[i] = 0.1 * i + 1e-6 * r; qd[i] = 0.2 - 0.05 * i; }
-            arg[0] = q; arg[1] = qd;
-%(set_calls)s
-            sink += out[0][0];
-        }
-        t1 = now(); if ((t1 - t0) / reps < best[0]) best[0] = (t1 - t0) / reps;
-        /* 2: the single terms function */
-        t0 = now();
-        for (r = 0; r < reps; ++r) {
-            for (i = 0; i < N; ++i) { q[i] = 0.1 * i + 1e-6 * r; qd[i] = 0.2 - 0.05 * i; }
-            arg[0] = q; arg[1] = qd;
-            for (k = 0; k < 6; ++k) res[k] = out[k];
-            %(terms)s(arg, res, iw, w, 0);
-            sink += out[3][0];
-        }
-        t1 = now(); if ((t1 - t0) / reps < best[1]) best[1] = (t1 - t0) / reps;
-        /* 3: the baseline */
-        t0 = now();
-        for (r = 0; r < reps; ++r) {
-            for (i = 0; i < N; ++i) { q[i] = 0.1 * i + 1e-6 * r; qd[i] = 0.2 - 0.05 * i; }
-            arg[0] = q; arg[1] = qd;
-            for (k = 0; k < 5; ++k) res[k] = out[k];
-            %(baseline)s(arg, res, iw, w, 0);
-            sink += out[0][0];
-        }
-        t1 = now(); if ((t1 - t0) / reps < best[2]) best[2] = (t1 - t0) / reps;
+"""
+
+#: per robot: the generated functions behind uniform entry points bench_<name>(reps, q0, v0)
+_GEN = r"""#define _POSIX_C_SOURCE 199309L
+%(timing)s
+#include "%(robot)s_model.h"
+#define N %(n)d
+static double qq[N], vv[N], aa[N], out[8][1024], w[1 << 16], sink;
+static casadi_int iw[1 << 12];
+static void inputs(long r, const double *q0, const double *v0) {
+    int i;
+    for (i = 0; i < N; ++i) {
+        qq[i] = q0[i] + 1e-7 * r; vv[i] = v0[i] - 1e-7 * r; aa[i] = 0.3 - 0.1 * i;
     }
-    printf("%%.1f %%.1f %%.1f %%g\n", 1e9 * best[0], 1e9 * best[1], 1e9 * best[2], sink);
+}
+#define BENCH(NAME, BODY) double bench_##NAME(long reps, const double *q0, const double *v0) { \
+    double best = 1e30; int run; long r; \
+    for (run = 0; run < 7; ++run) { double t0 = cpu_s(), dt; \
+        for (r = 0; r < reps; ++r) { const double *arg[3] = {qq, vv, aa}; \
+            double *res[8] = {out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]}; \
+            inputs(r, q0, v0); BODY; sink += out[0][0]; } \
+        dt = (cpu_s() - t0) / reps; if (dt < best) best = dt; } \
+    return 1e9 * best; }
+%(benches)s
+double bench_sink(void) { return sink; }
+"""
+
+#: once per run: Pinocchio C++, reading the model from a file, and the generated library
+_PIN = r"""
+#include <cstdio>
+#include <dlfcn.h>
+#include <fstream>
+#include <string>
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+extern "C" {
+%(timing)s
+}
+using namespace pinocchio;
+int main(int argc, char **argv) {
+    std::ifstream in(argv[1]);
+    int n; long reps; in >> n >> reps;
+    Model model; Eigen::Vector3d g; in >> g[0] >> g[1] >> g[2]; model.gravity.linear(g);
+    Eigen::VectorXd arm(n), q0(n), v0(n);
+    for (int j = 0; j < n; ++j) {
+        int prismatic, parent; Eigen::Matrix3d R, I; Eigen::Vector3d p, c; double m;
+        in >> prismatic >> parent;
+        for (int k = 0; k < 9; ++k) in >> R(k / 3, k %% 3);
+        for (int k = 0; k < 3; ++k) in >> p[k];
+        in >> m;
+        for (int k = 0; k < 3; ++k) in >> c[k];
+        for (int k = 0; k < 9; ++k) in >> I(k / 3, k %% 3);
+        in >> arm[j];
+        std::string name = "j" + std::to_string(j);
+        JointIndex id = prismatic ? model.addJoint(parent, JointModelPZ(), SE3(R, p), name)
+                                  : model.addJoint(parent, JointModelRZ(), SE3(R, p), name);
+        model.appendBodyToJoint(id, Inertia(m, c, I), SE3::Identity());
+    }
+    model.armature = arm;
+    { int parent; Eigen::Matrix3d R; Eigen::Vector3d p; in >> parent;
+      for (int k = 0; k < 9; ++k) in >> R(k / 3, k %% 3);
+      for (int k = 0; k < 3; ++k) in >> p[k];
+      model.addFrame(Frame("tool", parent, 0, SE3(R, p), OP_FRAME)); }
+    for (int k = 0; k < n; ++k) in >> q0[k];
+    for (int k = 0; k < n; ++k) in >> v0[k];
+    FrameIndex tool = model.getFrameId("tool");
+    Data data(model);
+    Eigen::VectorXd q(n), v(n), a(n);
+    Data::Matrix6x Jf = Data::Matrix6x::Zero(6, n), dJf = Jf;
+    double sink = 0;
+    void *lib = dlopen(argv[2], RTLD_NOW);
+    if (!lib) { std::printf("dlopen failed: %%s\n", dlerror()); return 1; }
+    const char *names[] = {%(names)s};
+    for (const char *name : names) {
+        typedef double (*bench_t)(long, const double *, const double *);
+        bench_t f = (bench_t)dlsym(lib, ("bench_" + std::string(name)).c_str());
+        std::printf("gen %%s %%.1f\n", name, f(reps, q0.data(), v0.data()));
+    }
+%(pin_calls)s
+    std::printf("sink %%g\n", sink);
     return 0;
 }
 """
 
 
-def time_c(robot: str, folder: Path, baseline: ca.Function, work: Path, n: int) -> list[float]:
-    """ns per set evaluation: separate functions, terms, baseline (best of 7 runs)."""
-    cg = ca.CodeGenerator("baseline.c", {"with_header": True})
-    cg.add(baseline)
-    cg.generate(str(work) + "/")
-    calls = []
-    for k, name in enumerate(SET):
-        calls.append(f"            res[0] = out[{k}]; {robot}_{name}(arg, res, iw, w, 0);")
-    src = _HARNESS % {
-        "header": f"{robot}_model.h", "n": n, "nout": 7, "maxout": 64,
-        "reps": 200000, "set_calls": "\n".join(calls),
-        "terms": f"{robot}_terms", "baseline": "baseline",
-    }
-    src = src.replace("#include <stdio.h>", '#include <stdio.h>\n#include "baseline.h"')
-    (work / "bench.c").write_text(src)
-    exe = work / "bench"
-    cmd = ["gcc", "-O2", "-std=c99", f"-I{folder}", f"-I{work}", str(work / "bench.c"),
-           str(folder / f"{robot}_model.c"), str(work / "baseline.c"), "-o", str(exe), "-lm"]
-    subprocess.run(cmd, check=True)
-    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
-    return [float(x) for x in out[:3]]
+def _gen_benches(robot: str) -> str:
+    nargs = {"terms": 2, "B": 1, "C": 2, "g": 1, "nle": 2, "rnea": 3, "fd": 3}
+    out = [f"BENCH({f}, {robot}_{f}(arg, res, iw, w, 0))" for f in FUNCS if f in nargs]
+    out.append(f"BENCH(BCg, {robot}_B(arg, res, iw, w, 0); res[0] = out[1];"
+               f" {robot}_C(arg, res, iw, w, 0); res[0] = out[2]; {robot}_g(arg, res, iw, w, 0))")
+    return "\n".join(out)
 
 
-def time_pinocchio(spec, reps: int = 2000) -> float | None:
-    """µs per Python call set in Pinocchio (None if pinocchio is not installed)."""
+def _pin_call(name: str, expr: str) -> str:
+    return (f"    {{ double best = 1e30;\n"
+            f"      for (int run = 0; run < 7; ++run) {{ double t0 = cpu_s();\n"
+            f"        for (long r = 0; r < reps; ++r) {{ for (int i = 0; i < n; ++i) {{"
+            f" q[i] = q0[i] + 1e-7 * r; v[i] = v0[i] - 1e-7 * r; a[i] = 0.3 - 0.1 * i; }}\n"
+            f"          {expr}; sink += data.M(0, 0); }}\n"
+            f"        double dt = (cpu_s() - t0) / reps; if (dt < best) best = dt; }}\n"
+            f"      std::printf(\"pin {name} %.1f\\n\", 1e9 * best); }}\n")
+
+
+def _model_file(spec, reps: int) -> str:
+    """Pinocchio's model of ``spec`` (tests/pinocchio_ref.py) as numbers for the program."""
+    from tests.pinocchio_ref import PinocchioArm
+
+    arm = PinocchioArm(spec)
+    m = arm.model
+
+    def nums(a) -> str:
+        return " ".join(repr(float(x)) for x in np.asarray(a).ravel())
+
+    lines = [f"{spec.n} {reps}", nums(m.gravity.linear)]
+    for j in range(1, m.njoints):
+        M, inertia = m.jointPlacements[j], m.inertias[j]
+        prismatic = int(m.joints[j].shortname() == "JointModelPZ")
+        lines.append(f"{prismatic} {m.parents[j]} {nums(M.rotation)} {nums(M.translation)} "
+                     f"{float(inertia.mass)!r} {nums(inertia.lever)} {nums(inertia.inertia)} "
+                     f"{float(m.armature[j - 1])!r}")
+    fr = m.frames[arm.frame_id]
+    lines.append(f"{fr.parentJoint} {nums(fr.placement.rotation)} {nums(fr.placement.translation)}")
+    lines.append(nums([0.3 + 0.17 * i for i in range(spec.n)]))
+    lines.append(nums([0.5 - 0.11 * i for i in range(spec.n)]))
+    return "\n".join(lines) + "\n"
+
+
+def _headers() -> tuple[Path, Path] | None:
+    """Pinocchio/Boost (the pin wheel's cmeel prefix) and Eigen (CasADi's copy) include dirs."""
     try:
-        import pinocchio as pin
-
-        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-        from tests.pinocchio_ref import PinocchioArm
+        import casadi
+        import pinocchio
     except ImportError:
         return None
-    arm = PinocchioArm(spec)
-    m, d, f = arm.model, arm.data, arm.frame_id
-    q, v = np.linspace(0.1, 0.5, spec.n), np.linspace(0.2, -0.1, spec.n)
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        pin.crba(m, d, q)
-        pin.computeCoriolisMatrix(m, d, q, v)
-        pin.computeGeneralizedGravity(m, d, q)
-        pin.computeJointJacobiansTimeVariation(m, d, q, v)
-        pin.updateFramePlacements(m, d)
-        pin.getFrameJacobian(m, d, f, pin.LOCAL_WORLD_ALIGNED)
-        pin.getFrameJacobianTimeVariation(m, d, f, pin.LOCAL_WORLD_ALIGNED)
-    return (time.perf_counter() - t0) / reps * 1e6
+    eigen = Path(casadi.__file__).parent / "include" / "eigen3"
+    for parent in Path(pinocchio.__file__).resolve().parents:
+        inc = parent / "include"
+        if (inc / "pinocchio" / "algorithm" / "rnea.hpp").is_file() and (eigen / "Eigen").is_dir():
+            return inc, eigen
+    return None
+
+
+_NAMES = (*FUNCS, "BCg")
+
+
+def build_pinocchio(work: Path) -> Path | None:
+    """The Pinocchio C++ program (compiled once: header-only Pinocchio takes minutes)."""
+    headers = _headers()
+    if headers is None or shutil.which("g++") is None:
+        return None
+    src = work / "pin.cpp"
+    src.write_text(_PIN % {"timing": _TIMING, "names": ", ".join(f'"{k}"' for k in _NAMES),
+                           "pin_calls": "".join(_pin_call(k, v) for k, v in PIN.items())})
+    exe = work / "pin"
+    subprocess.run(["g++", "-O3", "-march=native", "-std=c++17", "-w", *_DEFINES,
+                    f"-I{headers[0]}", f"-isystem{headers[1]}", str(src), "-o", str(exe),
+                    "-ldl"], check=True)
+    return exe
+
+
+def bench(spec, folder: Path, work: Path, reps: int, pin_exe: Path | None
+          ) -> dict[str, dict[str, float]]:
+    """{"gen": {fn: ns}, "pin": {algorithm: ns}}, both timed in one process."""
+    robot = spec.name
+    (work / "gen.c").write_text(_GEN % {"timing": _TIMING, "robot": robot, "n": spec.n,
+                                        "benches": _gen_benches(robot)})
+    lib = work / "gen.so"
+    subprocess.run(["gcc", "-O3", "-march=native", "-fPIC", "-shared", f"-I{folder}",
+                    str(work / "gen.c"), str(folder / f"{robot}_model.c"), "-o", str(lib),
+                    "-lm"], check=True)
+    res: dict[str, dict[str, float]] = {"gen": {}, "pin": {}}
+    if pin_exe is None:
+        return res
+    (work / "model.txt").write_text(_model_file(spec, reps))
+    out = subprocess.run([str(pin_exe), str(work / "model.txt"), str(lib)], check=True,
+                         capture_output=True, text=True).stdout
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[0] in res:
+            res[parts[0]][parts[1].replace("BCg", "B+C+g")] = float(parts[2])
+    return res
+
+
+def _spec(robot: str):
+    return load_spec(TEST_SPECS[robot] if robot in TEST_SPECS else shipped_spec_path(robot))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("robots", nargs="*", default=shipped_robots())
+    parser.add_argument("robots", nargs="*",
+                        default=[*shipped_robots(), "dense6", "dense7", "panda_mdh"])
+    parser.add_argument("--reps", type=int, default=20000, help="calls per timing run")
     args = parser.parse_args()
-    have_cc = shutil.which("gcc") is not None
-    for robot in args.robots:
-        spec = load_spec(shipped_spec_path(robot))
-        with tempfile.TemporaryDirectory() as tmp:
-            tmp = Path(tmp)
-            t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as root:
+        root = Path(root)
+        t0 = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
+        pin_exe = build_pinocchio(root)
+        built = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - t0
+        print(f"Pinocchio C++ {'built' if pin_exe else 'not available'} "
+              f"(g++ {built:.0f} s CPU)", flush=True)
+        for robot in args.robots:
+            spec = _spec(robot)
+            tmp = root / robot
+            tmp.mkdir()
+            t0 = time.process_time()
             res = generate(spec, tmp / robot)
-            gen_s = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            base = baseline_function(spec)
-            base_s = time.perf_counter() - t0
-            q, qd = ca.SX.sym("q", spec.n), ca.SX.sym("qd", spec.n)
-            outs = res.functions["terms"](q, qd)
-            set_fn = ca.Function("set", [q, qd], [outs[3], outs[4], outs[5], outs[1], outs[2]],
-                                 {"cse": True})
-            print(f"== {robot} ({spec.n} joints)")
-            print(f"  generation: {gen_s:.2f} s (baseline derivation {base_s:.2f} s)")
-            print("  op count:   " + "  ".join(f"{k}={v}" for k, v in res.op_counts.items()))
-            ours, theirs = op_count(set_fn), op_count(base)
-            print(f"  set (B, C, g, J, Jdot): modelgen {ours} ops, baseline {theirs} ops, "
-                  f"ratio {ours / theirs:.3f}")
-            if have_cc:
-                sep, terms, bl = time_c(robot, tmp / robot, base, tmp, spec.n)
-                print(f"  C, ns per set: five functions {sep:.0f}, terms {terms:.0f}, "
-                      f"baseline {bl:.0f}")
-            pin_us = time_pinocchio(spec)
-            if pin_us is not None:
-                print(f"  Pinocchio Python calls for the set: {pin_us:.1f} us")
+            gen_s = time.process_time() - t0
+            forms = {k: v["form"] for k, v in json.loads(
+                (tmp / robot / "manifest.json").read_text())["functions"].items()}
+            print(f"== {robot} ({spec.n} joints): generation {gen_s:.1f} s CPU", flush=True)
+            print("  ops:  " + "  ".join(f"{k}={res.op_counts[k]} ({forms[k][:3]})"
+                                         for k in FUNCS), flush=True)
+            times = bench(spec, tmp / robot, tmp, args.reps, pin_exe)
+            for name in (*FUNCS, "B+C+g"):
+                ours, theirs = times["gen"].get(name), times["pin"].get(name)
+                ratio = f"  ratio {ours / theirs:.2f}" if ours and theirs else ""
+                pin = f"{theirs:8.0f}" if theirs else "       -"
+                mine = f"{ours:8.0f}" if ours else "       -"
+                print(f"  {name:<6} generated {mine} ns   Pinocchio C++ {pin} ns{ratio}")
             sys.stdout.flush()
 
 

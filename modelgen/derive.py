@@ -162,8 +162,8 @@ def derive_casadi(spec: RobotSpec, progress: Callable[[str], None] | None = None
     if method in ("auto", "recursive"):
         say("recursive: Newton-Euler, composite rigid body, Christoffel C, tool kinematics")
         p, J, Jdot = recursive.tool_kinematics(spec, q, qd)
-        B, C = recursive.crba_coriolis(spec, q, qd)
-        terms = {"p": p, "J": J, "Jdot": Jdot, "B": B, "C": C,
+        _, C = recursive.crba_coriolis(spec, q, qd)
+        terms = {"p": p, "J": J, "Jdot": Jdot, "B": recursive.crba(spec, q), "C": C,
                  "g": recursive.rnea(spec, q, zero, zero), "nle": recursive.rnea(spec, q, qd, zero),
                  "rnea": recursive.rnea(spec, q, qd, qdd)}
         for k, v in terms.items():

@@ -9,6 +9,7 @@ and cosine per joint are shared by everything.
 
 * :func:`rnea`: inverse dynamics ``tau = B(q) qdd + C(q, qd) qd + g(q)`` by recursive
   Newton-Euler in link frames (rotor inertia included, friction not);
+* :func:`crba`: B by composite rigid bodies in link frames;
 * :func:`crba_coriolis`: B by composite rigid bodies and the Christoffel-form C by the
   factorization of Echeandia and Wensing (2021), both in base-frame spatial coordinates,
   sharing the composite inertias: with body velocity ``v_i``, spatial inertia ``I_i``,
@@ -41,7 +42,7 @@ from modelgen.kinematics import joint_axis_in_link, link_transform
 from modelgen.spec import JointSpec, RobotSpec
 from modelgen.symbolic import CasadiBackend
 
-__all__ = ["Chain", "chain", "crba_coriolis", "forward_dynamics", "ldl_solve", "rnea",
+__all__ = ["Chain", "chain", "crba", "crba_coriolis", "forward_dynamics", "ldl_solve", "rnea",
            "tool_kinematics"]
 
 _BK = CasadiBackend()
@@ -180,6 +181,58 @@ def rnea(spec: RobotSpec, q: ca.SX, qd: ca.SX, qdd: ca.SX,
     return ca.vertcat(*tau)
 
 
+def _shifted_inertia(R: ca.SX, Io: ca.SX, Rh: ca.SX, p: ca.SX, m: ca.SX) -> ca.SX:
+    """``R Io R^T - [Rh]x [p]x - [p]x [Rh]x - m [p]x^2``, symmetric, six entries computed.
+
+    With ``[a]x [b]x = b a^T - (a . b) 1``, the shift is
+    ``2 (Rh . p) 1 - (p Rh^T + Rh p^T) - m (p p^T - |p|^2 1)``.
+    """
+    T = R @ Io
+    rp, pp = ca.dot(Rh, p), ca.dot(p, p)
+    out = [[None] * 3 for _ in range(3)]
+    for a in range(3):
+        for b in range(a, 3):
+            rot = T[a, 0] * R[b, 0] + T[a, 1] * R[b, 1] + T[a, 2] * R[b, 2]
+            shift = -(p[a] * Rh[b] + Rh[a] * p[b]) - m * p[a] * p[b]
+            if a == b:
+                shift = shift + 2 * rp + m * pp
+            out[a][b] = out[b][a] = rot + shift
+    return ca.blockcat(out)
+
+
+def crba(spec: RobotSpec, q: ca.SX) -> ca.SX:
+    """B(q) by composite rigid bodies in link frames (rotor inertia included), O(n^2).
+
+    A composite body is carried as its mass m, first moment h = m c and rotational inertia
+    I_o about the frame origin; moving it to the parent frame (R, p) is
+    ``h' = R h + m p`` and ``I_o' = R I_o R^T - [R h]x [p]x - [p]x [R h]x - m [p]x^2``
+    (3-D algebra instead of a 6x6 congruence). Then ``F = Ic_i S_i`` is carried to the root
+    by force transforms, and ``B_ij = S_j . F``.
+    """
+    n = spec.n
+    ch = chain(spec, q)
+    m = [ca.SX(b.m) for b in ch.bodies]
+    h = [b.m * b.c for b in ch.bodies]
+    Io = [ca.SX(b.Io) for b in ch.bodies]
+    for i in range(n - 1, 0, -1):
+        R, p = ch.R[i], ch.p[i]
+        Rh = R @ h[i]
+        m[i - 1] = m[i - 1] + m[i]
+        h[i - 1] = h[i - 1] + Rh + m[i] * p
+        Io[i - 1] = Io[i - 1] + _shifted_inertia(R, Io[i], Rh, p, m[i])
+    B = [[None] * n for _ in range(n)]
+    for i in range(n):
+        sw, sv = _S(ch, i)
+        fn = Io[i] @ sw + _cross(h[i], sv)
+        ff = m[i] * sv - _cross(h[i], sw)
+        B[i][i] = ca.dot(sw, fn) + ca.dot(sv, ff) + ch.bodies[i].rotor
+        for j in range(i - 1, -1, -1):
+            fn, ff = _to_parent_force(ch, j + 1, fn, ff)
+            tw, tv = _S(ch, j)
+            B[i][j] = B[j][i] = ca.dot(tw, fn) + ca.dot(tv, ff)
+    return ca.blockcat(B)
+
+
 def _base_frames(ch: Chain) -> list[tuple[ca.SX, ca.SX]]:
     out, R, p = [], ca.SX.eye(3), ca.SX.zeros(3)
     for i in range(len(ch.R)):
@@ -231,30 +284,33 @@ def crba_coriolis(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
     frames = _base_frames(ch)
     S = _columns(ch, frames)
     I = [_spatial_inertia_base(b, R, p) for b, (R, p) in zip(ch.bodies, frames, strict=True)]
-    vel, Sdot, Bb = [], [], []
+    Sdot, Bb = [], []
     v = ca.SX.zeros(6)
     for i in range(n):
         v = v + S[i] * qd[i]
-        vel.append(v)
-        Sdot.append(_motion_cross(v) @ S[i])
-        h = I[i] @ v
-        Bb.append(0.5 * (-_motion_cross(v).T @ I[i] - I[i] @ _motion_cross(v)
-                         + _force_cross_bar(h)))
+        vx = _motion_cross(v)
+        Sdot.append(vx @ S[i])
+        # B_i = ((v x*) I - I (v x) + (I v) xbar*) / 2 with (v x*) I = -(I (v x))^T
+        M = I[i] @ vx
+        Bb.append(0.5 * (_force_cross_bar(I[i] @ v) - M - M.T))
     Ic, Bc = [None] * n, [None] * n
     acc_I, acc_B = ca.SX.zeros(6, 6), ca.SX.zeros(6, 6)
     for i in range(n - 1, -1, -1):
         acc_I = acc_I + I[i]
         acc_B = acc_B + Bb[i]
         Ic[i], Bc[i] = acc_I, acc_B
+    # per index m: F_m = Ic_m S_m, H_m = Bc_m^T S_m, G_m = Bc_m S_m + Ic_m Sdot_m; then
+    # B_jk = F_j . S_k (j >= k); C_jk = S_j . G_k (j <= k), H_j . S_k + F_j . Sdot_k (j > k)
+    F = [Ic[m] @ S[m] for m in range(n)]
+    H = [Bc[m].T @ S[m] for m in range(n)]
+    G = [Bc[m] @ S[m] + Ic[m] @ Sdot[m] for m in range(n)]
     B = [[None] * n for _ in range(n)]
     C = [[None] * n for _ in range(n)]
     for j in range(n):
         for k in range(n):
-            m = max(j, k)
-            if k >= j:
-                val = S[j].T @ (Ic[m] @ S[k])
-                B[j][k] = B[k][j] = val + (ch.bodies[j].rotor if j == k else 0)
-            C[j][k] = S[j].T @ (Bc[m] @ S[k] + Ic[m] @ Sdot[k])
+            if j >= k:
+                B[j][k] = B[k][j] = ca.dot(F[j], S[k]) + (ch.bodies[j].rotor if j == k else 0)
+            C[j][k] = ca.dot(S[j], G[k]) if j <= k else ca.dot(H[j], S[k]) + ca.dot(F[j], Sdot[k])
     return ca.blockcat(B), ca.blockcat(C)
 
 
@@ -294,7 +350,7 @@ def forward_dynamics(spec: RobotSpec, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
     B by the composite-rigid-body recursion, ``C qd + g`` by Newton-Euler at qdd = 0,
     then an LDL^T factorization of B (symmetric positive definite, n^3/6 operations).
     """
-    B, _ = crba_coriolis(spec, q, qd)
+    B = crba(spec, q)
     h = rnea(spec, q, qd, ca.SX.zeros(spec.n))
     return ldl_solve(B, tau - h)
 

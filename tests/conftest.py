@@ -24,6 +24,7 @@ REPO = TESTS.parent
 SHIPPED = ["planar2r", "puma3", "puma560", "smart3"]
 TEST_SPECS = {"rprr_modified": TESTS / "specs" / "rprr_modified.yaml",
               "arm7_standard": TESTS / "specs" / "arm7_standard.yaml",
+              "panda_mdh": TESTS / "specs" / "panda_mdh.yaml",
               **{f"dense{n}": TESTS / "specs" / f"dense{n}.yaml" for n in (3, 5, 6, 7)}}
 
 

@@ -15,7 +15,7 @@ import pytest
 from forcectrl import load_model
 from modelgen.emit import generate
 from modelgen.spec import load_spec
-from tests.conftest import REPO, SHIPPED, spec_path
+from tests.conftest import REPO, SHIPPED, random_states, spec_path
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wno-unused-parameter", "-pedantic", "-Werror"]
 
@@ -107,3 +107,33 @@ def test_manifest_records_io_and_op_counts():
     for name, f in m.functions.items():
         assert fn[name]["op_count"] == f.n_instructions() - f.nnz_in() - f.nnz_out()
     assert m.manifest["casadi_version"] == ca.__version__
+
+
+@pytest.mark.slow
+def test_dense_seven_joint_arm_generates_and_matches_pinocchio(tmp_path, specs):
+    """The dense 7-joint arm (random a, d, twists off pi/2, full inertias) goes through
+    modelgen generate (the expansion is abandoned within its budget, the recursive forms
+    are emitted) and its compiled C agrees with the serialized functions and Pinocchio."""
+    import pinocchio as pin
+
+    from tests.pinocchio_ref import PinocchioArm
+
+    spec = specs["dense7"]
+    res = generate(spec, tmp_path / "dense7")
+    manifest = json.loads((tmp_path / "dense7" / "manifest.json").read_text())
+    assert {manifest["functions"][k]["form"] for k in ("B", "C", "rnea")} == {"recursive"}
+    m = load_model(tmp_path / "dense7", backend="compiled")
+    ref = load_model(tmp_path / "dense7", backend="serialized")
+    arm = PinocchioArm(spec)
+    rng = np.random.default_rng(7)
+    for q, qd in random_states(7, 20, seed=7):
+        qdd, tau = rng.uniform(-3, 3, 7), rng.uniform(-10, 10, 7)
+        for name, args in (("B", (q,)), ("C", (q, qd)), ("rnea", (q, qd, qdd)),
+                           ("fd", (q, qd, tau))):
+            np.testing.assert_allclose(getattr(m, name)(*args), getattr(ref, name)(*args),
+                                       rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(m.rnea(q, qd, qdd), pin.rnea(arm.model, arm.data, q, qd, qdd),
+                                   rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(m.fd(q, qd, tau), pin.aba(arm.model, arm.data, q, qd, tau),
+                                   rtol=1e-9, atol=1e-9)
+    assert res.op_counts["rnea"] < res.op_counts["C"]
