@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from modelgen.kinematics import joint_axis_in_link, link_transform
+from modelgen.kinematics import _joint_trig, joint_axis_in_link, link_transform
 from modelgen.spec import JointSpec, RobotSpec
 from modelgen.symbolic import CasadiBackend
 
@@ -91,6 +91,11 @@ class Chain:
     """Joint types."""
     bodies: list[Body]
     """Inertial data."""
+    trig: list[tuple[ca.SX, ca.SX, ca.SX, ca.SX]]
+    """(sin theta, cos theta, sin alpha, cos alpha) of each joint: R = Rz(theta) Rx(alpha)
+    (standard DH) or Rx(alpha) Rz(theta) (modified)."""
+    modified: bool
+    """Modified (Craig) DH convention."""
 
 
 def _body(j: JointSpec) -> Body:
@@ -112,8 +117,9 @@ def chain(spec: RobotSpec, q: ca.SX) -> Chain:
         p.append(pi)
         u.append(ui)
         r.append(ri)
+    trig = [tuple(_joint_trig(_BK, j, q[i])[:4]) for i, j in enumerate(spec.joints)]
     return Chain(R, p, u, r, [j.type == "revolute" for j in spec.joints],
-                 [_body(j) for j in spec.joints])
+                 [_body(j) for j in spec.joints], trig, spec.convention == "modified")
 
 
 def _S(ch: Chain, i: int) -> tuple[ca.SX, ca.SX]:
@@ -181,18 +187,40 @@ def rnea(spec: RobotSpec, q: ca.SX, qd: ca.SX, qdd: ca.SX,
     return ca.vertcat(*tau)
 
 
-def _shifted_inertia(R: ca.SX, Io: ca.SX, Rh: ca.SX, p: ca.SX, m: ca.SX) -> ca.SX:
-    """``R Io R^T - [Rh]x [p]x - [p]x [Rh]x - m [p]x^2``, symmetric, six entries computed.
+def _rot_sym(A: list[list[ca.SX]], axis: int, c: ca.SX, s: ca.SX) -> list[list[ca.SX]]:
+    """R A R^T for symmetric A and a rotation about x (axis 0) or z (axis 2) by (c, s)."""
+    i, j = (1, 2) if axis == 0 else (0, 1)  # the plane the rotation turns
+    k = 3 - i - j
+    cc, ss, cs = c * c, s * s, c * s
+    out = [row[:] for row in A]
+    out[i][i] = cc * A[i][i] - 2 * cs * A[i][j] + ss * A[j][j]
+    out[j][j] = ss * A[i][i] + 2 * cs * A[i][j] + cc * A[j][j]
+    out[i][j] = out[j][i] = cs * (A[i][i] - A[j][j]) + (cc - ss) * A[i][j]
+    out[i][k] = out[k][i] = c * A[i][k] - s * A[j][k]
+    out[j][k] = out[k][j] = s * A[i][k] + c * A[j][k]
+    return out
 
-    With ``[a]x [b]x = b a^T - (a . b) 1``, the shift is
+
+def _shifted_inertia(ch: Chain, i: int, Io: ca.SX, Rh: ca.SX, m: ca.SX) -> ca.SX:
+    """``R Io R^T - [Rh]x [p]x - [p]x [Rh]x - m [p]x^2`` for link i's (R, p), symmetric.
+
+    The rotation is applied as the two elementary DH rotations (about x by alpha, about z
+    by theta), each on the six entries of a symmetric tensor; with
+    ``[a]x [b]x = b a^T - (a . b) 1`` the shift is
     ``2 (Rh . p) 1 - (p Rh^T + Rh p^T) - m (p p^T - |p|^2 1)``.
     """
-    T = R @ Io
+    st, ct, sa, ca_ = ch.trig[i]
+    A = [[Io[a, b] for b in range(3)] for a in range(3)]
+    if ch.modified:  # R = Rx(alpha) Rz(theta)
+        A = _rot_sym(_rot_sym(A, 2, ct, st), 0, ca_, sa)
+    else:  # R = Rz(theta) Rx(alpha)
+        A = _rot_sym(_rot_sym(A, 0, ca_, sa), 2, ct, st)
+    p = ch.p[i]
     rp, pp = ca.dot(Rh, p), ca.dot(p, p)
     out = [[None] * 3 for _ in range(3)]
     for a in range(3):
         for b in range(a, 3):
-            rot = T[a, 0] * R[b, 0] + T[a, 1] * R[b, 1] + T[a, 2] * R[b, 2]
+            rot = A[a][b]
             shift = -(p[a] * Rh[b] + Rh[a] * p[b]) - m * p[a] * p[b]
             if a == b:
                 shift = shift + 2 * rp + m * pp
@@ -219,7 +247,7 @@ def crba(spec: RobotSpec, q: ca.SX) -> ca.SX:
         Rh = R @ h[i]
         m[i - 1] = m[i - 1] + m[i]
         h[i - 1] = h[i - 1] + Rh + m[i] * p
-        Io[i - 1] = Io[i - 1] + _shifted_inertia(R, Io[i], Rh, p, m[i])
+        Io[i - 1] = Io[i - 1] + _shifted_inertia(ch, i, Io[i], Rh, m[i])
     B = [[None] * n for _ in range(n)]
     for i in range(n):
         sw, sv = _S(ch, i)
