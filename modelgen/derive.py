@@ -76,6 +76,13 @@ class SymbolicModel:
     terms: tuple | None = None
     """p, J, Jdot, B, C, g for the one-call ``terms`` function: the set (per-term choices,
     all expanded or all recursive) with fewer operations together (None: the fields)."""
+    R: Any = None
+    """Tool frame rotation (3 x 3, base frame), recursive kinematics."""
+    Jg: Any = None
+    """Geometric Jacobian of the tool frame (6 x n, base frame, linear rows on top)."""
+    Jg_drift: Any = None
+    """Its drift Jg_dot qd (6): the tool point's classical and the frame's angular
+    acceleration at qdd = 0."""
 
 
 def _rigid_body_terms(spec: RobotSpec, bk: Backend, q: Any, qd: Any,
@@ -201,9 +208,12 @@ def derive_casadi(spec: RobotSpec, progress: Callable[[str], None] | None = None
                       .n_instructions()) for name, exprs in sets.items()}
     best = min(cost, key=lambda name: (cost[name], name != "expanded"))
     forms["terms"] = best
+    R, Jg, drift = recursive.tool_frame(spec, q, qd)
+    forms.update(R="recursive", Jg="recursive", Jg_drift="recursive")
     return SymbolicModel(spec, "casadi", q, qd, chosen["p"], chosen["J"], chosen["Jdot"],
                          chosen["B"], chosen["C"], chosen["g"], dynamics.friction(bk, spec, qd),
-                         chosen["nle"], qdd, tau, chosen["rnea"], fd, forms, sets[best])
+                         chosen["nle"], qdd, tau, chosen["rnea"], fd, forms, sets[best],
+                         R, Jg, drift)
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,8 @@ and cosine per joint are shared by everything.
   sums over the bodies m..n, gives ``C qd`` the Coriolis torques and ``Bdot - 2C``
   skew-symmetric;
 * :func:`forward_dynamics`: ``qdd = B^-1 (tau - C qd - g)`` by an LDL^T factorization of B;
-* :func:`tool_kinematics`: the tool point's p, J and Jdot from the base-frame joint columns.
+* :func:`tool_kinematics`: the tool point's p, J and Jdot from the base-frame joint columns;
+* :func:`tool_frame`: the tool frame's rotation, geometric Jacobian and its drift.
 
 Examples
 --------
@@ -43,7 +44,7 @@ from modelgen.spec import JointSpec, RobotSpec
 from modelgen.symbolic import CasadiBackend
 
 __all__ = ["Chain", "chain", "crba", "crba_coriolis", "forward_dynamics", "ldl_solve", "rnea",
-           "tool_kinematics"]
+           "tool_frame", "tool_kinematics"]
 
 _BK = CasadiBackend()
 
@@ -381,6 +382,33 @@ def forward_dynamics(spec: RobotSpec, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
     B = crba(spec, q)
     h = rnea(spec, q, qd, ca.SX.zeros(spec.n))
     return ldl_solve(B, tau - h)
+
+
+def tool_frame(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """Tool frame rotation R (3x3, base frame; the last link frame's axes), its geometric
+    Jacobian Jg (6 x n, base frame, linear rows on top) and the drift ``Jg_dot qd`` (6).
+
+    The linear rows are those of :func:`tool_kinematics`; the angular rows are the joint
+    axes ``w_k``. The drift is the tool point's classical acceleration and the frame's
+    angular acceleration at qdd = 0: ``sum_k (Sdot_k qd_k)`` projected as in J.
+    """
+    n = spec.n
+    ch = chain(spec, q)
+    frames = _base_frames(ch)
+    R, o = frames[-1]
+    p = o + R @ _v(*(float(t) for t in spec.tool))
+    S = _columns(ch, frames)
+    Jl = ca.horzcat(*[S[k][3:] + _cross(S[k][:3], p) for k in range(n)])
+    Jw = ca.horzcat(*[S[k][:3] for k in range(n)])
+    pd = Jl @ qd
+    v = ca.SX.zeros(6)
+    lin, ang = ca.SX.zeros(3), ca.SX.zeros(3)
+    for k in range(n):
+        v = v + S[k] * qd[k]
+        Sd = _motion_cross(v) @ S[k]
+        lin = lin + (Sd[3:] + _cross(Sd[:3], p) + _cross(S[k][:3], pd)) * qd[k]
+        ang = ang + Sd[:3] * qd[k]
+    return R, ca.vertcat(Jl, Jw), ca.vertcat(lin, ang)
 
 
 def tool_kinematics(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:

@@ -3,7 +3,8 @@
 Every term in every form (expanded polynomials, recursive algorithms, the plain spatial
 derivation, and the automatic per-term choice) on every shipped and test arm, at 100 random
 states, to 1e-9 relative: fk, J, Jdot qd, B, C (against computeCoriolisMatrix), g, nle,
-rnea (against pin.rnea) and fd (against pin.aba).
+rnea (against pin.rnea), fd (against pin.aba), and the tool frame's R, geometric Jacobian
+(computeFrameJacobian, LOCAL_WORLD_ALIGNED) and drift (the frame's classical acceleration).
 """
 
 from __future__ import annotations
@@ -33,9 +34,10 @@ def _check(robot: str, method: str, specs) -> None:
     spec = specs[robot]
     m = derive_casadi(spec, method=method)
     f = ca.Function("f", [m.q, m.qd], [m.p, m.J, m.Jdot @ m.qd, m.B, m.C, m.g, m.nle])
-    dyn = None
+    dyn = frame = None
     if m.rnea is not None:
         dyn = ca.Function("d", [m.q, m.qd, m.qdd, m.tau], [m.rnea, m.fd])
+        frame = ca.Function("fr", [m.q, m.qd], [m.R, m.Jg, m.Jg_drift])
     arm = PinocchioArm(spec)
     rng = np.random.default_rng(zlib.crc32(robot.encode()))
     for k, (q, qd) in enumerate(random_states(spec.n, 100, seed=zlib.crc32(robot.encode()))):
@@ -45,6 +47,9 @@ def _check(robot: str, method: str, specs) -> None:
         ours = [np.array(x) for x in f(q, qd)]
         for name, val in zip(["fk", "J", "Jdot_qd", "B", "C", "g", "nle"], ours, strict=True):
             _close(val, ref[name], f"{robot} {method} state {k} {name}")
+        if frame is not None:
+            for name, val in zip(["R", "Jg", "Jg_drift"], frame(q, qd), strict=True):
+                _close(np.array(val), ref[name], f"{robot} {method} state {k} {name}")
         if dyn is not None:
             qdd, tau = rng.uniform(-5, 5, spec.n), rng.uniform(-20, 20, spec.n)
             tau_ours, qdd_ours = (np.array(x).ravel() for x in dyn(q, qd, qdd, tau))

@@ -32,6 +32,9 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f12 CASADI_PREFIX(f12)
+#define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -44,6 +47,9 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_s4 CASADI_PREFIX(s4)
+#define casadi_s5 CASADI_PREFIX(s5)
+#define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -76,6 +82,9 @@ static const casadi_int casadi_s0[3] = {2, 1, 1};
 static const casadi_int casadi_s1[3] = {3, 1, 1};
 static const casadi_int casadi_s2[3] = {3, 2, 1};
 static const casadi_int casadi_s3[3] = {2, 2, 1};
+static const casadi_int casadi_s4[3] = {3, 3, 1};
+static const casadi_int casadi_s5[3] = {6, 2, 1};
+static const casadi_int casadi_s6[3] = {6, 1, 1};
 
 /* planar2r_fk:(q[2])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1047,8 +1056,367 @@ CASADI_SYMBOL_EXPORT int planar2r_rnea_work_bytes(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-/* planar2r_fd:(q[2],qd[2],tau[2])->(qdd[2]) */
+/* planar2r_R:(q[2])->(R[3x3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=cos(a0);
+  a2=arg[0]? arg[0][1] : 0;
+  a3=cos(a2);
+  a4=(a1*a3);
+  a0=sin(a0);
+  a2=sin(a2);
+  a5=(a0*a2);
+  a4=(a4-a5);
+  if (res[0]!=0) res[0][0]=a4;
+  a0=(a0*a3);
+  a1=(a1*a2);
+  a2=(a0+a1);
+  if (res[0]!=0) res[0][1]=a2;
+  a2=0.;
+  if (res[0]!=0) res[0][2]=a2;
+  a1=(a1+a0);
+  a1=(-a1);
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a4;
+  if (res[0]!=0) res[0][5]=a2;
+  if (res[0]!=0) res[0][6]=a2;
+  if (res[0]!=0) res[0][7]=a2;
+  a2=1.;
+  if (res[0]!=0) res[0][8]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_R(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_R_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_R_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_R_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_R_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_R_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_R_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2r_R_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_R_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_R_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "R";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_R_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_R_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_R_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_R_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar2r_Jg:(q[2])->(Jg[6x2]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=sin(a0);
+  a2=8.0000000000000004e-01;
+  a3=arg[0]? arg[0][1] : 0;
+  a4=cos(a3);
+  a5=(a2*a4);
+  a6=(a1*a5);
+  a0=cos(a0);
+  a3=sin(a3);
+  a7=(a2*a3);
+  a8=(a0*a7);
+  a6=(a6+a8);
+  a6=(a1+a6);
+  a8=(-a6);
+  if (res[0]!=0) res[0][0]=a8;
+  a5=(a0*a5);
+  a7=(a1*a7);
+  a5=(a5-a7);
+  a5=(a0+a5);
+  if (res[0]!=0) res[0][1]=a5;
+  a5=0.;
+  if (res[0]!=0) res[0][2]=a5;
+  if (res[0]!=0) res[0][3]=a5;
+  if (res[0]!=0) res[0][4]=a5;
+  a7=1.;
+  if (res[0]!=0) res[0][5]=a7;
+  a8=(a0*a3);
+  a9=(a1*a4);
+  a8=(a8+a9);
+  a8=(a2*a8);
+  a8=(a6-a8);
+  a8=(a8-a6);
+  if (res[0]!=0) res[0][6]=a8;
+  a0=(a0*a4);
+  a1=(a1*a3);
+  a0=(a0-a1);
+  a2=(a2*a0);
+  if (res[0]!=0) res[0][7]=a2;
+  if (res[0]!=0) res[0][8]=a5;
+  if (res[0]!=0) res[0][9]=a5;
+  if (res[0]!=0) res[0][10]=a5;
+  if (res[0]!=0) res[0][11]=a7;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_Jg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_Jg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_Jg_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_Jg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_Jg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_Jg_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_Jg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2r_Jg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_Jg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_Jg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Jg";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_Jg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_Jg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_Jg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_Jg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar2r_Jg_drift:(q[2],qd[2])->(a[6]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=8.0000000000000004e-01;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=cos(a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a01=sin(a01);
+  a03=sin(a03);
+  a06=(a01*a03);
+  a05=(a05-a06);
+  a05=(a00*a05);
+  a06=(a00*a04);
+  a07=(a02*a06);
+  a08=(a00*a03);
+  a09=(a01*a08);
+  a07=(a07-a09);
+  a07=(a02+a07);
+  a09=(a05-a07);
+  a10=arg[1]? arg[1][1] : 0;
+  a11=(a09*a10);
+  a12=arg[1]? arg[1][0] : 0;
+  a13=(a12+a10);
+  a09=(a13*a09);
+  a11=(a11-a09);
+  a07=(a07*a12);
+  a05=(a05*a10);
+  a07=(a07+a05);
+  a11=(a11-a07);
+  a11=(a11*a10);
+  a07=(a07*a12);
+  a11=(a11-a07);
+  if (res[0]!=0) res[0][0]=a11;
+  a06=(a01*a06);
+  a08=(a02*a08);
+  a06=(a06+a08);
+  a06=(a01+a06);
+  a02=(a02*a03);
+  a01=(a01*a04);
+  a02=(a02+a01);
+  a00=(a00*a02);
+  a00=(a06-a00);
+  a02=(a00-a06);
+  a02=(a02*a10);
+  a06=(a06*a12);
+  a02=(a02-a06);
+  a12=(a02*a12);
+  a13=(a13*a00);
+  a00=(a00*a10);
+  a13=(a13-a00);
+  a13=(a13+a02);
+  a13=(a13*a10);
+  a12=(a12+a13);
+  if (res[0]!=0) res[0][1]=a12;
+  a12=0.;
+  if (res[0]!=0) res[0][2]=a12;
+  if (res[0]!=0) res[0][3]=a12;
+  if (res[0]!=0) res[0][4]=a12;
+  if (res[0]!=0) res[0][5]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_Jg_drift(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f11(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_Jg_drift_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_Jg_drift_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_Jg_drift_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_Jg_drift_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_Jg_drift_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_Jg_drift_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2r_Jg_drift_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_Jg_drift_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_Jg_drift_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "a";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_Jg_drift_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_Jg_drift_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_Jg_drift_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar2r_fd:(q[2],qd[2],tau[2])->(qdd[2]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   a00=arg[2]? arg[2][0] : 0;
@@ -1115,7 +1483,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2r_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2r_fd_checkout(void) {
@@ -1190,7 +1558,7 @@ CASADI_SYMBOL_EXPORT int planar2r_fd_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* planar2r_terms:(q[2],qd[2])->(p[3],J[3x2],Jdot[3x2],B[2x2],C[2x2],g[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   a00=arg[0]? arg[0][0] : 0;
@@ -1303,7 +1671,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2r_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2r_terms_checkout(void) {

@@ -179,6 +179,60 @@ int planar2r_rnea_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define planar2r_rnea_SZ_RES 1
 #define planar2r_rnea_SZ_IW 0
 #define planar2r_rnea_SZ_W 0
+int planar2r_R(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int planar2r_R_checkout(void);
+void planar2r_R_release(int mem);
+void planar2r_R_incref(void);
+void planar2r_R_decref(void);
+casadi_int planar2r_R_n_in(void);
+casadi_int planar2r_R_n_out(void);
+casadi_real planar2r_R_default_in(casadi_int i);
+const char* planar2r_R_name_in(casadi_int i);
+const char* planar2r_R_name_out(casadi_int i);
+const casadi_int* planar2r_R_sparsity_in(casadi_int i);
+const casadi_int* planar2r_R_sparsity_out(casadi_int i);
+int planar2r_R_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int planar2r_R_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define planar2r_R_SZ_ARG 1
+#define planar2r_R_SZ_RES 1
+#define planar2r_R_SZ_IW 0
+#define planar2r_R_SZ_W 0
+int planar2r_Jg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int planar2r_Jg_checkout(void);
+void planar2r_Jg_release(int mem);
+void planar2r_Jg_incref(void);
+void planar2r_Jg_decref(void);
+casadi_int planar2r_Jg_n_in(void);
+casadi_int planar2r_Jg_n_out(void);
+casadi_real planar2r_Jg_default_in(casadi_int i);
+const char* planar2r_Jg_name_in(casadi_int i);
+const char* planar2r_Jg_name_out(casadi_int i);
+const casadi_int* planar2r_Jg_sparsity_in(casadi_int i);
+const casadi_int* planar2r_Jg_sparsity_out(casadi_int i);
+int planar2r_Jg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int planar2r_Jg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define planar2r_Jg_SZ_ARG 1
+#define planar2r_Jg_SZ_RES 1
+#define planar2r_Jg_SZ_IW 0
+#define planar2r_Jg_SZ_W 0
+int planar2r_Jg_drift(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int planar2r_Jg_drift_checkout(void);
+void planar2r_Jg_drift_release(int mem);
+void planar2r_Jg_drift_incref(void);
+void planar2r_Jg_drift_decref(void);
+casadi_int planar2r_Jg_drift_n_in(void);
+casadi_int planar2r_Jg_drift_n_out(void);
+casadi_real planar2r_Jg_drift_default_in(casadi_int i);
+const char* planar2r_Jg_drift_name_in(casadi_int i);
+const char* planar2r_Jg_drift_name_out(casadi_int i);
+const casadi_int* planar2r_Jg_drift_sparsity_in(casadi_int i);
+const casadi_int* planar2r_Jg_drift_sparsity_out(casadi_int i);
+int planar2r_Jg_drift_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int planar2r_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define planar2r_Jg_drift_SZ_ARG 2
+#define planar2r_Jg_drift_SZ_RES 1
+#define planar2r_Jg_drift_SZ_IW 0
+#define planar2r_Jg_drift_SZ_W 0
 int planar2r_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar2r_fd_checkout(void);
 void planar2r_fd_release(int mem);

@@ -35,6 +35,9 @@ extern "C" {
 #define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -47,6 +50,8 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_s4 CASADI_PREFIX(s4)
+#define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -77,8 +82,10 @@ CASADI_SYMBOL_EXPORT int puma3_model_casadi_real_size(void) { return (int) sizeo
 
 static const casadi_int casadi_s0[3] = {3, 1, 1};
 static const casadi_int casadi_s1[3] = {3, 3, 1};
-static const casadi_int casadi_s2[3] = {11, 1, 1};
-static const casadi_int casadi_s3[3] = {8, 1, 1};
+static const casadi_int casadi_s2[3] = {6, 3, 1};
+static const casadi_int casadi_s3[3] = {6, 1, 1};
+static const casadi_int casadi_s4[3] = {11, 1, 1};
+static const casadi_int casadi_s5[3] = {8, 1, 1};
 
 /* puma3_fk:(q[3])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1548,8 +1555,599 @@ CASADI_SYMBOL_EXPORT int puma3_rnea_work_bytes(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-/* puma3_fd:(q[3],qd[3],tau[3])->(qdd[3]) */
+/* puma3_R:(q[3])->(R[3x3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=cos(a00);
+  a02=arg[0]? arg[0][1] : 0;
+  a03=cos(a02);
+  a04=(a01*a03);
+  a05=arg[0]? arg[0][2] : 0;
+  a06=cos(a05);
+  a07=(a04*a06);
+  a02=sin(a02);
+  a08=(a01*a02);
+  a05=sin(a05);
+  a09=(a08*a05);
+  a07=(a07-a09);
+  if (res[0]!=0) res[0][0]=a07;
+  a00=sin(a00);
+  a07=(a00*a03);
+  a09=(a07*a06);
+  a10=(a00*a02);
+  a11=(a10*a05);
+  a09=(a09-a11);
+  if (res[0]!=0) res[0][1]=a09;
+  a09=(a02*a06);
+  a11=(a03*a05);
+  a09=(a09+a11);
+  if (res[0]!=0) res[0][2]=a09;
+  a00=(-a00);
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a01;
+  a01=0.;
+  if (res[0]!=0) res[0][5]=a01;
+  a04=(a04*a05);
+  a08=(a08*a06);
+  a04=(a04+a08);
+  a04=(-a04);
+  if (res[0]!=0) res[0][6]=a04;
+  a07=(a07*a05);
+  a10=(a10*a06);
+  a07=(a07+a10);
+  a07=(-a07);
+  if (res[0]!=0) res[0][7]=a07;
+  a03=(a03*a06);
+  a02=(a02*a05);
+  a03=(a03-a02);
+  if (res[0]!=0) res[0][8]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_R(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_R_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_R_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_R_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_R_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_R_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_R_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_R_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_R_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_R_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "R";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_R_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_R_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_R_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_R_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma3_Jg:(q[3])->(Jg[6x3]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=sin(a00);
+  a02=4.3180000000000002e-01;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=(a01*a05);
+  a07=(a01*a04);
+  a08=2.0299999999999999e-02;
+  a09=arg[0]? arg[0][2] : 0;
+  a10=cos(a09);
+  a11=(a08*a10);
+  a12=(a07*a11);
+  a03=sin(a03);
+  a13=(a01*a03);
+  a09=sin(a09);
+  a14=(a08*a09);
+  a15=(a13*a14);
+  a12=(a12-a15);
+  a15=1.5004999999999999e-01;
+  a00=cos(a00);
+  a16=(a15*a00);
+  a12=(a12-a16);
+  a12=(a06+a12);
+  a16=(-a12);
+  if (res[0]!=0) res[0][0]=a16;
+  a16=(a00*a05);
+  a17=(a00*a04);
+  a18=(a17*a11);
+  a19=(a00*a03);
+  a20=(a19*a14);
+  a18=(a18-a20);
+  a15=(a15*a01);
+  a18=(a18+a15);
+  a18=(a16+a18);
+  if (res[0]!=0) res[0][1]=a18;
+  a15=0.;
+  if (res[0]!=0) res[0][2]=a15;
+  if (res[0]!=0) res[0][3]=a15;
+  if (res[0]!=0) res[0][4]=a15;
+  a20=1.;
+  if (res[0]!=0) res[0][5]=a20;
+  a20=(a02*a03);
+  a21=(a20*a00);
+  a22=(a02*a19);
+  a21=(a21-a22);
+  a11=(a03*a11);
+  a14=(a04*a14);
+  a11=(a11+a14);
+  a11=(a20+a11);
+  a14=(a00*a11);
+  a21=(a21-a14);
+  if (res[0]!=0) res[0][6]=a21;
+  a20=(a20*a01);
+  a02=(a02*a13);
+  a20=(a20-a02);
+  a02=(a01*a11);
+  a20=(a20-a02);
+  if (res[0]!=0) res[0][7]=a20;
+  a16=(a16*a00);
+  a06=(a06*a01);
+  a16=(a16+a06);
+  a05=(a05-a16);
+  a16=(a01*a12);
+  a06=(a00*a18);
+  a16=(a16+a06);
+  a05=(a05+a16);
+  if (res[0]!=0) res[0][8]=a05;
+  if (res[0]!=0) res[0][9]=a01;
+  a05=(-a00);
+  if (res[0]!=0) res[0][10]=a05;
+  if (res[0]!=0) res[0][11]=a15;
+  a06=(a11*a00);
+  a17=(a17*a09);
+  a19=(a19*a10);
+  a17=(a17+a19);
+  a17=(a08*a17);
+  a06=(a06-a17);
+  a06=(a06-a14);
+  if (res[0]!=0) res[0][12]=a06;
+  a11=(a11*a01);
+  a07=(a07*a09);
+  a13=(a13*a10);
+  a07=(a07+a13);
+  a07=(a08*a07);
+  a11=(a11-a07);
+  a11=(a11-a02);
+  if (res[0]!=0) res[0][13]=a11;
+  a04=(a04*a10);
+  a03=(a03*a09);
+  a04=(a04-a03);
+  a08=(a08*a04);
+  a18=(a18*a00);
+  a12=(a12*a01);
+  a18=(a18+a12);
+  a08=(a08-a18);
+  a08=(a08+a16);
+  if (res[0]!=0) res[0][14]=a08;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a05;
+  if (res[0]!=0) res[0][17]=a15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_Jg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_Jg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_Jg_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_Jg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_Jg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_Jg_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_Jg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_Jg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_Jg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_Jg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Jg";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_Jg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_Jg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_Jg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_Jg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma3_Jg_drift:(q[3],qd[3])->(a[6]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34;
+  a00=4.3180000000000002e-01;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=cos(a01);
+  a03=(a00*a02);
+  a04=arg[0]? arg[0][0] : 0;
+  a05=cos(a04);
+  a06=(a05*a03);
+  a07=(a06*a05);
+  a04=sin(a04);
+  a08=(a04*a03);
+  a09=(a08*a04);
+  a07=(a07+a09);
+  a03=(a03-a07);
+  a07=arg[1]? arg[1][1] : 0;
+  a09=(a03*a07);
+  a10=(a09*a05);
+  a11=arg[1]? arg[1][0] : 0;
+  a01=sin(a01);
+  a12=(a00*a01);
+  a13=(a12*a04);
+  a14=(a04*a01);
+  a15=(a00*a14);
+  a13=(a13-a15);
+  a15=(a11*a13);
+  a10=(a10-a15);
+  a15=(a05*a07);
+  a16=(a15*a03);
+  a10=(a10-a16);
+  a16=(a11*a04);
+  a17=2.0299999999999999e-02;
+  a18=arg[0]? arg[0][2] : 0;
+  a19=cos(a18);
+  a20=(a17*a19);
+  a21=(a01*a20);
+  a18=sin(a18);
+  a22=(a17*a18);
+  a23=(a02*a22);
+  a21=(a21+a23);
+  a21=(a12+a21);
+  a23=(a16*a21);
+  a24=(a15*a04);
+  a25=(a04*a07);
+  a26=(a25*a05);
+  a24=(a24-a26);
+  a26=(a04*a02);
+  a27=(a26*a20);
+  a28=(a14*a22);
+  a27=(a27-a28);
+  a28=1.5004999999999999e-01;
+  a29=(a28*a05);
+  a27=(a27-a29);
+  a08=(a08+a27);
+  a27=(a24*a08);
+  a27=(a23-a27);
+  a10=(a10+a27);
+  a27=(a04*a08);
+  a29=(a05*a02);
+  a20=(a29*a20);
+  a30=(a05*a01);
+  a22=(a30*a22);
+  a20=(a20-a22);
+  a28=(a28*a04);
+  a20=(a20+a28);
+  a06=(a06+a20);
+  a20=(a05*a06);
+  a27=(a27+a20);
+  a20=(a03+a27);
+  a20=(a20*a07);
+  a02=(a02*a19);
+  a01=(a01*a18);
+  a02=(a02-a01);
+  a02=(a17*a02);
+  a01=(a06*a05);
+  a28=(a08*a04);
+  a01=(a01+a28);
+  a02=(a02-a01);
+  a27=(a02+a27);
+  a01=arg[1]? arg[1][2] : 0;
+  a27=(a27*a01);
+  a20=(a20+a27);
+  a27=(a05*a20);
+  a10=(a10-a27);
+  a10=(a10*a07);
+  a28=(a06*a11);
+  a22=(a04*a21);
+  a31=(a13-a22);
+  a31=(a31*a07);
+  a28=(a28+a31);
+  a31=(a21*a04);
+  a26=(a26*a18);
+  a14=(a14*a19);
+  a26=(a26+a14);
+  a26=(a17*a26);
+  a31=(a31-a26);
+  a22=(a31-a22);
+  a22=(a22*a01);
+  a28=(a28+a22);
+  a22=(a28*a11);
+  a10=(a10-a22);
+  a22=(a02*a01);
+  a22=(a09+a22);
+  a26=(a22*a05);
+  a14=(a11*a31);
+  a26=(a26-a14);
+  a14=(a05*a01);
+  a14=(a15+a14);
+  a32=(a14*a02);
+  a26=(a26-a32);
+  a32=(a14*a04);
+  a33=(a04*a01);
+  a33=(a25+a33);
+  a34=(a33*a05);
+  a32=(a32-a34);
+  a34=(a32*a08);
+  a23=(a23-a34);
+  a26=(a26+a23);
+  a26=(a26-a27);
+  a26=(a26*a01);
+  a10=(a10+a26);
+  if (res[0]!=0) res[0][0]=a10;
+  a12=(a12*a05);
+  a00=(a00*a30);
+  a12=(a12-a00);
+  a00=(a05*a21);
+  a10=(a12-a00);
+  a10=(a10*a07);
+  a26=(a08*a11);
+  a10=(a10-a26);
+  a26=(a21*a05);
+  a29=(a29*a18);
+  a30=(a30*a19);
+  a29=(a29+a30);
+  a17=(a17*a29);
+  a26=(a26-a17);
+  a00=(a26-a00);
+  a00=(a00*a01);
+  a10=(a10+a00);
+  a00=(a10*a11);
+  a09=(a09*a04);
+  a17=(a11*a12);
+  a09=(a09+a17);
+  a03=(a25*a03);
+  a09=(a09-a03);
+  a03=(a24*a06);
+  a17=(a11*a05);
+  a21=(a17*a21);
+  a03=(a03-a21);
+  a09=(a09+a03);
+  a20=(a04*a20);
+  a09=(a09-a20);
+  a09=(a09*a07);
+  a00=(a00+a09);
+  a22=(a22*a04);
+  a11=(a11*a26);
+  a22=(a22+a11);
+  a02=(a33*a02);
+  a22=(a22-a02);
+  a02=(a32*a06);
+  a02=(a02-a21);
+  a22=(a22+a02);
+  a22=(a22-a20);
+  a22=(a22*a01);
+  a00=(a00+a22);
+  if (res[0]!=0) res[0][1]=a00;
+  a15=(a15*a12);
+  a00=(a13*a07);
+  a22=(a00*a04);
+  a12=(a12*a07);
+  a20=(a12*a05);
+  a22=(a22+a20);
+  a15=(a15-a22);
+  a25=(a25*a13);
+  a15=(a15+a25);
+  a08=(a17*a08);
+  a06=(a16*a06);
+  a08=(a08-a06);
+  a15=(a15+a08);
+  a28=(a04*a28);
+  a10=(a05*a10);
+  a28=(a28+a10);
+  a15=(a15+a28);
+  a15=(a15*a07);
+  a14=(a14*a26);
+  a10=(a31*a01);
+  a00=(a00+a10);
+  a00=(a00*a04);
+  a26=(a26*a01);
+  a12=(a12+a26);
+  a12=(a12*a05);
+  a00=(a00+a12);
+  a14=(a14-a00);
+  a33=(a33*a31);
+  a14=(a14+a33);
+  a14=(a14+a08);
+  a14=(a14+a28);
+  a14=(a14*a01);
+  a15=(a15+a14);
+  if (res[0]!=0) res[0][2]=a15;
+  a15=(a17*a07);
+  a17=(a17*a01);
+  a15=(a15+a17);
+  if (res[0]!=0) res[0][3]=a15;
+  a15=(a16*a07);
+  a16=(a16*a01);
+  a15=(a15+a16);
+  if (res[0]!=0) res[0][4]=a15;
+  a24=(a24*a07);
+  a32=(a32*a01);
+  a24=(a24+a32);
+  if (res[0]!=0) res[0][5]=a24;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_Jg_drift(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f11(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_Jg_drift_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_Jg_drift_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_Jg_drift_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_Jg_drift_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_Jg_drift_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_Jg_drift_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_Jg_drift_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_Jg_drift_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_Jg_drift_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "a";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_Jg_drift_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_Jg_drift_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_Jg_drift_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma3_fd:(q[3],qd[3],tau[3])->(qdd[3]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26;
@@ -1765,7 +2363,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_fd_checkout(void) {
@@ -1840,7 +2438,7 @@ CASADI_SYMBOL_EXPORT int puma3_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 }
 
 /* puma3_terms:(q[3],qd[3])->(p[3],J[3x3],Jdot[3x3],B[3x3],C[3x3],g[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25;
@@ -2135,7 +2733,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_terms_checkout(void) {
@@ -2218,7 +2816,7 @@ CASADI_SYMBOL_EXPORT int puma3_terms_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -2724,7 +3322,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation_checkout(void) {
@@ -2786,8 +3384,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_in(c
     case 6: return casadi_s0;
     case 7: return casadi_s0;
     case 8: return casadi_s0;
-    case 9: return casadi_s2;
-    case 10: return casadi_s3;
+    case 9: return casadi_s4;
+    case 10: return casadi_s5;
     default: return 0;
   }
 }
@@ -2795,7 +3393,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s2;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -2817,7 +3415,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work_bytes(casadi_int *sz_a
 }
 
 /* puma3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3345,7 +3943,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_checkout(void) {
@@ -3407,8 +4005,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity
     case 6: return casadi_s0;
     case 7: return casadi_s0;
     case 8: return casadi_s0;
-    case 9: return casadi_s2;
-    case 10: return casadi_s3;
+    case 9: return casadi_s4;
+    case 10: return casadi_s5;
     default: return 0;
   }
 }
@@ -3416,7 +4014,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s2;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -3438,7 +4036,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work_bytes(casadi_int 
 }
 
 /* puma3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4007,7 +4605,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_checkout(void) {
@@ -4069,8 +4667,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_in(cas
     case 6: return casadi_s0;
     case 7: return casadi_s0;
     case 8: return casadi_s0;
-    case 9: return casadi_s2;
-    case 10: return casadi_s3;
+    case 9: return casadi_s4;
+    case 10: return casadi_s5;
     default: return 0;
   }
 }
@@ -4078,7 +4676,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s2;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }

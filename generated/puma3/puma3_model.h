@@ -179,6 +179,60 @@ int puma3_rnea_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz
 #define puma3_rnea_SZ_RES 1
 #define puma3_rnea_SZ_IW 0
 #define puma3_rnea_SZ_W 0
+int puma3_R(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma3_R_checkout(void);
+void puma3_R_release(int mem);
+void puma3_R_incref(void);
+void puma3_R_decref(void);
+casadi_int puma3_R_n_in(void);
+casadi_int puma3_R_n_out(void);
+casadi_real puma3_R_default_in(casadi_int i);
+const char* puma3_R_name_in(casadi_int i);
+const char* puma3_R_name_out(casadi_int i);
+const casadi_int* puma3_R_sparsity_in(casadi_int i);
+const casadi_int* puma3_R_sparsity_out(casadi_int i);
+int puma3_R_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma3_R_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma3_R_SZ_ARG 1
+#define puma3_R_SZ_RES 1
+#define puma3_R_SZ_IW 0
+#define puma3_R_SZ_W 0
+int puma3_Jg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma3_Jg_checkout(void);
+void puma3_Jg_release(int mem);
+void puma3_Jg_incref(void);
+void puma3_Jg_decref(void);
+casadi_int puma3_Jg_n_in(void);
+casadi_int puma3_Jg_n_out(void);
+casadi_real puma3_Jg_default_in(casadi_int i);
+const char* puma3_Jg_name_in(casadi_int i);
+const char* puma3_Jg_name_out(casadi_int i);
+const casadi_int* puma3_Jg_sparsity_in(casadi_int i);
+const casadi_int* puma3_Jg_sparsity_out(casadi_int i);
+int puma3_Jg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma3_Jg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma3_Jg_SZ_ARG 1
+#define puma3_Jg_SZ_RES 1
+#define puma3_Jg_SZ_IW 0
+#define puma3_Jg_SZ_W 0
+int puma3_Jg_drift(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma3_Jg_drift_checkout(void);
+void puma3_Jg_drift_release(int mem);
+void puma3_Jg_drift_incref(void);
+void puma3_Jg_drift_decref(void);
+casadi_int puma3_Jg_drift_n_in(void);
+casadi_int puma3_Jg_drift_n_out(void);
+casadi_real puma3_Jg_drift_default_in(casadi_int i);
+const char* puma3_Jg_drift_name_in(casadi_int i);
+const char* puma3_Jg_drift_name_out(casadi_int i);
+const casadi_int* puma3_Jg_drift_sparsity_in(casadi_int i);
+const casadi_int* puma3_Jg_drift_sparsity_out(casadi_int i);
+int puma3_Jg_drift_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma3_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma3_Jg_drift_SZ_ARG 2
+#define puma3_Jg_drift_SZ_RES 1
+#define puma3_Jg_drift_SZ_IW 0
+#define puma3_Jg_drift_SZ_W 0
 int puma3_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma3_fd_checkout(void);
 void puma3_fd_release(int mem);

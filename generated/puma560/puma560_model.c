@@ -32,6 +32,9 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f12 CASADI_PREFIX(f12)
+#define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -44,6 +47,7 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -76,6 +80,7 @@ static const casadi_int casadi_s0[3] = {6, 1, 1};
 static const casadi_int casadi_s1[3] = {3, 1, 1};
 static const casadi_int casadi_s2[3] = {3, 6, 1};
 static const casadi_int casadi_s3[3] = {6, 6, 1};
+static const casadi_int casadi_s4[3] = {3, 3, 1};
 
 /* puma560_fk:(q[6])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -4285,8 +4290,1156 @@ CASADI_SYMBOL_EXPORT int puma560_rnea_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* puma560_fd:(q[6],qd[6],tau[6])->(qdd[6]) */
+/* puma560_R:(q[6])->(R[3x3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=cos(a00);
+  a02=arg[0]? arg[0][1] : 0;
+  a03=cos(a02);
+  a04=(a01*a03);
+  a05=arg[0]? arg[0][2] : 0;
+  a06=cos(a05);
+  a07=(a04*a06);
+  a02=sin(a02);
+  a08=(a01*a02);
+  a05=sin(a05);
+  a09=(a08*a05);
+  a07=(a07-a09);
+  a09=arg[0]? arg[0][3] : 0;
+  a10=cos(a09);
+  a11=(a07*a10);
+  a00=sin(a00);
+  a09=sin(a09);
+  a12=(a00*a09);
+  a11=(a11-a12);
+  a12=arg[0]? arg[0][4] : 0;
+  a13=cos(a12);
+  a14=(a11*a13);
+  a04=(a04*a05);
+  a08=(a08*a06);
+  a04=(a04+a08);
+  a12=sin(a12);
+  a08=(a04*a12);
+  a14=(a14-a08);
+  a08=arg[0]? arg[0][5] : 0;
+  a15=cos(a08);
+  a16=(a14*a15);
+  a07=(a07*a09);
+  a17=(a00*a10);
+  a07=(a07+a17);
+  a08=sin(a08);
+  a17=(a07*a08);
+  a16=(a16-a17);
+  if (res[0]!=0) res[0][0]=a16;
+  a16=(a00*a03);
+  a17=(a16*a06);
+  a00=(a00*a02);
+  a18=(a00*a05);
+  a17=(a17-a18);
+  a18=(a17*a10);
+  a19=(a01*a09);
+  a18=(a18+a19);
+  a19=(a18*a13);
+  a16=(a16*a05);
+  a00=(a00*a06);
+  a16=(a16+a00);
+  a00=(a16*a12);
+  a19=(a19-a00);
+  a00=(a19*a15);
+  a17=(a17*a09);
+  a01=(a01*a10);
+  a17=(a17-a01);
+  a01=(a17*a08);
+  a00=(a00-a01);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=(a02*a06);
+  a01=(a03*a05);
+  a00=(a00+a01);
+  a10=(a00*a10);
+  a01=(a10*a13);
+  a03=(a03*a06);
+  a02=(a02*a05);
+  a03=(a03-a02);
+  a02=(a03*a12);
+  a01=(a01+a02);
+  a02=(a01*a15);
+  a00=(a00*a09);
+  a09=(a00*a08);
+  a02=(a02-a09);
+  if (res[0]!=0) res[0][2]=a02;
+  a14=(a14*a08);
+  a07=(a07*a15);
+  a14=(a14+a07);
+  a14=(-a14);
+  if (res[0]!=0) res[0][3]=a14;
+  a19=(a19*a08);
+  a17=(a17*a15);
+  a19=(a19+a17);
+  a19=(-a19);
+  if (res[0]!=0) res[0][4]=a19;
+  a01=(a01*a08);
+  a00=(a00*a15);
+  a01=(a01+a00);
+  a01=(-a01);
+  if (res[0]!=0) res[0][5]=a01;
+  a11=(a11*a12);
+  a04=(a04*a13);
+  a11=(a11+a04);
+  a11=(-a11);
+  if (res[0]!=0) res[0][6]=a11;
+  a18=(a18*a12);
+  a16=(a16*a13);
+  a18=(a18+a16);
+  a18=(-a18);
+  if (res[0]!=0) res[0][7]=a18;
+  a03=(a03*a13);
+  a10=(a10*a12);
+  a03=(a03-a10);
+  if (res[0]!=0) res[0][8]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma560_R(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma560_R_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma560_R_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma560_R_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma560_R_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma560_R_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma560_R_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma560_R_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma560_R_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma560_R_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "R";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_R_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_R_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma560_R_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma560_R_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma560_Jg:(q[6])->(Jg[6x6]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=sin(a00);
+  a02=4.3180000000000002e-01;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=(a01*a05);
+  a07=(a01*a04);
+  a08=2.0299999999999999e-02;
+  a09=arg[0]? arg[0][2] : 0;
+  a10=cos(a09);
+  a11=(a08*a10);
+  a12=(a07*a11);
+  a03=sin(a03);
+  a13=(a01*a03);
+  a09=sin(a09);
+  a14=(a08*a09);
+  a15=(a13*a14);
+  a12=(a12-a15);
+  a15=1.5004999999999999e-01;
+  a00=cos(a00);
+  a16=(a15*a00);
+  a12=(a12-a16);
+  a12=(a06+a12);
+  a16=(a07*a09);
+  a17=(a13*a10);
+  a16=(a16+a17);
+  a17=(a02*a16);
+  a17=(a12-a17);
+  a18=(-a17);
+  if (res[0]!=0) res[0][0]=a18;
+  a18=(a00*a05);
+  a19=(a00*a04);
+  a20=(a19*a11);
+  a21=(a00*a03);
+  a22=(a21*a14);
+  a20=(a20-a22);
+  a15=(a15*a01);
+  a20=(a20+a15);
+  a20=(a18+a20);
+  a15=(a19*a09);
+  a22=(a21*a10);
+  a15=(a15+a22);
+  a22=(a02*a15);
+  a22=(a20-a22);
+  if (res[0]!=0) res[0][1]=a22;
+  a23=0.;
+  if (res[0]!=0) res[0][2]=a23;
+  if (res[0]!=0) res[0][3]=a23;
+  if (res[0]!=0) res[0][4]=a23;
+  a24=1.;
+  if (res[0]!=0) res[0][5]=a24;
+  a24=(a02*a03);
+  a25=(a24*a00);
+  a26=(a02*a21);
+  a25=(a25-a26);
+  a11=(a03*a11);
+  a14=(a04*a14);
+  a11=(a11+a14);
+  a11=(a24+a11);
+  a14=(a04*a10);
+  a26=(a03*a09);
+  a14=(a14-a26);
+  a26=(a02*a14);
+  a26=(a11+a26);
+  a27=(a00*a26);
+  a25=(a25-a27);
+  if (res[0]!=0) res[0][6]=a25;
+  a24=(a24*a01);
+  a02=(a02*a13);
+  a24=(a24-a02);
+  a02=(a01*a26);
+  a24=(a24-a02);
+  if (res[0]!=0) res[0][7]=a24;
+  a18=(a18*a00);
+  a06=(a06*a01);
+  a18=(a18+a06);
+  a05=(a05-a18);
+  a18=(a01*a17);
+  a06=(a00*a22);
+  a18=(a18+a06);
+  a05=(a05+a18);
+  if (res[0]!=0) res[0][8]=a05;
+  if (res[0]!=0) res[0][9]=a01;
+  a05=(-a00);
+  if (res[0]!=0) res[0][10]=a05;
+  if (res[0]!=0) res[0][11]=a23;
+  a06=(a11*a00);
+  a24=(a08*a15);
+  a06=(a06-a24);
+  a06=(a06-a27);
+  if (res[0]!=0) res[0][12]=a06;
+  a11=(a11*a01);
+  a06=(a08*a16);
+  a11=(a11-a06);
+  a11=(a11-a02);
+  if (res[0]!=0) res[0][13]=a11;
+  a08=(a08*a14);
+  a20=(a20*a00);
+  a12=(a12*a01);
+  a20=(a20+a12);
+  a08=(a08-a20);
+  a08=(a08+a18);
+  if (res[0]!=0) res[0][14]=a08;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a05;
+  if (res[0]!=0) res[0][17]=a23;
+  a23=(a17*a14);
+  a05=(a26*a16);
+  a23=(a23+a05);
+  a05=(a16*a26);
+  a08=(a14*a17);
+  a05=(a05+a08);
+  a23=(a23-a05);
+  if (res[0]!=0) res[0][18]=a23;
+  a23=(a14*a22);
+  a05=(a15*a26);
+  a23=(a23+a05);
+  a05=(a26*a15);
+  a08=(a22*a14);
+  a05=(a05+a08);
+  a23=(a23-a05);
+  if (res[0]!=0) res[0][19]=a23;
+  a23=(a17*a15);
+  a05=(a22*a16);
+  a23=(a23-a05);
+  a05=(a16*a22);
+  a08=(a15*a17);
+  a05=(a05-a08);
+  a23=(a23+a05);
+  if (res[0]!=0) res[0][20]=a23;
+  a23=(-a15);
+  if (res[0]!=0) res[0][21]=a23;
+  a23=(-a16);
+  if (res[0]!=0) res[0][22]=a23;
+  if (res[0]!=0) res[0][23]=a14;
+  a03=(a03*a10);
+  a04=(a04*a09);
+  a03=(a03+a04);
+  a04=arg[0]? arg[0][3] : 0;
+  a23=sin(a04);
+  a05=(a03*a23);
+  a08=(a17*a05);
+  a07=(a07*a10);
+  a13=(a13*a09);
+  a07=(a07-a13);
+  a13=(a07*a23);
+  a04=cos(a04);
+  a18=(a00*a04);
+  a13=(a13-a18);
+  a18=(a26*a13);
+  a08=(a08-a18);
+  a18=(a13*a26);
+  a20=(a05*a17);
+  a18=(a18-a20);
+  a08=(a08+a18);
+  if (res[0]!=0) res[0][24]=a08;
+  a19=(a19*a10);
+  a21=(a21*a09);
+  a19=(a19-a21);
+  a21=(a19*a23);
+  a09=(a01*a04);
+  a21=(a21+a09);
+  a09=(a26*a21);
+  a10=(a22*a05);
+  a09=(a09-a10);
+  a10=(a05*a22);
+  a08=(a21*a26);
+  a10=(a10-a08);
+  a09=(a09+a10);
+  if (res[0]!=0) res[0][25]=a09;
+  a09=(a22*a13);
+  a10=(a17*a21);
+  a09=(a09-a10);
+  a10=(a21*a17);
+  a08=(a13*a22);
+  a10=(a10-a08);
+  a09=(a09+a10);
+  if (res[0]!=0) res[0][26]=a09;
+  if (res[0]!=0) res[0][27]=a21;
+  if (res[0]!=0) res[0][28]=a13;
+  if (res[0]!=0) res[0][29]=a05;
+  a05=arg[0]? arg[0][4] : 0;
+  a13=cos(a05);
+  a14=(a14*a13);
+  a03=(a03*a04);
+  a05=sin(a05);
+  a03=(a03*a05);
+  a14=(a14-a03);
+  a03=(a17*a14);
+  a07=(a07*a04);
+  a00=(a00*a23);
+  a07=(a07+a00);
+  a07=(a07*a05);
+  a16=(a16*a13);
+  a07=(a07+a16);
+  a16=(a26*a07);
+  a03=(a03+a16);
+  a16=(a07*a26);
+  a00=(a14*a17);
+  a16=(a16+a00);
+  a03=(a03-a16);
+  if (res[0]!=0) res[0][30]=a03;
+  a03=(a14*a22);
+  a19=(a19*a04);
+  a01=(a01*a23);
+  a19=(a19-a01);
+  a19=(a19*a05);
+  a15=(a15*a13);
+  a19=(a19+a15);
+  a15=(a19*a26);
+  a03=(a03+a15);
+  a26=(a26*a19);
+  a15=(a22*a14);
+  a26=(a26+a15);
+  a03=(a03-a26);
+  if (res[0]!=0) res[0][31]=a03;
+  a03=(a17*a19);
+  a26=(a22*a07);
+  a03=(a03-a26);
+  a22=(a07*a22);
+  a17=(a19*a17);
+  a22=(a22-a17);
+  a03=(a03+a22);
+  if (res[0]!=0) res[0][32]=a03;
+  a19=(-a19);
+  if (res[0]!=0) res[0][33]=a19;
+  a07=(-a07);
+  if (res[0]!=0) res[0][34]=a07;
+  if (res[0]!=0) res[0][35]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma560_Jg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma560_Jg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma560_Jg_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma560_Jg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma560_Jg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma560_Jg_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma560_Jg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma560_Jg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma560_Jg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma560_Jg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Jg";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_Jg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_Jg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma560_Jg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma560_Jg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma560_Jg_drift:(q[6],qd[6])->(a[6]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72;
+  a00=4.3180000000000002e-01;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=cos(a01);
+  a03=(a00*a02);
+  a04=arg[0]? arg[0][0] : 0;
+  a05=cos(a04);
+  a06=(a05*a03);
+  a07=(a06*a05);
+  a04=sin(a04);
+  a08=(a04*a03);
+  a09=(a08*a04);
+  a07=(a07+a09);
+  a03=(a03-a07);
+  a07=arg[1]? arg[1][1] : 0;
+  a09=(a03*a07);
+  a10=(a09*a05);
+  a11=arg[1]? arg[1][0] : 0;
+  a01=sin(a01);
+  a12=(a00*a01);
+  a13=(a12*a04);
+  a14=(a04*a01);
+  a15=(a00*a14);
+  a13=(a13-a15);
+  a15=(a11*a13);
+  a10=(a10-a15);
+  a15=(a05*a07);
+  a16=(a15*a03);
+  a10=(a10-a16);
+  a16=(a11*a04);
+  a17=2.0299999999999999e-02;
+  a18=arg[0]? arg[0][2] : 0;
+  a19=cos(a18);
+  a20=(a17*a19);
+  a21=(a01*a20);
+  a18=sin(a18);
+  a22=(a17*a18);
+  a23=(a02*a22);
+  a21=(a21+a23);
+  a21=(a12+a21);
+  a23=(a02*a19);
+  a24=(a01*a18);
+  a23=(a23-a24);
+  a24=(a00*a23);
+  a24=(a21+a24);
+  a25=(a16*a24);
+  a26=(a15*a04);
+  a27=(a04*a07);
+  a28=(a27*a05);
+  a26=(a26-a28);
+  a28=(a04*a02);
+  a29=(a28*a20);
+  a30=(a14*a22);
+  a29=(a29-a30);
+  a30=1.5004999999999999e-01;
+  a31=(a30*a05);
+  a29=(a29-a31);
+  a08=(a08+a29);
+  a29=(a28*a18);
+  a31=(a14*a19);
+  a29=(a29+a31);
+  a31=(a00*a29);
+  a31=(a08-a31);
+  a32=(a26*a31);
+  a32=(a25-a32);
+  a10=(a10+a32);
+  a32=(a04*a31);
+  a33=(a05*a02);
+  a20=(a33*a20);
+  a34=(a05*a01);
+  a22=(a34*a22);
+  a20=(a20-a22);
+  a30=(a30*a04);
+  a20=(a20+a30);
+  a06=(a06+a20);
+  a20=(a33*a18);
+  a30=(a34*a19);
+  a20=(a20+a30);
+  a30=(a00*a20);
+  a30=(a06-a30);
+  a22=(a05*a30);
+  a32=(a32+a22);
+  a22=(a03+a32);
+  a22=(a22*a07);
+  a35=(a17*a23);
+  a06=(a06*a05);
+  a08=(a08*a04);
+  a06=(a06+a08);
+  a35=(a35-a06);
+  a32=(a35+a32);
+  a06=arg[1]? arg[1][2] : 0;
+  a32=(a32*a06);
+  a22=(a22+a32);
+  a32=(a31*a20);
+  a08=(a30*a29);
+  a32=(a32-a08);
+  a08=(a29*a30);
+  a36=(a20*a31);
+  a08=(a08-a36);
+  a08=(a32+a08);
+  a36=arg[1]? arg[1][3] : 0;
+  a08=(a08*a36);
+  a22=(a22+a08);
+  a28=(a28*a19);
+  a14=(a14*a18);
+  a28=(a28-a14);
+  a14=arg[0]? arg[0][3] : 0;
+  a08=sin(a14);
+  a37=(a28*a08);
+  a14=cos(a14);
+  a38=(a05*a14);
+  a37=(a37-a38);
+  a38=(a30*a37);
+  a33=(a33*a19);
+  a39=(a34*a18);
+  a33=(a33-a39);
+  a39=(a33*a08);
+  a40=(a04*a14);
+  a39=(a39+a40);
+  a40=(a31*a39);
+  a38=(a38-a40);
+  a40=(a39*a31);
+  a41=(a37*a30);
+  a40=(a40-a41);
+  a40=(a38+a40);
+  a41=arg[1]? arg[1][4] : 0;
+  a40=(a40*a41);
+  a22=(a22+a40);
+  a33=(a33*a14);
+  a40=(a04*a08);
+  a33=(a33-a40);
+  a40=arg[0]? arg[0][4] : 0;
+  a42=sin(a40);
+  a33=(a33*a42);
+  a40=cos(a40);
+  a43=(a20*a40);
+  a33=(a33+a43);
+  a43=(a31*a33);
+  a28=(a28*a14);
+  a44=(a05*a08);
+  a28=(a28+a44);
+  a28=(a28*a42);
+  a44=(a29*a40);
+  a28=(a28+a44);
+  a44=(a30*a28);
+  a43=(a43-a44);
+  a44=(a28*a30);
+  a45=(a33*a31);
+  a44=(a44-a45);
+  a44=(a43+a44);
+  a45=arg[1]? arg[1][5] : 0;
+  a44=(a44*a45);
+  a22=(a22+a44);
+  a44=(a05*a22);
+  a10=(a10-a44);
+  a10=(a10*a07);
+  a46=(a30*a11);
+  a47=(a04*a24);
+  a48=(a13-a47);
+  a48=(a48*a07);
+  a46=(a46+a48);
+  a48=(a21*a04);
+  a49=(a17*a29);
+  a48=(a48-a49);
+  a47=(a48-a47);
+  a47=(a47*a06);
+  a46=(a46+a47);
+  a47=(a23*a30);
+  a49=(a20*a24);
+  a47=(a47+a49);
+  a49=(a24*a20);
+  a50=(a30*a23);
+  a49=(a49+a50);
+  a47=(a47-a49);
+  a47=(a47*a36);
+  a46=(a46+a47);
+  a47=(a24*a39);
+  a01=(a01*a19);
+  a02=(a02*a18);
+  a01=(a01+a02);
+  a08=(a01*a08);
+  a02=(a30*a08);
+  a47=(a47-a02);
+  a02=(a08*a30);
+  a18=(a39*a24);
+  a02=(a02-a18);
+  a02=(a47+a02);
+  a02=(a02*a41);
+  a46=(a46+a02);
+  a40=(a23*a40);
+  a01=(a01*a14);
+  a01=(a01*a42);
+  a40=(a40-a01);
+  a01=(a40*a30);
+  a42=(a33*a24);
+  a01=(a01+a42);
+  a42=(a24*a33);
+  a14=(a30*a40);
+  a42=(a42+a14);
+  a01=(a01-a42);
+  a01=(a01*a45);
+  a46=(a46+a01);
+  a01=(a46*a11);
+  a10=(a10-a01);
+  a01=(a35*a06);
+  a01=(a09+a01);
+  a14=(a01*a05);
+  a02=(a11*a48);
+  a14=(a14-a02);
+  a02=(a05*a06);
+  a02=(a15+a02);
+  a18=(a02*a35);
+  a14=(a14-a18);
+  a18=(a02*a04);
+  a19=(a04*a06);
+  a19=(a27+a19);
+  a50=(a19*a05);
+  a18=(a18-a50);
+  a50=(a18*a31);
+  a25=(a25-a50);
+  a14=(a14+a25);
+  a14=(a14-a44);
+  a14=(a14*a06);
+  a10=(a10+a14);
+  a14=(a32*a36);
+  a14=(a01+a14);
+  a44=(a14*a29);
+  a25=(a13*a07);
+  a50=(a48*a06);
+  a50=(a25+a50);
+  a51=(a49*a36);
+  a51=(a50-a51);
+  a52=(a51*a23);
+  a44=(a44+a52);
+  a52=(a23*a36);
+  a52=(a11+a52);
+  a53=(a52*a49);
+  a44=(a44+a53);
+  a53=(a29*a36);
+  a53=(a02+a53);
+  a54=(a53*a32);
+  a44=(a44-a54);
+  a54=(a53*a20);
+  a55=(a20*a36);
+  a55=(a19-a55);
+  a56=(a55*a29);
+  a54=(a54+a56);
+  a56=(a54*a31);
+  a57=(a52*a20);
+  a58=(a55*a23);
+  a57=(a57+a58);
+  a58=(a57*a24);
+  a56=(a56-a58);
+  a44=(a44+a56);
+  a56=(a29*a22);
+  a58=(a23*a46);
+  a56=(a56+a58);
+  a44=(a44-a56);
+  a44=(a44*a36);
+  a10=(a10+a44);
+  a44=(a47*a41);
+  a44=(a51+a44);
+  a56=(a44*a08);
+  a58=(a38*a41);
+  a58=(a14+a58);
+  a59=(a58*a37);
+  a56=(a56-a59);
+  a59=(a08*a41);
+  a59=(a52+a59);
+  a60=(a59*a47);
+  a56=(a56-a60);
+  a60=(a37*a41);
+  a60=(a60-a53);
+  a61=(a60*a38);
+  a56=(a56+a61);
+  a61=(a59*a39);
+  a62=(a39*a41);
+  a62=(a55+a62);
+  a63=(a62*a08);
+  a61=(a61-a63);
+  a63=(a61*a24);
+  a64=(a62*a37);
+  a65=(a60*a39);
+  a64=(a64-a65);
+  a65=(a64*a31);
+  a63=(a63-a65);
+  a56=(a56+a63);
+  a63=(a37*a22);
+  a65=(a08*a46);
+  a63=(a63-a65);
+  a56=(a56+a63);
+  a56=(a56*a41);
+  a10=(a10+a56);
+  a56=(a43*a45);
+  a56=(a58+a56);
+  a63=(a56*a28);
+  a65=(a42*a45);
+  a65=(a44-a65);
+  a66=(a65*a40);
+  a63=(a63+a66);
+  a66=(a40*a45);
+  a66=(a59+a66);
+  a67=(a66*a42);
+  a63=(a63+a67);
+  a67=(a28*a45);
+  a67=(a60-a67);
+  a68=(a67*a43);
+  a63=(a63+a68);
+  a68=(a66*a33);
+  a69=(a33*a45);
+  a69=(a62-a69);
+  a70=(a69*a40);
+  a68=(a68+a70);
+  a70=(a68*a24);
+  a71=(a67*a33);
+  a72=(a69*a28);
+  a71=(a71-a72);
+  a72=(a71*a31);
+  a70=(a70+a72);
+  a63=(a63-a70);
+  a70=(a28*a22);
+  a72=(a40*a46);
+  a70=(a70+a72);
+  a63=(a63-a70);
+  a63=(a63*a45);
+  a10=(a10+a63);
+  if (res[0]!=0) res[0][0]=a10;
+  a12=(a12*a05);
+  a00=(a00*a34);
+  a12=(a12-a00);
+  a00=(a05*a24);
+  a34=(a12-a00);
+  a34=(a34*a07);
+  a10=(a31*a11);
+  a34=(a34-a10);
+  a21=(a21*a05);
+  a17=(a17*a20);
+  a21=(a21-a17);
+  a00=(a21-a00);
+  a00=(a00*a06);
+  a34=(a34+a00);
+  a00=(a31*a23);
+  a17=(a24*a29);
+  a00=(a00+a17);
+  a17=(a29*a24);
+  a10=(a23*a31);
+  a17=(a17+a10);
+  a17=(a00-a17);
+  a17=(a17*a36);
+  a34=(a34+a17);
+  a17=(a31*a08);
+  a10=(a24*a37);
+  a17=(a17-a10);
+  a10=(a37*a24);
+  a63=(a08*a31);
+  a10=(a10-a63);
+  a10=(a17+a10);
+  a10=(a10*a41);
+  a34=(a34+a10);
+  a10=(a31*a40);
+  a63=(a24*a28);
+  a10=(a10+a63);
+  a63=(a28*a24);
+  a70=(a40*a31);
+  a63=(a63+a70);
+  a63=(a10-a63);
+  a63=(a63*a45);
+  a34=(a34+a63);
+  a63=(a34*a11);
+  a09=(a09*a04);
+  a70=(a11*a12);
+  a09=(a09+a70);
+  a03=(a27*a03);
+  a09=(a09-a03);
+  a03=(a26*a30);
+  a70=(a11*a05);
+  a72=(a70*a24);
+  a03=(a03-a72);
+  a09=(a09+a03);
+  a03=(a04*a22);
+  a09=(a09-a03);
+  a09=(a09*a07);
+  a63=(a63+a09);
+  a01=(a01*a04);
+  a11=(a11*a21);
+  a01=(a01+a11);
+  a35=(a19*a35);
+  a01=(a01-a35);
+  a35=(a18*a30);
+  a35=(a35-a72);
+  a01=(a01+a35);
+  a01=(a01-a03);
+  a01=(a01*a06);
+  a63=(a63+a01);
+  a01=(a52*a00);
+  a14=(a14*a20);
+  a03=(a12*a07);
+  a35=(a21*a06);
+  a35=(a03+a35);
+  a72=(a00*a36);
+  a72=(a35+a72);
+  a11=(a72*a23);
+  a14=(a14+a11);
+  a01=(a01-a14);
+  a32=(a55*a32);
+  a01=(a01-a32);
+  a32=(a54*a30);
+  a52=(a52*a29);
+  a14=(a53*a23);
+  a52=(a52-a14);
+  a14=(a52*a24);
+  a32=(a32+a14);
+  a01=(a01-a32);
+  a23=(a23*a34);
+  a32=(a20*a22);
+  a23=(a23+a32);
+  a01=(a01+a23);
+  a01=(a01*a36);
+  a63=(a63+a01);
+  a58=(a58*a39);
+  a01=(a17*a41);
+  a01=(a72+a01);
+  a23=(a01*a08);
+  a58=(a58-a23);
+  a23=(a59*a17);
+  a58=(a58+a23);
+  a38=(a62*a38);
+  a58=(a58-a38);
+  a38=(a64*a30);
+  a23=(a60*a08);
+  a59=(a59*a37);
+  a23=(a23-a59);
+  a59=(a23*a24);
+  a38=(a38-a59);
+  a58=(a58+a38);
+  a08=(a08*a34);
+  a38=(a39*a22);
+  a08=(a08-a38);
+  a58=(a58+a08);
+  a58=(a58*a41);
+  a63=(a63+a58);
+  a58=(a66*a10);
+  a56=(a56*a33);
+  a08=(a10*a45);
+  a08=(a01+a08);
+  a38=(a08*a40);
+  a56=(a56+a38);
+  a58=(a58-a56);
+  a43=(a69*a43);
+  a58=(a58-a43);
+  a43=(a71*a30);
+  a66=(a66*a28);
+  a56=(a67*a40);
+  a66=(a66+a56);
+  a24=(a66*a24);
+  a43=(a43-a24);
+  a58=(a58+a43);
+  a40=(a40*a34);
+  a22=(a33*a22);
+  a40=(a40+a22);
+  a58=(a58+a40);
+  a58=(a58*a45);
+  a63=(a63+a58);
+  if (res[0]!=0) res[0][1]=a63;
+  a15=(a15*a12);
+  a25=(a25*a04);
+  a03=(a03*a05);
+  a25=(a25+a03);
+  a15=(a15-a25);
+  a27=(a27*a13);
+  a15=(a15+a27);
+  a27=(a70*a31);
+  a13=(a16*a30);
+  a27=(a27-a13);
+  a15=(a15+a27);
+  a13=(a04*a46);
+  a25=(a05*a34);
+  a13=(a13+a25);
+  a15=(a15+a13);
+  a15=(a15*a07);
+  a02=(a02*a21);
+  a50=(a50*a04);
+  a35=(a35*a05);
+  a50=(a50+a35);
+  a02=(a02-a50);
+  a19=(a19*a48);
+  a02=(a02+a19);
+  a02=(a02+a27);
+  a02=(a02+a13);
+  a02=(a02*a06);
+  a15=(a15+a02);
+  a51=(a51*a20);
+  a72=(a72*a29);
+  a51=(a51-a72);
+  a53=(a53*a00);
+  a51=(a51+a53);
+  a55=(a55*a49);
+  a51=(a51-a55);
+  a55=(a52*a31);
+  a49=(a57*a30);
+  a55=(a55+a49);
+  a51=(a51+a55);
+  a29=(a29*a34);
+  a20=(a20*a46);
+  a29=(a29-a20);
+  a51=(a51+a29);
+  a51=(a51*a36);
+  a15=(a15+a51);
+  a01=(a01*a37);
+  a44=(a44*a39);
+  a01=(a01-a44);
+  a60=(a60*a17);
+  a01=(a01-a60);
+  a62=(a62*a47);
+  a01=(a01+a62);
+  a62=(a23*a31);
+  a47=(a61*a30);
+  a62=(a62-a47);
+  a01=(a01+a62);
+  a39=(a39*a46);
+  a37=(a37*a34);
+  a39=(a39-a37);
+  a01=(a01+a39);
+  a01=(a01*a41);
+  a15=(a15+a01);
+  a65=(a65*a33);
+  a08=(a08*a28);
+  a65=(a65-a08);
+  a67=(a67*a10);
+  a65=(a65-a67);
+  a69=(a69*a42);
+  a65=(a65-a69);
+  a31=(a66*a31);
+  a30=(a68*a30);
+  a31=(a31+a30);
+  a65=(a65+a31);
+  a28=(a28*a34);
+  a33=(a33*a46);
+  a28=(a28-a33);
+  a65=(a65+a28);
+  a65=(a65*a45);
+  a15=(a15+a65);
+  if (res[0]!=0) res[0][2]=a15;
+  a15=(a70*a07);
+  a70=(a70*a06);
+  a15=(a15+a70);
+  a52=(a52*a36);
+  a15=(a15+a52);
+  a23=(a23*a41);
+  a15=(a15+a23);
+  a66=(a66*a45);
+  a15=(a15+a66);
+  if (res[0]!=0) res[0][3]=a15;
+  a15=(a16*a07);
+  a16=(a16*a06);
+  a15=(a15+a16);
+  a57=(a57*a36);
+  a15=(a15-a57);
+  a61=(a61*a41);
+  a15=(a15+a61);
+  a68=(a68*a45);
+  a15=(a15-a68);
+  if (res[0]!=0) res[0][4]=a15;
+  a26=(a26*a07);
+  a18=(a18*a06);
+  a26=(a26+a18);
+  a54=(a54*a36);
+  a26=(a26-a54);
+  a64=(a64*a41);
+  a26=(a26+a64);
+  a71=(a71*a45);
+  a26=(a26+a71);
+  if (res[0]!=0) res[0][5]=a26;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma560_Jg_drift(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f11(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma560_Jg_drift_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma560_Jg_drift_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma560_Jg_drift_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma560_Jg_drift_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma560_Jg_drift_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma560_Jg_drift_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma560_Jg_drift_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma560_Jg_drift_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma560_Jg_drift_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "a";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_Jg_drift_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_Jg_drift_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma560_Jg_drift_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma560_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma560_fd:(q[6],qd[6],tau[6])->(qdd[6]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -5573,7 +6726,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma560_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma560_fd_checkout(void) {
@@ -5648,7 +6801,7 @@ CASADI_SYMBOL_EXPORT int puma560_fd_work_bytes(casadi_int *sz_arg, casadi_int* s
 }
 
 /* puma560_terms:(q[6],qd[6])->(p[3],J[3x6],Jdot[3x6],B[6x6],C[6x6],g[6]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -7220,7 +8373,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma560_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma560_terms_checkout(void) {

@@ -179,6 +179,60 @@ int puma560_rnea_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define puma560_rnea_SZ_RES 1
 #define puma560_rnea_SZ_IW 0
 #define puma560_rnea_SZ_W 0
+int puma560_R(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_R_checkout(void);
+void puma560_R_release(int mem);
+void puma560_R_incref(void);
+void puma560_R_decref(void);
+casadi_int puma560_R_n_in(void);
+casadi_int puma560_R_n_out(void);
+casadi_real puma560_R_default_in(casadi_int i);
+const char* puma560_R_name_in(casadi_int i);
+const char* puma560_R_name_out(casadi_int i);
+const casadi_int* puma560_R_sparsity_in(casadi_int i);
+const casadi_int* puma560_R_sparsity_out(casadi_int i);
+int puma560_R_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_R_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_R_SZ_ARG 1
+#define puma560_R_SZ_RES 1
+#define puma560_R_SZ_IW 0
+#define puma560_R_SZ_W 0
+int puma560_Jg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_Jg_checkout(void);
+void puma560_Jg_release(int mem);
+void puma560_Jg_incref(void);
+void puma560_Jg_decref(void);
+casadi_int puma560_Jg_n_in(void);
+casadi_int puma560_Jg_n_out(void);
+casadi_real puma560_Jg_default_in(casadi_int i);
+const char* puma560_Jg_name_in(casadi_int i);
+const char* puma560_Jg_name_out(casadi_int i);
+const casadi_int* puma560_Jg_sparsity_in(casadi_int i);
+const casadi_int* puma560_Jg_sparsity_out(casadi_int i);
+int puma560_Jg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_Jg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_Jg_SZ_ARG 1
+#define puma560_Jg_SZ_RES 1
+#define puma560_Jg_SZ_IW 0
+#define puma560_Jg_SZ_W 0
+int puma560_Jg_drift(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_Jg_drift_checkout(void);
+void puma560_Jg_drift_release(int mem);
+void puma560_Jg_drift_incref(void);
+void puma560_Jg_drift_decref(void);
+casadi_int puma560_Jg_drift_n_in(void);
+casadi_int puma560_Jg_drift_n_out(void);
+casadi_real puma560_Jg_drift_default_in(casadi_int i);
+const char* puma560_Jg_drift_name_in(casadi_int i);
+const char* puma560_Jg_drift_name_out(casadi_int i);
+const casadi_int* puma560_Jg_drift_sparsity_in(casadi_int i);
+const casadi_int* puma560_Jg_drift_sparsity_out(casadi_int i);
+int puma560_Jg_drift_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_Jg_drift_SZ_ARG 2
+#define puma560_Jg_drift_SZ_RES 1
+#define puma560_Jg_drift_SZ_IW 0
+#define puma560_Jg_drift_SZ_W 0
 int puma560_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_fd_checkout(void);
 void puma560_fd_release(int mem);

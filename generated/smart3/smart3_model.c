@@ -35,6 +35,9 @@ extern "C" {
 #define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -47,6 +50,8 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_s4 CASADI_PREFIX(s4)
+#define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -77,8 +82,10 @@ CASADI_SYMBOL_EXPORT int smart3_model_casadi_real_size(void) { return (int) size
 
 static const casadi_int casadi_s0[3] = {3, 1, 1};
 static const casadi_int casadi_s1[3] = {3, 3, 1};
-static const casadi_int casadi_s2[3] = {11, 1, 1};
-static const casadi_int casadi_s3[3] = {8, 1, 1};
+static const casadi_int casadi_s2[3] = {6, 3, 1};
+static const casadi_int casadi_s3[3] = {6, 1, 1};
+static const casadi_int casadi_s4[3] = {11, 1, 1};
+static const casadi_int casadi_s5[3] = {8, 1, 1};
 
 /* smart3_fk:(q[3])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1790,8 +1797,633 @@ CASADI_SYMBOL_EXPORT int smart3_rnea_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* smart3_fd:(q[3],qd[3],tau[3])->(qdd[3]) */
+/* smart3_R:(q[3])->(R[3x3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=cos(a00);
+  a02=arg[0]? arg[0][1] : 0;
+  a03=cos(a02);
+  a04=(a01*a03);
+  a05=arg[0]? arg[0][2] : 0;
+  a06=cos(a05);
+  a07=(a04*a06);
+  a02=sin(a02);
+  a08=(a01*a02);
+  a05=sin(a05);
+  a09=(a08*a05);
+  a07=(a07-a09);
+  if (res[0]!=0) res[0][0]=a07;
+  a00=sin(a00);
+  a07=(a00*a03);
+  a09=(a07*a06);
+  a10=(a00*a02);
+  a11=(a10*a05);
+  a09=(a09-a11);
+  if (res[0]!=0) res[0][1]=a09;
+  a09=(a02*a06);
+  a11=(a03*a05);
+  a09=(a09+a11);
+  if (res[0]!=0) res[0][2]=a09;
+  if (res[0]!=0) res[0][3]=a00;
+  a01=(-a01);
+  if (res[0]!=0) res[0][4]=a01;
+  a01=0.;
+  if (res[0]!=0) res[0][5]=a01;
+  a04=(a04*a05);
+  a08=(a08*a06);
+  a04=(a04+a08);
+  if (res[0]!=0) res[0][6]=a04;
+  a07=(a07*a05);
+  a10=(a10*a06);
+  a07=(a07+a10);
+  if (res[0]!=0) res[0][7]=a07;
+  a02=(a02*a05);
+  a03=(a03*a06);
+  a02=(a02-a03);
+  if (res[0]!=0) res[0][8]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_R(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int smart3_R_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void smart3_R_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_R_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_R_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_R_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_R_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real smart3_R_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_R_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_R_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "R";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_R_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_R_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int smart3_R_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_R_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* smart3_Jg:(q[3])->(Jg[6x3]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
+  a00=-1.4999999999999999e-01;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=sin(a01);
+  a03=(a00*a02);
+  a04=1.4999999999999999e-01;
+  a05=(a04*a02);
+  a03=(a03+a05);
+  a06=6.5000000000000002e-01;
+  a07=arg[0]? arg[0][1] : 0;
+  a08=cos(a07);
+  a09=(a06*a08);
+  a10=(a02*a09);
+  a05=(a05+a10);
+  a10=(a02*a08);
+  a11=1.0000000000000001e-01;
+  a12=arg[0]? arg[0][2] : 0;
+  a13=cos(a12);
+  a14=(a11*a13);
+  a15=(a10*a14);
+  a07=sin(a07);
+  a16=(a02*a07);
+  a12=sin(a12);
+  a11=(a11*a12);
+  a17=(a16*a11);
+  a15=(a15-a17);
+  a15=(a05+a15);
+  a10=(a10*a12);
+  a17=(a16*a13);
+  a10=(a10+a17);
+  a17=(a06*a10);
+  a17=(a15+a17);
+  a03=(a03-a17);
+  if (res[0]!=0) res[0][0]=a03;
+  a01=cos(a01);
+  a04=(a04*a01);
+  a03=(a01*a09);
+  a03=(a04+a03);
+  a18=(a01*a08);
+  a19=(a18*a14);
+  a20=(a01*a07);
+  a21=(a20*a11);
+  a19=(a19-a21);
+  a19=(a03+a19);
+  a18=(a18*a12);
+  a21=(a20*a13);
+  a18=(a18+a21);
+  a21=(a06*a18);
+  a21=(a19+a21);
+  a00=(a00*a01);
+  a00=(a00+a04);
+  a00=(a21-a00);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=0.;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  a04=1.;
+  if (res[0]!=0) res[0][5]=a04;
+  a04=9.0000000000000002e-01;
+  a22=(a06*a07);
+  a04=(a04+a22);
+  a22=(a04*a01);
+  a20=(a06*a20);
+  a22=(a22-a20);
+  a14=(a07*a14);
+  a11=(a08*a11);
+  a14=(a14+a11);
+  a14=(a04+a14);
+  a07=(a07*a12);
+  a08=(a08*a13);
+  a07=(a07-a08);
+  a08=(a06*a07);
+  a08=(a14+a08);
+  a13=(a01*a08);
+  a22=(a22-a13);
+  if (res[0]!=0) res[0][6]=a22;
+  a04=(a04*a02);
+  a06=(a06*a16);
+  a04=(a04-a06);
+  a08=(a02*a08);
+  a04=(a04-a08);
+  if (res[0]!=0) res[0][7]=a04;
+  a03=(a03*a01);
+  a05=(a05*a02);
+  a03=(a03+a05);
+  a09=(a09-a03);
+  a17=(a02*a17);
+  a21=(a01*a21);
+  a17=(a17+a21);
+  a09=(a09+a17);
+  if (res[0]!=0) res[0][8]=a09;
+  if (res[0]!=0) res[0][9]=a02;
+  a09=(-a01);
+  if (res[0]!=0) res[0][10]=a09;
+  if (res[0]!=0) res[0][11]=a00;
+  a21=-1.0000000000000001e-01;
+  a18=(a21*a18);
+  a03=(a14*a01);
+  a18=(a18+a03);
+  a18=(a18-a13);
+  if (res[0]!=0) res[0][12]=a18;
+  a10=(a21*a10);
+  a14=(a14*a02);
+  a10=(a10+a14);
+  a10=(a10-a08);
+  if (res[0]!=0) res[0][13]=a10;
+  a21=(a21*a07);
+  a19=(a19*a01);
+  a15=(a15*a02);
+  a19=(a19+a15);
+  a21=(a21-a19);
+  a21=(a21+a17);
+  if (res[0]!=0) res[0][14]=a21;
+  if (res[0]!=0) res[0][15]=a02;
+  if (res[0]!=0) res[0][16]=a09;
+  if (res[0]!=0) res[0][17]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_Jg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int smart3_Jg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void smart3_Jg_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_Jg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_Jg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_Jg_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_Jg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real smart3_Jg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_Jg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_Jg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Jg";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_Jg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_Jg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int smart3_Jg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_Jg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* smart3_Jg_drift:(q[3],qd[3])->(a[6]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36;
+  a00=6.5000000000000002e-01;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=cos(a01);
+  a03=(a00*a02);
+  a04=1.4999999999999999e-01;
+  a05=arg[0]? arg[0][0] : 0;
+  a06=cos(a05);
+  a07=(a04*a06);
+  a08=(a06*a03);
+  a08=(a07+a08);
+  a09=(a08*a06);
+  a05=sin(a05);
+  a04=(a04*a05);
+  a10=(a05*a03);
+  a10=(a04+a10);
+  a11=(a10*a05);
+  a09=(a09+a11);
+  a03=(a03-a09);
+  a09=arg[1]? arg[1][1] : 0;
+  a11=(a03*a09);
+  a12=(a11*a06);
+  a13=arg[1]? arg[1][0] : 0;
+  a14=9.0000000000000002e-01;
+  a01=sin(a01);
+  a15=(a00*a01);
+  a14=(a14+a15);
+  a15=(a14*a05);
+  a16=(a05*a01);
+  a17=(a00*a16);
+  a15=(a15-a17);
+  a17=(a13*a15);
+  a12=(a12-a17);
+  a17=(a06*a09);
+  a18=(a17*a03);
+  a12=(a12-a18);
+  a18=(a13*a05);
+  a19=1.0000000000000001e-01;
+  a20=arg[0]? arg[0][2] : 0;
+  a21=cos(a20);
+  a22=(a19*a21);
+  a23=(a01*a22);
+  a20=sin(a20);
+  a19=(a19*a20);
+  a24=(a02*a19);
+  a23=(a23+a24);
+  a23=(a14+a23);
+  a24=(a01*a20);
+  a25=(a02*a21);
+  a24=(a24-a25);
+  a25=(a00*a24);
+  a25=(a23+a25);
+  a26=(a18*a25);
+  a27=(a17*a05);
+  a28=(a05*a09);
+  a29=(a28*a06);
+  a27=(a27-a29);
+  a29=(a05*a02);
+  a30=(a29*a22);
+  a31=(a16*a19);
+  a30=(a30-a31);
+  a10=(a10+a30);
+  a29=(a29*a20);
+  a16=(a16*a21);
+  a29=(a29+a16);
+  a16=(a00*a29);
+  a16=(a10+a16);
+  a30=(a27*a16);
+  a30=(a26-a30);
+  a12=(a12+a30);
+  a30=(a05*a16);
+  a02=(a06*a02);
+  a22=(a02*a22);
+  a01=(a06*a01);
+  a19=(a01*a19);
+  a22=(a22-a19);
+  a08=(a08+a22);
+  a02=(a02*a20);
+  a21=(a01*a21);
+  a02=(a02+a21);
+  a21=(a00*a02);
+  a21=(a08+a21);
+  a20=(a06*a21);
+  a30=(a30+a20);
+  a20=(a03+a30);
+  a20=(a20*a09);
+  a22=-1.0000000000000001e-01;
+  a24=(a22*a24);
+  a08=(a08*a06);
+  a10=(a10*a05);
+  a08=(a08+a10);
+  a24=(a24-a08);
+  a30=(a24+a30);
+  a08=arg[1]? arg[1][2] : 0;
+  a30=(a30*a08);
+  a20=(a20+a30);
+  a30=(a06*a20);
+  a12=(a12-a30);
+  a12=(a12*a09);
+  a10=-1.4999999999999999e-01;
+  a19=(a10*a06);
+  a19=(a19+a07);
+  a07=(a21-a19);
+  a07=(a07*a13);
+  a31=(a05*a25);
+  a32=(a15-a31);
+  a32=(a32*a09);
+  a07=(a07+a32);
+  a29=(a22*a29);
+  a32=(a23*a05);
+  a29=(a29+a32);
+  a31=(a29-a31);
+  a31=(a31*a08);
+  a07=(a07+a31);
+  a31=(a07*a13);
+  a12=(a12-a31);
+  a31=(a24*a08);
+  a31=(a11+a31);
+  a32=(a31*a06);
+  a33=(a13*a29);
+  a32=(a32-a33);
+  a33=(a06*a08);
+  a33=(a17+a33);
+  a34=(a33*a24);
+  a32=(a32-a34);
+  a34=(a33*a05);
+  a35=(a05*a08);
+  a35=(a28+a35);
+  a36=(a35*a06);
+  a34=(a34-a36);
+  a36=(a34*a16);
+  a26=(a26-a36);
+  a32=(a32+a26);
+  a32=(a32-a30);
+  a32=(a32*a08);
+  a12=(a12+a32);
+  if (res[0]!=0) res[0][0]=a12;
+  a10=(a10*a05);
+  a10=(a10+a04);
+  a04=(a10-a16);
+  a04=(a04*a13);
+  a14=(a14*a06);
+  a00=(a00*a01);
+  a14=(a14-a00);
+  a00=(a06*a25);
+  a01=(a14-a00);
+  a01=(a01*a09);
+  a04=(a04+a01);
+  a22=(a22*a02);
+  a23=(a23*a06);
+  a22=(a22+a23);
+  a00=(a22-a00);
+  a00=(a00*a08);
+  a04=(a04+a00);
+  a00=(a04*a13);
+  a11=(a11*a05);
+  a23=(a13*a14);
+  a11=(a11+a23);
+  a03=(a28*a03);
+  a11=(a11-a03);
+  a03=(a27*a21);
+  a23=(a13*a06);
+  a25=(a23*a25);
+  a03=(a03-a25);
+  a11=(a11+a03);
+  a20=(a05*a20);
+  a11=(a11-a20);
+  a11=(a11*a09);
+  a00=(a00+a11);
+  a31=(a31*a05);
+  a11=(a13*a22);
+  a31=(a31+a11);
+  a24=(a35*a24);
+  a31=(a31-a24);
+  a24=(a34*a21);
+  a24=(a24-a25);
+  a31=(a31+a24);
+  a31=(a31-a20);
+  a31=(a31*a08);
+  a00=(a00+a31);
+  if (res[0]!=0) res[0][1]=a00;
+  a17=(a17*a14);
+  a00=(a15*a09);
+  a19=(a19*a13);
+  a00=(a00-a19);
+  a19=(a00*a05);
+  a10=(a10*a13);
+  a14=(a14*a09);
+  a10=(a10+a14);
+  a14=(a10*a06);
+  a19=(a19+a14);
+  a17=(a17-a19);
+  a28=(a28*a15);
+  a17=(a17+a28);
+  a16=(a23*a16);
+  a21=(a18*a21);
+  a16=(a16-a21);
+  a17=(a17+a16);
+  a07=(a05*a07);
+  a04=(a06*a04);
+  a07=(a07+a04);
+  a17=(a17+a07);
+  a17=(a17*a09);
+  a33=(a33*a22);
+  a04=(a29*a08);
+  a00=(a00+a04);
+  a00=(a00*a05);
+  a22=(a22*a08);
+  a10=(a10+a22);
+  a10=(a10*a06);
+  a00=(a00+a10);
+  a33=(a33-a00);
+  a35=(a35*a29);
+  a33=(a33+a35);
+  a33=(a33+a16);
+  a33=(a33+a07);
+  a33=(a33*a08);
+  a17=(a17+a33);
+  if (res[0]!=0) res[0][2]=a17;
+  a17=(a23*a09);
+  a23=(a23*a08);
+  a17=(a17+a23);
+  if (res[0]!=0) res[0][3]=a17;
+  a17=(a18*a09);
+  a18=(a18*a08);
+  a17=(a17+a18);
+  if (res[0]!=0) res[0][4]=a17;
+  a27=(a27*a09);
+  a34=(a34*a08);
+  a27=(a27+a34);
+  if (res[0]!=0) res[0][5]=a27;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_Jg_drift(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f11(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int smart3_Jg_drift_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void smart3_Jg_drift_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_Jg_drift_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_Jg_drift_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_Jg_drift_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_Jg_drift_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real smart3_Jg_drift_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_Jg_drift_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_Jg_drift_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "a";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_Jg_drift_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_Jg_drift_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int smart3_Jg_drift_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* smart3_fd:(q[3],qd[3],tau[3])->(qdd[3]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29;
@@ -2081,7 +2713,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int smart3_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_fd_checkout(void) {
@@ -2156,7 +2788,7 @@ CASADI_SYMBOL_EXPORT int smart3_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz
 }
 
 /* smart3_terms:(q[3],qd[3])->(p[3],J[3x3],Jdot[3x3],B[3x3],C[3x3],g[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -2538,7 +3170,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_terms_checkout(void) {
@@ -2621,7 +3253,7 @@ CASADI_SYMBOL_EXPORT int smart3_terms_work_bytes(casadi_int *sz_arg, casadi_int*
 }
 
 /* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3207,7 +3839,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation_checkout(void) {
@@ -3269,8 +3901,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_in(
     case 6: return casadi_s0;
     case 7: return casadi_s0;
     case 8: return casadi_s0;
-    case 9: return casadi_s2;
-    case 10: return casadi_s3;
+    case 9: return casadi_s4;
+    case 10: return casadi_s5;
     default: return 0;
   }
 }
@@ -3278,7 +3910,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_in(
 CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s2;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -3300,7 +3932,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_regulation_work_bytes(casadi_int *sz_
 }
 
 /* smart3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3908,7 +4540,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_checkout(void) {
@@ -3970,8 +4602,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsit
     case 6: return casadi_s0;
     case 7: return casadi_s0;
     case 8: return casadi_s0;
-    case 9: return casadi_s2;
-    case 10: return casadi_s3;
+    case 9: return casadi_s4;
+    case 10: return casadi_s5;
     default: return 0;
   }
 }
@@ -3979,7 +4611,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsit
 CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s2;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -4001,7 +4633,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_work_bytes(casadi_int
 }
 
 /* smart3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4650,7 +5282,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive_checkout(void) {
@@ -4712,8 +5344,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_in(ca
     case 6: return casadi_s0;
     case 7: return casadi_s0;
     case 8: return casadi_s0;
-    case 9: return casadi_s2;
-    case 10: return casadi_s3;
+    case 9: return casadi_s4;
+    case 10: return casadi_s5;
     default: return 0;
   }
 }
@@ -4721,7 +5353,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_in(ca
 CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s2;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }

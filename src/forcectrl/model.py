@@ -64,7 +64,8 @@ _MANIFEST = "manifest.json"
 _SCHEMA = 1
 _CFLAGS = (["-O2", "-fPIC", "-shared", "-std=c99"],)
 #: functions every generated folder must have (the methods of :class:`RobotModel`)
-MODEL_FUNCTIONS = ("fk", "J", "Jdot", "B", "C", "g", "friction", "nle", "rnea", "fd", "terms")
+MODEL_FUNCTIONS = ("fk", "J", "Jdot", "B", "C", "g", "friction", "nle", "rnea", "fd", "R", "Jg",
+                   "Jg_drift", "terms")
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 _HEX64 = re.compile(r"^[0-9a-f]{64}$")
 
@@ -408,6 +409,19 @@ class RobotModel:
     def friction(self, qd: Sequence[float] | np.ndarray) -> np.ndarray:
         """Friction torques d(qd), shape (n,), of eq. (1)."""
         return self._eval("friction", qd).reshape(self.n)
+
+    def R(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Tool frame rotation (3, 3) in the base frame."""
+        return self._eval("R", q)
+
+    def Jg(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Geometric Jacobian (6, n) of the tool frame, base frame, linear rows on top."""
+        return self._eval("Jg", q)
+
+    def Jg_drift(self, q: Sequence[float] | np.ndarray,
+                 qd: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Jg_dot qd, shape (6,): classical linear and angular acceleration at qdd = 0."""
+        return self._eval("Jg_drift", q, qd).reshape(6)
 
     def nle(self, q: Sequence[float] | np.ndarray,
             qd: Sequence[float] | np.ndarray) -> np.ndarray:
