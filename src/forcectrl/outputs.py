@@ -116,11 +116,33 @@ def our_files(folder: Path) -> set[str] | None:
     return None
 
 
-def _foreign(folder: Path) -> list[str]:
-    """Entries below ``folder`` that the tool did not write (sorted)."""
-    present = _files_under(folder)
-    ours = our_files(folder) or set()
-    return sorted(present - ours)
+def _foreign(folder: Path, limit: int = 100) -> list[str]:
+    """Entries below ``folder`` that the tool did not write (sorted; at most about ``limit``).
+
+    A folder without our marker is foreign as a whole: its top-level entries are listed
+    without walking it (a home folder would take minutes). A folder of ours is walked, and
+    the walk stops once ``limit`` foreign entries are found.
+    """
+    ours = our_files(folder)
+    if ours is None:
+        out = []
+        with os.scandir(folder) as entries:
+            for entry in entries:
+                out.append(entry.name + ("/" if entry.is_dir(follow_symlinks=False) else ""))
+                if len(out) >= limit:
+                    break
+        return sorted(out)
+    found: list[str] = []
+    for dirpath, dirnames, filenames in os.walk(folder):
+        rel = Path(dirpath).relative_to(folder)
+        names = [(rel / f).as_posix() for f in filenames]
+        names += [(rel / d).as_posix() for d in dirnames if (Path(dirpath) / d).is_symlink()]
+        if not filenames and not dirnames and rel != Path("."):
+            names.append(rel.as_posix() + "/")
+        found += [x for x in names if x not in ours]
+        if len(found) >= limit:
+            break
+    return sorted(found)
 
 
 def _write_marker(folder: Path, tool: str, files: set[str] | None = None) -> None:
@@ -248,8 +270,9 @@ def plan_output(out: str | os.PathLike, *, force: bool = False,
     if path.is_dir():
         foreign = _foreign(path)
         if foreign and not force:
-            shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more"
-                                              if len(foreign) > 5 else "")
+            more = len(foreign) - 5
+            shown = ", ".join(foreign[:5]) + (f" and {more}{'+' if len(foreign) >= 100 else ''}"
+                                              f" more" if more > 0 else "")
             raise OutputError(f"{raw}: the folder holds files {tool} did not write ({shown}); "
                               f"choose another --out, or pass --force to write into it beside "
                               f"them")
