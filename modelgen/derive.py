@@ -17,6 +17,7 @@ from typing import Any
 
 import casadi as ca
 
+from forcectrl.plant import spd_solve
 from modelgen import dynamics, kinematics, recursive
 from modelgen.spec import RobotSpec
 from modelgen.symbolic import Backend, CasadiBackend, SympyBackend
@@ -197,7 +198,7 @@ def derive_casadi(spec: RobotSpec, progress: Callable[[str], None] | None = None
         costs = {form: _ops(expr, ins) for form, expr in options.items()}
         best = min(costs, key=lambda f: (costs[f], f != "expanded"))  # ties: expanded
         chosen[k], forms[k] = options[best], best
-    fd = recursive.ldl_solve(chosen["B"], tau - chosen["nle"])
+    fd = spd_solve(chosen["B"], tau - chosen["nle"])
     forms["fd"] = f"B ({forms['B']}) + LDL^T"
     parts = ("p", "J", "Jdot", "B", "C", "g")
     sets = {"per term": tuple(chosen[k] for k in parts)}

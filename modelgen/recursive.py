@@ -39,12 +39,13 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from forcectrl.plant import spd_solve
 from modelgen.kinematics import _joint_trig, joint_axis_in_link, link_transform
 from modelgen.spec import JointSpec, RobotSpec
 from modelgen.symbolic import CasadiBackend
 
-__all__ = ["Chain", "chain", "crba", "crba_coriolis", "forward_dynamics", "ldl_solve", "rnea",
-           "tool_frame", "tool_kinematics"]
+__all__ = ["Chain", "chain", "crba", "crba_coriolis", "forward_dynamics", "rnea", "tool_frame",
+           "tool_kinematics"]
 
 _BK = CasadiBackend()
 
@@ -343,36 +344,6 @@ def crba_coriolis(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
     return ca.blockcat(B), ca.blockcat(C)
 
 
-def ldl_solve(B: ca.SX, b: ca.SX) -> ca.SX:
-    """Solve B x = b for symmetric positive definite B by LDL^T (no pivoting needed)."""
-    n = B.shape[0]
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
-    for i in range(n):
-        for j in range(i):
-            s = B[i, j]
-            for k in range(j):
-                s = s - L[i][k] * L[j][k] * D[k]
-            L[i][j] = s / D[j]
-        s = B[i, i]
-        for k in range(i):
-            s = s - L[i][k] * L[i][k] * D[k]
-        D[i] = s
-    y = [None] * n
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s = s - L[i][k] * y[k]
-        y[i] = s
-    x = [None] * n
-    for i in range(n - 1, -1, -1):
-        s = y[i] / D[i]
-        for k in range(i + 1, n):
-            s = s - L[k][i] * x[k]
-        x[i] = s
-    return ca.vertcat(*x)
-
-
 def forward_dynamics(spec: RobotSpec, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
     """Joint accelerations ``qdd = B^-1 (tau - C qd - g)`` (friction not included).
 
@@ -381,7 +352,18 @@ def forward_dynamics(spec: RobotSpec, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
     """
     B = crba(spec, q)
     h = rnea(spec, q, qd, ca.SX.zeros(spec.n))
-    return ldl_solve(B, tau - h)
+    return spd_solve(B, tau - h)
+
+
+def _tool_columns(spec: RobotSpec, q: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX], ca.SX]:
+    """Tool frame rotation R, tool point p, base-frame joint columns S and the linear rows
+    of the tool Jacobian (column k: ``v_k + w_k x p``)."""
+    ch = chain(spec, q)
+    frames = _base_frames(ch)
+    R, o = frames[-1]
+    p = o + R @ _v(*(float(t) for t in spec.tool))
+    S = _columns(ch, frames)
+    return R, p, S, ca.horzcat(*[S[k][3:] + _cross(S[k][:3], p) for k in range(spec.n)])
 
 
 def tool_frame(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
@@ -392,18 +374,12 @@ def tool_frame(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.S
     axes ``w_k``. The drift is the tool point's classical acceleration and the frame's
     angular acceleration at qdd = 0: ``sum_k (Sdot_k qd_k)`` projected as in J.
     """
-    n = spec.n
-    ch = chain(spec, q)
-    frames = _base_frames(ch)
-    R, o = frames[-1]
-    p = o + R @ _v(*(float(t) for t in spec.tool))
-    S = _columns(ch, frames)
-    Jl = ca.horzcat(*[S[k][3:] + _cross(S[k][:3], p) for k in range(n)])
-    Jw = ca.horzcat(*[S[k][:3] for k in range(n)])
+    R, p, S, Jl = _tool_columns(spec, q)
+    Jw = ca.horzcat(*[S[k][:3] for k in range(spec.n)])
     pd = Jl @ qd
     v = ca.SX.zeros(6)
     lin, ang = ca.SX.zeros(3), ca.SX.zeros(3)
-    for k in range(n):
+    for k in range(spec.n):
         v = v + S[k] * qd[k]
         Sd = _motion_cross(v) @ S[k]
         lin = lin + (Sd[3:] + _cross(Sd[:3], p) + _cross(S[k][:3], pd)) * qd[k]
@@ -417,17 +393,11 @@ def tool_kinematics(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX,
     Column k of J is ``v_k + w_k x p`` for the base-frame joint column (w_k; v_k) at the
     base origin; its time derivative uses ``Sdot_k = v_k x S_k`` and ``pdot = J qd``.
     """
-    n = spec.n
-    ch = chain(spec, q)
-    frames = _base_frames(ch)
-    R, o = frames[-1]
-    p = o + R @ _v(*(float(t) for t in spec.tool))
-    S = _columns(ch, frames)
-    J = ca.horzcat(*[S[k][3:] + _cross(S[k][:3], p) for k in range(n)])
+    _, p, S, J = _tool_columns(spec, q)
     pd = J @ qd
     v = ca.SX.zeros(6)
     cols = []
-    for k in range(n):
+    for k in range(spec.n):
         v = v + S[k] * qd[k]
         Sd = _motion_cross(v) @ S[k]
         cols.append(Sd[3:] + _cross(Sd[:3], p) + _cross(S[k][:3], pd))
