@@ -31,13 +31,18 @@ BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
     for p, c in zip("abcdefgh", "bcdefghi", strict=True))
 
 
-def _spec_text(path, value):
-    doc = copy.deepcopy(SPEC)
+def _edited(base, path, value):
+    """YAML of ``base`` with the field at ``path`` set to ``value``."""
+    doc = copy.deepcopy(base)
     node = doc
     for k in path[:-1]:
         node = node[k]
     node[path[-1]] = value
     return yaml.safe_dump(doc, allow_unicode=True)
+
+
+def _spec_text(path, value):
+    return _edited(SPEC, path, value)
 
 
 def _refused(fn, text, error, field=None):
@@ -104,12 +109,7 @@ def test_unreadable_inputs_are_named(tmp_path, capsys):
 
 
 def _scen_text(path, value):
-    doc = copy.deepcopy(SCEN)
-    node = doc
-    for k in path[:-1]:
-        node = node[k]
-    node[path[-1]] = value
-    return yaml.safe_dump(doc, allow_unicode=True)
+    return _edited(SCEN, path, value)
 
 
 @pytest.mark.parametrize(("path", "value", "field", "words"), [
