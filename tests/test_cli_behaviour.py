@@ -21,20 +21,24 @@ def _env(tmp_path):
 
 def test_ctrl_c_is_one_line_and_status_130(tmp_path):
     out = tmp_path / "res"
-    # a fresh cache: the run compiles first, which leaves time to interrupt it
-    proc = subprocess.Popen([sys.executable, "-m", "forcectrl.cli", "simulate", "paper_adaptive",
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=_env(tmp_path), cwd=tmp_path)
-    time.sleep(2.0)
+    # a fresh cache: the run compiles first; interrupt it once its build folder exists
+    proc = subprocess.Popen([sys.executable, "-m", "forcectrl.cli", "paper", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=_env(tmp_path), cwd=tmp_path)
+    builds = tmp_path / "cache" / "tmp"
+    deadline = time.monotonic() + 120
+    while not (builds.is_dir() and any(builds.iterdir())):
+        assert proc.poll() is None, "the run ended before it compiled anything"
+        assert time.monotonic() < deadline, "no compilation started within 120 s"
+        time.sleep(0.02)
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
-    if proc.returncode == 0:
-        pytest.skip("the run finished before the interrupt arrived")
     assert proc.returncode == 130, stderr
     lines = [line for line in stderr.splitlines() if not line.startswith("forcectrl: warning:")]
     assert lines == ["forcectrl: interrupted; outputs of this run were not written"], stderr
     assert not out.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".res.")]
+    assert not any(builds.iterdir()), "the interrupted compile left its build folder"
 
 
 @pytest.mark.parametrize("argv", [["forcectrl.cli", "analyze", "paper_adaptive", "--no-figure"],
