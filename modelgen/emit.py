@@ -133,9 +133,11 @@ def declare_functions(model: SymbolicModel) -> list[FunctionDecl]:
                      "forward dynamics B^-1 (tau - C qd - g), friction excluded"),
         FunctionDecl("terms", (q, qd),
                      tuple(zip(("p", "J", "Jdot", "B", "C", "g"), model.terms or (
-                         model.p, model.J, model.Jdot, model.B, model.C, model.g), strict=True)),
-                     "p, J, Jdot, B, C, g in one call, sharing subexpressions",
-                     forms.get("terms", "expanded")),
+                         model.p, model.J, model.Jdot, model.B, model.C, model.g), strict=True))
+                     + ((("R", model.R), ("Jg", model.Jg), ("Jg_drift", model.Jg_drift))
+                        if model.R is not None else ()),
+                     "p, J, Jdot, B, C, g and the tool frame's R, Jg, Jg_drift in one call, "
+                     "sharing subexpressions", forms.get("terms", "expanded")),
         *declare_controllers(model),
     ]
 

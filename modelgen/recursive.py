@@ -35,6 +35,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -42,10 +43,10 @@ import casadi as ca
 from forcectrl.plant import spd_solve
 from modelgen.kinematics import _joint_trig, joint_axis_in_link, link_transform
 from modelgen.spec import JointSpec, RobotSpec
-from modelgen.symbolic import CasadiBackend
+from modelgen.symbolic import CasadiBackend, _snap
 
 __all__ = ["Chain", "chain", "crba", "crba_coriolis", "forward_dynamics", "rnea", "tool_frame",
-           "tool_kinematics"]
+           "tool_kinematics", "tool_rotation"]
 
 _BK = CasadiBackend()
 
@@ -366,8 +367,22 @@ def _tool_columns(spec: RobotSpec, q: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX],
     return R, p, S, ca.horzcat(*[S[k][3:] + _cross(S[k][:3], p) for k in range(spec.n)])
 
 
+def tool_rotation(spec: RobotSpec) -> ca.SX:
+    """The tool frame in the last link frame: ``Rz(yaw) Ry(pitch) Rx(roll)`` of ``tool_rpy``,
+    with sines and cosines of multiples of pi/2 exact."""
+    out = ca.SX.eye(3)
+    for axis, angle in zip((2, 1, 0), spec.tool_rpy[::-1], strict=True):
+        c, s = _snap(math.cos(angle)), _snap(math.sin(angle))
+        i, j = [(1, 2), (2, 0), (0, 1)][axis]
+        rot = ca.SX.eye(3)
+        rot[i, i], rot[i, j], rot[j, i], rot[j, j] = c, -s, s, c
+        out = out @ rot
+    return out
+
+
 def tool_frame(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """Tool frame rotation R (3x3, base frame; the last link frame's axes), its geometric
+    """Tool frame rotation R (3x3, base frame: the last link frame's axes turned by
+    :func:`tool_rotation`), its geometric
     Jacobian Jg (6 x n, base frame, linear rows on top) and the drift ``Jg_dot qd`` (6).
 
     The linear rows are those of :func:`tool_kinematics`; the angular rows are the joint
@@ -375,6 +390,7 @@ def tool_frame(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.S
     angular acceleration at qdd = 0: ``sum_k (Sdot_k qd_k)`` projected as in J.
     """
     R, p, S, Jl = _tool_columns(spec, q)
+    R = R @ tool_rotation(spec)
     Jw = ca.horzcat(*[S[k][:3] for k in range(spec.n)])
     pd = Jl @ qd
     v = ca.SX.zeros(6)

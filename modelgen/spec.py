@@ -46,7 +46,7 @@ __all__ = [
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
 
 _TOP_REQUIRED = ("name", "convention", "gravity", "tool", "joints")
-_TOP_OPTIONAL = ("inertia_check",)
+_TOP_OPTIONAL = ("inertia_check", "tool_rpy")
 #: longest robot name (it prefixes C symbols and names a folder)
 MAX_NAME = 64
 #: longest angle expression read
@@ -146,6 +146,9 @@ class RobotSpec:
     """Where the spec came from (a path or ``"<string>"``)."""
     sha256: str
     """SHA-256 of the spec file's bytes, recorded in the manifest to detect stale output."""
+    tool_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Roll, pitch, yaw (rad) of the tool frame in the last link frame, URDF's convention
+    R = Rz(yaw) Ry(pitch) Rx(roll); the tool frame's axes are the last link frame's when 0."""
     inertia_check: str = "strict"
     """``strict``: an inertia tensor breaking the triangle inequality is an error; ``warn``:
     it is accepted with a warning (positive semi-definiteness is always required)."""
@@ -357,6 +360,10 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
     notes: list[str] = []
     gravity = chk.vector(top["gravity"], "gravity", 3)
     tool = chk.vector(top["tool"], "tool", 3)
+    rpy_raw = top.get("tool_rpy", [0, 0, 0])
+    if not isinstance(rpy_raw, list | tuple) or len(rpy_raw) != 3:
+        raise chk.fail("tool_rpy", f"expected [roll, pitch, yaw], got {show(rpy_raw)}")
+    tool_rpy = tuple(chk.number(v, f"tool_rpy[{i}]", angle=True) for i, v in enumerate(rpy_raw))
 
     rows = top["joints"]
     if not isinstance(rows, list):
@@ -400,7 +407,8 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
         ))
     return RobotSpec(name=name, convention=convention, gravity=gravity,  # type: ignore[arg-type]
                      tool=tool, joints=tuple(joints), source=source,  # type: ignore[arg-type]
-                     sha256=hashlib.sha256(raw).hexdigest(), inertia_check=mode,
+                     sha256=hashlib.sha256(raw).hexdigest(), tool_rpy=tool_rpy,
+                     inertia_check=mode,
                      warnings=tuple(notes))
 
 

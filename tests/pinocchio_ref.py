@@ -49,7 +49,7 @@ class PinocchioArm:
             model.appendBodyToJoint(jid, fixed.act(inertia), pin.SE3.Identity())
             armature.append(j.rotor_inertia)
             parent, placement = jid, fixed
-        tool = placement * _t(*spec.tool)
+        tool = placement * pin.SE3(pin.rpy.rpyToMatrix(*spec.tool_rpy), np.array(spec.tool))
         self.frame_id = model.addFrame(
             pin.Frame("tool", parent, 0, tool, pin.FrameType.OP_FRAME))
         model.armature = np.array(armature)

@@ -68,6 +68,8 @@ def _refused(fn, text, error, field=None):
     (["name"], "x_", "name", "double underscore or end"),
     (["name"], "a" * 300, "name", "at most 64"),
     (["joints", 0, "mass"], [[[[1]]]], "joints[0].mass", "expected a number"),
+    (["tool_rpy"], "pi/2", "tool_rpy", "expected [roll, pitch, yaw]"),
+    (["tool_rpy"], [0, "10**400", 0], "tool_rpy[1]", "overflows"),
 ])
 def test_hostile_spec_values(path, value, field, words):
     msg = _refused(parse_spec, _spec_text(path, value), SpecError, field)

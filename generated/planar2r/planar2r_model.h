@@ -266,7 +266,7 @@ const casadi_int* planar2r_terms_sparsity_out(casadi_int i);
 int planar2r_terms_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar2r_terms_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define planar2r_terms_SZ_ARG 2
-#define planar2r_terms_SZ_RES 6
+#define planar2r_terms_SZ_RES 9
 #define planar2r_terms_SZ_IW 0
 #define planar2r_terms_SZ_W 0
 void planar2r_model_casadi_version(int* major, int* minor, int* patch);

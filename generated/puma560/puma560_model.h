@@ -266,7 +266,7 @@ const casadi_int* puma560_terms_sparsity_out(casadi_int i);
 int puma560_terms_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_terms_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define puma560_terms_SZ_ARG 2
-#define puma560_terms_SZ_RES 6
+#define puma560_terms_SZ_RES 9
 #define puma560_terms_SZ_IW 0
 #define puma560_terms_SZ_W 0
 void puma560_model_casadi_version(int* major, int* minor, int* patch);

@@ -266,7 +266,7 @@ const casadi_int* smart3_terms_sparsity_out(casadi_int i);
 int smart3_terms_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smart3_terms_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define smart3_terms_SZ_ARG 2
-#define smart3_terms_SZ_RES 6
+#define smart3_terms_SZ_RES 9
 #define smart3_terms_SZ_IW 0
 #define smart3_terms_SZ_W 0
 int smart3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

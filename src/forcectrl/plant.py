@@ -50,7 +50,8 @@ def plant_dynamics(model: RobotModel) -> ca.Function:
     n = model.n
     z, u, env = ca.SX.sym("z", 2 * n), ca.SX.sym("u", n), ca.SX.sym("env", 7)
     q, qd = z[:n], z[n:]
-    p, J, _, B, _, _ = terms(q, qd)
+    out = terms(q=q, qd=qd)
+    p, J, B = out["p"], out["J"], out["B"]
     f = contact_force(p, env[1:4], env[4:7], env[0])
     qdd = spd_solve(B, u - J.T @ f - nle(q, qd) - friction(qd))
     return ca.Function("plant", [z, u, env], [ca.vertcat(qd, qdd)], ["z", "u", "env"], ["zdot"])

@@ -103,7 +103,7 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     env = prm[nc:]
     z, sc_state = s[:2 * n], s[2 * n:]
     q, qd = z[:n], z[n:]
-    p = terms(q, qd)[0]
+    p = terms(q=q, qd=qd)["p"]
     f = contact_force(p, env[1:4], env[4:7], env[0])              # sensor reading, eq. (7)
     ctrl = reference_controller_step(model, sc.gains.law, sc.force)
     u, sc_next, p_d, f_d = ctrl(q, qd, f, sc_state, prm[:nc])

@@ -3,6 +3,7 @@ name: arm7_standard
 convention: standard
 gravity: [0, 0, -9.81]
 tool: [0.0, 0.0, 0.1]
+tool_rpy: [pi/2, 0, pi]           # the tool frame turned (tested against Pinocchio)
 joints:
   - {type: revolute, a: 0.0, alpha: -pi/2, d: 0.34, theta: 0, mass: 4.0, com: [0, -0.03, 0.1], inertia: [0.1, 0.1, 0.05, 0, 0, 0], rotor_inertia: 0.3}
   - {type: revolute, a: 0.0, alpha: pi/2, d: 0.0, theta: 0, mass: 4.0, com: [0, 0.1, 0.03], inertia: [0.1, 0.05, 0.1, 0, 0, 0], rotor_inertia: 0.3}

@@ -4,6 +4,7 @@ name: rprr_modified
 convention: modified
 gravity: [0.8, -1.2, -9.6]
 tool: [0.05, -0.02, 0.12]
+tool_rpy: [0.3, -0.7, 1.2]           # the tool frame turned (tested against Pinocchio)
 joints:
   - type: revolute
     a: 0
