@@ -14,7 +14,9 @@ Layout of ``generated/<robot>/``::
     <robot>_model.c/.h     C code of all functions (CasADi code generator)
     <name>.casadi          each function serialized (loadable without a compiler)
 
-The functions are the model terms (fk, J, Jdot, B, C, g, friction, terms) and, for a
+The functions are the model terms (fk, J, Jdot, B, C, g, friction, nle, rnea, fd, the tool
+frame's R, Jg and Jg_drift, and terms, all of them in one call), each in the form with fewer
+operations (:func:`modelgen.derive.derive_casadi`; the manifest records it), and, for a
 3-joint arm, the controller step of each force law (``controller_<law>``, see
 :mod:`modelgen.controller`).
 """
