@@ -76,7 +76,8 @@ _GEN = r"""#define _POSIX_C_SOURCE 199309L
 %(timing)s
 #include "%(robot)s_model.h"
 #define N %(n)d
-static double qq[N], vv[N], aa[N], out[8][1024], w[1 << 16], sink;
+#define NRES %(nres)d
+static double qq[N], vv[N], aa[N], out[NRES][1024], w[1 << 16], sink;
 static casadi_int iw[1 << 12];
 static void inputs(long r, const double *q0, const double *v0) {
     int i;
@@ -88,7 +89,7 @@ static void inputs(long r, const double *q0, const double *v0) {
     double best = 1e30; int run; long r; \
     for (run = 0; run < 7; ++run) { double t0 = cpu_s(), dt; \
         for (r = 0; r < reps; ++r) { const double *arg[3] = {qq, vv, aa}; \
-            double *res[8] = {out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]}; \
+            double *res[NRES]; int k; for (k = 0; k < NRES; ++k) res[k] = out[k]; \
             inputs(r, q0, v0); BODY; sink += out[0][0]; } \
         dt = (cpu_s() - t0) / reps; if (dt < best) best = dt; } \
     return 1e9 * best; }
@@ -238,8 +239,10 @@ def bench(spec, folder: Path, work: Path, reps: int, pin_exe: Path | None
           ) -> dict[str, dict[str, float]]:
     """{"gen": {fn: ns}, "pin": {algorithm: ns}}, both timed in one process."""
     robot = spec.name
+    nres = max(len(m["outputs"]) for m in json.loads(
+        (folder / "manifest.json").read_text())["functions"].values())
     (work / "gen.c").write_text(_GEN % {"timing": _TIMING, "robot": robot, "n": spec.n,
-                                        "benches": _gen_benches(robot)})
+                                        "nres": nres, "benches": _gen_benches(robot)})
     lib = work / "gen.so"
     subprocess.run(["gcc", "-O3", "-march=native", "-fPIC", "-shared", f"-I{folder}",
                     str(work / "gen.c"), str(folder / f"{robot}_model.c"), "-o", str(lib),
