@@ -41,7 +41,7 @@ import os
 import secrets
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,19 +76,21 @@ def _umask() -> int:
     return mask
 
 
-def _files_under(folder: Path) -> set[str]:
-    """Relative paths (posix) of every non-directory entry below ``folder``."""
-    out = set()
+def _entries(folder: Path) -> Iterator[list[str]]:
+    """Relative paths (posix) of the entries below ``folder``, one list per folder walked:
+    files, links to folders (entries of their own, never followed) and empty folders."""
     for dirpath, dirnames, filenames in os.walk(folder):
         rel = Path(dirpath).relative_to(folder)
-        for name in filenames:
-            out.add((rel / name).as_posix())
-        for name in dirnames:  # links to folders are entries of their own, never followed
-            if (Path(dirpath) / name).is_symlink():
-                out.add((rel / name).as_posix())
+        names = [(rel / f).as_posix() for f in filenames]
+        names += [(rel / d).as_posix() for d in dirnames if (Path(dirpath) / d).is_symlink()]
         if not filenames and not dirnames and rel != Path("."):
-            out.add(rel.as_posix() + "/")  # an empty folder is an entry too
-    return out
+            names.append(rel.as_posix() + "/")  # an empty folder is an entry too
+        yield names
+
+
+def _files_under(folder: Path) -> set[str]:
+    """Every entry below ``folder`` (see :func:`_entries`)."""
+    return {name for names in _entries(folder) for name in names}
 
 
 def our_files(folder: Path) -> set[str] | None:
@@ -133,12 +135,7 @@ def _foreign(folder: Path, limit: int = 100) -> list[str]:
                     break
         return sorted(out)
     found: list[str] = []
-    for dirpath, dirnames, filenames in os.walk(folder):
-        rel = Path(dirpath).relative_to(folder)
-        names = [(rel / f).as_posix() for f in filenames]
-        names += [(rel / d).as_posix() for d in dirnames if (Path(dirpath) / d).is_symlink()]
-        if not filenames and not dirnames and rel != Path("."):
-            names.append(rel.as_posix() + "/")
+    for names in _entries(folder):
         found += [x for x in names if x not in ours]
         if len(found) >= limit:
             break
