@@ -54,6 +54,8 @@ __all__ = [
     "ModelError",
     "RobotModel",
     "StaleSpecWarning",
+    "is_model_name",
+    "is_model_path",
     "load_model",
     "model_candidates",
     "shipped_root",
@@ -66,7 +68,7 @@ _CFLAGS = (["-O2", "-fPIC", "-shared", "-std=c99"],)
 #: functions every generated folder must have (the methods of :class:`RobotModel`)
 MODEL_FUNCTIONS = ("fk", "J", "Jdot", "B", "C", "g", "friction", "nle", "rnea", "fd", "R", "Jg",
                    "Jg_drift", "terms")
-_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+_NAME = re.compile(r"[a-z][a-z0-9_]*")
 _HEX64 = re.compile(r"^[0-9a-f]{64}$")
 
 
@@ -104,10 +106,17 @@ def _modelgen_dir() -> Path | None:
     return Path(next(iter(found.submodule_search_locations))).resolve()
 
 
-def _is_path(name_or_path: str | os.PathLike) -> bool:
+def is_model_path(name_or_path: str | os.PathLike) -> bool:
+    """Whether ``load_model`` takes this as a folder path (a separator, a leading ``.``, an
+    absolute path or a path object) rather than a robot name."""
     text = os.fspath(name_or_path)
     return (isinstance(name_or_path, os.PathLike) or os.sep in text or "/" in text
             or text.startswith(".") or Path(text).is_absolute())
+
+
+def is_model_name(name: str) -> bool:
+    """Whether ``name`` can be a robot name: ``[a-z][a-z0-9_]*``, at most 64 characters."""
+    return isinstance(name, str) and bool(_NAME.fullmatch(name)) and len(name) <= 64
 
 
 def model_candidates(name: str) -> list[Path]:
@@ -135,14 +144,14 @@ def _shipped_spec(name: str) -> Path | None:
 
 def _locate(name_or_path: str | os.PathLike) -> Path:
     """The folder of a robot name or path; ModelError naming every place looked at."""
-    if _is_path(name_or_path):
+    if is_model_path(name_or_path):
         folder = Path(name_or_path).expanduser()
         recover(folder)
         if not folder.is_dir():
             raise ModelError(f"no generated model at {folder}")
         return folder.resolve()
     name = str(name_or_path)
-    if not _NAME.match(name) or len(name) > 64:
+    if not is_model_name(name):
         raise ModelError(f"{name!r} is neither a robot name ([a-z][a-z0-9_]*, at most 64 "
                          f"characters) nor a folder path")
     places = model_candidates(name)
@@ -227,7 +236,7 @@ def _str_list(x: Any) -> bool:
 
 #: field path -> (check, what it must be)
 _FIELDS: tuple[tuple[str, Any, str], ...] = (
-    ("robot", lambda x: isinstance(x, str) and bool(_NAME.match(x)), "a robot name"),
+    ("robot", is_model_name, "a robot name"),
     ("n", lambda x: _is_int(x) and 1 <= x <= 64, "a joint count 1..64"),
     ("convention", lambda x: isinstance(x, str), "a string"),
     ("casadi_version", lambda x: isinstance(x, str), "a version string"),

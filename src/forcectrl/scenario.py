@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import copy
 import math
-import os
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +25,7 @@ import numpy as np
 
 from forcectrl.controller import LAWS, Gains
 from forcectrl.environment import CompliantPlane
-from forcectrl.model import ModelError, RobotModel, load_model
+from forcectrl.model import ModelError, RobotModel, is_model_name, is_model_path, load_model
 from forcectrl.references import ForceTeeth, LinearMotion
 from forcectrl.safeyaml import YamlError, load_yaml, read_limited, show
 
@@ -88,7 +86,6 @@ LIMITS = {
 }
 #: bytes of log and parameter memory per sample of a 3-joint run (27 + 30 doubles)
 _BYTES_PER_SAMPLE = 8 * (27 + 30)
-_ROBOT_NAME = re.compile(r"[a-z][a-z0-9_]*")
 
 
 class ScenarioError(ValueError):
@@ -253,11 +250,11 @@ def _robot_problem(robot: Any) -> str | None:
         return "expected a robot name or a model folder"
     if "\0" in robot or len(robot) > 4096:
         return "not a usable name or path (NUL character, or longer than 4096)"
-    if "/" in robot or os.sep in robot or robot.startswith("."):
+    if is_model_path(robot):
         if any(len(part.encode("utf-8", "surrogatepass")) > 255 for part in Path(robot).parts):
             return "a folder name in the path is longer than 255 bytes"
         return None
-    if not _ROBOT_NAME.fullmatch(robot) or len(robot) > 64:
+    if not is_model_name(robot):
         return ("expected a robot name ([a-z][a-z0-9_]*, at most 64 characters) or a "
                 "model folder path")
     return None
@@ -289,7 +286,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     problem = _robot_problem(robot)
     if problem:
         raise ScenarioError(src, "robot", f"{problem}, got {show(robot)}")
-    if "/" in robot and not Path(robot).is_absolute() and Path(src).is_file():
+    if is_model_path(robot) and not Path(robot).is_absolute() and Path(src).is_file():
         robot = str((Path(src).parent / robot).resolve())  # relative to the scenario file
     normal = np.array(_vec(src, "environment.normal", env_s["normal"]))
     if abs(np.linalg.norm(normal) - 1) > 1e-9:
