@@ -170,7 +170,7 @@ def derive_casadi(spec: RobotSpec, progress: Callable[[str], None] | None = None
     if method in ("auto", "recursive"):
         say("recursive: Newton-Euler, composite rigid body, Christoffel C, tool kinematics")
         p, J, Jdot = recursive.tool_kinematics(spec, q, qd)
-        _, C = recursive.crba_coriolis(spec, q, qd)
+        C = recursive.coriolis(spec, q, qd)
         terms = {"p": p, "J": J, "Jdot": Jdot, "B": recursive.crba(spec, q), "C": C,
                  "g": recursive.rnea(spec, q, zero, zero), "nle": recursive.rnea(spec, q, qd, zero),
                  "rnea": recursive.rnea(spec, q, qd, qdd)}

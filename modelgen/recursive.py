@@ -10,16 +10,14 @@ and cosine per joint are shared by everything.
 * :func:`rnea`: inverse dynamics ``tau = B(q) qdd + C(q, qd) qd + g(q)`` by recursive
   Newton-Euler in link frames (rotor inertia included, friction not);
 * :func:`crba`: B by composite rigid bodies in link frames;
-* :func:`crba_coriolis`: B by composite rigid bodies and the Christoffel-form C by the
-  factorization of Echeandia and Wensing (2021), both in base-frame spatial coordinates,
-  sharing the composite inertias: with body velocity ``v_i``, spatial inertia ``I_i``,
-  joint columns ``S_k`` and ``Sdot_k = v_k x S_k``,
+* :func:`coriolis`: the Christoffel-form C by the factorization of Echeandia and Wensing
+  (2021), in base-frame spatial coordinates over composite inertias: with body velocity
+  ``v_i``, spatial inertia ``I_i``, joint columns ``S_k`` and ``Sdot_k = v_k x S_k``,
   ``B_i = ((v_i x*) I_i - I_i (v_i x) + (I_i v_i) xbar*) / 2`` satisfies
   ``B_i + B_i^T = dI_i/dt`` and ``B_i v_i = v_i x* I_i v_i``, so that
   ``C_jk = S_j^T (Bc_m S_k + Ic_m Sdot_k)``, m = max(j, k), with ``Bc_m``, ``Ic_m`` the
   sums over the bodies m..n, gives ``C qd`` the Coriolis torques and ``Bdot - 2C``
   skew-symmetric;
-* :func:`forward_dynamics`: ``qdd = B^-1 (tau - C qd - g)`` by an LDL^T factorization of B;
 * :func:`tool_kinematics`: the tool point's p, J and Jdot from the base-frame joint columns;
 * :func:`tool_frame`: the tool frame's rotation, geometric Jacobian and its drift.
 
@@ -40,13 +38,12 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from forcectrl.plant import spd_solve
 from modelgen.kinematics import _joint_trig, joint_axis_in_link, link_transform
 from modelgen.spec import JointSpec, RobotSpec
 from modelgen.symbolic import CasadiBackend, _snap
 
-__all__ = ["Chain", "chain", "crba", "crba_coriolis", "forward_dynamics", "rnea", "tool_frame",
-           "tool_kinematics", "tool_rotation"]
+__all__ = ["Chain", "chain", "coriolis", "crba", "rnea", "tool_frame", "tool_kinematics",
+           "tool_rotation"]
 
 _BK = CasadiBackend()
 
@@ -305,10 +302,10 @@ def _columns(ch: Chain, frames: list[tuple[ca.SX, ca.SX]]) -> list[ca.SX]:
     return cols
 
 
-def crba_coriolis(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """B(q) (rotor inertia included) and the Christoffel-form C(q, qd), O(n^2) entries.
+def coriolis(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """The Christoffel-form C(q, qd), O(n^2) entries, over base-frame composite inertias.
 
-    See the module docstring for the factorization of C.
+    See the module docstring for the factorization.
     """
     n = spec.n
     ch = chain(spec, q)
@@ -331,29 +328,15 @@ def crba_coriolis(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
         acc_B = acc_B + Bb[i]
         Ic[i], Bc[i] = acc_I, acc_B
     # per index m: F_m = Ic_m S_m, H_m = Bc_m^T S_m, G_m = Bc_m S_m + Ic_m Sdot_m; then
-    # B_jk = F_j . S_k (j >= k); C_jk = S_j . G_k (j <= k), H_j . S_k + F_j . Sdot_k (j > k)
+    # C_jk = S_j . G_k (j <= k), H_j . S_k + F_j . Sdot_k (j > k)
     F = [Ic[m] @ S[m] for m in range(n)]
     H = [Bc[m].T @ S[m] for m in range(n)]
     G = [Bc[m] @ S[m] + Ic[m] @ Sdot[m] for m in range(n)]
-    B = [[None] * n for _ in range(n)]
     C = [[None] * n for _ in range(n)]
     for j in range(n):
         for k in range(n):
-            if j >= k:
-                B[j][k] = B[k][j] = ca.dot(F[j], S[k]) + (ch.bodies[j].rotor if j == k else 0)
             C[j][k] = ca.dot(S[j], G[k]) if j <= k else ca.dot(H[j], S[k]) + ca.dot(F[j], Sdot[k])
-    return ca.blockcat(B), ca.blockcat(C)
-
-
-def forward_dynamics(spec: RobotSpec, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
-    """Joint accelerations ``qdd = B^-1 (tau - C qd - g)`` (friction not included).
-
-    B by the composite-rigid-body recursion, ``C qd + g`` by Newton-Euler at qdd = 0,
-    then an LDL^T factorization of B (symmetric positive definite, n^3/6 operations).
-    """
-    B = crba(spec, q)
-    h = rnea(spec, q, qd, ca.SX.zeros(spec.n))
-    return spd_solve(B, tau - h)
+    return ca.blockcat(C)
 
 
 def _tool_columns(spec: RobotSpec, q: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX], ca.SX]:

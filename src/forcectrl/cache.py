@@ -54,6 +54,7 @@ __all__ = [
     "cache_root",
     "compile_shared",
     "compiler",
+    "file_sha256",
     "load_library",
 ]
 
@@ -126,7 +127,8 @@ def compile_shared(source: Path, target: Path, flag_sets: Sequence[Sequence[str]
     raise CompileError(f"compiling {source} failed:\n{err[-2000:]}")
 
 
-def _sha256(path: Path) -> str:
+def file_sha256(path: Path) -> str:
+    """sha256 (hex) of a file's bytes, read in 1 MiB blocks."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
@@ -152,7 +154,7 @@ def _damage(lib: Path) -> str | None:
     if not re.fullmatch(r"[0-9a-f]{64}", want):
         return "has a damaged sha256 record"
     try:
-        got = _sha256(lib)
+        got = file_sha256(lib)
     except OSError as exc:
         return f"cannot be read ({exc})"
     return None if got == want else "does not match its sha256 (damaged)"
@@ -177,7 +179,7 @@ def _build(root: Path, lib: Path, build: Callable[[Path], Path]) -> None:
         raise CacheError(f"the cache {root} cannot be written ({exc.strerror or exc})") from None
     try:
         built = build(work)
-        digest = _sha256(built)
+        digest = file_sha256(built)
         side = work / "lib.sha256"
         side.write_text(digest + "\n", encoding="ascii")
         try:

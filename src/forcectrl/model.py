@@ -47,6 +47,7 @@ from forcectrl.cache import (
     compiler,
     load_library,
 )
+from forcectrl.cache import file_sha256 as _sha256
 from forcectrl.outputs import recover
 
 __all__ = [
@@ -130,10 +131,6 @@ def model_candidates(name: str) -> list[Path]:
     if shipped is not None:
         out.append(shipped / name)
     return out
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _shipped_spec(name: str) -> Path | None:
