@@ -338,12 +338,24 @@ class LoopPoles:
     """All z-poles strictly inside the unit circle."""
     z_radius: float
     """Largest |z|."""
-    Ts_max: float
-    """Largest Ts keeping the sampled loop stable (inf if none was found up to 10 s)."""
+    step_map: Any = field(default=None, repr=False, compare=False)
+    """The sampled loop's one-sample map, Ts -> matrix (for :attr:`Ts_max`)."""
+
+    @property
+    def Ts_max(self) -> float:
+        """Largest Ts keeping the sampled loop stable (inf if none was found up to 10 s).
+
+        Found by :func:`largest_stable_Ts` on first use only: the warnings of every
+        ``simulate`` need |z| at the scenario's Ts, not the limit of a stable loop.
+        """
+        if "_Ts_max" not in self.__dict__:
+            limit = math.inf if self.step_map is None else largest_stable_Ts(self.step_map)
+            object.__setattr__(self, "_Ts_max", limit)
+        return self.__dict__["_Ts_max"]
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields (complex numbers as [re, im])."""
-        d = asdict(self)
+        d = {k: v for k, v in asdict(self).items() if k != "step_map"}
         d["poles"] = [[z.real, z.imag] for z in self.poles]
         d["z_poles"] = [[z.real, z.imag] for z in self.z_poles]
         d["Ts_max"] = self.Ts_max if math.isfinite(self.Ts_max) else "inf"
@@ -384,7 +396,7 @@ def _loop(name: str, A: np.ndarray, step_map: Any, Ts: float) -> LoopPoles:
     z = tuple(complex(v) for v in np.linalg.eigvals(step_map(Ts)))
     radius = max(abs(v) for v in z)
     return LoopPoles(name, poly, poles, all(v.real < 0 for v in poles), Ts, z, radius < 1,
-                     radius, largest_stable_Ts(step_map))
+                     radius, step_map)
 
 
 def position_step_map(kP: float, kD: float, Ts: float) -> np.ndarray:
