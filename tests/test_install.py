@@ -4,6 +4,7 @@ environment in a folder outside the clone, runs the main job and a user's own ro
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import venv
@@ -25,8 +26,14 @@ def _run(cmd, cwd, env, ok=True):
 
 @pytest.mark.slow
 def test_wheel_in_fresh_venv_outside_the_clone(tmp_path):
+    # build from a copy of the sources: setuptools writes its build tree beside them, and
+    # nothing may land in the checkout
+    src = tmp_path / "src"
+    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "build", "out", "__pycache__", "*.egg-info", ".pytest_cache",
+        ".ruff_cache"))
     dist = tmp_path / "dist"
-    _run([sys.executable, "-m", "build", "--wheel", "--outdir", dist, REPO], tmp_path,
+    _run([sys.executable, "-m", "build", "--wheel", "--outdir", dist, src], tmp_path,
          dict(os.environ))
     (wheel,) = dist.glob("forcectrl-*.whl")
     env_dir = tmp_path / "venv"
