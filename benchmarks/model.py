@@ -20,8 +20,11 @@ terms       the above + computeJointJacobiansTimeVariation + frame placement, Ja
 ==========  =========================================================================
 
 Each figure is the best of 7 runs of many calls with changing inputs, on
-``CLOCK_THREAD_CPUTIME_ID`` (the machine is shared). Without the Pinocchio headers (the
-``pin`` wheel carries them) or a C++ compiler, only the generated functions are timed.
+``CLOCK_THREAD_CPUTIME_ID`` (the machine is shared), over ``--rounds`` runs of the program
+(3). The Pinocchio program is kept in the user cache (``forcectrl-benchmarks``) under a
+hash of its source and flags, so only the first run pays its build. Without the Pinocchio
+headers (the ``pin`` wheel carries them) or a C++ compiler, only the generated functions
+are timed.
 
 Run from the repository top: ``python -m benchmarks.model [robot ...]`` (shipped robots,
 or test arms such as ``dense7`` and ``panda_mdh``; default: all of them).
@@ -30,7 +33,9 @@ or test arms such as ``dense7`` and ``panda_mdh``; default: all of them).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import os
 import resource
 import shutil
 import subprocess
@@ -40,6 +45,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import platformdirs
 
 from modelgen.emit import generate
 from modelgen.spec import load_spec, shipped_robots, shipped_spec_path
@@ -220,24 +226,39 @@ def _headers() -> tuple[Path, Path] | None:
 _NAMES = (*FUNCS, "BCg")
 
 
-def build_pinocchio(work: Path) -> Path | None:
-    """The Pinocchio C++ program (compiled once: header-only Pinocchio takes minutes)."""
+def build_pinocchio(work: Path) -> tuple[Path | None, bool]:
+    """The Pinocchio C++ program, and whether it was built now (header-only Pinocchio takes
+    minutes, so the program is kept in the user cache under a hash of its source and flags
+    and rebuilt only when they change)."""
     headers = _headers()
     if headers is None or shutil.which("g++") is None:
-        return None
+        return None, False
+    source = _PIN % {"timing": _TIMING, "names": ", ".join(f'"{k}"' for k in _NAMES),
+                     "pin_calls": "".join(_pin_call(k, v) for k, v in PIN.items())}
+    flags = ["-O3", "-march=native", "-std=c++17", "-w", *_DEFINES,
+             f"-I{headers[0]}", f"-isystem{headers[1]}"]
+    key = hashlib.sha256("\0".join([source, *flags]).encode()).hexdigest()[:16]
+    kept = Path(platformdirs.user_cache_dir("forcectrl-benchmarks")) / f"pin-{key}"
+    if kept.is_file() and os.access(kept, os.X_OK):
+        return kept, False
     src = work / "pin.cpp"
-    src.write_text(_PIN % {"timing": _TIMING, "names": ", ".join(f'"{k}"' for k in _NAMES),
-                           "pin_calls": "".join(_pin_call(k, v) for k, v in PIN.items())})
+    src.write_text(source)
     exe = work / "pin"
-    subprocess.run(["g++", "-O3", "-march=native", "-std=c++17", "-w", *_DEFINES,
-                    f"-I{headers[0]}", f"-isystem{headers[1]}", str(src), "-o", str(exe),
-                    "-ldl"], check=True)
-    return exe
+    subprocess.run(["g++", *flags, str(src), "-o", str(exe), "-ldl"], check=True)
+    try:
+        kept.parent.mkdir(parents=True, exist_ok=True)
+        tmp = kept.with_name(f".{kept.name}.{os.getpid()}")
+        shutil.copy2(exe, tmp)
+        os.replace(tmp, kept)
+    except OSError:
+        pass  # an unwritable cache only costs the next run the build
+    return exe, True
 
 
-def bench(spec, folder: Path, work: Path, reps: int, pin_exe: Path | None
+def bench(spec, folder: Path, work: Path, reps: int, pin_exe: Path | None, rounds: int = 3
           ) -> dict[str, dict[str, float]]:
-    """{"gen": {fn: ns}, "pin": {algorithm: ns}}, both timed in one process."""
+    """{"gen": {fn: ns}, "pin": {algorithm: ns}}, both timed in one process, best of
+    ``rounds`` runs of that process."""
     robot = spec.name
     nres = max(len(m["outputs"]) for m in json.loads(
         (folder / "manifest.json").read_text())["functions"].values())
@@ -251,12 +272,14 @@ def bench(spec, folder: Path, work: Path, reps: int, pin_exe: Path | None
     if pin_exe is None:
         return res
     (work / "model.txt").write_text(_model_file(spec, reps))
-    out = subprocess.run([str(pin_exe), str(work / "model.txt"), str(lib)], check=True,
-                         capture_output=True, text=True).stdout
-    for line in out.splitlines():
-        parts = line.split()
-        if len(parts) == 3 and parts[0] in res:
-            res[parts[0]][parts[1].replace("BCg", "B+C+g")] = float(parts[2])
+    for _ in range(rounds):  # the best of each over whole rounds: load spikes hit one round
+        out = subprocess.run([str(pin_exe), str(work / "model.txt"), str(lib)], check=True,
+                             capture_output=True, text=True).stdout
+        for line in out.splitlines():
+            parts = line.split()
+            if len(parts) == 3 and parts[0] in res:
+                name = parts[1].replace("BCg", "B+C+g")
+                res[parts[0]][name] = min(float(parts[2]), res[parts[0]].get(name, np.inf))
     return res
 
 
@@ -269,14 +292,17 @@ def main() -> None:
     parser.add_argument("robots", nargs="*",
                         default=[*shipped_robots(), "dense6", "dense7", "panda_mdh"])
     parser.add_argument("--reps", type=int, default=20000, help="calls per timing run")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="runs of the timing program; each figure is the best of all")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as root:
         root = Path(root)
         t0 = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
-        pin_exe = build_pinocchio(root)
+        pin_exe, fresh = build_pinocchio(root)
         built = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - t0
-        print(f"Pinocchio C++ {'built' if pin_exe else 'not available'} "
-              f"(g++ {built:.0f} s CPU)", flush=True)
+        state = (f"built (g++ {built:.0f} s CPU)" if fresh else f"reused ({pin_exe})"
+                 ) if pin_exe else "not available"
+        print(f"Pinocchio C++ {state}", flush=True)
         for robot in args.robots:
             spec = _spec(robot)
             tmp = root / robot
@@ -289,7 +315,7 @@ def main() -> None:
             print(f"== {robot} ({spec.n} joints): generation {gen_s:.1f} s CPU", flush=True)
             print("  ops:  " + "  ".join(f"{k}={res.op_counts[k]} ({forms[k][:3]})"
                                          for k in FUNCS), flush=True)
-            times = bench(spec, tmp / robot, tmp, args.reps, pin_exe)
+            times = bench(spec, tmp / robot, tmp, args.reps, pin_exe, args.rounds)
             for name in (*FUNCS, "B+C+g"):
                 ours, theirs = times["gen"].get(name), times["pin"].get(name)
                 ratio = f"  ratio {ours / theirs:.2f}" if ours and theirs else ""

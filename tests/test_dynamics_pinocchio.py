@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from modelgen.derive import derive_casadi
+from modelgen.derive import _ops, derive_casadi
 from tests.conftest import random_states
 from tests.pinocchio_ref import PinocchioArm
 
@@ -69,9 +69,17 @@ def test_dense_arms_match_pinocchio(robot, specs):
     _check(robot, "auto", specs)
 
 
-def test_auto_keeps_the_cheaper_form(specs):
-    """auto never does worse than the expanded form, and takes the recursive nle of the
-    6-joint Puma (fewer operations), while the 3-joint arms stay expanded."""
-    m = derive_casadi(specs["smart3"])
-    assert set(m.forms[k] for k in ("B", "C", "g", "nle", "rnea")) == {"expanded"}
-    assert derive_casadi(specs["puma560"]).forms["nle"] == "recursive"
+@pytest.mark.parametrize("robot", ["smart3", "puma560"])
+def test_auto_keeps_the_cheaper_form(robot, specs):
+    """auto never costs more operations than either forced form, term by term, and the
+    manifest's form names the one it kept."""
+    forced = {f: derive_casadi(specs[robot], method=f) for f in ("trigpoly", "recursive")}
+    auto = derive_casadi(specs[robot])
+    args = {"B": "q", "C": "q,qd", "g": "q", "nle": "q,qd", "rnea": "q,qd,qdd"}
+    for term, ins in args.items():
+        def ops(m, term=term, ins=ins):
+            return _ops(getattr(m, term), [getattr(m, a) for a in ins.split(",")])
+        costs = {f: ops(m) for f, m in forced.items()}
+        assert ops(auto) == min(costs.values()), term
+        form = {"trigpoly": "expanded", "recursive": "recursive"}
+        assert costs[next(f for f in costs if form[f] == auto.forms[term])] == ops(auto), term
