@@ -1,9 +1,11 @@
-"""Wall time of the 10-s paper scenario: one compiled mapaccum call vs a Python loop.
+"""Wall time of a 10-s scenario: one compiled mapaccum call vs a Python loop.
 
 Both use the same per-sample closed-loop function (controller + 4 RK4 substeps); the
 compiled run's one-off code generation and compilation are excluded (printed apart); the
 compiled time is the best of 20 calls (the shared machine is noisy).
-Run: ``python benchmarks/closed_loop.py [scenario]``.
+Run: ``python benchmarks/closed_loop.py [scenario ...]`` (default: paper_adaptive, the
+6-joint puma560_adaptive and the 7-joint panda_adaptive). CPU time of this thread
+(``CLOCK_THREAD_CPUTIME_ID``) beside the wall time.
 """
 
 from __future__ import annotations
@@ -19,7 +21,12 @@ from forcectrl.simulate import _compiled_run, _initial, _key, _params, closed_lo
 
 
 def main() -> None:
-    name = sys.argv[1] if len(sys.argv) > 1 else "paper_adaptive"
+    for name in sys.argv[1:] or ["paper_adaptive", "puma560_adaptive", "panda_adaptive"]:
+        bench(name)
+
+
+def bench(name: str) -> None:
+    """Print the figures of one scenario."""
     sc = load_scenario(name)
     model = load_model(sc.robot)
     step = closed_loop_step(model, sc)
@@ -30,8 +37,9 @@ def main() -> None:
           f"{time.perf_counter() - t0:.2f} s (cached after the first time)")
     P = ca.repmat(ca.DM(prm), 1, sc.steps)
     best = min(_timed(lambda: run(s0, P)) for _ in range(20))
-    print(f"  compiled mapaccum: {best * 1e3:.1f} ms per scenario "
-          f"({best / sc.steps * 1e9:.0f} ns per sample)")
+    cpu = min(_cpu(lambda: run(s0, P)) for _ in range(20))
+    print(f"  compiled mapaccum: {best * 1e3:.1f} ms wall, {cpu * 1e3:.1f} ms CPU per scenario "
+          f"({cpu / sc.steps * 1e9:.0f} ns CPU per sample)")
     def loop():
         s = s0
         for _ in range(sc.steps):
@@ -39,6 +47,12 @@ def main() -> None:
     t_loop = _timed(loop)
     print(f"  Python loop over the same step: {t_loop * 1e3:.0f} ms per scenario "
           f"(x{t_loop / best:.0f})")
+
+
+def _cpu(fn) -> float:
+    t0 = time.clock_gettime(time.CLOCK_THREAD_CPUTIME_ID)
+    fn()
+    return time.clock_gettime(time.CLOCK_THREAD_CPUTIME_ID) - t0
 
 
 def _timed(fn) -> float:

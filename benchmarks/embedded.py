@@ -6,7 +6,8 @@ program, best of 7) with callgrind's instruction count per step (repeatable on a
 machine, where wall time is not), the same step evaluated by CasADi's virtual machine
 from Python as a baseline, and the Cortex-M4F code sizes when arm-none-eabi-gcc is
 installed.
-Run: ``python benchmarks/embedded.py [scenario]``.
+Run: ``python benchmarks/embedded.py [scenario ...]`` (default: paper_adaptive,
+puma560_adaptive, panda_adaptive).
 """
 
 from __future__ import annotations
@@ -43,9 +44,10 @@ int main(void) {
         fc_init(&c, &p);
         clock_gettime(CLOCK_MONOTONIC, &t0);
         for (k = 0; k < N; ++k) {
-            for (i = 0; i < 3; ++i) {
-                in.q[i] = DATA[k][i]; in.qd[i] = DATA[k][3 + i]; in.f[i] = DATA[k][6 + i];
+            for (i = 0; i < FC_N_JOINTS; ++i) {
+                in.q[i] = DATA[k][i]; in.qd[i] = DATA[k][FC_N_JOINTS + i];
             }
+            for (i = 0; i < 3; ++i) in.f[i] = DATA[k][2 * FC_N_JOINTS + i];
             if (fc_step(&c, &in, &out) != FC_OK) return 1;
             sink += (double)out.u[0];
         }
@@ -75,7 +77,12 @@ def _instructions(exe: Path, tmp: Path, steps: int) -> str:
 
 
 def main() -> None:
-    name = sys.argv[1] if len(sys.argv) > 1 else "paper_adaptive"
+    for name in sys.argv[1:] or ["paper_adaptive", "puma560_adaptive", "panda_adaptive"]:
+        bench(name)
+
+
+def bench(name: str) -> None:
+    """Print the figures of one scenario's export."""
     r = simulate(name)
     data = np.hstack([r.q, r.qd, r.f])
     cc = shutil.which("gcc") or shutil.which("cc")
@@ -83,7 +90,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         (tmp / "data.h").write_text(
-            f"#define N {data.shape[0]}\nstatic const double DATA[N][9] = {{"
+            f"#define N {data.shape[0]}\nstatic const double DATA[N][{data.shape[1]}] = {{"
             + ",\n".join("{" + ",".join(repr(float(v)) for v in row) + "}" for row in data)
             + "};\n")
         (tmp / "bench.c").write_text(HARNESS)
@@ -103,12 +110,13 @@ def main() -> None:
             print(f"  C {real:<6}: {res.flops} flops per step, {ns:6.1f} ns per fc_step "
                   f"(gcc -O2, host), {instr}; {size}")
     sc = r.scenario
-    step = reference_controller_step(load_model(sc.robot), sc.gains.law, sc.force)
+    step = reference_controller_step(load_model(sc.robot), sc.gains.law, sc.force,
+                                     orientation=sc.orientation)
     s, prm = np.array(initial_controller_state(sc)), np.array(controller_params(sc))
-    n = 2000
+    n, nq = 2000, r.q.shape[1]
     t0 = time.perf_counter()
     for k in range(n):
-        _, s_next, _, _ = step(data[k, :3], data[k, 3:6], data[k, 6:9], s, prm)
+        _, s_next, _, _ = step(data[k, :nq], data[k, nq:2 * nq], data[k, 2 * nq:], s, prm)
         s = np.asarray(s_next).ravel()
     vm = (time.perf_counter() - t0) / n
     print(f"  baseline, the same step in CasADi's virtual machine from Python: "

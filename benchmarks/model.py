@@ -27,7 +27,7 @@ headers (the ``pin`` wheel carries them) or a C++ compiler, only the generated f
 are timed.
 
 Run from the repository top: ``python -m benchmarks.model [robot ...]`` (shipped robots,
-or test arms such as ``dense7`` and ``panda_mdh``; default: all of them).
+or test arms such as ``dense7``; default: the shipped robots and dense6, dense7).
 """
 
 from __future__ import annotations
@@ -290,7 +290,7 @@ def _spec(robot: str):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("robots", nargs="*",
-                        default=[*shipped_robots(), "dense6", "dense7", "panda_mdh"])
+                        default=[*shipped_robots(), "dense6", "dense7"])
     parser.add_argument("--reps", type=int, default=20000, help="calls per timing run")
     parser.add_argument("--rounds", type=int, default=3,
                         help="runs of the timing program; each figure is the best of all")

@@ -16,6 +16,18 @@ position action a_p = pdd_d + kD (pd_d - pdot) + kP (p_d - p) (eq. (11), see
 xi'' + lambda2 xi' = lambda1 f_c (14). The controller states advance by forward Euler
 over the sample time, which is a run-time parameter like the gains.
 
+Arms of any size (n >= 3). The task is the tool point's position (``none``, m = 3) or the
+tool frame's pose (``full``, m = 6, n >= 6). For ``full`` the orientation action is
+``a_o = -kD_o omega + kP_o e_O`` with ``omega = J_o qd`` and e_O the vector part (eta >= 0)
+of the quaternion of ``R_d R_e^T`` for a constant R_d (:mod:`forcectrl.orientation`); the
+force acts on the position part only (point contact). With ``a = [a_p; a_o]`` (or ``a_p``)
+and the matching m x n rows J of the geometric Jacobian, the joint acceleration of eq. (8) is
+``qdd_c = J^-1 (a - Jdot qd)`` for n = m and, for n > m,
+``qdd_c = J_B+ (a - Jdot qd) + (I - J_B+ J)(-kN qd)`` with the dynamically consistent
+inverse ``J_B+ = B^-1 J^T (J B^-1 J^T)^-1`` and null-space damping kN; the torque is
+``u = B qdd_c + C qd + d + g + J_p^T f``. For n = 3 and ``none`` this is the paper's
+controller exactly.
+
 Examples
 --------
 >>> from modelgen.spec import load_spec, shipped_spec_path
@@ -23,35 +35,54 @@ Examples
 >>> m = derive_casadi(load_spec(shipped_spec_path("smart3")))
 >>> [d.name for d in declare_controllers(m)]
 ['controller_regulation', 'controller_known_stiffness', 'controller_adaptive']
+>>> orientations(7)
+('none', 'full')
 """
 
 from __future__ import annotations
 
 import casadi as ca
 
+from forcectrl.orientation import orientation_error
+from forcectrl.plant import spd_solve
 from modelgen.derive import SymbolicModel
 
-__all__ = ["INPUTS", "LAWS", "PARAMS", "STATE", "controller_expressions", "declare_controllers",
-           "supports_controller"]
+__all__ = ["INPUTS", "LAWS", "ORIENTATIONS", "PARAMS", "STATE", "controller_expressions",
+           "controller_name", "declare_controllers", "orientations", "supports_controller"]
 
 LAWS = ("regulation", "known_stiffness", "adaptive")
+#: orientation modes of the task: ``none``, the paper's 3-D position task (m = 3);
+#: ``full``, the 6-D pose task (m = 6) with a constant desired orientation R_d
+ORIENTATIONS = ("none", "full")
 #: controller state entries, in order (``phibar_set`` is 0 before the first sample)
 STATE = ("xi_x", "xi_y", "xi_z", "xid_x", "xid_y", "xid_z", "phibar_x", "phibar_y",
          "phibar_z", "theta_hat", "phibar_set")
 #: run-time parameters, in order
-PARAMS = ("kP", "kD", "lambda1", "lambda2", "lambda3", "gamma", "k_hat", "Ts")
-#: inputs of a controller step besides q, qd (name, size)
-INPUTS = (("f", 3), ("p_d", 3), ("pd_d", 3), ("pdd_d", 3), ("f_d", 3), ("fd_d", 3),
-          ("fdd_d", 3), ("x", len(STATE)), ("params", len(PARAMS)))
+PARAMS = ("kP", "kD", "lambda1", "lambda2", "lambda3", "gamma", "k_hat", "Ts", "kP_o", "kD_o",
+          "kN")
+#: inputs of a controller step besides q, qd (name, shape)
+INPUTS = (("f", (3, 1)), ("p_d", (3, 1)), ("pd_d", (3, 1)), ("pdd_d", (3, 1)), ("f_d", (3, 1)),
+          ("fd_d", (3, 1)), ("fdd_d", (3, 1)), ("R_d", (3, 3)), ("x", (len(STATE), 1)),
+          ("params", (len(PARAMS), 1)))
 
 
 def supports_controller(model: SymbolicModel) -> bool:
-    """Eq. (8) inverts the 3 x n translational Jacobian: the arm needs n = 3 joints."""
-    return model.spec.n == 3
+    """The 3-D position task needs n >= 3 joints."""
+    return model.spec.n >= 3
 
 
-def controller_expressions(model: SymbolicModel, law: str) -> tuple[dict[str, ca.SX],
-                                                                     dict[str, ca.SX]]:
+def orientations(n: int) -> tuple[str, ...]:
+    """The orientation modes an n-joint arm supports: the task dimension m <= n."""
+    return tuple(o for o in ORIENTATIONS if (3 if o == "none" else 6) <= n)
+
+
+def controller_name(law: str, orientation: str = "none") -> str:
+    """``controller_<law>`` for the position task, ``controller_<law>_full`` for the pose."""
+    return f"controller_{law}" + ("" if orientation == "none" else f"_{orientation}")
+
+
+def controller_expressions(model: SymbolicModel, law: str, orientation: str = "none"
+                           ) -> tuple[dict[str, ca.SX], dict[str, ca.SX]]:
     """Inputs and outputs of one control sample of ``law`` (see the module docstring).
 
     Returns
@@ -62,14 +93,18 @@ def controller_expressions(model: SymbolicModel, law: str) -> tuple[dict[str, ca
     """
     if law not in LAWS:
         raise ValueError(f"law must be one of {LAWS}, got {law!r}")
-    if not supports_controller(model):
-        raise ValueError(f"{model.spec.name}: the controller of eq. (8) needs n = 3 joints "
-                         f"(a square translational Jacobian), this arm has {model.spec.n}")
+    if orientation not in ORIENTATIONS:
+        raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
+    n = model.spec.n
+    if orientation not in orientations(n):
+        m = 3 if orientation == "none" else 6
+        raise ValueError(f"{model.spec.name}: the task orientation {orientation!r} has "
+                         f"m = {m} dimensions, more than the arm's {n} joints")
     q, qd = model.q, model.qd
-    ins = {"q": q, "qd": qd, **{name: ca.SX.sym(name, size) for name, size in INPUTS}}
+    ins = {"q": q, "qd": qd, **{name: ca.SX.sym(name, *shape) for name, shape in INPUTS}}
     f, p_d, pd_d, pdd_d = ins["f"], ins["p_d"], ins["pd_d"], ins["pdd_d"]
     f_d, fd_d, fdd_d, x, prm = ins["f_d"], ins["fd_d"], ins["fdd_d"], ins["x"], ins["params"]
-    kP, kD, l1, l2, l3, gamma, k_hat, Ts = (prm[i] for i in range(len(PARAMS)))
+    kP, kD, l1, l2, l3, gamma, k_hat, Ts, kP_o, kD_o, kN = (prm[i] for i in range(len(PARAMS)))
     xi, xid, phibar, theta, init = x[0:3], x[3:6], x[6:9], x[9], x[10]
 
     f_t = f_d - f                                     # force error f_tilde
@@ -87,20 +122,33 @@ def controller_expressions(model: SymbolicModel, law: str) -> tuple[dict[str, ca
         phibar_dot = phi - l3 * phibar                # eq. (25)
     xidd = -l2 * xid + l1 * f_c                       # eq. (14)
     a_f = xidd + kD * xid + kP * xi                   # eq. (12)
-    J = model.J
-    a_p = pdd_d + kD * (pd_d - J @ qd) + kP * (p_d - model.p)  # eq. (11), corrected
+    J_p = model.J
+    a_p = pdd_d + kD * (pd_d - J_p @ qd) + kP * (p_d - model.p)  # eq. (11), corrected
     a = a_p + a_f                                     # eq. (10)
-    # eq. (8): u = B qdd_c + C qd + g + d + J^T f with qdd_c = J^-1 (a - Jdot qd): the inverse
-    # dynamics term as one call of the generated rnea (whichever form had fewer operations)
-    qdd_c = ca.solve(J, a - model.Jdot @ qd)
-    u = ca.substitute(model.rnea, model.qdd, qdd_c) + model.d + J.T @ f
+    J, drift = J_p, model.Jdot @ qd
+    if orientation == "full":
+        J_o = model.Jg[3:, :]
+        e_O = orientation_error(R_d=ins["R_d"], R_e=model.R)
+        a = ca.vertcat(a, -kD_o * (J_o @ qd) + kP_o * e_O)
+        J, drift = ca.vertcat(J_p, J_o), ca.vertcat(drift, model.Jg_drift[3:])
+    if J.shape[0] == n:
+        qdd_c = ca.solve(J, a - drift)                # eq. (8): J^-1 (a - Jdot qd)
+    else:
+        # J_B+ (a - Jdot qd) + (I - J_B+ J) z with z = -kN qd and the dynamically consistent
+        # inverse J_B+ = B^-1 J^T (J B^-1 J^T)^-1: one LDL^T solve of B and one m x m solve
+        z = -kN * qd
+        Y = spd_solve(model.B, J.T)
+        qdd_c = z + Y @ ca.solve(J @ Y, a - drift - J @ z)
+    # u = B qdd_c + C qd + g + d + J_p^T f: the inverse dynamics term as one call of the
+    # generated rnea (whichever form had fewer operations)
+    u = ca.substitute(model.rnea, model.qdd, qdd_c) + model.d + J_p.T @ f
     x_next = ca.vertcat(xi + Ts * xid, xid + Ts * xidd, phibar + Ts * phibar_dot,
                         theta + Ts * theta_dot, 1)
     return ins, {"u": u, "x_next": x_next}
 
 
 def declare_controllers(model: SymbolicModel) -> list:
-    """One :class:`~modelgen.emit.FunctionDecl` per force law (empty if unsupported)."""
+    """One :class:`~modelgen.emit.FunctionDecl` per force law and supported orientation."""
     from modelgen.emit import FunctionDecl
 
     if not supports_controller(model):
@@ -108,9 +156,13 @@ def declare_controllers(model: SymbolicModel) -> list:
     docs = {"regulation": "controller step, force regulation law eq. (13)",
             "known_stiffness": "controller step, known-stiffness law eqs. (15)-(16)",
             "adaptive": "controller step, adaptive law eqs. (24)-(26)"}
+    tasks = {"none": "position task", "full": "full-pose task"}
     out = []
-    for law in LAWS:
-        ins, outs = controller_expressions(model, law)
-        out.append(FunctionDecl(f"controller_{law}", tuple(ins.items()), tuple(outs.items()),
-                                docs[law] + "; eqs. (8), (10)-(12), (14)"))
+    for orientation in orientations(model.spec.n):
+        for law in LAWS:
+            ins, outs = controller_expressions(model, law, orientation)
+            out.append(FunctionDecl(controller_name(law, orientation), tuple(ins.items()),
+                                    tuple(outs.items()),
+                                    f"{docs[law]}; eqs. (8), (10)-(12), (14); "
+                                    f"{tasks[orientation]}"))
     return out

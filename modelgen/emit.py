@@ -16,9 +16,10 @@ Layout of ``generated/<robot>/``::
 
 The functions are the model terms (fk, J, Jdot, B, C, g, friction, nle, rnea, fd, the tool
 frame's R, Jg and Jg_drift, and terms, all of them in one call), each in the form with fewer
-operations (:func:`modelgen.derive.derive_casadi`; the manifest records it), and, for a
-3-joint arm, the controller step of each force law (``controller_<law>``, see
-:mod:`modelgen.controller`).
+operations (:func:`modelgen.derive.derive_casadi`; the manifest records it), and, for an
+arm of 3 joints or more, the controller step of each force law for the position task
+(``controller_<law>``) and, from 6 joints, for the full-pose task
+(``controller_<law>_full``; see :mod:`modelgen.controller`).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ import sympy
 
 from forcectrl.outputs import plan_output, write_folder
 from modelgen import __version__
-from modelgen.controller import LAWS, PARAMS, STATE, declare_controllers
+from modelgen.controller import LAWS, PARAMS, STATE, declare_controllers, orientations
 from modelgen.derive import SymbolicModel, derive_casadi
 from modelgen.spec import RobotSpec
 
@@ -233,7 +234,8 @@ def _write_all(spec: RobotSpec, spec_bytes: bytes, funcs: dict[str, ca.Function]
             }
             for d in decls
         },
-        "controller": ({"laws": list(LAWS), "state": list(STATE), "params": list(PARAMS)}
+        "controller": ({"laws": list(LAWS), "state": list(STATE), "params": list(PARAMS),
+                        "orientations": list(orientations(spec.n))}
                        if "controller_adaptive" in funcs else None),
         "files": {name: _sha256(tmp / name) for name in sorted(files)},
     }

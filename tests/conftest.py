@@ -21,10 +21,9 @@ atexit.register(shutil.rmtree, _CACHE, True)
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
-SHIPPED = ["planar2r", "puma3", "puma560", "smart3"]
+SHIPPED = ["panda", "planar2r", "puma3", "puma560", "smart3"]
 TEST_SPECS = {"rprr_modified": TESTS / "specs" / "rprr_modified.yaml",
               "arm7_standard": TESTS / "specs" / "arm7_standard.yaml",
-              "panda_mdh": TESTS / "specs" / "panda_mdh.yaml",
               **{f"dense{n}": TESTS / "specs" / f"dense{n}.yaml" for n in (3, 5, 6, 7)}}
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from forcectrl import ModelError, load_model
 from forcectrl.controller import LAWS, N_PARAMS, N_STATE, controller_function
@@ -13,10 +14,17 @@ from tests.conftest import spec_path
 from tests.pinocchio_ref import PinocchioArm
 
 
-def reference_step(arm: PinocchioArm, spec, law, q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d,
-                   x, prm):
-    """Eqs. (8), (10)-(16), (24)-(26) written out directly, forward Euler at Ts."""
-    kP, kD, l1, l2, l3, gamma, k_hat, Ts = prm
+def _quaternion_error(R_d: np.ndarray, R_e: np.ndarray) -> np.ndarray:
+    """Vector part of the unit quaternion of R_d R_e^T with eta >= 0 (SciPy's conversion)."""
+    x, y, z, w = Rotation.from_matrix(R_d @ R_e.T).as_quat()
+    return np.array([x, y, z]) * (1.0 if w >= 0 else -1.0)
+
+
+def reference_step(arm: PinocchioArm, spec, law, orientation, q, qd, f, p_d, pd_d, pdd_d,
+                   f_d, fd_d, fdd_d, R_d, x, prm):
+    """Eqs. (8), (10)-(16), (24)-(26) and the pose task written out directly on Pinocchio's
+    terms, forward Euler at Ts."""
+    kP, kD, l1, l2, l3, gamma, k_hat, Ts, kP_o, kD_o, kN = prm
     xi, xid, phibar, theta, init = x[0:3], x[3:6], x[6:9], x[9], x[10]
     t = arm.terms(q, qd)
     d = np.array([j.viscous * v + j.coulomb * np.tanh(v / j.coulomb_velocity)
@@ -36,37 +44,58 @@ def reference_step(arm: PinocchioArm, spec, law, q, qd, f, p_d, pd_d, pdd_d, f_d
     xidd = -l2 * xid + l1 * fc
     a = (pdd_d + kD * (pd_d - t["J"] @ qd) + kP * (p_d - t["fk"])
          + xidd + kD * xid + kP * xi)
-    u = (t["B"] @ np.linalg.solve(t["J"], a - t["Jdot_qd"]) + t["C"] @ qd + d + t["g"]
-         + t["J"].T @ f)
+    J, drift = t["J"], t["Jdot_qd"]
+    if orientation == "full":
+        J_o = t["Jg"][3:]
+        a = np.concatenate([a, -kD_o * J_o @ qd + kP_o * _quaternion_error(R_d, t["R"])])
+        J, drift = t["Jg"], t["Jg_drift"]
+    n, m = len(q), J.shape[0]
+    if n == m:
+        qdd = np.linalg.solve(J, a - drift)
+    else:
+        Binv = np.linalg.inv(t["B"])
+        JB = Binv @ J.T @ np.linalg.inv(J @ Binv @ J.T)
+        qdd = JB @ (a - drift) + (np.eye(n) - JB @ J) @ (-kN * qd)
+    u = t["B"] @ qdd + t["C"] @ qd + d + t["g"] + t["J"].T @ f
     x_next = np.concatenate([xi + Ts * xid, xid + Ts * xidd, phibar + Ts * phibar_dot,
                              [theta + Ts * theta_dot, 1.0]])
     return u, x_next
 
 
-def _inputs(rng, model):
+def _inputs(rng, model, orientation):
+    n = model.n
     while True:
-        q = rng.uniform(-np.pi, np.pi, 3)
-        if np.linalg.cond(model.J(q)) < 50:
+        q = rng.uniform(-np.pi, np.pi, n)
+        J = model.J(q) if orientation == "none" else model.Jg(q)
+        if np.linalg.cond(J) < 50:
             break
-    vec = [rng.uniform(-1, 1, 3) for _ in range(8)]
+    vec = [rng.uniform(-1, 1, 3) for _ in range(7)]
+    qd = rng.uniform(-1, 1, n)
     x = np.concatenate([rng.uniform(-1e-2, 1e-2, 9), [rng.uniform(1e-5, 1e-3)],
                         [float(rng.integers(0, 2))]])
-    prm = np.array([2500, 90, 180, 30, 45, 4e-5, 1e4, 1e-3]) * rng.uniform(0.5, 2, N_PARAMS)
-    return [q, vec[0], 40 * vec[1], *vec[2:5], 40 * vec[5], 40 * vec[6], 40 * vec[7], x, prm]
+    prm = np.array([2500, 90, 180, 30, 45, 4e-5, 1e4, 1e-3, 4050, 90, 20]) \
+        * rng.uniform(0.5, 2, N_PARAMS)
+    R_d = Rotation.random(random_state=rng).as_matrix()
+    return [q, qd, 40 * vec[0], *vec[1:4], 40 * vec[4], 40 * vec[5], 40 * vec[6], R_d, x, prm]
 
 
-@pytest.mark.parametrize("robot", ["smart3", "puma3"])
+@pytest.mark.parametrize(("robot", "orientation"),
+                         [("smart3", "none"), ("puma3", "none"), ("puma560", "none"),
+                          ("puma560", "full"), ("panda", "none"), ("panda", "full")])
 @pytest.mark.parametrize("law", LAWS)
-def test_generated_step_matches_equations(robot, law):
+def test_generated_step_matches_equations(robot, orientation, law):
+    """Square, redundant (dynamically consistent inverse) and full-pose steps, serialized and
+    compiled, against the NumPy reference at random states, gains and orientations."""
     model = load_model(robot)
     spec = load_spec(spec_path(robot))
     arm = PinocchioArm(spec)
-    ser, comp = controller_function(model, law), controller_function(model, law, compiled=True)
-    assert ser.size1_in(9) == N_STATE and ser.size1_in(10) == N_PARAMS
+    ser = controller_function(model, law, orientation=orientation)
+    comp = controller_function(model, law, compiled=True, orientation=orientation)
+    assert ser.size1_in(10) == N_STATE and ser.size1_in(11) == N_PARAMS
     rng = np.random.default_rng(3)
-    for _ in range(40):
-        args = _inputs(rng, model)
-        u_ref, x_ref = reference_step(arm, spec, law, *args)
+    for _ in range(40 if model.n == 3 else 15):
+        args = _inputs(rng, model, orientation)
+        u_ref, x_ref = reference_step(arm, spec, law, orientation, *args)
         for fn in (ser, comp):
             u, x_next = (np.asarray(v).ravel() for v in fn(*args))
             assert np.abs(u - u_ref).max() <= 1e-9 * max(1.0, np.abs(u_ref).max())
@@ -74,6 +103,7 @@ def test_generated_step_matches_equations(robot, law):
 
 
 def test_arm_without_controller_is_named():
-    model = load_model("puma560")
-    with pytest.raises(ModelError, match="needs a 3-joint arm"):
-        controller_function(model, "adaptive")
+    with pytest.raises(ModelError, match="needs an arm of 3 joints or more"):
+        controller_function(load_model("planar2r"), "adaptive")
+    with pytest.raises(ModelError, match="m = 6 dimensions and the arm 3 joints"):
+        controller_function(load_model("puma3"), "adaptive", orientation="full")

@@ -23,12 +23,15 @@ from forcectrl import load_model, load_scenario, simulate
 from forcectrl.cli import main
 from forcectrl.environment import contact_force
 from forcectrl.export import ARM_FLAGS, REALS, export_c
+from forcectrl.orientation import orientation_error
 from forcectrl.plant import plant_dynamics, rk4_step
 from forcectrl.simulate import Result, compute_metrics
 
 HERE = Path(__file__).resolve().parent / "embedded"
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wno-unused-parameter", "-pedantic", "-Werror"]
 PAPER = ("paper_known_stiffness", "paper_adaptive")
+#: the 6- and 7-joint full-pose runs (duration cut to the first tooth)
+ARMS = ("puma560_adaptive", "panda_adaptive")
 #: measured largest per-sample relative torque error of the float build against Python
 #: over both paper scenarios is ~2e-6 (see the README); the stated bound leaves margin
 FLOAT_BOUND = 3e-4
@@ -57,7 +60,8 @@ def _cross() -> tuple[str, str]:
 
 @pytest.fixture(scope="module")
 def runs():
-    return {name: simulate(name) for name in PAPER}
+    out = {name: simulate(name) for name in PAPER}
+    return out | {name: simulate(name, duration=4.0) for name in ARMS}
 
 
 @pytest.fixture(scope="module")
@@ -78,12 +82,12 @@ def _inputs(r: Result, n: int | None = None) -> np.ndarray:
 
 
 def _data_header(path: Path, sets: list[tuple[np.ndarray, str]]) -> None:
-    """replay_data.h: ``sets`` of (inputs N x 9, fc_params initializer)."""
-    n = sets[0][0].shape[0]
+    """replay_data.h: ``sets`` of (inputs N x (2 n + 3), fc_params initializer)."""
+    n, width = sets[0][0].shape
     lines = [f"#define REPLAY_SETS {len(sets)}", f"#define REPLAY_N {n}",
              "static const fc_params replay_params[REPLAY_SETS] = {"
              + ", ".join(init for _, init in sets) + "};",
-             "static const fc_real replay_in[REPLAY_SETS][REPLAY_N][9] = {"]
+             f"static const fc_real replay_in[REPLAY_SETS][REPLAY_N][{width}] = {{"]
     for data, _ in sets:
         lines.append("{" + ",\n".join("{" + ",".join(repr(float(v)) for v in row) + "}"
                                       for row in data) + "},")
@@ -176,16 +180,19 @@ def test_makefile_and_cmake_build(exports, tmp_path):
 
 # --------------------------------------------------------------------------- replay
 
-@pytest.mark.parametrize("name", PAPER)
+@pytest.mark.parametrize("name", [*PAPER, *ARMS])
 def test_double_replay_reproduces_python_torques(name, runs, exports, tmp_path):
+    """The exported step on the host against the simulation's torques, sample by sample:
+    the paper's 3-joint runs and the 6- and 7-joint full-pose runs."""
     r = runs[name]
     folder = exports(name, "double")
+    n = r.q.shape[1]
     (out,) = _replay_host(folder, [(_inputs(r), _init_of(folder))], tmp_path)
-    assert out.shape == (r.t.size, 4)
-    assert _rel_err(out[:, :3], r.u).max() <= 1e-9
-    if name == "paper_adaptive":
+    assert out.shape == (r.t.size, n + 1)
+    assert _rel_err(out[:, :n], r.u).max() <= 1e-9
+    if r.scenario.gains.law == "adaptive":
         # fc_step reports theta_hat after the sample, the simulation logs it before
-        assert np.abs(out[:-1, 3] - r.theta_hat[1:]).max() <= 1e-9 * r.theta_hat.max()
+        assert np.abs(out[:-1, n] - r.theta_hat[1:]).max() <= 1e-9 * r.theta_hat.max()
 
 
 @pytest.mark.parametrize("name", PAPER)
@@ -241,7 +248,8 @@ def _closed_loop(name: str, real: str, runs, exports, tmp: Path) -> Result:
     nrm, p0 = np.array(env.normal), np.array(env.rest_point)
     z = np.array([*sc.q0, 0.0, 0.0, 0.0])
     buf_in, buf_out = (ctype * 9)(), (ctype * 13)()
-    logs = {k: [] for k in ("t", "q", "qd", "p", "p_d", "f", "f_d", "u", "theta_hat", "xi")}
+    logs = {k: [] for k in ("t", "q", "qd", "p", "p_d", "f", "f_d", "u", "theta_hat", "xi",
+                            "e_o")}
     for k in range(sc.steps):
         q, qd = z[:3], z[3:]
         p = model.fk(q)
@@ -251,7 +259,7 @@ def _closed_loop(name: str, real: str, runs, exports, tmp: Path) -> Result:
         y = np.array(buf_out[:], dtype=float)
         for key, val in (("t", k * sc.Ts), ("q", q), ("qd", qd), ("p", p), ("p_d", y[3:6]),
                          ("f", f), ("f_d", y[6:9]), ("u", y[:3]), ("theta_hat", y[9]),
-                         ("xi", y[10:13])):
+                         ("xi", y[10:13]), ("e_o", orientation_error(sc.R_d, model.R(q)))):
             logs[key].append(val)
         z = np.asarray(rk4(z, y[:3], env.vector())).ravel()
     res = Result(sc, **{k: np.array(v) for k, v in logs.items()})
@@ -282,10 +290,15 @@ def test_float_closed_loop_keeps_force_rms_within_1_percent(runs, exports, tmp_p
 # --------------------------------------------------------------------------- emulated target
 
 @pytest.mark.slow
-def test_cortex_m4f_under_qemu_matches_host_float_and_python(runs, exports, tmp_path):
+@pytest.mark.parametrize("name", ["paper_adaptive", "puma560_adaptive"])
+def test_cortex_m4f_under_qemu_matches_host_float_and_python(name, runs, exports, tmp_path):
+    """The float export on an emulated Cortex-M4F (the 3-joint paper run and the 6-joint
+    full-pose Puma) equals the host's float build and stays within the float bound of the
+    double simulation."""
     cc, qemu = _cross()
-    r = runs["paper_adaptive"]
-    folder = exports("paper_adaptive", "float")
+    r = runs[name]
+    n = r.q.shape[1]
+    folder = exports(name, "float")
     sets = [(_inputs(r, QEMU_SAMPLES), _init_of(folder))]
     host = _replay_host(folder, sets, tmp_path, "host")[0]
     work = tmp_path / "m4"
@@ -300,13 +313,13 @@ def test_cortex_m4f_under_qemu_matches_host_float_and_python(runs, exports, tmp_
     assert proc.returncode == 0, proc.stderr
     run = subprocess.run([qemu, "-M", "mps2-an386", "-nographic", "-semihosting-config",
                           "enable=on,target=native", "-kernel", str(elf)],
-                         capture_output=True, text=True, timeout=300, check=False)
+                         capture_output=True, text=True, timeout=600, check=False)
     assert run.returncode == 0, run.stderr[-2000:]
     (target,) = _parse(run.stdout, 1)
-    assert target.shape == (QEMU_SAMPLES, 4)
-    vs_host = _rel_err(target[:, :3], host[:, :3])
-    vs_python = _rel_err(target[:, :3], r.u[:QEMU_SAMPLES])
-    print(f"Cortex-M4F (QEMU) vs host float: {vs_host.max():.2e}; vs Python: "
+    assert target.shape == (QEMU_SAMPLES, n + 1)
+    vs_host = _rel_err(target[:, :n], host[:, :n])
+    vs_python = _rel_err(target[:, :n], r.u[:QEMU_SAMPLES])
+    print(f"{name}: Cortex-M4F (QEMU) vs host float: {vs_host.max():.2e}; vs Python: "
           f"{vs_python.max():.2e}")
     assert vs_host.max() <= 1e-6
     assert vs_python.max() <= FLOAT_BOUND
@@ -362,15 +375,21 @@ _VALUES = (math.nan, math.inf, -math.inf, "huge", "-huge", "denormal", 0.0, -1.0
 _POSITIVE = {"kP", "kD", "lambda1", "lambda2", "contact_threshold", "motion_duration", "u_max",
              "f_max"}
 _LAW_POSITIVE = {"adaptive": {"lambda3", "gamma", "theta0"}, "known_stiffness": {"k_hat"}}
-_NONNEG = {"lambda3", "gamma", "k_hat", "theta0"}
+_NONNEG = {"lambda3", "gamma", "k_hat", "theta0", "kP_o", "kD_o", "kN"}
 
 
-def _valid(field: str, v, law: str) -> bool:
-    """The scenario validation's ranges, written out independently of fc_controller.c."""
+def _valid(field: str, v, law: str, full: bool = False, redundant: bool = False) -> bool:
+    """The scenario validation's ranges, written out independently of fc_controller.c.
+
+    ``R_d`` is the first entry of the desired rotation: any finite value for the position
+    task, and none of the test values (R_d[0] = 1 in the scenarios) keeps a rotation."""
     x = {"huge": 1e30, "-huge": -1e30, "denormal": 1e-320}.get(v, v)
     if not math.isfinite(x):
         return False
-    if field in _POSITIVE or field in _LAW_POSITIVE.get(law, ()):
+    if field == "R_d":
+        return not full
+    if (field in _POSITIVE or field in _LAW_POSITIVE.get(law, ())
+            or (full and field in ("kP_o", "kD_o")) or (redundant and field == "kN")):
         return x > 0
     if field in _NONNEG:
         return x >= 0
@@ -386,8 +405,8 @@ def _sanitizers_available(cc: str, tmp: Path) -> bool:
                            str(tmp / "probe")], capture_output=True, check=False).returncode == 0
 
 
-@pytest.mark.parametrize("real", REALS)
-@pytest.mark.parametrize("name", PAPER)
+@pytest.mark.parametrize(("name", "real"), [(name, real) for name in PAPER for real in REALS]
+                         + [("puma560_adaptive", "double"), ("panda_adaptive", "double")])
 def test_c_api_refuses_hostile_parameters_and_readings(exports, name, real, tmp_path):
     """fc_init refuses every non-finite or out-of-range parameter and names it; fc_step
     refuses non-finite or out-of-range readings and torques without advancing the state, a
@@ -413,11 +432,12 @@ def test_c_api_refuses_hostile_parameters_and_readings(exports, name, real, tmp_
     assert run.returncode == 0 and "runtime error" not in run.stderr \
         and "Sanitizer" not in run.stderr, run.stderr[-3000:]
     law, n = sc.gains.law, len(sc.q0)
+    full, redundant = sc.orientation == "full", n > sc.m
     lines = [line.split() for line in run.stdout.splitlines()]
     inits = [row for row in lines if row[0] == "init"]
-    assert len(inits) == 22 * len(_VALUES)
+    assert len(inits) == 26 * len(_VALUES)
     for _, field, vi, rc, named in inits:
-        ok = _valid(field, _VALUES[int(vi)], law)
+        ok = _valid(field, _VALUES[int(vi)], law, full, redundant)
         assert (int(rc) == 0) is ok, (field, _VALUES[int(vi)], rc)
         assert named == ("-" if ok else field), (field, vi, named)
     assert all(int(row[3]) == 3 for row in lines if row[0] == "after")  # FC_ERR_PARAM

@@ -51,7 +51,6 @@ extern "C" {
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
-#define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -85,7 +84,6 @@ static const casadi_int casadi_s1[3] = {3, 3, 1};
 static const casadi_int casadi_s2[3] = {6, 3, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {11, 1, 1};
-static const casadi_int casadi_s5[3] = {8, 1, 1};
 
 /* puma3_fk:(q[3])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -3050,7 +3048,7 @@ CASADI_SYMBOL_EXPORT int puma3_terms_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
+/* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -3137,7 +3135,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a31=(a31-a35);
   a24=(a24/a31);
   a35=arg[5]? arg[5][0] : 0;
-  a36=arg[10]? arg[10][1] : 0;
+  a36=arg[11]? arg[11][1] : 0;
   a37=arg[4]? arg[4][0] : 0;
   a38=arg[1]? arg[1][0] : 0;
   a39=(a30*a38);
@@ -3150,23 +3148,23 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37-a39);
   a37=(a36*a37);
   a35=(a35+a37);
-  a37=arg[10]? arg[10][0] : 0;
+  a37=arg[11]? arg[11][0] : 0;
   a39=arg[3]? arg[3][0] : 0;
   a39=(a39-a32);
   a39=(a37*a39);
   a35=(a35+a39);
-  a39=arg[10]? arg[10][2] : 0;
+  a39=arg[11]? arg[11][2] : 0;
   a42=arg[6]? arg[6][0] : 0;
   a43=arg[2]? arg[2][0] : 0;
   a42=(a42-a43);
   a42=(a39*a42);
-  a44=arg[10]? arg[10][3] : 0;
-  a45=arg[9]? arg[9][3] : 0;
+  a44=arg[11]? arg[11][3] : 0;
+  a45=arg[10]? arg[10][3] : 0;
   a46=(a44*a45);
   a42=(a42-a46);
   a46=(a36*a45);
   a46=(a42+a46);
-  a47=arg[9]? arg[9][0] : 0;
+  a47=arg[10]? arg[10][0] : 0;
   a48=(a37*a47);
   a46=(a46+a48);
   a35=(a35+a46);
@@ -3229,12 +3227,12 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=arg[2]? arg[2][1] : 0;
   a25=(a25-a14);
   a25=(a39*a25);
-  a46=arg[9]? arg[9][4] : 0;
+  a46=arg[10]? arg[10][4] : 0;
   a12=(a44*a46);
   a25=(a25-a12);
   a12=(a36*a46);
   a12=(a25+a12);
-  a51=arg[9]? arg[9][1] : 0;
+  a51=arg[10]? arg[10][1] : 0;
   a50=(a37*a51);
   a12=(a12+a50);
   a48=(a48+a12);
@@ -3281,12 +3279,12 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a26=arg[2]? arg[2][2] : 0;
   a50=(a50-a26);
   a39=(a39*a50);
-  a50=arg[9]? arg[9][5] : 0;
+  a50=arg[10]? arg[10][5] : 0;
   a44=(a44*a50);
   a39=(a39-a44);
   a36=(a36*a50);
   a36=(a39+a36);
-  a44=arg[9]? arg[9][2] : 0;
+  a44=arg[10]? arg[10][2] : 0;
   a37=(a37*a44);
   a36=(a36+a37);
   a12=(a12+a36);
@@ -3524,7 +3522,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a34=(a34+a21);
   a17=(a17+a34);
   if (res[0]!=0) res[0][2]=a17;
-  a17=arg[10]? arg[10][7] : 0;
+  a17=arg[11]? arg[11][7] : 0;
   a34=(a17*a45);
   a47=(a47+a34);
   if (res[1]!=0) res[1][0]=a47;
@@ -3543,13 +3541,13 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a17=(a17*a39);
   a50=(a50+a17);
   if (res[1]!=0) res[1][5]=a50;
-  a50=arg[9]? arg[9][6] : 0;
+  a50=arg[10]? arg[10][6] : 0;
   if (res[1]!=0) res[1][6]=a50;
-  a50=arg[9]? arg[9][7] : 0;
+  a50=arg[10]? arg[10][7] : 0;
   if (res[1]!=0) res[1][7]=a50;
-  a50=arg[9]? arg[9][8] : 0;
+  a50=arg[10]? arg[10][8] : 0;
   if (res[1]!=0) res[1][8]=a50;
-  a50=arg[9]? arg[9][9] : 0;
+  a50=arg[10]? arg[10][9] : 0;
   if (res[1]!=0) res[1][9]=a50;
   a50=1.;
   if (res[1]!=0) res[1][10]=a50;
@@ -3573,7 +3571,7 @@ CASADI_SYMBOL_EXPORT void puma3_controller_regulation_incref(void) {
 CASADI_SYMBOL_EXPORT void puma3_controller_regulation_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma3_controller_regulation_n_in(void) { return 11;}
+CASADI_SYMBOL_EXPORT casadi_int puma3_controller_regulation_n_in(void) { return 12;}
 
 CASADI_SYMBOL_EXPORT casadi_int puma3_controller_regulation_n_out(void) { return 2;}
 
@@ -3594,8 +3592,9 @@ CASADI_SYMBOL_EXPORT const char* puma3_controller_regulation_name_in(casadi_int 
     case 6: return "f_d";
     case 7: return "fd_d";
     case 8: return "fdd_d";
-    case 9: return "x";
-    case 10: return "params";
+    case 9: return "R_d";
+    case 10: return "x";
+    case 11: return "params";
     default: return 0;
   }
 }
@@ -3619,8 +3618,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_in(c
     case 6: return casadi_s0;
     case 7: return casadi_s0;
     case 8: return casadi_s0;
-    case 9: return casadi_s4;
-    case 10: return casadi_s5;
+    case 9: return casadi_s1;
+    case 10: return casadi_s4;
+    case 11: return casadi_s4;
     default: return 0;
   }
 }
@@ -3634,7 +3634,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_out(
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 11;
+  if (sz_arg) *sz_arg = 12;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -3642,14 +3642,14 @@ CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work(casadi_int *sz_arg, ca
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 11*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* puma3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
+/* puma3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -3736,7 +3736,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a31=(a31-a35);
   a24=(a24/a31);
   a35=arg[5]? arg[5][0] : 0;
-  a36=arg[10]? arg[10][1] : 0;
+  a36=arg[11]? arg[11][1] : 0;
   a37=arg[4]? arg[4][0] : 0;
   a38=arg[1]? arg[1][0] : 0;
   a39=(a30*a38);
@@ -3749,31 +3749,31 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37-a39);
   a37=(a36*a37);
   a35=(a35+a37);
-  a37=arg[10]? arg[10][0] : 0;
+  a37=arg[11]? arg[11][0] : 0;
   a39=arg[3]? arg[3][0] : 0;
   a39=(a39-a32);
   a39=(a37*a39);
   a35=(a35+a39);
-  a39=arg[10]? arg[10][2] : 0;
+  a39=arg[11]? arg[11][2] : 0;
   a42=arg[6]? arg[6][0] : 0;
   a43=arg[2]? arg[2][0] : 0;
   a42=(a42-a43);
   a44=arg[8]? arg[8][0] : 0;
-  a45=arg[10]? arg[10][3] : 0;
+  a45=arg[11]? arg[11][3] : 0;
   a46=arg[7]? arg[7][0] : 0;
   a46=(a45*a46);
   a44=(a44+a46);
   a44=(a44/a39);
   a42=(a42+a44);
-  a44=arg[10]? arg[10][6] : 0;
+  a44=arg[11]? arg[11][6] : 0;
   a42=(a42/a44);
   a42=(a39*a42);
-  a46=arg[9]? arg[9][3] : 0;
+  a46=arg[10]? arg[10][3] : 0;
   a47=(a45*a46);
   a42=(a42-a47);
   a47=(a36*a46);
   a47=(a42+a47);
-  a48=arg[9]? arg[9][0] : 0;
+  a48=arg[10]? arg[10][0] : 0;
   a49=(a37*a48);
   a47=(a47+a49);
   a35=(a35+a47);
@@ -3843,12 +3843,12 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(a25+a47);
   a25=(a25/a44);
   a25=(a39*a25);
-  a47=arg[9]? arg[9][4] : 0;
+  a47=arg[10]? arg[10][4] : 0;
   a12=(a45*a47);
   a25=(a25-a12);
   a12=(a36*a47);
   a12=(a25+a12);
-  a52=arg[9]? arg[9][1] : 0;
+  a52=arg[10]? arg[10][1] : 0;
   a51=(a37*a52);
   a12=(a12+a51);
   a49=(a49+a12);
@@ -3902,12 +3902,12 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a51=(a51+a13);
   a51=(a51/a44);
   a39=(a39*a51);
-  a51=arg[9]? arg[9][5] : 0;
+  a51=arg[10]? arg[10][5] : 0;
   a45=(a45*a51);
   a39=(a39-a45);
   a36=(a36*a51);
   a36=(a39+a36);
-  a45=arg[9]? arg[9][2] : 0;
+  a45=arg[10]? arg[10][2] : 0;
   a37=(a37*a45);
   a36=(a36+a37);
   a12=(a12+a36);
@@ -4145,7 +4145,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a34=(a34+a21);
   a17=(a17+a34);
   if (res[0]!=0) res[0][2]=a17;
-  a17=arg[10]? arg[10][7] : 0;
+  a17=arg[11]? arg[11][7] : 0;
   a34=(a17*a46);
   a48=(a48+a34);
   if (res[1]!=0) res[1][0]=a48;
@@ -4164,13 +4164,13 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a17=(a17*a39);
   a51=(a51+a17);
   if (res[1]!=0) res[1][5]=a51;
-  a51=arg[9]? arg[9][6] : 0;
+  a51=arg[10]? arg[10][6] : 0;
   if (res[1]!=0) res[1][6]=a51;
-  a51=arg[9]? arg[9][7] : 0;
+  a51=arg[10]? arg[10][7] : 0;
   if (res[1]!=0) res[1][7]=a51;
-  a51=arg[9]? arg[9][8] : 0;
+  a51=arg[10]? arg[10][8] : 0;
   if (res[1]!=0) res[1][8]=a51;
-  a51=arg[9]? arg[9][9] : 0;
+  a51=arg[10]? arg[10][9] : 0;
   if (res[1]!=0) res[1][9]=a51;
   a51=1.;
   if (res[1]!=0) res[1][10]=a51;
@@ -4194,7 +4194,7 @@ CASADI_SYMBOL_EXPORT void puma3_controller_known_stiffness_incref(void) {
 CASADI_SYMBOL_EXPORT void puma3_controller_known_stiffness_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma3_controller_known_stiffness_n_in(void) { return 11;}
+CASADI_SYMBOL_EXPORT casadi_int puma3_controller_known_stiffness_n_in(void) { return 12;}
 
 CASADI_SYMBOL_EXPORT casadi_int puma3_controller_known_stiffness_n_out(void) { return 2;}
 
@@ -4215,8 +4215,9 @@ CASADI_SYMBOL_EXPORT const char* puma3_controller_known_stiffness_name_in(casadi
     case 6: return "f_d";
     case 7: return "fd_d";
     case 8: return "fdd_d";
-    case 9: return "x";
-    case 10: return "params";
+    case 9: return "R_d";
+    case 10: return "x";
+    case 11: return "params";
     default: return 0;
   }
 }
@@ -4240,8 +4241,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity
     case 6: return casadi_s0;
     case 7: return casadi_s0;
     case 8: return casadi_s0;
-    case 9: return casadi_s4;
-    case 10: return casadi_s5;
+    case 9: return casadi_s1;
+    case 10: return casadi_s4;
+    case 11: return casadi_s4;
     default: return 0;
   }
 }
@@ -4255,7 +4257,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 11;
+  if (sz_arg) *sz_arg = 12;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -4263,14 +4265,14 @@ CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work(casadi_int *sz_ar
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 11*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* puma3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
+/* puma3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4358,7 +4360,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a31=(a31-a35);
   a24=(a24/a31);
   a35=arg[5]? arg[5][0] : 0;
-  a36=arg[10]? arg[10][1] : 0;
+  a36=arg[11]? arg[11][1] : 0;
   a37=arg[4]? arg[4][0] : 0;
   a38=arg[1]? arg[1][0] : 0;
   a39=(a30*a38);
@@ -4371,35 +4373,35 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37-a39);
   a37=(a36*a37);
   a35=(a35+a37);
-  a37=arg[10]? arg[10][0] : 0;
+  a37=arg[11]? arg[11][0] : 0;
   a39=arg[3]? arg[3][0] : 0;
   a39=(a39-a32);
   a39=(a37*a39);
   a35=(a35+a39);
-  a39=arg[10]? arg[10][2] : 0;
-  a42=arg[9]? arg[9][9] : 0;
+  a39=arg[11]? arg[11][2] : 0;
+  a42=arg[10]? arg[10][9] : 0;
   a43=arg[6]? arg[6][0] : 0;
   a44=arg[2]? arg[2][0] : 0;
   a43=(a43-a44);
   a45=arg[8]? arg[8][0] : 0;
-  a46=arg[10]? arg[10][3] : 0;
+  a46=arg[11]? arg[11][3] : 0;
   a47=arg[7]? arg[7][0] : 0;
   a47=(a46*a47);
   a45=(a45+a47);
   a45=(a45/a39);
   a45=(a43+a45);
   a47=(a42*a45);
-  a48=arg[10]? arg[10][5] : 0;
+  a48=arg[11]? arg[11][5] : 0;
   a49=5.0000000000000000e-01;
-  a50=arg[9]? arg[9][10] : 0;
+  a50=arg[10]? arg[10][10] : 0;
   a49=(a49<a50);
-  a50=arg[9]? arg[9][6] : 0;
+  a50=arg[10]? arg[10][6] : 0;
   a50=(a49?a50:0);
   a51=(!a49);
   a52=(a51?a45:0);
   a50=(a50+a52);
   a43=(a50*a43);
-  a52=arg[9]? arg[9][7] : 0;
+  a52=arg[10]? arg[10][7] : 0;
   a52=(a49?a52:0);
   a53=arg[6]? arg[6][1] : 0;
   a54=arg[2]? arg[2][1] : 0;
@@ -4414,7 +4416,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a52=(a52+a56);
   a53=(a52*a53);
   a43=(a43+a53);
-  a53=arg[9]? arg[9][8] : 0;
+  a53=arg[10]? arg[10][8] : 0;
   a49=(a49?a53:0);
   a53=arg[6]? arg[6][2] : 0;
   a56=arg[2]? arg[2][2] : 0;
@@ -4433,12 +4435,12 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a43=(a48*a50);
   a47=(a47+a43);
   a47=(a39*a47);
-  a43=arg[9]? arg[9][3] : 0;
+  a43=arg[10]? arg[10][3] : 0;
   a53=(a46*a43);
   a47=(a47-a53);
   a53=(a36*a43);
   a53=(a47+a53);
-  a51=arg[9]? arg[9][0] : 0;
+  a51=arg[10]? arg[10][0] : 0;
   a58=(a37*a51);
   a53=(a53+a58);
   a35=(a35+a53);
@@ -4501,12 +4503,12 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a48*a52);
   a25=(a25+a14);
   a25=(a39*a25);
-  a14=arg[9]? arg[9][4] : 0;
+  a14=arg[10]? arg[10][4] : 0;
   a53=(a46*a14);
   a25=(a25-a53);
   a53=(a36*a14);
   a53=(a25+a53);
-  a12=arg[9]? arg[9][1] : 0;
+  a12=arg[10]? arg[10][1] : 0;
   a61=(a37*a12);
   a53=(a53+a61);
   a58=(a58+a53);
@@ -4553,12 +4555,12 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a26=(a48*a49);
   a61=(a61+a26);
   a39=(a39*a61);
-  a61=arg[9]? arg[9][5] : 0;
+  a61=arg[10]? arg[10][5] : 0;
   a46=(a46*a61);
   a39=(a39-a46);
   a36=(a36*a61);
   a36=(a39+a36);
-  a46=arg[9]? arg[9][2] : 0;
+  a46=arg[10]? arg[10][2] : 0;
   a37=(a37*a46);
   a36=(a36+a37);
   a53=(a53+a36);
@@ -4796,7 +4798,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a34=(a34+a21);
   a17=(a17+a34);
   if (res[0]!=0) res[0][2]=a17;
-  a17=arg[10]? arg[10][7] : 0;
+  a17=arg[11]? arg[11][7] : 0;
   a34=(a17*a43);
   a51=(a51+a34);
   if (res[1]!=0) res[1][0]=a51;
@@ -4815,7 +4817,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a39=(a17*a39);
   a61=(a61+a39);
   if (res[1]!=0) res[1][5]=a61;
-  a61=arg[10]? arg[10][4] : 0;
+  a61=arg[11]? arg[11][4] : 0;
   a39=(a61*a50);
   a45=(a45-a39);
   a45=(a17*a45);
@@ -4856,7 +4858,7 @@ CASADI_SYMBOL_EXPORT void puma3_controller_adaptive_incref(void) {
 CASADI_SYMBOL_EXPORT void puma3_controller_adaptive_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma3_controller_adaptive_n_in(void) { return 11;}
+CASADI_SYMBOL_EXPORT casadi_int puma3_controller_adaptive_n_in(void) { return 12;}
 
 CASADI_SYMBOL_EXPORT casadi_int puma3_controller_adaptive_n_out(void) { return 2;}
 
@@ -4877,8 +4879,9 @@ CASADI_SYMBOL_EXPORT const char* puma3_controller_adaptive_name_in(casadi_int i)
     case 6: return "f_d";
     case 7: return "fd_d";
     case 8: return "fdd_d";
-    case 9: return "x";
-    case 10: return "params";
+    case 9: return "R_d";
+    case 10: return "x";
+    case 11: return "params";
     default: return 0;
   }
 }
@@ -4902,8 +4905,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_in(cas
     case 6: return casadi_s0;
     case 7: return casadi_s0;
     case 8: return casadi_s0;
-    case 9: return casadi_s4;
-    case 10: return casadi_s5;
+    case 9: return casadi_s1;
+    case 10: return casadi_s4;
+    case 11: return casadi_s4;
     default: return 0;
   }
 }
@@ -4917,7 +4921,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_out(ca
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 11;
+  if (sz_arg) *sz_arg = 12;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -4925,7 +4929,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_work(casadi_int *sz_arg, casa
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 11*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

@@ -269,6 +269,114 @@ int puma560_terms_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define puma560_terms_SZ_RES 9
 #define puma560_terms_SZ_IW 0
 #define puma560_terms_SZ_W 0
+int puma560_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_controller_regulation_checkout(void);
+void puma560_controller_regulation_release(int mem);
+void puma560_controller_regulation_incref(void);
+void puma560_controller_regulation_decref(void);
+casadi_int puma560_controller_regulation_n_in(void);
+casadi_int puma560_controller_regulation_n_out(void);
+casadi_real puma560_controller_regulation_default_in(casadi_int i);
+const char* puma560_controller_regulation_name_in(casadi_int i);
+const char* puma560_controller_regulation_name_out(casadi_int i);
+const casadi_int* puma560_controller_regulation_sparsity_in(casadi_int i);
+const casadi_int* puma560_controller_regulation_sparsity_out(casadi_int i);
+int puma560_controller_regulation_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_controller_regulation_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_controller_regulation_SZ_ARG 12
+#define puma560_controller_regulation_SZ_RES 2
+#define puma560_controller_regulation_SZ_IW 0
+#define puma560_controller_regulation_SZ_W 0
+int puma560_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_controller_known_stiffness_checkout(void);
+void puma560_controller_known_stiffness_release(int mem);
+void puma560_controller_known_stiffness_incref(void);
+void puma560_controller_known_stiffness_decref(void);
+casadi_int puma560_controller_known_stiffness_n_in(void);
+casadi_int puma560_controller_known_stiffness_n_out(void);
+casadi_real puma560_controller_known_stiffness_default_in(casadi_int i);
+const char* puma560_controller_known_stiffness_name_in(casadi_int i);
+const char* puma560_controller_known_stiffness_name_out(casadi_int i);
+const casadi_int* puma560_controller_known_stiffness_sparsity_in(casadi_int i);
+const casadi_int* puma560_controller_known_stiffness_sparsity_out(casadi_int i);
+int puma560_controller_known_stiffness_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_controller_known_stiffness_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_controller_known_stiffness_SZ_ARG 12
+#define puma560_controller_known_stiffness_SZ_RES 2
+#define puma560_controller_known_stiffness_SZ_IW 0
+#define puma560_controller_known_stiffness_SZ_W 0
+int puma560_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_controller_adaptive_checkout(void);
+void puma560_controller_adaptive_release(int mem);
+void puma560_controller_adaptive_incref(void);
+void puma560_controller_adaptive_decref(void);
+casadi_int puma560_controller_adaptive_n_in(void);
+casadi_int puma560_controller_adaptive_n_out(void);
+casadi_real puma560_controller_adaptive_default_in(casadi_int i);
+const char* puma560_controller_adaptive_name_in(casadi_int i);
+const char* puma560_controller_adaptive_name_out(casadi_int i);
+const casadi_int* puma560_controller_adaptive_sparsity_in(casadi_int i);
+const casadi_int* puma560_controller_adaptive_sparsity_out(casadi_int i);
+int puma560_controller_adaptive_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_controller_adaptive_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_controller_adaptive_SZ_ARG 12
+#define puma560_controller_adaptive_SZ_RES 2
+#define puma560_controller_adaptive_SZ_IW 0
+#define puma560_controller_adaptive_SZ_W 0
+int puma560_controller_regulation_full(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_controller_regulation_full_checkout(void);
+void puma560_controller_regulation_full_release(int mem);
+void puma560_controller_regulation_full_incref(void);
+void puma560_controller_regulation_full_decref(void);
+casadi_int puma560_controller_regulation_full_n_in(void);
+casadi_int puma560_controller_regulation_full_n_out(void);
+casadi_real puma560_controller_regulation_full_default_in(casadi_int i);
+const char* puma560_controller_regulation_full_name_in(casadi_int i);
+const char* puma560_controller_regulation_full_name_out(casadi_int i);
+const casadi_int* puma560_controller_regulation_full_sparsity_in(casadi_int i);
+const casadi_int* puma560_controller_regulation_full_sparsity_out(casadi_int i);
+int puma560_controller_regulation_full_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_controller_regulation_full_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_controller_regulation_full_SZ_ARG 12
+#define puma560_controller_regulation_full_SZ_RES 2
+#define puma560_controller_regulation_full_SZ_IW 0
+#define puma560_controller_regulation_full_SZ_W 0
+int puma560_controller_known_stiffness_full(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_controller_known_stiffness_full_checkout(void);
+void puma560_controller_known_stiffness_full_release(int mem);
+void puma560_controller_known_stiffness_full_incref(void);
+void puma560_controller_known_stiffness_full_decref(void);
+casadi_int puma560_controller_known_stiffness_full_n_in(void);
+casadi_int puma560_controller_known_stiffness_full_n_out(void);
+casadi_real puma560_controller_known_stiffness_full_default_in(casadi_int i);
+const char* puma560_controller_known_stiffness_full_name_in(casadi_int i);
+const char* puma560_controller_known_stiffness_full_name_out(casadi_int i);
+const casadi_int* puma560_controller_known_stiffness_full_sparsity_in(casadi_int i);
+const casadi_int* puma560_controller_known_stiffness_full_sparsity_out(casadi_int i);
+int puma560_controller_known_stiffness_full_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_controller_known_stiffness_full_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_controller_known_stiffness_full_SZ_ARG 12
+#define puma560_controller_known_stiffness_full_SZ_RES 2
+#define puma560_controller_known_stiffness_full_SZ_IW 0
+#define puma560_controller_known_stiffness_full_SZ_W 0
+int puma560_controller_adaptive_full(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_controller_adaptive_full_checkout(void);
+void puma560_controller_adaptive_full_release(int mem);
+void puma560_controller_adaptive_full_incref(void);
+void puma560_controller_adaptive_full_decref(void);
+casadi_int puma560_controller_adaptive_full_n_in(void);
+casadi_int puma560_controller_adaptive_full_n_out(void);
+casadi_real puma560_controller_adaptive_full_default_in(casadi_int i);
+const char* puma560_controller_adaptive_full_name_in(casadi_int i);
+const char* puma560_controller_adaptive_full_name_out(casadi_int i);
+const casadi_int* puma560_controller_adaptive_full_sparsity_in(casadi_int i);
+const casadi_int* puma560_controller_adaptive_full_sparsity_out(casadi_int i);
+int puma560_controller_adaptive_full_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_controller_adaptive_full_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_controller_adaptive_full_SZ_ARG 12
+#define puma560_controller_adaptive_full_SZ_RES 2
+#define puma560_controller_adaptive_full_SZ_IW 0
+#define puma560_controller_adaptive_full_SZ_W 0
 void puma560_model_casadi_version(int* major, int* minor, int* patch);
 int puma560_model_casadi_int_size(void);
 int puma560_model_casadi_real_size(void);

@@ -51,7 +51,6 @@ extern "C" {
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
-#define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -85,7 +84,6 @@ static const casadi_int casadi_s1[3] = {3, 3, 1};
 static const casadi_int casadi_s2[3] = {6, 3, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {11, 1, 1};
-static const casadi_int casadi_s5[3] = {8, 1, 1};
 
 /* smart3_fk:(q[3])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -3489,7 +3487,7 @@ CASADI_SYMBOL_EXPORT int smart3_terms_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
+/* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -3560,7 +3558,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a23=(a23-a30);
   a18=(a18/a23);
   a30=arg[5]? arg[5][0] : 0;
-  a31=arg[10]? arg[10][1] : 0;
+  a31=arg[11]? arg[11][1] : 0;
   a32=arg[4]? arg[4][0] : 0;
   a33=arg[1]? arg[1][0] : 0;
   a34=(a22*a33);
@@ -3573,23 +3571,23 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a32=(a32-a34);
   a32=(a31*a32);
   a30=(a30+a32);
-  a32=arg[10]? arg[10][0] : 0;
+  a32=arg[11]? arg[11][0] : 0;
   a34=arg[3]? arg[3][0] : 0;
   a34=(a34-a26);
   a34=(a32*a34);
   a30=(a30+a34);
-  a34=arg[10]? arg[10][2] : 0;
+  a34=arg[11]? arg[11][2] : 0;
   a37=arg[6]? arg[6][0] : 0;
   a38=arg[2]? arg[2][0] : 0;
   a37=(a37-a38);
   a37=(a34*a37);
-  a39=arg[10]? arg[10][3] : 0;
-  a40=arg[9]? arg[9][3] : 0;
+  a39=arg[11]? arg[11][3] : 0;
+  a40=arg[10]? arg[10][3] : 0;
   a41=(a39*a40);
   a37=(a37-a41);
   a41=(a31*a40);
   a41=(a37+a41);
-  a42=arg[9]? arg[9][0] : 0;
+  a42=arg[10]? arg[10][0] : 0;
   a43=(a32*a42);
   a41=(a41+a43);
   a30=(a30+a41);
@@ -3646,12 +3644,12 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=arg[2]? arg[2][1] : 0;
   a15=(a15-a25);
   a15=(a34*a15);
-  a01=arg[9]? arg[9][4] : 0;
+  a01=arg[10]? arg[10][4] : 0;
   a08=(a39*a01);
   a15=(a15-a08);
   a08=(a31*a01);
   a08=(a15+a08);
-  a41=arg[9]? arg[9][1] : 0;
+  a41=arg[10]? arg[10][1] : 0;
   a43=(a32*a41);
   a08=(a08+a43);
   a09=(a09+a08);
@@ -3701,12 +3699,12 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=arg[2]? arg[2][2] : 0;
   a43=(a43-a20);
   a34=(a34*a43);
-  a43=arg[9]? arg[9][5] : 0;
+  a43=arg[10]? arg[10][5] : 0;
   a39=(a39*a43);
   a34=(a34-a39);
   a31=(a31*a43);
   a31=(a34+a31);
-  a39=arg[9]? arg[9][2] : 0;
+  a39=arg[10]? arg[10][2] : 0;
   a32=(a32*a39);
   a31=(a31+a32);
   a08=(a08+a31);
@@ -4025,7 +4023,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a29=(a29+a17);
   a62=(a62+a29);
   if (res[0]!=0) res[0][2]=a62;
-  a62=arg[10]? arg[10][7] : 0;
+  a62=arg[11]? arg[11][7] : 0;
   a29=(a62*a40);
   a42=(a42+a29);
   if (res[1]!=0) res[1][0]=a42;
@@ -4044,13 +4042,13 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a62=(a62*a34);
   a43=(a43+a62);
   if (res[1]!=0) res[1][5]=a43;
-  a43=arg[9]? arg[9][6] : 0;
+  a43=arg[10]? arg[10][6] : 0;
   if (res[1]!=0) res[1][6]=a43;
-  a43=arg[9]? arg[9][7] : 0;
+  a43=arg[10]? arg[10][7] : 0;
   if (res[1]!=0) res[1][7]=a43;
-  a43=arg[9]? arg[9][8] : 0;
+  a43=arg[10]? arg[10][8] : 0;
   if (res[1]!=0) res[1][8]=a43;
-  a43=arg[9]? arg[9][9] : 0;
+  a43=arg[10]? arg[10][9] : 0;
   if (res[1]!=0) res[1][9]=a43;
   a43=1.;
   if (res[1]!=0) res[1][10]=a43;
@@ -4074,7 +4072,7 @@ CASADI_SYMBOL_EXPORT void smart3_controller_regulation_incref(void) {
 CASADI_SYMBOL_EXPORT void smart3_controller_regulation_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int smart3_controller_regulation_n_in(void) { return 11;}
+CASADI_SYMBOL_EXPORT casadi_int smart3_controller_regulation_n_in(void) { return 12;}
 
 CASADI_SYMBOL_EXPORT casadi_int smart3_controller_regulation_n_out(void) { return 2;}
 
@@ -4095,8 +4093,9 @@ CASADI_SYMBOL_EXPORT const char* smart3_controller_regulation_name_in(casadi_int
     case 6: return "f_d";
     case 7: return "fd_d";
     case 8: return "fdd_d";
-    case 9: return "x";
-    case 10: return "params";
+    case 9: return "R_d";
+    case 10: return "x";
+    case 11: return "params";
     default: return 0;
   }
 }
@@ -4120,8 +4119,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_in(
     case 6: return casadi_s0;
     case 7: return casadi_s0;
     case 8: return casadi_s0;
-    case 9: return casadi_s4;
-    case 10: return casadi_s5;
+    case 9: return casadi_s1;
+    case 10: return casadi_s4;
+    case 11: return casadi_s4;
     default: return 0;
   }
 }
@@ -4135,7 +4135,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_out
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 11;
+  if (sz_arg) *sz_arg = 12;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -4143,14 +4143,14 @@ CASADI_SYMBOL_EXPORT int smart3_controller_regulation_work(casadi_int *sz_arg, c
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 11*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* smart3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
+/* smart3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4221,7 +4221,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a23=(a23-a30);
   a18=(a18/a23);
   a30=arg[5]? arg[5][0] : 0;
-  a31=arg[10]? arg[10][1] : 0;
+  a31=arg[11]? arg[11][1] : 0;
   a32=arg[4]? arg[4][0] : 0;
   a33=arg[1]? arg[1][0] : 0;
   a34=(a22*a33);
@@ -4234,31 +4234,31 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a32=(a32-a34);
   a32=(a31*a32);
   a30=(a30+a32);
-  a32=arg[10]? arg[10][0] : 0;
+  a32=arg[11]? arg[11][0] : 0;
   a34=arg[3]? arg[3][0] : 0;
   a34=(a34-a26);
   a34=(a32*a34);
   a30=(a30+a34);
-  a34=arg[10]? arg[10][2] : 0;
+  a34=arg[11]? arg[11][2] : 0;
   a37=arg[6]? arg[6][0] : 0;
   a38=arg[2]? arg[2][0] : 0;
   a37=(a37-a38);
   a39=arg[8]? arg[8][0] : 0;
-  a40=arg[10]? arg[10][3] : 0;
+  a40=arg[11]? arg[11][3] : 0;
   a41=arg[7]? arg[7][0] : 0;
   a41=(a40*a41);
   a39=(a39+a41);
   a39=(a39/a34);
   a37=(a37+a39);
-  a39=arg[10]? arg[10][6] : 0;
+  a39=arg[11]? arg[11][6] : 0;
   a37=(a37/a39);
   a37=(a34*a37);
-  a41=arg[9]? arg[9][3] : 0;
+  a41=arg[10]? arg[10][3] : 0;
   a42=(a40*a41);
   a37=(a37-a42);
   a42=(a31*a41);
   a42=(a37+a42);
-  a43=arg[9]? arg[9][0] : 0;
+  a43=arg[10]? arg[10][0] : 0;
   a44=(a32*a43);
   a42=(a42+a44);
   a30=(a30+a42);
@@ -4322,12 +4322,12 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a15=(a15+a01);
   a15=(a15/a39);
   a15=(a34*a15);
-  a01=arg[9]? arg[9][4] : 0;
+  a01=arg[10]? arg[10][4] : 0;
   a08=(a40*a01);
   a15=(a15-a08);
   a08=(a31*a01);
   a08=(a15+a08);
-  a42=arg[9]? arg[9][1] : 0;
+  a42=arg[10]? arg[10][1] : 0;
   a44=(a32*a42);
   a08=(a08+a44);
   a09=(a09+a08);
@@ -4384,12 +4384,12 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a44=(a44+a02);
   a44=(a44/a39);
   a34=(a34*a44);
-  a44=arg[9]? arg[9][5] : 0;
+  a44=arg[10]? arg[10][5] : 0;
   a40=(a40*a44);
   a34=(a34-a40);
   a31=(a31*a44);
   a31=(a34+a31);
-  a40=arg[9]? arg[9][2] : 0;
+  a40=arg[10]? arg[10][2] : 0;
   a32=(a32*a40);
   a31=(a31+a32);
   a08=(a08+a31);
@@ -4708,7 +4708,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a29=(a29+a17);
   a62=(a62+a29);
   if (res[0]!=0) res[0][2]=a62;
-  a62=arg[10]? arg[10][7] : 0;
+  a62=arg[11]? arg[11][7] : 0;
   a29=(a62*a41);
   a43=(a43+a29);
   if (res[1]!=0) res[1][0]=a43;
@@ -4727,13 +4727,13 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a62=(a62*a34);
   a44=(a44+a62);
   if (res[1]!=0) res[1][5]=a44;
-  a44=arg[9]? arg[9][6] : 0;
+  a44=arg[10]? arg[10][6] : 0;
   if (res[1]!=0) res[1][6]=a44;
-  a44=arg[9]? arg[9][7] : 0;
+  a44=arg[10]? arg[10][7] : 0;
   if (res[1]!=0) res[1][7]=a44;
-  a44=arg[9]? arg[9][8] : 0;
+  a44=arg[10]? arg[10][8] : 0;
   if (res[1]!=0) res[1][8]=a44;
-  a44=arg[9]? arg[9][9] : 0;
+  a44=arg[10]? arg[10][9] : 0;
   if (res[1]!=0) res[1][9]=a44;
   a44=1.;
   if (res[1]!=0) res[1][10]=a44;
@@ -4757,7 +4757,7 @@ CASADI_SYMBOL_EXPORT void smart3_controller_known_stiffness_incref(void) {
 CASADI_SYMBOL_EXPORT void smart3_controller_known_stiffness_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int smart3_controller_known_stiffness_n_in(void) { return 11;}
+CASADI_SYMBOL_EXPORT casadi_int smart3_controller_known_stiffness_n_in(void) { return 12;}
 
 CASADI_SYMBOL_EXPORT casadi_int smart3_controller_known_stiffness_n_out(void) { return 2;}
 
@@ -4778,8 +4778,9 @@ CASADI_SYMBOL_EXPORT const char* smart3_controller_known_stiffness_name_in(casad
     case 6: return "f_d";
     case 7: return "fd_d";
     case 8: return "fdd_d";
-    case 9: return "x";
-    case 10: return "params";
+    case 9: return "R_d";
+    case 10: return "x";
+    case 11: return "params";
     default: return 0;
   }
 }
@@ -4803,8 +4804,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsit
     case 6: return casadi_s0;
     case 7: return casadi_s0;
     case 8: return casadi_s0;
-    case 9: return casadi_s4;
-    case 10: return casadi_s5;
+    case 9: return casadi_s1;
+    case 10: return casadi_s4;
+    case 11: return casadi_s4;
     default: return 0;
   }
 }
@@ -4818,7 +4820,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsit
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 11;
+  if (sz_arg) *sz_arg = 12;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -4826,14 +4828,14 @@ CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_work(casadi_int *sz_a
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 11*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* smart3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],x[11],params[8])->(u[3],x_next[11]) */
+/* smart3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4905,7 +4907,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a23=(a23-a30);
   a18=(a18/a23);
   a30=arg[5]? arg[5][0] : 0;
-  a31=arg[10]? arg[10][1] : 0;
+  a31=arg[11]? arg[11][1] : 0;
   a32=arg[4]? arg[4][0] : 0;
   a33=arg[1]? arg[1][0] : 0;
   a34=(a22*a33);
@@ -4918,35 +4920,35 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a32=(a32-a34);
   a32=(a31*a32);
   a30=(a30+a32);
-  a32=arg[10]? arg[10][0] : 0;
+  a32=arg[11]? arg[11][0] : 0;
   a34=arg[3]? arg[3][0] : 0;
   a34=(a34-a26);
   a34=(a32*a34);
   a30=(a30+a34);
-  a34=arg[10]? arg[10][2] : 0;
-  a37=arg[9]? arg[9][9] : 0;
+  a34=arg[11]? arg[11][2] : 0;
+  a37=arg[10]? arg[10][9] : 0;
   a38=arg[6]? arg[6][0] : 0;
   a39=arg[2]? arg[2][0] : 0;
   a38=(a38-a39);
   a40=arg[8]? arg[8][0] : 0;
-  a41=arg[10]? arg[10][3] : 0;
+  a41=arg[11]? arg[11][3] : 0;
   a42=arg[7]? arg[7][0] : 0;
   a42=(a41*a42);
   a40=(a40+a42);
   a40=(a40/a34);
   a40=(a38+a40);
   a42=(a37*a40);
-  a43=arg[10]? arg[10][5] : 0;
+  a43=arg[11]? arg[11][5] : 0;
   a44=5.0000000000000000e-01;
-  a45=arg[9]? arg[9][10] : 0;
+  a45=arg[10]? arg[10][10] : 0;
   a44=(a44<a45);
-  a45=arg[9]? arg[9][6] : 0;
+  a45=arg[10]? arg[10][6] : 0;
   a45=(a44?a45:0);
   a46=(!a44);
   a47=(a46?a40:0);
   a45=(a45+a47);
   a38=(a45*a38);
-  a47=arg[9]? arg[9][7] : 0;
+  a47=arg[10]? arg[10][7] : 0;
   a47=(a44?a47:0);
   a48=arg[6]? arg[6][1] : 0;
   a49=arg[2]? arg[2][1] : 0;
@@ -4961,7 +4963,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a47=(a47+a51);
   a48=(a47*a48);
   a38=(a38+a48);
-  a48=arg[9]? arg[9][8] : 0;
+  a48=arg[10]? arg[10][8] : 0;
   a44=(a44?a48:0);
   a48=arg[6]? arg[6][2] : 0;
   a51=arg[2]? arg[2][2] : 0;
@@ -4980,12 +4982,12 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a38=(a43*a45);
   a42=(a42+a38);
   a42=(a34*a42);
-  a38=arg[9]? arg[9][3] : 0;
+  a38=arg[10]? arg[10][3] : 0;
   a48=(a41*a38);
   a42=(a42-a48);
   a48=(a31*a38);
   a48=(a42+a48);
-  a46=arg[9]? arg[9][0] : 0;
+  a46=arg[10]? arg[10][0] : 0;
   a53=(a32*a46);
   a48=(a48+a53);
   a30=(a30+a48);
@@ -5042,12 +5044,12 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(a43*a47);
   a15=(a15+a25);
   a15=(a34*a15);
-  a25=arg[9]? arg[9][4] : 0;
+  a25=arg[10]? arg[10][4] : 0;
   a01=(a41*a25);
   a15=(a15-a01);
   a01=(a31*a25);
   a01=(a15+a01);
-  a08=arg[9]? arg[9][1] : 0;
+  a08=arg[10]? arg[10][1] : 0;
   a48=(a32*a08);
   a01=(a01+a48);
   a09=(a09+a01);
@@ -5097,12 +5099,12 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a43*a44);
   a48=(a48+a20);
   a34=(a34*a48);
-  a48=arg[9]? arg[9][5] : 0;
+  a48=arg[10]? arg[10][5] : 0;
   a41=(a41*a48);
   a34=(a34-a41);
   a31=(a31*a48);
   a31=(a34+a31);
-  a41=arg[9]? arg[9][2] : 0;
+  a41=arg[10]? arg[10][2] : 0;
   a32=(a32*a41);
   a31=(a31+a32);
   a01=(a01+a31);
@@ -5421,7 +5423,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a29=(a29+a17);
   a70=(a70+a29);
   if (res[0]!=0) res[0][2]=a70;
-  a70=arg[10]? arg[10][7] : 0;
+  a70=arg[11]? arg[11][7] : 0;
   a29=(a70*a38);
   a46=(a46+a29);
   if (res[1]!=0) res[1][0]=a46;
@@ -5440,7 +5442,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a34=(a70*a34);
   a48=(a48+a34);
   if (res[1]!=0) res[1][5]=a48;
-  a48=arg[10]? arg[10][4] : 0;
+  a48=arg[11]? arg[11][4] : 0;
   a34=(a48*a45);
   a40=(a40-a34);
   a40=(a70*a40);
@@ -5481,7 +5483,7 @@ CASADI_SYMBOL_EXPORT void smart3_controller_adaptive_incref(void) {
 CASADI_SYMBOL_EXPORT void smart3_controller_adaptive_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int smart3_controller_adaptive_n_in(void) { return 11;}
+CASADI_SYMBOL_EXPORT casadi_int smart3_controller_adaptive_n_in(void) { return 12;}
 
 CASADI_SYMBOL_EXPORT casadi_int smart3_controller_adaptive_n_out(void) { return 2;}
 
@@ -5502,8 +5504,9 @@ CASADI_SYMBOL_EXPORT const char* smart3_controller_adaptive_name_in(casadi_int i
     case 6: return "f_d";
     case 7: return "fd_d";
     case 8: return "fdd_d";
-    case 9: return "x";
-    case 10: return "params";
+    case 9: return "R_d";
+    case 10: return "x";
+    case 11: return "params";
     default: return 0;
   }
 }
@@ -5527,8 +5530,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_in(ca
     case 6: return casadi_s0;
     case 7: return casadi_s0;
     case 8: return casadi_s0;
-    case 9: return casadi_s4;
-    case 10: return casadi_s5;
+    case 9: return casadi_s1;
+    case 10: return casadi_s4;
+    case 11: return casadi_s4;
     default: return 0;
   }
 }
@@ -5542,7 +5546,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_out(c
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 11;
+  if (sz_arg) *sz_arg = 12;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -5550,7 +5554,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_adaptive_work(casadi_int *sz_arg, cas
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 11*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

@@ -54,6 +54,8 @@ __all__ = [
     "gain_warnings",
     "kyp_pair",
     "largest_stable_Ts",
+    "null_space_loop",
+    "orientation_loop",
     "plot_spr",
     "position_loop",
     "position_step_map",
@@ -416,6 +418,30 @@ def position_loop(kP: float, kD: float, Ts: float) -> LoopPoles:
     return _loop("position, eqs. (17)-(18)", A, lambda T: position_step_map(kP, kD, T), Ts)
 
 
+def orientation_loop(kP_o: float, kD_o: float, Ts: float) -> LoopPoles:
+    """Orientation error dynamics of the full-pose task, linearized: s^2 + kD_o s + kP_o / 2.
+
+    With ``a_o = -kD_o omega + kP_o e_O`` and a constant R_d, ``omega' = a_o``; e_O, the
+    vector part of the error quaternion, moves as ``e_O' = -(eta I - [eps]x) omega / 2``,
+    about ``-omega / 2`` near the goal, so ``e_O'' + kD_o e_O' + (kP_o / 2) e_O = 0``: the
+    position loop's polynomial with half the stiffness (the 1/2 of the quaternion
+    kinematics). Sampled as that loop (:func:`position_step_map`).
+    """
+    A = np.array([[0.0, 1.0], [-kP_o / 2, -kD_o]])
+    return _loop("orientation, s^2 + kD_o s + kP_o / 2", A,
+                 lambda T: position_step_map(kP_o / 2, kD_o, T), Ts)
+
+
+def null_space_loop(kN: float, Ts: float) -> LoopPoles:
+    """Joint motion in the null space of a redundant arm: ``qd' = -kN qd`` (pole -kN).
+
+    Sampled: the joint velocity under a zero-order hold of ``-kN qd_k``,
+    ``qd_{k+1} = (1 - kN Ts) qd_k``, stable for ``Ts < 2 / kN``.
+    """
+    return _loop("null space, s + kN", np.array([[-kN]]),
+                 lambda T: np.array([[1 - kN * T]]), Ts)
+
+
 def contact_step_map(kP: float, kD: float, lambda1: float, lambda2: float, kg: float,
                      Ts: float) -> np.ndarray:
     """One sample of the loop along the normal in contact, state ``[x, x', xi, xi']``.
@@ -605,6 +631,10 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
         theorem, conds = "none", []
         loops.append(contact_loop(g.kP, g.kD, g.lambda1, g.lambda2, k, sc.Ts,
                                   "contact, regulation (13), k lambda1"))
+    if sc.orientation == "full":
+        loops.append(orientation_loop(g.kP_o, g.kD_o, sc.Ts))
+    if len(sc.q0) > sc.m:
+        loops.append(null_space_loop(g.kN, sc.Ts))
     for c in conds:
         if not c.holds and "lambda3" not in c.name:
             warn.append(f"{theorem} needs {c.name} ({c.detail})")

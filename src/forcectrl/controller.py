@@ -15,6 +15,11 @@ action (10)-(12), the force filter (14) and one of three force laws:
 The controller states (xi, xi', phibar, theta_hat) advance by forward Euler at Ts.
 Equation (11) is implemented in its corrected form (``../shared/paper-errata.md``):
 a_p = pdd_d + kD (pd_d - pdot) + kP (p_d - p).
+
+Any arm with n >= 3 joints: the task is the tool position (orientation ``none``, m = 3) or
+the full pose (``full``, m = 6, n >= 6) with ``a_o = -kD_o omega + kP_o e_O`` towards a
+constant R_d; for n > m the joint acceleration is resolved by the dynamically consistent
+inverse with null-space damping kN (see :mod:`modelgen.controller` for the law).
 """
 
 from __future__ import annotations
@@ -26,22 +31,31 @@ import casadi as ca
 from forcectrl.model import ModelError, RobotModel, _regen_hint
 from forcectrl.references import ForceTeeth, linear_motion
 
-__all__ = ["LAWS", "N_PARAMS", "N_STATE", "PARAMS", "REFERENCE_PARAMS", "STATE", "Gains",
-           "controller_function", "initial_state", "reference_controller_step"]
+__all__ = ["LAWS", "N_PARAMS", "N_STATE", "ORIENTATIONS", "PARAMS", "REFERENCE_PARAMS", "STATE",
+           "Gains", "controller_function", "initial_state", "reference_controller_step",
+           "task_dimension"]
 
 LAWS = ("regulation", "known_stiffness", "adaptive")
+#: task orientation modes: ``none`` (position, m = 3), ``full`` (pose, m = 6)
+ORIENTATIONS = ("none", "full")
 #: controller state, as laid out by the generated step (``phibar_set`` is 0 before sample 0)
 STATE = ("xi_x", "xi_y", "xi_z", "xid_x", "xid_y", "xid_z", "phibar_x", "phibar_y",
          "phibar_z", "theta_hat", "phibar_set")
 #: run-time parameter vector of the generated step
-PARAMS = ("kP", "kD", "lambda1", "lambda2", "lambda3", "gamma", "k_hat", "Ts")
+PARAMS = ("kP", "kD", "lambda1", "lambda2", "lambda3", "gamma", "k_hat", "Ts", "kP_o", "kD_o",
+          "kN")
 N_STATE = len(STATE)
 N_PARAMS = len(PARAMS)
 #: parameters of the references, after :data:`PARAMS` in :func:`reference_controller_step`
 REFERENCE_PARAMS = ("contact_threshold", "force_peak_x", "force_peak_y", "force_peak_z",
                     "motion_start_x", "motion_start_y", "motion_start_z",
                     "motion_displacement_x", "motion_displacement_y", "motion_displacement_z",
-                    "motion_duration")
+                    "motion_duration", *(f"R_d_{i}{j}" for i in range(3) for j in range(3)))
+
+
+def task_dimension(orientation: str) -> int:
+    """m: 3 for the position task (``none``), 6 for the pose task (``full``)."""
+    return 3 if orientation == "none" else 6
 
 
 @dataclass(frozen=True)
@@ -66,11 +80,17 @@ class Gains:
     """Stiffness estimate (N/m) for the known-stiffness law."""
     theta0: float = 0.0
     """Initial compliance estimate theta_hat(0) (m/N), adaptive law only."""
+    kP_o: float = 0.0
+    """Orientation stiffness of ``a_o = -kD_o omega + kP_o e_O`` (1/s^2), full-pose task."""
+    kD_o: float = 0.0
+    """Orientation damping (1/s), full-pose task."""
+    kN: float = 0.0
+    """Null-space joint damping of ``(I - J_B+ J)(-kN qd)`` (1/s), arms with n > m."""
 
     def vector(self, Ts: float) -> list[float]:
         """The run-time parameter vector :data:`PARAMS` for sample time ``Ts`` (s)."""
         return [self.kP, self.kD, self.lambda1, self.lambda2, self.lambda3, self.gamma,
-                self.k_hat, Ts]
+                self.k_hat, Ts, self.kP_o, self.kD_o, self.kN]
 
 
 def initial_state(gains: Gains) -> list[float]:
@@ -78,7 +98,8 @@ def initial_state(gains: Gains) -> list[float]:
     return [0.0] * 9 + [gains.theta0, 0.0]
 
 
-def controller_function(model: RobotModel, law: str, compiled: bool = False) -> ca.Function:
+def controller_function(model: RobotModel, law: str, compiled: bool = False,
+                        orientation: str = "none") -> ca.Function:
     """The generated control step of ``law`` for a loaded model.
 
     Parameters
@@ -90,66 +111,81 @@ def controller_function(model: RobotModel, law: str, compiled: bool = False) -> 
     compiled : bool
         Return the compiled C function (``model.evaluators``) instead of the serialized,
         SX-composable one.
+    orientation : {"none", "full"}
+        The task: tool position only, or the full pose (arms with n >= 6).
 
     Returns
     -------
     casadi.Function
-        ``(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, x, params) -> (u, x_next)``: eq. (8)
-        with (10)-(12), (14) and the force law; ``f`` is the measured force on the
-        environment, ``x`` the controller state (:data:`STATE`), ``params`` the vector
-        :data:`PARAMS` (see :meth:`Gains.vector`).
+        ``(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, R_d, x, params) -> (u, x_next)``:
+        eq. (8) with (10)-(12), (14) and the force law; ``f`` is the measured force on the
+        environment, ``R_d`` the desired tool rotation (used by ``full`` only), ``x`` the
+        controller state (:data:`STATE`), ``params`` the vector :data:`PARAMS` (see
+        :meth:`Gains.vector`).
 
     Raises
     ------
     ModelError
-        If the folder has no controller step (an arm with n != 3 joints, or a folder
-        generated before controllers were emitted) or a different state/parameter layout.
+        If the folder has no such controller step (an arm with fewer joints than the task
+        has dimensions, or a folder generated by an older modelgen) or a different
+        state/parameter layout.
     """
     if law not in LAWS:
         raise ValueError(f"law must be one of {LAWS}, got {law!r}")
+    if orientation not in ORIENTATIONS:
+        raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
     info = model.manifest.get("controller")
     hint = _regen_hint(model.folder, model.manifest)
     if info is None:
         raise ModelError(f"{model.folder} has no controller step: the controller of eq. (8) "
-                         f"needs a 3-joint arm (this one has {model.n}) and a folder made by "
-                         f"modelgen >= 0.1; {hint}")
+                         f"needs an arm of 3 joints or more (this one has {model.n}) and a "
+                         f"folder made by modelgen >= 0.1; {hint}")
     if tuple(info.get("state", ())) != STATE or tuple(info.get("params", ())) != PARAMS:
         raise ModelError(f"{model.folder}: the controller's state/parameter layout differs "
                          f"from this forcectrl's; {hint}")
-    return (model.evaluators if compiled else model.functions)[f"controller_{law}"]
+    if orientation not in info.get("orientations", ()):
+        raise ModelError(f"{model.folder}: no {orientation!r} controller step: the task has "
+                         f"m = {task_dimension(orientation)} dimensions and the arm "
+                         f"{model.n} joints")
+    name = f"controller_{law}" + ("" if orientation == "none" else f"_{orientation}")
+    return (model.evaluators if compiled else model.functions)[name]
 
 
 def reference_controller_step(model: RobotModel, law: str, teeth: ForceTeeth,
-                              name: str = "reference_controller_step") -> ca.Function:
+                              name: str = "reference_controller_step",
+                              orientation: str = "none") -> ca.Function:
     """The controller as deployed: contact trigger, references and the generated step.
 
     One sample: the contact trigger (first sample with ``|f| >= contact_threshold``), the
     quintic position segment and the force teeth of section 6 with their analytic
     derivatives, then ``controller_<law>`` (eqs. (8), (10)-(16), (24)-(26)). The tooth
     timing (rise, hold, fall, rest, number of teeth) is fixed by ``teeth``; the gains, the
-    sample time, the threshold, the tooth peak and the segment are run-time parameters.
+    sample time, the threshold, the tooth peak, the segment and the desired orientation
+    are run-time parameters.
 
     Returns
     -------
     casadi.Function
         ``(q, qd, f, s, params) -> (u, s_next, p_d, f_d)`` with ``s = [x (STATE), t_contact,
         k]`` (``t_contact = -1`` before the trigger, ``k`` the sample index, t = k Ts) and
-        ``params = [PARAMS, REFERENCE_PARAMS]``.
+        ``params = [PARAMS, REFERENCE_PARAMS]`` (R_d row by row at the end).
     """
-    ctrl = controller_function(model, law)
+    ctrl = controller_function(model, law, orientation=orientation)
     n = model.n
     q, qd, f = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("f", 3)
     s = ca.SX.sym("s", N_STATE + 2)
     prm = ca.SX.sym("params", N_PARAMS + len(REFERENCE_PARAMS))
-    gains, Ts = prm[0:N_PARAMS], prm[N_PARAMS - 1]
-    thr, peak = prm[N_PARAMS], prm[N_PARAMS + 1:N_PARAMS + 4]
-    start, disp, T = prm[N_PARAMS + 4:N_PARAMS + 7], prm[N_PARAMS + 7:N_PARAMS + 10], prm[-1]
+    gains, Ts = prm[0:N_PARAMS], prm[PARAMS.index("Ts")]
+    r = N_PARAMS
+    thr, peak = prm[r], prm[r + 1:r + 4]
+    start, disp, T = prm[r + 4:r + 7], prm[r + 7:r + 10], prm[r + 10]
+    R_d = ca.reshape(prm[r + 11:r + 20], 3, 3).T  # row by row
     x, t_c, k = s[0:N_STATE], s[N_STATE], s[N_STATE + 1]
     t = k * Ts
     t_c = ca.if_else(ca.logic_and(t_c < 0, ca.norm_2(f) >= thr), t, t_c)
     p_d, pd_d, pdd_d = linear_motion(t, start, disp, T)
     f_d, fd_d, fdd_d = teeth(t, t_c, peak)
-    u, x_next = ctrl(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, x, gains)
+    u, x_next = ctrl(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, R_d, x, gains)
     return ca.Function(name, [q, qd, f, s, prm], [u, ca.vertcat(x_next, t_c, k + 1), p_d, f_d],
                        ["q", "qd", "f", "s", "params"], ["u", "s_next", "p_d", "f_d"],
                        {"cse": True})

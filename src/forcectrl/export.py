@@ -41,7 +41,7 @@ from string import Template
 import casadi as ca
 import numpy as np
 
-from forcectrl.controller import N_STATE, reference_controller_step
+from forcectrl.controller import N_STATE, ORIENTATIONS, reference_controller_step
 from forcectrl.model import _sha256, load_model
 from forcectrl.outputs import MARKER, plan_output, write_folder
 from forcectrl.scenario import Scenario, load_scenario
@@ -116,8 +116,14 @@ def default_bounds(sc: Scenario) -> tuple[float, float]:
 def _scenario_init(sc: Scenario, real: str, u_max: float, f_max: float) -> str:
     v = [_c_number(x, real) for x in controller_params(sc)]
     tail = ", ".join(_c_number(x, real) for x in (sc.gains.theta0, u_max, f_max))
-    return ("{ " + ", ".join(v[:9]) + ", {" + ", ".join(v[9:12]) + "}, {" + ", ".join(v[12:15])
-            + "}, {" + ", ".join(v[15:18]) + "}, " + v[18] + ", " + tail + " }")
+
+    def group(a: int, b: int) -> str:
+        return "{" + ", ".join(v[a:b]) + "}"
+
+    # fc_params: 11 gains and Ts, contact_threshold, force_peak[3], motion_start[3],
+    # motion_displacement[3], motion_duration, R_d[9], theta0, u_max, f_max
+    return ("{ " + ", ".join(v[:12]) + ", " + group(12, 15) + ", " + group(15, 18) + ", "
+            + group(18, 21) + ", " + v[21] + ", " + group(22, 31) + ", " + tail + " }")
 
 
 def arm_sizes(folder: Path) -> dict[str, int] | None:
@@ -202,7 +208,8 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     plan = plan_output(out, force=force)
     model = load_model(sc.robot, backend="serialized")
     say(f"building the {sc.gains.law} step of {sc.robot} with references")
-    step = reference_controller_step(model, sc.gains.law, sc.force, name="fc_core")
+    step = reference_controller_step(model, sc.gains.law, sc.force, name="fc_core",
+                                     orientation=sc.orientation)
     flops = int(step.n_instructions() - step.nnz_in() - step.nnz_out())
     measured: dict[str, dict[str, int] | None] = {"sizes": None}
 
@@ -222,6 +229,8 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
             "robot": sc.robot, "law": sc.gains.law, "real": real, "scenario": sc.name,
             "n": model.n, "n_state": N_STATE + 2, "n_params": step.size1_in(4),
             "theta_index": 9, "tc_index": N_STATE, "k_index": N_STATE + 1, "flops": flops,
+            "orientation": sc.orientation, "m": sc.m,
+            "orientation_id": ORIENTATIONS.index(sc.orientation),
             "init": _scenario_init(sc, real, u_max, f_max), "teeth": sc.force.teeth,
             "law_id": {"regulation": 0, "known_stiffness": 1, "adaptive": 2}[sc.gains.law],
             "u_max": f"{u_max:g}", "f_max": f"{f_max:g}",
@@ -245,7 +254,7 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         files = sorted(p.name for p in tmp.iterdir() if p.name != MARKER)
         manifest = {
             "scenario": sc.name, "robot": sc.robot, "law": sc.gains.law, "real": real,
-            "flops": flops, "sizes_cortex_m4f": sizes,
+            "n": model.n, "orientation": sc.orientation, "flops": flops, "sizes_cortex_m4f": sizes,
             "inputs": {"scenario_sha256": _scenario_sha(sc),
                        "model_manifest_sha256": _sha256(model.folder / "manifest.json"),
                        "casadi_version": ca.__version__},

@@ -14,7 +14,8 @@ def spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
     """Solve A x = b for a symmetric positive-definite A by an unpivoted LDL^T factorization.
 
     Written out entry by entry: fewer operations than :func:`casadi.solve` (QR) for the
-    small inertia matrices of eq. (1), which are positive definite at every q.
+    small inertia matrices of eq. (1), which are positive definite at every q. ``b`` may
+    have several columns (one factorization serves them all).
     """
     n = A.shape[0]
     L = [[None] * n for _ in range(n)]
@@ -24,12 +25,13 @@ def spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
         for i in range(j + 1, n):
             L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)),
                                      ca.SX(0))) / D[j]
+    zero = ca.SX.zeros(1, b.shape[1])
     y = [None] * n
     for i in range(n):
-        y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
+        y[i] = b[i, :] - sum((L[i][k] * y[k] for k in range(i)), zero)
     x = [None] * n
     for i in reversed(range(n)):
-        x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
+        x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), zero)
     return ca.vertcat(*x)
 
 

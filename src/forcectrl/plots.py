@@ -32,7 +32,7 @@ def plane_frame(normal: np.ndarray, along: np.ndarray) -> tuple[np.ndarray, np.n
 
 def _draw(r: Result, axes) -> None:
     sc = r.scenario
-    ax_path, ax_f, ax_th = axes
+    ax_path, ax_f, ax_th = axes[:3]
     p0 = np.array(sc.environment.rest_point)
     t, n = plane_frame(np.array(sc.environment.normal), np.array(sc.motion.displacement))
     for traj, style, label in ((r.p_d, "k--", "desired"), (r.p, "b-", "actual")):
@@ -62,18 +62,35 @@ def _draw(r: Result, axes) -> None:
     ax_th.set_xlabel("t [s]")
     ax_th.set_ylabel("theta_hat [m/N]")
     ax_th.set_title("compliance estimate")
+    if len(axes) > 3:
+        ax_o = axes[3]
+        if sc.orientation == "full":
+            for k, (axis, color) in enumerate(zip("xyz", "rgb", strict=True)):
+                ax_o.plot(r.t, r.e_o[:, k], color=color, label=f"e_O,{axis}")
+            ax_o.plot(r.t, np.linalg.norm(r.e_o, axis=1), "k-", lw=0.8, label="|e_O|")
+            ax_o.legend(fontsize=8)
+        else:
+            ax_o.text(0.5, 0.5, "position task:\norientation free", ha="center",
+                      va="center", transform=ax_o.transAxes)
+        ax_o.set_xlabel("t [s]")
+        ax_o.set_ylabel("e_O [rad]")
+        ax_o.set_title("orientation error (quaternion vector part)")
     for ax in axes:
         ax.grid(True, alpha=0.3)
 
 
 def plot_result(r: Result, path: str | Path | None = None):
-    """Path and normal force in the plane's frame, theta_hat versus time; PNG if path."""
+    """Path and normal force in the plane's frame, theta_hat versus time, and for the
+    full-pose task the orientation error; PNG if path."""
     return plot_comparison([r], path)
 
 
 def plot_comparison(results: list[Result], path: str | Path | None = None):
-    """One row per run, side by side in the paper's form."""
-    fig, axes = plt.subplots(len(results), 3, figsize=(15, 4.2 * len(results)), squeeze=False)
+    """One row per run, side by side in the paper's form (a fourth panel, the orientation
+    error, when any run holds the full pose)."""
+    cols = 4 if any(r.scenario.orientation == "full" for r in results) else 3
+    fig, axes = plt.subplots(len(results), cols, figsize=(5 * cols, 4.2 * len(results)),
+                             squeeze=False)
     for r, row in zip(results, axes, strict=True):
         _draw(r, row)
     fig.tight_layout()

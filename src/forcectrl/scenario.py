@@ -23,9 +23,17 @@ from typing import Any
 
 import numpy as np
 
-from forcectrl.controller import LAWS, Gains
+from forcectrl.controller import (
+    LAWS,
+    N_PARAMS,
+    ORIENTATIONS,
+    REFERENCE_PARAMS,
+    Gains,
+    task_dimension,
+)
 from forcectrl.environment import CompliantPlane
 from forcectrl.model import ModelError, RobotModel, is_model_name, is_model_path, load_model
+from forcectrl.orientation import orientation_error, rpy_matrix
 from forcectrl.references import ForceTeeth, LinearMotion
 from forcectrl.safeyaml import YamlError, load_yaml, read_limited, show
 
@@ -37,6 +45,7 @@ __all__ = [
     "ScenarioError",
     "inverse_kinematics",
     "load_scenario",
+    "log_width",
     "parse_scenario",
     "shipped_scenario_path",
 ]
@@ -44,13 +53,16 @@ __all__ = [
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 
 _SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "": (("robot", "environment", "start", "motion", "force", "controller", "simulation"), ()),
+    "": (("robot", "environment", "start", "motion", "force", "controller", "simulation"),
+         ("task",)),
+    "task": ((), ("orientation",)),
     "environment": (("normal", "rest_point", "stiffness"), ()),
-    "start": (("point", "seed"), ()),
+    "start": (("point", "seed"), ("rpy",)),
     "motion": (("displacement", "duration"), ()),
     "force": (("peak", "teeth"), ("contact_threshold", "rise", "hold", "fall", "rest")),
     "controller": (("law", "kP", "kD", "lambda1", "lambda2"),
-                   ("lambda3", "gamma", "k_hat", "theta0", "max_condition")),
+                   ("lambda3", "gamma", "k_hat", "theta0", "max_condition", "kP_o", "kD_o",
+                    "kN")),
     "simulation": (("Ts", "duration"), ("substeps",)),
 }
 
@@ -84,8 +96,17 @@ LIMITS = {
     "Ts_min": 1e-6,  # s
     "Ts_max": 1.0,  # s
 }
-#: bytes of log and parameter memory per sample of a 3-joint run (27 + 30 doubles)
-_BYTES_PER_SAMPLE = 8 * (27 + 30)
+
+
+def log_width(n: int) -> int:
+    """Logged doubles per sample of an n-joint run: t, q, qd, p, p_d, f, f_d, u, theta_hat,
+    xi and the orientation error e_O."""
+    return 1 + 3 * n + 5 * 3 + 1 + 3
+
+
+def _bytes_per_sample(n: int) -> int:
+    """Log and per-sample parameter memory (gains, references, plane) of an n-joint run."""
+    return 8 * (log_width(n) + N_PARAMS + len(REFERENCE_PARAMS) + 7)
 
 
 class ScenarioError(ValueError):
@@ -108,8 +129,12 @@ class Scenario:
     """Generated robot model name or folder."""
     environment: CompliantPlane
     """The compliant plane (eq. (7))."""
+    orientation: str
+    """Task orientation: ``none`` (tool position, m = 3) or ``full`` (pose, m = 6)."""
     start_point: tuple[float, float, float]
     """Start position of the tool point (m); the arm starts at rest there."""
+    start_rpy: tuple[float, float, float] | None
+    """Desired (and start) tool orientation as roll, pitch, yaw (rad), ``full`` only."""
     ik_seed: tuple[float, ...]
     """Seed of the inverse kinematics for the start configuration."""
     q0: tuple[float, ...]
@@ -137,6 +162,17 @@ class Scenario:
     def steps(self) -> int:
         """Number of control samples."""
         return round(self.duration / self.Ts)
+
+    @property
+    def m(self) -> int:
+        """Task dimension: 3 (position) or 6 (pose)."""
+        return task_dimension(self.orientation)
+
+    @property
+    def R_d(self) -> np.ndarray:
+        """Desired tool rotation (3x3): ``Rz(yaw) Ry(pitch) Rx(roll)`` of ``start.rpy``, the
+        identity for the position task (unused there)."""
+        return np.eye(3) if self.start_rpy is None else rpy_matrix(self.start_rpy)
 
     def with_overrides(self, **kw: Any) -> Scenario:
         """A copy with fields replaced, validated exactly as the YAML file is.
@@ -221,26 +257,34 @@ def _section(src: str, doc: Any, key: str) -> Mapping[str, Any]:
 
 
 def inverse_kinematics(model: RobotModel, target: np.ndarray, seed: np.ndarray,
-                       tol: float = 1e-12, max_iter: int = 100) -> np.ndarray:
-    """Newton iterations on fk(q) = target from ``seed`` (least squares for n != 3).
+                       R_d: np.ndarray | None = None, tol: float = 1e-12,
+                       max_iter: int = 100) -> np.ndarray:
+    """Newton iterations from ``seed`` on the tool position (and orientation, with R_d).
+
+    The residual is ``target - p(q)`` (m = 3) or ``[target - p(q); 2 e_O(R_d, R(q))]``
+    (m = 6; twice e_O is the rotation vector to first order), the step the minimum-norm
+    least-squares solution with the m x n rows of the geometric Jacobian, so that for
+    n > m the solution stays near the seed.
 
     Raises
     ------
     ValueError
-        If the iteration does not reach ``target`` (an unreachable point or a singular
+        If the iteration does not reach ``target`` (an unreachable pose or a singular
         Jacobian on the way).
     """
     q = np.array(seed, dtype=float)
     for _ in range(max_iter):
         err = target - model.fk(q)
+        if R_d is not None:
+            err = np.concatenate([err, 2 * orientation_error(R_d, model.R(q))])
         if np.linalg.norm(err) < tol:
             return q
-        J = model.J(q)
+        J = model.J(q) if R_d is None else model.Jg(q)
         if np.linalg.cond(J) > 1e10:
             raise ValueError(f"singular Jacobian at q = {np.round(q, 6).tolist()}")
         step = np.linalg.lstsq(J, err, rcond=None)[0]
         q = q + step * min(1.0, 0.5 / max(np.linalg.norm(step), 1e-300))
-    raise ValueError(f"Newton did not converge (residual {np.linalg.norm(err):.3g} m "
+    raise ValueError(f"Newton did not converge (residual {np.linalg.norm(err):.3g} "
                      f"after {max_iter} iterations)")
 
 
@@ -303,9 +347,18 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
         if k not in c_s:
             raise ScenarioError(src, f"controller.{k}", f"required by the {law} law")
     g = {k: _num(src, f"controller.{k}", c_s[k], positive=True)
-         for k in ("kP", "kD", "lambda1", "lambda2", "lambda3", "gamma", "k_hat", "theta0")
+         for k in ("kP", "kD", "lambda1", "lambda2", "lambda3", "gamma", "k_hat", "theta0",
+                   "kP_o", "kD_o", "kN")
          if k in c_s}
     gains = Gains(law=law, **g)
+    task_s = _section(src, doc, "task") if "task" in top else {}
+    orientation = task_s.get("orientation")
+    if orientation is not None and (not isinstance(orientation, str)
+                                    or orientation not in ORIENTATIONS):
+        raise ScenarioError(src, "task.orientation", f"must be one of "
+                                                     f"{', '.join(ORIENTATIONS)}, got "
+                                                     f"{show(orientation)}")
+    rpy = _vec(src, "start.rpy", start_s["rpy"]) if "rpy" in start_s else None
     max_cond = _num(src, "controller.max_condition", c_s.get("max_condition", 1e6),
                     positive=True)
     teeth = f_s["teeth"]
@@ -336,10 +389,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
         raise ScenarioError(src, "simulation.substeps",
                             f"{samples * sub:.4g} plant steps (samples x substeps) exceed the "
                             f"limit of {LIMITS['plant_steps']:.3g}")
-    if samples * _BYTES_PER_SAMPLE > LIMITS["log_bytes"]:
-        raise ScenarioError(src, "simulation.duration",
-                            f"the logs would take {samples * _BYTES_PER_SAMPLE / 2**20:.0f} MiB "
-                            f"(limit {LIMITS['log_bytes'] / 2**20:.0f} MiB)")
+    _check_log_size(src, samples, 3)  # again with the arm's n once the model is loaded
     start = _vec(src, "start.point", start_s["point"])
     depth = float(normal @ (np.array(start) - np.array(env.rest_point)))
     f_start, f_task = -depth * env.stiffness, max(float(np.linalg.norm(force.peak)), thr)
@@ -357,24 +407,57 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
         raise ScenarioError(src, "robot", str(exc)) from None
     except OSError as exc:
         raise ScenarioError(src, "robot", f"cannot be read ({exc.strerror or exc})") from None
-    if model.n != 3:
-        raise ScenarioError(src, "robot", f"the controller needs a 3-joint arm (square J), "
-                                          f"{robot} has {model.n} joints")
+    n = model.n
+    _check_log_size(src, samples, n)
+    if orientation is None:
+        orientation = "full" if n >= 6 else "none"
+    m = task_dimension(orientation)
+    if n < m:
+        raise ScenarioError(src, "task.orientation" if "orientation" in task_s else "robot",
+                            f"the {orientation!r} task has m = {m} dimensions but {robot} has "
+                            f"{n} joints (n >= m needed)")
+    if orientation == "full":
+        if rpy is None:
+            raise ScenarioError(src, "start.rpy", "required by task.orientation: full (the "
+                                                  "desired tool orientation)")
+        for k in ("kP_o", "kD_o"):
+            if k not in c_s:
+                raise ScenarioError(src, f"controller.{k}",
+                                    "required by task.orientation: full")
+    if n > m and "kN" not in c_s:
+        raise ScenarioError(src, "controller.kN", f"required for a redundant arm ({n} joints, "
+                                                  f"a task of m = {m}): the null-space "
+                                                  f"damping, > 0")
     seed = _vec(src, "start.seed", start_s["seed"], None)
-    if len(seed) != model.n:
-        raise ScenarioError(src, "start.seed", f"expected {model.n} joint values, "
-                                               f"got {len(seed)}")
+    if len(seed) != n:
+        raise ScenarioError(src, "start.seed", f"expected {n} joint values, got {len(seed)}")
+    R_d = rpy_matrix(rpy) if orientation == "full" else None
+    pose = "pose" if R_d is not None else "point"
     try:
-        q0 = inverse_kinematics(model, np.array(start), np.array(seed))
+        q0 = inverse_kinematics(model, np.array(start), np.array(seed), R_d)
     except ValueError as exc:
-        raise ScenarioError(src, "start.point", f"unreachable start point {list(start)} "
-                                                f"from seed {list(seed)}: {exc}") from None
-    cond = np.linalg.cond(model.J(q0))
-    if cond > max_cond:
-        raise ScenarioError(src, "start.point", f"the start configuration is singular "
-                                                f"(cond(J) = {cond:.3g} > {max_cond:.3g})")
-    return Scenario(name, src, robot, env, start, seed, tuple(q0.tolist()), motion, force,
-                    thr, gains, max_cond, Ts, sub, duration, copy.deepcopy(dict(doc)))
+        what = (f"start point {list(start)} with rpy {list(rpy)}" if R_d is not None
+                else f"start point {list(start)}")
+        raise ScenarioError(src, "start.rpy" if R_d is not None else "start.point",
+                            f"unreachable {what} from seed {list(seed)}: {exc}") from None
+    J0 = model.J(q0) if R_d is None else model.Jg(q0)
+    cond = np.linalg.cond(J0)
+    if not cond <= max_cond:
+        raise ScenarioError(src, "start" if R_d is not None else "start.point",
+                            f"the start configuration q = {np.round(q0, 6).tolist()} is "
+                            f"singular for the {pose} task (cond(J) = {cond:.3g} > "
+                            f"controller.max_condition = {max_cond:.3g})")
+    return Scenario(name, src, robot, env, orientation, start,
+                    None if rpy is None else tuple(rpy), seed, tuple(q0.tolist()), motion,
+                    force, thr, gains, max_cond, Ts, sub, duration, copy.deepcopy(dict(doc)))
+
+
+def _check_log_size(src: str, samples: float, n: int) -> None:
+    need = samples * _bytes_per_sample(n)
+    if need > LIMITS["log_bytes"]:
+        raise ScenarioError(src, "simulation.duration",
+                            f"the logs would take {need / 2**20:.0f} MiB "
+                            f"(limit {LIMITS['log_bytes'] / 2**20:.0f} MiB)")
 
 
 def load_scenario(path: str | Path) -> Scenario:

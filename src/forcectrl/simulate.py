@@ -40,22 +40,30 @@ from forcectrl.cache import (
 from forcectrl.controller import (
     N_PARAMS,
     N_STATE,
+    PARAMS,
     REFERENCE_PARAMS,
     initial_state,
     reference_controller_step,
 )
 from forcectrl.environment import contact_force
 from forcectrl.model import RobotModel, load_model
+from forcectrl.orientation import orientation_error
 from forcectrl.plant import plant_dynamics, rk4_step
 from forcectrl.scenario import Scenario, load_scenario
 
 __all__ = ["LOG_FIELDS", "GainWarning", "Result", "RunWarning", "SimulationError",
-           "closed_loop_step",
-           "compute_metrics", "controller_params", "initial_controller_state", "simulate"]
+           "closed_loop_step", "compute_metrics", "controller_params",
+           "initial_controller_state", "log_fields", "simulate"]
 
-#: logged signals per sample and their sizes (n = 3 joints)
-LOG_FIELDS = (("t", 1), ("q", 3), ("qd", 3), ("p", 3), ("p_d", 3), ("f", 3), ("f_d", 3),
-              ("u", 3), ("theta_hat", 1), ("xi", 3))
+
+def log_fields(n: int) -> tuple[tuple[str, int], ...]:
+    """Logged signals per sample of an n-joint run and their sizes."""
+    return (("t", 1), ("q", n), ("qd", n), ("p", 3), ("p_d", 3), ("f", 3), ("f_d", 3),
+            ("u", n), ("theta_hat", 1), ("xi", 3), ("e_o", 3))
+
+
+#: logged signals per sample and their sizes for a 3-joint arm (see :func:`log_fields`)
+LOG_FIELDS = log_fields(3)
 _N_PARAMS = N_PARAMS + len(REFERENCE_PARAMS) + 7  # gains and Ts, references, plane
 
 
@@ -80,7 +88,7 @@ class SimulationError(RuntimeError):
 def controller_params(sc: Scenario) -> list[float]:
     """Run-time parameters of :func:`~forcectrl.controller.reference_controller_step`."""
     return [*sc.gains.vector(sc.Ts), sc.contact_threshold, *sc.force.peak,
-            *sc.motion.vector()]
+            *sc.motion.vector(), *sc.R_d.ravel().tolist()]
 
 
 def _params(sc: Scenario) -> list[float]:
@@ -91,7 +99,7 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     """One sample of the closed loop as a CasADi function ``(s, params) -> (s_next, log)``.
 
     The state is ``s = [q, qd, controller state, t_contact, k]`` (``t_contact = -1`` before
-    the trigger, ``k`` the sample index); ``log`` holds :data:`LOG_FIELDS` at sample k. The
+    the trigger, ``k`` the sample index); ``log`` holds :func:`log_fields` at sample k. The
     controller part is :func:`~forcectrl.controller.reference_controller_step`, the same
     function ``forcectrl export-c`` emits for a board.
     """
@@ -103,16 +111,20 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     env = prm[nc:]
     z, sc_state = s[:2 * n], s[2 * n:]
     q, qd = z[:n], z[n:]
-    p = terms(q=q, qd=qd)["p"]
+    out = terms(q=q, qd=qd)
+    p = out["p"]
     f = contact_force(p, env[1:4], env[4:7], env[0])              # sensor reading, eq. (7)
-    ctrl = reference_controller_step(model, sc.gains.law, sc.force)
+    ctrl = reference_controller_step(model, sc.gains.law, sc.force,
+                                     orientation=sc.orientation)
     u, sc_next, p_d, f_d = ctrl(q, qd, f, sc_state, prm[:nc])
     # the plant sees the true plane through the same run-time parameters
     rk4 = rk4_step(plant_dynamics(model), sc.Ts, sc.substeps)
     z_next = rk4(z, u, env)
     xc = sc_state[:N_STATE]
-    t = sc_state[N_STATE + 1] * prm[N_PARAMS - 1]
-    log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u, xc[9], xc[0:3])
+    t = sc_state[N_STATE + 1] * prm[PARAMS.index("Ts")]
+    R_d = ca.reshape(prm[nc - 9:nc], 3, 3).T
+    e_o = orientation_error(R_d=R_d, R_e=out["R"])
+    log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u, xc[9], xc[0:3], e_o)
     s_next = ca.vertcat(z_next, sc_next)
     return ca.Function("closed_loop_step", [s, prm], [s_next, log], ["s", "params"],
                        ["s_next", "log"], {"cse": True})
@@ -124,7 +136,7 @@ def initial_controller_state(sc: Scenario) -> list[float]:
 
 
 def _initial(sc: Scenario) -> np.ndarray:
-    return np.array([*sc.q0, 0.0, 0.0, 0.0, *initial_controller_state(sc)])
+    return np.array([*sc.q0, *([0.0] * len(sc.q0)), *initial_controller_state(sc)])
 
 
 def _compiled_run(step: ca.Function, steps: int, key: str) -> ca.Function:
@@ -173,9 +185,9 @@ class Result:
     t: np.ndarray
     """Sample times (s), shape (N,)."""
     q: np.ndarray
-    """Joint positions (N, 3)."""
+    """Joint positions (N, n)."""
     qd: np.ndarray
-    """Joint velocities (N, 3)."""
+    """Joint velocities (N, n)."""
     p: np.ndarray
     """Tool position (N, 3)."""
     p_d: np.ndarray
@@ -185,18 +197,22 @@ class Result:
     f_d: np.ndarray
     """Desired force (N, 3)."""
     u: np.ndarray
-    """Joint torques (N, 3)."""
+    """Joint torques (N, n)."""
     theta_hat: np.ndarray
     """Compliance estimate (N,) (m/N): theta_hat of eq. (24) for the adaptive law, the fixed
     1/k_hat for the known-stiffness law (eq. (15)), NaN for regulation (no estimate)."""
     xi: np.ndarray
     """Force-filter state xi (N, 3)."""
+    e_o: np.ndarray
+    """Orientation error e_O (N, 3): vector part of the quaternion of R_d R_e^T (rad, about
+    half the rotation angle); for the position task R_d is the identity, so it only
+    reports the tool's orientation."""
     metrics: dict[str, Any] = field(default_factory=dict)
     """See :func:`compute_metrics`."""
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The logged arrays by name (as saved in trajectory.npz)."""
-        return {k: getattr(self, k) for k, _ in LOG_FIELDS}
+        return {k: getattr(self, k) for k, _ in log_fields(self.q.shape[1])}
 
     def plot(self, path: str | Path | None = None):
         """Figure in the paper's form (path in yz, force along z, theta_hat); saved if path."""
@@ -229,6 +245,8 @@ def compute_metrics(r: Result) -> dict[str, Any]:
     tang = np.abs((r.p_d - r.p) @ P.T).max(axis=1)
     late = r.t >= 1.0
     out["tangential_max_error"] = float(tang[late].max()) if late.any() else None
+    out["orientation_max_error"] = (float(np.linalg.norm(r.e_o, axis=1).max())
+                                    if sc.orientation == "full" else None)
     return out
 
 
@@ -236,10 +254,11 @@ def _check_run(model: RobotModel, sc: Scenario, logs: np.ndarray) -> None:
     """Raise SimulationError on the first non-finite sample or singular J, naming the time."""
     bad = np.flatnonzero(~np.all(np.isfinite(logs), axis=1))
     last = bad[0] if bad.size else logs.shape[0]
-    q = logs[:last, 1:4]
-    Jf = model.functions["J"].map(max(last, 1))
+    n, m = model.n, sc.m
+    q = logs[:last, 1:1 + n]
+    Jf = model.functions["J" if m == 3 else "Jg"].map(max(last, 1))
     if last:
-        Js = np.array(Jf(q.T)).reshape(3, last, 3).transpose(1, 0, 2)
+        Js = np.array(Jf(q.T)).reshape(m, last, n).transpose(1, 0, 2)
         cond = np.linalg.cond(Js)
         over = np.flatnonzero(~(cond <= sc.max_condition))
         if over.size:
@@ -288,8 +307,9 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
     step = closed_loop_step(model, sc)
     steps = sc.steps
     s0, prm = _initial(sc), np.array(_params(sc))
+    fields = log_fields(model.n)
     if engine == "loop":
-        logs = np.empty((steps, sum(k for _, k in LOG_FIELDS)))
+        logs = np.empty((steps, sum(k for _, k in fields)))
         s = s0
         with np.errstate(all="ignore"):
             for i in range(steps):
@@ -307,7 +327,7 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
         raise ValueError(f"engine must be 'compiled' or 'loop', got {engine!r}")
     _check_run(model, sc, logs)
     cols, i = {}, 0
-    for name, size in LOG_FIELDS:
+    for name, size in fields:
         cols[name] = logs[:, i] if size == 1 else logs[:, i:i + size]
         i += size
     if sc.gains.law == "known_stiffness":

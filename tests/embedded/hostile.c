@@ -69,7 +69,8 @@ int main(void)
         FIELD3(force_peak, 1), FIELD3(force_peak, 2), FIELD3(motion_start, 0),
         FIELD3(motion_start, 1), FIELD3(motion_start, 2), FIELD3(motion_displacement, 0),
         FIELD3(motion_displacement, 1), FIELD3(motion_displacement, 2), FIELD(motion_duration),
-        FIELD(theta0), FIELD(u_max), FIELD(f_max)};
+        FIELD(theta0), FIELD(u_max), FIELD(f_max), FIELD(kP_o), FIELD(kD_o), FIELD(kN),
+        FIELD3(R_d, 0)};
     const int nf = (int)(sizeof fields / sizeof fields[0]);
     fc_controller c, ref, fresh;
     fc_inputs in;

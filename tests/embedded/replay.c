@@ -1,7 +1,8 @@
 /* Replay of recorded sensor readings through exported controllers; prints the torques.
  * replay_data.h (written by the test) defines REPLAY_SETS, REPLAY_N, replay_params[] and
- * replay_in[][][9] = q (3), qd (3), f (3) per sample. With REPLAY_SETS = 2 the two
- * controllers run interleaved in one program. */
+ * replay_in[][][2 n + 3] = q (n), qd (n), f (3) per sample. With REPLAY_SETS = 2 the two
+ * controllers run interleaved in one program. Prints per sample: set, k, rc, u (n),
+ * theta_hat. */
 #include <stdio.h>
 
 #include "fc_scenario.h"
@@ -19,14 +20,19 @@ int main(void)
             fc_inputs in;
             fc_outputs out;
             int rc;
-            for (i = 0; i < 3; ++i) {
+            for (i = 0; i < FC_N_JOINTS; ++i) {
                 in.q[i] = replay_in[s][k][i];
-                in.qd[i] = replay_in[s][k][3 + i];
-                in.f[i] = replay_in[s][k][6 + i];
+                in.qd[i] = replay_in[s][k][FC_N_JOINTS + i];
+            }
+            for (i = 0; i < 3; ++i) {
+                in.f[i] = replay_in[s][k][2 * FC_N_JOINTS + i];
             }
             rc = fc_step(&c[s], &in, &out);
-            printf("%d %d %d %.17e %.17e %.17e %.17e\n", s, k, rc, (double)out.u[0],
-                   (double)out.u[1], (double)out.u[2], (double)out.theta_hat);
+            printf("%d %d %d", s, k, rc);
+            for (i = 0; i < FC_N_JOINTS; ++i) {
+                printf(" %.17e", (double)out.u[i]);
+            }
+            printf(" %.17e\n", (double)out.theta_hat);
         }
     }
     return 0;

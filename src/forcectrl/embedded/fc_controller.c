@@ -16,13 +16,19 @@ static void fc_pack_params(const fc_params *p, fc_real v[FC_N_PARAMS])
     v[5] = p->gamma;
     v[6] = p->k_hat;
     v[7] = p->Ts;
-    v[8] = p->contact_threshold;
+    v[8] = p->kP_o;
+    v[9] = p->kD_o;
+    v[10] = p->kN;
+    v[11] = p->contact_threshold;
     for (i = 0; i < 3; ++i) {
-        v[9 + i] = p->force_peak[i];
-        v[12 + i] = p->motion_start[i];
-        v[15 + i] = p->motion_displacement[i];
+        v[12 + i] = p->force_peak[i];
+        v[15 + i] = p->motion_start[i];
+        v[18 + i] = p->motion_displacement[i];
     }
-    v[18] = p->motion_duration;
+    v[21] = p->motion_duration;
+    for (i = 0; i < 9; ++i) {
+        v[22 + i] = p->R_d[i];
+    }
 }
 
 static fc_real fc_abs(fc_real x)
@@ -40,8 +46,31 @@ static int fc_finite3(const fc_real v[3])
     return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
 }
 
+#if FC_ORIENTATION_ID == FC_ORIENTATION_FULL
+/* R R^T = I within 1e-4 and det R > 0 (every entry finite) */
+static int fc_rotation(const fc_real R[9])
+{
+    int i, j, k;
+    fc_real det;
+    for (i = 0; i < 9; ++i) {
+        if (!isfinite(R[i])) return 0;
+    }
+    for (i = 0; i < 3; ++i) {
+        for (j = 0; j < 3; ++j) {
+            fc_real dot = 0;
+            for (k = 0; k < 3; ++k) dot += R[3 * i + k] * R[3 * j + k];
+            if (fc_abs(dot - (i == j)) > (fc_real)1e-4) return 0;
+        }
+    }
+    det = R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6])
+        + R[2] * (R[3] * R[7] - R[4] * R[6]);
+    return det > 0;
+}
+#endif
+
 const char *fc_param_error(const fc_params *p)
 {
+    int i;
     if (!fc_finite_pos(p->kP)) return "kP";
     if (!fc_finite_pos(p->kD)) return "kD";
     if (!fc_finite_pos(p->lambda1)) return "lambda1";
@@ -50,6 +79,20 @@ const char *fc_param_error(const fc_params *p)
     if (!(isfinite(p->gamma) && p->gamma >= 0)) return "gamma";
     if (!(isfinite(p->k_hat) && p->k_hat >= 0)) return "k_hat";
     if (!(isfinite(p->theta0) && p->theta0 >= 0)) return "theta0";
+    if (!(isfinite(p->kP_o) && p->kP_o >= 0)) return "kP_o";
+    if (!(isfinite(p->kD_o) && p->kD_o >= 0)) return "kD_o";
+    if (!(isfinite(p->kN) && p->kN >= 0)) return "kN";
+    for (i = 0; i < 9; ++i) {
+        if (!isfinite(p->R_d[i])) return "R_d";
+    }
+#if FC_ORIENTATION_ID == FC_ORIENTATION_FULL
+    if (!(p->kP_o > 0)) return "kP_o";
+    if (!(p->kD_o > 0)) return "kD_o";
+    if (!fc_rotation(p->R_d)) return "R_d";
+#endif
+#if FC_N_JOINTS > FC_TASK_DIM
+    if (!(p->kN > 0)) return "kN";
+#endif
 #if FC_LAW_ID == FC_LAW_ADAPTIVE
     if (!(p->lambda3 > 0)) return "lambda3";
     if (!(p->gamma > 0)) return "gamma";

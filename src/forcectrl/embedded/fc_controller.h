@@ -4,7 +4,12 @@
  * fc_config.h), with the contact trigger and the references of section 6 built in.
  *
  * One call of fc_step() is one control sample (period params.Ts, 1 ms in the paper):
- *   eq. (8)        u = B(q) J(q)^-1 (a - Jdot(q, qd) qd) + C(q, qd) qd + d(qd) + g(q) + J^T f
+ *   eq. (8)        u = B(q) qdd_c + C(q, qd) qd + d(qd) + g(q) + J_p^T f
+ *                  qdd_c = J^-1 (a - Jdot qd)                       (n = m)
+ *                  qdd_c = J_B+ (a - Jdot qd) + (I - J_B+ J)(-kN qd) (n > m),
+ *                  J_B+ = B^-1 J^T (J B^-1 J^T)^-1
+ *   full pose      a = [a_p + a_f; a_o], a_o = -kD_o J_o qd + kP_o e_O, e_O the vector part
+ *                  of the quaternion of R_d R_e^T (eta >= 0); J = [J_p; J_o]
  *   eq. (10)       a = a_p + a_f
  *   eq. (11)       a_p = pdd_d + kD (pd_d - J qd) + kP (p_d - p)     (corrected form)
  *   eq. (12)       a_f = xi'' + kD xi' + kP xi
@@ -37,11 +42,16 @@ typedef struct fc_params {
     fc_real gamma;                 /**< adaptation gain of eq. (26), m/(N^2 s) (adaptive law) */
     fc_real k_hat;                 /**< stiffness estimate of eq. (15), N/m (known stiffness) */
     fc_real Ts;                    /**< sample time, s */
+    fc_real kP_o;                  /**< orientation stiffness, 1/s^2 (full-pose task) */
+    fc_real kD_o;                  /**< orientation damping, 1/s (full-pose task) */
+    fc_real kN;                    /**< null-space joint damping, 1/s (FC_N_JOINTS > FC_TASK_DIM) */
     fc_real contact_threshold;     /**< |f| (N) whose first sample starts the force teeth */
     fc_real force_peak[3];         /**< force at the top of a tooth, N (on the environment) */
     fc_real motion_start[3];       /**< start of the straight segment p_d, m */
     fc_real motion_displacement[3]; /**< displacement of the segment, m */
     fc_real motion_duration;       /**< duration of the segment (quintic time law), s */
+    fc_real R_d[9];                /**< desired tool rotation, row by row (base frame);
+                                        full-pose task, a rotation matrix */
     fc_real theta0;                /**< initial compliance estimate theta_hat(0), m/N (fc_init) */
     fc_real u_max;                 /**< largest |u_i| accepted, N m: a sample asking more is
                                         refused (FC_ERR_BOUND); the actuators' limit */
@@ -87,7 +97,8 @@ enum {
  *  "force_peak", ...), or NULL when all are valid. The ranges are those of the scenario
  *  validation: gains > 0, 1e-6 <= Ts <= 1, contact_threshold > 0, motion_duration > 0,
  *  u_max > 0, f_max > 0, every field finite; lambda3, gamma, theta0 > 0 for the adaptive law
- *  and k_hat > 0 for the known-stiffness law. */
+ *  and k_hat > 0 for the known-stiffness law; kP_o, kD_o > 0 and R_d a rotation (within
+ *  1e-4) for the full-pose task; kN > 0 for a redundant arm. */
 const char *fc_param_error(const fc_params *p);
 
 /** Set the parameters and the state at t = 0 (xi = xi' = 0, theta_hat = theta0).

@@ -1,9 +1,11 @@
-# Test arm (not shipped): the Franka Emika Panda's published modified-DH kinematics (Craig
-# convention, flange 0.107 m past joint 7). The inertial data are physically consistent
-# ESTIMATES, not the identified values: masses near the published link masses, centres of
-# mass off every axis and full inertia tensors, so that the operation counts are those of a
-# real 7-joint arm with dense inertias. Used by the benchmarks and the tests.
-name: panda_mdh
+# panda: Franka Emika Panda, 7 joints. Kinematics: the manufacturer's published
+# modified-DH table (Craig convention), tool point on the flange, 0.107 m past joint 7.
+#
+# The inertial data are physically consistent ESTIMATES, not identified values: masses near
+# the published link masses, centres of mass off every axis and full inertia tensors (each
+# satisfies the triangle inequalities). Rotor inertias are estimates too, and friction is
+# left out. Replace them with identified parameters before trusting absolute torques.
+name: panda
 convention: modified
 gravity: [0, 0, -9.81]
 tool: [0, 0, 0.107]
