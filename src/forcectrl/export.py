@@ -149,7 +149,9 @@ def arm_sizes(folder: Path) -> dict[str, int] | None:
             objs.append(str(obj))
             for line in obj.with_suffix(".su").read_text().splitlines():
                 where, nbytes = line.split("\t")[:2]
-                frames[where.rsplit(":", 1)[-1]] = int(nbytes)
+                # gcc's clones (fc_core_f0.constprop.0, .isra, .part) are the function
+                name = where.rsplit(":", 1)[-1].split(".")[0]
+                frames[name] = max(frames.get(name, 0), int(nbytes))
         out = subprocess.run([size, *objs], capture_output=True, text=True, check=True).stdout
     # the call chain fc_step -> fc_core -> fc_core_f0 (inlined at -O2 when it is absent)
     total = {"text": 0, "data": 0, "bss": 0,

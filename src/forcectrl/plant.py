@@ -41,21 +41,20 @@ def plant_dynamics(model: RobotModel) -> ca.Function:
     Parameters
     ----------
     model : RobotModel
-        Its generated ``terms`` (p, J, B), ``nle`` (C qd + g) and ``friction`` are used.
+        Its generated ``fk``, ``J``, ``friction`` and ``fd`` (forward dynamics, friction
+        excluded: B, in its cheaper form, and C qd + g with an LDL^T solve) are used.
 
     Returns
     -------
     casadi.Function
         ``(z, u, env) -> zdot`` with ``z = [q; qd]`` and ``env = [k, n (3), p0 (3)]``.
     """
-    terms, friction, nle = (model.functions[k] for k in ("terms", "friction", "nle"))
+    fk, jac, friction, fd = (model.functions[k] for k in ("fk", "J", "friction", "fd"))
     n = model.n
     z, u, env = ca.SX.sym("z", 2 * n), ca.SX.sym("u", n), ca.SX.sym("env", 7)
     q, qd = z[:n], z[n:]
-    out = terms(q=q, qd=qd)
-    p, J, B = out["p"], out["J"], out["B"]
-    f = contact_force(p, env[1:4], env[4:7], env[0])
-    qdd = spd_solve(B, u - J.T @ f - nle(q, qd) - friction(qd))
+    f = contact_force(fk(q), env[1:4], env[4:7], env[0])
+    qdd = fd(q, qd, u - jac(q).T @ f - friction(qd))
     return ca.Function("plant", [z, u, env], [ca.vertcat(qd, qdd)], ["z", "u", "env"], ["zdot"])
 
 
