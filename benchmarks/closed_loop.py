@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import sys
 import time
+import warnings
 
-import casadi as ca
 import numpy as np
 
-from forcectrl import load_model, load_scenario
-from forcectrl.simulate import _compiled_run, _initial, _key, _params, closed_loop_step
+from forcectrl import load_model, load_scenario, simulate
+from forcectrl.simulate import _initial, _params, closed_loop_step, compiled_run
 
 
 def main() -> None:
@@ -29,17 +29,26 @@ def bench(name: str) -> None:
     """Print the figures of one scenario."""
     sc = load_scenario(name)
     model = load_model(sc.robot)
-    step = closed_loop_step(model, sc)
     s0, prm = _initial(sc), np.array(_params(sc))
     t0 = time.perf_counter()
-    run = _compiled_run(step, sc.steps, _key(step, sc.steps))
+    run = compiled_run(model, sc)
     print(f"{name}: {sc.steps} samples; build/load of the compiled run "
           f"{time.perf_counter() - t0:.2f} s (cached after the first time)")
-    P = ca.repmat(ca.DM(prm), 1, sc.steps)
+    P = np.repeat(prm[:, None], sc.steps, axis=1)
     best = min(_timed(lambda: run(s0, P)) for _ in range(20))
     cpu = min(_cpu(lambda: run(s0, P)) for _ in range(20))
     print(f"  compiled mapaccum: {best * 1e3:.1f} ms wall, {cpu * 1e3:.1f} ms CPU per scenario "
           f"({cpu / sc.steps * 1e9:.0f} ns CPU per sample)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        simulate(sc)
+        api = min(_cpu(lambda: simulate(sc, gamma=sc.gains.gamma * 1.01 or None,
+                                        stiffness=sc.environment.stiffness * 1.01))
+                  for _ in range(10))
+    print(f"  repeated forcectrl.simulate() with other gains: {api * 1e3:.1f} ms CPU "
+          f"({api / cpu:.2f}x the bare compiled call; target <= 1.2x)")
+    step = closed_loop_step(model, sc)
+
     def loop():
         s = s0
         for _ in range(sc.steps):

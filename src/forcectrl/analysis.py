@@ -647,8 +647,20 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
 
 
 def gain_warnings(sc: Scenario) -> list[str]:
-    """The warnings of :func:`analyze` alone (used by ``forcectrl simulate``)."""
-    return analyze(sc, with_kyp=False).warnings
+    """The warnings of :func:`analyze` alone (used by ``forcectrl simulate``; remembered
+    for the values they depend on, so repeated runs and sweeps pay once)."""
+    key = (sc.name, sc.gains, sc.environment.stiffness, sc.Ts, sc.orientation, sc.m,
+           len(sc.q0))
+    found = _WARNINGS.get(key)
+    if found is None:
+        found = analyze(sc, with_kyp=False).warnings
+        if len(_WARNINGS) > 4096:
+            _WARNINGS.clear()
+        _WARNINGS[key] = found
+    return list(found)
+
+
+_WARNINGS: dict[tuple, list[str]] = {}
 
 
 def plot_spr(spr: SPRResult, path: str | Path | None = None):

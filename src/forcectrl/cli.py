@@ -1,4 +1,4 @@
-"""Command line of the runtime: ``forcectrl simulate|paper|analyze|export-c|info|cache``.
+"""Command line of the runtime: ``forcectrl simulate|sweep|paper|analyze|export-c|info|cache``.
 
 Exit status: 0 on success, 2 for a bad scenario, model folder or output location, 3 for a
 run that stopped (singular Jacobian, divergence). Output locations are checked before the
@@ -14,6 +14,7 @@ import json
 import math
 import os
 import sys
+import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -24,6 +25,7 @@ from forcectrl import cache
 from forcectrl.cache import CacheWarning
 from forcectrl.model import ModelError, StaleSpecWarning, load_model
 from forcectrl.outputs import OutputError, plan_file, plan_output, write_file, write_folder
+from forcectrl.safeyaml import YamlError, load_yaml
 from forcectrl.scenario import SCENARIOS_DIR, ScenarioError, load_scenario
 from forcectrl.simulate import GainWarning, Result, RunWarning, SimulationError, simulate
 
@@ -32,12 +34,14 @@ __all__ = ["main", "quiet_broken_pipe", "write_result"]
 _PAPER = ("paper_known_stiffness", "paper_adaptive")
 
 
-def write_result(r: Result, folder: Path) -> None:
-    """trajectory.npz, metrics.json and figure.png of one run into ``folder``."""
+def write_result(r: Result, folder: Path, figure: bool = True) -> None:
+    """trajectory.npz, metrics.json and (unless ``figure`` is false) figure.png of one run
+    into ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(folder / "trajectory.npz", **r.arrays())
     (folder / "metrics.json").write_text(json.dumps(r.metrics, indent=2) + "\n")
-    r.plot(folder / "figure.png")
+    if figure:
+        r.plot(folder / "figure.png")
 
 
 def _print_metrics(name: str, m: dict) -> None:
@@ -72,14 +76,106 @@ def _one_line_warnings() -> Iterator[None]:
         yield
 
 
+def _settings(sc, items: list[str] | None):
+    """The scenario with ``--set key=value`` applied (values parsed as YAML, validated as
+    the file is)."""
+    if not items:
+        return sc
+    values = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise ScenarioError(sc.source, item, "--set takes key=value (a short override "
+                                                 "name or a dotted YAML path)")
+        try:
+            values[key.strip()] = load_yaml(text) if text.strip() else None
+        except YamlError as exc:
+            raise ScenarioError(sc.source, key, f"--set value: {exc}") from None
+    return sc.with_overrides(**values)
+
+
+class _Bar:
+    """A tqdm bar for a run, shown once the run is expected to take more than 2 s."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet, self.bar, self.t0 = quiet, None, time.perf_counter()
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        if self.bar is None:
+            spent = time.perf_counter() - self.t0
+            if spent / done * (total - done) <= 2.0:
+                return
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=total, initial=done, unit="sample", unit_scale=True,
+                            desc="simulate", file=sys.stderr)
+        self.bar.update(done - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    sc = load_scenario(args.scenario)
+    sc = _settings(load_scenario(args.scenario), args.set)
     plan = plan_output(args.out or f"out/{sc.name}", force=args.force)
-    r = simulate(sc)
-    write_folder(plan, lambda tmp: write_result(r, tmp))
+    bar = _Bar(args.quiet)
+    try:
+        r = simulate(sc, log_every=args.log_every, progress=bar)
+    finally:
+        bar.close()
+    write_folder(plan, lambda tmp: write_result(r, tmp, figure=not args.no_figure))
     _print_metrics(r.scenario.name, r.metrics)
-    print(f"wrote {plan.path}: trajectory.npz, metrics.json, figure.png")
+    files = "trajectory.npz, metrics.json" + ("" if args.no_figure else ", figure.png")
+    print(f"wrote {plan.path}: {files}")
     return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from forcectrl.plots import plot_sweep
+    from forcectrl.sweep import METRICS, parse_range, sweep
+
+    sc = _settings(load_scenario(args.scenario), args.set)
+    vary = {}
+    for item in args.vary:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ScenarioError(sc.source, item, "--vary takes key=a:b:n[:log] or "
+                                                 "key=v1,v2,...")
+        try:
+            vary[key.strip()] = parse_range(text)
+        except ValueError as exc:
+            raise ScenarioError(sc.source, key.strip(), f"--vary: {exc}") from None
+    plan = plan_output(args.out or f"out/{sc.name}-sweep", force=args.force)
+    df = sweep(sc, vary, mode=args.mode, workers=args.workers, scheduler=args.scheduler,
+               progress=not args.quiet)
+
+    def fill(tmp: Path) -> None:
+        df.to_csv(tmp / "results.csv", index=False)
+        df.to_parquet(tmp / "results.parquet", index=False)
+        for metric in METRICS:
+            if metric != "contact" and df[metric].notna().any():
+                plot_sweep(df, list(vary), metric, tmp / f"{metric}.png")
+
+    write_folder(plan, fill)
+    counts = df["status"].value_counts().to_dict()
+    print(f"{len(df)} runs: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
+    cols = [*vary, "force_rms_error", "second_tooth_rms_error", "theta_final", "status"]
+    with pd_options():
+        print(df[cols].to_string(index=False, max_rows=40))
+    print(f"wrote {plan.path}: results.csv, results.parquet and one figure per metric")
+    return 0
+
+
+@contextlib.contextmanager
+def pd_options() -> Iterator[None]:
+    """Compact floats in the printed summary."""
+    import pandas as pd
+
+    with pd.option_context("display.float_format", "{:.5g}".format, "display.width", 120):
+        yield
 
 
 _METRIC_ROWS = ("t_contact", "force_rms_error", "force_max_error", "second_tooth_rms_error",
@@ -176,6 +272,16 @@ def _cmd_cache(args: argparse.Namespace) -> int:
     return 0
 
 
+def _whole(text: str) -> int:
+    try:
+        x = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if x < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    return x
+
+
 def _positive(text: str) -> float:
     try:
         x = float(text)
@@ -203,7 +309,35 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
     sim.add_argument("--out", help="output folder (default out/<scenario>)")
     sim.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    sim.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a scenario field (short name or dotted YAML path; the "
+                          "value is YAML, validated as in the file); repeatable")
+    sim.add_argument("--no-figure", action="store_true", help="do not draw figure.png")
+    sim.add_argument("--log-every", type=_whole, default=1, metavar="N",
+                     help="keep every N-th sample in trajectory.npz (the run is checked at "
+                          "every sample; metrics use the kept ones)")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=_cmd_simulate)
+    swp = sub.add_parser("sweep", help="run a scenario over a grid of values; tabulate",
+                         description="One run per combination of the --vary values (or "
+                                     "per position, --mode zip), on all cores or a Dask "
+                                     "cluster: results.csv, results.parquet, one figure "
+                                     "per metric and a summary table.")
+    swp.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
+    swp.add_argument("--vary", action="append", required=True, metavar="KEY=RANGE",
+                     help="a field and its values: a:b:n (linear), a:b:n:log, or v1,v2,...; "
+                          "repeatable")
+    swp.add_argument("--mode", choices=("grid", "zip"), default="grid",
+                     help="every combination (grid) or the i-th values together (zip)")
+    swp.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a field for every run; repeatable")
+    swp.add_argument("--workers", type=_whole, help="local threads (default: CPU count) or "
+                                                    "LocalCluster processes")
+    swp.add_argument("--scheduler", help="Dask scheduler: local, or tcp://HOST:8786")
+    swp.add_argument("--out", help="output folder (default out/<scenario>-sweep)")
+    swp.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    swp.add_argument("--quiet", action="store_true", help="no progress bar")
+    swp.set_defaults(func=_cmd_sweep)
     pap = sub.add_parser("paper", help="run both experiments of the paper, side by side")
     pap.add_argument("--out", help="output folder (default out/paper)")
     pap.add_argument("--force", action="store_true", help=_FORCE_HELP)

@@ -25,6 +25,7 @@ True
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import json
@@ -43,6 +44,7 @@ from forcectrl.cache import (
     CacheError,
     CacheWarning,
     CompileError,
+    cache_root,
     compile_shared,
     compiler,
     load_library,
@@ -96,8 +98,10 @@ def shipped_root() -> Path | None:
     return None
 
 
+@functools.lru_cache(maxsize=1)
 def _modelgen_dir() -> Path | None:
-    """Where the ``modelgen`` package is installed (found without importing it)."""
+    """Where the ``modelgen`` package is installed (found without importing it; once per
+    process)."""
     try:
         found = importlib.util.find_spec("modelgen")
     except (ImportError, ValueError):
@@ -482,8 +486,23 @@ def load_model(name_or_path: str | os.PathLike, backend: str = "auto") -> RobotM
         raise ValueError(f"backend must be auto, compiled or serialized, got {backend!r}")
     folder = _locate(name_or_path)
     manifest = _read_manifest(folder)
+    key = (str(folder.resolve()), backend, str(cache_root()), compiler(),
+           _signature(folder, manifest))
+    hit = _LOADED.get(key)
+    if hit is not None and _file_stat(hit[0].library) == hit[2]:
+        model, stale = hit[0], hit[1]
+        if stale is not None:
+            warnings.warn(stale, StaleSpecWarning, stacklevel=2)
+        return model
     _validate_manifest(folder, manifest)
-    _check(folder, manifest)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always", StaleSpecWarning)
+        _check(folder, manifest)
+    stale = None
+    for w in seen:
+        if issubclass(w.category, StaleSpecWarning):
+            stale = str(w.message)
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     robot = manifest["robot"]
     functions = {}
     for short, info in manifest["functions"].items():
@@ -512,5 +531,63 @@ def load_model(name_or_path: str | os.PathLike, backend: str = "auto") -> RobotM
             warnings.warn(f"{robot}: using the serialized functions: {exc}", CacheWarning,
                           stacklevel=2)
             library = None
-    return RobotModel(robot, manifest["n"], folder, manifest, functions, evaluators,
-                      used, library)
+    model = RobotModel(robot, manifest["n"], folder, manifest, functions, evaluators,
+                       used, library)
+    if len(_LOADED) >= 64:
+        _LOADED.clear()
+    _LOADED[key] = (model, stale, _file_stat(library))
+    return model
+
+
+#: models loaded in this process, by folder, backend, cache, compiler and the files' stat
+#: signature (:func:`_signature`), with the stale-spec warning they gave and the stat of
+#: their compiled library (a library replaced or damaged since means a full load)
+_LOADED: dict[tuple, tuple[RobotModel, str | None, tuple | None]] = {}
+
+
+def _file_stat(path: Path | None) -> tuple | None:
+    """Stat of a compiled library and of its sha256 record (None: no library)."""
+    if path is None:
+        return None
+    out = []
+    for p in (path, path.with_name(path.name + ".sha256")):
+        try:
+            st = p.stat()
+        except OSError:
+            out.append(None)
+        else:
+            out.append((st.st_size, st.st_mtime_ns, st.st_ino))
+    return tuple(out)
+
+
+def _signature(folder: Path, manifest: dict) -> tuple:
+    """What a loaded model depends on, cheaply: size, mtime and inode of every file of the
+    folder, of the spec it came from and, for a shipped folder, of the generator sources.
+    Any change (a regeneration, an edited spec, a damaged file rewritten) reloads and
+    re-verifies the folder in full."""
+    out: list[tuple] = []
+
+    def add_dir(path: Path, suffix: str = "") -> None:
+        try:
+            entries = sorted(os.scandir(path), key=lambda e: e.name)
+        except OSError:
+            return
+        for e in entries:
+            if e.name.endswith(suffix) and e.is_file():
+                st = e.stat()
+                out.append((e.path, st.st_size, st.st_mtime_ns, st.st_ino))
+
+    add_dir(folder)
+    spec = _spec_source(folder, manifest)
+    if spec is not None:
+        try:
+            st = os.stat(spec)
+            out.append((str(spec), st.st_size, st.st_mtime_ns, st.st_ino))
+        except OSError:
+            pass
+    if folder.parent == shipped_root():
+        mg = _modelgen_dir()
+        if mg is not None:
+            add_dir(mg, ".py")
+            add_dir(mg / "robots", ".yaml")
+    return tuple(out)

@@ -14,7 +14,7 @@ import numpy as np
 if TYPE_CHECKING:
     from forcectrl.simulate import Result
 
-__all__ = ["plane_frame", "plot_comparison", "plot_result"]
+__all__ = ["plane_frame", "plot_comparison", "plot_result", "plot_sweep"]
 
 
 def plane_frame(normal: np.ndarray, along: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -96,5 +96,50 @@ def plot_comparison(results: list[Result], path: str | Path | None = None):
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return fig
+
+
+def _log_axis(values: np.ndarray) -> bool:
+    v = np.asarray(values, dtype=float)
+    return bool(v.size > 2 and np.all(v > 0) and v.max() / v.min() > 20)
+
+
+def plot_sweep(df, keys: list[str], metric: str, path: str | Path | None = None):
+    """One metric of a sweep: a line over one varied field, a heatmap over two (cells of
+    runs that did not finish stay blank); for more fields, lines over the first, one per
+    combination of the others (at most 12). PNG if path."""
+    fig, ax = plt.subplots(figsize=(7, 4.8))
+    numeric = [k for k in keys if np.issubdtype(df[k].dtype, np.number)]
+    if len(keys) == 2 and len(numeric) == 2:
+        table = df.pivot_table(index=keys[1], columns=keys[0], values=metric, aggfunc="first")
+        x, y = table.columns.to_numpy(dtype=float), table.index.to_numpy(dtype=float)
+        mesh = ax.pcolormesh(np.arange(x.size + 1), np.arange(y.size + 1),
+                             table.to_numpy(dtype=float), shading="flat")
+        fig.colorbar(mesh, ax=ax, label=metric)
+        step_x, step_y = max(1, x.size // 8), max(1, y.size // 8)
+        ax.set_xticks(np.arange(x.size)[::step_x] + 0.5, [f"{v:.3g}" for v in x[::step_x]])
+        ax.set_yticks(np.arange(y.size)[::step_y] + 0.5, [f"{v:.3g}" for v in y[::step_y]])
+        ax.tick_params(axis="x", labelrotation=30)
+        ax.set_xlabel(keys[0])
+        ax.set_ylabel(keys[1])
+    else:
+        first, rest = keys[0], keys[1:]
+        groups = list(df.groupby(rest, sort=False)) if rest else [((), df)]
+        for label, part in groups[:12]:
+            name = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
+                             for k, v in zip(rest, np.atleast_1d(label), strict=False))
+            ax.plot(part[first], part[metric], "o-", ms=3, label=name or None)
+        if rest:
+            ax.legend(fontsize=7)
+        if first in numeric and _log_axis(df[first]):
+            ax.set_xscale("log")
+        ax.set_xlabel(first)
+        ax.set_ylabel(metric)
+        ax.grid(True, alpha=0.3)
+    ax.set_title(f"sweep: {metric}")
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=100)
         plt.close(fig)
     return fig

@@ -46,6 +46,7 @@ __all__ = [
     "inverse_kinematics",
     "load_scenario",
     "log_width",
+    "override_path",
     "parse_scenario",
     "shipped_scenario_path",
 ]
@@ -101,7 +102,7 @@ LIMITS = {
 def log_width(n: int) -> int:
     """Logged doubles per sample of an n-joint run: t, q, qd, p, p_d, f, f_d, u, theta_hat,
     xi and the orientation error e_O."""
-    return 1 + 3 * n + 5 * 3 + 1 + 3
+    return 1 + 3 * n + 5 * 3 + 1 + 3 + 2  # and the trace and det of J J^T
 
 
 def _bytes_per_sample(n: int) -> int:
@@ -189,17 +190,29 @@ class Scenario:
         doc = copy.deepcopy(self.document)
         src = f"{self.source} (with overrides)"
         for key, value in kw.items():
-            path = OVERRIDES.get(key, key)
-            parts = path.split(".")
-            section = "" if len(parts) == 1 else parts[0]
-            if len(parts) > 2 or section not in _SCHEMA or parts[-1] not in (
-                    _SCHEMA[section][0] + _SCHEMA[section][1]) or parts[-1] in _SCHEMA:
-                raise ScenarioError(src, key, "unknown override (accepted: "
+            section, field_ = override_path(key, src)
+            node = doc if not section else doc.setdefault(section, {})
+            node[field_] = _plain(value)
+        return _parse_doc(doc, src, self.name)
+
+
+def override_path(key: str, source: str = "<overrides>") -> tuple[str, str]:
+    """(section, field) of an override name: a short name of :data:`OVERRIDES` or a dotted
+    YAML path (section ``""`` for top-level fields).
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown name, listing the accepted ones.
+    """
+    parts = OVERRIDES.get(key, key).split(".") if isinstance(key, str) else [""]
+    section = "" if len(parts) == 1 else parts[0]
+    if len(parts) > 2 or section not in _SCHEMA or parts[-1] not in (
+            _SCHEMA[section][0] + _SCHEMA[section][1]) or parts[-1] in _SCHEMA:
+        raise ScenarioError(source, str(key), "unknown override (accepted: "
                                               f"{', '.join(sorted(OVERRIDES))}, or a dotted "
                                               f"YAML path such as environment.stiffness)")
-            node = doc if not section else doc.setdefault(section, {})
-            node[parts[-1]] = _plain(value)
-        return _parse_doc(doc, src, self.name)
+    return section, parts[-1]
 
 
 def _plain(value: Any) -> Any:
@@ -286,6 +299,25 @@ def inverse_kinematics(model: RobotModel, target: np.ndarray, seed: np.ndarray,
         q = q + step * min(1.0, 0.5 / max(np.linalg.norm(step), 1e-300))
     raise ValueError(f"Newton did not converge (residual {np.linalg.norm(err):.3g} "
                      f"after {max_iter} iterations)")
+
+
+#: start configurations found in this process, by model, start point, seed and rpy (the
+#: IK is deterministic; sweeps over gains re-parse the same start thousands of times)
+_STARTS: dict[tuple, tuple[RobotModel, np.ndarray]] = {}
+
+
+def _start_configuration(model: RobotModel, start: tuple, seed: tuple,
+                         rpy: tuple | None) -> np.ndarray:
+    key = (id(model), start, seed, rpy)
+    hit = _STARTS.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1].copy()
+    R_d = rpy_matrix(rpy) if rpy is not None else None
+    q0 = inverse_kinematics(model, np.array(start), np.array(seed), R_d)
+    if len(_STARTS) > 4096:
+        _STARTS.clear()
+    _STARTS[key] = (model, q0)
+    return q0.copy()
 
 
 def _robot_problem(robot: Any) -> str | None:
@@ -434,7 +466,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     R_d = rpy_matrix(rpy) if orientation == "full" else None
     pose = "pose" if R_d is not None else "point"
     try:
-        q0 = inverse_kinematics(model, np.array(start), np.array(seed), R_d)
+        q0 = _start_configuration(model, start, seed, rpy if R_d is not None else None)
     except ValueError as exc:
         what = (f"start point {list(start)} with rpy {list(rpy)}" if R_d is not None
                 else f"start point {list(start)}")

@@ -17,10 +17,13 @@ Examples
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import json
 import os
+import threading
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,6 +36,7 @@ from forcectrl.cache import (
     CacheError,
     CacheWarning,
     CompileError,
+    cache_root,
     compile_shared,
     compiler,
     load_library,
@@ -51,9 +55,24 @@ from forcectrl.orientation import orientation_error
 from forcectrl.plant import plant_dynamics, rk4_step
 from forcectrl.scenario import Scenario, load_scenario
 
-__all__ = ["LOG_FIELDS", "GainWarning", "Result", "RunWarning", "SimulationError",
-           "closed_loop_step", "compute_metrics", "controller_params",
-           "initial_controller_state", "log_fields", "simulate"]
+__all__ = [
+    "LOG_FIELDS",
+    "CompiledRun",
+    "GainWarning",
+    "Result",
+    "RunWarning",
+    "SimulationError",
+    "VMRun",
+    "closed_loop_step",
+    "compiled_run",
+    "compute_metrics",
+    "controller_params",
+    "initial_controller_state",
+    "log_fields",
+    "run_scenario",
+    "run_structure",
+    "simulate",
+]
 
 
 def log_fields(n: int) -> tuple[tuple[str, int], ...]:
@@ -124,10 +143,35 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     t = sc_state[N_STATE + 1] * prm[PARAMS.index("Ts")]
     R_d = ca.reshape(prm[nc - 9:nc], 3, 3).T
     e_o = orientation_error(R_d=R_d, R_e=out["R"])
-    log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u, xc[9], xc[0:3], e_o)
+    J = out["J"] if sc.m == 3 else out["Jg"]
+    M = J @ J.T
+    log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u, xc[9], xc[0:3], e_o,  # log_fields(n)
+                     ca.trace(M), _spd_det(M))                           # _AUX
     s_next = ca.vertcat(z_next, sc_next)
     return ca.Function("closed_loop_step", [s, prm], [s_next, log], ["s", "params"],
                        ["s_next", "log"], {"cse": True})
+
+
+#: columns logged after :func:`log_fields` for the singularity check: trace and determinant
+#: of J J^T (m x m), which bound cond(J)^2 <= trace^m / det
+_AUX = 2
+
+
+def _spd_det(M: ca.SX) -> ca.SX:
+    """det M of a symmetric positive semi-definite M: the product of its LDL^T pivots (NaN
+    or <= 0 when M is singular; only read by the singularity check)."""
+    n = M.shape[0]
+    L = [[None] * n for _ in range(n)]
+    D = [None] * n
+    for j in range(n):
+        D[j] = M[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), ca.SX(0))
+        for i in range(j + 1, n):
+            L[i][j] = (M[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)),
+                                     ca.SX(0))) / D[j]
+    det = D[0]
+    for d in D[1:]:
+        det = det * d
+    return det
 
 
 def initial_controller_state(sc: Scenario) -> list[float]:
@@ -139,41 +183,167 @@ def _initial(sc: Scenario) -> np.ndarray:
     return np.array([*sc.q0, *([0.0] * len(sc.q0)), *initial_controller_state(sc)])
 
 
-def _compiled_run(step: ca.Function, steps: int, key: str) -> ca.Function:
-    """``mapaccum`` of the step over all samples, compiled to C and cached by content hash.
+def _compiled_run(make_step: Callable[[], ca.Function], steps: int, key: str
+                  ) -> CompiledRun | VMRun:
+    """``mapaccum`` of the step over all samples, compiled to C and cached by ``key``.
 
-    Falls back to CasADi's virtual machine, with a warning, without a C compiler or a
-    writable cache (:mod:`forcectrl.cache`).
+    The step and the accumulated graph are built only when the disk cache has no library
+    for ``key``. Falls back to CasADi's virtual machine, with a warning, without a C
+    compiler or a writable cache (:mod:`forcectrl.cache`).
     """
-    acc = step.mapaccum("run", steps, [0], [0])
-    s0, prm = ca.MX.sym("s0", step.size1_in(0)), ca.MX.sym("params", step.size1_in(1), steps)
-    run = ca.Function("closed_loop_run", [s0, prm], acc(s0, prm), ["s0", "params"],
-                      ["s", "log"])
+    def make_run() -> ca.Function:
+        step = make_step()
+        acc = step.mapaccum("run", steps, [0], [0])
+        s0 = ca.MX.sym("s0", step.size1_in(0))
+        prm = ca.MX.sym("params", step.size1_in(1), steps)
+        return ca.Function("closed_loop_run", [s0, prm], acc(s0, prm), ["s0", "params"],
+                           ["s", "log"])
+
     if compiler() is None:
-        return run
+        return VMRun(make_run())
 
     def build(work: Path) -> Path:
-        cg = ca.CodeGenerator("run.c")
-        cg.add(run)
+        cg = ca.CodeGenerator("run.c", {"casadi_int": "long long int"})
+        cg.add(make_run())
         cg.generate(str(work) + os.sep)
         return compile_shared(work / "run.c", work / "run.so", _RUN_CFLAGS)
 
     try:
-        _, funcs = load_library("runs", "run", key, build, ["closed_loop_run"])
+        lib, funcs = load_library("runs", "run", key, build, ["closed_loop_run"])
     except (CacheError, CompileError) as exc:
         warnings.warn(f"the closed loop runs in CasADi's virtual machine: {str(exc)[-2000:]}",
                       CacheWarning, stacklevel=3)
-        return run
-    return funcs["closed_loop_run"]
+        return VMRun(make_run())
+    return CompiledRun(lib, funcs["closed_loop_run"])
 
 
-def _key(step: ca.Function, steps: int) -> str:
-    """Cache key of a compiled run: the step function itself (serialized), the number of
-    samples, the compiler flags and the CasADi version, so any change to the model, the
-    controller, the references or the plant compiles anew."""
-    h = hashlib.sha256(step.serialize().encode())
-    h.update(json.dumps([steps, _RUN_CFLAGS, ca.__version__]).encode())
+class VMRun:
+    """A run in CasADi's virtual machine with the call interface of :class:`CompiledRun`."""
+
+    def __init__(self, fn: ca.Function) -> None:
+        self.fn = fn
+        """The run as a CasADi Function."""
+
+    def __call__(self, s0: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Final-state history (steps x ns) and log (steps x nlog) from s0 and the
+        per-sample parameter columns P (np x steps)."""
+        s, log = self.fn(s0, P)
+        return np.asarray(s).T, np.asarray(log).T
+
+
+class CompiledRun:
+    """The compiled run called through ctypes on numpy memory.
+
+    No CasADi matrix is built for the inputs or the outputs (converting a 10,000-sample log
+    to numpy costs as much as half the run), and the GIL is released during the call, so
+    runs on several threads use several cores.
+    """
+
+    def __init__(self, lib: Path, fn: ca.Function, symbol: str = "closed_loop_run") -> None:
+        self.fn = fn  # keeps CasADi's handle on the library open
+        """The same run as a CasADi Function (``casadi.external``)."""
+        self._dll = ctypes.CDLL(str(lib))
+        self._f = getattr(self._dll, symbol)
+        dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_longlong)
+        self._f.argtypes = [ctypes.POINTER(dp), ctypes.POINTER(dp), ip, dp, ctypes.c_int]
+        self._f.restype = ctypes.c_int
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        work = getattr(self._dll, symbol + "_work")
+        work.argtypes = [ip] * 4
+        if work(*(ctypes.byref(x) for x in sizes)) != 0:
+            raise CompileError(f"{lib}: {symbol}_work failed")
+        self._sz = [x.value for x in sizes]
+        self.ns, self.nprm, self.steps = fn.size1_in(0), fn.size1_in(1), fn.size2_in(1)
+        self.nlog = fn.size1_out(1)
+
+    def __call__(self, s0: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Final-state history (steps x ns) and log (steps x nlog) from s0 and the
+        per-sample parameter columns P (np x steps)."""
+        s0 = np.ascontiguousarray(s0, dtype=float).ravel()
+        P = np.asfortranarray(P, dtype=float)
+        if s0.size != self.ns or P.shape != (self.nprm, self.steps):
+            raise ValueError(f"expected s0 of {self.ns} and params {self.nprm} x {self.steps}, "
+                             f"got {s0.size} and {P.shape}")
+        S = np.empty((self.steps, self.ns))  # column-major ns x steps
+        L = np.empty((self.steps, self.nlog))
+        dp = ctypes.POINTER(ctypes.c_double)
+        sz_arg, sz_res, sz_iw, sz_w = self._sz
+        arg = (dp * max(sz_arg, 2))(s0.ctypes.data_as(dp), P.ctypes.data_as(dp))
+        res = (dp * max(sz_res, 2))(S.ctypes.data_as(dp), L.ctypes.data_as(dp))
+        iw = (ctypes.c_longlong * max(sz_iw, 1))()
+        w = np.empty(max(sz_w, 1))
+        if self._f(arg, res, iw, w.ctypes.data_as(dp), 0) != 0:
+            raise SimulationError("the compiled run reported an evaluation error")
+        return S, L
+
+
+#: the forcectrl modules whose code is in a compiled run
+_RUN_SOURCES = ("controller", "environment", "orientation", "plant", "references", "simulate")
+_SOURCES_DIGEST: list[str] = []
+
+
+def _sources_digest() -> str:
+    if not _SOURCES_DIGEST:
+        here = Path(__file__).resolve().parent
+        h = hashlib.sha256()
+        for name in _RUN_SOURCES:
+            h.update((here / f"{name}.py").read_bytes())
+        _SOURCES_DIGEST.append(h.hexdigest())
+    return _SOURCES_DIGEST[0]
+
+
+_MANIFEST_DIGESTS: dict[int, tuple[RobotModel, str]] = {}
+#: samples per call of a compiled run: one compiled chunk serves every duration, long runs
+#: are checked and reported as they go and stay in bounded memory
+CHUNK = 1000
+
+
+def run_structure(model: RobotModel, sc: Scenario) -> tuple:
+    """What the code of a compiled run depends on: the model (its manifest, which hashes
+    every generated file), the force law, the tooth timing, Ts and substeps (the plant's
+    RK4 is unrolled over them), the chunk length and the task orientation. Everything
+    else (gains, stiffness, plane, start, tooth peak, threshold, segment, R_d) is a run-time
+    value of the same compiled run."""
+    f = sc.force
+    memo = _MANIFEST_DIGESTS.get(id(model))
+    if memo is None or memo[0] is not model:
+        digest = hashlib.sha256(json.dumps(model.manifest, sort_keys=True).encode()).hexdigest()
+        memo = _MANIFEST_DIGESTS[id(model)] = (model, digest)
+    manifest = memo[1]
+    return (manifest, sc.gains.law, f.teeth, f.rise, f.hold, f.fall, f.rest, sc.Ts,
+            sc.substeps, CHUNK, sc.orientation)
+
+
+def _key(structure: tuple) -> str:
+    """Disk-cache key of a compiled run: its structure, the code that builds it (the
+    forcectrl modules of :data:`_RUN_SOURCES`), the compiler flags and the CasADi version."""
+    h = hashlib.sha256(json.dumps([list(structure), _sources_digest(), _RUN_CFLAGS,
+                                   ca.__version__]).encode())
     return h.hexdigest()[:20]
+
+
+#: compiled runs of this process by :func:`run_structure` (a repeated simulate() with other
+#: run-time values builds no graph and loads no library)
+_RUNS: dict[tuple, CompiledRun | VMRun] = {}
+_RUNS_LOCK = threading.Lock()
+
+
+def compiled_run(model: RobotModel, sc: Scenario) -> CompiledRun | VMRun:
+    """The compiled run of ``sc``: ``(s0, params) -> (s, log)`` over all samples, from this
+    process's runs, the disk cache, or built and compiled now."""
+    structure = run_structure(model, sc)
+    here = (structure, str(cache_root()), compiler())  # a run comes from one cache
+    run = _RUNS.get(here)
+    if run is None:
+        with _RUNS_LOCK:  # sweep threads needing the same new run build it once
+            run = _RUNS.get(here)
+            if run is None:
+                run = _compiled_run(lambda: closed_loop_step(model, sc), CHUNK,
+                                    _key(structure))
+                if len(_RUNS) >= 32:
+                    _RUNS.pop(next(iter(_RUNS)))
+                _RUNS[here] = run
+    return run
 
 
 @dataclass
@@ -250,31 +420,44 @@ def compute_metrics(r: Result) -> dict[str, Any]:
     return out
 
 
-def _check_run(model: RobotModel, sc: Scenario, logs: np.ndarray) -> None:
-    """Raise SimulationError on the first non-finite sample or singular J, naming the time."""
-    bad = np.flatnonzero(~np.all(np.isfinite(logs), axis=1))
-    last = bad[0] if bad.size else logs.shape[0]
+def _check_run(model: RobotModel, sc: Scenario, logs: np.ndarray, offset: int = 0) -> None:
+    """Raise SimulationError on the first non-finite sample or singular J, naming the time.
+
+    ``logs`` holds :func:`log_fields` and the :data:`_AUX` columns. cond(J) is computed
+    exactly only where the logged bound ``trace(J J^T)^m / det(J J^T)`` on cond(J)^2 does
+    not already prove it below ``max_condition`` (almost never on a sound run).
+    """
+    logs = logs.T  # rows: one signal over the samples (contiguous when logs is F-ordered)
+    width = logs.shape[0] - _AUX
+    fine = np.isfinite(logs[:width])
+    bad = np.zeros(0, dtype=int) if fine.all() else np.flatnonzero(~fine.all(axis=0))
+    last = bad[0] if bad.size else logs.shape[1]
     n, m = model.n, sc.m
-    q = logs[:last, 1:1 + n]
-    Jf = model.functions["J" if m == 3 else "Jg"].map(max(last, 1))
-    if last:
-        Js = np.array(Jf(q.T)).reshape(m, last, n).transpose(1, 0, 2)
+    q = logs[1:1 + n, :last].T
+    trace, det = logs[width, :last], logs[width + 1, :last]
+    with np.errstate(all="ignore"):
+        bound = trace ** m / det
+    suspect = np.flatnonzero(~((det > 0) & (bound <= sc.max_condition ** 2)))
+    if suspect.size:
+        Jf = model.functions["J" if m == 3 else "Jg"].map(suspect.size)
+        Js = np.array(Jf(q[suspect].T)).reshape(m, suspect.size, n).transpose(1, 0, 2)
         cond = np.linalg.cond(Js)
         over = np.flatnonzero(~(cond <= sc.max_condition))
         if over.size:
-            i = over[0]
+            i = suspect[over[0]]
             raise SimulationError(
-                f"{sc.source}: singular Jacobian at t = {logs[i, 0]:.3f} s "
-                f"(cond(J) = {cond[i]:.3g} > controller.max_condition = {sc.max_condition:.3g})"
-                f", q = {np.round(q[i], 6).tolist()}")
+                f"{sc.source}: singular Jacobian at t = {logs[0, i]:.3f} s "
+                f"(cond(J) = {cond[over[0]]:.3g} > controller.max_condition = "
+                f"{sc.max_condition:.3g}), q = {np.round(q[i], 6).tolist()}")
     if bad.size:
         i = bad[0]
-        raise SimulationError(f"{sc.source}: the simulation diverged at t = {i * sc.Ts:.3f} s "
+        raise SimulationError(f"{sc.source}: the simulation diverged at t = "
+                              f"{(offset + i) * sc.Ts:.3f} s "
                               f"(non-finite state); reduce Ts or the gains")
 
 
-def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
-             **overrides: Any) -> Result:
+def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_every: int = 1,
+             progress: Callable[[int, int], None] | None = None, **overrides: Any) -> Result:
     """Run a scenario and return its :class:`Result`.
 
     Parameters
@@ -285,6 +468,11 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
         ``compiled`` runs the whole scenario as one compiled ``mapaccum`` call (cached in
         the per-user cache, :mod:`forcectrl.cache`); ``loop`` calls the per-sample function
         from Python.
+    log_every : int
+        Keep every ``log_every``-th sample in the result (the run is checked at every
+        sample; the metrics are computed on the kept ones).
+    progress : callable, optional
+        Called as ``progress(samples_done, samples)`` after each chunk of the compiled run.
     **overrides
         Scenario fields (``duration``, ``Ts``, ...), gain fields (``kP``, ``gamma``,
         ``k_hat``, ``law``...) or environment fields (``stiffness``, ...).
@@ -303,33 +491,72 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if overrides:
         sc = sc.with_overrides(**overrides)
+    r = run_scenario(sc, engine, log_every, progress)
+    for w in r.metrics["warnings"]:
+        category = RunWarning if w.startswith("no contact") else GainWarning
+        warnings.warn(f"{sc.name}: {w}", category, stacklevel=2)
+    return r
+
+
+def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
+                 progress: Callable[[int, int], None] | None = None) -> Result:
+    """:func:`simulate` of a validated scenario without emitting warnings (they are in
+    ``Result.metrics["warnings"]``): the building block of sweeps, safe on threads.
+
+    The compiled run goes in chunks of :data:`CHUNK` samples, checked as they come (a
+    diverging or singular run stops at its chunk), and keeps every ``log_every``-th sample.
+
+    Raises
+    ------
+    SimulationError
+        On a singular Jacobian or a diverging run; the message names the time.
+    """
+    if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
+        raise ValueError(f"log_every must be a whole number >= 1, got {log_every!r}")
     model = load_model(sc.robot)
-    step = closed_loop_step(model, sc)
     steps = sc.steps
     s0, prm = _initial(sc), np.array(_params(sc))
     fields = log_fields(model.n)
+    width = sum(k for _, k in fields) + _AUX
+    kept = -(-steps // log_every)
+    logs = np.empty((kept, width), order="F")  # each signal contiguous: fast field arrays
     if engine == "loop":
-        logs = np.empty((steps, sum(k for _, k in fields)))
+        step = closed_loop_step(model, sc)
+        full = np.empty((steps, width))
         s = s0
         with np.errstate(all="ignore"):
             for i in range(steps):
                 s_next, log = step(s, prm)
-                logs[i] = np.asarray(log).ravel()
+                full[i] = np.asarray(log).ravel()
                 s = np.asarray(s_next).ravel()
                 if not np.all(np.isfinite(s)):
-                    logs[i + 1:] = np.nan
+                    full[i + 1:] = np.nan
                     break
+        _check_run(model, sc, np.asfortranarray(full))
+        logs[:] = full[::log_every]
     elif engine == "compiled":
-        run = _compiled_run(step, steps, _key(step, steps))
-        _, log = run(s0, ca.repmat(ca.DM(prm), 1, steps))
-        logs = np.asarray(log).T
+        run = compiled_run(model, sc)
+        P = np.empty((prm.size, CHUNK), order="F")
+        P[:] = prm[:, None]
+        s, done = s0, 0
+        while done < steps:
+            S, L = run(s, P)
+            take = min(CHUNK, steps - done)
+            _check_run(model, sc, np.asfortranarray(L[:take]), done)
+            first = -done % log_every  # the first sample of this chunk that is kept
+            rows = L[first:take:log_every]
+            at = -(-done // log_every)
+            logs[at:at + rows.shape[0]] = rows
+            s, done = S[take - 1], done + take
+            if progress is not None:
+                progress(done, steps)
     else:
         raise ValueError(f"engine must be 'compiled' or 'loop', got {engine!r}")
-    _check_run(model, sc, logs)
     cols, i = {}, 0
     for name, size in fields:
         cols[name] = logs[:, i] if size == 1 else logs[:, i:i + size]
         i += size
+    steps = kept
     if sc.gains.law == "known_stiffness":
         cols["theta_hat"] = np.full(steps, 1.0 / sc.gains.k_hat)
     elif sc.gains.law == "regulation":
@@ -337,13 +564,10 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled",
     r = Result(sc, **cols)
     r.metrics = compute_metrics(r)
     r.metrics["contact"] = r.metrics["t_contact"] is not None
-    r.metrics["warnings"] = found = gain_warnings(sc)
-    for w in found:
-        warnings.warn(f"{sc.name}: {w}", GainWarning, stacklevel=2)
+    r.metrics["warnings"] = gain_warnings(sc)
     if not r.metrics["contact"]:
-        msg = (f"no contact: |f| never reached force.contact_threshold = "
-               f"{sc.contact_threshold:g} N in {sc.duration:g} s, so the force teeth never "
-               f"started and the force metrics are empty (does the motion reach the plane?)")
-        r.metrics["warnings"].append(msg)
-        warnings.warn(f"{sc.name}: {msg}", RunWarning, stacklevel=2)
+        r.metrics["warnings"].append(
+            f"no contact: |f| never reached force.contact_threshold = "
+            f"{sc.contact_threshold:g} N in {sc.duration:g} s, so the force teeth never "
+            f"started and the force metrics are empty (does the motion reach the plane?)")
     return r

@@ -1,0 +1,319 @@
+"""Parameter sweeps: many runs of one scenario, on all local cores or on a Dask cluster.
+
+:func:`sweep` varies any scenario field (the override names of
+:meth:`forcectrl.scenario.Scenario.with_overrides`: short names such as ``stiffness``,
+``gamma``, ``kP`` or dotted YAML paths such as ``environment.stiffness``) over a grid or
+along zipped lists and returns a pandas DataFrame with one row per run: the varied values,
+every metric of :func:`forcectrl.simulate.compute_metrics`, a ``status`` (``ok``,
+``diverged``, ``singular``, ``no_contact`` or ``invalid``) and its ``message``. A failing run
+never stops the sweep.
+
+Runs that differ only in run-time values (gains, stiffness, plane, start, tooth peak,
+threshold) share one compiled run (:func:`forcectrl.simulate.compiled_run`); the compiled
+call releases the GIL, so the local sweep runs them on a pool of threads, one per core.
+With ``scheduler`` the runs go to a Dask distributed cluster in batches; each worker loads
+(or compiles) the model and the run itself, and a robot given as a folder is sent along
+with the batch, so nothing assumes a shared file system.
+
+Examples
+--------
+>>> from forcectrl.sweep import sweep
+>>> df = sweep("paper_adaptive", {"gamma": [2e-5, 4e-5]}, duration=4.0, progress=False)
+>>> df[["gamma", "status"]].values.tolist()
+[[2e-05, 'ok'], [4e-05, 'ok']]
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import math
+import os
+import tempfile
+import threading
+from collections.abc import Iterable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from forcectrl.model import ModelError, is_model_path, load_model
+from forcectrl.scenario import (
+    Scenario,
+    ScenarioError,
+    _parse_doc,
+    load_scenario,
+    override_path,
+)
+from forcectrl.simulate import SimulationError, run_scenario
+
+__all__ = ["METRICS", "MODES", "STATUSES", "parse_range", "runs_of", "sweep"]
+
+MODES = ("grid", "zip")
+STATUSES = ("ok", "diverged", "singular", "no_contact", "invalid")
+#: metric columns of the results, in order (see forcectrl.simulate.compute_metrics)
+METRICS = ("t_contact", "force_rms_error", "force_max_error", "second_tooth_rms_error",
+           "force_min", "theta_final", "tangential_max_error", "orientation_max_error",
+           "contact")
+#: runs per task sent to a Dask worker
+_BATCH = 25
+
+
+def parse_range(text: str) -> list[Any]:
+    """Values of a ``--vary`` right-hand side.
+
+    ``a:b:n`` gives n values from a to b evenly spaced, ``a:b:n:log`` log-spaced;
+    ``v1,v2,...`` the values as written (numbers where they parse, else strings); a single
+    value, itself.
+
+    Raises
+    ------
+    ValueError
+        For a malformed range (n < 1, non-finite ends, log of a non-positive end).
+    """
+    text = text.strip()
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
+            raise ValueError(f"{text!r}: a range is a:b:n or a:b:n:log")
+        try:
+            a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+        except ValueError:
+            raise ValueError(f"{text!r}: a range is a:b:n with numbers a, b and a whole "
+                             f"number n") from None
+        if n < 1 or n > 100_000 or not (math.isfinite(a) and math.isfinite(b)):
+            raise ValueError(f"{text!r}: needs finite ends and 1 <= n <= 100000")
+        if len(parts) == 4:
+            if a <= 0 or b <= 0:
+                raise ValueError(f"{text!r}: a log range needs ends > 0")
+            return np.geomspace(a, b, n).tolist()
+        return np.linspace(a, b, n).tolist()
+    return [_value(v) for v in text.split(",")]
+
+
+def _value(text: str) -> Any:
+    text = text.strip()
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def runs_of(vary: Mapping[str, Sequence[Any]], mode: str = "grid") -> list[dict[str, Any]]:
+    """The override sets of a sweep: the grid (every combination, the last key fastest) or
+    the zip (the i-th value of every key)."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if not vary:
+        raise ValueError("vary: give at least one field and its values")
+    keys = list(vary)
+    values = []
+    for k in keys:
+        v = vary[k]
+        if isinstance(v, str | bytes) or not isinstance(v, Iterable):
+            raise ValueError(f"vary[{k!r}]: expected a list of values, got {v!r}")
+        v = list(v)
+        if not v:
+            raise ValueError(f"vary[{k!r}]: no values")
+        values.append(v)
+    if mode == "zip":
+        if len({len(v) for v in values}) != 1:
+            raise ValueError("zip mode: every field needs as many values ("
+                             + ", ".join(f"{k}: {len(v)}" for k, v in zip(keys, values,
+                                                                         strict=True))
+                             + ")")
+        combos = zip(*values, strict=True)
+    else:
+        combos = itertools.product(*values)
+    return [dict(zip(keys, c, strict=True)) for c in combos]
+
+
+def _status(exc: Exception | None, metrics: dict | None) -> str:
+    if exc is not None:
+        if isinstance(exc, ScenarioError):
+            return "invalid"
+        return "singular" if "singular" in str(exc) else "diverged"
+    return "ok" if metrics.get("contact") else "no_contact"
+
+
+def _one(base: Scenario, overrides: dict[str, Any]) -> dict[str, Any]:
+    """One row: run ``base`` with ``overrides``; every failure becomes a status."""
+    row: dict[str, Any] = dict(overrides)
+    metrics: dict[str, Any] | None = None
+    exc: Exception | None = None
+    try:
+        sc = base.with_overrides(**overrides) if overrides else base
+        metrics = run_scenario(sc).metrics
+    except (ScenarioError, SimulationError) as e:
+        exc = e
+    row.update({k: (metrics or {}).get(k) for k in METRICS})
+    row["status"] = _status(exc, metrics)
+    row["message"] = str(exc) if exc is not None else "; ".join(metrics.get("warnings", []))
+    return row
+
+
+def _progress(total: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, unit="run", desc="sweep", smoothing=0.1)
+
+
+def _local(base: Scenario, runs: list[dict], workers: int, bar) -> list[dict]:
+    rows: list[dict | None] = [None] * len(runs)
+    lock = threading.Lock()
+
+    def task(i: int) -> None:
+        rows[i] = _one(base, runs[i])
+        if bar is not None:
+            with lock:
+                bar.update(1)
+
+    if workers == 1:
+        for i in range(len(runs)):
+            task(i)
+    else:
+        # the first run builds (or loads) the compiled run before the pool starts
+        task(0)
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(task, range(1, len(runs))))
+    return rows  # type: ignore[return-value]
+
+
+# ----------------------------------------------------------------------------- Dask
+
+def _robot_payload(sc: Scenario) -> dict[str, bytes] | None:
+    """The generated folder of a robot given as a path, to send to workers (None for a
+    robot found by name, which every worker resolves itself)."""
+    if not is_model_path(sc.robot):
+        return None
+    folder = Path(sc.robot)
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+def _materialize(payload: dict[str, bytes]) -> str:
+    """Write a sent model folder on a worker (once per content) and return its path."""
+    digest = hashlib.sha256(payload.get("manifest.json", b"")).hexdigest()[:16]
+    root = Path(tempfile.gettempdir()) / f"forcectrl-worker-{os.getuid()}" / digest
+    name = root / "model"
+    if not (name / "manifest.json").is_file():
+        tmp = root / f".tmp-{os.getpid()}-{threading.get_ident()}"
+        tmp.mkdir(parents=True, exist_ok=True)
+        for fname, data in payload.items():
+            (tmp / fname).write_bytes(data)
+        try:
+            os.replace(tmp, name)
+        except OSError:  # another task of this worker won the race
+            pass
+    return str(name)
+
+
+def _remote_batch(document: dict, source: str, name: str, payload: dict[str, bytes] | None,
+                  runs: list[dict]) -> list[dict]:
+    """A batch of runs on a worker: the scenario rebuilt from its document."""
+    doc = dict(document)
+    if payload is not None:
+        doc["robot"] = _materialize(payload)
+    base = _parse_doc(doc, source, name)
+    return [_one(base, r) for r in runs]
+
+
+def _cluster(base: Scenario, runs: list[dict], scheduler: str, workers: int | None,
+             bar) -> list[dict]:
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise RuntimeError("a Dask scheduler needs the cluster extra: "
+                           "pip install 'forcectrl[cluster]'") from None
+    cluster = None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                               processes=True, dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler, timeout=30)
+    doc = dict(base.document)
+    payload = _robot_payload(base)
+    doc["robot"] = base.robot
+    try:
+        batches = [runs[i:i + _BATCH] for i in range(0, len(runs), _BATCH)]
+        futures = {client.submit(_remote_batch, doc, base.source, base.name, payload, b,
+                                 pure=False): k for k, b in enumerate(batches)}
+        results: list[list[dict] | None] = [None] * len(batches)
+        for fut in as_completed(futures):
+            results[futures[fut]] = fut.result()
+            if bar is not None:
+                bar.update(len(batches[futures[fut]]))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return [row for batch in results for row in batch]  # type: ignore[union-attr]
+
+
+def sweep(scenario: Scenario | str | Path, vary: Mapping[str, Sequence[Any]],
+          mode: str = "grid", workers: int | None = None, scheduler: str | None = None,
+          progress: bool = True, **fixed: Any) -> pd.DataFrame:
+    """Run ``scenario`` once per combination of ``vary`` and tabulate the metrics.
+
+    Parameters
+    ----------
+    scenario : Scenario, str or Path
+        The base scenario (a file, a shipped name or a loaded Scenario).
+    vary : mapping
+        Override name (short or dotted, as :meth:`Scenario.with_overrides` takes) -> the
+        values it takes.
+    mode : {"grid", "zip"}
+        Every combination, or the i-th value of each field together.
+    workers : int, optional
+        Threads of the local sweep (default: the CPU count), or Dask worker processes of
+        ``scheduler="local"``.
+    scheduler : str, optional
+        ``"local"`` (a Dask ``LocalCluster``) or a scheduler address (``tcp://HOST:8786``);
+        None runs on this machine's threads.
+    progress : bool
+        A tqdm progress bar (runs done, runs/s, ETA).
+    **fixed
+        Overrides applied to every run (``duration=4.0``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per run, in the order of the runs: the varied fields, :data:`METRICS`,
+        ``status`` (:data:`STATUSES`) and ``message`` (the error, or the run's warnings).
+
+    Raises
+    ------
+    ScenarioError
+        If the base scenario, a fixed override, or an override *name* is invalid (an
+        invalid *value* only marks its run ``invalid``).
+    """
+    base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if fixed:
+        base = base.with_overrides(**fixed)
+    runs = runs_of(vary, mode)
+    for key in runs[0]:  # names are checked up front: a typo is not 1000 invalid runs
+        override_path(key, f"{base.source} (sweep)")
+    try:
+        load_model(base.robot)
+    except ModelError as exc:
+        raise ScenarioError(base.source, "robot", str(exc)) from None
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise ValueError(f"workers must be a whole number >= 1, got {workers!r}")
+    bar = _progress(len(runs), progress)
+    try:
+        if scheduler is None:
+            rows = _local(base, runs, workers or os.cpu_count() or 1, bar)
+        else:
+            rows = _cluster(base, runs, scheduler, workers, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    columns = [*runs[0], *METRICS, "status", "message"]
+    return pd.DataFrame(rows, columns=columns)
