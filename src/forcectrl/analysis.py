@@ -31,6 +31,7 @@ True
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -56,6 +57,7 @@ __all__ = [
     "largest_stable_Ts",
     "null_space_loop",
     "orientation_loop",
+    "payload_offset",
     "plot_spr",
     "position_loop",
     "position_step_map",
@@ -644,6 +646,25 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
                         f"controller by forward Euler) is unstable (max |z| = "
                         f"{lp.z_radius:.4g}); Ts must be below {lp.Ts_max:.4g} s")
     return AnalysisReport(sc.name, g.law, theorem, conds, spr, kyp, loops, warn)
+
+
+def payload_offset(model: Any, q: Sequence[float], mass: float, kP: float,
+                   com: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+    """Static tool-position error p_d - p that an unmodeled point payload causes in free
+    space, for the position task on a square J.
+
+    The controller cancels the model's gravity only; at rest the plant needs
+    ``B qdd_c = -m J_c^T g`` more, which the position action can only supply as
+    ``kP (p_d - p) = J qdd_c``: ``p_d - p = -(m / kP) J B^-1 J_c^T g``, with J_c the
+    Jacobian of the payload point (``com`` in the tool frame) and g the gravity vector. The
+    tool sags along g.
+    """
+    q = np.asarray(q, dtype=float)
+    J, B, R, Jg = model.J(q), model.B(q), model.R(q), model.Jg(q)
+    r = R @ np.asarray(com, dtype=float)
+    rx = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+    Jc = J - rx @ Jg[3:]
+    return -(mass / kP) * J @ np.linalg.solve(B, Jc.T @ model.gravity)
 
 
 def gain_warnings(sc: Scenario) -> list[str]:

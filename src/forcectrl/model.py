@@ -379,6 +379,15 @@ class RobotModel:
     library: Path | None
     """The compiled shared library, if any."""
 
+    @property
+    def gravity(self) -> np.ndarray:
+        """The gravity vector of the spec the folder was generated from (m/s^2, base
+        frame), read from the folder's ``spec.yaml``."""
+        from forcectrl.safeyaml import load_yaml
+
+        spec = load_yaml((self.folder / "spec.yaml").read_bytes())
+        return np.array([float(x) for x in spec.get("gravity", [0.0, 0.0, -9.81])])
+
     def _eval(self, name: str, *args: Sequence[float] | np.ndarray) -> np.ndarray:
         f = self.functions[name]
         vals = []

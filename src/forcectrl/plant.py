@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import casadi as ca
+import numpy as np
 
 from forcectrl.environment import contact_force
 from forcectrl.model import RobotModel
 
-__all__ = ["plant_dynamics", "rk4_step", "spd_solve"]
+__all__ = ["mismatched_plant_dynamics", "plant_dynamics", "rk4_step", "rk4_step_with",
+           "spd_solve"]
 
 
 def spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
@@ -74,3 +76,56 @@ def rk4_step(dynamics: ca.Function, Ts: float, substeps: int) -> ca.Function:
         k4 = dynamics(x + h * k3, u, env)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return ca.Function("rk4", [z, u, env], [x], ["z", "u", "env"], ["z_next"])
+
+
+def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
+    return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                      a[0] * b[1] - a[1] * b[0])
+
+
+def mismatched_plant_dynamics(model: RobotModel, gravity: np.ndarray) -> ca.Function:
+    """Eq. (1) of a plant that differs from the model at run time (robustness studies).
+
+    ``(z, u, env, pp) -> zdot`` with ``pp = [s_i, s_f, m, c (3)]``: the rigid-body terms
+    scaled by ``s_i`` (every mass and inertia), friction by ``s_f``, and a point payload of
+    mass m at ``c`` in the tool frame: with ``r = R c``, ``J_c = J - [r]x J_o`` and the
+    point's acceleration at qdd = 0, ``a_0 = a_p + alpha x r + omega x (omega x r)``,
+    ``(s_i B + m J_c^T J_c) qdd = u - J^T f - s_i (C qd + g) - s_f d - m J_c^T (a_0 - g)``.
+    """
+    F = model.functions
+    n = model.n
+    z, u = ca.SX.sym("z", 2 * n), ca.SX.sym("u", n)
+    env, pp = ca.SX.sym("env", 7), ca.SX.sym("pp", 6)
+    q, qd = z[:n], z[n:]
+    out = F["terms"](q=q, qd=qd)
+    p, J, R, Jg, drift = out["p"], out["J"], out["R"], out["Jg"], out["Jg_drift"]
+    f = contact_force(p, env[1:4], env[4:7], env[0])
+    s_i, s_f, m, c = pp[0], pp[1], pp[2], pp[3:6]
+    r = R @ c
+    Jo = Jg[3:, :]
+    rx = ca.vertcat(ca.horzcat(0, -r[2], r[1]), ca.horzcat(r[2], 0, -r[0]),
+                    ca.horzcat(-r[1], r[0], 0))
+    Jc = J - rx @ Jo
+    w = Jo @ qd
+    a0 = drift[:3] + _cross(drift[3:], r) + _cross(w, _cross(w, r))
+    B = s_i * F["B"](q) + m * (Jc.T @ Jc)
+    rhs = (u - J.T @ f - s_i * F["nle"](q, qd) - s_f * F["friction"](qd)
+           - m * (Jc.T @ (a0 - ca.DM(gravity))))
+    qdd = spd_solve(B, rhs)
+    return ca.Function("plant_mismatch", [z, u, env, pp], [ca.vertcat(qd, qdd)],
+                       ["z", "u", "env", "pp"], ["zdot"])
+
+
+def rk4_step_with(dynamics: ca.Function, Ts: float, substeps: int) -> ca.Function:
+    """:func:`rk4_step` for dynamics with a fourth, constant input (``pp``)."""
+    z, u = ca.SX.sym("z", dynamics.size1_in(0)), ca.SX.sym("u", dynamics.size1_in(1))
+    env, pp = ca.SX.sym("env", dynamics.size1_in(2)), ca.SX.sym("pp", dynamics.size1_in(3))
+    h = Ts / substeps
+    x = z
+    for _ in range(substeps):
+        k1 = dynamics(x, u, env, pp)
+        k2 = dynamics(x + h / 2 * k1, u, env, pp)
+        k3 = dynamics(x + h / 2 * k2, u, env, pp)
+        k4 = dynamics(x + h * k3, u, env, pp)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("rk4", [z, u, env, pp], [x], ["z", "u", "env", "pp"], ["z_next"])

@@ -39,8 +39,10 @@ from forcectrl.safeyaml import YamlError, load_yaml, read_limited, show
 
 __all__ = [
     "LIMITS",
+    "MAX_DELAY",
     "OVERRIDES",
     "SCENARIOS_DIR",
+    "PlantSettings",
     "Scenario",
     "ScenarioError",
     "inverse_kinematics",
@@ -55,7 +57,9 @@ SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 
 _SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "": (("robot", "environment", "start", "motion", "force", "controller", "simulation"),
-         ("task",)),
+         ("task", "plant")),
+    "plant": ((), ("robot", "payload", "inertia_scale", "friction_scale", "force_noise_std",
+                   "seed", "force_delay", "position_delay", "torque_limit")),
     "task": ((), ("orientation",)),
     "environment": (("normal", "rest_point", "stiffness"), ()),
     "start": (("point", "seed"), ("rpy",)),
@@ -82,6 +86,7 @@ def _override_names() -> dict[str, str]:
     out = {k: v[0] for k, v in seen.items() if len(v) == 1}
     out["duration"] = "simulation.duration"
     out["robot"] = "robot"
+    out["seed"] = "start.seed"  # the noise seed is plant.seed
     return out
 
 
@@ -116,6 +121,45 @@ class ScenarioError(ValueError):
     def __init__(self, source: str, field: str, reason: str) -> None:
         self.source, self.field, self.reason = source, field, reason
         super().__init__(f"{source}: {field}: {reason}" if field else f"{source}: {reason}")
+
+
+@dataclass(frozen=True)
+class PlantSettings:
+    """How the simulated plant differs from the controller's model (robustness studies).
+
+    The controller keeps the nominal model; every field is optional and sweepable.
+    """
+
+    robot: str | None = None
+    """Another generated model for the plant (same number of joints), or None."""
+    payload_mass: float = 0.0
+    """A point mass at the tool (kg), unknown to the controller."""
+    payload_com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Where it sits, in the tool frame (m)."""
+    inertia_scale: float = 1.0
+    """Factor on the plant's B, C qd and g (all masses and inertias scaled)."""
+    friction_scale: float = 1.0
+    """Factor on the plant's friction torques."""
+    force_noise_std: float = 0.0
+    """Standard deviation of white noise on each force-sensor axis (N)."""
+    seed: int = 0
+    """Seed of the noise (reproducible bit for bit)."""
+    force_delay: int = 0
+    """Samples by which the controller's force reading lags."""
+    position_delay: int = 0
+    """Samples by which the controller's q, qd readings lag."""
+    torque_limit: tuple[float, ...] | None = None
+    """Saturation of each joint torque (N m, > 0), or None."""
+
+    def vector(self, n: int) -> list[float]:
+        """Run-time values: inertia and friction scales, payload mass and com, limits."""
+        limits = self.torque_limit or (1e300,) * n
+        return [self.inertia_scale, self.friction_scale, self.payload_mass,
+                *self.payload_com, *limits]
+
+
+#: largest delay, samples (the buffers are part of the compiled run's state)
+MAX_DELAY = 1000
 
 
 @dataclass(frozen=True)
@@ -156,6 +200,8 @@ class Scenario:
     """RK4 steps of the plant per sample."""
     duration: float
     """Simulated time (s)."""
+    plant: PlantSettings | None = None
+    """Plant mismatch, noise, delays and saturation (None: the plant is the model)."""
     document: dict = field(default_factory=dict, repr=False, compare=False)
     """The scenario as read (the YAML mapping), which overrides edit and re-validate."""
 
@@ -479,9 +525,66 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
                             f"the start configuration q = {np.round(q0, 6).tolist()} is "
                             f"singular for the {pose} task (cond(J) = {cond:.3g} > "
                             f"controller.max_condition = {max_cond:.3g})")
+    plant = _plant(src, doc, top, n, Path(src))
     return Scenario(name, src, robot, env, orientation, start,
                     None if rpy is None else tuple(rpy), seed, tuple(q0.tolist()), motion,
-                    force, thr, gains, max_cond, Ts, sub, duration, copy.deepcopy(dict(doc)))
+                    force, thr, gains, max_cond, Ts, sub, duration, plant,
+                    copy.deepcopy(dict(doc)))
+
+
+def _whole(src: str, field: str, v: Any, lo: int, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise ScenarioError(src, field, f"must be a whole number {lo}..{hi}, got {show(v)}")
+    return v
+
+
+def _plant(src: str, doc: Any, top: Mapping, n: int, path: Path) -> PlantSettings | None:
+    """The ``plant`` section (None when absent)."""
+    if "plant" not in top:
+        return None
+    ps = _section(src, doc, "plant")
+    robot = ps.get("robot")
+    if robot is not None:
+        problem = _robot_problem(robot)
+        if problem:
+            raise ScenarioError(src, "plant.robot", f"{problem}, got {show(robot)}")
+        if is_model_path(robot) and not Path(robot).is_absolute() and path.is_file():
+            robot = str((path.parent / robot).resolve())
+        try:
+            other = load_model(robot)
+        except (ModelError, OSError) as exc:
+            raise ScenarioError(src, "plant.robot", str(exc)) from None
+        if other.n != n:
+            raise ScenarioError(src, "plant.robot", f"has {other.n} joints, the controller's "
+                                                    f"model {n}")
+    mass, com = 0.0, (0.0, 0.0, 0.0)
+    if "payload" in ps:
+        pl = ps["payload"]
+        if not isinstance(pl, Mapping) or set(pl) - {"mass", "com"} or "mass" not in pl:
+            raise ScenarioError(src, "plant.payload", f"expected a mapping with mass and "
+                                                      f"optional com, got {show(pl)}")
+        mass = _num(src, "plant.payload.mass", pl["mass"], nonneg=True)
+        com = _vec(src, "plant.payload.com", pl.get("com", [0, 0, 0]))
+    limits = None
+    if "torque_limit" in ps:
+        v = ps["torque_limit"]
+        limits = (tuple(_num(src, "plant.torque_limit", v, positive=True) for _ in range(n))
+                  if not isinstance(v, list) else _vec(src, "plant.torque_limit", v, n))
+        if any(x <= 0 for x in limits):
+            raise ScenarioError(src, "plant.torque_limit", "every limit must be > 0")
+    return PlantSettings(
+        robot=robot, payload_mass=mass, payload_com=tuple(com),
+        inertia_scale=_num(src, "plant.inertia_scale", ps.get("inertia_scale", 1.0),
+                           positive=True),
+        friction_scale=_num(src, "plant.friction_scale", ps.get("friction_scale", 1.0),
+                            nonneg=True),
+        force_noise_std=_num(src, "plant.force_noise_std", ps.get("force_noise_std", 0.0),
+                             nonneg=True),
+        seed=_whole(src, "plant.seed", ps.get("seed", 0), 0, 2**63 - 1),
+        force_delay=_whole(src, "plant.force_delay", ps.get("force_delay", 0), 0, MAX_DELAY),
+        position_delay=_whole(src, "plant.position_delay", ps.get("position_delay", 0), 0,
+                              MAX_DELAY),
+        torque_limit=limits)
 
 
 def _check_log_size(src: str, samples: float, n: int) -> None:

@@ -52,7 +52,12 @@ from forcectrl.controller import (
 from forcectrl.environment import contact_force
 from forcectrl.model import RobotModel, load_model
 from forcectrl.orientation import orientation_error
-from forcectrl.plant import plant_dynamics, rk4_step
+from forcectrl.plant import (
+    mismatched_plant_dynamics,
+    plant_dynamics,
+    rk4_step,
+    rk4_step_with,
+)
 from forcectrl.scenario import Scenario, load_scenario
 
 __all__ = [
@@ -111,43 +116,78 @@ def controller_params(sc: Scenario) -> list[float]:
 
 
 def _params(sc: Scenario) -> list[float]:
-    return controller_params(sc) + sc.environment.vector()
+    return controller_params(sc) + sc.environment.vector() + _plant_params(sc, len(sc.q0))
+
+
+def _plant_rows(sc: Scenario, n: int) -> int:
+    """Parameter rows after :data:`_N_PARAMS` of a run with a ``plant`` section: scales and
+    payload (6), torque limits (n) and the force noise of the sample (3)."""
+    return 0 if sc.plant is None else 6 + n + 3
+
+
+def _buffer_size(sc: Scenario, n: int) -> int:
+    ps = sc.plant
+    return 0 if ps is None else 3 * ps.force_delay + 2 * n * ps.position_delay
 
 
 def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     """One sample of the closed loop as a CasADi function ``(s, params) -> (s_next, log)``.
 
     The state is ``s = [q, qd, controller state, t_contact, k]`` (``t_contact = -1`` before
-    the trigger, ``k`` the sample index); ``log`` holds :func:`log_fields` at sample k. The
-    controller part is :func:`~forcectrl.controller.reference_controller_step`, the same
-    function ``forcectrl export-c`` emits for a board.
+    the trigger, ``k`` the sample index), followed, with a ``plant`` section, by the delay
+    buffers of the force and joint readings (oldest first); ``log`` holds
+    :func:`log_fields` at sample k (``f`` the true contact force, ``u`` the torque the plant
+    received). The controller part is
+    :func:`~forcectrl.controller.reference_controller_step`, the same function
+    ``forcectrl export-c`` emits for a board; with a ``plant`` section the plant is
+    :func:`~forcectrl.plant.mismatched_plant_dynamics` of ``plant.robot`` (or the model).
     """
-    terms = model.functions["terms"]
     n = model.n
-    ns = 2 * n + N_STATE + 2
-    s, prm = ca.SX.sym("s", ns), ca.SX.sym("params", _N_PARAMS)
+    ps = sc.plant
+    plant_model = load_model(ps.robot) if ps is not None and ps.robot else model
+    nb = _buffer_size(sc, n)
+    ns = 2 * n + N_STATE + 2 + nb
+    s = ca.SX.sym("s", ns)
+    prm = ca.SX.sym("params", _N_PARAMS + _plant_rows(sc, n))
     nc = _N_PARAMS - 7
-    env = prm[nc:]
-    z, sc_state = s[:2 * n], s[2 * n:]
+    env = prm[nc:_N_PARAMS]
+    z, sc_state = s[:2 * n], s[2 * n:2 * n + N_STATE + 2]
     q, qd = z[:n], z[n:]
-    out = terms(q=q, qd=qd)
+    out = plant_model.functions["terms"](q=q, qd=qd)
     p = out["p"]
-    f = contact_force(p, env[1:4], env[4:7], env[0])              # sensor reading, eq. (7)
+    f = contact_force(p, env[1:4], env[4:7], env[0])              # the true force, eq. (7)
     ctrl = reference_controller_step(model, sc.gains.law, sc.force,
                                      orientation=sc.orientation)
-    u, sc_next, p_d, f_d = ctrl(q, qd, f, sc_state, prm[:nc])
-    # the plant sees the true plane through the same run-time parameters
-    rk4 = rk4_step(plant_dynamics(model), sc.Ts, sc.substeps)
-    z_next = rk4(z, u, env)
+    if ps is None:
+        u, sc_next, p_d, f_d = ctrl(q, qd, f, sc_state, prm[:nc])
+        u_plant = u
+        rk4 = rk4_step(plant_dynamics(model), sc.Ts, sc.substeps)
+        z_next = rk4(z, u_plant, env)
+        buffers = ca.SX(0, 1)
+    else:
+        extra = prm[_N_PARAMS:]
+        pp, limit, noise = extra[:6], extra[6:6 + n], extra[6 + n:9 + n]
+        f_now, y_now = f + noise, ca.vertcat(q, qd)
+        buf = s[2 * n + N_STATE + 2:]
+        fb, yb = buf[:3 * ps.force_delay], buf[3 * ps.force_delay:]
+        f_seen = fb[:3] if ps.force_delay else f_now
+        y_seen = yb[:2 * n] if ps.position_delay else y_now
+        buffers = ca.vertcat(fb[3:], f_now if ps.force_delay else ca.SX(0, 1),
+                             yb[2 * n:], y_now if ps.position_delay else ca.SX(0, 1))
+        u, sc_next, p_d, f_d = ctrl(y_seen[:n], y_seen[n:], f_seen, sc_state, prm[:nc])
+        u_plant = ca.fmin(ca.fmax(u, -limit), limit)              # saturation
+        rk4 = rk4_step_with(mismatched_plant_dynamics(plant_model, plant_model.gravity),
+                            sc.Ts, sc.substeps)
+        z_next = rk4(z, u_plant, env, pp)
     xc = sc_state[:N_STATE]
     t = sc_state[N_STATE + 1] * prm[PARAMS.index("Ts")]
     R_d = ca.reshape(prm[nc - 9:nc], 3, 3).T
     e_o = orientation_error(R_d=R_d, R_e=out["R"])
     J = out["J"] if sc.m == 3 else out["Jg"]
     M = J @ J.T
-    log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u, xc[9], xc[0:3], e_o,  # log_fields(n)
-                     ca.trace(M), _spd_det(M))                           # _AUX
-    s_next = ca.vertcat(z_next, sc_next)
+    log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u_plant, xc[9], xc[0:3], e_o,  # log_fields
+                     ca.trace(M), _spd_det(M))                                 # _AUX
+    s_next = ca.vertcat(z_next, sc_next, buffers)
     return ca.Function("closed_loop_step", [s, prm], [s_next, log], ["s", "params"],
                        ["s_next", "log"], {"cse": True})
 
@@ -180,7 +220,34 @@ def initial_controller_state(sc: Scenario) -> list[float]:
 
 
 def _initial(sc: Scenario) -> np.ndarray:
-    return np.array([*sc.q0, *([0.0] * len(sc.q0)), *initial_controller_state(sc)])
+    """The closed-loop state at t = 0: at rest at q0, the delay buffers full of the start
+    readings."""
+    y0 = [*sc.q0, *([0.0] * len(sc.q0))]
+    out = [*y0, *initial_controller_state(sc)]
+    ps = sc.plant
+    if ps is not None:
+        model = load_model(ps.robot or sc.robot)
+        env = sc.environment
+        f0 = np.asarray(contact_force(model.fk(sc.q0), np.array(env.normal),
+                                      np.array(env.rest_point), env.stiffness)).ravel()
+        out += [*f0] * ps.force_delay + y0 * ps.position_delay
+    return np.array(out, dtype=float)
+
+
+def _noise(sc: Scenario) -> Callable[[int], np.ndarray] | None:
+    """The force-sensor noise of a run, sample after sample: ``draw(k)`` gives the next k
+    samples (k x 3), from a generator seeded by ``plant.seed`` (None without noise)."""
+    ps = sc.plant
+    if ps is None or ps.force_noise_std == 0:
+        return None
+    rng = np.random.default_rng(ps.seed)
+    std = ps.force_noise_std
+    return lambda k: std * rng.standard_normal((k, 3))
+
+
+def _plant_params(sc: Scenario, n: int) -> list[float]:
+    """The constant rows of :func:`_plant_rows` (the noise rows are filled per sample)."""
+    return [] if sc.plant is None else [*sc.plant.vector(n), 0.0, 0.0, 0.0]
 
 
 def _compiled_run(make_step: Callable[[], ca.Function], steps: int, key: str
@@ -305,13 +372,22 @@ def run_structure(model: RobotModel, sc: Scenario) -> tuple:
     else (gains, stiffness, plane, start, tooth peak, threshold, segment, R_d) is a run-time
     value of the same compiled run."""
     f = sc.force
+    manifest = run_structure_digest(model)
+    ps = sc.plant
+    plant = None if ps is None else (
+        ps.force_delay, ps.position_delay,
+        None if not ps.robot else run_structure_digest(load_model(ps.robot)))
+    return (manifest, sc.gains.law, f.teeth, f.rise, f.hold, f.fall, f.rest, sc.Ts,
+            sc.substeps, CHUNK, sc.orientation, plant)
+
+
+def run_structure_digest(model: RobotModel) -> str:
+    """sha256 of a loaded model's manifest (remembered per model object)."""
     memo = _MANIFEST_DIGESTS.get(id(model))
     if memo is None or memo[0] is not model:
         digest = hashlib.sha256(json.dumps(model.manifest, sort_keys=True).encode()).hexdigest()
         memo = _MANIFEST_DIGESTS[id(model)] = (model, digest)
-    manifest = memo[1]
-    return (manifest, sc.gains.law, f.teeth, f.rise, f.hold, f.fall, f.rest, sc.Ts,
-            sc.substeps, CHUNK, sc.orientation)
+    return memo[1]
 
 
 def _key(structure: tuple) -> str:
@@ -524,8 +600,11 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
         step = closed_loop_step(model, sc)
         full = np.empty((steps, width))
         s = s0
+        noise = _noise(sc)
         with np.errstate(all="ignore"):
             for i in range(steps):
+                if noise is not None:
+                    prm[-3:] = noise(1)[0]
                 s_next, log = step(s, prm)
                 full[i] = np.asarray(log).ravel()
                 s = np.asarray(s_next).ravel()
@@ -538,8 +617,11 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
         run = compiled_run(model, sc)
         P = np.empty((prm.size, CHUNK), order="F")
         P[:] = prm[:, None]
+        noise = _noise(sc)
         s, done = s0, 0
         while done < steps:
+            if noise is not None:
+                P[-3:] = noise(CHUNK).T
             S, L = run(s, P)
             take = min(CHUNK, steps - done)
             _check_run(model, sc, np.asfortranarray(L[:take]), done)
