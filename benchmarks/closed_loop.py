@@ -17,7 +17,7 @@ import warnings
 import numpy as np
 
 from forcectrl import load_model, load_scenario, simulate
-from forcectrl.simulate import _initial, _params, closed_loop_step, compiled_run
+from forcectrl.simulate import CHUNK, _initial, _params, closed_loop_step, compiled_run
 
 
 def main() -> None:
@@ -34,10 +34,19 @@ def bench(name: str) -> None:
     run = compiled_run(model, sc)
     print(f"{name}: {sc.steps} samples; build/load of the compiled run "
           f"{time.perf_counter() - t0:.2f} s (cached after the first time)")
-    P = np.repeat(prm[:, None], sc.steps, axis=1)
-    best = min(_timed(lambda: run(s0, P)) for _ in range(20))
-    cpu = min(_cpu(lambda: run(s0, P)) for _ in range(20))
-    print(f"  compiled mapaccum: {best * 1e3:.1f} ms wall, {cpu * 1e3:.1f} ms CPU per scenario "
+    P = np.asfortranarray(np.repeat(prm[:, None], CHUNK, axis=1))
+    chunks = -(-sc.steps // CHUNK)
+
+    def bare() -> None:  # the compiled chunks back to back, nothing else
+        s = s0
+        for _ in range(chunks):
+            S, _log = run(s, P)
+            s = S[-1]
+
+    best = min(_timed(bare) for _ in range(20))
+    cpu = min(_cpu(bare) for _ in range(20))
+    print(f"  compiled run ({chunks} calls of {CHUNK} samples): {best * 1e3:.1f} ms wall, "
+          f"{cpu * 1e3:.1f} ms CPU per scenario "
           f"({cpu / sc.steps * 1e9:.0f} ns CPU per sample)")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -17,7 +17,7 @@ import warnings
 import numpy as np
 
 from forcectrl import simulate
-from forcectrl.sweep import sweep
+from forcectrl.sweeps import sweep
 
 
 def main() -> None:

@@ -10,7 +10,7 @@ from forcectrl import ScenarioError, load_model, simulate
 from forcectrl.analysis import payload_offset
 from forcectrl.model import shipped_root
 from forcectrl.scenario import parse_scenario, shipped_scenario_path
-from forcectrl.sweep import sweep
+from forcectrl.sweeps import sweep
 
 FREE = {"environment.rest_point": [0, 0, 0.0], "motion.displacement": [0, 0, 0],
         "duration": 3.0}

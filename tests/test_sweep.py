@@ -12,7 +12,7 @@ import pytest
 from forcectrl import ScenarioError, load_model, load_scenario, simulate
 from forcectrl.cli import main
 from forcectrl.model import shipped_root
-from forcectrl.sweep import METRICS, parse_range, runs_of, sweep
+from forcectrl.sweeps import METRICS, parse_range, runs_of, sweep
 
 SIM = importlib.import_module("forcectrl.simulate")
 

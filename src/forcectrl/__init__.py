@@ -8,6 +8,9 @@ load_scenario
     Read and validate a scenario file (:mod:`forcectrl.scenario`).
 simulate
     Run a scenario and get a :class:`~forcectrl.simulate.Result` (:mod:`forcectrl.simulate`).
+sweep
+    Many runs of a scenario as a pandas DataFrame (:mod:`forcectrl.sweeps`; imported on first
+    use, with pandas).
 """
 
 from forcectrl.model import ModelError, RobotModel, load_model
@@ -17,4 +20,13 @@ from forcectrl.simulate import Result, SimulationError, simulate
 __version__ = "0.1.0"
 
 __all__ = ["ModelError", "Result", "RobotModel", "Scenario", "ScenarioError",
-           "SimulationError", "__version__", "load_model", "load_scenario", "simulate"]
+           "SimulationError", "__version__", "load_model", "load_scenario", "simulate",
+           "sweep"]
+
+
+def __getattr__(name: str):
+    if name == "sweep":  # pandas only when sweeps are used
+        from forcectrl.sweeps import sweep
+
+        return sweep
+    raise AttributeError(f"module 'forcectrl' has no attribute {name!r}")

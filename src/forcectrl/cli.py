@@ -135,7 +135,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from forcectrl.plots import plot_sweep
-    from forcectrl.sweep import METRICS, parse_range, sweep
+    from forcectrl.sweeps import METRICS, parse_range, sweep
 
     sc = _settings(load_scenario(args.scenario), args.set)
     vary = {}

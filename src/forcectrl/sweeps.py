@@ -17,7 +17,7 @@ with the batch, so nothing assumes a shared file system.
 
 Examples
 --------
->>> from forcectrl.sweep import sweep
+>>> from forcectrl.sweeps import sweep
 >>> df = sweep("paper_adaptive", {"gamma": [2e-5, 4e-5]}, duration=4.0, progress=False)
 >>> df[["gamma", "status"]].values.tolist()
 [[2e-05, 'ok'], [4e-05, 'ok']]
