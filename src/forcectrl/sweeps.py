@@ -180,8 +180,14 @@ def _local(base: Scenario, runs: list[dict], workers: int, bar) -> list[dict]:
     else:
         # the first run builds (or loads) the compiled run before the pool starts
         task(0)
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            list(pool.map(task, range(1, len(runs))))
+        pool = ThreadPoolExecutor(max_workers=workers)
+        try:
+            for fut in [pool.submit(task, i) for i in range(1, len(runs))]:
+                fut.result()
+        except BaseException:  # Ctrl-C: drop the queued runs, let the running ones end
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown()
     return rows  # type: ignore[return-value]
 
 
