@@ -393,6 +393,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, ModelError, OutputError) as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:
+        if type(exc).__name__ != "SweepError":  # forcectrl.sweeps, imported on first use
+            raise
+        print(f"forcectrl: error: {exc}", file=sys.stderr)
+        return 2
     except SimulationError as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 3

@@ -8,8 +8,32 @@ import numpy as np
 from forcectrl.environment import contact_force
 from forcectrl.model import RobotModel
 
-__all__ = ["mismatched_plant_dynamics", "plant_dynamics", "rk4_step", "rk4_step_with",
-           "spd_solve"]
+__all__ = ["ldl", "mismatched_plant_dynamics", "plant_dynamics", "rk4_step", "rk4_step_with",
+           "spd_det", "spd_solve"]
+
+
+def ldl(A: ca.SX) -> tuple[list[list[ca.SX]], list[ca.SX]]:
+    """Unpivoted ``A = L D L^T`` of a symmetric matrix, entry by entry: the strictly lower
+    part of L (``L[i][j]``, i > j) and the pivots D."""
+    n = A.shape[0]
+    L: list[list[ca.SX]] = [[None] * n for _ in range(n)]  # type: ignore[list-item]
+    D: list[ca.SX] = [None] * n  # type: ignore[list-item]
+    for j in range(n):
+        D[j] = A[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), ca.SX(0))
+        for i in range(j + 1, n):
+            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)),
+                                     ca.SX(0))) / D[j]
+    return L, D
+
+
+def spd_det(A: ca.SX) -> ca.SX:
+    """det A of a symmetric positive semi-definite A: the product of its LDL^T pivots (NaN
+    or <= 0 when A is singular)."""
+    _, D = ldl(A)
+    det = D[0]
+    for d in D[1:]:
+        det = det * d
+    return det
 
 
 def spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
@@ -20,13 +44,7 @@ def spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
     have several columns (one factorization serves them all).
     """
     n = A.shape[0]
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
-    for j in range(n):
-        D[j] = A[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), ca.SX(0))
-        for i in range(j + 1, n):
-            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)),
-                                     ca.SX(0))) / D[j]
+    L, D = ldl(A)
     zero = ca.SX.zeros(1, b.shape[1])
     y = [None] * n
     for i in range(n):

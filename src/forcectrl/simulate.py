@@ -57,6 +57,7 @@ from forcectrl.plant import (
     plant_dynamics,
     rk4_step,
     rk4_step_with,
+    spd_det,
 )
 from forcectrl.scenario import Scenario, load_scenario
 
@@ -186,7 +187,7 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     J = out["J"] if sc.m == 3 else out["Jg"]
     M = J @ J.T
     log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u_plant, xc[9], xc[0:3], e_o,  # log_fields
-                     ca.trace(M), _spd_det(M))                                 # _AUX
+                     ca.trace(M), spd_det(M))                                 # _AUX
     s_next = ca.vertcat(z_next, sc_next, buffers)
     return ca.Function("closed_loop_step", [s, prm], [s_next, log], ["s", "params"],
                        ["s_next", "log"], {"cse": True})
@@ -195,23 +196,6 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
 #: columns logged after :func:`log_fields` for the singularity check: trace and determinant
 #: of J J^T (m x m), which bound cond(J)^2 <= trace^m / det
 _AUX = 2
-
-
-def _spd_det(M: ca.SX) -> ca.SX:
-    """det M of a symmetric positive semi-definite M: the product of its LDL^T pivots (NaN
-    or <= 0 when M is singular; only read by the singularity check)."""
-    n = M.shape[0]
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
-    for j in range(n):
-        D[j] = M[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), ca.SX(0))
-        for i in range(j + 1, n):
-            L[i][j] = (M[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)),
-                                     ca.SX(0))) / D[j]
-    det = D[0]
-    for d in D[1:]:
-        det = det * d
-    return det
 
 
 def initial_controller_state(sc: Scenario) -> list[float]:

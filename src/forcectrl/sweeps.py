@@ -49,7 +49,7 @@ from forcectrl.scenario import (
 )
 from forcectrl.simulate import SimulationError, run_scenario
 
-__all__ = ["METRICS", "MODES", "STATUSES", "parse_range", "runs_of", "sweep"]
+__all__ = ["METRICS", "MODES", "STATUSES", "SweepError", "parse_range", "runs_of", "sweep"]
 
 MODES = ("grid", "zip")
 STATUSES = ("ok", "diverged", "singular", "no_contact", "invalid")
@@ -59,6 +59,10 @@ METRICS = ("t_contact", "force_rms_error", "force_max_error", "second_tooth_rms_
            "contact")
 #: runs per task sent to a Dask worker
 _BATCH = 25
+
+
+class SweepError(RuntimeError):
+    """A sweep that cannot start: no Dask installed, or no scheduler at the address."""
 
 
 def parse_range(text: str) -> list[Any]:
@@ -234,15 +238,21 @@ def _cluster(base: Scenario, runs: list[dict], scheduler: str, workers: int | No
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
-        raise RuntimeError("a Dask scheduler needs the cluster extra: "
-                           "pip install 'forcectrl[cluster]'") from None
+        raise SweepError("a Dask scheduler needs the cluster extra: "
+                         "pip install 'forcectrl[cluster]'") from None
     cluster = None
-    if scheduler == "local":
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=None)
-        client = Client(cluster)
-    else:
-        client = Client(scheduler, timeout=30)
+    try:
+        if scheduler == "local":
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                   threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        else:
+            client = Client(scheduler, timeout=30)
+    except (OSError, TimeoutError, ValueError) as exc:
+        if cluster is not None:
+            cluster.close()
+        raise SweepError(f"no Dask scheduler at {scheduler!r}: {exc}") from None
     doc = dict(base.document)
     payload = _robot_payload(base)
     doc["robot"] = base.robot
