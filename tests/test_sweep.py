@@ -163,3 +163,16 @@ def test_simulate_cli_set_no_figure_log_every(tmp_path, capsys):
     assert main(["simulate", "paper_adaptive", "--set", "stiffness=-3", "--out",
                  str(tmp_path / "x")]) == 2
     assert "environment.stiffness" in capsys.readouterr().err
+
+
+def test_unusable_scheduler_is_exit_2_and_a_failed_run_still_exit_3(tmp_path, capsys):
+    """A scheduler address that cannot be used is a usage error naming it (2); a run that
+    stops in the simulate verb stays a run error (3)."""
+    pytest.importorskip("distributed")
+    out = tmp_path / "sw"
+    assert main(["sweep", "paper_adaptive", "--vary", "gamma=1e-5", "--scheduler",
+                 "nonsense://x", "--out", str(out), "--quiet"]) == 2
+    assert "no Dask scheduler at 'nonsense://x'" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["simulate", "paper_adaptive", "--set", "Ts=0.05", "--set", "substeps=1",
+                 "--set", "duration=3.0", "--out", str(tmp_path / "x"), "--quiet"]) == 3

@@ -393,14 +393,14 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, ModelError, OutputError) as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 2
+    except SimulationError as exc:
+        print(f"forcectrl: error: {exc}", file=sys.stderr)
+        return 3
     except RuntimeError as exc:
         if type(exc).__name__ != "SweepError":  # forcectrl.sweeps, imported on first use
             raise
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 2
-    except SimulationError as exc:
-        print(f"forcectrl: error: {exc}", file=sys.stderr)
-        return 3
     except KeyboardInterrupt:
         print("forcectrl: interrupted; outputs of this run were not written", file=sys.stderr)
         return 130
