@@ -115,11 +115,12 @@ def test_unknown_override_name_stops_the_sweep_before_any_run():
 
 @pytest.mark.slow
 def test_dask_local_cluster_equals_the_local_sweep():
-    """A LocalCluster of 2 worker processes, the robot given as a folder path (sent to the
-    workers with the tasks), gives the local sweep's results exactly."""
+    """A LocalCluster of 2 worker processes, the robot and the plant's robot given as folder
+    paths (sent to the workers with the tasks), gives the local sweep's results exactly."""
     pytest.importorskip("distributed")
     vary = {"gamma": [2e-5, 4e-5, 8e-5], "stiffness": [4000.0, 8000.0]}
-    fixed = {"duration": 4.0, "robot": str(shipped_root() / "smart3")}
+    fixed = {"duration": 4.0, "robot": str(shipped_root() / "smart3"),
+             "plant.robot": str(shipped_root() / "smart3"), "plant.inertia_scale": 1.1}
     local = sweep("paper_adaptive", vary, progress=False, **fixed)
     dask = sweep("paper_adaptive", vary, scheduler="local", workers=2, progress=False,
                  **fixed)

@@ -197,13 +197,19 @@ def _local(base: Scenario, runs: list[dict], workers: int, bar) -> list[dict]:
 
 # ----------------------------------------------------------------------------- Dask
 
-def _robot_payload(sc: Scenario) -> dict[str, bytes] | None:
+def _folder_payload(robot: str | None) -> dict[str, bytes] | None:
     """The generated folder of a robot given as a path, to send to workers (None for a
     robot found by name, which every worker resolves itself)."""
-    if not is_model_path(sc.robot):
+    if robot is None or not is_model_path(robot):
         return None
-    folder = Path(sc.robot)
+    folder = Path(robot)
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+def _robot_payload(sc: Scenario) -> dict[str, dict[str, bytes] | None]:
+    """The model folders a worker needs: the controller's and the plant's."""
+    return {"robot": _folder_payload(sc.robot),
+            "plant": _folder_payload(sc.plant.robot if sc.plant is not None else None)}
 
 
 def _materialize(payload: dict[str, bytes]) -> str:
@@ -223,12 +229,15 @@ def _materialize(payload: dict[str, bytes]) -> str:
     return str(name)
 
 
-def _remote_batch(document: dict, source: str, name: str, payload: dict[str, bytes] | None,
-                  runs: list[dict]) -> list[dict]:
-    """A batch of runs on a worker: the scenario rebuilt from its document."""
+def _remote_batch(document: dict, source: str, name: str,
+                  payload: dict[str, dict[str, bytes] | None], runs: list[dict]) -> list[dict]:
+    """A batch of runs on a worker: the scenario rebuilt from its document, with the sent
+    model folders written locally."""
     doc = dict(document)
-    if payload is not None:
-        doc["robot"] = _materialize(payload)
+    if payload["robot"] is not None:
+        doc["robot"] = _materialize(payload["robot"])
+    if payload["plant"] is not None:
+        doc["plant"] = {**doc["plant"], "robot": _materialize(payload["plant"])}
     base = _parse_doc(doc, source, name)
     return [_one(base, r) for r in runs]
 
@@ -256,6 +265,8 @@ def _cluster(base: Scenario, runs: list[dict], scheduler: str, workers: int | No
     doc = dict(base.document)
     payload = _robot_payload(base)
     doc["robot"] = base.robot
+    if base.plant is not None and base.plant.robot is not None:
+        doc["plant"] = {**doc["plant"], "robot": base.plant.robot}
     try:
         batches = [runs[i:i + _BATCH] for i in range(0, len(runs), _BATCH)]
         futures = {client.submit(_remote_batch, doc, base.source, base.name, payload, b,
