@@ -93,9 +93,12 @@ _N_PARAMS = N_PARAMS + len(REFERENCE_PARAMS) + 7  # gains and Ts, references, pl
 
 
 #: flags for the closed-loop library, tried in order. The library is a local cache, so it
-#: may use this CPU's instruction set (FMA contraction included: the compiled run then
-#: differs from CasADi's virtual machine by rounding only, ~1e-12 in q and f).
-_RUN_CFLAGS = (["-O3", "-march=native", "-fPIC", "-shared"], ["-O2", "-fPIC", "-shared"])
+#: may use this CPU's instruction set (FMA contraction included) and multiply by one
+#: reciprocal where the LDL^T solves divide by the same pivot (-freciprocal-math, 2-3% of a
+#: 6-joint run): the compiled run then differs from CasADi's virtual machine by rounding
+#: only, ~1e-12 in q and f.
+_RUN_CFLAGS = (["-O3", "-march=native", "-freciprocal-math", "-fPIC", "-shared"],
+               ["-O2", "-fPIC", "-shared"])
 
 
 class GainWarning(UserWarning):
