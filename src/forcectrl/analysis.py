@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from forcectrl.model import RobotModel
 from forcectrl.scenario import Scenario
 
 __all__ = [
@@ -648,7 +649,7 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
     return AnalysisReport(sc.name, g.law, theorem, conds, spr, kyp, loops, warn)
 
 
-def payload_offset(model: Any, q: Sequence[float], mass: float, kP: float,
+def payload_offset(model: RobotModel, q: Sequence[float], mass: float, kP: float,
                    com: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
     """Static tool-position error p_d - p that an unmodeled point payload causes in free
     space, for the position task on a square J.

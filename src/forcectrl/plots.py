@@ -12,6 +12,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 if TYPE_CHECKING:
+    import pandas as pd
+
     from forcectrl.simulate import Result
 
 __all__ = ["plane_frame", "plot_comparison", "plot_result", "plot_sweep"]
@@ -105,7 +107,8 @@ def _log_axis(values: np.ndarray) -> bool:
     return bool(v.size > 2 and np.all(v > 0) and v.max() / v.min() > 20)
 
 
-def plot_sweep(df, keys: list[str], metric: str, path: str | Path | None = None):
+def plot_sweep(df: pd.DataFrame, keys: list[str], metric: str,
+               path: str | Path | None = None):
     """One metric of a sweep: a line over one varied field, a heatmap over two (cells of
     runs that did not finish stay blank); for more fields, lines over the first, one per
     combination of the others (at most 12). PNG if path."""
