@@ -43,6 +43,14 @@ from __future__ import annotations
 
 import casadi as ca
 
+from forcectrl.controller import (  # the layout the runtime loads is the runtime's own
+    LAWS,
+    ORIENTATIONS,
+    PARAMS,
+    STATE,
+    controller_name,
+    task_dimension,
+)
 from forcectrl.orientation import orientation_error
 from forcectrl.plant import spd_solve
 from modelgen.derive import SymbolicModel
@@ -50,16 +58,6 @@ from modelgen.derive import SymbolicModel
 __all__ = ["INPUTS", "LAWS", "ORIENTATIONS", "PARAMS", "STATE", "controller_expressions",
            "controller_name", "declare_controllers", "orientations", "supports_controller"]
 
-LAWS = ("regulation", "known_stiffness", "adaptive")
-#: orientation modes of the task: ``none``, the paper's 3-D position task (m = 3);
-#: ``full``, the 6-D pose task (m = 6) with a constant desired orientation R_d
-ORIENTATIONS = ("none", "full")
-#: controller state entries, in order (``phibar_set`` is 0 before the first sample)
-STATE = ("xi_x", "xi_y", "xi_z", "xid_x", "xid_y", "xid_z", "phibar_x", "phibar_y",
-         "phibar_z", "theta_hat", "phibar_set")
-#: run-time parameters, in order
-PARAMS = ("kP", "kD", "lambda1", "lambda2", "lambda3", "gamma", "k_hat", "Ts", "kP_o", "kD_o",
-          "kN")
 #: inputs of a controller step besides q, qd (name, shape)
 INPUTS = (("f", (3, 1)), ("p_d", (3, 1)), ("pd_d", (3, 1)), ("pdd_d", (3, 1)), ("f_d", (3, 1)),
           ("fd_d", (3, 1)), ("fdd_d", (3, 1)), ("R_d", (3, 3)), ("x", (len(STATE), 1)),
@@ -73,12 +71,7 @@ def supports_controller(model: SymbolicModel) -> bool:
 
 def orientations(n: int) -> tuple[str, ...]:
     """The orientation modes an n-joint arm supports: the task dimension m <= n."""
-    return tuple(o for o in ORIENTATIONS if (3 if o == "none" else 6) <= n)
-
-
-def controller_name(law: str, orientation: str = "none") -> str:
-    """``controller_<law>`` for the position task, ``controller_<law>_full`` for the pose."""
-    return f"controller_{law}" + ("" if orientation == "none" else f"_{orientation}")
+    return tuple(o for o in ORIENTATIONS if task_dimension(o) <= n)
 
 
 def controller_expressions(model: SymbolicModel, law: str, orientation: str = "none"
@@ -97,9 +90,9 @@ def controller_expressions(model: SymbolicModel, law: str, orientation: str = "n
         raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
     n = model.spec.n
     if orientation not in orientations(n):
-        m = 3 if orientation == "none" else 6
         raise ValueError(f"{model.spec.name}: the task orientation {orientation!r} has "
-                         f"m = {m} dimensions, more than the arm's {n} joints")
+                         f"m = {task_dimension(orientation)} dimensions, more than the "
+                         f"arm's {n} joints")
     q, qd = model.q, model.qd
     ins = {"q": q, "qd": qd, **{name: ca.SX.sym(name, *shape) for name, shape in INPUTS}}
     f, p_d, pd_d, pdd_d = ins["f"], ins["p_d"], ins["pd_d"], ins["pdd_d"]

@@ -443,15 +443,24 @@ def tool_frame(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.S
     R, p, S, Jl = _tool_columns(spec, q)
     R = R @ tool_rotation(spec)
     Jw = ca.horzcat(*[S[k][:3] for k in range(spec.n)])
-    pd = Jl @ qd
-    v = ca.SX.zeros(6)
     lin, ang = ca.SX.zeros(3), ca.SX.zeros(3)
-    for k in range(spec.n):
+    for k, (w_dot, col) in enumerate(_column_rates(S, qd, p, Jl @ qd)):
+        lin = lin + col * qd[k]
+        ang = ang + w_dot * qd[k]
+    return R, ca.vertcat(Jl, Jw), ca.vertcat(lin, ang)
+
+
+def _column_rates(S: list[ca.SX], qd: ca.SX, p: ca.SX, pd: ca.SX
+                  ) -> list[tuple[ca.SX, ca.SX]]:
+    """Per joint k: the rate of its axis ``w_k`` and column k of Jdot, from
+    ``Sdot_k = v_k x S_k`` (v_k the velocity of the body k moves) and ``pdot``."""
+    v = ca.SX.zeros(6)
+    out = []
+    for k in range(len(S)):
         v = v + S[k] * qd[k]
         Sd = _motion_cross(v) @ S[k]
-        lin = lin + (Sd[3:] + _cross(Sd[:3], p) + _cross(S[k][:3], pd)) * qd[k]
-        ang = ang + Sd[:3] * qd[k]
-    return R, ca.vertcat(Jl, Jw), ca.vertcat(lin, ang)
+        out.append((Sd[:3], Sd[3:] + _cross(Sd[:3], p) + _cross(S[k][:3], pd)))
+    return out
 
 
 def tool_kinematics(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
@@ -461,11 +470,4 @@ def tool_kinematics(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX,
     base origin; its time derivative uses ``Sdot_k = v_k x S_k`` and ``pdot = J qd``.
     """
     _, p, S, J = _tool_columns(spec, q)
-    pd = J @ qd
-    v = ca.SX.zeros(6)
-    cols = []
-    for k in range(spec.n):
-        v = v + S[k] * qd[k]
-        Sd = _motion_cross(v) @ S[k]
-        cols.append(Sd[3:] + _cross(Sd[:3], p) + _cross(S[k][:3], pd))
-    return p, J, ca.horzcat(*cols)
+    return p, J, ca.horzcat(*[col for _, col in _column_rates(S, qd, p, J @ qd)])

@@ -32,8 +32,8 @@ from forcectrl.model import ModelError, RobotModel, _regen_hint
 from forcectrl.references import ForceTeeth, linear_motion
 
 __all__ = ["LAWS", "N_PARAMS", "N_STATE", "ORIENTATIONS", "PARAMS", "REFERENCE_PARAMS", "STATE",
-           "Gains", "controller_function", "initial_state", "reference_controller_step",
-           "task_dimension"]
+           "Gains", "controller_function", "controller_name", "initial_state",
+           "reference_controller_step", "task_dimension"]
 
 LAWS = ("regulation", "known_stiffness", "adaptive")
 #: task orientation modes: ``none`` (position, m = 3), ``full`` (pose, m = 6)
@@ -56,6 +56,12 @@ REFERENCE_PARAMS = ("contact_threshold", "force_peak_x", "force_peak_y", "force_
 def task_dimension(orientation: str) -> int:
     """m: 3 for the position task (``none``), 6 for the pose task (``full``)."""
     return 3 if orientation == "none" else 6
+
+
+def controller_name(law: str, orientation: str = "none") -> str:
+    """The generated step's name: ``controller_<law>`` for the position task,
+    ``controller_<law>_<orientation>`` otherwise."""
+    return f"controller_{law}" + ("" if orientation == "none" else f"_{orientation}")
 
 
 @dataclass(frozen=True)
@@ -147,8 +153,7 @@ def controller_function(model: RobotModel, law: str, compiled: bool = False,
         raise ModelError(f"{model.folder}: no {orientation!r} controller step: the task has "
                          f"m = {task_dimension(orientation)} dimensions and the arm "
                          f"{model.n} joints")
-    name = f"controller_{law}" + ("" if orientation == "none" else f"_{orientation}")
-    return (model.evaluators if compiled else model.functions)[name]
+    return (model.evaluators if compiled else model.functions)[controller_name(law, orientation)]
 
 
 def reference_controller_step(model: RobotModel, law: str, teeth: ForceTeeth,
