@@ -8,8 +8,8 @@ import numpy as np
 from forcectrl.environment import contact_force
 from forcectrl.model import RobotModel
 
-__all__ = ["ldl", "mismatched_plant_dynamics", "plant_dynamics", "rk4_step", "rk4_step_with",
-           "spd_det", "spd_solve"]
+__all__ = ["ldl", "mismatched_plant_dynamics", "plant_dynamics", "rk4_step", "spd_det",
+           "spd_solve"]
 
 
 def ldl(A: ca.SX) -> tuple[list[list[ca.SX]], list[ca.SX]]:
@@ -81,19 +81,24 @@ def plant_dynamics(model: RobotModel) -> ca.Function:
 def rk4_step(dynamics: ca.Function, Ts: float, substeps: int) -> ca.Function:
     """Classic RK4 over one sample Ts in ``substeps`` equal steps, input held constant.
 
-    Returns ``(z, u, env) -> z_next``.
+    ``dynamics`` is ``(z, u, *constants) -> zdot``; returns ``(z, u, *constants) ->
+    z_next`` with the same input names (``env``, and ``pp`` for
+    :func:`mismatched_plant_dynamics`).
     """
     z, u = ca.SX.sym("z", dynamics.size1_in(0)), ca.SX.sym("u", dynamics.size1_in(1))
-    env = ca.SX.sym("env", dynamics.size1_in(2))
+    rest = [ca.SX.sym(dynamics.name_in(i), dynamics.size1_in(i))
+            for i in range(2, dynamics.n_in())]
     h = Ts / substeps
     x = z
     for _ in range(substeps):
-        k1 = dynamics(x, u, env)
-        k2 = dynamics(x + h / 2 * k1, u, env)
-        k3 = dynamics(x + h / 2 * k2, u, env)
-        k4 = dynamics(x + h * k3, u, env)
+        k1 = dynamics(x, u, *rest)
+        k2 = dynamics(x + h / 2 * k1, u, *rest)
+        k3 = dynamics(x + h / 2 * k2, u, *rest)
+        k4 = dynamics(x + h * k3, u, *rest)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("rk4", [z, u, env], [x], ["z", "u", "env"], ["z_next"])
+    return ca.Function("rk4", [z, u, *rest], [x],
+                       ["z", "u", *(dynamics.name_in(i) for i in range(2, dynamics.n_in()))],
+                       ["z_next"])
 
 
 def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
@@ -132,18 +137,3 @@ def mismatched_plant_dynamics(model: RobotModel, gravity: np.ndarray) -> ca.Func
     qdd = spd_solve(B, rhs)
     return ca.Function("plant_mismatch", [z, u, env, pp], [ca.vertcat(qd, qdd)],
                        ["z", "u", "env", "pp"], ["zdot"])
-
-
-def rk4_step_with(dynamics: ca.Function, Ts: float, substeps: int) -> ca.Function:
-    """:func:`rk4_step` for dynamics with a fourth, constant input (``pp``)."""
-    z, u = ca.SX.sym("z", dynamics.size1_in(0)), ca.SX.sym("u", dynamics.size1_in(1))
-    env, pp = ca.SX.sym("env", dynamics.size1_in(2)), ca.SX.sym("pp", dynamics.size1_in(3))
-    h = Ts / substeps
-    x = z
-    for _ in range(substeps):
-        k1 = dynamics(x, u, env, pp)
-        k2 = dynamics(x + h / 2 * k1, u, env, pp)
-        k3 = dynamics(x + h / 2 * k2, u, env, pp)
-        k4 = dynamics(x + h * k3, u, env, pp)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("rk4", [z, u, env, pp], [x], ["z", "u", "env", "pp"], ["z_next"])
