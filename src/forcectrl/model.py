@@ -305,7 +305,9 @@ def _validate_manifest(folder: Path, manifest: dict) -> None:
         raise bad("controller", "null or a mapping of laws, state and params lists")
 
 
-def _check(folder: Path, manifest: dict) -> None:
+def _check(folder: Path, manifest: dict) -> str | None:
+    """Refuse a missing, corrupt or (shipped) stale folder; return the stale-spec warning of
+    a folder whose own spec changed since it was generated, or None."""
     hint = _regen_hint(folder, manifest)
     for name, digest in manifest["files"].items():
         f = folder / name
@@ -332,12 +334,12 @@ def _check(folder: Path, manifest: dict) -> None:
             if rel not in sources or not f.is_file() or _sha256(f) != sources[rel]:
                 raise ModelError(f"{folder} is stale: {rel} changed since it was generated; "
                                  f"{hint}")
-        return
+        return None
     source = _spec_source(folder, manifest)
     if source is not None and _sha256(source) != manifest["spec"]["sha256"]:
-        warnings.warn(f"{folder} is older than its spec {source} (the spec changed since it "
-                      f"was generated; this run uses the old model); {hint}",
-                      StaleSpecWarning, stacklevel=4)
+        return (f"{folder} is older than its spec {source} (the spec changed since it was "
+                f"generated; this run uses the old model); {hint}")
+    return None
 
 
 def _check_shapes(folder: Path, manifest: dict, functions: dict[str, ca.Function]) -> None:
@@ -504,14 +506,9 @@ def load_model(name_or_path: str | os.PathLike, backend: str = "auto") -> RobotM
             warnings.warn(stale, StaleSpecWarning, stacklevel=2)
         return model
     _validate_manifest(folder, manifest)
-    with warnings.catch_warnings(record=True) as seen:
-        warnings.simplefilter("always", StaleSpecWarning)
-        _check(folder, manifest)
-    stale = None
-    for w in seen:
-        if issubclass(w.category, StaleSpecWarning):
-            stale = str(w.message)
-        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    stale = _check(folder, manifest)
+    if stale is not None:
+        warnings.warn(stale, StaleSpecWarning, stacklevel=2)
     robot = manifest["robot"]
     functions = {}
     for short, info in manifest["functions"].items():
