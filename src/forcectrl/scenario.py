@@ -366,6 +366,27 @@ def _start_configuration(model: RobotModel, start: tuple, seed: tuple,
     return q0.copy()
 
 
+def _robot_field(src: str, field: str, robot: Any) -> str:
+    """A scenario's robot field (``robot``, ``plant.robot``): a name, or a folder path made
+    absolute relative to the scenario file."""
+    problem = _robot_problem(robot)
+    if problem:
+        raise ScenarioError(src, field, f"{problem}, got {show(robot)}")
+    if is_model_path(robot) and not Path(robot).is_absolute() and Path(src).is_file():
+        robot = str((Path(src).parent / robot).resolve())  # relative to the scenario file
+    return robot
+
+
+def _load_robot(src: str, field: str, robot: str) -> RobotModel:
+    """The model of a robot field, every failure named by that field."""
+    try:
+        return load_model(robot)
+    except ModelError as exc:
+        raise ScenarioError(src, field, str(exc)) from None
+    except OSError as exc:
+        raise ScenarioError(src, field, f"cannot be read ({exc.strerror or exc})") from None
+
+
 def _robot_problem(robot: Any) -> str | None:
     """Why ``robot`` names no generated model (a name or a folder path), or None."""
     if not isinstance(robot, str) or not robot:
@@ -404,12 +425,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     env_s, start_s, mot_s, f_s, c_s, sim_s = (
         _section(src, doc, k) for k in ("environment", "start", "motion", "force",
                                         "controller", "simulation"))
-    robot = top["robot"]
-    problem = _robot_problem(robot)
-    if problem:
-        raise ScenarioError(src, "robot", f"{problem}, got {show(robot)}")
-    if is_model_path(robot) and not Path(robot).is_absolute() and Path(src).is_file():
-        robot = str((Path(src).parent / robot).resolve())  # relative to the scenario file
+    robot = _robot_field(src, "robot", top["robot"])
     normal = np.array(_vec(src, "environment.normal", env_s["normal"]))
     if abs(np.linalg.norm(normal) - 1) > 1e-9:
         raise ScenarioError(src, "environment.normal",
@@ -479,12 +495,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
                             f"free space, on the side the normal points to")
     motion = LinearMotion(start, _vec(src, "motion.displacement", mot_s["displacement"]),
                           _num(src, "motion.duration", mot_s["duration"], positive=True))
-    try:
-        model = load_model(robot)
-    except ModelError as exc:
-        raise ScenarioError(src, "robot", str(exc)) from None
-    except OSError as exc:
-        raise ScenarioError(src, "robot", f"cannot be read ({exc.strerror or exc})") from None
+    model = _load_robot(src, "robot", robot)
     n = model.n
     _check_log_size(src, samples, n)
     if orientation is None:
@@ -525,7 +536,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
                             f"the start configuration q = {np.round(q0, 6).tolist()} is "
                             f"singular for the {pose} task (cond(J) = {cond:.3g} > "
                             f"controller.max_condition = {max_cond:.3g})")
-    plant = _plant(src, doc, top, n, Path(src))
+    plant = _plant(src, doc, top, n)
     return Scenario(name, src, robot, env, orientation, start,
                     None if rpy is None else tuple(rpy), seed, tuple(q0.tolist()), motion,
                     force, thr, gains, max_cond, Ts, sub, duration, plant,
@@ -538,22 +549,15 @@ def _whole(src: str, field: str, v: Any, lo: int, hi: int) -> int:
     return v
 
 
-def _plant(src: str, doc: Any, top: Mapping, n: int, path: Path) -> PlantSettings | None:
+def _plant(src: str, doc: Any, top: Mapping, n: int) -> PlantSettings | None:
     """The ``plant`` section (None when absent)."""
     if "plant" not in top:
         return None
     ps = _section(src, doc, "plant")
     robot = ps.get("robot")
     if robot is not None:
-        problem = _robot_problem(robot)
-        if problem:
-            raise ScenarioError(src, "plant.robot", f"{problem}, got {show(robot)}")
-        if is_model_path(robot) and not Path(robot).is_absolute() and path.is_file():
-            robot = str((path.parent / robot).resolve())
-        try:
-            other = load_model(robot)
-        except (ModelError, OSError) as exc:
-            raise ScenarioError(src, "plant.robot", str(exc)) from None
+        robot = _robot_field(src, "plant.robot", robot)
+        other = _load_robot(src, "plant.robot", robot)
         if other.n != n:
             raise ScenarioError(src, "plant.robot", f"has {other.n} joints, the controller's "
                                                     f"model {n}")
