@@ -9,13 +9,13 @@ load_scenario
 simulate
     Run a scenario and get a :class:`~forcectrl.simulate.Result` (:mod:`forcectrl.simulate`).
 sweep
-    Many runs of a scenario as a pandas DataFrame (:mod:`forcectrl.sweeps`; imported on first
-    use, with pandas).
+    Many runs of a scenario as a pandas DataFrame (:mod:`forcectrl.sweeps`).
 """
 
 from forcectrl.model import ModelError, RobotModel, load_model
 from forcectrl.scenario import Scenario, ScenarioError, load_scenario
 from forcectrl.simulate import Result, SimulationError, simulate
+from forcectrl.sweeps import sweep
 
 __version__ = "0.1.0"
 
@@ -23,10 +23,3 @@ __all__ = ["ModelError", "Result", "RobotModel", "Scenario", "ScenarioError",
            "SimulationError", "__version__", "load_model", "load_scenario", "simulate",
            "sweep"]
 
-
-def __getattr__(name: str):
-    if name == "sweep":  # pandas only when sweeps are used
-        from forcectrl.sweeps import sweep
-
-        return sweep
-    raise AttributeError(f"module 'forcectrl' has no attribute {name!r}")

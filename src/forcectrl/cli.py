@@ -28,6 +28,7 @@ from forcectrl.outputs import OutputError, plan_file, plan_output, write_file, w
 from forcectrl.safeyaml import YamlError, load_yaml
 from forcectrl.scenario import SCENARIOS_DIR, ScenarioError, load_scenario
 from forcectrl.simulate import GainWarning, Result, RunWarning, SimulationError, simulate
+from forcectrl.sweeps import METRICS, SweepError, parse_range, sweep
 
 __all__ = ["main", "quiet_broken_pipe", "write_result"]
 
@@ -83,15 +84,21 @@ def _settings(sc, items: list[str] | None):
         return sc
     values = {}
     for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or not key:
-            raise ScenarioError(sc.source, item, "--set takes key=value (a short override "
-                                                 "name or a dotted YAML path)")
+        key, text = _key_value(sc, item, "--set takes key=value (a short override name or a "
+                                         "dotted YAML path)")
         try:
-            values[key.strip()] = load_yaml(text) if text.strip() else None
+            values[key] = load_yaml(text) if text.strip() else None
         except YamlError as exc:
             raise ScenarioError(sc.source, key, f"--set value: {exc}") from None
     return sc.with_overrides(**values)
+
+
+def _key_value(sc, item: str, usage: str) -> tuple[str, str]:
+    """``KEY=TEXT`` of a --set or --vary argument, or a ScenarioError naming it."""
+    key, sep, text = item.partition("=")
+    if not sep or not key.strip():
+        raise ScenarioError(sc.source, item, usage)
+    return key.strip(), text
 
 
 class _Bar:
@@ -135,19 +142,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from forcectrl.plots import plot_sweep
-    from forcectrl.sweeps import METRICS, parse_range, sweep
 
     sc = _settings(load_scenario(args.scenario), args.set)
     vary = {}
     for item in args.vary:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise ScenarioError(sc.source, item, "--vary takes key=a:b:n[:log] or "
-                                                 "key=v1,v2,...")
+        key, text = _key_value(sc, item, "--vary takes key=a:b:n[:log] or key=v1,v2,...")
         try:
-            vary[key.strip()] = parse_range(text)
+            vary[key] = parse_range(text)
         except ValueError as exc:
-            raise ScenarioError(sc.source, key.strip(), f"--vary: {exc}") from None
+            raise ScenarioError(sc.source, key, f"--vary: {exc}") from None
     plan = plan_output(args.out or f"out/{sc.name}-sweep", force=args.force)
     df = sweep(sc, vary, mode=args.mode, workers=args.workers, scheduler=args.scheduler,
                progress=not args.quiet)
@@ -396,9 +399,7 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationError as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 3
-    except RuntimeError as exc:
-        if type(exc).__name__ != "SweepError":  # forcectrl.sweeps, imported on first use
-            raise
+    except SweepError as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -56,7 +56,6 @@ from forcectrl.plant import (
     mismatched_plant_dynamics,
     plant_dynamics,
     rk4_step,
-    rk4_step_with,
     spd_det,
 )
 from forcectrl.scenario import Scenario, load_scenario
@@ -112,6 +111,11 @@ class RunWarning(UserWarning):
 class SimulationError(RuntimeError):
     """A run that cannot go on: singular Jacobian or a diverging (non-finite) state."""
 
+    def __init__(self, message: str, kind: str = "diverged") -> None:
+        super().__init__(message)
+        self.kind = kind
+        """``singular`` (cond(J) over the bound) or ``diverged``."""
+
 
 def controller_params(sc: Scenario) -> list[float]:
     """Run-time parameters of :func:`~forcectrl.controller.reference_controller_step`."""
@@ -121,12 +125,6 @@ def controller_params(sc: Scenario) -> list[float]:
 
 def _params(sc: Scenario) -> list[float]:
     return controller_params(sc) + sc.environment.vector() + _plant_params(sc, len(sc.q0))
-
-
-def _plant_rows(sc: Scenario, n: int) -> int:
-    """Parameter rows after :data:`_N_PARAMS` of a run with a ``plant`` section: scales and
-    payload (6), torque limits (n) and the force noise of the sample (3)."""
-    return 0 if sc.plant is None else 6 + n + 3
 
 
 def _buffer_size(sc: Scenario, n: int) -> int:
@@ -152,7 +150,7 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     nb = _buffer_size(sc, n)
     ns = 2 * n + N_STATE + 2 + nb
     s = ca.SX.sym("s", ns)
-    prm = ca.SX.sym("params", _N_PARAMS + _plant_rows(sc, n))
+    prm = ca.SX.sym("params", _N_PARAMS + len(_plant_params(sc, n)))
     nc = _N_PARAMS - 7
     env = prm[nc:_N_PARAMS]
     z, sc_state = s[:2 * n], s[2 * n:2 * n + N_STATE + 2]
@@ -180,8 +178,8 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
                              yb[2 * n:], y_now if ps.position_delay else ca.SX(0, 1))
         u, sc_next, p_d, f_d = ctrl(y_seen[:n], y_seen[n:], f_seen, sc_state, prm[:nc])
         u_plant = ca.fmin(ca.fmax(u, -limit), limit)              # saturation
-        rk4 = rk4_step_with(mismatched_plant_dynamics(plant_model, plant_model.gravity),
-                            sc.Ts, sc.substeps)
+        rk4 = rk4_step(mismatched_plant_dynamics(plant_model, plant_model.gravity),
+                       sc.Ts, sc.substeps)
         z_next = rk4(z, u_plant, env, pp)
     xc = sc_state[:N_STATE]
     t = sc_state[N_STATE + 1] * prm[PARAMS.index("Ts")]
@@ -233,7 +231,9 @@ def _noise(sc: Scenario) -> Callable[[int], np.ndarray] | None:
 
 
 def _plant_params(sc: Scenario, n: int) -> list[float]:
-    """The constant rows of :func:`_plant_rows` (the noise rows are filled per sample)."""
+    """Parameter rows after :data:`_N_PARAMS` of a run with a ``plant`` section: scales and
+    payload (6), torque limits (n) and the force noise of the sample (3, filled per
+    sample); none without the section."""
     return [] if sc.plant is None else [*sc.plant.vector(n), 0.0, 0.0, 0.0]
 
 
@@ -511,7 +511,7 @@ def _check_run(model: RobotModel, sc: Scenario, logs: np.ndarray, offset: int = 
             raise SimulationError(
                 f"{sc.source}: singular Jacobian at t = {logs[0, i]:.3f} s "
                 f"(cond(J) = {cond[over[0]]:.3g} > controller.max_condition = "
-                f"{sc.max_condition:.3g}), q = {np.round(q[i], 6).tolist()}")
+                f"{sc.max_condition:.3g}), q = {np.round(q[i], 6).tolist()}", "singular")
     if bad.size:
         i = bad[0]
         raise SimulationError(f"{sc.source}: the simulation diverged at t = "
@@ -625,11 +625,10 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
     for name, size in fields:
         cols[name] = logs[:, i] if size == 1 else logs[:, i:i + size]
         i += size
-    steps = kept
     if sc.gains.law == "known_stiffness":
-        cols["theta_hat"] = np.full(steps, 1.0 / sc.gains.k_hat)
+        cols["theta_hat"] = np.full(kept, 1.0 / sc.gains.k_hat)
     elif sc.gains.law == "regulation":
-        cols["theta_hat"] = np.full(steps, np.nan)
+        cols["theta_hat"] = np.full(kept, np.nan)
     r = Result(sc, **cols)
     r.metrics = compute_metrics(r)
     r.metrics["contact"] = r.metrics["t_contact"] is not None

@@ -34,10 +34,9 @@ import threading
 from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from forcectrl.model import ModelError, is_model_path, load_model
 from forcectrl.scenario import (
@@ -48,6 +47,9 @@ from forcectrl.scenario import (
     override_path,
 )
 from forcectrl.simulate import SimulationError, run_scenario
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["METRICS", "MODES", "STATUSES", "SweepError", "parse_range", "runs_of", "sweep"]
 
@@ -138,9 +140,7 @@ def runs_of(vary: Mapping[str, Sequence[Any]], mode: str = "grid") -> list[dict[
 
 def _status(exc: Exception | None, metrics: dict | None) -> str:
     if exc is not None:
-        if isinstance(exc, ScenarioError):
-            return "invalid"
-        return "singular" if "singular" in str(exc) else "diverged"
+        return "invalid" if isinstance(exc, ScenarioError) else exc.kind
     return "ok" if metrics.get("contact") else "no_contact"
 
 
@@ -342,5 +342,7 @@ def sweep(scenario: Scenario | str | Path, vary: Mapping[str, Sequence[Any]],
     finally:
         if bar is not None:
             bar.close()
+    import pandas as pd  # on first use: ``import forcectrl`` stays light
+
     columns = [*runs[0], *METRICS, "status", "message"]
     return pd.DataFrame(rows, columns=columns)
