@@ -10,14 +10,16 @@ from __future__ import annotations
 
 import casadi as ca
 
-from modelgen.kinematics import forward_kinematics, link_transform, tool_position
+from modelgen.chain import Chain, as_chain
+from modelgen.kinematics import forward_kinematics, joint_axis_in_link, tool_position
 from modelgen.spec import RobotSpec
 from modelgen.symbolic import CasadiBackend
 
 
-def baseline_function(spec: RobotSpec) -> ca.Function:
+def baseline_function(robot: RobotSpec | Chain) -> ca.Function:
     """(q, qd) -> (B, C, g, J, Jdot), textbook Lagrangian, one Function with cse."""
     bk = CasadiBackend()
+    spec = as_chain(robot)
     n = spec.n
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
     frames = forward_kinematics(bk, spec, q)
@@ -28,17 +30,12 @@ def baseline_function(spec: RobotSpec) -> ca.Function:
         R, p = frames[i]
         pc = p + R @ ca.DM(j.com)
         Jv = ca.jacobian(pc, q)
-        # angular Jacobian: column k is z_{k-1} (standard) or z_k (modified) for revolute joints
+        # angular Jacobian: column k is joint k's axis (revolute joints), in the base frame
         Jw = ca.SX.zeros(3, n)
         for k in range(i + 1):
             jk = spec.joints[k]
-            if jk.type != "revolute":
-                continue
-            if spec.convention == "standard":
-                Rk = ca.SX.eye(3) if k == 0 else frames[k - 1][0]
-            else:
-                Rk = frames[k][0] if k > 0 else link_transform(bk, jk, "modified", q[0])[0]
-            Jw[:, k] = Rk[:, 2]
+            if jk.type == "revolute":
+                Jw[:, k] = frames[k][0] @ joint_axis_in_link(bk, jk)[0]
         Ib = R @ ca.DM(j.inertia_matrix) @ R.T
         B += j.mass * (Jv.T @ Jv) + Jw.T @ Ib @ Jw
         gvec -= j.mass * (Jv.T @ g0)

@@ -23,11 +23,16 @@ Each figure is the best of 7 runs of many calls with changing inputs, on
 ``CLOCK_THREAD_CPUTIME_ID`` (the machine is shared), over ``--rounds`` runs of the program
 (3). The Pinocchio program is kept in the user cache (``forcectrl-benchmarks``) under a
 hash of its source and flags, so only the first run pays its build. Without the Pinocchio
-headers (the ``pin`` wheel carries them) or a C++ compiler, only the generated functions
-are timed.
+headers (the ``pin`` wheel carries them) or a C++ compiler, the generated functions are
+timed from Python through the same C loops, beside Pinocchio's Python calls.
+
+For a robot generated from a URDF (the shipped ``ur5``, and ``panda_urdf``: example-robot-data's
+Panda to its hand's tool point, fingers locked) Pinocchio's own URDF parser reads the same
+file, reduced to the same chain, and the program is given that model. Without a C++
+compiler the baseline is Pinocchio's Python calls.
 
 Run from the repository top: ``python -m benchmarks.model [robot ...]`` (shipped robots,
-or test arms such as ``dense7``; default: the shipped robots and dense6, dense7).
+``panda_urdf``, or test arms such as ``dense7``; default: all of them but the small test arms).
 """
 
 from __future__ import annotations
@@ -126,8 +131,8 @@ int main(int argc, char **argv) {
     Model model; Eigen::Vector3d g; in >> g[0] >> g[1] >> g[2]; model.gravity.linear(g);
     Eigen::VectorXd arm(n), q0(n), v0(n);
     for (int j = 0; j < n; ++j) {
-        int prismatic, parent; Eigen::Matrix3d R, I; Eigen::Vector3d p, c; double m;
-        in >> prismatic >> parent;
+        int kind, parent; Eigen::Matrix3d R, I; Eigen::Vector3d p, c, ax; double m;
+        in >> kind >> parent >> ax[0] >> ax[1] >> ax[2];
         for (int k = 0; k < 9; ++k) in >> R(k / 3, k %% 3);
         for (int k = 0; k < 3; ++k) in >> p[k];
         in >> m;
@@ -135,8 +140,18 @@ int main(int argc, char **argv) {
         for (int k = 0; k < 9; ++k) in >> I(k / 3, k %% 3);
         in >> arm[j];
         std::string name = "j" + std::to_string(j);
-        JointIndex id = prismatic ? model.addJoint(parent, JointModelPZ(), SE3(R, p), name)
-                                  : model.addJoint(parent, JointModelRZ(), SE3(R, p), name);
+        // the joint types Pinocchio's URDF parser makes: about/along z, x, y or any axis
+        JointIndex id = 0; SE3 M(R, p);
+        switch (kind) {
+            case 0: id = model.addJoint(parent, JointModelRZ(), M, name); break;
+            case 1: id = model.addJoint(parent, JointModelPZ(), M, name); break;
+            case 2: id = model.addJoint(parent, JointModelRX(), M, name); break;
+            case 3: id = model.addJoint(parent, JointModelRY(), M, name); break;
+            case 4: id = model.addJoint(parent, JointModelPX(), M, name); break;
+            case 5: id = model.addJoint(parent, JointModelPY(), M, name); break;
+            case 6: id = model.addJoint(parent, JointModelRevoluteUnaligned(ax), M, name); break;
+            default: id = model.addJoint(parent, JointModelPrismaticUnaligned(ax), M, name);
+        }
         model.appendBodyToJoint(id, Inertia(m, c, I), SE3::Identity());
     }
     model.armature = arm;
@@ -184,28 +199,90 @@ def _pin_call(name: str, expr: str) -> str:
             f"      std::printf(\"pin {name} %.1f\\n\", 1e9 * best); }}\n")
 
 
-def _model_file(spec, reps: int) -> str:
-    """Pinocchio's model of ``spec`` (tests/pinocchio_ref.py) as numbers for the program."""
-    from tests.pinocchio_ref import PinocchioArm
+_KINDS = {"JointModelRZ": 0, "JointModelPZ": 1, "JointModelRX": 2, "JointModelRY": 3,
+          "JointModelPX": 4, "JointModelPY": 5, "JointModelRevoluteUnaligned": 6,
+          "JointModelPrismaticUnaligned": 7}
 
-    arm = PinocchioArm(spec)
-    m = arm.model
+
+def _model_file(m, frame_id: int, reps: int) -> str:
+    """A Pinocchio model (tests/pinocchio_ref.py's of a DH spec, or Pinocchio's own of a URDF)
+    as numbers for the program: joints, placements, inertias, armature, the tool frame."""
 
     def nums(a) -> str:
         return " ".join(repr(float(x)) for x in np.asarray(a).ravel())
 
-    lines = [f"{spec.n} {reps}", nums(m.gravity.linear)]
+    n = m.nv
+    lines = [f"{n} {reps}", nums(m.gravity.linear)]
     for j in range(1, m.njoints):
-        M, inertia = m.jointPlacements[j], m.inertias[j]
-        prismatic = int(m.joints[j].shortname() == "JointModelPZ")
-        lines.append(f"{prismatic} {m.parents[j]} {nums(M.rotation)} {nums(M.translation)} "
-                     f"{float(inertia.mass)!r} {nums(inertia.lever)} {nums(inertia.inertia)} "
-                     f"{float(m.armature[j - 1])!r}")
-    fr = m.frames[arm.frame_id]
+        M, inertia, jm = m.jointPlacements[j], m.inertias[j], m.joints[j]
+        kind = _KINDS.get(jm.shortname())
+        if kind is None:
+            raise SystemExit(f"the benchmark's Pinocchio program has no {jm.shortname()}")
+        axis = jm.extract().axis if kind >= 6 else np.zeros(3)
+        lines.append(f"{kind} {m.parents[j]} {nums(axis)} {nums(M.rotation)} "
+                     f"{nums(M.translation)} {float(inertia.mass)!r} {nums(inertia.lever)} "
+                     f"{nums(inertia.inertia)} {float(m.armature[j - 1])!r}")
+    fr = m.frames[frame_id]
     lines.append(f"{fr.parentJoint} {nums(fr.placement.rotation)} {nums(fr.placement.translation)}")
-    lines.append(nums([0.3 + 0.17 * i for i in range(spec.n)]))
-    lines.append(nums([0.5 - 0.11 * i for i in range(spec.n)]))
+    lines.append(nums([0.3 + 0.17 * i for i in range(n)]))
+    lines.append(nums([0.5 - 0.11 * i for i in range(n)]))
     return "\n".join(lines) + "\n"
+
+
+def _pinocchio_model(robot: str, chain):
+    """Pinocchio's model of a robot and its tool frame: for a URDF robot, Pinocchio's own
+    URDF parser on the same file, reduced to the same chain; for a DH spec, the reference
+    model of tests/pinocchio_ref.py."""
+    import pinocchio as pin
+
+    if chain.front_end == "urdf":
+        model = pin.buildModelFromUrdf(chain.inputs[-1].path)
+        keep = {j.name for j in chain.joints}
+        lock = [i for i in range(1, model.njoints) if model.names[i] not in keep]
+        if lock:
+            model = pin.buildReducedModel(model, lock, pin.neutral(model))
+        return model, model.getFrameId(chain.info["tip"])
+    from tests.pinocchio_ref import PinocchioArm
+
+    arm = PinocchioArm(_spec(robot))
+    return arm.model, arm.frame_id
+
+
+def _pin_python(model, frame_id: int, reps: int) -> dict[str, float]:
+    """ns per call of Pinocchio's Python bindings (the baseline without a C++ compiler)."""
+    import pinocchio as pin
+
+    data, n = model.createData(), model.nv
+    q0 = np.array([0.3 + 0.17 * i for i in range(n)])
+    v0 = np.array([0.5 - 0.11 * i for i in range(n)])
+    a = np.array([0.3 - 0.1 * i for i in range(n)])
+    calls = {"B": lambda q, v: pin.crba(model, data, q),
+             "C": lambda q, v: pin.computeCoriolisMatrix(model, data, q, v),
+             "g": lambda q, v: pin.computeGeneralizedGravity(model, data, q),
+             "nle": lambda q, v: pin.nonLinearEffects(model, data, q, v),
+             "rnea": lambda q, v: pin.rnea(model, data, q, v, a),
+             "fd": lambda q, v: pin.aba(model, data, q, v, a)}
+    calls["B+C+g"] = lambda q, v: (calls["B"](q, v), calls["C"](q, v), calls["g"](q, v))
+
+    def terms(q, v):
+        calls["B+C+g"](q, v)
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+        pin.getFrameJacobianTimeVariation(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+
+    calls["terms"] = terms
+    out = {}
+    count = max(reps // 20, 100)
+    for name, f in calls.items():
+        best = np.inf
+        for _ in range(5):
+            t0 = time.thread_time()
+            for r in range(count):
+                f(q0 + 1e-7 * r, v0 - 1e-7 * r)
+            best = min(best, (time.thread_time() - t0) / count)
+        out[name] = 1e9 * best
+    return out
 
 
 def _headers() -> tuple[Path, Path] | None:
@@ -255,32 +332,72 @@ def build_pinocchio(work: Path) -> tuple[Path | None, bool]:
     return exe, True
 
 
-def bench(spec, folder: Path, work: Path, reps: int, pin_exe: Path | None, rounds: int = 3
-          ) -> dict[str, dict[str, float]]:
+def bench(robot: str, chain, folder: Path, work: Path, reps: int, pin_exe: Path | None,
+          rounds: int = 3) -> dict[str, dict[str, float]]:
     """{"gen": {fn: ns}, "pin": {algorithm: ns}}, both timed in one process, best of
-    ``rounds`` runs of that process."""
-    robot = spec.name
+    ``rounds`` runs of that process; without the Pinocchio program, "pin" holds Pinocchio's
+    Python calls (timed here) and "gen" stays empty."""
+    name = chain.name
     nres = max(len(m["outputs"]) for m in json.loads(
         (folder / "manifest.json").read_text())["functions"].values())
-    (work / "gen.c").write_text(_GEN % {"timing": _TIMING, "robot": robot, "n": spec.n,
-                                        "nres": nres, "benches": _gen_benches(robot)})
+    (work / "gen.c").write_text(_GEN % {"timing": _TIMING, "robot": name, "n": chain.n,
+                                        "nres": nres, "benches": _gen_benches(name)})
     lib = work / "gen.so"
     subprocess.run(["gcc", "-O3", "-march=native", "-fPIC", "-shared", f"-I{folder}",
-                    str(work / "gen.c"), str(folder / f"{robot}_model.c"), "-o", str(lib),
+                    str(work / "gen.c"), str(folder / f"{name}_model.c"), "-o", str(lib),
                     "-lm"], check=True)
     res: dict[str, dict[str, float]] = {"gen": {}, "pin": {}}
-    if pin_exe is None:
+    try:
+        model, frame_id = _pinocchio_model(robot, chain)
+    except ImportError:
         return res
-    (work / "model.txt").write_text(_model_file(spec, reps))
+    if pin_exe is None:
+        res["pin"] = _pin_python(model, frame_id, reps)
+        res["gen"] = _gen_python(lib, chain.n, reps)
+        return res
+    (work / "model.txt").write_text(_model_file(model, frame_id, reps))
     for _ in range(rounds):  # the best of each over whole rounds: load spikes hit one round
         out = subprocess.run([str(pin_exe), str(work / "model.txt"), str(lib)], check=True,
                              capture_output=True, text=True).stdout
         for line in out.splitlines():
             parts = line.split()
             if len(parts) == 3 and parts[0] in res:
-                name = parts[1].replace("BCg", "B+C+g")
-                res[parts[0]][name] = min(float(parts[2]), res[parts[0]].get(name, np.inf))
+                key = parts[1].replace("BCg", "B+C+g")
+                res[parts[0]][key] = min(float(parts[2]), res[parts[0]].get(key, np.inf))
     return res
+
+
+def _gen_python(lib: Path, n: int, reps: int) -> dict[str, float]:
+    """ns per call of the generated C, through the same timing loops, called from here."""
+    import ctypes
+
+    so = ctypes.CDLL(str(lib))
+    vec = ctypes.c_double * n
+    q0, v0 = vec(*[0.3 + 0.17 * i for i in range(n)]), vec(*[0.5 - 0.11 * i for i in range(n)])
+    out = {}
+    for name in _NAMES:
+        f = getattr(so, f"bench_{name}")
+        f.restype, f.argtypes = ctypes.c_double, [ctypes.c_long, vec, vec]
+        out[name.replace("BCg", "B+C+g")] = float(f(reps, q0, v0))
+    return out
+
+
+#: robots from a URDF that are not shipped: (example-robot-data file, tip, model name)
+URDF_ROBOTS = {"panda_urdf": ("panda_description/urdf/panda.urdf", "panda_hand_tcp")}
+
+
+def _chain(robot: str):
+    """The chain of a shipped robot (DH or URDF), a test arm, or a URDF_ROBOTS entry."""
+    from modelgen.robot import load_robot
+
+    if robot in URDF_ROBOTS:
+        from tests.test_urdf import erd
+
+        rel, tip = URDF_ROBOTS[robot]
+        return load_robot(erd(rel), tip=tip, name=robot)
+    if robot in TEST_SPECS:
+        return load_robot(TEST_SPECS[robot])
+    return load_robot(shipped_spec_path(robot))
 
 
 def _spec(robot: str):
@@ -290,7 +407,7 @@ def _spec(robot: str):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("robots", nargs="*",
-                        default=[*shipped_robots(), "dense6", "dense7"])
+                        default=[*shipped_robots(), *URDF_ROBOTS, "dense6", "dense7"])
     parser.add_argument("--reps", type=int, default=20000, help="calls per timing run")
     parser.add_argument("--rounds", type=int, default=3,
                         help="runs of the timing program; each figure is the best of all")
@@ -304,24 +421,27 @@ def main() -> None:
                  ) if pin_exe else "not available"
         print(f"Pinocchio C++ {state}", flush=True)
         for robot in args.robots:
-            spec = _spec(robot)
+            t0 = time.process_time()
+            spec = _chain(robot)
             tmp = root / robot
             tmp.mkdir()
-            t0 = time.process_time()
             res = generate(spec, tmp / robot)
             gen_s = time.process_time() - t0
             forms = {k: v["form"] for k, v in json.loads(
                 (tmp / robot / "manifest.json").read_text())["functions"].items()}
-            print(f"== {robot} ({spec.n} joints): generation {gen_s:.1f} s CPU", flush=True)
+            origin = "URDF" if spec.front_end == "urdf" else "DH"
+            print(f"== {robot} ({spec.n} joints, {origin}): generation {gen_s:.1f} s CPU",
+                  flush=True)
             print("  ops:  " + "  ".join(f"{k}={res.op_counts[k]} ({forms[k][:3]})"
                                          for k in FUNCS), flush=True)
-            times = bench(spec, tmp / robot, tmp, args.reps, pin_exe, args.rounds)
+            times = bench(robot, spec, tmp / robot, tmp, args.reps, pin_exe, args.rounds)
+            baseline = "Pinocchio C++" if pin_exe else "Pinocchio Python"
             for name in (*FUNCS, "B+C+g"):
                 ours, theirs = times["gen"].get(name), times["pin"].get(name)
                 ratio = f"  ratio {ours / theirs:.2f}" if ours and theirs else ""
                 pin = f"{theirs:8.0f}" if theirs else "       -"
                 mine = f"{ours:8.0f}" if ours else "       -"
-                print(f"  {name:<6} generated {mine} ns   Pinocchio C++ {pin} ns{ratio}")
+                print(f"  {name:<6} generated {mine} ns   {baseline} {pin} ns{ratio}")
             sys.stdout.flush()
 
 

@@ -1,5 +1,10 @@
 """Command line: ``modelgen generate SPEC [--out DIR]`` and ``modelgen validate SPEC``.
 
+SPEC is a DH spec, a URDF robot spec (YAML with ``urdf:``) or a URDF file; a URDF file takes
+``--base``, ``--tip``, ``--tool X Y Z``, ``--name`` and ``--inertia-check`` (a YAML spec
+says them itself). What the URDF front end did (fixed joints merged, branches lumped,
+angles snapped) is printed as ``note:`` lines, what it accepted with doubts as ``warning:``.
+
 Exit status: 0 on success, 2 for a bad spec or an unusable output folder (the message names
 the file, the field and the reason, and nothing is written), 1 for any other failure.
 
@@ -16,8 +21,10 @@ from pathlib import Path
 
 from forcectrl.cli import quiet_broken_pipe
 from forcectrl.outputs import OutputError
+from modelgen.chain import Chain
 from modelgen.emit import generate
-from modelgen.spec import SpecError, load_spec
+from modelgen.robot import load_robot
+from modelgen.spec import SpecError
 
 __all__ = ["default_out_dir", "main"]
 
@@ -27,26 +34,39 @@ def default_out_dir(robot: str) -> Path:
     return Path("generated") / robot
 
 
-def _load(path: str):
-    """The spec, with what the validator reports printed as ``warning:`` lines."""
-    spec = load_spec(path)
-    for note in spec.warnings:
-        print(f"modelgen: warning: {path}: {note}", file=sys.stderr)
-    return spec
+def _load(args: argparse.Namespace) -> Chain:
+    """The robot's chain, with what the front end did printed as ``note:`` lines and what
+    the validator reports as ``warning:`` lines."""
+    urdf_opts = {"base": args.base, "tip": args.tip, "tool": args.tool, "name": args.name,
+                 "inertia_check": args.inertia_check}
+    chain = load_robot(args.spec, **urdf_opts)
+    where = chain.inputs[-1].path if chain.front_end == "urdf" else args.spec
+    for note in chain.notes:
+        print(f"modelgen: note: {where}: {note}", file=sys.stderr)
+    for note in chain.warnings:
+        print(f"modelgen: warning: {where}: {note}", file=sys.stderr)
+    return chain
+
+
+def _describe(chain: Chain) -> str:
+    kinds = ", ".join(j.type for j in chain.joints)
+    if chain.front_end == "urdf":
+        how = f"URDF chain {chain.info['base']} -> {chain.info['tip']}"
+    else:
+        how = f"{chain.convention} DH"
+    return f"robot {chain.name!r}, {chain.n} joints ({kinds}), {how}"
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    spec = _load(args.spec)
-    kinds = ", ".join(j.type for j in spec.joints)
-    print(f"{args.spec}: ok: robot {spec.name!r}, {spec.n} joints ({kinds}), "
-          f"{spec.convention} DH")
+    chain = _load(args)
+    print(f"{args.spec}: ok: {_describe(chain)}")
     return 0
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
-    spec = _load(args.spec)
+    spec = _load(args)
     out = Path(args.out) if args.out else default_out_dir(spec.name)
-    print(f"generating {spec.name} ({spec.n} joints) from {args.spec}", flush=True)
+    print(f"generating {spec.name} from {args.spec}: {_describe(spec)}", flush=True)
     res = generate(spec, out, progress=lambda m: print(f"  .. {m}", flush=True),
                    force=args.force)
     print(f"wrote {out}")
@@ -63,24 +83,41 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     parser = argparse.ArgumentParser(
         prog="modelgen",
-        description="Derive a robot's dynamics from its DH spec and emit CasADi functions and C.",
+        description="Derive a robot's dynamics from its DH spec or URDF and emit CasADi "
+                    "functions and C.",
         epilog="Exit status: 0 success, 2 bad spec or output folder, 1 other failure, 130 "
                "interrupted.")
     sub = parser.add_subparsers(dest="command", required=True)
     gen = sub.add_parser("generate", help="derive the model and write generated/<robot>/",
                          description="Derive p, J, Jdot, B, C, g, d and write serialized "
                                      "CasADi functions, C source/header and manifest.json.")
-    gen.add_argument("spec", help="robot spec YAML, e.g. modelgen/robots/smart3.yaml")
+    gen.add_argument("spec", help="robot spec YAML (DH or urdf:) or a URDF file, e.g. "
+                                  "modelgen/robots/smart3.yaml")
     gen.add_argument("--out", help="output folder (default: ./generated/<robot>)")
     gen.add_argument("--force", action="store_true",
                      help="write into a folder that holds other files, beside them")
+    _urdf_options(gen)
     gen.set_defaults(func=_cmd_generate)
     val = sub.add_parser("validate", help="check a spec and report problems",
-                         description="Validate a robot spec; exit 2 with the field path "
-                                     "and the reason if it is invalid.")
-    val.add_argument("spec", help="robot spec YAML")
+                         description="Validate a robot spec or URDF; exit 2 with the field "
+                                     "path (or element) and the reason if it is invalid.")
+    val.add_argument("spec", help="robot spec YAML or URDF file")
+    _urdf_options(val)
     val.set_defaults(func=_cmd_validate)
     return parser
+
+
+def _urdf_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("URDF file options (a YAML spec says them itself)")
+    g.add_argument("--base", metavar="LINK", help="first link of the chain (default: the root)")
+    g.add_argument("--tip", metavar="LINK",
+                   help="last link of the chain (default: the only leaf below the base)")
+    g.add_argument("--tool", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                   help="controlled point in the tip link's frame, m (default: its origin)")
+    g.add_argument("--name", help="robot name (default: the URDF's robot name)")
+    g.add_argument("--inertia-check", choices=("strict", "warn"),
+                   help="strict (default): refuse an inertia breaking the triangle "
+                        "inequality; warn: accept it with a warning")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -66,7 +66,7 @@ INPUTS = (("f", (3, 1)), ("p_d", (3, 1)), ("pd_d", (3, 1)), ("pdd_d", (3, 1)), (
 
 def supports_controller(model: SymbolicModel) -> bool:
     """The 3-D position task needs n >= 3 joints."""
-    return model.spec.n >= 3
+    return model.chain.n >= 3
 
 
 def orientations(n: int) -> tuple[str, ...]:
@@ -88,9 +88,9 @@ def controller_expressions(model: SymbolicModel, law: str, orientation: str = "n
         raise ValueError(f"law must be one of {LAWS}, got {law!r}")
     if orientation not in ORIENTATIONS:
         raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
-    n = model.spec.n
+    n = model.chain.n
     if orientation not in orientations(n):
-        raise ValueError(f"{model.spec.name}: the task orientation {orientation!r} has "
+        raise ValueError(f"{model.chain.name}: the task orientation {orientation!r} has "
                          f"m = {task_dimension(orientation)} dimensions, more than the "
                          f"arm's {n} joints")
     q, qd = model.q, model.qd
@@ -151,7 +151,7 @@ def declare_controllers(model: SymbolicModel) -> list:
             "adaptive": "controller step, adaptive law eqs. (24)-(26)"}
     tasks = {"none": "position task", "full": "full-pose task"}
     out = []
-    for orientation in orientations(model.spec.n):
+    for orientation in orientations(model.chain.n):
         for law in LAWS:
             ins, outs = controller_expressions(model, law, orientation)
             out.append(FunctionDecl(controller_name(law, orientation), tuple(ins.items()),

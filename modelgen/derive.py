@@ -19,6 +19,7 @@ import casadi as ca
 
 from forcectrl.plant import spd_solve
 from modelgen import dynamics, kinematics, recursive
+from modelgen.chain import Chain, as_chain
 from modelgen.spec import RobotSpec
 from modelgen.symbolic import Backend, CasadiBackend, SympyBackend
 from modelgen.trigpoly import ExpansionBudgetExceeded, PolyBackend
@@ -39,8 +40,8 @@ __all__ = [
 class SymbolicModel:
     """The symbolic terms of eqs. (1)-(2) for one robot, in one backend."""
 
-    spec: RobotSpec
-    """The spec the model was derived from."""
+    chain: Chain
+    """The chain the model was derived from."""
     backend: str
     """``"casadi"`` or ``"sympy"``."""
     q: Any
@@ -86,7 +87,7 @@ class SymbolicModel:
     acceleration at qdd = 0."""
 
 
-def _rigid_body_terms(spec: RobotSpec, bk: Backend, q: Any, qd: Any,
+def _rigid_body_terms(spec: Chain, bk: Backend, q: Any, qd: Any,
                       say: Callable[[str], None]) -> tuple[Any, ...]:
     """p, J, Jdot, B, C, g: every term of eqs. (1)-(2) but friction."""
     say("kinematics: tool position, J, Jdot")
@@ -100,20 +101,21 @@ def _rigid_body_terms(spec: RobotSpec, bk: Backend, q: Any, qd: Any,
     return p, J, Jdot, B, C, g
 
 
-def derive(spec: RobotSpec, bk: Backend,
+def derive(robot: RobotSpec | Chain, bk: Backend,
            progress: Callable[[str], None] | None = None) -> SymbolicModel:
-    """Derive p, J, Jdot, B, C, g, d for ``spec`` with backend ``bk``.
+    """Derive p, J, Jdot, B, C, g, d for ``robot`` with backend ``bk``.
 
     Parameters
     ----------
-    spec : RobotSpec
-        Validated robot spec.
+    robot : RobotSpec or Chain
+        Validated DH spec, or the chain of any front end (:mod:`modelgen.chain`).
     bk : Backend
         :class:`~modelgen.symbolic.CasadiBackend` or :class:`~modelgen.symbolic.SympyBackend`.
     progress : callable, optional
         Called with a short message before each stage.
     """
     say = progress or (lambda _msg: None)
+    spec = as_chain(robot)
     q, qd = bk.sym("q", spec.n), bk.sym("qd", spec.n)
     p, J, Jdot, B, C, g = _rigid_body_terms(spec, bk, q, qd, say)
     d = dynamics.friction(bk, spec, qd)
@@ -135,15 +137,15 @@ def _ops(expr: Any, inputs: list[Any]) -> int:
     return int(f.n_instructions() - f.nnz_in() - f.nnz_out())
 
 
-def derive_casadi(spec: RobotSpec, progress: Callable[[str], None] | None = None,
+def derive_casadi(robot: RobotSpec | Chain, progress: Callable[[str], None] | None = None,
                   method: str = "auto",
                   expansion_budget: int | None = EXPANSION_BUDGET) -> SymbolicModel:
     """CasADi SX model: the form that is emitted as functions and C code.
 
     Parameters
     ----------
-    spec : RobotSpec
-        Validated robot spec.
+    robot : RobotSpec or Chain
+        Validated DH spec, or the chain of any front end (:mod:`modelgen.chain`).
     progress : callable, optional
         Called with a short message before each stage.
     method : {"auto", "trigpoly", "recursive", "spatial"}
@@ -159,6 +161,7 @@ def derive_casadi(spec: RobotSpec, progress: Callable[[str], None] | None = None
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    spec = as_chain(robot)
     if method == "spatial":
         return derive(spec, CasadiBackend(), progress)
     say = progress or (lambda _msg: None)
@@ -237,7 +240,7 @@ class PolynomialModel:
     """Gravity torques."""
 
 
-def derive_polynomial(spec: RobotSpec, budget: int | None = None) -> PolynomialModel:
+def derive_polynomial(robot: RobotSpec | Chain, budget: int | None = None) -> PolynomialModel:
     """Run the derivation (friction excepted) over exact trigonometric polynomials.
 
     Raises
@@ -245,12 +248,13 @@ def derive_polynomial(spec: RobotSpec, budget: int | None = None) -> PolynomialM
     ExpansionBudgetExceeded
         When a polynomial passes ``budget`` terms.
     """
+    spec = as_chain(robot)
     bk = PolyBackend(spec, budget)
     q, qd = bk.sym("q", spec.n), bk.sym("qd", spec.n)
     return PolynomialModel(bk, *_rigid_body_terms(spec, bk, q, qd, lambda _msg: None))
 
 
-def derive_sympy(spec: RobotSpec) -> SymbolicModel:
+def derive_sympy(robot: RobotSpec | Chain) -> SymbolicModel:
     """SymPy model for display and LaTeX (unsimplified; apply ``sympy.trigsimp`` per entry).
 
     Examples
@@ -261,4 +265,4 @@ def derive_sympy(spec: RobotSpec) -> SymbolicModel:
     >>> sp.trigsimp(m.g[1]).has(m.q[0])
     True
     """
-    return derive(spec, SympyBackend())
+    return derive(robot, SympyBackend())

@@ -20,8 +20,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from modelgen.chain import Chain, ChainJoint
 from modelgen.kinematics import joint_axis_in_link, link_transform
-from modelgen.spec import JointSpec, RobotSpec
 from modelgen.symbolic import Backend
 
 __all__ = [
@@ -48,7 +48,7 @@ def _blocks(bk: Backend, a: Any, b: Any, c: Any, d: Any) -> Any:
     return bk.mat(rows)
 
 
-def spatial_inertia(bk: Backend, joint: JointSpec) -> Any:
+def spatial_inertia(bk: Backend, joint: ChainJoint) -> Any:
     """Spatial inertia (6x6) of a link about its frame origin, in link-frame coordinates.
 
     ``[[Ic + m cx cx^T, m cx], [m cx^T, m 1]]`` with ``cx`` the cross-product matrix of
@@ -63,9 +63,9 @@ def spatial_inertia(bk: Backend, joint: JointSpec) -> Any:
     return _blocks(bk, Ic + (cx @ cx.T) * m, cx * m, cx.T * m, eye)
 
 
-def joint_motion_subspace(bk: Backend, joint: JointSpec, convention: str) -> Any:
+def joint_motion_subspace(bk: Backend, joint: ChainJoint) -> Any:
     """Joint motion subspace S_i (6x1) in link frame i: the spatial velocity per unit qd_i."""
-    u, r = joint_axis_in_link(bk, joint, convention)
+    u, r = joint_axis_in_link(bk, joint)
     if joint.type == "revolute":
         lin = _skew(bk, r) @ u  # velocity of the frame origin: r x u
         return bk.vec([u[0], u[1], u[2], lin[0], lin[1], lin[2]])
@@ -90,26 +90,26 @@ def motion_transform(bk: Backend, R: Any, p: Any) -> Any:
     return _blocks(bk, E, zero, -(E @ _skew(bk, p)), E)
 
 
-def _transforms(bk: Backend, spec: RobotSpec, q: Any) -> list[Any]:
-    return [motion_transform(bk, *link_transform(bk, j, spec.convention, q[i]))
-            for i, j in enumerate(spec.joints)]
+def _transforms(bk: Backend, chain: Chain, q: Any) -> list[Any]:
+    return [motion_transform(bk, *link_transform(bk, j, q[i]))
+            for i, j in enumerate(chain.joints)]
 
 
-def inertia_matrix(bk: Backend, spec: RobotSpec, q: Any) -> Any:
+def inertia_matrix(bk: Backend, chain: Chain, q: Any) -> Any:
     """Joint-space inertia matrix B(q) of eq. (1), rotor inertias included (n x n).
 
     Composite-rigid-body algorithm in link coordinates.
     """
-    n = spec.n
-    X = _transforms(bk, spec, q)
-    S = [joint_motion_subspace(bk, j, spec.convention) for j in spec.joints]
-    Ic = [spatial_inertia(bk, j) for j in spec.joints]
+    n = chain.n
+    X = _transforms(bk, chain, q)
+    S = [joint_motion_subspace(bk, j) for j in chain.joints]
+    Ic = [spatial_inertia(bk, j) for j in chain.joints]
     for i in range(n - 1, 0, -1):
         Ic[i - 1] = Ic[i - 1] + X[i].T @ Ic[i] @ X[i]
     B = [[None] * n for _ in range(n)]
     for i in range(n):
         F = Ic[i] @ S[i]
-        B[i][i] = (S[i].T @ F)[0, 0] + bk.num(spec.joints[i].rotor_inertia)
+        B[i][i] = (S[i].T @ F)[0, 0] + bk.num(chain.joints[i].rotor_inertia)
         for j in range(i - 1, -1, -1):
             F = X[j + 1].T @ F
             B[i][j] = B[j][i] = (F.T @ S[j])[0, 0]
@@ -128,21 +128,21 @@ def coriolis_matrix(bk: Backend, B: Any, q: Any, qd: Any) -> Any:
     return 0.5 * (Bdot + dBqd - dBqd.T)
 
 
-def gravity_torque(bk: Backend, spec: RobotSpec, q: Any) -> Any:
+def gravity_torque(bk: Backend, chain: Chain, q: Any) -> Any:
     """Gravity torques g(q) of eq. (1) (n x 1): the torques that hold the arm at rest.
 
     Recursive Newton-Euler with zero joint velocity and acceleration and a base
     acceleration equal to minus the gravity vector.
     """
-    n = spec.n
-    X = _transforms(bk, spec, q)
-    S = [joint_motion_subspace(bk, j, spec.convention) for j in spec.joints]
-    g0 = [bk.num(-x) for x in spec.gravity]
+    n = chain.n
+    X = _transforms(bk, chain, q)
+    S = [joint_motion_subspace(bk, j) for j in chain.joints]
+    g0 = [bk.num(-x) for x in chain.gravity]
     acc = bk.vec([0, 0, 0, *g0])
     forces = []
     for i in range(n):
         acc = X[i] @ acc
-        forces.append(spatial_inertia(bk, spec.joints[i]) @ acc)
+        forces.append(spatial_inertia(bk, chain.joints[i]) @ acc)
     tau = [None] * n
     for i in range(n - 1, -1, -1):
         tau[i] = (S[i].T @ forces[i])[0, 0]
@@ -151,13 +151,13 @@ def gravity_torque(bk: Backend, spec: RobotSpec, q: Any) -> Any:
     return bk.vec(tau)
 
 
-def friction(bk: Backend, spec: RobotSpec, qd: Any) -> Any:
+def friction(bk: Backend, chain: Chain, qd: Any) -> Any:
     """Friction torques d(qd) of eq. (1).
 
     ``d_i = viscous qd_i + coulomb tanh(qd_i / coulomb_velocity)``.
     """
     out = []
-    for i, j in enumerate(spec.joints):
+    for i, j in enumerate(chain.joints):
         term = 0
         if j.viscous:
             term = bk.num(j.viscous) * qd[i]

@@ -10,7 +10,8 @@ detected, and a hash of every file written so that damaged artifacts are detecte
 Layout of ``generated/<robot>/``::
 
     manifest.json          inputs hash, versions, functions (I/O names, shapes, op counts)
-    spec.yaml              the spec the folder was generated from (a byte copy)
+    spec.yaml | spec.urdf  the spec the folder was generated from (a byte copy)
+    robot.urdf             the URDF a YAML spec names (a byte copy), for a URDF robot
     <robot>_model.c/.h     C code of all functions (CasADi code generator)
     <name>.casadi          each function serialized (loadable without a compiler)
 
@@ -37,6 +38,7 @@ import sympy
 
 from forcectrl.outputs import plan_output, write_folder
 from modelgen import __version__
+from modelgen.chain import Chain, InputFile, as_chain
 from modelgen.controller import LAWS, PARAMS, STATE, declare_controllers, orientations
 from modelgen.derive import SymbolicModel, derive_casadi
 from modelgen.spec import RobotSpec
@@ -145,7 +147,7 @@ def declare_functions(model: SymbolicModel) -> list[FunctionDecl]:
     ]
 
 
-def build_functions(spec: RobotSpec, decls: list[FunctionDecl]) -> dict[str, ca.Function]:
+def build_functions(spec: RobotSpec | Chain, decls: list[FunctionDecl]) -> dict[str, ca.Function]:
     """CasADi Functions (with cse) named ``<robot>_<name>`` from the declarations."""
     out = {}
     for d in decls:
@@ -192,35 +194,55 @@ def spec_relpath(spec_file: str | Path, out_dir: Path) -> str:
         return src.as_posix()
 
 
-def _write_all(spec: RobotSpec, spec_bytes: bytes, funcs: dict[str, ca.Function],
-               decls: list[FunctionDecl], tmp: Path, spec_path: str,
+def _input_entry(f: InputFile, out_dir: Path) -> dict:
+    return {"file": Path(f.path).name, "sha256": f.sha256, "path": spec_relpath(f.path, out_dir),
+            "copy": f.copy}
+
+
+def _chain_entry(chain: Chain) -> dict:
+    """What the manifest records of the chain: its joints (names, types, limits), what the
+    front end did to the description, and front-end details (URDF: base, tip, options)."""
+    return {
+        "front_end": chain.front_end,
+        "joints": [{"name": j.name, "type": j.type, "limits": j.limits} for j in chain.joints],
+        "notes": list(chain.notes),
+        **chain.info,
+    }
+
+
+def _write_all(chain: Chain, inputs: dict[str, bytes], funcs: dict[str, ca.Function],
+               decls: list[FunctionDecl], tmp: Path, out_dir: Path,
                say: Callable[[str], None]) -> list[str]:
     files = []
-    (tmp / "spec.yaml").write_bytes(spec_bytes)
-    files.append("spec.yaml")
+    for f in chain.inputs:
+        (tmp / f.copy).write_bytes(inputs[f.copy])
+        files.append(f.copy)
     say("emitting serialized CasADi functions")
     for name, f in funcs.items():
         f.save(str(tmp / f"{name}.casadi"))
         files.append(f"{name}.casadi")
     say("emitting C code")
-    cname = f"{spec.name}_model"
+    cname = f"{chain.name}_model"
     cg = ca.CodeGenerator(f"{cname}.c", {"with_header": True, "verbose": False})
     for f in funcs.values():
         cg.add(f)
     cg.generate(str(tmp) + os.sep)
     files += [f"{cname}.c", f"{cname}.h"]
+    spec_file, *others = chain.inputs
     manifest = {
         "schema": MANIFEST_SCHEMA,
-        "robot": spec.name,
-        "n": spec.n,
-        "convention": spec.convention,
+        "robot": chain.name,
+        "n": chain.n,
+        "convention": chain.convention,
+        "gravity": [float(x) for x in chain.gravity],
         "generator": {"name": "modelgen", "version": __version__,
                       "sources": generator_sources()},
         "casadi_version": ca.__version__,
         "sympy_version": sympy.__version__,
-        "spec": {"file": Path(spec.source).name, "sha256": spec.sha256,
-                 "path": spec_path, "inertia_check": spec.inertia_check,
-                 "warnings": list(spec.warnings)},
+        "spec": {**_input_entry(spec_file, out_dir), "inertia_check": chain.inertia_check,
+                 "warnings": list(chain.warnings)},
+        "urdf": next((_input_entry(f, out_dir) for f in others if f.role == "urdf"), None),
+        "chain": _chain_entry(chain),
         "c": {"source": f"{cname}.c", "header": f"{cname}.h"},
         "functions": {
             d.name: {
@@ -235,7 +257,7 @@ def _write_all(spec: RobotSpec, spec_bytes: bytes, funcs: dict[str, ca.Function]
             for d in decls
         },
         "controller": ({"laws": list(LAWS), "state": list(STATE), "params": list(PARAMS),
-                        "orientations": list(orientations(spec.n))}
+                        "orientations": list(orientations(chain.n))}
                        if "controller_adaptive" in funcs else None),
         "files": {name: _sha256(tmp / name) for name in sorted(files)},
     }
@@ -243,15 +265,16 @@ def _write_all(spec: RobotSpec, spec_bytes: bytes, funcs: dict[str, ca.Function]
     return [*files, MANIFEST]
 
 
-def generate(spec: RobotSpec, out_dir: str | Path,
+def generate(robot: RobotSpec | Chain, out_dir: str | Path,
              progress: Callable[[str], None] | None = None,
              force: bool = False) -> GenerationResult:
-    """Derive the model of ``spec`` and write all artifacts to ``out_dir`` atomically.
+    """Derive the model of ``robot`` and write all artifacts to ``out_dir`` atomically.
 
     Parameters
     ----------
-    spec : RobotSpec
-        Validated spec; ``spec.source`` must be the file it was read from.
+    robot : RobotSpec or Chain
+        Validated DH spec or the chain of any front end; the files it was read from
+        (``Chain.inputs``) must still hold what was read: they are copied beside the model.
     out_dir : str or Path
         Target folder; replaced as a whole only when every artifact was written. An
         existing folder that holds files modelgen did not write is refused before any work
@@ -268,17 +291,23 @@ def generate(spec: RobotSpec, out_dir: str | Path,
     """
     say = progress or (lambda _msg: None)
     t0 = time.perf_counter()
+    chain = as_chain(robot)
     plan = plan_output(out_dir, force=force, tool="modelgen")
-    spec_bytes = Path(spec.source).read_bytes()
-    if hashlib.sha256(spec_bytes).hexdigest() != spec.sha256:
-        raise RuntimeError(f"{spec.source} changed while generating; run again")
-    model = derive_casadi(spec, say)
+    if not chain.inputs:
+        raise RuntimeError(f"{chain.source}: the robot was not read from a file, so there is "
+                           f"nothing to record its model against; write it to a file first")
+    inputs = {}
+    for f in chain.inputs:
+        data = Path(f.path).read_bytes()
+        if hashlib.sha256(data).hexdigest() != f.sha256:
+            raise RuntimeError(f"{f.path} changed while generating; run again")
+        inputs[f.copy] = data
+    model = derive_casadi(chain, say)
     decls = declare_functions(model)
     say(f"building {len(decls)} CasADi functions with common-subexpression elimination")
-    funcs = build_functions(spec, decls)
-    rel = spec_relpath(spec.source, plan.path)
+    funcs = build_functions(chain, decls)
     written: list[str] = []
     write_folder(plan, lambda tmp: written.extend(
-        _write_all(spec, spec_bytes, funcs, decls, tmp, rel, say)))
+        _write_all(chain, inputs, funcs, decls, tmp, plan.path, say)))
     return GenerationResult(plan.path, funcs, {k: op_count(f) for k, f in funcs.items()},
                             time.perf_counter() - t0, written)

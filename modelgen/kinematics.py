@@ -1,98 +1,119 @@
-"""Kinematics of a DH chain: link transforms, tool-point position, Jacobians.
+"""Kinematics of a chain (:mod:`modelgen.chain`): link transforms, tool point, Jacobians.
 
-Conventions
------------
-Standard DH (``convention: standard``): the transform from frame i-1 to frame i is
-``Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``; link i's frame is at its far end and
-joint i moves about (or along) z_{i-1}.
-
-Modified DH (Craig, ``convention: modified``): the transform is
-``Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)``; the row of joint i carries
-``alpha_{i-1}`` and ``a_{i-1}``, link i's frame sits at joint i and z_i is the joint axis.
-
-For a revolute joint the joint variable is added to ``theta``, for a prismatic one to ``d``.
-All functions take a :class:`~modelgen.symbolic.Backend` so the same code yields
-CasADi or SymPy expressions.
+Joint i's transform is ``before_i * M(q_i + offset_i) * after_i`` with constant elementary
+pieces and the joint motion M, a rotation about z (revolute) or a translation along z
+(prismatic); see :mod:`modelgen.chain` for how the DH and URDF front ends fill it. All
+functions take a :class:`~modelgen.symbolic.Backend` so the same code yields CasADi,
+SymPy or exact-polynomial expressions.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from modelgen.spec import JointSpec, RobotSpec
+from modelgen.chain import Chain, ChainJoint, Piece, Rotation
 from modelgen.symbolic import Backend
 
 __all__ = [
     "Frame",
+    "compose",
     "forward_kinematics",
     "joint_axis_in_link",
     "link_transform",
+    "piece_transform",
     "tool_jacobian",
     "tool_jacobian_dot",
     "tool_position",
+    "tool_transform",
 ]
 
-#: A rigid transform as (R, p): rotation matrix and origin, child frame in parent coordinates.
-Frame = tuple[Any, Any]
+#: A rigid transform as (R, p): rotation matrix and origin, child frame in parent coordinates;
+#: None for the identity (so that products with it cost nothing in any backend).
+Frame = tuple[Any, Any] | None
 
 
-def _joint_trig(bk: Backend, joint: JointSpec, qi: Any) -> tuple[Any, Any, Any, Any, Any]:
-    """sin/cos of theta, sin/cos of alpha and the value of d for one joint."""
-    sa, ca_ = bk.sincos_const(joint.alpha, joint.alpha_text)
+def _axis_rotation(bk: Backend, axis: int, c: Any, s: Any) -> Any:
+    rows = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
+    i, j = ((1, 2), (2, 0), (0, 1))[axis]
+    rows[i][i], rows[i][j], rows[j][i], rows[j][j] = c, -s, s, c
+    return bk.mat(rows)
+
+
+def piece_transform(bk: Backend, piece: Piece) -> tuple[Any, Any]:
+    """(R, p) of one constant piece; R is None for a translation."""
+    if isinstance(piece, Rotation):
+        s, c = bk.sincos_const(piece.angle, piece.text)
+        return _axis_rotation(bk, piece.axis, c, s), None
+    return None, bk.vec([bk.num(x) for x in piece.xyz])
+
+
+def compose(bk: Backend, a: Frame, b: tuple[Any, Any] | None) -> Frame:
+    """The product a * b of two transforms (either may be None, the identity; either part
+    of ``b`` may be None: no rotation, no translation)."""
+    if b is None:
+        return a
+    Rb, pb = b
+    if a is None:
+        if Rb is None:
+            return bk.mat([[1, 0, 0], [0, 1, 0], [0, 0, 1]]), pb
+        return Rb, pb if pb is not None else bk.vec([0, 0, 0])
+    Ra, pa = a
+    R = Ra if Rb is None else Ra @ Rb
+    p = pa if pb is None else pa + Ra @ pb
+    return R, p
+
+
+def _motion(bk: Backend, joint: ChainJoint, qi: Any) -> tuple[Any, Any]:
     if joint.type == "revolute":
-        theta = qi if joint.theta == 0 else qi + bk.angle(joint.theta, joint.theta_text)
-        st, ct = bk.sin(theta), bk.cos(theta)
-        d = bk.num(joint.d)
-    else:
-        st, ct = bk.sincos_const(joint.theta, joint.theta_text)
-        d = qi + bk.num(joint.d)
-    return st, ct, sa, ca_, d
+        theta = qi if joint.offset == 0 else qi + bk.angle(joint.offset, joint.offset_text)
+        return _axis_rotation(bk, 2, bk.cos(theta), bk.sin(theta)), None
+    d = qi if joint.offset == 0 else qi + bk.num(joint.offset)
+    return None, bk.vec([0, 0, d])
 
 
-def link_transform(bk: Backend, joint: JointSpec, convention: str, qi: Any) -> Frame:
-    """Pose of link frame i in frame i-1 for joint value ``qi``.
+def _product(bk: Backend, pieces: tuple[Piece, ...], start: Frame = None) -> Frame:
+    out = start
+    for piece in pieces:
+        out = compose(bk, out, piece_transform(bk, piece))
+    return out
 
-    Parameters
-    ----------
-    bk : Backend
-        Symbolic backend.
-    joint : JointSpec
-        The DH row.
-    convention : {"standard", "modified"}
-        DH convention of the row.
-    qi : scalar expression
-        Joint variable.
+
+def link_transform(bk: Backend, joint: ChainJoint, qi: Any) -> tuple[Any, Any]:
+    """Pose of link frame i in link frame i-1 for joint value ``qi``.
 
     Returns
     -------
     (R, p)
-        Rotation (3x3) and origin (3x1) of frame i expressed in frame i-1.
+        Rotation (3x3) and origin (3x1) of link frame i expressed in frame i-1.
     """
-    st, ct, sa, ca_, d = _joint_trig(bk, joint, qi)
-    a = bk.num(joint.a)
-    if convention == "standard":
-        R = bk.mat([[ct, -st * ca_, st * sa], [st, ct * ca_, -ct * sa], [0, sa, ca_]])
-        p = bk.vec([a * ct, a * st, d])
-    else:
-        R = bk.mat([[ct, -st, 0], [st * ca_, ct * ca_, -sa], [st * sa, ct * sa, ca_]])
-        p = bk.vec([a, -sa * d, ca_ * d])
-    return R, p
+    frame = _product(bk, joint.before)
+    frame = compose(bk, frame, _motion(bk, joint, qi))
+    frame = _product(bk, joint.after, frame)
+    assert frame is not None  # the motion is never the identity
+    return frame
 
 
-def joint_axis_in_link(bk: Backend, joint: JointSpec, convention: str) -> tuple[Any, Any]:
+def joint_axis_in_link(bk: Backend, joint: ChainJoint) -> tuple[Any, Any]:
     """Joint axis of joint i expressed in link frame i: unit direction and a point on it.
 
-    Both are constant. Standard DH: the axis z_{i-1} has direction
-    ``(0, sin alpha, cos alpha)`` and passes through ``(-a, 0, 0)`` in frame i.
-    Modified DH: the axis is z_i through the origin.
+    Both are constant: with ``(A, a)`` the transform ``after_i`` from the joint frame to the
+    link frame, the axis (z of the joint frame) has direction ``A^T z`` and passes through
+    ``-A^T a``.
     """
-    if convention == "standard":
-        sa, ca_ = bk.sincos_const(joint.alpha, joint.alpha_text)
-        return bk.vec([0, sa, ca_]), bk.vec([-bk.num(joint.a), 0, 0])
-    return bk.vec([0, 0, 1]), bk.vec([0, 0, 0])
+    frame = _product(bk, joint.after)
+    if frame is None:
+        return bk.vec([0, 0, 1]), bk.vec([0, 0, 0])
+    A, a = frame
+    u = bk.vec([A[2, 0], A[2, 1], A[2, 2]])
+    return u, -(A.T @ a)
 
 
-def forward_kinematics(bk: Backend, spec: RobotSpec, q: Any) -> list[Frame]:
+def tool_transform(bk: Backend, chain: Chain) -> Frame:
+    """The tool frame in the last link frame (None: the same frame)."""
+    return _product(bk, chain.tool)
+
+
+def forward_kinematics(bk: Backend, chain: Chain, q: Any) -> list[tuple[Any, Any]]:
     """Poses of all link frames in the base frame.
 
     Returns
@@ -102,8 +123,8 @@ def forward_kinematics(bk: Backend, spec: RobotSpec, q: Any) -> list[Frame]:
     """
     frames = []
     R, p = None, None
-    for i, joint in enumerate(spec.joints):
-        Ri, pi = link_transform(bk, joint, spec.convention, q[i])
+    for i, joint in enumerate(chain.joints):
+        Ri, pi = link_transform(bk, joint, q[i])
         if R is None:
             R, p = Ri, pi
         else:
@@ -113,11 +134,11 @@ def forward_kinematics(bk: Backend, spec: RobotSpec, q: Any) -> list[Frame]:
     return frames
 
 
-def tool_position(bk: Backend, spec: RobotSpec, q: Any) -> Any:
-    """Tool-point position p(q) in the base frame (3x1)."""
-    R, p = forward_kinematics(bk, spec, q)[-1]
-    tool = bk.vec([bk.num(t) for t in spec.tool])
-    return p + R @ tool
+def tool_position(bk: Backend, chain: Chain, q: Any) -> Any:
+    """Tool-point position p(q) in the base frame (3x1): the tool frame's origin."""
+    R, p = forward_kinematics(bk, chain, q)[-1]
+    tool = tool_transform(bk, chain)
+    return p if tool is None else p + R @ tool[1]
 
 
 def tool_jacobian(bk: Backend, p: Any, q: Any) -> Any:

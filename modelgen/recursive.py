@@ -29,10 +29,11 @@ and cosine per joint are shared by everything.
 Examples
 --------
 >>> import casadi as ca
+>>> from modelgen.chain import from_dh
 >>> from modelgen.spec import load_spec, shipped_spec_path
->>> spec = load_spec(shipped_spec_path("planar2r"))
+>>> ch = from_dh(load_spec(shipped_spec_path("planar2r")))
 >>> q, qd, qdd = (ca.SX.sym(s, 2) for s in ("q", "qd", "qdd"))
->>> rnea(spec, q, qd, qdd).shape
+>>> rnea(ch, q, qd, qdd).shape
 (2, 1)
 """
 
@@ -43,11 +44,11 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from modelgen.kinematics import joint_axis_in_link, link_transform
-from modelgen.spec import JointSpec, RobotSpec
+from modelgen.chain import Chain, ChainJoint, Rotation
+from modelgen.kinematics import joint_axis_in_link, link_transform, tool_transform
 from modelgen.symbolic import CasadiBackend, _snap
 
-__all__ = ["Chain", "chain", "coriolis", "crba", "rnea", "tool_frame", "tool_kinematics",
+__all__ = ["Links", "coriolis", "crba", "links", "rnea", "tool_frame", "tool_kinematics",
            "tool_rotation"]
 
 _BK = CasadiBackend()
@@ -81,7 +82,7 @@ class Body:
 
 
 @dataclass(frozen=True)
-class Chain:
+class Links:
     """The chain at joint positions q: link poses, joint axes and bodies."""
 
     R: list[ca.SX]
@@ -98,7 +99,7 @@ class Chain:
     """Inertial data."""
 
 
-def _body(j: JointSpec) -> Body:
+def _body(j: ChainJoint) -> Body:
     m = float(j.mass)
     c = _v(*(float(x) for x in j.com))
     ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in j.inertia)
@@ -107,30 +108,34 @@ def _body(j: JointSpec) -> Body:
     return Body(m, c, Ic + m * (cx @ cx.T), float(j.rotor_inertia))
 
 
-def chain(spec: RobotSpec, q: ca.SX) -> Chain:
-    """Link transforms (DH, exact constants), joint axes and inertias of ``spec`` at q."""
+def links(chain: Chain, q: ca.SX) -> Links:
+    """Link transforms (exact constants), joint axes and inertias of ``chain`` at q."""
     R, p, u, r = [], [], [], []
-    for i, j in enumerate(spec.joints):
-        Ri, pi = link_transform(_BK, j, spec.convention, q[i])
-        ui, ri = joint_axis_in_link(_BK, j, spec.convention)
+    for i, j in enumerate(chain.joints):
+        Ri, pi = link_transform(_BK, j, q[i])
+        ui, ri = joint_axis_in_link(_BK, j)
         R.append(Ri)
         p.append(pi)
         u.append(ui)
         r.append(ri)
-    return Chain(R, p, u, r, [j.type == "revolute" for j in spec.joints],
-                 [_body(j) for j in spec.joints])
+    return Links(R, p, u, r, [j.type == "revolute" for j in chain.joints],
+                 [_body(j) for j in chain.joints])
 
 
-def _S(ch: Chain, i: int) -> tuple[ca.SX, ca.SX]:
+def _S(ch: Links, i: int) -> tuple[ca.SX, ca.SX]:
     """Joint i's motion subspace in link frame i: (angular, linear)."""
     if ch.revolute[i]:
         return ch.u[i], _cross(ch.r[i], ch.u[i])
     return ca.SX.zeros(3), ch.u[i]
 
 
+#: the plane (i, j) a rotation about axis 0, 1, 2 turns, in the order of R = [[c, -s], [s, c]]
+_PLANE = ((1, 2), (2, 0), (0, 1))
+
+
 def _rot_sym(A: list[list[ca.SX]], axis: int, c: ca.SX, s: ca.SX) -> list[list[ca.SX]]:
-    """R A R^T for symmetric A and a rotation about x (axis 0) or z (axis 2) by (c, s)."""
-    i, j = (1, 2) if axis == 0 else (0, 1)  # the plane the rotation turns
+    """R A R^T for symmetric A and a rotation about x, y or z (axis 0, 1, 2) by (c, s)."""
+    i, j = _PLANE[axis]
     k = 3 - i - j
     cc, ss, cs = c * c, s * s, c * s
     out = [row[:] for row in A]
@@ -142,39 +147,35 @@ def _rot_sym(A: list[list[ca.SX]], axis: int, c: ca.SX, s: ca.SX) -> list[list[c
     return out
 
 
-#: an elementary rigid transform: ("r", axis, cos, sin), a rotation about x (axis 0) or z
-#: (axis 2), or ("t", (x, y, z)), a translation; each maps child coordinates to parent ones
+#: an elementary rigid transform: ("r", axis, cos, sin), a rotation about x, y or z (axis 0,
+#: 1, 2), or ("t", (x, y, z)), a translation; each maps child coordinates to parent ones
 Piece = tuple
 
 
-def _joint_pieces(spec: RobotSpec, q: ca.SX) -> list[tuple[list[Piece], Piece, list[Piece]]]:
-    """Each DH row as elementary transforms ``(before, moving, after)``.
+def _piece(p) -> Piece:
+    if isinstance(p, Rotation):
+        return ("r", p.axis, _snap(math.cos(p.angle)), _snap(math.sin(p.angle)))
+    return ("t", tuple(float(x) for x in p.xyz))
 
-    The frame right after joint i's moving piece (``Rz(q_i + theta)`` or ``Tz(q_i + d)``)
-    is its *joint frame* Z_i: fixed in link i, z along the joint axis through the origin.
-    Standard DH is ``Rz(theta) Tz(d) Tx(a) Rx(alpha)``, modified ``Rx(alpha) Tx(a) Rz(theta)
-    Tz(d)`` (``Tz(d)`` commutes with ``Rz``, so a revolute joint's ``d`` goes after it).
+
+def _joint_pieces(chain: Chain, q: ca.SX) -> list[tuple[list[Piece], Piece, list[Piece]]]:
+    """Each joint as elementary transforms ``(before, moving, after)`` (:mod:`modelgen.chain`).
+
+    The frame right after joint i's moving piece (``Rz(q_i + offset)`` or ``Tz(q_i +
+    offset)``) is its *joint frame* Z_i: fixed in link i, z along the joint axis through
+    the origin.
     """
     out = []
-    for i, j in enumerate(spec.joints):
-        sa, ca_ = _snap(math.sin(j.alpha)), _snap(math.cos(j.alpha))
-        rx: Piece = ("r", 0, ca_, sa)
-        tx: Piece = ("t", (float(j.a), 0.0, 0.0))
-        if j.type == "revolute":
-            theta = q[i] if j.theta == 0 else q[i] + float(j.theta)
-            moving: Piece = ("r", 2, ca.cos(theta), ca.sin(theta))
-            tz: Piece = ("t", (0.0, 0.0, float(j.d)))
-            rows = ([], [tz, tx, rx]) if spec.convention == "standard" else ([rx, tx], [tz])
-        else:
-            rz: Piece = ("r", 2, _snap(math.cos(j.theta)), _snap(math.sin(j.theta)))
-            moving = ("t", (0.0, 0.0, q[i] + float(j.d)))
-            rows = ([rz], [tx, rx]) if spec.convention == "standard" else ([rx, tx, rz], [])
-        out.append((rows[0], moving, rows[1]))
+    for i, j in enumerate(chain.joints):
+        angle = q[i] if j.offset == 0 else q[i] + float(j.offset)
+        moving: Piece = (("r", 2, ca.cos(angle), ca.sin(angle)) if j.type == "revolute"
+                         else ("t", (0.0, 0.0, angle)))
+        out.append(([_piece(p) for p in j.before], moving, [_piece(p) for p in j.after]))
     return out
 
 
 def _rotate(axis: int, c, s, v: ca.SX) -> ca.SX:
-    i, k = (1, 2) if axis == 0 else (0, 1)
+    i, k = _PLANE[axis]
     out = [v[0], v[1], v[2]]
     out[i], out[k] = c * v[i] - s * v[k], s * v[i] + c * v[k]
     return _v(*out)
@@ -217,7 +218,7 @@ def _merged(pieces: list[Piece]) -> list[Piece]:
     return out
 
 
-def crba(spec: RobotSpec, q: ca.SX) -> ca.SX:
+def crba(chain: Chain, q: ca.SX) -> ca.SX:
     """B(q) by composite rigid bodies in joint frames (rotor inertia included), O(n^2).
 
     Everything is expressed in the joint frames Z_i of :func:`_joint_pieces`, where joint
@@ -227,17 +228,17 @@ def crba(spec: RobotSpec, q: ca.SX) -> ca.SX:
     about the origin, moved through the elementary rotations and translations between joint
     frames (3-D algebra instead of 6x6 congruences), so that the DH structure folds away.
     """
-    n = spec.n
-    pieces = _joint_pieces(spec, q)
+    n = chain.n
+    pieces = _joint_pieces(chain, q)
     hops = _hops(pieces)
-    comp = _joint_frame_bodies(spec, pieces)
+    comp = _joint_frame_bodies(chain, pieces)
     for i in range(n - 1, 0, -1):
         m, h, A = comp[i]
         for piece in hops[i]:
             h, A = _body_to_parent(piece, m, h, A)
         mp, hp, Ap = comp[i - 1]
         comp[i - 1] = (mp + m, hp + h, [[Ap[r][c] + A[r][c] for c in range(3)] for r in range(3)])
-    revolute = [j.type == "revolute" for j in spec.joints]
+    revolute = [j.type == "revolute" for j in chain.joints]
     B = [[None] * n for _ in range(n)]
     for i in range(n):
         m, h, A = comp[i]
@@ -245,7 +246,7 @@ def crba(spec: RobotSpec, q: ca.SX) -> ca.SX:
             fn, ff = _v(A[0][2], A[1][2], A[2][2]), _v(-h[1], h[0], 0)
         else:  # F = Ic (0; z) = (h x z, m z)
             fn, ff = _v(h[1], -h[0], 0), _v(0, 0, m)
-        B[i][i] = (fn[2] if revolute[i] else ff[2]) + spec.joints[i].rotor_inertia
+        B[i][i] = (fn[2] if revolute[i] else ff[2]) + chain.joints[i].rotor_inertia
         for j in range(i - 1, -1, -1):
             for piece in hops[j + 1]:
                 fn, ff = _force_to_parent(piece, fn, ff)
@@ -261,11 +262,11 @@ def _motion_to_child(piece: Piece, w: ca.SX, v: ca.SX) -> tuple[ca.SX, ca.SX]:
     return w, v - _cross(_v(*piece[1]), w)
 
 
-def _joint_frame_bodies(spec: RobotSpec, pieces) -> list[tuple[float, ca.SX, list]]:
+def _joint_frame_bodies(chain: Chain, pieces) -> list[tuple[float, ca.SX, list]]:
     """Each link's (mass, first moment, rotational inertia about the origin) in its joint
     frame: constants."""
     out = []
-    for j, (_, _, after) in zip(spec.joints, pieces, strict=True):
+    for j, (_, _, after) in zip(chain.joints, pieces, strict=True):
         b = _body(j)
         m, h, A = float(b.m), b.m * b.c, [[b.Io[r, c] for c in range(3)] for r in range(3)]
         for piece in _merged(after[::-1]):  # link frame i -> Z_i
@@ -280,7 +281,7 @@ def _hops(pieces) -> list[list[Piece]]:
             for i in range(len(pieces))]
 
 
-def rnea(spec: RobotSpec, q: ca.SX, qd: ca.SX, qdd: ca.SX,
+def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
          gravity: bool = True) -> ca.SX:
     """Inverse dynamics ``B qdd + C qd + g`` of eq. (1) (friction excluded), O(n).
 
@@ -290,14 +291,14 @@ def rnea(spec: RobotSpec, q: ca.SX, qd: ca.SX, qdd: ca.SX,
     links are carried back from the tip, joint i's torque being their z component (force
     for a prismatic joint); rotor inertia adds ``rotor_i qdd_i``.
     """
-    n = spec.n
-    pieces = _joint_pieces(spec, q)
-    bodies = _joint_frame_bodies(spec, pieces)
+    n = chain.n
+    pieces = _joint_pieces(chain, q)
+    bodies = _joint_frame_bodies(chain, pieces)
     hops = _hops(pieces)
-    revolute = [j.type == "revolute" for j in spec.joints]
+    revolute = [j.type == "revolute" for j in chain.joints]
     zero, z = ca.SX.zeros(3), _v(0, 0, 1)
     w, v, aw = zero, zero, zero
-    av = _v(*(-float(g) for g in spec.gravity)) if gravity else zero
+    av = _v(*(-float(g) for g in chain.gravity)) if gravity else zero
     forces = []
     for i in range(n):
         for piece in reversed(hops[i]):
@@ -320,7 +321,7 @@ def rnea(spec: RobotSpec, q: ca.SX, qd: ca.SX, qdd: ca.SX,
     tau = [None] * n
     for i in range(n - 1, -1, -1):
         fn, ff = forces[i]
-        tau[i] = (fn[2] if revolute[i] else ff[2]) + spec.joints[i].rotor_inertia * qdd[i]
+        tau[i] = (fn[2] if revolute[i] else ff[2]) + chain.joints[i].rotor_inertia * qdd[i]
         if i > 0:
             for piece in hops[i]:
                 fn, ff = _force_to_parent(piece, fn, ff)
@@ -370,13 +371,13 @@ def _columns(ch: Chain, frames: list[tuple[ca.SX, ca.SX]]) -> list[ca.SX]:
     return cols
 
 
-def coriolis(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> ca.SX:
+def coriolis(chain: Chain, q: ca.SX, qd: ca.SX) -> ca.SX:
     """The Christoffel-form C(q, qd), O(n^2) entries, over base-frame composite inertias.
 
     See the module docstring for the factorization.
     """
-    n = spec.n
-    ch = chain(spec, q)
+    n = chain.n
+    ch = links(chain, q)
     frames = _base_frames(ch)
     S = _columns(ch, frames)
     I = [_spatial_inertia_base(b, R, p) for b, (R, p) in zip(ch.bodies, frames, strict=True)]
@@ -407,31 +408,26 @@ def coriolis(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> ca.SX:
     return ca.blockcat(C)
 
 
-def _tool_columns(spec: RobotSpec, q: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX], ca.SX]:
-    """Tool frame rotation R, tool point p, base-frame joint columns S and the linear rows
-    of the tool Jacobian (column k: ``v_k + w_k x p``)."""
-    ch = chain(spec, q)
+def _tool_columns(chain: Chain, q: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX], ca.SX]:
+    """Last link frame rotation R, tool point p, base-frame joint columns S and the linear
+    rows of the tool Jacobian (column k: ``v_k + w_k x p``)."""
+    ch = links(chain, q)
     frames = _base_frames(ch)
     R, o = frames[-1]
-    p = o + R @ _v(*(float(t) for t in spec.tool))
+    tool = tool_transform(_BK, chain)
+    p = o if tool is None else o + R @ tool[1]
     S = _columns(ch, frames)
-    return R, p, S, ca.horzcat(*[S[k][3:] + _cross(S[k][:3], p) for k in range(spec.n)])
+    return R, p, S, ca.horzcat(*[S[k][3:] + _cross(S[k][:3], p) for k in range(chain.n)])
 
 
-def tool_rotation(spec: RobotSpec) -> ca.SX:
-    """The tool frame in the last link frame: ``Rz(yaw) Ry(pitch) Rx(roll)`` of ``tool_rpy``,
+def tool_rotation(chain: Chain) -> ca.SX:
+    """The tool frame's axes in the last link frame (the rotation of :attr:`Chain.tool`),
     with sines and cosines of multiples of pi/2 exact."""
-    out = ca.SX.eye(3)
-    for axis, angle in zip((2, 1, 0), spec.tool_rpy[::-1], strict=True):
-        c, s = _snap(math.cos(angle)), _snap(math.sin(angle))
-        i, j = [(1, 2), (2, 0), (0, 1)][axis]
-        rot = ca.SX.eye(3)
-        rot[i, i], rot[i, j], rot[j, i], rot[j, j] = c, -s, s, c
-        out = out @ rot
-    return out
+    tool = tool_transform(_BK, chain)
+    return ca.SX.eye(3) if tool is None else tool[0]
 
 
-def tool_frame(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+def tool_frame(chain: Chain, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     """Tool frame rotation R (3x3, base frame: the last link frame's axes turned by
     :func:`tool_rotation`), its geometric
     Jacobian Jg (6 x n, base frame, linear rows on top) and the drift ``Jg_dot qd`` (6).
@@ -440,9 +436,9 @@ def tool_frame(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.S
     axes ``w_k``. The drift is the tool point's classical acceleration and the frame's
     angular acceleration at qdd = 0: ``sum_k (Sdot_k qd_k)`` projected as in J.
     """
-    R, p, S, Jl = _tool_columns(spec, q)
-    R = R @ tool_rotation(spec)
-    Jw = ca.horzcat(*[S[k][:3] for k in range(spec.n)])
+    R, p, S, Jl = _tool_columns(chain, q)
+    R = R @ tool_rotation(chain)
+    Jw = ca.horzcat(*[S[k][:3] for k in range(chain.n)])
     lin, ang = ca.SX.zeros(3), ca.SX.zeros(3)
     for k, (w_dot, col) in enumerate(_column_rates(S, qd, p, Jl @ qd)):
         lin = lin + col * qd[k]
@@ -463,11 +459,11 @@ def _column_rates(S: list[ca.SX], qd: ca.SX, p: ca.SX, pd: ca.SX
     return out
 
 
-def tool_kinematics(spec: RobotSpec, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+def tool_kinematics(chain: Chain, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     """Tool point p (3), translational J (3 x n) and Jdot (3 x n) from the joint columns.
 
     Column k of J is ``v_k + w_k x p`` for the base-frame joint column (w_k; v_k) at the
     base origin; its time derivative uses ``Sdot_k = v_k x S_k`` and ``pdot = J qd``.
     """
-    _, p, S, J = _tool_columns(spec, q)
+    _, p, S, J = _tool_columns(chain, q)
     return p, J, ca.horzcat(*[col for _, col in _column_rates(S, qd, p, J @ qd)])

@@ -345,6 +345,9 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
         doc = load_yaml(raw)
     except YamlError as exc:
         raise chk.fail("", str(exc)) from None
+    if isinstance(doc, Mapping) and "urdf" in doc:
+        raise chk.fail("urdf", "this spec names a URDF: read it with modelgen.robot.load_robot "
+                               "(modelgen generate and validate do)")
     top = chk.mapping(doc, "", _TOP_REQUIRED, _TOP_OPTIONAL)
 
     name = top["name"]

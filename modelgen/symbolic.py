@@ -131,6 +131,10 @@ class SympyBackend(Backend):
 
     def angle(self, value: float, text: str) -> Any:
         """A constant angle, exact when written with pi."""
+        if not text:  # a number: exact where it is a simple multiple of pi
+            exact = sp.nsimplify(value, [sp.pi])
+            return exact if exact.has(sp.pi) and abs(float(exact) - value) < 1e-15 \
+                else self.num(value)
         try:
             return sp.nsimplify(sp.sympify(text, locals={"pi": sp.pi}), [sp.pi])
         except (sp.SympifyError, TypeError):

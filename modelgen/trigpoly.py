@@ -4,7 +4,7 @@ Every term of eqs. (1)-(2) except friction is a polynomial in ``s_i = sin(theta_
 ``c_i = cos(theta_i)`` (revolute joints, theta_i the full DH angle), ``x_i = d_i``
 (prismatic joints) and ``qd_i``. This backend runs the same derivation as the CasADi and
 SymPy backends over the ring of such polynomials with exact rational coefficients (the
-decimal values of the spec), reducing ``s_i^2 -> 1 - c_i^2`` after every product. The
+decimal values of the robot description), reducing ``s_i^2 -> 1 - c_i^2`` after every product. The
 result is canonical: whatever cancels mathematically cancels exactly (for instance B
 loses every trace of q_1 and identical-but-differently-written terms merge), and all the
 constant factors of a monomial fold into one coefficient. Converting the polynomials to
@@ -25,7 +25,7 @@ from typing import Any
 import casadi as ca
 import sympy as sp
 
-from modelgen.spec import RobotSpec
+from modelgen.chain import Chain
 from modelgen.symbolic import Backend, _snap
 
 __all__ = ["ExpansionBudgetExceeded", "PolyBackend", "PolyMat"]
@@ -114,8 +114,8 @@ class PolyBackend(Backend):
 
     name = "poly"
 
-    def __init__(self, spec: RobotSpec, budget: int | None = None) -> None:
-        self.spec = spec
+    def __init__(self, chain: Chain, budget: int | None = None) -> None:
+        self.chain = chain
         self.budget = budget
         """Largest number of polynomial terms the derivation may process (None: no limit)."""
         self.work = 0
@@ -124,22 +124,23 @@ class PolyBackend(Backend):
         """Terms of the largest polynomial so far."""
         names: list[str] = []
         self._joint_gens: list[tuple[int, ...]] = []
-        for i, j in enumerate(spec.joints):
+        for i, j in enumerate(chain.joints):
             if j.type == "revolute":
                 self._joint_gens.append((len(names), len(names) + 1))
                 names += [f"s{i}", f"c{i}"]
             else:
                 self._joint_gens.append((len(names),))
                 names.append(f"x{i}")
+        # one generator pair per constant angle up to sign (sin(-a) = -sin(a)), so that a
+        # rotation and its inverse (a URDF joint axis) cancel exactly
         self._const_gens: dict[float, tuple[int, int]] = {}
-        for j in spec.joints:
-            angles = [j.alpha] + ([j.theta] if j.type == "prismatic" else [])
-            for a in angles:
-                if not self._special(a) and a not in self._const_gens:
-                    self._const_gens[a] = (len(names), len(names) + 1)
-                    names += [f"sa{len(self._const_gens)}", f"ca{len(self._const_gens)}"]
+        for rot in chain.rotations():
+            a = abs(rot.angle)
+            if not self._special(a) and a not in self._const_gens:
+                self._const_gens[a] = (len(names), len(names) + 1)
+                names += [f"sa{len(self._const_gens)}", f"ca{len(self._const_gens)}"]
         self._qd0 = len(names)
-        names += [f"qd{i}" for i in range(spec.n)]
+        names += [f"qd{i}" for i in range(chain.n)]
         self.ring, *self.gens = sp.ring(names, sp.QQ, sp.lex)
         self.relations = []
         for pair in [g for g in self._joint_gens if len(g) == 2] + list(self._const_gens.values()):
@@ -175,7 +176,7 @@ class PolyBackend(Backend):
         self.largest = max(self.largest, len(p))
         if self.budget is not None and self.largest > self.budget:
             raise ExpansionBudgetExceeded(
-                f"an entry of the expanded form of {self.spec.name} passed {self.budget:,} terms")
+                f"an entry of the expanded form of {self.chain.name} passed {self.budget:,} terms")
         if not any(m[i] >= 2 for m in p.monoms() for i in self._rel_idx):
             return p
         return p.rem(self._rel_polys)
@@ -190,16 +191,16 @@ class PolyBackend(Backend):
     # ---------------------------------------------------------------- Backend interface
     def sym(self, name: str, n: int) -> Any:
         if name == "q":
-            return [_JointVar(i, j.type, self) for i, j in enumerate(self.spec.joints)]
+            return [_JointVar(i, j.type, self) for i, j in enumerate(self.chain.joints)]
         return PolyMat([[self.gens[self._qd0 + i]] for i in range(n)], self)
 
     def num(self, x: float) -> Any:
         return self.elem(float(x))
 
     def sincos_const(self, value: float, text: str) -> tuple[Any, Any]:
-        if value in self._const_gens:
-            s, c = self._const_gens[value]
-            return self.gens[s], self.gens[c]
+        if abs(value) in self._const_gens:
+            s, c = self._const_gens[abs(value)]
+            return (self.gens[s] if value > 0 else -self.gens[s]), self.gens[c]
         return self.num(_snap(math.sin(value))), self.num(_snap(math.cos(value)))
 
     def angle(self, value: float, text: str) -> Any:
@@ -238,16 +239,16 @@ class PolyBackend(Backend):
     def to_casadi(self, mats: list[PolyMat], q: ca.SX, qd: ca.SX) -> list[ca.SX]:
         """CasADi expressions of polynomial matrices, sharing monomials between all entries."""
         env: list[Any] = [None] * len(self.gens)
-        for i, j in enumerate(self.spec.joints):
+        for i, j in enumerate(self.chain.joints):
             g = self._joint_gens[i]
+            angle = q[i] + j.offset if j.offset else q[i]
             if j.type == "revolute":
-                theta = q[i] + j.theta if j.theta else q[i]
-                env[g[0]], env[g[1]] = ca.sin(theta), ca.cos(theta)
+                env[g[0]], env[g[1]] = ca.sin(angle), ca.cos(angle)
             else:
-                env[g[0]] = q[i] + j.d if j.d else q[i]
+                env[g[0]] = angle
         for value, (s, c) in self._const_gens.items():
             env[s], env[c] = math.sin(value), math.cos(value)
-        for i in range(self.spec.n):
+        for i in range(self.chain.n):
             env[self._qd0 + i] = qd[i]
         monos: dict[tuple[int, ...], Any] = {}
 

@@ -21,7 +21,9 @@ atexit.register(shutil.rmtree, _CACHE, True)
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
-SHIPPED = ["panda", "planar2r", "puma3", "puma560", "smart3"]
+SHIPPED = ["panda", "planar2r", "puma3", "puma560", "smart3", "ur5"]
+#: the shipped robots given by a URDF (their spec names it; load them with load_robot)
+SHIPPED_URDF = ["ur5"]
 TEST_SPECS = {"rprr_modified": TESTS / "specs" / "rprr_modified.yaml",
               "arm7_standard": TESTS / "specs" / "arm7_standard.yaml",
               **{f"dense{n}": TESTS / "specs" / f"dense{n}.yaml" for n in (3, 5, 6, 7)}}
@@ -40,4 +42,5 @@ def random_states(n: int, count: int, seed: int = 0) -> list[tuple[np.ndarray, n
 
 @pytest.fixture(scope="session")
 def specs():
-    return {name: load_spec(spec_path(name)) for name in [*SHIPPED, *TEST_SPECS]}
+    return {name: load_spec(spec_path(name)) for name in [*SHIPPED, *TEST_SPECS]
+            if name not in SHIPPED_URDF}

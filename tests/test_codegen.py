@@ -14,7 +14,7 @@ import pytest
 
 from forcectrl import load_model
 from modelgen.emit import generate
-from modelgen.spec import load_spec
+from modelgen.robot import load_robot
 from tests.conftest import REPO, SHIPPED, random_states, spec_path
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wno-unused-parameter", "-pedantic", "-Werror"]
@@ -66,7 +66,7 @@ def test_c_has_no_heap_and_static_work_sizes():
 def test_committed_generated_is_fresh(robot, tmp_path):
     """Regenerate into a temporary folder: every file must equal the committed one."""
     out = tmp_path / robot
-    generate(load_spec(spec_path(robot)), out)
+    generate(load_robot(spec_path(robot)), out)
     committed = REPO / "generated" / robot
     cmp = filecmp.dircmp(committed, out)
     assert not cmp.left_only and not cmp.right_only, (cmp.left_only, cmp.right_only)
@@ -76,6 +76,8 @@ def test_committed_generated_is_fresh(robot, tmp_path):
             doc = json.loads(fresh)
             assert doc["spec"]["path"] == os.path.relpath(spec_path(robot), out)
             doc["spec"]["path"] = f"../../modelgen/robots/{robot}.yaml"
+            if doc["urdf"]:
+                doc["urdf"]["path"] = f"../../modelgen/robots/{doc['urdf']['file']}"
             fresh = (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode()
         assert (committed / name).read_bytes() == fresh, (
             f"generated/{robot}/{name} is stale: run modelgen generate "
@@ -83,7 +85,7 @@ def test_committed_generated_is_fresh(robot, tmp_path):
 
 
 def test_generation_is_deterministic(tmp_path):
-    spec = load_spec(spec_path("rprr_modified"))
+    spec = load_robot(spec_path("rprr_modified"))
     generate(spec, tmp_path / "a")
     generate(spec, tmp_path / "b")
     for f in sorted((tmp_path / "a").iterdir()):

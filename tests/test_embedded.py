@@ -30,8 +30,8 @@ from forcectrl.simulate import Result, compute_metrics
 HERE = Path(__file__).resolve().parent / "embedded"
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wno-unused-parameter", "-pedantic", "-Werror"]
 PAPER = ("paper_known_stiffness", "paper_adaptive")
-#: the 6- and 7-joint full-pose runs (duration cut to the first tooth)
-ARMS = ("puma560_adaptive", "panda_adaptive")
+#: the 6- and 7-joint full-pose runs, the UR5 one from its URDF (cut to the first tooth)
+ARMS = ("puma560_adaptive", "panda_adaptive", "ur5_adaptive")
 #: measured largest per-sample relative torque error of the float build against Python
 #: over both paper scenarios is ~2e-6 (see the README); the stated bound leaves margin
 FLOAT_BOUND = 3e-4

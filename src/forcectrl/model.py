@@ -29,6 +29,7 @@ import functools
 import hashlib
 import importlib.util
 import json
+import math
 import os
 import re
 import warnings
@@ -165,9 +166,10 @@ def _locate(name_or_path: str | os.PathLike) -> Path:
     raise ModelError(f"no generated model {name!r} in {', '.join(map(str, places))}; {how}")
 
 
-def _spec_source(folder: Path, manifest: dict) -> Path | None:
-    """The spec file the folder was generated from, where it still exists."""
-    spec = manifest.get("spec")
+def _spec_source(folder: Path, manifest: dict, key: str = "spec") -> Path | None:
+    """The spec file (``key="urdf"``: the URDF the spec names) the folder was generated
+    from, where it still exists."""
+    spec = manifest.get(key)
     rel = spec.get("path") if isinstance(spec, dict) else None
     if isinstance(rel, str) and rel:
         path = Path(rel) if Path(rel).is_absolute() else folder / rel
@@ -186,10 +188,10 @@ def _regen_hint(folder: Path, manifest: Any) -> str:
         source = _shipped_spec(robot) if folder.parent == shipped_root() else None
     if source is None:
         name = spec.get("file") if isinstance(spec.get("file"), str) else f"{robot}.yaml"
-        copy = folder / "spec.yaml"
+        copy = folder / (spec.get("copy") if _plain_name(spec.get("copy")) else "spec.yaml")
         kept = f" (a copy is kept in {copy})" if copy.is_file() else ""
-        return (f"regenerate it from its spec {name}{kept} with: modelgen generate {name} "
-                f"--out {folder}")
+        return (f"regenerate it from its spec {name}{kept} with: modelgen generate {name}"
+                f"{_options(manifest)} --out {folder}")
     try:
         shown = os.path.relpath(source)
         shown = shown if len(shown) < len(str(source)) else str(source)
@@ -198,7 +200,16 @@ def _regen_hint(folder: Path, manifest: Any) -> str:
     default = (Path.cwd() / "generated" / robot).resolve()
     installed = shipped_root() == _PKG / "generated" and folder.parent == shipped_root()
     out = "" if folder == default or installed else f" --out {folder}"
-    return f"regenerate it with: modelgen generate {shown}{out}"
+    return f"regenerate it with: modelgen generate {shown}{_options(manifest)}{out}"
+
+
+def _options(manifest: dict) -> str:
+    """The command-line options a URDF folder was generated with (``--tip tool0 ...``)."""
+    chain = manifest.get("chain")
+    opts = chain.get("options") if isinstance(chain, dict) else None
+    if not (isinstance(opts, list) and all(isinstance(o, str) for o in opts)):
+        return ""
+    return "".join(f" {o}" if o.startswith("--") or " " not in o else f" '{o}'" for o in opts)
 
 
 def _read_manifest(folder: Path) -> dict:
@@ -249,6 +260,14 @@ _FIELDS: tuple[tuple[str, Any, str], ...] = (
     ("spec.file", _plain_name, "a file name"),
     ("spec.sha256", lambda x: isinstance(x, str) and bool(_HEX64.match(x)), "a sha256"),
     ("spec.path", lambda x: isinstance(x, str) and 0 < len(x) < 4096, "a path"),
+    ("spec.copy", _plain_name, "a file name"),
+    ("gravity", lambda x: isinstance(x, list) and len(x) == 3 and all(
+        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+        for v in x), "a list of 3 finite numbers"),
+    ("chain", lambda x: isinstance(x, dict), "a mapping"),
+    ("chain.joints", lambda x: isinstance(x, list) and all(
+        isinstance(j, dict) and isinstance(j.get("name"), str) for j in x),
+     "a list of {name, type, limits}"),
     ("c", lambda x: isinstance(x, dict), "a mapping"),
     ("c.source", _plain_name, "a file name"),
     ("c.header", _plain_name, "a file name"),
@@ -294,7 +313,16 @@ def _validate_manifest(folder: Path, manifest: dict) -> None:
                 raise bad(f"functions.{name}.{field}", what)
         if info["serialized"] not in manifest["files"]:
             raise bad(f"files.{info['serialized']}", "the sha256 of a serialized function")
-    for name in (manifest["c"]["source"], manifest["c"]["header"], "spec.yaml"):
+    urdf = manifest.get("urdf")
+    if urdf is not None and not (isinstance(urdf, dict) and _plain_name(urdf.get("file"))
+                                 and isinstance(urdf.get("sha256"), str)
+                                 and isinstance(urdf.get("path"), str)
+                                 and _plain_name(urdf.get("copy"))):
+        raise bad("urdf", "null or a mapping of file, sha256, path and copy")
+    if len(manifest["chain"]["joints"]) != manifest["n"]:
+        raise bad("chain.joints", f"a list of n = {manifest['n']} joints")
+    copies = [manifest["spec"]["copy"]] + ([urdf["copy"]] if urdf else [])
+    for name in (manifest["c"]["source"], manifest["c"]["header"], *copies):
         if name not in manifest["files"]:
             raise bad(f"files.{name}", "a sha256")
     ctrl = manifest.get("controller", KeyError)
@@ -322,11 +350,13 @@ def _check(folder: Path, manifest: dict) -> str | None:
                          f", this is CasADi {ca.__version__}; {hint}")
     # a shipped robot's folder must match the shipped spec and the generator code beside it
     mg = _modelgen_dir()
+    inputs = [manifest["spec"]] + ([manifest["urdf"]] if manifest.get("urdf") else [])
     if folder.parent == shipped_root() and mg is not None:
-        source = mg / "robots" / manifest["spec"]["file"]
-        if source.is_file() and _sha256(source) != manifest["spec"]["sha256"]:
-            raise ModelError(f"{folder} is stale: modelgen/robots/{source.name} changed "
-                             f"since it was generated; {hint}")
+        for entry in inputs:
+            source = mg / "robots" / entry["file"]
+            if source.is_file() and _sha256(source) != entry["sha256"]:
+                raise ModelError(f"{folder} is stale: modelgen/robots/{source.name} changed "
+                                 f"since it was generated; {hint}")
         sources = manifest["generator"]["sources"]
         present = {f"modelgen/{f.name}" for f in mg.glob("*.py")}
         for rel in sorted(present | set(sources)):
@@ -335,10 +365,12 @@ def _check(folder: Path, manifest: dict) -> str | None:
                 raise ModelError(f"{folder} is stale: {rel} changed since it was generated; "
                                  f"{hint}")
         return None
-    source = _spec_source(folder, manifest)
-    if source is not None and _sha256(source) != manifest["spec"]["sha256"]:
-        return (f"{folder} is older than its spec {source} (the spec changed since it was "
-                f"generated; this run uses the old model); {hint}")
+    for key, entry in zip(("spec", "urdf"), inputs, strict=False):
+        source = _spec_source(folder, manifest, key)
+        if source is not None and _sha256(source) != entry["sha256"]:
+            what = "spec" if key == "spec" else "URDF"
+            return (f"{folder} is older than its {what} {source} (the {what} changed since it "
+                    f"was generated; this run uses the old model); {hint}")
     return None
 
 
@@ -383,12 +415,20 @@ class RobotModel:
 
     @property
     def gravity(self) -> np.ndarray:
-        """The gravity vector of the spec the folder was generated from (m/s^2, base
-        frame), read from the folder's ``spec.yaml``."""
-        from forcectrl.safeyaml import load_yaml
+        """The gravity vector the model was generated with (m/s^2, base frame)."""
+        return np.array([float(x) for x in self.manifest["gravity"]])
 
-        spec = load_yaml((self.folder / "spec.yaml").read_bytes())
-        return np.array([float(x) for x in spec.get("gravity", [0.0, 0.0, -9.81])])
+    @property
+    def joint_names(self) -> list[str]:
+        """The joints' names, base to tip (URDF's, or ``j1`` ... for a DH spec)."""
+        return [j["name"] for j in self.manifest["chain"]["joints"]]
+
+    @property
+    def joint_limits(self) -> dict[str, dict[str, float]]:
+        """``lower``, ``upper``, ``velocity``, ``effort`` by joint name, for the joints whose
+        description gives limits (a URDF's ``<limit>``); empty for a DH spec."""
+        return {j["name"]: dict(j["limits"]) for j in self.manifest["chain"]["joints"]
+                if isinstance(j.get("limits"), dict)}
 
     def _eval(self, name: str, *args: Sequence[float] | np.ndarray) -> np.ndarray:
         f = self.functions[name]

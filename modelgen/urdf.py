@@ -1,0 +1,572 @@
+"""URDF front end: the serial chain from ``--base`` to ``--tip`` of a URDF, as a :class:`Chain`.
+
+The file is read by yourdfpy (never its meshes) after a strict well-formedness check; a
+validation pass over the same document names the element of every problem (yourdfpy
+fills in defaults, such as ``ixx = 1`` for a missing moment, and reports errors without
+saying where).
+
+* The chain is the path of joints from the base link (default: the root) to the tip link
+  (default: the only leaf below the base, else an error listing the leaves).
+* Joint types: ``revolute``, ``continuous`` (a revolute joint without position limits),
+  ``prismatic`` and ``fixed``. Fixed joints are merged: their transform joins the next
+  joint's, and the inertia of the link they carry joins the moving link before them. A
+  ``floating`` or ``planar`` joint on the chain is refused.
+* Every other branch (fingers, sensors, the links below the tip) is locked at zero and its
+  inertia lumped onto the moving link it hangs from, as Pinocchio's reduced model does;
+  branches fixed to the base do not move and are dropped. Both are reported.
+* A joint ``<origin xyz rpy>`` becomes ``T(xyz) Rz(yaw) Ry(pitch) Rx(roll)``; its axis a
+  becomes a constant rotation A with ``A z = a`` before the motion ``Rz(q)`` (or ``Tz(q)``)
+  and ``A^T`` after it, so that the link frame is URDF's.
+* Exactness: an angle (rpy or of an axis) within :data:`SNAP_TOL` rad of a multiple of pi/2,
+  and an axis component within :data:`SNAP_TOL` of 0 or +-1, are taken as exact (so that
+  ``1.57079632679`` gives sines and cosines of exactly 0 and 1 and the trigonometric
+  polynomials cancel); each such change is reported. Angles farther off but within
+  :data:`NEAR_TOL` are used as written and reported as near misses. The tolerance is small
+  enough that a snapped model differs from the file's by less than the 1e-9 the tests
+  resolve: it only removes the rounding of a printed pi/2.
+* ``<dynamics damping friction>`` become viscous and Coulomb friction; ``<limit>`` is
+  recorded in the manifest.
+
+Examples
+--------
+>>> from modelgen.spec import ROBOTS_DIR
+>>> ch = load_urdf(ROBOTS_DIR / "ur5.urdf", tip="tool0")
+>>> ch.n, [j.name for j in ch.joints][:2]
+(6, ['shoulder_pan_joint', 'shoulder_lift_joint'])
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from forcectrl.safeyaml import show
+from modelgen.chain import Chain, ChainJoint, InputFile, Piece, Rotation, Translation, pieces_matrix
+from modelgen.spec import SpecError, _check_inertia, _Checker, name_problem
+
+__all__ = ["MAX_URDF_BYTES", "NEAR_TOL", "SNAP_TOL", "load_urdf", "robot_name"]
+
+#: an angle or axis component this close to an exact value is taken as exact (rad)
+SNAP_TOL = 1e-9
+#: an angle this close to a multiple of pi/2 (but beyond SNAP_TOL) is reported
+NEAR_TOL = 1e-4
+#: largest URDF read, bytes
+MAX_URDF_BYTES = 16 << 20
+_MOVING = ("revolute", "continuous", "prismatic")
+_TYPES = (*_MOVING, "fixed", "floating", "planar")
+_INERTIA = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+_FRICTION_KEYS = ("viscous", "coulomb", "coulomb_velocity", "rotor_inertia")
+
+
+@dataclass
+class _Body:
+    """Mass, centre of mass and inertia about it, in the frame of a moving link."""
+
+    m: float
+    c: np.ndarray
+    I: np.ndarray
+
+    def add(self, other: _Body) -> None:
+        if other.m == 0 and not other.I.any():
+            return
+        m = self.m + other.m
+        c = (self.m * self.c + other.m * other.c) / m if m > 0 else self.c
+        out = np.zeros((3, 3))
+        for b in (self, other):
+            d = b.c - c
+            out += b.I + b.m * (d @ d * np.eye(3) - np.outer(d, d))
+        self.m, self.c, self.I = m, c, out
+
+
+def _negated(text: str) -> str:
+    return "" if not text else text[1:] if text.startswith("-") else f"-{text}"
+
+
+def _angle_text(k: int) -> str:
+    return {0: "0", 1: "pi/2", 2: "pi", -1: "-pi/2", -2: "-pi"}.get(k, f"{k}*pi/2")
+
+
+class _Reader:
+    """Validation, with element-named errors, and the conversion to a chain."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.chk = _Checker(source)
+        # dicts as ordered sets: the same element may be read more than once
+        self.snapped: dict[str, None] = {}
+        self.near: dict[str, None] = {}
+        self.warnings: dict[str, None] = {}
+
+    def fail(self, where: str, reason: str) -> SpecError:
+        return SpecError(self.source, where, reason)
+
+    # ------------------------------------------------------------ numbers of the XML
+    def floats(self, elem: Any, attr: str, where: str, count: int,
+               default: str | None = None) -> tuple[float, ...]:
+        text = elem.get(attr, default) if elem is not None else default
+        if text is None:
+            raise self.fail(where, f"missing attribute {attr!r}")
+        parts = text.split()
+        if len(parts) != count:
+            raise self.fail(where, f"{attr}={show(text, 60)}: expected {count} number"
+                                   f"{'s' if count > 1 else ''}")
+        out = []
+        for p in parts:
+            try:
+                x = float(p)
+            except ValueError:
+                raise self.fail(where, f"{attr}={show(text, 60)}: {show(p, 30)} is not a "
+                                       f"number") from None
+            if not math.isfinite(x):
+                raise self.fail(where, f"{attr}={show(text, 60)}: must be finite")
+            out.append(x)
+        return tuple(out)
+
+    # ------------------------------------------------------------ exact rotations
+    def snap_angle(self, x: float, what: str) -> tuple[float, str]:
+        k = round(x / (math.pi / 2))
+        exact = k * (math.pi / 2)
+        off = abs(x - exact)
+        if off <= SNAP_TOL:
+            if x != exact:
+                self.snapped[f"{what} = {x!r} taken as {_angle_text(k)} (off by {off:.2g})"] = None
+            return exact, _angle_text(k)
+        if off <= NEAR_TOL:
+            self.near[f"{what} = {x!r} is {off:.2g} from {_angle_text(k)}, more than the "
+                      f"{SNAP_TOL:g} taken as exact: used as written"] = None
+        return x, ""
+
+    def rpy_pieces(self, rpy: tuple[float, ...], what: str) -> tuple[Piece, ...]:
+        """``Rz(yaw) Ry(pitch) Rx(roll)``, angles snapped, zero rotations dropped."""
+        out: list[Piece] = []
+        for axis, name in ((2, "yaw"), (1, "pitch"), (0, "roll")):
+            angle, text = self.snap_angle(rpy[axis], f"{what} rpy {name}")
+            if angle != 0:
+                out.append(Rotation(axis, angle, text))
+        return tuple(out)
+
+    def origin(self, elem: Any, where: str) -> tuple[tuple[Piece, ...], np.ndarray]:
+        """Pieces and 4x4 matrix of an ``<origin>`` (absent: the identity)."""
+        o = elem.find("origin") if elem is not None else None
+        if o is None:
+            return (), np.eye(4)
+        xyz = self.floats(o, "xyz", f"{where} <origin>", 3, "0 0 0")
+        rpy = self.floats(o, "rpy", f"{where} <origin>", 3, "0 0 0")
+        pieces = (() if xyz == (0.0, 0.0, 0.0) else (Translation(xyz),))
+        pieces += self.rpy_pieces(rpy, f"{where} <origin>")
+        return pieces, pieces_matrix(pieces)
+
+    def axis_pieces(self, axis: Sequence[float], where: str) -> tuple[Piece, ...]:
+        """A constant rotation A with ``A z = axis`` (unit, snapped)."""
+        a = np.array(axis, dtype=float)
+        norm = float(np.linalg.norm(a))
+        if norm < 1e-12:
+            raise self.fail(f"{where} <axis>", f"xyz={show(' '.join(map(str, axis)))}: a zero "
+                                               f"axis has no direction")
+        if abs(norm - 1) > SNAP_TOL:
+            self.warnings[f"{where} <axis>: xyz {' '.join(f'{x:g}' for x in axis)} has length "
+                          f"{norm:.6g}; normalized"] = None
+        a = a / norm
+        for i in range(3):
+            for exact in (0.0, 1.0, -1.0):
+                if a[i] != exact and abs(a[i] - exact) <= SNAP_TOL:
+                    self.snapped[f"{where} <axis> xyz[{i}] = {a[i]!r} taken as {exact:g}"] = None
+                    a[i] = exact
+        a = a / np.linalg.norm(a)
+        if a[0] == 0:  # about x only: Rx(alpha) z = (0, -sin alpha, cos alpha)
+            alpha, text = self.snap_angle(math.atan2(-a[1], a[2]), f"{where} <axis> angle")
+            return (Rotation(0, alpha, text),) if alpha != 0 else ()
+        phi, phi_text = self.snap_angle(math.atan2(a[1], a[0]), f"{where} <axis> azimuth")
+        theta, theta_text = self.snap_angle(math.atan2(math.hypot(a[0], a[1]), a[2]),
+                                            f"{where} <axis> inclination")
+        out: list[Piece] = []
+        if phi != 0:
+            out.append(Rotation(2, phi, phi_text))
+        if theta != 0:
+            out.append(Rotation(1, theta, theta_text))
+        return tuple(out)
+
+    # ------------------------------------------------------------ links
+    def body(self, link: Any, where: str, mode: str) -> _Body:
+        """A link's inertia in its own frame (no ``<inertial>``: massless)."""
+        inertial = link.find("inertial")
+        if inertial is None:
+            return _Body(0.0, np.zeros(3), np.zeros((3, 3)))
+        mass_el = inertial.find("mass")
+        if mass_el is None:
+            raise self.fail(f"{where} <inertial>", "missing <mass>")
+        (m,) = self.floats(mass_el, "value", f"{where} <inertial><mass>", 1)
+        if m < 0:
+            raise self.fail(f"{where} <inertial><mass>", f"must be >= 0, got {m:g}")
+        inertia_el = inertial.find("inertia")
+        if inertia_el is None:
+            raise self.fail(f"{where} <inertial>", "missing <inertia>")
+        for key in _INERTIA:
+            if inertia_el.get(key) is None:
+                raise self.fail(f"{where} <inertial><inertia>", f"missing attribute {key!r}")
+        mom = tuple(self.floats(inertia_el, k, f"{where} <inertial><inertia>", 1)[0]
+                    for k in _INERTIA)
+        note = _check_inertia(self.chk, f"{where} <inertial><inertia>", mom, mode)
+        if note:
+            self.warnings[note] = None
+        pieces, T = self.origin(inertial, f"{where} <inertial>")
+        ixx, iyy, izz, ixy, ixz, iyz = mom
+        Ic = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        R = T[:3, :3]
+        return _Body(m, T[:3, 3].copy(), R @ Ic @ R.T if pieces else Ic)
+
+
+def _fold_offset(before: tuple[Piece, ...], prismatic: bool
+                 ) -> tuple[tuple[Piece, ...], float, str]:
+    """Move a constant motion along the joint's own axis into its offset: a rotation about z
+    right before a revolute joint (``Rz(a) Rz(q) = Rz(q + a)``, one addition instead of a
+    constant rotation, unless a is a multiple of pi/2, which costs nothing as it is) or a
+    translation along z right before a prismatic one, as a DH row has them."""
+    if not before:
+        return before, 0.0, ""
+    last = before[-1]
+    if (not prismatic and isinstance(last, Rotation) and last.axis == 2
+            and round(last.angle / (math.pi / 2)) * (math.pi / 2) != last.angle):
+        return before[:-1], last.angle, last.text
+    if prismatic and isinstance(last, Translation) and last.xyz[:2] == (0.0, 0.0):
+        return before[:-1], last.xyz[2], ""
+    return before, 0.0, ""
+
+
+def robot_name(text: str) -> str | None:
+    """A valid robot name made of a URDF robot name (``UR5-e`` -> ``ur5_e``), or None."""
+    name = re.sub(r"[^a-z0-9_]+", "_", text.lower())
+    name = re.sub(r"_+", "_", name).strip("_")
+    if name and not name[0].isalpha():
+        name = f"robot_{name}"
+    return name if name and name_problem(name) is None else None
+
+
+def _read(path: Path) -> bytes:
+    if path.exists() and not path.is_file():
+        raise SpecError(str(path), "", "not a regular file")
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_URDF_BYTES + 1)
+    except OSError as exc:
+        raise SpecError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
+    if len(data) > MAX_URDF_BYTES:
+        raise SpecError(str(path), "", f"the file is larger than {MAX_URDF_BYTES} bytes")
+    return data
+
+
+def _document(data: bytes, source: str) -> Any:
+    """The XML root, strictly parsed (yourdfpy would recover from malformed XML)."""
+    from lxml import etree
+
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, remove_comments=True,
+                             huge_tree=False)
+    try:
+        root = etree.fromstring(data, parser=parser)
+    except etree.XMLSyntaxError as exc:
+        line = f"line {exc.lineno}: " if getattr(exc, "lineno", None) else ""
+        raise SpecError(source, "", f"malformed XML: {line}{exc.msg}") from None
+    if root.getroottree().docinfo.internalDTD is not None:
+        raise SpecError(source, "<!DOCTYPE>", "a document type declaration is not accepted "
+                                              "in a URDF (it can pull in other files)")
+    if root.tag != "robot":
+        raise SpecError(source, f"<{root.tag}>", "the root element must be <robot>")
+    return root
+
+
+def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = None,
+              tool: Sequence[float] = (0.0, 0.0, 0.0),
+              tool_rpy: Sequence[float] = (0.0, 0.0, 0.0), name: str | None = None,
+              gravity: Sequence[float] = (0.0, 0.0, -9.81), inertia_check: str = "strict",
+              overrides: Mapping[str, Mapping[str, float]] | None = None,
+              spec: InputFile | None = None, options: Sequence[str] = ()) -> Chain:
+    """Read the chain from ``base`` to ``tip`` of a URDF file (see the module docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+        The URDF.
+    base, tip : str, optional
+        Link names; defaults: the root, and the only leaf below the base.
+    tool : 3 floats
+        The controlled point in the tip link's frame (m).
+    tool_rpy : 3 floats
+        Roll, pitch, yaw of the tool frame in the tip link's frame (rad).
+    name : str, optional
+        Robot name (default: the URDF's robot name made valid).
+    gravity : 3 floats
+        Gravity in the base link's frame (m/s^2).
+    inertia_check : {"strict", "warn"}
+        As in the YAML spec: ``warn`` accepts tensors breaking the triangle inequality.
+    overrides : mapping, optional
+        Per joint name: ``viscous``, ``coulomb``, ``coulomb_velocity``, ``rotor_inertia``
+        replacing what the URDF says (validated by the caller).
+    spec : InputFile, optional
+        The YAML spec that names this URDF (then it is the chain's source and the URDF a
+        second input); None: the URDF is the spec.
+    options : sequence of str
+        The command-line options that regenerate the model, recorded in the manifest.
+
+    Raises
+    ------
+    SpecError
+        Naming the element and the reason for any problem of the file or the chain.
+    """
+    import yourdfpy
+
+    path = Path(path)
+    source = str(path)
+    for what, vec in (("tool", tool), ("tool_rpy", tool_rpy), ("gravity", gravity)):
+        if len(vec) != 3 or not all(math.isfinite(float(x)) for x in vec):
+            raise SpecError(source, what, f"expected 3 finite numbers, got {show(list(vec))}")
+    if inertia_check not in ("strict", "warn"):
+        raise SpecError(source, "inertia_check", f"must be 'strict' or 'warn', got "
+                                                 f"{show(inertia_check)}")
+    data = _read(path)
+    root = _document(data, source)
+    rd = _Reader(source)
+    # ---------------------------------------------------------------- the tree
+    links: dict[str, Any] = {}
+    for i, el in enumerate(root.findall("link")):
+        lname = el.get("name")
+        if not lname:
+            raise rd.fail(f"<link> #{i + 1}", "missing attribute 'name'")
+        if lname in links:
+            raise rd.fail(f"link {lname!r}", "defined twice")
+        links[lname] = el
+    if not links:
+        raise rd.fail("<robot>", "no <link>")
+    joints: dict[str, Any] = {}
+    parent_of: dict[str, str] = {}  # child link -> joint name
+    children: dict[str, list[str]] = {k: [] for k in links}
+    for i, el in enumerate(root.findall("joint")):
+        jname = el.get("name")
+        if not jname:
+            raise rd.fail(f"<joint> #{i + 1}", "missing attribute 'name'")
+        where = f"joint {jname!r}"
+        if jname in joints:
+            raise rd.fail(where, "defined twice")
+        jtype = el.get("type")
+        if jtype not in _TYPES:
+            raise rd.fail(where, f"type={show(jtype)}: must be one of {', '.join(_TYPES)}")
+        ends = {}
+        for tag in ("parent", "child"):
+            e = el.find(tag)
+            if e is None or not e.get("link"):
+                raise rd.fail(where, f"missing <{tag} link=...>")
+            if e.get("link") not in links:
+                raise rd.fail(f"{where} <{tag}>", f"no link named {show(e.get('link'))}")
+            ends[tag] = e.get("link")
+        if ends["child"] in parent_of:
+            raise rd.fail(where, f"link {ends['child']!r} is already the child of joint "
+                                 f"{parent_of[ends['child']]!r}: a URDF is a tree (a link "
+                                 f"with two parents closes a loop)")
+        if ends["child"] == ends["parent"]:
+            raise rd.fail(where, f"link {ends['child']!r} is its own parent (a loop)")
+        joints[jname] = el
+        parent_of[ends["child"]] = jname
+        children[ends["parent"]].append(jname)
+        if jtype in _MOVING and el.find("axis") is not None:
+            rd.floats(el.find("axis"), "xyz", f"{where} <axis>", 3)
+        for tag, attrs in (("limit", ("lower", "upper", "velocity", "effort")),
+                           ("dynamics", ("damping", "friction"))):
+            sub = el.find(tag)
+            for attr in attrs:
+                if sub is not None and sub.get(attr) is not None:
+                    rd.floats(sub, attr, f"{where} <{tag}>", 1)
+        rd.origin(el, where)  # numbers checked here, pieces built on the chain below
+    bodies = {lname: rd.body(el, f"link {lname!r}", inertia_check)
+              for lname, el in links.items()}
+
+    def child_link(jname: str) -> str:
+        return joints[jname].find("child").get("link")
+
+    def parent_link(jname: str) -> str:
+        return joints[jname].find("parent").get("link")
+
+    roots = [k for k in links if k not in parent_of]
+    if not roots:
+        raise rd.fail("<robot>", "every link is the child of a joint: the joints form a loop")
+    reach, stack = set(), [roots[0]]
+    while stack:
+        lk = stack.pop()
+        reach.add(lk)
+        stack.extend(child_link(j) for j in children[lk])
+    if len(roots) > 1:
+        raise rd.fail("<robot>", f"several root links ({', '.join(roots[:6])}): a URDF is one "
+                                 f"tree; join them with fixed joints")
+    cut = [k for k in links if k not in reach]
+    if cut:
+        loop = sorted(parent_of[k] for k in cut)
+        raise rd.fail(f"joint {loop[0]!r}", f"joints {', '.join(loop[:6])} form a loop (links "
+                                            f"{', '.join(sorted(cut)[:6])} never reach the root "
+                                            f"{roots[0]!r})")
+    # ---------------------------------------------------------------- base and tip
+    base = base if base is not None else roots[0]
+    if base not in links:
+        raise rd.fail("base", f"no link named {show(base)} (links: "
+                              f"{', '.join(list(links)[:12])})")
+    below, stack = [], [base]
+    while stack:
+        lk = stack.pop()
+        below.append(lk)
+        stack.extend(child_link(j) for j in children[lk])
+    if tip is None:
+        leaves = [k for k in below if not children[k]]
+        if len(leaves) != 1:
+            raise rd.fail("tip", f"{len(leaves)} leaf links below {base!r} "
+                                 f"({', '.join(sorted(leaves))}); choose the tip with --tip "
+                                 f"LINK (tip: in a YAML spec)")
+        tip = leaves[0]
+    if tip not in links:
+        raise rd.fail("tip", f"no link named {show(tip)} (links: {', '.join(list(links)[:12])})")
+    if tip not in below:
+        raise rd.fail("tip", f"link {tip!r} is not below the base {base!r}")
+    path_joints: list[str] = []
+    lk = tip
+    while lk != base:
+        path_joints.append(parent_of[lk])
+        lk = parent_link(parent_of[lk])
+    path_joints.reverse()
+    on_path = set(path_joints)
+    # ---------------------------------------------------------------- yourdfpy's model
+    try:
+        model = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False,
+                                   build_collision_scene_graph=False, load_meshes=False,
+                                   load_collision_meshes=False)
+    except Exception as exc:  # the validation above should leave none
+        raise rd.fail("", f"yourdfpy cannot read it: {exc}") from None
+    ymap = {j.name: j for j in model.robot.joints}
+    # ---------------------------------------------------------------- the chain
+    out: list[ChainJoint] = []
+    moving_links: list[str] = []
+    moving_bodies: list[_Body] = []
+    pending: tuple[Piece, ...] = ()
+    T = np.eye(4)  # the current URDF link frame in the current moving link frame
+    body: _Body | None = None  # the current moving link's body (None: fixed to the base)
+    locked: list[str] = []
+    dropped: list[str] = []
+
+    def own(lk: str, frame: np.ndarray, into: _Body) -> None:
+        b, R = bodies[lk], frame[:3, :3]
+        into.add(_Body(b.m, frame[:3, 3] + R @ b.c, R @ b.I @ R.T))
+
+    def hang(lk: str, frame: np.ndarray, into: _Body | None) -> None:
+        """Lock every branch off the chain below ``lk`` at zero and lump it into ``into``
+        (None: the branch is fixed to the base and dropped)."""
+        for j in children[lk]:
+            if j in on_path:
+                continue
+            kind = joints[j].get("type")
+            label = j if kind == "fixed" else f"{j} ({kind}, locked at 0)"
+            (locked if into is not None else dropped).append(label)
+            _, Tj = rd.origin(joints[j], f"joint {j!r}")
+            sub = child_link(j)
+            if into is not None:
+                own(sub, frame @ Tj, into)
+            hang(sub, frame @ Tj, into)
+
+    hang(base, np.eye(4), None)
+    for jname in path_joints:
+        el, where = joints[jname], f"joint {jname!r}"
+        jtype = el.get("type")
+        pieces, Tj = rd.origin(el, where)
+        child = child_link(jname)
+        if jtype in ("floating", "planar"):
+            raise rd.fail(where, f"a {jtype} joint cannot be on the chain (only revolute, "
+                                 f"continuous, prismatic and fixed joints)")
+        if jtype == "fixed":
+            pending += pieces
+            T = T @ Tj
+            if body is not None:
+                own(child, T, body)
+            hang(child, T, body)
+            continue
+        yj = ymap[jname]
+        axis = tuple(float(x) for x in yj.axis) if yj.axis is not None else (1.0, 0.0, 0.0)
+        A = rd.axis_pieces(axis, where)
+        inverse = tuple(Rotation(p.axis, -p.angle, _negated(p.text))
+                        for p in reversed(A) if isinstance(p, Rotation))
+        lim = None
+        if yj.limit is not None:
+            lim = {k: float(v) for k in ("lower", "upper", "velocity", "effort")
+                   if (v := getattr(yj.limit, k)) is not None}
+            if jtype == "continuous":
+                lim = {k: v for k, v in lim.items() if k in ("velocity", "effort")}
+            lim = lim or None
+        dyn = yj.dynamics
+        fric = {"viscous": float(dyn.damping) if dyn is not None and dyn.damping else 0.0,
+                "coulomb": float(dyn.friction) if dyn is not None and dyn.friction else 0.0,
+                "coulomb_velocity": 0.01, "rotor_inertia": 0.0}
+        for key, attr in (("viscous", "damping"), ("coulomb", "friction")):
+            if fric[key] < 0:
+                raise rd.fail(f"{where} <dynamics>", f"{attr} must be >= 0, got {fric[key]:g}")
+        fric.update((overrides or {}).get(jname, {}))
+        b = bodies[child]
+        body = _Body(b.m, b.c.copy(), b.I.copy())
+        hang(child, np.eye(4), body)
+        moving_links.append(child)
+        moving_bodies.append(body)
+        before, offset, text = _fold_offset(pending + pieces + A, jtype == "prismatic")
+        out.append(ChainJoint(name=jname, type="prismatic" if jtype == "prismatic" else "revolute",
+                              before=before, offset=offset, after=inverse, offset_text=text,
+                              mass=0.0, com=(0.0, 0.0, 0.0), inertia=(0.0,) * 6, limits=lim,
+                              **fric))
+        pending, T = (), np.eye(4)
+    if not out:
+        raise rd.fail("tip", f"no revolute, continuous or prismatic joint between {base!r} and "
+                             f"{tip!r}")
+    final = []
+    for lk, b, j in zip(moving_links, moving_bodies, out, strict=True):
+        if b.m <= 0:
+            raise rd.fail(f"link {lk!r} <inertial><mass>",
+                          f"the link moved by joint {j.name!r} needs a mass > 0 (got {b.m:g}, "
+                          f"with the links fixed to it)")
+        Ic = b.I
+        final.append(ChainJoint(**{**j.__dict__, "mass": b.m, "com": tuple(float(x) for x in b.c),
+                                   "inertia": (Ic[0, 0], Ic[1, 1], Ic[2, 2], Ic[0, 1], Ic[0, 2],
+                                               Ic[1, 2])}))
+    tool_pieces = pending
+    if tuple(tool) != (0.0, 0.0, 0.0):
+        tool_pieces += (Translation(tuple(float(x) for x in tool)),)
+    tool_pieces += rd.rpy_pieces(tuple(float(x) for x in tool_rpy), "tool_rpy")
+    # ---------------------------------------------------------------- name and report
+    if name is None:
+        name = robot_name(root.get("name") or "")
+        if name is None:
+            raise rd.fail("<robot name>", f"{show(root.get('name'))} cannot name the model "
+                                          f"(it names C symbols and a folder); give --name")
+    elif name_problem(name):
+        raise rd.fail("name", f"{name_problem(name)}, got {show(name)}")
+    notes = []
+    fixed = [j for j in path_joints if joints[j].get("type") == "fixed"]
+    if fixed:
+        notes.append(f"fixed joints merged: {', '.join(fixed)}")
+    if locked:
+        notes.append(f"off the chain, lumped onto the moving link they hang from: "
+                     f"{', '.join(locked)}")
+    if dropped:
+        notes.append(f"fixed to the base and dropped: {', '.join(dropped)}")
+    notes += [f"snapped: {s}" for s in rd.snapped]
+    warnings = [*rd.warnings, *(f"near miss: {s}" for s in rd.near)]
+    sha = hashlib.sha256(data).hexdigest()
+    urdf_input = InputFile("urdf" if spec else "spec", source, sha,
+                           "robot.urdf" if spec else "spec.urdf")
+    inputs = (spec, urdf_input) if spec else (urdf_input,)
+    return Chain(name=name, joints=tuple(final),
+                 gravity=tuple(float(g) for g in gravity),  # type: ignore[arg-type]
+                 tool=tool_pieces, source=spec.path if spec else source,
+                 sha256=spec.sha256 if spec else sha, front_end="urdf", convention="urdf",
+                 inputs=inputs, inertia_check=inertia_check, warnings=tuple(warnings),
+                 notes=tuple(notes),
+                 info={"base": base, "tip": tip, "locked": locked, "dropped": dropped,
+                       "options": list(options)})
+
