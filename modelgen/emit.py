@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 import sympy
 
 from forcectrl.outputs import plan_output, write_folder
@@ -41,13 +42,14 @@ from modelgen import __version__
 from modelgen.chain import Chain, InputFile, as_chain
 from modelgen.controller import LAWS, PARAMS, STATE, declare_controllers, orientations
 from modelgen.derive import SymbolicModel, derive_casadi
-from modelgen.spec import RobotSpec
+from modelgen.spec import RobotSpec, SpecError
 
 __all__ = [
     "MANIFEST",
     "FunctionDecl",
     "GenerationResult",
     "build_functions",
+    "check_model",
     "declare_functions",
     "generate",
     "generator_sources",
@@ -156,6 +158,40 @@ def build_functions(spec: RobotSpec | Chain, decls: list[FunctionDecl]) -> dict[
             [e for _, e in d.inputs], [ca.densify(e) for _, e in d.outputs],
             [n for n, _ in d.inputs], [n for n, _ in d.outputs], {"cse": True})
     return out
+
+
+def check_model(chain: Chain, funcs: dict[str, ca.Function]) -> None:
+    """Refuse a model that no simulation could use, before anything is written: B, C, g and
+    the tool point must be finite and B positive definite at q = 0 and at a few seeded
+    random states (numbers so large that they overflow, a joint that moves no inertia).
+
+    Raises
+    ------
+    SpecError
+        Naming the robot's source, the term and the state.
+    """
+    rng = np.random.default_rng(0)
+    n = chain.n
+    states = [(np.zeros(n), np.zeros(n))] + [(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n))
+                                              for _ in range(3)]
+    for q, qd in states:
+        at = f"at q = {np.array2string(q, precision=3)}"
+        vals = {"B": funcs["B"](q), "C": funcs["C"](q, qd), "g": funcs["g"](q),
+                "fk": funcs["fk"](q)}
+        for name, v in vals.items():
+            if not np.all(np.isfinite(np.array(v))):
+                raise SpecError(chain.source, "", f"{name} is not finite {at}: the masses, "
+                                                  f"lengths or inertias are too large")
+        B = np.array(vals["B"])
+        try:
+            np.linalg.cholesky(0.5 * (B + B.T))
+        except np.linalg.LinAlgError:
+            eig = np.linalg.eigvalsh(0.5 * (B + B.T))
+            joint = chain.joints[int(np.argmin(np.abs(np.diag(B))))].name
+            raise SpecError(chain.source, "", f"the inertia matrix B is not positive definite "
+                                              f"{at} (eigenvalues down to {eig[0]:.3g}): a "
+                                              f"joint moves no inertia (look at {joint!r})"
+                            ) from None
 
 
 def _sha256(path: Path) -> str:
@@ -306,6 +342,7 @@ def generate(robot: RobotSpec | Chain, out_dir: str | Path,
     decls = declare_functions(model)
     say(f"building {len(decls)} CasADi functions with common-subexpression elimination")
     funcs = build_functions(chain, decls)
+    check_model(chain, funcs)
     written: list[str] = []
     write_folder(plan, lambda tmp: written.extend(
         _write_all(chain, inputs, funcs, decls, tmp, plan.path, say)))

@@ -92,7 +92,8 @@ def load_robot(path: str | Path, *, base: str | None = None, tip: str | None = N
     except YamlError as exc:
         raise SpecError(str(path), "", str(exc)) from None
     if given:
-        raise SpecError(str(path), "", f"{', '.join(given)} apply to a URDF file; a YAML spec "
+        verb = "applies" if len(given) == 1 else "apply"
+        raise SpecError(str(path), "", f"{', '.join(given)} {verb} to a URDF file; a YAML spec "
                                        f"says them itself (base:, tip:, tool:, name:)")
     if isinstance(doc, Mapping) and "urdf" in doc:
         return _urdf_spec(doc, raw, path)

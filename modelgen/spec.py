@@ -30,6 +30,7 @@ import numpy as np
 from forcectrl.safeyaml import YamlError, load_yaml, read_limited, show
 
 __all__ = [
+    "LIMITS",
     "MAX_JOINTS",
     "MAX_NAME",
     "ROBOTS_DIR",
@@ -62,6 +63,10 @@ MAX_JOINTS = 32
 _FLOAT_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 #: relative tolerance of the physical-consistency checks on inertia tensors
 _INERTIA_TOL = 1e-12
+#: largest magnitudes accepted (an arm's numbers in SI units; larger ones are a unit mistake
+#: or an attack, and lose all precision in the model): lengths (m), masses (kg), moments of
+#: inertia (kg m^2), gravity (m/s^2)
+LIMITS = {"length": 1e4, "mass": 1e7, "inertia": 1e10, "gravity": 1e3}
 
 
 class SpecError(ValueError):
@@ -249,6 +254,14 @@ class _Checker:
             raise self.fail(field, f"must be finite, got {x}")
         return x
 
+    def bounded(self, x: float, field: str, kind: str) -> float:
+        """``x`` if its magnitude is within :data:`LIMITS` for ``kind``."""
+        if abs(x) > LIMITS[kind]:
+            unit = {"length": "m", "mass": "kg", "inertia": "kg m^2", "gravity": "m/s^2"}[kind]
+            raise self.fail(field, f"{x:g} {unit} is beyond the {LIMITS[kind]:g} {unit} of any "
+                                   f"arm (SI units are expected)")
+        return x
+
     def nonneg(self, value: Any, field: str) -> float:
         x = self.number(value, field)
         if x < 0:
@@ -361,8 +374,10 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
     if mode not in ("strict", "warn"):
         raise chk.fail("inertia_check", f"must be 'strict' or 'warn', got {show(mode)}")
     notes: list[str] = []
-    gravity = chk.vector(top["gravity"], "gravity", 3)
-    tool = chk.vector(top["tool"], "tool", 3)
+    gravity = tuple(chk.bounded(x, f"gravity[{i}]", "gravity")
+                    for i, x in enumerate(chk.vector(top["gravity"], "gravity", 3)))
+    tool = tuple(chk.bounded(x, f"tool[{i}]", "length")
+                 for i, x in enumerate(chk.vector(top["tool"], "tool", 3)))
     rpy_raw = top.get("tool_rpy", [0, 0, 0])
     if not isinstance(rpy_raw, list | tuple) or len(rpy_raw) != 3:
         raise chk.fail("tool_rpy", f"expected [roll, pitch, yaw], got {show(rpy_raw)}")
@@ -382,7 +397,8 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
         jtype = row["type"]
         if jtype not in ("revolute", "prismatic"):
             raise chk.fail(f"{f}.type", f"must be 'revolute' or 'prismatic', got {show(jtype)}")
-        inertia = _inertia(chk, row["inertia"], f"{f}.inertia")
+        inertia = tuple(chk.bounded(x, f"{f}.inertia", "inertia")
+                        for x in _inertia(chk, row["inertia"], f"{f}.inertia"))
         note = _check_inertia(chk, f"{f}.inertia", inertia, mode)
         if note:
             notes.append(note)
@@ -397,12 +413,13 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
                 notes.append(note)
         joints.append(JointSpec(
             type=jtype,
-            a=chk.number(row["a"], f"{f}.a"),
+            a=chk.bounded(chk.number(row["a"], f"{f}.a"), f"{f}.a", "length"),
             alpha=angles["alpha"],
-            d=chk.number(row["d"], f"{f}.d"),
+            d=chk.bounded(chk.number(row["d"], f"{f}.d"), f"{f}.d", "length"),
             theta=angles["theta"],
-            mass=chk.nonneg(row["mass"], f"{f}.mass"),
-            com=chk.vector(row["com"], f"{f}.com", 3),  # type: ignore[arg-type]
+            mass=chk.bounded(chk.nonneg(row["mass"], f"{f}.mass"), f"{f}.mass", "mass"),
+            com=tuple(chk.bounded(x, f"{f}.com[{k}]", "length")  # type: ignore[arg-type]
+                      for k, x in enumerate(chk.vector(row["com"], f"{f}.com", 3))),
             inertia=inertia,  # type: ignore[arg-type]
             alpha_text=str(row["alpha"]),
             theta_text=str(row["theta"]),

@@ -159,6 +159,8 @@ class _Reader:
         if o is None:
             return (), np.eye(4)
         xyz = self.floats(o, "xyz", f"{where} <origin>", 3, "0 0 0")
+        for x in xyz:
+            self.chk.bounded(x, f"{where} <origin> xyz", "length")
         rpy = self.floats(o, "rpy", f"{where} <origin>", 3, "0 0 0")
         pieces = (() if xyz == (0.0, 0.0, 0.0) else (Translation(xyz),))
         pieces += self.rpy_pieces(rpy, f"{where} <origin>")
@@ -206,14 +208,16 @@ class _Reader:
         (m,) = self.floats(mass_el, "value", f"{where} <inertial><mass>", 1)
         if m < 0:
             raise self.fail(f"{where} <inertial><mass>", f"must be >= 0, got {m:g}")
+        self.chk.bounded(m, f"{where} <inertial><mass>", "mass")
         inertia_el = inertial.find("inertia")
         if inertia_el is None:
             raise self.fail(f"{where} <inertial>", "missing <inertia>")
         for key in _INERTIA:
             if inertia_el.get(key) is None:
                 raise self.fail(f"{where} <inertial><inertia>", f"missing attribute {key!r}")
-        mom = tuple(self.floats(inertia_el, k, f"{where} <inertial><inertia>", 1)[0]
-                    for k in _INERTIA)
+        mom = tuple(self.chk.bounded(self.floats(inertia_el, k, f"{where} <inertial><inertia>",
+                                                 1)[0], f"{where} <inertial><inertia> {k}",
+                                     "inertia") for k in _INERTIA)
         note = _check_inertia(self.chk, f"{where} <inertial><inertia>", mom, mode)
         if note:
             self.warnings[note] = None
@@ -324,9 +328,13 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
 
     path = Path(path)
     source = str(path)
-    for what, vec in (("tool", tool), ("tool_rpy", tool_rpy), ("gravity", gravity)):
+    chk = _Checker(source)
+    for what, vec, kind in (("tool", tool, "length"), ("tool_rpy", tool_rpy, None),
+                            ("gravity", gravity, "gravity")):
         if len(vec) != 3 or not all(math.isfinite(float(x)) for x in vec):
             raise SpecError(source, what, f"expected 3 finite numbers, got {show(list(vec))}")
+        for x in vec if kind else ():
+            chk.bounded(float(x), what, kind)
     if inertia_check not in ("strict", "warn"):
         raise SpecError(source, "inertia_check", f"must be 'strict' or 'warn', got "
                                                  f"{show(inertia_check)}")

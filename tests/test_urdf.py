@@ -336,7 +336,7 @@ def test_urdf_spec_overrides_and_options(tmp_path):
     spec.write_text("name: rpr\nurdf: rpr.urdf\n")
     with pytest.raises(SpecError, match=r"tip: 2 leaf links.*sensor, tool"):
         load_robot(spec)
-    with pytest.raises(SpecError, match=r"--tip apply to a URDF file"):
+    with pytest.raises(SpecError, match=r"--tip applies to a URDF file"):
         load_robot(spec, tip="tool")
     with pytest.raises(SpecError, match=r"this spec names a URDF"):
         load_spec(spec)
@@ -430,3 +430,42 @@ def test_tip_and_base_errors(tmp_path):
         load_robot(urdf, base="world", tip="base")
     chain = load_robot(urdf, base="l1", tip="tool")  # a sub-chain: j1 is not on it
     assert [j.name for j in chain.joints] == ["slide", "j3"]
+
+
+POINT = """<?xml version="1.0"?>
+<robot name="point">
+  <link name="base"/>
+  <link name="arm"><inertial><mass value="1"/>
+    <inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="spin" type="continuous"><parent link="base"/><child link="arm"/>
+    <axis xyz="0 0 1"/></joint>
+</robot>
+"""
+
+
+def test_a_joint_that_moves_no_inertia_is_refused(tmp_path, capsys):
+    """A point mass on its own joint's axis: B = 0, no simulation can use the model."""
+    urdf = tmp_path / "point.urdf"
+    urdf.write_text(POINT)
+    assert modelgen_main(["generate", str(urdf), "--out", str(tmp_path / "gen")]) == 2
+    err = capsys.readouterr().err
+    assert "B is not positive definite at q = [0.]" in err and "'spin'" in err
+    assert not (tmp_path / "gen").exists()
+
+
+@pytest.mark.parametrize("old,new,field", [
+    ('<mass value="3"/>', '<mass value="1e308"/>', r"link 'l1' <inertial><mass>: 1e\+308 kg"),
+    ('xyz="0 0 0.4"', 'xyz="0 0 1e200"', r"joint 'j1' <origin> xyz: 1e\+200 m is beyond"),
+])
+def test_huge_numbers_are_refused(old, new, field, tmp_path, capsys):
+    urdf = tmp_path / "big.urdf"
+    urdf.write_text(_bad(HAND, old, new))
+    assert modelgen_main(["validate", str(urdf), "--tip", "tool"]) == 2
+    import re
+
+    assert re.search(field, capsys.readouterr().err)
+    spec = tmp_path / "big.yaml"
+    text = shipped_spec_path("smart3").read_text()
+    spec.write_text(text.replace("a: 0.150", "a: 1.0e+200", 1))
+    with pytest.raises(SpecError, match=r"joints\[0\]\.a: 1e\+200 m is beyond"):
+        load_spec(spec)
