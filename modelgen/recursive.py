@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from modelgen.chain import Chain, ChainJoint, Rotation
-from modelgen.kinematics import joint_axis_in_link, link_transform, tool_transform
+from modelgen.kinematics import tool_transform
 from modelgen.symbolic import CasadiBackend, _snap
 
 __all__ = ["Links", "coriolis", "crba", "links", "rnea", "tool_frame", "tool_kinematics",
@@ -108,18 +108,53 @@ def _body(j: ChainJoint) -> Body:
     return Body(m, c, Ic + m * (cx @ cx.T), float(j.rotor_inertia))
 
 
+def _piece_rotation(axis: int, c, s) -> ca.SX:
+    out = ca.SX.eye(3)
+    i, j = _PLANE[axis]
+    out[i, i], out[i, j], out[j, i], out[j, j] = c, -s, s, c
+    return out
+
+
+def _pieces_transform(pieces: list[Piece]) -> tuple[ca.SX | None, ca.SX | None]:
+    """(R, p) of a product of pieces, parent to child order (None: identity parts)."""
+    R = p = None
+    for piece in pieces:
+        if piece[0] == "r":
+            rot = _piece_rotation(*piece[1:])
+            R = rot if R is None else R @ rot
+        else:
+            t = _v(*piece[1])
+            t = t if R is None else R @ t
+            p = t if p is None else p + t
+    return R, p
+
+
 def links(chain: Chain, q: ca.SX) -> Links:
-    """Link transforms (exact constants), joint axes and inertias of ``chain`` at q."""
-    R, p, u, r = [], [], [], []
-    for i, j in enumerate(chain.joints):
-        Ri, pi = link_transform(_BK, j, q[i])
-        ui, ri = joint_axis_in_link(_BK, j)
-        R.append(Ri)
-        p.append(pi)
-        u.append(ui)
-        r.append(ri)
-    return Links(R, p, u, r, [j.type == "revolute" for j in chain.joints],
-                 [_body(j) for j in chain.joints])
+    """The chain at q in its joint frames Z_i (:func:`_joint_pieces`): the transforms between
+    them, the joint axes (z through the origin) and the links' inertias there (constants).
+
+    Working in joint frames rather than link frames makes every joint column (z; 0) or (0; z)
+    in its own frame, whatever the front end's link frames are (a standard DH row's axis
+    is ``(0, sin alpha, cos alpha)`` off its link frame's origin; a URDF's is z already).
+    """
+    pieces = _joint_pieces(chain, q)
+    R, p = [], []
+    for hop in _hops(pieces):
+        Ri, pi = _pieces_transform(hop[::-1])
+        R.append(Ri if Ri is not None else ca.SX.eye(3))
+        p.append(pi if pi is not None else ca.SX.zeros(3))
+    z, zero = _v(0, 0, 1), ca.SX.zeros(3)
+    bodies = []
+    for j, (m, h, A) in zip(chain.joints, _joint_frame_bodies(chain, pieces), strict=True):
+        c = h / m if m else zero
+        bodies.append(Body(m, c, ca.blockcat(A), float(j.rotor_inertia)))
+    return Links(R, p, [z] * chain.n, [zero] * chain.n,
+                 [j.type == "revolute" for j in chain.joints], bodies)
+
+
+def _tool_pieces(chain: Chain) -> tuple[ca.SX | None, ca.SX | None]:
+    """The tool frame in the last joint frame: the last joint's ``after`` and the tool."""
+    return _pieces_transform([_piece(x) for x in (*chain.joints[-1].after, *chain.tool)])
 
 
 def _S(ch: Links, i: int) -> tuple[ca.SX, ca.SX]:
@@ -409,15 +444,16 @@ def coriolis(chain: Chain, q: ca.SX, qd: ca.SX) -> ca.SX:
 
 
 def _tool_columns(chain: Chain, q: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX], ca.SX]:
-    """Last link frame rotation R, tool point p, base-frame joint columns S and the linear
+    """Tool frame rotation R, tool point p, base-frame joint columns S and the linear
     rows of the tool Jacobian (column k: ``v_k + w_k x p``)."""
     ch = links(chain, q)
     frames = _base_frames(ch)
     R, o = frames[-1]
-    tool = tool_transform(_BK, chain)
-    p = o if tool is None else o + R @ tool[1]
+    Rt, pt = _tool_pieces(chain)
+    p = o if pt is None else o + R @ pt
     S = _columns(ch, frames)
-    return R, p, S, ca.horzcat(*[S[k][3:] + _cross(S[k][:3], p) for k in range(chain.n)])
+    return (R if Rt is None else R @ Rt), p, S, ca.horzcat(
+        *[S[k][3:] + _cross(S[k][:3], p) for k in range(chain.n)])
 
 
 def tool_rotation(chain: Chain) -> ca.SX:
@@ -437,7 +473,6 @@ def tool_frame(chain: Chain, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     angular acceleration at qdd = 0: ``sum_k (Sdot_k qd_k)`` projected as in J.
     """
     R, p, S, Jl = _tool_columns(chain, q)
-    R = R @ tool_rotation(chain)
     Jw = ca.horzcat(*[S[k][:3] for k in range(chain.n)])
     lin, ang = ca.SX.zeros(3), ca.SX.zeros(3)
     for k, (w_dot, col) in enumerate(_column_rates(S, qd, p, Jl @ qd)):

@@ -232,7 +232,7 @@ def dh_as_urdf(spec_file: Path, digits: int | None = None) -> str:
 
 @pytest.mark.parametrize("robot", ["arm7_standard", "smart3", "panda", "rprr_modified"])
 def test_dh_and_equivalent_urdf_agree(robot, tmp_path):
-    """Same numbers (1e-12) and, term by term, at most 10% more operations."""
+    """Same numbers (1e-12) and, term by term, operation counts within 10%."""
     path = tmp_path / f"{robot}.urdf"
     spec = load_spec(spec_path(robot))
     path.write_text(dh_as_urdf(spec_path(robot), digits=10 if robot == "arm7_standard" else None))
@@ -258,9 +258,8 @@ def test_dh_and_equivalent_urdf_agree(robot, tmp_path):
     for name in ("fk", "J", "Jdot", "B", "C", "g", "nle", "rnea", "R", "Jg", "Jg_drift",
                  "terms"):
         dh, ur = op_count(funcs["dh"][name]), op_count(funcs["urdf"][name])
-        # the URDF path is never more than 10% dearer (it can be cheaper: its link frames
-        # are its joint frames, so the joint axes are z)
         assert ur <= 1.10 * dh + 2, f"{robot} {name}: {ur} ops from URDF, {dh} from DH"
+        assert dh <= 1.10 * ur + 2, f"{robot} {name}: {ur} ops from URDF, {dh} from DH"
 
 
 # ------------------------------------------------------------------- the shipped URDF robot
