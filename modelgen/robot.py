@@ -34,9 +34,9 @@ import hashlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from forcectrl.safeyaml import YamlError, load_yaml, read_limited, show
+from forcectrl.safeyaml import YamlError, load_yaml, show
 from modelgen.chain import Chain, InputFile, from_dh
-from modelgen.spec import SpecError, _Checker, name_problem, parse_spec
+from modelgen.spec import SpecError, _Checker, name_problem, parse_spec, read_spec_bytes
 from modelgen.urdf import load_urdf
 
 __all__ = ["URDF_SUFFIXES", "is_urdf_path", "load_robot"]
@@ -81,12 +81,7 @@ def load_robot(path: str | Path, *, base: str | None = None, tip: str | None = N
             options += [flag, *(f"{x:g}" for x in value)] if flag == "--tool" else [flag, value]
         return load_urdf(path, base=base, tip=tip, tool=tool or (0.0, 0.0, 0.0), name=name,
                          inertia_check=inertia_check or "strict", options=options)
-    try:
-        raw = read_limited(path)
-    except YamlError as exc:
-        raise SpecError(str(path), "", str(exc)) from None
-    except OSError as exc:
-        raise SpecError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
+    raw = read_spec_bytes(path)
     try:
         doc = load_yaml(raw)
     except YamlError as exc:

@@ -40,6 +40,7 @@ __all__ = [
     "load_spec",
     "name_problem",
     "parse_spec",
+    "read_spec_bytes",
     "shipped_robots",
     "shipped_spec_path",
 ]
@@ -462,13 +463,18 @@ def load_spec(path: str | Path) -> RobotSpec:
         If the file cannot be read or is not a valid spec.
     """
     path = Path(path)
+    return parse_spec(read_spec_bytes(path), source=str(path))
+
+
+def read_spec_bytes(path: str | Path) -> bytes:
+    """The bytes of a spec file (at most 1 MiB, a regular file), or a SpecError saying why
+    not."""
     try:
-        raw = read_limited(path)
+        return read_limited(path)
     except YamlError as exc:
         raise SpecError(str(path), "", str(exc)) from None
     except OSError as exc:
         raise SpecError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
-    return parse_spec(raw, source=str(path))
 
 
 def shipped_robots() -> list[str]:

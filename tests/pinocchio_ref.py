@@ -56,21 +56,27 @@ class PinocchioArm:
         self.model, self.data = model, model.createData()
 
     def terms(self, q: np.ndarray, qd: np.ndarray) -> dict[str, np.ndarray]:
-        """fk, J, Jdot*qd, B, C, g, nle (C qd + g by Newton-Euler), the tool frame's R, its
-        geometric Jacobian (LOCAL_WORLD_ALIGNED, linear rows on top) and drift at (q, qd)."""
-        m, d, f = self.model, self.data, self.frame_id
-        B = pin.crba(m, d, q)
-        B = np.triu(B) + np.triu(B, 1).T
-        C = pin.computeCoriolisMatrix(m, d, q, qd).copy()
-        g = pin.computeGeneralizedGravity(m, d, q).copy()
-        nle = pin.nonLinearEffects(m, d, q, qd).copy()
-        pin.forwardKinematics(m, d, q, qd, np.zeros(m.nv))
-        pin.updateFramePlacements(m, d)
-        p = d.oMf[f].translation.copy()
-        R = d.oMf[f].rotation.copy()
-        Jg = pin.computeFrameJacobian(m, d, q, f, pin.LOCAL_WORLD_ALIGNED).copy()
-        pin.forwardKinematics(m, d, q, qd, np.zeros(m.nv))
-        acc = pin.getFrameClassicalAcceleration(m, d, f, pin.LOCAL_WORLD_ALIGNED)
-        return {"fk": p, "J": Jg[:3], "Jdot_qd": acc.linear.copy(), "B": B, "C": C, "g": g,
-                "nle": nle, "R": R, "Jg": Jg,
-                "Jg_drift": np.concatenate([acc.linear, acc.angular])}
+        """The eq. (1)-(2) terms of this arm at (q, qd), see :func:`pinocchio_terms`."""
+        return pinocchio_terms(self.model, self.data, self.frame_id, q, qd)
+
+
+def pinocchio_terms(m: pin.Model, d: pin.Data, f: int, q: np.ndarray, qd: np.ndarray
+                    ) -> dict[str, np.ndarray]:
+    """fk, J, Jdot*qd, B, C, g, nle (C qd + g by Newton-Euler), the tool frame's R, its
+    geometric Jacobian (LOCAL_WORLD_ALIGNED, linear rows on top) and drift at (q, qd), for
+    frame f of any Pinocchio model (q in Pinocchio's own coordinates)."""
+    B = pin.crba(m, d, q)
+    B = np.triu(B) + np.triu(B, 1).T
+    C = pin.computeCoriolisMatrix(m, d, q, qd).copy()
+    g = pin.computeGeneralizedGravity(m, d, q).copy()
+    nle = pin.nonLinearEffects(m, d, q, qd).copy()
+    pin.forwardKinematics(m, d, q, qd, np.zeros(m.nv))
+    pin.updateFramePlacements(m, d)
+    p = d.oMf[f].translation.copy()
+    R = d.oMf[f].rotation.copy()
+    Jg = pin.computeFrameJacobian(m, d, q, f, pin.LOCAL_WORLD_ALIGNED).copy()
+    pin.forwardKinematics(m, d, q, qd, np.zeros(m.nv))
+    acc = pin.getFrameClassicalAcceleration(m, d, f, pin.LOCAL_WORLD_ALIGNED)
+    return {"fk": p, "J": Jg[:3], "Jdot_qd": acc.linear.copy(), "B": B, "C": C, "g": g,
+            "nle": nle, "R": R, "Jg": Jg,
+            "Jg_drift": np.concatenate([acc.linear, acc.angular])}

@@ -31,6 +31,7 @@ from modelgen.robot import load_robot
 from modelgen.spec import SpecError, load_spec, shipped_spec_path
 from modelgen.urdf import SNAP_TOL
 from tests.conftest import REPO, spec_path
+from tests.pinocchio_ref import pinocchio_terms
 
 RTOL = 1e-9
 
@@ -76,18 +77,9 @@ def _against_pinocchio(chain, urdf: Path, tip: str, lock=(), count: int = 100,
         # Pinocchio's continuous joint has q = (cos, sin)
         q = np.concatenate([[math.cos(x), math.sin(x)] if jm.nq == 2 else [x]
                             for x, jm in zip(q, model.joints[1:], strict=True)])
-        B = pin.crba(model, data, q)
-        B = np.triu(B) + np.triu(B, 1).T
-        C = pin.computeCoriolisMatrix(model, data, q, qd).copy()
-        g = pin.computeGeneralizedGravity(model, data, q).copy()
-        nle = pin.nonLinearEffects(model, data, q, qd).copy()
-        pin.forwardKinematics(model, data, q, qd, np.zeros(model.nv))
-        pin.updateFramePlacements(model, data)
-        p, R = data.oMf[fid].translation.copy(), data.oMf[fid].rotation.copy()
-        Jg = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED).copy()
-        pin.forwardKinematics(model, data, q, qd, np.zeros(model.nv))
-        a = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        ref = [p, Jg[:3], a.linear, B, C, g, R, Jg, np.concatenate([a.linear, a.angular]), nle]
+        got = pinocchio_terms(model, data, fid, q, qd)
+        ref = [got[k] for k in ("fk", "J", "Jdot_qd", "B", "C", "g", "R", "Jg", "Jg_drift",
+                                "nle")]
         for name, x, y in zip("fk J Jdot_qd B C g R Jg Jg_drift nle".split(), ours, ref,
                               strict=True):
             err = _rel(x, y)
@@ -354,7 +346,7 @@ BAD = [
      r"joint 'slide': missing <parent link=...>"),
     ("loop", _bad(HAND, '<parent link="world"/><child link="base"/>',
                   '<parent link="tool"/><child link="base"/>'),
-     r"joints .* form a loop|loop"),
+     r"form a loop \(links .* never reach the root 'world'\)"),
     ("two parents", _bad(HAND, '<child link="sensor"/>', '<child link="l2"/>'),
      r"joint 'sensor_mount': link 'l2' is already the child of joint 'slide'"),
     ("zero mass", _bad(HAND, '<mass value="3"/>', '<mass value="0"/>'),
