@@ -54,7 +54,7 @@ import platformdirs
 
 from modelgen.emit import generate
 from modelgen.spec import load_spec, shipped_robots, shipped_spec_path
-from tests.conftest import TEST_SPECS
+from tests.conftest import TEST_SPECS, example_robot_data
 
 FUNCS = ("terms", "B", "C", "g", "nle", "rnea", "fd")
 PIN = {"B": "crba(model, data, q)", "C": "computeCoriolisMatrix(model, data, q, v)",
@@ -391,10 +391,8 @@ def _chain(robot: str):
     from modelgen.robot import load_robot
 
     if robot in URDF_ROBOTS:
-        from tests.test_urdf import erd
-
         rel, tip = URDF_ROBOTS[robot]
-        return load_robot(erd(rel), tip=tip, name=robot)
+        return load_robot(example_robot_data(rel), tip=tip, name=robot)
     if robot in TEST_SPECS:
         return load_robot(TEST_SPECS[robot])
     return load_robot(shipped_spec_path(robot))
@@ -409,13 +407,15 @@ def main() -> None:
     parser.add_argument("robots", nargs="*",
                         default=[*shipped_robots(), *URDF_ROBOTS, "dense6", "dense7"])
     parser.add_argument("--reps", type=int, default=20000, help="calls per timing run")
+    parser.add_argument("--python-baseline", action="store_true",
+                        help="time Pinocchio's Python calls even where its C++ can be built")
     parser.add_argument("--rounds", type=int, default=3,
                         help="runs of the timing program; each figure is the best of all")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as root:
         root = Path(root)
         t0 = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
-        pin_exe, fresh = build_pinocchio(root)
+        pin_exe, fresh = (None, False) if args.python_baseline else build_pinocchio(root)
         built = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - t0
         state = (f"built (g++ {built:.0f} s CPU)" if fresh else f"reused ({pin_exe})"
                  ) if pin_exe else "not available"

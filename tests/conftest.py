@@ -29,6 +29,18 @@ TEST_SPECS = {"rprr_modified": TESTS / "specs" / "rprr_modified.yaml",
               **{f"dense{n}": TESTS / "specs" / f"dense{n}.yaml" for n in (3, 5, 6, 7)}}
 
 
+def example_robot_data(rel: str) -> Path:
+    """A file of the example-robot-data package's robots/ folder (a test dependency), e.g.
+    ``ur_description/urdf/ur5_robot.urdf``."""
+    import importlib.metadata
+
+    dist = importlib.metadata.distribution("example-robot-data")
+    for f in dist.files or ():
+        if str(f).replace("\\", "/").endswith("robots/" + rel):
+            return Path(dist.locate_file(f))
+    raise FileNotFoundError(f"example-robot-data has no robots/{rel}")
+
+
 def spec_path(name: str) -> Path:
     """Path of a shipped or test robot spec."""
     return TEST_SPECS[name] if name in TEST_SPECS else shipped_spec_path(name)

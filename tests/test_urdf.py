@@ -11,7 +11,6 @@
 
 from __future__ import annotations
 
-import importlib.metadata
 import json
 import math
 import zlib
@@ -30,19 +29,13 @@ from modelgen.emit import build_functions, declare_functions, op_count
 from modelgen.robot import load_robot
 from modelgen.spec import SpecError, load_spec, shipped_spec_path
 from modelgen.urdf import SNAP_TOL
-from tests.conftest import REPO, spec_path
+from tests.conftest import REPO, example_robot_data, spec_path
 from tests.pinocchio_ref import pinocchio_terms
 
 RTOL = 1e-9
 
 
-def erd(rel: str) -> Path:
-    """A file of the example-robot-data package (its robots/ folder)."""
-    dist = importlib.metadata.distribution("example-robot-data")
-    for f in dist.files or ():
-        if str(f).replace("\\", "/").endswith("robots/" + rel):
-            return Path(dist.locate_file(f))
-    raise FileNotFoundError(rel)
+erd = example_robot_data
 
 
 UR5 = "ur_description/urdf/ur5_robot.urdf"
