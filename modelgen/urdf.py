@@ -50,7 +50,7 @@ import numpy as np
 
 from forcectrl.safeyaml import show
 from modelgen.chain import Chain, ChainJoint, InputFile, Piece, Rotation, Translation, pieces_matrix
-from modelgen.spec import SpecError, _check_inertia, _Checker, name_problem
+from modelgen.spec import MAX_JOINTS, SpecError, _check_inertia, _Checker, name_problem
 
 __all__ = ["MAX_URDF_BYTES", "NEAR_TOL", "SNAP_TOL", "load_urdf", "robot_name"]
 
@@ -470,17 +470,17 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
     def hang(lk: str, frame: np.ndarray, into: _Body | None) -> None:
         """Lock every branch off the chain below ``lk`` at zero and lump it into ``into``
         (None: the branch is fixed to the base and dropped)."""
-        for j in children[lk]:
-            if j in on_path:
-                continue
+        stack = [(j, frame) for j in reversed(children[lk]) if j not in on_path]
+        while stack:  # depth first, without recursion (a branch may be thousands deep)
+            j, at = stack.pop()
             kind = joints[j].get("type")
             label = j if kind == "fixed" else f"{j} ({kind}, locked at 0)"
             (locked if into is not None else dropped).append(label)
             _, Tj = rd.origin(joints[j], f"joint {j!r}")
             sub = child_link(j)
             if into is not None:
-                own(sub, frame @ Tj, into)
-            hang(sub, frame @ Tj, into)
+                own(sub, at @ Tj, into)
+            stack.extend((k, at @ Tj) for k in reversed(children[sub]))
 
     hang(base, np.eye(4), None)
     for jname in path_joints:
@@ -491,6 +491,9 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
         if jtype in ("floating", "planar"):
             raise rd.fail(where, f"a {jtype} joint cannot be on the chain (only revolute, "
                                  f"continuous, prismatic and fixed joints)")
+        if jtype != "fixed" and el.find("mimic") is not None:
+            raise rd.fail(f"{where} <mimic>", "a mimic joint cannot be on the chain (it is not "
+                                              "a degree of freedom of its own)")
         if jtype == "fixed":
             pending += pieces
             T = T @ Tj
@@ -532,6 +535,9 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
     if not out:
         raise rd.fail("tip", f"no revolute, continuous or prismatic joint between {base!r} and "
                              f"{tip!r}")
+    if len(out) > MAX_JOINTS:
+        raise rd.fail("tip", f"the chain from {base!r} to {tip!r} has {len(out)} moving joints; "
+                             f"at most {MAX_JOINTS} are supported")
     final = []
     for lk, b, j in zip(moving_links, moving_bodies, out, strict=True):
         if b.m <= 0:

@@ -363,6 +363,8 @@ BAD = [
     ("entity", '<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY x SYSTEM "/etc/passwd">]>\n'
                + HAND.split("\n", 1)[1], r"document type declaration"),
     ("not a robot", "<?xml version='1.0'?><sdf/>", r"the root element must be <robot>"),
+    ("mimic", _bad(HAND, '<limit lower="-0.3"', '<mimic joint="j1"/><limit lower="-0.3"'),
+     r"joint 'slide' <mimic>: a mimic joint cannot be on the chain"),
 ]
 
 
@@ -453,3 +455,29 @@ def test_huge_numbers_are_refused(old, new, field, tmp_path, capsys):
     spec.write_text(text.replace("a: 0.150", "a: 1.0e+200", 1))
     with pytest.raises(SpecError, match=r"joints\[0\]\.a: 1e\+200 m is beyond"):
         load_spec(spec)
+
+
+def test_long_chains_and_deep_branches(tmp_path):
+    """33 moving joints are refused; a 3000-link side branch is lumped (no recursion limit)."""
+    def urdf(moving: int, branch: int) -> str:
+        link = ('<link name="{0}"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" '
+                'izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+        out = ['<robot name="long">', '<link name="l0"/>']
+        for i in range(1, moving + 1):
+            out += [link.format(f"l{i}"), f'<joint name="j{i}" type="revolute"><parent '
+                    f'link="l{i - 1}"/><child link="l{i}"/><origin xyz="0.1 0 0"/>'
+                    f'<axis xyz="0 0 1"/></joint>']
+        parent = "l1"
+        for k in range(branch):
+            out += [link.format(f"b{k}"), f'<joint name="f{k}" type="fixed"><parent '
+                    f'link="{parent}"/><child link="b{k}"/><origin xyz="0 0 0.001"/></joint>']
+            parent = f"b{k}"
+        return "\n".join([*out, "</robot>"])
+
+    path = tmp_path / "long.urdf"
+    path.write_text(urdf(33, 0))
+    with pytest.raises(SpecError, match=r"33 moving joints; at most 32"):
+        load_robot(path)
+    path.write_text(urdf(2, 3000))
+    chain = load_robot(path, tip="l2")
+    assert chain.joints[0].mass == pytest.approx(3001.0)
