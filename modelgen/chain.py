@@ -41,8 +41,10 @@ from typing import Any
 import numpy as np
 
 from modelgen.spec import RobotSpec
+from modelgen.symbolic import _snap
 
 __all__ = [
+    "PLANES",
     "Chain",
     "ChainJoint",
     "InputFile",
@@ -78,6 +80,8 @@ class Translation:
 
 #: an elementary constant transform
 Piece = Rotation | Translation
+#: the plane (i, j) a rotation about axis 0, 1, 2 turns, in the order of R = [[c, -s], [s, c]]
+PLANES = ((1, 2), (2, 0), (0, 1))
 
 
 @dataclass(frozen=True)
@@ -237,13 +241,6 @@ def as_chain(robot: RobotSpec | Chain) -> Chain:
     raise TypeError(f"expected a RobotSpec or a Chain, got {type(robot).__name__}")
 
 
-def _snap(x: float) -> float:
-    for exact in (0.0, 1.0, -1.0):
-        if abs(x - exact) < 4e-16:
-            return exact
-    return x
-
-
 def piece_matrix(piece: Piece) -> np.ndarray:
     """4x4 homogeneous matrix of a piece (sines and cosines of multiples of pi/2 exact)."""
     out = np.eye(4)
@@ -251,7 +248,7 @@ def piece_matrix(piece: Piece) -> np.ndarray:
         out[:3, 3] = piece.xyz
         return out
     c, s = _snap(math.cos(piece.angle)), _snap(math.sin(piece.angle))
-    i, j = ((1, 2), (2, 0), (0, 1))[piece.axis]
+    i, j = PLANES[piece.axis]
     out[i, i], out[i, j], out[j, i], out[j, j] = c, -s, s, c
     return out
 

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from modelgen.chain import Chain, ChainJoint, Piece, Rotation
+from modelgen.chain import PLANES, Chain, ChainJoint, Piece, Rotation
 from modelgen.symbolic import Backend
 
 __all__ = [
     "Frame",
+    "axis_rotation",
     "compose",
     "forward_kinematics",
     "joint_axis_in_link",
@@ -32,9 +33,10 @@ __all__ = [
 Frame = tuple[Any, Any] | None
 
 
-def _axis_rotation(bk: Backend, axis: int, c: Any, s: Any) -> Any:
+def axis_rotation(bk: Backend, axis: int, c: Any, s: Any) -> Any:
+    """The rotation about x, y or z (axis 0, 1, 2) with cosine c and sine s."""
     rows = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
-    i, j = ((1, 2), (2, 0), (0, 1))[axis]
+    i, j = PLANES[axis]
     rows[i][i], rows[i][j], rows[j][i], rows[j][j] = c, -s, s, c
     return bk.mat(rows)
 
@@ -43,7 +45,7 @@ def piece_transform(bk: Backend, piece: Piece) -> tuple[Any, Any]:
     """(R, p) of one constant piece; R is None for a translation."""
     if isinstance(piece, Rotation):
         s, c = bk.sincos_const(piece.angle, piece.text)
-        return _axis_rotation(bk, piece.axis, c, s), None
+        return axis_rotation(bk, piece.axis, c, s), None
     return None, bk.vec([bk.num(x) for x in piece.xyz])
 
 
@@ -66,7 +68,7 @@ def compose(bk: Backend, a: Frame, b: tuple[Any, Any] | None) -> Frame:
 def _motion(bk: Backend, joint: ChainJoint, qi: Any) -> tuple[Any, Any]:
     if joint.type == "revolute":
         theta = qi if joint.offset == 0 else qi + bk.angle(joint.offset, joint.offset_text)
-        return _axis_rotation(bk, 2, bk.cos(theta), bk.sin(theta)), None
+        return axis_rotation(bk, 2, bk.cos(theta), bk.sin(theta)), None
     d = qi if joint.offset == 0 else qi + bk.num(joint.offset)
     return None, bk.vec([0, 0, d])
 

@@ -44,12 +44,11 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from modelgen.chain import Chain, ChainJoint, Rotation
-from modelgen.kinematics import tool_transform
+from modelgen.chain import PLANES, Chain, ChainJoint, Rotation
+from modelgen.kinematics import axis_rotation
 from modelgen.symbolic import CasadiBackend, _snap
 
-__all__ = ["Links", "coriolis", "crba", "links", "rnea", "tool_frame", "tool_kinematics",
-           "tool_rotation"]
+__all__ = ["Links", "coriolis", "crba", "links", "rnea", "tool_frame", "tool_kinematics"]
 
 _BK = CasadiBackend()
 
@@ -69,7 +68,7 @@ def _skew(a: ca.SX) -> ca.SX:
 
 @dataclass(frozen=True)
 class Body:
-    """Inertial data of one link in its own frame."""
+    """Inertial data of one link in a frame fixed to it."""
 
     m: float
     """Mass."""
@@ -83,16 +82,13 @@ class Body:
 
 @dataclass(frozen=True)
 class Links:
-    """The chain at joint positions q: link poses, joint axes and bodies."""
+    """The chain at joint positions q in its joint frames Z_i (z along joint i's axis,
+    through the origin): poses and bodies."""
 
     R: list[ca.SX]
-    """Rotation of link frame i in frame i-1."""
+    """Rotation of joint frame i in frame i-1."""
     p: list[ca.SX]
-    """Origin of link frame i in frame i-1."""
-    u: list[ca.SX]
-    """Joint axis direction in link frame i."""
-    r: list[ca.SX]
-    """A point of the joint axis in link frame i."""
+    """Origin of joint frame i in frame i-1."""
     revolute: list[bool]
     """Joint types."""
     bodies: list[Body]
@@ -108,19 +104,12 @@ def _body(j: ChainJoint) -> Body:
     return Body(m, c, Ic + m * (cx @ cx.T), float(j.rotor_inertia))
 
 
-def _piece_rotation(axis: int, c, s) -> ca.SX:
-    out = ca.SX.eye(3)
-    i, j = _PLANE[axis]
-    out[i, i], out[i, j], out[j, i], out[j, j] = c, -s, s, c
-    return out
-
-
 def _pieces_transform(pieces: list[Piece]) -> tuple[ca.SX | None, ca.SX | None]:
     """(R, p) of a product of pieces, parent to child order (None: identity parts)."""
     R = p = None
     for piece in pieces:
         if piece[0] == "r":
-            rot = _piece_rotation(*piece[1:])
+            rot = axis_rotation(_BK, *piece[1:])
             R = rot if R is None else R @ rot
         else:
             t = _v(*piece[1])
@@ -143,13 +132,11 @@ def links(chain: Chain, q: ca.SX) -> Links:
         Ri, pi = _pieces_transform(hop[::-1])
         R.append(Ri if Ri is not None else ca.SX.eye(3))
         p.append(pi if pi is not None else ca.SX.zeros(3))
-    z, zero = _v(0, 0, 1), ca.SX.zeros(3)
     bodies = []
     for j, (m, h, A) in zip(chain.joints, _joint_frame_bodies(chain, pieces), strict=True):
-        c = h / m if m else zero
+        c = h / m if m else ca.SX.zeros(3)
         bodies.append(Body(m, c, ca.blockcat(A), float(j.rotor_inertia)))
-    return Links(R, p, [z] * chain.n, [zero] * chain.n,
-                 [j.type == "revolute" for j in chain.joints], bodies)
+    return Links(R, p, [j.type == "revolute" for j in chain.joints], bodies)
 
 
 def _tool_pieces(chain: Chain) -> tuple[ca.SX | None, ca.SX | None]:
@@ -158,19 +145,14 @@ def _tool_pieces(chain: Chain) -> tuple[ca.SX | None, ca.SX | None]:
 
 
 def _S(ch: Links, i: int) -> tuple[ca.SX, ca.SX]:
-    """Joint i's motion subspace in link frame i: (angular, linear)."""
-    if ch.revolute[i]:
-        return ch.u[i], _cross(ch.r[i], ch.u[i])
-    return ca.SX.zeros(3), ch.u[i]
-
-
-#: the plane (i, j) a rotation about axis 0, 1, 2 turns, in the order of R = [[c, -s], [s, c]]
-_PLANE = ((1, 2), (2, 0), (0, 1))
+    """Joint i's motion subspace in its joint frame: (angular, linear)."""
+    z = _v(0, 0, 1)
+    return (z, ca.SX.zeros(3)) if ch.revolute[i] else (ca.SX.zeros(3), z)
 
 
 def _rot_sym(A: list[list[ca.SX]], axis: int, c: ca.SX, s: ca.SX) -> list[list[ca.SX]]:
     """R A R^T for symmetric A and a rotation about x, y or z (axis 0, 1, 2) by (c, s)."""
-    i, j = _PLANE[axis]
+    i, j = PLANES[axis]
     k = 3 - i - j
     cc, ss, cs = c * c, s * s, c * s
     out = [row[:] for row in A]
@@ -210,7 +192,7 @@ def _joint_pieces(chain: Chain, q: ca.SX) -> list[tuple[list[Piece], Piece, list
 
 
 def _rotate(axis: int, c, s, v: ca.SX) -> ca.SX:
-    i, k = _PLANE[axis]
+    i, k = PLANES[axis]
     out = [v[0], v[1], v[2]]
     out[i], out[k] = c * v[i] - s * v[k], s * v[i] + c * v[k]
     return _v(*out)
@@ -456,16 +438,9 @@ def _tool_columns(chain: Chain, q: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX], ca
         *[S[k][3:] + _cross(S[k][:3], p) for k in range(chain.n)])
 
 
-def tool_rotation(chain: Chain) -> ca.SX:
-    """The tool frame's axes in the last link frame (the rotation of :attr:`Chain.tool`),
-    with sines and cosines of multiples of pi/2 exact."""
-    tool = tool_transform(_BK, chain)
-    return ca.SX.eye(3) if tool is None else tool[0]
-
-
 def tool_frame(chain: Chain, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     """Tool frame rotation R (3x3, base frame: the last link frame's axes turned by
-    :func:`tool_rotation`), its geometric
+    the rotation of :attr:`Chain.tool`), its geometric
     Jacobian Jg (6 x n, base frame, linear rows on top) and the drift ``Jg_dot qd`` (6).
 
     The linear rows are those of :func:`tool_kinematics`; the angular rows are the joint

@@ -115,15 +115,10 @@ def _urdf_spec(doc: Mapping, raw: bytes, path: Path) -> Chain:
         if value is not None and not (isinstance(value, str) and value):
             raise chk.fail(key, f"expected a link name, got {show(value)}")
         links[key] = value
-    tool = chk.vector(top.get("tool", [0, 0, 0]), "tool", 3)
-    rpy = top.get("tool_rpy", [0, 0, 0])
-    if not isinstance(rpy, list | tuple) or len(rpy) != 3:
-        raise chk.fail("tool_rpy", f"expected [roll, pitch, yaw], got {show(rpy)}")
-    tool_rpy = tuple(chk.number(v, f"tool_rpy[{i}]", angle=True) for i, v in enumerate(rpy))
-    gravity = chk.vector(top.get("gravity", [0, 0, -9.81]), "gravity", 3)
-    mode = top.get("inertia_check", "strict")
-    if mode not in ("strict", "warn"):
-        raise chk.fail("inertia_check", f"must be 'strict' or 'warn', got {show(mode)}")
+    tool = chk.bounded_vector(top.get("tool", [0, 0, 0]), "tool", "length")
+    tool_rpy = chk.rpy(top.get("tool_rpy", [0, 0, 0]), "tool_rpy")
+    gravity = chk.bounded_vector(top.get("gravity", [0, 0, -9.81]), "gravity", "gravity")
+    mode = chk.inertia_mode(top.get("inertia_check", "strict"))
     overrides: dict[str, dict[str, float]] = {}
     joints = top.get("joints", {})
     if not isinstance(joints, Mapping):

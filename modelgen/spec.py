@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from forcectrl.safeyaml import YamlError, load_yaml, read_limited, show
+from forcectrl.safeyaml import MAX_BYTES, YamlError, load_yaml, read_limited, show
 
 __all__ = [
     "LIMITS",
@@ -263,6 +263,23 @@ class _Checker:
                                    f"arm (SI units are expected)")
         return x
 
+    def bounded_vector(self, value: Any, field: str, kind: str) -> tuple[float, ...]:
+        """Three numbers, each within :data:`LIMITS` for ``kind``."""
+        return tuple(self.bounded(x, f"{field}[{i}]", kind)
+                     for i, x in enumerate(self.vector(value, field, 3)))
+
+    def rpy(self, value: Any, field: str) -> tuple[float, ...]:
+        """``[roll, pitch, yaw]``: three angles (numbers or expressions of pi)."""
+        if not isinstance(value, list | tuple) or len(value) != 3:
+            raise self.fail(field, f"expected [roll, pitch, yaw], got {show(value)}")
+        return tuple(self.number(v, f"{field}[{i}]", angle=True) for i, v in enumerate(value))
+
+    def inertia_mode(self, value: Any, field: str = "inertia_check") -> str:
+        """``strict`` or ``warn`` (see :attr:`RobotSpec.inertia_check`)."""
+        if value not in ("strict", "warn"):
+            raise self.fail(field, f"must be 'strict' or 'warn', got {show(value)}")
+        return value
+
     def nonneg(self, value: Any, field: str) -> float:
         x = self.number(value, field)
         if x < 0:
@@ -371,18 +388,11 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
     convention = top["convention"]
     if convention not in ("standard", "modified"):
         raise chk.fail("convention", f"must be 'standard' or 'modified', got {show(convention)}")
-    mode = top.get("inertia_check", "strict")
-    if mode not in ("strict", "warn"):
-        raise chk.fail("inertia_check", f"must be 'strict' or 'warn', got {show(mode)}")
+    mode = chk.inertia_mode(top.get("inertia_check", "strict"))
     notes: list[str] = []
-    gravity = tuple(chk.bounded(x, f"gravity[{i}]", "gravity")
-                    for i, x in enumerate(chk.vector(top["gravity"], "gravity", 3)))
-    tool = tuple(chk.bounded(x, f"tool[{i}]", "length")
-                 for i, x in enumerate(chk.vector(top["tool"], "tool", 3)))
-    rpy_raw = top.get("tool_rpy", [0, 0, 0])
-    if not isinstance(rpy_raw, list | tuple) or len(rpy_raw) != 3:
-        raise chk.fail("tool_rpy", f"expected [roll, pitch, yaw], got {show(rpy_raw)}")
-    tool_rpy = tuple(chk.number(v, f"tool_rpy[{i}]", angle=True) for i, v in enumerate(rpy_raw))
+    gravity = chk.bounded_vector(top["gravity"], "gravity", "gravity")
+    tool = chk.bounded_vector(top["tool"], "tool", "length")
+    tool_rpy = chk.rpy(top.get("tool_rpy", [0, 0, 0]), "tool_rpy")
 
     rows = top["joints"]
     if not isinstance(rows, list):
@@ -466,11 +476,11 @@ def load_spec(path: str | Path) -> RobotSpec:
     return parse_spec(read_spec_bytes(path), source=str(path))
 
 
-def read_spec_bytes(path: str | Path) -> bytes:
-    """The bytes of a spec file (at most 1 MiB, a regular file), or a SpecError saying why
-    not."""
+def read_spec_bytes(path: str | Path, limit: int = MAX_BYTES) -> bytes:
+    """The bytes of a spec file (a regular file of at most ``limit`` bytes, 1 MiB by
+    default), or a SpecError saying why not."""
     try:
-        return read_limited(path)
+        return read_limited(path, limit)
     except YamlError as exc:
         raise SpecError(str(path), "", str(exc)) from None
     except OSError as exc:

@@ -21,9 +21,10 @@ saying where).
   and an axis component within :data:`SNAP_TOL` of 0 or +-1, are taken as exact (so that
   ``1.57079632679`` gives sines and cosines of exactly 0 and 1 and the trigonometric
   polynomials cancel); each such change is reported. Angles farther off but within
-  :data:`NEAR_TOL` are used as written and reported as near misses. The tolerance is small
-  enough that a snapped model differs from the file's by less than the 1e-9 the tests
-  resolve: it only removes the rounding of a printed pi/2.
+  :data:`NEAR_TOL` are used as written and reported as near misses. The tolerance only
+  removes the rounding of a printed pi/2: a snap by d rad moves the terms by a few d,
+  relative (measured up to 6 d: 3e-11 for the UR5's ``1.57079632679``, 1.2e-9 in Jdot qd
+  for the 2e-10 of ``1.570796327``).
 * ``<dynamics damping friction>`` become viscous and Coulomb friction; ``<limit>`` is
   recorded in the manifest.
 
@@ -42,7 +43,7 @@ import io
 import math
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,7 +51,14 @@ import numpy as np
 
 from forcectrl.safeyaml import show
 from modelgen.chain import Chain, ChainJoint, InputFile, Piece, Rotation, Translation, pieces_matrix
-from modelgen.spec import MAX_JOINTS, SpecError, _check_inertia, _Checker, name_problem
+from modelgen.spec import (
+    MAX_JOINTS,
+    SpecError,
+    _check_inertia,
+    _Checker,
+    name_problem,
+    read_spec_bytes,
+)
 
 __all__ = ["MAX_URDF_BYTES", "NEAR_TOL", "SNAP_TOL", "load_urdf", "robot_name"]
 
@@ -63,7 +71,6 @@ MAX_URDF_BYTES = 16 << 20
 _MOVING = ("revolute", "continuous", "prismatic")
 _TYPES = (*_MOVING, "fixed", "floating", "planar")
 _INERTIA = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
-_FRICTION_KEYS = ("viscous", "coulomb", "coulomb_velocity", "rotor_inertia")
 
 
 @dataclass
@@ -254,19 +261,6 @@ def robot_name(text: str) -> str | None:
     return name if name and name_problem(name) is None else None
 
 
-def _read(path: Path) -> bytes:
-    if path.exists() and not path.is_file():
-        raise SpecError(str(path), "", "not a regular file")
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_URDF_BYTES + 1)
-    except OSError as exc:
-        raise SpecError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
-    if len(data) > MAX_URDF_BYTES:
-        raise SpecError(str(path), "", f"the file is larger than {MAX_URDF_BYTES} bytes")
-    return data
-
-
 def _document(data: bytes, source: str) -> Any:
     """The XML root, strictly parsed (yourdfpy would recover from malformed XML)."""
     from lxml import etree
@@ -328,19 +322,13 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
 
     path = Path(path)
     source = str(path)
-    chk = _Checker(source)
-    for what, vec, kind in (("tool", tool, "length"), ("tool_rpy", tool_rpy, None),
-                            ("gravity", gravity, "gravity")):
-        if len(vec) != 3 or not all(math.isfinite(float(x)) for x in vec):
-            raise SpecError(source, what, f"expected 3 finite numbers, got {show(list(vec))}")
-        for x in vec if kind else ():
-            chk.bounded(float(x), what, kind)
-    if inertia_check not in ("strict", "warn"):
-        raise SpecError(source, "inertia_check", f"must be 'strict' or 'warn', got "
-                                                 f"{show(inertia_check)}")
-    data = _read(path)
-    root = _document(data, source)
     rd = _Reader(source)
+    tool = rd.chk.bounded_vector(list(tool), "tool", "length")
+    tool_rpy = rd.chk.rpy(list(tool_rpy), "tool_rpy")
+    gravity = rd.chk.bounded_vector(list(gravity), "gravity", "gravity")
+    rd.chk.inertia_mode(inertia_check)
+    data = read_spec_bytes(path, MAX_URDF_BYTES)
+    root = _document(data, source)
     # ---------------------------------------------------------------- the tree
     links: dict[str, Any] = {}
     for i, el in enumerate(root.findall("link")):
@@ -353,6 +341,7 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
     if not links:
         raise rd.fail("<robot>", "no <link>")
     joints: dict[str, Any] = {}
+    origins: dict[str, tuple[tuple[Piece, ...], np.ndarray]] = {}  # pieces, 4x4 of each joint
     parent_of: dict[str, str] = {}  # child link -> joint name
     children: dict[str, list[str]] = {k: [] for k in links}
     for i, el in enumerate(root.findall("joint")):
@@ -390,7 +379,7 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
             for attr in attrs:
                 if sub is not None and sub.get(attr) is not None:
                     rd.floats(sub, attr, f"{where} <{tag}>", 1)
-        rd.origin(el, where)  # numbers checked here, pieces built on the chain below
+        origins[jname] = rd.origin(el, where)
     bodies = {lname: rd.body(el, f"link {lname!r}", inertia_check)
               for lname, el in links.items()}
 
@@ -476,7 +465,7 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
             kind = joints[j].get("type")
             label = j if kind == "fixed" else f"{j} ({kind}, locked at 0)"
             (locked if into is not None else dropped).append(label)
-            _, Tj = rd.origin(joints[j], f"joint {j!r}")
+            Tj = origins[j][1]
             sub = child_link(j)
             if into is not None:
                 own(sub, at @ Tj, into)
@@ -486,7 +475,7 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
     for jname in path_joints:
         el, where = joints[jname], f"joint {jname!r}"
         jtype = el.get("type")
-        pieces, Tj = rd.origin(el, where)
+        pieces, Tj = origins[jname]
         child = child_link(jname)
         if jtype in ("floating", "planar"):
             raise rd.fail(where, f"a {jtype} joint cannot be on the chain (only revolute, "
@@ -545,9 +534,8 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
                           f"the link moved by joint {j.name!r} needs a mass > 0 (got {b.m:g}, "
                           f"with the links fixed to it)")
         Ic = b.I
-        final.append(ChainJoint(**{**j.__dict__, "mass": b.m, "com": tuple(float(x) for x in b.c),
-                                   "inertia": (Ic[0, 0], Ic[1, 1], Ic[2, 2], Ic[0, 1], Ic[0, 2],
-                                               Ic[1, 2])}))
+        final.append(replace(j, mass=b.m, com=tuple(float(x) for x in b.c),
+                             inertia=(Ic[0, 0], Ic[1, 1], Ic[2, 2], Ic[0, 1], Ic[0, 2], Ic[1, 2])))
     tool_pieces = pending
     if tuple(tool) != (0.0, 0.0, 0.0):
         tool_pieces += (Translation(tuple(float(x) for x in tool)),)

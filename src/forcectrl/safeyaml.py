@@ -129,8 +129,8 @@ def load_yaml(text: str | bytes) -> Any:
         raise YamlError(f"invalid YAML value: {show(str(exc), 200)}") from None
 
 
-def read_limited(path: str | os.PathLike) -> bytes:
-    """The bytes of a regular file of at most :data:`MAX_BYTES` bytes.
+def read_limited(path: str | os.PathLike, limit: int = MAX_BYTES) -> bytes:
+    """The bytes of a regular file of at most ``limit`` (:data:`MAX_BYTES`) bytes.
 
     Raises
     ------
@@ -143,7 +143,7 @@ def read_limited(path: str | os.PathLike) -> bytes:
     if path.exists() and not path.is_file():
         raise YamlError("not a regular file")
     with open(path, "rb") as fh:
-        data = fh.read(MAX_BYTES + 1)
-    if len(data) > MAX_BYTES:
-        raise YamlError(f"the file is larger than {MAX_BYTES} bytes")
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        raise YamlError(f"the file is larger than {limit} bytes")
     return data
