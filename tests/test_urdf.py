@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import zlib
 from pathlib import Path
 
@@ -60,7 +61,8 @@ def _against_pinocchio(chain, urdf: Path, tip: str, lock=(), count: int = 100,
     assert model.nv == chain.n
     assert [model.names[i] for i in range(1, model.njoints)] == [j.name for j in chain.joints]
     data, fid = model.createData(), model.getFrameId(tip)
-    rng = np.random.default_rng(zlib.crc32(str(urdf).encode()))
+    # seeded by the file's name, not its (temporary) folder: the same states on every run
+    rng = np.random.default_rng(zlib.crc32(urdf.name.encode()))
     lim = [j.limits or {} for j in chain.joints]
     lower = np.array([max(d.get("lower", -np.pi), -np.pi) for d in lim])
     upper = np.array([min(d.get("upper", np.pi), np.pi) for d in lim])
@@ -121,7 +123,7 @@ HAND = """<?xml version="1.0"?>
   <link name="l2"><inertial><origin xyz="0 0.02 0.1"/><mass value="2"/>
     <inertia ixx="0.02" iyy="0.02" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
   <joint name="slide" type="prismatic"><parent link="l1"/><child link="l2"/>
-    <origin xyz="0.1 0 0.3" rpy="1.570796327 0 0"/><axis xyz="0 -1 0"/>
+    <origin xyz="0.1 0 0.3" rpy="1.5707963267948966 0 0"/><axis xyz="0 -1 0"/>
     <limit lower="-0.3" upper="0.3" effort="100" velocity="1"/></joint>
   <link name="bracket"><inertial><origin xyz="0.03 0 0.05"/><mass value="0.7"/>
     <inertia ixx="0.002" iyy="0.003" izz="0.002" ixy="0" ixz="0" iyz="0"/></inertial></link>
@@ -154,7 +156,6 @@ def test_hand_written_urdf_matches_pinocchio(tmp_path):
     assert chain.joints[0].viscous == 0.4 and chain.joints[0].coulomb == 0.2
     notes = " | ".join(chain.notes)
     assert "weld" in notes and "sensor_mount (revolute, locked at 0)" in notes
-    assert "1.570796327 taken as pi/2" in notes
     _against_pinocchio(chain, path, "tool", lock=("sensor_mount",))
     # the exact twist: the prismatic joint's rotation is a signed permutation
     rot = [p for p in chain.joints[1].before if isinstance(p, Rotation)]
@@ -280,7 +281,8 @@ def test_shipped_ur5_loads_and_simulates(tmp_path):
 # ------------------------------------------------------------------- the command line
 def test_cli_generates_from_a_urdf_and_regenerates_the_same(tmp_path, capsys):
     urdf = tmp_path / "rpr.urdf"
-    urdf.write_text(HAND)
+    text = _bad(HAND, 'rpy="1.5707963267948966 0 0"', 'rpy="1.570796327 0 0"')  # an old file's
+    urdf.write_text(text)
     out = tmp_path / "gen"
     assert modelgen_main(["generate", str(urdf), "--tip", "tool", "--tool", "0", "0", "0.05",
                           "--name", "rpr", "--out", str(out)]) == 0
@@ -289,7 +291,7 @@ def test_cli_generates_from_a_urdf_and_regenerates_the_same(tmp_path, capsys):
     man = json.loads((out / "manifest.json").read_text())
     assert man["chain"]["options"] == ["--tip", "tool", "--tool", "0", "0", "0.05", "--name",
                                        "rpr"]
-    assert man["spec"]["copy"] == "spec.urdf" and (out / "spec.urdf").read_text() == HAND
+    assert man["spec"]["copy"] == "spec.urdf" and (out / "spec.urdf").read_text() == text
     m = load_model(out)
     assert m.name == "rpr" and m.joint_limits["slide"]["lower"] == -0.3
     # the tool point moved 5 cm along the tip's z
@@ -299,7 +301,7 @@ def test_cli_generates_from_a_urdf_and_regenerates_the_same(tmp_path, capsys):
     R = np.array(f["R"](q))
     assert np.allclose(m.fk(q), np.array(f["fk"](q)).ravel() + 0.05 * R[:, 2], atol=1e-12)
     # an edited URDF makes the folder stale, with the command that regenerates it
-    urdf.write_text(HAND.replace('damping="0.4"', 'damping="0.5"'))
+    urdf.write_text(text.replace('damping="0.4"', 'damping="0.5"'))
     with pytest.warns(UserWarning, match=r"older than its spec .*rpr.urdf.*modelgen generate "
                                          r".*rpr.urdf --tip tool --tool 0 0 0.05 --name rpr"):
         load_model(out)
@@ -377,8 +379,6 @@ def test_bad_urdf_exit_2_names_the_element_and_writes_nothing(case, text, messag
     assert modelgen_main(["generate", str(urdf), "--tip", "tool", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert str(urdf) in err and "error:" in err
-    import re
-
     assert re.search(message, err), err
     assert not out.exists()
     assert modelgen_main(["validate", str(urdf), "--tip", "tool"]) == 2
@@ -395,14 +395,23 @@ def test_non_unit_axis_is_normalized_with_a_warning(tmp_path, capsys):
 
 
 def test_snapping_tolerance_and_near_misses(tmp_path, capsys):
+    """An older file's 1.570796327 is snapped to pi/2 (the model is then the exact one's,
+    which is what Pinocchio is compared with above); 1.5708 is a near miss, used as written.
+    (The snapped model against Pinocchio on the file as written differs by about 6 times the
+    2e-10 rad of the snap, beyond 1e-9: the DH-equivalent test checks snapping instead.)"""
     urdf = tmp_path / "a.urdf"
-    urdf.write_text(_bad(HAND, 'rpy="1.570796327 0 0"', 'rpy="1.5708 0 0"'))
+    urdf.write_text(_bad(HAND, 'rpy="1.5707963267948966 0 0"', 'rpy="1.570796327 0 0"'))
+    old = load_robot(urdf, tip="tool")
+    assert "1.570796327 taken as pi/2" in " | ".join(old.notes)
+    urdf.write_text(HAND)
+    assert old.joints == load_robot(urdf, tip="tool").joints
+    urdf.write_text(_bad(HAND, 'rpy="1.5707963267948966 0 0"', 'rpy="1.5708 0 0"'))
     assert modelgen_main(["validate", str(urdf), "--tip", "tool"]) == 0
     err = capsys.readouterr().err
     assert "near miss" in err and "1.5708" in err and "used as written" in err
     near = load_robot(urdf, tip="tool")
     assert any(p.angle == 1.5708 for p in near.joints[1].before if isinstance(p, Rotation))
-    assert SNAP_TOL < 1e-8  # a snap never moves a model by more than the tests resolve
+    assert SNAP_TOL < 1e-8  # only the rounding of a printed pi/2 is snapped
 
 
 def test_tip_and_base_errors(tmp_path):
@@ -447,8 +456,6 @@ def test_huge_numbers_are_refused(old, new, field, tmp_path, capsys):
     urdf = tmp_path / "big.urdf"
     urdf.write_text(_bad(HAND, old, new))
     assert modelgen_main(["validate", str(urdf), "--tip", "tool"]) == 2
-    import re
-
     assert re.search(field, capsys.readouterr().err)
     spec = tmp_path / "big.yaml"
     text = shipped_spec_path("smart3").read_text()
