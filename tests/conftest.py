@@ -29,6 +29,23 @@ TEST_SPECS = {"rprr_modified": TESTS / "specs" / "rprr_modified.yaml",
               **{f"dense{n}": TESTS / "specs" / f"dense{n}.yaml" for n in (3, 5, 6, 7)}}
 
 
+def assert_scenario_refused(doc: dict, field: str, reason: str, tmp_path: Path,
+                            capsys: pytest.CaptureFixture) -> None:
+    """``forcectrl simulate`` of the scenario ``doc`` exits 2 naming the file, ``field`` and
+    ``reason``, and writes nothing."""
+    import yaml
+
+    from forcectrl.cli import main
+
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "out"
+    assert main(["simulate", str(f), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"bad.yaml: {field}: " in err and reason in err, err
+    assert not out.exists()
+
+
 def example_robot_data(rel: str) -> Path:
     """A file of the example-robot-data package's robots/ folder (a test dependency), e.g.
     ``ur_description/urdf/ur5_robot.urdf``."""

@@ -13,8 +13,8 @@ from scipy.spatial.transform import Rotation
 
 from forcectrl import ScenarioError, load_model, load_scenario, simulate
 from forcectrl.analysis import analyze, orientation_loop
-from forcectrl.cli import main
 from forcectrl.scenario import parse_scenario, shipped_scenario_path
+from tests.conftest import assert_scenario_refused
 
 ARMS = ("puma560_adaptive", "panda_adaptive")
 
@@ -218,10 +218,4 @@ def test_bad_arm_scenario_exit_2_and_nothing_written(name, path, value, field, r
         del node[path[-1]]
     else:
         node[path[-1]] = value
-    f = tmp_path / "bad.yaml"
-    f.write_text(yaml.safe_dump(doc))
-    out = tmp_path / "out"
-    assert main(["simulate", str(f), "--out", str(out)]) == 2
-    err = capsys.readouterr().err
-    assert f"bad.yaml: {field}: " in err and reason in err, err
-    assert not out.exists()
+    assert_scenario_refused(doc, field, reason, tmp_path, capsys)

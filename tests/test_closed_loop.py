@@ -14,6 +14,7 @@ from forcectrl.outputs import plan_output, write_folder
 from forcectrl.plant import plant_dynamics
 from forcectrl.references import linear_motion
 from forcectrl.scenario import parse_scenario, shipped_scenario_path
+from tests.conftest import assert_scenario_refused
 
 
 def _doc(name: str = "paper_known_stiffness") -> dict:
@@ -127,13 +128,7 @@ def test_bad_scenario_exit_2(path, value, field, reason, tmp_path, capsys):
     for key in path[:-1]:
         node = node[key]
     node[path[-1]] = value
-    f = tmp_path / "bad.yaml"
-    f.write_text(yaml.safe_dump(doc))
-    out = tmp_path / "out"
-    assert main(["simulate", str(f), "--out", str(out)]) == 2
-    err = capsys.readouterr().err
-    assert f"bad.yaml: {field}: " in err and reason in err, err
-    assert not out.exists()
+    assert_scenario_refused(doc, field, reason, tmp_path, capsys)
 
 
 def test_missing_field_and_law_specific_gain(tmp_path):
