@@ -316,6 +316,13 @@ def test_urdf_spec_overrides_and_options(tmp_path):
     assert chain.joints[0].viscous == 2.5 and chain.joints[0].rotor_inertia == 0.3
     assert chain.joints[0].coulomb == 0.2  # the URDF's, not overridden
     assert [f.copy for f in chain.inputs] == ["spec.yaml", "robot.urdf"]
+    # a model of the URDF spec loaded in this process goes stale when the URDF changes
+    out = tmp_path / "gen"
+    assert modelgen_main(["generate", str(spec), "--out", str(out)]) == 0
+    load_model(out)
+    (tmp_path / "rpr.urdf").write_text(HAND.replace('damping="0.4"', 'damping="0.5"'))
+    with pytest.warns(UserWarning, match=r"older than its URDF .*rpr.urdf"):
+        load_model(out)
     spec.write_text("name: rpr\nurdf: rpr.urdf\ntip: tool\njoints:\n  nope: {viscous: 1}\n")
     with pytest.raises(SpecError, match=r"joints.nope: no such joint on the chain"):
         load_robot(spec)

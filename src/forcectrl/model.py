@@ -608,7 +608,8 @@ def _file_stat(path: Path | None) -> tuple | None:
 
 def _signature(folder: Path, manifest: dict) -> tuple:
     """What a loaded model depends on, cheaply: size, mtime and inode of every file of the
-    folder, of the spec it came from and, for a shipped folder, of the generator sources.
+    folder, of the spec (and the URDF it names) it came from and, for a shipped folder, of
+    the generator sources and the shipped robot files.
     Any change (a regeneration, an edited spec, a damaged file rewritten) reloads and
     re-verifies the folder in full."""
     out: list[tuple] = []
@@ -624,16 +625,17 @@ def _signature(folder: Path, manifest: dict) -> tuple:
                 out.append((e.path, st.st_size, st.st_mtime_ns, st.st_ino))
 
     add_dir(folder)
-    spec = _spec_source(folder, manifest)
-    if spec is not None:
-        try:
-            st = os.stat(spec)
-            out.append((str(spec), st.st_size, st.st_mtime_ns, st.st_ino))
-        except OSError:
-            pass
+    for key in ("spec", "urdf"):
+        source = _spec_source(folder, manifest, key)
+        if source is not None:
+            try:
+                st = os.stat(source)
+                out.append((str(source), st.st_size, st.st_mtime_ns, st.st_ino))
+            except OSError:
+                pass
     if folder.parent == shipped_root():
         mg = _modelgen_dir()
         if mg is not None:
             add_dir(mg, ".py")
-            add_dir(mg / "robots", ".yaml")
+            add_dir(mg / "robots")
     return tuple(out)
