@@ -28,10 +28,11 @@ forcectrl.safeyaml.YamlError: aliases (*name) are not allowed (line 2)
 from __future__ import annotations
 
 import os
-from pathlib import Path
 from typing import Any
 
 import yaml
+
+from forcectrl.safeio import FileRefused, read_bounded
 
 __all__ = ["MAX_BYTES", "MAX_DEPTH", "YamlError", "load_yaml", "read_limited", "show"]
 
@@ -130,7 +131,8 @@ def load_yaml(text: str | bytes) -> Any:
 
 
 def read_limited(path: str | os.PathLike, limit: int = MAX_BYTES) -> bytes:
-    """The bytes of a regular file of at most ``limit`` (:data:`MAX_BYTES`) bytes.
+    """The bytes of a regular file of at most ``limit`` (:data:`MAX_BYTES`) bytes
+    (:func:`forcectrl.safeio.read_bounded`: a FIFO or a device is refused, never waited on).
 
     Raises
     ------
@@ -139,11 +141,7 @@ def read_limited(path: str | os.PathLike, limit: int = MAX_BYTES) -> bytes:
     YamlError
         If it is not a regular file or is larger.
     """
-    path = Path(path)
-    if path.exists() and not path.is_file():
-        raise YamlError("not a regular file")
-    with open(path, "rb") as fh:
-        data = fh.read(limit + 1)
-    if len(data) > limit:
-        raise YamlError(f"the file is larger than {limit} bytes")
-    return data
+    try:
+        return read_bounded(path, limit)
+    except FileRefused as exc:
+        raise YamlError(exc.strerror) from None
