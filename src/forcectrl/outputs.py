@@ -7,7 +7,8 @@ Every command that writes results (``modelgen generate``, ``forcectrl simulate``
   file, :data:`MARKER`, listing every file written into it. An existing folder is replaced
   only when it is empty or holds nothing but the files of its marker; any other folder is
   refused (:class:`OutputError`), unless ``force`` is given, in which case the new files are
-  written *into* it, beside the user's files, and nothing else is touched.
+  written *into* it, beside the user's files, and nothing else is touched: a new file with
+  the name of a file the tool did not write is refused, never written over it.
 * The current working directory and its parents are never replaced, and an existing file is
   never taken as an output folder.
 * Writability is checked before the work starts (:func:`plan_output`), so a long run does
@@ -15,8 +16,10 @@ Every command that writes results (``modelgen generate``, ``forcectrl simulate``
 * The replacement is atomic: the new content is built in a hidden sibling
   ``.<name>.tmp-*`` and renamed into place; the old folder is first renamed to
   ``.<name>.old-*`` and removed after the swap. A run killed between the two renames leaves
-  the old copy, which the next run (or :func:`recover`) puts back. Hidden ``.tmp-*`` and
-  ``.old-*`` siblings of ours that are older than :data:`STALE_SECONDS` are removed.
+  the old copy, which the next run (or :func:`recover`) puts back. Hidden siblings of ours
+  (named exactly ``.<name>.tmp-`` or ``.<name>.old-`` and 12 hex digits, and marked) that are
+  older than :data:`STALE_SECONDS` are removed. Two runs racing into one new folder both
+  finish; the later replaces the earlier one's folder.
 * New folders follow the user's umask.
 
 Examples
@@ -36,14 +39,18 @@ the folder holds files forcectrl did not write (thesis.tex)
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import re
 import secrets
 import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+
+from forcectrl.safeio import read_bounded
 
 __all__ = [
     "MARKER",
@@ -64,6 +71,13 @@ MARKER = ".forcectrl-output.json"
 #: hidden ``.tmp-*``/``.old-*`` siblings of ours older than this are garbage (s)
 STALE_SECONDS = 3600.0
 _TOOLS = ("forcectrl", "modelgen")
+#: largest marker (or legacy manifest) read, bytes
+_MARKER_MAX = 16 << 20
+#: the hidden working folders of ours: ``.<name>.tmp-<12 hex>`` and ``.<name>.old-<12 hex>``
+_WORK_NAME = re.compile(r"\.(?P<name>.+)\.(?P<kind>tmp|old)-[0-9a-f]{12}")
+#: the suffix those names add to a folder's name, bytes
+_WORK_SUFFIX = len(".") + len(".tmp-") + 12
+_NAME_MAX = 255
 
 
 class OutputError(ValueError):
@@ -100,20 +114,20 @@ def our_files(folder: Path) -> set[str] | None:
     (with ``generator.name == "modelgen"`` and the ``files`` it hashed) counts as one.
     """
     try:
-        data = json.loads((folder / MARKER).read_text(encoding="utf-8"))
+        data = json.loads(read_bounded(folder / MARKER, _MARKER_MAX).decode("utf-8"))
         if (isinstance(data, dict) and data.get("tool") in _TOOLS
                 and isinstance(data.get("files"), list)
                 and all(isinstance(f, str) for f in data["files"])):
             return {*data["files"], MARKER}
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         pass
     try:
-        data = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
+        data = json.loads(read_bounded(folder / "manifest.json", _MARKER_MAX).decode("utf-8"))
         if (isinstance(data, dict) and isinstance(data.get("generator"), dict)
                 and data["generator"].get("name") == "modelgen"
                 and isinstance(data.get("files"), dict)):
             return {*data["files"], "manifest.json"}
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         pass
     return None
 
@@ -154,9 +168,16 @@ def _siblings(target: Path) -> list[Path]:
         entries = list(target.parent.iterdir())
     except OSError:
         return []
-    pre = (f".{target.name}.tmp-", f".{target.name}.old-")
-    return [p for p in entries if p.name.startswith(pre) and p.is_dir() and not p.is_symlink()
+    return [p for p in entries if _is_work(p, target.name) and p.is_dir() and not p.is_symlink()
             and our_files(p) is not None]
+
+
+def _is_work(p: Path, name: str | None = None) -> bool:
+    """Whether ``p`` is named as a working folder of ours (of the folder ``name``, if
+    given): ``.<name>.tmp-`` or ``.<name>.old-`` and 12 hex digits, nothing else (a user's
+    ``.first.old-keep`` is not ours, whatever it holds)."""
+    m = _WORK_NAME.fullmatch(p.name)
+    return m is not None and (name is None or m["name"] == name)
 
 
 def _sweep_stale(parent: Path) -> None:
@@ -167,7 +188,7 @@ def _sweep_stale(parent: Path) -> None:
         return
     now = time.time()
     for p in entries:
-        if not (p.name.startswith(".") and (".tmp-" in p.name or ".old-" in p.name)):
+        if not _is_work(p):
             continue
         try:
             old = now - p.lstat().st_mtime > STALE_SECONDS
@@ -230,7 +251,7 @@ def _probe_writable(folder: Path, what: Path) -> None:
 
 
 def plan_output(out: str | os.PathLike, *, force: bool = False,
-                tool: str = "forcectrl") -> OutputPlan:
+                tool: str = "forcectrl", expect: Iterable[str] = ()) -> OutputPlan:
     """Check an output folder before any work is done.
 
     Parameters
@@ -238,21 +259,32 @@ def plan_output(out: str | os.PathLike, *, force: bool = False,
     out : path
         The folder to write (created, or replaced as a whole).
     force : bool
-        Write into a non-empty folder that is not ours, beside its files (nothing is
-        deleted).
+        Write into a non-empty folder that is not ours, beside its files. Nothing is
+        deleted or replaced: a file of the same name that the tool did not write is refused
+        (here for the names in ``expect``, and for every name when the files are moved in).
     tool : str
         Recorded in the marker.
+    expect : iterable of str
+        The files the work will write (relative paths), where known: a clash with a file
+        of someone else's is then refused before the work starts.
 
     Raises
     ------
     OutputError
-        If ``out`` is an existing file, the current folder or one of its parents, a folder
-        holding files the tool did not write (without ``force``), or cannot be written.
+        If ``out`` is an existing file, a link to nothing, a name too long for the file
+        system, the current folder or one of its parents, a folder holding files the tool
+        did not write (without ``force``; with it, one of the same name as a file to be
+        written), or cannot be written.
     """
     raw = Path(out)
     path = Path(os.path.abspath(raw))
+    _check_name(path, raw)
+    if path.is_symlink() and not path.exists():
+        raise OutputError(f"{raw}: is a symbolic link to nothing ({os.readlink(path)}); "
+                          f"remove it or choose another --out")
     if path.is_symlink() and path.is_dir():
         path = path.resolve()
+        _check_name(path, raw)
     if path.exists() and not path.is_dir():
         raise OutputError(f"{raw}: is an existing file, not a folder; choose another --out")
     cwd = Path.cwd().resolve()
@@ -274,10 +306,47 @@ def plan_output(out: str | os.PathLike, *, force: bool = False,
                               f"choose another --out, or pass --force to write into it beside "
                               f"them")
         merge = bool(foreign)
+        if merge:
+            _check_merge(path, raw, expect)
     _probe_writable(path if merge else _nearest_existing(path.parent), raw)
     if not merge and path.is_dir():  # replacing it renames it: that needs the folder itself
         _probe_writable(path, raw)
     return OutputPlan(path, merge, tool)
+
+
+def _check_name(path: Path, raw: Path) -> None:
+    """Refuse a folder name the file system cannot take with our working suffix."""
+    name = os.fsencode(path.name)
+    if len(name) + _WORK_SUFFIX > _NAME_MAX:
+        raise OutputError(f"{_show(raw)}: the folder name has {len(name)} bytes; at most "
+                          f"{_NAME_MAX - _WORK_SUFFIX} can be used (the file system takes "
+                          f"{_NAME_MAX}, and the tool's working copy adds {_WORK_SUFFIX})")
+    if len(os.fsencode(str(path))) + _WORK_SUFFIX >= 4096:
+        raise OutputError(f"{_show(raw)}: the path is too long for the file system")
+
+
+def _show(path: Path | str, limit: int = 120) -> str:
+    """A path for a message, cut to ``limit`` characters."""
+    text = str(path)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
+
+
+def _check_merge(path: Path, raw: Path, names: Iterable[str]) -> None:
+    """Refuse a ``--force`` write into ``path`` that would replace a file of someone else's
+    (one of ``names``), or whose marker name is taken by a file that is not our marker."""
+    ours, marker = our_files(path), path / MARKER
+    if ours is None and (marker.exists() or marker.is_symlink()):
+        raise OutputError(f"{raw}: {MARKER} in it is not a marker forcectrl wrote; nothing "
+                          f"is written into this folder, even with --force")
+    ours = ours or set()
+    clash = sorted(n for n in names if n not in ours
+                   and ((path / n).exists() or (path / n).is_symlink()))
+    if clash:
+        one = len(clash) == 1
+        raise OutputError(f"{raw}: {', '.join(clash[:5])} in it {'is' if one else 'are'} not "
+                          f"forcectrl's and would be replaced; --force writes only beside a "
+                          f"user's files, never over them: move {'it' if one else 'them'} or "
+                          f"choose another --out")
 
 
 def _mkdtemp(parent: Path, prefix: str, tool: str) -> Path:
@@ -290,7 +359,8 @@ def _mkdtemp(parent: Path, prefix: str, tool: str) -> Path:
 
 
 def _merge_into(src: Path, dst: Path) -> None:
-    """Move every file of ``src`` into ``dst`` (same names replaced, nothing else touched)."""
+    """Move every file of ``src`` into ``dst`` (same names replaced, nothing else touched;
+    the caller has refused names that are not ours)."""
     for entry in sorted(src.iterdir()):
         target = dst / entry.name
         if entry.is_dir() and not entry.is_symlink():
@@ -305,11 +375,49 @@ def _merge_into(src: Path, dst: Path) -> None:
         os.replace(entry, target)
 
 
+#: how often a replacement is tried again when another run put the folder in place first
+_RACE_TRIES = 5
+
+
+def _swap_in(tmp: Path, path: Path) -> None:
+    """Put the finished folder ``tmp`` at ``path``: renamed into place, a previous folder
+    of ours first renamed to ``.<name>.old-*`` and removed after. Another run that puts a
+    folder of ours there in between is replaced in turn; one of someone else's is never."""
+    for _ in range(_RACE_TRIES):
+        recover(path)
+        if path.is_dir():
+            foreign = _foreign(path)
+            if foreign:  # appeared while we worked: never replace them
+                raise OutputError(f"{path}: files appeared that forcectrl did not write "
+                                  f"({', '.join(foreign[:5])}); nothing was replaced")
+            old = path.parent / f".{path.name}.old-{secrets.token_hex(6)}"
+            try:
+                os.replace(path, old)
+            except FileNotFoundError:
+                continue  # the other run moved it away itself: try again
+            try:
+                os.replace(tmp, path)
+            except OSError:
+                os.replace(old, path)
+                continue
+            shutil.rmtree(old, ignore_errors=True)
+            return
+        try:
+            os.replace(tmp, path)
+            return
+        except OSError as exc:
+            if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST, errno.EISDIR):
+                raise OutputError(f"{path}: cannot be written ({exc.strerror or exc})") from None
+    raise OutputError(f"{path}: other runs kept replacing it; nothing was replaced (run again)")
+
+
 def write_folder(plan: OutputPlan, fill: Callable[[Path], None]) -> list[str]:
     """Call ``fill(tmp)`` on a fresh folder, then put its content at ``plan.path``.
 
-    If ``fill`` raises, nothing at ``plan.path`` changes. Returns the files written
-    (relative paths, sorted, the marker excluded).
+    If ``fill`` raises, nothing at ``plan.path`` changes; with ``plan.merge``, nothing
+    changes either when a file to be written has the name of a file the tool did not write
+    there (refused). Returns the files written (relative paths, sorted, the marker
+    excluded).
     """
     path = plan.path
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -324,28 +432,14 @@ def write_folder(plan: OutputPlan, fill: Callable[[Path], None]) -> list[str]:
         (tmp / MARKER).unlink()
         files = _files_under(tmp)
         if plan.merge:
+            _check_merge(path, path, files)
             previous = (our_files(path) or set()) - {MARKER}
             _merge_into(tmp, path)
             _write_marker(path, plan.tool, previous | files)
             tmp.rmdir()
             return sorted(files)
         _write_marker(tmp, plan.tool, files)
-        recover(path)
-        if path.is_dir():
-            foreign = _foreign(path)
-            if foreign:  # appeared while we worked: never replace them
-                raise OutputError(f"{path}: files appeared that forcectrl did not write "
-                                  f"({', '.join(foreign[:5])}); nothing was replaced")
-            old = path.parent / f".{path.name}.old-{secrets.token_hex(6)}"
-            os.replace(path, old)
-            try:
-                os.replace(tmp, path)
-            except OSError:
-                os.replace(old, path)
-                raise
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, path)
+        _swap_in(tmp, path)
         return sorted(files)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
