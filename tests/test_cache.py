@@ -7,6 +7,7 @@ serialized functions' values, every time.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -96,7 +97,7 @@ def test_forty_bit_flips_never_load(tmp_path, monkeypatch, good_library):
         lib.write_bytes(bytes(flipped))
         lib.with_name(lib.name + ".sha256").write_text(side)
         monkeypatch.setenv("FORCECTRL_CACHE", str(root))
-        key = good_library.stem.rsplit("-", 1)[1]
+        key = json.loads(side)["key"]  # the record says what the entry was built for
         with pytest.warns(CacheWarning, match="does not match its sha256"):
             got, funcs = fcache.load_library("models", "smart3", key, rebuild, ["smart3_g"])
         assert got == lib and lib.read_bytes() == data
@@ -108,7 +109,7 @@ def test_forty_bit_flips_never_load(tmp_path, monkeypatch, good_library):
 def test_damaged_record_or_missing_symbol_means_rebuild(tmp_path, monkeypatch, good_library):
     lib = _fresh_cache(tmp_path, monkeypatch, good_library)
     lib.with_name(lib.name + ".sha256").write_text("not a digest")
-    with pytest.warns(CacheWarning, match="damaged sha256 record"):
+    with pytest.warns(CacheWarning, match="damaged record"):
         _assert_values_right(load_model("smart3"))
     lib.with_name(lib.name + ".sha256").unlink()
     with pytest.warns(CacheWarning, match="no recorded sha256"):
@@ -118,7 +119,7 @@ def test_damaged_record_or_missing_symbol_means_rebuild(tmp_path, monkeypatch, g
         shutil.copy(good_library, work / "lib.so")
         return work / "lib.so"
 
-    key = good_library.stem.rsplit("-", 1)[1]
+    key = json.loads(good_library.with_name(good_library.name + ".sha256").read_text())["key"]
     with pytest.raises(fcache.CompileError, match="cannot be loaded"), \
             pytest.warns(CacheWarning, match="cannot be loaded"):
         fcache.load_library("models", "smart3", key, rebuild, ["smart3_no_such_symbol"])
@@ -202,3 +203,38 @@ def test_default_cache_is_the_user_cache_folder(monkeypatch, tmp_path):
     for bad in ("lots", "nan", "inf", "-3"):
         monkeypatch.setenv("FORCECTRL_CACHE_MAX_MB", bad)
         assert fcache.cache_limit() == fcache.DEFAULT_LIMIT_MB * 2**20
+
+
+def test_swapped_entries_with_their_records_are_rebuilt(tmp_path, monkeypatch, good_library):
+    """Two entries swapped together with their records (bytes untouched) pass the sha256
+    check, but each record names the key it was built for: both are rebuilt, never loaded
+    for the other key."""
+    root = tmp_path / "c"
+    (root / "models").mkdir(parents=True)
+    monkeypatch.setenv("FORCECTRL_CACHE", str(root))
+    record = json.loads(good_library.with_name(good_library.name + ".sha256").read_text())
+    other = "f" * 64
+    a = root / "models" / good_library.name
+    b = root / "models" / f"smart3-{other[:20]}.so"
+    for lib, key in ((a, record["key"]), (b, other)):
+        shutil.copy(good_library, lib)
+        lib.with_name(lib.name + ".sha256").write_text(json.dumps({**record, "key": key}))
+    # swap the two entries, records and all
+    tmp = root / "models" / "x"
+    for ext in ("", ".sha256"):
+        os.replace(a.with_name(a.name + ext), tmp)
+        os.replace(b.with_name(b.name + ext), a.with_name(a.name + ext))
+        os.replace(tmp, b.with_name(b.name + ext))
+    built = []
+
+    def rebuild(work):
+        built.append(work)
+        shutil.copy(good_library, work / "lib.so")
+        return work / "lib.so"
+
+    for lib, key in ((a, record["key"]), (b, other)):
+        with pytest.warns(CacheWarning, match="moved or swapped"):
+            got, _ = fcache.load_library("models", "smart3", key, rebuild, ["smart3_g"])
+        assert got == lib
+        assert json.loads(lib.with_name(lib.name + ".sha256").read_text())["key"] == key
+    assert len(built) == 2

@@ -3,9 +3,12 @@
 Where: ``$FORCECTRL_CACHE``, else the platform's user cache folder (platformdirs; on Linux
 ``~/.cache/forcectrl``). Never the source tree or the installed package.
 
-Each library ``<kind>/<name>-<key>.so`` is stored with ``<...>.so.sha256``, the sha256 of its
-bytes, written after a successful compile. Before a library is loaded its bytes are hashed
-and compared with that file; a mismatch, an empty or unloadable file or a missing symbol
+Each library ``<kind>/<name>-<key>.so`` is stored with ``<...>.so.sha256``, its record:
+the sha256 of its bytes and what it was built for (kind, name and the whole key: the hash
+of the C source, flags, compiler and CasADi version), written after a successful compile.
+Before a library is loaded its bytes are hashed and compared with the record, and the
+record's key with the key asked for; a mismatch (a damaged file, or an entry renamed or
+swapped with another one, record and all), an empty or unloadable file or a missing symbol
 means the entry is removed and rebuilt, with a one-line :class:`CacheWarning`. A cache that
 cannot be written raises :class:`CacheError`, on which the callers fall back to the
 serialized functions (or CasADi's virtual machine) with a warning.
@@ -25,7 +28,7 @@ Examples
 
 from __future__ import annotations
 
-import hashlib
+import json
 import math
 import os
 import re
@@ -39,6 +42,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
+
+from forcectrl.safeio import file_sha256, read_bounded
 
 __all__ = [
     "DEFAULT_LIMIT_MB",
@@ -127,37 +132,51 @@ def compile_shared(source: Path, target: Path, flag_sets: Sequence[Sequence[str]
     raise CompileError(f"compiling {source} failed:\n{err[-2000:]}")
 
 
-def file_sha256(path: Path) -> str:
-    """sha256 (hex) of a file's bytes, read in 1 MiB blocks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _sidecar(lib: Path) -> Path:
     return lib.with_name(lib.name + ".sha256")
 
 
-def _damage(lib: Path) -> str | None:
-    """Why the entry ``lib`` must not be loaded, or None when its bytes match the sidecar."""
+def _record(digest: str, kind: str, name: str, key: str) -> str:
+    """The record stored beside a library: its sha256 and what it was built for."""
+    return json.dumps({"sha256": digest, "kind": kind, "name": name, "key": key},
+                      sort_keys=True) + "\n"
+
+
+def _damage(lib: Path, kind: str, name: str, key: str) -> str | None:
+    """Why the entry ``lib`` must not be loaded for ``kind/name/key``, or None when its
+    bytes match its record and the record says it was built for exactly that key (an entry
+    renamed or swapped with another one, record and all, is not taken)."""
     try:
         size = lib.stat().st_size
-        want = _sidecar(lib).read_text(encoding="ascii").strip()
+        raw = read_bounded(_sidecar(lib), 4096)
     except FileNotFoundError:
         return "has no recorded sha256"
-    except (OSError, UnicodeError) as exc:
-        return f"cannot be read ({exc})"
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror or exc})"
     if size == 0:
         return "is empty"
-    if not re.fullmatch(r"[0-9a-f]{64}", want):
-        return "has a damaged sha256 record"
+    try:
+        record = json.loads(raw.decode("ascii"))
+    except (UnicodeError, ValueError):
+        return "has a damaged record"
+    if not (isinstance(record, dict) and isinstance(record.get("sha256"), str)
+            and re.fullmatch(r"[0-9a-f]{64}", record["sha256"])):
+        return "has a damaged record"
+    if (record.get("kind"), record.get("name"), record.get("key")) != (kind, name, key):
+        return (f"was built for {_show_key(record)}, not for {kind}/{name} {key[:20]}... "
+                f"(moved or swapped)")
     try:
         got = file_sha256(lib)
     except OSError as exc:
-        return f"cannot be read ({exc})"
-    return None if got == want else "does not match its sha256 (damaged)"
+        return f"cannot be read ({exc.strerror or exc})"
+    return None if got == record["sha256"] else "does not match its sha256 (damaged)"
+
+
+def _show_key(record: dict) -> str:
+    """``kind/name key...`` of a cache record, for messages."""
+    key = record.get("key")
+    return (f"{record.get('kind')}/{record.get('name')} "
+            f"{key[:20] if isinstance(key, str) else key}...")
 
 
 def _remove(lib: Path) -> None:
@@ -168,7 +187,8 @@ def _remove(lib: Path) -> None:
             pass
 
 
-def _build(root: Path, lib: Path, build: Callable[[Path], Path]) -> None:
+def _build(root: Path, lib: Path, build: Callable[[Path], Path], record: Callable[[str], str]
+           ) -> None:
     """Run ``build(workdir) -> built .so`` in a private folder and store the result."""
     try:
         lib.parent.mkdir(parents=True, exist_ok=True)
@@ -181,7 +201,7 @@ def _build(root: Path, lib: Path, build: Callable[[Path], Path]) -> None:
         built = build(work)
         digest = file_sha256(built)
         side = work / "lib.sha256"
-        side.write_text(digest + "\n", encoding="ascii")
+        side.write_text(record(digest), encoding="ascii")
         try:
             os.replace(built, lib)
             os.replace(side, _sidecar(lib))
@@ -212,7 +232,7 @@ def load_library(kind: str, name: str, key: str, build: Callable[[Path], Path],
     lib = root / kind / f"{name}-{key[:20]}.so"
     for attempt in range(2):
         if lib.is_file():
-            reason = _damage(lib)
+            reason = _damage(lib, kind, name, key)
             if reason is None:
                 try:
                     funcs = {s: ca.external(s, str(lib)) for s in symbols}
@@ -235,7 +255,7 @@ def load_library(kind: str, name: str, key: str, build: Callable[[Path], Path],
                                  f"({exc.strerror or exc})") from None
         elif attempt:
             raise CompileError(f"the library built for {name} vanished from {lib.parent}")
-        _build(root, lib, build)
+        _build(root, lib, build, lambda digest: _record(digest, kind, name, key))
         prune(keep=lib)
     raise AssertionError("unreachable")
 
