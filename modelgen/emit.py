@@ -37,7 +37,9 @@ import casadi as ca
 import numpy as np
 import sympy
 
+from forcectrl.integrity import seal
 from forcectrl.outputs import plan_output, write_folder
+from forcectrl.safeio import file_sha256
 from modelgen import __version__
 from modelgen.chain import Chain, InputFile, as_chain
 from modelgen.controller import LAWS, PARAMS, STATE, declare_controllers, orientations
@@ -174,6 +176,7 @@ def check_model(chain: Chain, funcs: dict[str, ca.Function]) -> None:
     n = chain.n
     states = [(np.zeros(n), np.zeros(n))] + [(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n))
                                               for _ in range(3)]
+    _check_jacobian(chain, funcs, [q for q, _ in states])
     for q, qd in states:
         at = f"at q = {np.array2string(q, precision=3)}"
         vals = {"B": funcs["B"](q), "C": funcs["C"](q, qd), "g": funcs["g"](q),
@@ -194,8 +197,28 @@ def check_model(chain: Chain, funcs: dict[str, ca.Function]) -> None:
                             ) from None
 
 
+def _check_jacobian(chain: Chain, funcs: dict[str, ca.Function], states: list) -> None:
+    """Refuse an arm whose joints cannot move the tool point in min(3, n) directions at any
+    of ``states``: singular everywhere (parallel prismatic axes, revolute axes through the
+    tool point, a planar arm of 3 or more joints), no controller of eq. (8) can use it."""
+    want = min(3, chain.n)
+    ranks = []
+    for q in states:
+        J = np.array(funcs["J"](q))
+        scale = max(1.0, float(np.abs(J).max()))
+        ranks.append(int(np.linalg.matrix_rank(J, tol=1e-9 * scale)))
+    if max(ranks) < want:
+        raise SpecError(chain.source, "joints",
+                        f"the tool Jacobian J has rank {max(ranks)} < {want} at q = 0 and at 3 "
+                        f"random states: the joints move the tool point in at most "
+                        f"{max(ranks)} direction{'s' if max(ranks) != 1 else ''} (parallel "
+                        f"prismatic axes, revolute axes through the tool point, or a planar "
+                        f"arm), so J is singular everywhere and no task of eq. (8) can be "
+                        f"controlled")
+
+
 def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    return file_sha256(path)
 
 
 def generator_sources() -> dict[str, str]:
@@ -297,7 +320,7 @@ def _write_all(chain: Chain, inputs: dict[str, bytes], funcs: dict[str, ca.Funct
                        if "controller_adaptive" in funcs else None),
         "files": {name: _sha256(tmp / name) for name in sorted(files)},
     }
-    (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    (tmp / MANIFEST).write_text(json.dumps(seal(manifest), indent=2, sort_keys=True) + "\n")
     return [*files, MANIFEST]
 
 
@@ -338,10 +361,16 @@ def generate(robot: RobotSpec | Chain, out_dir: str | Path,
         if hashlib.sha256(data).hexdigest() != f.sha256:
             raise RuntimeError(f"{f.path} changed while generating; run again")
         inputs[f.copy] = data
-    model = derive_casadi(chain, say)
-    decls = declare_functions(model)
-    say(f"building {len(decls)} CasADi functions with common-subexpression elimination")
-    funcs = build_functions(chain, decls)
+    try:
+        model = derive_casadi(chain, say)
+        decls = declare_functions(model)
+        say(f"building {len(decls)} CasADi functions with common-subexpression elimination")
+        funcs = build_functions(chain, decls)
+    except RuntimeError as exc:  # CasADi refuses a degenerate expression structure
+        last = str(exc).strip().splitlines()
+        raise SpecError(chain.source, "", f"the model of this arm cannot be derived "
+                                          f"({last[-1][:300] if last else exc}); look for "
+                                          f"joints that move nothing or coincide") from None
     check_model(chain, funcs)
     written: list[str] = []
     write_folder(plan, lambda tmp: written.extend(

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from forcectrl import load_model
+from forcectrl.integrity import seal
 from modelgen.emit import generate
 from modelgen.robot import load_robot
 from tests.conftest import REPO, SHIPPED, random_states, spec_path
@@ -78,7 +79,7 @@ def test_committed_generated_is_fresh(robot, tmp_path):
             doc["spec"]["path"] = f"../../modelgen/robots/{robot}.yaml"
             if doc["urdf"]:
                 doc["urdf"]["path"] = f"../../modelgen/robots/{doc['urdf']['file']}"
-            fresh = (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode()
+            fresh = (json.dumps(seal(doc), indent=2, sort_keys=True) + "\n").encode()
         assert (committed / name).read_bytes() == fresh, (
             f"generated/{robot}/{name} is stale: run modelgen generate "
             f"modelgen/robots/{robot}.yaml (from the repository top)")

@@ -153,7 +153,12 @@ def controller_function(model: RobotModel, law: str, compiled: bool = False,
         raise ModelError(f"{model.folder}: no {orientation!r} controller step: the task has "
                          f"m = {task_dimension(orientation)} dimensions and the arm "
                          f"{model.n} joints")
-    return (model.evaluators if compiled else model.functions)[controller_name(law, orientation)]
+    funcs = model.evaluators if compiled else model.functions
+    name = controller_name(law, orientation)
+    if name not in funcs or law not in info.get("laws", ()):
+        raise ModelError(f"{model.folder}: the manifest lists no {name} step (the controller "
+                         f"section names laws {info.get('laws')}); {hint}")
+    return funcs[name]
 
 
 def reference_controller_step(model: RobotModel, law: str, teeth: ForceTeeth,

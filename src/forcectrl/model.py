@@ -50,8 +50,10 @@ from forcectrl.cache import (
     compiler,
     load_library,
 )
-from forcectrl.cache import file_sha256 as _sha256
+from forcectrl.integrity import FIELD as _SEAL
+from forcectrl.integrity import check_seal
 from forcectrl.outputs import recover
+from forcectrl.safeio import file_sha256, read_bounded
 
 __all__ = [
     "MODEL_FUNCTIONS",
@@ -74,6 +76,21 @@ MODEL_FUNCTIONS = ("fk", "J", "Jdot", "B", "C", "g", "friction", "nle", "rnea", 
                    "Jg_drift", "terms")
 _NAME = re.compile(r"[a-z][a-z0-9_]*")
 _HEX64 = re.compile(r"^[0-9a-f]{64}$")
+#: largest manifest read, bytes
+MANIFEST_MAX_BYTES = 16 << 20
+
+
+def _sha256(path: Path) -> str:
+    """sha256 of a file of a model folder (a regular file; see :mod:`forcectrl.safeio`)."""
+    return file_sha256(path)
+
+
+def _sha256_or_none(path: Path) -> str | None:
+    """:func:`_sha256`, or None for a file that cannot be read (an input that is gone)."""
+    try:
+        return file_sha256(path)
+    except OSError:
+        return None
 
 
 class ModelError(RuntimeError):
@@ -215,14 +232,23 @@ def _options(manifest: dict) -> str:
 def _read_manifest(folder: Path) -> dict:
     path = folder / _MANIFEST
     try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
+        manifest = json.loads(read_bounded(path, MANIFEST_MAX_BYTES).decode("utf-8"))
     except FileNotFoundError:
         raise ModelError(f"{path} is missing; {_regen_hint(folder, None)}") from None
-    except (OSError, ValueError) as exc:
-        raise ModelError(f"{path} is unreadable ({exc}); {_regen_hint(folder, None)}") from None
+    except OSError as exc:
+        raise ModelError(f"{path} is unreadable ({exc.strerror or exc}); "
+                         f"{_regen_hint(folder, None)}") from None
+    except (ValueError, RecursionError) as exc:
+        raise ModelError(f"{path} is not JSON ({str(exc)[:200]}); "
+                         f"{_regen_hint(folder, None)}") from None
     if not isinstance(manifest, dict) or manifest.get("schema") != _SCHEMA:
         raise ModelError(f"{path} has an unknown layout (schema {_SCHEMA} expected); "
                          f"{_regen_hint(folder, manifest)}")
+    if not check_seal(manifest):
+        what = ("has no " if not isinstance(manifest.get(_SEAL), str) else
+                "does not match its ")
+        raise ModelError(f"{path} is damaged or edited: it {what}{_SEAL} (the sha256 of the "
+                         f"manifest itself); {_regen_hint(folder, manifest)}")
     return manifest
 
 
@@ -339,9 +365,14 @@ def _check(folder: Path, manifest: dict) -> str | None:
     hint = _regen_hint(folder, manifest)
     for name, digest in manifest["files"].items():
         f = folder / name
-        if not f.is_file():
+        if not (f.is_file() or f.is_symlink()):
             raise ModelError(f"{folder}: {name} is missing; {hint}")
-        if _sha256(f) != digest:
+        try:
+            got = _sha256(f)
+        except OSError as exc:
+            raise ModelError(f"{folder}: {name} cannot be read ({exc.strerror or exc}); "
+                             f"{hint}") from None
+        if got != digest:
             raise ModelError(f"{folder}: {name} is corrupt (its sha256 differs from the "
                              f"manifest); {hint}")
     major_minor = ".".join(ca.__version__.split(".")[:2])
@@ -354,20 +385,20 @@ def _check(folder: Path, manifest: dict) -> str | None:
     if folder.parent == shipped_root() and mg is not None:
         for entry in inputs:
             source = mg / "robots" / entry["file"]
-            if source.is_file() and _sha256(source) != entry["sha256"]:
+            if source.is_file() and _sha256_or_none(source) != entry["sha256"]:
                 raise ModelError(f"{folder} is stale: modelgen/robots/{source.name} changed "
                                  f"since it was generated; {hint}")
         sources = manifest["generator"]["sources"]
         present = {f"modelgen/{f.name}" for f in mg.glob("*.py")}
         for rel in sorted(present | set(sources)):
             f = mg / rel.removeprefix("modelgen/")
-            if rel not in sources or not f.is_file() or _sha256(f) != sources[rel]:
+            if rel not in sources or not f.is_file() or _sha256_or_none(f) != sources[rel]:
                 raise ModelError(f"{folder} is stale: {rel} changed since it was generated; "
                                  f"{hint}")
         return None
     for key, entry in zip(("spec", "urdf"), inputs, strict=False):
         source = _spec_source(folder, manifest, key)
-        if source is not None and _sha256(source) != entry["sha256"]:
+        if source is not None and _sha256_or_none(source) not in (None, entry["sha256"]):
             what = "spec" if key == "spec" else "URDF"
             return (f"{folder} is older than its {what} {source} (the {what} changed since it "
                     f"was generated; this run uses the old model); {hint}")
