@@ -42,10 +42,12 @@ import casadi as ca
 import numpy as np
 
 from forcectrl.controller import N_STATE, ORIENTATIONS, reference_controller_step
+from forcectrl.integrity import seal
 from forcectrl.model import _sha256, load_model
 from forcectrl.outputs import MARKER, plan_output, write_folder
 from forcectrl.scenario import Scenario, load_scenario
 from forcectrl.simulate import controller_params
+from forcectrl.textsafe import code_text
 
 __all__ = ["REALS", "ExportResult", "arm_sizes", "default_bounds", "export_c"]
 
@@ -53,6 +55,9 @@ REALS = ("double", "float")
 TEMPLATES = Path(__file__).resolve().parent / "embedded"
 _MATH = ("sin", "cos", "tan", "tanh", "sinh", "cosh", "exp", "log", "sqrt", "floor", "ceil",
          "fabs", "fmin", "fmax", "fmod", "pow", "atan", "atan2", "asin", "acos", "erf")
+#: template fields that carry text (the scenario's name, the robot's name and the chosen
+#: options): written through :func:`forcectrl.textsafe.code_text` into C, Make and CMake
+_TEXT_FIELDS = ("robot", "law", "real", "scenario", "orientation")
 #: target flags of the single-precision build (Cortex-M4F)
 ARM_FLAGS = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-O2"]
 
@@ -228,7 +233,7 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
                 ("fc_math.h",) if real == "float" else ()):
             shutil.copyfile(TEMPLATES / name, tmp / name)
         fields = {
-            "robot": sc.robot, "law": sc.gains.law, "real": real, "scenario": sc.name,
+            "robot": model.name, "law": sc.gains.law, "real": real, "scenario": sc.name,
             "n": model.n, "n_state": N_STATE + 2, "n_params": step.size1_in(4),
             "theta_index": 9, "tc_index": N_STATE, "k_index": N_STATE + 1, "flops": flops,
             "orientation": sc.orientation, "m": sc.m,
@@ -240,6 +245,8 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
             "rise": sc.force.rise, "hold": sc.force.hold, "fall": sc.force.fall,
             "rest": sc.force.rest, "arm_flags": " ".join(ARM_FLAGS),
         }
+        # every text from outside (names, paths) goes through the one escaping rule
+        fields.update({k: code_text(str(fields[k])) for k in _TEXT_FIELDS})
         for name in ("fc_config.h", "fc_scenario.h", "Makefile", "CMakeLists.txt"):
             text = Template((TEMPLATES / f"{name}.in").read_text()).substitute(fields)
             (tmp / name).write_text(text)
@@ -262,8 +269,8 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
                        "casadi_version": ca.__version__},
             "files": {name: _sha256(tmp / name) for name in files},
         }
-        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True)
-                                           + "\n")
+        (tmp / "manifest.json").write_text(json.dumps(seal(manifest), indent=2,
+                                                      sort_keys=True) + "\n")
 
     files = tuple(write_folder(plan, fill))
     return ExportResult(plan.path, real, flops, files, measured["sizes"])

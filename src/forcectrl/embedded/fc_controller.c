@@ -71,6 +71,7 @@ static int fc_rotation(const fc_real R[9])
 const char *fc_param_error(const fc_params *p)
 {
     int i;
+    if (p == 0) return "NULL";
     if (!fc_finite_pos(p->kP)) return "kP";
     if (!fc_finite_pos(p->kD)) return "kD";
     if (!fc_finite_pos(p->lambda1)) return "lambda1";
@@ -114,6 +115,9 @@ const char *fc_param_error(const fc_params *p)
 int fc_init(fc_controller *c, const fc_params *p)
 {
     int i;
+    if (c == 0) {
+        return FC_ERR_PARAM;
+    }
     c->ready = 0;
     if (fc_param_error(p) != 0) {
         return FC_ERR_PARAM;
@@ -141,6 +145,9 @@ int fc_step(fc_controller *c, const fc_inputs *in, fc_outputs *out)
     casadi_int iw[FC_SZ_IW + 1];
     int i;
 
+    if (c == 0 || in == 0 || out == 0) {
+        return FC_ERR_PARAM;
+    }
     if (c->ready != 1 || fc_param_error(&c->params) != 0) {
         return FC_ERR_PARAM;
     }

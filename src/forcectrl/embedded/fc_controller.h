@@ -88,7 +88,8 @@ enum {
     FC_ERR_EVAL = 1,               /**< the generated step reported an error */
     FC_ERR_NONFINITE = 2,          /**< a torque or the next state would be NaN/inf */
     FC_ERR_PARAM = 3,              /**< a parameter is non-finite or out of range (see
-                                        fc_param_error), or fc_init has not succeeded */
+                                        fc_param_error), fc_init has not succeeded, or an
+                                        argument is NULL */
     FC_ERR_INPUT = 4,              /**< a reading is non-finite, or |f_i| > f_max */
     FC_ERR_BOUND = 5               /**< a torque would exceed u_max in magnitude */
 };
@@ -98,18 +99,20 @@ enum {
  *  validation: gains > 0, 1e-6 <= Ts <= 1, contact_threshold > 0, motion_duration > 0,
  *  u_max > 0, f_max > 0, every field finite; lambda3, gamma, theta0 > 0 for the adaptive law
  *  and k_hat > 0 for the known-stiffness law; kP_o, kD_o > 0 and R_d a rotation (within
- *  1e-4) for the full-pose task; kN > 0 for a redundant arm. */
+ *  1e-4) for the full-pose task; kN > 0 for a redundant arm. A NULL p gives "NULL". */
 const char *fc_param_error(const fc_params *p);
 
 /** Set the parameters and the state at t = 0 (xi = xi' = 0, theta_hat = theta0).
  *  Returns FC_OK, or FC_ERR_PARAM (the controller is then unusable: fc_step returns
- *  FC_ERR_PARAM until an fc_init succeeds). */
+ *  FC_ERR_PARAM until an fc_init succeeds). A NULL c or p gives FC_ERR_PARAM, and nothing
+ *  is written through a NULL pointer. */
 int fc_init(fc_controller *c, const fc_params *p);
 
 /** One control sample at t = k Ts: torques for the readings in `in`. Returns FC_OK or an
  *  FC_ERR_* code; on any error the state is left unchanged (a single bad sample never
  *  poisons the controller) and `out` must not be applied. The parameters are checked again
- *  at every call, since the caller may change them between calls. */
+ *  at every call, since the caller may change them between calls. A NULL c, in or out
+ *  gives FC_ERR_PARAM, and nothing is read or written through a NULL pointer. */
 int fc_step(fc_controller *c, const fc_inputs *in, fc_outputs *out);
 
 #ifdef __cplusplus
