@@ -134,7 +134,9 @@ def controller_expressions(model: SymbolicModel, law: str, orientation: str = "n
         qdd_c = z + Y @ ca.solve(J @ Y, a - drift - J @ z)
     # u = B qdd_c + C qd + g + d + J_p^T f: the inverse dynamics term as one call of the
     # generated rnea (whichever form had fewer operations)
-    u = ca.substitute(model.rnea, model.qdd, qdd_c) + model.d + J_p.T @ f
+    # (densified: a structurally zero entry of qdd_c, as a joint that J does not move gives,
+    # would not match the dense qdd it replaces)
+    u = ca.substitute(model.rnea, model.qdd, ca.densify(qdd_c)) + model.d + J_p.T @ f
     x_next = ca.vertcat(xi + Ts * xid, xid + Ts * xidd, phibar + Ts * phibar_dot,
                         theta + Ts * theta_dot, 1)
     return ins, {"u": u, "x_next": x_next}
