@@ -66,8 +66,10 @@ _FLOAT_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 _INERTIA_TOL = 1e-12
 #: largest magnitudes accepted (an arm's numbers in SI units; larger ones are a unit mistake
 #: or an attack, and lose all precision in the model): lengths (m), masses (kg), moments of
-#: inertia (kg m^2), gravity (m/s^2)
-LIMITS = {"length": 1e4, "mass": 1e7, "inertia": 1e10, "gravity": 1e3}
+#: inertia (kg m^2), gravity (m/s^2), and constant angles (rad: DH alpha and theta, rpy
+#: angles, joint offsets; about 16 turns, far past any angle an arm's description needs;
+#: beyond, q + theta keeps fewer digits of q, and at 1e16 none)
+LIMITS = {"length": 1e4, "mass": 1e7, "inertia": 1e10, "gravity": 1e3, "angle": 100.0}
 
 
 class SpecError(ValueError):
@@ -258,7 +260,8 @@ class _Checker:
     def bounded(self, x: float, field: str, kind: str) -> float:
         """``x`` if its magnitude is within :data:`LIMITS` for ``kind``."""
         if abs(x) > LIMITS[kind]:
-            unit = {"length": "m", "mass": "kg", "inertia": "kg m^2", "gravity": "m/s^2"}[kind]
+            unit = {"length": "m", "mass": "kg", "inertia": "kg m^2", "gravity": "m/s^2",
+                    "angle": "rad"}[kind]
             raise self.fail(field, f"{x:g} {unit} is beyond the {LIMITS[kind]:g} {unit} of any "
                                    f"arm (SI units are expected)")
         return x
@@ -272,7 +275,11 @@ class _Checker:
         """``[roll, pitch, yaw]``: three angles (numbers or expressions of pi)."""
         if not isinstance(value, list | tuple) or len(value) != 3:
             raise self.fail(field, f"expected [roll, pitch, yaw], got {show(value)}")
-        return tuple(self.number(v, f"{field}[{i}]", angle=True) for i, v in enumerate(value))
+        return tuple(self.angle(v, f"{field}[{i}]") for i, v in enumerate(value))
+
+    def angle(self, value: Any, field: str) -> float:
+        """A constant angle (a number or an expression of pi) within :data:`LIMITS`."""
+        return self.bounded(self.number(value, field, angle=True), field, "angle")
 
     def inertia_mode(self, value: Any, field: str = "inertia_check") -> str:
         """``strict`` or ``warn`` (see :attr:`RobotSpec.inertia_check`)."""
@@ -417,7 +424,7 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
         if extra["coulomb_velocity"] <= 0:
             raise chk.fail(f"{f}.coulomb_velocity",
                            f"must be > 0, got {extra['coulomb_velocity']}")
-        angles = {k: chk.number(row[k], f"{f}.{k}", angle=True) for k in ("alpha", "theta")}
+        angles = {k: chk.angle(row[k], f"{f}.{k}") for k in ("alpha", "theta")}
         for k, x in angles.items():
             note = _snap_warning(f"{f}.{k}", row[k], x)
             if note:

@@ -151,6 +151,25 @@ class _Reader:
                       f"{SNAP_TOL:g} taken as exact: used as written"] = None
         return x, ""
 
+    def composed(self, pieces: tuple[Piece, ...], what: str) -> tuple[Piece, ...]:
+        """The constant transform of several merged joints as one translation and one
+        ``Rz Ry Rx`` (angles snapped), composed in floating point before anything symbolic
+        (20 small fixed rotations are one rotation, not 60 symbolic ones)."""
+        T = pieces_matrix(pieces)
+        # rounding residue of the rotations (6e-17 m) is no offset
+        R, xyz = T[:3, :3], tuple(0.0 if abs(x) < 1e-15 else float(x) for x in T[:3, 3])
+        cp = math.hypot(R[0, 0], R[1, 0])
+        pitch = math.atan2(-R[2, 0], cp)
+        if cp > 1e-12:
+            yaw, roll = math.atan2(R[1, 0], R[0, 0]), math.atan2(R[2, 1], R[2, 2])
+        else:  # pitch = +-pi/2: only yaw -+ roll is defined; take roll = 0
+            yaw, roll = math.atan2(-R[0, 1], R[1, 1]), 0.0
+        out = (() if xyz == (0.0, 0.0, 0.0) else (Translation(xyz),))  # type: ignore[arg-type]
+        out += self.rpy_pieces((roll, pitch, yaw), what)
+        if not np.allclose(pieces_matrix(out), T, rtol=0, atol=1e-9 * max(1.0, abs(T).max())):
+            raise self.fail(what, "the merged fixed transforms could not be composed")
+        return out
+
     def rpy_pieces(self, rpy: tuple[float, ...], what: str) -> tuple[Piece, ...]:
         """``Rz(yaw) Ry(pitch) Rx(roll)``, angles snapped, zero rotations dropped."""
         out: list[Piece] = []
@@ -169,6 +188,8 @@ class _Reader:
         for x in xyz:
             self.chk.bounded(x, f"{where} <origin> xyz", "length")
         rpy = self.floats(o, "rpy", f"{where} <origin>", 3, "0 0 0")
+        for x in rpy:
+            self.chk.bounded(x, f"{where} <origin> rpy", "angle")
         pieces = (() if xyz == (0.0, 0.0, 0.0) else (Translation(xyz),))
         pieces += self.rpy_pieces(rpy, f"{where} <origin>")
         return pieces, pieces_matrix(pieces)
@@ -176,14 +197,16 @@ class _Reader:
     def axis_pieces(self, axis: Sequence[float], where: str) -> tuple[Piece, ...]:
         """A constant rotation A with ``A z = axis`` (unit, snapped)."""
         a = np.array(axis, dtype=float)
-        norm = float(np.linalg.norm(a))
+        big = float(np.max(np.abs(a)))
+        # the length, computed without overflow (1e200) or underflow (1e-200) of the squares
+        norm = big * float(np.linalg.norm(a / big)) if big > 0 else 0.0
         if norm < 1e-12:
             raise self.fail(f"{where} <axis>", f"xyz={show(' '.join(map(str, axis)))}: a zero "
                                                f"axis has no direction")
         if abs(norm - 1) > SNAP_TOL:
             self.warnings[f"{where} <axis>: xyz {' '.join(f'{x:g}' for x in axis)} has length "
                           f"{norm:.6g}; normalized"] = None
-        a = a / norm
+        a = (a / big) / (norm / big)
         for i in range(3):
             for exact in (0.0, 1.0, -1.0):
                 if a[i] != exact and abs(a[i] - exact) <= SNAP_TOL:
@@ -515,7 +538,10 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
         hang(child, np.eye(4), body)
         moving_links.append(child)
         moving_bodies.append(body)
-        before, offset, text = _fold_offset(pending + pieces + A, jtype == "prismatic")
+        if pending:  # fixed joints before this one: one constant transform
+            pieces = rd.composed(pending + pieces, f"{where} <origin> with the fixed joints "
+                                                   f"merged into it")
+        before, offset, text = _fold_offset(pieces + A, jtype == "prismatic")
         out.append(ChainJoint(name=jname, type="prismatic" if jtype == "prismatic" else "revolute",
                               before=before, offset=offset, after=inverse, offset_text=text,
                               mass=0.0, com=(0.0, 0.0, 0.0), inertia=(0.0,) * 6, limits=lim,
@@ -536,9 +562,11 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
         Ic = b.I
         final.append(replace(j, mass=b.m, com=tuple(float(x) for x in b.c),
                              inertia=(Ic[0, 0], Ic[1, 1], Ic[2, 2], Ic[0, 1], Ic[0, 2], Ic[1, 2])))
-    tool_pieces = pending
+    tool_pieces = rd.composed(pending, "the fixed joints to the tip") if pending else ()
     if tuple(tool) != (0.0, 0.0, 0.0):
         tool_pieces += (Translation(tuple(float(x) for x in tool)),)
+    for x in tool_rpy:
+        rd.chk.bounded(float(x), "tool_rpy", "angle")
     tool_pieces += rd.rpy_pieces(tuple(float(x) for x in tool_rpy), "tool_rpy")
     # ---------------------------------------------------------------- name and report
     if name is None:
