@@ -112,8 +112,12 @@ def plot_sweep(df: pd.DataFrame, keys: list[str], metric: str,
     """One metric of a sweep: a line over one varied field, a heatmap over two (cells of
     runs that did not finish stay blank); for more fields, lines over the first, one per
     combination of the others (at most 12). PNG if path."""
+    import pandas as pd
+
     fig, ax = plt.subplots(figsize=(7, 4.8))
-    numeric = [k for k in keys if np.issubdtype(df[k].dtype, np.number)]
+    df = df.assign(**{metric: pd.to_numeric(df[metric], errors="coerce")})
+    numeric = [k for k in keys if pd.api.types.is_numeric_dtype(df[k])
+               and not pd.api.types.is_bool_dtype(df[k])]
     if len(keys) == 2 and len(numeric) == 2:
         table = df.pivot_table(index=keys[1], columns=keys[0], values=metric, aggfunc="first")
         x, y = table.columns.to_numpy(dtype=float), table.index.to_numpy(dtype=float)
@@ -132,7 +136,8 @@ def plot_sweep(df: pd.DataFrame, keys: list[str], metric: str,
         for label, part in groups[:12]:
             name = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
                              for k, v in zip(rest, np.atleast_1d(label), strict=False))
-            ax.plot(part[first], part[metric], "o-", ms=3, label=name or None)
+            x = part[first] if first in numeric else part[first].astype(str)
+            ax.plot(x, part[metric], "o-", ms=3, label=name or None)
         if rest:
             ax.legend(fontsize=7)
         if first in numeric and _log_axis(df[first]):

@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from forcectrl.model import ModelError, is_model_path, load_model
+from forcectrl.safeyaml import show
 from forcectrl.scenario import (
     Scenario,
     ScenarioError,
@@ -51,7 +52,8 @@ from forcectrl.simulate import SimulationError, run_scenario
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["METRICS", "MODES", "STATUSES", "SweepError", "parse_range", "runs_of", "sweep"]
+__all__ = ["MAX_RUNS", "MAX_VALUES", "METRICS", "MODES", "STATUSES", "SweepError", "parse_range",
+           "runs_of", "sweep"]
 
 MODES = ("grid", "zip")
 STATUSES = ("ok", "diverged", "singular", "no_contact", "invalid")
@@ -61,10 +63,16 @@ METRICS = ("t_contact", "force_rms_error", "force_max_error", "second_tooth_rms_
            "contact")
 #: runs per task sent to a Dask worker
 _BATCH = 25
+#: most runs of one sweep (about 30 min at the 55 runs/s of the 10-s paper scenario on two
+#: cores; the list of runs is counted before it is built)
+MAX_RUNS = 100_000
+#: most values of one varied field
+MAX_VALUES = 100_000
 
 
-class SweepError(RuntimeError):
-    """A sweep that cannot start: no Dask installed, or no scheduler at the address."""
+class SweepError(ValueError):
+    """A sweep that cannot start: a malformed grid, no Dask installed, or no scheduler at
+    the address."""
 
 
 def parse_range(text: str) -> list[Any]:
@@ -89,14 +97,20 @@ def parse_range(text: str) -> list[Any]:
         except ValueError:
             raise ValueError(f"{text!r}: a range is a:b:n with numbers a, b and a whole "
                              f"number n") from None
-        if n < 1 or n > 100_000 or not (math.isfinite(a) and math.isfinite(b)):
-            raise ValueError(f"{text!r}: needs finite ends and 1 <= n <= 100000")
+        if n < 1 or n > MAX_VALUES or not (math.isfinite(a) and math.isfinite(b)):
+            raise ValueError(f"{show(text)}: needs finite ends and 1 <= n <= {MAX_VALUES}")
         if len(parts) == 4:
             if a <= 0 or b <= 0:
                 raise ValueError(f"{text!r}: a log range needs ends > 0")
             return np.geomspace(a, b, n).tolist()
         return np.linspace(a, b, n).tolist()
-    return [_value(v) for v in text.split(",")]
+    parts = text.split(",")
+    empty = [i + 1 for i, v in enumerate(parts) if not v.strip()]
+    if empty:
+        raise ValueError(f"{show(text)}: value {empty[0]} of the list is empty")
+    if len(parts) > MAX_VALUES:
+        raise ValueError(f"more than {MAX_VALUES} values")
+    return [_value(v) for v in parts]
 
 
 def _value(text: str) -> Any:
@@ -111,30 +125,47 @@ def _value(text: str) -> Any:
 
 def runs_of(vary: Mapping[str, Sequence[Any]], mode: str = "grid") -> list[dict[str, Any]]:
     """The override sets of a sweep: the grid (every combination, the last key fastest) or
-    the zip (the i-th value of every key)."""
+    the zip (the i-th value of every key).
+
+    The number of runs is counted before any list is built: at most :data:`MAX_VALUES`
+    values a field and :data:`MAX_RUNS` runs.
+
+    Raises
+    ------
+    SweepError
+        For an unknown mode, no field, a field without values or with too many, zipped
+        fields of unequal length, or more runs than :data:`MAX_RUNS`.
+    """
     if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        raise SweepError(f"mode must be one of {MODES}, got {mode!r}")
     if not vary:
-        raise ValueError("vary: give at least one field and its values")
+        raise SweepError("vary: give at least one field and its values")
     keys = list(vary)
     values = []
     for k in keys:
         v = vary[k]
         if isinstance(v, str | bytes) or not isinstance(v, Iterable):
-            raise ValueError(f"vary[{k!r}]: expected a list of values, got {v!r}")
-        v = list(v)
+            raise SweepError(f"vary[{k!r}]: expected a list of values, got {show(v)}")
+        v = list(itertools.islice(v, MAX_VALUES + 1))
         if not v:
-            raise ValueError(f"vary[{k!r}]: no values")
+            raise SweepError(f"vary[{k!r}]: no values")
+        if len(v) > MAX_VALUES:
+            raise SweepError(f"vary[{k!r}]: more than {MAX_VALUES} values")
         values.append(v)
     if mode == "zip":
         if len({len(v) for v in values}) != 1:
-            raise ValueError("zip mode: every field needs as many values ("
+            raise SweepError("zip mode: every field needs as many values ("
                              + ", ".join(f"{k}: {len(v)}" for k, v in zip(keys, values,
                                                                          strict=True))
                              + ")")
-        combos = zip(*values, strict=True)
+        count = len(values[0])
     else:
-        combos = itertools.product(*values)
+        count = math.prod(len(v) for v in values)
+    if count > MAX_RUNS:
+        raise SweepError(f"{count:.3g} runs ({' x '.join(str(len(v)) for v in values)}); at "
+                         f"most {MAX_RUNS} runs are made in one sweep: split it, or use "
+                         f"--mode zip")
+    combos = zip(*values, strict=True) if mode == "zip" else itertools.product(*values)
     return [dict(zip(keys, c, strict=True)) for c in combos]
 
 
@@ -258,10 +289,11 @@ def _cluster(base: Scenario, runs: list[dict], scheduler: str, workers: int | No
             client = Client(cluster)
         else:
             client = Client(scheduler, timeout=30)
-    except (OSError, TimeoutError, ValueError) as exc:
+    except Exception as exc:  # distributed raises many kinds (TypeError for tls:// ...)
         if cluster is not None:
             cluster.close()
-        raise SweepError(f"no Dask scheduler at {scheduler!r}: {exc}") from None
+        raise SweepError(f"no Dask scheduler at {show(scheduler)}: "
+                         f"{type(exc).__name__}: {show(str(exc), 300)}") from None
     doc = dict(base.document)
     payload = _robot_payload(base)
     doc["robot"] = base.robot
