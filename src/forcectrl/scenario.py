@@ -35,11 +35,13 @@ from forcectrl.environment import CompliantPlane
 from forcectrl.model import ModelError, RobotModel, is_model_name, is_model_path, load_model
 from forcectrl.orientation import orientation_error, rpy_matrix
 from forcectrl.references import ForceTeeth, LinearMotion
-from forcectrl.safeyaml import YamlError, load_yaml, read_limited, show
+from forcectrl.safeyaml import MAX_DEPTH, YamlError, load_yaml, read_limited, show
 
 __all__ = [
     "LIMITS",
+    "MAX_CONDITION",
     "MAX_DELAY",
+    "MAX_DELAY_VALUES",
     "OVERRIDES",
     "SCENARIOS_DIR",
     "PlantSettings",
@@ -160,6 +162,13 @@ class PlantSettings:
 
 #: largest delay, samples (the buffers are part of the compiled run's state)
 MAX_DELAY = 1000
+#: most values the two delay buffers may hold together (3 per force sample, 2 n per joint
+#: sample): the buffers are state of the compiled run, whose build grows with them
+#: (measured on smart3: 900 values, 16 s and 0.5 GB; 2700, 38 s and 1.3 GB; 9000, 63 s and
+#: 3.6 GB)
+MAX_DELAY_VALUES = 1500
+#: largest controller.max_condition: past it J is numerically singular
+MAX_CONDITION = 1e12
 
 
 @dataclass(frozen=True)
@@ -238,7 +247,7 @@ class Scenario:
         for key, value in kw.items():
             section, field_ = override_path(key, src)
             node = doc if not section else doc.setdefault(section, {})
-            node[field_] = _plain(value)
+            node[field_] = _plain(value, src, str(key))
         return _parse_doc(doc, src, self.name)
 
 
@@ -261,14 +270,22 @@ def override_path(key: str, source: str = "<overrides>") -> tuple[str, str]:
     return section, parts[-1]
 
 
-def _plain(value: Any) -> Any:
-    """numpy scalars and arrays, tuples -> the plain values YAML would give."""
+def _plain(value: Any, src: str, key: str, depth: int = 0) -> Any:
+    """numpy scalars and arrays, tuples -> the plain values YAML would give; a value nested
+    deeper than a YAML document may be (a list that holds itself) is refused."""
+    if depth > MAX_DEPTH:
+        raise ScenarioError(src, key, f"the value is nested deeper than {MAX_DEPTH} levels "
+                                      f"(a list or mapping that holds itself?)")
     if isinstance(value, np.ndarray):
+        if value.size > 1_000_000:
+            raise ScenarioError(src, key, f"an array of {value.size} values is no field's value")
         return value.tolist()
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, tuple | list):
-        return [_plain(v) for v in value]
+        return [_plain(v, src, key, depth + 1) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v, src, key, depth + 1) for k, v in value.items()}
     return value
 
 
@@ -455,6 +472,12 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     rpy = _vec(src, "start.rpy", start_s["rpy"]) if "rpy" in start_s else None
     max_cond = _num(src, "controller.max_condition", c_s.get("max_condition", 1e6),
                     positive=True)
+    if not 1 <= max_cond <= MAX_CONDITION:
+        raise ScenarioError(src, "controller.max_condition", f"must be 1 ... {MAX_CONDITION:g} "
+                                                             f"(cond(J) >= 1; past "
+                                                             f"{MAX_CONDITION:g} J is singular "
+                                                             f"in double precision), got "
+                                                             f"{max_cond:g}")
     teeth = f_s["teeth"]
     if isinstance(teeth, bool) or not isinstance(teeth, int) or not 0 <= teeth <= 10_000:
         raise ScenarioError(src, "force.teeth", f"must be a whole number 0..10000, "
@@ -576,6 +599,16 @@ def _plant(src: str, doc: Any, top: Mapping, n: int) -> PlantSettings | None:
                   if not isinstance(v, list) else _vec(src, "plant.torque_limit", v, n))
         if any(x <= 0 for x in limits):
             raise ScenarioError(src, "plant.torque_limit", "every limit must be > 0")
+    fd = _whole(src, "plant.force_delay", ps.get("force_delay", 0), 0, MAX_DELAY)
+    pd = _whole(src, "plant.position_delay", ps.get("position_delay", 0), 0, MAX_DELAY)
+    held = 3 * fd + 2 * n * pd
+    if held > MAX_DELAY_VALUES:
+        raise ScenarioError(src, "plant.force_delay" if 3 * fd >= 2 * n * pd else
+                            "plant.position_delay",
+                            f"the delay buffers would hold 3 x {fd} + 2 x {n} x {pd} = {held} "
+                            f"values in the compiled run's state; at most {MAX_DELAY_VALUES} "
+                            f"fit (building the run takes about 0.1 GB + 0.45 MB and 17 ms "
+                            f"per value: {0.1 + 0.00045 * held:.1f} GB here)")
     return PlantSettings(
         robot=robot, payload_mass=mass, payload_com=tuple(com),
         inertia_scale=_num(src, "plant.inertia_scale", ps.get("inertia_scale", 1.0),
@@ -585,10 +618,7 @@ def _plant(src: str, doc: Any, top: Mapping, n: int) -> PlantSettings | None:
         force_noise_std=_num(src, "plant.force_noise_std", ps.get("force_noise_std", 0.0),
                              nonneg=True),
         seed=_whole(src, "plant.seed", ps.get("seed", 0), 0, 2**63 - 1),
-        force_delay=_whole(src, "plant.force_delay", ps.get("force_delay", 0), 0, MAX_DELAY),
-        position_delay=_whole(src, "plant.position_delay", ps.get("position_delay", 0), 0,
-                              MAX_DELAY),
-        torque_limit=limits)
+        force_delay=fd, position_delay=pd, torque_limit=limits)
 
 
 def _check_log_size(src: str, samples: float, n: int) -> None:
