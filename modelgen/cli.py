@@ -19,7 +19,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from forcectrl.cli import quiet_broken_pipe
+from forcectrl.cli import one_line, quiet_broken_pipe
 from forcectrl.outputs import OutputError
 from modelgen.chain import Chain
 from modelgen.emit import generate
@@ -133,9 +133,11 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return quiet_broken_pipe()
-    except (OSError, RuntimeError) as exc:
-        print(f"modelgen: error: {exc}", file=sys.stderr)
-        return 1
+    except (OSError, RuntimeError, ValueError, TypeError, OverflowError, RecursionError,
+            MemoryError) as exc:
+        # input the checks above did not name: still one line, exit 2, nothing written
+        print(f"modelgen: error: {one_line(exc)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -30,7 +30,7 @@ from forcectrl.scenario import SCENARIOS_DIR, ScenarioError, load_scenario
 from forcectrl.simulate import GainWarning, Result, RunWarning, SimulationError, simulate
 from forcectrl.sweeps import METRICS, SweepError, parse_range, sweep
 
-__all__ = ["main", "quiet_broken_pipe", "write_result"]
+__all__ = ["main", "one_line", "quiet_broken_pipe", "write_result"]
 
 _PAPER = ("paper_known_stiffness", "paper_adaptive")
 
@@ -157,7 +157,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     def fill(tmp: Path) -> None:
         df.to_csv(tmp / "results.csv", index=False)
-        df.to_parquet(tmp / "results.parquet", index=False)
+        # a varied field of mixed kinds (1 and "abc") is one column of text in Parquet
+        mixed = {k: df[k].astype(str) for k in vary if df[k].dtype == object}
+        df.assign(**mixed).to_parquet(tmp / "results.parquet", index=False)
         for metric in METRICS:
             if metric != "contact" and df[metric].notna().any():
                 plot_sweep(df, list(vary), metric, tmp / f"{metric}.png")
@@ -407,6 +409,18 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return quiet_broken_pipe()
+    except (OSError, ValueError, TypeError, OverflowError, RecursionError, MemoryError) as exc:
+        # input the checks above did not name: still one line, exit 2, nothing written
+        print(f"forcectrl: error: {one_line(exc)}", file=sys.stderr)
+        return 2
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception as one line of at most 500 characters: ``OSError: [Errno 36] ...``."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    if not isinstance(exc, ScenarioError | ModelError | OutputError | SweepError):
+        text = f"{type(exc).__name__}: {text}"
+    return text if len(text) <= 500 else text[:500] + "..."
 
 
 def quiet_broken_pipe() -> int:
