@@ -244,12 +244,16 @@ def _read_manifest(folder: Path) -> dict:
     if not isinstance(manifest, dict) or manifest.get("schema") != _SCHEMA:
         raise ModelError(f"{path} has an unknown layout (schema {_SCHEMA} expected); "
                          f"{_regen_hint(folder, manifest)}")
+    return manifest
+
+
+def _check_seal(folder: Path, manifest: dict) -> None:
+    """ModelError unless the manifest's own sha256 matches it (:mod:`forcectrl.integrity`)."""
     if not check_seal(manifest):
         what = ("has no " if not isinstance(manifest.get(_SEAL), str) else
                 "does not match its ")
-        raise ModelError(f"{path} is damaged or edited: it {what}{_SEAL} (the sha256 of the "
-                         f"manifest itself); {_regen_hint(folder, manifest)}")
-    return manifest
+        raise ModelError(f"{folder / _MANIFEST} is damaged or edited: it {what}{_SEAL} (the "
+                         f"sha256 of the manifest itself); {_regen_hint(folder, manifest)}")
 
 
 def _is_int(x: Any) -> bool:
@@ -576,6 +580,8 @@ def load_model(name_or_path: str | os.PathLike, backend: str = "auto") -> RobotM
         if stale is not None:
             warnings.warn(stale, StaleSpecWarning, stacklevel=2)
         return model
+    # a miss: the manifest or another file changed since (or was never loaded here)
+    _check_seal(folder, manifest)
     _validate_manifest(folder, manifest)
     stale = _check(folder, manifest)
     if stale is not None:
