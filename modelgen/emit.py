@@ -176,7 +176,6 @@ def check_model(chain: Chain, funcs: dict[str, ca.Function]) -> None:
     n = chain.n
     states = [(np.zeros(n), np.zeros(n))] + [(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n))
                                               for _ in range(3)]
-    _check_jacobian(chain, funcs, [q for q, _ in states])
     for q, qd in states:
         at = f"at q = {np.array2string(q, precision=3)}"
         vals = {"B": funcs["B"](q), "C": funcs["C"](q, qd), "g": funcs["g"](q),
@@ -195,6 +194,7 @@ def check_model(chain: Chain, funcs: dict[str, ca.Function]) -> None:
                                               f"{at} (eigenvalues down to {eig[0]:.3g}): a "
                                               f"joint moves no inertia (look at {joint!r})"
                             ) from None
+    _check_jacobian(chain, funcs, [q for q, _ in states])
 
 
 def _check_jacobian(chain: Chain, funcs: dict[str, ca.Function], states: list) -> None:

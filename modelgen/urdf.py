@@ -50,7 +50,16 @@ from typing import Any
 import numpy as np
 
 from forcectrl.safeyaml import show
-from modelgen.chain import Chain, ChainJoint, InputFile, Piece, Rotation, Translation, pieces_matrix
+from modelgen.chain import (
+    Chain,
+    ChainJoint,
+    InputFile,
+    Piece,
+    Rotation,
+    Translation,
+    piece_matrix,
+    pieces_matrix,
+)
 from modelgen.spec import (
     MAX_JOINTS,
     SpecError,
@@ -152,20 +161,40 @@ class _Reader:
         return x, ""
 
     def composed(self, pieces: tuple[Piece, ...], what: str) -> tuple[Piece, ...]:
-        """The constant transform of several merged joints as one translation and one
-        ``Rz Ry Rx`` (angles snapped), composed in floating point before anything symbolic
-        (20 small fixed rotations are one rotation, not 60 symbolic ones)."""
-        T = pieces_matrix(pieces)
+        """The constant transform of several merged joints, composed in floating point
+        before anything symbolic: every translation moved to the front and summed
+        (``T(a) R T(b) = T(a + R b) R``), neighbouring rotations about one axis added, and a
+        run of more than three rotations replaced by one ``Rz Ry Rx`` (angles snapped). A
+        DH row written as fixed joints keeps its two rotations; 300 fixed joints of 0.001
+        rad about x become one rotation of 0.3 rad, not 300 symbolic ones."""
+        xyz, R, rots = np.zeros(3), np.eye(3), []
+        for piece in pieces:
+            if isinstance(piece, Translation):
+                xyz = xyz + R @ np.array(piece.xyz)
+            else:
+                rots.append(piece)
+                R = R @ piece_matrix(piece)[:3, :3]
+        merged: list[Rotation] = []
+        for r in rots:
+            if merged and merged[-1].axis == r.axis:
+                angle, text = self.snap_angle(merged[-1].angle + r.angle, what)
+                merged[-1] = Rotation(r.axis, angle, text)
+            else:
+                merged.append(r)
+        out: tuple[Piece, ...] = tuple(r for r in merged if r.angle != 0)
+        if len(out) > 3:
+            cp = math.hypot(R[0, 0], R[1, 0])
+            pitch = math.atan2(-R[2, 0], cp)
+            if cp > 1e-12:
+                yaw, roll = math.atan2(R[1, 0], R[0, 0]), math.atan2(R[2, 1], R[2, 2])
+            else:  # pitch = +-pi/2: only yaw -+ roll is defined; take roll = 0
+                yaw, roll = math.atan2(-R[0, 1], R[1, 1]), 0.0
+            out = self.rpy_pieces((roll, pitch, yaw), what)
         # rounding residue of the rotations (6e-17 m) is no offset
-        R, xyz = T[:3, :3], tuple(0.0 if abs(x) < 1e-15 else float(x) for x in T[:3, 3])
-        cp = math.hypot(R[0, 0], R[1, 0])
-        pitch = math.atan2(-R[2, 0], cp)
-        if cp > 1e-12:
-            yaw, roll = math.atan2(R[1, 0], R[0, 0]), math.atan2(R[2, 1], R[2, 2])
-        else:  # pitch = +-pi/2: only yaw -+ roll is defined; take roll = 0
-            yaw, roll = math.atan2(-R[0, 1], R[1, 1]), 0.0
-        out = (() if xyz == (0.0, 0.0, 0.0) else (Translation(xyz),))  # type: ignore[arg-type]
-        out += self.rpy_pieces((roll, pitch, yaw), what)
+        xyz_t = tuple(0.0 if abs(x) < 1e-15 else float(x) for x in xyz)
+        if xyz_t != (0.0, 0.0, 0.0):
+            out = (Translation(xyz_t), *out)  # type: ignore[arg-type]
+        T = pieces_matrix(pieces)
         if not np.allclose(pieces_matrix(out), T, rtol=0, atol=1e-9 * max(1.0, abs(T).max())):
             raise self.fail(what, "the merged fixed transforms could not be composed")
         return out
@@ -198,15 +227,16 @@ class _Reader:
         """A constant rotation A with ``A z = axis`` (unit, snapped)."""
         a = np.array(axis, dtype=float)
         big = float(np.max(np.abs(a)))
-        # the length, computed without overflow (1e200) or underflow (1e-200) of the squares
-        norm = big * float(np.linalg.norm(a / big)) if big > 0 else 0.0
-        if norm < 1e-12:
+        scale = big if big > 1e150 or 0 < big < 1e-150 else 1.0  # squares would overflow
+        a = a / scale
+        norm = float(np.linalg.norm(a))
+        if norm * scale < 1e-12:
             raise self.fail(f"{where} <axis>", f"xyz={show(' '.join(map(str, axis)))}: a zero "
                                                f"axis has no direction")
-        if abs(norm - 1) > SNAP_TOL:
+        if abs(norm * scale - 1) > SNAP_TOL:
             self.warnings[f"{where} <axis>: xyz {' '.join(f'{x:g}' for x in axis)} has length "
-                          f"{norm:.6g}; normalized"] = None
-        a = (a / big) / (norm / big)
+                          f"{norm * scale:.6g}; normalized"] = None
+        a = a / norm
         for i in range(3):
             for exact in (0.0, 1.0, -1.0):
                 if a[i] != exact and abs(a[i] - exact) <= SNAP_TOL:
