@@ -13,6 +13,7 @@ import forcectrl.cache as fcache
 import forcectrl.model as fm
 from forcectrl import ModelError, load_model
 from forcectrl.cli import main as forcectrl_main
+from forcectrl.integrity import seal
 from forcectrl.model import StaleSpecWarning
 from modelgen.cli import main as modelgen_main
 from tests.conftest import REPO
@@ -81,7 +82,7 @@ def test_missing_or_corrupt_file_is_refused(fake_repo, victim):
 def test_missing_or_broken_manifest(fake_repo):
     manifest = fake_repo / "generated" / "smart3" / "manifest.json"
     manifest.write_text("{not json")
-    with pytest.raises(ModelError, match="unreadable.*modelgen generate"):
+    with pytest.raises(ModelError, match="not JSON.*modelgen generate"):
         load_model("smart3")
     manifest.unlink()
     with pytest.raises(ModelError, match="manifest.json is missing"):
@@ -127,7 +128,8 @@ def test_damaged_manifest_field_is_named(fake_repo, field, value):
     folder = fake_repo / "generated" / "smart3"
     doc = _manifest(folder)
     _set(doc, field, value)
-    (folder / "manifest.json").write_text(json.dumps(doc))
+    # resealed, as a hand edit that recomputed the hash would be: the field itself is named
+    (folder / "manifest.json").write_text(json.dumps(seal(doc)))
     with pytest.raises(ModelError) as err:
         load_model("smart3")
     msg = str(err.value)
@@ -169,7 +171,7 @@ def test_changed_c_gets_a_new_library(fake_repo):
     src = folder / "smart3_model.c"
     src.write_text(src.read_text() + "\n/* changed */\n")
     doc["files"]["smart3_model.c"] = fm._sha256(src)
-    (folder / "manifest.json").write_text(json.dumps(doc))
+    (folder / "manifest.json").write_text(json.dumps(seal(doc)))
     second = load_model("smart3", backend="compiled").library
     assert second != first and second.is_file() and first.is_file()
 
