@@ -29,6 +29,9 @@ def fake_repo(tmp_path, monkeypatch):
         shutil.copy(f, tmp_path / "modelgen")
     monkeypatch.setattr(fm, "shipped_root", lambda: tmp_path / "generated")
     monkeypatch.setattr(fm, "_modelgen_dir", lambda: tmp_path / "modelgen")
+    shutil.copytree(REPO / "src" / "forcectrl", tmp_path / "forcectrl",
+                    ignore=shutil.ignore_patterns("__pycache__", "scenarios", "embedded"))
+    monkeypatch.setattr(fm, "_runtime_dir", lambda: tmp_path / "forcectrl")
     monkeypatch.delenv("FORCECTRL_GENERATED", raising=False)
     monkeypatch.setenv("FORCECTRL_CACHE", str(tmp_path / "cache"))
     monkeypatch.chdir(tmp_path / "modelgen")  # no ./generated here
@@ -47,6 +50,24 @@ def test_loads_fresh_copy(fake_repo):
     if m.backend == "compiled":
         assert m.library.parent == fake_repo / "cache" / "models"
         assert (m.library.parent / (m.library.name + ".sha256")).is_file()
+
+
+def test_a_change_to_a_runtime_module_generation_runs_marks_shipped_folders_stale(fake_repo):
+    """forcectrl.plant (spd_solve) shapes the generated B solve: a change there is a stale
+    model, as a change to modelgen is; a runtime module generation never runs is not."""
+    load_model("smart3", backend="serialized")
+    sources = _manifest(fake_repo / "generated" / "smart3")["generator"]["sources"]
+    assert {"forcectrl/plant.py", "forcectrl/controller.py",
+            "forcectrl/orientation.py"} <= set(sources)
+    assert "forcectrl/sweeps.py" not in sources
+    sweeps = fake_repo / "forcectrl" / "sweeps.py"
+    sweeps.write_text(sweeps.read_text() + "\n# edited\n")
+    load_model("smart3", backend="serialized")
+    plant = fake_repo / "forcectrl" / "plant.py"
+    plant.write_text(plant.read_text() + "\n# edited\n")
+    with pytest.raises(ModelError, match=r"stale: forcectrl/plant.py changed since it was "
+                                         r"generated \(generation runs it\).*modelgen generate"):
+        load_model("smart3", backend="serialized")
 
 
 def test_stale_shipped_spec_is_refused(fake_repo):

@@ -116,6 +116,11 @@ def shipped_root() -> Path | None:
     return None
 
 
+def _runtime_dir() -> Path:
+    """The folder of this runtime's own modules (``forcectrl/``)."""
+    return _PKG
+
+
 @functools.lru_cache(maxsize=1)
 def _modelgen_dir() -> Path | None:
     """Where the ``modelgen`` package is installed (found without importing it; once per
@@ -394,11 +399,18 @@ def _check(folder: Path, manifest: dict) -> str | None:
                                  f"since it was generated; {hint}")
         sources = manifest["generator"]["sources"]
         present = {f"modelgen/{f.name}" for f in mg.glob("*.py")}
-        for rel in sorted(present | set(sources)):
+        ours = {k for k in sources if k.startswith("modelgen/")}
+        for rel in sorted(present | ours):
             f = mg / rel.removeprefix("modelgen/")
             if rel not in sources or not f.is_file() or _sha256_or_none(f) != sources[rel]:
                 raise ModelError(f"{folder} is stale: {rel} changed since it was generated; "
                                  f"{hint}")
+        # the runtime modules generation ran (forcectrl.plant, the controller layout, ...)
+        for rel in sorted(k for k in sources if k.startswith("forcectrl/")):
+            f = _runtime_dir() / rel.removeprefix("forcectrl/")
+            if _sha256_or_none(f) != sources[rel]:
+                raise ModelError(f"{folder} is stale: {rel} changed since it was generated "
+                                 f"(generation runs it); {hint}")
         return None
     for key, entry in zip(("spec", "urdf"), inputs, strict=False):
         source = _spec_source(folder, manifest, key)
@@ -675,4 +687,5 @@ def _signature(folder: Path, manifest: dict) -> tuple:
         if mg is not None:
             add_dir(mg, ".py")
             add_dir(mg / "robots")
+        add_dir(_runtime_dir(), ".py")
     return tuple(out)
