@@ -77,27 +77,25 @@ def _one_line_warnings() -> Iterator[None]:
         yield
 
 
-def _settings(sc, items: list[str] | None):
-    """The scenario with ``--set key=value`` applied (values parsed as YAML, validated as
-    the file is)."""
-    if not items:
-        return sc
+def _scenario(args: argparse.Namespace):
+    """The command's scenario with ``--set key=value`` applied to the document before it is
+    validated (values parsed as YAML; an override may add a field the file lacks)."""
     values = {}
-    for item in items:
-        key, text = _key_value(sc, item, "--set takes key=value (a short override name or a "
-                                         "dotted YAML path)")
+    for item in getattr(args, "set", None) or ():
+        key, text = _key_value(args.scenario, item, "--set takes key=value (a short override "
+                                                    "name or a dotted YAML path)")
         try:
             values[key] = load_yaml(text) if text.strip() else None
         except YamlError as exc:
-            raise ScenarioError(sc.source, key, f"--set value: {exc}") from None
-    return sc.with_overrides(**values)
+            raise ScenarioError(args.scenario, key, f"--set value: {exc}") from None
+    return load_scenario(args.scenario, values)
 
 
-def _key_value(sc, item: str, usage: str) -> tuple[str, str]:
+def _key_value(source: str, item: str, usage: str) -> tuple[str, str]:
     """``KEY=TEXT`` of a --set or --vary argument, or a ScenarioError naming it."""
     key, sep, text = item.partition("=")
     if not sep or not key.strip():
-        raise ScenarioError(sc.source, item, usage)
+        raise ScenarioError(source, item, usage)
     return key.strip(), text
 
 
@@ -126,7 +124,7 @@ class _Bar:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    sc = _settings(load_scenario(args.scenario), args.set)
+    sc = _scenario(args)
     plan = plan_output(args.out or f"out/{sc.name}", force=args.force)
     bar = _Bar(args.quiet)
     try:
@@ -143,10 +141,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from forcectrl.plots import plot_sweep
 
-    sc = _settings(load_scenario(args.scenario), args.set)
+    sc = _scenario(args)
     vary = {}
     for item in args.vary:
-        key, text = _key_value(sc, item, "--vary takes key=a:b:n[:log] or key=v1,v2,...")
+        key, text = _key_value(sc.source, item,
+                               "--vary takes key=a:b:n[:log] or key=v1,v2,...")
         try:
             vary[key] = parse_range(text)
         except ValueError as exc:

@@ -47,6 +47,7 @@ __all__ = [
     "PlantSettings",
     "Scenario",
     "ScenarioError",
+    "apply_overrides",
     "inverse_kinematics",
     "load_scenario",
     "log_width",
@@ -242,32 +243,66 @@ class Scenario:
             For an unknown key (the message lists the accepted names) or a value the YAML
             file could not have either.
         """
-        doc = copy.deepcopy(self.document)
         src = f"{self.source} (with overrides)"
-        for key, value in kw.items():
-            section, field_ = override_path(key, src)
-            node = doc if not section else doc.setdefault(section, {})
-            node[field_] = _plain(value, src, str(key))
-        return _parse_doc(doc, src, self.name)
+        return _parse_doc(apply_overrides(self.document, kw, src), src, self.name)
 
 
-def override_path(key: str, source: str = "<overrides>") -> tuple[str, str]:
-    """(section, field) of an override name: a short name of :data:`OVERRIDES` or a dotted
-    YAML path (section ``""`` for top-level fields).
+#: mapping-valued fields whose keys are override paths too (``plant.payload.mass``)
+_NESTED: dict[tuple[str, str], tuple[str, ...]] = {("plant", "payload"): ("mass", "com")}
+
+
+def override_path(key: str, source: str = "<overrides>") -> tuple[str, ...]:
+    """The YAML path of an override name: a short name of :data:`OVERRIDES` or a dotted path
+    to a leaf of the document (``environment.stiffness``, ``plant.payload.mass``, ``robot``).
 
     Raises
     ------
     ScenarioError
         For an unknown name, listing the accepted ones.
     """
-    parts = OVERRIDES.get(key, key).split(".") if isinstance(key, str) else [""]
-    section = "" if len(parts) == 1 else parts[0]
-    if len(parts) > 2 or section not in _SCHEMA or parts[-1] not in (
-            _SCHEMA[section][0] + _SCHEMA[section][1]) or parts[-1] in _SCHEMA:
+    parts = tuple(OVERRIDES.get(key, key).split(".")) if isinstance(key, str) else ("",)
+    top = _SCHEMA[""][0] + _SCHEMA[""][1]
+    if len(parts) == 1:
+        ok = parts[0] in top and parts[0] not in _SCHEMA
+    else:
+        sec = _SCHEMA.get(parts[0]) if parts[0] else None
+        ok = sec is not None and parts[1] in sec[0] + sec[1] and (
+            len(parts) == 2 or (len(parts) == 3 and parts[2] in _NESTED.get(parts[:2], ())))
+    if not ok:
         raise ScenarioError(source, str(key), "unknown override (accepted: "
                                               f"{', '.join(sorted(OVERRIDES))}, or a dotted "
-                                              f"YAML path such as environment.stiffness)")
-    return section, parts[-1]
+                                              f"YAML path to a leaf such as "
+                                              f"environment.stiffness or plant.payload.mass)")
+    return parts
+
+
+def apply_overrides(document: Any, overrides: Mapping[str, Any], source: str) -> Any:
+    """A copy of a scenario document with every override set at its YAML path, creating the
+    sections and mappings on the way, before anything is validated (so an override may add
+    a field the file lacks, such as ``controller.kN``).
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown name, a path through a value that is not a mapping, or a value
+        nested deeper than a YAML document may be.
+    """
+    doc = copy.deepcopy(document)
+    if not isinstance(doc, dict):
+        return doc  # the validation names what is wrong with the document itself
+    for key, value in overrides.items():
+        path = override_path(key, source)
+        node = doc
+        for i, part in enumerate(path[:-1]):
+            nxt = node.get(part)
+            if nxt is None:
+                nxt = node[part] = {}
+            elif not isinstance(nxt, dict):
+                raise ScenarioError(source, ".".join(path[:i + 1]),
+                                    f"is {show(nxt)}, not a mapping, so {key} cannot be set")
+            node = nxt
+        node[path[-1]] = _plain(value, source, str(key))
+    return doc
 
 
 def _plain(value: Any, src: str, key: str, depth: int = 0) -> Any:
@@ -629,8 +664,12 @@ def _check_log_size(src: str, samples: float, n: int) -> None:
                             f"(limit {LIMITS['log_bytes'] / 2**20:.0f} MiB)")
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file (a path, or the name of a shipped scenario)."""
+def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Read and validate a scenario file (a path, or the name of a shipped scenario).
+
+    ``overrides`` (names as :meth:`Scenario.with_overrides` takes them) are applied to the
+    document before it is validated (:func:`apply_overrides`), so they may add a field
+    the file lacks."""
     p = Path(path)
     try:
         if not p.exists() and not p.suffix and (SCENARIOS_DIR / f"{p}.yaml").is_file():
@@ -641,7 +680,14 @@ def load_scenario(path: str | Path) -> Scenario:
     except (OSError, ValueError) as exc:
         raise ScenarioError(str(path), "", f"cannot read file "
                                            f"({getattr(exc, 'strerror', None) or exc})") from None
-    return parse_scenario(raw, str(p), p.stem)
+    if not overrides:
+        return parse_scenario(raw, str(p), p.stem)
+    try:
+        doc = load_yaml(raw)
+    except YamlError as exc:
+        raise ScenarioError(str(p), "", str(exc)) from None
+    src = f"{p} (with overrides)"
+    return _parse_doc(apply_overrides(doc, overrides, src), src, p.stem)
 
 
 def shipped_scenario_path(name: str) -> Path:

@@ -551,9 +551,10 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_ever
         When the gains lie outside the region proven stable (:func:`forcectrl.analysis.analyze`);
         the warnings are also listed in ``Result.metrics["warnings"]``.
     """
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    if overrides:
-        sc = sc.with_overrides(**overrides)
+    if isinstance(scenario, Scenario):
+        sc = scenario.with_overrides(**overrides) if overrides else scenario
+    else:  # the overrides join the file before it is validated (they may add a field)
+        sc = load_scenario(scenario, overrides)
     r = run_scenario(sc, engine, log_every, progress)
     for w in r.metrics["warnings"]:
         category = RunWarning if w.startswith("no contact") else GainWarning

@@ -352,9 +352,10 @@ def sweep(scenario: Scenario | str | Path, vary: Mapping[str, Sequence[Any]],
         If the base scenario, a fixed override, or an override *name* is invalid (an
         invalid *value* only marks its run ``invalid``).
     """
-    base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    if fixed:
-        base = base.with_overrides(**fixed)
+    if isinstance(scenario, Scenario):
+        base = scenario.with_overrides(**fixed) if fixed else scenario
+    else:
+        base = load_scenario(scenario, fixed)
     runs = runs_of(vary, mode)
     for key in runs[0]:  # names are checked up front: a typo is not 1000 invalid runs
         override_path(key, f"{base.source} (sweep)")
