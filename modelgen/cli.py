@@ -5,8 +5,8 @@ SPEC is a DH spec, a URDF robot spec (YAML with ``urdf:``) or a URDF file; a URD
 says them itself). What the URDF front end did (fixed joints merged, branches lumped,
 angles snapped) is printed as ``note:`` lines, what it accepted with doubts as ``warning:``.
 
-Exit status: 0 on success, 2 for a bad spec or an unusable output folder (the message names
-the file, the field and the reason, and nothing is written), 1 for any other failure.
+Exit status: 0 on success, 2 for a bad spec, an unusable output folder or any other input
+error (the message names the file, the field and the reason, and nothing is written).
 
 ``generate`` writes ``./generated/<robot>`` in the current folder unless ``--out`` is given;
 an existing folder holding files modelgen did not write is refused (``--force`` writes beside
@@ -16,11 +16,15 @@ them), see :mod:`forcectrl.outputs`.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
+import casadi as ca
+
 from forcectrl.cli import one_line, quiet_broken_pipe
 from forcectrl.outputs import OutputError
+from modelgen import __version__
 from modelgen.chain import Chain
 from modelgen.emit import generate
 from modelgen.robot import load_robot
@@ -37,15 +41,28 @@ def default_out_dir(robot: str) -> Path:
 def _load(args: argparse.Namespace) -> Chain:
     """The robot's chain, with what the front end did printed as ``note:`` lines and what
     the validator reports as ``warning:`` lines."""
-    urdf_opts = {"base": args.base, "tip": args.tip, "tool": args.tool, "name": args.name,
+    urdf_opts = {"base": args.base, "tip": args.tip, "tool": args.tool,
+                 "tool_rpy": args.tool_rpy, "name": args.name,
                  "inertia_check": args.inertia_check}
     chain = load_robot(args.spec, **urdf_opts)
     where = chain.inputs[-1].path if chain.front_end == "urdf" else args.spec
+    if chain.notes or chain.warnings:  # the file once, then one line each
+        print(f"modelgen: {_short_path(where)}:", file=sys.stderr)
     for note in chain.notes:
-        print(f"modelgen: note: {where}: {note}", file=sys.stderr)
+        print(f"  note: {note}", file=sys.stderr)
     for note in chain.warnings:
-        print(f"modelgen: warning: {where}: {note}", file=sys.stderr)
+        print(f"  warning: {note}", file=sys.stderr)
     return chain
+
+
+def _short_path(path: str | Path) -> str:
+    """``path`` relative to the current folder where that is shorter."""
+    text = str(path)
+    try:
+        rel = os.path.relpath(text)
+    except ValueError:
+        return text
+    return rel if len(rel) < len(text) else text
 
 
 def _describe(chain: Chain) -> str:
@@ -85,8 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="modelgen",
         description="Derive a robot's dynamics from its DH spec or URDF and emit CasADi "
                     "functions and C.",
-        epilog="Exit status: 0 success, 2 bad spec or output folder, 1 other failure, 130 "
-               "interrupted.")
+        epilog="Exit status: 0 success, 2 bad spec, output folder or any other input "
+               "error, 130 interrupted.")
+    parser.add_argument("--version", action="version",
+                        version=f"modelgen {__version__} (CasADi {ca.__version__})")
     sub = parser.add_subparsers(dest="command", required=True)
     gen = sub.add_parser("generate", help="derive the model and write generated/<robot>/",
                          description="Derive p, J, Jdot, B, C, g, d and write serialized "
@@ -114,6 +133,9 @@ def _urdf_options(p: argparse.ArgumentParser) -> None:
                    help="last link of the chain (default: the only leaf below the base)")
     g.add_argument("--tool", nargs=3, type=float, metavar=("X", "Y", "Z"),
                    help="controlled point in the tip link's frame, m (default: its origin)")
+    g.add_argument("--tool-rpy", nargs=3, type=float, metavar=("R", "P", "Y"),
+                   help="tool frame in the tip link's frame, rad, R = Rz(Y) Ry(P) Rx(R) "
+                        "(default: the tip link's frame)")
     g.add_argument("--name", help="robot name (default: the URDF's robot name)")
     g.add_argument("--inertia-check", choices=("strict", "warn"),
                    help="strict (default): refuse an inertia breaking the triangle "

@@ -55,16 +55,18 @@ def is_urdf_path(path: str | Path) -> bool:
 
 def load_robot(path: str | Path, *, base: str | None = None, tip: str | None = None,
                tool: Sequence[float] | None = None, name: str | None = None,
-               inertia_check: str | None = None) -> Chain:
+               inertia_check: str | None = None,
+               tool_rpy: Sequence[float] | None = None) -> Chain:
     """The chain of a robot description file (see the module docstring).
 
     Parameters
     ----------
     path : str or Path
         A URDF, a URDF robot spec or a DH spec.
-    base, tip, tool, name, inertia_check
+    base, tip, tool, name, inertia_check, tool_rpy
         For a URDF file only (a YAML spec says them itself): the chain's base and tip links,
-        the controlled point in the tip link's frame, the robot name and the inertia check.
+        the controlled point in the tip link's frame, the robot name, the inertia check and
+        the tool frame's roll, pitch, yaw in the tip link's frame.
 
     Raises
     ------
@@ -73,14 +75,17 @@ def load_robot(path: str | Path, *, base: str | None = None, tip: str | None = N
     """
     path = Path(path)
     given = {k: v for k, v in (("--base", base), ("--tip", tip), ("--tool", tool),
-                               ("--name", name), ("--inertia-check", inertia_check))
+                               ("--tool-rpy", tool_rpy), ("--name", name),
+                               ("--inertia-check", inertia_check))
              if v is not None}
     if is_urdf_path(path):
         options: list[str] = []
         for flag, value in given.items():
-            options += [flag, *(f"{x:g}" for x in value)] if flag == "--tool" else [flag, value]
+            options += ([flag, *(repr(float(x)) for x in value)]
+                        if flag in ("--tool", "--tool-rpy") else [flag, value])
         return load_urdf(path, base=base, tip=tip, tool=tool or (0.0, 0.0, 0.0), name=name,
-                         inertia_check=inertia_check or "strict", options=options)
+                         inertia_check=inertia_check or "strict", options=options,
+                         tool_rpy=tool_rpy or (0.0, 0.0, 0.0))
     raw = read_spec_bytes(path)
     try:
         doc = load_yaml(raw)
@@ -89,7 +94,7 @@ def load_robot(path: str | Path, *, base: str | None = None, tip: str | None = N
     if given:
         verb = "applies" if len(given) == 1 else "apply"
         raise SpecError(str(path), "", f"{', '.join(given)} {verb} to a URDF file; a YAML spec "
-                                       f"says them itself (base:, tip:, tool:, name:)")
+                                       f"says them itself (base:, tip:, tool:, tool_rpy:, name:)")
     if isinstance(doc, Mapping) and "urdf" in doc:
         return _urdf_spec(doc, raw, path)
     return from_dh(parse_spec(raw, source=str(path)))

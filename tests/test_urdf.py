@@ -289,7 +289,7 @@ def test_cli_generates_from_a_urdf_and_regenerates_the_same(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "note:" in err and "snapped" in err
     man = json.loads((out / "manifest.json").read_text())
-    assert man["chain"]["options"] == ["--tip", "tool", "--tool", "0", "0", "0.05", "--name",
+    assert man["chain"]["options"] == ["--tip", "tool", "--tool", "0.0", "0.0", "0.05", "--name",
                                        "rpr"]
     assert man["spec"]["copy"] == "spec.urdf" and (out / "spec.urdf").read_text() == text
     m = load_model(out)
@@ -303,7 +303,7 @@ def test_cli_generates_from_a_urdf_and_regenerates_the_same(tmp_path, capsys):
     # an edited URDF makes the folder stale, with the command that regenerates it
     urdf.write_text(text.replace('damping="0.4"', 'damping="0.5"'))
     with pytest.warns(UserWarning, match=r"older than its spec .*rpr.urdf.*modelgen generate "
-                                         r".*rpr.urdf --tip tool --tool 0 0 0.05 --name rpr"):
+                                         r".*rpr.urdf --tip tool --tool 0.0 0.0 0.05 --name rpr"):
         load_model(out)
 
 

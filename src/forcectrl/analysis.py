@@ -578,8 +578,8 @@ class AnalysisReport:
                 "", f"| loop | poles (s) | stable | z-poles (Ts = {self.loops[0].Ts:g} s) | "
                 "max abs z | Ts limit |", "|---|---|---|---|---|---|"]
         for lp in self.loops:
-            ps = ", ".join(f"{p:.4g}" for p in lp.poles)
-            zs = ", ".join(f"{z:.6g}" for z in lp.z_poles)
+            ps = ", ".join(_complex_text(p, 4) for p in lp.poles)
+            zs = ", ".join(_complex_text(z, 6) for z in lp.z_poles)
             lim = "inf" if math.isinf(lp.Ts_max) else f"{lp.Ts_max:.4g} s"
             out.append(f"| {lp.name} | {ps} | {'yes' if lp.stable else '**no**'} | {zs} | "
                        f"{lp.z_radius:.6f}{'' if lp.z_stable else ' (**unstable**)'} | {lim} |")
@@ -713,3 +713,12 @@ def plot_spr(spr: SPRResult, path: str | Path | None = None):
         fig.savefig(path, dpi=110)
         plt.close(fig)
     return fig
+
+
+def _complex_text(x: complex, digits: int) -> str:
+    """A pole for a report: real where its imaginary part is rounding (a double pole at -45
+    comes out of the eigenvalue solver as -45 +- 6e-7j), else ``a+bj``."""
+    x = complex(x)
+    if abs(x.imag) <= 1e-6 * max(1.0, abs(x)):
+        return f"{x.real:.{digits}g}"
+    return f"{x:.{digits}g}"

@@ -161,12 +161,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         df.assign(**mixed).to_parquet(tmp / "results.parquet", index=False)
         for metric in METRICS:
             if metric != "contact" and df[metric].notna().any():
-                plot_sweep(df, list(vary), metric, tmp / f"{metric}.png")
+                plot_sweep(df, list(vary), metric, tmp / f"{metric}.png", scenario=sc.name)
 
     write_folder(plan, fill)
     counts = df["status"].value_counts().to_dict()
     print(f"{len(df)} runs: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
-    cols = [*vary, "force_rms_error", "second_tooth_rms_error", "theta_final", "status"]
+    cols = [*vary, "force_rms_error", "second_tooth_rms_error", "theta_final_k", "status"]
     with pd_options():
         print(df[cols].to_string(index=False, max_rows=40))
     print(f"wrote {plan.path}: results.csv, results.parquet and one figure per metric")
@@ -253,8 +253,9 @@ def _cmd_export_c(args: argparse.Namespace) -> int:
 def _cmd_info(args: argparse.Namespace) -> int:
     m = load_model(args.robot)
     print(f"{m.name}: {m.n} joints, {m.backend} functions from {m.folder}")
+    width = max(len(name) for name in m.manifest["functions"])
     for name, info in m.manifest["functions"].items():
-        print(f"  {name:<9} {info['op_count']:>6} ops  {info['doc']}")
+        print(f"  {name:<{width}} {info['op_count']:>6} ops  {info['doc']}")
     return 0
 
 
@@ -300,6 +301,14 @@ _FORCE_HELP = ("write into an existing folder that holds files forcectrl did not
                "beside them (nothing is deleted)")
 
 
+def _version() -> str:
+    import casadi as ca
+
+    from forcectrl import __version__
+
+    return f"forcectrl {__version__} (CasADi {ca.__version__}, numpy {np.__version__})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser."""
     parser = argparse.ArgumentParser(
@@ -308,6 +317,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "controller on generated robot models.",
         epilog="Exit status: 0 success, 2 bad input (scenario, model folder, output), 3 a run "
                "that stopped (singular Jacobian, divergence), 130 interrupted.")
+    parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser("simulate", help="run a scenario; write trajectory, metrics, figure")
     sim.add_argument("scenario", help="scenario YAML, or a shipped scenario name")

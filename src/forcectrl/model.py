@@ -460,6 +460,11 @@ class RobotModel:
     library: Path | None
     """The compiled shared library, if any."""
 
+    def __repr__(self) -> str:
+        """Short: name, joints, backend and folder (the manifest is ``.manifest``)."""
+        return (f"RobotModel({self.name!r}, n={self.n}, backend={self.backend!r}, "
+                f"folder={str(self.folder)!r})")
+
     @property
     def gravity(self) -> np.ndarray:
         """The gravity vector the model was generated with (m/s^2, base frame)."""

@@ -107,11 +107,30 @@ def _log_axis(values: np.ndarray) -> bool:
     return bool(v.size > 2 and np.all(v > 0) and v.max() / v.min() > 20)
 
 
+#: units of the metrics and of the fields most often varied, for axis labels
+UNITS = {"t_contact": "s", "force_rms_error": "N", "force_max_error": "N",
+         "second_tooth_rms_error": "N", "force_min": "N", "theta_final": "m/N",
+         "theta_final_k": "theta_final x k, 1 at the true stiffness",
+         "tangential_max_error": "m", "orientation_max_error": "rad",
+         "stiffness": "N/m", "environment.stiffness": "N/m", "k_hat": "N/m",
+         "controller.k_hat": "N/m", "theta0": "m/N", "Ts": "s", "simulation.Ts": "s",
+         "duration": "s", "kP": "1/s^2", "kD": "1/s", "lambda2": "1/s", "lambda3": "1/s",
+         "kP_o": "1/s^2", "kD_o": "1/s", "kN": "1/s", "payload": "kg",
+         "plant.payload.mass": "kg", "force_noise_std": "N", "plant.force_noise_std": "N",
+         "force_delay": "samples", "position_delay": "samples", "torque_limit": "N m"}
+
+
+def _label(name: str) -> str:
+    unit = UNITS.get(name)
+    return f"{name} ({unit})" if unit else name
+
+
 def plot_sweep(df: pd.DataFrame, keys: list[str], metric: str,
-               path: str | Path | None = None):
+               path: str | Path | None = None, scenario: str | None = None):
     """One metric of a sweep: a line over one varied field, a heatmap over two (cells of
     runs that did not finish stay blank); for more fields, lines over the first, one per
-    combination of the others (at most 12). PNG if path."""
+    combination of the others (at most 12). Axes and colour bar carry units (:data:`UNITS`),
+    the title names the scenario. PNG if path."""
     import pandas as pd
 
     fig, ax = plt.subplots(figsize=(7, 4.8))
@@ -123,13 +142,13 @@ def plot_sweep(df: pd.DataFrame, keys: list[str], metric: str,
         x, y = table.columns.to_numpy(dtype=float), table.index.to_numpy(dtype=float)
         mesh = ax.pcolormesh(np.arange(x.size + 1), np.arange(y.size + 1),
                              table.to_numpy(dtype=float), shading="flat")
-        fig.colorbar(mesh, ax=ax, label=metric)
+        fig.colorbar(mesh, ax=ax, label=_label(metric))
         step_x, step_y = max(1, x.size // 8), max(1, y.size // 8)
         ax.set_xticks(np.arange(x.size)[::step_x] + 0.5, [f"{v:.3g}" for v in x[::step_x]])
         ax.set_yticks(np.arange(y.size)[::step_y] + 0.5, [f"{v:.3g}" for v in y[::step_y]])
         ax.tick_params(axis="x", labelrotation=30)
-        ax.set_xlabel(keys[0])
-        ax.set_ylabel(keys[1])
+        ax.set_xlabel(_label(keys[0]))
+        ax.set_ylabel(_label(keys[1]))
     else:
         first, rest = keys[0], keys[1:]
         groups = list(df.groupby(rest, sort=False)) if rest else [((), df)]
@@ -142,10 +161,10 @@ def plot_sweep(df: pd.DataFrame, keys: list[str], metric: str,
             ax.legend(fontsize=7)
         if first in numeric and _log_axis(df[first]):
             ax.set_xscale("log")
-        ax.set_xlabel(first)
-        ax.set_ylabel(metric)
+        ax.set_xlabel(_label(first))
+        ax.set_ylabel(_label(metric))
         ax.grid(True, alpha=0.3)
-    ax.set_title(f"sweep: {metric}")
+    ax.set_title(f"sweep of {scenario}: {metric}" if scenario else f"sweep: {metric}")
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=100)

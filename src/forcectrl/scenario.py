@@ -678,8 +678,13 @@ def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
     except YamlError as exc:
         raise ScenarioError(str(path), "", str(exc)) from None
     except (OSError, ValueError) as exc:
+        shipped = ""
+        if isinstance(exc, FileNotFoundError) and not p.suffix:
+            names = sorted(f.stem for f in SCENARIOS_DIR.glob("*.yaml"))
+            shipped = f"; not a shipped scenario either (shipped: {', '.join(names)})"
         raise ScenarioError(str(path), "", f"cannot read file "
-                                           f"({getattr(exc, 'strerror', None) or exc})") from None
+                                           f"({getattr(exc, 'strerror', None) or exc})"
+                                           f"{shipped}") from None
     if not overrides:
         return parse_scenario(raw, str(p), p.stem)
     try:

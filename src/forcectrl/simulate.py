@@ -448,7 +448,9 @@ class Result:
         return {k: getattr(self, k) for k, _ in log_fields(self.q.shape[1])}
 
     def plot(self, path: str | Path | None = None):
-        """Figure in the paper's form (path in yz, force along z, theta_hat); saved if path."""
+        """Figure in the paper's form, saved if ``path``: the path in the plane's own frame
+        (along the motion in the plane, and the height above it), the normal force n^T f
+        against its reference, theta_hat and, for the full pose, the orientation error."""
         from forcectrl.plots import plot_result
 
         return plot_result(self, path)
@@ -474,6 +476,9 @@ def compute_metrics(r: Result) -> dict[str, Any]:
             out["second_tooth_rms_error"] = float(np.sqrt(np.mean(e[w2] ** 2)))
     out["force_min"] = float(fn.min())
     out["theta_final"] = float(r.theta_hat[-1]) if sc.gains.law == "adaptive" else None
+    # theta_hat estimates 1/k (eq. (26)): 1 when the estimate has reached the true stiffness
+    out["theta_final_k"] = (out["theta_final"] * sc.environment.stiffness
+                            if out["theta_final"] is not None else None)
     P = np.eye(3) - np.outer(n, n)
     tang = np.abs((r.p_d - r.p) @ P.T).max(axis=1)
     late = r.t >= 1.0

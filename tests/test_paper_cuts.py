@@ -1,0 +1,70 @@
+"""Small things a new user meets in the first hour (issue 20, item 6)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from forcectrl import load_model, simulate
+from forcectrl.cli import main as forcectrl_main
+from modelgen.cli import main as modelgen_main
+from modelgen.robot import load_robot
+from tests.conftest import REPO
+
+
+@pytest.mark.parametrize("main, name", [(forcectrl_main, "forcectrl"), (modelgen_main, "modelgen")])
+def test_version(main, name, capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"{name} 0.1.0 (CasADi 3.8")
+
+
+def test_robot_model_repr_is_short():
+    text = repr(load_model("smart3", backend="serialized"))
+    assert text.startswith("RobotModel('smart3', n=3, backend='serialized', folder=")
+    assert len(text) < 300
+
+
+def test_unknown_scenario_lists_the_shipped_ones(capsys):
+    assert forcectrl_main(["simulate", "nosuch"]) == 2
+    err = capsys.readouterr().err
+    assert "not a shipped scenario either" in err and "paper_adaptive" in err
+
+
+def test_notes_name_the_file_once(capsys, tmp_path):
+    urdf = REPO / "modelgen" / "robots" / "ur5.urdf"
+    assert modelgen_main(["validate", str(urdf), "--tip", "tool0"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert sum(str(urdf.name) in line for line in err) == 1
+    assert err[1].startswith("  note: ")
+
+
+def test_tool_rpy_on_the_command_line_turns_the_tool_frame():
+    urdf = REPO / "modelgen" / "robots" / "ur5.urdf"
+    plain = load_robot(urdf, tip="tool0")
+    turned = load_robot(urdf, tip="tool0", tool_rpy=(0.0, 0.0, np.pi / 2))
+    assert "--tool-rpy" in turned.info["options"]
+    assert len(turned.tool) == len(plain.tool) + 1
+
+
+def test_analyze_prints_a_double_pole_as_real():
+    from forcectrl.analysis import analyze
+    from forcectrl.scenario import load_scenario
+
+    sc = load_scenario("paper_adaptive", {"kP": 2025.0})  # s^2 + 90 s + 2025 = (s + 45)^2
+    text = analyze(sc).to_markdown()
+    row = next(line for line in text.splitlines() if line.startswith("| position"))
+    assert "| -45, -45 |" in row, row
+
+
+def test_info_columns_align(capsys):
+    assert forcectrl_main(["info", "smart3"]) == 0
+    rows = capsys.readouterr().out.splitlines()[1:]
+    assert len({row.index(" ops") for row in rows}) == 1
+
+
+def test_theta_final_k_is_one_at_the_true_stiffness():
+    m = simulate("paper_adaptive", duration=4.0).metrics
+    assert m["theta_final_k"] == pytest.approx(m["theta_final"] * 5000, rel=1e-15)
