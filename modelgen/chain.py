@@ -221,7 +221,7 @@ def from_dh(spec: RobotSpec) -> Chain:
             name=f"j{i + 1}", type=j.type, before=before, offset=float(offset), after=after,
             mass=j.mass, com=j.com, inertia=j.inertia, rotor_inertia=j.rotor_inertia,
             viscous=j.viscous, coulomb=j.coulomb, coulomb_velocity=j.coulomb_velocity,
-            offset_text=text))
+            offset_text=text, limits=dict(j.limits) if j.limits else None))
     roll, pitch, yaw = spec.tool_rpy
     tool = _trans(*spec.tool) + _rot(2, yaw) + _rot(1, pitch) + _rot(0, roll)
     copy = InputFile("spec", spec.source, spec.sha256, "spec.yaml")

@@ -128,6 +128,10 @@ class JointSpec:
     """The alpha value as written in the file (kept for exact symbolic display)."""
     theta_text: str
     """The theta value as written in the file (kept for exact symbolic display)."""
+    limits: dict[str, float] | None = None
+    """Optional ``lower``, ``upper`` (rad or m), ``velocity`` (rad/s or m/s) and ``effort``
+    (N m or N), as a URDF's ``<limit>``: a run warns when the joint leaves them, and
+    ``plant.torque_limit: model`` saturates at the efforts."""
 
     @property
     def inertia_matrix(self) -> np.ndarray:
@@ -301,6 +305,29 @@ class _Checker:
         return tuple(self.number(v, f"{field}[{i}]") for i, v in enumerate(value))
 
 
+def _limits(chk: _Checker, value: Any, field: str, jtype: str) -> dict[str, float] | None:
+    """A joint's optional ``limits`` mapping: lower <= upper (bounded as an angle or a
+    length), velocity and effort > 0; every key optional."""
+    if value is None:
+        return None
+    row = chk.mapping(value, field, (), ("lower", "upper", "velocity", "effort"))
+    kind = "angle" if jtype == "revolute" else "length"
+    out: dict[str, float] = {}
+    for key in ("lower", "upper"):
+        if key in row:
+            out[key] = chk.bounded(chk.number(row[key], f"{field}.{key}"), f"{field}.{key}",
+                                   kind)
+    if out.get("lower", -math.inf) > out.get("upper", math.inf):
+        raise chk.fail(f"{field}.lower", f"must be <= upper ({out['upper']:g}), got "
+                                         f"{out['lower']:g}")
+    for key in ("velocity", "effort"):
+        if key in row:
+            out[key] = chk.number(row[key], f"{field}.{key}")
+            if out[key] <= 0:
+                raise chk.fail(f"{field}.{key}", f"must be > 0, got {out[key]:g}")
+    return out or None
+
+
 def _join(field: str, key: str) -> str:
     return f"{field}.{key}" if field else key
 
@@ -411,7 +438,7 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
     joints = []
     for i, row in enumerate(rows):
         f = f"joints[{i}]"
-        row = chk.mapping(row, f, _JOINT_REQUIRED, tuple(_JOINT_DEFAULTS))
+        row = chk.mapping(row, f, _JOINT_REQUIRED, (*_JOINT_DEFAULTS, "limits"))
         jtype = row["type"]
         if jtype not in ("revolute", "prismatic"):
             raise chk.fail(f"{f}.type", f"must be 'revolute' or 'prismatic', got {show(jtype)}")
@@ -441,6 +468,7 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
             inertia=inertia,  # type: ignore[arg-type]
             alpha_text=str(row["alpha"]),
             theta_text=str(row["theta"]),
+            limits=_limits(chk, row.get("limits"), f"{f}.limits", jtype),
             **extra,
         ))
     return RobotSpec(name=name, convention=convention, gravity=gravity,  # type: ignore[arg-type]

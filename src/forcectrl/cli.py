@@ -48,7 +48,7 @@ def write_result(r: Result, folder: Path, figure: bool = True) -> None:
 def _print_metrics(name: str, m: dict) -> None:
     print(f"{name}:")
     for k, v in m.items():
-        if k == "warnings":
+        if k in ("warnings", "limits"):
             continue  # printed as warning: lines while the run went
         shown = v if v is None or isinstance(v, bool | list) else f"{v:.6g}"
         print(f"  {k:<24} {shown}")
@@ -379,8 +379,9 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--out", required=True, help="output folder (replaced as a whole when "
                                                   "it is new, empty or written by forcectrl)")
     exp.add_argument("--force", action="store_true", help=_FORCE_HELP)
-    exp.add_argument("--u-max", type=_positive, help="largest |torque| fc_step accepts, N m "
-                                                      "(default 1e5; set the actuators' limit)")
+    exp.add_argument("--u-max", type=_positive,
+                     help="largest |torque| fc_step accepts, N m (default: the largest effort "
+                          "limit of the model's joints, else 1e5; set the actuators' limit)")
     exp.add_argument("--f-max", type=_positive, help="largest |force reading| fc_step accepts, "
                                                       "N (default 100 x the task's largest force)")
     exp.add_argument("--real", choices=("double", "float"), default="double",

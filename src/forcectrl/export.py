@@ -112,10 +112,17 @@ def _c_number(x: float, real: str) -> str:
 
 
 def default_bounds(sc: Scenario) -> tuple[float, float]:
-    """Default ``u_max`` (N m) and ``f_max`` (N) of an export: 1e5 N m, and 100 times the
-    largest force of the task. Set them to the actuators' and the force sensor's limits."""
+    """Default ``u_max`` (N m) and ``f_max`` (N) of an export: the largest effort limit of
+    the model's joints where every joint has one (a URDF's ``<limit effort>``, ``limits`` in
+    a DH spec), else 1e5 N m; and 100 times the largest force of the task. ``u_max`` is one
+    number in ``fc_params``: set it, and ``f_max``, to the actuators' and the force sensor's
+    limits."""
     f_task = max(float(np.linalg.norm(sc.force.peak)), sc.contact_threshold)
-    return 1e5, 100.0 * f_task
+    model = load_model(sc.robot, backend="serialized")
+    limits = model.joint_limits
+    efforts = [limits.get(j, {}).get("effort") for j in model.joint_names]
+    u_max = max(efforts) if all(e is not None for e in efforts) else 1e5
+    return float(u_max), 100.0 * f_task
 
 
 def _scenario_init(sc: Scenario, real: str, u_max: float, f_max: float) -> str:

@@ -594,7 +594,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
                             f"the start configuration q = {np.round(q0, 6).tolist()} is "
                             f"singular for the {pose} task (cond(J) = {cond:.3g} > "
                             f"controller.max_condition = {max_cond:.3g})")
-    plant = _plant(src, doc, top, n)
+    plant = _plant(src, doc, top, model)
     return Scenario(name, src, robot, env, orientation, start,
                     None if rpy is None else tuple(rpy), seed, tuple(q0.tolist()), motion,
                     force, thr, gains, max_cond, Ts, sub, duration, plant,
@@ -607,15 +607,17 @@ def _whole(src: str, field: str, v: Any, lo: int, hi: int) -> int:
     return v
 
 
-def _plant(src: str, doc: Any, top: Mapping, n: int) -> PlantSettings | None:
+def _plant(src: str, doc: Any, top: Mapping, model: RobotModel) -> PlantSettings | None:
     """The ``plant`` section (None when absent)."""
     if "plant" not in top:
         return None
+    n = model.n
     ps = _section(src, doc, "plant")
     robot = ps.get("robot")
+    arm = model  # the arm the plant is: its limits are the physical ones
     if robot is not None:
         robot = _robot_field(src, "plant.robot", robot)
-        other = _load_robot(src, "plant.robot", robot)
+        arm = other = _load_robot(src, "plant.robot", robot)
         if other.n != n:
             raise ScenarioError(src, "plant.robot", f"has {other.n} joints, the controller's "
                                                     f"model {n}")
@@ -630,8 +632,11 @@ def _plant(src: str, doc: Any, top: Mapping, n: int) -> PlantSettings | None:
     limits = None
     if "torque_limit" in ps:
         v = ps["torque_limit"]
-        limits = (tuple(_num(src, "plant.torque_limit", v, positive=True) for _ in range(n))
-                  if not isinstance(v, list) else _vec(src, "plant.torque_limit", v, n))
+        if v == "model":
+            limits = _model_efforts(src, arm)
+        else:
+            limits = (tuple(_num(src, "plant.torque_limit", v, positive=True) for _ in range(n))
+                      if not isinstance(v, list) else _vec(src, "plant.torque_limit", v, n))
         if any(x <= 0 for x in limits):
             raise ScenarioError(src, "plant.torque_limit", "every limit must be > 0")
     fd = _whole(src, "plant.force_delay", ps.get("force_delay", 0), 0, MAX_DELAY)
@@ -654,6 +659,18 @@ def _plant(src: str, doc: Any, top: Mapping, n: int) -> PlantSettings | None:
                              nonneg=True),
         seed=_whole(src, "plant.seed", ps.get("seed", 0), 0, 2**63 - 1),
         force_delay=fd, position_delay=pd, torque_limit=limits)
+
+
+def _model_efforts(src: str, arm: RobotModel) -> tuple[float, ...]:
+    """``plant.torque_limit: model``: the effort limit of every joint of the plant's arm."""
+    limits = arm.joint_limits
+    missing = [j for j in arm.joint_names if "effort" not in limits.get(j, {})]
+    if missing:
+        raise ScenarioError(src, "plant.torque_limit",
+                            f"'model' needs an effort limit for every joint of {arm.name}; "
+                            f"{', '.join(missing)} {'has' if len(missing) == 1 else 'have'} "
+                            f"none (a URDF's <limit effort>, or limits.effort in a DH spec)")
+    return tuple(float(limits[j]["effort"]) for j in arm.joint_names)
 
 
 def _check_log_size(src: str, samples: float, n: int) -> None:

@@ -50,6 +50,7 @@ from forcectrl.controller import (
     reference_controller_step,
 )
 from forcectrl.environment import contact_force
+from forcectrl.limits import limit_events, limit_warning
 from forcectrl.model import RobotModel, load_model
 from forcectrl.orientation import orientation_error
 from forcectrl.plant import (
@@ -105,7 +106,8 @@ class GainWarning(UserWarning):
 
 
 class RunWarning(UserWarning):
-    """A run that finished without doing what the scenario is for (no contact with the plane)."""
+    """A run that finished without doing what the scenario is for (no contact with the
+    plane), or in which a joint left its position, velocity or effort limit."""
 
 
 class SimulationError(RuntimeError):
@@ -562,7 +564,7 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_ever
         sc = load_scenario(scenario, overrides)
     r = run_scenario(sc, engine, log_every, progress)
     for w in r.metrics["warnings"]:
-        category = RunWarning if w.startswith("no contact") else GainWarning
+        category = RunWarning if w.startswith(("no contact", "joint ")) else GainWarning
         warnings.warn(f"{sc.name}: {w}", category, stacklevel=2)
     return r
 
@@ -639,6 +641,9 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
     r.metrics = compute_metrics(r)
     r.metrics["contact"] = r.metrics["t_contact"] is not None
     r.metrics["warnings"] = gain_warnings(sc)
+    arm = load_model(sc.plant.robot) if sc.plant is not None and sc.plant.robot else model
+    r.metrics["limits"] = limit_events(arm.joint_limits, arm.joint_names, r.t, r.q, r.qd, r.u)
+    r.metrics["warnings"] += [limit_warning(e) for e in r.metrics["limits"]]
     if not r.metrics["contact"]:
         r.metrics["warnings"].append(
             f"no contact: |f| never reached force.contact_threshold = "
