@@ -48,7 +48,7 @@ def write_result(r: Result, folder: Path, figure: bool = True) -> None:
 def _print_metrics(name: str, m: dict) -> None:
     print(f"{name}:")
     for k, v in m.items():
-        if k in ("warnings", "limits"):
+        if k in ("warnings", "limits", "start"):
             continue  # printed as warning: lines while the run went
         shown = v if v is None or isinstance(v, bool | list) else f"{v:.6g}"
         print(f"  {k:<24} {shown}")
@@ -259,6 +259,36 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_pose(args: argparse.Namespace) -> int:
+    from forcectrl.pose import find_poses
+
+    m = load_model(args.robot)
+    if args.seed is not None and len(args.seed) != m.n:
+        raise ScenarioError("pose", "--seed", f"expected {m.n} joint values, got "
+                                              f"{len(args.seed)}")
+    found = find_poses(m, args.point, args.rpy, [args.seed] if args.seed else None)
+    what = f"point {list(args.point)}" + (f" with rpy {list(args.rpy)}" if args.rpy else "")
+    if not found:
+        raise ScenarioError("pose", "--point", f"no joint solution of {m.name} reaches the "
+                                               f"{what}")
+    task = "6 x n" if args.rpy else "3 x n"
+    print(f"{m.name}: {len(found)} joint solution{'s' if len(found) > 1 else ''} of the "
+          f"{what}, best first (cond of the {task} task Jacobian)")
+    print(f"  {'#':>2}  {'q (rad, m)':<{9 * m.n}}  {'cond(J)':>9}  limits  {'margin':>8}  "
+          f"middle")
+    for i, f in enumerate(found[:args.max], 1):
+        q = " ".join(f"{x:8.4f}" for x in f.q)
+        margin = "-" if not np.isfinite(f.margin) else f"{f.margin:8.4f}"
+        print(f"  {i:>2}  {q:<{9 * m.n}}  {f.cond:9.3g}  {'in ' if f.within_limits else 'OUT'}"
+              f"     {margin:>8}  {f.middle:.3f}")
+    R = np.array(found[0].R)
+    print("tool frame of #1 in the base frame (columns of R):")
+    for k, axis in enumerate("xyz"):
+        print(f"  {axis}: [{', '.join(f'{v:7.4f}' for v in R[:, k])}]")
+    print(f"start.seed for a scenario: [{', '.join(f'{x:.6g}' for x in found[0].q)}]")
+    return 0
+
+
 def _mib(n: int) -> str:
     return f"{n / 2**20:.1f} MiB"
 
@@ -387,6 +417,20 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--real", choices=("double", "float"), default="double",
                      help="floating-point type (float for single-precision FPUs)")
     exp.set_defaults(func=_cmd_export_c)
+    pose = sub.add_parser("pose", help="joint solutions of a tool point (and orientation)",
+                          description="Inverse kinematics from several seeded initial "
+                                      "guesses: every distinct solution, best first (inside "
+                                      "the joint limits, lowest cond(J); for a redundant arm "
+                                      "nearest the limits' middle), and the tool frame.")
+    pose.add_argument("robot", help="robot name (generated/<robot>) or folder")
+    pose.add_argument("--point", nargs=3, type=float, required=True, metavar=("X", "Y", "Z"),
+                      help="tool point in the base frame, m")
+    pose.add_argument("--rpy", nargs=3, type=float, metavar=("R", "P", "Y"),
+                      help="tool frame, rad, R = Rz(Y) Ry(P) Rx(R) (default: position only)")
+    pose.add_argument("--seed", nargs="+", type=float, metavar="Q",
+                      help="an initial guess tried first (n joint values)")
+    pose.add_argument("--max", type=int, default=8, help="solutions printed (default 8)")
+    pose.set_defaults(func=_cmd_pose)
     info = sub.add_parser("info", help="load a generated model and list its functions")
     info.add_argument("robot", help="robot name (generated/<robot>) or folder")
     info.set_defaults(func=_cmd_info)

@@ -33,7 +33,8 @@ from forcectrl.controller import (
 )
 from forcectrl.environment import CompliantPlane
 from forcectrl.model import ModelError, RobotModel, is_model_name, is_model_path, load_model
-from forcectrl.orientation import orientation_error, rpy_matrix
+from forcectrl.orientation import rpy_matrix
+from forcectrl.pose import best_pose, inverse_kinematics
 from forcectrl.references import ForceTeeth, LinearMotion
 from forcectrl.safeyaml import MAX_DEPTH, YamlError, load_yaml, read_limited, show
 
@@ -65,7 +66,7 @@ _SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                    "seed", "force_delay", "position_delay", "torque_limit")),
     "task": ((), ("orientation",)),
     "environment": (("normal", "rest_point", "stiffness"), ()),
-    "start": (("point", "seed"), ("rpy",)),
+    "start": (("point",), ("seed", "rpy")),
     "motion": (("displacement", "duration"), ()),
     "force": (("peak", "teeth"), ("contact_threshold", "rise", "hold", "fall", "rest")),
     "controller": (("law", "kP", "kD", "lambda1", "lambda2"),
@@ -191,7 +192,8 @@ class Scenario:
     start_rpy: tuple[float, float, float] | None
     """Desired (and start) tool orientation as roll, pitch, yaw (rad), ``full`` only."""
     ik_seed: tuple[float, ...]
-    """Seed of the inverse kinematics for the start configuration."""
+    """Seed of the inverse kinematics for the start configuration: ``start.seed``, or the
+    one :func:`forcectrl.pose.best_pose` found without it."""
     q0: tuple[float, ...]
     """Start configuration found by inverse kinematics."""
     motion: LinearMotion
@@ -367,55 +369,30 @@ def _section(src: str, doc: Any, key: str) -> Mapping[str, Any]:
     return node
 
 
-def inverse_kinematics(model: RobotModel, target: np.ndarray, seed: np.ndarray,
-                       R_d: np.ndarray | None = None, tol: float = 1e-12,
-                       max_iter: int = 100) -> np.ndarray:
-    """Newton iterations from ``seed`` on the tool position (and orientation, with R_d).
-
-    The residual is ``target - p(q)`` (m = 3) or ``[target - p(q); 2 e_O(R_d, R(q))]``
-    (m = 6; twice e_O is the rotation vector to first order), the step the minimum-norm
-    least-squares solution with the m x n rows of the geometric Jacobian, so that for
-    n > m the solution stays near the seed.
-
-    Raises
-    ------
-    ValueError
-        If the iteration does not reach ``target`` (an unreachable pose or a singular
-        Jacobian on the way).
-    """
-    q = np.array(seed, dtype=float)
-    for _ in range(max_iter):
-        err = target - model.fk(q)
-        if R_d is not None:
-            err = np.concatenate([err, 2 * orientation_error(R_d, model.R(q))])
-        if np.linalg.norm(err) < tol:
-            return q
-        J = model.J(q) if R_d is None else model.Jg(q)
-        if np.linalg.cond(J) > 1e10:
-            raise ValueError(f"singular Jacobian at q = {np.round(q, 6).tolist()}")
-        step = np.linalg.lstsq(J, err, rcond=None)[0]
-        q = q + step * min(1.0, 0.5 / max(np.linalg.norm(step), 1e-300))
-    raise ValueError(f"Newton did not converge (residual {np.linalg.norm(err):.3g} "
-                     f"after {max_iter} iterations)")
-
-
 #: start configurations found in this process, by model, start point, seed and rpy (the
 #: IK is deterministic; sweeps over gains re-parse the same start thousands of times)
-_STARTS: dict[tuple, tuple[RobotModel, np.ndarray]] = {}
+_STARTS: dict[tuple, tuple[RobotModel, np.ndarray, tuple[float, ...]]] = {}
 
 
-def _start_configuration(model: RobotModel, start: tuple, seed: tuple,
-                         rpy: tuple | None) -> np.ndarray:
+def _start_configuration(model: RobotModel, start: tuple, seed: tuple | None,
+                         rpy: tuple | None) -> tuple[np.ndarray, tuple[float, ...]]:
+    """The start configuration and the seed it came from: the inverse kinematics from
+    ``seed``, or without one the best of several seeded guesses
+    (:func:`forcectrl.pose.best_pose`)."""
     key = (id(model), start, seed, rpy)
     hit = _STARTS.get(key)
     if hit is not None and hit[0] is model:
-        return hit[1].copy()
-    R_d = rpy_matrix(rpy) if rpy is not None else None
-    q0 = inverse_kinematics(model, np.array(start), np.array(seed), R_d)
+        return hit[1].copy(), hit[2]
+    if seed is not None:
+        R_d = rpy_matrix(rpy) if rpy is not None else None
+        q0 = inverse_kinematics(model, np.array(start), np.array(seed), R_d)
+    else:
+        best = best_pose(model, start, rpy)
+        q0, seed = np.array(best.q), best.seed
     if len(_STARTS) > 4096:
         _STARTS.clear()
-    _STARTS[key] = (model, q0)
-    return q0.copy()
+    _STARTS[key] = (model, q0, seed)
+    return q0.copy(), seed
 
 
 def _robot_field(src: str, field: str, robot: Any) -> str:
@@ -575,18 +552,22 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
         raise ScenarioError(src, "controller.kN", f"required for a redundant arm ({n} joints, "
                                                   f"a task of m = {m}): the null-space "
                                                   f"damping, > 0")
-    seed = _vec(src, "start.seed", start_s["seed"], None)
-    if len(seed) != n:
-        raise ScenarioError(src, "start.seed", f"expected {n} joint values, got {len(seed)}")
+    seed = None
+    if "seed" in start_s:
+        seed = _vec(src, "start.seed", start_s["seed"], None)
+        if len(seed) != n:
+            raise ScenarioError(src, "start.seed", f"expected {n} joint values, got "
+                                                   f"{len(seed)}")
     R_d = rpy_matrix(rpy) if orientation == "full" else None
     pose = "pose" if R_d is not None else "point"
     try:
-        q0 = _start_configuration(model, start, seed, rpy if R_d is not None else None)
+        q0, seed = _start_configuration(model, start, seed, rpy if R_d is not None else None)
     except ValueError as exc:
         what = (f"start point {list(start)} with rpy {list(rpy)}" if R_d is not None
                 else f"start point {list(start)}")
+        where = f"from seed {list(seed)}" if seed is not None else "(no start.seed given)"
         raise ScenarioError(src, "start.rpy" if R_d is not None else "start.point",
-                            f"unreachable {what} from seed {list(seed)}: {exc}") from None
+                            f"unreachable {what} {where}: {exc}") from None
     J0 = model.J(q0) if R_d is None else model.Jg(q0)
     cond = np.linalg.cond(J0)
     if not cond <= max_cond:

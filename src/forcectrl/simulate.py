@@ -641,6 +641,8 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
     r.metrics = compute_metrics(r)
     r.metrics["contact"] = r.metrics["t_contact"] is not None
     r.metrics["warnings"] = gain_warnings(sc)
+    # where the run started: the inverse kinematics' seed (start.seed, or the one found)
+    r.metrics["start"] = {"seed": list(sc.ik_seed), "q": list(sc.q0)}
     arm = load_model(sc.plant.robot) if sc.plant is not None and sc.plant.robot else model
     r.metrics["limits"] = limit_events(arm.joint_limits, arm.joint_names, r.t, r.q, r.qd, r.u)
     r.metrics["warnings"] += [limit_warning(e) for e in r.metrics["limits"]]
