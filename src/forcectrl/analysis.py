@@ -41,6 +41,7 @@ from scipy.optimize import minimize_scalar
 
 from forcectrl.model import RobotModel
 from forcectrl.scenario import Scenario
+from forcectrl.stiffness import RK4_IMAGINARY, RK4_REAL, PlantModes, plant_modes, plant_warnings
 
 __all__ = [
     "AnalysisReport",
@@ -527,7 +528,11 @@ class AnalysisReport:
         """Largest stable sample time over all loops (s)."""
         return min(lp.Ts_max for lp in self.loops)
     warnings: list[str] = field(default_factory=list)
-    """Gains outside the proven region or an unstable discretization, in words."""
+    """Gains outside the proven region, an unstable discretization, or plant modes the RK4
+    step cannot resolve, in words."""
+    plant: PlantModes | None = None
+    """The plant's fastest friction and contact modes and the RK4 step
+    (:mod:`forcectrl.stiffness`)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready report."""
@@ -535,7 +540,9 @@ class AnalysisReport:
                 "conditions": [asdict(c) for c in self.conditions],
                 "spr": self.spr.to_dict() if self.spr else None,
                 "kyp": self.kyp.to_dict() if self.kyp else None,
-                "loops": [lp.to_dict() for lp in self.loops], "warnings": list(self.warnings)}
+                "loops": [lp.to_dict() for lp in self.loops],
+                "plant": self.plant.to_dict() if self.plant else None,
+                "warnings": list(self.warnings)}
 
     def to_markdown(self) -> str:
         """A readable report."""
@@ -584,6 +591,17 @@ class AnalysisReport:
             out.append(f"| {lp.name} | {ps} | {'yes' if lp.stable else '**no**'} | {zs} | "
                        f"{lp.z_radius:.6f}{'' if lp.z_stable else ' (**unstable**)'} | {lim} |")
         out.append("")
+        if self.plant is not None:
+            pm = self.plant
+            out += ["## Plant", "", f"RK4 step Ts / substeps = {pm.step:.4g} s (stable for "
+                    f"h x rate < {RK4_REAL:g} on the real axis, {RK4_IMAGINARY:.4g} on the "
+                    "imaginary one; resolved below 1).", "",
+                    "| mode | rate | time constant | h x rate |", "|---|---|---|---|"]
+            for name, rate in ((f"friction, joint {pm.friction_joint}", pm.friction_rate),
+                               ("contact along the normal", pm.contact_omega)):
+                tc = "-" if rate == 0 else f"{1 / rate:.4g} s"
+                out.append(f"| {name} | {rate:.4g} | {tc} | {pm.step * rate:.4g} |")
+            out.append("")
         out += ["## Warnings", ""] + ([f"- {w}" for w in self.warnings] or ["none"])
         return "\n".join(out) + "\n"
 
@@ -646,7 +664,9 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
             warn.append(f"{lp.name}: the loop as sampled at Ts = {sc.Ts:g} s (zero-order hold, "
                         f"controller by forward Euler) is unstable (max |z| = "
                         f"{lp.z_radius:.4g}); Ts must be below {lp.Ts_max:.4g} s")
-    return AnalysisReport(sc.name, g.law, theorem, conds, spr, kyp, loops, warn)
+    modes = plant_modes(sc)
+    warn += plant_warnings(sc, modes)
+    return AnalysisReport(sc.name, g.law, theorem, conds, spr, kyp, loops, warn, modes)
 
 
 def payload_offset(model: RobotModel, q: Sequence[float], mass: float, kP: float,
@@ -671,8 +691,8 @@ def payload_offset(model: RobotModel, q: Sequence[float], mass: float, kP: float
 def gain_warnings(sc: Scenario) -> list[str]:
     """The warnings of :func:`analyze` alone (used by ``forcectrl simulate``; remembered
     for the values they depend on, so repeated runs and sweeps pay once)."""
-    key = (sc.name, sc.gains, sc.environment.stiffness, sc.Ts, sc.orientation, sc.m,
-           len(sc.q0))
+    key = (sc.name, sc.gains, sc.environment, sc.Ts, sc.substeps, sc.orientation, sc.m,
+           sc.robot, sc.plant, sc.q0)
     found = _WARNINGS.get(key)
     if found is None:
         found = analyze(sc, with_kyp=False).warnings

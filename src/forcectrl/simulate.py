@@ -31,7 +31,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from forcectrl.analysis import gain_warnings
+from forcectrl.analysis import analyze, gain_warnings
 from forcectrl.cache import (
     CacheError,
     CacheWarning,
@@ -60,6 +60,7 @@ from forcectrl.plant import (
     spd_det,
 )
 from forcectrl.scenario import Scenario, load_scenario
+from forcectrl.stiffness import plant_warnings
 
 __all__ = [
     "LOG_FIELDS",
@@ -522,8 +523,24 @@ def _check_run(model: RobotModel, sc: Scenario, logs: np.ndarray, offset: int = 
     if bad.size:
         i = bad[0]
         raise SimulationError(f"{sc.source}: the simulation diverged at t = "
-                              f"{(offset + i) * sc.Ts:.3f} s "
-                              f"(non-finite state); reduce Ts or the gains")
+                              f"{(offset + i) * sc.Ts:.3f} s (non-finite state); "
+                              f"{divergence_cause(sc)}")
+
+
+def divergence_cause(sc: Scenario) -> str:
+    """The likely cause of a diverging run, in the order that decides it: a plant mode the
+    RK4 step cannot resolve (:mod:`forcectrl.stiffness`), a control loop unstable as
+    sampled at Ts (:func:`forcectrl.analysis.analyze`), else the gains or the task."""
+    plant = plant_warnings(sc)
+    if plant:
+        return "likely cause: " + plant[0]
+    rep = analyze(sc, with_kyp=False)
+    if sc.Ts > rep.Ts_max:
+        return (f"likely cause: the control loops as sampled are unstable at Ts = {sc.Ts:g} s "
+                f"(stable below {rep.Ts_max:.4g} s, forcectrl analyze): reduce Ts")
+    return ("the plant's modes are resolved and the sampled loops stable at these settings, "
+            "so look at the gains and the task (a start far from the reference, a plane the "
+            "path crosses steeply, a torque limit that saturates)")
 
 
 def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_every: int = 1,
@@ -564,7 +581,8 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_ever
         sc = load_scenario(scenario, overrides)
     r = run_scenario(sc, engine, log_every, progress)
     for w in r.metrics["warnings"]:
-        category = RunWarning if w.startswith(("no contact", "joint ")) else GainWarning
+        category = (RunWarning if w.startswith(("no contact", "joint ", "the plant's"))
+                    else GainWarning)
         warnings.warn(f"{sc.name}: {w}", category, stacklevel=2)
     return r
 
