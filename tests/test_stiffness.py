@@ -32,9 +32,9 @@ def test_shipped_scenarios_resolve_their_plant(name):
 @pytest.fixture(scope="module")
 def stiff(tmp_path_factory):
     """smart3 with a light third link and 1 N m of Coulomb friction on its joint (the
-    xArm7's wrist, in a 3-joint arm), and 20 N m s/rad of viscous friction (as the other joints have), whose linear
-    instability under too long a step is not bounded by the tanh: a friction time constant
-    of microseconds."""
+    xArm7's wrist, in a 3-joint arm), and 20 N m s/rad of viscous friction (as the other
+    joints have), whose linear instability under too long a step is not bounded by the
+    tanh: a friction time constant of microseconds."""
     root = tmp_path_factory.mktemp("stiff")
     doc = yaml.safe_load(shipped_spec_path("smart3").read_text())
     doc["name"] = "smart3_stiff"
