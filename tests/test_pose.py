@@ -69,3 +69,8 @@ def test_pose_of_an_unreachable_point_is_exit_2(capsys):
     assert forcectrl_main(["pose", "smart3", "--point", "5", "0", "0"]) == 2
     assert "no joint solution of smart3 reaches the point [5.0, 0.0, 0.0]" in (
         capsys.readouterr().err)
+
+
+def test_pose_refuses_non_finite_input(capsys):
+    assert forcectrl_main(["pose", "smart3", "--point", "nan", "0", "0"]) == 2
+    assert "pose: --point: every value must be finite" in capsys.readouterr().err

@@ -84,3 +84,11 @@ def test_bad_plant_fields_are_named(key, value, words):
     with pytest.raises(ScenarioError, match=rf"{key}|{section}") as err:
         parse_scenario(yaml.safe_dump(doc), "bad.yaml", "bad")
     assert words in str(err.value)
+
+
+def test_payload_mass_is_bounded():
+    from forcectrl.scenario import ScenarioError, load_scenario
+
+    with pytest.raises(ScenarioError, match=r"plant.payload.mass: 1e\+308 kg is beyond the "
+                                            r"1e\+07 kg"):
+        load_scenario("paper_adaptive", {"plant.payload.mass": 1e308})

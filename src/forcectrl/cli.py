@@ -263,6 +263,9 @@ def _cmd_pose(args: argparse.Namespace) -> int:
     from forcectrl.pose import find_poses
 
     m = load_model(args.robot)
+    for flag, v in (("--point", args.point), ("--rpy", args.rpy), ("--seed", args.seed)):
+        if v is not None and not all(math.isfinite(x) for x in v):
+            raise ScenarioError("pose", flag, f"every value must be finite, got {v}")
     if args.seed is not None and len(args.seed) != m.n:
         raise ScenarioError("pose", "--seed", f"expected {m.n} joint values, got "
                                               f"{len(args.seed)}")

@@ -43,6 +43,7 @@ __all__ = [
     "MAX_CONDITION",
     "MAX_DELAY",
     "MAX_DELAY_VALUES",
+    "MAX_PAYLOAD",
     "OVERRIDES",
     "SCENARIOS_DIR",
     "PlantSettings",
@@ -169,6 +170,8 @@ MAX_DELAY = 1000
 #: (measured on smart3: 900 values, 16 s and 0.5 GB; 2700, 38 s and 1.3 GB; 9000, 63 s and
 #: 3.6 GB)
 MAX_DELAY_VALUES = 1500
+#: largest plant.payload.mass, kg (the bound of a link's mass in a robot spec)
+MAX_PAYLOAD = 1e7
 #: largest controller.max_condition: past it J is numerically singular
 MAX_CONDITION = 1e12
 
@@ -609,6 +612,10 @@ def _plant(src: str, doc: Any, top: Mapping, model: RobotModel) -> PlantSettings
             raise ScenarioError(src, "plant.payload", f"expected a mapping with mass and "
                                                       f"optional com, got {show(pl)}")
         mass = _num(src, "plant.payload.mass", pl["mass"], nonneg=True)
+        if mass > MAX_PAYLOAD:
+            raise ScenarioError(src, "plant.payload.mass", f"{mass:g} kg is beyond the "
+                                                           f"{MAX_PAYLOAD:g} kg of any payload "
+                                                           f"(SI units are expected)")
         com = _vec(src, "plant.payload.com", pl.get("com", [0, 0, 0]))
     limits = None
     if "torque_limit" in ps:

@@ -538,9 +538,11 @@ def divergence_cause(sc: Scenario) -> str:
     if sc.Ts > rep.Ts_max:
         return (f"likely cause: the control loops as sampled are unstable at Ts = {sc.Ts:g} s "
                 f"(stable below {rep.Ts_max:.4g} s, forcectrl analyze): reduce Ts")
+    plant = (" or the plant section (a payload, scale or delay far from the model)"
+             if sc.plant is not None else "")
     return ("the plant's modes are resolved and the sampled loops stable at these settings, "
             "so look at the gains and the task (a start far from the reference, a plane the "
-            "path crosses steeply, a torque limit that saturates)")
+            f"path crosses steeply, a torque limit that saturates){plant}")
 
 
 def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_every: int = 1,
