@@ -169,6 +169,13 @@ def test_makefile_and_cmake_build(exports, tmp_path):
     _cc()
     subprocess.run(["make", "-s", "-C", str(folder)], check=True, capture_output=True)
     assert (folder / "libforcectrl_fc.a").is_file()
+    # the example replay loop builds warning-free and runs its 1000 samples
+    flags = "CFLAGS=" + " ".join(STRICT)
+    subprocess.run(["make", "-s", "-C", str(folder), "example", flags], check=True,
+                   capture_output=True)
+    run = subprocess.run([str(folder / "fc_example")], capture_output=True, text=True,
+                         timeout=60, check=False)
+    assert run.returncode == 0 and "1000 samples at Ts = 0.001 s: ok" in run.stdout, run.stdout
     if shutil.which("cmake") is None:
         pytest.skip("cmake missing: apt-get install cmake (the Makefile build passed)")
     build = tmp_path / "build"

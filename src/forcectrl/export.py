@@ -7,6 +7,7 @@
                        controller step of the scenario's force law, with the robot model
                        baked in (CasADi code generation; single-precision math for float)
     fc_controller.h/.c the small hand-written API: fc_init(), fc_step() on fixed-size structs
+    fc_example.c       a replay loop of fc_init/fc_step at the start configuration (make example)
     fc_scenario.h      FC_SCENARIO_PARAMS_INIT: the scenario's parameters as an initializer
     fc_math.h          (float only) sin, cos, exp, tanh in plain float arithmetic
     Makefile, CMakeLists.txt, README.md
@@ -236,7 +237,7 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         if real == "float":
             src = tmp / "fc_core.c"
             src.write_text(_single_precision_math(src.read_text()))
-        for name in ("fc_controller.h", "fc_controller.c") + (
+        for name in ("fc_controller.h", "fc_controller.c", "fc_example.c") + (
                 ("fc_math.h",) if real == "float" else ()):
             shutil.copyfile(TEMPLATES / name, tmp / name)
         fields = {
@@ -246,6 +247,7 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
             "orientation": sc.orientation, "m": sc.m,
             "orientation_id": ORIENTATIONS.index(sc.orientation),
             "init": _scenario_init(sc, real, u_max, f_max), "teeth": sc.force.teeth,
+            "q0": "{ " + ", ".join(_c_number(x, real) for x in sc.q0) + " }",
             "law_id": {"regulation": 0, "known_stiffness": 1, "adaptive": 2}[sc.gains.law],
             "u_max": f"{u_max:g}", "f_max": f"{f_max:g}",
             "real_bytes": 4 if real == "float" else 8,
