@@ -73,3 +73,26 @@ def random_states(n: int, count: int, seed: int = 0) -> list[tuple[np.ndarray, n
 def specs():
     return {name: load_spec(spec_path(name)) for name in [*SHIPPED, *TEST_SPECS]
             if name not in SHIPPED_URDF}
+
+
+def smart3_variant(root: Path, name: str, edit, duration: float) -> Path:
+    """A scenario file running the paper's task on smart3 with its spec edited by
+    ``edit(doc)``, generated as ``name`` into ``root``."""
+    import yaml
+
+    from forcectrl.scenario import shipped_scenario_path
+    from modelgen.emit import generate
+    from modelgen.robot import load_robot
+
+    doc = yaml.safe_load(shipped_spec_path("smart3").read_text())
+    doc["name"] = name
+    edit(doc)
+    spec = root / f"{name}.yaml"
+    spec.write_text(yaml.safe_dump(doc))
+    generate(load_robot(spec), root / name)
+    sc = yaml.safe_load(shipped_scenario_path("paper_adaptive").read_text())
+    sc["robot"] = str(root / name)
+    sc["simulation"]["duration"] = duration
+    path = root / "sc.yaml"
+    path.write_text(yaml.safe_dump(sc))
+    return path

@@ -12,11 +12,10 @@ import yaml
 
 from forcectrl import load_model, simulate
 from forcectrl.export import default_bounds
-from forcectrl.scenario import ScenarioError, load_scenario, shipped_scenario_path
+from forcectrl.scenario import ScenarioError, load_scenario
 from forcectrl.simulate import RunWarning
-from modelgen.emit import generate
-from modelgen.robot import load_robot
 from modelgen.spec import SpecError, parse_spec, shipped_spec_path
+from tests.conftest import smart3_variant
 
 # the unlimited run peaks at |u| = 12.5, 200, 38.5 N m: j2's effort binds, j2's velocity is
 # slower than the motion needs
@@ -29,20 +28,11 @@ EFFORTS = [100.0, 150.0, 80.0]
 @pytest.fixture(scope="module")
 def limited(tmp_path_factory):
     """smart3 with limits in its DH spec, generated, and a short scenario on it."""
-    root = tmp_path_factory.mktemp("limits")
-    doc = yaml.safe_load(shipped_spec_path("smart3").read_text())
-    doc["name"] = "smart3_limits"
-    for j, lim in zip(doc["joints"], LIMITS, strict=True):
-        j["limits"] = lim
-    spec = root / "smart3_limits.yaml"
-    spec.write_text(yaml.safe_dump(doc))
-    generate(load_robot(spec), root / "smart3_limits")
-    sc = yaml.safe_load(shipped_scenario_path("paper_adaptive").read_text())
-    sc["robot"] = str(root / "smart3_limits")
-    sc["simulation"]["duration"] = 4.0
-    path = root / "sc.yaml"
-    path.write_text(yaml.safe_dump(sc))
-    return path
+    def edit(doc):
+        for j, lim in zip(doc["joints"], LIMITS, strict=True):
+            j["limits"] = lim
+
+    return smart3_variant(tmp_path_factory.mktemp("limits"), "smart3_limits", edit, 4.0)
 
 
 def test_dh_limits_reach_the_model(limited):

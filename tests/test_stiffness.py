@@ -9,12 +9,10 @@ import yaml
 
 from forcectrl import load_model, simulate
 from forcectrl.analysis import analyze
-from forcectrl.scenario import load_scenario, shipped_scenario_path
+from forcectrl.scenario import load_scenario
 from forcectrl.simulate import SimulationError
 from forcectrl.stiffness import RESOLVED, plant_modes, plant_warnings
-from modelgen.emit import generate
-from modelgen.robot import load_robot
-from modelgen.spec import shipped_spec_path
+from tests.conftest import smart3_variant
 
 SHIPPED = ["paper_adaptive", "paper_known_stiffness", "puma560_adaptive",
            "puma560_known_stiffness", "panda_adaptive", "ur5_adaptive"]
@@ -35,21 +33,12 @@ def stiff(tmp_path_factory):
     xArm7's wrist, in a 3-joint arm), and 20 N m s/rad of viscous friction (as the other
     joints have), whose linear instability under too long a step is not bounded by the
     tanh: a friction time constant of microseconds."""
-    root = tmp_path_factory.mktemp("stiff")
-    doc = yaml.safe_load(shipped_spec_path("smart3").read_text())
-    doc["name"] = "smart3_stiff"
-    j3 = doc["joints"][2]
-    j3.update(mass=0.05, com=[0.0, 0.0, 0.01], inertia=[1e-5, 1e-5, 1e-5, 0, 0, 0],
-              rotor_inertia=0.0, viscous=20.0, coulomb=1.0, coulomb_velocity=0.01)
-    spec = root / "smart3_stiff.yaml"
-    spec.write_text(yaml.safe_dump(doc))
-    generate(load_robot(spec), root / "smart3_stiff")
-    sc = yaml.safe_load(shipped_scenario_path("paper_adaptive").read_text())
-    sc["robot"] = str(root / "smart3_stiff")
-    sc["simulation"]["duration"] = 0.5
-    path = root / "sc.yaml"
-    path.write_text(yaml.safe_dump(sc))
-    return path
+    def edit(doc):
+        doc["joints"][2].update(mass=0.05, com=[0.0, 0.0, 0.01],
+                                inertia=[1e-5, 1e-5, 1e-5, 0, 0, 0], rotor_inertia=0.0,
+                                viscous=20.0, coulomb=1.0, coulomb_velocity=0.01)
+
+    return smart3_variant(tmp_path_factory.mktemp("stiff"), "smart3_stiff", edit, 0.5)
 
 
 def test_friction_rate_is_the_generalized_eigenvalue(stiff):
