@@ -10,7 +10,7 @@ import yaml
 from forcectrl import load_model, simulate
 from forcectrl.analysis import analyze
 from forcectrl.scenario import load_scenario
-from forcectrl.simulate import SimulationError
+from forcectrl.simulate import RunWarning, SimulationError
 from forcectrl.stiffness import RESOLVED, plant_modes, plant_warnings
 from tests.conftest import smart3_variant
 
@@ -64,6 +64,7 @@ def test_analyze_warns_and_names_the_joint(stiff):
 
 
 def test_a_diverging_stiff_run_names_the_plant(stiff):
-    with pytest.raises(SimulationError, match=r"diverged at t = .*likely cause: the plant's "
-                                              r"friction on joint j3"):
-        simulate(stiff)
+    with pytest.warns(RunWarning, match=r"^sc: the plant's friction on joint j3"), \
+            pytest.raises(SimulationError, match=r"diverged at t = .*likely cause: the plant's "
+                                                 r"friction on joint j3"):
+        simulate(stiff)  # warned before the run, named again when it diverges

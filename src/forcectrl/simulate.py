@@ -581,10 +581,14 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_ever
         sc = scenario.with_overrides(**overrides) if overrides else scenario
     else:  # the overrides join the file before it is validated (they may add a field)
         sc = load_scenario(scenario, overrides)
+    before = plant_warnings(sc)  # said before the run: a run they predict may diverge
+    for w in before:
+        warnings.warn(f"{sc.name}: {w}", RunWarning, stacklevel=2)
     r = run_scenario(sc, engine, log_every, progress)
     for w in r.metrics["warnings"]:
-        category = (RunWarning if w.startswith(("no contact", "joint ", "the plant's"))
-                    else GainWarning)
+        if w in before:
+            continue
+        category = RunWarning if w.startswith(("no contact", "joint ")) else GainWarning
         warnings.warn(f"{sc.name}: {w}", category, stacklevel=2)
     return r
 
