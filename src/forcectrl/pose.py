@@ -113,9 +113,10 @@ def _solution(model: RobotModel, q: np.ndarray, seed: np.ndarray, full: bool) ->
     lo, hi, _ = _ranges(model)
     J = model.Jg(q) if full else model.J(q)
     margin = float(np.min(np.minimum(q - lo, hi - q)))
-    half = (hi - lo) / 2
-    scaled = np.where(np.isfinite(half), (q - (lo + hi) / 2) / np.where(np.isfinite(half),
-                                                                        half, 1.0), 0.0)
+    limited = np.isfinite(lo) & np.isfinite(hi)
+    half = np.where(limited, (hi - lo) / 2, 1.0)
+    mid = np.where(limited, lo, 0.0) / 2 + np.where(limited, hi, 0.0) / 2
+    scaled = np.where(limited, (q - mid) / half, 0.0)
     return PoseSolution(tuple(float(x) for x in q), tuple(float(x) for x in seed),
                         float(np.linalg.cond(J)), bool(margin >= 0), margin,
                         float(np.sqrt(np.mean(scaled ** 2))),
