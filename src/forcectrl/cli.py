@@ -125,7 +125,8 @@ class _Bar:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     sc = _scenario(args)
-    plan = plan_output(args.out or f"out/{sc.name}", force=args.force)
+    names = ["trajectory.npz", "metrics.json"] + ([] if args.no_figure else ["figure.png"])
+    plan = plan_output(args.out or f"out/{sc.name}", force=args.force, expect=names)
     bar = _Bar(args.quiet)
     try:
         r = simulate(sc, log_every=args.log_every, progress=bar)
