@@ -581,7 +581,9 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_ever
         sc = scenario.with_overrides(**overrides) if overrides else scenario
     else:  # the overrides join the file before it is validated (they may add a field)
         sc = load_scenario(scenario, overrides)
-    before = plant_warnings(sc)  # said before the run: a run they predict may diverge
+    # said before the run (a run they predict may diverge); gain_warnings remembers the
+    # analysis, so the run's own metrics reuse it
+    before = [w for w in gain_warnings(sc) if w.startswith("the plant's")]
     for w in before:
         warnings.warn(f"{sc.name}: {w}", RunWarning, stacklevel=2)
     r = run_scenario(sc, engine, log_every, progress)
