@@ -23,8 +23,9 @@ from forcectrl import load_model, load_scenario, simulate
 from forcectrl.cli import main
 from forcectrl.environment import contact_force
 from forcectrl.export import ARM_FLAGS, REALS, export_c
+from forcectrl.integrators import rk4_step
 from forcectrl.orientation import orientation_error
-from forcectrl.plant import plant_dynamics, rk4_step
+from forcectrl.plant import plant_dynamics
 from forcectrl.simulate import Result, compute_metrics
 
 HERE = Path(__file__).resolve().parent / "embedded"

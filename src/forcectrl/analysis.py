@@ -531,7 +531,7 @@ class AnalysisReport:
     """Gains outside the proven region, an unstable discretization, or plant modes the RK4
     step cannot resolve, in words."""
     plant: PlantModes | None = None
-    """The plant's fastest friction and contact modes and the RK4 step
+    """The plant's fastest friction and contact modes and the integrator's step
     (:mod:`forcectrl.stiffness`)."""
 
     def to_dict(self) -> dict[str, Any]:
@@ -593,9 +593,11 @@ class AnalysisReport:
         out.append("")
         if self.plant is not None:
             pm = self.plant
-            out += ["## Plant", "", f"RK4 step Ts / substeps = {pm.step:.4g} s (stable for "
-                    f"h x rate < {RK4_REAL:g} on the real axis, {RK4_IMAGINARY:.4g} on the "
-                    "imaginary one; resolved below 1).", "",
+            how = (f"RK4 (stable for h x rate < {RK4_REAL:g} on the real axis, "
+                   f"{RK4_IMAGINARY:.4g} on the imaginary one)" if pm.integrator == "rk4" else
+                   "the linearly implicit ROS2 (stable at any step)")
+            out += ["## Plant", "", f"Integrator: {how}, step Ts / substeps = {pm.step:.4g} s; "
+                    "a mode is resolved for h x rate below 1.", "",
                     "| mode | rate | time constant | h x rate |", "|---|---|---|---|"]
             for name, rate in ((f"friction, joint {pm.friction_joint}", pm.friction_rate),
                                ("contact along the normal", pm.contact_omega)):
@@ -691,7 +693,8 @@ def payload_offset(model: RobotModel, q: Sequence[float], mass: float, kP: float
 def gain_warnings(sc: Scenario) -> list[str]:
     """The warnings of :func:`analyze` alone (used by ``forcectrl simulate``; remembered
     for the values they depend on, so repeated runs and sweeps pay once)."""
-    key = (sc.name, sc.gains, sc.environment, sc.Ts, sc.substeps, sc.orientation, sc.m,
+    key = (sc.name, sc.gains, sc.environment, sc.Ts, sc.substeps, sc.integrator,
+           sc.orientation, sc.m,
            sc.robot, sc.plant, sc.q0)
     found = _WARNINGS.get(key)
     if found is None:

@@ -73,7 +73,7 @@ _SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "controller": (("law", "kP", "kD", "lambda1", "lambda2"),
                    ("lambda3", "gamma", "k_hat", "theta0", "max_condition", "kP_o", "kD_o",
                     "kN")),
-    "simulation": (("Ts", "duration"), ("substeps",)),
+    "simulation": (("Ts", "duration"), ("substeps", "integrator")),
 }
 
 
@@ -101,8 +101,8 @@ OVERRIDES: dict[str, str] = _override_names()
 #: limits on what a scenario may ask for (a run beyond them could not finish or fit)
 LIMITS = {
     "samples": 2_000_000,  # control samples, duration / Ts
-    "substeps": 1000,  # RK4 steps of the plant per sample
-    "plant_steps": 50_000_000,  # RK4 plant steps of a run, samples x substeps
+    "substeps": 1000,  # integrator steps of the plant per sample
+    "plant_steps": 50_000_000,  # integrator steps of a run, samples x substeps
     "log_bytes": 1 << 30,  # memory of the logged signals and the per-sample parameters
     "Ts_min": 1e-6,  # s
     "Ts_max": 1.0,  # s
@@ -212,7 +212,11 @@ class Scenario:
     Ts: float
     """Control sample time (s)."""
     substeps: int
-    """RK4 steps of the plant per sample."""
+    """Integrator steps of the plant per sample."""
+    integrator: str
+    """The plant's integrator: ``auto`` (RK4 where it resolves the plant's modes, else
+    the linearly implicit ROS2: :func:`forcectrl.stiffness.plant_integrator`), ``rk4`` or
+    ``rosenbrock`` (:mod:`forcectrl.integrators`)."""
     duration: float
     """Simulated time (s)."""
     plant: PlantSettings | None = None
@@ -521,6 +525,10 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
         raise ScenarioError(src, "simulation.substeps",
                             f"{samples * sub:.4g} plant steps (samples x substeps) exceed the "
                             f"limit of {LIMITS['plant_steps']:.3g}")
+    integrator = sim_s.get("integrator", "auto")
+    if integrator not in ("auto", "rk4", "rosenbrock"):
+        raise ScenarioError(src, "simulation.integrator",
+                            f"must be auto, rk4 or rosenbrock, got {show(integrator)}")
     _check_log_size(src, samples, 3)  # again with the arm's n once the model is loaded
     start = _vec(src, "start.point", start_s["point"])
     depth = float(normal @ (np.array(start) - np.array(env.rest_point)))
@@ -581,7 +589,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     plant = _plant(src, doc, top, model)
     return Scenario(name, src, robot, env, orientation, start,
                     None if rpy is None else tuple(rpy), seed, tuple(q0.tolist()), motion,
-                    force, thr, gains, max_cond, Ts, sub, duration, plant,
+                    force, thr, gains, max_cond, Ts, sub, integrator, duration, plant,
                     copy.deepcopy(dict(doc)))
 
 

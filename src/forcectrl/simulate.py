@@ -1,7 +1,9 @@
-"""Closed-loop simulation: controller at Ts over the RK4 plant, with contact-triggered teeth.
+"""Closed-loop simulation: controller at Ts over the integrated plant, with contact-triggered
+teeth.
 
 The whole sample — force sensing, the contact trigger, the references, the controller
-(:mod:`forcectrl.controller`) and the plant substeps (:mod:`forcectrl.plant`) — is one
+(:mod:`forcectrl.controller`) and the plant's integration (:mod:`forcectrl.plant`,
+:mod:`forcectrl.integrators`) — is one
 CasADi function of a closed-loop state, composed from the generated model functions. A
 run is that function accumulated over all samples (``mapaccum``): one call. The plain
 Python loop over the same per-sample functions (``engine="loop"``) is kept as the
@@ -50,17 +52,19 @@ from forcectrl.controller import (
     reference_controller_step,
 )
 from forcectrl.environment import contact_force
+from forcectrl.integrators import cvodes_step, rk4_step, rosenbrock_step
 from forcectrl.limits import limit_events, limit_warning
 from forcectrl.model import RobotModel, load_model
 from forcectrl.orientation import orientation_error
 from forcectrl.plant import (
     mismatched_plant_dynamics,
+    mismatched_plant_mechanics,
     plant_dynamics,
-    rk4_step,
+    plant_mechanics,
     spd_det,
 )
 from forcectrl.scenario import Scenario, load_scenario
-from forcectrl.stiffness import plant_warnings
+from forcectrl.stiffness import plant_integrator, plant_warnings
 
 __all__ = [
     "LOG_FIELDS",
@@ -135,7 +139,8 @@ def _buffer_size(sc: Scenario, n: int) -> int:
     return 0 if ps is None else 3 * ps.force_delay + 2 * n * ps.position_delay
 
 
-def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
+def closed_loop_step(model: RobotModel, sc: Scenario, integrator: str | None = None
+                     ) -> ca.Function:
     """One sample of the closed loop as a CasADi function ``(s, params) -> (s_next, log)``.
 
     The state is ``s = [q, qd, controller state, t_contact, k]`` (``t_contact = -1`` before
@@ -146,10 +151,45 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     :func:`~forcectrl.controller.reference_controller_step`, the same function
     ``forcectrl export-c`` emits for a board; with a ``plant`` section the plant is
     :func:`~forcectrl.plant.mismatched_plant_dynamics` of ``plant.robot`` (or the model).
+    The plant goes over the sample by ``integrator`` (:mod:`forcectrl.integrators`:
+    ``rk4``, ``rosenbrock`` or the reference ``cvodes``; by default the scenario's,
+    :func:`forcectrl.stiffness.plant_integrator`).
     """
-    n = model.n
     ps = sc.plant
     plant_model = load_model(ps.robot) if ps is not None and ps.robot else model
+    sample = _sample_function(model, plant_model, sc)
+    plant = _plant_step(plant_model, sc, integrator or plant_integrator(sc))
+    sx = plant.is_a("SXFunction")  # a few substeps: one graph, shared subexpressions
+    s, prm = sample.sx_in() if sx else sample.mx_in()
+    out = sample(s, prm)
+    z_next = plant(*out[:plant.n_in()])
+    return ca.Function("closed_loop_step", [s, prm], [ca.vertcat(z_next, out[-2]), out[-1]],
+                       ["s", "params"], ["s_next", "log"], {"cse": True} if sx else {})
+
+
+def _plant_step(plant_model: RobotModel, sc: Scenario, integrator: str) -> ca.Function:
+    """The plant over one sample: ``(z, u, env) -> z_next``, with ``pp`` after ``env``
+    for a scenario with a ``plant`` section."""
+    if integrator == "rosenbrock":
+        mech = (plant_mechanics(plant_model) if sc.plant is None else
+                mismatched_plant_mechanics(plant_model, plant_model.gravity))
+        return rosenbrock_step(mech, sc.Ts, sc.substeps)
+    dyn = (plant_dynamics(plant_model) if sc.plant is None else
+           mismatched_plant_dynamics(plant_model, plant_model.gravity))
+    if integrator == "rk4":
+        return rk4_step(dyn, sc.Ts, sc.substeps)
+    if integrator == "cvodes":
+        return cvodes_step(dyn, sc.Ts)
+    raise ValueError(f"integrator must be 'rk4', 'rosenbrock' or 'cvodes', got {integrator!r}")
+
+
+def _sample_function(model: RobotModel, plant_model: RobotModel, sc: Scenario
+                     ) -> ca.Function:
+    """Everything of a sample but the plant's integration, one SX function:
+    ``(s, params) -> (z, u_plant, env[, pp], rest_next, log)`` with ``rest_next`` the
+    controller state and the delay buffers after the sample."""
+    n = model.n
+    ps = sc.plant
     nb = _buffer_size(sc, n)
     ns = 2 * n + N_STATE + 2 + nb
     s = ca.SX.sym("s", ns)
@@ -166,8 +206,7 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     if ps is None:
         u, sc_next, p_d, f_d = ctrl(q, qd, f, sc_state, prm[:nc])
         u_plant = u
-        rk4 = rk4_step(plant_dynamics(model), sc.Ts, sc.substeps)
-        z_next = rk4(z, u_plant, env)
+        consts = [env]
         buffers = ca.SX(0, 1)
     else:
         extra = prm[_N_PARAMS:]
@@ -181,9 +220,7 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
                              yb[2 * n:], y_now if ps.position_delay else ca.SX(0, 1))
         u, sc_next, p_d, f_d = ctrl(y_seen[:n], y_seen[n:], f_seen, sc_state, prm[:nc])
         u_plant = ca.fmin(ca.fmax(u, -limit), limit)              # saturation
-        rk4 = rk4_step(mismatched_plant_dynamics(plant_model, plant_model.gravity),
-                       sc.Ts, sc.substeps)
-        z_next = rk4(z, u_plant, env, pp)
+        consts = [env, pp]
     xc = sc_state[:N_STATE]
     t = sc_state[N_STATE + 1] * prm[PARAMS.index("Ts")]
     R_d = ca.reshape(prm[nc - 9:nc], 3, 3).T
@@ -192,9 +229,10 @@ def closed_loop_step(model: RobotModel, sc: Scenario) -> ca.Function:
     M = J @ J.T
     log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u_plant, xc[9], xc[0:3], e_o,  # log_fields
                      ca.trace(M), spd_det(M))                                 # _AUX
-    s_next = ca.vertcat(z_next, sc_next, buffers)
-    return ca.Function("closed_loop_step", [s, prm], [s_next, log], ["s", "params"],
-                       ["s_next", "log"], {"cse": True})
+    names = ["z", "u", "env", "pp"][:2 + len(consts)]
+    return ca.Function("closed_loop_sample", [s, prm],
+                       [z, u_plant, *consts, ca.vertcat(sc_next, buffers), log],
+                       ["s", "params"], [*names, "rest_next", "log"], {"cse": True})
 
 
 #: columns logged after :func:`log_fields` for the singularity check: trace and determinant
@@ -335,7 +373,8 @@ class CompiledRun:
 
 
 #: the forcectrl modules whose code is in a compiled run
-_RUN_SOURCES = ("controller", "environment", "orientation", "plant", "references", "simulate")
+_RUN_SOURCES = ("controller", "environment", "integrators", "orientation", "plant", "references",
+                "simulate", "stiffness")
 _SOURCES_DIGEST: list[str] = []
 
 
@@ -357,8 +396,8 @@ CHUNK = 1000
 
 def run_structure(model: RobotModel, sc: Scenario) -> tuple:
     """What the code of a compiled run depends on: the model (its manifest, which hashes
-    every generated file), the force law, the tooth timing, Ts and substeps (the plant's
-    RK4 is unrolled over them), the chunk length and the task orientation. Everything
+    every generated file), the force law, the tooth timing, Ts, substeps and the plant's
+    integrator, the chunk length and the task orientation. Everything
     else (gains, stiffness, plane, start, tooth peak, threshold, segment, R_d) is a run-time
     value of the same compiled run."""
     f = sc.force
@@ -368,7 +407,7 @@ def run_structure(model: RobotModel, sc: Scenario) -> tuple:
         ps.force_delay, ps.position_delay,
         None if not ps.robot else run_structure_digest(load_model(ps.robot)))
     return (manifest, sc.gains.law, f.teeth, f.rise, f.hold, f.fall, f.rest, sc.Ts,
-            sc.substeps, CHUNK, sc.orientation, plant)
+            sc.substeps, plant_integrator(sc), CHUNK, sc.orientation, plant)
 
 
 def run_structure_digest(model: RobotModel) -> str:
@@ -529,7 +568,7 @@ def _check_run(model: RobotModel, sc: Scenario, logs: np.ndarray, offset: int = 
 
 def divergence_cause(sc: Scenario) -> str:
     """The likely cause of a diverging run, in the order that decides it: a plant mode the
-    RK4 step cannot resolve (:mod:`forcectrl.stiffness`), a control loop unstable as
+    integrator cannot follow (:mod:`forcectrl.stiffness`), a control loop unstable as
     sampled at Ts (:func:`forcectrl.analysis.analyze`), else the gains or the task."""
     plant = plant_warnings(sc)
     if plant:
@@ -540,7 +579,8 @@ def divergence_cause(sc: Scenario) -> str:
                 f"(stable below {rep.Ts_max:.4g} s, forcectrl analyze): reduce Ts")
     plant = (" or the plant section (a payload, scale or delay far from the model)"
              if sc.plant is not None else "")
-    return ("the plant's modes are resolved and the sampled loops stable at these settings, "
+    return ("the plant's modes are resolved (or integrated implicitly) and the sampled loops "
+            "stable at these settings, "
             "so look at the gains and the task (a start far from the reference, a plane the "
             f"path crosses steeply, a torque limit that saturates){plant}")
 
@@ -553,10 +593,13 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_ever
     ----------
     scenario : Scenario, str or Path
         A scenario, a scenario file, or the name of a shipped scenario.
-    engine : {"compiled", "loop"}
+    engine : {"compiled", "loop", "reference"}
         ``compiled`` runs the whole scenario as one compiled ``mapaccum`` call (cached in
         the per-user cache, :mod:`forcectrl.cache`); ``loop`` calls the per-sample function
-        from Python.
+        from Python; ``reference`` does so with the plant integrated by CVODES (BDF,
+        tolerance 1e-10: :func:`forcectrl.integrators.cvodes_step`) instead of the
+        scenario's fixed-step integrator, to check it (slow: seconds per simulated
+        second).
     log_every : int
         Keep every ``log_every``-th sample in the result (the run is checked at every
         sample; the metrics are computed on the kept ones).
@@ -617,8 +660,8 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
     width = sum(k for _, k in fields) + _AUX
     kept = -(-steps // log_every)
     logs = np.empty((kept, width), order="F")  # each signal contiguous: fast field arrays
-    if engine == "loop":
-        step = closed_loop_step(model, sc)
+    if engine in ("loop", "reference"):
+        step = closed_loop_step(model, sc, "cvodes" if engine == "reference" else None)
         full = np.empty((steps, width))
         s = s0
         noise = _noise(sc)
@@ -654,7 +697,7 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
             if progress is not None:
                 progress(done, steps)
     else:
-        raise ValueError(f"engine must be 'compiled' or 'loop', got {engine!r}")
+        raise ValueError(f"engine must be 'compiled', 'loop' or 'reference', got {engine!r}")
     cols, i = {}, 0
     for name, size in fields:
         cols[name] = logs[:, i] if size == 1 else logs[:, i:i + size]

@@ -1,22 +1,26 @@
 """The plant's own fastest time constants, against the step that integrates it.
 
-The plant of eq. (1) is integrated by RK4 with the step ``h = Ts / substeps``. Two of its
-modes can be far faster than anything the controller does:
+The plant of eq. (1) is integrated in steps ``h = Ts / substeps``
+(:mod:`forcectrl.integrators`). Two of its modes can be far faster than anything the
+controller does:
 
 * **friction**: the velocity-dependent friction ``d(qd)`` has the Jacobian
   ``D = diag(viscous + coulomb / coulomb_velocity)`` at rest (the slope of the tanh Coulomb
   law is largest there); with the inertia B it damps the joints at the rates ``lambda`` of
   ``D v = lambda B v``. A light wrist with 1 N m of Coulomb friction and
   ``coulomb_velocity`` 0.01 rad/s has lambda = 100 / 1.4e-4 = 7e5 1/s: a time constant of
-  1.4 us against an RK4 step of 250 us.
+  1.4 us against a step of 250 us.
 * **contact**: the plane of eq. (7) against the task-space mass along its normal,
   ``m_n = 1 / (n^T J B^-1 J^T n)``, oscillates at ``omega = sqrt(k / m_n)``.
 
 RK4 is stable for ``h lambda < 2.785`` on the real axis and ``h omega < 2.828`` on the
-imaginary one, and accurate only well inside; :func:`plant_warnings` warns when ``h lambda``
-or ``h omega`` exceeds :data:`RESOLVED` (the step is then longer than the time constant),
-naming the joint and what to change. They are evaluated at the start configuration, with
-the plant's scale factors.
+imaginary one, and accurate only well inside. The linearly implicit ROS2 holds both modes
+in its matrix, so it is stable at any step, and it damps a friction mode it cannot
+resolve the way the plant does (the joint sticks). ``simulation.integrator: auto`` (the
+default, :func:`plant_integrator`) keeps RK4 where ``h lambda`` and ``h omega`` are below
+:data:`RESOLVED` and takes ROS2 elsewhere; :func:`plant_warnings` warns where the chosen
+integrator cannot follow a mode, naming the joint and what to change. They are evaluated
+at the start configuration, with the plant's scale factors.
 
 Examples
 --------
@@ -24,6 +28,8 @@ Examples
 >>> modes = plant_modes(load_scenario("paper_adaptive"))
 >>> modes.friction_joint, round(modes.step * modes.friction_rate, 3) < RESOLVED
 ('j3', True)
+>>> plant_integrator(load_scenario("paper_adaptive"))
+'rk4'
 """
 
 from __future__ import annotations
@@ -39,7 +45,7 @@ from forcectrl.model import load_model
 from forcectrl.scenario import LIMITS, Scenario
 
 __all__ = ["PRACTICAL_SUBSTEPS", "RESOLVED", "RK4_IMAGINARY", "RK4_REAL", "PlantModes",
-           "plant_modes", "plant_warnings"]
+           "plant_integrator", "plant_modes", "plant_warnings"]
 
 #: RK4's stability bound on the negative real axis, h |lambda|
 RK4_REAL = 2.785
@@ -47,8 +53,8 @@ RK4_REAL = 2.785
 RK4_IMAGINARY = 2 * math.sqrt(2)
 #: h lambda (or h omega) past which the step no longer resolves the mode
 RESOLVED = 1.0
-#: most substeps a warning recommends: the compiled run unrolls each substep (a copy of the
-#: plant's code), so far more do not compile in reasonable time and memory
+#: most substeps a warning recommends (the run's time grows with them); past them it
+#: recommends the implicit integrator
 PRACTICAL_SUBSTEPS = 64
 
 
@@ -63,7 +69,13 @@ class PlantModes:
     contact_omega: float
     """Frequency of the tool on the plane along its normal, rad/s."""
     step: float
-    """The RK4 step Ts / substeps, s."""
+    """The integrator's step Ts / substeps, s."""
+    integrator: str
+    """The integrator a run uses (``rk4`` or ``rosenbrock``), see :func:`plant_integrator`."""
+    residual_rate: float = 0.0
+    """Rate of the friction slope the controller's model compensates (eq. (8)) but the
+    plant lacks (``plant.friction_scale`` < 1) or the plant has uncompensated (> 1), 1/s:
+    a feedback the controller applies only at its samples."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -78,49 +90,89 @@ def _friction_slopes(model: Any, n: int) -> np.ndarray:
                      for i, e in enumerate(np.eye(n))])
 
 
+def _fastest(D: np.ndarray, B: np.ndarray, names: list[str]) -> tuple[float, str]:
+    """Largest rate of ``D v = lambda B v`` (D diagonal, >= 0) and the joint it moves most."""
+    if not np.any(D > 0):
+        return 0.0, names[0]
+    lam, vec = scipy.linalg.eigh(D, B)
+    k = int(np.argmax(lam))
+    return float(max(lam[k], 0.0)), names[int(np.argmax(np.abs(vec[:, k])))]
+
+
 def plant_modes(sc: Scenario) -> PlantModes:
-    """The plant's fastest friction and contact modes at ``sc``'s start configuration."""
+    """The plant's fastest friction and contact modes at ``sc``'s start configuration, and
+    the rate of the friction the controller compensates but the plant lacks."""
     ps = sc.plant
     arm = load_model(ps.robot if ps is not None and ps.robot else sc.robot)
     q0 = np.array(sc.q0)
     s_i = ps.inertia_scale if ps is not None else 1.0
     s_f = ps.friction_scale if ps is not None else 1.0
     B = s_i * arm.B(q0)
-    D = s_f * np.diag(_friction_slopes(arm, arm.n))
-    rate, joint = 0.0, arm.joint_names[0]
-    if np.any(D > 0):
-        lam, vec = scipy.linalg.eigh(D, B)
-        k = int(np.argmax(lam))
-        rate = float(max(lam[k], 0.0))
-        joint = arm.joint_names[int(np.argmax(np.abs(vec[:, k])))]
+    slopes = _friction_slopes(arm, arm.n)
+    rate, joint = _fastest(s_f * np.diag(slopes), B, arm.joint_names)
+    residual = 0.0
+    if ps is not None:  # eq. (8) cancels the model's d(qd); the plant has s_f d_plant(qd)
+        model = load_model(sc.robot)
+        left = _friction_slopes(model, model.n) - s_f * slopes
+        residual = _fastest(np.diag(np.abs(left)), B, arm.joint_names)[0]
     n = np.array(sc.environment.normal)
     J = arm.J(q0)
     inv_mass = float(n @ J @ np.linalg.solve(B, J.T) @ n)
     omega = math.sqrt(sc.environment.stiffness * inv_mass) if inv_mass > 0 else 0.0
-    return PlantModes(rate, joint, omega, sc.Ts / sc.substeps)
+    step = sc.Ts / sc.substeps
+    integrator = (sc.integrator if sc.integrator != "auto" else
+                  "rk4" if step * max(rate, omega) <= RESOLVED else "rosenbrock")
+    return PlantModes(rate, joint, omega, step, integrator, residual)
+
+
+def plant_integrator(sc: Scenario, modes: PlantModes | None = None) -> str:
+    """The integrator a run of ``sc`` uses: ``simulation.integrator``, or for ``auto``
+    ``rk4`` when its step resolves both modes (``h x rate <=`` :data:`RESOLVED`: the
+    paper's scenarios) and ``rosenbrock`` when it does not."""
+    if sc.integrator != "auto":
+        return sc.integrator
+    return (modes or plant_modes(sc)).integrator
 
 
 def plant_warnings(sc: Scenario, modes: PlantModes | None = None) -> list[str]:
-    """What the chosen Ts and substeps cannot resolve, in words (empty when they can)."""
+    """What the chosen integrator, Ts and substeps cannot follow, in words (empty when
+    they can): with RK4 a mode its step does not resolve (it may be unstable); with ROS2
+    a contact oscillation its step does not resolve (stable, but damped by the method)."""
     m = modes or plant_modes(sc)
+    implicit = m.integrator == "rosenbrock"
     out = []
-    most = min(LIMITS["substeps"], PRACTICAL_SUBSTEPS)
     for what, rate, bound, unit in (
             (f"friction on joint {m.friction_joint}", m.friction_rate, RK4_REAL, "1/s"),
             ("contact with the plane", m.contact_omega, RK4_IMAGINARY, "rad/s")):
         h_rate = m.step * rate
-        if h_rate <= RESOLVED:
+        if h_rate <= RESOLVED or (implicit and what.startswith("friction")):
             continue
         need = math.ceil(sc.Ts * rate / RESOLVED)
+        more = f"raise simulation.substeps to at least {need}"
+        if implicit:
+            out.append(f"the plant's {what} oscillates at {rate:.3g} {unit}, too fast for the "
+                       f"step Ts / substeps = {m.step:.3g} s (h x omega = {h_rate:.3g}): the "
+                       f"implicit integrator stays stable but damps it; "
+                       + (more if need <= LIMITS["substeps"] else "lower the plane's "
+                          "stiffness or Ts"))
+            continue
         state = "unstable" if h_rate >= bound else "not resolved"
-        fix = (f"raise simulation.substeps to at least {need}" if need <= most else
-               f"it would take {need} substeps, past the {most} a compiled run can unroll "
-               f"(each substep is a copy of the plant in the generated code): "
-               + ("make the joint's Coulomb law less steep (a larger coulomb_velocity) or its "
-                  "inertia larger (rotor_inertia)" if what.startswith("friction") else
-                  "lower the plane's stiffness or Ts"))
+        fix = ("set simulation.integrator to auto (or rosenbrock): the linearly implicit "
+               "integrator is stable at any step" + (f", or {more}"
+                                                     if need <= PRACTICAL_SUBSTEPS else ""))
         out.append(f"the plant's {what} has a time constant of {1 / rate:.3g} s ({rate:.3g} "
                    f"{unit}), shorter than the RK4 step Ts / substeps = {m.step:.3g} s "
                    f"(h x rate = {h_rate:.3g}; RK4 is stable below {bound:.3g}): the plant is "
                    f"{state} at these settings; {fix}")
+    if sc.Ts * m.residual_rate > RESOLVED:
+        ps = sc.plant
+        out.append(f"the plant's friction differs from the model's (plant.friction_scale = "
+                   f"{ps.friction_scale:g}"
+                   + (f", plant.robot {ps.robot}" if ps.robot else "") +
+                   f"), and the controller's friction compensation (eq. (8)) leaves a "
+                   f"friction slope of rate {m.residual_rate:.3g} 1/s over, which it sees "
+                   f"only every Ts = {sc.Ts:g} s (Ts x rate = {sc.Ts * m.residual_rate:.3g}): "
+                   f"the sampled loop may be unstable whatever the integrator; bring the "
+                   f"scale nearer 1, or give the model a less steep Coulomb law (a larger "
+                   f"coulomb_velocity)")
     return out
