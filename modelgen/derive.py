@@ -85,6 +85,9 @@ class SymbolicModel:
     Jg_drift: Any = None
     """Its drift Jg_dot qd (6): the tool point's classical and the frame's angular
     acceleration at qdd = 0."""
+    frames: Any = None
+    """Origins of the base, of every link frame (base to tip) and the tool point, as the
+    columns of a 3 x (n + 2) matrix (base frame): the arm's skeleton, for pictures."""
 
 
 def _rigid_body_terms(spec: Chain, bk: Backend, q: Any, qd: Any,
@@ -213,11 +216,13 @@ def derive_casadi(robot: RobotSpec | Chain, progress: Callable[[str], None] | No
     best = min(cost, key=lambda name: (cost[name], name != "expanded"))
     forms["terms"] = best
     R, Jg, drift = recursive.tool_frame(spec, q, qd)
-    forms.update(R="recursive", Jg="recursive", Jg_drift="recursive")
+    forms.update(R="recursive", Jg="recursive", Jg_drift="recursive", frames="recursive")
+    origins = [p for _, p in kinematics.forward_kinematics(bk, spec, q)]
+    frames = ca.horzcat(ca.SX.zeros(3), *origins, chosen["p"])
     return SymbolicModel(spec, "casadi", q, qd, chosen["p"], chosen["J"], chosen["Jdot"],
                          chosen["B"], chosen["C"], chosen["g"], dynamics.friction(bk, spec, qd),
                          chosen["nle"], qdd, tau, chosen["rnea"], fd, forms, sets[best],
-                         R, Jg, drift)
+                         R, Jg, drift, frames)
 
 
 @dataclass(frozen=True)

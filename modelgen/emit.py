@@ -141,6 +141,9 @@ def declare_functions(model: SymbolicModel) -> list[FunctionDecl]:
         FunctionDecl("Jg_drift", (q, qd), (("a", model.Jg_drift),),
                      "Jg_dot qd: tool-point classical and frame angular acceleration at qdd = 0",
                      form("Jg_drift")),
+        FunctionDecl("frames", (q,), (("P", model.frames),),
+                     "origins of the base, each link frame and the tool point (columns, base "
+                     "frame): the arm's skeleton", form("frames")),
         FunctionDecl("fd", (q, qd, ("tau", model.tau)), (("qdd", model.fd),),
                      "forward dynamics B^-1 (tau - C qd - g), friction excluded"),
         FunctionDecl("terms", (q, qd),

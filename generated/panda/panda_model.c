@@ -42,6 +42,7 @@ extern "C" {
 #define casadi_f18 CASADI_PREFIX(f18)
 #define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
+#define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -58,6 +59,7 @@ extern "C" {
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
+#define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -102,7 +104,8 @@ static const casadi_int casadi_s3[3] = {7, 7, 1};
 static const casadi_int casadi_s4[3] = {3, 3, 1};
 static const casadi_int casadi_s5[3] = {6, 7, 1};
 static const casadi_int casadi_s6[3] = {6, 1, 1};
-static const casadi_int casadi_s7[3] = {11, 1, 1};
+static const casadi_int casadi_s7[3] = {3, 9, 1};
+static const casadi_int casadi_s8[3] = {11, 1, 1};
 
 /* panda_fk:(q[7])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -9480,8 +9483,285 @@ CASADI_SYMBOL_EXPORT int panda_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* panda_fd:(q[7],qd[7],tau[7])->(qdd[7]) */
+/* panda_frames:(q[7])->(P[3x9]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=0.;
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  a01=3.3300000000000002e-01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a00;
+  if (res[0]!=0) res[0][7]=a00;
+  if (res[0]!=0) res[0][8]=a01;
+  a00=-3.1600000000000000e-01;
+  a02=arg[0]? arg[0][0] : 0;
+  a03=cos(a02);
+  a04=arg[0]? arg[0][1] : 0;
+  a05=sin(a04);
+  a06=(a03*a05);
+  a07=(a00*a06);
+  a08=(-a07);
+  if (res[0]!=0) res[0][9]=a08;
+  a02=sin(a02);
+  a08=(a02*a05);
+  a09=(a00*a08);
+  a10=(-a09);
+  if (res[0]!=0) res[0][10]=a10;
+  a04=cos(a04);
+  a00=(a00*a04);
+  a00=(a01-a00);
+  if (res[0]!=0) res[0][11]=a00;
+  a10=8.2500000000000004e-02;
+  a11=(a03*a04);
+  a12=arg[0]? arg[0][2] : 0;
+  a13=cos(a12);
+  a14=(a11*a13);
+  a12=sin(a12);
+  a15=(a02*a12);
+  a14=(a14-a15);
+  a15=(a10*a14);
+  a15=(a15-a07);
+  if (res[0]!=0) res[0][12]=a15;
+  a07=(a02*a04);
+  a16=(a07*a13);
+  a17=(a03*a12);
+  a16=(a16+a17);
+  a17=(a10*a16);
+  a17=(a17-a09);
+  if (res[0]!=0) res[0][13]=a17;
+  a09=(a05*a13);
+  a18=(a10*a09);
+  a00=(a00-a18);
+  if (res[0]!=0) res[0][14]=a00;
+  a18=-8.2500000000000004e-02;
+  a19=arg[0]? arg[0][3] : 0;
+  a20=cos(a19);
+  a21=(a14*a20);
+  a19=sin(a19);
+  a22=(a06*a19);
+  a21=(a21+a22);
+  a22=(a18*a21);
+  a23=3.8400000000000001e-01;
+  a06=(a06*a20);
+  a14=(a14*a19);
+  a06=(a06-a14);
+  a14=(a23*a06);
+  a22=(a22+a14);
+  a15=(a15+a22);
+  if (res[0]!=0) res[0][15]=a15;
+  a22=(a16*a20);
+  a14=(a08*a19);
+  a22=(a22+a14);
+  a14=(a18*a22);
+  a08=(a08*a20);
+  a16=(a16*a19);
+  a08=(a08-a16);
+  a16=(a23*a08);
+  a14=(a14+a16);
+  a17=(a17+a14);
+  if (res[0]!=0) res[0][16]=a17;
+  a14=(a04*a19);
+  a16=(a09*a20);
+  a14=(a14-a16);
+  a16=(a18*a14);
+  a09=(a09*a19);
+  a24=(a04*a20);
+  a09=(a09+a24);
+  a24=(a23*a09);
+  a16=(a16+a24);
+  a00=(a00+a16);
+  if (res[0]!=0) res[0][17]=a00;
+  if (res[0]!=0) res[0][18]=a15;
+  if (res[0]!=0) res[0][19]=a17;
+  if (res[0]!=0) res[0][20]=a00;
+  a16=8.7999999999999995e-02;
+  a24=arg[0]? arg[0][4] : 0;
+  a25=cos(a24);
+  a21=(a21*a25);
+  a11=(a11*a12);
+  a26=(a02*a13);
+  a11=(a11+a26);
+  a24=sin(a24);
+  a11=(a11*a24);
+  a21=(a21-a11);
+  a11=arg[0]? arg[0][5] : 0;
+  a26=cos(a11);
+  a21=(a21*a26);
+  a11=sin(a11);
+  a06=(a06*a11);
+  a21=(a21+a06);
+  a21=(a16*a21);
+  a15=(a15+a21);
+  if (res[0]!=0) res[0][21]=a15;
+  a22=(a22*a25);
+  a15=(a03*a13);
+  a07=(a07*a12);
+  a15=(a15-a07);
+  a15=(a15*a24);
+  a22=(a22+a15);
+  a22=(a22*a26);
+  a08=(a08*a11);
+  a22=(a22+a08);
+  a22=(a16*a22);
+  a17=(a17+a22);
+  if (res[0]!=0) res[0][22]=a17;
+  a14=(a14*a25);
+  a17=(a05*a12);
+  a17=(a17*a24);
+  a14=(a14+a17);
+  a14=(a14*a26);
+  a09=(a09*a11);
+  a14=(a14+a09);
+  a14=(a16*a14);
+  a00=(a00+a14);
+  if (res[0]!=0) res[0][23]=a00;
+  a00=-8.7999999999999995e-02;
+  a14=(a00*a11);
+  a09=1.0700000000000000e-01;
+  a17=(a09*a26);
+  a14=(a14+a17);
+  a17=-3.8400000000000001e-01;
+  a14=(a14+a17);
+  a14=(a19*a14);
+  a09=(a09*a11);
+  a17=(a16*a26);
+  a09=(a09+a17);
+  a17=(a25*a09);
+  a17=(a17+a18);
+  a22=(a20*a17);
+  a14=(a14+a22);
+  a14=(a14+a10);
+  a22=(a13*a14);
+  a08=-1.0700000000000000e-01;
+  a15=(a08*a11);
+  a00=(a00*a26);
+  a15=(a15+a00);
+  a00=(a24*a15);
+  a07=(a12*a00);
+  a22=(a22+a07);
+  a22=(a04*a22);
+  a17=(a19*a17);
+  a16=(a16*a11);
+  a08=(a08*a26);
+  a16=(a16+a08);
+  a16=(a16+a23);
+  a23=(a20*a16);
+  a17=(a17+a23);
+  a23=3.1600000000000000e-01;
+  a17=(a17+a23);
+  a23=(a05*a17);
+  a22=(a22+a23);
+  a23=(a03*a22);
+  a19=(a19*a16);
+  a25=(a25*a15);
+  a25=(a25+a10);
+  a20=(a20*a25);
+  a19=(a19+a20);
+  a19=(a19+a18);
+  a18=(a12*a19);
+  a00=(a13*a00);
+  a18=(a18+a00);
+  a18=(a02*a18);
+  a23=(a23+a18);
+  if (res[0]!=0) res[0][24]=a23;
+  a02=(a02*a22);
+  a14=(a12*a14);
+  a24=(a24*a09);
+  a09=(a13*a24);
+  a14=(a14+a09);
+  a03=(a03*a14);
+  a02=(a02+a03);
+  if (res[0]!=0) res[0][25]=a02;
+  a13=(a13*a19);
+  a12=(a12*a24);
+  a13=(a13+a12);
+  a05=(a05*a13);
+  a04=(a04*a17);
+  a05=(a05+a04);
+  a05=(a05+a01);
+  if (res[0]!=0) res[0][26]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int panda_frames(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f12(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int panda_frames_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void panda_frames_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void panda_frames_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void panda_frames_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int panda_frames_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int panda_frames_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real panda_frames_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* panda_frames_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* panda_frames_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "P";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* panda_frames_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* panda_frames_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int panda_frames_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int panda_frames_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* panda_fd:(q[7],qd[7],tau[7])->(qdd[7]) */
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -11187,7 +11467,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int panda_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int panda_fd_checkout(void) {
@@ -11262,7 +11542,7 @@ CASADI_SYMBOL_EXPORT int panda_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 }
 
 /* panda_terms:(q[7],qd[7])->(p[3],J[3x7],Jdot[3x7],B[7x7],C[7x7],g[7],R[3x3],Jg[6x7],Jg_drift[6]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -16145,7 +16425,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int panda_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int panda_terms_checkout(void) {
@@ -16234,7 +16514,7 @@ CASADI_SYMBOL_EXPORT int panda_terms_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* panda_controller_regulation:(q[7],qd[7],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[7],x_next[11]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -19099,7 +19379,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int panda_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int panda_controller_regulation_checkout(void) {
@@ -19163,8 +19443,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_regulation_sparsity_in(c
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s7;
-    case 11: return casadi_s7;
+    case 10: return casadi_s8;
+    case 11: return casadi_s8;
     default: return 0;
   }
 }
@@ -19172,7 +19452,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_regulation_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_regulation_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -19194,7 +19474,7 @@ CASADI_SYMBOL_EXPORT int panda_controller_regulation_work_bytes(casadi_int *sz_a
 }
 
 /* panda_controller_known_stiffness:(q[7],qd[7],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[7],x_next[11]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -22081,7 +22361,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int panda_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int panda_controller_known_stiffness_checkout(void) {
@@ -22145,8 +22425,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_known_stiffness_sparsity
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s7;
-    case 11: return casadi_s7;
+    case 10: return casadi_s8;
+    case 11: return casadi_s8;
     default: return 0;
   }
 }
@@ -22154,7 +22434,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_known_stiffness_sparsity
 CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_known_stiffness_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -22176,7 +22456,7 @@ CASADI_SYMBOL_EXPORT int panda_controller_known_stiffness_work_bytes(casadi_int 
 }
 
 /* panda_controller_adaptive:(q[7],qd[7],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[7],x_next[11]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -25104,7 +25384,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int panda_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int panda_controller_adaptive_checkout(void) {
@@ -25168,8 +25448,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_adaptive_sparsity_in(cas
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s7;
-    case 11: return casadi_s7;
+    case 10: return casadi_s8;
+    case 11: return casadi_s8;
     default: return 0;
   }
 }
@@ -25177,7 +25457,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_adaptive_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_adaptive_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -25199,7 +25479,7 @@ CASADI_SYMBOL_EXPORT int panda_controller_adaptive_work_bytes(casadi_int *sz_arg
 }
 
 /* panda_controller_regulation_full:(q[7],qd[7],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[7],x_next[11]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -29505,7 +29785,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int panda_controller_regulation_full(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int panda_controller_regulation_full_checkout(void) {
@@ -29569,8 +29849,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_regulation_full_sparsity
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s7;
-    case 11: return casadi_s7;
+    case 10: return casadi_s8;
+    case 11: return casadi_s8;
     default: return 0;
   }
 }
@@ -29578,7 +29858,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_regulation_full_sparsity
 CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_regulation_full_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -29600,7 +29880,7 @@ CASADI_SYMBOL_EXPORT int panda_controller_regulation_full_work_bytes(casadi_int 
 }
 
 /* panda_controller_known_stiffness_full:(q[7],qd[7],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[7],x_next[11]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -33928,7 +34208,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int panda_controller_known_stiffness_full(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int panda_controller_known_stiffness_full_checkout(void) {
@@ -33992,8 +34272,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_known_stiffness_full_spa
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s7;
-    case 11: return casadi_s7;
+    case 10: return casadi_s8;
+    case 11: return casadi_s8;
     default: return 0;
   }
 }
@@ -34001,7 +34281,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_known_stiffness_full_spa
 CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_known_stiffness_full_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -34023,7 +34303,7 @@ CASADI_SYMBOL_EXPORT int panda_controller_known_stiffness_full_work_bytes(casadi
 }
 
 /* panda_controller_adaptive_full:(q[7],qd[7],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[7],x_next[11]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -38390,7 +38670,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int panda_controller_adaptive_full(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int panda_controller_adaptive_full_checkout(void) {
@@ -38454,8 +38734,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_adaptive_full_sparsity_i
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s7;
-    case 11: return casadi_s7;
+    case 10: return casadi_s8;
+    case 11: return casadi_s8;
     default: return 0;
   }
 }
@@ -38463,7 +38743,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_adaptive_full_sparsity_i
 CASADI_SYMBOL_EXPORT const casadi_int* panda_controller_adaptive_full_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }

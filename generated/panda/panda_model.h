@@ -233,6 +233,24 @@ int panda_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define panda_Jg_drift_SZ_RES 1
 #define panda_Jg_drift_SZ_IW 0
 #define panda_Jg_drift_SZ_W 0
+int panda_frames(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int panda_frames_checkout(void);
+void panda_frames_release(int mem);
+void panda_frames_incref(void);
+void panda_frames_decref(void);
+casadi_int panda_frames_n_in(void);
+casadi_int panda_frames_n_out(void);
+casadi_real panda_frames_default_in(casadi_int i);
+const char* panda_frames_name_in(casadi_int i);
+const char* panda_frames_name_out(casadi_int i);
+const casadi_int* panda_frames_sparsity_in(casadi_int i);
+const casadi_int* panda_frames_sparsity_out(casadi_int i);
+int panda_frames_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int panda_frames_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define panda_frames_SZ_ARG 1
+#define panda_frames_SZ_RES 1
+#define panda_frames_SZ_IW 0
+#define panda_frames_SZ_W 0
 int panda_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int panda_fd_checkout(void);
 void panda_fd_release(int mem);

@@ -35,6 +35,7 @@ extern "C" {
 #define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -50,6 +51,7 @@ extern "C" {
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
+#define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -85,6 +87,7 @@ static const casadi_int casadi_s3[3] = {2, 2, 1};
 static const casadi_int casadi_s4[3] = {3, 3, 1};
 static const casadi_int casadi_s5[3] = {6, 2, 1};
 static const casadi_int casadi_s6[3] = {6, 1, 1};
+static const casadi_int casadi_s7[3] = {3, 4, 1};
 
 /* planar2r_fk:(q[2])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1383,8 +1386,125 @@ CASADI_SYMBOL_EXPORT int planar2r_Jg_drift_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* planar2r_fd:(q[2],qd[2],tau[2])->(qdd[2]) */
+/* planar2r_frames:(q[2])->(P[3x4]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=0.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=cos(a1);
+  if (res[0]!=0) res[0][3]=a2;
+  a1=sin(a1);
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  a3=8.0000000000000004e-01;
+  a4=arg[0]? arg[0][1] : 0;
+  a5=cos(a4);
+  a6=(a3*a5);
+  a7=(a2*a6);
+  a4=sin(a4);
+  a8=(a3*a4);
+  a9=(a1*a8);
+  a7=(a7-a9);
+  a7=(a2+a7);
+  if (res[0]!=0) res[0][6]=a7;
+  a6=(a1*a6);
+  a8=(a2*a8);
+  a6=(a6+a8);
+  a6=(a1+a6);
+  if (res[0]!=0) res[0][7]=a6;
+  if (res[0]!=0) res[0][8]=a0;
+  a6=(a2*a5);
+  a8=(a1*a4);
+  a6=(a6-a8);
+  a6=(a3*a6);
+  a6=(a2+a6);
+  if (res[0]!=0) res[0][9]=a6;
+  a5=(a1*a5);
+  a2=(a2*a4);
+  a5=(a5+a2);
+  a3=(a3*a5);
+  a1=(a1+a3);
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_frames(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f12(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_frames_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_frames_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_frames_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_frames_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_frames_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_frames_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2r_frames_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_frames_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_frames_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "P";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_frames_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_frames_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_frames_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_frames_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar2r_fd:(q[2],qd[2],tau[2])->(qdd[2]) */
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   a00=arg[2]? arg[2][0] : 0;
@@ -1451,7 +1571,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2r_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2r_fd_checkout(void) {
@@ -1526,7 +1646,7 @@ CASADI_SYMBOL_EXPORT int planar2r_fd_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* planar2r_terms:(q[2],qd[2])->(p[3],J[3x2],Jdot[3x2],B[2x2],C[2x2],g[2],R[3x3],Jg[6x2],Jg_drift[6]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24;
@@ -1663,7 +1783,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2r_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2r_terms_checkout(void) {

@@ -233,6 +233,24 @@ int planar2r_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define planar2r_Jg_drift_SZ_RES 1
 #define planar2r_Jg_drift_SZ_IW 0
 #define planar2r_Jg_drift_SZ_W 0
+int planar2r_frames(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int planar2r_frames_checkout(void);
+void planar2r_frames_release(int mem);
+void planar2r_frames_incref(void);
+void planar2r_frames_decref(void);
+casadi_int planar2r_frames_n_in(void);
+casadi_int planar2r_frames_n_out(void);
+casadi_real planar2r_frames_default_in(casadi_int i);
+const char* planar2r_frames_name_in(casadi_int i);
+const char* planar2r_frames_name_out(casadi_int i);
+const casadi_int* planar2r_frames_sparsity_in(casadi_int i);
+const casadi_int* planar2r_frames_sparsity_out(casadi_int i);
+int planar2r_frames_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int planar2r_frames_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define planar2r_frames_SZ_ARG 1
+#define planar2r_frames_SZ_RES 1
+#define planar2r_frames_SZ_IW 0
+#define planar2r_frames_SZ_W 0
 int planar2r_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar2r_fd_checkout(void);
 void planar2r_fd_release(int mem);

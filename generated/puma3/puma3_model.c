@@ -38,6 +38,7 @@ extern "C" {
 #define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
+#define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -51,6 +52,7 @@ extern "C" {
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
+#define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -83,7 +85,8 @@ static const casadi_int casadi_s0[3] = {3, 1, 1};
 static const casadi_int casadi_s1[3] = {3, 3, 1};
 static const casadi_int casadi_s2[3] = {6, 3, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
-static const casadi_int casadi_s4[3] = {11, 1, 1};
+static const casadi_int casadi_s4[3] = {3, 5, 1};
+static const casadi_int casadi_s5[3] = {11, 1, 1};
 
 /* puma3_fk:(q[3])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -2063,8 +2066,156 @@ CASADI_SYMBOL_EXPORT int puma3_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* puma3_fd:(q[3],qd[3],tau[3])->(qdd[3]) */
+/* puma3_frames:(q[3])->(P[3x5]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=0.;
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a00;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=cos(a00);
+  a02=4.3180000000000002e-01;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=(a01*a05);
+  if (res[0]!=0) res[0][6]=a06;
+  a00=sin(a00);
+  a05=(a00*a05);
+  if (res[0]!=0) res[0][7]=a05;
+  a03=sin(a03);
+  a07=(a02*a03);
+  if (res[0]!=0) res[0][8]=a07;
+  a08=(a01*a04);
+  a09=2.0299999999999999e-02;
+  a10=arg[0]? arg[0][2] : 0;
+  a11=cos(a10);
+  a11=(a09*a11);
+  a08=(a08*a11);
+  a12=(a01*a03);
+  a10=sin(a10);
+  a13=(a09*a10);
+  a12=(a12*a13);
+  a08=(a08-a12);
+  a12=1.5004999999999999e-01;
+  a14=(a12*a00);
+  a08=(a08+a14);
+  a06=(a06+a08);
+  if (res[0]!=0) res[0][9]=a06;
+  a06=(a00*a04);
+  a06=(a06*a11);
+  a08=(a00*a03);
+  a08=(a08*a13);
+  a06=(a06-a08);
+  a12=(a12*a01);
+  a06=(a06-a12);
+  a05=(a05+a06);
+  if (res[0]!=0) res[0][10]=a05;
+  a05=(a03*a11);
+  a13=(a04*a13);
+  a05=(a05+a13);
+  a07=(a07+a05);
+  if (res[0]!=0) res[0][11]=a07;
+  a11=(a11+a02);
+  a02=(a04*a11);
+  a07=-2.0299999999999999e-02;
+  a05=(a03*a10);
+  a07=(a07*a05);
+  a02=(a02+a07);
+  a07=(a01*a02);
+  a07=(a07+a14);
+  if (res[0]!=0) res[0][12]=a07;
+  a00=(a00*a02);
+  a02=-1.5004999999999999e-01;
+  a02=(a02*a01);
+  a00=(a00+a02);
+  if (res[0]!=0) res[0][13]=a00;
+  a03=(a03*a11);
+  a04=(a04*a10);
+  a09=(a09*a04);
+  a03=(a03+a09);
+  if (res[0]!=0) res[0][14]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_frames(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f12(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_frames_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_frames_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_frames_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_frames_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_frames_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_frames_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_frames_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_frames_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_frames_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "P";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_frames_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_frames_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_frames_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_frames_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma3_fd:(q[3],qd[3],tau[3])->(qdd[3]) */
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26;
@@ -2280,7 +2431,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_fd_checkout(void) {
@@ -2355,7 +2506,7 @@ CASADI_SYMBOL_EXPORT int puma3_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 }
 
 /* puma3_terms:(q[3],qd[3])->(p[3],J[3x3],Jdot[3x3],B[3x3],C[3x3],g[3],R[3x3],Jg[6x3],Jg_drift[6]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
@@ -2830,7 +2981,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_terms_checkout(void) {
@@ -2919,7 +3070,7 @@ CASADI_SYMBOL_EXPORT int puma3_terms_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3425,7 +3576,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation_checkout(void) {
@@ -3489,8 +3640,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_in(c
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s4;
-    case 11: return casadi_s4;
+    case 10: return casadi_s5;
+    case 11: return casadi_s5;
     default: return 0;
   }
 }
@@ -3498,7 +3649,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s4;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -3520,7 +3671,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work_bytes(casadi_int *sz_a
 }
 
 /* puma3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4048,7 +4199,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_checkout(void) {
@@ -4112,8 +4263,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s4;
-    case 11: return casadi_s4;
+    case 10: return casadi_s5;
+    case 11: return casadi_s5;
     default: return 0;
   }
 }
@@ -4121,7 +4272,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s4;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -4143,7 +4294,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work_bytes(casadi_int 
 }
 
 /* puma3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4712,7 +4863,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_checkout(void) {
@@ -4776,8 +4927,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_in(cas
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s4;
-    case 11: return casadi_s4;
+    case 10: return casadi_s5;
+    case 11: return casadi_s5;
     default: return 0;
   }
 }
@@ -4785,7 +4936,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s4;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }

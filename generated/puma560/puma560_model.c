@@ -42,6 +42,7 @@ extern "C" {
 #define casadi_f18 CASADI_PREFIX(f18)
 #define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
+#define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -56,6 +57,7 @@ extern "C" {
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
+#define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -98,7 +100,8 @@ static const casadi_int casadi_s1[3] = {3, 1, 1};
 static const casadi_int casadi_s2[3] = {3, 6, 1};
 static const casadi_int casadi_s3[3] = {6, 6, 1};
 static const casadi_int casadi_s4[3] = {3, 3, 1};
-static const casadi_int casadi_s5[3] = {11, 1, 1};
+static const casadi_int casadi_s5[3] = {3, 8, 1};
+static const casadi_int casadi_s6[3] = {11, 1, 1};
 
 /* puma560_fk:(q[6])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -5015,8 +5018,186 @@ CASADI_SYMBOL_EXPORT int puma560_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* puma560_fd:(q[6],qd[6],tau[6])->(qdd[6]) */
+/* puma560_frames:(q[6])->(P[3x8]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  a00=0.;
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a00;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=cos(a00);
+  a02=4.3180000000000002e-01;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=(a01*a05);
+  if (res[0]!=0) res[0][6]=a06;
+  a00=sin(a00);
+  a05=(a00*a05);
+  if (res[0]!=0) res[0][7]=a05;
+  a03=sin(a03);
+  a07=(a02*a03);
+  if (res[0]!=0) res[0][8]=a07;
+  a08=(a01*a04);
+  a09=2.0299999999999999e-02;
+  a10=arg[0]? arg[0][2] : 0;
+  a11=cos(a10);
+  a12=(a09*a11);
+  a13=(a08*a12);
+  a14=(a01*a03);
+  a10=sin(a10);
+  a09=(a09*a10);
+  a15=(a14*a09);
+  a13=(a13-a15);
+  a15=1.5004999999999999e-01;
+  a16=(a15*a00);
+  a13=(a13+a16);
+  a06=(a06+a13);
+  if (res[0]!=0) res[0][9]=a06;
+  a13=(a00*a04);
+  a17=(a13*a12);
+  a18=(a00*a03);
+  a19=(a18*a09);
+  a17=(a17-a19);
+  a15=(a15*a01);
+  a17=(a17-a15);
+  a05=(a05+a17);
+  if (res[0]!=0) res[0][10]=a05;
+  a17=(a03*a12);
+  a15=(a04*a09);
+  a17=(a17+a15);
+  a07=(a07+a17);
+  if (res[0]!=0) res[0][11]=a07;
+  a08=(a08*a10);
+  a14=(a14*a11);
+  a08=(a08+a14);
+  a08=(a02*a08);
+  a06=(a06-a08);
+  if (res[0]!=0) res[0][12]=a06;
+  a13=(a13*a10);
+  a18=(a18*a11);
+  a13=(a13+a18);
+  a13=(a02*a13);
+  a05=(a05-a13);
+  if (res[0]!=0) res[0][13]=a05;
+  a13=(a04*a11);
+  a18=(a03*a10);
+  a13=(a13-a18);
+  a13=(a02*a13);
+  a07=(a07+a13);
+  if (res[0]!=0) res[0][14]=a07;
+  if (res[0]!=0) res[0][15]=a06;
+  if (res[0]!=0) res[0][16]=a05;
+  if (res[0]!=0) res[0][17]=a07;
+  if (res[0]!=0) res[0][18]=a06;
+  if (res[0]!=0) res[0][19]=a05;
+  if (res[0]!=0) res[0][20]=a07;
+  a07=-4.3180000000000002e-01;
+  a05=(a07*a10);
+  a05=(a05+a12);
+  a05=(a05+a02);
+  a12=(a04*a05);
+  a06=-2.0299999999999999e-02;
+  a06=(a06*a10);
+  a07=(a07*a11);
+  a06=(a06+a07);
+  a06=(a03*a06);
+  a12=(a12+a06);
+  a06=(a01*a12);
+  a06=(a06+a16);
+  if (res[0]!=0) res[0][21]=a06;
+  a00=(a00*a12);
+  a12=-1.5004999999999999e-01;
+  a12=(a12*a01);
+  a00=(a00+a12);
+  if (res[0]!=0) res[0][22]=a00;
+  a03=(a03*a05);
+  a02=(a02*a11);
+  a09=(a09+a02);
+  a04=(a04*a09);
+  a03=(a03+a04);
+  if (res[0]!=0) res[0][23]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma560_frames(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f12(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma560_frames_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma560_frames_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma560_frames_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma560_frames_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma560_frames_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma560_frames_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma560_frames_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma560_frames_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma560_frames_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "P";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_frames_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_frames_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma560_frames_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma560_frames_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma560_fd:(q[6],qd[6],tau[6])->(qdd[6]) */
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -6063,7 +6244,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma560_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma560_fd_checkout(void) {
@@ -6138,7 +6319,7 @@ CASADI_SYMBOL_EXPORT int puma560_fd_work_bytes(casadi_int *sz_arg, casadi_int* s
 }
 
 /* puma560_terms:(q[6],qd[6])->(p[3],J[3x6],Jdot[3x6],B[6x6],C[6x6],g[6],R[3x3],Jg[6x6],Jg_drift[6]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -8287,7 +8468,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma560_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma560_terms_checkout(void) {
@@ -8376,7 +8557,7 @@ CASADI_SYMBOL_EXPORT int puma560_terms_work_bytes(casadi_int *sz_arg, casadi_int
 }
 
 /* puma560_controller_regulation:(q[6],qd[6],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[6],x_next[11]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -10010,7 +10191,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma560_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma560_controller_regulation_checkout(void) {
@@ -10074,8 +10255,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_regulation_sparsity_in
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s6;
+    case 11: return casadi_s6;
     default: return 0;
   }
 }
@@ -10083,7 +10264,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_regulation_sparsity_in
 CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_regulation_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -10105,7 +10286,7 @@ CASADI_SYMBOL_EXPORT int puma560_controller_regulation_work_bytes(casadi_int *sz
 }
 
 /* puma560_controller_known_stiffness:(q[6],qd[6],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[6],x_next[11]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -11761,7 +11942,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma560_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma560_controller_known_stiffness_checkout(void) {
@@ -11825,8 +12006,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_known_stiffness_sparsi
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s6;
+    case 11: return casadi_s6;
     default: return 0;
   }
 }
@@ -11834,7 +12015,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_known_stiffness_sparsi
 CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_known_stiffness_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -11856,7 +12037,7 @@ CASADI_SYMBOL_EXPORT int puma560_controller_known_stiffness_work_bytes(casadi_in
 }
 
 /* puma560_controller_adaptive:(q[6],qd[6],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[6],x_next[11]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -13552,7 +13733,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma560_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma560_controller_adaptive_checkout(void) {
@@ -13616,8 +13797,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_adaptive_sparsity_in(c
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s6;
+    case 11: return casadi_s6;
     default: return 0;
   }
 }
@@ -13625,7 +13806,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_adaptive_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_adaptive_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -13647,7 +13828,7 @@ CASADI_SYMBOL_EXPORT int puma560_controller_adaptive_work_bytes(casadi_int *sz_a
 }
 
 /* puma560_controller_regulation_full:(q[6],qd[6],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[6],x_next[11]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -15347,7 +15528,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma560_controller_regulation_full(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma560_controller_regulation_full_checkout(void) {
@@ -15411,8 +15592,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_regulation_full_sparsi
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s6;
+    case 11: return casadi_s6;
     default: return 0;
   }
 }
@@ -15420,7 +15601,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_regulation_full_sparsi
 CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_regulation_full_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -15442,7 +15623,7 @@ CASADI_SYMBOL_EXPORT int puma560_controller_regulation_full_work_bytes(casadi_in
 }
 
 /* puma560_controller_known_stiffness_full:(q[6],qd[6],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[6],x_next[11]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -17164,7 +17345,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma560_controller_known_stiffness_full(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma560_controller_known_stiffness_full_checkout(void) {
@@ -17228,8 +17409,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_known_stiffness_full_s
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s6;
+    case 11: return casadi_s6;
     default: return 0;
   }
 }
@@ -17237,7 +17418,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_known_stiffness_full_s
 CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_known_stiffness_full_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -17259,7 +17440,7 @@ CASADI_SYMBOL_EXPORT int puma560_controller_known_stiffness_full_work_bytes(casa
 }
 
 /* puma560_controller_adaptive_full:(q[6],qd[6],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[6],x_next[11]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -19021,7 +19202,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma560_controller_adaptive_full(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma560_controller_adaptive_full_checkout(void) {
@@ -19085,8 +19266,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_adaptive_full_sparsity
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s6;
+    case 11: return casadi_s6;
     default: return 0;
   }
 }
@@ -19094,7 +19275,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_adaptive_full_sparsity
 CASADI_SYMBOL_EXPORT const casadi_int* puma560_controller_adaptive_full_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }

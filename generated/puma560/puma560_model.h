@@ -233,6 +233,24 @@ int puma560_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define puma560_Jg_drift_SZ_RES 1
 #define puma560_Jg_drift_SZ_IW 0
 #define puma560_Jg_drift_SZ_W 0
+int puma560_frames(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_frames_checkout(void);
+void puma560_frames_release(int mem);
+void puma560_frames_incref(void);
+void puma560_frames_decref(void);
+casadi_int puma560_frames_n_in(void);
+casadi_int puma560_frames_n_out(void);
+casadi_real puma560_frames_default_in(casadi_int i);
+const char* puma560_frames_name_in(casadi_int i);
+const char* puma560_frames_name_out(casadi_int i);
+const casadi_int* puma560_frames_sparsity_in(casadi_int i);
+const casadi_int* puma560_frames_sparsity_out(casadi_int i);
+int puma560_frames_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_frames_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_frames_SZ_ARG 1
+#define puma560_frames_SZ_RES 1
+#define puma560_frames_SZ_IW 0
+#define puma560_frames_SZ_W 0
 int puma560_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_fd_checkout(void);
 void puma560_fd_release(int mem);

@@ -233,6 +233,24 @@ int smart3_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define smart3_Jg_drift_SZ_RES 1
 #define smart3_Jg_drift_SZ_IW 0
 #define smart3_Jg_drift_SZ_W 0
+int smart3_frames(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smart3_frames_checkout(void);
+void smart3_frames_release(int mem);
+void smart3_frames_incref(void);
+void smart3_frames_decref(void);
+casadi_int smart3_frames_n_in(void);
+casadi_int smart3_frames_n_out(void);
+casadi_real smart3_frames_default_in(casadi_int i);
+const char* smart3_frames_name_in(casadi_int i);
+const char* smart3_frames_name_out(casadi_int i);
+const casadi_int* smart3_frames_sparsity_in(casadi_int i);
+const casadi_int* smart3_frames_sparsity_out(casadi_int i);
+int smart3_frames_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smart3_frames_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smart3_frames_SZ_ARG 1
+#define smart3_frames_SZ_RES 1
+#define smart3_frames_SZ_IW 0
+#define smart3_frames_SZ_W 0
 int smart3_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smart3_fd_checkout(void);
 void smart3_fd_release(int mem);

@@ -42,6 +42,7 @@ extern "C" {
 #define casadi_f18 CASADI_PREFIX(f18)
 #define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
+#define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -56,6 +57,7 @@ extern "C" {
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
+#define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -98,7 +100,8 @@ static const casadi_int casadi_s1[3] = {3, 1, 1};
 static const casadi_int casadi_s2[3] = {3, 6, 1};
 static const casadi_int casadi_s3[3] = {6, 6, 1};
 static const casadi_int casadi_s4[3] = {3, 3, 1};
-static const casadi_int casadi_s5[3] = {11, 1, 1};
+static const casadi_int casadi_s5[3] = {3, 8, 1};
+static const casadi_int casadi_s6[3] = {11, 1, 1};
 
 /* ur5_fk:(q[6])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -5302,8 +5305,245 @@ CASADI_SYMBOL_EXPORT int ur5_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* ur5_fd:(q[6],qd[6],tau[6])->(qdd[6]) */
+/* ur5_frames:(q[6])->(P[3x8]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
+  a00=0.;
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  a00=8.9159000000000002e-02;
+  if (res[0]!=0) res[0][5]=a00;
+  a01=1.3585000000000000e-01;
+  a02=arg[0]? arg[0][0] : 0;
+  a03=sin(a02);
+  a04=(a01*a03);
+  a05=(-a04);
+  if (res[0]!=0) res[0][6]=a05;
+  a02=cos(a02);
+  a01=(a01*a02);
+  if (res[0]!=0) res[0][7]=a01;
+  if (res[0]!=0) res[0][8]=a00;
+  a05=4.2499999999999999e-01;
+  a06=arg[0]? arg[0][1] : 0;
+  a07=cos(a06);
+  a08=(a02*a07);
+  a09=(a05*a08);
+  a10=-1.1970000000000000e-01;
+  a11=(a10*a03);
+  a09=(a09-a11);
+  a09=(a09-a04);
+  if (res[0]!=0) res[0][9]=a09;
+  a10=(a10*a02);
+  a04=(a03*a07);
+  a11=(a05*a04);
+  a10=(a10+a11);
+  a01=(a01+a10);
+  if (res[0]!=0) res[0][10]=a01;
+  a06=sin(a06);
+  a10=(a05*a06);
+  a10=(a00-a10);
+  if (res[0]!=0) res[0][11]=a10;
+  a11=3.9224999999999999e-01;
+  a12=arg[0]? arg[0][2] : 0;
+  a13=cos(a12);
+  a14=(a08*a13);
+  a15=(a02*a06);
+  a12=sin(a12);
+  a16=(a15*a12);
+  a14=(a14-a16);
+  a16=(a11*a14);
+  a09=(a09+a16);
+  if (res[0]!=0) res[0][12]=a09;
+  a16=(a04*a13);
+  a17=(a03*a06);
+  a18=(a17*a12);
+  a16=(a16-a18);
+  a18=(a11*a16);
+  a01=(a01+a18);
+  if (res[0]!=0) res[0][13]=a01;
+  a18=(a07*a12);
+  a19=(a06*a13);
+  a18=(a18+a19);
+  a19=(a11*a18);
+  a10=(a10-a19);
+  if (res[0]!=0) res[0][14]=a10;
+  a19=9.2999999999999999e-02;
+  a20=(a19*a03);
+  a09=(a09-a20);
+  if (res[0]!=0) res[0][15]=a09;
+  a19=(a19*a02);
+  a01=(a01+a19);
+  if (res[0]!=0) res[0][16]=a01;
+  if (res[0]!=0) res[0][17]=a10;
+  a19=9.4649999999999998e-02;
+  a15=(a15*a13);
+  a08=(a08*a12);
+  a15=(a15+a08);
+  a08=arg[0]? arg[0][3] : 0;
+  a20=cos(a08);
+  a15=(a15*a20);
+  a08=sin(a08);
+  a14=(a14*a08);
+  a15=(a15+a14);
+  a15=(a19*a15);
+  a09=(a09-a15);
+  if (res[0]!=0) res[0][18]=a09;
+  a17=(a17*a13);
+  a04=(a04*a12);
+  a17=(a17+a04);
+  a17=(a17*a20);
+  a16=(a16*a08);
+  a17=(a17+a16);
+  a17=(a19*a17);
+  a01=(a01-a17);
+  if (res[0]!=0) res[0][19]=a01;
+  a01=(a06*a12);
+  a17=(a07*a13);
+  a01=(a01-a17);
+  a01=(a01*a20);
+  a18=(a18*a08);
+  a01=(a01+a18);
+  a01=(a19*a01);
+  a10=(a10+a01);
+  if (res[0]!=0) res[0][20]=a10;
+  a10=-9.4649999999999998e-02;
+  a01=(a10*a08);
+  a18=8.2299999999999998e-02;
+  a17=arg[0]? arg[0][4] : 0;
+  a16=sin(a17);
+  a04=(a20*a16);
+  a09=(a18*a04);
+  a01=(a01+a09);
+  a01=(a01+a11);
+  a01=(a13*a01);
+  a11=-8.2299999999999998e-02;
+  a09=(a11*a16);
+  a09=(a08*a09);
+  a10=(a10*a20);
+  a09=(a09+a10);
+  a10=(a12*a09);
+  a01=(a01+a10);
+  a01=(a01+a05);
+  a01=(a07*a01);
+  a05=(a19*a08);
+  a04=(a11*a04);
+  a05=(a05+a04);
+  a04=-3.9224999999999999e-01;
+  a05=(a05+a04);
+  a04=(a12*a05);
+  a09=(a13*a09);
+  a04=(a04+a09);
+  a09=(a06*a04);
+  a01=(a01+a09);
+  a09=(a02*a01);
+  a17=cos(a17);
+  a11=(a11*a17);
+  a10=-1.0915000000000000e-01;
+  a11=(a11+a10);
+  a11=(a03*a11);
+  a09=(a09+a11);
+  if (res[0]!=0) res[0][21]=a09;
+  a03=(a03*a01);
+  a17=(a18*a17);
+  a01=1.0915000000000000e-01;
+  a17=(a17+a01);
+  a02=(a02*a17);
+  a03=(a03+a02);
+  if (res[0]!=0) res[0][22]=a03;
+  a13=(a13*a05);
+  a18=(a18*a16);
+  a08=(a08*a18);
+  a19=(a19*a20);
+  a08=(a08+a19);
+  a12=(a12*a08);
+  a13=(a13+a12);
+  a12=-4.2499999999999999e-01;
+  a13=(a13+a12);
+  a06=(a06*a13);
+  a07=(a07*a04);
+  a06=(a06+a07);
+  a06=(a06+a00);
+  if (res[0]!=0) res[0][23]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int ur5_frames(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f12(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int ur5_frames_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void ur5_frames_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void ur5_frames_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void ur5_frames_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int ur5_frames_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int ur5_frames_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real ur5_frames_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* ur5_frames_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* ur5_frames_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "P";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* ur5_frames_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* ur5_frames_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int ur5_frames_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int ur5_frames_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* ur5_fd:(q[6],qd[6],tau[6])->(qdd[6]) */
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -6324,7 +6564,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int ur5_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int ur5_fd_checkout(void) {
@@ -6399,7 +6639,7 @@ CASADI_SYMBOL_EXPORT int ur5_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 }
 
 /* ur5_terms:(q[6],qd[6])->(p[3],J[3x6],Jdot[3x6],B[6x6],C[6x6],g[6],R[3x3],Jg[6x6],Jg_drift[6]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -8809,7 +9049,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int ur5_terms(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int ur5_terms_checkout(void) {
@@ -8898,7 +9138,7 @@ CASADI_SYMBOL_EXPORT int ur5_terms_work_bytes(casadi_int *sz_arg, casadi_int* sz
 }
 
 /* ur5_controller_regulation:(q[6],qd[6],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[6],x_next[11]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -10700,7 +10940,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int ur5_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int ur5_controller_regulation_checkout(void) {
@@ -10764,8 +11004,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_regulation_sparsity_in(cas
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s6;
+    case 11: return casadi_s6;
     default: return 0;
   }
 }
@@ -10773,7 +11013,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_regulation_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_regulation_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -10795,7 +11035,7 @@ CASADI_SYMBOL_EXPORT int ur5_controller_regulation_work_bytes(casadi_int *sz_arg
 }
 
 /* ur5_controller_known_stiffness:(q[6],qd[6],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[6],x_next[11]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -12619,7 +12859,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int ur5_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int ur5_controller_known_stiffness_checkout(void) {
@@ -12683,8 +12923,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_known_stiffness_sparsity_i
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s6;
+    case 11: return casadi_s6;
     default: return 0;
   }
 }
@@ -12692,7 +12932,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_known_stiffness_sparsity_i
 CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_known_stiffness_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -12714,7 +12954,7 @@ CASADI_SYMBOL_EXPORT int ur5_controller_known_stiffness_work_bytes(casadi_int *s
 }
 
 /* ur5_controller_adaptive:(q[6],qd[6],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[6],x_next[11]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -14578,7 +14818,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int ur5_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int ur5_controller_adaptive_checkout(void) {
@@ -14642,8 +14882,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_adaptive_sparsity_in(casad
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s6;
+    case 11: return casadi_s6;
     default: return 0;
   }
 }
@@ -14651,7 +14891,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_adaptive_sparsity_in(casad
 CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_adaptive_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -14673,7 +14913,7 @@ CASADI_SYMBOL_EXPORT int ur5_controller_adaptive_work_bytes(casadi_int *sz_arg, 
 }
 
 /* ur5_controller_regulation_full:(q[6],qd[6],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[6],x_next[11]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -16468,7 +16708,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int ur5_controller_regulation_full(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int ur5_controller_regulation_full_checkout(void) {
@@ -16532,8 +16772,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_regulation_full_sparsity_i
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s6;
+    case 11: return casadi_s6;
     default: return 0;
   }
 }
@@ -16541,7 +16781,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_regulation_full_sparsity_i
 CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_regulation_full_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -16563,7 +16803,7 @@ CASADI_SYMBOL_EXPORT int ur5_controller_regulation_full_work_bytes(casadi_int *s
 }
 
 /* ur5_controller_known_stiffness_full:(q[6],qd[6],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[6],x_next[11]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -18380,7 +18620,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int ur5_controller_known_stiffness_full(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int ur5_controller_known_stiffness_full_checkout(void) {
@@ -18444,8 +18684,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_known_stiffness_full_spars
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s6;
+    case 11: return casadi_s6;
     default: return 0;
   }
 }
@@ -18453,7 +18693,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_known_stiffness_full_spars
 CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_known_stiffness_full_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -18475,7 +18715,7 @@ CASADI_SYMBOL_EXPORT int ur5_controller_known_stiffness_full_work_bytes(casadi_i
 }
 
 /* ur5_controller_adaptive_full:(q[6],qd[6],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[6],x_next[11]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -20332,7 +20572,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int ur5_controller_adaptive_full(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int ur5_controller_adaptive_full_checkout(void) {
@@ -20396,8 +20636,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_adaptive_full_sparsity_in(
     case 7: return casadi_s1;
     case 8: return casadi_s1;
     case 9: return casadi_s4;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s6;
+    case 11: return casadi_s6;
     default: return 0;
   }
 }
@@ -20405,7 +20645,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_adaptive_full_sparsity_in(
 CASADI_SYMBOL_EXPORT const casadi_int* ur5_controller_adaptive_full_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }

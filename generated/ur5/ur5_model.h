@@ -233,6 +233,24 @@ int ur5_Jg_drift_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define ur5_Jg_drift_SZ_RES 1
 #define ur5_Jg_drift_SZ_IW 0
 #define ur5_Jg_drift_SZ_W 0
+int ur5_frames(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ur5_frames_checkout(void);
+void ur5_frames_release(int mem);
+void ur5_frames_incref(void);
+void ur5_frames_decref(void);
+casadi_int ur5_frames_n_in(void);
+casadi_int ur5_frames_n_out(void);
+casadi_real ur5_frames_default_in(casadi_int i);
+const char* ur5_frames_name_in(casadi_int i);
+const char* ur5_frames_name_out(casadi_int i);
+const casadi_int* ur5_frames_sparsity_in(casadi_int i);
+const casadi_int* ur5_frames_sparsity_out(casadi_int i);
+int ur5_frames_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ur5_frames_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ur5_frames_SZ_ARG 1
+#define ur5_frames_SZ_RES 1
+#define ur5_frames_SZ_IW 0
+#define ur5_frames_SZ_W 0
 int ur5_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ur5_fd_checkout(void);
 void ur5_fd_release(int mem);

@@ -237,6 +237,18 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_show(args: argparse.Namespace) -> int:
+    from forcectrl.scene import describe, plot_start, start_scene
+
+    sc = _scenario(args)
+    plan = plan_file(args.out or f"out/{sc.name}/start.png", force=args.force)
+    scene = start_scene(sc)
+    print(describe(scene))
+    write_file(plan, lambda tmp: plot_start(scene, tmp))
+    print(f"wrote {plan.path}")
+    return 0
+
+
 def _cmd_export_c(args: argparse.Namespace) -> int:
     from forcectrl.export import export_c
 
@@ -435,6 +447,18 @@ def build_parser() -> argparse.ArgumentParser:
                       help="an initial guess tried first (n joint values)")
     pose.add_argument("--max", type=int, default=8, help="solutions printed (default 8)")
     pose.set_defaults(func=_cmd_pose)
+    show = sub.add_parser("show", help="picture of a scenario's start: arm, tool frame, plane",
+                          description="A 3-D picture (PNG) of the arm at the scenario's start "
+                                      "configuration: the links, the tool frame's axes (x red, "
+                                      "y green, z blue), the plane and the reference path; the "
+                                      "tool axes are printed against the plane's normal.")
+    show.add_argument("scenario", help="scenario file or shipped name")
+    show.add_argument("--out", help="PNG file (default out/<scenario>/start.png)")
+    show.add_argument("--force", action="store_true",
+                      help="overwrite --out even if forcectrl did not write it")
+    show.add_argument("--set", action="append", metavar="KEY=VALUE",
+                      help="override a scenario field before validation (repeatable)")
+    show.set_defaults(func=_cmd_show)
     info = sub.add_parser("info", help="load a generated model and list its functions")
     info.add_argument("robot", help="robot name (generated/<robot>) or folder")
     info.set_defaults(func=_cmd_info)

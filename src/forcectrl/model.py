@@ -73,7 +73,7 @@ _SCHEMA = 1
 _CFLAGS = (["-O2", "-fPIC", "-shared", "-std=c99"],)
 #: functions every generated folder must have (the methods of :class:`RobotModel`)
 MODEL_FUNCTIONS = ("fk", "J", "Jdot", "B", "C", "g", "friction", "nle", "rnea", "fd", "R", "Jg",
-                   "Jg_drift", "terms")
+                   "Jg_drift", "frames", "terms")
 _NAME = re.compile(r"[a-z][a-z0-9_]*")
 _HEX64 = re.compile(r"^[0-9a-f]{64}$")
 #: largest manifest read, bytes
@@ -535,6 +535,11 @@ class RobotModel:
                  qd: Sequence[float] | np.ndarray) -> np.ndarray:
         """Jg_dot qd, shape (6,): classical linear and angular acceleration at qdd = 0."""
         return self._eval("Jg_drift", q, qd).reshape(6)
+
+    def frames(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+        """The arm's skeleton at q, shape (n + 2, 3): the base origin, the origin of every
+        link frame (base to tip) and the tool point, base frame."""
+        return self._eval("frames", q).T
 
     def nle(self, q: Sequence[float] | np.ndarray,
             qd: Sequence[float] | np.ndarray) -> np.ndarray:
