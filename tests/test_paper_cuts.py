@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from forcectrl import load_model, simulate
+from forcectrl import load_model, load_scenario, simulate
 from forcectrl.cli import main as forcectrl_main
 from modelgen.cli import main as modelgen_main
 from modelgen.robot import load_robot
@@ -68,3 +68,20 @@ def test_info_columns_align(capsys):
 def test_theta_final_k_is_one_at_the_true_stiffness():
     m = simulate("paper_adaptive", duration=4.0).metrics
     assert m["theta_final_k"] == pytest.approx(m["theta_final"] * 5000, rel=1e-15)
+
+
+def test_spr_plot_has_no_symlog_kink():
+    """The SPR figure's y axes are linear (symlog bent the curve near 770 rad/s, where it
+    crossed its linear threshold); the not-SPR lobe of the paper's gains gets its own panel
+    whose limits hold its minimum."""
+    from forcectrl.analysis import analyze, plot_spr, re_G
+
+    spr = analyze(load_scenario("paper_adaptive")).spr
+    fig = plot_spr(spr)
+    assert [ax.get_yscale() for ax in fig.axes] == ["linear", "linear"]
+    w = np.logspace(-2, 4, 2000)
+    low = re_G(w, spr.lambda1, spr.lambda2, spr.lambda3, spr.k).min()
+    lo, hi = fig.axes[1].get_ylim()
+    assert low < 0 and lo < low < 0 < hi < 2 * abs(low)
+    ok = analyze(load_scenario("paper_adaptive", {"lambda3": 20})).spr
+    assert len(plot_spr(ok).axes) == 1  # SPR: no lobe, one panel
