@@ -382,7 +382,78 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
     rd.chk.inertia_mode(inertia_check)
     data = read_spec_bytes(path, MAX_URDF_BYTES)
     root = _document(data, source)
-    # ---------------------------------------------------------------- the tree
+    tree = _read_tree(rd, root, inertia_check)
+    base, tip, path_joints = _chain_path(rd, tree, base, tip)
+    try:
+        model = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False,
+                                   build_collision_scene_graph=False, load_meshes=False,
+                                   load_collision_meshes=False)
+    except Exception as exc:  # the validation above should leave none
+        raise rd.fail("", f"yourdfpy cannot read it: {exc}") from None
+    walk = _Walk(rd, tree, set(path_joints))
+    walk.run(base, path_joints, {j.name: j for j in model.robot.joints}, overrides or {})
+    if not walk.out:
+        raise rd.fail("tip", f"no revolute, continuous or prismatic joint between {base!r} and "
+                             f"{tip!r}")
+    if len(walk.out) > MAX_JOINTS:
+        raise rd.fail("tip", f"the chain from {base!r} to {tip!r} has {len(walk.out)} moving "
+                             f"joints; at most {MAX_JOINTS} are supported")
+    final = walk.joints_with_bodies()
+    tool_pieces = _tool_pieces(rd, walk.pending, tool, tool_rpy)
+    name = _model_name(rd, root, name)
+    fixed = [j for j in path_joints if tree.joints[j].get("type") == "fixed"]
+    notes = _notes(rd, fixed, walk.locked, walk.dropped)
+    warnings = [*rd.warnings, *(f"near miss: {s}" for s in rd.near)]
+    sha = hashlib.sha256(data).hexdigest()
+    urdf_input = InputFile("urdf" if spec else "spec", source, sha,
+                           "robot.urdf" if spec else "spec.urdf")
+    inputs = (spec, urdf_input) if spec else (urdf_input,)
+    return Chain(name=name, joints=tuple(final),
+                 gravity=tuple(float(g) for g in gravity),  # type: ignore[arg-type]
+                 tool=tool_pieces, source=spec.path if spec else source,
+                 sha256=spec.sha256 if spec else sha, front_end="urdf", convention="urdf",
+                 inputs=inputs, inertia_check=inertia_check, warnings=tuple(warnings),
+                 notes=tuple(notes),
+                 info={"base": base, "tip": tip, "locked": walk.locked, "dropped": walk.dropped,
+                       "options": list(options)})
+
+
+@dataclass
+class _Tree:
+    """The URDF's links and joints, checked to form one tree."""
+
+    links: dict[str, Any]
+    """Link elements by name."""
+    joints: dict[str, Any]
+    """Joint elements by name."""
+    origins: dict[str, tuple[tuple[Piece, ...], np.ndarray]]
+    """Each joint's <origin> as pieces and as a 4x4 transform."""
+    parent_of: dict[str, str]
+    """Child link -> the joint above it."""
+    children: dict[str, list[str]]
+    """Link -> the joints below it."""
+    bodies: dict[str, _Body]
+    """Each link's inertial data in its own frame."""
+    root: str = ""
+    """The root link."""
+
+    def child_link(self, jname: str) -> str:
+        return self.joints[jname].find("child").get("link")
+
+    def parent_link(self, jname: str) -> str:
+        return self.joints[jname].find("parent").get("link")
+
+    def below(self, link: str) -> list[str]:
+        """``link`` and every link below it (depth first, without recursion)."""
+        out, stack = [], [link]
+        while stack:
+            lk = stack.pop()
+            out.append(lk)
+            stack.extend(self.child_link(j) for j in self.children[lk])
+        return out
+
+
+def _read_links(rd: _Reader, root: Any) -> dict[str, Any]:
     links: dict[str, Any] = {}
     for i, el in enumerate(root.findall("link")):
         lname = el.get("name")
@@ -393,84 +464,87 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
         links[lname] = el
     if not links:
         raise rd.fail("<robot>", "no <link>")
-    joints: dict[str, Any] = {}
-    origins: dict[str, tuple[tuple[Piece, ...], np.ndarray]] = {}  # pieces, 4x4 of each joint
-    parent_of: dict[str, str] = {}  # child link -> joint name
-    children: dict[str, list[str]] = {k: [] for k in links}
+    return links
+
+
+def _check_joint(rd: _Reader, el: Any, where: str, links: dict[str, Any]) -> dict[str, str]:
+    """A joint element's type, ends and numbers, strictly; returns its parent and child."""
+    jtype = el.get("type")
+    if jtype not in _TYPES:
+        raise rd.fail(where, f"type={show(jtype)}: must be one of {', '.join(_TYPES)}")
+    ends = {}
+    for tag in ("parent", "child"):
+        e = el.find(tag)
+        if e is None or not e.get("link"):
+            raise rd.fail(where, f"missing <{tag} link=...>")
+        if e.get("link") not in links:
+            raise rd.fail(f"{where} <{tag}>", f"no link named {show(e.get('link'))}")
+        ends[tag] = e.get("link")
+    if jtype in _MOVING and el.find("axis") is not None:
+        rd.floats(el.find("axis"), "xyz", f"{where} <axis>", 3)
+    for tag, attrs in (("limit", ("lower", "upper", "velocity", "effort")),
+                       ("dynamics", ("damping", "friction"))):
+        sub = el.find(tag)
+        for attr in attrs:
+            if sub is not None and sub.get(attr) is not None:
+                rd.floats(sub, attr, f"{where} <{tag}>", 1)
+    return ends
+
+
+def _read_tree(rd: _Reader, root: Any, inertia_check: str) -> _Tree:
+    """Links and joints read strictly, then checked to be one tree (no second parent, no
+    loop, one root)."""
+    links = _read_links(rd, root)
+    tree = _Tree(links, {}, {}, {}, {k: [] for k in links}, {})
     for i, el in enumerate(root.findall("joint")):
         jname = el.get("name")
         if not jname:
             raise rd.fail(f"<joint> #{i + 1}", "missing attribute 'name'")
         where = f"joint {jname!r}"
-        if jname in joints:
+        if jname in tree.joints:
             raise rd.fail(where, "defined twice")
-        jtype = el.get("type")
-        if jtype not in _TYPES:
-            raise rd.fail(where, f"type={show(jtype)}: must be one of {', '.join(_TYPES)}")
-        ends = {}
-        for tag in ("parent", "child"):
-            e = el.find(tag)
-            if e is None or not e.get("link"):
-                raise rd.fail(where, f"missing <{tag} link=...>")
-            if e.get("link") not in links:
-                raise rd.fail(f"{where} <{tag}>", f"no link named {show(e.get('link'))}")
-            ends[tag] = e.get("link")
-        if ends["child"] in parent_of:
+        ends = _check_joint(rd, el, where, links)
+        if ends["child"] in tree.parent_of:
             raise rd.fail(where, f"link {ends['child']!r} is already the child of joint "
-                                 f"{parent_of[ends['child']]!r}: a URDF is a tree (a link "
+                                 f"{tree.parent_of[ends['child']]!r}: a URDF is a tree (a link "
                                  f"with two parents closes a loop)")
         if ends["child"] == ends["parent"]:
             raise rd.fail(where, f"link {ends['child']!r} is its own parent (a loop)")
-        joints[jname] = el
-        parent_of[ends["child"]] = jname
-        children[ends["parent"]].append(jname)
-        if jtype in _MOVING and el.find("axis") is not None:
-            rd.floats(el.find("axis"), "xyz", f"{where} <axis>", 3)
-        for tag, attrs in (("limit", ("lower", "upper", "velocity", "effort")),
-                           ("dynamics", ("damping", "friction"))):
-            sub = el.find(tag)
-            for attr in attrs:
-                if sub is not None and sub.get(attr) is not None:
-                    rd.floats(sub, attr, f"{where} <{tag}>", 1)
-        origins[jname] = rd.origin(el, where)
-    bodies = {lname: rd.body(el, f"link {lname!r}", inertia_check)
-              for lname, el in links.items()}
-
-    def child_link(jname: str) -> str:
-        return joints[jname].find("child").get("link")
-
-    def parent_link(jname: str) -> str:
-        return joints[jname].find("parent").get("link")
-
-    roots = [k for k in links if k not in parent_of]
+        tree.joints[jname] = el
+        tree.parent_of[ends["child"]] = jname
+        tree.children[ends["parent"]].append(jname)
+        tree.origins[jname] = rd.origin(el, where)
+    tree.bodies = {lname: rd.body(el, f"link {lname!r}", inertia_check)
+                   for lname, el in links.items()}
+    roots = [k for k in links if k not in tree.parent_of]
     if not roots:
         raise rd.fail("<robot>", "every link is the child of a joint: the joints form a loop")
-    reach, stack = set(), [roots[0]]
-    while stack:
-        lk = stack.pop()
-        reach.add(lk)
-        stack.extend(child_link(j) for j in children[lk])
+    reach = set(tree.below(roots[0]))
     if len(roots) > 1:
         raise rd.fail("<robot>", f"several root links ({', '.join(roots[:6])}): a URDF is one "
                                  f"tree; join them with fixed joints")
     cut = [k for k in links if k not in reach]
     if cut:
-        loop = sorted(parent_of[k] for k in cut)
+        loop = sorted(tree.parent_of[k] for k in cut)
         raise rd.fail(f"joint {loop[0]!r}", f"joints {', '.join(loop[:6])} form a loop (links "
                                             f"{', '.join(sorted(cut)[:6])} never reach the root "
                                             f"{roots[0]!r})")
-    # ---------------------------------------------------------------- base and tip
-    base = base if base is not None else roots[0]
+    tree.root = roots[0]
+    return tree
+
+
+def _chain_path(rd: _Reader, tree: _Tree, base: str | None, tip: str | None
+                ) -> tuple[str, str, list[str]]:
+    """The base and tip links (defaults: the root, the only leaf below the base) and the
+    joints from one to the other."""
+    links = tree.links
+    base = base if base is not None else tree.root
     if base not in links:
         raise rd.fail("base", f"no link named {show(base)} (links: "
                               f"{', '.join(list(links)[:12])})")
-    below, stack = [], [base]
-    while stack:
-        lk = stack.pop()
-        below.append(lk)
-        stack.extend(child_link(j) for j in children[lk])
+    below = tree.below(base)
     if tip is None:
-        leaves = [k for k in below if not children[k]]
+        leaves = [k for k in below if not tree.children[k]]
         if len(leaves) != 1:
             raise rd.fail("tip", f"{len(leaves)} leaf links below {base!r} "
                                  f"({', '.join(sorted(leaves))}); choose the tip with --tip "
@@ -483,122 +557,152 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
     path_joints: list[str] = []
     lk = tip
     while lk != base:
-        path_joints.append(parent_of[lk])
-        lk = parent_link(parent_of[lk])
+        path_joints.append(tree.parent_of[lk])
+        lk = tree.parent_link(tree.parent_of[lk])
     path_joints.reverse()
-    on_path = set(path_joints)
-    # ---------------------------------------------------------------- yourdfpy's model
-    try:
-        model = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False,
-                                   build_collision_scene_graph=False, load_meshes=False,
-                                   load_collision_meshes=False)
-    except Exception as exc:  # the validation above should leave none
-        raise rd.fail("", f"yourdfpy cannot read it: {exc}") from None
-    ymap = {j.name: j for j in model.robot.joints}
-    # ---------------------------------------------------------------- the chain
-    out: list[ChainJoint] = []
-    moving_links: list[str] = []
-    moving_bodies: list[_Body] = []
-    pending: tuple[Piece, ...] = ()
-    T = np.eye(4)  # the current URDF link frame in the current moving link frame
-    body: _Body | None = None  # the current moving link's body (None: fixed to the base)
-    locked: list[str] = []
-    dropped: list[str] = []
+    return base, tip, path_joints
 
-    def own(lk: str, frame: np.ndarray, into: _Body) -> None:
-        b, R = bodies[lk], frame[:3, :3]
+
+def _joint_limits(yj: Any, jtype: str) -> dict[str, float] | None:
+    """A joint's <limit> as numbers (a continuous joint has no position limits)."""
+    if yj.limit is None:
+        return None
+    lim = {k: float(v) for k in ("lower", "upper", "velocity", "effort")
+           if (v := getattr(yj.limit, k)) is not None}
+    if jtype == "continuous":
+        lim = {k: v for k, v in lim.items() if k in ("velocity", "effort")}
+    return lim or None
+
+
+def _joint_friction(rd: _Reader, yj: Any, where: str,
+                    overrides: Mapping[str, float]) -> dict[str, float]:
+    """A joint's <dynamics> as the spec's friction fields, with the spec's overrides."""
+    dyn = yj.dynamics
+    fric = {"viscous": float(dyn.damping) if dyn is not None and dyn.damping else 0.0,
+            "coulomb": float(dyn.friction) if dyn is not None and dyn.friction else 0.0,
+            "coulomb_velocity": 0.01, "rotor_inertia": 0.0}
+    for key, attr in (("viscous", "damping"), ("coulomb", "friction")):
+        if fric[key] < 0:
+            raise rd.fail(f"{where} <dynamics>", f"{attr} must be >= 0, got {fric[key]:g}")
+    fric.update(overrides)
+    return fric
+
+
+class _Walk:
+    """The walk from base to tip: fixed joints merged into the next moving one, branches
+    off the chain locked at zero and lumped onto the moving link they hang from (or
+    dropped when fixed to the base), each moving joint a :class:`ChainJoint`."""
+
+    def __init__(self, rd: _Reader, tree: _Tree, on_path: set[str]) -> None:
+        self.rd, self.tree, self.on_path = rd, tree, on_path
+        self.out: list[ChainJoint] = []
+        self.moving_links: list[str] = []
+        self.moving_bodies: list[_Body] = []
+        self.pending: tuple[Piece, ...] = ()  # fixed joints' pieces not yet merged
+        self.locked: list[str] = []
+        self.dropped: list[str] = []
+
+    def _own(self, lk: str, frame: np.ndarray, into: _Body) -> None:
+        b, R = self.tree.bodies[lk], frame[:3, :3]
         into.add(_Body(b.m, frame[:3, 3] + R @ b.c, R @ b.I @ R.T))
 
-    def hang(lk: str, frame: np.ndarray, into: _Body | None) -> None:
+    def _hang(self, lk: str, frame: np.ndarray, into: _Body | None) -> None:
         """Lock every branch off the chain below ``lk`` at zero and lump it into ``into``
         (None: the branch is fixed to the base and dropped)."""
-        stack = [(j, frame) for j in reversed(children[lk]) if j not in on_path]
+        tree = self.tree
+        stack = [(j, frame) for j in reversed(tree.children[lk]) if j not in self.on_path]
         while stack:  # depth first, without recursion (a branch may be thousands deep)
             j, at = stack.pop()
-            kind = joints[j].get("type")
+            kind = tree.joints[j].get("type")
             label = j if kind == "fixed" else f"{j} ({kind}, locked at 0)"
-            (locked if into is not None else dropped).append(label)
-            Tj = origins[j][1]
-            sub = child_link(j)
+            (self.locked if into is not None else self.dropped).append(label)
+            Tj = tree.origins[j][1]
+            sub = tree.child_link(j)
             if into is not None:
-                own(sub, at @ Tj, into)
-            stack.extend((k, at @ Tj) for k in reversed(children[sub]))
+                self._own(sub, at @ Tj, into)
+            stack.extend((k, at @ Tj) for k in reversed(tree.children[sub]))
 
-    hang(base, np.eye(4), None)
-    for jname in path_joints:
-        el, where = joints[jname], f"joint {jname!r}"
-        jtype = el.get("type")
-        pieces, Tj = origins[jname]
-        child = child_link(jname)
-        if jtype in ("floating", "planar"):
-            raise rd.fail(where, f"a {jtype} joint cannot be on the chain (only revolute, "
-                                 f"continuous, prismatic and fixed joints)")
-        if jtype != "fixed" and el.find("mimic") is not None:
-            raise rd.fail(f"{where} <mimic>", "a mimic joint cannot be on the chain (it is not "
-                                              "a degree of freedom of its own)")
-        if jtype == "fixed":
-            pending += pieces
-            T = T @ Tj
-            if body is not None:
-                own(child, T, body)
-            hang(child, T, body)
-            continue
-        yj = ymap[jname]
+    def run(self, base: str, path_joints: list[str], ymap: dict[str, Any],
+            overrides: Mapping[str, Mapping[str, float]]) -> None:
+        """Walk ``path_joints`` from ``base``."""
+        rd, tree = self.rd, self.tree
+        T = np.eye(4)  # the current URDF link frame in the current moving link frame
+        body: _Body | None = None  # the current moving link's body (None: fixed to the base)
+        self._hang(base, np.eye(4), None)
+        for jname in path_joints:
+            el, where = tree.joints[jname], f"joint {jname!r}"
+            jtype = el.get("type")
+            pieces, Tj = tree.origins[jname]
+            child = tree.child_link(jname)
+            if jtype in ("floating", "planar"):
+                raise rd.fail(where, f"a {jtype} joint cannot be on the chain (only revolute, "
+                                     f"continuous, prismatic and fixed joints)")
+            if jtype != "fixed" and el.find("mimic") is not None:
+                raise rd.fail(f"{where} <mimic>", "a mimic joint cannot be on the chain (it is "
+                                                  "not a degree of freedom of its own)")
+            if jtype == "fixed":
+                self.pending += pieces
+                T = T @ Tj
+                if body is not None:
+                    self._own(child, T, body)
+                self._hang(child, T, body)
+                continue
+            b = tree.bodies[child]
+            body = _Body(b.m, b.c.copy(), b.I.copy())
+            self._hang(child, np.eye(4), body)
+            self.moving_links.append(child)
+            self.moving_bodies.append(body)
+            self.out.append(self._moving_joint(jname, jtype, pieces, ymap[jname],
+                                               overrides.get(jname, {})))
+            self.pending, T = (), np.eye(4)
+
+    def _moving_joint(self, jname: str, jtype: str, pieces: tuple[Piece, ...], yj: Any,
+                      overrides: Mapping[str, float]) -> ChainJoint:
+        """The chain joint of a moving URDF joint, the pending fixed joints merged in."""
+        rd, where = self.rd, f"joint {jname!r}"
         axis = tuple(float(x) for x in yj.axis) if yj.axis is not None else (1.0, 0.0, 0.0)
         A = rd.axis_pieces(axis, where)
         inverse = tuple(Rotation(p.axis, -p.angle, _negated(p.text))
                         for p in reversed(A) if isinstance(p, Rotation))
-        lim = None
-        if yj.limit is not None:
-            lim = {k: float(v) for k in ("lower", "upper", "velocity", "effort")
-                   if (v := getattr(yj.limit, k)) is not None}
-            if jtype == "continuous":
-                lim = {k: v for k, v in lim.items() if k in ("velocity", "effort")}
-            lim = lim or None
-        dyn = yj.dynamics
-        fric = {"viscous": float(dyn.damping) if dyn is not None and dyn.damping else 0.0,
-                "coulomb": float(dyn.friction) if dyn is not None and dyn.friction else 0.0,
-                "coulomb_velocity": 0.01, "rotor_inertia": 0.0}
-        for key, attr in (("viscous", "damping"), ("coulomb", "friction")):
-            if fric[key] < 0:
-                raise rd.fail(f"{where} <dynamics>", f"{attr} must be >= 0, got {fric[key]:g}")
-        fric.update((overrides or {}).get(jname, {}))
-        b = bodies[child]
-        body = _Body(b.m, b.c.copy(), b.I.copy())
-        hang(child, np.eye(4), body)
-        moving_links.append(child)
-        moving_bodies.append(body)
-        if pending:  # fixed joints before this one: one constant transform
-            pieces = rd.composed(pending + pieces, f"{where} <origin> with the fixed joints "
-                                                   f"merged into it")
+        fric = _joint_friction(rd, yj, where, overrides)
+        if self.pending:  # fixed joints before this one: one constant transform
+            pieces = rd.composed(self.pending + pieces, f"{where} <origin> with the fixed "
+                                                        f"joints merged into it")
         before, offset, text = _fold_offset(pieces + A, jtype == "prismatic")
-        out.append(ChainJoint(name=jname, type="prismatic" if jtype == "prismatic" else "revolute",
-                              before=before, offset=offset, after=inverse, offset_text=text,
-                              mass=0.0, com=(0.0, 0.0, 0.0), inertia=(0.0,) * 6, limits=lim,
-                              **fric))
-        pending, T = (), np.eye(4)
-    if not out:
-        raise rd.fail("tip", f"no revolute, continuous or prismatic joint between {base!r} and "
-                             f"{tip!r}")
-    if len(out) > MAX_JOINTS:
-        raise rd.fail("tip", f"the chain from {base!r} to {tip!r} has {len(out)} moving joints; "
-                             f"at most {MAX_JOINTS} are supported")
-    final = []
-    for lk, b, j in zip(moving_links, moving_bodies, out, strict=True):
-        if b.m <= 0:
-            raise rd.fail(f"link {lk!r} <inertial><mass>",
-                          f"the link moved by joint {j.name!r} needs a mass > 0 (got {b.m:g}, "
-                          f"with the links fixed to it)")
-        Ic = b.I
-        final.append(replace(j, mass=b.m, com=tuple(float(x) for x in b.c),
-                             inertia=(Ic[0, 0], Ic[1, 1], Ic[2, 2], Ic[0, 1], Ic[0, 2], Ic[1, 2])))
-    tool_pieces = rd.composed(pending, "the fixed joints to the tip") if pending else ()
+        return ChainJoint(name=jname, type="prismatic" if jtype == "prismatic" else "revolute",
+                          before=before, offset=offset, after=inverse, offset_text=text,
+                          mass=0.0, com=(0.0, 0.0, 0.0), inertia=(0.0,) * 6,
+                          limits=_joint_limits(yj, jtype), **fric)
+
+    def joints_with_bodies(self) -> list[ChainJoint]:
+        """The chain joints with their links' lumped masses, first moments and inertias."""
+        final = []
+        for lk, b, j in zip(self.moving_links, self.moving_bodies, self.out, strict=True):
+            if b.m <= 0:
+                raise self.rd.fail(f"link {lk!r} <inertial><mass>",
+                                   f"the link moved by joint {j.name!r} needs a mass > 0 (got "
+                                   f"{b.m:g}, with the links fixed to it)")
+            Ic = b.I
+            final.append(replace(j, mass=b.m, com=tuple(float(x) for x in b.c),
+                                 inertia=(Ic[0, 0], Ic[1, 1], Ic[2, 2], Ic[0, 1], Ic[0, 2],
+                                          Ic[1, 2])))
+        return final
+
+
+def _tool_pieces(rd: _Reader, pending: tuple[Piece, ...], tool: Sequence[float],
+                 tool_rpy: Sequence[float]) -> tuple[Piece, ...]:
+    """The tool frame in the last moving link: the fixed joints after it, then ``tool``
+    and ``tool_rpy``."""
+    pieces = rd.composed(pending, "the fixed joints to the tip") if pending else ()
     if tuple(tool) != (0.0, 0.0, 0.0):
-        tool_pieces += (Translation(tuple(float(x) for x in tool)),)
+        pieces += (Translation(tuple(float(x) for x in tool)),)
     for x in tool_rpy:
         rd.chk.bounded(float(x), "tool_rpy", "angle")
-    tool_pieces += rd.rpy_pieces(tuple(float(x) for x in tool_rpy), "tool_rpy")
-    # ---------------------------------------------------------------- name and report
+    return pieces + rd.rpy_pieces(tuple(float(x) for x in tool_rpy), "tool_rpy")
+
+
+def _model_name(rd: _Reader, root: Any, name: str | None) -> str:
+    """``name``, or the URDF's robot name made valid."""
     if name is None:
         name = robot_name(root.get("name") or "")
         if name is None:
@@ -606,8 +710,12 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
                                           f"(it names C symbols and a folder); give --name")
     elif name_problem(name):
         raise rd.fail("name", f"{name_problem(name)}, got {show(name)}")
+    return name
+
+
+def _notes(rd: _Reader, fixed: list[str], locked: list[str], dropped: list[str]) -> list[str]:
+    """What the front end did, for the manifest and the user."""
     notes = []
-    fixed = [j for j in path_joints if joints[j].get("type") == "fixed"]
     if fixed:
         notes.append(f"fixed joints merged: {', '.join(fixed)}")
     if locked:
@@ -615,18 +723,4 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
                      f"{', '.join(locked)}")
     if dropped:
         notes.append(f"fixed to the base and dropped: {', '.join(dropped)}")
-    notes += [f"snapped: {s}" for s in rd.snapped]
-    warnings = [*rd.warnings, *(f"near miss: {s}" for s in rd.near)]
-    sha = hashlib.sha256(data).hexdigest()
-    urdf_input = InputFile("urdf" if spec else "spec", source, sha,
-                           "robot.urdf" if spec else "spec.urdf")
-    inputs = (spec, urdf_input) if spec else (urdf_input,)
-    return Chain(name=name, joints=tuple(final),
-                 gravity=tuple(float(g) for g in gravity),  # type: ignore[arg-type]
-                 tool=tool_pieces, source=spec.path if spec else source,
-                 sha256=spec.sha256 if spec else sha, front_end="urdf", convention="urdf",
-                 inputs=inputs, inertia_check=inertia_check, warnings=tuple(warnings),
-                 notes=tuple(notes),
-                 info={"base": base, "tip": tip, "locked": locked, "dropped": dropped,
-                       "options": list(options)})
-
+    return notes + [f"snapped: {s}" for s in rd.snapped]
