@@ -17,7 +17,8 @@ import warnings
 import numpy as np
 
 from forcectrl import load_model, load_scenario, simulate
-from forcectrl.simulate import CHUNK, _initial, _params, closed_loop_step, compiled_run
+from forcectrl.closedloop import closed_loop_step, initial_closed_loop_state, run_params
+from forcectrl.runs import CHUNK, compiled_run
 
 
 def main() -> None:
@@ -29,7 +30,7 @@ def bench(name: str) -> None:
     """Print the figures of one scenario."""
     sc = load_scenario(name)
     model = load_model(sc.robot)
-    s0, prm = _initial(sc), np.array(_params(sc))
+    s0, prm = initial_closed_loop_state(sc), np.array(run_params(sc))
     t0 = time.perf_counter()
     run = compiled_run(model, sc)
     print(f"{name}: {sc.steps} samples; build/load of the compiled run "

@@ -11,7 +11,6 @@ puma560_adaptive, panda_adaptive). Median and best of 30 calls of 1000 samples,
 
 from __future__ import annotations
 
-import importlib
 import sys
 import time
 import warnings
@@ -19,15 +18,14 @@ import warnings
 import casadi as ca
 import numpy as np
 
-from forcectrl import load_model, load_scenario
+from forcectrl import closedloop, load_model, load_scenario
+from forcectrl import runs as sim
 from forcectrl.plant import plant_dynamics
-
-sim = importlib.import_module("forcectrl.simulate")
 
 
 def _unrolled_step(model, sc) -> ca.Function:
     """The previous closed-loop sample: RK4's substeps written out in one SX graph."""
-    sample = sim._sample_function(model, model, sc)
+    sample = closedloop._sample_function(model, model, sc)
     s, prm = sample.sx_in()
     out = sample(s, prm)
     dyn = plant_dynamics(model)
@@ -61,8 +59,9 @@ def bench(name: str) -> None:
     for integ, sub in (("rosenbrock", sc.substeps), ("rk4", 16), ("rosenbrock", 16)):
         v = sc.with_overrides(integrator=integ, substeps=sub)
         runs[f"{integ}, {sub} substeps"] = sim.compiled_run(model, v)
-    s0 = sim._initial(sc)
-    P = np.asfortranarray(np.repeat(np.array(sim._params(sc))[:, None], sim.CHUNK, axis=1))
+    s0 = closedloop.initial_closed_loop_state(sc)
+    prm = np.array(closedloop.run_params(sc))
+    P = np.asfortranarray(np.repeat(prm[:, None], sim.CHUNK, axis=1))
     times: dict[str, list[float]] = {k: [] for k in runs}
     for _ in range(30):
         for k, run in runs.items():

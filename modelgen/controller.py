@@ -53,6 +53,7 @@ from forcectrl.controller import (  # the layout the runtime loads is the runtim
 )
 from forcectrl.orientation import orientation_error
 from forcectrl.plant import spd_solve
+from modelgen.decl import FunctionDecl
 from modelgen.derive import SymbolicModel
 
 __all__ = ["INPUTS", "LAWS", "ORIENTATIONS", "PARAMS", "STATE", "controller_expressions",
@@ -142,10 +143,8 @@ def controller_expressions(model: SymbolicModel, law: str, orientation: str = "n
     return ins, {"u": u, "x_next": x_next}
 
 
-def declare_controllers(model: SymbolicModel) -> list:
-    """One :class:`~modelgen.emit.FunctionDecl` per force law and supported orientation."""
-    from modelgen.emit import FunctionDecl
-
+def declare_controllers(model: SymbolicModel) -> list[FunctionDecl]:
+    """One :class:`~modelgen.decl.FunctionDecl` per force law and supported orientation."""
     if not supports_controller(model):
         return []
     docs = {"regulation": "controller step, force regulation law eq. (13)",

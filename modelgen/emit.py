@@ -45,6 +45,7 @@ from forcectrl.safeio import file_sha256
 from modelgen import __version__
 from modelgen.chain import Chain, InputFile, as_chain
 from modelgen.controller import LAWS, PARAMS, STATE, declare_controllers, orientations
+from modelgen.decl import FunctionDecl
 from modelgen.derive import SymbolicModel, derive_casadi
 from modelgen.spec import RobotSpec, SpecError
 
@@ -64,23 +65,6 @@ __all__ = [
 
 MANIFEST = "manifest.json"
 MANIFEST_SCHEMA = 1
-
-
-@dataclass(frozen=True)
-class FunctionDecl:
-    """One function to generate: its inputs and outputs as (name, expression) pairs."""
-
-    name: str
-    """Short name (``B``); the C symbol is ``<robot>_<name>``."""
-    inputs: tuple[tuple[str, ca.SX], ...]
-    """Input names and symbols."""
-    outputs: tuple[tuple[str, ca.SX], ...]
-    """Output names and expressions."""
-    doc: str
-    """One-line description, recorded in the manifest."""
-    form: str = "composed"
-    """Where the expressions come from: ``expanded`` (trigonometric polynomials),
-    ``recursive``, or ``composed`` of other terms (controller steps, ``terms``, ``fd``)."""
 
 
 @dataclass

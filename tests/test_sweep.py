@@ -15,6 +15,7 @@ from forcectrl.model import shipped_root
 from forcectrl.sweeps import METRICS, parse_range, runs_of, sweep
 
 SIM = importlib.import_module("forcectrl.simulate")
+RUNS = importlib.import_module("forcectrl.runs")
 
 
 def test_repeated_runs_reuse_the_compiled_run(monkeypatch):
@@ -25,7 +26,7 @@ def test_repeated_runs_reuse_the_compiled_run(monkeypatch):
     def no_graph(*_a, **_k):
         raise AssertionError("the closed-loop graph was rebuilt")
 
-    monkeypatch.setattr(SIM, "closed_loop_step", no_graph)
+    monkeypatch.setattr(RUNS, "closed_loop_step", no_graph)
     r = simulate("paper_adaptive", duration=1.2, gamma=7e-5, stiffness=9000.0, kP=1600,
                  **{"start.point": [0.80, -0.12, 0.79]})
     monkeypatch.undo()

@@ -33,7 +33,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -60,7 +59,6 @@ __all__ = [
     "null_space_loop",
     "orientation_loop",
     "payload_offset",
-    "plot_spr",
     "position_loop",
     "position_step_map",
     "realization",
@@ -706,47 +704,6 @@ def gain_warnings(sc: Scenario) -> list[str]:
 
 
 _WARNINGS: dict[tuple, list[str]] = {}
-
-
-def plot_spr(spr: SPRResult, path: str | Path | None = None):
-    """Re G(jw) of eq. (37) over w (log axis), the violating band shaded; PNG if path.
-
-    Linear y axes throughout (a symmetric-log axis bends the curve where it crosses its
-    linear threshold, which reads as a feature). Re G(0) = k lambda3 dwarfs a negative lobe,
-    so when there is one a second panel shows it at its own scale.
-    """
-    from forcectrl.plots import plt
-
-    w = np.logspace(-2, 4, 2000)
-    vals = re_G(w, spr.lambda1, spr.lambda2, spr.lambda3, spr.k)
-    lobe = spr.band is not None and bool(np.any(vals < 0))
-    fig, axes = plt.subplots(2 if lobe else 1, 1, figsize=(7.5, 6.4 if lobe else 4.2),
-                             sharex=True, squeeze=False)
-    label = None
-    if spr.band is not None:
-        lo, hi = spr.band
-        label = (f"Re G <= 0 (w >= {lo:.3g} rad/s)" if math.isinf(hi)
-                 else f"Re G <= 0 ({lo:.3g} .. {hi:.3g} rad/s)")
-    for i, ax in enumerate(axes[:, 0]):
-        ax.semilogx(w, vals, "b-", label="Re G(jw)")
-        ax.axhline(0, color="k", lw=0.8)
-        if spr.band is not None:
-            ax.axvspan(max(lo, w[0]), min(hi, w[-1]), color="r", alpha=0.15, label=label)
-        ax.grid(True, which="both", alpha=0.3)
-        ax.set_ylabel("Re G(jw)" if i == 0 else "Re G(jw), the negative lobe")
-    if lobe:
-        low = float(vals.min())
-        axes[1, 0].set_ylim(1.4 * low, -1.4 * low)
-    axes[-1, 0].set_xlabel("w [rad/s]")
-    axes[0, 0].set_title(f"eq. (37): lambda1 = {spr.lambda1:g}, lambda2 = {spr.lambda2:g}, "
-                         f"lambda3 = {spr.lambda3:g}, k = {spr.k:g}: "
-                         f"{'SPR' if spr.spr else 'not SPR'}")
-    axes[0, 0].legend(fontsize=8)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-    return fig
 
 
 def _complex_text(x: complex, digits: int) -> str:

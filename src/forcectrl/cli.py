@@ -219,7 +219,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    from forcectrl.analysis import analyze, plot_spr
+    from forcectrl.analysis import analyze
+    from forcectrl.plots import plot_spr
 
     sc = load_scenario(args.scenario)
     rep = analyze(sc)

@@ -1,9 +1,15 @@
-"""Figures in the paper's form (Figs. 1-2), drawn with matplotlib's Agg backend."""
+"""Figures in the paper's form (Figs. 1-2) and of the SPR condition of eq. (37), drawn with
+matplotlib's Agg backend.
+
+Imports run one way: the simulation's :class:`~forcectrl.simulate.Result` imports this
+module to draw itself, so a run is typed here by what a figure reads of it (:class:`Run`).
+"""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 import matplotlib
 
@@ -11,12 +17,33 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from forcectrl.analysis import SPRResult, re_G
+
 if TYPE_CHECKING:
     import pandas as pd
 
-    from forcectrl.simulate import Result
+__all__ = ["Run", "plane_frame", "plot_comparison", "plot_result", "plot_spr", "plot_sweep"]
 
-__all__ = ["plane_frame", "plot_comparison", "plot_result", "plot_sweep"]
+
+class Run(Protocol):
+    """What a figure reads of a simulated run (a :class:`forcectrl.simulate.Result`)."""
+
+    scenario: Any
+    """The scenario that was run."""
+    t: np.ndarray
+    """Sample times (N,)."""
+    p: np.ndarray
+    """Tool position (N, 3)."""
+    p_d: np.ndarray
+    """Desired position (N, 3)."""
+    f: np.ndarray
+    """Contact force (N, 3)."""
+    f_d: np.ndarray
+    """Desired force (N, 3)."""
+    theta_hat: np.ndarray
+    """Compliance estimate (N,)."""
+    e_o: np.ndarray
+    """Orientation error (N, 3)."""
 
 
 def plane_frame(normal: np.ndarray, along: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -32,7 +59,7 @@ def plane_frame(normal: np.ndarray, along: np.ndarray) -> tuple[np.ndarray, np.n
     return t / np.linalg.norm(t), n
 
 
-def _draw(r: Result, axes) -> None:
+def _draw(r: Run, axes) -> None:
     sc = r.scenario
     ax_path, ax_f, ax_th = axes[:3]
     p0 = np.array(sc.environment.rest_point)
@@ -81,13 +108,13 @@ def _draw(r: Result, axes) -> None:
         ax.grid(True, alpha=0.3)
 
 
-def plot_result(r: Result, path: str | Path | None = None):
+def plot_result(r: Run, path: str | Path | None = None):
     """Path and normal force in the plane's frame, theta_hat versus time, and for the
     full-pose task the orientation error; PNG if path."""
     return plot_comparison([r], path)
 
 
-def plot_comparison(results: list[Result], path: str | Path | None = None):
+def plot_comparison(results: list[Run], path: str | Path | None = None):
     """One row per run, side by side in the paper's form (a fourth panel, the orientation
     error, when any run holds the full pose)."""
     cols = 4 if any(r.scenario.orientation == "full" for r in results) else 3
@@ -168,5 +195,44 @@ def plot_sweep(df: pd.DataFrame, keys: list[str], metric: str,
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=100)
+        plt.close(fig)
+    return fig
+
+
+def plot_spr(spr: SPRResult, path: str | Path | None = None):
+    """Re G(jw) of eq. (37) over w (log axis), the violating band shaded; PNG if path.
+
+    Linear y axes throughout (a symmetric-log axis bends the curve where it crosses its
+    linear threshold, which reads as a feature). Re G(0) = k lambda3 dwarfs a negative lobe,
+    so when there is one a second panel shows it at its own scale.
+    """
+    w = np.logspace(-2, 4, 2000)
+    vals = re_G(w, spr.lambda1, spr.lambda2, spr.lambda3, spr.k)
+    lobe = spr.band is not None and bool(np.any(vals < 0))
+    fig, axes = plt.subplots(2 if lobe else 1, 1, figsize=(7.5, 6.4 if lobe else 4.2),
+                             sharex=True, squeeze=False)
+    label = None
+    if spr.band is not None:
+        lo, hi = spr.band
+        label = (f"Re G <= 0 (w >= {lo:.3g} rad/s)" if math.isinf(hi)
+                 else f"Re G <= 0 ({lo:.3g} .. {hi:.3g} rad/s)")
+    for i, ax in enumerate(axes[:, 0]):
+        ax.semilogx(w, vals, "b-", label="Re G(jw)")
+        ax.axhline(0, color="k", lw=0.8)
+        if spr.band is not None:
+            ax.axvspan(max(lo, w[0]), min(hi, w[-1]), color="r", alpha=0.15, label=label)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.set_ylabel("Re G(jw)" if i == 0 else "Re G(jw), the negative lobe")
+    if lobe:
+        low = float(vals.min())
+        axes[1, 0].set_ylim(1.4 * low, -1.4 * low)
+    axes[-1, 0].set_xlabel("w [rad/s]")
+    axes[0, 0].set_title(f"eq. (37): lambda1 = {spr.lambda1:g}, lambda2 = {spr.lambda2:g}, "
+                         f"lambda3 = {spr.lambda3:g}, k = {spr.k:g}: "
+                         f"{'SPR' if spr.spr else 'not SPR'}")
+    axes[0, 0].legend(fontsize=8)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=110)
         plt.close(fig)
     return fig

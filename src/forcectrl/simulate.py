@@ -1,5 +1,5 @@
 """Closed-loop simulation: controller at Ts over the integrated plant, with contact-triggered
-teeth.
+teeth; the run's checks, metrics and :class:`Result`.
 
 The whole sample — force sensing, the contact trigger, the references, the controller
 (:mod:`forcectrl.controller`) and the plant's integration (:mod:`forcectrl.plant`,
@@ -19,54 +19,41 @@ Examples
 
 from __future__ import annotations
 
-import ctypes
-import hashlib
-import json
-import os
-import threading
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from forcectrl.analysis import analyze, gain_warnings
-from forcectrl.cache import (
-    CacheError,
-    CacheWarning,
-    CompileError,
-    cache_root,
-    compile_shared,
-    compiler,
-    load_library,
+from forcectrl.closedloop import (
+    AUX,
+    LOG_FIELDS,
+    closed_loop_step,
+    controller_params,
+    initial_closed_loop_state,
+    initial_controller_state,
+    log_fields,
+    plant_noise,
+    run_params,
 )
-from forcectrl.controller import (
-    N_PARAMS,
-    N_STATE,
-    PARAMS,
-    REFERENCE_PARAMS,
-    initial_state,
-    reference_controller_step,
-)
-from forcectrl.environment import contact_force
-from forcectrl.integrators import cvodes_step, rk4_step, rosenbrock_step
 from forcectrl.limits import limit_events, limit_warning
 from forcectrl.model import RobotModel, load_model
-from forcectrl.orientation import orientation_error
-from forcectrl.plant import (
-    mismatched_plant_dynamics,
-    mismatched_plant_mechanics,
-    plant_dynamics,
-    plant_mechanics,
-    spd_det,
+from forcectrl.runs import (
+    CHUNK,
+    CompiledRun,
+    SimulationError,
+    VMRun,
+    compiled_run,
+    run_structure,
 )
 from forcectrl.scenario import Scenario, load_scenario
-from forcectrl.stiffness import plant_integrator, plant_warnings
+from forcectrl.stiffness import plant_warnings
 
 __all__ = [
+    "CHUNK",
     "LOG_FIELDS",
     "CompiledRun",
     "GainWarning",
@@ -86,26 +73,6 @@ __all__ = [
 ]
 
 
-def log_fields(n: int) -> tuple[tuple[str, int], ...]:
-    """Logged signals per sample of an n-joint run and their sizes."""
-    return (("t", 1), ("q", n), ("qd", n), ("p", 3), ("p_d", 3), ("f", 3), ("f_d", 3),
-            ("u", n), ("theta_hat", 1), ("xi", 3), ("e_o", 3))
-
-
-#: logged signals per sample and their sizes for a 3-joint arm (see :func:`log_fields`)
-LOG_FIELDS = log_fields(3)
-_N_PARAMS = N_PARAMS + len(REFERENCE_PARAMS) + 7  # gains and Ts, references, plane
-
-
-#: flags for the closed-loop library, tried in order. The library is a local cache, so it
-#: may use this CPU's instruction set (FMA contraction included) and multiply by one
-#: reciprocal where the LDL^T solves divide by the same pivot (-freciprocal-math, 2-3% of a
-#: 6-joint run): the compiled run then differs from CasADi's virtual machine by rounding
-#: only, ~1e-12 in q and f.
-_RUN_CFLAGS = (["-O3", "-march=native", "-freciprocal-math", "-fPIC", "-shared"],
-               ["-O2", "-fPIC", "-shared"])
-
-
 class GainWarning(UserWarning):
     """Gains outside the region the paper's theorems prove stable (the run still goes on)."""
 
@@ -113,342 +80,6 @@ class GainWarning(UserWarning):
 class RunWarning(UserWarning):
     """A run that finished without doing what the scenario is for (no contact with the
     plane), or in which a joint left its position, velocity or effort limit."""
-
-
-class SimulationError(RuntimeError):
-    """A run that cannot go on: singular Jacobian or a diverging (non-finite) state."""
-
-    def __init__(self, message: str, kind: str = "diverged") -> None:
-        super().__init__(message)
-        self.kind = kind
-        """``singular`` (cond(J) over the bound) or ``diverged``."""
-
-
-def controller_params(sc: Scenario) -> list[float]:
-    """Run-time parameters of :func:`~forcectrl.controller.reference_controller_step`."""
-    return [*sc.gains.vector(sc.Ts), sc.contact_threshold, *sc.force.peak,
-            *sc.motion.vector(), *sc.R_d.ravel().tolist()]
-
-
-def _params(sc: Scenario) -> list[float]:
-    return controller_params(sc) + sc.environment.vector() + _plant_params(sc, len(sc.q0))
-
-
-def _buffer_size(sc: Scenario, n: int) -> int:
-    ps = sc.plant
-    return 0 if ps is None else 3 * ps.force_delay + 2 * n * ps.position_delay
-
-
-def closed_loop_step(model: RobotModel, sc: Scenario, integrator: str | None = None
-                     ) -> ca.Function:
-    """One sample of the closed loop as a CasADi function ``(s, params) -> (s_next, log)``.
-
-    The state is ``s = [q, qd, controller state, t_contact, k]`` (``t_contact = -1`` before
-    the trigger, ``k`` the sample index), followed, with a ``plant`` section, by the delay
-    buffers of the force and joint readings (oldest first); ``log`` holds
-    :func:`log_fields` at sample k (``f`` the true contact force, ``u`` the torque the plant
-    received). The controller part is
-    :func:`~forcectrl.controller.reference_controller_step`, the same function
-    ``forcectrl export-c`` emits for a board; with a ``plant`` section the plant is
-    :func:`~forcectrl.plant.mismatched_plant_dynamics` of ``plant.robot`` (or the model).
-    The plant goes over the sample by ``integrator`` (:mod:`forcectrl.integrators`:
-    ``rk4``, ``rosenbrock`` or the reference ``cvodes``; by default the scenario's,
-    :func:`forcectrl.stiffness.plant_integrator`).
-    """
-    ps = sc.plant
-    plant_model = load_model(ps.robot) if ps is not None and ps.robot else model
-    sample = _sample_function(model, plant_model, sc)
-    plant = _plant_step(plant_model, sc, integrator or plant_integrator(sc))
-    sx = plant.is_a("SXFunction")  # a few substeps: one graph, shared subexpressions
-    s, prm = sample.sx_in() if sx else sample.mx_in()
-    out = sample(s, prm)
-    z_next = plant(*out[:plant.n_in()])
-    return ca.Function("closed_loop_step", [s, prm], [ca.vertcat(z_next, out[-2]), out[-1]],
-                       ["s", "params"], ["s_next", "log"], {"cse": True} if sx else {})
-
-
-def _plant_step(plant_model: RobotModel, sc: Scenario, integrator: str) -> ca.Function:
-    """The plant over one sample: ``(z, u, env) -> z_next``, with ``pp`` after ``env``
-    for a scenario with a ``plant`` section."""
-    if integrator == "rosenbrock":
-        mech = (plant_mechanics(plant_model) if sc.plant is None else
-                mismatched_plant_mechanics(plant_model, plant_model.gravity))
-        return rosenbrock_step(mech, sc.Ts, sc.substeps)
-    dyn = (plant_dynamics(plant_model) if sc.plant is None else
-           mismatched_plant_dynamics(plant_model, plant_model.gravity))
-    if integrator == "rk4":
-        return rk4_step(dyn, sc.Ts, sc.substeps)
-    if integrator == "cvodes":
-        return cvodes_step(dyn, sc.Ts)
-    raise ValueError(f"integrator must be 'rk4', 'rosenbrock' or 'cvodes', got {integrator!r}")
-
-
-def _sample_function(model: RobotModel, plant_model: RobotModel, sc: Scenario
-                     ) -> ca.Function:
-    """Everything of a sample but the plant's integration, one SX function:
-    ``(s, params) -> (z, u_plant, env[, pp], rest_next, log)`` with ``rest_next`` the
-    controller state and the delay buffers after the sample."""
-    n = model.n
-    ps = sc.plant
-    nb = _buffer_size(sc, n)
-    ns = 2 * n + N_STATE + 2 + nb
-    s = ca.SX.sym("s", ns)
-    prm = ca.SX.sym("params", _N_PARAMS + len(_plant_params(sc, n)))
-    nc = _N_PARAMS - 7
-    env = prm[nc:_N_PARAMS]
-    z, sc_state = s[:2 * n], s[2 * n:2 * n + N_STATE + 2]
-    q, qd = z[:n], z[n:]
-    out = plant_model.functions["terms"](q=q, qd=qd)
-    p = out["p"]
-    f = contact_force(p, env[1:4], env[4:7], env[0])              # the true force, eq. (7)
-    ctrl = reference_controller_step(model, sc.gains.law, sc.force,
-                                     orientation=sc.orientation)
-    if ps is None:
-        u, sc_next, p_d, f_d = ctrl(q, qd, f, sc_state, prm[:nc])
-        u_plant = u
-        consts = [env]
-        buffers = ca.SX(0, 1)
-    else:
-        extra = prm[_N_PARAMS:]
-        pp, limit, noise = extra[:6], extra[6:6 + n], extra[6 + n:9 + n]
-        f_now, y_now = f + noise, ca.vertcat(q, qd)
-        buf = s[2 * n + N_STATE + 2:]
-        fb, yb = buf[:3 * ps.force_delay], buf[3 * ps.force_delay:]
-        f_seen = fb[:3] if ps.force_delay else f_now
-        y_seen = yb[:2 * n] if ps.position_delay else y_now
-        buffers = ca.vertcat(fb[3:], f_now if ps.force_delay else ca.SX(0, 1),
-                             yb[2 * n:], y_now if ps.position_delay else ca.SX(0, 1))
-        u, sc_next, p_d, f_d = ctrl(y_seen[:n], y_seen[n:], f_seen, sc_state, prm[:nc])
-        u_plant = ca.fmin(ca.fmax(u, -limit), limit)              # saturation
-        consts = [env, pp]
-    xc = sc_state[:N_STATE]
-    t = sc_state[N_STATE + 1] * prm[PARAMS.index("Ts")]
-    R_d = ca.reshape(prm[nc - 9:nc], 3, 3).T
-    e_o = orientation_error(R_d=R_d, R_e=out["R"])
-    J = out["J"] if sc.m == 3 else out["Jg"]
-    M = J @ J.T
-    log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u_plant, xc[9], xc[0:3], e_o,  # log_fields
-                     ca.trace(M), spd_det(M))                                 # _AUX
-    names = ["z", "u", "env", "pp"][:2 + len(consts)]
-    return ca.Function("closed_loop_sample", [s, prm],
-                       [z, u_plant, *consts, ca.vertcat(sc_next, buffers), log],
-                       ["s", "params"], [*names, "rest_next", "log"], {"cse": True})
-
-
-#: columns logged after :func:`log_fields` for the singularity check: trace and determinant
-#: of J J^T (m x m), which bound cond(J)^2 <= trace^m / det
-_AUX = 2
-
-
-def initial_controller_state(sc: Scenario) -> list[float]:
-    """State ``[x, t_contact = -1, k = 0]`` of the reference controller step at t = 0."""
-    return [*initial_state(sc.gains), -1.0, 0.0]
-
-
-def _initial(sc: Scenario) -> np.ndarray:
-    """The closed-loop state at t = 0: at rest at q0, the delay buffers full of the start
-    readings."""
-    y0 = [*sc.q0, *([0.0] * len(sc.q0))]
-    out = [*y0, *initial_controller_state(sc)]
-    ps = sc.plant
-    if ps is not None:
-        model = load_model(ps.robot or sc.robot)
-        env = sc.environment
-        f0 = np.asarray(contact_force(model.fk(sc.q0), np.array(env.normal),
-                                      np.array(env.rest_point), env.stiffness)).ravel()
-        out += [*f0] * ps.force_delay + y0 * ps.position_delay
-    return np.array(out, dtype=float)
-
-
-def _noise(sc: Scenario) -> Callable[[int], np.ndarray] | None:
-    """The force-sensor noise of a run, sample after sample: ``draw(k)`` gives the next k
-    samples (k x 3), from a generator seeded by ``plant.seed`` (None without noise)."""
-    ps = sc.plant
-    if ps is None or ps.force_noise_std == 0:
-        return None
-    rng = np.random.default_rng(ps.seed)
-    std = ps.force_noise_std
-    return lambda k: std * rng.standard_normal((k, 3))
-
-
-def _plant_params(sc: Scenario, n: int) -> list[float]:
-    """Parameter rows after :data:`_N_PARAMS` of a run with a ``plant`` section: scales and
-    payload (6), torque limits (n) and the force noise of the sample (3, filled per
-    sample); none without the section."""
-    return [] if sc.plant is None else [*sc.plant.vector(n), 0.0, 0.0, 0.0]
-
-
-def _compiled_run(make_step: Callable[[], ca.Function], steps: int, key: str
-                  ) -> CompiledRun | VMRun:
-    """``mapaccum`` of the step over all samples, compiled to C and cached by ``key``.
-
-    The step and the accumulated graph are built only when the disk cache has no library
-    for ``key``. Falls back to CasADi's virtual machine, with a warning, without a C
-    compiler or a writable cache (:mod:`forcectrl.cache`).
-    """
-    def make_run() -> ca.Function:
-        step = make_step()
-        acc = step.mapaccum("run", steps, [0], [0])
-        s0 = ca.MX.sym("s0", step.size1_in(0))
-        prm = ca.MX.sym("params", step.size1_in(1), steps)
-        return ca.Function("closed_loop_run", [s0, prm], acc(s0, prm), ["s0", "params"],
-                           ["s", "log"])
-
-    if compiler() is None:
-        return VMRun(make_run())
-
-    def build(work: Path) -> Path:
-        cg = ca.CodeGenerator("run.c", {"casadi_int": "long long int"})
-        cg.add(make_run())
-        cg.generate(str(work) + os.sep)
-        return compile_shared(work / "run.c", work / "run.so", _RUN_CFLAGS)
-
-    try:
-        lib, funcs = load_library("runs", "run", key, build, ["closed_loop_run"])
-    except (CacheError, CompileError) as exc:
-        warnings.warn(f"the closed loop runs in CasADi's virtual machine: {str(exc)[-2000:]}",
-                      CacheWarning, stacklevel=3)
-        return VMRun(make_run())
-    return CompiledRun(lib, funcs["closed_loop_run"])
-
-
-class VMRun:
-    """A run in CasADi's virtual machine with the call interface of :class:`CompiledRun`."""
-
-    def __init__(self, fn: ca.Function) -> None:
-        self.fn = fn
-        """The run as a CasADi Function."""
-
-    def __call__(self, s0: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Final-state history (steps x ns) and log (steps x nlog) from s0 and the
-        per-sample parameter columns P (np x steps)."""
-        s, log = self.fn(s0, P)
-        return np.asarray(s).T, np.asarray(log).T
-
-
-class CompiledRun:
-    """The compiled run called through ctypes on numpy memory.
-
-    No CasADi matrix is built for the inputs or the outputs (converting a 10,000-sample log
-    to numpy costs as much as half the run), and the GIL is released during the call, so
-    runs on several threads use several cores.
-    """
-
-    def __init__(self, lib: Path, fn: ca.Function, symbol: str = "closed_loop_run") -> None:
-        self.fn = fn  # keeps CasADi's handle on the library open
-        """The same run as a CasADi Function (``casadi.external``)."""
-        self._dll = ctypes.CDLL(str(lib))
-        self._f = getattr(self._dll, symbol)
-        dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_longlong)
-        self._f.argtypes = [ctypes.POINTER(dp), ctypes.POINTER(dp), ip, dp, ctypes.c_int]
-        self._f.restype = ctypes.c_int
-        sizes = [ctypes.c_longlong() for _ in range(4)]
-        work = getattr(self._dll, symbol + "_work")
-        work.argtypes = [ip] * 4
-        if work(*(ctypes.byref(x) for x in sizes)) != 0:
-            raise CompileError(f"{lib}: {symbol}_work failed")
-        self._sz = [x.value for x in sizes]
-        self.ns, self.nprm, self.steps = fn.size1_in(0), fn.size1_in(1), fn.size2_in(1)
-        self.nlog = fn.size1_out(1)
-
-    def __call__(self, s0: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Final-state history (steps x ns) and log (steps x nlog) from s0 and the
-        per-sample parameter columns P (np x steps)."""
-        s0 = np.ascontiguousarray(s0, dtype=float).ravel()
-        P = np.asfortranarray(P, dtype=float)
-        if s0.size != self.ns or P.shape != (self.nprm, self.steps):
-            raise ValueError(f"expected s0 of {self.ns} and params {self.nprm} x {self.steps}, "
-                             f"got {s0.size} and {P.shape}")
-        S = np.empty((self.steps, self.ns))  # column-major ns x steps
-        L = np.empty((self.steps, self.nlog))
-        dp = ctypes.POINTER(ctypes.c_double)
-        sz_arg, sz_res, sz_iw, sz_w = self._sz
-        arg = (dp * max(sz_arg, 2))(s0.ctypes.data_as(dp), P.ctypes.data_as(dp))
-        res = (dp * max(sz_res, 2))(S.ctypes.data_as(dp), L.ctypes.data_as(dp))
-        iw = (ctypes.c_longlong * max(sz_iw, 1))()
-        w = np.empty(max(sz_w, 1))
-        if self._f(arg, res, iw, w.ctypes.data_as(dp), 0) != 0:
-            raise SimulationError("the compiled run reported an evaluation error")
-        return S, L
-
-
-#: the forcectrl modules whose code is in a compiled run
-_RUN_SOURCES = ("controller", "environment", "integrators", "orientation", "plant", "references",
-                "simulate", "stiffness")
-_SOURCES_DIGEST: list[str] = []
-
-
-def _sources_digest() -> str:
-    if not _SOURCES_DIGEST:
-        here = Path(__file__).resolve().parent
-        h = hashlib.sha256()
-        for name in _RUN_SOURCES:
-            h.update((here / f"{name}.py").read_bytes())
-        _SOURCES_DIGEST.append(h.hexdigest())
-    return _SOURCES_DIGEST[0]
-
-
-_MANIFEST_DIGESTS: dict[int, tuple[RobotModel, str]] = {}
-#: samples per call of a compiled run: one compiled chunk serves every duration, long runs
-#: are checked and reported as they go and stay in bounded memory
-CHUNK = 1000
-
-
-def run_structure(model: RobotModel, sc: Scenario) -> tuple:
-    """What the code of a compiled run depends on: the model (its manifest, which hashes
-    every generated file), the force law, the tooth timing, Ts, substeps and the plant's
-    integrator, the chunk length and the task orientation. Everything
-    else (gains, stiffness, plane, start, tooth peak, threshold, segment, R_d) is a run-time
-    value of the same compiled run."""
-    f = sc.force
-    manifest = run_structure_digest(model)
-    ps = sc.plant
-    plant = None if ps is None else (
-        ps.force_delay, ps.position_delay,
-        None if not ps.robot else run_structure_digest(load_model(ps.robot)))
-    return (manifest, sc.gains.law, f.teeth, f.rise, f.hold, f.fall, f.rest, sc.Ts,
-            sc.substeps, plant_integrator(sc), CHUNK, sc.orientation, plant)
-
-
-def run_structure_digest(model: RobotModel) -> str:
-    """sha256 of a loaded model's manifest (remembered per model object)."""
-    memo = _MANIFEST_DIGESTS.get(id(model))
-    if memo is None or memo[0] is not model:
-        digest = hashlib.sha256(json.dumps(model.manifest, sort_keys=True).encode()).hexdigest()
-        memo = _MANIFEST_DIGESTS[id(model)] = (model, digest)
-    return memo[1]
-
-
-def _key(structure: tuple) -> str:
-    """Disk-cache key of a compiled run: its structure, the code that builds it (the
-    forcectrl modules of :data:`_RUN_SOURCES`), the compiler flags and the CasADi version."""
-    h = hashlib.sha256(json.dumps([list(structure), _sources_digest(), _RUN_CFLAGS,
-                                   ca.__version__]).encode())
-    return h.hexdigest()[:20]
-
-
-#: compiled runs of this process by :func:`run_structure` (a repeated simulate() with other
-#: run-time values builds no graph and loads no library)
-_RUNS: dict[tuple, CompiledRun | VMRun] = {}
-_RUNS_LOCK = threading.Lock()
-
-
-def compiled_run(model: RobotModel, sc: Scenario) -> CompiledRun | VMRun:
-    """The compiled run of ``sc``: ``(s0, params) -> (s, log)`` over all samples, from this
-    process's runs, the disk cache, or built and compiled now."""
-    structure = run_structure(model, sc)
-    here = (structure, str(cache_root()), compiler())  # a run comes from one cache
-    run = _RUNS.get(here)
-    if run is None:
-        with _RUNS_LOCK:  # sweep threads needing the same new run build it once
-            run = _RUNS.get(here)
-            if run is None:
-                run = _compiled_run(lambda: closed_loop_step(model, sc), CHUNK,
-                                    _key(structure))
-                if len(_RUNS) >= 32:
-                    _RUNS.pop(next(iter(_RUNS)))
-                _RUNS[here] = run
-    return run
 
 
 @dataclass
@@ -533,12 +164,12 @@ def compute_metrics(r: Result) -> dict[str, Any]:
 def _check_run(model: RobotModel, sc: Scenario, logs: np.ndarray, offset: int = 0) -> None:
     """Raise SimulationError on the first non-finite sample or singular J, naming the time.
 
-    ``logs`` holds :func:`log_fields` and the :data:`_AUX` columns. cond(J) is computed
+    ``logs`` holds :func:`log_fields` and the :data:`AUX` columns. cond(J) is computed
     exactly only where the logged bound ``trace(J J^T)^m / det(J J^T)`` on cond(J)^2 does
     not already prove it below ``max_condition`` (almost never on a sound run).
     """
     logs = logs.T  # rows: one signal over the samples (contiguous when logs is F-ordered)
-    width = logs.shape[0] - _AUX
+    width = logs.shape[0] - AUX
     fine = np.isfinite(logs[:width])
     bad = np.zeros(0, dtype=int) if fine.all() else np.flatnonzero(~fine.all(axis=0))
     last = bad[0] if bad.size else logs.shape[1]
@@ -655,16 +286,16 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
         raise ValueError(f"log_every must be a whole number >= 1, got {log_every!r}")
     model = load_model(sc.robot)
     steps = sc.steps
-    s0, prm = _initial(sc), np.array(_params(sc))
+    s0, prm = initial_closed_loop_state(sc), np.array(run_params(sc))
     fields = log_fields(model.n)
-    width = sum(k for _, k in fields) + _AUX
+    width = sum(k for _, k in fields) + AUX
     kept = -(-steps // log_every)
     logs = np.empty((kept, width), order="F")  # each signal contiguous: fast field arrays
     if engine in ("loop", "reference"):
         step = closed_loop_step(model, sc, "cvodes" if engine == "reference" else None)
         full = np.empty((steps, width))
         s = s0
-        noise = _noise(sc)
+        noise = plant_noise(sc)
         with np.errstate(all="ignore"):
             for i in range(steps):
                 if noise is not None:
@@ -681,7 +312,7 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
         run = compiled_run(model, sc)
         P = np.empty((prm.size, CHUNK), order="F")
         P[:] = prm[:, None]
-        noise = _noise(sc)
+        noise = plant_noise(sc)
         s, done = s0, 0
         while done < steps:
             if noise is not None:
