@@ -269,6 +269,53 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_ever
     return r
 
 
+def _run_loop(model: RobotModel, sc: Scenario, engine: str, logs: np.ndarray,
+              log_every: int) -> None:
+    """The per-sample function called from Python (``loop``; ``reference``: its plant by
+    CVODES), every sample checked, the kept ones into ``logs``."""
+    step = closed_loop_step(model, sc, "cvodes" if engine == "reference" else None)
+    s, prm = initial_closed_loop_state(sc), np.array(run_params(sc))
+    full = np.empty((sc.steps, logs.shape[1]))
+    noise = plant_noise(sc)
+    with np.errstate(all="ignore"):
+        for i in range(sc.steps):
+            if noise is not None:
+                prm[-3:] = noise(1)[0]
+            s_next, log = step(s, prm)
+            full[i] = np.asarray(log).ravel()
+            s = np.asarray(s_next).ravel()
+            if not np.all(np.isfinite(s)):
+                full[i + 1:] = np.nan
+                break
+    _check_run(model, sc, np.asfortranarray(full))
+    logs[:] = full[::log_every]
+
+
+def _run_compiled(model: RobotModel, sc: Scenario, logs: np.ndarray, log_every: int,
+                  progress: Callable[[int, int], None] | None) -> None:
+    """The compiled run in chunks of :data:`CHUNK` samples, each checked as it comes, the
+    kept samples into ``logs``."""
+    run = compiled_run(model, sc)
+    steps, prm = sc.steps, np.array(run_params(sc))
+    P = np.empty((prm.size, CHUNK), order="F")
+    P[:] = prm[:, None]
+    noise = plant_noise(sc)
+    s, done = initial_closed_loop_state(sc), 0
+    while done < steps:
+        if noise is not None:
+            P[-3:] = noise(CHUNK).T
+        S, L = run(s, P)
+        take = min(CHUNK, steps - done)
+        _check_run(model, sc, np.asfortranarray(L[:take]), done)
+        first = -done % log_every  # the first sample of this chunk that is kept
+        rows = L[first:take:log_every]
+        at = -(-done // log_every)
+        logs[at:at + rows.shape[0]] = rows
+        s, done = S[take - 1], done + take
+        if progress is not None:
+            progress(done, steps)
+
+
 def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
                  progress: Callable[[int, int], None] | None = None) -> Result:
     """:func:`simulate` of a validated scenario without emitting warnings (they are in
@@ -284,51 +331,17 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
     """
     if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
         raise ValueError(f"log_every must be a whole number >= 1, got {log_every!r}")
+    if engine not in ("compiled", "loop", "reference"):
+        raise ValueError(f"engine must be 'compiled', 'loop' or 'reference', got {engine!r}")
     model = load_model(sc.robot)
-    steps = sc.steps
-    s0, prm = initial_closed_loop_state(sc), np.array(run_params(sc))
     fields = log_fields(model.n)
     width = sum(k for _, k in fields) + AUX
-    kept = -(-steps // log_every)
+    kept = -(-sc.steps // log_every)
     logs = np.empty((kept, width), order="F")  # each signal contiguous: fast field arrays
     if engine in ("loop", "reference"):
-        step = closed_loop_step(model, sc, "cvodes" if engine == "reference" else None)
-        full = np.empty((steps, width))
-        s = s0
-        noise = plant_noise(sc)
-        with np.errstate(all="ignore"):
-            for i in range(steps):
-                if noise is not None:
-                    prm[-3:] = noise(1)[0]
-                s_next, log = step(s, prm)
-                full[i] = np.asarray(log).ravel()
-                s = np.asarray(s_next).ravel()
-                if not np.all(np.isfinite(s)):
-                    full[i + 1:] = np.nan
-                    break
-        _check_run(model, sc, np.asfortranarray(full))
-        logs[:] = full[::log_every]
+        _run_loop(model, sc, engine, logs, log_every)
     elif engine == "compiled":
-        run = compiled_run(model, sc)
-        P = np.empty((prm.size, CHUNK), order="F")
-        P[:] = prm[:, None]
-        noise = plant_noise(sc)
-        s, done = s0, 0
-        while done < steps:
-            if noise is not None:
-                P[-3:] = noise(CHUNK).T
-            S, L = run(s, P)
-            take = min(CHUNK, steps - done)
-            _check_run(model, sc, np.asfortranarray(L[:take]), done)
-            first = -done % log_every  # the first sample of this chunk that is kept
-            rows = L[first:take:log_every]
-            at = -(-done // log_every)
-            logs[at:at + rows.shape[0]] = rows
-            s, done = S[take - 1], done + take
-            if progress is not None:
-                progress(done, steps)
-    else:
-        raise ValueError(f"engine must be 'compiled', 'loop' or 'reference', got {engine!r}")
+        _run_compiled(model, sc, logs, log_every, progress)
     cols, i = {}, 0
     for name, size in fields:
         cols[name] = logs[:, i] if size == 1 else logs[:, i:i + size]
