@@ -189,11 +189,11 @@ def test_cache_info_and_clear(tmp_path, monkeypatch, capsys, good_library):
     users.write_text("mine")
     assert forcectrl_main(["cache", "info"]) == 0
     out = capsys.readouterr().out
-    assert str(lib.parent.parent) in out and "entries: 1 (models 1, runs 0)" in out
+    assert str(lib.parent.parent) in out and "entries: 1 (models 1, runs 0, ext 0)" in out
     assert forcectrl_main(["cache", "clear"]) == 0
     assert "removed 1 compiled libraries" in capsys.readouterr().out
     assert not lib.exists() and users.read_text() == "mine"
-    assert fcache.cache_info()["entries"] == {"models": 0, "runs": 0}
+    assert fcache.cache_info()["entries"] == {"models": 0, "runs": 0, "ext": 0}
 
 
 def test_default_cache_is_the_user_cache_folder(monkeypatch, tmp_path):

@@ -209,7 +209,8 @@ def test_serialized_backend_without_compiler(fake_repo, monkeypatch):
 
 def test_wrong_size_input_names_expected_size():
     m = load_model("smart3", backend="serialized")
-    with pytest.raises(ValueError, match=r"smart3.B: q must have 3 entries, got shape \(2,\)"):
+    with pytest.raises(ValueError, match=r"smart3.B: q must have 3 entries, or shape "
+                                         r"\(\.\.\., 3\) for a batch; got shape \(2,\)"):
         m.B([0.1, 0.2])
     with pytest.raises(ValueError, match=r"qd must have 3 entries"):
         m.C([0, 0, 0], [1, 2, 3, 4])

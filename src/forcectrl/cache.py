@@ -40,6 +40,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
@@ -65,8 +66,9 @@ __all__ = [
 
 #: default size bound of the cache, MiB
 DEFAULT_LIMIT_MB = 1024
-#: sub-folders of the cache: model libraries and compiled closed-loop runs
-KINDS = ("models", "runs")
+#: sub-folders of the cache: model libraries, compiled closed-loop runs and the Python
+#: extension of the direct model calls (:mod:`forcectrl.fastcall`)
+KINDS = ("models", "runs", "ext")
 _ENTRY = re.compile(r"^[a-z0-9_]+-[0-9a-f]{20}\.so$")
 _TMP_PREFIX = "build-"
 _STALE_SECONDS = 3600.0
@@ -213,11 +215,14 @@ def _build(root: Path, lib: Path, build: Callable[[Path], Path], record: Callabl
 
 
 def load_library(kind: str, name: str, key: str, build: Callable[[Path], Path],
-                 symbols: Sequence[str]) -> tuple[Path, dict[str, ca.Function]]:
+                 symbols: Sequence[str], loader: Callable[[Path], Any] | None = None
+                 ) -> tuple[Path, Any]:
     """The verified library ``<kind>/<name>-<key[:20]>.so`` with ``symbols`` loaded.
 
     Built with ``build(workdir)`` (which returns the path of the compiled library inside
-    ``workdir``) when absent or damaged.
+    ``workdir``) when absent or damaged. ``loader(path)`` loads it (default: the
+    ``symbols`` as ``casadi.external`` functions, by symbol); a loader that raises
+    ``RuntimeError``, ``ImportError`` or ``OSError`` marks the entry as damaged.
 
     Raises
     ------
@@ -235,8 +240,9 @@ def load_library(kind: str, name: str, key: str, build: Callable[[Path], Path],
             reason = _damage(lib, kind, name, key)
             if reason is None:
                 try:
-                    funcs = {s: ca.external(s, str(lib)) for s in symbols}
-                except RuntimeError as exc:
+                    funcs = (loader(lib) if loader is not None else
+                             {s: ca.external(s, str(lib)) for s in symbols})
+                except (RuntimeError, ImportError, OSError) as exc:
                     first = str(exc).strip().splitlines()
                     reason = f"cannot be loaded ({first[-1] if first else exc})"
                 else:
@@ -267,7 +273,7 @@ class CacheEntry:
     path: Path
     """The library."""
     kind: str
-    """``models`` or ``runs``."""
+    """``models``, ``runs`` or ``ext``."""
     size: int
     """Bytes, with its sha256 record."""
     last_used: float

@@ -25,6 +25,8 @@ True
 
 from __future__ import annotations
 
+import ctypes
+import dataclasses
 import functools
 import hashlib
 import importlib.util
@@ -33,13 +35,13 @@ import math
 import os
 import re
 import warnings
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from forcectrl.cache import (
     CacheError,
@@ -50,6 +52,7 @@ from forcectrl.cache import (
     compiler,
     load_library,
 )
+from forcectrl.fastcall import HELPER_C, ModelCalls
 from forcectrl.integrity import FIELD as _SEAL
 from forcectrl.integrity import check_seal
 from forcectrl.outputs import recover
@@ -441,7 +444,15 @@ def _check_shapes(folder: Path, manifest: dict, functions: dict[str, ca.Function
 
 @dataclass(frozen=True)
 class RobotModel:
-    """A loaded robot model: eqs. (1)-(2) terms as numpy-returning methods."""
+    """A loaded robot model: eqs. (1)-(2) terms as numpy-returning methods.
+
+    Every method takes one sample (``q`` of n entries: results of the shapes below) or a
+    batch with numpy's conventions (``q`` of shape (N, n), or (..., n), broadcast against
+    the other arguments: results of shape (N, ...)); ``out=`` writes into a given
+    C-contiguous float64 array, ``workers=`` splits a batch over threads. With a compiled
+    library the calls go straight to the generated C (:mod:`forcectrl.fastcall`); a
+    wrong length or a non-finite input is refused with a ``ValueError`` naming it.
+    """
 
     name: str
     """Robot name."""
@@ -459,6 +470,9 @@ class RobotModel:
     """``"compiled"`` or ``"serialized"``."""
     library: Path | None
     """The compiled shared library, if any."""
+    calls: ModelCalls = dataclasses.field(repr=False, compare=False, default=None)  # type: ignore[assignment]
+    """What the methods call: the compiled C directly (:mod:`forcectrl.fastcall`), or the
+    serialized functions without a library."""
 
     def __repr__(self) -> str:
         """Short: name, joints, backend and folder (the manifest is ``.manifest``)."""
@@ -482,85 +496,83 @@ class RobotModel:
         return {j["name"]: dict(j["limits"]) for j in self.manifest["chain"]["joints"]
                 if isinstance(j.get("limits"), dict)}
 
-    def _eval(self, name: str, *args: Sequence[float] | np.ndarray) -> np.ndarray:
-        f = self.functions[name]
-        vals = []
-        for i, a in enumerate(args):
-            v = np.asarray(a, dtype=float).reshape(-1)
-            if v.size != f.nnz_in(i):
-                raise ValueError(f"{self.name}.{name}: {f.name_in(i)} must have {f.nnz_in(i)} "
-                                 f"entries, got shape {np.shape(a)}")
-            vals.append(v)
-        out = self.evaluators[name](*vals)
-        return np.asarray(out.full() if isinstance(out, ca.DM) else out)
-
-    def fk(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+    def fk(self, q: ArrayLike, out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
         """Tool-point position p(q) in the base frame, shape (3,)."""
-        return self._eval("fk", q).reshape(3)
+        return self.calls.call1("fk", (q,), out, workers)
 
-    def J(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+    def J(self, q: ArrayLike, out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
         """Translational Jacobian (3, n) of eq. (2): pdot = J(q) qd."""
-        return self._eval("J", q)
+        return self.calls.call1("J", (q,), out, workers)
 
-    def Jdot(self, q: Sequence[float] | np.ndarray,
-             qd: Sequence[float] | np.ndarray) -> np.ndarray:
+    def Jdot(self, q: ArrayLike, qd: ArrayLike, out: np.ndarray | None = None,
+             workers: int = 1) -> np.ndarray:
         """Time derivative of the Jacobian (3, n)."""
-        return self._eval("Jdot", q, qd)
+        return self.calls.call1("Jdot", (q, qd), out, workers)
 
-    def B(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+    def B(self, q: ArrayLike, out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
         """Inertia matrix (n, n) of eq. (1), rotor inertia included."""
-        return self._eval("B", q)
+        return self.calls.call1("B", (q,), out, workers)
 
-    def C(self, q: Sequence[float] | np.ndarray, qd: Sequence[float] | np.ndarray) -> np.ndarray:
+    def C(self, q: ArrayLike, qd: ArrayLike, out: np.ndarray | None = None,
+          workers: int = 1) -> np.ndarray:
         """Coriolis/centrifugal matrix (n, n) of eq. (1), Christoffel form."""
-        return self._eval("C", q, qd)
+        return self.calls.call1("C", (q, qd), out, workers)
 
-    def g(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+    def g(self, q: ArrayLike, out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
         """Gravity torques (n,) of eq. (1)."""
-        return self._eval("g", q).reshape(self.n)
+        return self.calls.call1("g", (q,), out, workers)
 
-    def friction(self, qd: Sequence[float] | np.ndarray) -> np.ndarray:
+    def friction(self, qd: ArrayLike, out: np.ndarray | None = None,
+                 workers: int = 1) -> np.ndarray:
         """Friction torques d(qd), shape (n,), of eq. (1)."""
-        return self._eval("friction", qd).reshape(self.n)
+        return self.calls.call1("friction", (qd,), out, workers)
 
-    def R(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+    def R(self, q: ArrayLike, out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
         """Tool frame rotation (3, 3) in the base frame."""
-        return self._eval("R", q)
+        return self.calls.call1("R", (q,), out, workers)
 
-    def Jg(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+    def Jg(self, q: ArrayLike, out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
         """Geometric Jacobian (6, n) of the tool frame, base frame, linear rows on top."""
-        return self._eval("Jg", q)
+        return self.calls.call1("Jg", (q,), out, workers)
 
-    def Jg_drift(self, q: Sequence[float] | np.ndarray,
-                 qd: Sequence[float] | np.ndarray) -> np.ndarray:
+    def Jg_drift(self, q: ArrayLike, qd: ArrayLike, out: np.ndarray | None = None,
+                 workers: int = 1) -> np.ndarray:
         """Jg_dot qd, shape (6,): classical linear and angular acceleration at qdd = 0."""
-        return self._eval("Jg_drift", q, qd).reshape(6)
+        return self.calls.call1("Jg_drift", (q, qd), out, workers)
 
-    def frames(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+    def frames(self, q: ArrayLike, out: np.ndarray | None = None,
+               workers: int = 1) -> np.ndarray:
         """The arm's skeleton at q, shape (n + 2, 3): the base origin, the origin of every
         link frame (base to tip) and the tool point, base frame."""
-        return self._eval("frames", q).T
+        return self.calls.call1("frames", (q,), out, workers)
 
-    def nle(self, q: Sequence[float] | np.ndarray,
-            qd: Sequence[float] | np.ndarray) -> np.ndarray:
+    def nle(self, q: ArrayLike, qd: ArrayLike, out: np.ndarray | None = None,
+            workers: int = 1) -> np.ndarray:
         """Nonlinear effects C(q, qd) qd + g(q), shape (n,)."""
-        return self._eval("nle", q, qd).reshape(self.n)
+        return self.calls.call1("nle", (q, qd), out, workers)
 
-    def rnea(self, q: Sequence[float] | np.ndarray, qd: Sequence[float] | np.ndarray,
-             qdd: Sequence[float] | np.ndarray) -> np.ndarray:
+    def rnea(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: np.ndarray | None = None,
+             workers: int = 1) -> np.ndarray:
         """Inverse dynamics B qdd + C qd + g of eq. (1) (friction excluded), shape (n,)."""
-        return self._eval("rnea", q, qd, qdd).reshape(self.n)
+        return self.calls.call1("rnea", (q, qd, qdd), out, workers)
 
-    def fd(self, q: Sequence[float] | np.ndarray, qd: Sequence[float] | np.ndarray,
-           tau: Sequence[float] | np.ndarray) -> np.ndarray:
+    def fd(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, out: np.ndarray | None = None,
+           workers: int = 1) -> np.ndarray:
         """Forward dynamics qdd = B^-1 (tau - C qd - g) (friction excluded), shape (n,)."""
-        return self._eval("fd", q, qd, tau).reshape(self.n)
+        return self.calls.call1("fd", (q, qd, tau), out, workers)
+
+    def terms(self, q: ArrayLike, qd: ArrayLike, workers: int = 1) -> dict[str, np.ndarray]:
+        """p, J, Jdot, B, C, g (and R, Jg, Jg_drift) in one call, by name."""
+        f = self.functions["terms"]
+        res = self.calls.call("terms", (q, qd), None, workers)
+        return {f.name_out(j): r for j, r in enumerate(res)}
 
 
 def _library_key(manifest: dict) -> str:
     """Cache key of a model library: the C source's sha256, flags, compiler, CasADi."""
     h = hashlib.sha256(manifest["files"][manifest["c"]["source"]].encode())
-    h.update(json.dumps([_CFLAGS, compiler(), ca.__version__]).encode())
+    h.update(json.dumps([_CFLAGS, compiler(), ca.__version__,
+                         hashlib.sha256(HELPER_C.encode()).hexdigest()]).encode())
     return h.hexdigest()
 
 
@@ -621,8 +633,10 @@ def load_model(name_or_path: str | os.PathLike, backend: str = "auto") -> RobotM
     if backend == "compiled" or (backend == "auto" and compiler() is not None):
         source = folder / manifest["c"]["source"]
 
-        def build(work: Path) -> Path:
-            return compile_shared(source, work / "lib.so", _CFLAGS)
+        def build(work: Path) -> Path:  # the generated C and the direct-call helper
+            unit = work / "unit.c"
+            unit.write_bytes(read_bounded(source, 1 << 30) + HELPER_C.encode())
+            return compile_shared(unit, work / "lib.so", _CFLAGS)
 
         symbols = {short: info["symbol"] for short, info in manifest["functions"].items()}
         try:
@@ -636,8 +650,11 @@ def load_model(name_or_path: str | os.PathLike, backend: str = "auto") -> RobotM
             warnings.warn(f"{robot}: using the serialized functions: {exc}", CacheWarning,
                           stacklevel=2)
             library = None
+    symbols = {short: info["symbol"] for short, info in manifest["functions"].items()}
+    dll = ctypes.CDLL(str(library)) if library is not None else None
+    calls = ModelCalls(robot, functions, evaluators, dll, symbols, {"frames": (True,)})
     model = RobotModel(robot, manifest["n"], folder, manifest, functions, evaluators,
-                       used, library)
+                       used, library, calls)
     if len(_LOADED) >= 64:
         _LOADED.clear()
     _LOADED[key] = (model, stale, _file_stat(library))

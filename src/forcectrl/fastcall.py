@@ -1,0 +1,737 @@
+"""Direct and batched calls of a model's compiled C from Python, on numpy memory.
+
+A :class:`~forcectrl.model.RobotModel` method such as ``m.rnea(q, qd, qdd)`` calls the
+generated C symbol through ctypes, with no CasADi matrix on the way: a small C helper
+(:data:`HELPER_C`, compiled into the model's library) runs a function over N samples,
+checks every input for non-finite entries first, and writes each output densely in
+numpy's row-major order (scattering the structural non-zeros of a sparse output). One
+call of the helper serves a single evaluation (N = 1) and a whole trajectory: the loop
+over the samples runs in C.
+
+* **Single calls** use work arrays and input/output buffers preallocated per thread
+  (``threading.local``): calls from several threads never share mutable memory.
+* **Batched calls** take arrays with leading batch dimensions, broadcast as numpy does
+  (one ``q`` with N ``qd``); ``workers`` > 1 splits the samples over threads (the GIL is
+  released in the C call). Every sample is computed by the same code as a single call,
+  so the results are identical, bit for bit, whatever the batch or the workers.
+
+Without a compiler the model has no library, and its methods fall back to the serialized
+CasADi functions (:mod:`forcectrl.model`).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import itertools
+import math
+import threading
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["EXT_C", "HELPER_C", "MAX_IO", "FunctionCaller", "ModelCalls", "extension",
+           "out_shape"]
+
+#: most inputs or outputs of a function the helper calls
+MAX_IO = 16
+
+#: the C helper compiled beside the generated functions (one translation unit)
+HELPER_C = r"""
+/* forcectrl: run a generated CasADi function over N samples on dense numpy memory. */
+#include <math.h>
+#include <string.h>
+
+#define FC_MAX_IO 16
+typedef int (*fc_casadi_fn)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*,
+                            int);
+typedef struct {
+  void* f;                          /* the generated function */
+  long long n_in, n_out;
+  const double* arg[FC_MAX_IO];     /* sample 0 of each input */
+  long long in_size[FC_MAX_IO];     /* entries of one sample */
+  long long in_stride[FC_MAX_IO];   /* doubles from one sample to the next (0: broadcast) */
+  double* res[FC_MAX_IO];           /* sample 0 of each dense output */
+  long long nnz[FC_MAX_IO];         /* structural non-zeros of each output */
+  long long numel[FC_MAX_IO];       /* dense entries of one output sample */
+  const long long* dst[FC_MAX_IO];  /* position of each non-zero in the dense sample, or
+                                       NULL: the non-zeros are the dense sample */
+  casadi_int* iw;
+  double* w;
+  double* nz;                       /* room for the non-zeros of every output */
+  long long bad_arg;                /* set with a non-finite input */
+} fc_plan;
+
+/* 0 when done; 1 + the sample index of a non-finite input (its argument in bad_arg);
+   -1 when the function reports an error. */
+long long fc_run(fc_plan* p, long long n) {
+  const casadi_real* argv[FC_MAX_IO];
+  casadi_real* resv[FC_MAX_IO];
+  fc_casadi_fn f = (fc_casadi_fn)p->f;
+  for (long long s = 0; s < n; ++s) {
+    for (long long i = 0; i < p->n_in; ++i) {
+      const double* a = p->arg[i] + s * p->in_stride[i];
+      for (long long k = 0; k < p->in_size[i]; ++k) {
+        if (!isfinite(a[k])) { p->bad_arg = i; return s + 1; }
+      }
+      argv[i] = a;
+    }
+    double* nz = p->nz;
+    for (long long j = 0; j < p->n_out; ++j) {
+      if (p->dst[j]) { resv[j] = nz; nz += p->nnz[j]; }
+      else resv[j] = p->res[j] + s * p->numel[j];
+    }
+    if (f(argv, resv, p->iw, p->w, 0)) return -1;
+    for (long long j = 0; j < p->n_out; ++j) {
+      if (!p->dst[j]) continue;
+      double* o = p->res[j] + s * p->numel[j];
+      memset(o, 0, (size_t)p->numel[j] * sizeof(double));
+      for (long long k = 0; k < p->nnz[j]; ++k) o[p->dst[j][k]] = resv[j][k];
+    }
+  }
+  return 0;
+}
+"""
+
+_DP = ctypes.POINTER(ctypes.c_double)
+_LLP = ctypes.POINTER(ctypes.c_longlong)
+
+
+class _Plan(ctypes.Structure):
+    _fields_ = [("f", ctypes.c_void_p), ("n_in", ctypes.c_longlong),
+                ("n_out", ctypes.c_longlong),
+                ("arg", ctypes.c_void_p * MAX_IO), ("in_size", ctypes.c_longlong * MAX_IO),
+                ("in_stride", ctypes.c_longlong * MAX_IO), ("res", ctypes.c_void_p * MAX_IO),
+                ("nnz", ctypes.c_longlong * MAX_IO), ("numel", ctypes.c_longlong * MAX_IO),
+                ("dst", ctypes.c_void_p * MAX_IO), ("iw", ctypes.c_void_p),
+                ("w", ctypes.c_void_p), ("nz", ctypes.c_void_p),
+                ("bad_arg", ctypes.c_longlong)]
+
+
+class _Thread:
+    """One thread's plan of a single call, with the buffers it points at."""
+
+    def __init__(self, caller: FunctionCaller) -> None:
+        self.inbuf = np.zeros(max(sum(caller.in_sizes), 1))
+        """Every input of the call, one after the other."""
+        edges = np.cumsum([0, *caller.in_sizes])
+        self.ins = [self.inbuf[a:b] for a, b in itertools.pairwise(edges)]
+        self.outs = [np.zeros(shape) for shape in caller.out_shapes]
+        self.plan, self.keep = caller.plan(self.ins, [0] * len(self.ins), self.outs)
+        self.address = ctypes.addressof(self.plan)
+
+
+class FunctionCaller:
+    """One generated function of a compiled model library, called on numpy memory.
+
+    Parameters
+    ----------
+    dll : ctypes.CDLL
+        The model's library, with the helper's ``fc_run``.
+    symbol : str
+        The function's C symbol (``puma560_rnea``).
+    fn : casadi.Function
+        The same function (its input sizes and output sparsity).
+    transposed : sequence of bool, optional
+        Per output: give it as the transpose of CasADi's (rows, cols).
+    """
+
+    def __init__(self, dll: ctypes.CDLL, symbol: str, fn: ca.Function,
+                 transposed: Sequence[bool] = ()) -> None:
+        if fn.n_in() > MAX_IO or fn.n_out() > MAX_IO:
+            raise ValueError(f"{symbol}: more than {MAX_IO} inputs or outputs")
+        self.symbol = symbol
+        self._f = ctypes.cast(getattr(dll, symbol), ctypes.c_void_p).value
+        self.run = dll.fc_run
+        """The helper ``fc_run(plan, n)``."""
+        self.run.argtypes = [ctypes.c_void_p, ctypes.c_longlong]
+        self.run.restype = ctypes.c_longlong
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        work = getattr(dll, symbol + "_work")
+        work.argtypes = [_LLP] * 4
+        if work(*(ctypes.byref(x) for x in sizes)) != 0:
+            raise RuntimeError(f"{symbol}_work failed")
+        self._sz_iw, self._sz_w = sizes[2].value, sizes[3].value
+        self.in_names = [fn.name_in(i) for i in range(fn.n_in())]
+        self.in_sizes = [int(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.in_shapes = [(k,) for k in self.in_sizes]
+        """The shape of each input of a single call."""
+        for i in range(fn.n_in()):
+            if not fn.sparsity_in(i).is_dense():
+                raise ValueError(f"{symbol}: input {self.in_names[i]} is not dense")
+        self.out_names = [fn.name_out(j) for j in range(fn.n_out())]
+        self.out_shapes: list[tuple[int, ...]] = []
+        self._dst: list[np.ndarray | None] = []
+        self._nnz: list[int] = []
+        flips = list(transposed) + [False] * (fn.n_out() - len(transposed))
+        for j in range(fn.n_out()):
+            sp = fn.sparsity_out(j)
+            rows, cols = sp.size1(), sp.size2()
+            r, c = np.array(sp.get_triplet()[0], dtype=np.int64), \
+                np.array(sp.get_triplet()[1], dtype=np.int64)
+            if flips[j]:
+                self.out_shapes.append((cols, rows))
+                dst = c * rows + r
+            else:
+                self.out_shapes.append((rows,) if cols == 1 else (rows, cols))
+                dst = r * cols + c
+            dense_column = cols == 1 and sp.is_dense() and not flips[j]
+            # at least one element: the helper takes a NULL map for "dense", never an empty one
+            room = np.zeros(max(dst.size, 1), dtype=np.int64)
+            room[:dst.size] = dst
+            self._dst.append(None if dense_column else room)
+            self._nnz.append(int(sp.nnz()))
+        self._local = threading.local()
+
+    def plan(self, ins: Sequence[np.ndarray], strides: Sequence[int],
+             outs: Sequence[np.ndarray]) -> tuple[_Plan, list[Any]]:
+        """A plan over the given memory (sample 0 of each input and output) with its own
+        work arrays; returns it and the arrays it points at (keep them alive)."""
+        p = _Plan()
+        p.f = self._f
+        p.n_in, p.n_out = len(ins), len(outs)
+        iw = np.zeros(max(self._sz_iw, 1), dtype=np.int64)
+        w = np.zeros(max(self._sz_w, 1))
+        nz = np.zeros(max(sum(self._nnz), 1))
+        keep: list[Any] = [iw, w, nz, *ins, *outs]
+        for i, (a, stride) in enumerate(zip(ins, strides, strict=True)):
+            p.arg[i] = a.ctypes.data
+            p.in_size[i] = self.in_sizes[i]
+            p.in_stride[i] = stride
+        for j, o in enumerate(outs):
+            p.res[j] = o.ctypes.data
+            p.nnz[j] = self._nnz[j]
+            p.numel[j] = int(np.prod(self.out_shapes[j]))
+            dst = self._dst[j]
+            p.dst[j] = None if dst is None else dst.ctypes.data
+        p.iw, p.w, p.nz = iw.ctypes.data, w.ctypes.data, nz.ctypes.data
+        return p, keep
+
+    def extension_caller(self, ext: Any, what: str) -> Any:
+        """The same function as an ``ext.Caller`` of :data:`EXT_C`."""
+        dsts = tuple(None if d is None else d[:k].tobytes()
+                     for d, k in zip(self._dst, self._nnz, strict=True))
+        errors = tuple(f"{what}: {name} has a non-finite entry" for name in self.in_names)
+        return ext.Caller(self._f, tuple(self.in_sizes), tuple(self.out_shapes), dsts,
+                          self._sz_iw, self._sz_w, errors,
+                          f"{what}: the generated function reported an error")
+
+    def state(self) -> _Thread:
+        """This thread's plan and buffers of a single call (made on first use)."""
+        try:
+            return self._local.state
+        except AttributeError:
+            self._local.state = _Thread(self)
+            return self._local.state
+
+    def failure(self, rc: int, p: _Plan, what: str, sample: int | None) -> ValueError:
+        """The error of a helper's return code ``rc`` for plan ``p``."""
+        if rc < 0:
+            return ValueError(f"{what}: the generated function reported an error")
+        at = "" if sample is None else f" at sample {sample}"
+        return ValueError(f"{what}: {self.in_names[p.bad_arg]} has a non-finite entry{at}")
+
+    def single(self, args: Sequence[np.ndarray], what: str) -> list[np.ndarray]:
+        """One evaluation: ``args`` are float arrays of the input sizes (checked by the
+        caller); returns new output arrays."""
+        st = self.state()
+        np.concatenate(args, out=st.inbuf)
+        rc = self.run(st.address, 1)
+        if rc:
+            raise self.failure(rc, st.plan, what, None)
+        return [o.copy() for o in st.outs]
+
+    def batch(self, args: Sequence[np.ndarray], batched: Sequence[bool], count: int,
+              what: str, workers: int = 1,
+              out: Sequence[np.ndarray] | None = None) -> list[np.ndarray]:
+        """``count`` evaluations. ``args[i]`` is (count, size) and C-contiguous where
+        ``batched[i]``, else one sample (size,) used for all; returns (count, *shape)
+        outputs, or fills ``out`` (C-contiguous float arrays of those shapes)."""
+        outs = list(out) if out is not None else [np.empty((count, *s))
+                                                  for s in self.out_shapes]
+        strides = [self.in_sizes[i] if b else 0 for i, b in enumerate(batched)]
+        workers = max(1, min(int(workers), count))
+        edges = [count * k // workers for k in range(workers + 1)]
+
+        def part(k: int) -> tuple[int, _Plan, int]:
+            lo, hi = edges[k], edges[k + 1]
+            ins = [a[lo:] if b else a for a, b in zip(args, batched, strict=True)]
+            p, keep = self.plan(ins, strides, [o[lo:] for o in outs])
+            rc = self.run(ctypes.addressof(p), hi - lo)
+            del keep
+            return rc, p, lo
+
+        if workers == 1:
+            results = [part(0)]
+        else:
+            with ThreadPoolExecutor(workers) as pool:
+                results = list(pool.map(part, range(workers)))
+        for rc, p, lo in results:
+            if rc:
+                raise self.failure(rc, p, what, lo + rc - 1 if rc > 0 else None)
+        return outs
+
+
+def out_shape(sp: ca.Sparsity, transposed: bool = False) -> tuple[int, ...]:
+    """The numpy shape of an output of CasADi sparsity ``sp``: (rows,) for a column,
+    else (rows, cols), or (cols, rows) when ``transposed``."""
+    rows, cols = sp.size1(), sp.size2()
+    if transposed:
+        return (cols, rows)
+    return (rows,) if cols == 1 else (rows, cols)
+
+
+class ModelCalls:
+    """The calls behind a model's methods: argument checks, broadcasting, ``out=``,
+    ``workers``, through :class:`FunctionCaller` on the compiled library, or through the
+    serialized CasADi functions when there is none.
+
+    Parameters
+    ----------
+    robot : str
+        The model's name (for messages).
+    functions : dict
+        The CasADi Functions by short name (sizes, names, the fallback).
+    evaluators : dict
+        What evaluates each function without the library (externals or the serialized).
+    dll : ctypes.CDLL or None
+        The compiled library with the helper, or None.
+    symbols : dict
+        Short name -> C symbol.
+    transposed : dict
+        Short name -> per output, whether it is given transposed.
+    """
+
+    def __init__(self, robot: str, functions: dict[str, ca.Function],
+                 evaluators: dict[str, ca.Function], dll: ctypes.CDLL | None,
+                 symbols: dict[str, str], transposed: dict[str, Sequence[bool]]) -> None:
+        self.robot, self.functions, self.evaluators = robot, functions, evaluators
+        self.dll, self.symbols, self.transposed = dll, symbols, transposed
+        self._callers: dict[str, FunctionCaller] = {}
+        self._meta: dict[str, tuple] = {}
+        self._ext: dict[str, Any] = {}
+        self._lock = threading.Lock()
+
+    @property
+    def direct(self) -> bool:
+        """Whether calls go straight to the compiled C."""
+        return self.dll is not None
+
+    def caller(self, name: str) -> FunctionCaller | None:
+        """The direct caller of ``name`` (None without a library)."""
+        c = self._callers.get(name)
+        if c is None and self.dll is not None:
+            with self._lock:
+                c = self._callers.get(name)
+                if c is None:
+                    c = FunctionCaller(self.dll, self.symbols[name], self.functions[name],
+                                       self.transposed.get(name, ()))
+                    self._callers[name] = c
+        return c
+
+    def meta(self, name: str) -> tuple[tuple[int, ...], tuple[str, ...], list[tuple[int, ...]]]:
+        """Input sizes, input names and output shapes (one sample) of ``name``."""
+        m = self._meta.get(name)
+        if m is None:
+            f = self.functions[name]
+            flips = list(self.transposed.get(name, ())) + [False] * f.n_out()
+            m = (tuple(int(f.nnz_in(i)) for i in range(f.n_in())),
+                 tuple(f.name_in(i) for i in range(f.n_in())),
+                 [out_shape(f.sparsity_out(j), flips[j]) for j in range(f.n_out())])
+            self._meta[name] = m
+        return m
+
+    def _inputs(self, name: str, args: Sequence[Any]
+                ) -> tuple[list[np.ndarray], list[bool], tuple[int, ...]]:
+        """The inputs as float arrays: one sample (size,) or a batch (..., size); the
+        broadcast batch shape (() for a single call)."""
+        sizes, names, _ = self.meta(name)
+        if len(args) != len(sizes):
+            raise TypeError(f"{self.robot}.{name} takes {len(sizes)} arguments "
+                            f"({', '.join(names)}), got {len(args)}")
+        arrs, batched, shapes = [], [], []
+        for i, a in enumerate(args):
+            size = sizes[i]
+            try:
+                v = np.asarray(a, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{self.robot}.{name}: {names[i]} is not an array of numbers "
+                                 f"({exc})") from None
+            if v.ndim >= 2 and v.shape[-1] == size:
+                batched.append(True)
+                shapes.append(v.shape[:-1])
+            elif v.size == size and v.ndim <= 2:
+                v = v.reshape(size)
+                batched.append(False)
+            else:
+                raise ValueError(f"{self.robot}.{name}: {names[i]} must have {size} "
+                                 f"entries, or shape (..., {size}) for a batch; got shape "
+                                 f"{v.shape}")
+            arrs.append(v)
+        if not any(batched):
+            return arrs, batched, ()
+        try:
+            shape = np.broadcast_shapes(*shapes)
+        except ValueError:
+            given = ", ".join(f"{names[i]} {arrs[i].shape}" for i in range(len(arrs))
+                              if batched[i])
+            raise ValueError(f"{self.robot}.{name}: the batch shapes do not broadcast: "
+                             f"{given}") from None
+        count = math.prod(shape)
+        for i, v in enumerate(arrs):
+            if batched[i]:
+                v = np.broadcast_to(v, (*shape, v.shape[-1]))
+                arrs[i] = np.ascontiguousarray(v.reshape(count, v.shape[-1]))
+        return arrs, batched, shape
+
+    def shapes(self, name: str) -> list[tuple[int, ...]]:
+        """Output shapes of one sample of ``name``."""
+        return self.meta(name)[2]
+
+    def call1(self, name: str, args: Sequence[Any], out: Any = None,
+              workers: int = 1) -> np.ndarray:
+        """:meth:`call` of a one-output function: the output. A single call of 1-D float64
+        arrays goes straight through the extension (:data:`EXT_C`)."""
+        if out is None and workers == 1:
+            f = self._ext.get(name)
+            if f is None:
+                f = self._extension_caller(name)
+            if f is not False:
+                r = f(*args)
+                if r is not NotImplemented:
+                    return r
+        return self.call(name, args, out, workers)[0]
+
+    def _extension_caller(self, name: str) -> Any:
+        """The extension's caller of ``name``, or False (no library or no extension)."""
+        ext = extension() if self.dll is not None else None
+        caller = self.caller(name) if ext is not None else None
+        f = caller.extension_caller(ext, f"{self.robot}.{name}") if caller else False
+        self._ext[name] = f
+        return f
+
+    def call(self, name: str, args: Sequence[Any], out: Any = None,
+             workers: int = 1) -> list[np.ndarray]:
+        """Evaluate ``name`` on ``args`` (single or batched): its outputs as arrays."""
+        if out is None and workers == 1 and self.dll is not None:
+            f = self._ext.get(name)
+            if f is None:
+                f = self._extension_caller(name)
+            if f is not False:
+                r = f(*args)
+                if r is not NotImplemented:
+                    return list(r) if isinstance(r, tuple) else [r]
+            res = self._quick(name, args)
+            if res is not None:
+                return res
+        what = f"{self.robot}.{name}"
+        arrs, batched, shape = self._inputs(name, args)
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"{what}: workers must be a whole number >= 1, got {workers!r}")
+        caller = self.caller(name)
+        if not shape and caller is not None:
+            res = caller.single(arrs, what)
+        else:
+            count = math.prod(shape) if shape else 1
+            outs = self._out_arrays(name, shape, out)
+            if count == 0:
+                return outs
+            flat = [o.reshape(count, *o.shape[len(shape):]) for o in outs]
+            if caller is not None:
+                caller.batch(arrs, batched, count, what, workers, flat)
+            else:
+                self._fallback(name, arrs, batched, count, flat, what)
+            return outs
+        if out is None:
+            return res
+        return self._fill(name, res, out)
+
+    def _quick(self, name: str, args: Sequence[Any]) -> list[np.ndarray] | None:
+        """A single call of 1-D float arrays of the right lengths, straight into the
+        thread's buffers (None: anything else, for :meth:`call`'s general path)."""
+        caller = self._callers.get(name) or self.caller(name)
+        if len(args) != len(caller.in_shapes):
+            return None
+        for a, shape in zip(args, caller.in_shapes):  # noqa: B905 (lengths equal)
+            if type(a) is not np.ndarray or a.shape != shape or a.dtype != np.float64:
+                return None
+        st = caller.state()
+        np.concatenate(args, out=st.inbuf)
+        rc = caller.run(st.address, 1)
+        if rc:
+            raise caller.failure(rc, st.plan, f"{self.robot}.{name}", None)
+        return [o.copy() for o in st.outs]
+
+    def _out_arrays(self, name: str, shape: tuple[int, ...], out: Any) -> list[np.ndarray]:
+        """New output arrays of batch ``shape``, or ``out`` checked to be them."""
+        want = [(*shape, *s) for s in self.shapes(name)]
+        if out is None:
+            return [np.empty(w) for w in want]
+        outs = list(out) if isinstance(out, (list, tuple)) else [out]
+        if len(outs) != len(want) or not all(
+                isinstance(o, np.ndarray) and o.shape == w and o.dtype == np.float64
+                and o.flags.c_contiguous and o.flags.writeable
+                for o, w in zip(outs, want, strict=False)):
+            got = [getattr(o, "shape", type(o).__name__) for o in outs]
+            raise ValueError(f"{self.robot}.{name}: out must be {'' if len(want) == 1 else 'a '}"
+                             f"writable C-contiguous float64 array"
+                             f"{'' if len(want) == 1 else 's'} of shape "
+                             f"{want[0] if len(want) == 1 else want}; got {got}")
+        return outs
+
+    def _fill(self, name: str, res: list[np.ndarray], out: Any) -> list[np.ndarray]:
+        outs = self._out_arrays(name, (), out)
+        for o, r in zip(outs, res, strict=True):
+            o[...] = r
+        return outs
+
+    def _fallback(self, name: str, arrs: list[np.ndarray], batched: list[bool], count: int,
+                  outs: list[np.ndarray], what: str) -> None:
+        """The samples one by one through the serialized (or external) CasADi function."""
+        f = self.evaluators[name]
+        fn = self.functions[name]
+        flips = list(self.transposed.get(name, ())) + [False] * fn.n_out()
+        for s in range(count):
+            vals = [a[s] if b else a for a, b in zip(arrs, batched, strict=True)]
+            for i, v in enumerate(vals):
+                if not np.all(np.isfinite(v)):
+                    at = "" if not any(batched) else f" at sample {s}"
+                    raise ValueError(f"{what}: {fn.name_in(i)} has a non-finite entry{at}")
+            res = f(*vals)
+            res = res if isinstance(res, (list, tuple)) else [res]
+            for j, r in enumerate(res):
+                dense = np.asarray(ca.DM(r).full())
+                outs[j][s] = (dense.T if flips[j] else dense).reshape(outs[j].shape[1:])
+
+
+#: the Python extension behind the single calls: a callable per generated function that
+#: takes numpy arrays straight from the call (no copy, no Python-level work), refuses a
+#: non-finite entry, and returns new arrays (``NotImplemented`` for anything but 1-D
+#: float64 arrays of the right lengths: the caller then takes its general path)
+EXT_C = r"""
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define FCX_MAX 16
+#define FCX_STACK 4096
+typedef int (*fcx_fn)(const double**, double**, long long*, double*, int);
+
+typedef struct {
+  PyObject_HEAD
+  fcx_fn f;
+  int n_in, n_out;
+  Py_ssize_t in_size[FCX_MAX];
+  int nd[FCX_MAX];
+  npy_intp dims[FCX_MAX][2];
+  Py_ssize_t nnz[FCX_MAX], numel[FCX_MAX];
+  long long* dst[FCX_MAX];
+  Py_ssize_t sz_iw, sz_w, sz_nz;
+  PyObject* errors[FCX_MAX];
+  PyObject* fail;
+} Caller;
+
+static void Caller_dealloc(Caller* self) {
+  for (int i = 0; i < FCX_MAX; ++i) { free(self->dst[i]); Py_XDECREF(self->errors[i]); }
+  Py_XDECREF(self->fail);
+  Py_TYPE(self)->tp_free((PyObject*)self);
+}
+
+/* Caller(address, in_sizes, out_dims, dst, sz_iw, sz_w, errors, fail) */
+static int Caller_init(Caller* self, PyObject* args, PyObject* kw) {
+  unsigned long long addr;
+  PyObject *ins, *outs, *dsts, *errs, *fail;
+  Py_ssize_t iw, w;
+  if (!PyArg_ParseTuple(args, "KO!O!O!nnO!U", &addr, &PyTuple_Type, &ins, &PyTuple_Type,
+                        &outs, &PyTuple_Type, &dsts, &iw, &w, &PyTuple_Type, &errs, &fail))
+    return -1;
+  Py_ssize_t ni = PyTuple_GET_SIZE(ins), no = PyTuple_GET_SIZE(outs);
+  if (ni > FCX_MAX || no > FCX_MAX || PyTuple_GET_SIZE(dsts) != no ||
+      PyTuple_GET_SIZE(errs) != ni) {
+    PyErr_SetString(PyExc_ValueError, "bad Caller layout");
+    return -1;
+  }
+  self->f = (fcx_fn)(uintptr_t)addr;
+  self->n_in = (int)ni; self->n_out = (int)no;
+  self->sz_iw = iw; self->sz_w = w; self->sz_nz = 0;
+  for (Py_ssize_t i = 0; i < ni; ++i) {
+    self->in_size[i] = PyLong_AsSsize_t(PyTuple_GET_ITEM(ins, i));
+    self->errors[i] = PyTuple_GET_ITEM(errs, i); Py_INCREF(self->errors[i]);
+  }
+  for (Py_ssize_t j = 0; j < no; ++j) {
+    PyObject* d = PyTuple_GET_ITEM(outs, j);
+    PyObject* m = PyTuple_GET_ITEM(dsts, j);
+    self->nd[j] = (int)PyTuple_GET_SIZE(d);
+    self->numel[j] = 1;
+    for (int k = 0; k < self->nd[j]; ++k) {
+      self->dims[j][k] = PyLong_AsSsize_t(PyTuple_GET_ITEM(d, k));
+      self->numel[j] *= self->dims[j][k];
+    }
+    if (m == Py_None) { self->dst[j] = NULL; self->nnz[j] = self->numel[j]; continue; }
+    Py_ssize_t bytes = PyBytes_GET_SIZE(m);
+    self->nnz[j] = bytes / (Py_ssize_t)sizeof(long long);
+    self->dst[j] = (long long*)malloc(bytes > 0 ? (size_t)bytes : 1);
+    if (!self->dst[j]) { PyErr_NoMemory(); return -1; }
+    memcpy(self->dst[j], PyBytes_AS_STRING(m), (size_t)bytes);
+    self->sz_nz += self->nnz[j];
+  }
+  self->fail = fail; Py_INCREF(fail);
+  return PyErr_Occurred() ? -1 : 0;
+}
+
+static PyObject* Caller_call(Caller* self, PyObject* args, PyObject* kw) {
+  Py_ssize_t n = PyTuple_GET_SIZE(args);
+  if ((kw && PyDict_GET_SIZE(kw)) || n != self->n_in) Py_RETURN_NOTIMPLEMENTED;
+  const double* argv[FCX_MAX];
+  double* resv[FCX_MAX];
+  PyObject* out[FCX_MAX];
+  for (Py_ssize_t i = 0; i < n; ++i) {
+    PyObject* a = PyTuple_GET_ITEM(args, i);
+    if (!PyArray_CheckExact(a)) Py_RETURN_NOTIMPLEMENTED;
+    PyArrayObject* arr = (PyArrayObject*)a;
+    if (PyArray_TYPE(arr) != NPY_DOUBLE || PyArray_NDIM(arr) != 1 ||
+        PyArray_DIM(arr, 0) != self->in_size[i] || !PyArray_ISCARRAY_RO(arr) ||
+        !PyArray_ISNOTSWAPPED(arr))
+      Py_RETURN_NOTIMPLEMENTED;
+    const double* d = (const double*)PyArray_DATA(arr);
+    for (Py_ssize_t k = 0; k < self->in_size[i]; ++k) {
+      if (!isfinite(d[k])) { PyErr_SetObject(PyExc_ValueError, self->errors[i]); return NULL; }
+    }
+    argv[i] = d;
+  }
+  double stack[FCX_STACK];
+  long long istack[64];
+  Py_ssize_t need = self->sz_w + self->sz_nz;
+  double* w = need <= FCX_STACK ? stack : (double*)malloc((size_t)need * sizeof(double));
+  long long* iw = self->sz_iw <= 64 ? istack
+                  : (long long*)malloc((size_t)self->sz_iw * sizeof(long long));
+  if (!w || !iw) {
+    if (w && w != stack) free(w);
+    if (iw && iw != istack) free(iw);
+    return PyErr_NoMemory();
+  }
+  double* nz = w + self->sz_w;
+  int j;
+  for (j = 0; j < self->n_out; ++j) {
+    out[j] = PyArray_SimpleNew(self->nd[j], self->dims[j], NPY_DOUBLE);
+    if (!out[j]) break;
+    if (self->dst[j]) { resv[j] = nz; nz += self->nnz[j]; }
+    else resv[j] = (double*)PyArray_DATA((PyArrayObject*)out[j]);
+  }
+  int rc = j < self->n_out ? -2 : self->f(argv, resv, iw, w, 0);
+  if (rc == 0) {
+    for (j = 0; j < self->n_out; ++j) {
+      if (!self->dst[j]) continue;
+      double* o = (double*)PyArray_DATA((PyArrayObject*)out[j]);
+      memset(o, 0, (size_t)self->numel[j] * sizeof(double));
+      for (Py_ssize_t k = 0; k < self->nnz[j]; ++k) o[self->dst[j][k]] = resv[j][k];
+    }
+  }
+  if (w != stack) free(w);
+  if (iw != istack) free(iw);
+  if (rc != 0) {
+    for (int k = 0; k < j && k < self->n_out; ++k) Py_XDECREF(out[k]);
+    if (rc == -2) return NULL;
+    PyErr_SetObject(PyExc_ValueError, self->fail);
+    return NULL;
+  }
+  if (self->n_out == 1) return out[0];
+  PyObject* t = PyTuple_New(self->n_out);
+  if (!t) { for (j = 0; j < self->n_out; ++j) Py_DECREF(out[j]); return NULL; }
+  for (j = 0; j < self->n_out; ++j) PyTuple_SET_ITEM(t, j, out[j]);
+  return t;
+}
+
+static PyTypeObject CallerType = {
+  PyVarObject_HEAD_INIT(NULL, 0)
+  .tp_name = "_fcfast.Caller",
+  .tp_basicsize = sizeof(Caller),
+  .tp_dealloc = (destructor)Caller_dealloc,
+  .tp_call = (ternaryfunc)Caller_call,
+  .tp_flags = Py_TPFLAGS_DEFAULT,
+  .tp_doc = "A generated CasADi function called on 1-D float64 numpy arrays.",
+  .tp_init = (initproc)Caller_init,
+  .tp_new = PyType_GenericNew,
+};
+
+static struct PyModuleDef fcfast_module = {
+  PyModuleDef_HEAD_INIT, "_fcfast", "forcectrl's direct model calls", -1, NULL
+};
+
+PyMODINIT_FUNC PyInit__fcfast(void) {
+  import_array();
+  if (PyType_Ready(&CallerType) < 0) return NULL;
+  PyObject* m = PyModule_Create(&fcfast_module);
+  if (!m) return NULL;
+  Py_INCREF(&CallerType);
+  if (PyModule_AddObject(m, "Caller", (PyObject*)&CallerType) < 0) {
+    Py_DECREF(&CallerType); Py_DECREF(m); return NULL;
+  }
+  return m;
+}
+"""
+
+_EXT: list[Any] = []
+_EXT_LOCK = threading.Lock()
+
+
+def extension() -> Any:
+    """The compiled extension module (built once into the cache), or None where it cannot
+    be built: no C compiler, no Python headers, an unwritable cache. The calls then go
+    through ctypes (same numbers, more overhead per call)."""
+    if _EXT:
+        return _EXT[0]
+    with _EXT_LOCK:
+        if not _EXT:
+            _EXT.append(_build_extension())
+    return _EXT[0]
+
+
+def _build_extension() -> Any:
+    import hashlib
+    import importlib.machinery
+    import importlib.util
+    import sys
+    import sysconfig
+    from pathlib import Path
+
+    from forcectrl.cache import CacheError, CompileError, compile_shared, compiler, load_library
+
+    include = Path(sysconfig.get_paths()["include"])
+    cc = compiler()
+    if cc is None or not (include / "Python.h").is_file():
+        return None
+    flags = ["-O2", "-fPIC", "-shared", "-std=c99", f"-I{include}", f"-I{np.get_include()}"]
+    key = hashlib.sha256(json_text([EXT_C, flags, cc, sys.version, np.__version__]).encode())
+
+    def build(work: Path) -> Path:
+        src = work / "fcfast.c"
+        src.write_text(EXT_C)
+        return compile_shared(src, work / "fcfast.so", [flags])
+
+    def load(lib: Path) -> Any:
+        loader = importlib.machinery.ExtensionFileLoader("_fcfast", str(lib))
+        spec = importlib.util.spec_from_file_location("_fcfast", str(lib), loader=loader)
+        if spec is None:
+            raise ImportError(f"{lib}: not an extension module")
+        mod = importlib.util.module_from_spec(spec)
+        loader.exec_module(mod)
+        return mod
+
+    try:
+        return load_library("ext", "fcfast", key.hexdigest(), build, [], load)[1]
+    except (CacheError, CompileError, ImportError, OSError):
+        return None
+
+
+def json_text(value: Any) -> str:
+    """Canonical JSON of ``value`` (for cache keys)."""
+    import json
+
+    return json.dumps(value, sort_keys=True)

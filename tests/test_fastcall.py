@@ -1,0 +1,183 @@
+"""The model's Python face (issue 21): direct calls of the compiled C, batched calls with
+numpy's broadcasting, ``out=`` and ``workers``, against the CasADi Functions of the same
+model on every shipped arm and the test arms."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from forcectrl import load_model
+from forcectrl.fastcall import ModelCalls, extension
+from modelgen.emit import generate
+from modelgen.robot import load_robot
+from tests.conftest import SHIPPED, spec_path
+
+#: method -> its arguments (names of the random arrays)
+METHODS = {"fk": "q", "J": "q", "Jdot": "q qd", "B": "q", "C": "q qd", "g": "q",
+           "friction": "qd", "R": "q", "Jg": "q", "Jg_drift": "q qd", "frames": "q",
+           "nle": "q qd", "rnea": "q qd qdd", "fd": "q qd qdd"}
+QUICK_TEST_ARMS = ["rprr_modified", "arm7_standard", "dense3", "dense5"]
+SLOW_TEST_ARMS = ["dense6", "dense7"]
+
+
+@pytest.fixture(scope="module")
+def test_arms(tmp_path_factory):
+    """Generated folders of the test arms, made on first use."""
+    made: dict[str, object] = {}
+
+    def get(name):
+        if name not in made:
+            out = tmp_path_factory.mktemp(name) / name
+            generate(load_robot(spec_path(name)), out)
+            made[name] = out
+        return made[name]
+
+    return get
+
+
+def _model(name, test_arms):
+    return load_model(name if name in SHIPPED else test_arms(name))
+
+
+def _states(n, count, seed=1):
+    rng = np.random.default_rng(seed)
+    return {k: rng.uniform(-1.5, 1.5, (count, n)) for k in ("q", "qd", "qdd")}
+
+
+def _casadi(m, name, *args):
+    """The CasADi Function's value as the method's shape (the reference)."""
+    out = np.asarray(m.functions[name](*args).full())
+    return out.T if name == "frames" else (out.ravel() if out.shape[1] == 1 else out)
+
+
+def _check_arm(m):
+    S = _states(m.n, 6)
+    for name, names in METHODS.items():
+        method = getattr(m, name)
+        args = [S[k] for k in names.split()]
+        batched = method(*args)
+        for s in range(6):
+            one = method(*(a[s] for a in args))
+            ref = _casadi(m, name, *(a[s] for a in args))
+            assert one.shape == ref.shape, name
+            np.testing.assert_allclose(one, ref, rtol=1e-13, atol=1e-13, err_msg=name)
+            assert np.array_equal(batched[s], one), f"{name}: batch differs from single"
+        assert np.array_equal(method(*args, workers=3), batched), f"{name}: workers"
+    t = m.terms(S["q"][0], S["qd"][0])  # its own form (one set of shared subexpressions)
+    for k in ("p", "J", "B", "g"):
+        ref = _casadi(m, "fk" if k == "p" else k, S["q"][0])
+        np.testing.assert_allclose(t[k], ref, rtol=1e-12, atol=1e-12, err_msg=k)
+    assert m.terms(S["q"], S["qd"])["C"].shape == (6, m.n, m.n)
+
+
+@pytest.mark.parametrize("robot", SHIPPED + QUICK_TEST_ARMS)
+def test_direct_batched_and_casadi_agree(robot, test_arms):
+    _check_arm(_model(robot, test_arms))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", SLOW_TEST_ARMS)
+def test_direct_batched_and_casadi_agree_dense(robot, test_arms):
+    _check_arm(_model(robot, test_arms))
+
+
+def test_direct_path_is_used():
+    m = load_model("puma560")
+    assert m.backend == "compiled" and m.calls.direct
+    assert extension() is not None  # the test machine has Python's headers
+    assert m.calls._extension_caller("rnea") is not False
+
+
+def test_broadcasting_shapes_and_out():
+    m = load_model("puma560")
+    S = _states(6, 5)
+    q = S["q"][0]
+    # one q against five qd, qdd: q is broadcast
+    r = m.rnea(q, S["qd"], S["qdd"])
+    assert r.shape == (5, 6)
+    assert np.array_equal(r[2], m.rnea(q, S["qd"][2], S["qdd"][2]))
+    # leading dimensions are kept; (1, n) is a batch of one
+    Q = S["q"][:4].reshape(2, 2, 6)
+    assert m.B(Q).shape == (2, 2, 6, 6) and m.J(Q).shape == (2, 2, 3, 6)
+    assert np.array_equal(m.B(Q)[1, 0], m.B(Q[1, 0]))
+    assert m.fk(S["q"][:1]).shape == (1, 3)
+    assert m.frames(S["q"]).shape == (5, 8, 3)
+    assert m.rnea(np.empty((0, 6)), q, q).shape == (0, 6)
+    # out=: filled and returned, single and batched
+    out = np.empty((6, 6))
+    assert m.B(q, out=out) is out and np.array_equal(out, m.B(q))
+    outb = np.empty((5, 6))
+    assert m.rnea(S["q"], S["qd"], S["qdd"], out=outb) is outb
+    assert np.array_equal(outb, m.rnea(S["q"], S["qd"], S["qdd"]))
+    # lists and integer arrays take the general path, same numbers
+    assert np.array_equal(m.g(list(q)), m.g(q))
+    assert np.array_equal(m.g(np.zeros(6, dtype=int)), m.g(np.zeros(6)))
+    # a column (n, 1), as CasADi gives it, is one sample
+    assert np.array_equal(m.g(q.reshape(6, 1)), m.g(q))
+    assert np.array_equal(m.B(np.asfortranarray(S["q"])), m.B(S["q"]))
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda m: m.B(np.zeros(5)), r"puma560\.B: q must have 6 entries, or shape \(\.\.\., 6\) "
+                                 r"for a batch; got shape \(5,\)"),
+    (lambda m: m.rnea(np.zeros((4, 6)), np.zeros((3, 6)), np.zeros(6)),
+     r"puma560\.rnea: the batch shapes do not broadcast: q \(4, 6\), qd \(3, 6\)"),
+    (lambda m: m.rnea(np.zeros(6), np.full(6, np.nan), np.zeros(6)),
+     r"puma560\.rnea: qd has a non-finite entry$"),
+    (lambda m: m.nle(np.zeros((3, 6)), np.array([[0.0] * 6, [0.0] * 5 + [np.inf], [0.0] * 6])),
+     r"puma560\.nle: qd has a non-finite entry at sample 1"),
+    (lambda m: m.B(np.zeros(6), out=np.empty((6, 5))), r"puma560\.B: out must be"),
+    (lambda m: m.B(np.zeros(6), workers=0), r"workers must be a whole number"),
+    (lambda m: m.g(["a"] * 6), r"puma560\.g: q is not an array of numbers"),
+])
+def test_refusals_name_the_argument(call, match):
+    with pytest.raises(ValueError, match=match):
+        call(load_model("puma560"))
+
+
+def test_serialized_and_ctypes_paths_give_the_same_numbers():
+    """Without a library (serialized functions) and without the extension (ctypes), the
+    same numbers as the direct calls."""
+    m = load_model("ur5")
+    S = _states(6, 4)
+    ser = load_model("ur5", backend="serialized")
+    assert not ser.calls.direct
+    bare = ModelCalls(m.name, m.functions, m.evaluators, m.calls.dll, m.calls.symbols,
+                      m.calls.transposed)
+    bare._ext = {k: False for k in METHODS}
+    for name, names in METHODS.items():
+        args = [S[k] for k in names.split()]
+        want = getattr(m, name)(*args)
+        np.testing.assert_allclose(getattr(ser, name)(*args), want, rtol=1e-13, atol=1e-13)
+        assert np.array_equal(bare.call1(name, [a[1] for a in args]), want[1]), name
+        assert np.array_equal(bare.call1(name, args), want), name
+    with pytest.raises(ValueError, match=r"ur5\.fd: tau has a non-finite entry"):
+        ser.fd(S["q"][0], S["qd"][0], np.full(6, np.nan))
+    with pytest.raises(ValueError, match=r"ur5\.fd: tau has a non-finite entry"):
+        bare.call1("fd", [S["q"][0], S["qd"][0], np.full(6, np.nan)])
+
+
+def test_four_threads_get_the_serial_results():
+    m = load_model("panda")
+    S = _states(7, 300, seed=5)
+    serial = [m.rnea(S["q"][i], S["qd"][i], S["qdd"][i]) for i in range(300)]
+    serial_B = m.B(S["q"])
+    got: dict[int, tuple] = {}
+    start = threading.Barrier(4)
+
+    def work(k):
+        start.wait()
+        singles = [m.rnea(S["q"][i], S["qd"][i], S["qdd"][i]) for i in range(300)]
+        got[k] = (singles, m.B(S["q"]), m.calls.call1("rnea", [S["q"], S["qd"], S["qdd"]]))
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for singles, B, batch in got.values():
+        assert all(np.array_equal(a, b) for a, b in zip(singles, serial, strict=True))
+        assert np.array_equal(B, serial_B) and np.array_equal(batch, np.array(serial))
