@@ -112,6 +112,8 @@ def test_broadcasting_shapes_and_out():
     outb = np.empty((5, 6))
     assert m.rnea(S["q"], S["qd"], S["qdd"], out=outb) is outb
     assert np.array_equal(outb, m.rnea(S["q"], S["qd"], S["qdd"]))
+    # workers past the samples or the cap run one thread a sample at most
+    assert np.array_equal(m.B(S["q"], workers=10**9), m.B(S["q"]))
     # lists and integer arrays take the general path, same numbers
     assert np.array_equal(m.g(list(q)), m.g(q))
     assert np.array_equal(m.g(np.zeros(6, dtype=int)), m.g(np.zeros(6)))

@@ -32,11 +32,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["EXT_C", "HELPER_C", "MAX_IO", "FunctionCaller", "ModelCalls", "extension",
-           "out_shape"]
+__all__ = ["EXT_C", "HELPER_C", "MAX_IO", "MAX_WORKERS", "FunctionCaller", "ModelCalls",
+           "extension", "out_shape"]
 
 #: most inputs or outputs of a function the helper calls
 MAX_IO = 16
+#: most threads a batched call uses, whatever ``workers`` asks (one per sample at most)
+MAX_WORKERS = 64
 
 #: the C helper compiled beside the generated functions (one translation unit)
 HELPER_C = r"""
@@ -252,7 +254,7 @@ class FunctionCaller:
         outs = list(out) if out is not None else [np.empty((count, *s))
                                                   for s in self.out_shapes]
         strides = [self.in_sizes[i] if b else 0 for i, b in enumerate(batched)]
-        workers = max(1, min(int(workers), count))
+        workers = max(1, min(int(workers), count, MAX_WORKERS))
         edges = [count * k // workers for k in range(workers + 1)]
 
         def part(k: int) -> tuple[int, _Plan, int]:
@@ -395,14 +397,18 @@ class ModelCalls:
         """:meth:`call` of a one-output function: the output. A single call of 1-D float64
         arrays goes straight through the extension (:data:`EXT_C`)."""
         if out is None and workers == 1:
-            f = self._ext.get(name)
-            if f is None:
-                f = self._extension_caller(name)
-            if f is not False:
-                r = f(*args)
-                if r is not NotImplemented:
-                    return r
+            r = self._extension(name, args)
+            if r is not NotImplemented:
+                return r
         return self.call(name, args, out, workers)[0]
+
+    def _extension(self, name: str, args: Sequence[Any]) -> Any:
+        """The extension's result for ``args``, or ``NotImplemented`` (no extension, or
+        arguments it does not take)."""
+        f = self._ext.get(name)
+        if f is None:
+            f = self._extension_caller(name)
+        return NotImplemented if f is False else f(*args)
 
     def _extension_caller(self, name: str) -> Any:
         """The extension's caller of ``name``, or False (no library or no extension)."""
@@ -416,13 +422,9 @@ class ModelCalls:
              workers: int = 1) -> list[np.ndarray]:
         """Evaluate ``name`` on ``args`` (single or batched): its outputs as arrays."""
         if out is None and workers == 1 and self.dll is not None:
-            f = self._ext.get(name)
-            if f is None:
-                f = self._extension_caller(name)
-            if f is not False:
-                r = f(*args)
-                if r is not NotImplemented:
-                    return list(r) if isinstance(r, tuple) else [r]
+            r = self._extension(name, args)
+            if r is not NotImplemented:
+                return list(r) if isinstance(r, tuple) else [r]
             res = self._quick(name, args)
             if res is not None:
                 return res
