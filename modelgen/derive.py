@@ -18,7 +18,8 @@ from typing import Any
 import casadi as ca
 
 from forcectrl.plant import spd_solve
-from modelgen import dynamics, kinematics, recursive
+from modelgen import dynamics, kinematics, recursive, regressor
+from modelgen.base import BaseParameters, base_parameters
 from modelgen.chain import Chain, as_chain
 from modelgen.spec import RobotSpec
 from modelgen.symbolic import Backend, CasadiBackend, SympyBackend
@@ -88,6 +89,10 @@ class SymbolicModel:
     frames: Any = None
     """Origins of the base, of every link frame (base to tip) and the tool point, as the
     columns of a 3 x (n + 2) matrix (base frame): the arm's skeleton, for pictures."""
+    Y: Any = None
+    """The regressor (n x 13 n): ``Y theta = rnea + d`` (:mod:`modelgen.regressor`)."""
+    base: BaseParameters | None = None
+    """Its base parameters (:mod:`modelgen.base`)."""
 
 
 def _rigid_body_terms(spec: Chain, bk: Backend, q: Any, qd: Any,
@@ -219,10 +224,24 @@ def derive_casadi(robot: RobotSpec | Chain, progress: Callable[[str], None] | No
     forms.update(R="recursive", Jg="recursive", Jg_drift="recursive", frames="recursive")
     origins = [p for _, p in kinematics.forward_kinematics(bk, spec, q)]
     frames = ca.horzcat(ca.SX.zeros(3), *origins, chosen["p"])
+    Y, base = _identification(spec, q, qd, qdd, say)
+    forms.update(regressor="recursive", base_regressor="recursive")
     return SymbolicModel(spec, "casadi", q, qd, chosen["p"], chosen["J"], chosen["Jdot"],
                          chosen["B"], chosen["C"], chosen["g"], dynamics.friction(bk, spec, qd),
                          chosen["nle"], qdd, tau, chosen["rnea"], fd, forms, sets[best],
-                         R, Jg, drift, frames)
+                         R, Jg, drift, frames, Y, base)
+
+
+def _identification(spec: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
+                    say: Callable[[str], None]) -> tuple[ca.SX, BaseParameters]:
+    """The regressor and its base parameters (raises BaseParameterError without a clear
+    rank)."""
+    say("regressor: Newton-Euler over symbolic parameters; base parameters by QR")
+    Y = regressor.regressor(spec, q, qd, qdd)
+    base = base_parameters(ca.Function("Y", [q, qd, qdd], [Y]),
+                           regressor.parameter_names(spec.n), regressor.parameter_values(spec),
+                           priority=regressor.priority(spec.n))
+    return Y, base
 
 
 @dataclass(frozen=True)

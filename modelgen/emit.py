@@ -43,10 +43,12 @@ from forcectrl.integrity import seal
 from forcectrl.outputs import plan_output, write_folder
 from forcectrl.safeio import file_sha256
 from modelgen import __version__
+from modelgen.base import BaseParameterError
 from modelgen.chain import Chain, InputFile, as_chain
 from modelgen.controller import LAWS, PARAMS, STATE, declare_controllers, orientations
 from modelgen.decl import FunctionDecl
 from modelgen.derive import SymbolicModel, derive_casadi
+from modelgen.regressor import KINDS, parameter_names, parameter_values
 from modelgen.spec import RobotSpec, SpecError
 
 __all__ = [
@@ -137,8 +139,43 @@ def declare_functions(model: SymbolicModel) -> list[FunctionDecl]:
                         if model.R is not None else ()),
                      "p, J, Jdot, B, C, g and the tool frame's R, Jg, Jg_drift in one call, "
                      "sharing subexpressions", forms.get("terms", "expanded")),
+        *_declare_identification(model),
         *declare_controllers(model),
     ]
+
+
+def _declare_identification(model: SymbolicModel) -> list[FunctionDecl]:
+    """The regressor and the base regressor (their columns: :mod:`modelgen.regressor`,
+    :mod:`modelgen.base`)."""
+    if model.Y is None or model.base is None:
+        return []
+    ins = (("q", model.q), ("qd", model.qd), ("qdd", model.qdd))
+    Yb = model.Y[:, model.base.columns]
+    return [
+        FunctionDecl("regressor", ins, (("Y", model.Y),),
+                     "Y(q, qd, qdd) theta = rnea + friction: the torques of eq. (1) linear in "
+                     "the 13 standard parameters per joint", "recursive"),
+        FunctionDecl("base_regressor", ins, (("Yb", Yb),),
+                     "Yb(q, qd, qdd) beta = Y theta, beta = K theta: the regressor of the base "
+                     "parameters", "recursive"),
+    ]
+
+
+def _parameters_entry(model: SymbolicModel) -> dict | None:
+    """What the manifest records of the standard and base parameters."""
+    if model.base is None:
+        return None
+    b = model.base
+    n = model.chain.n
+    return {
+        "standard": {"names": parameter_names(n), "values": parameter_values(model.chain).tolist(),
+                     "per_joint": list(KINDS),
+                     "frame": "each link's frame (the spec's); inertia about its origin",
+                     "coulomb_velocity": [float(j.coulomb_velocity) for j in model.chain.joints]},
+        "base": {"names": b.names, "columns": b.columns, "values": b.values.tolist(),
+                 "map": b.K.tolist(), "expressions": b.expressions, "no_effect": b.no_effect,
+                 "singular_values": list(b.singular_values), "states": b.states},
+    }
 
 
 def build_functions(spec: RobotSpec | Chain, decls: list[FunctionDecl]) -> dict[str, ca.Function]:
@@ -301,7 +338,7 @@ def _chain_entry(chain: Chain) -> dict:
 
 def _write_all(chain: Chain, inputs: dict[str, bytes], funcs: dict[str, ca.Function],
                decls: list[FunctionDecl], tmp: Path, out_dir: Path,
-               say: Callable[[str], None]) -> list[str]:
+               say: Callable[[str], None], parameters: dict | None = None) -> list[str]:
     files = []
     for f in chain.inputs:
         (tmp / f.copy).write_bytes(inputs[f.copy])
@@ -345,6 +382,7 @@ def _write_all(chain: Chain, inputs: dict[str, bytes], funcs: dict[str, ca.Funct
             }
             for d in decls
         },
+        "parameters": parameters,
         "controller": ({"laws": list(LAWS), "state": list(STATE), "params": list(PARAMS),
                         "orientations": list(orientations(chain.n))}
                        if "controller_adaptive" in funcs else None),
@@ -396,6 +434,8 @@ def generate(robot: RobotSpec | Chain, out_dir: str | Path,
         decls = declare_functions(model)
         say(f"building {len(decls)} CasADi functions with common-subexpression elimination")
         funcs = build_functions(chain, decls)
+    except BaseParameterError as exc:
+        raise SpecError(chain.source, "", f"no base parameters: {exc}") from None
     except RuntimeError as exc:  # CasADi refuses a degenerate expression structure
         last = str(exc).strip().splitlines()
         raise SpecError(chain.source, "", f"the model of this arm cannot be derived "
@@ -404,6 +444,6 @@ def generate(robot: RobotSpec | Chain, out_dir: str | Path,
     check_model(chain, funcs)
     written: list[str] = []
     write_folder(plan, lambda tmp: written.extend(
-        _write_all(chain, inputs, funcs, decls, tmp, plan.path, say)))
+        _write_all(chain, inputs, funcs, decls, tmp, plan.path, say, _parameters_entry(model))))
     return GenerationResult(plan.path, funcs, {k: op_count(f) for k, f in funcs.items()},
                             time.perf_counter() - t0, written)

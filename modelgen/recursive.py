@@ -48,7 +48,8 @@ from modelgen.chain import PLANES, Chain, ChainJoint, Rotation
 from modelgen.kinematics import axis_rotation
 from modelgen.symbolic import CasadiBackend, _snap
 
-__all__ = ["Links", "coriolis", "crba", "links", "rnea", "tool_frame", "tool_kinematics"]
+__all__ = ["LinkBody", "Links", "coriolis", "crba", "link_bodies", "links", "rnea", "tool_frame",
+           "tool_kinematics"]
 
 _BK = CasadiBackend()
 
@@ -279,13 +280,29 @@ def _motion_to_child(piece: Piece, w: ca.SX, v: ca.SX) -> tuple[ca.SX, ca.SX]:
     return w, v - _cross(_v(*piece[1]), w)
 
 
-def _joint_frame_bodies(chain: Chain, pieces) -> list[tuple[float, ca.SX, list]]:
-    """Each link's (mass, first moment, rotational inertia about the origin) in its joint
-    frame: constants."""
+#: a link's inertial parameters in its link frame, ``(m, h = m c, A)``, A the 3x3 rotational
+#: inertia about the link frame's origin as nested lists (numbers or SX symbols)
+LinkBody = tuple
+
+
+def link_bodies(chain: Chain) -> list[LinkBody]:
+    """Each link's ``(m, m c, inertia about the link-frame origin)`` from the spec: the
+    standard inertial parameters the regressor (:mod:`modelgen.regressor`) is linear in."""
     out = []
-    for j, (_, _, after) in zip(chain.joints, pieces, strict=True):
+    for j in chain.joints:
         b = _body(j)
-        m, h, A = float(b.m), b.m * b.c, [[b.Io[r, c] for c in range(3)] for r in range(3)]
+        out.append((float(b.m), b.m * b.c, [[b.Io[r, c] for c in range(3)] for r in range(3)]))
+    return out
+
+
+def _joint_frame_bodies(chain: Chain, pieces, bodies: list[LinkBody] | None = None
+                        ) -> list[tuple[float, ca.SX, list]]:
+    """Each link's (mass, first moment, rotational inertia about the origin) in its joint
+    frame: constants, or expressions linear in symbolic ``bodies`` (link frames)."""
+    out = []
+    for _j, (_, _, after), body in zip(chain.joints, pieces, bodies or link_bodies(chain),
+                                      strict=True):
+        m, h, A = body
         for piece in _merged(after[::-1]):  # link frame i -> Z_i
             h, A = _body_to_parent(piece, m, h, A)
         out.append((m, h, A))
@@ -299,7 +316,8 @@ def _hops(pieces) -> list[list[Piece]]:
 
 
 def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
-         gravity: bool = True) -> ca.SX:
+         gravity: bool = True, bodies: list[LinkBody] | None = None,
+         rotors: ca.SX | None = None) -> ca.SX:
     """Inverse dynamics ``B qdd + C qd + g`` of eq. (1) (friction excluded), O(n).
 
     Recursive Newton-Euler in the joint frames of :func:`_joint_pieces`: the base
@@ -307,10 +325,16 @@ def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
     parent's through the elementary transforms between the frames, and the forces of the
     links are carried back from the tip, joint i's torque being their z component (force
     for a prismatic joint); rotor inertia adds ``rotor_i qdd_i``.
+
+    ``bodies`` and ``rotors`` replace the spec's inertial data (link frames, as
+    :func:`link_bodies`) and rotor inertias, e.g. by symbols: the torques are linear in
+    them, which is how :mod:`modelgen.regressor` derives the regressor.
     """
     n = chain.n
     pieces = _joint_pieces(chain, q)
-    bodies = _joint_frame_bodies(chain, pieces)
+    frame_bodies = _joint_frame_bodies(chain, pieces, bodies)
+    rotor = ([j.rotor_inertia for j in chain.joints] if rotors is None
+             else [rotors[i] for i in range(n)])
     hops = _hops(pieces)
     revolute = [j.type == "revolute" for j in chain.joints]
     zero, z = ca.SX.zeros(3), _v(0, 0, 1)
@@ -329,7 +353,7 @@ def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
         else:
             v = v + z * qd[i]
             av = av + z * qdd[i] + _cross(w, z * qd[i])
-        m, h, A = bodies[i]
+        m, h, A = frame_bodies[i]
         A = ca.blockcat(A)
         hn, hf = A @ w + _cross(h, v), m * v - _cross(h, w)
         fn, ff = A @ aw + _cross(h, av), m * av - _cross(h, aw)
@@ -338,7 +362,7 @@ def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
     tau = [None] * n
     for i in range(n - 1, -1, -1):
         fn, ff = forces[i]
-        tau[i] = (fn[2] if revolute[i] else ff[2]) + chain.joints[i].rotor_inertia * qdd[i]
+        tau[i] = (fn[2] if revolute[i] else ff[2]) + rotor[i] * qdd[i]
         if i > 0:
             for piece in hops[i]:
                 fn, ff = _force_to_parent(piece, fn, ff)

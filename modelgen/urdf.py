@@ -43,7 +43,7 @@ import io
 import math
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -89,10 +89,14 @@ class _Body:
     m: float
     c: np.ndarray
     I: np.ndarray
+    links: list[str] = field(default_factory=list)
+    """The other URDF links lumped into it (fixed to it, or locked branches)."""
 
-    def add(self, other: _Body) -> None:
+    def add(self, other: _Body, link: str = "") -> None:
         if other.m == 0 and not other.I.any():
             return
+        if link:
+            self.links.append(link)
         m = self.m + other.m
         c = (self.m * self.c + other.m * other.c) / m if m > 0 else self.c
         out = np.zeros((3, 3))
@@ -415,7 +419,12 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
                  inputs=inputs, inertia_check=inertia_check, warnings=tuple(warnings),
                  notes=tuple(notes),
                  info={"base": base, "tip": tip, "locked": walk.locked, "dropped": walk.dropped,
-                       "options": list(options)})
+                       "options": list(options),
+                       # per moving joint: the URDF link whose frame its inertia is in, and
+                       # the links with mass lumped into it (an identified URDF replaces
+                       # the first's <inertial> and empties the others')
+                       "bodies": [{"link": lk, "lumped": list(b.links)} for lk, b in
+                                  zip(walk.moving_links, walk.moving_bodies, strict=True)]})
 
 
 @dataclass
@@ -604,7 +613,7 @@ class _Walk:
 
     def _own(self, lk: str, frame: np.ndarray, into: _Body) -> None:
         b, R = self.tree.bodies[lk], frame[:3, :3]
-        into.add(_Body(b.m, frame[:3, 3] + R @ b.c, R @ b.I @ R.T))
+        into.add(_Body(b.m, frame[:3, 3] + R @ b.c, R @ b.I @ R.T), lk)
 
     def _hang(self, lk: str, frame: np.ndarray, into: _Body | None) -> None:
         """Lock every branch off the chain below ``lk`` at zero and lump it into ``into``

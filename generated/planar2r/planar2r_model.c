@@ -36,6 +36,8 @@ extern "C" {
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -52,6 +54,8 @@ extern "C" {
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
+#define casadi_s8 CASADI_PREFIX(s8)
+#define casadi_s9 CASADI_PREFIX(s9)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -88,6 +92,8 @@ static const casadi_int casadi_s4[3] = {3, 3, 1};
 static const casadi_int casadi_s5[3] = {6, 2, 1};
 static const casadi_int casadi_s6[3] = {6, 1, 1};
 static const casadi_int casadi_s7[3] = {3, 4, 1};
+static const casadi_int casadi_s8[3] = {2, 26, 1};
+static const casadi_int casadi_s9[3] = {2, 11, 1};
 
 /* planar2r_fk:(q[2])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1866,6 +1872,375 @@ CASADI_SYMBOL_EXPORT int planar2r_terms_work(casadi_int *sz_arg, casadi_int* sz_
 CASADI_SYMBOL_EXPORT int planar2r_terms_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 9*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar2r_regressor:(q[2],qd[2],qdd[2])->(Y[2x26]) */
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=9.8100000000000005e+00;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=cos(a01);
+  a02=(a00*a02);
+  a03=arg[2]? arg[2][0] : 0;
+  a04=(a02+a03);
+  if (res[0]!=0) res[0][0]=a04;
+  a05=0.;
+  if (res[0]!=0) res[0][1]=a05;
+  a06=(2.*a03);
+  a02=(a02+a06);
+  if (res[0]!=0) res[0][2]=a02;
+  if (res[0]!=0) res[0][3]=a05;
+  a01=sin(a01);
+  a00=(a00*a01);
+  a01=(-a00);
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a05;
+  if (res[0]!=0) res[0][6]=a05;
+  if (res[0]!=0) res[0][7]=a05;
+  if (res[0]!=0) res[0][8]=a05;
+  if (res[0]!=0) res[0][9]=a05;
+  if (res[0]!=0) res[0][10]=a05;
+  if (res[0]!=0) res[0][11]=a05;
+  if (res[0]!=0) res[0][12]=a05;
+  if (res[0]!=0) res[0][13]=a05;
+  if (res[0]!=0) res[0][14]=a05;
+  if (res[0]!=0) res[0][15]=a05;
+  if (res[0]!=0) res[0][16]=a05;
+  if (res[0]!=0) res[0][17]=a05;
+  if (res[0]!=0) res[0][18]=a03;
+  if (res[0]!=0) res[0][19]=a05;
+  if (res[0]!=0) res[0][20]=a03;
+  if (res[0]!=0) res[0][21]=a05;
+  a01=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a05;
+  a02=1.0000000000000000e-02;
+  a06=(a01/a02);
+  a06=tanh(a06);
+  if (res[0]!=0) res[0][24]=a06;
+  if (res[0]!=0) res[0][25]=a05;
+  a06=arg[0]? arg[0][1] : 0;
+  a07=cos(a06);
+  a08=(a07*a04);
+  a06=sin(a06);
+  a09=(a06*a00);
+  a08=(a08-a09);
+  a09=(a06*a01);
+  a10=arg[1]? arg[1][1] : 0;
+  a11=(a09*a10);
+  a08=(a08-a11);
+  a11=(a08*a07);
+  a00=(a07*a00);
+  a04=(a06*a04);
+  a00=(a00+a04);
+  a04=(a07*a01);
+  a12=(a04*a10);
+  a00=(a00+a12);
+  a12=(a00*a06);
+  a11=(a11+a12);
+  a01=(a01+a10);
+  a12=(a01*a07);
+  a12=(a12-a04);
+  a13=(a09*a12);
+  a11=(a11+a13);
+  a13=(a01*a06);
+  a13=(a09-a13);
+  a14=(a04*a13);
+  a11=(a11+a14);
+  a14=8.0000000000000004e-01;
+  a15=arg[2]? arg[2][1] : 0;
+  a03=(a03+a15);
+  a07=(a03*a07);
+  a13=(a01*a13);
+  a07=(a07+a13);
+  a07=(a07+a08);
+  a13=(a14*a07);
+  a11=(a11+a13);
+  a13=6.4000000000000012e-01;
+  a13=(a13*a03);
+  a11=(a11+a13);
+  if (res[0]!=0) res[0][26]=a11;
+  a09=(a01*a09);
+  a09=(a09+a08);
+  a14=(a14*a09);
+  a14=(a14+a13);
+  if (res[0]!=0) res[0][27]=a14;
+  a14=1.6000000000000001e+00;
+  a14=(a14*a03);
+  a07=(a07+a14);
+  if (res[0]!=0) res[0][28]=a07;
+  a09=(a09+a14);
+  if (res[0]!=0) res[0][29]=a09;
+  a06=(a03*a06);
+  a12=(a01*a12);
+  a06=(a06+a12);
+  a06=(a06+a00);
+  a06=(-a06);
+  if (res[0]!=0) res[0][30]=a06;
+  a01=(a01*a04);
+  a01=(a01-a00);
+  if (res[0]!=0) res[0][31]=a01;
+  if (res[0]!=0) res[0][32]=a05;
+  if (res[0]!=0) res[0][33]=a05;
+  if (res[0]!=0) res[0][34]=a05;
+  if (res[0]!=0) res[0][35]=a05;
+  if (res[0]!=0) res[0][36]=a05;
+  if (res[0]!=0) res[0][37]=a05;
+  if (res[0]!=0) res[0][38]=a05;
+  if (res[0]!=0) res[0][39]=a05;
+  if (res[0]!=0) res[0][40]=a05;
+  if (res[0]!=0) res[0][41]=a05;
+  if (res[0]!=0) res[0][42]=a05;
+  if (res[0]!=0) res[0][43]=a05;
+  if (res[0]!=0) res[0][44]=a03;
+  if (res[0]!=0) res[0][45]=a03;
+  if (res[0]!=0) res[0][46]=a05;
+  if (res[0]!=0) res[0][47]=a15;
+  if (res[0]!=0) res[0][48]=a05;
+  if (res[0]!=0) res[0][49]=a10;
+  if (res[0]!=0) res[0][50]=a05;
+  a10=(a10/a02);
+  a10=tanh(a10);
+  if (res[0]!=0) res[0][51]=a10;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f15(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_regressor_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_regressor_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_regressor_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_regressor_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_regressor_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_regressor_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2r_regressor_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_regressor_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_regressor_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_regressor_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_regressor_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar2r_base_regressor:(q[2],qd[2],qdd[2])->(Yb[2x11]) */
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[2]? arg[2][0] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=0.;
+  if (res[0]!=0) res[0][1]=a01;
+  a02=9.8100000000000005e+00;
+  a03=arg[0]? arg[0][0] : 0;
+  a04=cos(a03);
+  a04=(a02*a04);
+  a05=(2.*a00);
+  a05=(a04+a05);
+  if (res[0]!=0) res[0][2]=a05;
+  if (res[0]!=0) res[0][3]=a01;
+  a03=sin(a03);
+  a02=(a02*a03);
+  a03=(-a02);
+  if (res[0]!=0) res[0][4]=a03;
+  if (res[0]!=0) res[0][5]=a01;
+  a03=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][6]=a03;
+  if (res[0]!=0) res[0][7]=a01;
+  a05=1.0000000000000000e-02;
+  a06=(a03/a05);
+  a06=tanh(a06);
+  if (res[0]!=0) res[0][8]=a06;
+  if (res[0]!=0) res[0][9]=a01;
+  a06=arg[2]? arg[2][1] : 0;
+  a07=(a00+a06);
+  if (res[0]!=0) res[0][10]=a07;
+  if (res[0]!=0) res[0][11]=a07;
+  a08=arg[0]? arg[0][1] : 0;
+  a09=cos(a08);
+  a10=(a07*a09);
+  a11=arg[1]? arg[1][1] : 0;
+  a12=(a03+a11);
+  a08=sin(a08);
+  a13=(a08*a03);
+  a14=(a12*a08);
+  a14=(a13-a14);
+  a14=(a12*a14);
+  a10=(a10+a14);
+  a04=(a04+a00);
+  a00=(a09*a04);
+  a14=(a08*a02);
+  a00=(a00-a14);
+  a14=(a13*a11);
+  a00=(a00-a14);
+  a10=(a10+a00);
+  a14=1.6000000000000001e+00;
+  a14=(a14*a07);
+  a10=(a10+a14);
+  if (res[0]!=0) res[0][12]=a10;
+  a13=(a12*a13);
+  a13=(a13+a00);
+  a13=(a13+a14);
+  if (res[0]!=0) res[0][13]=a13;
+  a07=(a07*a08);
+  a13=(a12*a09);
+  a03=(a09*a03);
+  a13=(a13-a03);
+  a13=(a12*a13);
+  a07=(a07+a13);
+  a09=(a09*a02);
+  a08=(a08*a04);
+  a09=(a09+a08);
+  a08=(a03*a11);
+  a09=(a09+a08);
+  a07=(a07+a09);
+  a07=(-a07);
+  if (res[0]!=0) res[0][14]=a07;
+  a12=(a12*a03);
+  a12=(a12-a09);
+  if (res[0]!=0) res[0][15]=a12;
+  if (res[0]!=0) res[0][16]=a01;
+  if (res[0]!=0) res[0][17]=a06;
+  if (res[0]!=0) res[0][18]=a01;
+  if (res[0]!=0) res[0][19]=a11;
+  if (res[0]!=0) res[0][20]=a01;
+  a11=(a11/a05);
+  a11=tanh(a11);
+  if (res[0]!=0) res[0][21]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_base_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f16(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_base_regressor_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_base_regressor_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_base_regressor_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_base_regressor_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_base_regressor_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_base_regressor_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2r_base_regressor_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_base_regressor_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_base_regressor_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Yb";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_base_regressor_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_base_regressor_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_base_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_base_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

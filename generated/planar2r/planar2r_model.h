@@ -287,6 +287,42 @@ int planar2r_terms_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define planar2r_terms_SZ_RES 9
 #define planar2r_terms_SZ_IW 0
 #define planar2r_terms_SZ_W 0
+int planar2r_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int planar2r_regressor_checkout(void);
+void planar2r_regressor_release(int mem);
+void planar2r_regressor_incref(void);
+void planar2r_regressor_decref(void);
+casadi_int planar2r_regressor_n_in(void);
+casadi_int planar2r_regressor_n_out(void);
+casadi_real planar2r_regressor_default_in(casadi_int i);
+const char* planar2r_regressor_name_in(casadi_int i);
+const char* planar2r_regressor_name_out(casadi_int i);
+const casadi_int* planar2r_regressor_sparsity_in(casadi_int i);
+const casadi_int* planar2r_regressor_sparsity_out(casadi_int i);
+int planar2r_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int planar2r_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define planar2r_regressor_SZ_ARG 3
+#define planar2r_regressor_SZ_RES 1
+#define planar2r_regressor_SZ_IW 0
+#define planar2r_regressor_SZ_W 0
+int planar2r_base_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int planar2r_base_regressor_checkout(void);
+void planar2r_base_regressor_release(int mem);
+void planar2r_base_regressor_incref(void);
+void planar2r_base_regressor_decref(void);
+casadi_int planar2r_base_regressor_n_in(void);
+casadi_int planar2r_base_regressor_n_out(void);
+casadi_real planar2r_base_regressor_default_in(casadi_int i);
+const char* planar2r_base_regressor_name_in(casadi_int i);
+const char* planar2r_base_regressor_name_out(casadi_int i);
+const casadi_int* planar2r_base_regressor_sparsity_in(casadi_int i);
+const casadi_int* planar2r_base_regressor_sparsity_out(casadi_int i);
+int planar2r_base_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int planar2r_base_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define planar2r_base_regressor_SZ_ARG 3
+#define planar2r_base_regressor_SZ_RES 1
+#define planar2r_base_regressor_SZ_IW 0
+#define planar2r_base_regressor_SZ_W 0
 void planar2r_model_casadi_version(int* major, int* minor, int* patch);
 int planar2r_model_casadi_int_size(void);
 int planar2r_model_casadi_real_size(void);

@@ -39,6 +39,8 @@ extern "C" {
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
+#define casadi_f18 CASADI_PREFIX(f18)
+#define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -53,6 +55,8 @@ extern "C" {
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
+#define casadi_s6 CASADI_PREFIX(s6)
+#define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -86,7 +90,9 @@ static const casadi_int casadi_s1[3] = {3, 3, 1};
 static const casadi_int casadi_s2[3] = {6, 3, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {3, 5, 1};
-static const casadi_int casadi_s5[3] = {11, 1, 1};
+static const casadi_int casadi_s5[3] = {3, 39, 1};
+static const casadi_int casadi_s6[3] = {3, 22, 1};
+static const casadi_int casadi_s7[3] = {11, 1, 1};
 
 /* puma3_fk:(q[3])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -3069,8 +3075,968 @@ CASADI_SYMBOL_EXPORT int puma3_terms_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
+/* puma3_regressor:(q[3],qd[3],qdd[3])->(Y[3x39]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
+  a00=0.;
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a00;
+  if (res[0]!=0) res[0][6]=a00;
+  if (res[0]!=0) res[0][7]=a00;
+  if (res[0]!=0) res[0][8]=a00;
+  if (res[0]!=0) res[0][9]=a00;
+  if (res[0]!=0) res[0][10]=a00;
+  if (res[0]!=0) res[0][11]=a00;
+  if (res[0]!=0) res[0][12]=a00;
+  if (res[0]!=0) res[0][13]=a00;
+  if (res[0]!=0) res[0][14]=a00;
+  if (res[0]!=0) res[0][15]=a00;
+  if (res[0]!=0) res[0][16]=a00;
+  if (res[0]!=0) res[0][17]=a00;
+  a01=arg[2]? arg[2][0] : 0;
+  if (res[0]!=0) res[0][18]=a01;
+  if (res[0]!=0) res[0][19]=a00;
+  if (res[0]!=0) res[0][20]=a00;
+  if (res[0]!=0) res[0][21]=a00;
+  if (res[0]!=0) res[0][22]=a00;
+  if (res[0]!=0) res[0][23]=a00;
+  if (res[0]!=0) res[0][24]=a00;
+  if (res[0]!=0) res[0][25]=a00;
+  if (res[0]!=0) res[0][26]=a00;
+  if (res[0]!=0) res[0][27]=a00;
+  if (res[0]!=0) res[0][28]=a00;
+  if (res[0]!=0) res[0][29]=a00;
+  if (res[0]!=0) res[0][30]=a01;
+  if (res[0]!=0) res[0][31]=a00;
+  if (res[0]!=0) res[0][32]=a00;
+  a02=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][33]=a02;
+  if (res[0]!=0) res[0][34]=a00;
+  if (res[0]!=0) res[0][35]=a00;
+  a03=1.0000000000000000e-02;
+  a04=(a02/a03);
+  a04=tanh(a04);
+  if (res[0]!=0) res[0][36]=a04;
+  if (res[0]!=0) res[0][37]=a00;
+  if (res[0]!=0) res[0][38]=a00;
+  a04=1.8645124000000002e-01;
+  a05=arg[0]? arg[0][1] : 0;
+  a06=cos(a05);
+  a07=(a06*a01);
+  a05=sin(a05);
+  a08=(a05*a02);
+  a09=arg[1]? arg[1][1] : 0;
+  a10=(a08*a09);
+  a10=(a07-a10);
+  a11=(a10*a06);
+  a02=(a06*a02);
+  a12=(a09*a05);
+  a13=(a02*a12);
+  a11=(a11-a13);
+  a13=(a04*a11);
+  a14=(a02*a05);
+  a15=(a08*a06);
+  a14=(a14-a15);
+  a15=(a09*a14);
+  a16=(a04*a15);
+  a13=(a13+a16);
+  if (res[0]!=0) res[0][39]=a13;
+  a13=4.2359580000000001e+00;
+  a13=(a13*a06);
+  a16=(a02*a08);
+  a17=(a04*a16);
+  a13=(a13+a17);
+  a17=arg[2]? arg[2][1] : 0;
+  a04=(a04*a17);
+  a13=(a13+a04);
+  if (res[0]!=0) res[0][40]=a13;
+  if (res[0]!=0) res[0][41]=a00;
+  a13=8.6360000000000003e-01;
+  a04=(a13*a11);
+  a15=(a13*a15);
+  a04=(a04+a15);
+  if (res[0]!=0) res[0][42]=a04;
+  a04=9.8100000000000005e+00;
+  a15=(a04*a06);
+  a18=(a13*a16);
+  a18=(a15+a18);
+  a13=(a13*a17);
+  a18=(a18+a13);
+  if (res[0]!=0) res[0][43]=a18;
+  if (res[0]!=0) res[0][44]=a00;
+  a18=4.3180000000000002e-01;
+  a13=(a09*a06);
+  a19=(a02*a13);
+  a01=(a05*a01);
+  a20=(a02*a09);
+  a20=(a01+a20);
+  a21=(a20*a06);
+  a19=(a19+a21);
+  a21=(a08*a12);
+  a19=(a19-a21);
+  a21=(a10*a05);
+  a19=(a19+a21);
+  a21=(a18*a19);
+  a21=(-a21);
+  if (res[0]!=0) res[0][45]=a21;
+  a04=(a04*a05);
+  a21=casadi_sq(a08);
+  a22=casadi_sq(a02);
+  a21=(a21-a22);
+  a22=(a18*a21);
+  a22=(a04+a22);
+  a22=(-a22);
+  if (res[0]!=0) res[0][46]=a22;
+  if (res[0]!=0) res[0][47]=a00;
+  a22=(a04*a06);
+  a23=(a15*a05);
+  a22=(a22-a23);
+  a23=(a09*a13);
+  a24=(a08*a14);
+  a23=(a23+a24);
+  a24=(a17*a05);
+  a23=(a23+a24);
+  a24=(a18*a23);
+  a22=(a22-a24);
+  if (res[0]!=0) res[0][48]=a22;
+  a22=(a18*a01);
+  a22=(-a22);
+  if (res[0]!=0) res[0][49]=a22;
+  if (res[0]!=0) res[0][50]=a00;
+  a13=(a08*a13);
+  a22=(a20*a05);
+  a13=(a13+a22);
+  if (res[0]!=0) res[0][51]=a13;
+  a13=(a08*a02);
+  a13=(-a13);
+  if (res[0]!=0) res[0][52]=a13;
+  if (res[0]!=0) res[0][53]=a00;
+  if (res[0]!=0) res[0][54]=a19;
+  if (res[0]!=0) res[0][55]=a21;
+  if (res[0]!=0) res[0][56]=a00;
+  if (res[0]!=0) res[0][57]=a11;
+  if (res[0]!=0) res[0][58]=a16;
+  if (res[0]!=0) res[0][59]=a00;
+  if (res[0]!=0) res[0][60]=a23;
+  if (res[0]!=0) res[0][61]=a01;
+  if (res[0]!=0) res[0][62]=a00;
+  a01=(a17*a06);
+  a12=(a09*a12);
+  a01=(a01-a12);
+  a14=(a02*a14);
+  a01=(a01+a14);
+  if (res[0]!=0) res[0][63]=a01;
+  if (res[0]!=0) res[0][64]=a07;
+  if (res[0]!=0) res[0][65]=a00;
+  if (res[0]!=0) res[0][66]=a00;
+  if (res[0]!=0) res[0][67]=a17;
+  if (res[0]!=0) res[0][68]=a00;
+  if (res[0]!=0) res[0][69]=a00;
+  if (res[0]!=0) res[0][70]=a17;
+  if (res[0]!=0) res[0][71]=a00;
+  if (res[0]!=0) res[0][72]=a00;
+  if (res[0]!=0) res[0][73]=a09;
+  if (res[0]!=0) res[0][74]=a00;
+  if (res[0]!=0) res[0][75]=a00;
+  a07=(a09/a03);
+  a07=tanh(a07);
+  if (res[0]!=0) res[0][76]=a07;
+  if (res[0]!=0) res[0][77]=a00;
+  a07=(a18*a10);
+  a01=(a18*a06);
+  a14=(a07*a01);
+  a12=arg[0]? arg[0][2] : 0;
+  a23=sin(a12);
+  a16=(a18*a09);
+  a11=(a23*a16);
+  a12=cos(a12);
+  a21=(a12*a02);
+  a19=(a23*a08);
+  a21=(a21-a19);
+  a19=(a21*a01);
+  a13=(a18*a02);
+  a22=(a12*a06);
+  a24=(a23*a05);
+  a22=(a22-a24);
+  a24=(a13*a22);
+  a19=(a19-a24);
+  a24=(a11*a19);
+  a14=(a14+a24);
+  a24=(a11*a22);
+  a16=(a12*a16);
+  a06=(a23*a06);
+  a05=(a12*a05);
+  a06=(a06+a05);
+  a05=(a16*a06);
+  a24=(a24-a05);
+  a05=(a13*a24);
+  a14=(a14+a05);
+  a05=(a13*a06);
+  a08=(a12*a08);
+  a02=(a23*a02);
+  a08=(a08+a02);
+  a02=(a08*a01);
+  a05=(a05-a02);
+  a02=(a16*a05);
+  a14=(a14+a02);
+  a02=2.2927092499999996e-02;
+  a25=(a12*a10);
+  a26=(a23*a20);
+  a25=(a25-a26);
+  a26=arg[1]? arg[1][2] : 0;
+  a27=(a08*a26);
+  a25=(a25-a27);
+  a27=(a25*a22);
+  a09=(a09+a26);
+  a28=(a09*a06);
+  a29=(a21*a28);
+  a27=(a27-a29);
+  a29=(a02*a27);
+  a14=(a14+a29);
+  a29=2.0299999999999999e-02;
+  a30=(a25*a01);
+  a31=(a07*a22);
+  a30=(a30+a31);
+  a31=(a21*a24);
+  a30=(a30+a31);
+  a31=(a09*a05);
+  a30=(a30+a31);
+  a31=(a13*a28);
+  a30=(a30-a31);
+  a31=(a21*a06);
+  a32=(a08*a22);
+  a31=(a31-a32);
+  a32=(a16*a31);
+  a30=(a30+a32);
+  a32=(a29*a30);
+  a14=(a14+a32);
+  a32=4.1208999999999994e-04;
+  a33=(a09*a31);
+  a34=(a32*a33);
+  a14=(a14+a34);
+  a34=1.5004999999999999e-01;
+  a35=(a21*a19);
+  a36=(a09*a22);
+  a37=(a16*a36);
+  a35=(a35-a37);
+  a37=(a12*a04);
+  a38=(a18*a17);
+  a15=(a15+a38);
+  a38=(a23*a15);
+  a37=(a37+a38);
+  a38=(a16*a26);
+  a37=(a37+a38);
+  a38=(a37*a22);
+  a35=(a35+a38);
+  a05=(a08*a05);
+  a35=(a35-a05);
+  a05=(a11*a28);
+  a35=(a35-a05);
+  a15=(a12*a15);
+  a04=(a23*a04);
+  a15=(a15-a04);
+  a04=(a11*a26);
+  a15=(a15-a04);
+  a04=(a15*a06);
+  a35=(a35-a04);
+  a04=(a34*a35);
+  a14=(a14+a04);
+  a04=3.0460149999999996e-03;
+  a05=(a09*a36);
+  a38=(a08*a31);
+  a05=(a05+a38);
+  a38=arg[2]? arg[2][2] : 0;
+  a17=(a17+a38);
+  a39=(a17*a06);
+  a05=(a05+a39);
+  a39=(a04*a05);
+  a14=(a14-a39);
+  a39=2.2515002499999996e-02;
+  a40=(a08*a36);
+  a20=(a12*a20);
+  a10=(a23*a10);
+  a20=(a20+a10);
+  a10=(a21*a26);
+  a20=(a20+a10);
+  a10=(a20*a06);
+  a40=(a40+a10);
+  a10=(a39*a40);
+  a14=(a14+a10);
+  if (res[0]!=0) res[0][78]=a14;
+  a12=(a18*a12);
+  a14=(a15*a12);
+  a18=(a18*a23);
+  a23=(a37*a18);
+  a14=(a14+a23);
+  a23=(a09*a12);
+  a23=(a23-a16);
+  a10=(a11*a23);
+  a14=(a14+a10);
+  a10=(a08*a12);
+  a41=(a21*a18);
+  a10=(a10-a41);
+  a41=(a13*a10);
+  a14=(a14+a41);
+  a41=(a09*a18);
+  a41=(a11-a41);
+  a42=(a16*a41);
+  a14=(a14+a42);
+  a42=(a21*a08);
+  a02=(a02*a42);
+  a14=(a14+a02);
+  a43=(a17*a12);
+  a43=(a43+a15);
+  a44=(a21*a10);
+  a43=(a43+a44);
+  a44=(a09*a41);
+  a43=(a43+a44);
+  a44=(a13*a08);
+  a43=(a43+a44);
+  a45=(a29*a43);
+  a14=(a14+a45);
+  a32=(a32*a17);
+  a14=(a14+a32);
+  a45=(a25*a18);
+  a12=(a20*a12);
+  a45=(a45-a12);
+  a12=(a21*a23);
+  a45=(a45+a12);
+  a12=(a16*a21);
+  a45=(a45+a12);
+  a41=(a08*a41);
+  a45=(a45-a41);
+  a41=(a11*a08);
+  a45=(a45+a41);
+  a41=(a34*a45);
+  a14=(a14+a41);
+  a41=(a09*a21);
+  a41=(a41-a20);
+  a04=(a04*a41);
+  a14=(a14+a04);
+  a12=(a08*a21);
+  a39=(a39*a12);
+  a14=(a14-a39);
+  if (res[0]!=0) res[0][79]=a14;
+  a14=(a09*a11);
+  a15=(a15+a14);
+  a15=(a15+a44);
+  a44=(a29*a15);
+  a02=(a02+a44);
+  a02=(a02+a32);
+  a02=(a02+a04);
+  a02=(a02-a39);
+  if (res[0]!=0) res[0][80]=a02;
+  a02=4.0599999999999997e-02;
+  a39=(a02*a27);
+  a39=(a39+a30);
+  a33=(a02*a33);
+  a39=(a39+a33);
+  a33=(a34*a05);
+  a39=(a39-a33);
+  if (res[0]!=0) res[0][81]=a39;
+  a39=(a02*a42);
+  a43=(a39+a43);
+  a02=(a02*a17);
+  a43=(a43+a02);
+  a33=(a34*a41);
+  a43=(a43+a33);
+  if (res[0]!=0) res[0][82]=a43;
+  a39=(a39+a15);
+  a39=(a39+a02);
+  a39=(a39+a33);
+  if (res[0]!=0) res[0][83]=a39;
+  a39=(a29*a05);
+  a33=3.0009999999999998e-01;
+  a02=(a33*a27);
+  a02=(a02+a35);
+  a39=(a39-a02);
+  a02=(a33*a40);
+  a39=(a39-a02);
+  if (res[0]!=0) res[0][84]=a39;
+  a39=(a33*a12);
+  a33=(a33*a42);
+  a45=(a33+a45);
+  a02=(a29*a41);
+  a45=(a45+a02);
+  a45=(a39-a45);
+  if (res[0]!=0) res[0][85]=a45;
+  a33=(a33+a02);
+  a39=(a39-a33);
+  if (res[0]!=0) res[0][86]=a39;
+  a39=(a09*a28);
+  a33=(a17*a22);
+  a39=(a39-a33);
+  a33=(a21*a31);
+  a39=(a39-a33);
+  a33=(a34*a39);
+  a01=(a20*a01);
+  a19=(a09*a19);
+  a01=(a01+a19);
+  a19=(a13*a36);
+  a01=(a01+a19);
+  a24=(a08*a24);
+  a01=(a01+a24);
+  a11=(a11*a31);
+  a01=(a01+a11);
+  a33=(a33-a01);
+  a07=(a07*a06);
+  a33=(a33-a07);
+  a36=(a21*a36);
+  a20=(a20*a22);
+  a36=(a36+a20);
+  a28=(a08*a28);
+  a36=(a36-a28);
+  a06=(a25*a06);
+  a36=(a36+a06);
+  a06=(a29*a36);
+  a33=(a33-a06);
+  if (res[0]!=0) res[0][87]=a33;
+  a13=(a13*a21);
+  a18=(a17*a18);
+  a18=(a18+a37);
+  a23=(a09*a23);
+  a18=(a18+a23);
+  a18=(a13-a18);
+  a10=(a08*a10);
+  a18=(a18-a10);
+  a10=(a09*a08);
+  a25=(a25+a10);
+  a34=(a34*a25);
+  a18=(a18-a34);
+  a08=casadi_sq(a08);
+  a21=casadi_sq(a21);
+  a08=(a08-a21);
+  a29=(a29*a08);
+  a18=(a18-a29);
+  if (res[0]!=0) res[0][88]=a18;
+  a09=(a09*a16);
+  a09=(a09-a37);
+  a09=(a09+a13);
+  a09=(a09-a34);
+  a09=(a09-a29);
+  if (res[0]!=0) res[0][89]=a09;
+  if (res[0]!=0) res[0][90]=a40;
+  a12=(-a12);
+  if (res[0]!=0) res[0][91]=a12;
+  if (res[0]!=0) res[0][92]=a12;
+  a05=(-a05);
+  if (res[0]!=0) res[0][93]=a05;
+  if (res[0]!=0) res[0][94]=a41;
+  if (res[0]!=0) res[0][95]=a41;
+  if (res[0]!=0) res[0][96]=a00;
+  if (res[0]!=0) res[0][97]=a17;
+  if (res[0]!=0) res[0][98]=a17;
+  if (res[0]!=0) res[0][99]=a36;
+  if (res[0]!=0) res[0][100]=a08;
+  if (res[0]!=0) res[0][101]=a08;
+  if (res[0]!=0) res[0][102]=a39;
+  a25=(-a25);
+  if (res[0]!=0) res[0][103]=a25;
+  if (res[0]!=0) res[0][104]=a25;
+  if (res[0]!=0) res[0][105]=a27;
+  if (res[0]!=0) res[0][106]=a42;
+  if (res[0]!=0) res[0][107]=a42;
+  if (res[0]!=0) res[0][108]=a00;
+  if (res[0]!=0) res[0][109]=a00;
+  if (res[0]!=0) res[0][110]=a38;
+  if (res[0]!=0) res[0][111]=a00;
+  if (res[0]!=0) res[0][112]=a00;
+  if (res[0]!=0) res[0][113]=a26;
+  if (res[0]!=0) res[0][114]=a00;
+  if (res[0]!=0) res[0][115]=a00;
+  a26=(a26/a03);
+  a26=tanh(a26);
+  if (res[0]!=0) res[0][116]=a26;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f15(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_regressor_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_regressor_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_regressor_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_regressor_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_regressor_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_regressor_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_regressor_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_regressor_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_regressor_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_regressor_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_regressor_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma3_base_regressor:(q[3],qd[3],qdd[3])->(Yb[3x22]) */
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36;
+  a00=arg[2]? arg[2][0] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=0.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  a02=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][3]=a02;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  a03=1.0000000000000000e-02;
+  a04=(a02/a03);
+  a04=tanh(a04);
+  if (res[0]!=0) res[0][6]=a04;
+  if (res[0]!=0) res[0][7]=a01;
+  if (res[0]!=0) res[0][8]=a01;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=sin(a04);
+  a06=(a05*a02);
+  a07=arg[1]? arg[1][1] : 0;
+  a04=cos(a04);
+  a08=(a07*a04);
+  a09=(a06*a08);
+  a10=(a05*a00);
+  a02=(a04*a02);
+  a11=(a02*a07);
+  a11=(a10+a11);
+  a12=(a11*a05);
+  a09=(a09+a12);
+  if (res[0]!=0) res[0][9]=a09;
+  a09=(a06*a02);
+  a09=(-a09);
+  if (res[0]!=0) res[0][10]=a09;
+  if (res[0]!=0) res[0][11]=a01;
+  a09=(a02*a08);
+  a12=(a11*a04);
+  a09=(a09+a12);
+  a12=(a07*a05);
+  a13=(a06*a12);
+  a09=(a09-a13);
+  a00=(a04*a00);
+  a13=(a06*a07);
+  a13=(a00-a13);
+  a14=(a13*a05);
+  a09=(a09+a14);
+  if (res[0]!=0) res[0][12]=a09;
+  a14=casadi_sq(a06);
+  a15=casadi_sq(a02);
+  a14=(a14-a15);
+  if (res[0]!=0) res[0][13]=a14;
+  if (res[0]!=0) res[0][14]=a01;
+  a08=(a07*a08);
+  a15=(a02*a05);
+  a16=(a06*a04);
+  a15=(a15-a16);
+  a16=(a06*a15);
+  a08=(a08+a16);
+  a16=arg[2]? arg[2][1] : 0;
+  a17=(a16*a05);
+  a08=(a08+a17);
+  if (res[0]!=0) res[0][15]=a08;
+  if (res[0]!=0) res[0][16]=a10;
+  if (res[0]!=0) res[0][17]=a01;
+  a10=(a16*a04);
+  a08=(a07*a12);
+  a10=(a10-a08);
+  a08=(a02*a15);
+  a10=(a10+a08);
+  if (res[0]!=0) res[0][18]=a10;
+  if (res[0]!=0) res[0][19]=a00;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a16;
+  if (res[0]!=0) res[0][23]=a01;
+  a00=8.6360000000000003e-01;
+  a10=(a13*a04);
+  a12=(a02*a12);
+  a10=(a10-a12);
+  a10=(a00*a10);
+  a15=(a07*a15);
+  a15=(a00*a15);
+  a10=(a10+a15);
+  if (res[0]!=0) res[0][24]=a10;
+  a10=9.8100000000000005e+00;
+  a15=(a10*a04);
+  a12=(a02*a06);
+  a12=(a00*a12);
+  a12=(a15+a12);
+  a00=(a00*a16);
+  a12=(a12+a00);
+  if (res[0]!=0) res[0][25]=a12;
+  if (res[0]!=0) res[0][26]=a01;
+  a12=4.3180000000000002e-01;
+  a09=(a12*a09);
+  a09=(-a09);
+  if (res[0]!=0) res[0][27]=a09;
+  a10=(a10*a05);
+  a14=(a12*a14);
+  a14=(a10+a14);
+  a14=(-a14);
+  if (res[0]!=0) res[0][28]=a14;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  if (res[0]!=0) res[0][31]=a07;
+  if (res[0]!=0) res[0][32]=a01;
+  if (res[0]!=0) res[0][33]=a01;
+  a14=(a07/a03);
+  a14=tanh(a14);
+  if (res[0]!=0) res[0][34]=a14;
+  if (res[0]!=0) res[0][35]=a01;
+  a14=arg[0]? arg[0][2] : 0;
+  a09=cos(a14);
+  a00=(a09*a06);
+  a14=sin(a14);
+  a08=(a14*a02);
+  a00=(a00+a08);
+  a08=arg[1]? arg[1][2] : 0;
+  a17=(a07+a08);
+  a18=(a09*a04);
+  a19=(a14*a05);
+  a18=(a18-a19);
+  a19=(a17*a18);
+  a20=(a00*a19);
+  a21=(a09*a11);
+  a22=(a14*a13);
+  a21=(a21+a22);
+  a22=(a09*a02);
+  a06=(a14*a06);
+  a22=(a22-a06);
+  a06=(a22*a08);
+  a21=(a21+a06);
+  a06=(a14*a04);
+  a05=(a09*a05);
+  a06=(a06+a05);
+  a05=(a21*a06);
+  a20=(a20+a05);
+  if (res[0]!=0) res[0][36]=a20;
+  a20=(a00*a22);
+  a20=(-a20);
+  if (res[0]!=0) res[0][37]=a20;
+  if (res[0]!=0) res[0][38]=a20;
+  a20=(a17*a19);
+  a05=(a22*a06);
+  a23=(a00*a18);
+  a05=(a05-a23);
+  a23=(a00*a05);
+  a20=(a20+a23);
+  a23=arg[2]? arg[2][2] : 0;
+  a24=(a16+a23);
+  a25=(a24*a06);
+  a20=(a20+a25);
+  a25=(-a20);
+  if (res[0]!=0) res[0][39]=a25;
+  a25=(a17*a22);
+  a25=(a25-a21);
+  if (res[0]!=0) res[0][40]=a25;
+  if (res[0]!=0) res[0][41]=a25;
+  a26=(a22*a19);
+  a27=(a21*a18);
+  a26=(a26+a27);
+  a27=(a17*a06);
+  a28=(a00*a27);
+  a26=(a26-a28);
+  a28=(a09*a13);
+  a11=(a14*a11);
+  a28=(a28-a11);
+  a11=(a00*a08);
+  a28=(a28-a11);
+  a11=(a28*a06);
+  a26=(a26+a11);
+  if (res[0]!=0) res[0][42]=a26;
+  a11=casadi_sq(a00);
+  a29=casadi_sq(a22);
+  a11=(a11-a29);
+  if (res[0]!=0) res[0][43]=a11;
+  if (res[0]!=0) res[0][44]=a11;
+  a29=(a17*a27);
+  a30=(a24*a18);
+  a29=(a29-a30);
+  a30=(a22*a05);
+  a29=(a29-a30);
+  if (res[0]!=0) res[0][45]=a29;
+  a30=(a17*a00);
+  a30=(a28+a30);
+  a31=(-a30);
+  if (res[0]!=0) res[0][46]=a31;
+  if (res[0]!=0) res[0][47]=a31;
+  a31=4.0599999999999997e-02;
+  a32=(a28*a18);
+  a33=(a22*a27);
+  a32=(a32-a33);
+  a32=(a31*a32);
+  a04=(a12*a04);
+  a28=(a28*a04);
+  a13=(a12*a13);
+  a33=(a13*a18);
+  a28=(a28+a33);
+  a07=(a12*a07);
+  a33=(a14*a07);
+  a34=(a33*a18);
+  a07=(a09*a07);
+  a35=(a07*a06);
+  a34=(a34-a35);
+  a35=(a22*a34);
+  a28=(a28+a35);
+  a02=(a12*a02);
+  a35=(a02*a06);
+  a36=(a00*a04);
+  a35=(a35-a36);
+  a35=(a17*a35);
+  a28=(a28+a35);
+  a27=(a02*a27);
+  a28=(a28-a27);
+  a27=(a07*a05);
+  a28=(a28+a27);
+  a32=(a32+a28);
+  a28=(a17*a05);
+  a28=(a31*a28);
+  a32=(a32+a28);
+  a28=1.5004999999999999e-01;
+  a20=(a28*a20);
+  a32=(a32-a20);
+  if (res[0]!=0) res[0][48]=a32;
+  a32=(a22*a00);
+  a32=(a31*a32);
+  a20=(a12*a09);
+  a27=(a24*a20);
+  a16=(a12*a16);
+  a15=(a15+a16);
+  a16=(a09*a15);
+  a35=(a14*a10);
+  a16=(a16-a35);
+  a35=(a33*a08);
+  a16=(a16-a35);
+  a27=(a27+a16);
+  a35=(a00*a20);
+  a12=(a12*a14);
+  a36=(a22*a12);
+  a35=(a35-a36);
+  a36=(a22*a35);
+  a27=(a27+a36);
+  a36=(a17*a12);
+  a36=(a33-a36);
+  a36=(a17*a36);
+  a27=(a27+a36);
+  a36=(a02*a00);
+  a27=(a27+a36);
+  a27=(a32+a27);
+  a31=(a31*a24);
+  a27=(a27+a31);
+  a25=(a28*a25);
+  a27=(a27+a25);
+  if (res[0]!=0) res[0][49]=a27;
+  a27=(a17*a33);
+  a16=(a16+a27);
+  a16=(a16+a36);
+  a32=(a32+a16);
+  a32=(a32+a31);
+  a32=(a32+a25);
+  if (res[0]!=0) res[0][50]=a32;
+  if (res[0]!=0) res[0][51]=a01;
+  if (res[0]!=0) res[0][52]=a24;
+  if (res[0]!=0) res[0][53]=a24;
+  a29=(a28*a29);
+  a21=(a21*a04);
+  a04=(a22*a04);
+  a18=(a02*a18);
+  a04=(a04-a18);
+  a04=(a17*a04);
+  a21=(a21+a04);
+  a19=(a02*a19);
+  a21=(a21+a19);
+  a34=(a00*a34);
+  a21=(a21+a34);
+  a33=(a33*a05);
+  a21=(a21+a33);
+  a29=(a29-a21);
+  a13=(a13*a06);
+  a29=(a29-a13);
+  a13=2.0299999999999999e-02;
+  a26=(a13*a26);
+  a29=(a29-a26);
+  if (res[0]!=0) res[0][54]=a29;
+  a02=(a02*a22);
+  a24=(a24*a12);
+  a09=(a09*a10);
+  a14=(a14*a15);
+  a09=(a09+a14);
+  a14=(a07*a08);
+  a09=(a09+a14);
+  a24=(a24+a09);
+  a20=(a17*a20);
+  a20=(a20-a07);
+  a20=(a17*a20);
+  a24=(a24+a20);
+  a24=(a02-a24);
+  a00=(a00*a35);
+  a24=(a24-a00);
+  a28=(a28*a30);
+  a24=(a24-a28);
+  a13=(a13*a11);
+  a24=(a24-a13);
+  if (res[0]!=0) res[0][55]=a24;
+  a17=(a17*a07);
+  a17=(a17-a09);
+  a17=(a17+a02);
+  a17=(a17-a28);
+  a17=(a17-a13);
+  if (res[0]!=0) res[0][56]=a17;
+  if (res[0]!=0) res[0][57]=a01;
+  if (res[0]!=0) res[0][58]=a01;
+  if (res[0]!=0) res[0][59]=a23;
+  if (res[0]!=0) res[0][60]=a01;
+  if (res[0]!=0) res[0][61]=a01;
+  if (res[0]!=0) res[0][62]=a08;
+  if (res[0]!=0) res[0][63]=a01;
+  if (res[0]!=0) res[0][64]=a01;
+  a08=(a08/a03);
+  a08=tanh(a08);
+  if (res[0]!=0) res[0][65]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_base_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f16(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_base_regressor_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_base_regressor_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_base_regressor_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_base_regressor_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_base_regressor_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_base_regressor_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_base_regressor_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_base_regressor_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_base_regressor_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Yb";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_base_regressor_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_base_regressor_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_base_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_base_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3576,7 +4542,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation_checkout(void) {
@@ -3640,8 +4606,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_in(c
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s7;
+    case 11: return casadi_s7;
     default: return 0;
   }
 }
@@ -3649,7 +4615,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -3671,7 +4637,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work_bytes(casadi_int *sz_a
 }
 
 /* puma3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4199,7 +5165,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_checkout(void) {
@@ -4263,8 +5229,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s7;
+    case 11: return casadi_s7;
     default: return 0;
   }
 }
@@ -4272,7 +5238,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -4294,7 +5260,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work_bytes(casadi_int 
 }
 
 /* puma3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4863,7 +5829,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_checkout(void) {
@@ -4927,8 +5893,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_in(cas
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s7;
+    case 11: return casadi_s7;
     default: return 0;
   }
 }
@@ -4936,7 +5902,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }

@@ -287,6 +287,42 @@ int puma3_terms_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *s
 #define puma3_terms_SZ_RES 9
 #define puma3_terms_SZ_IW 0
 #define puma3_terms_SZ_W 0
+int puma3_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma3_regressor_checkout(void);
+void puma3_regressor_release(int mem);
+void puma3_regressor_incref(void);
+void puma3_regressor_decref(void);
+casadi_int puma3_regressor_n_in(void);
+casadi_int puma3_regressor_n_out(void);
+casadi_real puma3_regressor_default_in(casadi_int i);
+const char* puma3_regressor_name_in(casadi_int i);
+const char* puma3_regressor_name_out(casadi_int i);
+const casadi_int* puma3_regressor_sparsity_in(casadi_int i);
+const casadi_int* puma3_regressor_sparsity_out(casadi_int i);
+int puma3_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma3_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma3_regressor_SZ_ARG 3
+#define puma3_regressor_SZ_RES 1
+#define puma3_regressor_SZ_IW 0
+#define puma3_regressor_SZ_W 0
+int puma3_base_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma3_base_regressor_checkout(void);
+void puma3_base_regressor_release(int mem);
+void puma3_base_regressor_incref(void);
+void puma3_base_regressor_decref(void);
+casadi_int puma3_base_regressor_n_in(void);
+casadi_int puma3_base_regressor_n_out(void);
+casadi_real puma3_base_regressor_default_in(casadi_int i);
+const char* puma3_base_regressor_name_in(casadi_int i);
+const char* puma3_base_regressor_name_out(casadi_int i);
+const casadi_int* puma3_base_regressor_sparsity_in(casadi_int i);
+const casadi_int* puma3_base_regressor_sparsity_out(casadi_int i);
+int puma3_base_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma3_base_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma3_base_regressor_SZ_ARG 3
+#define puma3_base_regressor_SZ_RES 1
+#define puma3_base_regressor_SZ_IW 0
+#define puma3_base_regressor_SZ_W 0
 int puma3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma3_controller_regulation_checkout(void);
 void puma3_controller_regulation_release(int mem);

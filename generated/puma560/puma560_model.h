@@ -287,6 +287,42 @@ int puma560_terms_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define puma560_terms_SZ_RES 9
 #define puma560_terms_SZ_IW 0
 #define puma560_terms_SZ_W 0
+int puma560_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_regressor_checkout(void);
+void puma560_regressor_release(int mem);
+void puma560_regressor_incref(void);
+void puma560_regressor_decref(void);
+casadi_int puma560_regressor_n_in(void);
+casadi_int puma560_regressor_n_out(void);
+casadi_real puma560_regressor_default_in(casadi_int i);
+const char* puma560_regressor_name_in(casadi_int i);
+const char* puma560_regressor_name_out(casadi_int i);
+const casadi_int* puma560_regressor_sparsity_in(casadi_int i);
+const casadi_int* puma560_regressor_sparsity_out(casadi_int i);
+int puma560_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_regressor_SZ_ARG 3
+#define puma560_regressor_SZ_RES 1
+#define puma560_regressor_SZ_IW 0
+#define puma560_regressor_SZ_W 0
+int puma560_base_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_base_regressor_checkout(void);
+void puma560_base_regressor_release(int mem);
+void puma560_base_regressor_incref(void);
+void puma560_base_regressor_decref(void);
+casadi_int puma560_base_regressor_n_in(void);
+casadi_int puma560_base_regressor_n_out(void);
+casadi_real puma560_base_regressor_default_in(casadi_int i);
+const char* puma560_base_regressor_name_in(casadi_int i);
+const char* puma560_base_regressor_name_out(casadi_int i);
+const casadi_int* puma560_base_regressor_sparsity_in(casadi_int i);
+const casadi_int* puma560_base_regressor_sparsity_out(casadi_int i);
+int puma560_base_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_base_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_base_regressor_SZ_ARG 3
+#define puma560_base_regressor_SZ_RES 1
+#define puma560_base_regressor_SZ_IW 0
+#define puma560_base_regressor_SZ_W 0
 int puma560_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_controller_regulation_checkout(void);
 void puma560_controller_regulation_release(int mem);

@@ -39,6 +39,8 @@ extern "C" {
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
+#define casadi_f18 CASADI_PREFIX(f18)
+#define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -53,6 +55,8 @@ extern "C" {
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
+#define casadi_s6 CASADI_PREFIX(s6)
+#define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -86,7 +90,9 @@ static const casadi_int casadi_s1[3] = {3, 3, 1};
 static const casadi_int casadi_s2[3] = {6, 3, 1};
 static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {3, 5, 1};
-static const casadi_int casadi_s5[3] = {11, 1, 1};
+static const casadi_int casadi_s5[3] = {3, 39, 1};
+static const casadi_int casadi_s6[3] = {3, 22, 1};
+static const casadi_int casadi_s7[3] = {11, 1, 1};
 
 /* smart3_fk:(q[3])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -3579,8 +3585,994 @@ CASADI_SYMBOL_EXPORT int smart3_terms_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
+/* smart3_regressor:(q[3],qd[3],qdd[3])->(Y[3x39]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=2.2499999999999999e-02;
+  a01=arg[2]? arg[2][0] : 0;
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a02=0.;
+  if (res[0]!=0) res[0][1]=a02;
+  if (res[0]!=0) res[0][2]=a02;
+  a03=2.9999999999999999e-01;
+  a03=(a03*a01);
+  if (res[0]!=0) res[0][3]=a03;
+  if (res[0]!=0) res[0][4]=a02;
+  if (res[0]!=0) res[0][5]=a02;
+  if (res[0]!=0) res[0][6]=a02;
+  if (res[0]!=0) res[0][7]=a02;
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a02;
+  if (res[0]!=0) res[0][10]=a02;
+  if (res[0]!=0) res[0][11]=a02;
+  if (res[0]!=0) res[0][12]=a02;
+  if (res[0]!=0) res[0][13]=a02;
+  if (res[0]!=0) res[0][14]=a02;
+  if (res[0]!=0) res[0][15]=a02;
+  if (res[0]!=0) res[0][16]=a02;
+  if (res[0]!=0) res[0][17]=a02;
+  if (res[0]!=0) res[0][18]=a01;
+  if (res[0]!=0) res[0][19]=a02;
+  if (res[0]!=0) res[0][20]=a02;
+  if (res[0]!=0) res[0][21]=a02;
+  if (res[0]!=0) res[0][22]=a02;
+  if (res[0]!=0) res[0][23]=a02;
+  if (res[0]!=0) res[0][24]=a02;
+  if (res[0]!=0) res[0][25]=a02;
+  if (res[0]!=0) res[0][26]=a02;
+  if (res[0]!=0) res[0][27]=a02;
+  if (res[0]!=0) res[0][28]=a02;
+  if (res[0]!=0) res[0][29]=a02;
+  if (res[0]!=0) res[0][30]=a01;
+  if (res[0]!=0) res[0][31]=a02;
+  if (res[0]!=0) res[0][32]=a02;
+  a03=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][33]=a03;
+  if (res[0]!=0) res[0][34]=a02;
+  if (res[0]!=0) res[0][35]=a02;
+  a04=1.0000000000000000e-02;
+  a05=(a03/a04);
+  a05=tanh(a05);
+  if (res[0]!=0) res[0][36]=a05;
+  if (res[0]!=0) res[0][37]=a02;
+  if (res[0]!=0) res[0][38]=a02;
+  a05=6.5000000000000002e-01;
+  a06=1.4999999999999999e-01;
+  a07=arg[0]? arg[0][1] : 0;
+  a08=cos(a07);
+  a09=(a08*a01);
+  a07=sin(a07);
+  a10=(a07*a03);
+  a11=arg[1]? arg[1][1] : 0;
+  a12=(a10*a11);
+  a12=(a09-a12);
+  a13=(a06*a12);
+  a14=(a06*a01);
+  a15=(a14*a08);
+  a13=(a13+a15);
+  a15=(a06*a10);
+  a06=(a06*a03);
+  a16=(a06*a07);
+  a15=(a15-a16);
+  a16=(a11*a15);
+  a13=(a13-a16);
+  a16=(a11*a07);
+  a17=(a06*a16);
+  a13=(a13-a17);
+  a17=(a05*a13);
+  a00=(a00+a17);
+  a17=4.2250000000000004e-01;
+  a18=(a12*a08);
+  a03=(a08*a03);
+  a19=(a03*a16);
+  a18=(a18-a19);
+  a19=(a17*a18);
+  a00=(a00+a19);
+  a19=(a03*a07);
+  a20=(a10*a08);
+  a19=(a19-a20);
+  a20=(a11*a19);
+  a21=(a17*a20);
+  a00=(a00+a21);
+  if (res[0]!=0) res[0][39]=a00;
+  a00=9.8100000000000005e+00;
+  a21=(a00*a08);
+  a22=(a06*a10);
+  a22=(a21+a22);
+  a23=(a05*a22);
+  a24=(a03*a10);
+  a25=(a17*a24);
+  a23=(a23+a25);
+  a25=arg[2]? arg[2][1] : 0;
+  a17=(a17*a25);
+  a23=(a23+a17);
+  if (res[0]!=0) res[0][40]=a23;
+  if (res[0]!=0) res[0][41]=a02;
+  a23=1.3000000000000000e+00;
+  a17=(a23*a18);
+  a13=(a13+a17);
+  a20=(a23*a20);
+  a13=(a13+a20);
+  if (res[0]!=0) res[0][42]=a13;
+  a13=(a23*a24);
+  a22=(a22+a13);
+  a23=(a23*a25);
+  a22=(a22+a23);
+  if (res[0]!=0) res[0][43]=a22;
+  if (res[0]!=0) res[0][44]=a02;
+  a22=-1.4999999999999999e-01;
+  a01=(a07*a01);
+  a23=(a03*a11);
+  a23=(a01+a23);
+  a13=(a22*a23);
+  a20=(a22*a03);
+  a17=(a06*a08);
+  a20=(a20+a17);
+  a17=(a11*a20);
+  a13=(a13+a17);
+  a17=(a11*a08);
+  a26=(a06*a17);
+  a13=(a13-a26);
+  a26=(a14*a07);
+  a13=(a13-a26);
+  a26=(a03*a17);
+  a27=(a23*a08);
+  a26=(a26+a27);
+  a27=(a10*a16);
+  a26=(a26-a27);
+  a27=(a12*a07);
+  a26=(a26+a27);
+  a27=(a05*a26);
+  a13=(a13-a27);
+  if (res[0]!=0) res[0][45]=a13;
+  a13=(a06*a03);
+  a00=(a00*a07);
+  a13=(a13-a00);
+  a27=casadi_sq(a10);
+  a28=casadi_sq(a03);
+  a27=(a27-a28);
+  a28=(a05*a27);
+  a13=(a13-a28);
+  if (res[0]!=0) res[0][46]=a13;
+  if (res[0]!=0) res[0][47]=a02;
+  a13=(a00*a08);
+  a20=(a03*a20);
+  a13=(a13-a20);
+  a15=(a10*a15);
+  a13=(a13+a15);
+  a15=(a21*a07);
+  a13=(a13-a15);
+  a15=(a11*a17);
+  a20=(a10*a19);
+  a15=(a15+a20);
+  a20=(a25*a07);
+  a15=(a15+a20);
+  a20=(a05*a15);
+  a13=(a13-a20);
+  if (res[0]!=0) res[0][48]=a13;
+  a13=(a05*a01);
+  a13=(-a13);
+  if (res[0]!=0) res[0][49]=a13;
+  if (res[0]!=0) res[0][50]=a02;
+  a17=(a10*a17);
+  a13=(a23*a07);
+  a17=(a17+a13);
+  if (res[0]!=0) res[0][51]=a17;
+  a17=(a10*a03);
+  a17=(-a17);
+  if (res[0]!=0) res[0][52]=a17;
+  if (res[0]!=0) res[0][53]=a02;
+  if (res[0]!=0) res[0][54]=a26;
+  if (res[0]!=0) res[0][55]=a27;
+  if (res[0]!=0) res[0][56]=a02;
+  if (res[0]!=0) res[0][57]=a18;
+  if (res[0]!=0) res[0][58]=a24;
+  if (res[0]!=0) res[0][59]=a02;
+  if (res[0]!=0) res[0][60]=a15;
+  if (res[0]!=0) res[0][61]=a01;
+  if (res[0]!=0) res[0][62]=a02;
+  a01=(a25*a08);
+  a16=(a11*a16);
+  a01=(a01-a16);
+  a19=(a03*a19);
+  a01=(a01+a19);
+  if (res[0]!=0) res[0][63]=a01;
+  if (res[0]!=0) res[0][64]=a09;
+  if (res[0]!=0) res[0][65]=a02;
+  if (res[0]!=0) res[0][66]=a02;
+  if (res[0]!=0) res[0][67]=a25;
+  if (res[0]!=0) res[0][68]=a02;
+  if (res[0]!=0) res[0][69]=a02;
+  if (res[0]!=0) res[0][70]=a25;
+  if (res[0]!=0) res[0][71]=a02;
+  if (res[0]!=0) res[0][72]=a02;
+  if (res[0]!=0) res[0][73]=a11;
+  if (res[0]!=0) res[0][74]=a02;
+  if (res[0]!=0) res[0][75]=a02;
+  a09=(a11/a04);
+  a09=tanh(a09);
+  if (res[0]!=0) res[0][76]=a09;
+  if (res[0]!=0) res[0][77]=a02;
+  a09=(a05*a03);
+  a06=(a06+a09);
+  a09=arg[0]? arg[0][2] : 0;
+  a01=sin(a09);
+  a19=(a05*a11);
+  a16=(a01*a19);
+  a09=cos(a09);
+  a15=(a09*a08);
+  a24=(a01*a07);
+  a15=(a15-a24);
+  a24=(a16*a15);
+  a19=(a09*a19);
+  a18=(a01*a08);
+  a07=(a09*a07);
+  a18=(a18+a07);
+  a07=(a19*a18);
+  a24=(a24-a07);
+  a07=(a06*a24);
+  a27=(a05*a12);
+  a14=(a14+a27);
+  a08=(a05*a08);
+  a22=(a22-a08);
+  a08=(a14*a22);
+  a27=(a09*a03);
+  a26=(a01*a10);
+  a27=(a27-a26);
+  a26=(a27*a22);
+  a17=(a06*a15);
+  a26=(a26+a17);
+  a17=(a16*a26);
+  a08=(a08+a17);
+  a07=(a07-a08);
+  a10=(a09*a10);
+  a03=(a01*a03);
+  a10=(a10+a03);
+  a03=(a10*a22);
+  a08=(a06*a18);
+  a03=(a03+a08);
+  a08=(a19*a03);
+  a07=(a07+a08);
+  a08=1.0000000000000002e-02;
+  a17=(a09*a12);
+  a13=(a01*a23);
+  a17=(a17-a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a20=(a10*a13);
+  a17=(a17-a20);
+  a20=(a17*a15);
+  a11=(a11+a13);
+  a28=(a11*a18);
+  a29=(a27*a28);
+  a20=(a20-a29);
+  a29=(a08*a20);
+  a07=(a07+a29);
+  a29=1.0000000000000001e-01;
+  a30=(a14*a15);
+  a31=(a17*a22);
+  a30=(a30-a31);
+  a31=(a27*a24);
+  a30=(a30+a31);
+  a31=(a11*a03);
+  a30=(a30+a31);
+  a31=(a06*a28);
+  a30=(a30-a31);
+  a31=(a27*a18);
+  a32=(a10*a15);
+  a31=(a31-a32);
+  a32=(a19*a31);
+  a30=(a30+a32);
+  a32=(a29*a30);
+  a07=(a07+a32);
+  a32=(a11*a31);
+  a33=(a08*a32);
+  a07=(a07+a33);
+  if (res[0]!=0) res[0][78]=a07;
+  a07=(a05*a25);
+  a21=(a21+a07);
+  a07=(a09*a21);
+  a33=(a01*a00);
+  a07=(a07-a33);
+  a33=(a16*a13);
+  a07=(a07-a33);
+  a33=(a05*a09);
+  a34=(a07*a33);
+  a00=(a09*a00);
+  a21=(a01*a21);
+  a00=(a00+a21);
+  a21=(a19*a13);
+  a00=(a00+a21);
+  a05=(a05*a01);
+  a21=(a00*a05);
+  a34=(a34+a21);
+  a21=(a11*a33);
+  a21=(a21-a19);
+  a35=(a16*a21);
+  a34=(a34+a35);
+  a35=(a10*a33);
+  a36=(a27*a05);
+  a35=(a35-a36);
+  a36=(a06*a35);
+  a34=(a34+a36);
+  a36=(a11*a05);
+  a36=(a16-a36);
+  a37=(a19*a36);
+  a34=(a34+a37);
+  a37=(a27*a10);
+  a38=(a08*a37);
+  a34=(a34+a38);
+  a39=arg[2]? arg[2][2] : 0;
+  a25=(a25+a39);
+  a40=(a25*a33);
+  a40=(a40+a07);
+  a41=(a27*a35);
+  a40=(a40+a41);
+  a41=(a11*a36);
+  a40=(a40+a41);
+  a41=(a06*a10);
+  a40=(a40+a41);
+  a42=(a29*a40);
+  a34=(a34+a42);
+  a08=(a08*a25);
+  a34=(a34+a08);
+  if (res[0]!=0) res[0][79]=a34;
+  a34=(a11*a16);
+  a34=(a07+a34);
+  a34=(a34+a41);
+  a41=(a29*a34);
+  a38=(a38+a41);
+  a38=(a38+a08);
+  if (res[0]!=0) res[0][80]=a38;
+  a38=2.0000000000000001e-01;
+  a08=(a38*a20);
+  a08=(a08+a30);
+  a32=(a38*a32);
+  a08=(a08+a32);
+  if (res[0]!=0) res[0][81]=a08;
+  a08=(a38*a37);
+  a40=(a08+a40);
+  a38=(a38*a25);
+  a40=(a40+a38);
+  if (res[0]!=0) res[0][82]=a40;
+  a08=(a08+a34);
+  a08=(a08+a38);
+  if (res[0]!=0) res[0][83]=a08;
+  a08=(a00*a15);
+  a38=(a27*a26);
+  a34=(a11*a15);
+  a40=(a19*a34);
+  a38=(a38+a40);
+  a08=(a08-a38);
+  a03=(a10*a03);
+  a08=(a08-a03);
+  a03=(a16*a28);
+  a08=(a08-a03);
+  a07=(a07*a18);
+  a08=(a08-a07);
+  a07=(a11*a34);
+  a03=(a10*a31);
+  a07=(a07+a03);
+  a03=(a25*a18);
+  a07=(a07+a03);
+  a03=(a29*a07);
+  a08=(a08-a03);
+  if (res[0]!=0) res[0][84]=a08;
+  a08=(a17*a05);
+  a09=(a09*a23);
+  a01=(a01*a12);
+  a09=(a09+a01);
+  a01=(a27*a13);
+  a09=(a09+a01);
+  a33=(a09*a33);
+  a08=(a08-a33);
+  a33=(a27*a21);
+  a08=(a08+a33);
+  a33=(a19*a27);
+  a08=(a08+a33);
+  a36=(a10*a36);
+  a08=(a08-a36);
+  a36=(a16*a10);
+  a08=(a08+a36);
+  a36=(a11*a27);
+  a36=(a09-a36);
+  a33=(a29*a36);
+  a08=(a08-a33);
+  if (res[0]!=0) res[0][85]=a08;
+  a33=(-a33);
+  if (res[0]!=0) res[0][86]=a33;
+  a33=(a06*a34);
+  a22=(a09*a22);
+  a26=(a11*a26);
+  a22=(a22+a26);
+  a33=(a33-a22);
+  a24=(a10*a24);
+  a33=(a33+a24);
+  a16=(a16*a31);
+  a33=(a33+a16);
+  a14=(a14*a18);
+  a33=(a33+a14);
+  a14=(a27*a34);
+  a16=(a09*a15);
+  a14=(a14+a16);
+  a16=(a10*a28);
+  a14=(a14-a16);
+  a16=(a17*a18);
+  a14=(a14+a16);
+  a16=(a29*a14);
+  a33=(a33+a16);
+  if (res[0]!=0) res[0][87]=a33;
+  a05=(a25*a05);
+  a05=(a05+a00);
+  a21=(a11*a21);
+  a05=(a05+a21);
+  a06=(a06*a27);
+  a05=(a05-a06);
+  a35=(a10*a35);
+  a05=(a05+a35);
+  a35=casadi_sq(a10);
+  a21=casadi_sq(a27);
+  a35=(a35-a21);
+  a29=(a29*a35);
+  a05=(a05+a29);
+  if (res[0]!=0) res[0][88]=a05;
+  a19=(a11*a19);
+  a00=(a00-a19);
+  a00=(a00-a06);
+  a00=(a00+a29);
+  if (res[0]!=0) res[0][89]=a00;
+  a34=(a10*a34);
+  a09=(a09*a18);
+  a34=(a34+a09);
+  if (res[0]!=0) res[0][90]=a34;
+  a34=(a10*a27);
+  a34=(-a34);
+  if (res[0]!=0) res[0][91]=a34;
+  if (res[0]!=0) res[0][92]=a34;
+  if (res[0]!=0) res[0][93]=a07;
+  if (res[0]!=0) res[0][94]=a36;
+  if (res[0]!=0) res[0][95]=a36;
+  if (res[0]!=0) res[0][96]=a02;
+  if (res[0]!=0) res[0][97]=a25;
+  if (res[0]!=0) res[0][98]=a25;
+  a14=(-a14);
+  if (res[0]!=0) res[0][99]=a14;
+  a35=(-a35);
+  if (res[0]!=0) res[0][100]=a35;
+  if (res[0]!=0) res[0][101]=a35;
+  a28=(a11*a28);
+  a25=(a25*a15);
+  a28=(a28-a25);
+  a27=(a27*a31);
+  a28=(a28-a27);
+  if (res[0]!=0) res[0][102]=a28;
+  a11=(a11*a10);
+  a17=(a17+a11);
+  a17=(-a17);
+  if (res[0]!=0) res[0][103]=a17;
+  if (res[0]!=0) res[0][104]=a17;
+  if (res[0]!=0) res[0][105]=a20;
+  if (res[0]!=0) res[0][106]=a37;
+  if (res[0]!=0) res[0][107]=a37;
+  if (res[0]!=0) res[0][108]=a02;
+  if (res[0]!=0) res[0][109]=a02;
+  if (res[0]!=0) res[0][110]=a39;
+  if (res[0]!=0) res[0][111]=a02;
+  if (res[0]!=0) res[0][112]=a02;
+  if (res[0]!=0) res[0][113]=a13;
+  if (res[0]!=0) res[0][114]=a02;
+  if (res[0]!=0) res[0][115]=a02;
+  a13=(a13/a04);
+  a13=tanh(a13);
+  if (res[0]!=0) res[0][116]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f15(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int smart3_regressor_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void smart3_regressor_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_regressor_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_regressor_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_regressor_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_regressor_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real smart3_regressor_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_regressor_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_regressor_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_regressor_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_regressor_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int smart3_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* smart3_base_regressor:(q[3],qd[3],qdd[3])->(Yb[3x22]) */
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
+  a00=2.9999999999999999e-01;
+  a01=arg[2]? arg[2][0] : 0;
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=0.;
+  if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][3]=a02;
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a00;
+  a03=1.0000000000000000e-02;
+  a04=(a02/a03);
+  a04=tanh(a04);
+  if (res[0]!=0) res[0][6]=a04;
+  if (res[0]!=0) res[0][7]=a00;
+  if (res[0]!=0) res[0][8]=a00;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=sin(a04);
+  a06=(a05*a02);
+  a07=arg[1]? arg[1][1] : 0;
+  a04=cos(a04);
+  a08=(a07*a04);
+  a09=(a06*a08);
+  a10=(a05*a01);
+  a11=(a04*a02);
+  a12=(a11*a07);
+  a12=(a10+a12);
+  a13=(a12*a05);
+  a09=(a09+a13);
+  if (res[0]!=0) res[0][9]=a09;
+  a09=(a06*a11);
+  a09=(-a09);
+  if (res[0]!=0) res[0][10]=a09;
+  if (res[0]!=0) res[0][11]=a00;
+  a09=(a11*a08);
+  a13=(a12*a04);
+  a09=(a09+a13);
+  a13=(a07*a05);
+  a14=(a06*a13);
+  a09=(a09-a14);
+  a14=(a04*a01);
+  a15=(a06*a07);
+  a15=(a14-a15);
+  a16=(a15*a05);
+  a09=(a09+a16);
+  if (res[0]!=0) res[0][12]=a09;
+  a16=casadi_sq(a06);
+  a17=casadi_sq(a11);
+  a16=(a16-a17);
+  if (res[0]!=0) res[0][13]=a16;
+  if (res[0]!=0) res[0][14]=a00;
+  a17=(a07*a08);
+  a18=(a11*a05);
+  a19=(a06*a04);
+  a18=(a18-a19);
+  a19=(a06*a18);
+  a17=(a17+a19);
+  a19=arg[2]? arg[2][1] : 0;
+  a20=(a19*a05);
+  a17=(a17+a20);
+  if (res[0]!=0) res[0][15]=a17;
+  if (res[0]!=0) res[0][16]=a10;
+  if (res[0]!=0) res[0][17]=a00;
+  a10=(a19*a04);
+  a17=(a07*a13);
+  a10=(a10-a17);
+  a17=(a11*a18);
+  a10=(a10+a17);
+  if (res[0]!=0) res[0][18]=a10;
+  if (res[0]!=0) res[0][19]=a14;
+  if (res[0]!=0) res[0][20]=a00;
+  if (res[0]!=0) res[0][21]=a00;
+  if (res[0]!=0) res[0][22]=a19;
+  if (res[0]!=0) res[0][23]=a00;
+  a14=1.4999999999999999e-01;
+  a10=(a14*a15);
+  a01=(a14*a01);
+  a17=(a01*a04);
+  a10=(a10+a17);
+  a17=(a14*a06);
+  a14=(a14*a02);
+  a02=(a14*a05);
+  a17=(a17-a02);
+  a17=(a07*a17);
+  a10=(a10-a17);
+  a17=(a14*a13);
+  a10=(a10-a17);
+  a17=1.3000000000000000e+00;
+  a02=(a15*a04);
+  a13=(a11*a13);
+  a02=(a02-a13);
+  a02=(a17*a02);
+  a10=(a10+a02);
+  a18=(a07*a18);
+  a18=(a17*a18);
+  a10=(a10+a18);
+  if (res[0]!=0) res[0][24]=a10;
+  a10=9.8100000000000005e+00;
+  a18=(a10*a04);
+  a02=(a14*a06);
+  a02=(a18+a02);
+  a13=(a11*a06);
+  a13=(a17*a13);
+  a02=(a02+a13);
+  a17=(a17*a19);
+  a02=(a02+a17);
+  if (res[0]!=0) res[0][25]=a02;
+  if (res[0]!=0) res[0][26]=a00;
+  a02=-1.4999999999999999e-01;
+  a17=(a02*a12);
+  a13=(a02*a11);
+  a20=(a14*a04);
+  a13=(a13+a20);
+  a13=(a07*a13);
+  a17=(a17+a13);
+  a08=(a14*a08);
+  a17=(a17-a08);
+  a08=(a01*a05);
+  a17=(a17-a08);
+  a08=6.5000000000000002e-01;
+  a09=(a08*a09);
+  a17=(a17-a09);
+  if (res[0]!=0) res[0][27]=a17;
+  a17=(a14*a11);
+  a10=(a10*a05);
+  a17=(a17-a10);
+  a16=(a08*a16);
+  a17=(a17-a16);
+  if (res[0]!=0) res[0][28]=a17;
+  if (res[0]!=0) res[0][29]=a00;
+  if (res[0]!=0) res[0][30]=a00;
+  if (res[0]!=0) res[0][31]=a07;
+  if (res[0]!=0) res[0][32]=a00;
+  if (res[0]!=0) res[0][33]=a00;
+  a17=(a07/a03);
+  a17=tanh(a17);
+  if (res[0]!=0) res[0][34]=a17;
+  if (res[0]!=0) res[0][35]=a00;
+  a17=arg[0]? arg[0][2] : 0;
+  a16=cos(a17);
+  a09=(a16*a06);
+  a17=sin(a17);
+  a13=(a17*a11);
+  a09=(a09+a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a20=(a07+a13);
+  a21=(a16*a04);
+  a22=(a17*a05);
+  a21=(a21-a22);
+  a22=(a20*a21);
+  a23=(a09*a22);
+  a24=(a16*a12);
+  a25=(a17*a15);
+  a24=(a24+a25);
+  a25=(a16*a11);
+  a06=(a17*a06);
+  a25=(a25-a06);
+  a06=(a25*a13);
+  a24=(a24+a06);
+  a06=(a17*a04);
+  a05=(a16*a05);
+  a06=(a06+a05);
+  a05=(a24*a06);
+  a23=(a23+a05);
+  if (res[0]!=0) res[0][36]=a23;
+  a23=(a09*a25);
+  a23=(-a23);
+  if (res[0]!=0) res[0][37]=a23;
+  if (res[0]!=0) res[0][38]=a23;
+  a23=(a20*a22);
+  a05=(a25*a06);
+  a26=(a09*a21);
+  a05=(a05-a26);
+  a26=(a09*a05);
+  a23=(a23+a26);
+  a26=arg[2]? arg[2][2] : 0;
+  a27=(a19+a26);
+  a28=(a27*a06);
+  a23=(a23+a28);
+  if (res[0]!=0) res[0][39]=a23;
+  a23=(a20*a25);
+  a23=(a24-a23);
+  if (res[0]!=0) res[0][40]=a23;
+  if (res[0]!=0) res[0][41]=a23;
+  a23=(a25*a22);
+  a28=(a24*a21);
+  a23=(a23+a28);
+  a28=(a20*a06);
+  a29=(a09*a28);
+  a23=(a23-a29);
+  a29=(a16*a15);
+  a12=(a17*a12);
+  a29=(a29-a12);
+  a12=(a09*a13);
+  a29=(a29-a12);
+  a12=(a29*a06);
+  a23=(a23+a12);
+  a12=(-a23);
+  if (res[0]!=0) res[0][42]=a12;
+  a12=casadi_sq(a09);
+  a30=casadi_sq(a25);
+  a12=(a12-a30);
+  a30=(-a12);
+  if (res[0]!=0) res[0][43]=a30;
+  if (res[0]!=0) res[0][44]=a30;
+  a30=(a20*a28);
+  a31=(a27*a21);
+  a30=(a30-a31);
+  a31=(a25*a05);
+  a30=(a30-a31);
+  if (res[0]!=0) res[0][45]=a30;
+  a30=(a20*a09);
+  a30=(a29+a30);
+  a30=(-a30);
+  if (res[0]!=0) res[0][46]=a30;
+  if (res[0]!=0) res[0][47]=a30;
+  a30=2.0000000000000001e-01;
+  a31=(a29*a21);
+  a32=(a25*a28);
+  a31=(a31-a32);
+  a31=(a30*a31);
+  a15=(a08*a15);
+  a01=(a01+a15);
+  a15=(a01*a21);
+  a04=(a08*a04);
+  a02=(a02-a04);
+  a29=(a29*a02);
+  a15=(a15-a29);
+  a07=(a08*a07);
+  a29=(a17*a07);
+  a04=(a29*a21);
+  a07=(a16*a07);
+  a32=(a07*a06);
+  a04=(a04-a32);
+  a32=(a25*a04);
+  a15=(a15+a32);
+  a32=(a09*a02);
+  a11=(a08*a11);
+  a14=(a14+a11);
+  a11=(a14*a06);
+  a32=(a32+a11);
+  a32=(a20*a32);
+  a15=(a15+a32);
+  a28=(a14*a28);
+  a15=(a15-a28);
+  a28=(a07*a05);
+  a15=(a15+a28);
+  a31=(a31+a15);
+  a15=(a20*a05);
+  a15=(a30*a15);
+  a31=(a31+a15);
+  if (res[0]!=0) res[0][48]=a31;
+  a31=(a25*a09);
+  a31=(a30*a31);
+  a15=(a08*a16);
+  a28=(a27*a15);
+  a19=(a08*a19);
+  a18=(a18+a19);
+  a19=(a16*a18);
+  a32=(a17*a10);
+  a19=(a19-a32);
+  a32=(a29*a13);
+  a19=(a19-a32);
+  a28=(a28+a19);
+  a32=(a09*a15);
+  a08=(a08*a17);
+  a11=(a25*a08);
+  a32=(a32-a11);
+  a11=(a25*a32);
+  a28=(a28+a11);
+  a11=(a20*a08);
+  a11=(a29-a11);
+  a11=(a20*a11);
+  a28=(a28+a11);
+  a11=(a14*a09);
+  a28=(a28+a11);
+  a28=(a31+a28);
+  a30=(a30*a27);
+  a28=(a28+a30);
+  if (res[0]!=0) res[0][49]=a28;
+  a28=(a20*a29);
+  a19=(a19+a28);
+  a19=(a19+a11);
+  a31=(a31+a19);
+  a31=(a31+a30);
+  if (res[0]!=0) res[0][50]=a31;
+  if (res[0]!=0) res[0][51]=a00;
+  if (res[0]!=0) res[0][52]=a27;
+  if (res[0]!=0) res[0][53]=a27;
+  a22=(a14*a22);
+  a24=(a24*a02);
+  a02=(a25*a02);
+  a21=(a14*a21);
+  a02=(a02+a21);
+  a02=(a20*a02);
+  a24=(a24+a02);
+  a22=(a22-a24);
+  a04=(a09*a04);
+  a22=(a22+a04);
+  a29=(a29*a05);
+  a22=(a22+a29);
+  a01=(a01*a06);
+  a22=(a22+a01);
+  a01=1.0000000000000001e-01;
+  a23=(a01*a23);
+  a22=(a22+a23);
+  if (res[0]!=0) res[0][54]=a22;
+  a27=(a27*a08);
+  a16=(a16*a10);
+  a17=(a17*a18);
+  a16=(a16+a17);
+  a17=(a07*a13);
+  a16=(a16+a17);
+  a27=(a27+a16);
+  a15=(a20*a15);
+  a15=(a15-a07);
+  a15=(a20*a15);
+  a27=(a27+a15);
+  a14=(a14*a25);
+  a27=(a27-a14);
+  a09=(a09*a32);
+  a27=(a27+a09);
+  a01=(a01*a12);
+  a27=(a27+a01);
+  if (res[0]!=0) res[0][55]=a27;
+  a20=(a20*a07);
+  a16=(a16-a20);
+  a16=(a16-a14);
+  a16=(a16+a01);
+  if (res[0]!=0) res[0][56]=a16;
+  if (res[0]!=0) res[0][57]=a00;
+  if (res[0]!=0) res[0][58]=a00;
+  if (res[0]!=0) res[0][59]=a26;
+  if (res[0]!=0) res[0][60]=a00;
+  if (res[0]!=0) res[0][61]=a00;
+  if (res[0]!=0) res[0][62]=a13;
+  if (res[0]!=0) res[0][63]=a00;
+  if (res[0]!=0) res[0][64]=a00;
+  a13=(a13/a03);
+  a13=tanh(a13);
+  if (res[0]!=0) res[0][65]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_base_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f16(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int smart3_base_regressor_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void smart3_base_regressor_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_base_regressor_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_base_regressor_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_base_regressor_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_base_regressor_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real smart3_base_regressor_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_base_regressor_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_base_regressor_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Yb";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_base_regressor_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_base_regressor_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int smart3_base_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_base_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4148,7 +5140,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation_checkout(void) {
@@ -4212,8 +5204,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_in(
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s7;
+    case 11: return casadi_s7;
     default: return 0;
   }
 }
@@ -4221,7 +5213,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_in(
 CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -4243,7 +5235,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_regulation_work_bytes(casadi_int *sz_
 }
 
 /* smart3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4833,7 +5825,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_checkout(void) {
@@ -4897,8 +5889,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsit
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s7;
+    case 11: return casadi_s7;
     default: return 0;
   }
 }
@@ -4906,7 +5898,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsit
 CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -4928,7 +5920,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_work_bytes(casadi_int
 }
 
 /* smart3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -5559,7 +6551,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive_checkout(void) {
@@ -5623,8 +6615,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_in(ca
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s5;
-    case 11: return casadi_s5;
+    case 10: return casadi_s7;
+    case 11: return casadi_s7;
     default: return 0;
   }
 }
@@ -5632,7 +6624,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_in(ca
 CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }

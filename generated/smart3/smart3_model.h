@@ -287,6 +287,42 @@ int smart3_terms_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define smart3_terms_SZ_RES 9
 #define smart3_terms_SZ_IW 0
 #define smart3_terms_SZ_W 0
+int smart3_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smart3_regressor_checkout(void);
+void smart3_regressor_release(int mem);
+void smart3_regressor_incref(void);
+void smart3_regressor_decref(void);
+casadi_int smart3_regressor_n_in(void);
+casadi_int smart3_regressor_n_out(void);
+casadi_real smart3_regressor_default_in(casadi_int i);
+const char* smart3_regressor_name_in(casadi_int i);
+const char* smart3_regressor_name_out(casadi_int i);
+const casadi_int* smart3_regressor_sparsity_in(casadi_int i);
+const casadi_int* smart3_regressor_sparsity_out(casadi_int i);
+int smart3_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smart3_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smart3_regressor_SZ_ARG 3
+#define smart3_regressor_SZ_RES 1
+#define smart3_regressor_SZ_IW 0
+#define smart3_regressor_SZ_W 0
+int smart3_base_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smart3_base_regressor_checkout(void);
+void smart3_base_regressor_release(int mem);
+void smart3_base_regressor_incref(void);
+void smart3_base_regressor_decref(void);
+casadi_int smart3_base_regressor_n_in(void);
+casadi_int smart3_base_regressor_n_out(void);
+casadi_real smart3_base_regressor_default_in(casadi_int i);
+const char* smart3_base_regressor_name_in(casadi_int i);
+const char* smart3_base_regressor_name_out(casadi_int i);
+const casadi_int* smart3_base_regressor_sparsity_in(casadi_int i);
+const casadi_int* smart3_base_regressor_sparsity_out(casadi_int i);
+int smart3_base_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smart3_base_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smart3_base_regressor_SZ_ARG 3
+#define smart3_base_regressor_SZ_RES 1
+#define smart3_base_regressor_SZ_IW 0
+#define smart3_base_regressor_SZ_W 0
 int smart3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smart3_controller_regulation_checkout(void);
 void smart3_controller_regulation_release(int mem);

@@ -21,8 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from forcectrl import cache
+from forcectrl import cache, identcli
 from forcectrl.cache import CacheWarning
+from forcectrl.excitation import ExcitationError
+from forcectrl.identify import LogError
 from forcectrl.model import ModelError, StaleSpecWarning, load_model
 from forcectrl.outputs import OutputError, plan_file, plan_output, write_file, write_folder
 from forcectrl.safeyaml import YamlError, load_yaml
@@ -460,6 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--set", action="append", metavar="KEY=VALUE",
                       help="override a scenario field before validation (repeatable)")
     show.set_defaults(func=_cmd_show)
+    identcli.add_parsers(sub)
     info = sub.add_parser("info", help="load a generated model and list its functions")
     info.add_argument("robot", help="robot name (generated/<robot>) or folder")
     info.set_defaults(func=_cmd_info)
@@ -484,7 +487,7 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationError as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 3
-    except SweepError as exc:
+    except (SweepError, LogError, ExcitationError) as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

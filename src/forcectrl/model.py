@@ -56,6 +56,13 @@ from forcectrl.fastcall import HELPER_C, ModelCalls
 from forcectrl.integrity import FIELD as _SEAL
 from forcectrl.integrity import check_seal
 from forcectrl.outputs import recover
+from forcectrl.parameters import (
+    BaseParameters,
+    ParameterError,
+    StandardParameters,
+    base_from_manifest,
+    standard_from_manifest,
+)
 from forcectrl.safeio import file_sha256, read_bounded
 
 __all__ = [
@@ -560,6 +567,43 @@ class RobotModel:
            workers: int = 1) -> np.ndarray:
         """Forward dynamics qdd = B^-1 (tau - C qd - g) (friction excluded), shape (n,)."""
         return self.calls.call1("fd", (q, qd, tau), out, workers)
+
+    def regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                  out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
+        """The regressor Y (n, 13 n): ``Y theta = rnea(q, qd, qdd) + friction(qd)`` with
+        theta the standard parameters (:attr:`parameters`)."""
+        self._has("regressor")
+        return self.calls.call1("regressor", (q, qd, qdd), out, workers)
+
+    def base_regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                       out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
+        """The base regressor Y_b (n, p_b): ``Y_b beta = Y theta`` with ``beta = K theta``
+        (:attr:`base_parameters`)."""
+        self._has("base_regressor")
+        return self.calls.call1("base_regressor", (q, qd, qdd), out, workers)
+
+    @functools.cached_property
+    def parameters(self) -> StandardParameters:
+        """The standard parameters (``.names``, ``.values`` (p,), p = 13 n) the regressor's
+        columns stand for, with the spec's values (:mod:`forcectrl.parameters`)."""
+        try:
+            return standard_from_manifest(self.manifest)
+        except ParameterError as exc:
+            raise ModelError(f"{self.folder}: {exc}") from None
+
+    @functools.cached_property
+    def base_parameters(self) -> BaseParameters:
+        """The base parameters (``.names``, ``.values``, ``.map`` K with beta = K theta,
+        ``.expressions``, ``.no_effect``; :mod:`forcectrl.parameters`)."""
+        try:
+            return base_from_manifest(self.manifest)
+        except ParameterError as exc:
+            raise ModelError(f"{self.folder}: {exc}") from None
+
+    def _has(self, name: str) -> None:
+        if name not in self.functions:
+            raise ModelError(f"{self.folder} has no {name} function (generated before the "
+                             f"regressor existed); {_regen_hint(self.folder, self.manifest)}")
 
     def terms(self, q: ArrayLike, qd: ArrayLike, workers: int = 1) -> dict[str, np.ndarray]:
         """p, J, Jdot, B, C, g (and R, Jg, Jg_drift) in one call, by name."""

@@ -1,0 +1,135 @@
+"""The dynamic regressor: the joint torques of eq. (1) as a linear function of the arm's
+standard parameters.
+
+``tau = B(q) qdd + C(q, qd) qd + g(q) + d(qd) = Y(q, qd, qdd) theta`` holds exactly for the
+spec's joint friction law ``d_i = F_v qd_i + F_c tanh(qd_i / v_c)`` (the velocity scale
+``v_c`` fixed by the spec). Per joint i, 13 parameters, the first ten in Pinocchio's order
+(``computeJointTorqueRegressor``), all in link i's frame (the frame the spec gives the
+inertia in):
+
+====== ==================================================================
+m      link mass
+mx..mz first moments m c (3)
+Ixx..  the rotational inertia about the link frame's origin (6: Ixx, Ixy,
+       Iyy, Ixz, Iyz, Izz)
+Ia     rotor inertia reflected to the joint
+fv     viscous friction coefficient
+fc     Coulomb friction level
+====== ==================================================================
+
+Y is derived from the same chain and the same recursive Newton-Euler
+(:func:`modelgen.recursive.rnea`) as ``rnea``, run over symbolic parameters: the torques are
+linear in them, so ``Y = d tau / d theta`` has no parameter left in it, and its structural
+zeros (a joint's torque never depends on the links before it) fold away.
+
+Examples
+--------
+>>> import casadi as ca
+>>> from modelgen.chain import from_dh
+>>> from modelgen.spec import load_spec, shipped_spec_path
+>>> ch = from_dh(load_spec(shipped_spec_path("planar2r")))
+>>> q, qd, qdd = (ca.SX.sym(s, 2) for s in ("q", "qd", "qdd"))
+>>> regressor(ch, q, qd, qdd).shape
+(2, 26)
+>>> parameter_names(2)[:4]
+['m1', 'mx1', 'my1', 'mz1']
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from modelgen import recursive
+from modelgen.chain import Chain
+
+__all__ = ["KINDS", "PER_JOINT", "parameter_names", "parameter_values", "priority", "regressor"]
+
+#: the standard parameters of one joint, in the regressor's column order
+KINDS = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz", "Ia", "fv", "fc")
+#: standard parameters per joint
+PER_JOINT = len(KINDS)
+#: the order a joint's parameters are offered to the base-parameter QR
+#: (:func:`modelgen.base.base_parameters`): those Khalil's rules keep first, then Iyy, mz and
+#: m, which they group into others, and the rotor inertia, grouped into the inertia about
+#: the joint axis where that is identifiable
+_PRIORITY = ("Ixx", "Ixy", "Ixz", "Iyz", "Izz", "mx", "my", "Iyy", "mz", "m", "Ia", "fv", "fc")
+#: (row, column) of Ixx, Ixy, Iyy, Ixz, Iyz, Izz in the 3x3 tensor
+_TENSOR = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
+
+
+def parameter_names(n: int) -> list[str]:
+    """The regressor's column names, ``m1, mx1, ..., fc1, m2, ...`` (joint index from 1)."""
+    return [f"{k}{i + 1}" for i in range(n) for k in KINDS]
+
+
+def priority(n: int) -> list[int]:
+    """Column indices in the order the base-parameter QR takes them: link by link from the
+    base, each in the order of Khalil's grouping rules (kept parameters first)."""
+    return [i * PER_JOINT + KINDS.index(k) for i in range(n) for k in _PRIORITY]
+
+
+def parameter_values(chain: Chain) -> np.ndarray:
+    """The spec's standard parameters theta (13 n), in the order of :func:`parameter_names`.
+
+    The inertia is taken about the link frame's origin: ``I_o = I_c + m (|c|^2 1 - c c^T)``.
+    """
+    out = []
+    for j in chain.joints:
+        m, c = float(j.mass), np.array(j.com, dtype=float)
+        A = j.inertia_matrix + m * (float(c @ c) * np.eye(3) - np.outer(c, c))
+        out += [m, *(m * c), *(float(A[r, k]) for r, k in _TENSOR)]
+        out += [j.rotor_inertia, j.viscous, j.coulomb]
+    return np.array(out, dtype=float)
+
+
+def _symbolic_bodies(theta: ca.SX, n: int) -> tuple[list, ca.SX]:
+    bodies, rotors = [], []
+    for i in range(n):
+        t = theta[i * PER_JOINT:(i + 1) * PER_JOINT]
+        A = [[None] * 3 for _ in range(3)]
+        for k, (r, c) in enumerate(_TENSOR):
+            A[r][c] = A[c][r] = t[4 + k]
+        bodies.append((t[0], t[1:4], A))
+        rotors.append(t[10])
+    return bodies, ca.vertcat(*rotors)
+
+
+def regressor(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+    """Y(q, qd, qdd) (n x 13 n) with ``Y theta = rnea(q, qd, qdd) + friction(qd)``, eq. (1).
+
+    Parameters
+    ----------
+    chain : Chain
+        The arm (any front end).
+    q, qd, qdd : casadi.SX
+        Joint positions, velocities and accelerations (n symbols each).
+    """
+    n = chain.n
+    theta = ca.SX.sym("theta", PER_JOINT * n)
+    bodies, rotors = _symbolic_bodies(theta, n)
+    tau = recursive.rnea(chain, q, qd, qdd, bodies=bodies, rotors=rotors)
+    friction = []
+    for i, j in enumerate(chain.joints):
+        t = theta[i * PER_JOINT:(i + 1) * PER_JOINT]
+        friction.append(t[11] * qd[i] + t[12] * ca.tanh(qd[i] / float(j.coulomb_velocity)))
+    Y = ca.jacobian(tau + ca.vertcat(*friction), theta)
+    if ca.depends_on(Y, theta):  # the torques are linear in theta by construction
+        raise AssertionError("the regressor depends on the parameters")
+    return _fold_zeros(Y, [q, qd, qdd])
+
+
+def _fold_zeros(Y: ca.SX, inputs: list[ca.SX], states: int = 4) -> ca.SX:
+    """Y without the entries that are zero at seeded random states: expressions that cancel
+    to zero (a polynomial that vanishes at random points is zero with probability 1) are
+    made structural zeros, so that they cost nothing."""
+    f = ca.Function("Y", inputs, [Y])
+    rng = np.random.default_rng(12345)
+    live = np.zeros(Y.shape, dtype=bool)
+    for _ in range(states):
+        v = np.array(f(*(rng.uniform(-2, 2, x.numel()) for x in inputs)))
+        live |= np.abs(v) > 1e-13 * max(1.0, float(np.abs(v).max()))
+    out = ca.SX(*Y.shape)
+    for r, c in zip(*np.nonzero(live), strict=True):
+        out[int(r), int(c)] = Y[int(r), int(c)]
+    return out

@@ -1,0 +1,289 @@
+"""Excitation trajectories for identification: finite Fourier series (Swevers et al. 1997)
+optimised for the condition number of the stacked base regressor.
+
+Joint i follows, with ``w = 2 pi / period``,
+
+    q_i(t) = c_i + s_i sum_{l=1..H} (a_il / (w l)) sin(w l t) - (b_il / (w l)) cos(w l t)
+
+so that q, qd and qdd are analytic and periodic. For given coefficients a, b the offset
+c_i and scale s_i are the largest that keep the joint inside its position range and its
+velocity and acceleration limits (checked on a fine grid of the period): every candidate
+the optimiser tries is feasible, and it minimises ``log cond(W_b)``, W_b the base regressor
+(:attr:`forcectrl.model.RobotModel.base_regressor`) stacked at ``samples`` points of one
+period, by L-BFGS from seeded random coefficients.
+
+Examples
+--------
+>>> from forcectrl import load_model
+>>> from forcectrl.excitation import ExcitationOptions, excite
+>>> ex = excite(load_model("planar2r"), ExcitationOptions(harmonics=2, max_iterations=3))
+>>> ex.q.shape[1], bool(ex.condition_after <= ex.condition_before)
+(2, True)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.optimize
+
+from forcectrl.model import RobotModel
+
+__all__ = ["Excitation", "ExcitationError", "ExcitationOptions", "excite", "fourier",
+           "joint_ranges", "plot_excitation", "simulate_log", "write_csv"]
+
+
+class ExcitationError(ValueError):
+    """Options that admit no excitation (a zero range, a bad count)."""
+
+
+@dataclass(frozen=True)
+class ExcitationOptions:
+    """Settings of :func:`excite`."""
+
+    harmonics: int = 5
+    """Harmonics H of the Fourier series per joint."""
+    period: float = 10.0
+    """Period of the series (s); the base frequency is 1 / period."""
+    duration: float | None = None
+    """Length of the written trajectory (s); default one period."""
+    rate: float = 1000.0
+    """Sample rate of the written trajectory (Hz)."""
+    position_range: float = 1.5
+    """Half-range around 0 of a revolute joint without position limits (rad)."""
+    prismatic_range: float = 0.1
+    """Half-range around 0 of a prismatic joint without position limits (m)."""
+    velocity_limit: float = 1.5
+    """Largest |qd| (rad/s, m/s for a prismatic joint x 0.1); a URDF velocity limit below
+    it is used instead."""
+    acceleration_limit: float = 5.0
+    """Largest |qdd| (rad/s^2, m/s^2 for a prismatic joint x 0.1)."""
+    samples: int = 200
+    """Points of one period the regressor is stacked at for the condition number."""
+    max_iterations: int = 60
+    """L-BFGS iterations of the optimisation (0: the random start is kept)."""
+    seed: int = 0
+    """Seed of the random start coefficients."""
+
+    def check(self) -> None:
+        """Raise ExcitationError naming an impossible setting."""
+        for name in ("period", "rate", "position_range", "prismatic_range", "velocity_limit",
+                     "acceleration_limit"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ExcitationError(f"{name} must be a positive number, got {v!r}")
+        if self.duration is not None and not (math.isfinite(self.duration)
+                                              and 0 < self.duration <= 3600):
+            raise ExcitationError(f"duration must be in (0, 3600] s, got {self.duration!r}")
+        if not 1 <= self.harmonics <= 50:
+            raise ExcitationError(f"harmonics must be 1 ... 50, got {self.harmonics}")
+        if not 10 <= self.samples <= 100_000:
+            raise ExcitationError(f"samples must be 10 ... 100000, got {self.samples}")
+        if not 0 <= self.max_iterations <= 10_000:
+            raise ExcitationError(f"max_iterations must be 0 ... 10000, got "
+                                  f"{self.max_iterations}")
+        if (self.duration or self.period) * self.rate > 5_000_000:
+            raise ExcitationError("duration x rate must be at most 5e6 samples")
+
+
+@dataclass
+class Excitation:
+    """An excitation trajectory and how it was found."""
+
+    t: np.ndarray
+    """Sample times (N,)."""
+    q: np.ndarray
+    """Joint positions (N, n)."""
+    qd: np.ndarray
+    """Joint velocities (N, n)."""
+    qdd: np.ndarray
+    """Joint accelerations (N, n)."""
+    a: np.ndarray
+    """Sine coefficients (n, H), scaled."""
+    b: np.ndarray
+    """Cosine coefficients (n, H), scaled."""
+    offset: np.ndarray
+    """Offsets c (n,)."""
+    condition_before: float
+    """cond(W_b) of the random start."""
+    condition_after: float
+    """cond(W_b) after the optimisation."""
+    options: ExcitationOptions
+    """The settings."""
+    ranges: dict = field(default_factory=dict)
+    """Per joint: position range, velocity and acceleration limits used."""
+
+    def report(self) -> dict:
+        """What ``excite`` writes as report.json."""
+        return {"condition_before": self.condition_before,
+                "condition_after": self.condition_after, "options": asdict(self.options),
+                "samples_written": int(self.t.size), "limits": self.ranges,
+                "coefficients": {"a": self.a.tolist(), "b": self.b.tolist(),
+                                 "offset": self.offset.tolist()},
+                "reached": {"q_min": self.q.min(axis=0).tolist(),
+                            "q_max": self.q.max(axis=0).tolist(),
+                            "qd_max": np.abs(self.qd).max(axis=0).tolist(),
+                            "qdd_max": np.abs(self.qdd).max(axis=0).tolist()}}
+
+
+class _Basis:
+    """The series' sines and cosines at fixed times: q, qd, qdd are matrix products."""
+
+    def __init__(self, H: int, period: float, t: np.ndarray) -> None:
+        w = 2 * math.pi / period
+        ell = np.arange(1, H + 1)
+        ph = np.outer(t, ell) * w  # (N, H)
+        s, c = np.sin(ph), np.cos(ph)
+        self.qs, self.qc = s / (w * ell), -c / (w * ell)
+        self.ds, self.dc = c, s
+        self.as_, self.ac = -s * (w * ell), c * (w * ell)
+
+    def __call__(self, a: np.ndarray, b: np.ndarray, offset: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return (offset + self.qs @ a.T + self.qc @ b.T, self.ds @ a.T + self.dc @ b.T,
+                self.as_ @ a.T + self.ac @ b.T)
+
+
+def fourier(a: np.ndarray, b: np.ndarray, offset: np.ndarray, period: float, t: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q, qd, qdd (len(t), n) of the series with coefficients a, b (n, H) and offsets (n,)."""
+    return _Basis(a.shape[1], period, np.asarray(t, dtype=float))(a, b, offset)
+
+
+def joint_ranges(model: RobotModel, opts: ExcitationOptions) -> list[dict]:
+    """Per joint: ``lower``, ``upper``, ``velocity``, ``acceleration`` the trajectory keeps to
+    (the manifest's URDF limits where given, else the options)."""
+    limits = model.joint_limits
+    out = []
+    for j in model.manifest["chain"]["joints"]:
+        prismatic = j.get("type") == "prismatic"
+        half = opts.prismatic_range if prismatic else opts.position_range
+        unit = 0.1 if prismatic else 1.0
+        lim = limits.get(j["name"], {})
+        lo, hi = float(lim.get("lower", -half)), float(lim.get("upper", half))
+        if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo > 2 * half:
+            mid = 0.5 * (lo + hi) if math.isfinite(lo + hi) else 0.0
+            lo, hi = max(lo, mid - half), min(hi, mid + half)
+        if not hi > lo:
+            raise ExcitationError(f"joint {j['name']!r}: its position range [{lo}, {hi}] is "
+                                  f"empty")
+        vel = min(opts.velocity_limit * unit, float(lim.get("velocity", math.inf)) or math.inf)
+        out.append({"joint": j["name"], "lower": lo, "upper": hi, "velocity": vel,
+                    "acceleration": opts.acceleration_limit * unit})
+    return out
+
+
+def _fit(a: np.ndarray, b: np.ndarray, ranges: list[dict], grid: _Basis
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Scaled coefficients and offsets: per joint the largest scale within the limits on
+    ``grid``, centred in the position range."""
+    q, qd, qdd = grid(a, b, np.zeros(len(ranges)))
+    lo = np.array([r["lower"] for r in ranges])
+    hi = np.array([r["upper"] for r in ranges])
+    vel = np.array([r["velocity"] for r in ranges])
+    acc = np.array([r["acceleration"] for r in ranges])
+    span = np.maximum(q.max(axis=0) - q.min(axis=0), 1e-300)
+    s = np.min([0.98 * (hi - lo) / span, 0.98 * vel / np.maximum(np.abs(qd).max(axis=0), 1e-300),
+                0.98 * acc / np.maximum(np.abs(qdd).max(axis=0), 1e-300)], axis=0)
+    offset = 0.5 * (lo + hi) - s * 0.5 * (q.max(axis=0) + q.min(axis=0))
+    return a * s[:, None], b * s[:, None], offset
+
+
+def _condition(model: RobotModel, a, b, offset, basis: _Basis) -> float:
+    q, qd, qdd = basis(a, b, offset)
+    W = model.base_regressor(q, qd, qdd).reshape(-1, len(model.base_parameters.names))
+    ev = np.linalg.eigvalsh(W.T @ W)  # squared singular values (cond up to ~1e7 exact)
+    return float(math.sqrt(ev[-1] / ev[0])) if ev[0] > 0 else math.inf
+
+
+def excite(model: RobotModel, opts: ExcitationOptions | None = None,
+           progress: Callable[[str], None] | None = None) -> Excitation:
+    """An optimised Fourier excitation for ``model`` (see the module docstring).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The generated model whose base regressor is conditioned.
+    opts : ExcitationOptions, optional
+        Settings (defaults: 5 harmonics, 10-s period, 1 kHz).
+    progress : callable, optional
+        Receives a line per 10 iterations.
+    """
+    opts = opts or ExcitationOptions()
+    opts.check()
+    say = progress or (lambda _m: None)
+    n, H = model.n, opts.harmonics
+    ranges = joint_ranges(model, opts)
+    grid = _Basis(H, opts.period, np.linspace(0, opts.period, 1000, endpoint=False))
+    ts = _Basis(H, opts.period, np.linspace(0, opts.period, opts.samples, endpoint=False))
+    rng = np.random.default_rng(opts.seed)
+    x0 = rng.normal(size=2 * n * H)
+
+    def parts(x: np.ndarray):
+        return _fit(x[:n * H].reshape(n, H), x[n * H:].reshape(n, H), ranges, grid)
+
+    def cost(x: np.ndarray) -> float:
+        c = _condition(model, *parts(x), ts)
+        return math.log(c) if math.isfinite(c) else 1e3
+
+    before = math.exp(cost(x0))
+    count = [0]
+
+    def step(xk: np.ndarray) -> None:
+        count[0] += 1
+        if count[0] % 10 == 0:
+            say(f"iteration {count[0]}: cond(W_b) = {math.exp(cost(xk)):.4g}")
+
+    x = x0
+    if opts.max_iterations:
+        res = scipy.optimize.minimize(cost, x0, method="L-BFGS-B", callback=step,
+                                      options={"maxiter": opts.max_iterations})
+        x = res.x if res.fun <= cost(x0) else x0
+    a, b, offset = parts(x)
+    after = math.exp(cost(x))
+    duration = opts.duration or opts.period
+    t = np.arange(round(duration * opts.rate)) / opts.rate
+    q, qd, qdd = fourier(a, b, offset, opts.period, t)
+    return Excitation(t, q, qd, qdd, a, b, offset, before, after, opts, {"joints": ranges})
+
+
+def write_csv(path: Path, header: list[str], columns: list[np.ndarray]) -> None:
+    """A CSV of float columns with a header line (17 significant digits)."""
+    data = np.column_stack(columns)
+    np.savetxt(path, data, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+
+
+def simulate_log(plant: RobotModel, ex: Excitation, noise: float, seed: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Torques of the "true" arm ``plant`` along ``ex`` (rnea + friction), and the same with
+    seeded Gaussian noise of ``noise`` times each joint's RMS torque: (clean, noisy)."""
+    tau = plant.rnea(ex.q, ex.qd, ex.qdd) + plant.friction(ex.qd)
+    rms = np.sqrt(np.mean(tau ** 2, axis=0))
+    rng = np.random.default_rng(seed)
+    return tau, tau + noise * rms * rng.standard_normal(tau.shape)
+
+
+def plot_excitation(ex: Excitation, path: Path, names: list[str]) -> None:
+    """q and qd of every joint over the trajectory (PNG, Agg)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for i, name in enumerate(names):
+        axes[0].plot(ex.t, ex.q[:, i], lw=1, label=name)
+        axes[1].plot(ex.t, ex.qd[:, i], lw=1)
+    axes[0].set_ylabel("q (rad or m)")
+    axes[1].set_ylabel("qd (rad/s or m/s)")
+    axes[1].set_xlabel("t (s)")
+    axes[0].legend(fontsize=7, ncol=min(len(names), 7), loc="upper right")
+    axes[0].set_title(f"Fourier excitation, {ex.options.harmonics} harmonics: cond(W_b) "
+                      f"{ex.condition_before:.4g} -> {ex.condition_after:.4g}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,138 @@
+"""A model's dynamic parameters as its manifest records them: the 13 standard parameters per
+joint the regressor is linear in, and the base parameters the torques determine.
+
+``Y(q, qd, qdd) theta = rnea(q, qd, qdd) + friction(qd)`` and ``Y_b beta = Y theta`` with
+``beta = K theta`` (``RobotModel.regressor``, ``RobotModel.base_regressor``).
+
+Examples
+--------
+>>> import numpy as np
+>>> from forcectrl import load_model
+>>> m = load_model("planar2r")
+>>> p = m.parameters
+>>> p.names[:4]
+['m1', 'mx1', 'my1', 'mz1']
+>>> b = m.base_parameters
+>>> bool(np.allclose(b.map @ p.values, b.values))
+True
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["BaseParameters", "ParameterError", "StandardParameters", "base_from_manifest",
+           "standard_from_manifest"]
+
+
+class ParameterError(ValueError):
+    """The manifest holds no (or damaged) parameter records."""
+
+
+@dataclass(frozen=True)
+class StandardParameters:
+    """The standard parameters theta, in the regressor's column order."""
+
+    names: list[str]
+    """``m1, mx1, my1, mz1, Ixx1, Ixy1, Iyy1, Ixz1, Iyz1, Izz1, Ia1, fv1, fc1, m2, ...``"""
+    values: np.ndarray
+    """The spec's values (p,): mass, first moments m c, the inertia about the link frame's
+    origin, rotor inertia, viscous and Coulomb friction."""
+    per_joint: list[str]
+    """The 13 kinds of one joint, in order."""
+    coulomb_velocity: np.ndarray
+    """Each joint's fixed velocity scale of ``tanh(qd / v_c)`` (n,)."""
+
+    def joint(self, i: int) -> dict[str, float]:
+        """Joint i's (from 0) parameters by kind."""
+        k = len(self.per_joint)
+        return dict(zip(self.per_joint, self.values[i * k:(i + 1) * k].tolist(), strict=True))
+
+
+@dataclass(frozen=True)
+class BaseParameters:
+    """The base parameters beta = K theta."""
+
+    names: list[str]
+    """Names: the kept standard parameter's, with ``R`` when others are grouped into it."""
+    values: np.ndarray
+    """beta for the spec's parameters (p_b,)."""
+    map: np.ndarray
+    """K (p_b x p)."""
+    expressions: list[str]
+    """Each as a sum of standard parameters (``Izz1 + Iyy2 + 0.18645 m3``)."""
+    columns: list[int]
+    """The standard parameters kept (``map[:, columns]`` is the identity)."""
+    no_effect: list[str]
+    """Standard parameters that move no torque."""
+    singular_values: tuple[float, float]
+    """Smallest kept and largest dropped singular value of the stacked, column-scaled
+    regressor, relative to the largest: the rank's gap."""
+
+
+def _parameters(manifest: dict, where: str) -> dict:
+    entry = manifest.get("parameters")
+    if not isinstance(entry, dict) or not isinstance(entry.get(where), dict):
+        raise ParameterError(f"the manifest has no parameters.{where} (generated before the "
+                             f"regressor existed); regenerate the model")
+    return entry[where]
+
+
+def _floats(x: Any, field: str, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        a = np.array(x, dtype=float)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.shape != shape or not np.all(np.isfinite(a)):
+        raise ParameterError(f"manifest parameters: {field} is not {shape} finite numbers")
+    return a
+
+
+def _names(x: Any, field: str, count: int) -> list[str]:
+    if not (isinstance(x, list) and len(x) == count and all(isinstance(s, str) for s in x)):
+        raise ParameterError(f"manifest parameters: {field} is not a list of {count} names")
+    return list(x)
+
+
+def standard_from_manifest(manifest: dict) -> StandardParameters:
+    """The standard parameters recorded in a manifest (checked)."""
+    s = _parameters(manifest, "standard")
+    n = int(manifest["n"])
+    kinds = _names(s.get("per_joint"), "standard.per_joint", 13)
+    p = 13 * n
+    return StandardParameters(_names(s.get("names"), "standard.names", p),
+                              _floats(s.get("values"), "standard.values", (p,)), kinds,
+                              _floats(s.get("coulomb_velocity"), "standard.coulomb_velocity",
+                                      (n,)))
+
+
+def base_from_manifest(manifest: dict) -> BaseParameters:
+    """The base parameters recorded in a manifest (checked)."""
+    b = _parameters(manifest, "base")
+    p = 13 * int(manifest["n"])
+    names = b.get("names")
+    pb = len(names) if isinstance(names, list) else -1
+    K = _floats(b.get("map"), "base.map", (pb, p))
+    cols = b.get("columns")
+    if not (isinstance(cols, list) and len(cols) == pb and all(
+            isinstance(c, int) and 0 <= c < p for c in cols)):
+        raise ParameterError("manifest parameters: base.columns is not a list of column indices")
+    sv = _floats(b.get("singular_values"), "base.singular_values", (2,))
+    no_effect = b.get("no_effect")
+    if not (isinstance(no_effect, list) and all(isinstance(s, str) for s in no_effect)):
+        raise ParameterError("manifest parameters: base.no_effect is not a list of names")
+    return BaseParameters(_names(names, "base.names", pb),
+                          _floats(b.get("values"), "base.values", (pb,)), K,
+                          _names(b.get("expressions"), "base.expressions", pb), list(cols),
+                          list(no_effect), (float(sv[0]), float(sv[1])))
+
+
+def gap(base: BaseParameters) -> float:
+    """The ratio of the smallest kept to the largest dropped singular value (inf: none
+    dropped)."""
+    kept, dropped = base.singular_values
+    return math.inf if dropped == 0 else kept / dropped
