@@ -14,6 +14,8 @@ g           computeGeneralizedGravity
 nle         nonLinearEffects
 rnea        rnea
 fd          aba
+regressor   computeJointTorqueRegressor (ours has 13 columns per joint: Pinocchio's 10 plus
+            rotor inertia, viscous and Coulomb friction)
 B+C+g       crba + computeCoriolisMatrix + computeGeneralizedGravity
 terms       the above + computeJointJacobiansTimeVariation + frame placement, Jacobian and
             its time variation (p, J, Jdot of the tool)
@@ -56,11 +58,12 @@ from modelgen.emit import generate
 from modelgen.spec import load_spec, shipped_robots, shipped_spec_path
 from tests.conftest import TEST_SPECS, example_robot_data
 
-FUNCS = ("terms", "B", "C", "g", "nle", "rnea", "fd")
+FUNCS = ("terms", "B", "C", "g", "nle", "rnea", "fd", "regressor")
 PIN = {"B": "crba(model, data, q)", "C": "computeCoriolisMatrix(model, data, q, v)",
        "g": "computeGeneralizedGravity(model, data, q)",
        "nle": "nonLinearEffects(model, data, q, v)", "rnea": "rnea(model, data, q, v, a)",
        "fd": "aba(model, data, q, v, a)",
+       "regressor": "computeJointTorqueRegressor(model, data, q, v, a)",
        "B+C+g": "crba(model, data, q); computeCoriolisMatrix(model, data, q, v); "
                 "computeGeneralizedGravity(model, data, q)",
        "terms": "crba(model, data, q); computeCoriolisMatrix(model, data, q, v); "
@@ -88,7 +91,8 @@ _GEN = r"""#define _POSIX_C_SOURCE 199309L
 #include "%(robot)s_model.h"
 #define N %(n)d
 #define NRES %(nres)d
-static double qq[N], vv[N], aa[N], out[NRES][1024], w[1 << 16], sink;
+static double qq[N], vv[N], aa[N], out[NRES][N * 13 * N > 1024 ? N * 13 * N : 1024],
+    w[1 << 16], sink;
 static casadi_int iw[1 << 12];
 static void inputs(long r, const double *q0, const double *v0) {
     int i;
@@ -121,6 +125,7 @@ _PIN = r"""
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/regressor.hpp>
 extern "C" {
 %(timing)s
 }
@@ -182,7 +187,7 @@ int main(int argc, char **argv) {
 
 
 def _gen_benches(robot: str) -> str:
-    nargs = {"terms": 2, "B": 1, "C": 2, "g": 1, "nle": 2, "rnea": 3, "fd": 3}
+    nargs = {"terms": 2, "B": 1, "C": 2, "g": 1, "nle": 2, "rnea": 3, "fd": 3, "regressor": 3}
     out = [f"BENCH({f}, {robot}_{f}(arg, res, iw, w, 0))" for f in FUNCS if f in nargs]
     out.append(f"BENCH(BCg, {robot}_B(arg, res, iw, w, 0); res[0] = out[1];"
                f" {robot}_C(arg, res, iw, w, 0); res[0] = out[2]; {robot}_g(arg, res, iw, w, 0))")
@@ -261,7 +266,8 @@ def _pin_python(model, frame_id: int, reps: int) -> dict[str, float]:
              "g": lambda q, v: pin.computeGeneralizedGravity(model, data, q),
              "nle": lambda q, v: pin.nonLinearEffects(model, data, q, v),
              "rnea": lambda q, v: pin.rnea(model, data, q, v, a),
-             "fd": lambda q, v: pin.aba(model, data, q, v, a)}
+             "fd": lambda q, v: pin.aba(model, data, q, v, a),
+             "regressor": lambda q, v: pin.computeJointTorqueRegressor(model, data, q, v, a)}
     calls["B+C+g"] = lambda q, v: (calls["B"](q, v), calls["C"](q, v), calls["g"](q, v))
 
     def terms(q, v):

@@ -8,7 +8,7 @@ moves the torques exactly as a combination of link j's. Stacked at seeded random
 
 * The rank is read off W's singular values (columns scaled to unit norm), with the gap
   between the smallest kept and the largest dropped one reported; a gap under
-  :data:`MIN_GAP` is refused, naming it.
+  :data:`MIN_GAP`, or a kept value under :data:`MIN_KEPT`, is refused, naming them.
 * The independent columns are chosen by QR of W in a fixed priority order, a column
   pivoted to the end when it lies in the span of those before it (to :data:`DEPENDENT`
   relative). The order (``priority``; :func:`modelgen.regressor.priority`) is link by link
@@ -46,6 +46,7 @@ import scipy.linalg
 __all__ = [
     "DEPENDENT",
     "MIN_GAP",
+    "MIN_KEPT",
     "BaseParameterError",
     "BaseParameters",
     "base_parameters",
@@ -58,6 +59,9 @@ DEPENDENT = 1e-8
 #: the smallest ratio between the smallest kept and the largest dropped singular value of
 #: the stacked, column-scaled regressor that counts as a clear rank
 MIN_GAP = 1e4
+#: the smallest kept singular value (relative) that counts as clear: 100 times the rank
+#: threshold DEPENDENT
+MIN_KEPT = 1e-6
 #: a column whose largest entry over the stacked states is below this (relative to the
 #: largest of W) moves no torque
 _ZERO = 1e-13
@@ -164,11 +168,12 @@ def base_parameters(Y: ca.Function, names: list[str], values: np.ndarray, seed: 
     rank = int(np.sum(sv > DEPENDENT))
     kept_sv = float(sv[rank - 1])
     dropped_sv = float(sv[rank]) if rank < len(sv) else 0.0
-    if dropped_sv and kept_sv / dropped_sv < MIN_GAP:
+    if kept_sv < MIN_KEPT or (dropped_sv and kept_sv / dropped_sv < MIN_GAP):
         raise BaseParameterError(
             f"the regressor stacked at {count} random states has no clear rank: singular "
-            f"values {kept_sv:.3g} (kept) and {dropped_sv:.3g} (dropped) relative to the "
-            f"largest, a gap of {kept_sv / dropped_sv:.3g} < {MIN_GAP:.0e}")
+            f"values {kept_sv:.3g} (smallest kept) and {dropped_sv:.3g} (largest dropped) "
+            f"relative to the largest: the kept ones must be above {MIN_KEPT:.0e} and a gap "
+            f"of {MIN_GAP:.0e} from the dropped ones")
     Wfull = np.zeros_like(W)
     Wfull[:, live] = W[:, live] / norms[live]
     order = list(range(p)) if priority is None else list(priority)

@@ -70,6 +70,25 @@ def random_states(n: int, count: int, seed: int = 0) -> list[tuple[np.ndarray, n
 
 
 @pytest.fixture(scope="session")
+def test_arms(tmp_path_factory):
+    """Generated folders of the test arms (TEST_SPECS), made on first use, shared by the
+    session."""
+    from modelgen.emit import generate
+    from modelgen.robot import load_robot
+
+    made: dict[str, Path] = {}
+
+    def get(name: str) -> Path:
+        if name not in made:
+            out = tmp_path_factory.mktemp(name) / name
+            generate(load_robot(spec_path(name)), out)
+            made[name] = out
+        return made[name]
+
+    return get
+
+
+@pytest.fixture(scope="session")
 def specs():
     return {name: load_spec(spec_path(name)) for name in [*SHIPPED, *TEST_SPECS]
             if name not in SHIPPED_URDF}

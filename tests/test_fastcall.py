@@ -11,31 +11,15 @@ import pytest
 
 from forcectrl import load_model
 from forcectrl.fastcall import ModelCalls, extension
-from modelgen.emit import generate
-from modelgen.robot import load_robot
-from tests.conftest import SHIPPED, spec_path
+from tests.conftest import SHIPPED
 
 #: method -> its arguments (names of the random arrays)
 METHODS = {"fk": "q", "J": "q", "Jdot": "q qd", "B": "q", "C": "q qd", "g": "q",
            "friction": "qd", "R": "q", "Jg": "q", "Jg_drift": "q qd", "frames": "q",
-           "nle": "q qd", "rnea": "q qd qdd", "fd": "q qd qdd"}
-QUICK_TEST_ARMS = ["rprr_modified", "arm7_standard", "dense3", "dense5"]
-SLOW_TEST_ARMS = ["dense6", "dense7"]
-
-
-@pytest.fixture(scope="module")
-def test_arms(tmp_path_factory):
-    """Generated folders of the test arms, made on first use."""
-    made: dict[str, object] = {}
-
-    def get(name):
-        if name not in made:
-            out = tmp_path_factory.mktemp(name) / name
-            generate(load_robot(spec_path(name)), out)
-            made[name] = out
-        return made[name]
-
-    return get
+           "nle": "q qd", "rnea": "q qd qdd", "fd": "q qd qdd", "regressor": "q qd qdd",
+           "base_regressor": "q qd qdd"}
+QUICK_TEST_ARMS = ["rprr_modified", "arm7_standard", "dense3"]
+SLOW_TEST_ARMS = ["dense5", "dense6", "dense7"]
 
 
 def _model(name, test_arms):
