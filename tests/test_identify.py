@@ -8,6 +8,7 @@ condition of physical consistency (Wensing et al. 2017)."""
 
 from __future__ import annotations
 
+import importlib
 import json
 from pathlib import Path
 
@@ -207,7 +208,8 @@ def test_bad_logs_exit_2_and_write_nothing(kind, message, smart3_log, tmp_path, 
     log = tmp_path / "log.csv"
     _bad(kind, *smart3_log, log)
     if kind == "large":
-        monkeypatch.setattr("forcectrl.identify.MAX_LOG_BYTES", 1000)
+        # the module (forcectrl.identify is also the function, as forcectrl.simulate is)
+        monkeypatch.setattr(importlib.import_module("forcectrl.identify"), "MAX_LOG_BYTES", 1000)
     out = tmp_path / "out"
     assert main(["identify", "smart3", str(log), "--out", str(out)]) == 2
     err = capsys.readouterr().err

@@ -10,8 +10,14 @@ simulate
     Run a scenario and get a :class:`~forcectrl.simulate.Result` (:mod:`forcectrl.simulate`).
 sweep
     Many runs of a scenario as a pandas DataFrame (:mod:`forcectrl.sweeps`).
+excite
+    An optimised Fourier excitation trajectory (:mod:`forcectrl.excitation`).
+identify
+    Identify a model's parameters from a log of q and tau (:mod:`forcectrl.identify`).
 """
 
+from forcectrl.excitation import excite
+from forcectrl.identify import identify
 from forcectrl.model import ModelError, RobotModel, load_model
 from forcectrl.scenario import Scenario, ScenarioError, load_scenario
 from forcectrl.simulate import Result, SimulationError, simulate
@@ -20,6 +26,6 @@ from forcectrl.sweeps import sweep
 __version__ = "0.1.0"
 
 __all__ = ["ModelError", "Result", "RobotModel", "Scenario", "ScenarioError",
-           "SimulationError", "__version__", "load_model", "load_scenario", "simulate",
-           "sweep"]
+           "SimulationError", "__version__", "excite", "identify", "load_model",
+           "load_scenario", "simulate", "sweep"]
 

@@ -39,6 +39,9 @@ def _cmd_excite(args: argparse.Namespace) -> int:
                        f"{args.noise}")
     opts = ExcitationOptions(harmonics=args.harmonics, period=args.period,
                              duration=args.duration, rate=args.rate,
+                             position_range=args.position_range,
+                             velocity_limit=args.velocity_limit,
+                             acceleration_limit=args.acceleration_limit,
                              max_iterations=args.iterations, seed=args.seed)
     opts.check()
     names = ["excitation.csv", "report.json", "excitation.png"] + (["log.csv"] if plant else [])
@@ -152,6 +155,13 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     exc.add_argument("--period", type=_seconds, default=10.0, help="period, s (10)")
     exc.add_argument("--duration", type=_seconds, help="length written, s (one period)")
     exc.add_argument("--rate", type=_hz, default=1000.0, help="sample rate, Hz (1000)")
+    exc.add_argument("--position-range", type=float, default=1.5, metavar="RAD",
+                     help="half-range around 0 of a joint without URDF limits, rad (1.5; a "
+                          "prismatic joint gets 0.1 m)")
+    exc.add_argument("--velocity-limit", type=float, default=1.5, metavar="RAD_S",
+                     help="largest |qd|, rad/s (1.5; below a URDF's velocity limit)")
+    exc.add_argument("--acceleration-limit", type=float, default=5.0, metavar="RAD_S2",
+                     help="largest |qdd|, rad/s^2 (5)")
     exc.add_argument("--iterations", type=_count(0, 10000), default=60,
                      help="optimiser iterations (60; 0 keeps the random start)")
     exc.add_argument("--seed", type=_count(0, 2**32 - 1), default=0,

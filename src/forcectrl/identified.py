@@ -127,6 +127,7 @@ def report(model: RobotModel, res: Identification, source: str) -> dict:
         out["standard_parameters"] = dict(zip(model.parameters.names, res.theta.tolist(),
                                               strict=True))
         out["pseudo_inertia_min_eigenvalues"] = res.min_eigenvalues
+        out["solver_status"] = res.solver_status
     if res.data.get("validation") is not None:
         out["validation"] = res.data["validation"]
     return out

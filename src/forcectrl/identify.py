@@ -44,6 +44,7 @@ import csv
 import io
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -160,6 +161,9 @@ class Identification:
     """The low-pass cutoff used (Hz)."""
     data: dict = field(default_factory=dict, repr=False)
     """t, measured and predicted tau of the samples used (for figures)."""
+    solver_status: str | None = None
+    """Clarabel's status for ``lmi`` (``optimal``, or ``optimal_inaccurate`` when it stopped
+    short of the tolerances, 1e-9)."""
 
 
 def _columns(header: list[str], n: int, source: str) -> dict[str, list[int]]:
@@ -328,13 +332,21 @@ def prepare(log: Log, cutoff: float | None = None, order: int = 4) -> Prepared:
     keep = slice(drop, log.t.size - drop)
 
     def filt(x: np.ndarray) -> np.ndarray:
-        return scipy.signal.sosfiltfilt(sos, x, axis=0)[keep]
+        with np.errstate(all="ignore"):
+            return scipy.signal.sosfiltfilt(sos, x, axis=0)[keep]
 
-    q = scipy.signal.sosfiltfilt(sos, log.q, axis=0)
-    qd = (scipy.signal.sosfiltfilt(sos, log.qd, axis=0) if log.qd is not None
-          else np.gradient(q, h, axis=0))
-    qdd = np.gradient(qd, h, axis=0)
-    return Prepared(log.t[keep], q, qd, qdd, filt(log.tau), fc, filt)
+    with np.errstate(all="ignore"):  # overflow is checked below, by name
+        q = scipy.signal.sosfiltfilt(sos, log.q, axis=0)
+        qd = (scipy.signal.sosfiltfilt(sos, log.qd, axis=0) if log.qd is not None
+              else np.gradient(q, h, axis=0))
+        qdd = np.gradient(qd, h, axis=0)
+    out = Prepared(log.t[keep], q, qd, qdd, filt(log.tau), fc, filt)
+    for name in ("q", "qd", "qdd", "tau"):
+        if not np.all(np.isfinite(getattr(out, name))):
+            raise LogError(f"{log.source}: {name} overflows when filtered and differentiated "
+                           f"(q up to {np.abs(log.q).max():.3g}, tau up to "
+                           f"{np.abs(log.tau).max():.3g}): not a joint trajectory")
+    return out
 
 
 def pseudo_inertias(theta: np.ndarray, n: int) -> list[np.ndarray]:
@@ -358,12 +370,12 @@ def relative_error(tau: np.ndarray, predicted: np.ndarray) -> float:
 #: periods of the cutoff frequency dropped at each end of a filtered log
 _EDGE = 6
 #: Clarabel's tolerances (tighter than its defaults: the estimates are compared to 1e-6)
-_TOL = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+_TOL = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9}
 
 
 def _lmi(RK: np.ndarray | None, z: np.ndarray | None, K: np.ndarray, prior: np.ndarray,
-         n: int, margin: float, weight: float, beta: np.ndarray | None = None
-         ) -> np.ndarray | None:
+         n: int, margin: float, weight: float, beta: np.ndarray | None = None,
+         status: list[str] | None = None) -> np.ndarray | None:
     """The LMI problem: argmin ||R K theta - z||^2 + weight ||theta - prior||^2 over
     physically consistent theta, with ``W = Q R`` and ``z = Q^T y`` (the same minimiser as
     ``||W K theta - y||^2``); or, with ``beta``, any consistent theta with K theta = beta
@@ -384,16 +396,30 @@ def _lmi(RK: np.ndarray | None, z: np.ndarray | None, K: np.ndarray, prior: np.n
         scale = np.maximum(np.abs(beta), 1e-9)
         prob = cp.Problem(cp.Minimize(cp.sum_squares(cp.multiply(1 / scale, K @ theta - beta))),
                           cons)
-        prob.solve(solver=cp.CLARABEL, **_TOL)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            prob.solve(solver=cp.CLARABEL, **_TOL)
         ok = prob.status in ("optimal", "optimal_inaccurate") and prob.value < 1e-10 * len(beta)
         return theta.value if ok else None
+    status = [] if status is None else status
     s = float(np.linalg.norm(z)) or 1.0
     obj = cp.sum_squares((RK @ theta - z) / s) + weight * cp.sum_squares(theta - prior)
     prob = cp.Problem(cp.Minimize(obj), cons)
-    prob.solve(solver=cp.CLARABEL, **_TOL)
+    with warnings.catch_warnings():  # "may be inaccurate": the status says so, and is reported
+        warnings.simplefilter("ignore", UserWarning)
+        prob.solve(solver=cp.CLARABEL, **_TOL)
+    status.append(str(prob.status))
     if theta.value is None:
         raise LogError(f"the physically consistent fit failed ({prob.status})")
     return np.asarray(theta.value)
+
+
+def _triangular(W: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """R and z = Q^T y of ``W = Q R``, from the R factor of ``[W, y]`` alone (Q is never
+    formed): ``||W x - y||^2 = ||R x - z||^2 + const``."""
+    p = W.shape[1]
+    Ra = scipy.linalg.qr(np.column_stack([W, y]), mode="r", check_finite=False)[0]
+    return Ra[:p, :p], Ra[:p, p]
 
 
 def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
@@ -445,28 +471,31 @@ def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
         W3 = prep.filter(W3)
     W = W3.reshape(-1, pb)
     y = tau.reshape(-1)
-    Q, R = np.linalg.qr(W)  # one factorisation: condition, estimate and covariance
+    if not (np.all(np.isfinite(W)) and np.all(np.isfinite(y))):
+        raise LogError(f"{log.source}: the regressor overflows on these samples (q, qd or qdd "
+                       f"far beyond a joint's range)")
+    R, z = _triangular(W, y)  # one factorisation: condition, estimate and covariance
     sv = np.linalg.svd(R, compute_uv=False)
     cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
     if not cond <= opts.max_condition:
         raise LogError(f"{log.source}: the excitation is too poor: the stacked base regressor "
                        f"has condition number {cond:.3g} > {opts.max_condition:.3g} (some base "
                        f"parameters are not excited; use forcectrl excite)")
-    beta_ols = scipy.linalg.solve_triangular(R, Q.T @ y)
+    beta_ols = scipy.linalg.solve_triangular(R, z)
     beta, weights, Rw = beta_ols, np.ones(n), R
     if method == "wls":
         r = (y - W @ beta_ols).reshape(-1, n)
         weights = 1.0 / np.maximum(r.std(axis=0), 1e-12 * np.abs(tau).max())
         w = np.tile(weights, t.size)
-        Qw, Rw = np.linalg.qr(W * w[:, None])
-        beta = scipy.linalg.solve_triangular(Rw, Qw.T @ (y * w))
-    theta = None
+        Rw, zw = _triangular(W * w[:, None], y * w)
+        beta = scipy.linalg.solve_triangular(Rw, zw)
+    theta, solver = None, []
     if method == "lmi":
         RK = R @ base.map
-        z = Q.T @ y
         scale = float(np.mean(np.sum(RK ** 2, axis=0))) or 1.0
         s = float(z @ z) or 1.0
-        theta = _lmi(RK, z, base.map, prior, n, opts.margin, opts.regularization * scale / s)
+        theta = _lmi(RK, z, base.map, prior, n, opts.margin, opts.regularization * scale / s,
+                     status=solver)
         beta = base.map @ theta
     resid = (y - W @ beta).reshape(-1, n)
     dof = max(W.shape[0] - pb, 1)
@@ -483,7 +512,8 @@ def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
                           int(t.size), np.sqrt(np.mean(resid ** 2, axis=0)),
                           relative_error(tau, pred), realisable, eig,
                           time.process_time() - c0, fc,
-                          {"t": t, "tau": tau, "predicted": pred})
+                          {"t": t, "tau": tau, "predicted": pred},
+                          solver[0] if solver else None)
 
 
 def predict(model: RobotModel, log: Log, beta: np.ndarray, options: IdentifyOptions | None = None

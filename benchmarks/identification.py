@@ -1,0 +1,109 @@
+"""Cost of identification: ``identify`` on a 10-s, 1-kHz log of a 7-joint arm, and the
+regressor's Python calls beside Pinocchio's.
+
+For the Panda (and the Puma 560) this prints, in one process, CPU seconds
+(``time.process_time``, every thread of the process: BLAS may use both cores) of
+
+* the optimised excitation (``forcectrl excite``'s default 60 iterations);
+* stacking the base regressor over the 10,000 samples: one batched call of the generated C
+  (what ``identify`` does) beside a Python loop over the CasADi Function (the baseline);
+* ``identify`` with each method (OLS and WLS without and with the realisability check, an
+  SDP; LMI), each the best of 3;
+* one regressor call from Python: the generated C's direct call beside Pinocchio's
+  ``computeJointTorqueRegressor`` (10 columns per joint, no friction or rotor), CPU ns on
+  ``CLOCK_THREAD_CPUTIME_ID``, best of 5 runs.
+
+The C-to-C comparison with Pinocchio C++ is in ``benchmarks/model.py`` (``regressor``).
+
+Run from the repository top: ``python -m benchmarks.identification [robot ...]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from forcectrl import load_model
+from forcectrl.excitation import ExcitationOptions, excite, simulate_log
+from forcectrl.identify import Log, identify
+
+
+def _cpu(f, repeat: int = 3) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.process_time()
+        f()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def _per_call_ns(f, args_list, repeat: int = 5) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.thread_time()
+        for a in args_list:
+            f(*a)
+        best = min(best, (time.thread_time() - t0) / len(args_list))
+    return 1e9 * best
+
+
+def _pinocchio(name: str):
+    try:
+        import pinocchio as pin
+
+        from modelgen.spec import load_spec, shipped_spec_path
+        from tests.pinocchio_ref import PinocchioArm
+    except ImportError:
+        return None
+    arm = PinocchioArm(load_spec(shipped_spec_path(name)))
+    data = arm.model.createData()
+    return lambda q, qd, qdd: pin.computeJointTorqueRegressor(arm.model, data, q, qd, qdd)
+
+
+def bench(name: str) -> None:
+    m = load_model(name)
+    t0 = time.process_time()
+    ex = excite(m, ExcitationOptions())
+    t_exc = time.process_time() - t0
+    _, noisy = simulate_log(m, ex, 0.01, 0)
+    log = Log(ex.t, ex.q, noisy)
+    print(f"== {name} ({m.n} joints, {len(m.base_parameters.names)} base parameters), "
+          f"{ex.t.size} samples")
+    print(f"  excitation (60 iterations): {t_exc:.1f} s CPU, cond(W_b) "
+          f"{ex.condition_before:.4g} -> {ex.condition_after:.4g}")
+    batched = _cpu(lambda: m.base_regressor(ex.q, ex.qd, ex.qdd))
+    f = m.functions["base_regressor"]
+    k = 1000
+    loop = _cpu(lambda: [f(ex.q[i], ex.qd[i], ex.qdd[i]) for i in range(k)], 1) * ex.t.size / k
+    print(f"  stacking W_b: batched C {batched:.3f} s, CasADi Function loop {loop:.2f} s "
+          f"(ratio {batched / loop:.3f})")
+    for method, check in (("ols", False), ("ols", True), ("wls", False), ("lmi", False)):
+        res = [None]
+
+        def run(method=method, check=check, res=res):
+            res[0] = identify(m, log, method=method, check_realisable=check)
+
+        t = _cpu(run)
+        extra = " + realisability SDP" if check else ""
+        print(f"  identify {method}{extra}: {t:.2f} s CPU, cond {res[0].condition:.4g}, "
+              f"residual {res[0].relative_error:.3g}")
+    rng = np.random.default_rng(0)
+    args = [tuple(rng.normal(size=m.n) for _ in range(3)) for _ in range(2000)]
+    ours = _per_call_ns(m.regressor, args)
+    pin_call = _pinocchio(name)
+    theirs = _per_call_ns(pin_call, args) if pin_call else float("nan")
+    print(f"  regressor from Python: generated {ours:.0f} ns, Pinocchio Python "
+          f"{theirs:.0f} ns, ratio {ours / theirs:.2f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("robots", nargs="*", default=["panda", "puma560"])
+    for name in parser.parse_args().robots:
+        bench(name)
+
+
+if __name__ == "__main__":
+    main()
