@@ -238,16 +238,12 @@ def _pinocchio_model(robot: str, chain):
     """Pinocchio's model of a robot and its tool frame: for a URDF robot, Pinocchio's own
     URDF parser on the same file, reduced to the same chain; for a DH spec, the reference
     model of tests/pinocchio_ref.py."""
-    import pinocchio as pin
+
+    from tests.pinocchio_ref import PinocchioArm, urdf_model
 
     if chain.front_end == "urdf":
-        model = pin.buildModelFromUrdf(chain.inputs[-1].path)
-        keep = {j.name for j in chain.joints}
-        lock = [i for i in range(1, model.njoints) if model.names[i] not in keep]
-        if lock:
-            model = pin.buildReducedModel(model, lock, pin.neutral(model))
+        model = urdf_model(chain)
         return model, model.getFrameId(chain.info["tip"])
-    from tests.pinocchio_ref import PinocchioArm
 
     arm = PinocchioArm(_spec(robot))
     return arm.model, arm.frame_id

@@ -80,3 +80,16 @@ def pinocchio_terms(m: pin.Model, d: pin.Data, f: int, q: np.ndarray, qd: np.nda
     return {"fk": p, "J": Jg[:3], "Jdot_qd": acc.linear.copy(), "B": B, "C": C, "g": g,
             "nle": nle, "R": R, "Jg": Jg,
             "Jg_drift": np.concatenate([acc.linear, acc.angular])}
+
+
+def urdf_model(chain) -> pin.Model:
+    """Pinocchio's own URDF parser on the file a URDF chain was read from, reduced to the
+    chain's joints (the others locked at their neutral position), with the chain's
+    gravity."""
+    model = pin.buildModelFromUrdf(chain.inputs[-1].path)
+    keep = {j.name for j in chain.joints}
+    lock = [i for i in range(1, model.njoints) if model.names[i] not in keep]
+    if lock:
+        model = pin.buildReducedModel(model, lock, pin.neutral(model))
+    model.gravity.linear = np.array(chain.gravity, dtype=float)
+    return model

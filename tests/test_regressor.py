@@ -16,7 +16,7 @@ from modelgen.base import BaseParameterError, base_parameters
 from modelgen.robot import load_robot
 from modelgen.spec import load_spec
 from tests.conftest import SHIPPED, SHIPPED_URDF, spec_path
-from tests.pinocchio_ref import PinocchioArm
+from tests.pinocchio_ref import PinocchioArm, urdf_model
 
 QUICK_ARMS = [*SHIPPED, "rprr_modified", "arm7_standard", "dense3"]
 SLOW_ARMS = ["dense5", "dense6", "dense7"]
@@ -69,13 +69,7 @@ def _pinocchio(robot):
     robot, tests/pinocchio_ref.py's for a DH spec."""
     chain = load_robot(spec_path(robot))
     if chain.front_end == "urdf":
-        model = pin.buildModelFromUrdf(chain.inputs[-1].path)
-        keep = {j.name for j in chain.joints}
-        lock = [i for i in range(1, model.njoints) if model.names[i] not in keep]
-        if lock:
-            model = pin.buildReducedModel(model, lock, pin.neutral(model))
-        model.gravity.linear = np.array(chain.gravity, dtype=float)
-        return model, chain
+        return urdf_model(chain), chain
     return PinocchioArm(load_spec(spec_path(robot))).model, chain
 
 

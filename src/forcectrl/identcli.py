@@ -120,24 +120,20 @@ def _count(lo: int, hi: int):
     return parse
 
 
-def _seconds(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(x) and 0 < x <= 3600):
-        raise argparse.ArgumentTypeError(f"must be in (0, 3600], got {text}")
-    return x
+def _bounded(hi: float, unit: str):
+    """An argparse type: a finite number in (0, hi], named with its unit."""
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not (math.isfinite(x) and 0 < x <= hi):
+            raise argparse.ArgumentTypeError(f"must be in (0, {hi:g}] {unit}, got {text}")
+        return x
+    return parse
 
 
-def _hz(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(x) and 0 < x <= 1e6):
-        raise argparse.ArgumentTypeError(f"must be in (0, 1e6] Hz, got {text}")
-    return x
+_seconds, _hz = _bounded(3600, "s"), _bounded(1e6, "Hz")
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
