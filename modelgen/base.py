@@ -29,8 +29,8 @@ Examples
 >>> q, qd, qdd = (ca.SX.sym(s, 2) for s in ("q", "qd", "qdd"))
 >>> Y = ca.Function("Y", [q, qd, qdd], [regressor(ch, q, qd, qdd)])
 >>> b = base_parameters(Y, parameter_names(2), parameter_values(ch))
->>> len(b.names)
-10
+>>> len(b.names), b.no_effect[:6]
+(11, ['mz1', 'Ixx1', 'Ixy1', 'Iyy1', 'Ixz1', 'Iyz1'])
 """
 
 from __future__ import annotations

@@ -225,3 +225,65 @@ def test_npz_logs_are_read(smart3_log, tmp_path):
     np.savez(tmp_path / "bad.npz", t=t, q=q[:, :2], tau=tau)
     with pytest.raises(ValueError, match=r"q has shape \(\d+, 2\), expected \(\d+, 3\)"):
         read_log(tmp_path / "bad.npz", 3)
+
+
+_LUMPED_URDF = """<?xml version="1.0"?>
+<robot name="lumparm">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0 0 0.1"/><mass value="2.0"/>
+    <inertia ixx="0.02" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.01"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0.2 0 0"/><mass value="1.5"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.03" iyz="0" izz="0.03"/></inertial></link>
+  <link name="l3"><inertial><origin xyz="0.15 0 0"/><mass value="1.0"/>
+    <inertia ixx="0.005" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+  <link name="sensor"><inertial><origin xyz="0 0.05 0"/><mass value="0.3"/>
+    <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial></link>
+  <link name="tool"><inertial><origin xyz="0.02 0 0"/><mass value="0.4"/>
+    <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.002" iyz="0" izz="0.002"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.3"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" velocity="2" effort="100"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 0 0.2" rpy="1.5707963267948966 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" velocity="2" effort="100"/></joint>
+  <joint name="sensor_mount" type="fixed"><parent link="l2"/><child link="sensor"/>
+    <origin xyz="0.1 0 0.05"/></joint>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0.4 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" velocity="2" effort="100"/></joint>
+  <joint name="flange" type="fixed"><parent link="l3"/><child link="tool"/>
+    <origin xyz="0.3 0 0"/></joint>
+</robot>
+"""
+
+
+def test_identified_urdf_empties_the_lumped_links(tmp_path):
+    """Links the front end lumps into a moving one (a sensor on a branch, a tool behind a
+    fixed joint) lose their <inertial> in identified.urdf, the moving link carries the
+    identified body: the regenerated chain has exactly the identified parameters."""
+    (tmp_path / "lumparm.urdf").write_text(_LUMPED_URDF)
+    assert modelgen_main(["generate", str(tmp_path / "lumparm.urdf"), "--tip", "tool",
+                          "--out", str(tmp_path / "m")]) == 0
+    m = load_model(tmp_path / "m")
+    lumped = [b["lumped"] for b in m.manifest["chain"]["bodies"]]
+    assert lumped == [[], ["sensor"], ["tool"]]
+    ex = excite(m, ExcitationOptions(max_iterations=0, harmonics=3, period=4.0))
+    theta = m.parameters.values.copy()  # another consistent arm: links scaled, with friction
+    for i, scale in enumerate((1.2, 0.9, 1.1)):
+        theta[13 * i:13 * i + 10] *= scale
+        theta[13 * i + 10:13 * i + 13] = (0.05, 0.5, 0.3)
+    tau = m.regressor(ex.q, ex.qd, ex.qdd) @ theta
+    res = identify(m, Log(ex.t, ex.q, tau, ex.qd, ex.qdd), check_realisable=False,
+                   options=IdentifyOptions(regularization=1e-12))  # exact data: no prior
+    files = identified_files(m, res.theta, "log.csv", "lmi")
+    for name, data in files.items():
+        (tmp_path / name).write_bytes(data)
+    text = files["identified.urdf"].decode()
+    assert text.count("<inertial>") == 3  # l1, l2, l3; sensor and tool emptied
+    assert modelgen_main(["generate", str(tmp_path / "identified.yaml"),
+                          "--out", str(tmp_path / "g")]) == 0
+    g = load_model(tmp_path / "g")
+    np.testing.assert_allclose(g.parameters.values, res.theta, rtol=1e-9, atol=1e-12)
+    beta = m.base_parameters.map @ theta
+    np.testing.assert_allclose(g.base_parameters.values, beta, rtol=0,
+                               atol=1e-6 * np.abs(beta).max())

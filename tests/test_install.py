@@ -69,6 +69,13 @@ def test_wheel_in_fresh_venv_outside_the_clone(tmp_path):
     (work / "mine.yaml").write_text(yaml.safe_dump(doc))
     sim = _run([bindir / "forcectrl", "simulate", "mine.yaml", "--out", "res"], work, env)
     assert (work / "res" / "metrics.json").is_file(), sim.stdout
+    # identification with the installed tool: excite, a simulated log, identify (cvxpy and
+    # Clarabel came with the package), and the identified spec regenerates
+    _run([bindir / "forcectrl", "excite", "myarm", "--iterations", "2", "--period", "4",
+          "--simulate", "smart3", "--out", "exc"], work, env)
+    _run([bindir / "forcectrl", "identify", "myarm", "exc/log.csv", "--out", "idf"], work, env)
+    _run([bindir / "modelgen", "generate", "idf/identified.yaml"], work, env)
+    assert (work / "generated" / "myarm_identified" / "manifest.json").is_file()
     # a changed spec: the run says the model is older than its spec, and how to fix it
     (work / "myarm.yaml").write_text(text.replace("name: smart3", "name: myarm")
                                      .replace("mass: 40.0", "mass: 41.0"))

@@ -117,6 +117,7 @@ def report(model: RobotModel, res: Identification, source: str) -> dict:
         "relative_error": res.relative_error,
         "residual_rms": dict(zip(model.joint_names, res.residual_rms.tolist(), strict=True)),
         "ols_realisable": res.ols_realisable, "cpu_seconds": res.seconds,
+        "no_effect": list(base.no_effect),
         "base_parameters": [
             {"name": nm, "expression": ex, "estimate": float(b), "std": float(s),
              "prior": float(p)}
@@ -146,6 +147,9 @@ def report_markdown(rep: dict) -> str:
         v = rep["validation"]
         lines.append(f"- validation on `{Path(v['log']).name}`: relative torque error "
                      f"{v['relative_error']:.4g}")
+    if rep.get("no_effect"):
+        lines.append(f"- standard parameters that move no torque (not identified; the "
+                     f"LMI keeps them near the prior): {', '.join(rep['no_effect'])}")
     lines += ["", "| joint | residual RMS |", "|---|---|"]
     lines += [f"| {j} | {r:.4g} |" for j, r in rep["residual_rms"].items()]
     lines += ["", "| base parameter | estimate | std | prior | = |", "|---|---|---|---|---|"]
