@@ -287,3 +287,35 @@ def test_identified_urdf_empties_the_lumped_links(tmp_path):
     beta = m.base_parameters.map @ theta
     np.testing.assert_allclose(g.base_parameters.values, beta, rtol=0,
                                atol=1e-6 * np.abs(beta).max())
+
+
+def test_weak_directions_are_taken_from_the_prior(tmp_path):
+    """An axis 3.7e-6 rad off perpendicular (``rpy="1.5708 0 0"``, as in the xArm7's URDF)
+    keeps a link's inertia about it and the next rotor inertia apart by 1e-6 of the torques:
+    the rank is clear, but no excitation sees that direction. It is found, left out of the
+    condition number, and taken from the prior; the rest is identified."""
+    from forcectrl.observability import weak_directions
+
+    assert weak_directions(load_model("puma560")).names == []
+    (tmp_path / "w.urdf").write_text(_LUMPED_URDF.replace('rpy="1.5707963267948966 0 0"',
+                                                           'rpy="1.5708 0 0"'))
+    assert modelgen_main(["generate", str(tmp_path / "w.urdf"), "--tip", "tool",
+                          "--out", str(tmp_path / "m")]) == 0
+    m = load_model(tmp_path / "m")
+    weak = weak_directions(m)
+    assert weak.names and max(weak.singular_values) < 1e-4
+    ex = excite(m, ExcitationOptions(max_iterations=2, harmonics=3, period=4.0))
+    assert ex.condition_after < 1e3  # the rest is well conditioned
+    theta = m.parameters.values.copy()
+    for i, scale in enumerate((1.2, 0.9, 1.1)):
+        theta[13 * i:13 * i + 10] *= scale
+    tau = m.regressor(ex.q, ex.qd, ex.qdd) @ theta
+    res = identify(m, Log(ex.t, ex.q, tau, ex.qd, ex.qdd), method="ols",
+                   check_realisable=False)
+    assert res.weak == weak.names and res.condition < 1e3
+    assert res.relative_error < 1e-6  # the weak direction moves no torque worth the name
+    P = weak.T @ weak.T.T  # projector on what the torques see
+    beta_true, prior = m.base_parameters.map @ theta, m.base_parameters.values
+    np.testing.assert_allclose(P @ res.beta, P @ beta_true, rtol=0,
+                               atol=1e-7 * np.abs(beta_true).max())
+    np.testing.assert_allclose(res.beta - P @ res.beta, prior - P @ prior, atol=1e-12)

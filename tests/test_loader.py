@@ -144,7 +144,8 @@ def _set(doc, path, value):
         node[keys[-1]] = value
 
 
-@pytest.mark.parametrize(("field", "value"), _DAMAGE, ids=[f"{f}={v!r}"[:40] for f, v in _DAMAGE])
+@pytest.mark.parametrize(("field", "value"), _DAMAGE, ids=[
+    f"{f}={'DELETE' if v is DELETE else repr(v)}"[:40] for f, v in _DAMAGE])
 def test_damaged_manifest_field_is_named(fake_repo, field, value):
     folder = fake_repo / "generated" / "smart3"
     doc = _manifest(folder)

@@ -10,7 +10,8 @@ c_i and scale s_i are the largest that keep the joint inside its position range 
 velocity and acceleration limits (checked on a fine grid of the period): every candidate
 the optimiser tries is feasible, and it minimises ``log cond(W_b)``, W_b the base regressor
 (:attr:`forcectrl.model.RobotModel.base_regressor`) stacked at ``samples`` points of one
-period, by L-BFGS from seeded random coefficients.
+period, by L-BFGS from seeded random coefficients (restricted to the directions the
+torques see, :func:`forcectrl.observability.weak_directions`).
 
 Examples
 --------
@@ -32,6 +33,7 @@ import numpy as np
 import scipy.optimize
 
 from forcectrl.model import RobotModel
+from forcectrl.observability import weak_directions
 
 __all__ = ["Excitation", "ExcitationError", "ExcitationOptions", "excite", "fourier",
            "joint_ranges", "plot_excitation", "simulate_log", "write_csv"]
@@ -121,7 +123,8 @@ class Excitation:
         """What ``excite`` writes as report.json."""
         return {"condition_before": self.condition_before,
                 "condition_after": self.condition_after, "options": asdict(self.options),
-                "samples_written": int(self.t.size), "limits": self.ranges,
+                "samples_written": int(self.t.size), "limits": self.ranges["joints"],
+                "weak": self.ranges.get("weak", []),
                 "coefficients": {"a": self.a.tolist(), "b": self.b.tolist(),
                                  "offset": self.offset.tolist()},
                 "reached": {"q_min": self.q.min(axis=0).tolist(),
@@ -193,9 +196,9 @@ def _fit(a: np.ndarray, b: np.ndarray, ranges: list[dict], grid: _Basis
     return a * s[:, None], b * s[:, None], offset
 
 
-def _condition(model: RobotModel, a, b, offset, basis: _Basis) -> float:
+def _condition(model: RobotModel, a, b, offset, basis: _Basis, T: np.ndarray) -> float:
     q, qd, qdd = basis(a, b, offset)
-    W = model.base_regressor(q, qd, qdd).reshape(-1, len(model.base_parameters.names))
+    W = model.base_regressor(q, qd, qdd).reshape(-1, len(model.base_parameters.names)) @ T
     ev = np.linalg.eigvalsh(W.T @ W)  # squared singular values (cond up to ~1e7 exact)
     return float(math.sqrt(ev[-1] / ev[0])) if ev[0] > 0 else math.inf
 
@@ -222,12 +225,14 @@ def excite(model: RobotModel, opts: ExcitationOptions | None = None,
     ts = _Basis(H, opts.period, np.linspace(0, opts.period, opts.samples, endpoint=False))
     rng = np.random.default_rng(opts.seed)
     x0 = rng.normal(size=2 * n * H)
+    weak = weak_directions(model)  # what no excitation can see is left out of cond
+    T = weak.T
 
     def parts(x: np.ndarray):
         return _fit(x[:n * H].reshape(n, H), x[n * H:].reshape(n, H), ranges, grid)
 
     def cost(x: np.ndarray) -> float:
-        c = _condition(model, *parts(x), ts)
+        c = _condition(model, *parts(x), ts, T)
         return math.log(c) if math.isfinite(c) else 1e3
 
     before = math.exp(cost(x0))
@@ -248,7 +253,8 @@ def excite(model: RobotModel, opts: ExcitationOptions | None = None,
     duration = opts.duration or opts.period
     t = np.arange(round(duration * opts.rate)) / opts.rate
     q, qd, qdd = fourier(a, b, offset, opts.period, t)
-    return Excitation(t, q, qd, qdd, a, b, offset, before, after, opts, {"joints": ranges})
+    return Excitation(t, q, qd, qdd, a, b, offset, before, after, opts,
+                      {"joints": ranges, "weak": list(weak.names)})
 
 
 def write_csv(path: Path, header: list[str], columns: list[np.ndarray]) -> None:

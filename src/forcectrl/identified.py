@@ -118,6 +118,7 @@ def report(model: RobotModel, res: Identification, source: str) -> dict:
         "residual_rms": dict(zip(model.joint_names, res.residual_rms.tolist(), strict=True)),
         "ols_realisable": res.ols_realisable, "cpu_seconds": res.seconds,
         "no_effect": list(base.no_effect),
+        "weak": list(res.weak),
         "base_parameters": [
             {"name": nm, "expression": ex, "estimate": float(b), "std": float(s),
              "prior": float(p)}
@@ -150,6 +151,9 @@ def report_markdown(rep: dict) -> str:
     if rep.get("no_effect"):
         lines.append(f"- standard parameters that move no torque (not identified; the "
                      f"LMI keeps them near the prior): {', '.join(rep['no_effect'])}")
+    if rep.get("weak"):
+        lines.append(f"- base parameters in directions the torques barely see (taken from the "
+                     f"prior; the condition number is the rest's): {', '.join(rep['weak'])}")
     lines += ["", "| joint | residual RMS |", "|---|---|"]
     lines += [f"| {j} | {r:.4g} |" for j, r in rep["residual_rms"].items()]
     lines += ["", "| base parameter | estimate | std | prior | = |", "|---|---|---|---|---|"]

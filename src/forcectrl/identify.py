@@ -8,7 +8,9 @@ Y_b(q, qd, qdd) beta`` (:mod:`forcectrl.parameters`). From a log of q and tau:
    through the same filter, so that nothing shifts in time; the ends, where the filter
    starts, are dropped;
 2. the base regressor is stacked over the samples (batched calls of the generated C),
-   ``W beta = y``;
+   ``W beta = y``; directions of beta the torques barely see
+   (:func:`forcectrl.observability.weak_directions`, none on the shipped arms) are taken
+   from the prior, ``beta = beta_prior + T u``, and u is estimated;
 3. one of:
 
    * ``ols``: least squares for beta, with the covariance ``s^2 (W^T W)^-1`` from the
@@ -54,6 +56,7 @@ import scipy.linalg
 import scipy.signal
 
 from forcectrl.model import RobotModel
+from forcectrl.observability import weak_directions
 from forcectrl.safeio import read_bounded
 
 __all__ = [
@@ -164,6 +167,10 @@ class Identification:
     solver_status: str | None = None
     """Clarabel's status for ``lmi`` (``optimal``, or ``optimal_inaccurate`` when it stopped
     short of the tolerances, 1e-9)."""
+    weak: list[str] = field(default_factory=list)
+    """Base parameters in directions the torques barely see
+    (:func:`forcectrl.observability.weak_directions`): those directions are taken from the prior,
+    and the condition number is that of the rest."""
 
 
 def _columns(header: list[str], n: int, source: str) -> dict[str, list[int]]:
@@ -474,34 +481,41 @@ def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
     if not (np.all(np.isfinite(W)) and np.all(np.isfinite(y))):
         raise LogError(f"{log.source}: the regressor overflows on these samples (q, qd or qdd "
                        f"far beyond a joint's range)")
-    R, z = _triangular(W, y)  # one factorisation: condition, estimate and covariance
+    # beta = prior + T u: u the identifiable combinations (T = 1 unless some are weak)
+    weak = weak_directions(model)
+    T, beta_prior = weak.T, base.values
+    A, y0 = W @ T, y - W @ beta_prior
+    R, z = _triangular(A, y0)  # one factorisation: condition, estimate and covariance
     sv = np.linalg.svd(R, compute_uv=False)
     cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
     if not cond <= opts.max_condition:
         raise LogError(f"{log.source}: the excitation is too poor: the stacked base regressor "
                        f"has condition number {cond:.3g} > {opts.max_condition:.3g} (some base "
                        f"parameters are not excited; use forcectrl excite)")
-    beta_ols = scipy.linalg.solve_triangular(R, z)
+    beta_ols = beta_prior + T @ scipy.linalg.solve_triangular(R, z)
     beta, weights, Rw = beta_ols, np.ones(n), R
     if method == "wls":
         r = (y - W @ beta_ols).reshape(-1, n)
         weights = 1.0 / np.maximum(r.std(axis=0), 1e-12 * np.abs(tau).max())
         w = np.tile(weights, t.size)
-        Rw, zw = _triangular(W * w[:, None], y * w)
-        beta = scipy.linalg.solve_triangular(Rw, zw)
+        Rw, zw = _triangular(A * w[:, None], y0 * w)
+        beta = beta_prior + T @ scipy.linalg.solve_triangular(Rw, zw)
     theta, solver = None, []
     if method == "lmi":
-        RK = R @ base.map
+        # the data term ||W K theta - y||^2 through W's R factor: with T = 1 that is R, and
+        # Q^T y = z + R prior; with weak directions W is factorised on its own
+        Rf, zf = (R, z + R @ beta_prior) if not weak.names else _triangular(W, y)
+        RK = Rf @ base.map
         scale = float(np.mean(np.sum(RK ** 2, axis=0))) or 1.0
-        s = float(z @ z) or 1.0
-        theta = _lmi(RK, z, base.map, prior, n, opts.margin, opts.regularization * scale / s,
+        s = float(zf @ zf) or 1.0
+        theta = _lmi(RK, zf, base.map, prior, n, opts.margin, opts.regularization * scale / s,
                      status=solver)
         beta = base.map @ theta
     resid = (y - W @ beta).reshape(-1, n)
-    dof = max(W.shape[0] - pb, 1)
+    dof = max(W.shape[0] - T.shape[1], 1)
     s2 = float(np.sum((resid * weights) ** 2)) / dof
-    Rinv = scipy.linalg.solve_triangular(Rw, np.eye(pb))
-    cov = s2 * (Rinv @ Rinv.T)  # s^2 (W^T W)^-1 = s^2 R^-1 R^-T
+    Rinv = scipy.linalg.solve_triangular(Rw, np.eye(T.shape[1]))
+    cov = s2 * (T @ Rinv @ Rinv.T @ T.T)  # s^2 T (A^T A)^-1 T^T, A = W T = Q R
     realisable = None
     if check_realisable:
         realisable = _lmi(None, None, base.map, prior, n, 0.0, 0.0, beta=beta_ols) is not None
@@ -513,7 +527,7 @@ def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
                           relative_error(tau, pred), realisable, eig,
                           time.process_time() - c0, fc,
                           {"t": t, "tau": tau, "predicted": pred},
-                          solver[0] if solver else None)
+                          solver[0] if solver else None, list(weak.names))
 
 
 def predict(model: RobotModel, log: Log, beta: np.ndarray, options: IdentifyOptions | None = None
