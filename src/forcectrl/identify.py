@@ -71,6 +71,7 @@ __all__ = [
     "prepare",
     "pseudo_inertias",
     "read_log",
+    "regressor_stack",
     "relative_error",
     "validate",
 ]
@@ -429,6 +430,60 @@ def _triangular(W: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return Ra[:p, :p], Ra[:p, p]
 
 
+def regressor_stack(model: RobotModel, prep: Prepared) -> np.ndarray:
+    """The base regressor at the prepared samples, (N, n, p_b), through the same filter as
+    the prepared tau (:func:`prepare`)."""
+    W3 = model.base_regressor(prep.q, prep.qd, prep.qdd)
+    return W3 if prep.filter is None else prep.filter(W3)
+
+
+def _estimate(model: RobotModel, W: np.ndarray, y: np.ndarray, method: str,
+              opts: IdentifyOptions, source: str) -> dict:
+    """The estimate of ``W beta = y`` by ``method``: beta, the OLS beta, theta (lmi), the
+    standard deviations, cond, the solver's status and the weak base parameters."""
+    base, prior = model.base_parameters, model.parameters.values
+    n = model.n
+    tau = y.reshape(-1, n)
+    # beta = prior + T u: u the identifiable combinations (T = 1 unless some are weak)
+    weak = weak_directions(model)
+    T, beta_prior = weak.T, base.values
+    A, y0 = W @ T, y - W @ beta_prior
+    R, z = _triangular(A, y0)  # one factorisation: condition, estimate and covariance
+    sv = np.linalg.svd(R, compute_uv=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
+    if not cond <= opts.max_condition:
+        raise LogError(f"{source}: the excitation is too poor: the stacked base regressor "
+                       f"has condition number {cond:.3g} > {opts.max_condition:.3g} (some base "
+                       f"parameters are not excited; use forcectrl excite)")
+    beta_ols = beta_prior + T @ scipy.linalg.solve_triangular(R, z)
+    beta, weights, Rw = beta_ols, np.ones(n), R
+    if method == "wls":
+        r = (y - W @ beta_ols).reshape(-1, n)
+        weights = 1.0 / np.maximum(r.std(axis=0), 1e-12 * np.abs(tau).max())
+        w = np.tile(weights, tau.shape[0])
+        Rw, zw = _triangular(A * w[:, None], y0 * w)
+        beta = beta_prior + T @ scipy.linalg.solve_triangular(Rw, zw)
+    theta, solver = None, []
+    if method == "lmi":
+        # the data term ||W K theta - y||^2 through W's R factor: with T = 1 that is R, and
+        # Q^T y = z + R prior; with weak directions W is factorised on its own
+        Rf, zf = (R, z + R @ beta_prior) if not weak.names else _triangular(W, y)
+        RK = Rf @ base.map
+        scale = float(np.mean(np.sum(RK ** 2, axis=0))) or 1.0
+        s = float(zf @ zf) or 1.0
+        theta = _lmi(RK, zf, base.map, prior, n, opts.margin, opts.regularization * scale / s,
+                     status=solver)
+        beta = base.map @ theta
+    resid = (y - W @ beta).reshape(-1, n)
+    dof = max(W.shape[0] - T.shape[1], 1)
+    s2 = float(np.sum((resid * weights) ** 2)) / dof
+    Rinv = scipy.linalg.solve_triangular(Rw, np.eye(T.shape[1]))
+    cov = s2 * (T @ Rinv @ Rinv.T @ T.T)  # s^2 T (A^T A)^-1 T^T, A = W T = Q R
+    return {"beta": beta, "beta_ols": beta_ols, "theta": theta,
+            "std": np.sqrt(np.maximum(np.diag(cov), 0)), "cond": cond,
+            "solver": solver[0] if solver else None, "weak": list(weak.names)}
+
+
 def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
              options: IdentifyOptions | None = None, check_realisable: bool = True
              ) -> Identification:
@@ -473,61 +528,25 @@ def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
     if t.size < pb:
         raise LogError(f"{log.source}: {t.size} samples are left after the filter's ends; the "
                        f"{pb} base parameters need at least {pb}")
-    W3 = model.base_regressor(prep.q, prep.qd, prep.qdd)
-    if prep.filter is not None:
-        W3 = prep.filter(W3)
-    W = W3.reshape(-1, pb)
+    W = regressor_stack(model, prep).reshape(-1, pb)
     y = tau.reshape(-1)
     if not (np.all(np.isfinite(W)) and np.all(np.isfinite(y))):
         raise LogError(f"{log.source}: the regressor overflows on these samples (q, qd or qdd "
                        f"far beyond a joint's range)")
-    # beta = prior + T u: u the identifiable combinations (T = 1 unless some are weak)
-    weak = weak_directions(model)
-    T, beta_prior = weak.T, base.values
-    A, y0 = W @ T, y - W @ beta_prior
-    R, z = _triangular(A, y0)  # one factorisation: condition, estimate and covariance
-    sv = np.linalg.svd(R, compute_uv=False)
-    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
-    if not cond <= opts.max_condition:
-        raise LogError(f"{log.source}: the excitation is too poor: the stacked base regressor "
-                       f"has condition number {cond:.3g} > {opts.max_condition:.3g} (some base "
-                       f"parameters are not excited; use forcectrl excite)")
-    beta_ols = beta_prior + T @ scipy.linalg.solve_triangular(R, z)
-    beta, weights, Rw = beta_ols, np.ones(n), R
-    if method == "wls":
-        r = (y - W @ beta_ols).reshape(-1, n)
-        weights = 1.0 / np.maximum(r.std(axis=0), 1e-12 * np.abs(tau).max())
-        w = np.tile(weights, t.size)
-        Rw, zw = _triangular(A * w[:, None], y0 * w)
-        beta = beta_prior + T @ scipy.linalg.solve_triangular(Rw, zw)
-    theta, solver = None, []
-    if method == "lmi":
-        # the data term ||W K theta - y||^2 through W's R factor: with T = 1 that is R, and
-        # Q^T y = z + R prior; with weak directions W is factorised on its own
-        Rf, zf = (R, z + R @ beta_prior) if not weak.names else _triangular(W, y)
-        RK = Rf @ base.map
-        scale = float(np.mean(np.sum(RK ** 2, axis=0))) or 1.0
-        s = float(zf @ zf) or 1.0
-        theta = _lmi(RK, zf, base.map, prior, n, opts.margin, opts.regularization * scale / s,
-                     status=solver)
-        beta = base.map @ theta
-    resid = (y - W @ beta).reshape(-1, n)
-    dof = max(W.shape[0] - T.shape[1], 1)
-    s2 = float(np.sum((resid * weights) ** 2)) / dof
-    Rinv = scipy.linalg.solve_triangular(Rw, np.eye(T.shape[1]))
-    cov = s2 * (T @ Rinv @ Rinv.T @ T.T)  # s^2 T (A^T A)^-1 T^T, A = W T = Q R
+    est = _estimate(model, W, y, method, opts, log.source)
+    beta, beta_ols, theta = est["beta"], est["beta_ols"], est["theta"]
     realisable = None
     if check_realisable:
         realisable = _lmi(None, None, base.map, prior, n, 0.0, 0.0, beta=beta_ols) is not None
     eig = ([float(np.linalg.eigvalsh(J).min()) for J in pseudo_inertias(theta, n)]
            if theta is not None else [])
     pred = (W @ beta).reshape(-1, n)
-    return Identification(method, beta, np.sqrt(np.maximum(np.diag(cov), 0)), theta, cond,
-                          int(t.size), np.sqrt(np.mean(resid ** 2, axis=0)),
+    return Identification(method, beta, est["std"], theta, est["cond"], int(t.size),
+                          np.sqrt(np.mean((tau - pred) ** 2, axis=0)),
                           relative_error(tau, pred), realisable, eig,
                           time.process_time() - c0, fc,
-                          {"t": t, "tau": tau, "predicted": pred},
-                          solver[0] if solver else None, list(weak.names))
+                          {"t": t, "tau": tau, "predicted": pred}, est["solver"],
+                          est["weak"])
 
 
 def predict(model: RobotModel, log: Log, beta: np.ndarray, options: IdentifyOptions | None = None
@@ -537,10 +556,7 @@ def predict(model: RobotModel, log: Log, beta: np.ndarray, options: IdentifyOpti
     opts = options or IdentifyOptions()
     check_log(log)
     prep = prepare(log, opts.cutoff, opts.order)
-    W3 = model.base_regressor(prep.q, prep.qd, prep.qdd)
-    if prep.filter is not None:
-        W3 = prep.filter(W3)
-    return prep, W3 @ np.asarray(beta, dtype=float)
+    return prep, regressor_stack(model, prep) @ np.asarray(beta, dtype=float)
 
 
 def validate(model: RobotModel, log: Log | str | Path, beta: np.ndarray,
