@@ -16,8 +16,17 @@ moves the torques exactly as a combination of link j's. Stacked at seeded random
   m, so that the groups are those of Khalil's rules: a link's Iyy, mz and m and the
   parameters of the links after it are grouped into a kept parameter of an earlier one
   (``Izz1R = Izz1 + Iyy2 + 0.18645 m3 + ...``, ``Ixx2R = Ixx2 - Iyy2``).
-* With W = [W_b, W_d] (kept, dropped), ``W_d = W_b K_d`` (solved by least squares over all
-  rows), so ``Y theta = Y_b beta`` with ``beta = theta_b + K_d theta_d = K theta``.
+* With W = [W_b, W_d] (kept, dropped), ``W_d = W_b K_d``, so ``Y theta = Y_b beta`` with
+  ``beta = theta_b + K_d theta_d = K theta``.
+
+The decisions (which columns move no torque, the rank, the columns kept) are taken in double
+precision, where the gaps make them clear. The numbers recorded (K, beta, the expressions)
+must come out byte for byte the same on every machine, which LAPACK's least squares does not
+give (its last bits depend on the CPU's kernels): K_d is solved from the regressor evaluated
+at :data:`modelgen.mpeval.DIGITS` digits (:func:`exact_map`), where the dependence is exact to
+about 1e-38, and then rounded to double; round-off (entries below :data:`_SNAP` of the
+largest) is zero. The singular values are recorded to 3 significant digits, a dropped one
+below :data:`ROUNDOFF` (round-off of the double-precision stack) as 0.
 
 Examples
 --------
@@ -43,13 +52,17 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from modelgen import mpeval
+
 __all__ = [
     "DEPENDENT",
     "MIN_GAP",
     "MIN_KEPT",
+    "ROUNDOFF",
     "BaseParameterError",
     "BaseParameters",
     "base_parameters",
+    "exact_map",
     "expression",
 ]
 
@@ -65,6 +78,14 @@ MIN_KEPT = 1e-6
 #: a column whose largest entry over the stacked states is below this (relative to the
 #: largest of W) moves no torque
 _ZERO = 1e-13
+#: a dropped singular value (relative) below this is the round-off of the double-precision
+#: stack (about 1e-16 on every shipped arm), recorded as 0
+ROUNDOFF = 1e-12
+#: an entry of K_d below this, relative to the largest (at least 1), is zero: what the
+#: exact elimination leaves of a cancellation, or a constant such as cos(pi/2) in double
+_SNAP = 1e-10
+#: residual of the exact elimination (relative) that counts as an exact dependence
+_EXACT = 1e-25
 
 
 class BaseParameterError(ValueError):
@@ -184,18 +205,128 @@ def base_parameters(Y: ca.Function, names: list[str], values: np.ndarray, seed: 
         raise BaseParameterError(f"QR keeps {len(kept)} columns, the singular values say "
                                  f"rank {rank}: the rank is not clear")
     dropped = [j for j in live if j not in kept]
+    ctx = mpeval.context()
+    Kd = exact_map(Y, kept, dropped, _states(n, count, seed), ctx) if dropped else []
+    big = max([ctx.one] + [abs(x) for row in Kd for x in row])
+    Kd = [[x if abs(x) >= _SNAP * big else ctx.zero for x in row] for row in Kd]
     K = np.zeros((rank, p))
     K[np.arange(rank), kept] = 1.0
-    if dropped:
-        Kd = np.linalg.lstsq(W[:, kept], W[:, dropped], rcond=None)[0]
-        Kd[np.abs(Kd) < 1e-10 * max(1.0, np.abs(Kd).max())] = 0.0
-        K[:, dropped] = Kd
+    for i, row in enumerate(Kd):
+        K[i, dropped] = [float(x) for x in row]
+    theta = [ctx.mpf(float(v)) for v in values]
+    beta = np.array([float(theta[kept[i]] + ctx.fsum(x * theta[d] for x, d in
+                                                      zip(Kd[i], dropped, strict=True)))
+                     if Kd else float(theta[kept[i]]) for i in range(rank)])
     exprs = [expression(K[i], names) for i in range(rank)]
     base_names = [names[j] + ("R" if np.count_nonzero(K[i]) > 1 else "")
                   for i, j in enumerate(kept)]
-    return BaseParameters(base_names, kept, K, K @ np.asarray(values, float), exprs,
+    return BaseParameters(base_names, kept, K, beta, exprs,
                           [names[j] for j in range(p) if j not in live],
-                          (kept_sv, dropped_sv), count)
+                          _recorded(kept_sv, dropped_sv), count)
+
+
+def _recorded(kept: float, dropped: float) -> tuple[float, float]:
+    """The singular values as recorded: 3 significant digits (their last bits are the
+    machine's), a dropped one of round-off size as 0."""
+    def digits(x: float, k: int) -> float:
+        return float(f"{x:.{k}g}")
+
+    return digits(kept, 3), 0.0 if dropped < ROUNDOFF else digits(dropped, 2)
+
+
+def exact_map(Y: ca.Function, kept: list[int], dropped: list[int],
+              states: list[np.ndarray], ctx=None) -> list[list]:
+    """K_d with ``W_d = W_b K_d``, from Y evaluated in arbitrary precision
+    (:func:`modelgen.mpeval.evaluate`) at ``states``: Gaussian elimination of the stacked
+    rows with partial pivoting on the kept columns (every choice made on mpmath numbers,
+    so the same on every machine), states taken in order until the kept columns have full
+    rank with a margin of two states. Where the dropped columns depend on the kept ones
+    only approximately (the remaining rows do not vanish to :data:`_EXACT`), K_d is their
+    least-squares fit over every state, also in arbitrary precision.
+
+    Returns
+    -------
+    list of lists
+        K_d (len(kept) x len(dropped)) as mpmath numbers of ``ctx``.
+
+    Raises
+    ------
+    BaseParameterError
+        When the kept columns have no full rank at these states.
+    """
+    ctx = ctx or mpeval.context()
+    n = Y.size1_in(0)
+    rows_of, cols = _mp_rows(Y, kept + dropped, n, ctx), len(kept) + len(dropped)
+    pb, rows = len(kept), []
+    for used, x in enumerate(states, 1):
+        rows += rows_of(x)
+        if len(rows) < pb + 2 * n:
+            continue
+        K, residual = _eliminate([r[:] for r in rows], pb, cols, ctx)
+        if K is None:
+            continue  # not full rank yet: another state
+        if residual <= _EXACT:
+            return K
+        for y in states[used:]:  # dependent only approximately: fit over every state
+            rows += rows_of(y)
+        return _least_squares(rows, pb, cols, ctx)
+    raise BaseParameterError(f"the {pb} kept columns have no full rank at {len(states)} "
+                             f"random states in exact arithmetic")
+
+
+def _mp_rows(Y: ca.Function, columns: list[int], n: int, ctx):
+    """A function of a state giving Y's n rows there, restricted to ``columns``, in
+    arbitrary precision."""
+    sp = Y.sparsity_out(0)
+    r, c = sp.get_triplet()
+    where = {j: k for k, j in enumerate(columns)}
+
+    def rows(x: np.ndarray) -> list[list]:
+        vals = mpeval.evaluate(Y, [x[:n], x[n:2 * n], x[2 * n:]], ctx)[0]
+        out = [[ctx.zero] * len(columns) for _ in range(n)]
+        for v, ri, ci in zip(vals, r, c, strict=True):
+            if ci in where:
+                out[ri][where[ci]] = v
+        return out
+
+    return rows
+
+
+def _eliminate(M: list[list], pb: int, cols: int, ctx) -> tuple[list[list] | None, float]:
+    """Row-pivoted elimination of ``M`` on its first ``pb`` columns and the solution of the
+    pivot rows for the others; the largest remaining entry of the rest (relative to the
+    largest entry of M) measures how exactly the others depend on the first ``pb``."""
+    scale = max((abs(x) for row in M for x in row), default=ctx.zero) or ctx.one
+    for k in range(pb):
+        piv = max(range(k, len(M)), key=lambda i: abs(M[i][k]))
+        if abs(M[piv][k]) <= _EXACT * scale:
+            return None, 1.0
+        M[k], M[piv] = M[piv], M[k]
+        top, inv = M[k], 1 / M[k][k]
+        for row in M[k + 1:]:
+            f = row[k] * inv
+            if f:
+                for j in range(k, cols):
+                    row[j] -= f * top[j]
+    K = [[ctx.zero] * (cols - pb) for _ in range(pb)]
+    for d in range(cols - pb):
+        for k in reversed(range(pb)):
+            s = M[k][pb + d] - ctx.fsum(M[k][j] * K[j][d] for j in range(k + 1, pb))
+            K[k][d] = s / M[k][k]
+    rest = max((abs(x) for row in M[pb:] for x in row[pb:]), default=ctx.zero)
+    return K, float(rest / scale)
+
+
+def _least_squares(rows: list[list], pb: int, cols: int, ctx) -> list[list]:
+    """K_d minimising ``||W_b K_d - W_d||`` over ``rows`` (normal equations, arbitrary
+    precision)."""
+    A = ctx.matrix([[ctx.fsum(r[i] * r[j] for r in rows) for j in range(pb)]
+                    for i in range(pb)])
+    out = []
+    for d in range(pb, cols):
+        b = ctx.matrix([ctx.fsum(r[i] * r[d] for r in rows) for i in range(pb)])
+        out.append(ctx.lu_solve(A, b))
+    return [[out[d][i] for d in range(cols - pb)] for i in range(pb)]
 
 
 def _coefficient(c: float) -> str:

@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from modelgen.floats import matmul
 from modelgen.spec import RobotSpec
 from modelgen.symbolic import _snap
 
@@ -257,5 +258,5 @@ def pieces_matrix(pieces: tuple[Piece, ...] | list[Piece]) -> np.ndarray:
     """4x4 homogeneous matrix of a product of pieces (left to right)."""
     out = np.eye(4)
     for p in pieces:
-        out = out @ piece_matrix(p)
+        out = matmul(out, piece_matrix(p))
     return out

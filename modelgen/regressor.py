@@ -42,6 +42,7 @@ import numpy as np
 
 from modelgen import recursive
 from modelgen.chain import Chain
+from modelgen.floats import dot
 
 __all__ = ["KINDS", "PER_JOINT", "parameter_names", "parameter_values", "priority", "regressor"]
 
@@ -77,7 +78,7 @@ def parameter_values(chain: Chain) -> np.ndarray:
     out = []
     for j in chain.joints:
         m, c = float(j.mass), np.array(j.com, dtype=float)
-        A = j.inertia_matrix + m * (float(c @ c) * np.eye(3) - np.outer(c, c))
+        A = j.inertia_matrix + m * (dot(c, c) * np.eye(3) - np.outer(c, c))
         out += [m, *(m * c), *(float(A[r, k]) for r, k in _TENSOR)]
         out += [j.rotor_inertia, j.viscous, j.coulomb]
     return np.array(out, dtype=float)

@@ -332,6 +332,13 @@ def _join(field: str, key: str) -> str:
     return f"{field}.{key}" if field else key
 
 
+def _moments(values, scale: float) -> str:
+    """Principal moments for a message: 4 significant digits, those below the round-off of
+    the eigenvalue solver (1e-12 of the tensor's scale) shown as 0."""
+    shown = [0.0 if abs(x) < 1e-12 * scale else float(f"{x:.4g}") for x in values]
+    return "[" + ", ".join(f"{x:g}" for x in shown) + "]"
+
+
 def _check_inertia(chk: _Checker, field: str, inertia: tuple[float, ...],
                    mode: str = "strict") -> str | None:
     """Refuse a non-physical tensor; with ``mode="warn"`` return the triangle-inequality
@@ -343,14 +350,17 @@ def _check_inertia(chk: _Checker, field: str, inertia: tuple[float, ...],
     eig = np.linalg.eigvalsh(tensor)
     if eig[0] < -_INERTIA_TOL * scale:
         raise chk.fail(field, f"inertia tensor is not positive semi-definite "
-                              f"(eigenvalues {np.array2string(eig, precision=4)})")
+                              f"(eigenvalues {_moments(eig, scale)})")
     # principal moments of a rigid body satisfy I1 + I2 >= I3 for every permutation
     for k in range(3):
         others = eig.sum() - eig[k]
         if others < eig[k] - _INERTIA_TOL * scale:
+            # the text goes into the manifest (a warning): 4 digits, round-off as 0, so
+            # that it does not depend on the machine's LAPACK
             what = ("inertia tensor breaks the triangle inequality: principal "
-                    f"moments {np.array2string(eig, precision=4)} have "
-                    f"{others:.6g} < {eig[k]:.6g}; no rigid body has it")
+                    f"moments {_moments(eig, scale)} have "
+                    f"{_moments([others], scale)[1:-1]} < {_moments([eig[k]], scale)[1:-1]}; "
+                    f"no rigid body has it")
             if mode == "warn":
                 return f"{field}: {what} (accepted: inertia_check is warn)"
             raise chk.fail(field, what + " (inertia_check: warn accepts such published data)")

@@ -60,6 +60,7 @@ from modelgen.chain import (
     piece_matrix,
     pieces_matrix,
 )
+from modelgen.floats import dot, matmul, norm
 from modelgen.spec import (
     MAX_JOINTS,
     SpecError,
@@ -102,7 +103,7 @@ class _Body:
         out = np.zeros((3, 3))
         for b in (self, other):
             d = b.c - c
-            out += b.I + b.m * (d @ d * np.eye(3) - np.outer(d, d))
+            out += b.I + b.m * (dot(d, d) * np.eye(3) - np.outer(d, d))
         self.m, self.c, self.I = m, c, out
 
 
@@ -174,10 +175,10 @@ class _Reader:
         xyz, R, rots = np.zeros(3), np.eye(3), []
         for piece in pieces:
             if isinstance(piece, Translation):
-                xyz = xyz + R @ np.array(piece.xyz)
+                xyz = xyz + matmul(R, piece.xyz)
             else:
                 rots.append(piece)
-                R = R @ piece_matrix(piece)[:3, :3]
+                R = matmul(R, piece_matrix(piece)[:3, :3])
         merged: list[Rotation] = []
         for r in rots:
             if merged and merged[-1].axis == r.axis:
@@ -233,20 +234,20 @@ class _Reader:
         big = float(np.max(np.abs(a)))
         scale = big if big > 1e150 or 0 < big < 1e-150 else 1.0  # squares would overflow
         a = a / scale
-        norm = float(np.linalg.norm(a))
-        if norm * scale < 1e-12:
+        length = norm(a)
+        if length * scale < 1e-12:
             raise self.fail(f"{where} <axis>", f"xyz={show(' '.join(map(str, axis)))}: a zero "
                                                f"axis has no direction")
-        if abs(norm * scale - 1) > SNAP_TOL:
+        if abs(length * scale - 1) > SNAP_TOL:
             self.warnings[f"{where} <axis>: xyz {' '.join(f'{x:g}' for x in axis)} has length "
-                          f"{norm * scale:.6g}; normalized"] = None
-        a = a / norm
+                          f"{length * scale:.6g}; normalized"] = None
+        a = a / length
         for i in range(3):
             for exact in (0.0, 1.0, -1.0):
                 if a[i] != exact and abs(a[i] - exact) <= SNAP_TOL:
                     self.snapped[f"{where} <axis> xyz[{i}] = {a[i]!r} taken as {exact:g}"] = None
                     a[i] = exact
-        a = a / np.linalg.norm(a)
+        a = a / norm(a)
         if a[0] == 0:  # about x only: Rx(alpha) z = (0, -sin alpha, cos alpha)
             alpha, text = self.snap_angle(math.atan2(-a[1], a[2]), f"{where} <axis> angle")
             return (Rotation(0, alpha, text),) if alpha != 0 else ()
@@ -289,7 +290,7 @@ class _Reader:
         ixx, iyy, izz, ixy, ixz, iyz = mom
         Ic = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         R = T[:3, :3]
-        return _Body(m, T[:3, 3].copy(), R @ Ic @ R.T if pieces else Ic)
+        return _Body(m, T[:3, 3].copy(), matmul(matmul(R, Ic), R.T) if pieces else Ic)
 
 
 def _fold_offset(before: tuple[Piece, ...], prismatic: bool
@@ -613,7 +614,7 @@ class _Walk:
 
     def _own(self, lk: str, frame: np.ndarray, into: _Body) -> None:
         b, R = self.tree.bodies[lk], frame[:3, :3]
-        into.add(_Body(b.m, frame[:3, 3] + R @ b.c, R @ b.I @ R.T), lk)
+        into.add(_Body(b.m, frame[:3, 3] + matmul(R, b.c), matmul(matmul(R, b.I), R.T)), lk)
 
     def _hang(self, lk: str, frame: np.ndarray, into: _Body | None) -> None:
         """Lock every branch off the chain below ``lk`` at zero and lump it into ``into``
@@ -628,8 +629,8 @@ class _Walk:
             Tj = tree.origins[j][1]
             sub = tree.child_link(j)
             if into is not None:
-                self._own(sub, at @ Tj, into)
-            stack.extend((k, at @ Tj) for k in reversed(tree.children[sub]))
+                self._own(sub, matmul(at, Tj), into)
+            stack.extend((k, matmul(at, Tj)) for k in reversed(tree.children[sub]))
 
     def run(self, base: str, path_joints: list[str], ymap: dict[str, Any],
             overrides: Mapping[str, Mapping[str, float]]) -> None:
@@ -651,7 +652,7 @@ class _Walk:
                                                   "not a degree of freedom of its own)")
             if jtype == "fixed":
                 self.pending += pieces
-                T = T @ Tj
+                T = matmul(T, Tj)
                 if body is not None:
                     self._own(child, T, body)
                 self._hang(child, T, body)

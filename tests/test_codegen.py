@@ -62,12 +62,8 @@ def test_c_has_no_heap_and_static_work_sizes():
         assert f"#define smart3_{fn}_SZ_W " in header
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("robot", SHIPPED)
-def test_committed_generated_is_fresh(robot, tmp_path):
-    """Regenerate into a temporary folder: every file must equal the committed one."""
-    out = tmp_path / robot
-    generate(load_robot(spec_path(robot)), out)
+def _assert_same_as_committed(robot: str, out) -> None:
+    """Every file of ``out`` (generated from the shipped spec) equals the committed one."""
     committed = REPO / "generated" / robot
     cmp = filecmp.dircmp(committed, out)
     assert not cmp.left_only and not cmp.right_only, (cmp.left_only, cmp.right_only)
@@ -83,6 +79,46 @@ def test_committed_generated_is_fresh(robot, tmp_path):
         assert (committed / name).read_bytes() == fresh, (
             f"generated/{robot}/{name} is stale: run modelgen generate "
             f"modelgen/robots/{robot}.yaml (from the repository top)")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", SHIPPED)
+def test_committed_generated_is_fresh(robot, tmp_path):
+    """Regenerate into a temporary folder: every file must equal the committed one."""
+    out = tmp_path / robot
+    generate(load_robot(spec_path(robot)), out)
+    _assert_same_as_committed(robot, out)
+
+
+@pytest.mark.parametrize("robot", ["smart3", pytest.param("ur5", marks=pytest.mark.slow)])
+def test_generated_bytes_do_not_depend_on_round_off(robot, tmp_path, monkeypatch):
+    """generated/ must be byte-identical on every machine, whose LAPACK and BLAS round
+    differently (issue 27: another CPU changed the last digit of every base-parameter map).
+    Stand-ins for another machine: the random states of the base parameters in reverse
+    order (another round-off in every QR and SVD of the double-precision stack, other
+    states in the exact elimination) and BLAS on one thread. Every file still equals the
+    committed one, and the old double-precision least squares does differ here."""
+    from threadpoolctl import threadpool_limits
+
+    import modelgen.base
+
+    states = modelgen.base._states
+    monkeypatch.setattr(modelgen.base, "_states", lambda *a: states(*a)[::-1])
+    with threadpool_limits(limits=1, user_api="blas"):
+        generate(load_robot(spec_path(robot)), tmp_path / robot)
+    _assert_same_as_committed(robot, tmp_path / robot)
+    # the witness: least squares in double precision over the reordered stack is not
+    # byte-identical to the recorded map, so the test above would catch a regression
+    rec = json.loads((REPO / "generated" / robot / "manifest.json").read_text())
+    base = rec["parameters"]["base"]
+    Y = ca.Function.load(str(REPO / "generated" / robot / "regressor.casadi"))
+    W = modelgen.base.stacked(Y, states(Y.size1_in(0), base["states"], 0)[::-1])
+    kept = base["columns"]
+    names = rec["parameters"]["standard"]["names"]
+    dropped = [j for j in range(len(names)) if j not in kept
+               and names[j] not in base["no_effect"]]
+    Kd = np.linalg.lstsq(W[:, kept], W[:, dropped], rcond=None)[0]
+    assert np.abs(Kd - np.array(base["map"])[:, dropped]).max() > 0
 
 
 def test_generation_is_deterministic(tmp_path):

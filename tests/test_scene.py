@@ -55,7 +55,9 @@ def test_tool_axis_arrows_are_the_columns_of_R(name, tmp_path):
 
 def test_describe_says_where_the_tool_points():
     text = describe(start_scene(load_scenario("panda_adaptive")))
-    assert "tool z axis [-0.0, -0.0, -1.0]: into the plane" in text
+    # a round-off's sign (-0.0 on one machine, 0.0 on another) is never printed
+    assert "tool z axis [0.0, 0.0, -1.0]: into the plane" in text
+    assert "-0.0," not in text and "-0.0]" not in text
 
 
 def test_show_cli_writes_a_png_and_never_over_a_users_file(tmp_path, capsys):

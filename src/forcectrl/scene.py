@@ -82,16 +82,22 @@ def start_scene(sc: Scenario) -> StartScene:
 def describe(scene: StartScene) -> str:
     """The start in words: the configuration, the tool point and the tool axes against
     the plane's normal (which of them points into the plane)."""
-    lines = [f"{scene.name}: {scene.robot} at q0 = {np.round(scene.q0, 4).tolist()}",
-             f"tool point {np.round(scene.skeleton[-1], 4).tolist()} m"]
+    lines = [f"{scene.name}: {scene.robot} at q0 = {_rounded(scene.q0)}",
+             f"tool point {_rounded(scene.skeleton[-1])} m"]
     for i, axis in enumerate("xyz"):
         a = scene.tool_axes[:, i]
         c = float(a @ scene.normal)
         how = ("into the plane" if c < -0.99 else "away from the plane" if c > 0.99 else
                f"at {np.degrees(np.arccos(np.clip(-c, -1, 1))):.1f} deg from the plane's "
                f"inward normal")
-        lines.append(f"tool {axis} axis {np.round(a, 4).tolist()}: {how}")
+        lines.append(f"tool {axis} axis {_rounded(a)}: {how}")
     return "\n".join(lines)
+
+
+def _rounded(v: np.ndarray, digits: int = 4) -> list[float]:
+    """``v`` rounded for printing, a negative zero (the sign of a round-off, which differs
+    between machines) printed as 0.0."""
+    return (np.round(v, digits) + 0.0).tolist()
 
 
 def plot_start(scene: StartScene, path: str | Path | None = None):
