@@ -419,7 +419,8 @@ def generate(robot: RobotSpec | Chain, out_dir: str | Path,
     say = progress or (lambda _msg: None)
     t0 = time.perf_counter()
     chain = as_chain(robot)
-    plan = plan_output(out_dir, force=force, tool="modelgen")
+    plan = plan_output(out_dir, force=force, tool="modelgen",
+                       inputs=[f.path for f in chain.inputs])
     if not chain.inputs:
         raise RuntimeError(f"{chain.source}: the robot was not read from a file, so there is "
                            f"nothing to record its model against; write it to a file first")

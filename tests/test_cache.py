@@ -7,12 +7,15 @@ serialized functions' values, every time.
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import shutil
 import subprocess
 import sys
 import time
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,20 +37,19 @@ def good_library(tmp_path_factory):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={**os.environ, "FORCECTRL_CACHE": str(root),
                               "PYTHONPATH": str(REPO)}, check=True, cwd=root)
-    lib = root / "models" / os.path.basename(out.stdout.strip())
-    assert lib.is_file() and lib.with_name(lib.name + ".sha256").is_file()
+    lib = Path(out.stdout.strip())
+    assert lib.parent.parent == root / "models" and lib.name == fcache.LIBRARY
+    assert lib.is_file() and fcache.record_path(lib).is_file()
     return lib
 
 
 def _fresh_cache(tmp_path, monkeypatch, good_library):
     root = tmp_path / "cache"
     (root / "models").mkdir(parents=True)
-    lib = root / "models" / good_library.name
-    shutil.copy(good_library, lib)
-    shutil.copy(good_library.with_name(good_library.name + ".sha256"),
-                lib.with_name(lib.name + ".sha256"))
+    entry = root / "models" / good_library.parent.name
+    shutil.copytree(good_library.parent, entry)
     monkeypatch.setenv("FORCECTRL_CACHE", str(root))
-    return lib
+    return entry / fcache.LIBRARY
 
 
 def _assert_values_right(m):
@@ -71,7 +73,7 @@ def _zero_block(data: bytes) -> bytes:
 def test_damaged_model_library_is_rebuilt(tmp_path, monkeypatch, good_library, damage):
     lib = _fresh_cache(tmp_path, monkeypatch, good_library)
     lib.write_bytes(damage(lib.read_bytes()))
-    with pytest.warns(CacheWarning, match=r"cache entry .*smart3-.*\.so .*rebuilding"):
+    with pytest.warns(CacheWarning, match=r"cache entry .*smart3-[0-9a-f]{20} .*rebuilding"):
         m = load_model("smart3")
     assert m.backend == "compiled" and m.library == lib
     assert lib.read_bytes() == good_library.read_bytes() or fcache._damage(lib) is None
@@ -82,7 +84,7 @@ def test_forty_bit_flips_never_load(tmp_path, monkeypatch, good_library):
     """40 single-bit flips all over the library: each is noticed before it is loaded."""
     rng = np.random.default_rng(7)
     data = good_library.read_bytes()
-    side = good_library.with_name(good_library.name + ".sha256").read_text()
+    side = fcache.record_path(good_library).read_text()
 
     def rebuild(work):
         shutil.copy(good_library, work / "lib.so")  # the known-good bytes, as a compile would
@@ -90,12 +92,12 @@ def test_forty_bit_flips_never_load(tmp_path, monkeypatch, good_library):
 
     for i, pos in enumerate(rng.integers(0, len(data), 40)):
         root = tmp_path / f"c{i}"
-        lib = root / "models" / good_library.name
+        lib = root / "models" / good_library.parent.name / fcache.LIBRARY
         lib.parent.mkdir(parents=True)
         flipped = bytearray(data)
         flipped[pos] ^= 1 << int(rng.integers(0, 8))
         lib.write_bytes(bytes(flipped))
-        lib.with_name(lib.name + ".sha256").write_text(side)
+        fcache.record_path(lib).write_text(side)
         monkeypatch.setenv("FORCECTRL_CACHE", str(root))
         key = json.loads(side)["key"]  # the record says what the entry was built for
         with pytest.warns(CacheWarning, match="does not match its sha256"):
@@ -108,10 +110,10 @@ def test_forty_bit_flips_never_load(tmp_path, monkeypatch, good_library):
 
 def test_damaged_record_or_missing_symbol_means_rebuild(tmp_path, monkeypatch, good_library):
     lib = _fresh_cache(tmp_path, monkeypatch, good_library)
-    lib.with_name(lib.name + ".sha256").write_text("not a digest")
+    fcache.record_path(lib).write_text("not a digest")
     with pytest.warns(CacheWarning, match="damaged record"):
         _assert_values_right(load_model("smart3"))
-    lib.with_name(lib.name + ".sha256").unlink()
+    fcache.record_path(lib).unlink()
     with pytest.warns(CacheWarning, match="no recorded sha256"):
         load_model("smart3")
 
@@ -119,7 +121,7 @@ def test_damaged_record_or_missing_symbol_means_rebuild(tmp_path, monkeypatch, g
         shutil.copy(good_library, work / "lib.so")
         return work / "lib.so"
 
-    key = json.loads(good_library.with_name(good_library.name + ".sha256").read_text())["key"]
+    key = json.loads(fcache.record_path(good_library).read_text())["key"]
     with pytest.raises(fcache.CompileError, match="cannot be loaded"), \
             pytest.warns(CacheWarning, match="cannot be loaded"):
         fcache.load_library("models", "smart3", key, rebuild, ["smart3_no_such_symbol"])
@@ -148,12 +150,12 @@ def test_damaged_closed_loop_library_is_rebuilt(tmp_path, monkeypatch):
     env = {**os.environ, "FORCECTRL_CACHE": str(root), "PYTHONPATH": str(REPO)}
     code = "import forcectrl; forcectrl.simulate('paper_adaptive', duration=0.4)"
     subprocess.run([sys.executable, "-c", code], env=env, check=True, cwd=tmp_path)
-    (run,) = (root / "runs").glob("run-*.so")
+    (run,) = (root / "runs").glob("run-*/lib.so")
     data = bytearray(run.read_bytes())
     data[len(data) // 3] ^= 0x04
     run.write_bytes(bytes(data))
     monkeypatch.setenv("FORCECTRL_CACHE", str(root))
-    with pytest.warns(CacheWarning, match=r"runs/run-.*\.so does not match its sha256"):
+    with pytest.warns(CacheWarning, match=r"runs/run-[0-9a-f]{20} does not match its sha256"):
         r = simulate("paper_adaptive", duration=0.4)
     ref = simulate("paper_adaptive", duration=0.4, engine="loop")
     for k, v in ref.metrics.items():
@@ -169,30 +171,37 @@ def test_cache_is_bounded_least_recently_used_first(tmp_path, monkeypatch):
     now = time.time()
     libs = []
     for i in range(4):  # 4 x 400 KiB, used at t - 4h, t - 3h, ...
-        lib = root / "runs" / f"run-{i:020x}.so"
+        lib = root / "runs" / f"run-{i:020x}" / fcache.LIBRARY
+        lib.parent.mkdir()
         lib.write_bytes(bytes(400 * 1024))
-        lib.with_name(lib.name + ".sha256").write_text("0" * 64)
+        fcache.record_path(lib).write_text("0" * 64)
         os.utime(lib, (now - (4 - i) * 3600,) * 2)
         libs.append(lib)
+    legacy = root / "runs" / f"run-{9:020x}.so"  # a flat entry of an earlier version
+    legacy.write_bytes(bytes(400 * 1024))
+    os.utime(legacy, (now - 5 * 3600,) * 2)
     users = root / "runs" / "notes.txt"
     users.write_text("not a cache entry")
     freed = fcache.prune(keep=libs[0])
     assert freed > 0
-    assert [lib.exists() for lib in libs] == [True, False, False, True]  # keep, 2 oldest gone
+    assert not legacy.exists()  # the oldest of all
+    # kept, the 2 oldest entries gone with their folders, the newest kept
+    assert [lib.parent.exists() for lib in libs] == [True, False, False, True]
     assert users.read_text() == "not a cache entry"
     assert sum(e.size for e in fcache.cache_entries()) <= fcache.cache_limit()
 
 
 def test_cache_info_and_clear(tmp_path, monkeypatch, capsys, good_library):
     lib = _fresh_cache(tmp_path, monkeypatch, good_library)
-    users = lib.parent.parent / "README.txt"
+    root = lib.parent.parent.parent
+    users = root / "README.txt"
     users.write_text("mine")
     assert forcectrl_main(["cache", "info"]) == 0
     out = capsys.readouterr().out
-    assert str(lib.parent.parent) in out and "entries: 1 (models 1, runs 0, ext 0)" in out
+    assert str(root) in out and "entries: 1 (models 1, runs 0, ext 0)" in out
     assert forcectrl_main(["cache", "clear"]) == 0
     assert "removed 1 compiled libraries" in capsys.readouterr().out
-    assert not lib.exists() and users.read_text() == "mine"
+    assert not lib.parent.exists() and users.read_text() == "mine"
     assert fcache.cache_info()["entries"] == {"models": 0, "runs": 0, "ext": 0}
 
 
@@ -212,19 +221,19 @@ def test_swapped_entries_with_their_records_are_rebuilt(tmp_path, monkeypatch, g
     root = tmp_path / "c"
     (root / "models").mkdir(parents=True)
     monkeypatch.setenv("FORCECTRL_CACHE", str(root))
-    record = json.loads(good_library.with_name(good_library.name + ".sha256").read_text())
+    record = json.loads(fcache.record_path(good_library).read_text())
     other = "f" * 64
-    a = root / "models" / good_library.name
-    b = root / "models" / f"smart3-{other[:20]}.so"
+    a = root / "models" / good_library.parent.name / fcache.LIBRARY
+    b = root / "models" / f"smart3-{other[:20]}" / fcache.LIBRARY
     for lib, key in ((a, record["key"]), (b, other)):
+        lib.parent.mkdir()
         shutil.copy(good_library, lib)
-        lib.with_name(lib.name + ".sha256").write_text(json.dumps({**record, "key": key}))
+        fcache.record_path(lib).write_text(json.dumps({**record, "key": key}))
     # swap the two entries, records and all
     tmp = root / "models" / "x"
-    for ext in ("", ".sha256"):
-        os.replace(a.with_name(a.name + ext), tmp)
-        os.replace(b.with_name(b.name + ext), a.with_name(a.name + ext))
-        os.replace(tmp, b.with_name(b.name + ext))
+    os.replace(a.parent, tmp)
+    os.replace(b.parent, a.parent)
+    os.replace(tmp, b.parent)
     built = []
 
     def rebuild(work):
@@ -236,5 +245,64 @@ def test_swapped_entries_with_their_records_are_rebuilt(tmp_path, monkeypatch, g
         with pytest.warns(CacheWarning, match="moved or swapped"):
             got, _ = fcache.load_library("models", "smart3", key, rebuild, ["smart3_g"])
         assert got == lib
-        assert json.loads(lib.with_name(lib.name + ".sha256").read_text())["key"] == key
+        assert json.loads(fcache.record_path(lib).read_text())["key"] == key
     assert len(built) == 2
+
+
+def test_entry_goes_in_place_in_one_step_and_a_racing_build_keeps_the_first(
+        tmp_path, monkeypatch, good_library):
+    """Library and record are renamed into place together (one folder): a second build of
+    the same entry that finishes later (another process) finds it in place and uses it,
+    so no record is ever paired with another build's library."""
+    root = tmp_path / "c"
+    monkeypatch.setenv("FORCECTRL_CACHE", str(root))
+    key = json.loads(fcache.record_path(good_library).read_text())["key"]
+    inner = []
+
+    def first(work):
+        shutil.copy(good_library, work / "lib.so")
+        return work / "lib.so"
+
+    def racing(work):  # while we build, "another process" stores the entry first
+        inner.append(fcache.load_library("models", "smart3", key, first, ["smart3_g"])[0])
+        (work / "lib.so").write_bytes(good_library.read_bytes() + b"other build")
+        return work / "lib.so"
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CacheWarning)  # nothing to heal: no warning
+        lib, _ = fcache.load_library("models", "smart3", key, racing, ["smart3_g"])
+    assert inner == [lib] and lib.read_bytes() == good_library.read_bytes()
+    assert fcache._damage(lib, "models", "smart3", key) is None
+    assert sorted(p.name for p in lib.parent.iterdir()) == ["lib.so", "record.json"]
+    assert list((root / "tmp").iterdir()) == []  # the losing build left nothing
+
+
+def test_builds_are_byte_for_byte_reproducible(tmp_path, monkeypatch):
+    """The same library built in two caches (two random working folders) has the same
+    bytes: no path of a build is compiled in (the extension's numpy headers use
+    __FILE__)."""
+    from forcectrl import fastcall
+
+    got = {}
+    for name in ("a", "b"):
+        monkeypatch.setenv("FORCECTRL_CACHE", str(tmp_path / name))
+        fastcall._build_extension()
+        load_model("smart3")
+        got[name] = {p.relative_to(tmp_path / name): p.read_bytes()
+                     for p in (tmp_path / name).glob("*/*/lib.so")}
+    assert len(got["a"]) == 2 and got["a"] == got["b"]
+
+
+def test_a_build_that_fails_half_way_leaves_nothing(tmp_path, monkeypatch, good_library):
+    """A full disk in the middle of a build: CacheError (the callers fall back), no entry,
+    no working folder left."""
+    root = tmp_path / "c"
+    monkeypatch.setenv("FORCECTRL_CACHE", str(root))
+
+    def full(work):
+        (work / "lib.so").write_bytes(b"half a library")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with pytest.raises(fcache.CacheError, match="No space left on device"):
+        fcache.load_library("models", "smart3", "0" * 64, full, ["smart3_g"])
+    assert list((root / "tmp").iterdir()) == [] and list((root / "models").iterdir()) == []

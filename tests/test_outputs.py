@@ -250,3 +250,132 @@ def test_modelgen_writes_generated_in_the_current_folder(tmp_path, monkeypatch):
 def test_file_system_root_is_never_an_output():
     with pytest.raises(OutputError, match="never replaced"):
         plan_output("/")
+
+
+def _disk_full(*_args, **_kw):
+    raise OSError(28, "No space left on device")
+
+
+def test_full_disk_at_the_start_leaves_no_working_folder(tmp_path, monkeypatch):
+    """The working folder's marker cannot be written (ENOSPC): a clear OutputError, and no
+    hidden ``.<out>.tmp-*`` folder with an empty marker is left behind, never to be swept."""
+    import forcectrl.outputs as fout
+
+    plan = plan_output(tmp_path / "run")
+    monkeypatch.setattr(fout, "_write_marker", _disk_full)
+    with pytest.raises(OutputError, match=r"run: the disk is full .*nothing was written"):
+        write_folder(plan, lambda tmp: (tmp / "metrics.json").write_text("{}"))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_full_disk_while_writing_leaves_nothing(tmp_path):
+    plan = plan_output(tmp_path / "run")
+
+    def fill(tmp):
+        (tmp / "trajectory.npz").write_bytes(b"half")
+        _disk_full()
+
+    with pytest.raises(OutputError, match="the disk is full"):
+        write_folder(plan, fill)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_stale_working_folder_with_an_empty_marker_is_swept(tmp_path):
+    """An older version left ``.run.tmp-<hex>/`` holding a 0-byte marker on a full disk: it
+    is ours by its exact name and content, and an hour later the next run removes it. A
+    folder of the same shape that holds anything else is never touched."""
+    stale = tmp_path / f".run.tmp-{'a' * 12}"
+    stale.mkdir()
+    (stale / MARKER).write_bytes(b"")
+    users = tmp_path / f".run.tmp-{'b' * 12}"
+    users.mkdir()
+    (users / MARKER).write_bytes(b"")
+    (users / "notes.txt").write_text("mine")
+    old = time.time() - 7200
+    for p in (stale, users):
+        os.utime(p, (old, old))
+    write_folder(plan_output(tmp_path / "run"), lambda tmp: (tmp / "a.txt").write_text("x"))
+    assert not stale.exists() and (users / "notes.txt").read_text() == "mine"
+
+
+@pytest.fixture(scope="module")
+def excited(tmp_path_factory):
+    """An excite folder of smart3 with its simulated log (tiny: no optimisation)."""
+    out = tmp_path_factory.mktemp("exc") / "exc"
+    assert forcectrl_main(["excite", "smart3", "--simulate", "smart3", "--iterations", "0",
+                           "--duration", "3", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.mark.parametrize("case", ["identify-log", "identify-validate", "generate-spec",
+                                  "simulate-scenario", "sweep-scenario", "show-scenario",
+                                  "analyze-scenario", "export-scenario", "simulate-model",
+                                  "excite-model"])
+def test_no_command_writes_over_its_own_input(case, excited, tmp_path, capsys):
+    """An --out that is, or holds, a file or folder the same command reads (the log, the
+    --validate log, the spec, the scenario, the model folder) is refused even with --force,
+    naming it, and the input is left as it was (issue 27: identify --out <its excite
+    folder> --force deleted the log it had just read)."""
+    import shutil
+
+    work = tmp_path / "work"
+    shutil.copytree(excited, work)
+    scen = work / "scen.yaml"
+    doc = yaml.safe_load(shipped_scenario_path("paper_adaptive").read_text())
+    doc["simulation"]["duration"] = 0.2
+    scen.write_text(yaml.safe_dump(doc))
+    model = tmp_path / "model"
+    shutil.copytree(REPO / "generated" / "smart3", model)
+    log = str(work / "log.csv")
+    argv, reads = {
+        "identify-log": (["identify", "smart3", log, "--out", str(work)], log),
+        "identify-validate": (["identify", "smart3", str(excited / "log.csv"), "--validate",
+                               log, "--out", str(work)], log),
+        "generate-spec": (None, None),
+        "simulate-scenario": (["simulate", str(scen), "--out", str(work)], str(scen)),
+        "sweep-scenario": (["sweep", str(scen), "--vary", "gamma=1e-5,2e-5", "--out",
+                            str(work)], str(scen)),
+        "show-scenario": (["show", str(scen), "--out", str(scen)], str(scen)),
+        "analyze-scenario": (["analyze", str(scen), "--figure", str(scen)], str(scen)),
+        "export-scenario": (["export-c", str(scen), "--out", str(work)], str(scen)),
+        "simulate-model": (["simulate", str(scen), "--set", f"robot={model}", "--out",
+                            str(model)], str(model)),
+        "excite-model": (["excite", str(model), "--iterations", "0", "--out", str(model)],
+                         str(model)),
+    }[case]
+    before = {**_tree(work), **{f"model/{k}": v for k, v in _tree(model).items()}}
+    if case == "generate-spec":
+        spec = work / "arm.yaml"
+        spec.write_bytes(spec_path("planar2r").read_bytes())
+        assert modelgen_main(["generate", str(spec), "--out", str(work), "--force"]) == 2
+        reads = str(spec)
+        before = {**_tree(work), **{f"model/{k}": v for k, v in _tree(model).items()}}
+    else:
+        assert forcectrl_main([*argv, "--force"]) == 2, case
+    err = capsys.readouterr().err
+    assert f"{reads}, which this command reads" in err and "even with --force" in err, err
+    assert {**_tree(work), **{f"model/{k}": v for k, v in _tree(model).items()}} == before
+
+
+def test_show_twice_into_a_folder_of_someone_else(tmp_path, monkeypatch, capsys):
+    """``show --out a.png`` in a folder that is not the tool's, run twice: the second run
+    replaces the figure it wrote (a PNG carries the tool's chunk), while a PNG of someone
+    else's of that name is still refused without --force."""
+    monkeypatch.chdir(tmp_path)
+    assert forcectrl_main(["show", "paper_adaptive", "--out", "a.png"]) == 0
+    first = (tmp_path / "a.png").read_bytes()
+    assert first.startswith(b"\x89PNG") and b"forcectrl-output" in first[:4096]
+    assert forcectrl_main(["show", "paper_adaptive", "--out", "a.png"]) == 0
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.figure()
+    plt.savefig(tmp_path / "mine.png")
+    plt.close("all")
+    mine = (tmp_path / "mine.png").read_bytes()
+    capsys.readouterr()
+    assert forcectrl_main(["show", "paper_adaptive", "--out", "mine.png"]) == 2
+    assert "was not written by forcectrl" in capsys.readouterr().err
+    assert (tmp_path / "mine.png").read_bytes() == mine

@@ -3,20 +3,26 @@
 Where: ``$FORCECTRL_CACHE``, else the platform's user cache folder (platformdirs; on Linux
 ``~/.cache/forcectrl``). Never the source tree or the installed package.
 
-Each library ``<kind>/<name>-<key>.so`` is stored with ``<...>.so.sha256``, its record:
-the sha256 of its bytes and what it was built for (kind, name and the whole key: the hash
-of the C source, flags, compiler and CasADi version), written after a successful compile.
-Before a library is loaded its bytes are hashed and compared with the record, and the
-record's key with the key asked for; a mismatch (a damaged file, or an entry renamed or
-swapped with another one, record and all), an empty or unloadable file or a missing symbol
-means the entry is removed and rebuilt, with a one-line :class:`CacheWarning`. A cache that
-cannot be written raises :class:`CacheError`, on which the callers fall back to the
-serialized functions (or CasADi's virtual machine) with a warning.
+Each entry is a folder ``<kind>/<name>-<key>/`` holding the library ``lib.so`` and its
+record ``record.json``: the sha256 of the library's bytes and what it was built for (kind,
+name and the whole key: the hash of the C source, flags, compiler and CasADi version). An
+entry is built in a private working folder and put in place by **one** rename of that
+folder, library and record together, so two processes building the same entry never pair
+one's record with the other's library (the second rename finds the entry in place and
+the second process uses it). Builds are reproducible (the compiler runs in the working
+folder on relative file names, so no path of ours is compiled in), and so are the entries
+of two processes. Before a library is loaded its bytes are hashed and compared with the
+record, and the record's key with the key asked for; a mismatch (a damaged file, or an
+entry renamed or swapped with another one, record and all), an empty or unloadable file or
+a missing symbol means the entry is removed and rebuilt, with a one-line
+:class:`CacheWarning`. A cache that cannot be written raises :class:`CacheError`, on which
+the callers fall back to the serialized functions (or CasADi's virtual machine) with a
+warning; a build that fails half-way (a full disk) leaves nothing behind.
 
 The cache is bounded: after each build, the least recently used entries are removed until
 the total is at most :func:`cache_limit` bytes (``$FORCECTRL_CACHE_MAX_MB``, default
-:data:`DEFAULT_LIMIT_MB` MiB). Only files the cache wrote (by their name pattern) are ever
-removed.
+:data:`DEFAULT_LIMIT_MB` MiB). Only entries the cache wrote (by their name pattern, and
+the flat ``<name>-<key>.so`` files of earlier versions) are ever removed.
 
 Examples
 --------
@@ -28,6 +34,7 @@ Examples
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -62,6 +69,7 @@ __all__ = [
     "compiler",
     "file_sha256",
     "load_library",
+    "record_path",
 ]
 
 #: default size bound of the cache, MiB
@@ -69,8 +77,15 @@ DEFAULT_LIMIT_MB = 1024
 #: sub-folders of the cache: model libraries, compiled closed-loop runs and the Python
 #: extension of the direct model calls (:mod:`forcectrl.fastcall`)
 KINDS = ("models", "runs", "ext")
-_ENTRY = re.compile(r"^[a-z0-9_]+-[0-9a-f]{20}\.so$")
+#: an entry folder, ``<name>-<key[:20]>``
+_ENTRY = re.compile(r"^[a-z0-9_]+-[0-9a-f]{20}$")
+#: the flat library files of earlier versions (``<name>-<key[:20]>.so`` beside its
+#: ``.so.sha256``): removed by the bound and by ``clear``, never loaded
+_LEGACY = re.compile(r"^[a-z0-9_]+-[0-9a-f]{20}\.so$")
+#: the library and its record inside an entry
+LIBRARY, RECORD = "lib.so", "record.json"
 _TMP_PREFIX = "build-"
+_TRASH_PREFIX = "trash-"
 _STALE_SECONDS = 3600.0
 
 
@@ -116,6 +131,10 @@ def compiler() -> str | None:
 def compile_shared(source: Path, target: Path, flag_sets: Sequence[Sequence[str]]) -> Path:
     """Compile C ``source`` into the shared library ``target``, trying ``flag_sets`` in order.
 
+    The compiler runs in ``source``'s folder on relative names, so that no path of the
+    build (a random working folder) ends up in the library (``__FILE__`` in a header, a
+    debug string): two builds of the same source give the same bytes.
+
     Raises
     ------
     CompileError
@@ -124,9 +143,11 @@ def compile_shared(source: Path, target: Path, flag_sets: Sequence[Sequence[str]
     cc = compiler()
     if cc is None:
         raise CompileError("no C compiler found (set CC or install gcc)")
+    here = source.parent
+    out = os.path.relpath(target, here)
     err = ""
     for flags in flag_sets:
-        proc = subprocess.run([cc, *flags, str(source), "-o", str(target), "-lm"],
+        proc = subprocess.run([cc, *flags, source.name, "-o", out, "-lm"], cwd=here,
                               capture_output=True, text=True, check=False)
         if proc.returncode == 0:
             return target
@@ -134,8 +155,9 @@ def compile_shared(source: Path, target: Path, flag_sets: Sequence[Sequence[str]
     raise CompileError(f"compiling {source} failed:\n{err[-2000:]}")
 
 
-def _sidecar(lib: Path) -> Path:
-    return lib.with_name(lib.name + ".sha256")
+def record_path(lib: Path) -> Path:
+    """The record of the library ``lib`` of an entry (``record.json`` beside it)."""
+    return lib.with_name(RECORD)
 
 
 def _record(digest: str, kind: str, name: str, key: str) -> str:
@@ -145,12 +167,20 @@ def _record(digest: str, kind: str, name: str, key: str) -> str:
 
 
 def _damage(lib: Path, kind: str, name: str, key: str) -> str | None:
-    """Why the entry ``lib`` must not be loaded for ``kind/name/key``, or None when its
-    bytes match its record and the record says it was built for exactly that key (an entry
-    renamed or swapped with another one, record and all, is not taken)."""
+    """Why the entry of library ``lib`` must not be loaded for ``kind/name/key``, or None
+    when its bytes match its record and the record says it was built for exactly that key
+    (an entry renamed or swapped with another one, record and all, is not taken)."""
+    entry = lib.parent
+    if entry.is_symlink() or not entry.is_dir():
+        return "is not a folder of the cache"
     try:
         size = lib.stat().st_size
-        raw = read_bounded(_sidecar(lib), 4096)
+    except FileNotFoundError:
+        return "has no library"
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror or exc})"
+    try:
+        raw = read_bounded(record_path(lib), 4096)
     except FileNotFoundError:
         return "has no recorded sha256"
     except OSError as exc:
@@ -181,37 +211,57 @@ def _show_key(record: dict) -> str:
             f"{key[:20] if isinstance(key, str) else key}...")
 
 
-def _remove(lib: Path) -> None:
-    for p in (lib, _sidecar(lib)):
+def _remove(path: Path) -> None:
+    """Remove an entry: its folder (renamed away in one step, then deleted), or a legacy
+    flat library and its record."""
+    if _LEGACY.match(path.name) or not _ENTRY.match(path.name):
+        for p in (path, path.with_name(path.name + ".sha256")):
+            try:
+                p.unlink()
+            except FileNotFoundError:
+                pass
+        return
+    if path.is_symlink() or not path.is_dir():
         try:
-            p.unlink()
+            path.unlink()
         except FileNotFoundError:
             pass
-
-
-def _build(root: Path, lib: Path, build: Callable[[Path], Path], record: Callable[[str], str]
-           ) -> None:
-    """Run ``build(workdir) -> built .so`` in a private folder and store the result."""
+        return
+    trash = path.parent.parent / "tmp" / f"{_TRASH_PREFIX}{os.getpid()}-{secrets.token_hex(6)}"
+    trash.parent.mkdir(exist_ok=True)
     try:
-        lib.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(path, trash)
+    except FileNotFoundError:
+        return  # another process removed it
+    shutil.rmtree(trash, ignore_errors=True)
+
+
+def _build(root: Path, entry: Path, build: Callable[[Path], Path],
+           record: Callable[[str], str]) -> None:
+    """Run ``build(workdir) -> built .so`` in a private folder and put the entry (library
+    and record) in place with one rename; an entry another process put there first is
+    kept (it is verified when loaded). Nothing is left behind on failure."""
+    work = None
+    try:
+        entry.parent.mkdir(parents=True, exist_ok=True)
         (root / "tmp").mkdir(exist_ok=True)
         work = root / "tmp" / f"{_TMP_PREFIX}{os.getpid()}-{secrets.token_hex(6)}"
         work.mkdir()
+        built = build(work)
+        staged = work / "entry"
+        staged.mkdir()
+        os.replace(built, staged / LIBRARY)
+        (staged / RECORD).write_text(record(file_sha256(staged / LIBRARY)), encoding="ascii")
+        try:
+            os.rename(staged, entry)
+        except OSError as exc:
+            if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not entry.is_dir():
+                raise
     except OSError as exc:
         raise CacheError(f"the cache {root} cannot be written ({exc.strerror or exc})") from None
-    try:
-        built = build(work)
-        digest = file_sha256(built)
-        side = work / "lib.sha256"
-        side.write_text(record(digest), encoding="ascii")
-        try:
-            os.replace(built, lib)
-            os.replace(side, _sidecar(lib))
-        except OSError as exc:
-            raise CacheError(f"the cache {root} cannot be written "
-                             f"({exc.strerror or exc})") from None
     finally:
-        shutil.rmtree(work, ignore_errors=True)
+        if work is not None:
+            shutil.rmtree(work, ignore_errors=True)
 
 
 def load_library(kind: str, name: str, key: str, build: Callable[[Path], Path],
@@ -234,9 +284,10 @@ def load_library(kind: str, name: str, key: str, build: Callable[[Path], Path],
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
     root = cache_root()
-    lib = root / kind / f"{name}-{key[:20]}.so"
+    entry = root / kind / f"{name}-{key[:20]}"
+    lib = entry / LIBRARY
     for attempt in range(2):
-        if lib.is_file():
+        if entry.exists() or entry.is_symlink():
             reason = _damage(lib, kind, name, key)
             if reason is None:
                 try:
@@ -253,15 +304,16 @@ def load_library(kind: str, name: str, key: str, build: Callable[[Path], Path],
                     return lib, funcs
             if attempt:
                 raise CompileError(f"the library built for {name} {reason}")
-            warnings.warn(f"cache entry {lib} {reason}; rebuilding", CacheWarning, stacklevel=3)
+            warnings.warn(f"cache entry {entry} {reason}; rebuilding", CacheWarning,
+                          stacklevel=3)
             try:
-                _remove(lib)
+                _remove(entry)
             except OSError as exc:
-                raise CacheError(f"the damaged cache entry {lib} cannot be removed "
+                raise CacheError(f"the damaged cache entry {entry} cannot be removed "
                                  f"({exc.strerror or exc})") from None
         elif attempt:
-            raise CompileError(f"the library built for {name} vanished from {lib.parent}")
-        _build(root, lib, build, lambda digest: _record(digest, kind, name, key))
+            raise CompileError(f"the library built for {name} vanished from {entry.parent}")
+        _build(root, entry, build, lambda digest: _record(digest, kind, name, key))
         prune(keep=lib)
     raise AssertionError("unreachable")
 
@@ -286,25 +338,36 @@ def cache_entries() -> list[CacheEntry]:
     out = []
     for kind in KINDS:
         try:
-            files = list((root / kind).iterdir())
+            found = list((root / kind).iterdir())
         except OSError:
             continue
-        for lib in files:
-            if not _ENTRY.match(lib.name) or not lib.is_file() or lib.is_symlink():
+        for path in found:
+            if path.is_symlink():
+                continue
+            if _ENTRY.match(path.name) and path.is_dir():
+                lib, parts = path / LIBRARY, [path / LIBRARY, path / RECORD]
+            elif _LEGACY.match(path.name) and path.is_file():
+                lib, parts = path, [path, path.with_name(path.name + ".sha256")]
+            else:
                 continue
             try:
-                st = lib.stat()
-                side = _sidecar(lib)
-                size = st.st_size + (side.stat().st_size if side.is_file() else 0)
+                used = lib.stat().st_mtime if lib.is_file() else path.stat().st_mtime
+                size = sum(p.stat().st_size for p in parts if p.is_file())
             except OSError:
                 continue
-            out.append(CacheEntry(lib, kind, size, st.st_mtime))
+            out.append(CacheEntry(lib, kind, size, used))
     return sorted(out, key=lambda e: e.last_used)
+
+
+def _entry_of(e: CacheEntry) -> Path:
+    """What removing ``e`` removes: its folder, or a legacy flat library."""
+    return e.path if _LEGACY.match(e.path.name) else e.path.parent
 
 
 def _sweep_tmp(root: Path, everything: bool = False) -> None:
     try:
-        work = [p for p in (root / "tmp").iterdir() if p.name.startswith(_TMP_PREFIX)]
+        work = [p for p in (root / "tmp").iterdir()
+                if p.name.startswith((_TMP_PREFIX, _TRASH_PREFIX))]
     except OSError:
         return
     now = time.time()
@@ -330,7 +393,7 @@ def prune(keep: Path | None = None) -> int:
         if keep is not None and e.path == keep:
             continue
         try:
-            _remove(e.path)
+            _remove(_entry_of(e))
         except OSError:
             continue
         total -= e.size
@@ -352,7 +415,7 @@ def cache_clear() -> tuple[int, int]:
     count = freed = 0
     for e in entries:
         try:
-            _remove(e.path)
+            _remove(_entry_of(e))
         except OSError:
             continue
         count += 1

@@ -28,7 +28,7 @@ from forcectrl.identify import LogError
 from forcectrl.model import ModelError, StaleSpecWarning, load_model
 from forcectrl.outputs import OutputError, plan_file, plan_output, write_file, write_folder
 from forcectrl.safeyaml import YamlError, load_yaml
-from forcectrl.scenario import SCENARIOS_DIR, ScenarioError, load_scenario
+from forcectrl.scenario import SCENARIOS_DIR, Scenario, ScenarioError, load_scenario, scenario_file
 from forcectrl.simulate import GainWarning, Result, RunWarning, SimulationError, simulate
 from forcectrl.sweeps import METRICS, SweepError, parse_range, sweep
 
@@ -93,6 +93,15 @@ def _scenario(args: argparse.Namespace):
     return load_scenario(args.scenario, values)
 
 
+def scenario_inputs(scenario: str | Path, sc: Scenario) -> list[Path]:
+    """What a command on a scenario reads: the scenario file and the model folders of the
+    controller and the plant (an output is never one of them, nor holds one)."""
+    out = [scenario_file(scenario), load_model(sc.robot).folder]
+    if sc.plant is not None and sc.plant.robot is not None:
+        out.append(load_model(sc.plant.robot).folder)
+    return out
+
+
 def _key_value(source: str, item: str, usage: str) -> tuple[str, str]:
     """``KEY=TEXT`` of a --set or --vary argument, or a ScenarioError naming it."""
     key, sep, text = item.partition("=")
@@ -128,7 +137,8 @@ class _Bar:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     sc = _scenario(args)
     names = ["trajectory.npz", "metrics.json"] + ([] if args.no_figure else ["figure.png"])
-    plan = plan_output(args.out or f"out/{sc.name}", force=args.force, expect=names)
+    plan = plan_output(args.out or f"out/{sc.name}", force=args.force, expect=names,
+                       inputs=scenario_inputs(args.scenario, sc))
     bar = _Bar(args.quiet)
     try:
         r = simulate(sc, log_every=args.log_every, progress=bar)
@@ -153,7 +163,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             vary[key] = parse_range(text)
         except ValueError as exc:
             raise ScenarioError(sc.source, key, f"--vary: {exc}") from None
-    plan = plan_output(args.out or f"out/{sc.name}-sweep", force=args.force)
+    plan = plan_output(args.out or f"out/{sc.name}-sweep", force=args.force,
+                       inputs=scenario_inputs(args.scenario, sc))
     df = sweep(sc, vary, mode=args.mode, workers=args.workers, scheduler=args.scheduler,
                progress=not args.quiet)
 
@@ -202,11 +213,14 @@ def _table(results: list[Result]) -> str:
 def _cmd_paper(args: argparse.Namespace) -> int:
     from forcectrl.plots import plot_comparison
 
-    plan = plan_output(args.out or "out/paper", force=args.force)
+    files = [SCENARIOS_DIR / f"{name}.yaml" for name in _PAPER]
+    scenarios = [load_scenario(f) for f in files]
+    inputs = [x for f, sc in zip(files, scenarios, strict=True) for x in scenario_inputs(f, sc)]
+    plan = plan_output(args.out or "out/paper", force=args.force, inputs=inputs)
     results = []
-    for name in _PAPER:
-        print(f"running {name} ...", flush=True)
-        results.append(simulate(SCENARIOS_DIR / f"{name}.yaml"))
+    for sc in scenarios:
+        print(f"running {sc.name} ...", flush=True)
+        results.append(simulate(sc))
 
     def fill(tmp: Path) -> None:
         for r in results:
@@ -228,7 +242,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     rep = analyze(sc)
     fig = None
     if rep.spr is not None and not args.no_figure:
-        fig = plan_file(args.figure or f"out/{sc.name}/spr.png", force=args.force)
+        fig = plan_file(args.figure or f"out/{sc.name}/spr.png", force=args.force,
+                        inputs=scenario_inputs(args.scenario, sc))
     if args.json:
         print(json.dumps(rep.to_dict(), indent=2))
     else:
@@ -244,7 +259,8 @@ def _cmd_show(args: argparse.Namespace) -> int:
     from forcectrl.scene import describe, plot_start, start_scene
 
     sc = _scenario(args)
-    plan = plan_file(args.out or f"out/{sc.name}/start.png", force=args.force)
+    plan = plan_file(args.out or f"out/{sc.name}/start.png", force=args.force,
+                     inputs=scenario_inputs(args.scenario, sc))
     scene = start_scene(sc)
     print(describe(scene))
     write_file(plan, lambda tmp: plot_start(scene, tmp))

@@ -46,7 +46,7 @@ from forcectrl.controller import N_STATE, ORIENTATIONS, reference_controller_ste
 from forcectrl.integrity import seal
 from forcectrl.model import _sha256, load_model
 from forcectrl.outputs import MARKER, plan_output, write_folder
-from forcectrl.scenario import Scenario, load_scenario
+from forcectrl.scenario import Scenario, load_scenario, scenario_file
 from forcectrl.simulate import controller_params
 from forcectrl.textsafe import code_text
 
@@ -220,8 +220,10 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     for name, v in (("u_max", u_max), ("f_max", f_max)):
         if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
-    plan = plan_output(out, force=force)
     model = load_model(sc.robot, backend="serialized")
+    source = (scenario_file(scenario) if not isinstance(scenario, Scenario)
+              else Path(sc.source) if Path(sc.source).is_file() else None)
+    plan = plan_output(out, force=force, inputs=[source, model.folder])
     say(f"building the {sc.gains.law} step of {sc.robot} with references")
     step = reference_controller_step(model, sc.gains.law, sc.force, name="fc_core",
                                      orientation=sc.orientation)

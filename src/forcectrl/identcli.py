@@ -45,7 +45,8 @@ def _cmd_excite(args: argparse.Namespace) -> int:
                              max_iterations=args.iterations, seed=args.seed)
     opts.check()
     names = ["excitation.csv", "report.json", "excitation.png"] + (["log.csv"] if plant else [])
-    plan = plan_output(args.out or f"out/{m.name}-excitation", force=args.force, expect=names)
+    plan = plan_output(args.out or f"out/{m.name}-excitation", force=args.force, expect=names,
+                       inputs=[m.folder, plant.folder if plant is not None else None])
     ex = excite(m, opts, progress=lambda s: print(f"  .. {s}", flush=True))
     n = m.n
     cols = [f"q{i + 1}" for i in range(n)]
@@ -78,7 +79,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     names = ["identified.yaml", "report.json", "report.md", "torques.png"]
     if m.manifest.get("urdf") is not None or m.manifest["spec"]["copy"].endswith(".urdf"):
         names.append("identified.urdf")
-    plan = plan_output(args.out or f"out/{m.name}-identified", force=args.force, expect=names)
+    plan = plan_output(args.out or f"out/{m.name}-identified", force=args.force, expect=names,
+                       inputs=[m.folder, args.log, args.validate])
     res = identify(m, log, method=args.method, options=opts)
     if val is not None:
         res.data["validation"] = {"log": str(args.validate),

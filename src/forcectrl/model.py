@@ -51,6 +51,7 @@ from forcectrl.cache import (
     compile_shared,
     compiler,
     load_library,
+    record_path,
 )
 from forcectrl.fastcall import HELPER_C, ModelCalls
 from forcectrl.integrity import FIELD as _SEAL
@@ -716,7 +717,7 @@ def _file_stat(path: Path | None) -> tuple | None:
     if path is None:
         return None
     out = []
-    for p in (path, path.with_name(path.name + ".sha256")):
+    for p in (path, record_path(path)):
         try:
             st = p.stat()
         except OSError:

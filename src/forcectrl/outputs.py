@@ -46,11 +46,12 @@ import re
 import secrets
 import shutil
 import time
+import zlib
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from forcectrl.safeio import read_bounded
+from forcectrl.safeio import open_regular, read_bounded
 
 __all__ = [
     "MARKER",
@@ -194,7 +195,8 @@ def _sweep_stale(parent: Path) -> None:
             old = now - p.lstat().st_mtime > STALE_SECONDS
         except OSError:
             continue
-        if old and p.is_dir() and not p.is_symlink() and our_files(p) is not None:
+        if old and p.is_dir() and not p.is_symlink() and (our_files(p) is not None
+                                                          or _empty_work(p)):
             shutil.rmtree(p, ignore_errors=True)
 
 
@@ -251,7 +253,8 @@ def _probe_writable(folder: Path, what: Path) -> None:
 
 
 def plan_output(out: str | os.PathLike, *, force: bool = False,
-                tool: str = "forcectrl", expect: Iterable[str] = ()) -> OutputPlan:
+                tool: str = "forcectrl", expect: Iterable[str] = (),
+                inputs: Iterable[str | os.PathLike | None] = ()) -> OutputPlan:
     """Check an output folder before any work is done.
 
     Parameters
@@ -267,6 +270,11 @@ def plan_output(out: str | os.PathLike, *, force: bool = False,
     expect : iterable of str
         The files the work will write (relative paths), where known: a clash with a file
         of someone else's is then refused before the work starts.
+    inputs : iterable of paths
+        The files and folders the command reads (a log, a spec, a scenario, a model
+        folder; None entries are skipped): ``out`` that is one of them or holds one is
+        refused, even with ``force``, since replacing it would delete the command's own
+        input.
 
     Raises
     ------
@@ -274,7 +282,7 @@ def plan_output(out: str | os.PathLike, *, force: bool = False,
         If ``out`` is an existing file, a link to nothing, a name too long for the file
         system, the current folder or one of its parents, a folder holding files the tool
         did not write (without ``force``; with it, one of the same name as a file to be
-        written), or cannot be written.
+        written), a folder holding one of ``inputs``, or cannot be written.
     """
     raw = Path(out)
     path = Path(os.path.abspath(raw))
@@ -294,6 +302,7 @@ def plan_output(out: str | os.PathLike, *, force: bool = False,
                           f"replaced; choose a new or empty subfolder as --out")
     if real == Path(real.anchor):
         raise OutputError(f"{raw}: the file-system root is never an output folder")
+    _check_inputs(real, raw, inputs)
     recover(path)
     merge = False
     if path.is_dir():
@@ -312,6 +321,20 @@ def plan_output(out: str | os.PathLike, *, force: bool = False,
     if not merge and path.is_dir():  # replacing it renames it: that needs the folder itself
         _probe_writable(path, raw)
     return OutputPlan(path, merge, tool)
+
+
+def _check_inputs(real: Path, raw: Path, inputs: Iterable[str | os.PathLike | None]) -> None:
+    """Refuse an output (folder or file, resolved) that is one of the command's inputs or
+    holds one."""
+    for given in inputs:
+        if given is None:
+            continue
+        inp = Path(os.path.abspath(given)).resolve()
+        if inp == real or real in inp.parents:
+            what = "is" if inp == real else "holds"
+            raise OutputError(f"{raw}: {what} {given}, which this command reads; a command "
+                              f"never writes over its own input, even with --force: choose "
+                              f"another output")
 
 
 def _check_name(path: Path, raw: Path) -> None:
@@ -349,13 +372,38 @@ def _check_merge(path: Path, raw: Path, names: Iterable[str]) -> None:
                           f"choose another --out")
 
 
+#: errors of a file system that is full
+_FULL = (errno.ENOSPC, errno.EDQUOT)
+
+
+def _full_disk(path: Path, exc: OSError) -> OutputError:
+    return OutputError(f"{path}: the disk is full ({exc.strerror or exc}); nothing was "
+                       f"written")
+
+
 def _mkdtemp(parent: Path, prefix: str, tool: str) -> Path:
-    """A fresh hidden folder with our marker (so that a kill leaves recognisable garbage)."""
+    """A fresh hidden folder with our marker (so that a kill leaves recognisable garbage);
+    nothing is left when it cannot be made whole (a full disk)."""
     tmp = parent / f"{prefix}{secrets.token_hex(6)}"
     tmp.mkdir(mode=0o777)
-    os.chmod(tmp, 0o777 & ~_umask())
-    _write_marker(tmp, tool, set())
+    try:
+        os.chmod(tmp, 0o777 & ~_umask())
+        _write_marker(tmp, tool, set())
+    except OSError:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     return tmp
+
+
+def _empty_work(p: Path) -> bool:
+    """Whether ``p`` holds nothing but an empty or unreadable marker: a working folder
+    whose creation failed half-way in an older version (a full disk)."""
+    try:
+        entries = list(p.iterdir())
+    except OSError:
+        return False
+    return [e.name for e in entries] == [MARKER] and (p / MARKER).is_file() and (
+        our_files(p) is None) and (p / MARKER).stat().st_size < 64
 
 
 def _merge_into(src: Path, dst: Path) -> None:
@@ -424,9 +472,13 @@ def write_folder(plan: OutputPlan, fill: Callable[[Path], None]) -> list[str]:
     _sweep_stale(path.parent)
     if plan.merge:
         _sweep_stale(path)
-        tmp = _mkdtemp(path, ".forcectrl.tmp-", plan.tool)
-    else:
-        tmp = _mkdtemp(path.parent, f".{path.name}.tmp-", plan.tool)
+    try:
+        tmp = (_mkdtemp(path, ".forcectrl.tmp-", plan.tool) if plan.merge else
+               _mkdtemp(path.parent, f".{path.name}.tmp-", plan.tool))
+    except OSError as exc:
+        if exc.errno in _FULL:
+            raise _full_disk(path, exc) from None
+        raise
     try:
         fill(tmp)
         (tmp / MARKER).unlink()
@@ -441,14 +493,49 @@ def write_folder(plan: OutputPlan, fill: Callable[[Path], None]) -> list[str]:
         _write_marker(tmp, plan.tool, files)
         _swap_in(tmp, path)
         return sorted(files)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if exc.errno in _FULL:
+            raise _full_disk(path, exc) from None
+        raise
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
 
 
+#: the PNG chunk that marks a figure the tool wrote: ``tEXt`` keyword and value
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_TAG = b"forcectrl-output\x00written by forcectrl"
+
+
+def _tag_png(path: Path) -> None:
+    """Insert our ``tEXt`` chunk after the header of the PNG at ``path`` (anything else is
+    left as it is), so that a figure written into a folder that is not ours (``show --out
+    a.png``) is recognised as ours the next time."""
+    data = path.read_bytes()
+    if not data.startswith(_PNG_SIGNATURE) or len(data) < 33 or data[12:16] != b"IHDR":
+        return
+    end = 8 + 12 + int.from_bytes(data[8:12], "big")  # signature, IHDR with length and CRC
+    body = b"tEXt" + _PNG_TAG
+    chunk = len(_PNG_TAG).to_bytes(4, "big") + body + zlib.crc32(body).to_bytes(4, "big")
+    path.write_bytes(data[:end] + chunk + data[end:])
+
+
+def _tagged_png(path: Path) -> bool:
+    """Whether ``path`` is a PNG carrying our chunk (:func:`_tag_png`)."""
+    try:
+        with open_regular(path) as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False
+    return head.startswith(_PNG_SIGNATURE) and b"tEXt" + _PNG_TAG in head
+
+
 def _registered(path: Path) -> bool:
+    """Whether the tool wrote the file ``path``: its folder's marker lists it, or it is a
+    figure that carries our PNG chunk."""
     ours = our_files(path.parent)
-    return ours is not None and path.name in ours
+    return (ours is not None and path.name in ours) or _tagged_png(path)
 
 
 @dataclass(frozen=True)
@@ -462,22 +549,25 @@ class FilePlan:
 
 
 def plan_file(path: str | os.PathLike, *, force: bool = False,
-              tool: str = "forcectrl") -> FilePlan:
+              tool: str = "forcectrl",
+              inputs: Iterable[str | os.PathLike | None] = ()) -> FilePlan:
     """Check an output file before any work is done.
 
-    An existing file may be replaced only when the marker of its folder lists it (the tool
-    wrote it) or with ``force``.
+    An existing file may be replaced only when the tool wrote it (the marker of its folder
+    lists it, or it is a figure carrying the tool's PNG chunk) or with ``force``; never
+    when it is one of ``inputs``.
 
     Raises
     ------
     OutputError
-        If ``path`` is a folder, an existing file the tool did not write (without
-        ``force``), or its folder cannot be written.
+        If ``path`` is a folder, one of ``inputs``, an existing file the tool did not write
+        (without ``force``), or its folder cannot be written.
     """
     raw = Path(path)
     path = Path(os.path.abspath(raw))
     if path.is_dir():
         raise OutputError(f"{raw}: is a folder; give a file name")
+    _check_inputs(path.resolve(), raw, inputs)
     if (path.exists() or path.is_symlink()) and not force and not _registered(path):
         raise OutputError(f"{raw}: exists and was not written by {tool}; choose another name, "
                           f"or pass --force to overwrite it")
@@ -499,6 +589,7 @@ def write_file(plan: FilePlan, write: Callable[[Path], None]) -> Path:
     tmp = path.parent / f".{path.name}.tmp-{secrets.token_hex(6)}{path.suffix}"
     try:
         write(tmp)
+        _tag_png(tmp)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     finally:

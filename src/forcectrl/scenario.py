@@ -55,6 +55,7 @@ __all__ = [
     "log_width",
     "override_path",
     "parse_scenario",
+    "scenario_file",
     "shipped_scenario_path",
 ]
 
@@ -683,10 +684,8 @@ def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
     ``overrides`` (names as :meth:`Scenario.with_overrides` takes them) are applied to the
     document before it is validated (:func:`apply_overrides`), so they may add a field
     the file lacks."""
-    p = Path(path)
+    p = scenario_file(path)
     try:
-        if not p.exists() and not p.suffix and (SCENARIOS_DIR / f"{p}.yaml").is_file():
-            p = SCENARIOS_DIR / f"{p}.yaml"
         raw = read_limited(p)
     except YamlError as exc:
         raise ScenarioError(str(path), "", str(exc)) from None
@@ -706,6 +705,15 @@ def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
         raise ScenarioError(str(p), "", str(exc)) from None
     src = f"{p} (with overrides)"
     return _parse_doc(apply_overrides(doc, overrides, src), src, p.stem)
+
+
+def scenario_file(path: str | Path) -> Path:
+    """The file a scenario argument names: the path itself, or the shipped scenario of
+    that name (a bare name with no such file)."""
+    p = Path(path)
+    if not p.exists() and not p.suffix and (SCENARIOS_DIR / f"{p}.yaml").is_file():
+        return SCENARIOS_DIR / f"{p}.yaml"
+    return p
 
 
 def shipped_scenario_path(name: str) -> Path:
