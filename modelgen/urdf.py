@@ -421,6 +421,10 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
                  notes=tuple(notes),
                  info={"base": base, "tip": tip, "locked": walk.locked, "dropped": walk.dropped,
                        "options": list(options),
+                       # the controlled point and tool frame as given (an identified spec
+                       # of a URDF file writes them out)
+                       "tool": [float(x) for x in tool],
+                       "tool_rpy": [float(x) for x in tool_rpy],
                        # per moving joint: the URDF link whose frame its inertia is in, and
                        # the links with mass lumped into it (an identified URDF replaces
                        # the first's <inertial> and empties the others')

@@ -117,7 +117,16 @@ def test_broadcasting_shapes_and_out():
      r"puma560\.nle: qd has a non-finite entry at sample 1"),
     (lambda m: m.B(np.zeros(6), out=np.empty((6, 5))), r"puma560\.B: out must be"),
     (lambda m: m.B(np.zeros(6), workers=0), r"workers must be a whole number"),
-    (lambda m: m.g(["a"] * 6), r"puma560\.g: q is not an array of numbers"),
+    (lambda m: m.g(["a"] * 6), r"puma560\.g: q holds text \(<U1\), not real numbers"),
+    (lambda m: m.g(["1.5"] * 6), r"puma560\.g: q holds text"),  # numpy would parse it
+    (lambda m: m.g(np.zeros(6) + 1e-3j), r"puma560\.g: q holds complex numbers"),
+    (lambda m: m.g(np.zeros(6, dtype=complex)), r"puma560\.g: q holds complex numbers"),
+    (lambda m: m.g(np.zeros(6, dtype="datetime64[s]")), r"puma560\.g: q holds dates"),
+    (lambda m: m.g(np.zeros(6, dtype="timedelta64[ns]")), r"puma560\.g: q holds durations"),
+    (lambda m: m.g(np.zeros(6, dtype=bool)), r"puma560\.g: q holds booleans"),
+    (lambda m: m.g([0.1, 0.2, None, 0, 0, 0]), r"puma560\.g: q is not an array of real"),
+    (lambda m: m.B(np.zeros(6), workers=1.0), r"workers must be a whole number"),
+    (lambda m: m.B(np.zeros(6), workers=True), r"workers must be a whole number"),
 ])
 def test_refusals_name_the_argument(call, match):
     with pytest.raises(ValueError, match=match):
@@ -167,3 +176,62 @@ def test_four_threads_get_the_serial_results():
     for singles, B, batch in got.values():
         assert all(np.array_equal(a, b) for a, b in zip(singles, serial, strict=True))
         assert np.array_equal(B, serial_B) and np.array_equal(batch, np.array(serial))
+
+
+def test_fast_api_takes_any_integer_type_for_workers():
+    m = load_model("puma560")
+    Q = np.random.default_rng(1).uniform(-1, 1, (50, 6))
+    for w in (np.int64(2), np.int32(3), np.uint8(2)):
+        assert np.array_equal(m.B(Q, workers=w), m.B(Q))
+
+
+def test_out_overlapping_an_input_is_computed_as_numpy_would():
+    """``out`` sharing memory with an input (issue 27: off by 1e33): the input is read
+    before anything is written, as numpy's ufuncs copy on overlap."""
+    m = load_model("puma560")
+    rng = np.random.default_rng(2)
+    X = rng.uniform(-1, 1, (101, 6))
+    Q, QD = rng.uniform(-1, 1, (100, 6)), rng.uniform(-1, 1, (100, 6))
+    want = m.rnea(Q, QD, X[:-1].copy())
+    m.rnea(Q, QD, X[:-1], out=X[1:])
+    np.testing.assert_array_equal(X[1:], want)
+    A = rng.uniform(-1, 1, (40, 6))
+    want = m.g(A.copy())
+    m.g(A, out=A)  # in place
+    np.testing.assert_array_equal(A, want)
+
+
+def test_out_is_untouched_when_a_later_sample_is_refused():
+    """A non-finite input at sample 37 of 50: every sample is checked before ``out`` is
+    written, on the compiled and on the serialized path."""
+    for backend in ("compiled", "serialized"):
+        m = load_model("puma560", backend=backend)
+        Q = np.random.default_rng(3).uniform(-1, 1, (50, 6))
+        Q[37, 2] = np.nan
+        out = np.full((50, 6, 6), 7.0)
+        with pytest.raises(ValueError, match=r"q has a non-finite entry at sample 37"):
+            m.B(Q, out=out, workers=2)
+        assert np.all(out == 7.0), backend
+
+
+def test_broadcast_inputs_are_never_copied_to_full_size(monkeypatch):
+    """A stride-0 view of one row (np.broadcast_to) is passed as it is (issue 27: a
+    (1e8, 6) view was copied to 4.5 GB before anything was checked), and a batch that
+    could not fit in memory is refused before anything is allocated."""
+    import forcectrl.fastcall as fc
+
+    m = load_model("puma560")
+    q = np.random.default_rng(4).uniform(-1, 1, 6)
+    big = np.broadcast_to(q, (1000, 6))
+    copies = []
+    real = np.ascontiguousarray
+    monkeypatch.setattr(fc.np, "ascontiguousarray", lambda *a, **k: copies.append(1) or
+                        real(*a, **k))
+    out = m.g(big)
+    assert copies == [] and np.array_equal(out, np.broadcast_to(m.g(q), (1000, 6)))
+    with pytest.raises(ValueError, match=r"puma560\.B: a batch of shape \(10000000000000,\) "
+                                         r"needs .* GiB .* more than this machine's"):
+        m.B(np.broadcast_to(q, (10**13, 6)))
+    # strided and reversed views take no copy either
+    Q = np.random.default_rng(5).uniform(-1, 1, (20, 12))
+    np.testing.assert_array_equal(m.g(Q[::-2, 3:9]), m.g(Q[::-2, 3:9].copy()))

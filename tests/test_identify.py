@@ -209,7 +209,8 @@ def test_bad_logs_exit_2_and_write_nothing(kind, message, smart3_log, tmp_path, 
     _bad(kind, *smart3_log, log)
     if kind == "large":
         # the module (forcectrl.identify is also the function, as forcectrl.simulate is)
-        monkeypatch.setattr(importlib.import_module("forcectrl.identify"), "MAX_LOG_BYTES", 1000)
+        monkeypatch.setattr(importlib.import_module("forcectrl.logfile"), "max_file_bytes",
+                            lambda n: 1000)
     out = tmp_path / "out"
     assert main(["identify", "smart3", str(log), "--out", str(out)]) == 2
     err = capsys.readouterr().err
@@ -293,7 +294,8 @@ def test_weak_directions_are_taken_from_the_prior(tmp_path):
     """An axis 3.7e-6 rad off perpendicular (``rpy="1.5708 0 0"``, as in the xArm7's URDF)
     keeps a link's inertia about it and the next rotor inertia apart by 1e-6 of the torques:
     the rank is clear, but no excitation sees that direction. It is found, left out of the
-    condition number, and taken from the prior; the rest is identified."""
+    condition number, and taken from the prior (scaled to the log's torque unit); the rest
+    is identified."""
     from forcectrl.observability import weak_directions
 
     assert weak_directions(load_model("puma560")).names == []
@@ -318,4 +320,7 @@ def test_weak_directions_are_taken_from_the_prior(tmp_path):
     beta_true, prior = m.base_parameters.map @ theta, m.base_parameters.values
     np.testing.assert_allclose(P @ res.beta, P @ beta_true, rtol=0,
                                atol=1e-7 * np.abs(beta_true).max())
-    np.testing.assert_allclose(res.beta - P @ res.beta, prior - P @ prior, atol=1e-12)
+    # the weak part is the prior's, in the log's torque unit (c = ||tau|| / ||W beta_prior||)
+    c = res.torque_scale
+    assert 0.5 < c < 2
+    np.testing.assert_allclose(res.beta - P @ res.beta, c * (prior - P @ prior), atol=1e-12)

@@ -14,7 +14,6 @@ import json
 import math
 import os
 import sys
-import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -27,6 +26,7 @@ from forcectrl.excitation import ExcitationError
 from forcectrl.identify import LogError
 from forcectrl.model import ModelError, StaleSpecWarning, load_model
 from forcectrl.outputs import OutputError, plan_file, plan_output, write_file, write_folder
+from forcectrl.progress import ProgressBar
 from forcectrl.safeyaml import YamlError, load_yaml
 from forcectrl.scenario import SCENARIOS_DIR, Scenario, ScenarioError, load_scenario, scenario_file
 from forcectrl.simulate import GainWarning, Result, RunWarning, SimulationError, simulate
@@ -110,36 +110,12 @@ def _key_value(source: str, item: str, usage: str) -> tuple[str, str]:
     return key.strip(), text
 
 
-class _Bar:
-    """A tqdm bar for a run, shown once the run is expected to take more than 2 s."""
-
-    def __init__(self, quiet: bool) -> None:
-        self.quiet, self.bar, self.t0 = quiet, None, time.perf_counter()
-
-    def __call__(self, done: int, total: int) -> None:
-        if self.quiet:
-            return
-        if self.bar is None:
-            spent = time.perf_counter() - self.t0
-            if spent / done * (total - done) <= 2.0:
-                return
-            from tqdm.auto import tqdm
-
-            self.bar = tqdm(total=total, initial=done, unit="sample", unit_scale=True,
-                            desc="simulate", file=sys.stderr)
-        self.bar.update(done - self.bar.n)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
-
 def _cmd_simulate(args: argparse.Namespace) -> int:
     sc = _scenario(args)
     names = ["trajectory.npz", "metrics.json"] + ([] if args.no_figure else ["figure.png"])
     plan = plan_output(args.out or f"out/{sc.name}", force=args.force, expect=names,
                        inputs=scenario_inputs(args.scenario, sc))
-    bar = _Bar(args.quiet)
+    bar = ProgressBar(args.quiet)
     try:
         r = simulate(sc, log_every=args.log_every, progress=bar)
     finally:

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import scipy.optimize
 
+from forcectrl.logfile import MAX_SAMPLES, max_samples
 from forcectrl.model import RobotModel
 from forcectrl.observability import weak_directions
 
@@ -71,8 +72,10 @@ class ExcitationOptions:
     seed: int = 0
     """Seed of the random start coefficients."""
 
-    def check(self) -> None:
-        """Raise ExcitationError naming an impossible setting."""
+    def check(self, n: int | None = None) -> None:
+        """Raise ExcitationError naming an impossible setting (with ``n`` joints, also a
+        trajectory longer than a log of n joints may be: :func:`forcectrl.logfile.max_samples`,
+        so that ``identify`` reads back every log ``excite`` writes)."""
         for name in ("period", "rate", "position_range", "prismatic_range", "velocity_limit",
                      "acceleration_limit"):
             v = getattr(self, name)
@@ -88,8 +91,20 @@ class ExcitationOptions:
         if not 0 <= self.max_iterations <= 10_000:
             raise ExcitationError(f"max_iterations must be 0 ... 10000, got "
                                   f"{self.max_iterations}")
-        if (self.duration or self.period) * self.rate > 5_000_000:
-            raise ExcitationError("duration x rate must be at most 5e6 samples")
+        limit = MAX_SAMPLES if n is None else max_samples(n)
+        written = (self.duration or self.period) * self.rate
+        if written > limit:
+            raise ExcitationError(f"duration x rate must be at most {limit} samples (the most "
+                                  f"a log{'' if n is None else f' of {n} joints'} may hold), "
+                                  f"got {written:.4g}")
+        if written < 2:
+            raise ExcitationError(f"duration x rate gives {written:.3g} samples; at least 2 "
+                                  f"are needed")
+        if self.harmonics / self.period > self.rate / 4:
+            raise ExcitationError(f"the highest harmonic, {self.harmonics} / period = "
+                                  f"{self.harmonics / self.period:.4g} Hz, must be at most a "
+                                  f"quarter of the sample rate ({self.rate / 4:g} Hz): a "
+                                  f"longer period, fewer harmonics or a higher rate")
 
 
 @dataclass
@@ -203,6 +218,15 @@ def _condition(model: RobotModel, a, b, offset, basis: _Basis, T: np.ndarray) ->
     return float(math.sqrt(ev[-1] / ev[0])) if ev[0] > 0 else math.inf
 
 
+#: the cost of a singular stack (log cond of a numerically singular one is below 40)
+_SINGULAR = 1e3
+
+
+def _cond(cost: float) -> float:
+    """cond(W_b) from the cost log cond (inf for a singular stack)."""
+    return math.inf if cost >= _SINGULAR else math.exp(cost)
+
+
 def excite(model: RobotModel, opts: ExcitationOptions | None = None,
            progress: Callable[[str], None] | None = None) -> Excitation:
     """An optimised Fourier excitation for ``model`` (see the module docstring).
@@ -217,7 +241,7 @@ def excite(model: RobotModel, opts: ExcitationOptions | None = None,
         Receives a line per 10 iterations.
     """
     opts = opts or ExcitationOptions()
-    opts.check()
+    opts.check(model.n)
     say = progress or (lambda _m: None)
     n, H = model.n, opts.harmonics
     ranges = joint_ranges(model, opts)
@@ -233,15 +257,15 @@ def excite(model: RobotModel, opts: ExcitationOptions | None = None,
 
     def cost(x: np.ndarray) -> float:
         c = _condition(model, *parts(x), ts, T)
-        return math.log(c) if math.isfinite(c) else 1e3
+        return math.log(c) if math.isfinite(c) and c > 0 else _SINGULAR
 
-    before = math.exp(cost(x0))
+    before = _cond(cost(x0))
     count = [0]
 
     def step(xk: np.ndarray) -> None:
         count[0] += 1
         if count[0] % 10 == 0:
-            say(f"iteration {count[0]}: cond(W_b) = {math.exp(cost(xk)):.4g}")
+            say(f"iteration {count[0]}: cond(W_b) = {_cond(cost(xk)):.4g}")
 
     x = x0
     if opts.max_iterations:
@@ -249,7 +273,7 @@ def excite(model: RobotModel, opts: ExcitationOptions | None = None,
                                       options={"maxiter": opts.max_iterations})
         x = res.x if res.fun <= cost(x0) else x0
     a, b, offset = parts(x)
-    after = math.exp(cost(x))
+    after = _cond(cost(x))
     duration = opts.duration or opts.period
     t = np.arange(round(duration * opts.rate)) / opts.rate
     q, qd, qdd = fourier(a, b, offset, opts.period, t)

@@ -24,6 +24,9 @@ from __future__ import annotations
 import ctypes
 import itertools
 import math
+import numbers
+import operator
+import os
 import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -65,6 +68,20 @@ typedef struct {
   double* nz;                       /* room for the non-zeros of every output */
   long long bad_arg;                /* set with a non-finite input */
 } fc_plan;
+
+/* 0 when every input of the n samples is finite; else 1 + the first sample with a
+   non-finite input (its argument in bad_arg). Run before a batch writes anything. */
+long long fc_check(fc_plan* p, long long n) {
+  for (long long s = 0; s < n; ++s) {
+    for (long long i = 0; i < p->n_in; ++i) {
+      const double* a = p->arg[i] + s * p->in_stride[i];
+      for (long long k = 0; k < p->in_size[i]; ++k) {
+        if (!isfinite(a[k])) { p->bad_arg = i; return s + 1; }
+      }
+    }
+  }
+  return 0;
+}
 
 /* 0 when done; 1 + the sample index of a non-finite input (its argument in bad_arg);
    -1 when the function reports an error. */
@@ -148,8 +165,11 @@ class FunctionCaller:
         self._f = ctypes.cast(getattr(dll, symbol), ctypes.c_void_p).value
         self.run = dll.fc_run
         """The helper ``fc_run(plan, n)``."""
-        self.run.argtypes = [ctypes.c_void_p, ctypes.c_longlong]
-        self.run.restype = ctypes.c_longlong
+        self.check = dll.fc_check
+        """The helper ``fc_check(plan, n)``: every input finite, before anything is written."""
+        for helper in (self.run, self.check):
+            helper.argtypes = [ctypes.c_void_p, ctypes.c_longlong]
+            helper.restype = ctypes.c_longlong
         sizes = [ctypes.c_longlong() for _ in range(4)]
         work = getattr(dll, symbol + "_work")
         work.argtypes = [_LLP] * 4
@@ -248,12 +268,19 @@ class FunctionCaller:
     def batch(self, args: Sequence[np.ndarray], batched: Sequence[bool], count: int,
               what: str, workers: int = 1,
               out: Sequence[np.ndarray] | None = None) -> list[np.ndarray]:
-        """``count`` evaluations. ``args[i]`` is (count, size) and C-contiguous where
-        ``batched[i]``, else one sample (size,) used for all; returns (count, *shape)
-        outputs, or fills ``out`` (C-contiguous float arrays of those shapes)."""
+        """``count`` evaluations. ``args[i]`` is (count, size) where ``batched[i]`` (float64,
+        each sample contiguous, any whole-element step from one sample to the next, 0 for a
+        broadcast one), else one sample (size,) used for all; returns (count, *shape)
+        outputs, or fills ``out`` (C-contiguous float arrays of those shapes). Every input
+        is checked to be finite before anything is written."""
+        strides = [a.strides[0] // 8 if b else 0 for a, b in zip(args, batched, strict=True)]
+        p, keep = self.plan(args, strides, [np.empty((1, *s)) for s in self.out_shapes])
+        rc = self.check(ctypes.addressof(p), count)
+        del keep
+        if rc:
+            raise self.failure(rc, p, what, rc - 1)
         outs = list(out) if out is not None else [np.empty((count, *s))
                                                   for s in self.out_shapes]
-        strides = [self.in_sizes[i] if b else 0 for i, b in enumerate(batched)]
         workers = max(1, min(int(workers), count, MAX_WORKERS))
         edges = [count * k // workers for k in range(workers + 1)]
 
@@ -274,6 +301,71 @@ class FunctionCaller:
             if rc:
                 raise self.failure(rc, p, what, lo + rc - 1 if rc > 0 else None)
         return outs
+
+
+#: dtype kinds that are no real numbers, by what they hold
+_NOT_REAL = {"c": "complex numbers", "U": "text", "S": "text", "M": "dates",
+             "m": "durations", "b": "booleans", "V": "records"}
+
+
+def _numbers(a: Any, what: str, name: str) -> np.ndarray:
+    """``a`` as an array of real numbers, of its own dtype (converted later, once its size
+    is known); complex, text, dates, durations, booleans and records are refused (numpy
+    would drop an imaginary part, parse "1.5", count nanoseconds)."""
+    try:
+        v = a if isinstance(a, np.ndarray) else np.asarray(a)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{what}: {name} is not an array of numbers ({exc})") from None
+    kind = v.dtype.kind
+    if kind in _NOT_REAL:
+        raise ValueError(f"{what}: {name} holds {_NOT_REAL[kind]} ({v.dtype}), not real "
+                         f"numbers")
+    if kind == "O":  # a list of mixed objects: every element must be a real number
+        odd = next(((x,) for x in v.flat if isinstance(x, bool)
+                    or not isinstance(x, numbers.Real)), None)
+        if odd is not None:
+            (odd,) = odd
+            raise ValueError(f"{what}: {name} is not an array of real numbers (it holds "
+                             f"{type(odd).__name__} {str(odd)[:40]!r})")
+        v = v.astype(float)
+    return v
+
+
+def _float64(v: np.ndarray) -> np.ndarray:
+    return v if v.dtype == np.float64 and v.dtype.isnative else v.astype(np.float64)
+
+
+def _sample_rows(v: np.ndarray, shape: tuple[int, ...], count: int) -> np.ndarray | None:
+    """``v`` broadcast to the batch ``shape`` as a (count, size) view with a whole-element
+    step between samples and each sample contiguous (0 for a broadcast input), or None
+    where that needs a copy (another dtype, samples not contiguous, a broadcast between
+    batch dimensions)."""
+    if v.dtype != np.float64 or not v.dtype.isnative or not v.flags.aligned:
+        return None
+    full = np.broadcast_to(v, (*shape, v.shape[-1]))
+    rows = full.view()
+    try:
+        rows.shape = (count, v.shape[-1])  # only where no copy is needed
+    except AttributeError:
+        return None
+    if rows.shape[1] > 1 and rows.strides[1] != 8:
+        return None
+    if count > 1 and rows.strides[0] % 8:
+        return None
+    return rows
+
+
+def _check_memory(what: str, shape: tuple[int, ...], need: int) -> None:
+    """Refuse a batch whose outputs and input copies need more memory than the machine
+    has, before anything is allocated."""
+    try:
+        have = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):
+        return
+    if need > have:
+        raise ValueError(f"{what}: a batch of shape {shape} needs {need / 2**30:.3g} GiB for "
+                         f"its results and copies, more than this machine's "
+                         f"{have / 2**30:.3g} GiB; pass it in parts")
 
 
 def out_shape(sp: ca.Sparsity, transposed: bool = False) -> tuple[int, ...]:
@@ -347,20 +439,27 @@ class ModelCalls:
 
     def _inputs(self, name: str, args: Sequence[Any]
                 ) -> tuple[list[np.ndarray], list[bool], tuple[int, ...]]:
-        """The inputs as float arrays: one sample (size,) or a batch (..., size); the
-        broadcast batch shape (() for a single call)."""
+        """The inputs as float64 arrays: one sample (size,) or a batch (count, size), each
+        sample contiguous (a broadcast batch input stays a view with a step of 0: it is
+        never copied to full size); the broadcast batch shape (() for a single call).
+
+        Raises
+        ------
+        ValueError
+            An argument that is not real numbers (complex, text, dates, booleans,
+            records), of the wrong length, batch shapes that do not broadcast, or a batch
+            whose outputs and copies need more memory than the machine has (checked
+            before anything is copied).
+        """
         sizes, names, _ = self.meta(name)
+        what = f"{self.robot}.{name}"
         if len(args) != len(sizes):
-            raise TypeError(f"{self.robot}.{name} takes {len(sizes)} arguments "
+            raise TypeError(f"{what} takes {len(sizes)} arguments "
                             f"({', '.join(names)}), got {len(args)}")
         arrs, batched, shapes = [], [], []
         for i, a in enumerate(args):
             size = sizes[i]
-            try:
-                v = np.asarray(a, dtype=float)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"{self.robot}.{name}: {names[i]} is not an array of numbers "
-                                 f"({exc})") from None
+            v = _numbers(a, what, names[i])
             if v.ndim >= 2 and v.shape[-1] == size:
                 batched.append(True)
                 shapes.append(v.shape[:-1])
@@ -368,24 +467,33 @@ class ModelCalls:
                 v = v.reshape(size)
                 batched.append(False)
             else:
-                raise ValueError(f"{self.robot}.{name}: {names[i]} must have {size} "
+                raise ValueError(f"{what}: {names[i]} must have {size} "
                                  f"entries, or shape (..., {size}) for a batch; got shape "
                                  f"{v.shape}")
             arrs.append(v)
         if not any(batched):
-            return arrs, batched, ()
+            return [_float64(v) for v in arrs], batched, ()
         try:
             shape = np.broadcast_shapes(*shapes)
         except ValueError:
             given = ", ".join(f"{names[i]} {arrs[i].shape}" for i in range(len(arrs))
                               if batched[i])
-            raise ValueError(f"{self.robot}.{name}: the batch shapes do not broadcast: "
-                             f"{given}") from None
+            raise ValueError(f"{what}: the batch shapes do not broadcast: {given}") from None
         count = math.prod(shape)
+        views = [_sample_rows(v, shape, count) if b else None
+                 for v, b in zip(arrs, batched, strict=True)]
+        copies = sum(count * v.shape[-1] * 8 for v, view in zip(arrs, views, strict=True)
+                     if view is None and v.ndim >= 2)
+        outputs = sum(count * math.prod(s) * 8 for s in self.shapes(name))
+        _check_memory(what, shape, copies + outputs)
         for i, v in enumerate(arrs):
-            if batched[i]:
-                v = np.broadcast_to(v, (*shape, v.shape[-1]))
-                arrs[i] = np.ascontiguousarray(v.reshape(count, v.shape[-1]))
+            if not batched[i]:
+                arrs[i] = _float64(v)
+            elif views[i] is not None:
+                arrs[i] = views[i]
+            else:
+                full = np.broadcast_to(v, (*shape, v.shape[-1]))
+                arrs[i] = np.ascontiguousarray(full.reshape(count, v.shape[-1]), dtype=float)
         return arrs, batched, shape
 
     def shapes(self, name: str) -> list[tuple[int, ...]]:
@@ -396,7 +504,7 @@ class ModelCalls:
               workers: int = 1) -> np.ndarray:
         """:meth:`call` of a one-output function: the output. A single call of 1-D float64
         arrays goes straight through the extension (:data:`EXT_C`)."""
-        if out is None and workers == 1:
+        if out is None and type(workers) is int and workers == 1:
             r = self._extension(name, args)
             if r is not NotImplemented:
                 return r
@@ -421,7 +529,7 @@ class ModelCalls:
     def call(self, name: str, args: Sequence[Any], out: Any = None,
              workers: int = 1) -> list[np.ndarray]:
         """Evaluate ``name`` on ``args`` (single or batched): its outputs as arrays."""
-        if out is None and workers == 1 and self.dll is not None:
+        if out is None and type(workers) is int and workers == 1 and self.dll is not None:
             r = self._extension(name, args)
             if r is not NotImplemented:
                 return list(r) if isinstance(r, tuple) else [r]
@@ -429,9 +537,8 @@ class ModelCalls:
             if res is not None:
                 return res
         what = f"{self.robot}.{name}"
+        workers = _workers(what, workers)
         arrs, batched, shape = self._inputs(name, args)
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"{what}: workers must be a whole number >= 1, got {workers!r}")
         caller = self.caller(name)
         if not shape and caller is not None:
             res = caller.single(arrs, what)
@@ -440,6 +547,9 @@ class ModelCalls:
             outs = self._out_arrays(name, shape, out)
             if count == 0:
                 return outs
+            if out is not None:  # an input sharing memory with out is read before written
+                arrs = [a.copy() if any(np.may_share_memory(a, o) for o in outs) else a
+                        for a in arrs]
             flat = [o.reshape(count, *o.shape[len(shape):]) for o in outs]
             if caller is not None:
                 caller.batch(arrs, batched, count, what, workers, flat)
@@ -495,17 +605,32 @@ class ModelCalls:
         f = self.evaluators[name]
         fn = self.functions[name]
         flips = list(self.transposed.get(name, ())) + [False] * fn.n_out()
+        bad = [(int(np.argmax(~ok)), i) for i, (a, b) in enumerate(zip(arrs, batched,
+                                                                         strict=True))
+               for ok in [np.isfinite(a).all(axis=-1) if b else np.isfinite(a).all(keepdims=True)]
+               if not ok.all()]
+        if bad:  # every sample checked before anything is written
+            s, i = min(bad)
+            at = "" if not any(batched) else f" at sample {s if batched[i] else 0}"
+            raise ValueError(f"{what}: {fn.name_in(i)} has a non-finite entry{at}")
         for s in range(count):
             vals = [a[s] if b else a for a, b in zip(arrs, batched, strict=True)]
-            for i, v in enumerate(vals):
-                if not np.all(np.isfinite(v)):
-                    at = "" if not any(batched) else f" at sample {s}"
-                    raise ValueError(f"{what}: {fn.name_in(i)} has a non-finite entry{at}")
             res = f(*vals)
             res = res if isinstance(res, (list, tuple)) else [res]
             for j, r in enumerate(res):
                 dense = np.asarray(ca.DM(r).full())
                 outs[j][s] = (dense.T if flips[j] else dense).reshape(outs[j].shape[1:])
+
+
+def _workers(what: str, workers: Any) -> int:
+    """``workers`` as an int >= 1 (any integer type: numpy's too; never a bool or a float)."""
+    try:
+        k = operator.index(workers) if not isinstance(workers, bool) else None
+    except TypeError:
+        k = None
+    if k is None or k < 1:
+        raise ValueError(f"{what}: workers must be a whole number >= 1, got {workers!r}")
+    return k
 
 
 #: the Python extension behind the single calls: a callable per generated function that

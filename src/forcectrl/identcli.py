@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ from forcectrl.identified import identified_files, plot_torques, report, write_r
 from forcectrl.identify import METHODS, IdentifyOptions, LogError, identify, read_log, validate
 from forcectrl.model import ModelError, load_model
 from forcectrl.outputs import plan_output, write_folder
+from forcectrl.progress import ProgressBar
 
 __all__ = ["add_parsers"]
 
@@ -43,11 +45,12 @@ def _cmd_excite(args: argparse.Namespace) -> int:
                              velocity_limit=args.velocity_limit,
                              acceleration_limit=args.acceleration_limit,
                              max_iterations=args.iterations, seed=args.seed)
-    opts.check()
+    opts.check(m.n)
     names = ["excitation.csv", "report.json", "excitation.png"] + (["log.csv"] if plant else [])
     plan = plan_output(args.out or f"out/{m.name}-excitation", force=args.force, expect=names,
                        inputs=[m.folder, plant.folder if plant is not None else None])
-    ex = excite(m, opts, progress=lambda s: print(f"  .. {s}", flush=True))
+    ex = excite(m, opts, progress=None if args.quiet else
+                lambda s: print(f"  .. {s}", flush=True))
     n = m.n
     cols = [f"q{i + 1}" for i in range(n)]
     header = ["t", *cols, *(f"qd{i + 1}" for i in range(n)), *(f"qdd{i + 1}" for i in range(n))]
@@ -81,7 +84,13 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         names.append("identified.urdf")
     plan = plan_output(args.out or f"out/{m.name}-identified", force=args.force, expect=names,
                        inputs=[m.folder, args.log, args.validate])
-    res = identify(m, log, method=args.method, options=opts)
+    bar = ProgressBar(args.quiet, "identify")
+    try:
+        res = identify(m, log, method=args.method, options=opts, progress=bar)
+    finally:
+        bar.close()
+    for w in res.warnings:
+        print(f"forcectrl: warning: {w}", file=sys.stderr)
     if val is not None:
         res.data["validation"] = {"log": str(args.validate),
                                   "relative_error": validate(m, val, res.beta, opts)}
@@ -171,6 +180,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                      help="noise on the simulated torques, fraction of each joint's RMS (0.01)")
     exc.add_argument("--out", help="output folder (default out/<robot>-excitation)")
     exc.add_argument("--force", action="store_true", help=_FORCE)
+    exc.add_argument("--quiet", action="store_true", help="no progress lines")
     exc.set_defaults(func=_cmd_excite)
     idf = sub.add_parser(
         "identify", help="identify a model's dynamic parameters from a torque log",
@@ -194,4 +204,5 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                           "on it")
     idf.add_argument("--out", help="output folder (default out/<robot>-identified)")
     idf.add_argument("--force", action="store_true", help=_FORCE)
+    idf.add_argument("--quiet", action="store_true", help="no progress bar")
     idf.set_defaults(func=_cmd_identify)

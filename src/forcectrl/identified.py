@@ -23,7 +23,8 @@ from forcectrl.identify import Identification
 from forcectrl.model import RobotModel
 from forcectrl.safeyaml import load_yaml
 
-__all__ = ["identified_files", "joint_values", "plot_torques", "report", "report_markdown"]
+__all__ = ["identified_files", "identified_name", "joint_values", "plot_torques", "report",
+           "report_markdown"]
 
 
 def joint_values(theta: np.ndarray, i: int) -> dict:
@@ -57,7 +58,7 @@ def identified_files(model: RobotModel, theta: np.ndarray, source: str, method: 
     """The identified spec's files by name (see the module docstring)."""
     man = model.manifest
     spec_copy = model.folder / man["spec"]["copy"]
-    name = f"{model.name}_identified"[:64]
+    name = identified_name(model.name)
     values = [joint_values(theta, i) for i in range(model.n)]
     if man.get("urdf") is None and spec_copy.suffix == ".yaml":
         doc = load_yaml(spec_copy.read_bytes())
@@ -67,6 +68,40 @@ def identified_files(model: RobotModel, theta: np.ndarray, source: str, method: 
             j.update(v)
         return {"identified.yaml": _header(model, source, method).encode() + _dump(doc)}
     return _urdf_files(model, values, name, source, method)
+
+
+#: the suffix of an identified robot's name
+_SUFFIX = "_identified"
+#: the longest robot name (a C symbol prefix and a folder name)
+_MAX_NAME = 64
+
+
+def identified_name(robot: str) -> str:
+    """The identified robot's name: ``<robot>_identified``, the robot's part shortened (and
+    kept without a trailing underscore) to fit 64 characters, never the robot's own name
+    (regenerating it must not replace ``generated/<robot>``)."""
+    keep = _MAX_NAME - len(_SUFFIX)
+    head = robot[:keep].rstrip("_")
+    name = head + _SUFFIX
+    while name == robot:  # the robot is itself an identified one of the longest name
+        head = head[:-1].rstrip("_")
+        name = head + _SUFFIX
+    return name
+
+
+def _urdf_options(chain: dict) -> dict:
+    """The chain options of a model generated from a URDF file (base, tip, tool, tool_rpy,
+    inertia check), as a URDF robot spec writes them: recorded in the manifest's chain, or,
+    for a folder written before they were, read back from its command-line options."""
+    out = {"base": chain.get("base"), "tip": chain.get("tip")}
+    opts = [str(o) for o in chain.get("options", [])]
+    for flag, key in (("--tool", "tool"), ("--tool-rpy", "tool_rpy")):
+        if isinstance(chain.get(key), list):
+            out[key] = [float(x) for x in chain[key]]
+        elif flag in opts:
+            k = opts.index(flag)
+            out[key] = [float(x) for x in opts[k + 1:k + 4]]
+    return out
 
 
 def _urdf_files(model: RobotModel, values: list[dict], name: str, source: str, method: str
@@ -96,7 +131,7 @@ def _urdf_files(model: RobotModel, values: list[dict], name: str, source: str, m
     urdf = etree.tostring(root, xml_declaration=True, encoding="utf-8")
     spec_copy = model.folder / man["spec"]["copy"]
     doc = (load_yaml(spec_copy.read_bytes()) if spec_copy.suffix == ".yaml"
-           else {"base": chain.get("base"), "tip": chain.get("tip")})
+           else {**_urdf_options(chain), "gravity": [float(g) for g in model.gravity]})
     doc["name"] = name
     doc["urdf"] = "identified.urdf"
     doc["inertia_check"] = "strict"
@@ -117,6 +152,7 @@ def report(model: RobotModel, res: Identification, source: str) -> dict:
         "relative_error": res.relative_error,
         "residual_rms": dict(zip(model.joint_names, res.residual_rms.tolist(), strict=True)),
         "ols_realisable": res.ols_realisable, "cpu_seconds": res.seconds,
+        "torque_scale": res.torque_scale, "warnings": list(res.warnings),
         "no_effect": list(base.no_effect),
         "weak": list(res.weak),
         "base_parameters": [
@@ -143,7 +179,10 @@ def report_markdown(rep: dict) -> str:
              f"- method: {rep['method']}",
              f"- condition number of the stacked base regressor: {rep['condition_number']:.4g}",
              f"- relative torque residual: {rep['relative_error']:.4g}",
-             f"- OLS estimate physically realisable: {rep['ols_realisable']}"]
+             f"- OLS estimate physically realisable: {rep['ols_realisable']}",
+             f"- torque scale (measured over predicted by the prior): "
+             f"{rep['torque_scale']:.4g}"]
+    lines += [f"- **warning**: {w}" for w in rep.get("warnings", [])]
     if "validation" in rep:
         v = rep["validation"]
         lines.append(f"- validation on `{Path(v['log']).name}`: relative torque error "

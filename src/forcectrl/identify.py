@@ -1,17 +1,23 @@
 """Identification of a generated model's dynamic parameters from measured joint torques.
 
 The measured torques are linear in the parameters: ``tau = Y(q, qd, qdd) theta =
-Y_b(q, qd, qdd) beta`` (:mod:`forcectrl.parameters`). From a log of q and tau:
+Y_b(q, qd, qdd) beta`` (:mod:`forcectrl.parameters`). From a log of q and tau
+(:mod:`forcectrl.logfile`):
 
 1. velocities and accelerations missing from the log are estimated by a zero-phase
-   Butterworth low-pass (``scipy.signal.filtfilt``) of q and central differences; tau goes
-   through the same filter, so that nothing shifts in time; the ends, where the filter
+   Butterworth low-pass (``scipy.signal.sosfiltfilt``) of q and central differences; tau
+   goes through the same filter, so that nothing shifts in time; the ends, where the filter
    starts, are dropped;
-2. the base regressor is stacked over the samples (batched calls of the generated C),
-   ``W beta = y``; directions of beta the torques barely see
-   (:func:`forcectrl.observability.weak_directions`, none on the shipped arms) are taken
-   from the prior, ``beta = beta_prior + T u``, and u is estimated;
-3. one of:
+2. the base regressor is stacked over the samples (batched calls of the generated C) and
+   reduced as it comes, block by block, to the R factor of ``[W_j, y_j]`` of each joint j
+   (:class:`Stack`): the memory is that of the log and one block, whatever its length.
+   Each block's filter runs over the block and the filter's transient on both sides
+   (measured from the filter's impulse response, :func:`transient`), so blocks give the
+   rows of the whole log to 1e-13;
+3. directions of beta the torques barely see (:func:`forcectrl.observability.weak_directions`,
+   none on the shipped arms) are taken from the prior, ``beta = c beta_prior + T u``, and u
+   is estimated, with c the torque scale below;
+4. one of:
 
    * ``ols``: least squares for beta, with the covariance ``s^2 (W^T W)^-1`` from the
      residual;
@@ -23,6 +29,13 @@ Y_b(q, qd, qdd) beta`` (:mod:`forcectrl.parameters`). From a log of q and tau:
      rotor inertia and friction non-negative, plus a small regularisation towards the
      model's own parameters (the prior) that fixes the directions the data cannot see
      (Wensing, Kim, Slotine 2017); a semidefinite program solved by Clarabel through cvxpy.
+
+**Units.** The torques may be in any unit (N cm, N mm, kN m): the LMI is solved for
+``theta / c``, with ``c = ||tau|| / ||W beta_prior||`` the ratio of the measured torques to
+those the prior predicts along the trajectory, its prior and margin in the prior's units;
+so the problem the solver sees is the same whatever the unit, the estimate is c times the
+one in N m to the solver's precision, and c is reported (with a warning when it is far
+from 1). Torques that are all zero, or below 1e-6 of what the prior predicts, are refused.
 
 Examples
 --------
@@ -42,22 +55,21 @@ True
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import time
 import warnings
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from forcectrl.logfile import Log, LogError, check_log, read_log
 from forcectrl.model import RobotModel
 from forcectrl.observability import weak_directions
-from forcectrl.safeio import read_bounded
 
 __all__ = [
     "METHODS",
@@ -66,6 +78,8 @@ __all__ = [
     "Log",
     "LogError",
     "Prepared",
+    "Stack",
+    "check_log",
     "identify",
     "predict",
     "prepare",
@@ -73,34 +87,20 @@ __all__ = [
     "read_log",
     "regressor_stack",
     "relative_error",
+    "stack",
+    "transient",
     "validate",
 ]
 
 METHODS = ("lmi", "ols", "wls")
-#: largest log file read (bytes)
-MAX_LOG_BYTES = 512 << 20
-
-
-class LogError(ValueError):
-    """A log that cannot be used: the message names the file, column or sample."""
-
-
-@dataclass(frozen=True)
-class Log:
-    """Measured samples: t (N,), q and tau (N, n), optionally qd and qdd (N, n)."""
-
-    t: np.ndarray
-    """Sample times (s), increasing, evenly spaced."""
-    q: np.ndarray
-    """Joint positions."""
-    tau: np.ndarray
-    """Joint torques (forces for prismatic joints)."""
-    qd: np.ndarray | None = None
-    """Joint velocities, if measured."""
-    qdd: np.ndarray | None = None
-    """Joint accelerations, if measured."""
-    source: str = "log"
-    """Where it came from, for messages."""
+#: bytes of the base regressor of one block (the filter's working copies come on top)
+BLOCK_BYTES = 32 << 20
+#: samples of the torque and prediction kept for the figure at most
+FIGURE_SAMPLES = 50_000
+#: torques below this fraction of what the prior predicts are no measurement
+_NEAR_ZERO = 1e-6
+#: a torque scale outside [1 / _UNIT_WARN, _UNIT_WARN] is worth a warning about units
+_UNIT_WARN = 5.0
 
 
 @dataclass(frozen=True)
@@ -114,7 +114,7 @@ class IdentifyOptions:
     order: int = 4
     """Butterworth filter order."""
     margin: float = 1e-6
-    """Smallest pseudo-inertia eigenvalue of an LMI estimate (kg m^2)."""
+    """Smallest pseudo-inertia eigenvalue of an LMI estimate (kg m^2, in the prior's units)."""
     regularization: float = 1e-5
     """Weight of the pull towards the prior, relative to the data term's scale."""
     max_condition: float = 1e4
@@ -129,9 +129,11 @@ class IdentifyOptions:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and lo <= v <= hi):
                 raise LogError(f"{name} must be {lo:g} ... {hi:g}, got {v!r}")
-        if self.cutoff is not None and not (math.isfinite(self.cutoff) and self.cutoff > 0):
+        if self.cutoff is not None and not (isinstance(self.cutoff, int | float)
+                                            and math.isfinite(self.cutoff) and self.cutoff > 0):
             raise LogError(f"cutoff must be a positive frequency (Hz), got {self.cutoff!r}")
-        if not (isinstance(self.order, int) and 1 <= self.order <= 10):
+        if isinstance(self.order, bool) or not (isinstance(self.order, int)
+                                                and 1 <= self.order <= 10):
             raise LogError(f"order must be 1 ... 10, got {self.order!r}")
 
 
@@ -164,152 +166,148 @@ class Identification:
     cutoff: float | None = None
     """The low-pass cutoff used (Hz)."""
     data: dict = field(default_factory=dict, repr=False)
-    """t, measured and predicted tau of the samples used (for figures)."""
+    """t, measured and predicted tau of the samples used, every k-th of at most
+    :data:`FIGURE_SAMPLES` (for figures)."""
     solver_status: str | None = None
     """Clarabel's status for ``lmi`` (``optimal``, or ``optimal_inaccurate`` when it stopped
     short of the tolerances, 1e-9)."""
     weak: list[str] = field(default_factory=list)
     """Base parameters in directions the torques barely see
-    (:func:`forcectrl.observability.weak_directions`): those directions are taken from the prior,
-    and the condition number is that of the rest."""
+    (:func:`forcectrl.observability.weak_directions`): those directions are taken from the
+    prior, and the condition number is that of the rest."""
+    torque_scale: float = 1.0
+    """c: the measured torques over those the prior predicts along the trajectory, ``||tau||
+    / ||W beta_prior||`` (about 1 in N m with a fair prior; 100 in N cm)."""
+    warnings: list[str] = field(default_factory=list)
+    """What the user should know about the log or the estimate (units, ...)."""
 
 
-def _columns(header: list[str], n: int, source: str) -> dict[str, list[int]]:
-    names = [h.strip() for h in header]
-    want = {"t": ["t"], "q": [f"q{i + 1}" for i in range(n)],
-            "tau": [f"tau{i + 1}" for i in range(n)]}
-    opt = {"qd": [f"qd{i + 1}" for i in range(n)], "qdd": [f"qdd{i + 1}" for i in range(n)]}
-    known = {c for cols in (*want.values(), *opt.values()) for c in cols}
-    extra = [c for c in names if c not in known]
-    if extra:
-        raise LogError(f"{source}: column {extra[0]!r} is not one of t, q1..q{n}, tau1..tau{n}, "
-                       f"qd1..qd{n}, qdd1..qdd{n} (the model has n = {n} joints)")
-    if len(set(names)) != len(names):
-        raise LogError(f"{source}: a column name appears twice")
-    out = {}
-    for key, cols in want.items():
-        missing = [c for c in cols if c not in names]
-        if missing:
-            raise LogError(f"{source}: column {missing[0]} is missing (the model has n = {n} "
-                           f"joints: t, q1..q{n}, tau1..tau{n})")
-        out[key] = [names.index(c) for c in cols]
-    for key, cols in opt.items():
-        present = [c for c in cols if c in names]
-        if present and len(present) != n:
-            raise LogError(f"{source}: {key} columns must be all of {cols[0]}..{cols[-1]} or none")
-        if present:
-            out[key] = [names.index(c) for c in cols]
-    return out
+# ---------------------------------------------------------------------- preparation
+#: periods of the cutoff frequency dropped at each end of a filtered log
+_EDGE = 6
+#: Clarabel's tolerances (tighter than its defaults: the estimates are compared to 1e-6)
+_TOL = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9}
 
 
-def _read_csv(data: bytes, n: int, source: str) -> dict[str, np.ndarray]:
-    text = data.decode("utf-8", errors="strict")
-    lines = text.splitlines()
-    if not lines:
-        raise LogError(f"{source}: empty file")
-    header = next(csv.reader([lines[0]]))
-    cols = _columns(header, n, source)
-    try:
-        arr = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
-    except ValueError as exc:
-        raise LogError(f"{source}: not a table of numbers ({str(exc).splitlines()[0]})") from None
-    if arr.shape[1] != len(header):
-        raise LogError(f"{source}: {arr.shape[1]} values per row, the header names "
-                       f"{len(header)} columns")
-    return {k: arr[:, idx] if k != "t" else arr[:, idx[0]] for k, idx in cols.items()}
-
-
-def _read_npz(data: bytes, n: int, source: str) -> dict[str, np.ndarray]:
-    try:
-        with np.load(io.BytesIO(data), allow_pickle=False) as z:
-            got = {k: np.asarray(z[k], dtype=float) for k in z.files}
-    except (ValueError, OSError) as exc:
-        raise LogError(f"{source}: not a readable NPZ ({exc})") from None
-    for k in ("t", "q", "tau"):
-        if k not in got:
-            raise LogError(f"{source}: array {k!r} is missing (t, q, tau; optionally qd, qdd)")
-    extra = sorted(set(got) - {"t", "q", "tau", "qd", "qdd"})
-    if extra:
-        raise LogError(f"{source}: array {extra[0]!r} is not one of t, q, tau, qd, qdd")
-    N = got["t"].shape[0] if got["t"].ndim == 1 else -1
-    for k, v in got.items():
-        shape = (N,) if k == "t" else (N, n)
-        if v.shape != shape:
-            raise LogError(f"{source}: {k} has shape {v.shape}, expected {shape} (n = {n})")
-    return got
-
-
-def read_log(path: str | Path, n: int) -> Log:
-    """Read a CSV (header ``t, q1..qn, tau1..taun``, optionally ``qd*``, ``qdd*``) or NPZ
-    (``t, q, tau``, optionally ``qd, qdd``) log of an n-joint arm, checked.
-
-    Raises
-    ------
-    LogError
-        Wrong columns for n, non-finite values, t not increasing or uneven, too large.
-    """
-    path = Path(path)
-    source = str(path)
-    try:
-        data = read_bounded(path, MAX_LOG_BYTES)
-    except OSError as exc:  # unreadable, not a regular file, larger than MAX_LOG_BYTES
-        raise LogError(f"{source}: cannot be read ({exc.strerror or exc})") from None
-    got = (_read_npz(data, n, source) if data[:4] == b"PK\x03\x04"
-           else _read_csv(data, n, source))
-    log = Log(got["t"], got["q"], got["tau"], got.get("qd"), got.get("qdd"), source)
-    check_log(log)
-    return log
-
-
-def check_log(log: Log) -> None:
-    """Raise LogError for NaN or inf, or t that is not increasing and evenly spaced."""
-    for k in ("t", "q", "tau", "qd", "qdd"):
-        v = getattr(log, k)
-        if v is None:
-            continue
-        bad = np.argwhere(~np.isfinite(v))
-        if bad.size:
-            row = int(bad[0][0])
-            raise LogError(f"{log.source}: {k} is not finite at sample {row} "
-                           f"(t = {log.t[row] if np.isfinite(log.t[row]) else 'nan'})")
-    if log.t.size < 2:
-        raise LogError(f"{log.source}: {log.t.size} samples")
-    dt = np.diff(log.t)
-    if np.any(dt <= 0):
-        k = int(np.argmax(dt <= 0))
-        raise LogError(f"{log.source}: t is not increasing at sample {k + 1} "
-                       f"(t = {log.t[k + 1]:g} after {log.t[k]:g})")
-    h = float(np.median(dt))
-    if np.max(np.abs(dt - h)) > 1e-3 * h:
-        k = int(np.argmax(np.abs(dt - h)))
-        raise LogError(f"{log.source}: t is unevenly spaced at sample {k + 1} (step "
-                       f"{dt[k]:g} s, the median step is {h:g} s); resample the log first")
-
-
-def _lowpass(x: np.ndarray, cutoff: float, rate: float, order: int) -> np.ndarray:
-    sos = scipy.signal.butter(order, cutoff, fs=rate, output="sos")
-    return scipy.signal.sosfiltfilt(sos, x, axis=0)
+def transient(sos: np.ndarray, tol: float = 1e-14) -> int:
+    """Samples after which the impulse response of the filter ``sos`` stays below ``tol``
+    of its peak: how far a block's edge reaches into its rows."""
+    length = 256
+    while True:
+        x = np.zeros(length)
+        x[0] = 1.0
+        h = np.abs(scipy.signal.sosfilt(sos, x))
+        peak = float(h.max())
+        above = np.nonzero(h > tol * peak)[0]
+        if above[-1] < length // 2 or length >= 1 << 24:
+            return int(above[-1]) + 1
+        length *= 4
 
 
 @dataclass(frozen=True)
 class Prepared:
-    """A log ready for the regressor (:func:`prepare`)."""
+    """A log ready for the regressor (:func:`prepare`): the filter and the samples used.
 
-    t: np.ndarray
-    """Sample times."""
-    q: np.ndarray
-    """Joint positions (low-passed)."""
-    qd: np.ndarray
-    """Velocities."""
-    qdd: np.ndarray
-    """Accelerations."""
-    tau: np.ndarray
-    """Torques, filtered as the regressor's columns are."""
+    The filtered signals are computed block by block (:meth:`states`, :meth:`block`), never
+    for the whole log at once.
+    """
+
+    log: Log
+    """The log as read."""
     cutoff: float | None
     """The low-pass cutoff (Hz); None: measured qd, qdd were used unfiltered."""
-    filter: Any = None
-    """The zero-phase filter applied along time to tau and to every regressor column, then
-    the ends dropped (None: identity)."""
+    sos: np.ndarray | None
+    """The Butterworth filter (second-order sections), or None."""
+    keep: tuple[int, int]
+    """First and past-the-last sample used (the filter's ends dropped)."""
+    pad: int
+    """Samples of the filter's transient (:func:`transient`; 0 without a filter)."""
+
+    @property
+    def samples(self) -> int:
+        """Samples used."""
+        return self.keep[1] - self.keep[0]
+
+    @property
+    def t(self) -> np.ndarray:
+        """Times of the samples used."""
+        return self.log.t[self.keep[0]:self.keep[1]]
+
+    def _window(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
+        """q, qd, qdd on the rows [w0, w1) around [a, b) that a block's filter needs, from
+        the raw q over its transient beyond them (or the log's ends)."""
+        log, N = self.log, self.log.t.size
+        if self.sos is None:
+            return log.q[a:b], log.qd[a:b], log.qdd[a:b], a, b
+        P = self.pad
+        w0, w1 = max(0, a - P), min(N, b + P)
+        s0, s1 = max(0, w0 - P - 2), min(N, w1 + P + 2)
+        h = float(np.median(np.diff(log.t[s0:s1])))
+        with np.errstate(all="ignore"):  # overflow is checked by name
+            q = scipy.signal.sosfiltfilt(self.sos, log.q[s0:s1], axis=0)
+            qd = (scipy.signal.sosfiltfilt(self.sos, log.qd[s0:s1], axis=0)
+                  if log.qd is not None else np.gradient(q, h, axis=0))
+            qdd = np.gradient(qd, h, axis=0)
+        cut = slice(w0 - s0, w1 - s0)
+        return q[cut], qd[cut], qdd[cut], w0, w1
+
+    def _filtered(self, x: np.ndarray, a: int, b: int, w0: int) -> np.ndarray:
+        """``x`` (rows w0 ...) through the zero-phase filter, rows [a, b)."""
+        if self.sos is None:
+            return x
+        with np.errstate(all="ignore"):
+            return scipy.signal.sosfiltfilt(self.sos, x, axis=0)[a - w0:b - w0]
+
+    def states(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """q, qd, qdd and the filtered tau of the samples [a, b) (log indices)."""
+        q, qd, qdd, w0, _ = self._window(a, b)
+        tau = self._filtered(self.log.tau[w0:w0 + len(q)], a, b, w0)
+        s = slice(a - w0, b - w0)
+        return q[s], qd[s], qdd[s], tau
+
+    def block(self, model: RobotModel, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        """The base regressor (b - a, n, p_b) and tau (b - a, n) of the samples [a, b),
+        both through the same filter (Gautier's parallel filtering).
+
+        Raises
+        ------
+        LogError
+            When the states or the regressor overflow (not a joint trajectory).
+        """
+        q, qd, qdd, w0, w1 = self._window(a, b)
+        for name, v in (("q", q), ("qd", qd), ("qdd", qdd)):
+            if not np.all(np.isfinite(v)):
+                raise self._overflow(name)
+        W = self._filtered(model.base_regressor(q, qd, qdd), a, b, w0)
+        tau = self._filtered(self.log.tau[w0:w1], a, b, w0)
+        if not (np.all(np.isfinite(W)) and np.all(np.isfinite(tau))):
+            raise self._overflow("the regressor" if np.all(np.isfinite(tau)) else "tau")
+        return W, tau
+
+    def _overflow(self, name: str) -> LogError:
+        log = self.log
+        return LogError(f"{log.source}: {name} overflows when filtered and differentiated "
+                        f"(q up to {np.abs(log.q).max():.3g}, tau up to "
+                        f"{np.abs(log.tau).max():.3g}): not a joint trajectory")
+
+    def blocks(self, model: RobotModel, block_bytes: int = BLOCK_BYTES
+               ) -> Iterator[tuple[int, int]]:
+        """The samples used in blocks [a, b) of at most ``block_bytes`` of regressor."""
+        pb = len(model.base_parameters.names)
+        rows = max(4 * self.pad, block_bytes // (8 * model.n * pb) - 2 * self.pad, 1024)
+        lo, hi = self.keep
+        for a in range(lo, hi, rows):
+            yield a, min(hi, a + rows)
+
+    @cached_property
+    def q(self) -> np.ndarray:
+        """Low-passed q of the samples used (the whole array, computed on first use)."""
+        return self.states(*self.keep)[0]
+
+    @cached_property
+    def tau(self) -> np.ndarray:
+        """Filtered tau of the samples used (the whole array, computed on first use)."""
+        return self.states(*self.keep)[3]
 
 
 def prepare(log: Log, cutoff: float | None = None, order: int = 4) -> Prepared:
@@ -323,38 +321,104 @@ def prepare(log: Log, cutoff: float | None = None, order: int = 4) -> Prepared:
     samples are dropped at each end (:data:`_EDGE` periods of the cutoff, where the
     filter's start-up still shows in the second derivative: 2e-5 rad/s^2 on a Puma 560
     excitation at 1 kHz, 20 Hz).
+
+    Raises
+    ------
+    LogError
+        A cutoff beyond half the sample rate, or too few samples for the filter.
     """
-    h = float(np.median(np.diff(log.t)))
-    rate = 1.0 / h
+    check_log(log)
+    N = log.t.size
     if log.qd is not None and log.qdd is not None:
-        return Prepared(log.t, log.q, log.qd, log.qdd, log.tau, None)
+        return Prepared(log, None, None, (0, N), 0)
+    rate = 1.0 / float(np.median(np.diff(log.t)))
     fc = min(20.0, 0.2 * rate) if cutoff is None else float(cutoff)
     if not 0 < fc < 0.5 * rate:
         raise LogError(f"{log.source}: the cutoff {fc:g} Hz must be between 0 and half the "
                        f"sample rate ({0.5 * rate:g} Hz)")
     drop = math.ceil(_EDGE * rate / fc)
-    if log.t.size <= 2 * drop + 3 * (order + 1):
-        raise LogError(f"{log.source}: {log.t.size} samples are too few to filter at "
+    if N <= 2 * drop + 3 * (order + 1):
+        raise LogError(f"{log.source}: {N} samples are too few to filter at "
                        f"{fc:g} Hz (the filter's ends drop {drop} samples each)")
     sos = scipy.signal.butter(order, fc, fs=rate, output="sos")
-    keep = slice(drop, log.t.size - drop)
+    return Prepared(log, fc, sos, (drop, N - drop), transient(sos))
 
-    def filt(x: np.ndarray) -> np.ndarray:
-        with np.errstate(all="ignore"):
-            return scipy.signal.sosfiltfilt(sos, x, axis=0)[keep]
 
-    with np.errstate(all="ignore"):  # overflow is checked below, by name
-        q = scipy.signal.sosfiltfilt(sos, log.q, axis=0)
-        qd = (scipy.signal.sosfiltfilt(sos, log.qd, axis=0) if log.qd is not None
-              else np.gradient(q, h, axis=0))
-        qdd = np.gradient(qd, h, axis=0)
-    out = Prepared(log.t[keep], q, qd, qdd, filt(log.tau), fc, filt)
-    for name in ("q", "qd", "qdd", "tau"):
-        if not np.all(np.isfinite(getattr(out, name))):
-            raise LogError(f"{log.source}: {name} overflows when filtered and differentiated "
-                           f"(q up to {np.abs(log.q).max():.3g}, tau up to "
-                           f"{np.abs(log.tau).max():.3g}): not a joint trajectory")
-    return out
+# ---------------------------------------------------------------------- the stack
+@dataclass
+class Stack:
+    """The filtered base-regressor stack ``W beta = y`` of a log, kept as the R factor of
+    ``[W_j, y_j]`` of every joint j (the rows of joint j's torque), never as rows: for any
+    beta, ``||W_j beta - y_j||^2 = ||R_j [beta; -1]||^2``, and any per-joint weighting of
+    the rows is the R factor of the weighted R_j stacked."""
+
+    R: np.ndarray
+    """(n, p_b + 1, p_b + 1), upper triangular."""
+    sums: np.ndarray
+    """(n, p_b + 1): the column sums of ``[W_j, y_j]`` (for the residuals' means)."""
+    samples: int
+    """Samples stacked."""
+    tau_max: float
+    """The largest |y|."""
+
+    def combined(self, weights: np.ndarray | None = None) -> np.ndarray:
+        """The R factor of the whole stack, joint j's rows weighted by ``weights[j]``."""
+        R = self.R if weights is None else self.R * np.asarray(weights)[:, None, None]
+        return _r_factor(R.reshape(-1, R.shape[-1]))
+
+    def rss(self, beta: np.ndarray) -> np.ndarray:
+        """Per joint, the residual sum of squares ``||W_j beta - y_j||^2`` (n)."""
+        x = np.append(np.asarray(beta, dtype=float), -1.0)
+        return np.sum((self.R @ x) ** 2, axis=1)
+
+    def residual_means(self, beta: np.ndarray) -> np.ndarray:
+        """Per joint, the mean of ``y_j - W_j beta`` over the samples (n)."""
+        x = np.append(np.asarray(beta, dtype=float), -1.0)
+        return -(self.sums @ x) / max(self.samples, 1)
+
+    @property
+    def y_squared(self) -> np.ndarray:
+        """Per joint, ``||y_j||^2`` (n)."""
+        return np.sum(self.R[:, :, -1] ** 2, axis=1)
+
+
+def _r_factor(A: np.ndarray) -> np.ndarray:
+    """The square upper-triangular R of ``A = Q R`` (zero rows where A has fewer rows)."""
+    k = A.shape[1]
+    R = scipy.linalg.qr(A, mode="r", check_finite=False)[0][:k]
+    return R if R.shape[0] == k else np.vstack([R, np.zeros((k - R.shape[0], k))])
+
+
+def stack(model: RobotModel, prep: Prepared,
+          progress: Callable[[int, int], None] | None = None,
+          block_bytes: int = BLOCK_BYTES) -> Stack:
+    """The :class:`Stack` of a prepared log, block by block (``progress(done, total)``
+    samples after each)."""
+    n, pb = model.n, len(model.base_parameters.names)
+    R = np.zeros((n, pb + 1, pb + 1))
+    sums = np.zeros((n, pb + 1))
+    tau_max = 0.0
+    for a, b in prep.blocks(model, block_bytes):
+        W, tau = prep.block(model, a, b)
+        for j in range(n):
+            rows = np.column_stack([W[:, j, :], tau[:, j]])
+            R[j] = _r_factor(np.vstack([R[j], rows]))
+            sums[j] += rows.sum(axis=0)
+        tau_max = max(tau_max, float(np.abs(tau).max()))
+        if progress is not None:
+            progress(b - prep.keep[0], prep.samples)
+    if not np.all(np.isfinite(R)):
+        raise LogError(f"{prep.log.source}: the stacked regressor and torques overflow "
+                       f"(torques up to {np.abs(prep.log.tau).max():.3g}): not a log in any "
+                       f"unit")
+    return Stack(R, sums, prep.samples, tau_max)
+
+
+def regressor_stack(model: RobotModel, prep: Prepared) -> np.ndarray:
+    """The base regressor at the prepared samples, (N, n, p_b), through the same filter as
+    the prepared tau (:func:`prepare`); the whole array (for small logs and checks:
+    :func:`stack` keeps only its R factors)."""
+    return np.concatenate([prep.block(model, a, b)[0] for a, b in prep.blocks(model)])
 
 
 def pseudo_inertias(theta: np.ndarray, n: int) -> list[np.ndarray]:
@@ -375,19 +439,24 @@ def relative_error(tau: np.ndarray, predicted: np.ndarray) -> float:
     return float(np.linalg.norm(tau - predicted) / np.linalg.norm(tau))
 
 
-#: periods of the cutoff frequency dropped at each end of a filtered log
-_EDGE = 6
-#: Clarabel's tolerances (tighter than its defaults: the estimates are compared to 1e-6)
-_TOL = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9}
+# ---------------------------------------------------------------------- estimation
+class _SolverFailed(Exception):
+    """Clarabel gave no solution (its status or message)."""
 
 
 def _lmi(RK: np.ndarray | None, z: np.ndarray | None, K: np.ndarray, prior: np.ndarray,
          n: int, margin: float, weight: float, beta: np.ndarray | None = None,
          status: list[str] | None = None) -> np.ndarray | None:
-    """The LMI problem: argmin ||R K theta - z||^2 + weight ||theta - prior||^2 over
-    physically consistent theta, with ``W = Q R`` and ``z = Q^T y`` (the same minimiser as
-    ``||W K theta - y||^2``); or, with ``beta``, any consistent theta with K theta = beta
-    (None when there is none)."""
+    """The LMI problem: argmin ||R K theta - z||^2 / ||z||^2 + weight ||theta - prior||^2
+    over physically consistent theta, with ``W = Q R`` and ``z = Q^T y`` (the same
+    minimiser as ``||W K theta - y||^2``); or, with ``beta``, any consistent theta with
+    K theta = beta (None when there is none).
+
+    Raises
+    ------
+    _SolverFailed
+        When Clarabel returns no solution (the fit; the feasibility check returns None).
+    """
     import cvxpy as cp
 
     p = K.shape[1]
@@ -400,25 +469,29 @@ def _lmi(RK: np.ndarray | None, z: np.ndarray | None, K: np.ndarray, prior: np.n
         h = cp.reshape(t[1:4], (3, 1), order="F")
         J = cp.bmat([[S, h], [h.T, cp.reshape(t[0], (1, 1), order="F")]])
         cons += [0.5 * (J + J.T) >> (margin * np.eye(4)), t[10] >= 0, t[11] >= 0, t[12] >= 0]
-    if beta is not None:
-        scale = np.maximum(np.abs(beta), 1e-9)
-        prob = cp.Problem(cp.Minimize(cp.sum_squares(cp.multiply(1 / scale, K @ theta - beta))),
-                          cons)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            prob.solve(solver=cp.CLARABEL, **_TOL)
-        ok = prob.status in ("optimal", "optimal_inaccurate") and prob.value < 1e-10 * len(beta)
-        return theta.value if ok else None
-    status = [] if status is None else status
-    s = float(np.linalg.norm(z)) or 1.0
-    obj = cp.sum_squares((RK @ theta - z) / s) + weight * cp.sum_squares(theta - prior)
-    prob = cp.Problem(cp.Minimize(obj), cons)
     with warnings.catch_warnings():  # "may be inaccurate": the status says so, and is reported
         warnings.simplefilter("ignore", UserWarning)
-        prob.solve(solver=cp.CLARABEL, **_TOL)
-    status.append(str(prob.status))
+        if beta is not None:
+            scale = np.maximum(np.abs(beta), 1e-9 * max(float(np.abs(beta).max()), 1e-300))
+            prob = cp.Problem(cp.Minimize(cp.sum_squares(cp.multiply(1 / scale,
+                                                                     K @ theta - beta))), cons)
+            try:
+                prob.solve(solver=cp.CLARABEL, **_TOL)
+            except cp.error.SolverError:
+                return None
+            ok = (prob.status in ("optimal", "optimal_inaccurate")
+                  and prob.value < 1e-10 * len(beta))
+            return theta.value if ok else None
+        s = float(np.linalg.norm(z)) or 1.0
+        obj = cp.sum_squares((RK @ theta - z) / s) + weight * cp.sum_squares(theta - prior)
+        prob = cp.Problem(cp.Minimize(obj), cons)
+        try:
+            prob.solve(solver=cp.CLARABEL, **_TOL)
+        except cp.error.SolverError as exc:
+            raise _SolverFailed(str(exc).strip().splitlines()[-1][:200]) from None
+    (status if status is not None else []).append(str(prob.status))
     if theta.value is None:
-        raise LogError(f"the physically consistent fit failed ({prob.status})")
+        raise _SolverFailed(f"status {prob.status}")
     return np.asarray(theta.value)
 
 
@@ -426,67 +499,118 @@ def _triangular(W: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """R and z = Q^T y of ``W = Q R``, from the R factor of ``[W, y]`` alone (Q is never
     formed): ``||W x - y||^2 = ||R x - z||^2 + const``."""
     p = W.shape[1]
-    Ra = scipy.linalg.qr(np.column_stack([W, y]), mode="r", check_finite=False)[0]
+    Ra = _r_factor(np.column_stack([W, y]))
     return Ra[:p, :p], Ra[:p, p]
 
 
-def regressor_stack(model: RobotModel, prep: Prepared) -> np.ndarray:
-    """The base regressor at the prepared samples, (N, n, p_b), through the same filter as
-    the prepared tau (:func:`prepare`)."""
-    W3 = model.base_regressor(prep.q, prep.qd, prep.qdd)
-    return W3 if prep.filter is None else prep.filter(W3)
+def _torque_scale(model: RobotModel, st: Stack, RW: np.ndarray, source: str) -> float:
+    """c = ||tau|| / ||W beta_prior||: the unit of the log's torques against the prior's
+    (refusing torques that are zero or far below any the prior predicts)."""
+    yy = float(np.sum(st.y_squared))
+    predicted = float(np.linalg.norm(RW @ model.base_parameters.values))
+    if not yy > 0:
+        raise LogError(f"{source}: the torques are all zero (after the filter): nothing to "
+                       f"identify")
+    if predicted == 0:
+        return 1.0
+    c = math.sqrt(yy) / predicted
+    if c < _NEAR_ZERO:
+        raise LogError(f"{source}: the torques are near zero: {c:.3g} times what "
+                       f"{model.name}'s parameters predict along this trajectory (RMS "
+                       f"{math.sqrt(yy / (st.samples * model.n)):.3g}); not a torque "
+                       f"measurement in any unit")
+    return c
 
 
-def _estimate(model: RobotModel, W: np.ndarray, y: np.ndarray, method: str,
-              opts: IdentifyOptions, source: str) -> dict:
-    """The estimate of ``W beta = y`` by ``method``: beta, the OLS beta, theta (lmi), the
-    standard deviations, cond, the solver's status and the weak base parameters."""
-    base, prior = model.base_parameters, model.parameters.values
-    n = model.n
-    tau = y.reshape(-1, n)
-    # beta = prior + T u: u the identifiable combinations (T = 1 unless some are weak)
-    weak = weak_directions(model)
-    T, beta_prior = weak.T, base.values
-    A, y0 = W @ T, y - W @ beta_prior
-    R, z = _triangular(A, y0)  # one factorisation: condition, estimate and covariance
+def _reduced(RW: np.ndarray, z: np.ndarray, T: np.ndarray, beta0: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """R and z of the least squares for u in ``beta = beta0 + T u``, ``||R_W beta - z||``:
+    the R factor of ``R_W T`` (its condition number, the covariance) and the right side."""
+    return _triangular(RW @ T, z - RW @ beta0)
+
+
+def _cond(R: np.ndarray) -> float:
     sv = np.linalg.svd(R, compute_uv=False)
-    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
+    return float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
+
+
+def _estimate(model: RobotModel, st: Stack, method: str, opts: IdentifyOptions,
+              source: str) -> dict:
+    """The estimate of ``W beta = y`` by ``method``: beta, the OLS beta, theta (lmi), the
+    standard deviations, cond, the solver's status, the weak base parameters and the
+    torque scale."""
+    base, prior = model.base_parameters, model.parameters.values
+    n, pb = model.n, len(base.names)
+    Rc = st.combined()
+    RW, z = Rc[:pb, :pb], Rc[:pb, pb]
+    c = _torque_scale(model, st, RW, source)
+    # beta = c beta_prior + T u: u the identifiable combinations (T = 1 unless some are weak)
+    weak = weak_directions(model)
+    T, beta0 = weak.T, c * base.values
+    RA, zA = _reduced(RW, z, T, beta0)
+    cond = _cond(RA)
     if not cond <= opts.max_condition:
         raise LogError(f"{source}: the excitation is too poor: the stacked base regressor "
                        f"has condition number {cond:.3g} > {opts.max_condition:.3g} (some base "
                        f"parameters are not excited; use forcectrl excite)")
-    beta_ols = beta_prior + T @ scipy.linalg.solve_triangular(R, z)
-    beta, weights, Rw = beta_ols, np.ones(n), R
+    beta_ols = beta0 + T @ scipy.linalg.solve_triangular(RA, zA)
+    beta, weights, Rw = beta_ols, np.ones(n), RA
     if method == "wls":
-        r = (y - W @ beta_ols).reshape(-1, n)
-        weights = 1.0 / np.maximum(r.std(axis=0), 1e-12 * np.abs(tau).max())
-        w = np.tile(weights, tau.shape[0])
-        Rw, zw = _triangular(A * w[:, None], y0 * w)
-        beta = beta_prior + T @ scipy.linalg.solve_triangular(Rw, zw)
+        rss = st.rss(beta_ols) / st.samples
+        std = np.sqrt(np.maximum(rss - st.residual_means(beta_ols) ** 2, 0.0))
+        weights = 1.0 / np.maximum(std, 1e-12 * st.tau_max)
+        Rcw = st.combined(weights)
+        Rw, zw = _reduced(Rcw[:pb, :pb], Rcw[:pb, pb], T, beta0)
+        beta = beta0 + T @ scipy.linalg.solve_triangular(Rw, zw)
     theta, solver = None, []
     if method == "lmi":
-        # the data term ||W K theta - y||^2 through W's R factor: with T = 1 that is R, and
-        # Q^T y = z + R prior; with weak directions W is factorised on its own
-        Rf, zf = (R, z + R @ beta_prior) if not weak.names else _triangular(W, y)
-        RK = Rf @ base.map
+        # solved for theta / c: the same problem whatever the torques' unit
+        RK = RW @ base.map
         scale = float(np.mean(np.sum(RK ** 2, axis=0))) or 1.0
-        s = float(zf @ zf) or 1.0
-        theta = _lmi(RK, zf, base.map, prior, n, opts.margin, opts.regularization * scale / s,
-                     status=solver)
+        s = float(z @ z) / c ** 2 or 1.0
+        try:
+            theta = c * _lmi(RK, z / c, base.map, prior, n, opts.margin,
+                             opts.regularization * scale / s, status=solver)
+        except _SolverFailed as exc:
+            raise LogError(f"{source}: the physically consistent (LMI) fit failed: Clarabel "
+                           f"found no solution ({exc}); try --method ols or wls, or a "
+                           f"smaller --margin") from None
         beta = base.map @ theta
-    resid = (y - W @ beta).reshape(-1, n)
-    dof = max(W.shape[0] - T.shape[1], 1)
-    s2 = float(np.sum((resid * weights) ** 2)) / dof
+    dof = max(n * st.samples - T.shape[1], 1)
+    s2 = float(np.sum(weights ** 2 * st.rss(beta))) / dof
     Rinv = scipy.linalg.solve_triangular(Rw, np.eye(T.shape[1]))
     cov = s2 * (T @ Rinv @ Rinv.T @ T.T)  # s^2 T (A^T A)^-1 T^T, A = W T = Q R
     return {"beta": beta, "beta_ols": beta_ols, "theta": theta,
             "std": np.sqrt(np.maximum(np.diag(cov), 0)), "cond": cond,
-            "solver": solver[0] if solver else None, "weak": list(weak.names)}
+            "solver": solver[0] if solver else None, "weak": list(weak.names), "scale": c}
+
+
+def _figure_data(model: RobotModel, prep: Prepared, beta: np.ndarray) -> dict:
+    """t, tau and the predicted tau of every k-th sample used (at most
+    :data:`FIGURE_SAMPLES`), computed block by block."""
+    every = max(1, math.ceil(prep.samples / FIGURE_SAMPLES))
+    ts, taus, preds = [], [], []
+    for a, b in prep.blocks(model):
+        W, tau = prep.block(model, a, b)
+        first = (-(a - prep.keep[0])) % every
+        ts.append(prep.log.t[a + first:b:every])
+        taus.append(tau[first::every])
+        preds.append(W[first::every] @ beta)
+    return {"t": np.concatenate(ts), "tau": np.concatenate(taus),
+            "predicted": np.concatenate(preds), "every": every}
+
+
+def _unit_warnings(model: RobotModel, c: float) -> list[str]:
+    if 1 / _UNIT_WARN <= c <= _UNIT_WARN:
+        return []
+    return [f"the torques are {c:.3g} times what {model.name}'s parameters predict along "
+            f"this trajectory: are they in N m (N for a prismatic joint)? The fit is the same "
+            f"in any unit, but the identified spec is in the log's"]
 
 
 def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
-             options: IdentifyOptions | None = None, check_realisable: bool = True
-             ) -> Identification:
+             options: IdentifyOptions | None = None, check_realisable: bool = True,
+             progress: Callable[[int, int], None] | None = None) -> Identification:
     """Identify ``model``'s parameters from ``log`` (see the module docstring).
 
     Parameters
@@ -503,11 +627,14 @@ def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
     check_realisable : bool
         Also check whether the OLS estimate is physically realisable (an SDP feasibility
         problem).
+    progress : callable, optional
+        ``progress(samples_done, samples)`` as the stack is built.
 
     Raises
     ------
     LogError
-        A log that cannot be used (columns, values, too few samples, poor excitation).
+        A log that cannot be used (columns, values, too few samples, poor excitation,
+        torques that are zero), or a fit the solver could not make.
     """
     c0 = time.process_time()
     opts = options or IdentifyOptions()
@@ -524,29 +651,26 @@ def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
         raise LogError(f"{log.source}: {log.t.size} samples; the {pb} base parameters need at "
                        f"least {pb}")
     prep = prepare(log, opts.cutoff, opts.order)
-    t, tau, fc = prep.t, prep.tau, prep.cutoff
-    if t.size < pb:
-        raise LogError(f"{log.source}: {t.size} samples are left after the filter's ends; the "
-                       f"{pb} base parameters need at least {pb}")
-    W = regressor_stack(model, prep).reshape(-1, pb)
-    y = tau.reshape(-1)
-    if not (np.all(np.isfinite(W)) and np.all(np.isfinite(y))):
-        raise LogError(f"{log.source}: the regressor overflows on these samples (q, qd or qdd "
-                       f"far beyond a joint's range)")
-    est = _estimate(model, W, y, method, opts, log.source)
+    if prep.samples < pb:
+        raise LogError(f"{log.source}: {prep.samples} samples are left after the filter's "
+                       f"ends; the {pb} base parameters need at least {pb}")
+    st = stack(model, prep, progress)
+    est = _estimate(model, st, method, opts, log.source)
     beta, beta_ols, theta = est["beta"], est["beta_ols"], est["theta"]
     realisable = None
     if check_realisable:
-        realisable = _lmi(None, None, base.map, prior, n, 0.0, 0.0, beta=beta_ols) is not None
+        # in the prior's units, as the fit: the same problem whatever the torques' unit
+        realisable = _lmi(None, None, base.map, prior, n, 0.0, 0.0,
+                          beta=beta_ols / est["scale"]) is not None
     eig = ([float(np.linalg.eigvalsh(J).min()) for J in pseudo_inertias(theta, n)]
            if theta is not None else [])
-    pred = (W @ beta).reshape(-1, n)
-    return Identification(method, beta, est["std"], theta, est["cond"], int(t.size),
-                          np.sqrt(np.mean((tau - pred) ** 2, axis=0)),
-                          relative_error(tau, pred), realisable, eig,
-                          time.process_time() - c0, fc,
-                          {"t": t, "tau": tau, "predicted": pred}, est["solver"],
-                          est["weak"])
+    rss = st.rss(beta)
+    return Identification(method, beta, est["std"], theta, est["cond"], st.samples,
+                          np.sqrt(rss / st.samples),
+                          float(math.sqrt(rss.sum() / st.y_squared.sum())), realisable, eig,
+                          time.process_time() - c0, prep.cutoff,
+                          _figure_data(model, prep, beta), est["solver"], est["weak"],
+                          est["scale"], _unit_warnings(model, est["scale"]))
 
 
 def predict(model: RobotModel, log: Log, beta: np.ndarray, options: IdentifyOptions | None = None
@@ -554,9 +678,10 @@ def predict(model: RobotModel, log: Log, beta: np.ndarray, options: IdentifyOpti
     """The log prepared as :func:`identify` does, and the torques ``Y_b beta`` predicted there
     (filtered in the same way), (N, n)."""
     opts = options or IdentifyOptions()
-    check_log(log)
     prep = prepare(log, opts.cutoff, opts.order)
-    return prep, regressor_stack(model, prep) @ np.asarray(beta, dtype=float)
+    beta = np.asarray(beta, dtype=float)
+    return prep, np.concatenate([prep.block(model, a, b)[0] @ beta
+                                 for a, b in prep.blocks(model)])
 
 
 def validate(model: RobotModel, log: Log | str | Path, beta: np.ndarray,
@@ -565,5 +690,7 @@ def validate(model: RobotModel, log: Log | str | Path, beta: np.ndarray,
     on a second log (a validation trajectory), prepared as :func:`identify` does."""
     if not isinstance(log, Log):
         log = read_log(log, model.n)
-    prep, pred = predict(model, log, beta, options)
-    return relative_error(prep.tau, pred)
+    opts = options or IdentifyOptions()
+    st = stack(model, prepare(log, opts.cutoff, opts.order))
+    return float(math.sqrt(st.rss(beta).sum() / st.y_squared.sum()))
+
