@@ -6,6 +6,8 @@ in agreement with a CVODES reference of the same closed loop."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import yaml
@@ -155,3 +157,35 @@ def test_friction_the_plant_lacks_is_named(stiff):
     assert warned and "friction_scale = 0" in warned[0]
     assert not [w for w in plant_warnings(load_scenario(stiff, {"plant.friction_scale": 1.0}))
                 if "compensation" in w]
+
+
+def test_a_plane_too_stiff_for_the_step_gets_the_substeps_it_needs(tmp_path):
+    """At 7e8 N/m the contact oscillates at 4.9e3 rad/s; with 4 substeps the tool bounced
+    off the plane between samples and the run reported no contact while joint 2 pushed at
+    -408 N m (issue 27). Without substeps in the scenario a run takes the fewest that
+    resolve the contact (h omega <= 1) and touches the plane, as CVODES does; with too few
+    given it is refused, naming the number needed; beyond a run's limits it is refused."""
+    from forcectrl.scenario import ScenarioError
+    from forcectrl.stiffness import plant_modes, resolve_substeps
+
+    sc = load_scenario("paper_adaptive").with_overrides(stiffness=7e8, duration=3.2)
+    assert not sc.substeps_given and sc.substeps == 4
+    omega = plant_modes(sc).contact_omega
+    r = simulate(sc)
+    need = math.ceil(sc.Ts * omega)
+    assert r.scenario.substeps == need == 5
+    assert r.metrics["integration"] == {"integrator": "rk4", "substeps": 5,
+                                        "substeps_given": False}
+    ref = simulate(sc, engine="reference", duration=3.0)
+    assert r.metrics["contact"] and ref.metrics["contact"]
+    assert r.metrics["t_contact"] == pytest.approx(ref.metrics["t_contact"], abs=2e-3)
+    with pytest.raises(ScenarioError, match=r"simulation.substeps: 4 substeps cannot follow "
+                                            r"the contact.*raise it to at least 5"):
+        simulate(sc, substeps=4)
+    with pytest.raises(ScenarioError, match=r"environment.stiffness: .*takes 1845 substeps, "
+                                            r"more than the 1000"):
+        resolve_substeps(sc.with_overrides(stiffness=1e14, duration=10))
+    for name in ("paper_adaptive", "paper_known_stiffness", "puma560_adaptive",
+                 "puma560_known_stiffness", "panda_adaptive", "ur5_adaptive"):
+        shipped = load_scenario(name)  # the shipped scenarios keep their 4 substeps
+        assert resolve_substeps(shipped) is shipped and shipped.substeps == 4

@@ -30,6 +30,7 @@ from forcectrl.progress import ProgressBar
 from forcectrl.safeyaml import YamlError, load_yaml
 from forcectrl.scenario import SCENARIOS_DIR, Scenario, ScenarioError, load_scenario, scenario_file
 from forcectrl.simulate import GainWarning, Result, RunWarning, SimulationError, simulate
+from forcectrl.stiffness import resolve_substeps
 from forcectrl.sweeps import METRICS, SweepError, parse_range, sweep
 
 __all__ = ["main", "one_line", "quiet_broken_pipe", "write_result"]
@@ -52,6 +53,10 @@ def _print_metrics(name: str, m: dict) -> None:
     for k, v in m.items():
         if k in ("warnings", "limits", "start"):
             continue  # printed as warning: lines while the run went
+        if k == "integration":
+            how = "given" if v["substeps_given"] else "chosen to resolve the contact"
+            print(f"  {k:<24} {v['integrator']}, {v['substeps']} substeps ({how})")
+            continue
         shown = v if v is None or isinstance(v, bool | list) else f"{v:.6g}"
         print(f"  {k:<24} {shown}")
 
@@ -215,6 +220,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     from forcectrl.plots import plot_spr
 
     sc = load_scenario(args.scenario)
+    if not sc.substeps_given:  # what a run takes (a stiff plane: more substeps)
+        sc = resolve_substeps(sc)
     rep = analyze(sc)
     fig = None
     if rep.spr is not None and not args.no_figure:

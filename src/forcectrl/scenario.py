@@ -224,6 +224,10 @@ class Scenario:
     """Plant mismatch, noise, delays and saturation (None: the plant is the model)."""
     document: dict = field(default_factory=dict, repr=False, compare=False)
     """The scenario as read (the YAML mapping), which overrides edit and re-validate."""
+    substeps_given: bool = True
+    """Whether ``simulation.substeps`` was given as a number; without it (or with
+    ``auto``) a run takes 4, or more where the step must resolve the contact with the plane
+    (:func:`forcectrl.stiffness.resolve_substeps`)."""
 
     @property
     def steps(self) -> int:
@@ -508,9 +512,11 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     thr = _num(src, "force.contact_threshold", f_s.get("contact_threshold", 1.0), positive=True)
     Ts = _num(src, "simulation.Ts", sim_s["Ts"], positive=True)
     duration = _num(src, "simulation.duration", sim_s["duration"], positive=True)
-    sub = sim_s.get("substeps", 4)
+    sub = sim_s.get("substeps", "auto")
+    given = sub != "auto"
+    sub = 4 if not given else sub  # auto: 4, or more where the contact needs them
     if isinstance(sub, bool) or not isinstance(sub, int) or not 1 <= sub <= LIMITS["substeps"]:
-        raise ScenarioError(src, "simulation.substeps", f"must be a whole number 1.."
+        raise ScenarioError(src, "simulation.substeps", f"must be auto or a whole number 1.."
                                                         f"{LIMITS['substeps']}, got {show(sub)}")
     if not LIMITS["Ts_min"] <= Ts <= LIMITS["Ts_max"]:
         raise ScenarioError(src, "simulation.Ts", f"must lie in [{LIMITS['Ts_min']:g}, "
@@ -591,7 +597,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     return Scenario(name, src, robot, env, orientation, start,
                     None if rpy is None else tuple(rpy), seed, tuple(q0.tolist()), motion,
                     force, thr, gains, max_cond, Ts, sub, integrator, duration, plant,
-                    copy.deepcopy(dict(doc)))
+                    copy.deepcopy(dict(doc)), given)
 
 
 def _whole(src: str, field: str, v: Any, lo: int, hi: int) -> int:

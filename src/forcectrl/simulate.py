@@ -50,7 +50,7 @@ from forcectrl.runs import (
     run_structure,
 )
 from forcectrl.scenario import Scenario, load_scenario
-from forcectrl.stiffness import plant_warnings
+from forcectrl.stiffness import plant_integrator, plant_warnings, resolve_substeps
 
 __all__ = [
     "CHUNK",
@@ -255,6 +255,7 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_ever
         sc = scenario.with_overrides(**overrides) if overrides else scenario
     else:  # the overrides join the file before it is validated (they may add a field)
         sc = load_scenario(scenario, overrides)
+    sc = resolve_substeps(sc)  # a plane the step cannot follow: more substeps, or refused
     # said before the run (a run they predict may diverge); gain_warnings remembers the
     # analysis, so the run's own metrics reuse it
     before = [w for w in gain_warnings(sc) if w.startswith("the plant's")]
@@ -328,7 +329,11 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
     ------
     SimulationError
         On a singular Jacobian or a diverging run; the message names the time.
+    ScenarioError
+        When the plane is too stiff for the given substeps
+        (:func:`forcectrl.stiffness.resolve_substeps`).
     """
+    sc = resolve_substeps(sc)
     if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
         raise ValueError(f"log_every must be a whole number >= 1, got {log_every!r}")
     if engine not in ("compiled", "loop", "reference"):
@@ -356,6 +361,9 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
     r.metrics["warnings"] = gain_warnings(sc)
     # where the run started: the inverse kinematics' seed (start.seed, or the one found)
     r.metrics["start"] = {"seed": list(sc.ik_seed), "q": list(sc.q0)}
+    # how the plant was integrated (substeps chosen where the scenario gives none)
+    r.metrics["integration"] = {"integrator": plant_integrator(sc), "substeps": sc.substeps,
+                                "substeps_given": sc.substeps_given}
     arm = load_model(sc.plant.robot) if sc.plant is not None and sc.plant.robot else model
     r.metrics["limits"] = limit_events(arm.joint_limits, arm.joint_names, r.t, r.q, r.qd, r.u)
     r.metrics["warnings"] += [limit_warning(e) for e in r.metrics["limits"]]

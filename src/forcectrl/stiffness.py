@@ -16,7 +16,13 @@ controller does:
 RK4 is stable for ``h lambda < 2.785`` on the real axis and ``h omega < 2.828`` on the
 imaginary one, and accurate only well inside. The linearly implicit ROS2 holds both modes
 in its matrix, so it is stable at any step, and it damps a friction mode it cannot
-resolve the way the plant does (the joint sticks). ``simulation.integrator: auto`` (the
+resolve the way the plant does (the joint sticks). It does not hold the contact, which is
+one-sided: a step that starts off the plane has no spring in its matrix, and with ``h
+omega`` above 1 the tool bounces off between two samples, so that no sample sees a force
+(issue 27: at 7e8 N/m the tool hovered 1 um above the plane with f = 0 while joint 2 pushed
+at -408 N m). So the contact is always resolved (:func:`resolve_substeps`): without
+``simulation.substeps`` in the scenario a run takes the substeps that give ``h omega <=``
+:data:`RESOLVED`; with too few given it is refused, naming the number needed. ``simulation.integrator: auto`` (the
 default, :func:`plant_integrator`) keeps RK4 where ``h lambda`` and ``h omega`` are below
 :data:`RESOLVED` and takes ROS2 elsewhere; :func:`plant_warnings` warns where the chosen
 integrator cannot follow a mode, naming the joint and what to change. They are evaluated
@@ -34,6 +40,7 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -42,10 +49,11 @@ import numpy as np
 import scipy.linalg
 
 from forcectrl.model import load_model
-from forcectrl.scenario import LIMITS, Scenario
+from forcectrl.scenario import LIMITS, Scenario, ScenarioError
 
 __all__ = ["PRACTICAL_SUBSTEPS", "RESOLVED", "RK4_IMAGINARY", "RK4_REAL", "PlantModes",
-           "plant_integrator", "plant_modes", "plant_warnings"]
+           "contact_substeps", "plant_integrator", "plant_modes", "plant_warnings",
+           "resolve_substeps"]
 
 #: RK4's stability bound on the negative real axis, h |lambda|
 RK4_REAL = 2.785
@@ -125,6 +133,47 @@ def plant_modes(sc: Scenario) -> PlantModes:
     return PlantModes(rate, joint, omega, step, integrator, residual)
 
 
+def contact_substeps(sc: Scenario, modes: PlantModes | None = None) -> int:
+    """The fewest substeps whose step resolves the contact: ``Ts / substeps x omega <=``
+    :data:`RESOLVED`."""
+    m = modes or plant_modes(sc)
+    return max(1, math.ceil(sc.Ts * m.contact_omega / RESOLVED * (1 - 1e-12)))
+
+
+def resolve_substeps(sc: Scenario) -> Scenario:
+    """``sc`` with substeps that resolve the contact with the plane (see the module
+    docstring): the same scenario where they do; without ``simulation.substeps`` in it,
+    a copy with the fewest that do.
+
+    Raises
+    ------
+    ScenarioError
+        When ``simulation.substeps`` was given and is too few, or the substeps needed
+        pass the limits of a run (``simulation.substeps`` 1000, 5e7 plant steps).
+    """
+    m = plant_modes(sc)
+    need = contact_substeps(sc, m)
+    if need <= sc.substeps:
+        return sc
+    what = (f"the contact with the plane oscillates at {m.contact_omega:.4g} rad/s "
+            f"(environment.stiffness = {sc.environment.stiffness:g} N/m against the tool's "
+            f"mass along the normal at the start), too fast for the step Ts / substeps = "
+            f"{m.step:.3g} s (h x omega = {m.step * m.contact_omega:.3g} > {RESOLVED:g}): the "
+            f"tool would bounce off the plane between two samples, and no sample would see "
+            f"the force")
+    if sc.substeps_given:
+        raise ScenarioError(sc.source, "simulation.substeps",
+                            f"{sc.substeps} substeps cannot follow the contact: {what}; raise "
+                            f"it to at least {need}, or leave it out (it is then chosen), or "
+                            f"lower the stiffness")
+    limit = min(LIMITS["substeps"], LIMITS["plant_steps"] // max(sc.steps, 1))
+    if need > limit:
+        raise ScenarioError(sc.source, "environment.stiffness",
+                            f"{what}; resolving it takes {need} substeps, more than the {limit} "
+                            f"a run of {sc.steps} samples may take: lower the stiffness or Ts")
+    return dataclasses.replace(sc, substeps=need)
+
+
 def plant_integrator(sc: Scenario, modes: PlantModes | None = None) -> str:
     """The integrator a run of ``sc`` uses: ``simulation.integrator``, or for ``auto``
     ``rk4`` when its step resolves both modes (``h x rate <=`` :data:`RESOLVED`: the
@@ -149,12 +198,14 @@ def plant_warnings(sc: Scenario, modes: PlantModes | None = None) -> list[str]:
             continue
         need = math.ceil(sc.Ts * rate / RESOLVED)
         more = f"raise simulation.substeps to at least {need}"
-        if implicit:
+        if implicit:  # the contact (friction is held by the implicit step)
             out.append(f"the plant's {what} oscillates at {rate:.3g} {unit}, too fast for the "
                        f"step Ts / substeps = {m.step:.3g} s (h x omega = {h_rate:.3g}): the "
-                       f"implicit integrator stays stable but damps it; "
-                       + (more if need <= LIMITS["substeps"] else "lower the plane's "
-                          "stiffness or Ts"))
+                       f"tool would bounce off the plane between samples, unseen, so a run is "
+                       f"refused; "
+                       + (more + " (or set simulation.substeps to auto: it is then chosen)"
+                          if need <= LIMITS["substeps"] else "lower the plane's stiffness or "
+                          "Ts"))
             continue
         state = "unstable" if h_rate >= bound else "not resolved"
         fix = ("set simulation.integrator to auto (or rosenbrock): the linearly implicit "

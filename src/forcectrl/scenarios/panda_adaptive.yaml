@@ -37,5 +37,4 @@ controller:
   kN: 20
 simulation:
   Ts: 0.001
-  substeps: 4
   duration: 10.0

@@ -28,5 +28,4 @@ controller:
   theta0: 1.0e-4
 simulation:
   Ts: 0.001
-  substeps: 4
   duration: 10.0

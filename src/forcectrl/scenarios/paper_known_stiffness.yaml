@@ -26,5 +26,4 @@ controller:
   k_hat: 10000
 simulation:
   Ts: 0.001
-  substeps: 4
   duration: 10.0

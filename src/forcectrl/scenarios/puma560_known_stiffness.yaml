@@ -32,5 +32,4 @@ controller:
   kD_o: 90
 simulation:
   Ts: 0.001
-  substeps: 4
   duration: 10.0
