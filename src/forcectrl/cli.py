@@ -28,7 +28,15 @@ from forcectrl.model import ModelError, StaleSpecWarning, load_model
 from forcectrl.outputs import OutputError, plan_file, plan_output, write_file, write_folder
 from forcectrl.progress import ProgressBar
 from forcectrl.safeyaml import YamlError, load_yaml
-from forcectrl.scenario import SCENARIOS_DIR, Scenario, ScenarioError, load_scenario, scenario_file
+from forcectrl.scenario import (
+    MAGNITUDES,
+    SCENARIOS_DIR,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    override_path,
+    scenario_file,
+)
 from forcectrl.simulate import GainWarning, Result, RunWarning, SimulationError, simulate
 from forcectrl.stiffness import resolve_substeps
 from forcectrl.sweeps import METRICS, SweepError, parse_range, sweep
@@ -136,10 +144,17 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from forcectrl.plots import plot_sweep
 
     sc = _scenario(args)
-    vary = {}
+    vary: dict = {}
+    fields: dict[tuple[str, ...], str] = {}
     for item in args.vary:
         key, text = _key_value(sc.source, item,
                                "--vary takes key=a:b:n[:log] or key=v1,v2,...")
+        path = override_path(key, sc.source)
+        if path in fields:
+            raise ScenarioError(sc.source, key, f"--vary names {'.'.join(path)} twice (as "
+                                                f"{fields[path]} and {key}); give each field "
+                                                f"once, with all its values")
+        fields[path] = key
         try:
             vary[key] = parse_range(text)
         except ValueError as exc:
@@ -278,9 +293,15 @@ def _cmd_pose(args: argparse.Namespace) -> int:
     from forcectrl.pose import find_poses
 
     m = load_model(args.robot)
-    for flag, v in (("--point", args.point), ("--rpy", args.rpy), ("--seed", args.seed)):
+    for flag, v, kind in (("--point", args.point, "length"), ("--rpy", args.rpy, "angle"),
+                          ("--seed", args.seed, "angle")):
         if v is not None and not all(math.isfinite(x) for x in v):
             raise ScenarioError("pose", flag, f"every value must be finite, got {v}")
+        bound, unit = MAGNITUDES[kind]
+        if v is not None and max(abs(x) for x in v) > bound:
+            raise ScenarioError("pose", flag, f"{max(abs(x) for x in v):g} {unit} is beyond "
+                                              f"the {bound:g} {unit} of any arm's task (SI "
+                                              f"units are expected)")
     if args.seed is not None and len(args.seed) != m.n:
         raise ScenarioError("pose", "--seed", f"expected {m.n} joint values, got "
                                               f"{len(args.seed)}")
@@ -447,7 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="tool frame, rad, R = Rz(Y) Ry(P) Rx(R) (default: position only)")
     pose.add_argument("--seed", nargs="+", type=float, metavar="Q",
                       help="an initial guess tried first (n joint values)")
-    pose.add_argument("--max", type=int, default=8, help="solutions printed (default 8)")
+    pose.add_argument("--max", type=_whole, default=8, help="solutions printed (default 8)")
     pose.set_defaults(func=_cmd_pose)
     show = sub.add_parser("show", help="picture of a scenario's start: arm, tool frame, plane",
                           description="A 3-D picture (PNG) of the arm at the scenario's start "

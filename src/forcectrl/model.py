@@ -56,7 +56,7 @@ from forcectrl.cache import (
 from forcectrl.fastcall import HELPER_C, ModelCalls
 from forcectrl.integrity import FIELD as _SEAL
 from forcectrl.integrity import check_seal
-from forcectrl.outputs import recover
+from forcectrl.outputs import our_files, recover
 from forcectrl.parameters import (
     BaseParameters,
     ParameterError,
@@ -250,6 +250,10 @@ def _read_manifest(folder: Path) -> dict:
     try:
         manifest = json.loads(read_bounded(path, MANIFEST_MAX_BYTES).decode("utf-8"))
     except FileNotFoundError:
+        if our_files(folder) is None:  # not a folder modelgen wrote: never suggest --out it
+            raise ModelError(f"{folder} is not a generated model (it has no {_MANIFEST}); "
+                             f"generate one with: modelgen generate SPEC --out NEW_FOLDER"
+                             ) from None
         raise ModelError(f"{path} is missing; {_regen_hint(folder, None)}") from None
     except OSError as exc:
         raise ModelError(f"{path} is unreadable ({exc.strerror or exc}); "

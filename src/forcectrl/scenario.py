@@ -338,7 +338,17 @@ def _plain(value: Any, src: str, key: str, depth: int = 0) -> Any:
     return value
 
 
-def _num(src: str, field: str, v: Any, positive: bool = False, nonneg: bool = False) -> float:
+#: magnitudes a scenario's numbers may take, as an arm's in SI units (larger ones are a
+#: unit mistake and lose all precision: ``sin(1e300)`` keeps no digit of the angle), by
+#: kind: (bound, unit); ``modelgen.spec.LIMITS`` bounds a robot spec's the same way
+MAGNITUDES = {"length": (1e4, "m"), "angle": (100.0, "rad"), "force": (1e8, "N"),
+              "stiffness": (1e15, "N/m"), "time": (1e6, "s"), "torque": (1e10, "N m")}
+#: the shortest time of a reference segment or tooth phase (the shortest Ts)
+MIN_TIME = 1e-6
+
+
+def _num(src: str, field: str, v: Any, positive: bool = False, nonneg: bool = False,
+         kind: str | None = None) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float | str):
         raise ScenarioError(src, field, f"expected a number, got {show(v)}")
     if isinstance(v, str) and len(v) > 64:
@@ -355,14 +365,23 @@ def _num(src: str, field: str, v: Any, positive: bool = False, nonneg: bool = Fa
         raise ScenarioError(src, field, f"must be > 0, got {x}")
     if nonneg and x < 0:
         raise ScenarioError(src, field, f"must be >= 0, got {x}")
+    if kind is not None:
+        bound, unit = MAGNITUDES[kind]
+        if abs(x) > bound:
+            raise ScenarioError(src, field, f"{x:g} {unit} is beyond the {bound:g} {unit} of "
+                                            f"any arm's task (SI units are expected)")
+        if kind == "time" and positive and x < MIN_TIME:
+            raise ScenarioError(src, field, f"{x:g} s is shorter than {MIN_TIME:g} s, the "
+                                            f"shortest sample time")
     return x
 
 
-def _vec(src: str, field: str, v: Any, n: int | None = 3) -> tuple[float, ...]:
+def _vec(src: str, field: str, v: Any, n: int | None = 3,
+         kind: str | None = None) -> tuple[float, ...]:
     if not isinstance(v, list) or (n is not None and len(v) != n) or len(v) > 64:
         raise ScenarioError(src, field, f"expected a list of {n or 'joint'} numbers, "
                                         f"got {show(v)}")
-    return tuple(_num(src, f"{field}[{i}]", x) for i, x in enumerate(v))
+    return tuple(_num(src, f"{field}[{i}]", x, kind=kind) for i, x in enumerate(v))
 
 
 def _section(src: str, doc: Any, key: str) -> Mapping[str, Any]:
@@ -471,8 +490,10 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     if abs(np.linalg.norm(normal) - 1) > 1e-9:
         raise ScenarioError(src, "environment.normal",
                             f"must be a unit vector, has norm {np.linalg.norm(normal):.6g}")
-    env = CompliantPlane(tuple(normal), _vec(src, "environment.rest_point", env_s["rest_point"]),
-                         _num(src, "environment.stiffness", env_s["stiffness"], positive=True))
+    env = CompliantPlane(tuple(normal), _vec(src, "environment.rest_point", env_s["rest_point"],
+                                             kind="length"),
+                         _num(src, "environment.stiffness", env_s["stiffness"], positive=True,
+                              kind="stiffness"))
     law = c_s["law"]
     if not isinstance(law, str) or law not in LAWS:
         raise ScenarioError(src, "controller.law", f"must be one of {', '.join(LAWS)}, "
@@ -493,7 +514,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
         raise ScenarioError(src, "task.orientation", f"must be one of "
                                                      f"{', '.join(ORIENTATIONS)}, got "
                                                      f"{show(orientation)}")
-    rpy = _vec(src, "start.rpy", start_s["rpy"]) if "rpy" in start_s else None
+    rpy = _vec(src, "start.rpy", start_s["rpy"], kind="angle") if "rpy" in start_s else None
     max_cond = _num(src, "controller.max_condition", c_s.get("max_condition", 1e6),
                     positive=True)
     if not 1 <= max_cond <= MAX_CONDITION:
@@ -506,10 +527,11 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     if isinstance(teeth, bool) or not isinstance(teeth, int) or not 0 <= teeth <= 10_000:
         raise ScenarioError(src, "force.teeth", f"must be a whole number 0..10000, "
                                                 f"got {show(teeth)}")
-    times = {k: _num(src, f"force.{k}", f_s.get(k, d), positive=True)
+    times = {k: _num(src, f"force.{k}", f_s.get(k, d), positive=True, kind="time")
              for k, d in (("rise", 1.0), ("hold", 0.5), ("fall", 1.0), ("rest", 0.5))}
-    force = ForceTeeth(_vec(src, "force.peak", f_s["peak"]), teeth, **times)
-    thr = _num(src, "force.contact_threshold", f_s.get("contact_threshold", 1.0), positive=True)
+    force = ForceTeeth(_vec(src, "force.peak", f_s["peak"], kind="force"), teeth, **times)
+    thr = _num(src, "force.contact_threshold", f_s.get("contact_threshold", 1.0), positive=True,
+               kind="force")
     Ts = _num(src, "simulation.Ts", sim_s["Ts"], positive=True)
     duration = _num(src, "simulation.duration", sim_s["duration"], positive=True)
     sub = sim_s.get("substeps", "auto")
@@ -537,7 +559,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
         raise ScenarioError(src, "simulation.integrator",
                             f"must be auto, rk4 or rosenbrock, got {show(integrator)}")
     _check_log_size(src, samples, 3)  # again with the arm's n once the model is loaded
-    start = _vec(src, "start.point", start_s["point"])
+    start = _vec(src, "start.point", start_s["point"], kind="length")
     depth = float(normal @ (np.array(start) - np.array(env.rest_point)))
     f_start, f_task = -depth * env.stiffness, max(float(np.linalg.norm(force.peak)), thr)
     if depth < 0 and f_start > f_task:
@@ -546,8 +568,10 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
                             f"): the initial contact force k |n^T (p - p0)| = {f_start:.4g} N "
                             f"exceeds the largest force of the task ({f_task:.4g} N); start in "
                             f"free space, on the side the normal points to")
-    motion = LinearMotion(start, _vec(src, "motion.displacement", mot_s["displacement"]),
-                          _num(src, "motion.duration", mot_s["duration"], positive=True))
+    motion = LinearMotion(start, _vec(src, "motion.displacement", mot_s["displacement"],
+                                      kind="length"),
+                          _num(src, "motion.duration", mot_s["duration"], positive=True,
+                               kind="time"))
     model = _load_robot(src, "robot", robot)
     n = model.n
     _check_log_size(src, samples, n)
@@ -576,6 +600,9 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
         if len(seed) != n:
             raise ScenarioError(src, "start.seed", f"expected {n} joint values, got "
                                                    f"{len(seed)}")
+        for i, (x, j) in enumerate(zip(seed, model.manifest["chain"]["joints"], strict=True)):
+            _num(src, f"start.seed[{i}]", x,
+                 kind="length" if j.get("type") == "prismatic" else "angle")
     R_d = rpy_matrix(rpy) if orientation == "full" else None
     pose = "pose" if R_d is not None else "point"
     try:
@@ -631,15 +658,17 @@ def _plant(src: str, doc: Any, top: Mapping, model: RobotModel) -> PlantSettings
             raise ScenarioError(src, "plant.payload.mass", f"{mass:g} kg is beyond the "
                                                            f"{MAX_PAYLOAD:g} kg of any payload "
                                                            f"(SI units are expected)")
-        com = _vec(src, "plant.payload.com", pl.get("com", [0, 0, 0]))
+        com = _vec(src, "plant.payload.com", pl.get("com", [0, 0, 0]), kind="length")
     limits = None
     if "torque_limit" in ps:
         v = ps["torque_limit"]
         if v == "model":
             limits = _model_efforts(src, arm)
         else:
-            limits = (tuple(_num(src, "plant.torque_limit", v, positive=True) for _ in range(n))
-                      if not isinstance(v, list) else _vec(src, "plant.torque_limit", v, n))
+            limits = (tuple(_num(src, "plant.torque_limit", v, positive=True, kind="torque")
+                            for _ in range(n))
+                      if not isinstance(v, list) else _vec(src, "plant.torque_limit", v, n,
+                                                           kind="torque"))
         if any(x <= 0 for x in limits):
             raise ScenarioError(src, "plant.torque_limit", "every limit must be > 0")
     fd = _whole(src, "plant.force_delay", ps.get("force_delay", 0), 0, MAX_DELAY)
@@ -659,7 +688,7 @@ def _plant(src: str, doc: Any, top: Mapping, model: RobotModel) -> PlantSettings
         friction_scale=_num(src, "plant.friction_scale", ps.get("friction_scale", 1.0),
                             nonneg=True),
         force_noise_std=_num(src, "plant.force_noise_std", ps.get("force_noise_std", 0.0),
-                             nonneg=True),
+                             nonneg=True, kind="force"),
         seed=_whole(src, "plant.seed", ps.get("seed", 0), 0, 2**63 - 1),
         force_delay=fd, position_delay=pd, torque_limit=limits)
 

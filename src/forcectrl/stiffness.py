@@ -22,11 +22,12 @@ omega`` above 1 the tool bounces off between two samples, so that no sample sees
 (issue 27: at 7e8 N/m the tool hovered 1 um above the plane with f = 0 while joint 2 pushed
 at -408 N m). So the contact is always resolved (:func:`resolve_substeps`): without
 ``simulation.substeps`` in the scenario a run takes the substeps that give ``h omega <=``
-:data:`RESOLVED`; with too few given it is refused, naming the number needed. ``simulation.integrator: auto`` (the
-default, :func:`plant_integrator`) keeps RK4 where ``h lambda`` and ``h omega`` are below
-:data:`RESOLVED` and takes ROS2 elsewhere; :func:`plant_warnings` warns where the chosen
-integrator cannot follow a mode, naming the joint and what to change. They are evaluated
-at the start configuration, with the plant's scale factors.
+:data:`RESOLVED`; with too few given it is refused, naming the number needed.
+``simulation.integrator: auto`` (the default, :func:`plant_integrator`) keeps RK4 where
+``h lambda`` and ``h omega`` are below :data:`RESOLVED` and takes ROS2 elsewhere;
+:func:`plant_warnings` warns where the chosen integrator cannot follow a mode, naming the
+joint and what to change. They are evaluated at the start configuration, with the plant's
+scale factors.
 
 Examples
 --------

@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from forcectrl.model import ModelError, is_model_path, load_model
-from forcectrl.safeyaml import show
+from forcectrl.safeyaml import YamlError, load_yaml, show
 from forcectrl.scenario import (
     Scenario,
     ScenarioError,
@@ -79,16 +79,18 @@ def parse_range(text: str) -> list[Any]:
     """Values of a ``--vary`` right-hand side.
 
     ``a:b:n`` gives n values from a to b evenly spaced, ``a:b:n:log`` log-spaced;
-    ``v1,v2,...`` the values as written (numbers where they parse, else strings); a single
-    value, itself.
+    ``v1,v2,...`` the values as written (numbers where they parse, else strings; a value in
+    brackets is YAML, so that a point is one value: ``[0.8,-0.1,0.8],[0.8,-0.2,0.8]`` is
+    two); a single value, itself.
 
     Raises
     ------
     ValueError
-        For a malformed range (n < 1, non-finite ends, log of a non-positive end).
+        For a malformed range (n < 1, non-finite ends, log of a non-positive end) or
+        bracketed value.
     """
     text = text.strip()
-    if ":" in text:
+    if ":" in text and not text.startswith(("[", "{")):
         parts = text.split(":")
         if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
             raise ValueError(f"{text!r}: a range is a:b:n or a:b:n:log")
@@ -104,7 +106,7 @@ def parse_range(text: str) -> list[Any]:
                 raise ValueError(f"{text!r}: a log range needs ends > 0")
             return np.geomspace(a, b, n).tolist()
         return np.linspace(a, b, n).tolist()
-    parts = text.split(",")
+    parts = _top_level(text)
     empty = [i + 1 for i, v in enumerate(parts) if not v.strip()]
     if empty:
         raise ValueError(f"{show(text)}: value {empty[0]} of the list is empty")
@@ -113,8 +115,28 @@ def parse_range(text: str) -> list[Any]:
     return [_value(v) for v in parts]
 
 
+def _top_level(text: str) -> list[str]:
+    """``text`` cut at the commas outside brackets."""
+    parts, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        if ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth = max(depth - 1, 0)
+        elif ch == "," and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    parts.append(text[start:])
+    return parts
+
+
 def _value(text: str) -> Any:
     text = text.strip()
+    if text.startswith(("[", "{")):
+        try:
+            return load_yaml(text)
+        except YamlError as exc:
+            raise ValueError(f"{show(text)}: {exc}") from None
     for kind in (int, float):
         try:
             return kind(text)
