@@ -336,3 +336,64 @@ def test_blocks_give_the_rows_of_the_whole_log(smart3_noisy):
     assert len(list(prep.blocks(m, 1))) > 1
     np.testing.assert_allclose(np.abs(small.R), np.abs(whole.R), rtol=0,
                                atol=1e-11 * np.abs(whole.R).max())
+
+
+def test_semicolons_tabs_and_other_files(smart3_noisy, tmp_path, capsys):
+    """A CSV as a spreadsheet writes it in some locales (semicolons, tabs) reads the same;
+    a gzip, a spreadsheet (a zip without arrays) and decimal commas are named as such."""
+    _, ex, noisy = smart3_noisy
+    plain = _csv(ex.t[:500], ex.q[:500], noisy[:500]).decode()
+    for sep in (";", "\t"):
+        path = tmp_path / "sep.csv"
+        path.write_text(plain.replace(",", sep))
+        np.testing.assert_array_equal(read_log(path, 3).tau, noisy[:500])
+    path = tmp_path / "comma.csv"
+    path.write_text("t;q1;q2;q3;tau1;tau2;tau3\n0;1;2;3;4;5;6\n0,1;1;2;3;4;5;6\n")
+    with pytest.raises(LogError, match=r"line 3, column 1: .*decimal commas"):
+        read_log(path, 3)
+    import gzip
+
+    (tmp_path / "log.csv.gz").write_bytes(gzip.compress(plain.encode()))
+    with pytest.raises(LogError, match="gzip-compressed; decompress it first"):
+        read_log(tmp_path / "log.csv.gz", 3)
+    with zipfile.ZipFile(tmp_path / "log.xlsx", "w") as z:
+        z.writestr("[Content_Types].xml", "<Types/>")
+    with pytest.raises(LogError, match="a zip archive, but not an NPZ.*Export it as CSV"):
+        read_log(tmp_path / "log.xlsx", 3)
+
+
+def test_time_in_milliseconds_and_angles_in_degrees_are_warned_of(smart3_noisy):
+    from forcectrl.identify import log_warnings
+
+    m, ex, noisy = smart3_noisy
+    assert log_warnings(m, Log(ex.t, ex.q, noisy)) == []
+    assert "is t in seconds" in log_warnings(m, Log(ex.t * 1000, ex.q, noisy))[0]
+    deg = log_warnings(m, Log(ex.t, np.degrees(ex.q) * 3, noisy))
+    assert deg and all("is q in radians (not degrees)" in w for w in deg)
+
+
+@pytest.mark.parametrize("bad, message", [
+    (lambda t, q, tau: Log(t, q[:, :2], tau), r"q has shape \(6000, 2\), expected \(6000, 3\)"),
+    (lambda t, q, tau: Log(t[:, None], q, tau), r"t has shape \(6000, 1\), expected \(N,\)"),
+    (lambda t, q, tau: Log(t, q + 0j, tau), "q holds complex128 values"),
+    (lambda t, q, tau: Log(t, q, tau.astype(str)), "tau holds <U32 values"),
+])
+def test_a_log_made_in_python_is_checked(smart3_noisy, bad, message):
+    m, ex, noisy = smart3_noisy
+    with pytest.raises(LogError, match=message):
+        identify(m, bad(ex.t, ex.q, noisy))
+
+
+def test_no_figure_goes_into_a_model_folder(tmp_path, capsys):
+    """An output file inside a folder the command reads (the model's) is refused, even
+    with --force: ``show --out generated/<robot>/manifest.json --force`` would overwrite
+    the model's manifest."""
+    import shutil
+
+    model = tmp_path / "model"
+    shutil.copytree(REPO / "generated" / "smart3", model)
+    before = (model / "manifest.json").read_bytes()
+    assert main(["show", "paper_adaptive", "--set", f"robot={model}", "--out",
+                 str(model / "manifest.json"), "--force"]) == 2
+    assert "lies inside" in capsys.readouterr().err
+    assert (model / "manifest.json").read_bytes() == before

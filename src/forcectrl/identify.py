@@ -81,6 +81,7 @@ __all__ = [
     "Stack",
     "check_log",
     "identify",
+    "log_warnings",
     "predict",
     "prepare",
     "pseudo_inertias",
@@ -189,9 +190,10 @@ _EDGE = 6
 _TOL = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9}
 
 
-def transient(sos: np.ndarray, tol: float = 1e-14) -> int:
+def transient(sos: np.ndarray, tol: float = 1e-14, cap: int = 1 << 24) -> int:
     """Samples after which the impulse response of the filter ``sos`` stays below ``tol``
-    of its peak: how far a block's edge reaches into its rows."""
+    of its peak: how far a block's edge reaches into its rows (at most ``cap``: a log's
+    length, beyond which the whole log is one block anyway)."""
     length = 256
     while True:
         x = np.zeros(length)
@@ -199,8 +201,10 @@ def transient(sos: np.ndarray, tol: float = 1e-14) -> int:
         h = np.abs(scipy.signal.sosfilt(sos, x))
         peak = float(h.max())
         above = np.nonzero(h > tol * peak)[0]
-        if above[-1] < length // 2 or length >= 1 << 24:
-            return int(above[-1]) + 1
+        if above[-1] < length // 2:
+            return min(int(above[-1]) + 1, cap)
+        if length >= cap:
+            return cap
         length *= 4
 
 
@@ -341,7 +345,7 @@ def prepare(log: Log, cutoff: float | None = None, order: int = 4) -> Prepared:
         raise LogError(f"{log.source}: {N} samples are too few to filter at "
                        f"{fc:g} Hz (the filter's ends drop {drop} samples each)")
     sos = scipy.signal.butter(order, fc, fs=rate, output="sos")
-    return Prepared(log, fc, sos, (drop, N - drop), transient(sos))
+    return Prepared(log, fc, sos, (drop, N - drop), transient(sos, cap=N))
 
 
 # ---------------------------------------------------------------------- the stack
@@ -608,6 +612,37 @@ def _unit_warnings(model: RobotModel, c: float) -> list[str]:
             f"in any unit, but the identified spec is in the log's"]
 
 
+#: sample rates (Hz) outside which a log's clock is probably not in seconds
+_RATES = (10.0, 1e5)
+
+
+def log_warnings(model: RobotModel, log: Log) -> list[str]:
+    """Signs that a log's time or angles are not in seconds and radians: a sample rate
+    outside 10 Hz ... 100 kHz (a 1-kHz logger writing milliseconds reads as 1 Hz), a
+    revolute joint far outside its position limits or beyond 4 pi (degrees)."""
+    out = []
+    rate = 1.0 / float(np.median(np.diff(log.t)))
+    if not _RATES[0] <= rate <= _RATES[1]:
+        out.append(f"the log's sample rate is {rate:.4g} Hz: is t in seconds (a 1-kHz "
+                   f"logger writing milliseconds reads as 1 Hz)?")
+    limits = model.joint_limits
+    for i, j in enumerate(model.manifest["chain"]["joints"]):
+        if j.get("type") == "prismatic":
+            continue
+        lo, hi = float(log.q[:, i].min()), float(log.q[:, i].max())
+        lim = limits.get(j["name"], {})
+        if "lower" in lim and "upper" in lim:
+            span = lim["upper"] - lim["lower"]
+            far = lo < lim["lower"] - 0.5 * span or hi > lim["upper"] + 0.5 * span
+            where = f"its limits [{lim['lower']:.4g}, {lim['upper']:.4g}]"
+        else:
+            far, where = max(abs(lo), abs(hi)) > 4 * math.pi, "4 pi"
+        if far:
+            out.append(f"joint {j['name']}'s q reaches [{lo:.4g}, {hi:.4g}] rad, far beyond "
+                       f"{where}: is q in radians (not degrees)?")
+    return out
+
+
 def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
              options: IdentifyOptions | None = None, check_realisable: bool = True,
              progress: Callable[[int, int], None] | None = None) -> Identification:
@@ -643,7 +678,7 @@ def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
         raise LogError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if not isinstance(log, Log):
         log = read_log(log, model.n)
-    check_log(log)
+    check_log(log, model.n)
     base = model.base_parameters
     prior = model.parameters.values
     pb, n = len(base.names), model.n
@@ -670,7 +705,8 @@ def identify(model: RobotModel, log: Log | str | Path, method: str = "lmi",
                           float(math.sqrt(rss.sum() / st.y_squared.sum())), realisable, eig,
                           time.process_time() - c0, prep.cutoff,
                           _figure_data(model, prep, beta), est["solver"], est["weak"],
-                          est["scale"], _unit_warnings(model, est["scale"]))
+                          est["scale"], log_warnings(model, log)
+                          + _unit_warnings(model, est["scale"]))
 
 
 def predict(model: RobotModel, log: Log, beta: np.ndarray, options: IdentifyOptions | None = None

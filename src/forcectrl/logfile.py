@@ -9,8 +9,9 @@ Every file is read as a user's input, bounded before it is held in memory:
   keeps too, so that every log it writes is read back; a file larger than
   :func:`max_file_bytes` is refused before it is read;
 * a CSV is read in blocks of lines (UTF-8, a byte-order mark as spreadsheets write it
-  skipped, ``\\n``, ``\\r\\n`` or ``\\r`` line ends, blank lines skipped), the sample bound
-  checked as it goes, each bad line named;
+  skipped, ``\\n``, ``\\r\\n`` or ``\\r`` line ends, blank lines skipped, values separated by
+  commas, or by semicolons or tabs as the header is), the sample bound checked as it goes,
+  each bad line named;
 * an NPZ's members are checked from the zip directory and each array's ``.npy`` header
   (name, dtype, shape, declared size) before anything is inflated: real numbers only
   (complex, structured and object arrays are refused), no pickles, a zip member whose
@@ -161,12 +162,13 @@ def _decode(data: bytes, source: str, first: int) -> str:
 _ROW = re.compile(r"\s*at row (\d+)(?:, column (\d+))?\.?")
 
 
-def _parse_rows(lines: list[str], numbers: list[int], width: int, source: str) -> np.ndarray:
+def _parse_rows(lines: list[str], numbers: list[int], width: int, source: str,
+                delimiter: str = ",") -> np.ndarray:
     """The rows of numbers of ``lines`` (file line ``numbers``), each of ``width`` values."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            arr = np.loadtxt(lines, delimiter=",", ndmin=2, dtype=float)
+            arr = np.loadtxt(lines, delimiter=delimiter, ndmin=2, dtype=float)
     except ValueError as exc:
         detail = str(exc).splitlines()[0]
         m = _ROW.search(detail)
@@ -176,15 +178,26 @@ def _parse_rows(lines: list[str], numbers: list[int], width: int, source: str) -
             raise LogError(f"{source}: lines {numbers[0]}..{numbers[-1]}: not rows of "
                            f"{width} numbers ({detail})") from None
         if not convert:
-            got = len(lines[k].split(","))
+            got = len(lines[k].split(delimiter))
             raise LogError(f"{source}: line {numbers[k]}: {got} values, the header names "
                            f"{width} columns") from None
+        comma = (", decimal commas? write decimal points" if delimiter != "," and "," in
+                 lines[k] else "")
         raise LogError(f"{source}: line {numbers[k]}, column {m[2]}: not a row of {width} "
-                       f"numbers ({_ROW.sub('', detail).strip(' ,.')})") from None
+                       f"numbers ({_ROW.sub('', detail).strip(' ,.')}{comma})") from None
     if arr.shape[1] != width:
         raise LogError(f"{source}: line {numbers[0]}: {arr.shape[1]} values, the header names "
                        f"{width} columns")
     return arr
+
+
+def _delimiter(header: str) -> str:
+    """The header's separator: a comma, or a semicolon or a tab as spreadsheets write them
+    in some locales."""
+    for d in (",", ";", "\t"):
+        if d in header:
+            return d
+    return ","
 
 
 def _read_csv(fh, n: int, source: str) -> dict[str, np.ndarray]:
@@ -199,14 +212,15 @@ def _read_csv(fh, n: int, source: str) -> dict[str, np.ndarray]:
                 continue
             head = body.pop(0).lstrip("\ufeff")  # a spreadsheet's byte-order mark
             numbers.pop(0)
-            header = next(csv.reader([head]))
+            delimiter = _delimiter(head)
+            header = next(csv.reader([head], delimiter=delimiter))
             cols = _columns(header, n, source)
         if not body:
             continue
         if rows + len(body) > max_samples(n):
             raise LogError(f"{source}: more than {max_samples(n)} samples (line "
                            f"{numbers[-1]}): the most a log of {n} joints may hold; split it")
-        parts.append(_parse_rows(body, numbers, len(header), source))
+        parts.append(_parse_rows(body, numbers, len(header), source, delimiter))
         rows += len(body)
     if header is None:
         raise LogError(f"{source}: empty file")
@@ -274,6 +288,10 @@ def _members(zf: zipfile.ZipFile, n: int, source: str) -> dict[str, zipfile.ZipI
     data is inflated."""
     infos: dict[str, zipfile.ZipInfo] = {}
     headers = {}
+    if not any(i.filename.endswith(".npy") for i in zf.infolist()):
+        held = ", ".join(i.filename for i in zf.infolist()[:3])
+        raise LogError(f"{source}: a zip archive, but not an NPZ of t, q, tau (it holds "
+                       f"{held or 'nothing'}): a spreadsheet? Export it as CSV")
     for info in zf.infolist():
         name = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
         if name not in _ARRAYS or not info.filename.endswith(".npy"):
@@ -336,6 +354,9 @@ def read_log(path: str | Path, n: int) -> Log:
                                f"bytes of {max_samples(n)} samples of {n} joints")
             magic = fh.read(6)
             fh.seek(0)
+            if magic.startswith(b"\x1f\x8b"):
+                raise LogError(f"{source}: gzip-compressed; decompress it first (a CSV or an "
+                               f"NPZ is read)")
             if magic.startswith(b"\x93NUMPY"):
                 raise LogError(f"{source}: a .npy file holds one array; a log is an NPZ (t, q, "
                                f"tau[, qd, qdd]) or a CSV")
@@ -348,8 +369,29 @@ def read_log(path: str | Path, n: int) -> Log:
     return log
 
 
-def check_log(log: Log) -> None:
-    """Raise LogError for NaN or inf, or t that is not increasing and evenly spaced."""
+def _check_arrays(log: Log, n: int | None) -> None:
+    """Refuse arrays of the wrong kind or shape (a :class:`Log` made in Python)."""
+    t = np.asarray(log.t)
+    if t.ndim != 1:
+        raise LogError(f"{log.source}: t has shape {t.shape}, expected (N,)")
+    n = n if n is not None else (np.shape(log.q)[1] if np.ndim(log.q) == 2 else None)
+    for k in ("t", "q", "tau", "qd", "qdd"):
+        v = getattr(log, k)
+        if v is None:
+            continue
+        kind = np.asarray(v).dtype.kind
+        if kind not in "fiu":
+            raise LogError(f"{log.source}: {k} holds {np.asarray(v).dtype} values; joint data "
+                           f"are real numbers")
+        if k != "t" and np.shape(v) != (t.size, n):
+            raise LogError(f"{log.source}: {k} has shape {np.shape(v)}, expected "
+                           f"({t.size}, {n}) (n = {n})")
+
+
+def check_log(log: Log, n: int | None = None) -> None:
+    """Raise LogError for arrays of the wrong kind or shape (n joints, if given), NaN or
+    inf, or t that is not increasing and evenly spaced."""
+    _check_arrays(log, n)
     for k in ("t", "q", "tau", "qd", "qdd"):
         v = getattr(log, k)
         if v is None:

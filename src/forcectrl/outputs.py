@@ -324,17 +324,18 @@ def plan_output(out: str | os.PathLike, *, force: bool = False,
 
 
 def _check_inputs(real: Path, raw: Path, inputs: Iterable[str | os.PathLike | None]) -> None:
-    """Refuse an output (folder or file, resolved) that is one of the command's inputs or
-    holds one."""
+    """Refuse an output (folder or file, resolved) that is one of the command's inputs,
+    holds one, or lies inside an input folder (a model folder's files are its input)."""
     for given in inputs:
         if given is None:
             continue
         inp = Path(os.path.abspath(given)).resolve()
-        if inp == real or real in inp.parents:
-            what = "is" if inp == real else "holds"
+        what = ("is" if inp == real else "holds" if real in inp.parents else
+                "lies inside" if inp in real.parents else None)
+        if what is not None:
             raise OutputError(f"{raw}: {what} {given}, which this command reads; a command "
-                              f"never writes over its own input, even with --force: choose "
-                              f"another output")
+                              f"never writes over or into its own input, even with --force: "
+                              f"choose another output")
 
 
 def _check_name(path: Path, raw: Path) -> None:
