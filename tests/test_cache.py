@@ -306,3 +306,18 @@ def test_a_build_that_fails_half_way_leaves_nothing(tmp_path, monkeypatch, good_
     with pytest.raises(fcache.CacheError, match="No space left on device"):
         fcache.load_library("models", "smart3", "0" * 64, full, ["smart3_g"])
     assert list((root / "tmp").iterdir()) == [] and list((root / "models").iterdir()) == []
+
+
+def test_a_folder_like_an_entry_that_holds_other_files_is_never_removed(tmp_path, monkeypatch):
+    """``FORCECTRL_CACHE`` pointed at a folder of someone's: a sub-folder named like an entry
+    but holding other files is neither counted, pruned nor cleared."""
+    root = tmp_path / "cache"
+    mine = root / "models" / f"notes-{'a' * 20}"
+    mine.mkdir(parents=True)
+    (mine / "thesis.tex").write_text("mine")
+    monkeypatch.setenv("FORCECTRL_CACHE", str(root))
+    monkeypatch.setenv("FORCECTRL_CACHE_MAX_MB", "0")
+    assert fcache.cache_entries() == []
+    fcache.prune()
+    assert fcache.cache_clear() == (0, 0)
+    assert (mine / "thesis.tex").read_text() == "mine"

@@ -397,3 +397,13 @@ def test_no_figure_goes_into_a_model_folder(tmp_path, capsys):
                  str(model / "manifest.json"), "--force"]) == 2
     assert "lies inside" in capsys.readouterr().err
     assert (model / "manifest.json").read_bytes() == before
+
+
+@pytest.mark.parametrize("flag, value", [("--velocity-limit", "1e300"),
+                                         ("--acceleration-limit", "1e300"),
+                                         ("--position-range", "1e5"), ("--rate", "1e9")])
+def test_excite_options_are_bounded_as_an_arms(flag, value, tmp_path, capsys):
+    assert main(["excite", "smart3", flag, value, "--out", str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err
+    assert "beyond the" in err or "must be in (0" in err, err
+    assert not (tmp_path / "e").exists()

@@ -227,6 +227,8 @@ def _remove(path: Path) -> None:
         except FileNotFoundError:
             pass
         return
+    if not _ours(path):
+        raise CacheError(f"{path} holds files the cache did not write; it is left alone")
     trash = path.parent.parent / "tmp" / f"{_TRASH_PREFIX}{os.getpid()}-{secrets.token_hex(6)}"
     trash.parent.mkdir(exist_ok=True)
     try:
@@ -345,6 +347,8 @@ def cache_entries() -> list[CacheEntry]:
             if path.is_symlink():
                 continue
             if _ENTRY.match(path.name) and path.is_dir():
+                if not _ours(path):
+                    continue  # a folder of someone else's that looks like an entry
                 lib, parts = path / LIBRARY, [path / LIBRARY, path / RECORD]
             elif _LEGACY.match(path.name) and path.is_file():
                 lib, parts = path, [path, path.with_name(path.name + ".sha256")]
@@ -357,6 +361,15 @@ def cache_entries() -> list[CacheEntry]:
                 continue
             out.append(CacheEntry(lib, kind, size, used))
     return sorted(out, key=lambda e: e.last_used)
+
+
+def _ours(entry: Path) -> bool:
+    """Whether the folder ``entry`` holds nothing but a library and its record (what the
+    cache writes): only such folders are ever removed."""
+    try:
+        return {p.name for p in entry.iterdir()} <= {LIBRARY, RECORD}
+    except OSError:
+        return False
 
 
 def _entry_of(e: CacheEntry) -> Path:

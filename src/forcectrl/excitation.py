@@ -44,6 +44,12 @@ class ExcitationError(ValueError):
     """Options that admit no excitation (a zero range, a bad count)."""
 
 
+#: the largest value of each option, as an arm's (a larger one is a unit mistake)
+_BOUNDS = {"period": (3600.0, "s"), "rate": (1e6, "Hz"), "position_range": (100.0, "rad"),
+           "prismatic_range": (1e4, "m"), "velocity_limit": (1e4, "rad/s"),
+           "acceleration_limit": (1e6, "rad/s^2")}
+
+
 @dataclass(frozen=True)
 class ExcitationOptions:
     """Settings of :func:`excite`."""
@@ -81,6 +87,10 @@ class ExcitationOptions:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ExcitationError(f"{name} must be a positive number, got {v!r}")
+            bound, unit = _BOUNDS[name]
+            if v > bound:
+                raise ExcitationError(f"{name} {v:g} {unit} is beyond the {bound:g} {unit} of "
+                                      f"any arm (SI units are expected)")
         if self.duration is not None and not (math.isfinite(self.duration)
                                               and 0 < self.duration <= 3600):
             raise ExcitationError(f"duration must be in (0, 3600] s, got {self.duration!r}")
