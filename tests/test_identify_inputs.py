@@ -403,7 +403,11 @@ def test_no_figure_goes_into_a_model_folder(tmp_path, capsys):
                                          ("--acceleration-limit", "1e300"),
                                          ("--position-range", "1e5"), ("--rate", "1e9")])
 def test_excite_options_are_bounded_as_an_arms(flag, value, tmp_path, capsys):
-    assert main(["excite", "smart3", flag, value, "--out", str(tmp_path / "e")]) == 2
+    try:
+        rc = main(["excite", "smart3", flag, value, "--out", str(tmp_path / "e")])
+    except SystemExit as exc:  # refused by the argument parser
+        rc = exc.code
+    assert rc == 2
     err = capsys.readouterr().err
     assert "beyond the" in err or "must be in (0" in err, err
     assert not (tmp_path / "e").exists()

@@ -55,7 +55,7 @@ def test_wheel_in_fresh_venv_outside_the_clone(tmp_path):
     # the main job on the shipped defaults
     _run([bindir / "forcectrl", "paper"], work, env)
     assert (work / "out" / "paper" / "paper_comparison.png").is_file()
-    assert list((home / ".cache" / "forcectrl" / "models").glob("smart3-*.so"))
+    assert list((home / ".cache" / "forcectrl" / "models").glob("smart3-*/lib.so"))
 
     # a user's own robot: generated into ./generated, then simulated
     text = (REPO / "modelgen" / "robots" / "smart3.yaml").read_text()

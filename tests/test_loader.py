@@ -48,8 +48,8 @@ def test_loads_fresh_copy(fake_repo):
     assert m.folder == fake_repo / "generated" / "smart3"
     assert m.fk([0, 0, 0]).shape == (3,)
     if m.backend == "compiled":
-        assert m.library.parent == fake_repo / "cache" / "models"
-        assert (m.library.parent / (m.library.name + ".sha256")).is_file()
+        assert m.library.parent.parent == fake_repo / "cache" / "models"
+        assert (m.library.parent / "record.json").is_file()  # the entry: library and record
 
 
 def test_a_change_to_a_runtime_module_generation_runs_marks_shipped_folders_stale(fake_repo):
