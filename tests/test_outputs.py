@@ -379,3 +379,24 @@ def test_show_twice_into_a_folder_of_someone_else(tmp_path, monkeypatch, capsys)
     assert forcectrl_main(["show", "paper_adaptive", "--out", "mine.png"]) == 2
     assert "was not written by forcectrl" in capsys.readouterr().err
     assert (tmp_path / "mine.png").read_bytes() == mine
+
+
+def test_a_figure_never_replaces_a_file_the_tool_wrote_for_something_else(excited, tmp_path,
+                                                                          capsys):
+    """``analyze --figure exc/log.csv``: the log is the tool's (the excite folder's marker
+    lists it) but no figure; a figure is a PNG and replaces only a PNG the tool wrote."""
+    import shutil
+
+    work = tmp_path / "exc"
+    shutil.copytree(excited, work)
+    before = (work / "log.csv").read_bytes()
+    assert forcectrl_main(["analyze", "paper_adaptive", "--figure", str(work / "log.csv")]) == 2
+    assert "a figure is written as PNG" in capsys.readouterr().err
+    (work / "excitation.csv").rename(work / "fake.png")  # a file of ours named .png
+    data = (work / "fake.png").read_bytes()
+    assert forcectrl_main(["analyze", "paper_adaptive", "--figure", str(work / "fake.png")]) == 2
+    assert "was not written by forcectrl" in capsys.readouterr().err
+    assert (work / "log.csv").read_bytes() == before and (work / "fake.png").read_bytes() == data
+    # its own figure in the excite folder is replaced
+    assert forcectrl_main(["analyze", "paper_adaptive", "--figure",
+                           str(work / "excitation.png")]) == 0

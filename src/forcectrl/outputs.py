@@ -533,10 +533,15 @@ def _tagged_png(path: Path) -> bool:
 
 
 def _registered(path: Path) -> bool:
-    """Whether the tool wrote the file ``path``: its folder's marker lists it, or it is a
-    figure that carries our PNG chunk."""
+    """Whether ``path`` is a figure the tool wrote: a PNG that its folder's marker lists or
+    that carries our PNG chunk (a log or a spec the tool wrote is no figure to replace)."""
+    try:
+        with open_regular(path) as fh:
+            png = fh.read(8) == _PNG_SIGNATURE
+    except OSError:
+        return False
     ours = our_files(path.parent)
-    return (ours is not None and path.name in ours) or _tagged_png(path)
+    return png and ((ours is not None and path.name in ours) or _tagged_png(path))
 
 
 @dataclass(frozen=True)
@@ -552,11 +557,11 @@ class FilePlan:
 def plan_file(path: str | os.PathLike, *, force: bool = False,
               tool: str = "forcectrl",
               inputs: Iterable[str | os.PathLike | None] = ()) -> FilePlan:
-    """Check an output file before any work is done.
+    """Check an output figure (a PNG) before any work is done.
 
-    An existing file may be replaced only when the tool wrote it (the marker of its folder
-    lists it, or it is a figure carrying the tool's PNG chunk) or with ``force``; never
-    when it is one of ``inputs``.
+    An existing file may be replaced only when it is a figure the tool wrote (a PNG the
+    marker of its folder lists, or that carries the tool's PNG chunk) or with ``force``;
+    never when it is one of ``inputs``.
 
     Raises
     ------
@@ -569,6 +574,8 @@ def plan_file(path: str | os.PathLike, *, force: bool = False,
     if path.is_dir():
         raise OutputError(f"{raw}: is a folder; give a file name")
     _check_inputs(path.resolve(), raw, inputs)
+    if path.suffix.lower() != ".png":
+        raise OutputError(f"{raw}: a figure is written as PNG; give a name ending in .png")
     if (path.exists() or path.is_symlink()) and not force and not _registered(path):
         raise OutputError(f"{raw}: exists and was not written by {tool}; choose another name, "
                           f"or pass --force to overwrite it")
