@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from forcectrl.controller import (  # the layout the runtime loads is the runtime's own
+from forcectrl.layout import (  # the layout the runtime loads is the runtime's own
     LAWS,
     ORIENTATIONS,
     PARAMS,
@@ -51,8 +51,8 @@ from forcectrl.controller import (  # the layout the runtime loads is the runtim
     controller_name,
     task_dimension,
 )
+from forcectrl.linalg import spd_solve
 from forcectrl.orientation import orientation_error
-from forcectrl.plant import spd_solve
 from modelgen.decl import FunctionDecl
 from modelgen.derive import SymbolicModel
 

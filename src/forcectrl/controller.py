@@ -28,6 +28,16 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from forcectrl.layout import (
+    LAWS,
+    N_PARAMS,
+    N_STATE,
+    ORIENTATIONS,
+    PARAMS,
+    STATE,
+    controller_name,
+    task_dimension,
+)
 from forcectrl.model import ModelError, RobotModel, _regen_hint
 from forcectrl.references import ForceTeeth, linear_motion
 
@@ -35,33 +45,11 @@ __all__ = ["LAWS", "N_PARAMS", "N_STATE", "ORIENTATIONS", "PARAMS", "REFERENCE_P
            "Gains", "controller_function", "controller_name", "initial_state",
            "reference_controller_step", "task_dimension"]
 
-LAWS = ("regulation", "known_stiffness", "adaptive")
-#: task orientation modes: ``none`` (position, m = 3), ``full`` (pose, m = 6)
-ORIENTATIONS = ("none", "full")
-#: controller state, as laid out by the generated step (``phibar_set`` is 0 before sample 0)
-STATE = ("xi_x", "xi_y", "xi_z", "xid_x", "xid_y", "xid_z", "phibar_x", "phibar_y",
-         "phibar_z", "theta_hat", "phibar_set")
-#: run-time parameter vector of the generated step
-PARAMS = ("kP", "kD", "lambda1", "lambda2", "lambda3", "gamma", "k_hat", "Ts", "kP_o", "kD_o",
-          "kN")
-N_STATE = len(STATE)
-N_PARAMS = len(PARAMS)
 #: parameters of the references, after :data:`PARAMS` in :func:`reference_controller_step`
 REFERENCE_PARAMS = ("contact_threshold", "force_peak_x", "force_peak_y", "force_peak_z",
                     "motion_start_x", "motion_start_y", "motion_start_z",
                     "motion_displacement_x", "motion_displacement_y", "motion_displacement_z",
                     "motion_duration", *(f"R_d_{i}{j}" for i in range(3) for j in range(3)))
-
-
-def task_dimension(orientation: str) -> int:
-    """m: 3 for the position task (``none``), 6 for the pose task (``full``)."""
-    return 3 if orientation == "none" else 6
-
-
-def controller_name(law: str, orientation: str = "none") -> str:
-    """The generated step's name: ``controller_<law>`` for the position task,
-    ``controller_<law>_<orientation>`` otherwise."""
-    return f"controller_{law}" + ("" if orientation == "none" else f"_{orientation}")
 
 
 @dataclass(frozen=True)

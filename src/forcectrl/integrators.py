@@ -33,7 +33,7 @@ import math
 
 import casadi as ca
 
-from forcectrl.plant import ldl, ldl_solve
+from forcectrl.linalg import ldl, ldl_solve
 
 __all__ = ["INTEGRATORS", "ROS2_GAMMA", "UNROLL", "cvodes_step", "rk4_step", "rosenbrock_step",
            "unroll"]
@@ -122,8 +122,9 @@ def rosenbrock_step(mechanics: ca.Function, Ts: float, substeps: int) -> ca.Func
     ----------
     mechanics : casadi.Function
         ``(z, u, *constants) -> (M, h, D, K)``: the inertia ``M`` and the forces ``h`` of
-        ``M qdd = h``, the friction slopes ``D`` (n) and the contact stiffness ``K``
-        (n x n), e.g. :func:`forcectrl.plant.plant_mechanics`.
+        ``M qdd = h``, the damping ``D`` (n x n: the friction slopes, the contact
+        friction's, the stops') and the stiffness ``K`` (n x n: the contact's, the stops'),
+        e.g. :func:`forcectrl.plant.plant_mechanics`.
     Ts : float
         The sample time (s).
     substeps : int
@@ -138,7 +139,7 @@ def rosenbrock_step(mechanics: ca.Function, Ts: float, substeps: int) -> ca.Func
     n = z.shape[0] // 2
     h, g = Ts / substeps, ROS2_GAMMA
     M, f1, D, K = mechanics(z, u, *rest)
-    W = M + g * h * ca.diag(D) + (g * h) ** 2 * K
+    W = M + g * h * D + (g * h) ** 2 * K
     L, P = ldl(W)
 
     def stage(r_q: ca.SX, Mr_qd: ca.SX) -> ca.SX:

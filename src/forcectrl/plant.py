@@ -10,84 +10,97 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from forcectrl.environment import contact_force
+from forcectrl.environment import contact_force, friction_force
+from forcectrl.linalg import ldl, ldl_solve, spd_det, spd_solve
 from forcectrl.model import RobotModel
 
-__all__ = ["friction_slopes", "ldl", "ldl_solve", "mismatched_plant_dynamics",
-           "mismatched_plant_mechanics", "plant_dynamics", "plant_mechanics", "spd_det",
-           "spd_solve"]
+__all__ = ["environment_size", "friction_slopes", "ldl", "ldl_solve",
+           "mismatched_plant_dynamics", "mismatched_plant_mechanics", "plant_dynamics",
+           "plant_mechanics", "spd_det", "spd_solve"]
 
 
-def ldl(A: ca.SX) -> tuple[list[list[ca.SX]], list[ca.SX]]:
-    """Unpivoted ``A = L D L^T`` of a symmetric matrix, entry by entry: the strictly lower
-    part of L (``L[i][j]``, i > j) and the pivots D."""
-    n = A.shape[0]
-    L: list[list[ca.SX]] = [[None] * n for _ in range(n)]  # type: ignore[list-item]
-    D: list[ca.SX] = [None] * n  # type: ignore[list-item]
-    for j in range(n):
-        D[j] = A[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), ca.SX(0))
-        for i in range(j + 1, n):
-            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)),
-                                     ca.SX(0))) / D[j]
-    return L, D
+def environment_size(friction: bool) -> int:
+    """Entries of the plant's ``env``: k, n (3), p0 (3), and with friction mu, v_s."""
+    return 9 if friction else 7
 
 
-def spd_det(A: ca.SX) -> ca.SX:
-    """det A of a symmetric positive semi-definite A: the product of its LDL^T pivots (NaN
-    or <= 0 when A is singular)."""
-    _, D = ldl(A)
-    det = D[0]
-    for d in D[1:]:
-        det = det * d
-    return det
+def _contact(J: ca.SX, p: ca.SX, qd: ca.SX, env: ca.SX, friction: bool
+             ) -> tuple[ca.SX, ca.SX | None]:
+    """The force on the environment (eq. (7), plus the friction at the tool velocity J qd)
+    and the friction's slope in joint space, ``d(J^T f_t)/d qd`` (None without friction):
+    the stiff damping the implicit integrator holds."""
+    f = contact_force(p, env[1:4], env[4:7], env[0])
+    if not friction:
+        return f, None
+    f_t = friction_force(f, J @ qd, env[1:4], env[7], env[8])
+    return f + f_t, ca.jacobian(J.T @ f_t, qd)
 
 
-def ldl_solve(L: list[list[ca.SX]], D: list[ca.SX], b: ca.SX) -> ca.SX:
-    """Solve ``L D L^T x = b`` by forward and back substitution (``L, D`` of :func:`ldl`);
-    ``b`` may have several columns."""
-    n = len(D)
-    zero = ca.SX.zeros(1, b.shape[1])
-    y = [None] * n
-    for i in range(n):
-        y[i] = b[i, :] - sum((L[i][k] * y[k] for k in range(i)), zero)
-    x = [None] * n
-    for i in reversed(range(n)):
-        x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), zero)
-    return ca.vertcat(*x)
+def _stops(q: ca.SX, qd: ca.SX, sp: ca.SX, joints: tuple[int, ...]
+           ) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """The joint stops' torques, and their stiffness and damping while engaged (n each):
+    per stopped joint ``[lower, upper, k, d]`` in ``sp``, a one-sided spring-damper that
+    only ever pushes the joint back (``min(0, -k (q - upper) - d qd)`` past the upper
+    limit, the mirror image below the lower one)."""
+    n = q.shape[0]
+    tau, kk, dd = ca.SX.zeros(n), ca.SX.zeros(n), ca.SX.zeros(n)
+    for j, i in enumerate(joints):
+        lo, hi, k, d = sp[4 * j], sp[4 * j + 1], sp[4 * j + 2], sp[4 * j + 3]
+        over, under = q[i] - hi, q[i] - lo
+        push = (ca.if_else(over > 0, ca.fmin(0, -k * over - d * qd[i]), 0)
+                + ca.if_else(under < 0, ca.fmax(0, -k * under - d * qd[i]), 0))
+        engaged = ca.logic_or(over > 0, under < 0)
+        tau[i], kk[i], dd[i] = push, ca.if_else(engaged, k, 0), ca.if_else(engaged, d, 0)
+    return tau, kk, dd
 
 
-def spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
-    """Solve A x = b for a symmetric positive-definite A by an unpivoted LDL^T factorization.
+def _inputs(model: RobotModel, friction: bool, stops: tuple[int, ...], mismatch: bool
+            ) -> tuple[list[ca.SX], list[str]]:
+    """The plant function's inputs: ``z, u, env`` and, as they apply, ``pp`` (a plant
+    section) and ``sp`` (joint stops: 4 per stopped joint)."""
+    n = model.n
+    ins = [ca.SX.sym("z", 2 * n), ca.SX.sym("u", n), ca.SX.sym("env", environment_size(friction))]
+    names = ["z", "u", "env"]
+    if mismatch:
+        ins.append(ca.SX.sym("pp", 6))
+        names.append("pp")
+    if stops:
+        ins.append(ca.SX.sym("sp", 4 * len(stops)))
+        names.append("sp")
+    return ins, names
 
-    Written out entry by entry: fewer operations than :func:`casadi.solve` (QR) for the
-    small inertia matrices of eq. (1), which are positive definite at every q. ``b`` may
-    have several columns (one factorization serves them all).
-    """
-    L, D = ldl(A)
-    return ldl_solve(L, D, b)
 
-
-def plant_dynamics(model: RobotModel) -> ca.Function:
-    """State derivative of eq. (1): B qdd + C qd + d + g = u - J^T f, f from eq. (7).
+def plant_dynamics(model: RobotModel, friction: bool = False,
+                   stops: tuple[int, ...] = ()) -> ca.Function:
+    """State derivative of eq. (1): B qdd + C qd + d + g = u - J^T f (+ stop torques), f
+    from eq. (7) (with friction at the contact, :func:`forcectrl.environment.friction_force`).
 
     Parameters
     ----------
     model : RobotModel
         Its generated ``fk``, ``J``, ``friction`` and ``fd`` (forward dynamics, friction
         excluded: B, in its cheaper form, and C qd + g with an LDL^T solve) are used.
+    friction : bool
+        Coulomb friction at the contact: ``env`` holds mu and v_s after p0.
+    stops : tuple of int
+        Joints with stops at their position limits (:func:`_stops`): an input ``sp``.
 
     Returns
     -------
     casadi.Function
-        ``(z, u, env) -> zdot`` with ``z = [q; qd]`` and ``env = [k, n (3), p0 (3)]``.
+        ``(z, u, env[, sp]) -> zdot`` with ``z = [q; qd]`` and ``env = [k, n (3), p0 (3)[,
+        mu, v_s]]``.
     """
-    fk, jac, friction, fd = (model.functions[k] for k in ("fk", "J", "friction", "fd"))
+    fk, jac, fric, fd = (model.functions[k] for k in ("fk", "J", "friction", "fd"))
     n = model.n
-    z, u, env = ca.SX.sym("z", 2 * n), ca.SX.sym("u", n), ca.SX.sym("env", 7)
+    ins, names = _inputs(model, friction, stops, False)
+    z, u, env = ins[:3]
     q, qd = z[:n], z[n:]
-    f = contact_force(fk(q), env[1:4], env[4:7], env[0])
-    qdd = fd(q, qd, u - jac(q).T @ f - friction(qd))
-    return ca.Function("plant", [z, u, env], [ca.vertcat(qd, qdd)], ["z", "u", "env"], ["zdot"])
+    J = jac(q)
+    f, _ = _contact(J, fk(q), qd, env, friction)
+    tau = u if not stops else u + _stops(q, qd, ins[-1], stops)[0]
+    qdd = fd(q, qd, tau - J.T @ f - fric(qd))
+    return ca.Function("plant", ins, [ca.vertcat(qd, qdd)], names, ["zdot"])
 
 
 def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
@@ -109,47 +122,65 @@ def _contact_stiffness(J: ca.SX, p: ca.SX, env: ca.SX) -> ca.SX:
     return ca.if_else(depth < 0, env[0], 0) * (c @ c.T)
 
 
-def plant_mechanics(model: RobotModel) -> ca.Function:
+def _stiff_parts(D: ca.SX, K: ca.SX, Dc: ca.SX | None, q: ca.SX, qd: ca.SX, ins: list,
+                 stops: tuple[int, ...]) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """The damping (n x n: the friction slopes, the contact friction's) and stiffness
+    (contact, stops) the implicit step holds, and the stops' torques."""
+    D = ca.diag(D) if Dc is None else ca.diag(D) + Dc
+    if not stops:
+        return D, K, ca.SX.zeros(q.shape[0])
+    tau, kk, dd = _stops(q, qd, ins[-1], stops)
+    return D + ca.diag(dd), K + ca.diag(kk), tau
+
+
+def plant_mechanics(model: RobotModel, friction: bool = False,
+                    stops: tuple[int, ...] = ()) -> ca.Function:
     """Eq. (1) as ``M qdd = h`` with the stiff part of its Jacobian.
 
     Returns
     -------
     casadi.Function
-        ``(z, u, env) -> (M, h, D, K)`` with ``M = B(q)``, ``h = u - J^T f - C qd - g -
-        d``, ``D`` the friction slopes (:func:`friction_slopes`) and ``K`` the contact
-        stiffness in joint space; inputs as :func:`plant_dynamics`.
+        ``(z, u, env[, sp]) -> (M, h, D, K)`` with ``M = B(q)``, ``h = u - J^T f - C qd - g
+        - d`` (+ the stop torques), ``D`` the damping (n x n: the joints' friction slopes,
+        :func:`friction_slopes`, the contact friction's ``J^T df/dpdot J``, the engaged
+        stops') and ``K`` the stiffness (the contact's in joint space, the engaged stops');
+        inputs as :func:`plant_dynamics`.
     """
     F = model.functions
     n = model.n
-    z, u, env = ca.SX.sym("z", 2 * n), ca.SX.sym("u", n), ca.SX.sym("env", 7)
+    ins, names = _inputs(model, friction, stops, False)
+    z, u, env = ins[:3]
     q, qd = z[:n], z[n:]
     p, J = F["fk"](q), F["J"](q)
-    f = contact_force(p, env[1:4], env[4:7], env[0])
-    h = u - J.T @ f - F["nle"](q, qd) - F["friction"](qd)
-    return ca.Function("plant_mechanics", [z, u, env],
-                       [F["B"](q), h, friction_slopes(model, qd), _contact_stiffness(J, p, env)],
-                       ["z", "u", "env"], ["M", "h", "D", "K"])
+    f, Dc = _contact(J, p, qd, env, friction)
+    D, K, tau = _stiff_parts(friction_slopes(model, qd), _contact_stiffness(J, p, env), Dc, q,
+                             qd, ins, stops)
+    h = (u if not stops else u + tau) - J.T @ f - F["nle"](q, qd) - F["friction"](qd)
+    return ca.Function("plant_mechanics", ins, [F["B"](q), h, D, K], names,
+                       ["M", "h", "D", "K"])
 
 
-def mismatched_plant_mechanics(model: RobotModel, gravity: np.ndarray) -> ca.Function:
+def mismatched_plant_mechanics(model: RobotModel, gravity: np.ndarray, friction: bool = False,
+                               stops: tuple[int, ...] = ()) -> ca.Function:
     """Eq. (1) of a plant that differs from the model at run time (robustness studies), as
     ``M qdd = h`` with the stiff part of its Jacobian.
 
-    ``(z, u, env, pp) -> (M, h, D, K)`` with ``pp = [s_i, s_f, m, c (3)]``: the rigid-body
-    terms scaled by ``s_i`` (every mass and inertia), friction by ``s_f``, and a point
-    payload of mass m at ``c`` in the tool frame: with ``r = R c``, ``J_c = J - [r]x J_o``
-    and the point's acceleration at qdd = 0, ``a_0 = a_p + alpha x r + omega x (omega x
-    r)``, ``M = s_i B + m J_c^T J_c`` and ``h = u - J^T f - s_i (C qd + g) - s_f d - m J_c^T
-    (a_0 - g)``; ``D = s_f d'(qd)`` and ``K`` as in :func:`plant_mechanics`.
+    ``(z, u, env, pp[, sp]) -> (M, h, D, K)`` with ``pp = [s_i, s_f, m, c (3)]``: the
+    rigid-body terms scaled by ``s_i`` (every mass and inertia), friction by ``s_f``, and a
+    point payload of mass m at ``c`` in the tool frame: with ``r = R c``, ``J_c = J - [r]x
+    J_o`` and the point's acceleration at qdd = 0, ``a_0 = a_p + alpha x r + omega x (omega
+    x r)``, ``M = s_i B + m J_c^T J_c`` and ``h = u - J^T f - s_i (C qd + g) - s_f d - m
+    J_c^T (a_0 - g)``; ``D``, ``K`` as in :func:`plant_mechanics` (the joints' friction
+    slopes scaled by ``s_f``).
     """
     F = model.functions
     n = model.n
-    z, u = ca.SX.sym("z", 2 * n), ca.SX.sym("u", n)
-    env, pp = ca.SX.sym("env", 7), ca.SX.sym("pp", 6)
+    ins, names = _inputs(model, friction, stops, True)
+    z, u, env, pp = ins[:4]
     q, qd = z[:n], z[n:]
     out = F["terms"](q=q, qd=qd)
     p, J, R, Jg, drift = out["p"], out["J"], out["R"], out["Jg"], out["Jg_drift"]
-    f = contact_force(p, env[1:4], env[4:7], env[0])
+    f, Dc = _contact(J, p, qd, env, friction)
     s_i, s_f, m, c = pp[0], pp[1], pp[2], pp[3:6]
     r = R @ c
     Jo = Jg[3:, :]
@@ -159,19 +190,21 @@ def mismatched_plant_mechanics(model: RobotModel, gravity: np.ndarray) -> ca.Fun
     w = Jo @ qd
     a0 = drift[:3] + _cross(drift[3:], r) + _cross(w, _cross(w, r))
     B = s_i * F["B"](q) + m * (Jc.T @ Jc)
-    rhs = (u - J.T @ f - s_i * F["nle"](q, qd) - s_f * F["friction"](qd)
-           - m * (Jc.T @ (a0 - ca.DM(gravity))))
-    return ca.Function("plant_mismatch_mechanics", [z, u, env, pp],
-                       [B, rhs, s_f * friction_slopes(model, qd), _contact_stiffness(J, p, env)],
-                       ["z", "u", "env", "pp"], ["M", "h", "D", "K"])
+    D, K, tau = _stiff_parts(s_f * friction_slopes(model, qd), _contact_stiffness(J, p, env),
+                             Dc, q, qd, ins, stops)
+    rhs = ((u if not stops else u + tau) - J.T @ f - s_i * F["nle"](q, qd)
+           - s_f * F["friction"](qd) - m * (Jc.T @ (a0 - ca.DM(gravity))))
+    return ca.Function("plant_mismatch_mechanics", ins, [B, rhs, D, K], names,
+                       ["M", "h", "D", "K"])
 
 
-def mismatched_plant_dynamics(model: RobotModel, gravity: np.ndarray) -> ca.Function:
+def mismatched_plant_dynamics(model: RobotModel, gravity: np.ndarray, friction: bool = False,
+                              stops: tuple[int, ...] = ()) -> ca.Function:
     """State derivative of :func:`mismatched_plant_mechanics`: ``qdd = M^-1 h`` by
-    :func:`spd_solve`, ``(z, u, env, pp) -> zdot``."""
-    mech = mismatched_plant_mechanics(model, gravity)
-    z, u, env, pp = mech.sx_in()
-    M, h, _, _ = mech(z, u, env, pp)
+    :func:`spd_solve`, ``(z, u, env, pp[, sp]) -> zdot``."""
+    mech = mismatched_plant_mechanics(model, gravity, friction, stops)
+    ins = mech.sx_in()
+    M, h, _, _ = mech(*ins)
     qdd = spd_solve(M, h)
-    return ca.Function("plant_mismatch", [z, u, env, pp], [ca.vertcat(z[model.n:], qdd)],
-                       ["z", "u", "env", "pp"], ["zdot"])
+    return ca.Function("plant_mismatch", ins, [ca.vertcat(ins[0][model.n:], qdd)],
+                       [mech.name_in(i) for i in range(mech.n_in())], ["zdot"])
