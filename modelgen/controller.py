@@ -16,15 +16,20 @@ position action a_p = pdd_d + kD (pd_d - pdot) + kP (p_d - p) (eq. (11), see
 xi'' + lambda2 xi' = lambda1 f_c (14). The controller states advance by forward Euler
 over the sample time, which is a run-time parameter like the gains.
 
-Arms of any size (n >= 3). The task is the tool point's position (``none``, m = 3) or the
-tool frame's pose (``full``, m = 6, n >= 6). For ``full`` the orientation action is
+Arms of any size (n >= 3). The task is the tool point's position (``none``, m = 3), the
+tool frame's pose (``full``, m = 6, n >= 6) or the position and the tool's approach axis,
+its roll left free (``axis``, m = 5, n >= 5). For ``full`` the orientation action is
 ``a_o = -kD_o omega + kP_o e_O`` with ``omega = J_o qd`` and e_O the vector part (eta >= 0)
-of the quaternion of ``R_d R_e^T`` for a constant R_d (:mod:`forcectrl.orientation`); the
-force acts on the position part only (point contact). With ``a = [a_p; a_o]`` (or ``a_p``)
-and the matching m x n rows J of the geometric Jacobian, the joint acceleration of eq. (8) is
+of the quaternion of ``R_d R_e^T`` for a constant R_d (:mod:`forcectrl.orientation`); for
+``axis`` it is ``S (kP_o e_a - kD_o omega)`` with ``e_a = z_e x z_d`` (the turn that takes
+the tool's z axis onto R_d's) and S the tool frame's x and y rows, the two directions a
+turn of z_e moves in (the rows ``S J_o`` and the drift ``S Jg_drift``: ``dS/dt omega`` is
+zero). The force acts on the position part only (point contact). With ``a = [a_p; a_o]``
+(or ``a_p``) and the matching m x n rows J, the joint acceleration of eq. (8) is
 ``qdd_c = J^-1 (a - Jdot qd)`` for n = m and, for n > m,
-``qdd_c = J_B+ (a - Jdot qd) + (I - J_B+ J)(-kN qd)`` with the dynamically consistent
-inverse ``J_B+ = B^-1 J^T (J B^-1 J^T)^-1`` and null-space damping kN; the torque is
+``qdd_c = J_B+ (a - Jdot qd) + (I - J_B+ J) z`` with the dynamically consistent inverse
+``J_B+ = B^-1 J^T (J B^-1 J^T)^-1`` and the null-space term ``z = -kN qd + kq (q_post -
+q)``: damping kN and a posture q_post of stiffness kq; the torque is
 ``u = B qdd_c + C qd + d + g + J_p^T f``. For n = 3 and ``none`` this is the paper's
 controller exactly.
 
@@ -36,7 +41,7 @@ Examples
 >>> [d.name for d in declare_controllers(m)]
 ['controller_regulation', 'controller_known_stiffness', 'controller_adaptive']
 >>> orientations(7)
-('none', 'full')
+('none', 'full', 'axis')
 """
 
 from __future__ import annotations
@@ -52,7 +57,7 @@ from forcectrl.layout import (  # the layout the runtime loads is the runtime's 
     task_dimension,
 )
 from forcectrl.linalg import spd_solve
-from forcectrl.orientation import orientation_error
+from forcectrl.orientation import axis_error, orientation_error
 from modelgen.decl import FunctionDecl
 from modelgen.derive import SymbolicModel
 
@@ -82,8 +87,9 @@ def controller_expressions(model: SymbolicModel, law: str, orientation: str = "n
     Returns
     -------
     inputs, outputs : dict
-        Inputs ``q, qd`` (the model's symbols) and :data:`INPUTS`; outputs ``u`` (joint
-        torques of eq. (8)) and ``x_next`` (controller state after one sample).
+        Inputs ``q, qd`` (the model's symbols), :data:`INPUTS` and ``q_post`` (n, the
+        null-space posture); outputs ``u`` (joint torques of eq. (8)) and ``x_next``
+        (controller state after one sample).
     """
     if law not in LAWS:
         raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -95,10 +101,12 @@ def controller_expressions(model: SymbolicModel, law: str, orientation: str = "n
                          f"m = {task_dimension(orientation)} dimensions, more than the "
                          f"arm's {n} joints")
     q, qd = model.q, model.qd
-    ins = {"q": q, "qd": qd, **{name: ca.SX.sym(name, *shape) for name, shape in INPUTS}}
+    ins = {"q": q, "qd": qd, **{name: ca.SX.sym(name, *shape) for name, shape in INPUTS},
+           "q_post": ca.SX.sym("q_post", n)}
     f, p_d, pd_d, pdd_d = ins["f"], ins["p_d"], ins["pd_d"], ins["pdd_d"]
     f_d, fd_d, fdd_d, x, prm = ins["f_d"], ins["fd_d"], ins["fdd_d"], ins["x"], ins["params"]
-    kP, kD, l1, l2, l3, gamma, k_hat, Ts, kP_o, kD_o, kN = (prm[i] for i in range(len(PARAMS)))
+    kP, kD, l1, l2, l3, gamma, k_hat, Ts, kP_o, kD_o, kN, kq = (prm[i]
+                                                                for i in range(len(PARAMS)))
     xi, xid, phibar, theta, init = x[0:3], x[3:6], x[6:9], x[9], x[10]
 
     f_t = f_d - f                                     # force error f_tilde
@@ -125,12 +133,18 @@ def controller_expressions(model: SymbolicModel, law: str, orientation: str = "n
         e_O = orientation_error(R_d=ins["R_d"], R_e=model.R)
         a = ca.vertcat(a, -kD_o * (J_o @ qd) + kP_o * e_O)
         J, drift = ca.vertcat(J_p, J_o), ca.vertcat(drift, model.Jg_drift[3:])
+    elif orientation == "axis":
+        J_o, S = model.Jg[3:, :], model.R[:, :2].T
+        e_a = axis_error(ins["R_d"], model.R)
+        a = ca.vertcat(a, S @ (kP_o * e_a - kD_o * (J_o @ qd)))
+        J, drift = ca.vertcat(J_p, S @ J_o), ca.vertcat(drift, S @ model.Jg_drift[3:])
     if J.shape[0] == n:
         qdd_c = ca.solve(J, a - drift)                # eq. (8): J^-1 (a - Jdot qd)
     else:
-        # J_B+ (a - Jdot qd) + (I - J_B+ J) z with z = -kN qd and the dynamically consistent
-        # inverse J_B+ = B^-1 J^T (J B^-1 J^T)^-1: one LDL^T solve of B and one m x m solve
-        z = -kN * qd
+        # J_B+ (a - Jdot qd) + (I - J_B+ J) z with z = -kN qd + kq (q_post - q) and the
+        # dynamically consistent inverse J_B+ = B^-1 J^T (J B^-1 J^T)^-1: one LDL^T solve
+        # of B and one m x m solve
+        z = -kN * qd + kq * (ins["q_post"] - q)
         Y = spd_solve(model.B, J.T)
         qdd_c = z + Y @ ca.solve(J @ Y, a - drift - J @ z)
     # u = B qdd_c + C qd + g + d + J_p^T f: the inverse dynamics term as one call of the
@@ -150,7 +164,8 @@ def declare_controllers(model: SymbolicModel) -> list[FunctionDecl]:
     docs = {"regulation": "controller step, force regulation law eq. (13)",
             "known_stiffness": "controller step, known-stiffness law eqs. (15)-(16)",
             "adaptive": "controller step, adaptive law eqs. (24)-(26)"}
-    tasks = {"none": "position task", "full": "full-pose task"}
+    tasks = {"none": "position task", "full": "full-pose task",
+             "axis": "position and approach-axis task"}
     out = []
     for orientation in orientations(model.chain.n):
         for law in LAWS:

@@ -57,6 +57,7 @@ extern "C" {
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
+#define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -93,6 +94,7 @@ static const casadi_int casadi_s4[3] = {3, 5, 1};
 static const casadi_int casadi_s5[3] = {3, 39, 1};
 static const casadi_int casadi_s6[3] = {3, 22, 1};
 static const casadi_int casadi_s7[3] = {11, 1, 1};
+static const casadi_int casadi_s8[3] = {12, 1, 1};
 
 /* puma3_fk:(q[3])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -4035,7 +4037,7 @@ CASADI_SYMBOL_EXPORT int puma3_base_regressor_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
+/* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4558,7 +4560,7 @@ CASADI_SYMBOL_EXPORT void puma3_controller_regulation_incref(void) {
 CASADI_SYMBOL_EXPORT void puma3_controller_regulation_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma3_controller_regulation_n_in(void) { return 12;}
+CASADI_SYMBOL_EXPORT casadi_int puma3_controller_regulation_n_in(void) { return 13;}
 
 CASADI_SYMBOL_EXPORT casadi_int puma3_controller_regulation_n_out(void) { return 2;}
 
@@ -4582,6 +4584,7 @@ CASADI_SYMBOL_EXPORT const char* puma3_controller_regulation_name_in(casadi_int 
     case 9: return "R_d";
     case 10: return "x";
     case 11: return "params";
+    case 12: return "q_post";
     default: return 0;
   }
 }
@@ -4607,7 +4610,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_in(c
     case 8: return casadi_s0;
     case 9: return casadi_s1;
     case 10: return casadi_s7;
-    case 11: return casadi_s7;
+    case 11: return casadi_s8;
+    case 12: return casadi_s0;
     default: return 0;
   }
 }
@@ -4621,7 +4625,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_out(
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 12;
+  if (sz_arg) *sz_arg = 13;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -4629,14 +4633,14 @@ CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work(casadi_int *sz_arg, ca
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 13*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* puma3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
+/* puma3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5181,7 +5185,7 @@ CASADI_SYMBOL_EXPORT void puma3_controller_known_stiffness_incref(void) {
 CASADI_SYMBOL_EXPORT void puma3_controller_known_stiffness_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma3_controller_known_stiffness_n_in(void) { return 12;}
+CASADI_SYMBOL_EXPORT casadi_int puma3_controller_known_stiffness_n_in(void) { return 13;}
 
 CASADI_SYMBOL_EXPORT casadi_int puma3_controller_known_stiffness_n_out(void) { return 2;}
 
@@ -5205,6 +5209,7 @@ CASADI_SYMBOL_EXPORT const char* puma3_controller_known_stiffness_name_in(casadi
     case 9: return "R_d";
     case 10: return "x";
     case 11: return "params";
+    case 12: return "q_post";
     default: return 0;
   }
 }
@@ -5230,7 +5235,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity
     case 8: return casadi_s0;
     case 9: return casadi_s1;
     case 10: return casadi_s7;
-    case 11: return casadi_s7;
+    case 11: return casadi_s8;
+    case 12: return casadi_s0;
     default: return 0;
   }
 }
@@ -5244,7 +5250,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 12;
+  if (sz_arg) *sz_arg = 13;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -5252,14 +5258,14 @@ CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work(casadi_int *sz_ar
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 13*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* puma3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
+/* puma3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5845,7 +5851,7 @@ CASADI_SYMBOL_EXPORT void puma3_controller_adaptive_incref(void) {
 CASADI_SYMBOL_EXPORT void puma3_controller_adaptive_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma3_controller_adaptive_n_in(void) { return 12;}
+CASADI_SYMBOL_EXPORT casadi_int puma3_controller_adaptive_n_in(void) { return 13;}
 
 CASADI_SYMBOL_EXPORT casadi_int puma3_controller_adaptive_n_out(void) { return 2;}
 
@@ -5869,6 +5875,7 @@ CASADI_SYMBOL_EXPORT const char* puma3_controller_adaptive_name_in(casadi_int i)
     case 9: return "R_d";
     case 10: return "x";
     case 11: return "params";
+    case 12: return "q_post";
     default: return 0;
   }
 }
@@ -5894,7 +5901,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_in(cas
     case 8: return casadi_s0;
     case 9: return casadi_s1;
     case 10: return casadi_s7;
-    case 11: return casadi_s7;
+    case 11: return casadi_s8;
+    case 12: return casadi_s0;
     default: return 0;
   }
 }
@@ -5908,7 +5916,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_out(ca
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 12;
+  if (sz_arg) *sz_arg = 13;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -5916,7 +5924,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_work(casadi_int *sz_arg, casa
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 13*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

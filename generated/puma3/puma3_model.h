@@ -337,7 +337,7 @@ const casadi_int* puma3_controller_regulation_sparsity_in(casadi_int i);
 const casadi_int* puma3_controller_regulation_sparsity_out(casadi_int i);
 int puma3_controller_regulation_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma3_controller_regulation_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma3_controller_regulation_SZ_ARG 12
+#define puma3_controller_regulation_SZ_ARG 13
 #define puma3_controller_regulation_SZ_RES 2
 #define puma3_controller_regulation_SZ_IW 0
 #define puma3_controller_regulation_SZ_W 0
@@ -355,7 +355,7 @@ const casadi_int* puma3_controller_known_stiffness_sparsity_in(casadi_int i);
 const casadi_int* puma3_controller_known_stiffness_sparsity_out(casadi_int i);
 int puma3_controller_known_stiffness_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma3_controller_known_stiffness_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma3_controller_known_stiffness_SZ_ARG 12
+#define puma3_controller_known_stiffness_SZ_ARG 13
 #define puma3_controller_known_stiffness_SZ_RES 2
 #define puma3_controller_known_stiffness_SZ_IW 0
 #define puma3_controller_known_stiffness_SZ_W 0
@@ -373,7 +373,7 @@ const casadi_int* puma3_controller_adaptive_sparsity_in(casadi_int i);
 const casadi_int* puma3_controller_adaptive_sparsity_out(casadi_int i);
 int puma3_controller_adaptive_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma3_controller_adaptive_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma3_controller_adaptive_SZ_ARG 12
+#define puma3_controller_adaptive_SZ_ARG 13
 #define puma3_controller_adaptive_SZ_RES 2
 #define puma3_controller_adaptive_SZ_IW 0
 #define puma3_controller_adaptive_SZ_W 0

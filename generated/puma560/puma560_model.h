@@ -337,7 +337,7 @@ const casadi_int* puma560_controller_regulation_sparsity_in(casadi_int i);
 const casadi_int* puma560_controller_regulation_sparsity_out(casadi_int i);
 int puma560_controller_regulation_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_controller_regulation_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_controller_regulation_SZ_ARG 12
+#define puma560_controller_regulation_SZ_ARG 13
 #define puma560_controller_regulation_SZ_RES 2
 #define puma560_controller_regulation_SZ_IW 0
 #define puma560_controller_regulation_SZ_W 0
@@ -355,7 +355,7 @@ const casadi_int* puma560_controller_known_stiffness_sparsity_in(casadi_int i);
 const casadi_int* puma560_controller_known_stiffness_sparsity_out(casadi_int i);
 int puma560_controller_known_stiffness_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_controller_known_stiffness_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_controller_known_stiffness_SZ_ARG 12
+#define puma560_controller_known_stiffness_SZ_ARG 13
 #define puma560_controller_known_stiffness_SZ_RES 2
 #define puma560_controller_known_stiffness_SZ_IW 0
 #define puma560_controller_known_stiffness_SZ_W 0
@@ -373,7 +373,7 @@ const casadi_int* puma560_controller_adaptive_sparsity_in(casadi_int i);
 const casadi_int* puma560_controller_adaptive_sparsity_out(casadi_int i);
 int puma560_controller_adaptive_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_controller_adaptive_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_controller_adaptive_SZ_ARG 12
+#define puma560_controller_adaptive_SZ_ARG 13
 #define puma560_controller_adaptive_SZ_RES 2
 #define puma560_controller_adaptive_SZ_IW 0
 #define puma560_controller_adaptive_SZ_W 0
@@ -391,7 +391,7 @@ const casadi_int* puma560_controller_regulation_full_sparsity_in(casadi_int i);
 const casadi_int* puma560_controller_regulation_full_sparsity_out(casadi_int i);
 int puma560_controller_regulation_full_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_controller_regulation_full_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_controller_regulation_full_SZ_ARG 12
+#define puma560_controller_regulation_full_SZ_ARG 13
 #define puma560_controller_regulation_full_SZ_RES 2
 #define puma560_controller_regulation_full_SZ_IW 0
 #define puma560_controller_regulation_full_SZ_W 0
@@ -409,7 +409,7 @@ const casadi_int* puma560_controller_known_stiffness_full_sparsity_in(casadi_int
 const casadi_int* puma560_controller_known_stiffness_full_sparsity_out(casadi_int i);
 int puma560_controller_known_stiffness_full_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_controller_known_stiffness_full_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_controller_known_stiffness_full_SZ_ARG 12
+#define puma560_controller_known_stiffness_full_SZ_ARG 13
 #define puma560_controller_known_stiffness_full_SZ_RES 2
 #define puma560_controller_known_stiffness_full_SZ_IW 0
 #define puma560_controller_known_stiffness_full_SZ_W 0
@@ -427,10 +427,64 @@ const casadi_int* puma560_controller_adaptive_full_sparsity_in(casadi_int i);
 const casadi_int* puma560_controller_adaptive_full_sparsity_out(casadi_int i);
 int puma560_controller_adaptive_full_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_controller_adaptive_full_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_controller_adaptive_full_SZ_ARG 12
+#define puma560_controller_adaptive_full_SZ_ARG 13
 #define puma560_controller_adaptive_full_SZ_RES 2
 #define puma560_controller_adaptive_full_SZ_IW 0
 #define puma560_controller_adaptive_full_SZ_W 0
+int puma560_controller_regulation_axis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_controller_regulation_axis_checkout(void);
+void puma560_controller_regulation_axis_release(int mem);
+void puma560_controller_regulation_axis_incref(void);
+void puma560_controller_regulation_axis_decref(void);
+casadi_int puma560_controller_regulation_axis_n_in(void);
+casadi_int puma560_controller_regulation_axis_n_out(void);
+casadi_real puma560_controller_regulation_axis_default_in(casadi_int i);
+const char* puma560_controller_regulation_axis_name_in(casadi_int i);
+const char* puma560_controller_regulation_axis_name_out(casadi_int i);
+const casadi_int* puma560_controller_regulation_axis_sparsity_in(casadi_int i);
+const casadi_int* puma560_controller_regulation_axis_sparsity_out(casadi_int i);
+int puma560_controller_regulation_axis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_controller_regulation_axis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_controller_regulation_axis_SZ_ARG 13
+#define puma560_controller_regulation_axis_SZ_RES 2
+#define puma560_controller_regulation_axis_SZ_IW 0
+#define puma560_controller_regulation_axis_SZ_W 0
+int puma560_controller_known_stiffness_axis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_controller_known_stiffness_axis_checkout(void);
+void puma560_controller_known_stiffness_axis_release(int mem);
+void puma560_controller_known_stiffness_axis_incref(void);
+void puma560_controller_known_stiffness_axis_decref(void);
+casadi_int puma560_controller_known_stiffness_axis_n_in(void);
+casadi_int puma560_controller_known_stiffness_axis_n_out(void);
+casadi_real puma560_controller_known_stiffness_axis_default_in(casadi_int i);
+const char* puma560_controller_known_stiffness_axis_name_in(casadi_int i);
+const char* puma560_controller_known_stiffness_axis_name_out(casadi_int i);
+const casadi_int* puma560_controller_known_stiffness_axis_sparsity_in(casadi_int i);
+const casadi_int* puma560_controller_known_stiffness_axis_sparsity_out(casadi_int i);
+int puma560_controller_known_stiffness_axis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_controller_known_stiffness_axis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_controller_known_stiffness_axis_SZ_ARG 13
+#define puma560_controller_known_stiffness_axis_SZ_RES 2
+#define puma560_controller_known_stiffness_axis_SZ_IW 0
+#define puma560_controller_known_stiffness_axis_SZ_W 0
+int puma560_controller_adaptive_axis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_controller_adaptive_axis_checkout(void);
+void puma560_controller_adaptive_axis_release(int mem);
+void puma560_controller_adaptive_axis_incref(void);
+void puma560_controller_adaptive_axis_decref(void);
+casadi_int puma560_controller_adaptive_axis_n_in(void);
+casadi_int puma560_controller_adaptive_axis_n_out(void);
+casadi_real puma560_controller_adaptive_axis_default_in(casadi_int i);
+const char* puma560_controller_adaptive_axis_name_in(casadi_int i);
+const char* puma560_controller_adaptive_axis_name_out(casadi_int i);
+const casadi_int* puma560_controller_adaptive_axis_sparsity_in(casadi_int i);
+const casadi_int* puma560_controller_adaptive_axis_sparsity_out(casadi_int i);
+int puma560_controller_adaptive_axis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_controller_adaptive_axis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_controller_adaptive_axis_SZ_ARG 13
+#define puma560_controller_adaptive_axis_SZ_RES 2
+#define puma560_controller_adaptive_axis_SZ_IW 0
+#define puma560_controller_adaptive_axis_SZ_W 0
 void puma560_model_casadi_version(int* major, int* minor, int* patch);
 int puma560_model_casadi_int_size(void);
 int puma560_model_casadi_real_size(void);

@@ -57,6 +57,7 @@ extern "C" {
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
+#define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -93,6 +94,7 @@ static const casadi_int casadi_s4[3] = {3, 5, 1};
 static const casadi_int casadi_s5[3] = {3, 39, 1};
 static const casadi_int casadi_s6[3] = {3, 22, 1};
 static const casadi_int casadi_s7[3] = {11, 1, 1};
+static const casadi_int casadi_s8[3] = {12, 1, 1};
 
 /* smart3_fk:(q[3])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -4571,7 +4573,7 @@ CASADI_SYMBOL_EXPORT int smart3_base_regressor_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
+/* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5156,7 +5158,7 @@ CASADI_SYMBOL_EXPORT void smart3_controller_regulation_incref(void) {
 CASADI_SYMBOL_EXPORT void smart3_controller_regulation_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int smart3_controller_regulation_n_in(void) { return 12;}
+CASADI_SYMBOL_EXPORT casadi_int smart3_controller_regulation_n_in(void) { return 13;}
 
 CASADI_SYMBOL_EXPORT casadi_int smart3_controller_regulation_n_out(void) { return 2;}
 
@@ -5180,6 +5182,7 @@ CASADI_SYMBOL_EXPORT const char* smart3_controller_regulation_name_in(casadi_int
     case 9: return "R_d";
     case 10: return "x";
     case 11: return "params";
+    case 12: return "q_post";
     default: return 0;
   }
 }
@@ -5205,7 +5208,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_in(
     case 8: return casadi_s0;
     case 9: return casadi_s1;
     case 10: return casadi_s7;
-    case 11: return casadi_s7;
+    case 11: return casadi_s8;
+    case 12: return casadi_s0;
     default: return 0;
   }
 }
@@ -5219,7 +5223,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_out
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 12;
+  if (sz_arg) *sz_arg = 13;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -5227,14 +5231,14 @@ CASADI_SYMBOL_EXPORT int smart3_controller_regulation_work(casadi_int *sz_arg, c
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 13*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* smart3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
+/* smart3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5841,7 +5845,7 @@ CASADI_SYMBOL_EXPORT void smart3_controller_known_stiffness_incref(void) {
 CASADI_SYMBOL_EXPORT void smart3_controller_known_stiffness_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int smart3_controller_known_stiffness_n_in(void) { return 12;}
+CASADI_SYMBOL_EXPORT casadi_int smart3_controller_known_stiffness_n_in(void) { return 13;}
 
 CASADI_SYMBOL_EXPORT casadi_int smart3_controller_known_stiffness_n_out(void) { return 2;}
 
@@ -5865,6 +5869,7 @@ CASADI_SYMBOL_EXPORT const char* smart3_controller_known_stiffness_name_in(casad
     case 9: return "R_d";
     case 10: return "x";
     case 11: return "params";
+    case 12: return "q_post";
     default: return 0;
   }
 }
@@ -5890,7 +5895,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsit
     case 8: return casadi_s0;
     case 9: return casadi_s1;
     case 10: return casadi_s7;
-    case 11: return casadi_s7;
+    case 11: return casadi_s8;
+    case 12: return casadi_s0;
     default: return 0;
   }
 }
@@ -5904,7 +5910,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsit
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 12;
+  if (sz_arg) *sz_arg = 13;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -5912,14 +5918,14 @@ CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_work(casadi_int *sz_a
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 13*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* smart3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[11])->(u[3],x_next[11]) */
+/* smart3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -6567,7 +6573,7 @@ CASADI_SYMBOL_EXPORT void smart3_controller_adaptive_incref(void) {
 CASADI_SYMBOL_EXPORT void smart3_controller_adaptive_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int smart3_controller_adaptive_n_in(void) { return 12;}
+CASADI_SYMBOL_EXPORT casadi_int smart3_controller_adaptive_n_in(void) { return 13;}
 
 CASADI_SYMBOL_EXPORT casadi_int smart3_controller_adaptive_n_out(void) { return 2;}
 
@@ -6591,6 +6597,7 @@ CASADI_SYMBOL_EXPORT const char* smart3_controller_adaptive_name_in(casadi_int i
     case 9: return "R_d";
     case 10: return "x";
     case 11: return "params";
+    case 12: return "q_post";
     default: return 0;
   }
 }
@@ -6616,7 +6623,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_in(ca
     case 8: return casadi_s0;
     case 9: return casadi_s1;
     case 10: return casadi_s7;
-    case 11: return casadi_s7;
+    case 11: return casadi_s8;
+    case 12: return casadi_s0;
     default: return 0;
   }
 }
@@ -6630,7 +6638,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_out(c
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 12;
+  if (sz_arg) *sz_arg = 13;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -6638,7 +6646,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_adaptive_work(casadi_int *sz_arg, cas
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 13*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

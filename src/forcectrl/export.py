@@ -42,11 +42,21 @@ from string import Template
 import casadi as ca
 import numpy as np
 
-from forcectrl.controller import N_STATE, ORIENTATIONS, reference_controller_step
+from forcectrl.controller import (
+    AXES_PARAMS,
+    FORCE_AXES,
+    N_PARAMS,
+    N_STATE,
+    ORIENTATIONS,
+    PARAMS,
+    REFERENCE_PARAMS,
+    force_axes_state,
+    reference_controller_step,
+)
 from forcectrl.integrity import seal
 from forcectrl.model import _sha256, load_model
 from forcectrl.outputs import MARKER, plan_output, write_folder
-from forcectrl.scenario import Scenario, load_scenario, scenario_file
+from forcectrl.scenario import ForceAxes, Scenario, load_scenario, scenario_file
 from forcectrl.simulate import controller_params
 from forcectrl.textsafe import code_text
 
@@ -58,7 +68,7 @@ _MATH = ("sin", "cos", "tan", "tanh", "sinh", "cosh", "exp", "log", "sqrt", "flo
          "fabs", "fmin", "fmax", "fmod", "pow", "atan", "atan2", "asin", "acos", "erf")
 #: template fields that carry text (the scenario's name, the robot's name and the chosen
 #: options): written through :func:`forcectrl.textsafe.code_text` into C, Make and CMake
-_TEXT_FIELDS = ("robot", "law", "real", "scenario", "orientation")
+_TEXT_FIELDS = ("robot", "law", "real", "scenario", "orientation", "axes")
 #: target flags of the single-precision build (Cortex-M4F)
 ARM_FLAGS = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-O2"]
 
@@ -127,16 +137,28 @@ def default_bounds(sc: Scenario) -> tuple[float, float]:
 
 
 def _scenario_init(sc: Scenario, real: str, u_max: float, f_max: float) -> str:
-    v = [_c_number(x, real) for x in controller_params(sc)]
-    tail = ", ".join(_c_number(x, real) for x in (sc.gains.theta0, u_max, f_max))
+    """``FC_SCENARIO_PARAMS_INIT``: the scenario's :func:`controller_params` as a designated
+    initializer of ``fc_params`` (the force axes' fields at harmless values where the
+    scenario's force loop acts on all axes)."""
+    n = len(sc.q0)
+    v = controller_params(sc)
+    axes = v[N_PARAMS + len(REFERENCE_PARAMS) + n:] or ForceAxes("estimated", (0.0, 0.0, 1.0)
+                                                                 ).vector()
+    fields: list[tuple[str, list[float] | float]] = [*zip(PARAMS, v[:N_PARAMS], strict=True)]
+    r = N_PARAMS
+    fields += [("contact_threshold", v[r]), ("force_peak", v[r + 1:r + 4]),
+               ("motion_start", v[r + 4:r + 7]), ("motion_displacement", v[r + 7:r + 10]),
+               ("motion_duration", v[r + 10]), ("R_d", v[r + 11:r + 20]),
+               ("q_post", v[r + 20:r + 20 + n]), ("normal0", axes[:3]),
+               *zip(AXES_PARAMS[3:], axes[3:], strict=True),
+               ("theta0", sc.gains.theta0), ("u_max", u_max), ("f_max", f_max)]
 
-    def group(a: int, b: int) -> str:
-        return "{" + ", ".join(v[a:b]) + "}"
+    def text(x: list[float] | float) -> str:
+        if isinstance(x, list):
+            return "{" + ", ".join(_c_number(e, real) for e in x) + "}"
+        return _c_number(x, real)
 
-    # fc_params: 11 gains and Ts, contact_threshold, force_peak[3], motion_start[3],
-    # motion_displacement[3], motion_duration, R_d[9], theta0, u_max, f_max
-    return ("{ " + ", ".join(v[:12]) + ", " + group(12, 15) + ", " + group(15, 18) + ", "
-            + group(18, 21) + ", " + v[21] + ", " + group(22, 31) + ", " + tail + " }")
+    return "{ " + ", ".join(f".{k} = {text(x)}" for k, x in fields) + " }"
 
 
 def arm_sizes(folder: Path) -> dict[str, int] | None:
@@ -226,7 +248,7 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     plan = plan_output(out, force=force, inputs=[source, model.folder])
     say(f"building the {sc.gains.law} step of {sc.robot} with references")
     step = reference_controller_step(model, sc.gains.law, sc.force, name="fc_core",
-                                     orientation=sc.orientation)
+                                     orientation=sc.orientation, axes=sc.force_axes.mode)
     flops = int(step.n_instructions() - step.nnz_in() - step.nnz_out())
     measured: dict[str, dict[str, int] | None] = {"sizes": None}
 
@@ -244,7 +266,9 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
             shutil.copyfile(TEMPLATES / name, tmp / name)
         fields = {
             "robot": model.name, "law": sc.gains.law, "real": real, "scenario": sc.name,
-            "n": model.n, "n_state": N_STATE + 2, "n_params": step.size1_in(4),
+            "n": model.n, "n_state": N_STATE + 2 + force_axes_state(sc.force_axes.mode),
+            "n_params": step.size1_in(4), "normal_index": N_STATE + 2,
+            "axes": sc.force_axes.mode, "axes_id": FORCE_AXES.index(sc.force_axes.mode),
             "theta_index": 9, "tc_index": N_STATE, "k_index": N_STATE + 1, "flops": flops,
             "orientation": sc.orientation, "m": sc.m,
             "orientation_id": ORIENTATIONS.index(sc.orientation),
@@ -274,7 +298,8 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         files = sorted(p.name for p in tmp.iterdir() if p.name != MARKER)
         manifest = {
             "scenario": sc.name, "robot": sc.robot, "law": sc.gains.law, "real": real,
-            "n": model.n, "orientation": sc.orientation, "flops": flops, "sizes_cortex_m4f": sizes,
+            "n": model.n, "orientation": sc.orientation, "force_axes": sc.force_axes.mode,
+            "flops": flops, "sizes_cortex_m4f": sizes,
             "inputs": {"scenario_sha256": _scenario_sha(sc),
                        "model_manifest_sha256": _sha256(model.folder / "manifest.json"),
                        "casadi_version": ca.__version__},

@@ -28,7 +28,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["orientation_error", "rpy_matrix"]
+__all__ = ["axis_error", "orientation_error", "rpy_matrix"]
 
 
 def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
@@ -79,3 +79,13 @@ def orientation_error(R_d: Any, R_e: Any) -> Any:
     # up to 120 degrees (eta >= 1/2), the smooth form skew / (4 eta); beyond, the roots
     eps = ca.if_else(eta >= 0.5, skew / (4 * ca.fmax(eta, 0.5)), near_half_turn)
     return np.asarray(ca.DM(eps)).ravel() if numeric else eps
+
+
+def axis_error(R_d: Any, R_e: Any) -> Any:
+    """The approach-axis error of the ``axis`` task: ``z_e x z_d``, the turn (axis times
+    the sine of the angle) that takes the tool's z axis z_e onto the desired z_d, the third
+    columns of R_e and R_d; the tool's roll about z_e is free (numbers or symbols)."""
+    numeric = isinstance(R_d, np.ndarray | list) and isinstance(R_e, np.ndarray | list)
+    if numeric:
+        return np.cross(np.asarray(R_e, dtype=float)[:, 2], np.asarray(R_d, dtype=float)[:, 2])
+    return ca.cross(R_e[:, 2], R_d[:, 2])

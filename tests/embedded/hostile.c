@@ -70,7 +70,9 @@ int main(void)
         FIELD3(motion_start, 1), FIELD3(motion_start, 2), FIELD3(motion_displacement, 0),
         FIELD3(motion_displacement, 1), FIELD3(motion_displacement, 2), FIELD(motion_duration),
         FIELD(theta0), FIELD(u_max), FIELD(f_max), FIELD(kP_o), FIELD(kD_o), FIELD(kN),
-        FIELD3(R_d, 0)};
+        FIELD3(R_d, 0), FIELD(kq), FIELD3(q_post, 0), FIELD3(normal0, 0), FIELD(normal_memory),
+        FIELD(normal_tilt), FIELD(normal_velocity), FIELD(normal_position_noise),
+        FIELD(normal_direction_noise), FIELD(normal_compliance)};
     const int nf = (int)(sizeof fields / sizeof fields[0]);
     fc_controller c, ref, fresh;
     fc_inputs in;

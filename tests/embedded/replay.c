@@ -2,7 +2,7 @@
  * replay_data.h (written by the test) defines REPLAY_SETS, REPLAY_N, replay_params[] and
  * replay_in[][][2 n + 3] = q (n), qd (n), f (3) per sample. With REPLAY_SETS = 2 the two
  * controllers run interleaved in one program. Prints per sample: set, k, rc, u (n),
- * theta_hat. */
+ * theta_hat, the force axis (3). */
 #include <stdio.h>
 
 #include "fc_scenario.h"
@@ -32,7 +32,8 @@ int main(void)
             for (i = 0; i < FC_N_JOINTS; ++i) {
                 printf(" %.17e", (double)out.u[i]);
             }
-            printf(" %.17e\n", (double)out.theta_hat);
+            printf(" %.17e %.17e %.17e %.17e\n", (double)out.theta_hat, (double)out.normal[0],
+                   (double)out.normal[1], (double)out.normal[2]);
         }
     }
     return 0;

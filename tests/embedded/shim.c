@@ -28,6 +28,7 @@ int shim_step(fc_controller *c, const fc_real *in, fc_real *out)
         out[3 + i] = y.p_d[i];
         out[6 + i] = y.f_d[i];
         out[10 + i] = c->state[i];
+        out[13 + i] = y.normal[i];
     }
     out[9] = y.theta_hat;
     return rc;

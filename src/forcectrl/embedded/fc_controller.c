@@ -3,11 +3,12 @@
 
 #include "fc_controller.h"
 
-/* The parameter vector of the generated step, in the order of forcectrl.controller.PARAMS
- * and REFERENCE_PARAMS. */
+/* The parameter vector of the generated step, in the order of forcectrl.controller.PARAMS,
+ * REFERENCE_PARAMS, the posture and (force axes other than all) AXES_PARAMS. */
 static void fc_pack_params(const fc_params *p, fc_real v[FC_N_PARAMS])
 {
     int i;
+    const int post = 32, axes = 32 + FC_N_JOINTS;
     v[0] = p->kP;
     v[1] = p->kD;
     v[2] = p->lambda1;
@@ -19,16 +20,33 @@ static void fc_pack_params(const fc_params *p, fc_real v[FC_N_PARAMS])
     v[8] = p->kP_o;
     v[9] = p->kD_o;
     v[10] = p->kN;
-    v[11] = p->contact_threshold;
+    v[11] = p->kq;
+    v[12] = p->contact_threshold;
     for (i = 0; i < 3; ++i) {
-        v[12 + i] = p->force_peak[i];
-        v[15 + i] = p->motion_start[i];
-        v[18 + i] = p->motion_displacement[i];
+        v[13 + i] = p->force_peak[i];
+        v[16 + i] = p->motion_start[i];
+        v[19 + i] = p->motion_displacement[i];
     }
-    v[21] = p->motion_duration;
+    v[22] = p->motion_duration;
     for (i = 0; i < 9; ++i) {
-        v[22 + i] = p->R_d[i];
+        v[23 + i] = p->R_d[i];
     }
+    for (i = 0; i < FC_N_JOINTS; ++i) {
+        v[post + i] = p->q_post[i];
+    }
+#if FC_FORCE_AXES_ID != FC_FORCE_AXES_ALL
+    for (i = 0; i < 3; ++i) {
+        v[axes + i] = p->normal0[i];
+    }
+    v[axes + 3] = p->normal_memory;
+    v[axes + 4] = p->normal_tilt;
+    v[axes + 5] = p->normal_velocity;
+    v[axes + 6] = p->normal_position_noise;
+    v[axes + 7] = p->normal_direction_noise;
+    v[axes + 8] = p->normal_compliance;
+#else
+    (void)axes;
+#endif
 }
 
 static fc_real fc_abs(fc_real x)
@@ -46,7 +64,7 @@ static int fc_finite3(const fc_real v[3])
     return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
 }
 
-#if FC_ORIENTATION_ID == FC_ORIENTATION_FULL
+#if FC_ORIENTATION_ID != FC_ORIENTATION_NONE
 /* R R^T = I within 1e-4 and det R > 0 (every entry finite) */
 static int fc_rotation(const fc_real R[9])
 {
@@ -83,10 +101,33 @@ const char *fc_param_error(const fc_params *p)
     if (!(isfinite(p->kP_o) && p->kP_o >= 0)) return "kP_o";
     if (!(isfinite(p->kD_o) && p->kD_o >= 0)) return "kD_o";
     if (!(isfinite(p->kN) && p->kN >= 0)) return "kN";
+    if (!(isfinite(p->kq) && p->kq >= 0)) return "kq";
     for (i = 0; i < 9; ++i) {
         if (!isfinite(p->R_d[i])) return "R_d";
     }
-#if FC_ORIENTATION_ID == FC_ORIENTATION_FULL
+    for (i = 0; i < FC_N_JOINTS; ++i) {
+        if (!isfinite(p->q_post[i])) return "q_post";
+    }
+    if (!fc_finite3(p->normal0)) return "normal0";
+    if (!isfinite(p->normal_memory)) return "normal_memory";
+    if (!isfinite(p->normal_tilt)) return "normal_tilt";
+    if (!isfinite(p->normal_velocity)) return "normal_velocity";
+    if (!isfinite(p->normal_position_noise)) return "normal_position_noise";
+    if (!isfinite(p->normal_direction_noise)) return "normal_direction_noise";
+    if (!isfinite(p->normal_compliance)) return "normal_compliance";
+#if FC_FORCE_AXES_ID != FC_FORCE_AXES_ALL
+    if (fc_abs(p->normal0[0] * p->normal0[0] + p->normal0[1] * p->normal0[1]
+               + p->normal0[2] * p->normal0[2] - 1) > (fc_real)1e-4) return "normal0";
+#endif
+#if FC_FORCE_AXES_ID == FC_FORCE_AXES_ESTIMATED
+    if (!(p->normal_memory > 0)) return "normal_memory";
+    if (!(p->normal_tilt > 0 && p->normal_tilt <= (fc_real)1.5)) return "normal_tilt";
+    if (!(p->normal_velocity > 0)) return "normal_velocity";
+    if (!(p->normal_position_noise > 0)) return "normal_position_noise";
+    if (!(p->normal_direction_noise > 0)) return "normal_direction_noise";
+    if (!(p->normal_compliance > 0)) return "normal_compliance";
+#endif
+#if FC_ORIENTATION_ID != FC_ORIENTATION_NONE
     if (!(p->kP_o > 0)) return "kP_o";
     if (!(p->kD_o > 0)) return "kD_o";
     if (!fc_rotation(p->R_d)) return "R_d";
@@ -194,5 +235,14 @@ int fc_step(fc_controller *c, const fc_inputs *in, fc_outputs *out)
     }
     out->theta_hat = c->state[FC_STATE_THETA_HAT];
     out->in_contact = c->state[FC_STATE_T_CONTACT] >= 0;
+    for (i = 0; i < 3; ++i) {
+#if FC_FORCE_AXES_ID == FC_FORCE_AXES_ESTIMATED
+        out->normal[i] = c->state[FC_STATE_NORMAL + i];
+#elif FC_FORCE_AXES_ID == FC_FORCE_AXES_NORMAL
+        out->normal[i] = c->params.normal0[i];
+#else
+        out->normal[i] = 0;
+#endif
+    }
     return FC_OK;
 }

@@ -6,10 +6,17 @@
  * One call of fc_step() is one control sample (period params.Ts, 1 ms in the paper):
  *   eq. (8)        u = B(q) qdd_c + C(q, qd) qd + d(qd) + g(q) + J_p^T f
  *                  qdd_c = J^-1 (a - Jdot qd)                       (n = m)
- *                  qdd_c = J_B+ (a - Jdot qd) + (I - J_B+ J)(-kN qd) (n > m),
- *                  J_B+ = B^-1 J^T (J B^-1 J^T)^-1
+ *                  qdd_c = J_B+ (a - Jdot qd) + (I - J_B+ J) z           (n > m),
+ *                  J_B+ = B^-1 J^T (J B^-1 J^T)^-1, z = -kN qd + kq (q_post - q)
  *   full pose      a = [a_p + a_f; a_o], a_o = -kD_o J_o qd + kP_o e_O, e_O the vector part
  *                  of the quaternion of R_d R_e^T (eta >= 0); J = [J_p; J_o]
+ *   approach axis  a = [a_p + a_f; S (kP_o z_e x z_d - kD_o J_o qd)], S the tool frame's x
+ *                  and y rows; J = [J_p; S J_o] (the tool's roll left free)
+ *   force axes     all (the paper), or along one direction nu: the scenario's normal
+ *                  (normal) or the controller's own estimate of it (estimated, a recursive
+ *                  least-squares fit of the plane and its compliance to p, J qd and f; see
+ *                  the README); the force error is then nu nu^T (f_d - f) with the desired
+ *                  force's magnitude along nu, and J_p^T f keeps the whole reading
  *   eq. (10)       a = a_p + a_f
  *   eq. (11)       a_p = pdd_d + kD (pd_d - J qd) + kP (p_d - p)     (corrected form)
  *   eq. (12)       a_f = xi'' + kD xi' + kP xi
@@ -45,13 +52,27 @@ typedef struct fc_params {
     fc_real kP_o;                  /**< orientation stiffness, 1/s^2 (full-pose task) */
     fc_real kD_o;                  /**< orientation damping, 1/s (full-pose task) */
     fc_real kN;                    /**< null-space joint damping, 1/s (FC_N_JOINTS > FC_TASK_DIM) */
+    fc_real kq;                    /**< null-space posture stiffness, 1/s^2 (FC_N_JOINTS >
+                                        FC_TASK_DIM; 0: damping only) */
     fc_real contact_threshold;     /**< |f| (N) whose first sample starts the force teeth */
     fc_real force_peak[3];         /**< force at the top of a tooth, N (on the environment) */
     fc_real motion_start[3];       /**< start of the straight segment p_d, m */
     fc_real motion_displacement[3]; /**< displacement of the segment, m */
     fc_real motion_duration;       /**< duration of the segment (quintic time law), s */
     fc_real R_d[9];                /**< desired tool rotation, row by row (base frame);
-                                        full-pose task, a rotation matrix */
+                                        full-pose and axis tasks, a rotation matrix */
+    fc_real q_post[FC_N_JOINTS];   /**< null-space posture, rad (m) (FC_N_JOINTS > FC_TASK_DIM) */
+    fc_real normal0[3];            /**< force axes normal: the plane's unit normal; estimated:
+                                        the prior normal, the estimate before the contact */
+    fc_real normal_memory;         /**< estimated: time over which old readings fade, s */
+    fc_real normal_tilt;           /**< estimated: prior standard deviation of the plane's tilt
+                                        from normal0, rad (0 < tilt <= 1.5) */
+    fc_real normal_velocity;       /**< estimated: speed below which the sliding direction is
+                                        trusted less, m/s */
+    fc_real normal_position_noise; /**< estimated: the tool point's uncertainty, m */
+    fc_real normal_direction_noise; /**< estimated: the force and velocity directions'
+                                        uncertainty, rad */
+    fc_real normal_compliance;     /**< estimated: prior contact compliance, m/N */
     fc_real theta0;                /**< initial compliance estimate theta_hat(0), m/N (fc_init) */
     fc_real u_max;                 /**< largest |u_i| accepted, N m: a sample asking more is
                                         refused (FC_ERR_BOUND); the actuators' limit */
@@ -72,6 +93,9 @@ typedef struct fc_outputs {
     fc_real p_d[3];                /**< desired position at this sample, m */
     fc_real f_d[3];                /**< desired force at this sample, N */
     fc_real theta_hat;             /**< compliance estimate after this sample, m/N */
+    fc_real normal[3];             /**< the direction the force loop acted along at this
+                                        sample: the estimate (estimated), normal0 (normal);
+                                        zeros for all */
     int in_contact;                /**< 1 once the contact trigger has fired */
 } fc_outputs;
 
@@ -79,7 +103,8 @@ typedef struct fc_outputs {
 typedef struct fc_controller {
     fc_params params;              /**< run-time parameters (copied by fc_init) */
     int ready;                     /**< 1 after a successful fc_init */
-    fc_real state[FC_N_STATE];     /**< xi, xi', phibar, theta_hat, phibar_set, t_contact, k */
+    fc_real state[FC_N_STATE];     /**< xi, xi', phibar, theta_hat, phibar_set, t_contact, k
+                                        (and, estimated, the plane fit's: FC_STATE_NORMAL) */
     fc_real work[FC_SZ_W];         /**< work array of the generated step */
 } fc_controller;
 
@@ -99,10 +124,14 @@ enum {
  *  validation: gains > 0, 1e-6 <= Ts <= 1, contact_threshold > 0, motion_duration > 0,
  *  u_max > 0, f_max > 0, every field finite; lambda3, gamma, theta0 > 0 for the adaptive law
  *  and k_hat > 0 for the known-stiffness law; kP_o, kD_o > 0 and R_d a rotation (within
- *  1e-4) for the full-pose task; kN > 0 for a redundant arm. A NULL p gives "NULL". */
+ *  1e-4) for the full-pose and axis tasks; kN > 0 and kq >= 0 for a redundant arm; normal0
+ *  a unit vector (within 1e-4) for the normal and estimated force axes; normal_memory,
+ *  normal_velocity, the noises and normal_compliance > 0 and 0 < normal_tilt <= 1.5 for
+ *  estimated. A NULL p gives "NULL". */
 const char *fc_param_error(const fc_params *p);
 
-/** Set the parameters and the state at t = 0 (xi = xi' = 0, theta_hat = theta0).
+/** Set the parameters and the state at t = 0 (xi = xi' = 0, theta_hat = theta0, the plane
+ *  fit at its prior).
  *  Returns FC_OK, or FC_ERR_PARAM (the controller is then unusable: fc_step returns
  *  FC_ERR_PARAM until an fc_init succeeds). A NULL c or p gives FC_ERR_PARAM, and nothing
  *  is written through a NULL pointer. */
