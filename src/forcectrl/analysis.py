@@ -49,6 +49,7 @@ __all__ = [
     "LoopPoles",
     "SPRResult",
     "analyze",
+    "axes_statement",
     "contact_loop",
     "contact_step_map",
     "filter_loop",
@@ -531,6 +532,10 @@ class AnalysisReport:
     plant: PlantModes | None = None
     """The plant's fastest friction and contact modes and the integrator's step
     (:mod:`forcectrl.stiffness`)."""
+    force_axes: str = "all"
+    """Where the force loop acts (``controller.force_axes``)."""
+    force_axes_statement: str = ""
+    """What the analysis proves, and does not, about the force axes (:func:`axes_statement`)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready report."""
@@ -540,6 +545,8 @@ class AnalysisReport:
                 "kyp": self.kyp.to_dict() if self.kyp else None,
                 "loops": [lp.to_dict() for lp in self.loops],
                 "plant": self.plant.to_dict() if self.plant else None,
+                "force_axes": {"mode": self.force_axes,
+                               "statement": self.force_axes_statement},
                 "warnings": list(self.warnings)}
 
     def to_markdown(self) -> str:
@@ -597,13 +604,52 @@ class AnalysisReport:
             out += ["## Plant", "", f"Integrator: {how}, step Ts / substeps = {pm.step:.4g} s; "
                     "a mode is resolved for h x rate below 1.", "",
                     "| mode | rate | time constant | h x rate |", "|---|---|---|---|"]
-            for name, rate in ((f"friction, joint {pm.friction_joint}", pm.friction_rate),
-                               ("contact along the normal", pm.contact_omega)):
+            rows = [(f"friction, joint {pm.friction_joint}", pm.friction_rate),
+                    ("contact along the normal", pm.contact_omega)]
+            if pm.contact_friction_rate:
+                rows.append(("friction at the contact (at rest, peak force)",
+                             pm.contact_friction_rate))
+            if pm.stop_omega:
+                rows.append((f"joint stop, joint {pm.stop_joint} (the stiffest)", pm.stop_omega))
+            for name, rate in rows:
                 tc = "-" if rate == 0 else f"{1 / rate:.4g} s"
                 out.append(f"| {name} | {rate:.4g} | {tc} | {pm.step * rate:.4g} |")
             out.append("")
+        if self.force_axes_statement:
+            out += ["## Force axes", "", f"`{self.force_axes}`: {self.force_axes_statement}", ""]
         out += ["## Warnings", ""] + ([f"- {w}" for w in self.warnings] or ["none"])
         return "\n".join(out) + "\n"
+
+
+def axes_statement(mode: str, friction: float | None) -> str:
+    """What the loop analysis proves about the force axes ``mode`` (``all``, ``normal``,
+    ``estimated``) on a plane with friction coefficient ``friction`` (None: frictionless),
+    and what it does not."""
+    if mode == "all":
+        text = ("the force loop acts on all three axes, as in the paper: the theorems and "
+                "loop poles above hold as stated on a frictionless plane.")
+        if friction:
+            text += (f" With friction at the contact (mu = {friction:g}) the friction's "
+                     f"tangential force enters the force error, and the force filter's "
+                     f"integral action xi pushes against the position loop along the motion "
+                     f"(the motion stalls); the theorems do not cover it. force_axes: normal "
+                     f"(or estimated) removes it.")
+        return text
+    text = ("the force error is projected on one direction nu: along nu the loop is the "
+            "paper's, with the plane's stiffness along its normal (the theorems and the loop "
+            "poles above hold along nu); across nu the tool is position-controlled by eq. "
+            "(11) alone (the position loop's poles). Friction at the contact acts across the "
+            "normal and is cancelled by the J^T f feed-forward of eq. (8).")
+    if mode == "normal":
+        return "nu is the scenario's normal n; " + text
+    return ("nu is the controller's own estimate n_hat, a recursive least-squares fit of the "
+            "plane and its compliance to p, J qd and f (forcectrl.surface); with n_hat at the "
+            "true normal, " + text + " Not proven here: that n_hat converges (it does under "
+            "the fit's assumptions, a compliant plane and friction along the sliding "
+            "velocity, when the task separates the tilt from the compliance: a motion along "
+            "each tangent at constant force, or a force change at rest), nor the loop's "
+            "stability while n_hat moves. An estimate off by an angle e leaves about e times "
+            "the position error along the normal as an error in the plane.")
 
 
 def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
@@ -666,7 +712,15 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
                         f"{lp.z_radius:.4g}); Ts must be below {lp.Ts_max:.4g} s")
     modes = plant_modes(sc)
     warn += plant_warnings(sc, modes)
-    return AnalysisReport(sc.name, g.law, theorem, conds, spr, kyp, loops, warn, modes)
+    fr = sc.environment.friction
+    if fr is not None and fr.coefficient > 0 and sc.force_axes.mode == "all":
+        warn.append(f"friction at the contact (mu = {fr.coefficient:g}) with the force loop on "
+                    f"all axes: the tangential friction force is a force error the integral "
+                    f"action xi turns against the motion; set controller.force_axes to normal "
+                    f"(or estimated)")
+    statement = axes_statement(sc.force_axes.mode, fr.coefficient if fr is not None else None)
+    return AnalysisReport(sc.name, g.law, theorem, conds, spr, kyp, loops, warn, modes,
+                          sc.force_axes.mode, statement)
 
 
 def payload_offset(model: RobotModel, q: Sequence[float], mass: float, kP: float,
@@ -692,8 +746,8 @@ def gain_warnings(sc: Scenario) -> list[str]:
     """The warnings of :func:`analyze` alone (used by ``forcectrl simulate``; remembered
     for the values they depend on, so repeated runs and sweeps pay once)."""
     key = (sc.name, sc.gains, sc.environment, sc.Ts, sc.substeps, sc.integrator,
-           sc.orientation, sc.m,
-           sc.robot, sc.plant, sc.q0)
+           sc.orientation, sc.m, sc.robot, sc.plant, sc.q0, sc.force_axes, sc.joint_stops,
+           sc.force)
     found = _WARNINGS.get(key)
     if found is None:
         found = analyze(sc, with_kyp=False).warnings

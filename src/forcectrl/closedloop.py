@@ -14,18 +14,21 @@ import casadi as ca
 import numpy as np
 
 from forcectrl.controller import (
+    AXES_PARAMS,
     N_PARAMS,
     N_STATE,
     PARAMS,
     REFERENCE_PARAMS,
+    force_axes_state,
     initial_state,
     reference_controller_step,
 )
-from forcectrl.environment import contact_force
+from forcectrl.environment import contact_force, friction_force
 from forcectrl.integrators import cvodes_step, rk4_step, rosenbrock_step
 from forcectrl.model import RobotModel, load_model
-from forcectrl.orientation import orientation_error
+from forcectrl.orientation import axis_error, orientation_error
 from forcectrl.plant import (
+    environment_size,
     mismatched_plant_dynamics,
     mismatched_plant_mechanics,
     plant_dynamics,
@@ -43,23 +46,40 @@ __all__ = ["AUX", "LOG_FIELDS", "closed_loop_step", "controller_params",
 def log_fields(n: int) -> tuple[tuple[str, int], ...]:
     """Logged signals per sample of an n-joint run and their sizes."""
     return (("t", 1), ("q", n), ("qd", n), ("p", 3), ("p_d", 3), ("f", 3), ("f_d", 3),
-            ("u", n), ("theta_hat", 1), ("xi", 3), ("e_o", 3))
+            ("u", n), ("theta_hat", 1), ("xi", 3), ("e_o", 3), ("n_hat", 3))
 
 
 #: logged signals per sample and their sizes for a 3-joint arm (see :func:`log_fields`)
 LOG_FIELDS = log_fields(3)
-_N_PARAMS = N_PARAMS + len(REFERENCE_PARAMS) + 7  # gains and Ts, references, plane
-
 
 
 def controller_params(sc: Scenario) -> list[float]:
     """Run-time parameters of :func:`~forcectrl.controller.reference_controller_step`."""
+    posture = sc.posture.q if sc.posture is not None else sc.q0  # unused where n = m
     return [*sc.gains.vector(sc.Ts), sc.contact_threshold, *sc.force.peak,
-            *sc.motion.vector(), *sc.R_d.ravel().tolist()]
+            *sc.motion.vector(), *sc.R_d.ravel().tolist(), *posture, *sc.force_axes.vector()]
+
+
+def _stop_params(sc: Scenario) -> list[float]:
+    """``[lower, upper, stiffness, damping]`` of every joint stop."""
+    return [x for st in sc.joint_stops for x in (st.lower, st.upper, st.stiffness,
+                                                 st.damping)]
 
 
 def run_params(sc: Scenario) -> list[float]:
-    return controller_params(sc) + sc.environment.vector() + _plant_params(sc, len(sc.q0))
+    """A run's parameters: the controller's, the plane's (:meth:`CompliantPlane.vector`),
+    the plant section's and the joint stops'."""
+    return (controller_params(sc) + sc.environment.vector() + _plant_params(sc, len(sc.q0))
+            + _stop_params(sc))
+
+
+def _layout(sc: Scenario) -> tuple[int, int, int, int]:
+    """Sizes of the parameter groups of :func:`run_params`: controller, plane, plant
+    section, stops."""
+    n = len(sc.q0)
+    return (N_PARAMS + len(REFERENCE_PARAMS) + n + len(sc.force_axes.vector()),
+            environment_size(sc.environment.friction is not None), len(_plant_params(sc, n)),
+            4 * len(sc.joint_stops))
 
 
 def _buffer_size(sc: Scenario, n: int) -> int:
@@ -97,13 +117,15 @@ def closed_loop_step(model: RobotModel, sc: Scenario, integrator: str | None = N
 
 def _plant_step(plant_model: RobotModel, sc: Scenario, integrator: str) -> ca.Function:
     """The plant over one sample: ``(z, u, env) -> z_next``, with ``pp`` after ``env``
-    for a scenario with a ``plant`` section."""
+    for a scenario with a ``plant`` section and ``sp`` last with joint stops."""
+    opts = {"friction": sc.environment.friction is not None,
+            "stops": tuple(st.joint for st in sc.joint_stops)}
     if integrator == "rosenbrock":
-        mech = (plant_mechanics(plant_model) if sc.plant is None else
-                mismatched_plant_mechanics(plant_model, plant_model.gravity))
+        mech = (plant_mechanics(plant_model, **opts) if sc.plant is None else
+                mismatched_plant_mechanics(plant_model, plant_model.gravity, **opts))
         return rosenbrock_step(mech, sc.Ts, sc.substeps)
-    dyn = (plant_dynamics(plant_model) if sc.plant is None else
-           mismatched_plant_dynamics(plant_model, plant_model.gravity))
+    dyn = (plant_dynamics(plant_model, **opts) if sc.plant is None else
+           mismatched_plant_dynamics(plant_model, plant_model.gravity, **opts))
     if integrator == "rk4":
         return rk4_step(dyn, sc.Ts, sc.substeps)
     if integrator == "cvodes":
@@ -114,33 +136,35 @@ def _plant_step(plant_model: RobotModel, sc: Scenario, integrator: str) -> ca.Fu
 def _sample_function(model: RobotModel, plant_model: RobotModel, sc: Scenario
                      ) -> ca.Function:
     """Everything of a sample but the plant's integration, one SX function:
-    ``(s, params) -> (z, u_plant, env[, pp], rest_next, log)`` with ``rest_next`` the
+    ``(s, params) -> (z, u_plant, env[, pp][, sp], rest_next, log)`` with ``rest_next`` the
     controller state and the delay buffers after the sample."""
     n = model.n
     ps = sc.plant
     nb = _buffer_size(sc, n)
-    ns = 2 * n + N_STATE + 2 + nb
-    s = ca.SX.sym("s", ns)
-    prm = ca.SX.sym("params", _N_PARAMS + len(_plant_params(sc, n)))
-    nc = _N_PARAMS - 7
-    env = prm[nc:_N_PARAMS]
-    z, sc_state = s[:2 * n], s[2 * n:2 * n + N_STATE + 2]
+    nx = N_STATE + 2 + force_axes_state(sc.force_axes.mode)  # the controller's state
+    s = ca.SX.sym("s", 2 * n + nx + nb)
+    nc, ne, npl, nsp = _layout(sc)
+    prm = ca.SX.sym("params", nc + ne + npl + nsp)
+    env = prm[nc:nc + ne]
+    z, sc_state = s[:2 * n], s[2 * n:2 * n + nx]
     q, qd = z[:n], z[n:]
     out = plant_model.functions["terms"](q=q, qd=qd)
     p = out["p"]
     f = contact_force(p, env[1:4], env[4:7], env[0])              # the true force, eq. (7)
+    if sc.environment.friction is not None:                        # and the friction
+        f = f + friction_force(f, out["J"] @ qd, env[1:4], env[7], env[8])
     ctrl = reference_controller_step(model, sc.gains.law, sc.force,
-                                     orientation=sc.orientation)
+                                     orientation=sc.orientation, axes=sc.force_axes.mode)
+    consts = [env]
     if ps is None:
         u, sc_next, p_d, f_d = ctrl(q, qd, f, sc_state, prm[:nc])
         u_plant = u
-        consts = [env]
         buffers = ca.SX(0, 1)
     else:
-        extra = prm[_N_PARAMS:]
+        extra = prm[nc + ne:nc + ne + npl]
         pp, limit, noise = extra[:6], extra[6:6 + n], extra[6 + n:9 + n]
         f_now, y_now = f + noise, ca.vertcat(q, qd)
-        buf = s[2 * n + N_STATE + 2:]
+        buf = s[2 * n + nx:]
         fb, yb = buf[:3 * ps.force_delay], buf[3 * ps.force_delay:]
         f_seen = fb[:3] if ps.force_delay else f_now
         y_seen = yb[:2 * n] if ps.position_delay else y_now
@@ -148,19 +172,45 @@ def _sample_function(model: RobotModel, plant_model: RobotModel, sc: Scenario
                              yb[2 * n:], y_now if ps.position_delay else ca.SX(0, 1))
         u, sc_next, p_d, f_d = ctrl(y_seen[:n], y_seen[n:], f_seen, sc_state, prm[:nc])
         u_plant = ca.fmin(ca.fmax(u, -limit), limit)              # saturation
-        consts = [env, pp]
+        consts.append(pp)
+    if nsp:
+        consts.append(prm[nc + ne + npl:])
     xc = sc_state[:N_STATE]
     t = sc_state[N_STATE + 1] * prm[PARAMS.index("Ts")]
-    R_d = ca.reshape(prm[nc - 9:nc], 3, 3).T
-    e_o = orientation_error(R_d=R_d, R_e=out["R"])
-    J = out["J"] if sc.m == 3 else out["Jg"]
+    R_d = ca.reshape(prm[N_PARAMS + len(REFERENCE_PARAMS) - 9:N_PARAMS + len(REFERENCE_PARAMS)],
+                     3, 3).T
+    e_o = (axis_error(R_d, out["R"]) if sc.orientation == "axis" else
+           orientation_error(R_d=R_d, R_e=out["R"]))
+    J = _task_jacobian(out, sc.orientation)
     M = J @ J.T
     log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u_plant, xc[9], xc[0:3], e_o,  # log_fields
-                     ca.trace(M), spd_det(M))                                 # AUX
-    names = ["z", "u", "env", "pp"][:2 + len(consts)]
+                     _acting_normal(sc, sc_next, prm[:nc]), ca.trace(M), spd_det(M))  # AUX
+    names = ["z", "u", "env", *(["pp"] if ps is not None else []), *(["sp"] if nsp else [])]
     return ca.Function("closed_loop_sample", [s, prm],
                        [z, u_plant, *consts, ca.vertcat(sc_next, buffers), log],
                        ["s", "params"], [*names, "rest_next", "log"], {"cse": True})
+
+
+def _acting_normal(sc: Scenario, sc_next: ca.SX, prm: ca.SX) -> ca.SX:
+    """The normal the force loop acts on after the sample: the estimate n_hat
+    (:mod:`forcectrl.surface`) for ``estimated``, the scenario's normal for ``normal``, NaN
+    for ``all`` (the paper's loop has none: zeros, made NaN in the result, so that the run's
+    finiteness check reads no NaN)."""
+    mode = sc.force_axes.mode
+    if mode == "all":
+        return ca.DM.zeros(3, 1)
+    if mode == "normal":
+        return prm[prm.numel() - len(AXES_PARAMS):prm.numel() - len(AXES_PARAMS) + 3]
+    return sc_next[N_STATE + 2:N_STATE + 5]
+
+
+def _task_jacobian(out: dict, orientation: str) -> ca.SX:
+    """The task Jacobian from a ``terms`` call (:func:`forcectrl.pose.task_jacobian`)."""
+    if orientation == "none":
+        return out["J"]
+    if orientation == "full":
+        return out["Jg"]
+    return ca.vertcat(out["Jg"][:3, :], out["R"][:, :2].T @ out["Jg"][3:, :])
 
 
 #: columns logged after :func:`log_fields` for the singularity check: trace and determinant
@@ -169,8 +219,10 @@ AUX = 2
 
 
 def initial_controller_state(sc: Scenario) -> list[float]:
-    """State ``[x, t_contact = -1, k = 0]`` of the reference controller step at t = 0."""
-    return [*initial_state(sc.gains), -1.0, 0.0]
+    """State ``[x, t_contact = -1, k = 0(, the plane fit's, zeros)]`` of the reference
+    controller step at t = 0."""
+    est = [0.0] * force_axes_state(sc.force_axes.mode)  # the plane fit's prior
+    return [*initial_state(sc.gains), -1.0, 0.0, *est]
 
 
 def initial_closed_loop_state(sc: Scenario) -> np.ndarray:

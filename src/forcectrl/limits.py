@@ -23,7 +23,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["limit_events", "limit_warning"]
+__all__ = ["limit_events", "limit_warning", "stop_events", "stop_warning"]
 
 
 def limit_events(limits: Mapping[str, Mapping[str, float]], names: Sequence[str],
@@ -77,3 +77,37 @@ def limit_warning(event: Mapping) -> str:
              else f"+-{event['limit']:g}")
     return (f"joint {event['joint']} left its {event['kind']} limit at t = {event['t']:g} s: "
             f"{event['value']:.4g} {sign} {bound} (worst {event['worst']:.4g})")
+
+
+def stop_events(stops: Sequence, names: Sequence[str], t: np.ndarray,
+                q: np.ndarray) -> list[dict]:
+    """Where the plant's joint stops (:class:`forcectrl.scenario.JointStop`) held a joint.
+
+    Returns
+    -------
+    list of dict
+        ``{joint, bound, limit, t, samples, time, depth}`` per stop a joint pressed into:
+        the bound (``lower``, ``upper``) and its value, the first time, the samples and the
+        time (s) spent in it, and the deepest excursion past the limit (rad or m).
+    """
+    out = []
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    for st in stops:
+        x = q[:, st.joint]
+        for bound, limit, depth in (("lower", st.lower, st.lower - x),
+                                    ("upper", st.upper, x - st.upper)):
+            inside = depth > 0
+            if not inside.any():
+                continue
+            k = int(np.argmax(inside))
+            out.append({"joint": names[st.joint], "bound": bound, "limit": float(limit),
+                        "t": float(t[k]), "samples": int(inside.sum()),
+                        "time": float(inside.sum() * dt), "depth": float(depth.max())})
+    return out
+
+
+def stop_warning(event: Mapping) -> str:
+    """One line for a :func:`stop_events` entry."""
+    return (f"joint {event['joint']} reached its {event['bound']} stop ({event['limit']:g}) at "
+            f"t = {event['t']:g} s and was held there for {event['time']:.3g} s, at most "
+            f"{event['depth']:.3g} past the limit")

@@ -24,11 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from forcectrl.layout import task_dimension
 from forcectrl.model import RobotModel
 from forcectrl.orientation import orientation_error, rpy_matrix
 
 __all__ = ["N_SEEDS", "PoseSolution", "best_pose", "find_poses", "inverse_kinematics",
-           "seeds_for"]
+           "seeds_for", "task_error", "task_jacobian"]
 
 #: seeded initial guesses tried besides the zero configuration (and any given seed)
 N_SEEDS = 24
@@ -56,15 +57,47 @@ class PoseSolution:
     """The tool frame's rotation: its x, y, z axes are the columns, in the base frame."""
 
 
+def _axis_basis(R: np.ndarray) -> np.ndarray:
+    """The rows x_e^T, y_e^T of the tool frame: the plane a rotation of the approach axis
+    z_e moves in (a turn about z_e leaves it alone)."""
+    return R[:, :2].T
+
+
+def task_jacobian(model: RobotModel, q: np.ndarray, orientation: str) -> np.ndarray:
+    """The m x n task Jacobian: J (``none``), the geometric Jacobian Jg (``full``), or
+    ``[J; S J_o]`` for the approach axis (``axis``, m = 5: S the tool frame's x and y
+    rows, J_o Jg's angular rows)."""
+    if orientation == "none":
+        return model.J(q)
+    Jg = model.Jg(q)
+    if orientation == "full":
+        return Jg
+    return np.vstack([Jg[:3], _axis_basis(model.R(q)) @ Jg[3:]])
+
+
+def task_error(model: RobotModel, q: np.ndarray, target: np.ndarray,
+               R_d: np.ndarray | None, orientation: str) -> np.ndarray:
+    """The task's error at q: ``target - p`` and, for ``full``, ``2 e_O(R_d, R)`` (twice the
+    quaternion error is the rotation vector to first order), for ``axis`` ``S (z_e x z_d)``
+    (the turn that brings the tool's approach axis z_e onto z_d, in the tool's x-y plane)."""
+    err = target - model.fk(q)
+    if orientation == "none":
+        return err
+    R = model.R(q)
+    if orientation == "full":
+        return np.concatenate([err, 2 * orientation_error(R_d, R)])
+    return np.concatenate([err, _axis_basis(R) @ np.cross(R[:, 2], R_d[:, 2])])
+
+
 def inverse_kinematics(model: RobotModel, target: np.ndarray, seed: np.ndarray,
                        R_d: np.ndarray | None = None, tol: float = 1e-12,
-                       max_iter: int = 100) -> np.ndarray:
+                       max_iter: int = 100, orientation: str | None = None) -> np.ndarray:
     """Newton iterations from ``seed`` on the tool position (and orientation, with R_d).
 
-    The residual is ``target - p(q)`` (m = 3) or ``[target - p(q); 2 e_O(R_d, R(q))]``
-    (m = 6; twice e_O is the rotation vector to first order), the step the minimum-norm
-    least-squares solution with the m x n rows of the geometric Jacobian, so that for
-    n > m the solution stays near the seed.
+    The residual is :func:`task_error`: ``target - p(q)`` (m = 3), with ``R_d`` the full
+    pose (m = 6) or, with ``orientation="axis"``, the approach axis (m = 5); the step the
+    minimum-norm least-squares solution with :func:`task_jacobian`, so that for n > m the
+    solution stays near the seed.
 
     Raises
     ------
@@ -72,14 +105,13 @@ def inverse_kinematics(model: RobotModel, target: np.ndarray, seed: np.ndarray,
         If the iteration does not reach ``target`` (an unreachable pose or a singular
         Jacobian on the way).
     """
+    task = orientation or ("full" if R_d is not None else "none")
     q = np.array(seed, dtype=float)
     for _ in range(max_iter):
-        err = target - model.fk(q)
-        if R_d is not None:
-            err = np.concatenate([err, 2 * orientation_error(R_d, model.R(q))])
+        err = task_error(model, q, target, R_d, task)
         if np.linalg.norm(err) < tol:
             return q
-        J = model.J(q) if R_d is None else model.Jg(q)
+        J = task_jacobian(model, q, task)
         if np.linalg.cond(J) > 1e10:
             raise ValueError(f"singular Jacobian at q = {np.round(q, 6).tolist()}")
         step = np.linalg.lstsq(J, err, rcond=None)[0]
@@ -109,9 +141,9 @@ def seeds_for(model: RobotModel, count: int = N_SEEDS, seed: int = 0) -> list[np
     return [zero] + [rng.uniform(box[0], box[1]) for _ in range(count)]
 
 
-def _solution(model: RobotModel, q: np.ndarray, seed: np.ndarray, full: bool) -> PoseSolution:
+def _solution(model: RobotModel, q: np.ndarray, seed: np.ndarray, task: str) -> PoseSolution:
     lo, hi, _ = _ranges(model)
-    J = model.Jg(q) if full else model.J(q)
+    J = task_jacobian(model, q, task)
     margin = float(np.min(np.minimum(q - lo, hi - q)))
     limited = np.isfinite(lo) & np.isfinite(hi)
     half = np.where(limited, (hi - lo) / 2, 1.0)
@@ -125,7 +157,7 @@ def _solution(model: RobotModel, q: np.ndarray, seed: np.ndarray, full: bool) ->
 
 def find_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float] | None = None,
                seeds: Sequence[Sequence[float]] | None = None, count: int = N_SEEDS,
-               rng_seed: int = 0) -> list[PoseSolution]:
+               rng_seed: int = 0, orientation: str | None = None) -> list[PoseSolution]:
     """Every distinct joint solution of the tool at ``point`` (and ``rpy``, the tool frame
     ``Rz(yaw) Ry(pitch) Rx(roll)``), best first (see the module docstring).
 
@@ -141,6 +173,9 @@ def find_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float] |
         Initial guesses tried first (a scenario's ``start.seed``).
     count, rng_seed : int
         Number of seeded random guesses, and the seed of their generator.
+    orientation : {"none", "full", "axis"}, optional
+        The task; default ``full`` with ``rpy``, else ``none``; ``axis`` reaches the tool's
+        approach axis (rpy's z) and leaves its roll free.
 
     Returns
     -------
@@ -149,25 +184,27 @@ def find_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float] |
     """
     target = np.asarray(point, dtype=float)
     R_d = rpy_matrix(tuple(rpy)) if rpy is not None else None
+    task = orientation or ("full" if R_d is not None else "none")
     tries = [np.asarray(s, dtype=float) for s in (seeds or ())] + seeds_for(model, count,
                                                                              rng_seed)
     found: list[PoseSolution] = []
     for s in tries:
         try:
-            q = inverse_kinematics(model, target, s, R_d)
+            q = inverse_kinematics(model, target, s, R_d, orientation=task)
         except ValueError:
             continue
         if any(np.allclose(q, f.q, atol=1e-6) for f in found):
             continue
-        found.append(_solution(model, q, s, R_d is not None))
-    redundant = model.n > (6 if R_d is not None else 3)
+        found.append(_solution(model, q, s, task))
+    redundant = model.n > task_dimension(task)
     if redundant:
         return sorted(found, key=lambda f: (not f.within_limits, round(f.middle, 9), f.cond))
     return sorted(found, key=lambda f: (not f.within_limits, f.cond))
 
 
 def best_pose(model: RobotModel, point: Sequence[float], rpy: Sequence[float] | None = None,
-              seeds: Sequence[Sequence[float]] | None = None) -> PoseSolution:
+              seeds: Sequence[Sequence[float]] | None = None,
+              orientation: str | None = None) -> PoseSolution:
     """The first of :func:`find_poses`.
 
     Raises
@@ -175,9 +212,27 @@ def best_pose(model: RobotModel, point: Sequence[float], rpy: Sequence[float] | 
     ValueError
         If no initial guess reaches the pose.
     """
-    found = find_poses(model, point, rpy, seeds)
+    found = find_poses(model, point, rpy, seeds, orientation=orientation)
     if not found:
         what = "pose" if rpy is not None else "point"
+        task = orientation or ("full" if rpy is not None else "none")
         raise ValueError(f"no joint solution reaches the {what} from {N_SEEDS + 1} seeded "
-                         f"initial guesses")
+                         f"initial guesses" + _structural_rank(model, task))
     return found[0]
+
+
+def _structural_rank(model: RobotModel, task: str) -> str:
+    """Why no guess can succeed, when the task's Jacobian is singular at every seeded
+    configuration (a task the arm's joints cannot span); else the empty string."""
+    m = task_dimension(task)
+    ranks = [int(np.linalg.matrix_rank(task_jacobian(model, q, task), tol=1e-9))
+             for q in seeds_for(model, 8, 1)]
+    if max(ranks) >= m:
+        return ""
+    why = {"axis": "the joints turn the tool's approach axis z in fewer than the two "
+                   "directions the task needs (a last joint that turns the tool about z, such "
+                   "as a wrist roll with the tool along it, does not move it)",
+           "full": "the joints cannot move the tool frame in all six directions",
+           "none": "the joints cannot move the tool point in all three directions"}[task]
+    return (f": the {task} task's Jacobian ({m} x {model.n}) has rank {max(ranks)} < {m} at "
+            f"every configuration tried: {why}")

@@ -150,9 +150,10 @@ class CompiledRun:
         return S, L
 
 
-#: the forcectrl modules whose code is in a compiled run
-_RUN_SOURCES = ("closedloop", "controller", "environment", "integrators", "orientation", "plant",
-                "references", "runs", "stiffness")
+#: the forcectrl modules whose code is in a compiled run (the modules that build its
+#: expression; tests/test_cache.py traces the build and checks the list)
+_RUN_SOURCES = ("closedloop", "controller", "environment", "integrators", "layout", "linalg",
+                "orientation", "plant", "references", "runs", "stiffness", "surface")
 _SOURCES_DIGEST: list[str] = []
 
 
@@ -175,9 +176,11 @@ CHUNK = 1000
 def run_structure(model: RobotModel, sc: Scenario) -> tuple:
     """What the code of a compiled run depends on: the model (its manifest, which hashes
     every generated file), the force law, the tooth timing, Ts, substeps and the plant's
-    integrator, the chunk length and the task orientation. Everything
-    else (gains, stiffness, plane, start, tooth peak, threshold, segment, R_d) is a run-time
-    value of the same compiled run."""
+    integrator, the chunk length, the task orientation, where the force loop acts, whether
+    the contact has friction and which joints have stops. Everything else (gains,
+    stiffness, plane, friction coefficient, start, tooth peak, threshold, segment, R_d, the
+    normal and its estimator's gains, the stops' limits) is a run-time value of the same
+    compiled run."""
     f = sc.force
     manifest = run_structure_digest(model)
     ps = sc.plant
@@ -185,7 +188,9 @@ def run_structure(model: RobotModel, sc: Scenario) -> tuple:
         ps.force_delay, ps.position_delay,
         None if not ps.robot else run_structure_digest(load_model(ps.robot)))
     return (manifest, sc.gains.law, f.teeth, f.rise, f.hold, f.fall, f.rest, sc.Ts,
-            sc.substeps, plant_integrator(sc), CHUNK, sc.orientation, plant)
+            sc.substeps, plant_integrator(sc), CHUNK, sc.orientation, plant,
+            sc.force_axes.mode, sc.environment.friction is not None,
+            tuple(st.joint for st in sc.joint_stops))
 
 
 def run_structure_digest(model: RobotModel) -> str:

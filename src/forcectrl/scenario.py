@@ -15,6 +15,7 @@ Examples
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -24,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from forcectrl.controller import (
+    FORCE_AXES,
     LAWS,
     N_PARAMS,
     ORIENTATIONS,
@@ -31,10 +33,10 @@ from forcectrl.controller import (
     Gains,
     task_dimension,
 )
-from forcectrl.environment import CompliantPlane
+from forcectrl.environment import CompliantPlane, ContactFriction
 from forcectrl.model import ModelError, RobotModel, is_model_name, is_model_path, load_model
 from forcectrl.orientation import rpy_matrix
-from forcectrl.pose import best_pose, inverse_kinematics
+from forcectrl.pose import best_pose, inverse_kinematics, task_jacobian
 from forcectrl.references import ForceTeeth, LinearMotion
 from forcectrl.safeyaml import MAX_DEPTH, YamlError, load_yaml, read_limited, show
 
@@ -65,15 +67,15 @@ _SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "": (("robot", "environment", "start", "motion", "force", "controller", "simulation"),
          ("task", "plant")),
     "plant": ((), ("robot", "payload", "inertia_scale", "friction_scale", "force_noise_std",
-                   "seed", "force_delay", "position_delay", "torque_limit")),
+                   "seed", "force_delay", "position_delay", "torque_limit", "joint_stops")),
     "task": ((), ("orientation",)),
-    "environment": (("normal", "rest_point", "stiffness"), ()),
+    "environment": (("normal", "rest_point", "stiffness"), ("friction",)),
     "start": (("point",), ("seed", "rpy")),
     "motion": (("displacement", "duration"), ()),
     "force": (("peak", "teeth"), ("contact_threshold", "rise", "hold", "fall", "rest")),
     "controller": (("law", "kP", "kD", "lambda1", "lambda2"),
                    ("lambda3", "gamma", "k_hat", "theta0", "max_condition", "kP_o", "kD_o",
-                    "kN")),
+                    "kN", "force_axes", "normal0", "estimator", "posture")),
     "simulation": (("Ts", "duration"), ("substeps", "integrator")),
 }
 
@@ -112,8 +114,8 @@ LIMITS = {
 
 def log_width(n: int) -> int:
     """Logged doubles per sample of an n-joint run: t, q, qd, p, p_d, f, f_d, u, theta_hat,
-    xi and the orientation error e_O."""
-    return 1 + 3 * n + 5 * 3 + 1 + 3 + 2  # and the trace and det of J J^T
+    xi, the orientation error e_O and the acting normal n_hat."""
+    return 1 + 3 * n + 5 * 3 + 1 + 3 + 3 + 2  # and the trace and det of J J^T
 
 
 def _bytes_per_sample(n: int) -> int:
@@ -163,6 +165,79 @@ class PlantSettings:
         return [self.inertia_scale, self.friction_scale, self.payload_mass,
                 *self.payload_com, *limits]
 
+
+@dataclass(frozen=True)
+class ForceAxes:
+    """Where the force loop of eqs. (13)-(16), (24)-(26) acts
+    (:func:`forcectrl.controller.reference_controller_step`) and, for ``estimated``, the
+    plane fit's settings (:mod:`forcectrl.surface`)."""
+
+    mode: str = "all"
+    """``all``: on the three axes (the paper); ``normal``: the force error projected on the
+    plane's normal; ``estimated``: on a normal the controller estimates online."""
+    normal0: tuple[float, float, float] | None = None
+    """``normal``: the plane's normal (the scenario's); ``estimated``: the prior normal n0,
+    the estimate before the contact (unit); None for ``all``."""
+    memory: float = 2.0
+    """``estimated``: the time (s) over which old readings fade, lambda = exp(-Ts / memory)."""
+    tilt: float = 0.35
+    """``estimated``: how far (rad, one standard deviation of the prior, < pi/2) the plane
+    may be tilted from n0."""
+    velocity: float = 1e-3
+    """``estimated``: the speed (m/s) below which the sliding direction is trusted less
+    (v0 of the friction's relation)."""
+    position_noise: float = 1e-5
+    """``estimated``: the tool point's uncertainty (m), the weight of the plane relation."""
+    direction_noise: float = 1e-2
+    """``estimated``: the uncertainty of the force and velocity directions (rad), the
+    weight of the friction's relation."""
+    compliance: float = 1e-4
+    """``estimated``: the prior contact compliance theta0 (m/N); by default the law's own
+    (theta0, 1 / k_hat), its standard deviation three times it."""
+
+    def vector(self) -> list[float]:
+        """Run-time parameters after the posture (:data:`forcectrl.surface.ESTIMATOR_PARAMS`):
+        none for ``all``."""
+        if self.mode == "all":
+            return []
+        return [*self.normal0, self.memory, self.tilt, self.velocity, self.position_noise,
+                self.direction_noise, self.compliance]
+
+
+@dataclass(frozen=True)
+class Posture:
+    """The null-space posture of a redundant arm: ``z = -kN qd + k (q - q)`` pulls the
+    joints, in the null space of the task, towards ``q``."""
+
+    q: tuple[float, ...]
+    """The posture (rad, m), one value per joint."""
+    k: float
+    """Its stiffness (1/s^2); 0 leaves the null-space damping kN alone."""
+
+
+@dataclass(frozen=True)
+class JointStop:
+    """A stop at a joint's position limits: a stiff one-sided spring-damper in the plant
+    (:func:`forcectrl.plant.plant_dynamics`)."""
+
+    joint: int
+    """The joint's index (from 0)."""
+    lower: float
+    """Its lower limit (rad, m; -1e300 where it has none)."""
+    upper: float
+    """Its upper limit."""
+    stiffness: float
+    """N m/rad (N/m): holds the joint's effort (or, without one, ten times its gravity
+    torque at the start, at least 10 N m) within :data:`STOP_DEPTH`, or as stiff as the
+    plant's step resolves, ``B_ii (0.9 / h)^2``, where that is softer."""
+    damping: float
+    """N m s/rad: critical, ``2 sqrt(stiffness B_ii(q0))``."""
+
+
+#: the default slip velocity of the contact's friction law (m/s)
+SLIP_VELOCITY = 1e-3
+#: how far the effort limit presses a joint into its stop (rad or m)
+STOP_DEPTH = 5e-4
 
 #: largest delay, samples (the buffers are part of the compiled run's state)
 MAX_DELAY = 1000
@@ -228,6 +303,12 @@ class Scenario:
     """Whether ``simulation.substeps`` was given as a number; without it (or with
     ``auto``) a run takes 4, or more where the step must resolve the contact with the plane
     (:func:`forcectrl.stiffness.resolve_substeps`)."""
+    force_axes: ForceAxes = ForceAxes()
+    """Where the force loop acts, and the normal estimator's settings."""
+    posture: Posture | None = None
+    """The null-space posture of a redundant arm (None for n = m)."""
+    joint_stops: tuple[JointStop, ...] = ()
+    """The plant's joint stops (``plant.joint_stops``)."""
 
     @property
     def steps(self) -> int:
@@ -262,7 +343,11 @@ class Scenario:
 
 
 #: mapping-valued fields whose keys are override paths too (``plant.payload.mass``)
-_NESTED: dict[tuple[str, str], tuple[str, ...]] = {("plant", "payload"): ("mass", "com")}
+_NESTED: dict[tuple[str, str], tuple[str, ...]] = {
+    ("plant", "payload"): ("mass", "com"),
+    ("environment", "friction"): ("coefficient", "slip_velocity"),
+    ("controller", "posture"): ("q", "k"),
+}
 
 
 def override_path(key: str, source: str = "<overrides>") -> tuple[str, ...]:
@@ -406,19 +491,21 @@ _STARTS: dict[tuple, tuple[RobotModel, np.ndarray, tuple[float, ...]]] = {}
 
 
 def _start_configuration(model: RobotModel, start: tuple, seed: tuple | None,
-                         rpy: tuple | None) -> tuple[np.ndarray, tuple[float, ...]]:
+                         rpy: tuple | None, orientation: str = "none"
+                         ) -> tuple[np.ndarray, tuple[float, ...]]:
     """The start configuration and the seed it came from: the inverse kinematics from
     ``seed``, or without one the best of several seeded guesses
-    (:func:`forcectrl.pose.best_pose`)."""
-    key = (id(model), start, seed, rpy)
+    (:func:`forcectrl.pose.best_pose`), for the task's orientation."""
+    key = (id(model), start, seed, rpy, orientation)
     hit = _STARTS.get(key)
     if hit is not None and hit[0] is model:
         return hit[1].copy(), hit[2]
     if seed is not None:
         R_d = rpy_matrix(rpy) if rpy is not None else None
-        q0 = inverse_kinematics(model, np.array(start), np.array(seed), R_d)
+        q0 = inverse_kinematics(model, np.array(start), np.array(seed), R_d,
+                                orientation=orientation)
     else:
-        best = best_pose(model, start, rpy)
+        best = best_pose(model, start, rpy, orientation=orientation)
         q0, seed = np.array(best.q), best.seed
     if len(_STARTS) > 4096:
         _STARTS.clear()
@@ -479,21 +566,43 @@ def parse_scenario(text: str | bytes, source: str = "<string>",
     return _parse_doc(doc, source, name)
 
 
-def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
-    """Validate a scenario mapping (from YAML, or edited by overrides)."""
-    top = _section(src, doc, "")
-    env_s, start_s, mot_s, f_s, c_s, sim_s = (
-        _section(src, doc, k) for k in ("environment", "start", "motion", "force",
-                                        "controller", "simulation"))
-    robot = _robot_field(src, "robot", top["robot"])
-    normal = np.array(_vec(src, "environment.normal", env_s["normal"]))
-    if abs(np.linalg.norm(normal) - 1) > 1e-9:
-        raise ScenarioError(src, "environment.normal",
-                            f"must be a unit vector, has norm {np.linalg.norm(normal):.6g}")
-    env = CompliantPlane(tuple(normal), _vec(src, "environment.rest_point", env_s["rest_point"],
-                                             kind="length"),
-                         _num(src, "environment.stiffness", env_s["stiffness"], positive=True,
-                              kind="stiffness"))
+def _unit(src: str, field: str, v: Any) -> tuple[float, float, float]:
+    x = np.array(_vec(src, field, v))
+    if abs(np.linalg.norm(x) - 1) > 1e-9:
+        raise ScenarioError(src, field, f"must be a unit vector, has norm "
+                                        f"{np.linalg.norm(x):.6g}")
+    return tuple(float(c) for c in x)  # type: ignore[return-value]
+
+
+def _environment(src: str, env_s: Mapping) -> CompliantPlane:
+    """The ``environment`` section: the plane of eq. (7) and its friction."""
+    friction = None
+    if "friction" in env_s:
+        fr = env_s["friction"]
+        if not isinstance(fr, Mapping) or set(fr) - {"coefficient", "slip_velocity"} or \
+                "coefficient" not in fr:
+            raise ScenarioError(src, "environment.friction",
+                                f"expected a mapping of coefficient (and slip_velocity), got "
+                                f"{show(fr)}")
+        mu = _num(src, "environment.friction.coefficient", fr["coefficient"], nonneg=True)
+        vs = _num(src, "environment.friction.slip_velocity",
+                  fr.get("slip_velocity", SLIP_VELOCITY), positive=True)
+        if mu > 10:
+            raise ScenarioError(src, "environment.friction.coefficient",
+                                f"{mu:g} is beyond the 10 of any surface")
+        if not 1e-9 <= vs <= 10:
+            raise ScenarioError(src, "environment.friction.slip_velocity",
+                                f"must be 1e-9 ... 10 m/s, got {vs:g}")
+        friction = ContactFriction(mu, vs)
+    return CompliantPlane(_unit(src, "environment.normal", env_s["normal"]),
+                          _vec(src, "environment.rest_point", env_s["rest_point"],
+                               kind="length"),
+                          _num(src, "environment.stiffness", env_s["stiffness"],
+                               positive=True, kind="stiffness"), friction)
+
+
+def _gains(src: str, c_s: Mapping) -> Gains:
+    """The controller's law and gains."""
     law = c_s["law"]
     if not isinstance(law, str) or law not in LAWS:
         raise ScenarioError(src, "controller.law", f"must be one of {', '.join(LAWS)}, "
@@ -506,23 +615,50 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
          for k in ("kP", "kD", "lambda1", "lambda2", "lambda3", "gamma", "k_hat", "theta0",
                    "kP_o", "kD_o", "kN")
          if k in c_s}
-    gains = Gains(law=law, **g)
-    task_s = _section(src, doc, "task") if "task" in top else {}
-    orientation = task_s.get("orientation")
-    if orientation is not None and (not isinstance(orientation, str)
-                                    or orientation not in ORIENTATIONS):
-        raise ScenarioError(src, "task.orientation", f"must be one of "
-                                                     f"{', '.join(ORIENTATIONS)}, got "
-                                                     f"{show(orientation)}")
-    rpy = _vec(src, "start.rpy", start_s["rpy"], kind="angle") if "rpy" in start_s else None
-    max_cond = _num(src, "controller.max_condition", c_s.get("max_condition", 1e6),
-                    positive=True)
-    if not 1 <= max_cond <= MAX_CONDITION:
-        raise ScenarioError(src, "controller.max_condition", f"must be 1 ... {MAX_CONDITION:g} "
-                                                             f"(cond(J) >= 1; past "
-                                                             f"{MAX_CONDITION:g} J is singular "
-                                                             f"in double precision), got "
-                                                             f"{max_cond:g}")
+    return Gains(law=law, **g)
+
+
+#: ``controller.estimator``: key -> (default or None for the law's, lower, upper bound, unit)
+_ESTIMATOR = {"memory": (2.0, 1e-6, 1e6, "s"), "tilt": (0.35, 1e-6, 1.5, "rad"),
+              "velocity": (1e-3, 1e-9, 10.0, "m/s"), "position_noise": (1e-5, 1e-12, 1.0, "m"),
+              "direction_noise": (1e-2, 1e-9, 1.0, "rad"), "compliance": (None, 1e-15, 1.0, "m/N")}
+
+
+def _force_axes(src: str, c_s: Mapping, env: CompliantPlane, gains: Gains) -> ForceAxes:
+    """``controller.force_axes``, ``normal0`` and the normal estimator's settings."""
+    mode = c_s.get("force_axes", "all")
+    if not isinstance(mode, str) or mode not in FORCE_AXES:
+        raise ScenarioError(src, "controller.force_axes", f"must be one of "
+                                                          f"{', '.join(FORCE_AXES)}, got "
+                                                          f"{show(mode)}")
+    if mode != "estimated":
+        for k in ("normal0", "estimator"):
+            if k in c_s:
+                raise ScenarioError(src, f"controller.{k}", "applies to force_axes: "
+                                                            "estimated only")
+        return ForceAxes(mode, None if mode == "all" else env.normal)
+    normal0 = (_unit(src, "controller.normal0", c_s["normal0"]) if "normal0" in c_s
+               else env.normal)
+    es = c_s.get("estimator", {})
+    if not isinstance(es, Mapping) or set(es) - set(_ESTIMATOR):
+        raise ScenarioError(src, "controller.estimator", f"expected a mapping of "
+                                                         f"{', '.join(_ESTIMATOR)}, got "
+                                                         f"{show(es)}")
+    law = {"adaptive": gains.theta0, "known_stiffness": 1 / gains.k_hat if gains.k_hat else 0}
+    got = {}
+    for k, (default, lo, hi, unit) in _ESTIMATOR.items():
+        field = f"controller.estimator.{k}"
+        x = _num(src, field, es[k], positive=True) if k in es else default
+        if x is None:
+            x = law.get(gains.law) or 1e-4
+        if not lo <= x <= hi:
+            raise ScenarioError(src, field, f"must be {lo:g} ... {hi:g} {unit}, got {x:g}")
+        got[k] = x
+    return ForceAxes(mode, normal0, **got)
+
+
+def _force(src: str, f_s: Mapping) -> tuple[ForceTeeth, float]:
+    """The force teeth and the contact threshold."""
     teeth = f_s["teeth"]
     if isinstance(teeth, bool) or not isinstance(teeth, int) or not 0 <= teeth <= 10_000:
         raise ScenarioError(src, "force.teeth", f"must be a whole number 0..10000, "
@@ -532,6 +668,11 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     force = ForceTeeth(_vec(src, "force.peak", f_s["peak"], kind="force"), teeth, **times)
     thr = _num(src, "force.contact_threshold", f_s.get("contact_threshold", 1.0), positive=True,
                kind="force")
+    return force, thr
+
+
+def _simulation(src: str, sim_s: Mapping) -> tuple[float, float, int, bool, str]:
+    """Ts, duration, substeps (and whether they were given) and the integrator."""
     Ts = _num(src, "simulation.Ts", sim_s["Ts"], positive=True)
     duration = _num(src, "simulation.duration", sim_s["duration"], positive=True)
     sub = sim_s.get("substeps", "auto")
@@ -559,8 +700,12 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
         raise ScenarioError(src, "simulation.integrator",
                             f"must be auto, rk4 or rosenbrock, got {show(integrator)}")
     _check_log_size(src, samples, 3)  # again with the arm's n once the model is loaded
-    start = _vec(src, "start.point", start_s["point"], kind="length")
-    depth = float(normal @ (np.array(start) - np.array(env.rest_point)))
+    return Ts, duration, sub, given, integrator
+
+
+def _check_start_outside(src: str, start: tuple, env: CompliantPlane, force: ForceTeeth,
+                         thr: float) -> None:
+    depth = float(np.array(env.normal) @ (np.array(start) - np.array(env.rest_point)))
     f_start, f_task = -depth * env.stiffness, max(float(np.linalg.norm(force.peak)), thr)
     if depth < 0 and f_start > f_task:
         raise ScenarioError(src, "start.point",
@@ -568,63 +713,148 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
                             f"): the initial contact force k |n^T (p - p0)| = {f_start:.4g} N "
                             f"exceeds the largest force of the task ({f_task:.4g} N); start in "
                             f"free space, on the side the normal points to")
-    motion = LinearMotion(start, _vec(src, "motion.displacement", mot_s["displacement"],
-                                      kind="length"),
-                          _num(src, "motion.duration", mot_s["duration"], positive=True,
-                               kind="time"))
-    model = _load_robot(src, "robot", robot)
+
+
+def _task(src: str, task_s: Mapping, c_s: Mapping, rpy: tuple | None, model: RobotModel
+          ) -> str:
+    """The task's orientation for this arm (default ``full`` from 6 joints), checked
+    against the joints and the fields it needs."""
     n = model.n
-    _check_log_size(src, samples, n)
+    orientation = task_s.get("orientation")
+    if orientation is not None and (not isinstance(orientation, str)
+                                    or orientation not in ORIENTATIONS):
+        raise ScenarioError(src, "task.orientation", f"must be one of "
+                                                     f"{', '.join(ORIENTATIONS)}, got "
+                                                     f"{show(orientation)}")
     if orientation is None:
         orientation = "full" if n >= 6 else "none"
     m = task_dimension(orientation)
     if n < m:
         raise ScenarioError(src, "task.orientation" if "orientation" in task_s else "robot",
-                            f"the {orientation!r} task has m = {m} dimensions but {robot} has "
-                            f"{n} joints (n >= m needed)")
-    if orientation == "full":
+                            f"the {orientation!r} task has m = {m} dimensions but "
+                            f"{model.name} has {n} joints (n >= m needed)")
+    if orientation != "none":
         if rpy is None:
-            raise ScenarioError(src, "start.rpy", "required by task.orientation: full (the "
-                                                  "desired tool orientation)")
+            raise ScenarioError(src, "start.rpy", f"required by task.orientation: "
+                                                  f"{orientation} (the desired tool "
+                                                  f"orientation)")
         for k in ("kP_o", "kD_o"):
             if k not in c_s:
                 raise ScenarioError(src, f"controller.{k}",
-                                    "required by task.orientation: full")
+                                    f"required by task.orientation: {orientation}")
     if n > m and "kN" not in c_s:
         raise ScenarioError(src, "controller.kN", f"required for a redundant arm ({n} joints, "
                                                   f"a task of m = {m}): the null-space "
                                                   f"damping, > 0")
-    seed = None
-    if "seed" in start_s:
-        seed = _vec(src, "start.seed", start_s["seed"], None)
-        if len(seed) != n:
-            raise ScenarioError(src, "start.seed", f"expected {n} joint values, got "
-                                                   f"{len(seed)}")
-        for i, (x, j) in enumerate(zip(seed, model.manifest["chain"]["joints"], strict=True)):
-            _num(src, f"start.seed[{i}]", x,
-                 kind="length" if j.get("type") == "prismatic" else "angle")
-    R_d = rpy_matrix(rpy) if orientation == "full" else None
-    pose = "pose" if R_d is not None else "point"
+    return orientation
+
+
+def _seed(src: str, start_s: Mapping, model: RobotModel) -> tuple[float, ...] | None:
+    if "seed" not in start_s:
+        return None
+    seed = _vec(src, "start.seed", start_s["seed"], None)
+    if len(seed) != model.n:
+        raise ScenarioError(src, "start.seed", f"expected {model.n} joint values, got "
+                                               f"{len(seed)}")
+    for i, (x, j) in enumerate(zip(seed, model.manifest["chain"]["joints"], strict=True)):
+        _num(src, f"start.seed[{i}]", x,
+             kind="length" if j.get("type") == "prismatic" else "angle")
+    return seed
+
+
+def _start(src: str, model: RobotModel, start: tuple, seed: tuple | None, rpy: tuple | None,
+           orientation: str, max_cond: float) -> tuple[np.ndarray, tuple[float, ...]]:
+    """The start configuration by inverse kinematics, checked to be regular."""
+    aim = rpy if orientation != "none" else None
+    what = (f"start point {list(start)} with rpy {list(rpy)}" if aim is not None
+            else f"start point {list(start)}")
     try:
-        q0, seed = _start_configuration(model, start, seed, rpy if R_d is not None else None)
+        q0, seed = _start_configuration(model, start, seed, aim, orientation)
     except ValueError as exc:
-        what = (f"start point {list(start)} with rpy {list(rpy)}" if R_d is not None
-                else f"start point {list(start)}")
         where = f"from seed {list(seed)}" if seed is not None else "(no start.seed given)"
-        raise ScenarioError(src, "start.rpy" if R_d is not None else "start.point",
+        raise ScenarioError(src, "start.rpy" if aim is not None else "start.point",
                             f"unreachable {what} {where}: {exc}") from None
-    J0 = model.J(q0) if R_d is None else model.Jg(q0)
-    cond = np.linalg.cond(J0)
+    cond = np.linalg.cond(task_jacobian(model, q0, orientation))
     if not cond <= max_cond:
-        raise ScenarioError(src, "start" if R_d is not None else "start.point",
+        raise ScenarioError(src, "start" if aim is not None else "start.point",
                             f"the start configuration q = {np.round(q0, 6).tolist()} is "
-                            f"singular for the {pose} task (cond(J) = {cond:.3g} > "
-                            f"controller.max_condition = {max_cond:.3g})")
+                            f"singular for the {orientation if aim else 'point'} task "
+                            f"(cond(J) = {cond:.3g} > controller.max_condition = "
+                            f"{max_cond:.3g})")
+    return q0, seed
+
+
+def _posture(src: str, c_s: Mapping, model: RobotModel, m: int, q0: np.ndarray,
+             gains: Gains) -> Posture | None:
+    """``controller.posture`` of a redundant arm; by default the start configuration,
+    critically damped with the null-space damping (k = kN^2 / 4)."""
+    n = model.n
+    if "posture" in c_s and n <= m:
+        raise ScenarioError(src, "controller.posture", f"applies to a redundant arm only "
+                                                       f"(n = {n} joints, a task of m = {m})")
+    if n <= m:
+        return None
+    ps = c_s.get("posture", {})
+    if not isinstance(ps, Mapping) or set(ps) - {"q", "k"}:
+        raise ScenarioError(src, "controller.posture", f"expected a mapping of q and k, got "
+                                                       f"{show(ps)}")
+    q = tuple(float(x) for x in q0)
+    if "q" in ps:
+        q = _vec(src, "controller.posture.q", ps["q"], None)
+        if len(q) != n:
+            raise ScenarioError(src, "controller.posture.q", f"expected {n} joint values, "
+                                                             f"got {len(q)}")
+        for i, (x, j) in enumerate(zip(q, model.manifest["chain"]["joints"], strict=True)):
+            _num(src, f"controller.posture.q[{i}]", x,
+                 kind="length" if j.get("type") == "prismatic" else "angle")
+    k = (_num(src, "controller.posture.k", ps["k"], nonneg=True) if "k" in ps
+         else gains.kN ** 2 / 4)
+    return Posture(q, k)
+
+
+def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
+    """Validate a scenario mapping (from YAML, or edited by overrides): the sections in
+    turn, then the robot and what depends on it (task, start, posture, plant)."""
+    top = _section(src, doc, "")
+    env_s, start_s, mot_s, f_s, c_s, sim_s = (
+        _section(src, doc, k) for k in ("environment", "start", "motion", "force",
+                                        "controller", "simulation"))
+    robot = _robot_field(src, "robot", top["robot"])
+    env = _environment(src, env_s)
+    gains = _gains(src, c_s)
+    axes = _force_axes(src, c_s, env, gains)
+    task_s = _section(src, doc, "task") if "task" in top else {}
+    rpy = _vec(src, "start.rpy", start_s["rpy"], kind="angle") if "rpy" in start_s else None
+    max_cond = _num(src, "controller.max_condition", c_s.get("max_condition", 1e6),
+                    positive=True)
+    if not 1 <= max_cond <= MAX_CONDITION:
+        raise ScenarioError(src, "controller.max_condition", f"must be 1 ... {MAX_CONDITION:g} "
+                                                             f"(cond(J) >= 1; past "
+                                                             f"{MAX_CONDITION:g} J is singular "
+                                                             f"in double precision), got "
+                                                             f"{max_cond:g}")
+    force, thr = _force(src, f_s)
+    Ts, duration, sub, given, integrator = _simulation(src, sim_s)
+    start = _vec(src, "start.point", start_s["point"], kind="length")
+    _check_start_outside(src, start, env, force, thr)
+    motion = LinearMotion(start, _vec(src, "motion.displacement", mot_s["displacement"],
+                                      kind="length"),
+                          _num(src, "motion.duration", mot_s["duration"], positive=True,
+                               kind="time"))
+    model = _load_robot(src, "robot", robot)
+    _check_log_size(src, duration / Ts, model.n)
+    orientation = _task(src, task_s, c_s, rpy, model)
+    q0, seed = _start(src, model, start, _seed(src, start_s, model), rpy, orientation,
+                      max_cond)
+    posture = _posture(src, c_s, model, task_dimension(orientation), q0, gains)
+    if posture is not None:
+        gains = dataclasses.replace(gains, kq=posture.k)
     plant = _plant(src, doc, top, model)
+    stops = _joint_stops(src, doc, top, model, plant, q0, Ts / sub)
     return Scenario(name, src, robot, env, orientation, start,
                     None if rpy is None else tuple(rpy), seed, tuple(q0.tolist()), motion,
                     force, thr, gains, max_cond, Ts, sub, integrator, duration, plant,
-                    copy.deepcopy(dict(doc)), given)
+                    copy.deepcopy(dict(doc)), given, axes, posture, stops)
 
 
 def _whole(src: str, field: str, v: Any, lo: int, hi: int) -> int:
@@ -691,6 +921,35 @@ def _plant(src: str, doc: Any, top: Mapping, model: RobotModel) -> PlantSettings
                              nonneg=True, kind="force"),
         seed=_whole(src, "plant.seed", ps.get("seed", 0), 0, 2**63 - 1),
         force_delay=fd, position_delay=pd, torque_limit=limits)
+
+
+def _joint_stops(src: str, doc: Any, top: Mapping, model: RobotModel,
+                 plant: PlantSettings | None, q0: np.ndarray, h: float
+                 ) -> tuple[JointStop, ...]:
+    """``plant.joint_stops``: by default on when the plant's arm has position limits, a
+    stop at every joint that has one (:class:`JointStop`), no stiffer than the plant's
+    step h resolves (``h sqrt(k / B_ii) <= 0.9``: a light wrist's stop is softer than
+    :data:`STOP_DEPTH` under its effort rather than a run's cost)."""
+    ps = _section(src, doc, "plant") if "plant" in top else {}
+    arm = load_model(plant.robot) if plant is not None and plant.robot else model
+    limits = arm.joint_limits
+    limited = [i for i, j in enumerate(arm.joint_names)
+               if "lower" in limits.get(j, {}) or "upper" in limits.get(j, {})]
+    on = ps.get("joint_stops", bool(limited))
+    if not isinstance(on, bool):
+        raise ScenarioError(src, "plant.joint_stops", f"must be true or false, got {show(on)}")
+    if not on or not limited:
+        return ()
+    scale = plant.inertia_scale if plant is not None else 1.0
+    B, g = scale * arm.B(q0), arm.g(q0)
+    out = []
+    for i in limited:
+        lim = limits[arm.joint_names[i]]
+        effort = lim.get("effort") or max(10 * abs(float(g[i])), 10.0)
+        k = min(float(effort) / STOP_DEPTH, float(B[i, i]) * (0.9 / h) ** 2)
+        out.append(JointStop(i, float(lim.get("lower", -1e300)), float(lim.get("upper", 1e300)),
+                             k, 2 * math.sqrt(k * float(B[i, i]))))
+    return tuple(out)
 
 
 def _model_efforts(src: str, arm: RobotModel) -> tuple[float, ...]:

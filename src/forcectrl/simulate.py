@@ -39,7 +39,7 @@ from forcectrl.closedloop import (
     plant_noise,
     run_params,
 )
-from forcectrl.limits import limit_events, limit_warning
+from forcectrl.limits import limit_events, limit_warning, stop_events, stop_warning
 from forcectrl.model import RobotModel, load_model
 from forcectrl.runs import (
     CHUNK,
@@ -111,8 +111,13 @@ class Result:
     """Force-filter state xi (N, 3)."""
     e_o: np.ndarray
     """Orientation error e_O (N, 3): vector part of the quaternion of R_d R_e^T (rad, about
-    half the rotation angle); for the position task R_d is the identity, so it only
+    half the rotation angle); for the axis task ``z_e x z_d`` (the sine of the approach
+    axis' angle, about that axis); for the position task R_d is the identity, so it only
     reports the tool's orientation."""
+    n_hat: np.ndarray
+    """The normal the force loop acts on (N, 3), after each sample: the online estimate
+    for ``controller.force_axes: estimated`` (:mod:`forcectrl.surface`), the scenario's
+    normal for ``normal``, NaN for ``all``."""
     metrics: dict[str, Any] = field(default_factory=dict)
     """See :func:`compute_metrics`."""
 
@@ -136,7 +141,7 @@ def compute_metrics(r: Result) -> dict[str, Any]:
     fn, fdn = r.f @ n, r.f_d @ n
     hit = np.flatnonzero(np.linalg.norm(r.f, axis=1) >= sc.contact_threshold)
     out: dict[str, Any] = {"t_contact": None, "force_rms_error": None, "force_max_error": None,
-                           "second_tooth_rms_error": None}
+                           "second_tooth_rms_error": None, "window_truncated": False}
     if hit.size:
         tc = float(r.t[hit[0]])
         out["t_contact"] = tc
@@ -144,6 +149,8 @@ def compute_metrics(r: Result) -> dict[str, Any]:
         w = (r.t >= tc - 1e-12) & (r.t <= tc + 6 + 1e-12)
         w2 = (r.t >= tc + 3 - 1e-12) & (r.t <= tc + 6 + 1e-12)
         out["force_rms_error"] = float(np.sqrt(np.mean(e[w] ** 2)))
+        # the window is cut short where the run ends before t_contact + 6 s
+        out["window_truncated"] = bool(r.t[-1] < tc + 6 - 1e-9)
         out["force_max_error"] = float(np.max(np.abs(e[w])))
         if w2.any():
             out["second_tooth_rms_error"] = float(np.sqrt(np.mean(e[w2] ** 2)))
@@ -156,9 +163,27 @@ def compute_metrics(r: Result) -> dict[str, Any]:
     tang = np.abs((r.p_d - r.p) @ P.T).max(axis=1)
     late = r.t >= 1.0
     out["tangential_max_error"] = float(tang[late].max()) if late.any() else None
+    # |e_O| (about half the rotation angle) for the pose; |z_e x z_d| (the sine of the
+    # approach axis' angle) for the axis task
     out["orientation_max_error"] = (float(np.linalg.norm(r.e_o, axis=1).max())
-                                    if sc.orientation == "full" else None)
+                                    if sc.orientation != "none" else None)
+    # the estimated normal's angle from the plane's true one at the end (rad)
+    out["normal_final_error"] = (
+        float(np.arccos(np.clip(r.n_hat[-1] @ n, -1.0, 1.0)))
+        if sc.force_axes.mode == "estimated" else None)
     return out
+
+
+def _task_jacobians(model: RobotModel, orientation: str, q: np.ndarray) -> np.ndarray:
+    """The m x n task Jacobians (:func:`forcectrl.pose.task_jacobian`) at the rows of q."""
+    k, n = q.shape
+    if orientation == "none":
+        return np.array(model.functions["J"].map(k)(q.T)).reshape(3, k, n).transpose(1, 0, 2)
+    Jg = np.array(model.functions["Jg"].map(k)(q.T)).reshape(6, k, n).transpose(1, 0, 2)
+    if orientation == "full":
+        return Jg
+    R = np.array([model.R(qi) for qi in q])  # axis: [J_p; S J_o], S the tool's x and y rows
+    return np.concatenate([Jg[:, :3], np.einsum("kji,kjn->kin", R[:, :, :2], Jg[:, 3:])], 1)
 
 
 def _check_run(model: RobotModel, sc: Scenario, logs: np.ndarray, offset: int = 0) -> None:
@@ -180,9 +205,7 @@ def _check_run(model: RobotModel, sc: Scenario, logs: np.ndarray, offset: int = 
         bound = trace ** m / det
     suspect = np.flatnonzero(~((det > 0) & (bound <= sc.max_condition ** 2)))
     if suspect.size:
-        Jf = model.functions["J" if m == 3 else "Jg"].map(suspect.size)
-        Js = np.array(Jf(q[suspect].T)).reshape(m, suspect.size, n).transpose(1, 0, 2)
-        cond = np.linalg.cond(Js)
+        cond = np.linalg.cond(_task_jacobians(model, sc.orientation, q[suspect]))
         over = np.flatnonzero(~(cond <= sc.max_condition))
         if over.size:
             i = suspect[over[0]]
@@ -355,6 +378,8 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
         cols["theta_hat"] = np.full(kept, 1.0 / sc.gains.k_hat)
     elif sc.gains.law == "regulation":
         cols["theta_hat"] = np.full(kept, np.nan)
+    if sc.force_axes.mode == "all":  # the paper's loop acts along no normal
+        cols["n_hat"] = np.full((kept, 3), np.nan)
     r = Result(sc, **cols)
     r.metrics = compute_metrics(r)
     r.metrics["contact"] = r.metrics["t_contact"] is not None
@@ -366,7 +391,19 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
                                 "substeps_given": sc.substeps_given}
     arm = load_model(sc.plant.robot) if sc.plant is not None and sc.plant.robot else model
     r.metrics["limits"] = limit_events(arm.joint_limits, arm.joint_names, r.t, r.q, r.qd, r.u)
-    r.metrics["warnings"] += [limit_warning(e) for e in r.metrics["limits"]]
+    stopped = {arm.joint_names[st.joint] for st in sc.joint_stops}
+    # a joint held by its stop passes its position limit by the stop's depth: said once
+    r.metrics["warnings"] += [limit_warning(e) for e in r.metrics["limits"]
+                              if not (e["kind"] == "position" and e["joint"] in stopped)]
+    r.metrics["joint_stops"] = (stop_events(sc.joint_stops, arm.joint_names, r.t, r.q)
+                                if sc.joint_stops else None)
+    r.metrics["warnings"] += [stop_warning(e) for e in r.metrics["joint_stops"] or ()]
+    if r.metrics["window_truncated"]:
+        tc = r.metrics["t_contact"]
+        r.metrics["warnings"].append(
+            f"the metrics window t_contact + 6 s = {tc + 6:g} s passes the run's end at "
+            f"{r.t[-1]:g} s: the force metrics cover {r.t[-1] - tc:.3g} s of the 6 (raise "
+            f"simulation.duration to at least {tc + 6 + sc.Ts:g} s)")
     if not r.metrics["contact"]:
         r.metrics["warnings"].append(
             f"no contact: |f| never reached force.contact_threshold = "

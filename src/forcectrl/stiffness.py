@@ -85,6 +85,14 @@ class PlantModes:
     """Rate of the friction slope the controller's model compensates (eq. (8)) but the
     plant lacks (``plant.friction_scale`` < 1) or the plant has uncompensated (> 1), 1/s:
     a feedback the controller applies only at its samples."""
+    contact_friction_rate: float = 0.0
+    """Rate of the friction at the contact at rest under the peak force, ``mu |f_peak| /
+    v_s`` against the tool's lightest mass in the plane, 1/s (0 without friction)."""
+    stop_omega: float = 0.0
+    """Frequency of the stiffest joint stop against its joint's inertia,
+    ``sqrt(k / B_ii)``, rad/s (0 without stops)."""
+    stop_joint: str = ""
+    """The joint of that stop."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -124,21 +132,35 @@ def plant_modes(sc: Scenario) -> PlantModes:
         model = load_model(sc.robot)
         left = _friction_slopes(model, model.n) - s_f * slopes
         residual = _fastest(np.diag(np.abs(left)), B, arm.joint_names)[0]
-    n = np.array(sc.environment.normal)
+    env = sc.environment
+    n = np.array(env.normal)
     J = arm.J(q0)
-    inv_mass = float(n @ J @ np.linalg.solve(B, J.T) @ n)
-    omega = math.sqrt(sc.environment.stiffness * inv_mass) if inv_mass > 0 else 0.0
+    mobility = J @ np.linalg.solve(B, J.T)  # the tool's inverse mass (3 x 3)
+    inv_mass = float(n @ mobility @ n)
+    omega = math.sqrt(env.stiffness * inv_mass) if inv_mass > 0 else 0.0
+    slide = 0.0
+    if env.friction is not None:  # the friction's slope at rest, mu |f_n| / v_s, in the plane
+        P = np.eye(3) - np.outer(n, n)
+        slope = env.friction.coefficient * float(np.linalg.norm(sc.force.peak)) \
+            / env.friction.slip_velocity
+        slide = slope * float(np.linalg.eigvalsh(P @ mobility @ P).max())
+    stop, stop_joint = 0.0, ""
+    for st in sc.joint_stops:
+        w = math.sqrt(st.stiffness / float(B[st.joint, st.joint]))
+        if w > stop:
+            stop, stop_joint = w, arm.joint_names[st.joint]
     step = sc.Ts / sc.substeps
     integrator = (sc.integrator if sc.integrator != "auto" else
-                  "rk4" if step * max(rate, omega) <= RESOLVED else "rosenbrock")
-    return PlantModes(rate, joint, omega, step, integrator, residual)
+                  "rk4" if step * max(rate, omega, slide, stop) <= RESOLVED else "rosenbrock")
+    return PlantModes(rate, joint, omega, step, integrator, residual, slide, stop, stop_joint)
 
 
 def contact_substeps(sc: Scenario, modes: PlantModes | None = None) -> int:
-    """The fewest substeps whose step resolves the contact: ``Ts / substeps x omega <=``
-    :data:`RESOLVED`."""
+    """The fewest substeps whose step resolves the one-sided modes, the contact and the
+    joint stops: ``Ts / substeps x omega <=`` :data:`RESOLVED`."""
     m = modes or plant_modes(sc)
-    return max(1, math.ceil(sc.Ts * m.contact_omega / RESOLVED * (1 - 1e-12)))
+    return max(1, math.ceil(sc.Ts * max(m.contact_omega, m.stop_omega) / RESOLVED
+                            * (1 - 1e-12)))
 
 
 def resolve_substeps(sc: Scenario) -> Scenario:
@@ -156,22 +178,33 @@ def resolve_substeps(sc: Scenario) -> Scenario:
     need = contact_substeps(sc, m)
     if need <= sc.substeps:
         return sc
-    what = (f"the contact with the plane oscillates at {m.contact_omega:.4g} rad/s "
-            f"(environment.stiffness = {sc.environment.stiffness:g} N/m against the tool's "
-            f"mass along the normal at the start), too fast for the step Ts / substeps = "
-            f"{m.step:.3g} s (h x omega = {m.step * m.contact_omega:.3g} > {RESOLVED:g}): the "
-            f"tool would bounce off the plane between two samples, and no sample would see "
-            f"the force")
+    if m.stop_omega > m.contact_omega:
+        fix = "lower the joints' effort limits (the stop holds the effort within 0.5 mrad)"
+        what = (f"the stop of joint {m.stop_joint} oscillates at {m.stop_omega:.4g} rad/s (its "
+                f"stiffness against the joint's inertia at the start), too fast for the step "
+                f"Ts / substeps = {m.step:.3g} s (h x omega = {m.step * m.stop_omega:.3g} > "
+                f"{RESOLVED:g}): the joint would pass through its limit between two samples")
+        field = "plant.joint_stops"
+    else:
+        fix = "lower the stiffness"
+        what = (f"the contact with the plane oscillates at {m.contact_omega:.4g} rad/s "
+                f"(environment.stiffness = {sc.environment.stiffness:g} N/m against the "
+                f"tool's mass along the normal at the start), too fast for the step Ts / "
+                f"substeps = {m.step:.3g} s (h x omega = {m.step * m.contact_omega:.3g} > "
+                f"{RESOLVED:g}): the tool would bounce off the plane between two samples, and "
+                f"no sample would see the force")
+        field = "environment.stiffness"
     if sc.substeps_given:
         raise ScenarioError(sc.source, "simulation.substeps",
-                            f"{sc.substeps} substeps cannot follow the contact: {what}; raise "
-                            f"it to at least {need}, or leave it out (it is then chosen), or "
-                            f"lower the stiffness")
+                            f"{sc.substeps} substeps cannot follow it: {what}; raise it to at "
+                            f"least {need}, or leave it out (it is then chosen), or {fix}")
     limit = min(LIMITS["substeps"], LIMITS["plant_steps"] // max(sc.steps, 1))
     if need > limit:
-        raise ScenarioError(sc.source, "environment.stiffness",
+        raise ScenarioError(sc.source, field,
                             f"{what}; resolving it takes {need} substeps, more than the {limit} "
-                            f"a run of {sc.steps} samples may take: lower the stiffness or Ts")
+                            f"a run of {sc.steps} samples may take: {fix}, or Ts"
+                            + (", or set plant.joint_stops: false" if field.startswith("plant")
+                               else ""))
     return dataclasses.replace(sc, substeps=need)
 
 
@@ -193,20 +226,25 @@ def plant_warnings(sc: Scenario, modes: PlantModes | None = None) -> list[str]:
     out = []
     for what, rate, bound, unit in (
             (f"friction on joint {m.friction_joint}", m.friction_rate, RK4_REAL, "1/s"),
-            ("contact with the plane", m.contact_omega, RK4_IMAGINARY, "rad/s")):
+            ("friction at the contact", m.contact_friction_rate, RK4_REAL, "1/s"),
+            ("contact with the plane", m.contact_omega, RK4_IMAGINARY, "rad/s"),
+            (f"stop of joint {m.stop_joint}", m.stop_omega, RK4_IMAGINARY, "rad/s")):
         h_rate = m.step * rate
         if h_rate <= RESOLVED or (implicit and what.startswith("friction")):
             continue
         need = math.ceil(sc.Ts * rate / RESOLVED)
         more = f"raise simulation.substeps to at least {need}"
-        if implicit:  # the contact (friction is held by the implicit step)
+        if implicit:  # the contact or a stop (friction is held by the implicit step)
+            stop = what.startswith("stop")
             out.append(f"the plant's {what} oscillates at {rate:.3g} {unit}, too fast for the "
-                       f"step Ts / substeps = {m.step:.3g} s (h x omega = {h_rate:.3g}): the "
-                       f"tool would bounce off the plane between samples, unseen, so a run is "
-                       f"refused; "
+                       f"step Ts / substeps = {m.step:.3g} s (h x omega = {h_rate:.3g}): "
+                       + ("the joint would pass through its limit" if stop else
+                          "the tool would bounce off the plane")
+                       + " between samples, unseen, so a run is refused; "
                        + (more + " (or set simulation.substeps to auto: it is then chosen)"
-                          if need <= LIMITS["substeps"] else "lower the plane's stiffness or "
-                          "Ts"))
+                          if need <= LIMITS["substeps"] else
+                          "lower the joints' effort limits or Ts" if stop else
+                          "lower the plane's stiffness or Ts"))
             continue
         state = "unstable" if h_rate >= bound else "not resolved"
         fix = ("set simulation.integrator to auto (or rosenbrock): the linearly implicit "

@@ -60,7 +60,7 @@ STATUSES = ("ok", "diverged", "singular", "no_contact", "invalid")
 #: metric columns of the results, in order (see forcectrl.simulate.compute_metrics)
 METRICS = ("t_contact", "force_rms_error", "force_max_error", "second_tooth_rms_error",
            "force_min", "theta_final", "theta_final_k", "tangential_max_error",
-           "orientation_max_error", "contact")
+           "orientation_max_error", "normal_final_error", "contact", "window_truncated")
 #: runs per task sent to a Dask worker
 _BATCH = 25
 #: most runs of one sweep (about 30 min at the 55 runs/s of the 10-s paper scenario on two
