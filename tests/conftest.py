@@ -26,6 +26,7 @@ SHIPPED = ["panda", "planar2r", "puma3", "puma560", "smart3", "ur5"]
 SHIPPED_URDF = ["ur5"]
 TEST_SPECS = {"rprr_modified": TESTS / "specs" / "rprr_modified.yaml",
               "arm7_standard": TESTS / "specs" / "arm7_standard.yaml",
+              "so101_like": TESTS / "specs" / "so101_like.yaml",
               **{f"dense{n}": TESTS / "specs" / f"dense{n}.yaml" for n in (3, 5, 6, 7)}}
 
 

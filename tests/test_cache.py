@@ -321,3 +321,40 @@ def test_a_folder_like_an_entry_that_holds_other_files_is_never_removed(tmp_path
     fcache.prune()
     assert fcache.cache_clear() == (0, 0)
     assert (mine / "thesis.tex").read_text() == "mine"
+
+
+#: forcectrl modules that run while a closed-loop step is built without shaping its
+#: expression: the loader of the generated functions and the validation of the scenario
+_LOADING = {"model", "cache", "integrity", "safeio", "safeyaml", "scenario", "parameters",
+            "pose", "outputs", "fastcall", "textsafe"}
+
+
+@pytest.mark.parametrize("overrides", [{}, {"controller.force_axes": "estimated",
+                                            "environment.friction": {"coefficient": 0.5,
+                                                                     "slip_velocity": 0.001}}])
+def test_the_compiled_run_key_covers_every_module_that_builds_it(overrides):
+    """A compiled run is found again by a digest of the sources that build it
+    (forcectrl.runs._RUN_SOURCES): every forcectrl module whose code runs while the
+    closed-loop step is built must be among them, or editing it would serve a stale run."""
+    from forcectrl import load_scenario
+    from forcectrl.closedloop import closed_loop_step
+    from forcectrl.runs import _RUN_SOURCES
+
+    sc = load_scenario("ur5_adaptive").with_overrides(**overrides)
+    model = load_model(sc.robot)
+    ran: set[str] = set()
+    pkg = str(Path(fcache.__file__).resolve().parent)
+
+    def trace(frame, event, arg):
+        where = frame.f_code.co_filename
+        if event == "call" and where.startswith(pkg):
+            ran.add(Path(where).stem)
+        return None
+
+    sys.settrace(trace)
+    try:
+        closed_loop_step(model, sc)
+    finally:
+        sys.settrace(None)
+    assert "surface" in ran or not overrides
+    assert ran - _LOADING <= set(_RUN_SOURCES), ran - _LOADING - set(_RUN_SOURCES)

@@ -101,7 +101,8 @@ def test_rk4_against_cvodes():
                                                            ca.DM(sc.motion.displacement),
                                                            sc.motion.duration)]
         frefs = [np.array(v).ravel() for v in sc.force(t, t_c)]
-        uk, xn = ctrl(zk[:3], zk[3:], f, *refs, *frefs, np.eye(3), xc, sc.gains.vector(sc.Ts))
+        uk, xn = ctrl(zk[:3], zk[3:], f, *refs, *frefs, np.eye(3), xc, sc.gains.vector(sc.Ts),
+                      sc.q0)  # the posture: unused where n = m
         worst = max(worst, float(np.abs(f - rk4.f[k]).max()))
         zk = np.array(F(x0=zk, p=np.concatenate([np.array(uk).ravel(), envv]))["xf"]).ravel()
         xc = np.array(xn).ravel()

@@ -21,7 +21,6 @@ import pytest
 
 from forcectrl import load_model, load_scenario, simulate
 from forcectrl.cli import main
-from forcectrl.environment import contact_force
 from forcectrl.export import ARM_FLAGS, REALS, export_c
 from forcectrl.integrators import rk4_step
 from forcectrl.orientation import orientation_error
@@ -36,6 +35,19 @@ ARMS = ("puma560_adaptive", "panda_adaptive", "ur5_adaptive")
 #: measured largest per-sample relative torque error of the float build against Python
 #: over both paper scenarios is ~2e-6 (see the README); the stated bound leaves margin
 FLOAT_BOUND = 3e-4
+#: the plane fit drifts further in single precision (measured 6.4e-3 at the end of the
+#: paper_estimated replay, where the float controller sees the double run's readings and
+#: nothing corrects its own rounding; in closed loop the force RMS error agrees to 1e-5)
+FLOAT_BOUNDS = {"paper_estimated": 1e-2}
+#: the plane the controller is not told (tilted 10 degrees about x, with friction): the
+#: estimated force axes, and the normal ones on the 7-joint arm's approach-axis task
+TILTED = {"environment.normal": [0.0, -math.sin(math.radians(10)), math.cos(math.radians(10))],
+          "environment.friction": {"coefficient": 0.5, "slip_velocity": 0.001}}
+VARIANTS = {"paper_estimated": ("paper_adaptive", {**TILTED, "controller.force_axes": "estimated",
+                                                   "controller.normal0": [0, 0, 1]}),
+            "panda_axis_normal": ("panda_adaptive", {**TILTED, "controller.force_axes": "normal",
+                                                     "task.orientation": "axis",
+                                                     "duration": 4.0})}
 QEMU_SAMPLES = 4000  # 0 .. 4 s: free motion, the contact at 2.94 s and the first tooth
 CROSS_HINT = ("install the cross toolchain and the emulator: "
               "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm")
@@ -59,9 +71,17 @@ def _cross() -> tuple[str, str]:
     return cc, qemu
 
 
+def _scenario(name: str):
+    if name in VARIANTS:
+        base, kw = VARIANTS[name]
+        return load_scenario(base).with_overrides(**kw)
+    return name
+
+
 @pytest.fixture(scope="module")
 def runs():
     out = {name: simulate(name) for name in PAPER}
+    out |= {name: simulate(_scenario(name)) for name in VARIANTS}
     return out | {name: simulate(name, duration=4.0) for name in ARMS}
 
 
@@ -72,7 +92,8 @@ def exports(tmp_path_factory):
 
     def get(name: str, real: str) -> Path:
         if (name, real) not in cache:
-            cache[(name, real)] = export_c(name, root / f"{name}-{real}", real=real).out
+            cache[(name, real)] = export_c(_scenario(name), root / f"{name}-{real}",
+                                           real=real).out
         return cache[(name, real)]
 
     return get
@@ -188,29 +209,38 @@ def test_makefile_and_cmake_build(exports, tmp_path):
 
 # --------------------------------------------------------------------------- replay
 
-@pytest.mark.parametrize("name", [*PAPER, *ARMS])
+@pytest.mark.parametrize("name", [*PAPER, *ARMS, *VARIANTS])
 def test_double_replay_reproduces_python_torques(name, runs, exports, tmp_path):
     """The exported step on the host against the simulation's torques, sample by sample:
-    the paper's 3-joint runs and the 6- and 7-joint full-pose runs."""
+    the paper's 3-joint runs, the 6- and 7-joint full-pose runs, the estimated force axes
+    on a plane the controller is not told, and the normal ones on the approach-axis task."""
     r = runs[name]
     folder = exports(name, "double")
     n = r.q.shape[1]
     (out,) = _replay_host(folder, [(_inputs(r), _init_of(folder))], tmp_path)
-    assert out.shape == (r.t.size, n + 1)
+    assert out.shape == (r.t.size, n + 4)
     assert _rel_err(out[:, :n], r.u).max() <= 1e-9
     if r.scenario.gains.law == "adaptive":
         # fc_step reports theta_hat after the sample, the simulation logs it before
         assert np.abs(out[:-1, n] - r.theta_hat[1:]).max() <= 1e-9 * r.theta_hat.max()
+    axes = r.scenario.force_axes
+    if axes.mode == "normal":
+        assert np.array_equal(out[:, n + 1:], np.tile(axes.normal0, (r.t.size, 1)))
+    if axes.mode == "estimated":  # the board found the plane it was not told
+        true = np.array(r.scenario.environment.normal)
+        after = r.t > r.metrics["t_contact"] + 0.5
+        assert np.allclose(np.linalg.norm(out[:, n + 1:], axis=1), 1, atol=1e-12)
+        assert np.degrees(np.arccos(np.clip(out[after, n + 1:] @ true, -1, 1))).max() < 0.05
 
 
-@pytest.mark.parametrize("name", PAPER)
+@pytest.mark.parametrize("name", [*PAPER, "paper_estimated"])
 def test_float_replay_within_stated_bound(name, runs, exports, tmp_path):
     r = runs[name]
     folder = exports(name, "float")
     (out,) = _replay_host(folder, [(_inputs(r), _init_of(folder))], tmp_path)
     err = _rel_err(out[:, :3], r.u)
     print(f"{name}: float replay, max relative torque error {err.max():.2e}")
-    assert err.max() <= FLOAT_BOUND
+    assert err.max() <= FLOAT_BOUNDS.get(name, FLOAT_BOUND)
 
 
 def test_two_controllers_in_one_program(runs, exports, tmp_path):
@@ -251,23 +281,26 @@ def _closed_loop(name: str, real: str, runs, exports, tmp: Path) -> Result:
     mem = ctypes.create_string_buffer(dll.shim_size())
     dll.shim_init(mem)
     model = load_model(sc.robot)
-    rk4 = rk4_step(plant_dynamics(model), sc.Ts, sc.substeps)
     env = sc.environment
-    nrm, p0 = np.array(env.normal), np.array(env.rest_point)
+    rk4 = rk4_step(plant_dynamics(model, friction=env.friction is not None), sc.Ts,
+                   sc.substeps)
     z = np.array([*sc.q0, 0.0, 0.0, 0.0])
-    buf_in, buf_out = (ctype * 9)(), (ctype * 13)()
+    buf_in, buf_out = (ctype * 9)(), (ctype * 16)()
     logs = {k: [] for k in ("t", "q", "qd", "p", "p_d", "f", "f_d", "u", "theta_hat", "xi",
-                            "e_o")}
+                            "e_o", "n_hat")}
     for k in range(sc.steps):
         q, qd = z[:3], z[3:]
         p = model.fk(q)
-        f = np.asarray(contact_force(p, nrm, p0, env.stiffness), dtype=float).ravel()
+        f = np.asarray(env.force(p, model.J(q) @ qd), dtype=float).ravel()
         buf_in[:] = [*q, *qd, *f]
         assert dll.shim_step(mem, buf_in, buf_out) == 0
         y = np.array(buf_out[:], dtype=float)
         for key, val in (("t", k * sc.Ts), ("q", q), ("qd", qd), ("p", p), ("p_d", y[3:6]),
                          ("f", f), ("f_d", y[6:9]), ("u", y[:3]), ("theta_hat", y[9]),
-                         ("xi", y[10:13]), ("e_o", orientation_error(sc.R_d, model.R(q)))):
+                         ("xi", y[10:13]), ("e_o", orientation_error(sc.R_d, model.R(q))),
+                         # the board says zeros where the loop acts on all axes, the log NaN
+                         ("n_hat", y[13:16] if sc.force_axes.mode != "all"
+                          else np.full(3, np.nan))):
             logs[key].append(val)
         z = np.asarray(rk4(z, y[:3], env.vector())).ravel()
     res = Result(sc, **{k: np.array(v) for k, v in logs.items()})
@@ -276,7 +309,7 @@ def _closed_loop(name: str, real: str, runs, exports, tmp: Path) -> Result:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", PAPER)
+@pytest.mark.parametrize("name", [*PAPER, "paper_estimated"])
 def test_double_closed_loop_reproduces_metrics(name, runs, exports, tmp_path):
     ref = runs[name]
     res = _closed_loop(name, "double", runs, exports, tmp_path)
@@ -287,18 +320,24 @@ def test_double_closed_loop_reproduces_metrics(name, runs, exports, tmp_path):
 
 
 @pytest.mark.slow
-def test_float_closed_loop_keeps_force_rms_within_1_percent(runs, exports, tmp_path):
-    res = _closed_loop("paper_adaptive", "float", runs, exports, tmp_path)
-    double = runs["paper_adaptive"].metrics["force_rms_error"]
-    print(f"float closed loop: force RMS {res.metrics['force_rms_error']:.6f} N, "
-          f"double {double:.6f} N")
-    assert res.metrics["force_rms_error"] == pytest.approx(double, rel=0.01)
+@pytest.mark.parametrize("name", ["paper_adaptive", "paper_estimated"])
+def test_float_closed_loop_keeps_force_rms_within_1_percent(name, runs, exports, tmp_path):
+    """The single-precision board in the loop: the paper's run, and the plane it is not
+    told (the plane fit in float, with friction), against the double-precision run."""
+    res = _closed_loop(name, "float", runs, exports, tmp_path)
+    ref = runs[name].metrics
+    print(f"{name}: float closed loop: force RMS {res.metrics['force_rms_error']:.6f} N, "
+          f"double {ref['force_rms_error']:.6f} N; in-plane error "
+          f"{res.metrics['tangential_max_error']:.3g} m, double "
+          f"{ref['tangential_max_error']:.3g} m")
+    assert res.metrics["force_rms_error"] == pytest.approx(ref["force_rms_error"], rel=0.01)
+    assert res.metrics["tangential_max_error"] <= max(2 * ref["tangential_max_error"], 1e-5)
 
 
 # --------------------------------------------------------------------------- emulated target
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["paper_adaptive", "puma560_adaptive"])
+@pytest.mark.parametrize("name", ["paper_adaptive", "puma560_adaptive", "paper_estimated"])
 def test_cortex_m4f_under_qemu_matches_host_float_and_python(name, runs, exports, tmp_path):
     """The float export on an emulated Cortex-M4F (the 3-joint paper run and the 6-joint
     full-pose Puma) equals the host's float build and stays within the float bound of the
@@ -324,13 +363,13 @@ def test_cortex_m4f_under_qemu_matches_host_float_and_python(name, runs, exports
                          capture_output=True, text=True, timeout=600, check=False)
     assert run.returncode == 0, run.stderr[-2000:]
     (target,) = _parse(run.stdout, 1)
-    assert target.shape == (QEMU_SAMPLES, n + 1)
+    assert target.shape == (QEMU_SAMPLES, n + 4)
     vs_host = _rel_err(target[:, :n], host[:, :n])
     vs_python = _rel_err(target[:, :n], r.u[:QEMU_SAMPLES])
     print(f"{name}: Cortex-M4F (QEMU) vs host float: {vs_host.max():.2e}; vs Python: "
           f"{vs_python.max():.2e}")
     assert vs_host.max() <= 1e-6
-    assert vs_python.max() <= FLOAT_BOUND
+    assert vs_python.max() <= FLOAT_BOUNDS.get(name, FLOAT_BOUND)
 
 
 # --------------------------------------------------------------------------- CLI
@@ -383,19 +422,29 @@ _VALUES = (math.nan, math.inf, -math.inf, "huge", "-huge", "denormal", 0.0, -1.0
 _POSITIVE = {"kP", "kD", "lambda1", "lambda2", "contact_threshold", "motion_duration", "u_max",
              "f_max"}
 _LAW_POSITIVE = {"adaptive": {"lambda3", "gamma", "theta0"}, "known_stiffness": {"k_hat"}}
-_NONNEG = {"lambda3", "gamma", "k_hat", "theta0", "kP_o", "kD_o", "kN"}
+_NONNEG = {"lambda3", "gamma", "k_hat", "theta0", "kP_o", "kD_o", "kN", "kq"}
+_ESTIMATOR_POSITIVE = {"normal_memory", "normal_velocity", "normal_position_noise",
+                       "normal_direction_noise", "normal_compliance"}
 
 
-def _valid(field: str, v, law: str, full: bool = False, redundant: bool = False) -> bool:
+def _valid(field: str, v, law: str, full: bool = False, redundant: bool = False,
+           axes: str = "all", normal0: tuple = (0.0, 0.0, 1.0)) -> bool:
     """The scenario validation's ranges, written out independently of fc_controller.c.
 
     ``R_d`` is the first entry of the desired rotation: any finite value for the position
-    task, and none of the test values (R_d[0] = 1 in the scenarios) keeps a rotation."""
+    task, and none of the test values (R_d[0] = 1 in the scenarios) keeps a rotation.
+    ``normal0`` is its first entry: a unit vector for the normal and estimated axes."""
     x = {"huge": 1e30, "-huge": -1e30, "denormal": 1e-320}.get(v, v)
     if not math.isfinite(x):
         return False
     if field == "R_d":
         return not full
+    if field == "normal0":
+        return axes == "all" or abs(x * x + normal0[1] ** 2 + normal0[2] ** 2 - 1) <= 1e-4
+    if axes == "estimated" and field in _ESTIMATOR_POSITIVE:
+        return x > 0
+    if axes == "estimated" and field == "normal_tilt":
+        return 0 < x <= 1.5
     if (field in _POSITIVE or field in _LAW_POSITIVE.get(law, ())
             or (full and field in ("kP_o", "kD_o")) or (redundant and field == "kN")):
         return x > 0
@@ -414,7 +463,8 @@ def _sanitizers_available(cc: str, tmp: Path) -> bool:
 
 
 @pytest.mark.parametrize(("name", "real"), [(name, real) for name in PAPER for real in REALS]
-                         + [("puma560_adaptive", "double"), ("panda_adaptive", "double")])
+                         + [("puma560_adaptive", "double"), ("panda_adaptive", "double"),
+                            ("paper_estimated", "double"), ("panda_axis_normal", "double")])
 def test_c_api_refuses_hostile_parameters_and_readings(exports, name, real, tmp_path):
     """fc_init refuses every non-finite or out-of-range parameter and names it; fc_step
     refuses non-finite or out-of-range readings and torques without advancing the state, a
@@ -423,7 +473,8 @@ def test_c_api_refuses_hostile_parameters_and_readings(exports, name, real, tmp_
     if not _sanitizers_available(cc, tmp_path):
         pytest.skip("gcc without ASan/UBSan runtimes (libasan, libubsan)")
     folder = exports(name, real)
-    sc = load_scenario(name)
+    sc = _scenario(name)
+    sc = load_scenario(sc) if isinstance(sc, str) else sc
     (tmp_path / "hostile_data.h").write_text(
         "static const fc_real HOSTILE_Q0[FC_N_JOINTS] = {"
         + ", ".join(repr(float(v)) for v in sc.q0) + "};\n")
@@ -440,12 +491,13 @@ def test_c_api_refuses_hostile_parameters_and_readings(exports, name, real, tmp_
     assert run.returncode == 0 and "runtime error" not in run.stderr \
         and "Sanitizer" not in run.stderr, run.stderr[-3000:]
     law, n = sc.gains.law, len(sc.q0)
-    full, redundant = sc.orientation == "full", n > sc.m
+    full, redundant = sc.orientation != "none", n > sc.m
     lines = [line.split() for line in run.stdout.splitlines()]
     inits = [row for row in lines if row[0] == "init"]
-    assert len(inits) == 26 * len(_VALUES)
+    assert len(inits) == 35 * len(_VALUES)
     for _, field, vi, rc, named in inits:
-        ok = _valid(field, _VALUES[int(vi)], law, full, redundant)
+        ok = _valid(field, _VALUES[int(vi)], law, full, redundant, sc.force_axes.mode,
+                    sc.force_axes.normal0 or (0.0, 0.0, 1.0))
         assert (int(rc) == 0) is ok, (field, _VALUES[int(vi)], rc)
         assert named == ("-" if ok else field), (field, vi, named)
     assert all(int(row[3]) == 3 for row in lines if row[0] == "after")  # FC_ERR_PARAM

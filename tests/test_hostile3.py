@@ -34,8 +34,8 @@ def test_magnitudes_are_bounded_as_an_arms(key, value, field, reason, tmp_path, 
     field, in simulate and in show."""
     for verb in ("simulate", "show"):
         out = tmp_path / f"{verb}.png"
-        assert main([verb, "paper_adaptive", "--set", f"{key}={yaml.safe_dump(value, default_flow_style=True).strip()}",
-                     "--out", str(out)]) == 2
+        text = yaml.safe_dump(value, default_flow_style=True).strip()
+        assert main([verb, "paper_adaptive", "--set", f"{key}={text}", "--out", str(out)]) == 2
         err = capsys.readouterr().err
         assert f": {field}: " in err and reason in err, err
         assert not out.exists()

@@ -28,7 +28,7 @@ def _system(D: np.ndarray):
     h = u - D @ qd - c * (K @ q)
     dyn = ca.Function("dyn", [z, u, c], [ca.vertcat(qd, ca.solve(ca.DM(M), h))],
                       ["z", "u", "env"], ["zdot"])
-    mech = ca.Function("mech", [z, u, c], [ca.DM(M), h, ca.DM(np.diag(D)), c * ca.DM(K)],
+    mech = ca.Function("mech", [z, u, c], [ca.DM(M), h, ca.DM(D), c * ca.DM(K)],
                        ["z", "u", "env"], ["M", "h", "D", "K"])
     return dyn, mech
 

@@ -53,19 +53,21 @@ def test_loads_fresh_copy(fake_repo):
 
 
 def test_a_change_to_a_runtime_module_generation_runs_marks_shipped_folders_stale(fake_repo):
-    """forcectrl.plant (spd_solve) shapes the generated B solve: a change there is a stale
-    model, as a change to modelgen is; a runtime module generation never runs is not."""
+    """forcectrl.linalg (spd_solve) shapes the generated B solve: a change there is a stale
+    model, as a change to modelgen is; a runtime module generation never runs (the plant,
+    the loader, the sweeps) is not."""
     load_model("smart3", backend="serialized")
     sources = _manifest(fake_repo / "generated" / "smart3")["generator"]["sources"]
-    assert {"forcectrl/plant.py", "forcectrl/controller.py",
+    assert {"forcectrl/linalg.py", "forcectrl/layout.py",
             "forcectrl/orientation.py"} <= set(sources)
-    assert "forcectrl/sweeps.py" not in sources
-    sweeps = fake_repo / "forcectrl" / "sweeps.py"
-    sweeps.write_text(sweeps.read_text() + "\n# edited\n")
-    load_model("smart3", backend="serialized")
-    plant = fake_repo / "forcectrl" / "plant.py"
-    plant.write_text(plant.read_text() + "\n# edited\n")
-    with pytest.raises(ModelError, match=r"stale: forcectrl/plant.py changed since it was "
+    for free in ("sweeps.py", "plant.py", "controller.py", "model.py"):
+        assert f"forcectrl/{free}" not in sources
+        edited = fake_repo / "forcectrl" / free
+        edited.write_text(edited.read_text() + "\n# edited\n")
+        load_model("smart3", backend="serialized")
+    linalg = fake_repo / "forcectrl" / "linalg.py"
+    linalg.write_text(linalg.read_text() + "\n# edited\n")
+    with pytest.raises(ModelError, match=r"stale: forcectrl/linalg.py changed since it was "
                                          r"generated \(generation runs it\).*modelgen generate"):
         load_model("smart3", backend="serialized")
 

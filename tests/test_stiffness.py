@@ -140,6 +140,10 @@ def test_xarm7_runs_independent_of_substeps_and_agrees_with_cvodes(xarm7):
     modes = plant_modes(sc)
     assert modes.friction_joint == "joint7" and modes.step * modes.friction_rate > 100
     assert modes.integrator == "rosenbrock" and plant_warnings(sc, modes) == []
+    # the wrist's stop would need 17 substeps at 0.5 mrad: it is as stiff as the step holds
+    wrist = next(st for st in sc.joint_stops if st.joint == 6)
+    B = load_model(sc.robot).B(sc.q0)[6, 6]
+    assert sc.Ts / sc.substeps * math.sqrt(wrist.stiffness / B) == pytest.approx(0.9)
     explicit = plant_warnings(sc.with_overrides(integrator="rk4"))
     assert explicit and "joint joint7" in explicit[0] and "unstable" in explicit[0]
     runs = {sub: run_scenario(sc.with_overrides(substeps=sub)) for sub in (4, 16)}
@@ -180,7 +184,7 @@ def test_a_plane_too_stiff_for_the_step_gets_the_substeps_it_needs(tmp_path):
     assert r.metrics["contact"] and ref.metrics["contact"]
     assert r.metrics["t_contact"] == pytest.approx(ref.metrics["t_contact"], abs=2e-3)
     with pytest.raises(ScenarioError, match=r"simulation.substeps: 4 substeps cannot follow "
-                                            r"the contact.*raise it to at least 5"):
+                                            r"it: the contact.*raise it to at least 5"):
         simulate(sc, substeps=4)
     with pytest.raises(ScenarioError, match=r"environment.stiffness: .*takes 1845 substeps, "
                                             r"more than the 1000"):
