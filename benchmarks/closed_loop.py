@@ -6,6 +6,11 @@ compiled time is the best of 20 calls (the shared machine is noisy).
 Run: ``python benchmarks/closed_loop.py [scenario ...]`` (default: paper_adaptive, the
 6-joint puma560_adaptive and the 7-joint panda_adaptive). CPU time of this thread
 (``CLOCK_THREAD_CPUTIME_ID``) beside the wall time.
+
+Then the cost of the world that pushes back (issue 28), per sample of the compiled run
+against the plain loop in the same process: friction at the contact, the force loop on the
+normal, and the normal estimator on a tilted plane with friction; and the operations of one
+controller step (the exported C's) per force-axes mode.
 """
 
 from __future__ import annotations
@@ -18,12 +23,56 @@ import numpy as np
 
 from forcectrl import load_model, load_scenario, simulate
 from forcectrl.closedloop import closed_loop_step, initial_closed_loop_state, run_params
+from forcectrl.controller import reference_controller_step
 from forcectrl.runs import CHUNK, compiled_run
+from forcectrl.stiffness import resolve_substeps
 
 
 def main() -> None:
-    for name in sys.argv[1:] or ["paper_adaptive", "puma560_adaptive", "panda_adaptive"]:
+    names = sys.argv[1:] or ["paper_adaptive", "puma560_adaptive", "panda_adaptive"]
+    for name in names:
         bench(name)
+    for name in names:
+        contact_costs(name)
+
+
+#: the variants of :func:`contact_costs`: overrides on the scenario
+_TILT = np.radians(10)
+VARIANTS = {
+    "plain (the paper)": {},
+    "friction, force on all axes": {"environment.friction": {"coefficient": 0.5}},
+    "friction, force on the normal": {"environment.friction": {"coefficient": 0.5},
+                                      "controller.force_axes": "normal"},
+    "friction, tilted plane, estimated normal": {
+        "environment.friction": {"coefficient": 0.5},
+        "environment.normal": [0.0, -float(np.sin(_TILT)), float(np.cos(_TILT))],
+        "controller.force_axes": "estimated", "controller.normal0": [0, 0, 1]},
+}
+
+
+def contact_costs(name: str) -> None:
+    """CPU per sample of the compiled run for each of :data:`VARIANTS`, best of 10, and the
+    operations of the controller step for each force-axes mode."""
+    base = load_scenario(name)
+    model = load_model(base.robot)
+    print(f"{name}: cost per sample of friction and of the normal estimator")
+    first = None
+    for label, kw in VARIANTS.items():
+        sc = resolve_substeps(base.with_overrides(**kw))
+        run = compiled_run(model, sc)
+        s0, prm = initial_closed_loop_state(sc), np.array(run_params(sc))
+        P = np.asfortranarray(np.repeat(prm[:, None], CHUNK, axis=1))
+
+        def chunk(run=run, s0=s0, P=P) -> None:
+            run(s0, P)
+        cpu = min(_cpu(chunk) for _ in range(10)) / CHUNK
+        first = first or cpu
+        step = reference_controller_step(model, sc.gains.law, sc.force,
+                                         orientation=sc.orientation,
+                                         axes=sc.force_axes.mode)
+        ops = step.n_instructions() - step.nnz_in() - step.nnz_out()
+        print(f"  {label:42s} {cpu * 1e9:7.0f} ns CPU per sample ({cpu / first:.2f}x); "
+              f"controller step {ops} operations; {sc.substeps} substeps")
 
 
 def bench(name: str) -> None:
