@@ -23,6 +23,7 @@ from pathlib import Path
 import casadi as ca
 
 from forcectrl.cli import one_line, quiet_broken_pipe
+from forcectrl.exprs import angle_arg, negative_angles
 from forcectrl.outputs import OutputError
 from modelgen import __version__
 from modelgen.chain import Chain
@@ -133,7 +134,7 @@ def _urdf_options(p: argparse.ArgumentParser) -> None:
                    help="last link of the chain (default: the only leaf below the base)")
     g.add_argument("--tool", nargs=3, type=float, metavar=("X", "Y", "Z"),
                    help="controlled point in the tip link's frame, m (default: its origin)")
-    g.add_argument("--tool-rpy", nargs=3, type=float, metavar=("R", "P", "Y"),
+    g.add_argument("--tool-rpy", nargs=3, type=angle_arg, metavar=("R", "P", "Y"),
                    help="tool frame in the tip link's frame, rad, R = Rz(Y) Ry(P) Rx(R) "
                         "(default: the tip link's frame)")
     g.add_argument("--name", help="robot name (default: the URDF's robot name)")
@@ -144,7 +145,7 @@ def _urdf_options(p: argparse.ArgumentParser) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``modelgen`` console script."""
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(negative_angles(sys.argv[1:] if argv is None else argv))
     try:
         return args.func(args)
     except (SpecError, OutputError) as exc:

@@ -15,10 +15,8 @@ Examples
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import math
-import operator
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -27,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from forcectrl.exprs import eval_expr
 from forcectrl.safeyaml import MAX_BYTES, YamlError, load_yaml, read_limited, show
 
 __all__ = [
@@ -51,8 +50,6 @@ _TOP_REQUIRED = ("name", "convention", "gravity", "tool", "joints")
 _TOP_OPTIONAL = ("inertia_check", "tool_rpy")
 #: longest robot name (it prefixes C symbols and names a folder)
 MAX_NAME = 64
-#: longest angle expression read
-_MAX_EXPR = 200
 #: a numeric angle this close to a multiple of pi/12 (but not equal) is reported
 _SNAP_TOL = 1e-4
 _INERTIA_KEYS = ("xx", "yy", "zz", "xy", "xz", "yz")
@@ -173,45 +170,6 @@ class RobotSpec:
         return len(self.joints)
 
 
-# --------------------------------------------------------------------------- angle expressions
-_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
-           ast.Div: operator.truediv, ast.Pow: operator.pow}
-_UNOPS = {ast.UAdd: operator.pos, ast.USub: operator.neg}
-
-
-def _eval_expr(text: str) -> float:
-    """Evaluate an arithmetic expression of numbers and ``pi`` (no names, no calls)."""
-
-    def ev(node: ast.AST) -> float:
-        if isinstance(node, ast.Expression):
-            return ev(node.body)
-        if isinstance(node, ast.Constant) and type(node.value) in (int, float):
-            return float(node.value)
-        if isinstance(node, ast.Name) and node.id == "pi":
-            return math.pi
-        if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-            return _BINOPS[type(node.op)](ev(node.left), ev(node.right))
-        if isinstance(node, ast.UnaryOp) and type(node.op) in _UNOPS:
-            return _UNOPS[type(node.op)](ev(node.operand))
-        raise ValueError("only numbers, pi, + - * / ** and parentheses are allowed")
-
-    if len(text) > _MAX_EXPR:
-        raise ValueError(f"longer than {_MAX_EXPR} characters")
-    try:
-        value = ev(ast.parse(text.strip(), mode="eval"))
-    except SyntaxError as exc:
-        raise ValueError(f"cannot parse {show(text)}") from exc
-    except ZeroDivisionError as exc:
-        raise ValueError(f"division by zero in {show(text)}") from exc
-    except OverflowError as exc:
-        raise ValueError(f"{show(text)} overflows") from exc
-    except (RecursionError, MemoryError) as exc:
-        raise ValueError(f"{show(text)} is nested too deeply") from exc
-    if not isinstance(value, float):  # (-1) ** 0.5 is complex
-        raise ValueError(f"{show(text)} is not a real number")
-    return value
-
-
 class _Checker:
     """Field-by-field validation helpers that raise :class:`SpecError` with the path."""
 
@@ -251,7 +209,7 @@ class _Checker:
             x = float(value)
         elif angle and isinstance(value, str):
             try:
-                x = _eval_expr(value)
+                x = eval_expr(value)
             except ValueError as exc:
                 raise self.fail(field, f"invalid angle expression: {exc}") from None
         else:

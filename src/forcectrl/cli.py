@@ -23,6 +23,7 @@ import numpy as np
 from forcectrl import cache, identcli
 from forcectrl.cache import CacheWarning
 from forcectrl.excitation import ExcitationError
+from forcectrl.exprs import angle_arg, negative_angles
 from forcectrl.identify import LogError
 from forcectrl.model import ModelError, StaleSpecWarning, load_model
 from forcectrl.outputs import OutputError, plan_file, plan_output, write_file, write_folder
@@ -464,7 +465,7 @@ def build_parser() -> argparse.ArgumentParser:
     pose.add_argument("robot", help="robot name (generated/<robot>) or folder")
     pose.add_argument("--point", nargs=3, type=float, required=True, metavar=("X", "Y", "Z"),
                       help="tool point in the base frame, m")
-    pose.add_argument("--rpy", nargs=3, type=float, metavar=("R", "P", "Y"),
+    pose.add_argument("--rpy", nargs=3, type=angle_arg, metavar=("R", "P", "Y"),
                       help="tool frame, rad, R = Rz(Y) Ry(P) Rx(R) (default: position only)")
     pose.add_argument("--seed", nargs="+", type=float, metavar="Q",
                       help="an initial guess tried first (n joint values)")
@@ -497,7 +498,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``forcectrl`` console script."""
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(negative_angles(sys.argv[1:] if argv is None else argv))
     try:
         with _one_line_warnings():
             return args.func(args)

@@ -34,6 +34,7 @@ from forcectrl.controller import (
     task_dimension,
 )
 from forcectrl.environment import CompliantPlane, ContactFriction
+from forcectrl.exprs import eval_expr
 from forcectrl.model import ModelError, RobotModel, is_model_name, is_model_path, load_model
 from forcectrl.orientation import rpy_matrix
 from forcectrl.pose import best_pose, inverse_kinematics, task_jacobian
@@ -441,7 +442,13 @@ def _num(src: str, field: str, v: Any, positive: bool = False, nonneg: bool = Fa
     try:
         x = float(v)
     except ValueError:
-        raise ScenarioError(src, field, f"expected a number, got {show(v)}") from None
+        if kind != "angle":
+            raise ScenarioError(src, field, f"expected a number, got {show(v)}") from None
+        try:  # an angle may be an expression of pi, as in a robot spec
+            x = eval_expr(v)
+        except ValueError as exc:
+            raise ScenarioError(src, field, f"expected a number or an expression of pi, "
+                                            f"got {show(v)} ({exc})") from None
     except OverflowError:
         raise ScenarioError(src, field, f"too large: {show(v, 40)}") from None
     if not math.isfinite(x):
