@@ -68,7 +68,8 @@ class Log:
     """Measured samples: t (N,), q and tau (N, n), optionally qd and qdd (N, n)."""
 
     t: np.ndarray
-    """Sample times (s), increasing, evenly spaced."""
+    """Sample times (s), increasing (evenly spaced once :func:`forcectrl.logprep.regularize`
+    has been applied)."""
     q: np.ndarray
     """Joint positions."""
     tau: np.ndarray
@@ -340,8 +341,8 @@ def read_log(path: str | Path, n: int) -> Log:
     Raises
     ------
     LogError
-        Wrong columns or arrays for n, a bad line, non-finite values, t not increasing or
-        uneven, more than :data:`MAX_SAMPLES` samples, a damaged or non-log file.
+        Wrong columns or arrays for n, a bad line, non-finite values, t going back, more
+        than :data:`MAX_SAMPLES` samples, a damaged or non-log file.
     """
     path = Path(path)
     source = str(path)
@@ -365,7 +366,7 @@ def read_log(path: str | Path, n: int) -> Log:
     except OSError as exc:  # unreadable, not a regular file
         raise LogError(f"{source}: cannot be read ({exc.strerror or exc})") from None
     log = Log(got["t"], got["q"], got["tau"], got.get("qd"), got.get("qdd"), source)
-    check_log(log)
+    check_log(log, even=False)  # as recorded: forcectrl.logprep evens the clock
     return log
 
 
@@ -388,9 +389,11 @@ def _check_arrays(log: Log, n: int | None) -> None:
                            f"({t.size}, {n}) (n = {n})")
 
 
-def check_log(log: Log, n: int | None = None) -> None:
+def check_log(log: Log, n: int | None = None, even: bool = True) -> None:
     """Raise LogError for arrays of the wrong kind or shape (n joints, if given), NaN or
-    inf, or t that is not increasing and evenly spaced."""
+    inf, or t that is not increasing and (``even``) evenly spaced; with ``even=False`` (a
+    log as recorded, :func:`forcectrl.logprep.regularize`) t may repeat a stamp and step
+    unevenly, but never go back."""
     _check_arrays(log, n)
     for k in ("t", "q", "tau", "qd", "qdd"):
         v = getattr(log, k)
@@ -407,10 +410,13 @@ def check_log(log: Log, n: int | None = None) -> None:
         raise LogError(f"{log.source}: {log.t.size} samples, more than the "
                        f"{max_samples(log.q.shape[1] if log.q.ndim == 2 else 1)} a log holds")
     dt = np.diff(log.t)
-    if np.any(dt <= 0):
-        k = int(np.argmax(dt <= 0))
+    back = dt < 0 if not even else dt <= 0
+    if np.any(back):
+        k = int(np.argmax(back))
         raise LogError(f"{log.source}: t is not increasing at sample {k + 1} "
                        f"(t = {log.t[k + 1]:g} after {log.t[k]:g})")
+    if not even:
+        return
     h = float(np.median(dt))
     if np.max(np.abs(dt - h)) > 1e-3 * h:
         k = int(np.argmax(np.abs(dt - h)))
