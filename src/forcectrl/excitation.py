@@ -224,7 +224,12 @@ def _fit(a: np.ndarray, b: np.ndarray, ranges: list[dict], grid: _Basis
 def _condition(model: RobotModel, a, b, offset, basis: _Basis, T: np.ndarray) -> float:
     q, qd, qdd = basis(a, b, offset)
     W = model.base_regressor(q, qd, qdd).reshape(-1, len(model.base_parameters.names)) @ T
-    ev = np.linalg.eigvalsh(W.T @ W)  # squared singular values (cond up to ~1e7 exact)
+    G = W.T @ W
+    d = np.sqrt(np.diag(G))
+    if not np.all(d > 0):
+        return math.inf
+    # columns scaled to unit norm, as forcectrl.observability.scaled_condition
+    ev = np.linalg.eigvalsh(G / np.outer(d, d))  # squared singular values (cond to ~1e7)
     return float(math.sqrt(ev[-1] / ev[0])) if ev[0] > 0 else math.inf
 
 

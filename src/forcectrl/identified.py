@@ -143,12 +143,14 @@ def _urdf_files(model: RobotModel, values: list[dict], name: str, source: str, m
             "identified.yaml": _header(model, source, method).encode() + _dump(doc)}
 
 
-def report(model: RobotModel, res: Identification, source: str) -> dict:
+def report(model: RobotModel, res: Identification, source: str | list[str]) -> dict:
     """report.json's content."""
     base = model.base_parameters
+    logs = [str(x) for x in source] if isinstance(source, list | tuple) else [str(source)]
     out = {
-        "robot": model.name, "log": str(source), "method": res.method, "samples": res.samples,
-        "cutoff_hz": res.cutoff, "condition_number": res.condition,
+        "robot": model.name, "log": ", ".join(logs), "logs": logs, "method": res.method,
+        "samples": res.samples, "cutoff_hz": res.cutoff, "cutoff_source": res.cutoff_source,
+        "clocks": res.clocks, "condition_number": res.condition,
         "relative_error": res.relative_error,
         "residual_rms": dict(zip(model.joint_names, res.residual_rms.tolist(), strict=True)),
         "ols_realisable": res.ols_realisable, "cpu_seconds": res.seconds,
@@ -166,6 +168,16 @@ def report(model: RobotModel, res: Identification, source: str) -> dict:
                                               strict=True))
         out["pseudo_inertia_min_eigenvalues"] = res.min_eigenvalues
         out["solver_status"] = res.solver_status
+    out["sensor"] = {
+        "offsets": (dict(zip(model.joint_names, res.offsets.tolist(), strict=True))
+                    if res.offsets is not None else None),
+        "offsets_std": (dict(zip(model.joint_names, res.offsets_std.tolist(), strict=True))
+                        if res.offsets_std is not None else None),
+        "estimated": list(res.offset_joints),
+        "delay": res.delay, "delay_scan": res.delay_scan}
+    out["residual_relative"] = dict(zip(model.joint_names, (res.residual_rms / np.maximum(
+        np.sqrt(np.mean(res.data["tau"] ** 2, axis=0)), 1e-300)).tolist(), strict=True)) \
+        if res.data.get("tau") is not None else None
     if res.data.get("validation") is not None:
         out["validation"] = res.data["validation"]
     return out
@@ -173,28 +185,56 @@ def report(model: RobotModel, res: Identification, source: str) -> dict:
 
 def report_markdown(rep: dict) -> str:
     """report.md: the same as a readable page."""
+    cut = rep["cutoff_hz"]
+    band = f"{cut:.4g} Hz ({rep.get('cutoff_source', '')})" if cut else "none"
+    logs = ", ".join(f"`{x}`" for x in rep.get("logs", [rep["log"]]))
     lines = [f"# Identification of {rep['robot']}", "",
-             f"- log: `{Path(rep['log']).name}`, {rep['samples']} samples used, low-pass "
-             f"{rep['cutoff_hz'] if rep['cutoff_hz'] is not None else 'none'} Hz",
+             f"- logs: {logs}, {rep['samples']} samples used, low-pass {band}",
              f"- method: {rep['method']}",
              f"- condition number of the stacked base regressor: {rep['condition_number']:.4g}",
              f"- relative torque residual: {rep['relative_error']:.4g}",
              f"- OLS estimate physically realisable: {rep['ols_realisable']}",
              f"- torque scale (measured over predicted by the prior): "
              f"{rep['torque_scale']:.4g}"]
+    for c in rep.get("clocks", []):
+        st = c["step"]
+        lines.append(f"- clock of `{c['log']}`: {c['samples_read']} samples read, "
+                     f"{c['repeats_dropped']} repeats dropped, steps {st['min']:.3g} ... "
+                     f"{st['max']:.3g} s (median {st['median']:.3g}), {st['gaps']} gaps over "
+                     f"1.5 steps" + (f", resampled onto the median step by a "
+                                     f"{c['interpolation']}" if c["resampled"] else ""))
+    sens = rep.get("sensor") or {}
+    if sens.get("offsets") is not None:
+        kept = set(sens.get("estimated", sens["offsets"]))
+        lines.append("- sensor offsets: " + ", ".join(
+            f"{j} {o:.4g} +- {sens['offsets_std'][j]:.2g}" if j in kept else f"{j} 0 (noise)"
+            for j, o in sens["offsets"].items()))
+    if sens.get("delay_scan") or sens.get("delay"):
+        lines.append(f"- delay (states behind torques): {sens.get('delay', 0):.4g} s"
+                     + (" (auto: least residual of the scan in report.json)"
+                        if sens.get("delay_scan") else ""))
     lines += [f"- **warning**: {w}" for w in rep.get("warnings", [])]
     if "validation" in rep:
         v = rep["validation"]
-        lines.append(f"- validation on `{Path(v['log']).name}`: relative torque error "
-                     f"{v['relative_error']:.4g}")
+        lines.append(f"- validation on {', '.join(f'`{x}`' for x in v['logs'])}: relative "
+                     f"torque error {v['relative_error']:.4g}, the nominal model "
+                     f"{v['nominal_relative_error']:.4g}")
+        for k, e in (v.get("methods") or {}).items():
+            lines.append(f"  - {k}: {e:.4g}" + (" (recommended)" if rep.get("recommended") == k
+                                                else ""))
     if rep.get("no_effect"):
         lines.append(f"- standard parameters that move no torque (not identified; the "
                      f"LMI keeps them near the prior): {', '.join(rep['no_effect'])}")
     if rep.get("weak"):
         lines.append(f"- base parameters in directions the torques barely see (taken from the "
                      f"prior; the condition number is the rest's): {', '.join(rep['weak'])}")
-    lines += ["", "| joint | residual RMS |", "|---|---|"]
-    lines += [f"| {j} | {r:.4g} |" for j, r in rep["residual_rms"].items()]
+    rel = rep.get("residual_relative") or {}
+    val = (rep.get("validation") or {}).get("per_joint", {})
+    lines += ["", "| joint | residual RMS | relative | validation RMS | relative |",
+              "|---|---|---|---|---|"]
+    lines += [f"| {j} | {r:.4g} | {rel.get(j, float('nan')):.3g} | "
+              + (f"{val[j]['rms']:.4g} | {val[j]['relative']:.3g} |" if j in val else "- | - |")
+              for j, r in rep["residual_rms"].items()]
     lines += ["", "| base parameter | estimate | std | prior | = |", "|---|---|---|---|---|"]
     lines += [f"| {b['name']} | {b['estimate']:.6g} | {b['std']:.3g} | {b['prior']:.6g} | "
               f"{b['expression']} |" for b in rep["base_parameters"]]

@@ -18,12 +18,13 @@ Examples
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-__all__ = ["WEAK", "WeakDirections", "weak_directions"]
+__all__ = ["WEAK", "WeakDirections", "offset_joints", "scaled_condition", "weak_directions"]
 
 
 #: a base-parameter direction whose singular value (column-scaled, relative to the largest)
@@ -50,6 +51,46 @@ class WeakDirections:
 _WEAK: dict[str, WeakDirections] = {}
 
 
+def scaled_condition(A: np.ndarray) -> float:
+    """The condition number of A with its columns scaled to unit norm: the one criterion of
+    conditioning of :mod:`forcectrl.excitation`, :mod:`forcectrl.identify` and
+    :func:`weak_directions` (a parameter of small torques is not badly conditioned for
+    being small; for an R factor of W the column norms are W's). inf when A is singular."""
+    c = np.linalg.norm(A, axis=0)
+    if not np.all(c > 0):
+        return math.inf
+    sv = np.linalg.svd(A / c, compute_uv=False)
+    return float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
+
+
+def _random_regressor(model: Any, count: int, seed: int) -> np.ndarray:
+    """The base regressor at ``count`` seeded random states, (count, n, p_b)."""
+    rng = np.random.default_rng(seed)
+    n = model.n
+    return model.base_regressor(rng.uniform(-np.pi, np.pi, (count, n)),
+                                rng.normal(0, 1.5, (count, n)), rng.normal(0, 3, (count, n)))
+
+
+def offset_joints(model: Any, count: int = 200, seed: int = 0) -> list[int]:
+    """The joints whose torque sensor's constant offset the arm's own torques cannot
+    mimic: those where a constant torque is no combination of the base regressor's
+    columns at ``count`` seeded random states (a prismatic joint along gravity has ``m g``
+    there, constant: its offset cannot be told from the masses above it)."""
+    W = _random_regressor(model, count, seed)
+    k, n, pb = W.shape
+    A = W.reshape(-1, pb)
+    A = A / np.maximum(np.linalg.norm(A, axis=0), 1e-300)
+    out = []
+    for j in range(n):
+        e = np.zeros((k, n))
+        e[:, j] = 1.0
+        e = e.ravel()
+        x = np.linalg.lstsq(A, e, rcond=None)[0]
+        if np.linalg.norm(A @ x - e) > WEAK * np.linalg.norm(e):
+            out.append(j)
+    return out
+
+
 def weak_directions(model: Any, count: int = 200, seed: int = 0) -> WeakDirections:
     """The weak directions of a model's base parameters (:data:`WEAK`), from its base
     regressor stacked at ``count`` seeded random states, columns scaled to unit norm.
@@ -64,10 +105,7 @@ def weak_directions(model: Any, count: int = 200, seed: int = 0) -> WeakDirectio
     key = str(model.manifest.get("manifest_sha256")) + str(model.folder)
     if key in _WEAK:
         return _WEAK[key]
-    rng = np.random.default_rng(seed)
-    n = model.n
-    W = model.base_regressor(rng.uniform(-np.pi, np.pi, (count, n)), rng.normal(0, 1.5, (count, n)),
-                             rng.normal(0, 3, (count, n)))
+    W = _random_regressor(model, count, seed)
     W = W.reshape(-1, W.shape[-1])
     c = np.linalg.norm(W, axis=0)
     _, s, vt = np.linalg.svd(W / c, full_matrices=False)
