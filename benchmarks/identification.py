@@ -11,7 +11,11 @@ For the Panda (and the Puma 560) this prints, in one process, CPU seconds
   SDP; LMI), each the best of 3;
 * one regressor call from Python: the generated C's direct call beside Pinocchio's
   ``computeJointTorqueRegressor`` (10 columns per joint, no friction or rotor), CPU ns on
-  ``CLOCK_THREAD_CPUTIME_ID``, best of 5 runs.
+  ``CLOCK_THREAD_CPUTIME_ID``, best of 5 runs;
+* a 20-s log as an asynchronous logger writes it (uneven steps, repeats, states 7 ms behind
+  the torques, sensor offsets, 10-20 Hz noise on the measured qd; the generator of
+  ``tests/test_identify_logs.py``): ``identify`` with the defaults (offsets) and
+  ``delay="auto"``, beside the same call on the even 1-kHz log without the scan.
 
 The C-to-C comparison with Pinocchio C++ is in ``benchmarks/model.py`` (``regressor``).
 
@@ -98,11 +102,38 @@ def bench(name: str) -> None:
           f"{theirs:.0f} ns, ratio {ours / theirs:.2f}")
 
 
+def bench_recorded(name: str) -> None:
+    """identify on a recorded 20-s log (offsets, the delay scan) beside the even log."""
+    from forcectrl.identify import IdentifyOptions
+    from tests.test_identify_logs import recorded
+
+    m = load_model(name)
+    ex = excite(m, ExcitationOptions(max_iterations=10, period=10.0, duration=20.0))
+    tau, _ = simulate_log(m, ex, 0.0, 0)
+    offsets = np.random.default_rng(7).uniform(-0.5, 0.5, m.n)
+    rec = recorded(ex, tau, np.random.default_rng(0), offsets=offsets)
+    even = Log(ex.t, ex.q, tau, ex.qd)
+    res = [None, None]
+
+    def run_even():
+        res[0] = identify(m, even)
+
+    def run_rec():
+        res[1] = identify(m, rec, options=IdentifyOptions(delay="auto"))
+
+    base, t = _cpu(run_even), _cpu(run_rec)
+    print(f"  recorded 20-s log ({rec.t.size} samples, uneven, offsets, 7-ms delay): identify "
+          f"lmi + offsets + delay scan {t:.2f} s CPU (delay {res[1].delay * 1e3:.2f} ms); "
+          f"the even log, no scan: {base:.2f} s CPU")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("robots", nargs="*", default=["panda", "puma560"])
     for name in parser.parse_args().robots:
         bench(name)
+        if load_model(name).n >= 6:
+            bench_recorded(name)
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ from forcectrl.identify import (
     read_log,
     validate,
 )
+from forcectrl.sensor import read_sensor
 from modelgen.cli import main as modelgen_main
 
 #: issue 22: the worst validation error of the reference identification, times 2
@@ -115,8 +116,12 @@ def test_cli_excite_identify_regenerate(tmp_path):
     m = load_model(gen)
     theta = np.array(list(report["standard_parameters"].values()))
     np.testing.assert_allclose(m.parameters.values, theta, rtol=1e-12, atol=1e-15)
-    err = validate(m, read_log(val / "log.csv", 3), m.base_parameters.values)
+    # validated as identify does: the identification's band, the sensor.yaml it wrote
+    sensor = read_sensor(idf / "sensor.yaml", m.joint_names)
+    err = validate(m, read_log(val / "log.csv", 3), m.base_parameters.values,
+                   IdentifyOptions(cutoff=report["cutoff_hz"]), sensor)
     assert err == pytest.approx(report["validation"]["relative_error"], rel=1e-9)
+    assert err < report["validation"]["nominal_relative_error"] or err < 1e-3
 
 
 @pytest.mark.slow
@@ -178,8 +183,8 @@ def _bad(kind, t, q, tau, path: Path):
     elif kind == "order":
         t[100], t[101] = t[101], t[100]
         _write_log(path, t, q, tau)
-    elif kind == "uneven":
-        t[200:] += 0.0005
+    elif kind == "gap":  # a clock that stops for 50 steps: not to be bridged
+        t[200:] += 0.05
         _write_log(path, t, q, tau)
     elif kind == "nan":
         tau[50, 1] = np.nan
@@ -197,7 +202,7 @@ def _bad(kind, t, q, tau, path: Path):
     ("columns", "column q3 is missing"),
     ("names", "column 'torque3' is not one of"),
     ("order", "t is not increasing at sample 101"),
-    ("uneven", "t is unevenly spaced at sample 200"),
+    ("gap", "t jumps by 0.051 s at sample 200"),
     ("nan", "tau is not finite at sample 50"),
     ("few", "15 samples; the 22 base parameters need at least 22"),
     ("poor", "the excitation is too poor"),
@@ -275,7 +280,7 @@ def test_identified_urdf_empties_the_lumped_links(tmp_path):
         theta[13 * i + 10:13 * i + 13] = (0.05, 0.5, 0.3)
     tau = m.regressor(ex.q, ex.qd, ex.qdd) @ theta
     res = identify(m, Log(ex.t, ex.q, tau, ex.qd, ex.qdd), check_realisable=False,
-                   options=IdentifyOptions(regularization=1e-12))  # exact data: no prior
+                   options=IdentifyOptions(regularization=1e-12, offsets=False))  # exact
     files = identified_files(m, res.theta, "log.csv", "lmi")
     for name, data in files.items():
         (tmp_path / name).write_bytes(data)
