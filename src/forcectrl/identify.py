@@ -303,6 +303,16 @@ class Prepared:
     """Whether the regressor carries a constant column per joint (the sensor's offsets,
     after the base parameters)."""
 
+    @cached_property
+    def noise_gain(self) -> float:
+        """``sum(h^2)`` of the zero-phase filter's impulse response h: the share of white
+        noise's variance it passes (1 without a filter; 0.01 at 5 Hz and 1 kHz)."""
+        if self.sos is None:
+            return 1.0
+        x = np.zeros(4 * self.pad + 1)
+        x[2 * self.pad] = 1.0
+        return float(np.sum(scipy.signal.sosfiltfilt(self.sos, x, padlen=0) ** 2))
+
     @property
     def samples(self) -> int:
         """Samples used."""
@@ -463,6 +473,11 @@ class Stack:
     """Samples stacked."""
     tau_max: float
     """The largest |y|."""
+    noise_gain: float = 1.0
+    """How much of white noise's variance the filter passes, ``sum(h^2)`` of its zero-phase
+    impulse response (1 unfiltered; :attr:`Prepared.noise_gain`, samples-weighted over
+    logs). The filtered residuals are correlated over about ``1 / noise_gain`` samples, so
+    the estimates' variance from them is that many times the white-noise formula's."""
 
     def combined(self, weights: np.ndarray | None = None) -> np.ndarray:
         """The R factor of the whole stack, joint j's rows weighted by ``weights[j]``."""
@@ -515,7 +530,7 @@ def stack(model: RobotModel, prep: Prepared,
         raise LogError(f"{prep.log.source}: the stacked regressor and torques overflow "
                        f"(torques up to {np.abs(prep.log.tau).max():.3g}): not a log in any "
                        f"unit")
-    return Stack(R, sums, prep.samples, tau_max)
+    return Stack(R, sums, prep.samples, tau_max, prep.noise_gain)
 
 
 def combine(stacks: list[Stack]) -> Stack:
@@ -524,8 +539,9 @@ def combine(stacks: list[Stack]) -> Stack:
         return stacks[0]
     R = np.stack([_r_factor(np.vstack([st.R[j] for st in stacks]))
                   for j in range(stacks[0].R.shape[0])])
-    return Stack(R, sum(st.sums for st in stacks), sum(st.samples for st in stacks),
-                 max(st.tau_max for st in stacks))
+    samples = sum(st.samples for st in stacks)
+    return Stack(R, sum(st.sums for st in stacks), samples, max(st.tau_max for st in stacks),
+                 sum(st.noise_gain * st.samples for st in stacks) / max(samples, 1))
 
 
 def delay_scan(model: RobotModel, preps: list[Prepared], shifts: range
@@ -734,7 +750,8 @@ def _estimate(model: RobotModel, st: Stack, methods: tuple[str, ...], opts: Iden
         if method == "lmi":
             x, theta, solver = _lmi_estimate(model, RW, z, c, no, offsets, opts, source)
         dof = max(n * st.samples - T.shape[1], 1)
-        s2 = float(np.sum(weights ** 2 * st.rss(x))) / dof
+        # the residual's variance, over the samples it is correlated across (the filter's)
+        s2 = float(np.sum(weights ** 2 * st.rss(x))) / dof / st.noise_gain
         Rinv = scipy.linalg.solve_triangular(Rw, np.eye(T.shape[1]))
         cov = s2 * (T @ Rinv @ Rinv.T @ T.T)  # s^2 T (A^T A)^-1 T^T, A = W T = Q R
         std = np.sqrt(np.maximum(np.diag(cov), 0))
