@@ -4,7 +4,8 @@ regressor's Python calls beside Pinocchio's.
 For the Panda (and the Puma 560) this prints, in one process, CPU seconds
 (``time.process_time``, every thread of the process: BLAS may use both cores) of
 
-* the optimised excitation (``forcectrl excite``'s default 60 iterations);
+* the optimised excitation (``forcectrl excite``'s default 60 iterations, with its exact
+  gradient), beside the same L-BFGS on finite differences of the exact objective;
 * stacking the base regressor over the 10,000 samples: one batched call of the generated C
   (what ``identify`` does) beside a Python loop over the CasADi Function (the baseline);
 * ``identify`` with each method (OLS and WLS without and with the realisability check, an
@@ -53,6 +54,35 @@ def _per_call_ns(f, args_list, repeat: int = 5) -> float:
     return 1e9 * best
 
 
+def _excite_by_differences(m) -> tuple[float, float]:
+    """The excitation as it was optimised before its gradient: L-BFGS on scipy's finite
+    differences of log cond, from the same start (CPU s, the final cond)."""
+    import math
+
+    import scipy.optimize
+    import threadpoolctl
+
+    from forcectrl import excitation as exc
+
+    opts = ExcitationOptions()
+    n, H = m.n, opts.harmonics
+    ranges = exc.joint_ranges(m, opts)
+    grid = exc._Basis(H, opts.period, np.linspace(0, opts.period, 1000, endpoint=False))
+    ts = exc._Basis(H, opts.period, np.linspace(0, opts.period, opts.samples, endpoint=False))
+    T = exc.weak_directions(m).T
+    x0 = np.random.default_rng(opts.seed).normal(size=2 * n * H)
+
+    def cost(x):
+        a, b = x[:n * H].reshape(n, H), x[n * H:].reshape(n, H)
+        return math.log(exc._condition(m, *exc._fit(a, b, ranges, grid), ts, T))
+
+    t0 = time.process_time()
+    with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
+        res = scipy.optimize.minimize(cost, x0, method="L-BFGS-B",
+                                      options={"maxiter": opts.max_iterations})
+    return time.process_time() - t0, math.exp(res.fun)
+
+
 def _pinocchio(name: str):
     try:
         import pinocchio as pin
@@ -77,6 +107,9 @@ def bench(name: str) -> None:
           f"{ex.t.size} samples")
     print(f"  excitation (60 iterations): {t_exc:.1f} s CPU, cond(W_b) "
           f"{ex.condition_before:.4g} -> {ex.condition_after:.4g}")
+    t_fd, c_fd = _excite_by_differences(m)
+    print(f"  the baseline, L-BFGS on finite differences of the exact cond (one BLAS thread): "
+          f"{t_fd:.1f} s CPU, cond(W_b) -> {c_fd:.4g}")
     batched = _cpu(lambda: m.base_regressor(ex.q, ex.qd, ex.qdd))
     f = m.functions["base_regressor"]
     k = 1000

@@ -10,8 +10,10 @@ c_i and scale s_i are the largest that keep the joint inside its position range 
 velocity and acceleration limits (checked on a fine grid of the period): every candidate
 the optimiser tries is feasible, and it minimises ``log cond(W_b)``, W_b the base regressor
 (:attr:`forcectrl.model.RobotModel.base_regressor`) stacked at ``samples`` points of one
-period, by L-BFGS from seeded random coefficients (restricted to the directions the
-torques see, :func:`forcectrl.observability.weak_directions`).
+period, its columns scaled to unit norm and restricted to the directions the torques see
+(:func:`forcectrl.observability.weak_directions`), by L-BFGS from seeded random
+coefficients with the objective's exact gradient (:class:`_Objective`; the max and min
+eigenvalues softened by a log-sum-exp, where the exact cond is not smooth).
 
 Examples
 --------
@@ -29,8 +31,10 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import scipy.optimize
+import threadpoolctl
 
 from forcectrl.logfile import MAX_SAMPLES, max_samples
 from forcectrl.model import RobotModel
@@ -233,6 +237,107 @@ def _condition(model: RobotModel, a, b, offset, basis: _Basis, T: np.ndarray) ->
     return float(math.sqrt(ev[-1] / ev[0])) if ev[0] > 0 else math.inf
 
 
+#: how sharply the optimised objective's soft max and min follow the exact ones
+SOFTNESS = 40.0
+#: L-BFGS's memory (corrections kept)
+_MEMORY = 30
+
+
+class _Objective:
+    """``log cond`` (its max and min eigenvalues softened: :data:`SOFTNESS`) of the
+    column-scaled stacked base regressor as a function of the raw
+    coefficients x = [a; b] (n x H each, before :func:`_fit`'s scaling), and its exact
+    gradient: a reverse pass through the eigenvalues of the scaled Gram matrix, the
+    regressor (one vector-Jacobian product of the generated ``base_regressor`` per point,
+    by CasADi) and the Fourier basis, with :func:`_fit`'s scale and offset differentiated
+    through the constraint and the grid point that set them. 60 L-BFGS iterations on the
+    Panda take 1-2 s instead of the 25 s of finite differences (checked against central
+    differences in ``tests/test_identify_logs.py``)."""
+
+    def __init__(self, model: RobotModel, ranges: list[dict], grid: _Basis, ts: _Basis,
+                 T: np.ndarray, H: int) -> None:
+        self.model, self.ranges, self.grid, self.ts, self.T, self.H = (model, ranges, grid,
+                                                                        ts, T, H)
+        n, pb = model.n, len(model.base_parameters.names)
+        f = model.functions["base_regressor"]
+        q, qd, qdd = (ca.SX.sym(k, n) for k in ("q", "qd", "qdd"))
+        A = ca.SX.sym("A", n, pb)
+        g = ca.gradient(ca.sum1(ca.sum2(A * f(q, qd, qdd))), ca.vertcat(q, qd, qdd))
+        self.vjp = ca.Function("vjp", [q, qd, qdd, A], [g]).map(ts.qs.shape[0])
+        self.lo = np.array([r["lower"] for r in ranges])
+        self.hi = np.array([r["upper"] for r in ranges])
+        self.vel = np.array([r["velocity"] for r in ranges])
+        self.acc = np.array([r["acceleration"] for r in ranges])
+
+    def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        n, H = self.model.n, self.H
+        a_raw, b_raw = x[:n * H].reshape(n, H), x[n * H:].reshape(n, H)
+        a, b, offset = _fit(a_raw, b_raw, self.ranges, self.grid)
+        q, qd, qdd = self.ts(a, b, offset)
+        N, pb = q.shape[0], len(self.model.base_parameters.names)
+        W = self.model.base_regressor(q, qd, qdd).reshape(-1, pb) @ self.T
+        G = W.T @ W
+        d = np.sqrt(np.diag(G))
+        if not np.all(d > 0):
+            return _SINGULAR, np.zeros_like(x)
+        lam, V = np.linalg.eigh(G / np.outer(d, d))
+        if not lam[0] > 0:
+            return _SINGULAR, np.zeros_like(x)
+        # log cond = (log lam_max - log lam_min) / 2 with the max and min softened (log-sum-exp
+        # at SOFTNESS): the exact one is not smooth where eigenvalues cross, and L-BFGS stalls
+        # on it (Panda, 60 iterations: 6.67, against 6.13 softened and 6.14 by finite
+        # differences of the exact one)
+        L = np.log(lam)
+        up, down = np.exp(SOFTNESS * (L - L[-1])), np.exp(-SOFTNESS * (L - L[0]))
+        cost = 0.5 * (L[-1] - L[0] + (np.log(up.sum()) + np.log(down.sum())) / SOFTNESS)
+        c = 0.5 * (up / up.sum() - down / down.sum()) / lam  # d cost / d lam_k
+        # d lam_k / dW = 2 [(W y) y^T - lam_k W diag(y^2)], y = D^-1 v_k (columns scaled)
+        Y = V / d[:, None]
+        gW = 2 * (W @ (Y * c) @ Y.T - W * ((Y ** 2) @ (c * lam)))
+        adj = (gW @ self.T.T).reshape(N, n, pb)
+        # the mapped function takes the points' adjoints side by side: [A_0, A_1, ...]
+        g = np.asarray(self.vjp(q.T, qd.T, qdd.T, adj.transpose(1, 0, 2).reshape(n, N * pb)))
+        gq, gqd, gqdd = g[:n].T, g[n:2 * n].T, g[2 * n:].T
+        return cost, self._chain(a_raw, b_raw, gq, gqd, gqdd)
+
+    def _chain(self, a_raw: np.ndarray, b_raw: np.ndarray, gq: np.ndarray, gqd: np.ndarray,
+               gqdd: np.ndarray) -> np.ndarray:
+        """The gradient over the raw coefficients from the one over q, qd, qdd at the
+        points: through the basis, the scale s and the offset of :func:`_fit`."""
+        n = a_raw.shape[0]
+        gr, ts = self.grid, self.ts
+        zero = np.zeros(n)
+        Q, QD, QDD = gr(a_raw, b_raw, zero)           # the raw series on the grid
+        Qt, QDt, QDDt = ts(a_raw, b_raw, zero)        # and at the points
+        iM, im = Q.argmax(axis=0), Q.argmin(axis=0)
+        span = np.maximum(Q.max(axis=0) - Q.min(axis=0), 1e-300)
+        iv, ia = np.abs(QD).argmax(axis=0), np.abs(QDD).argmax(axis=0)
+        vmax = np.maximum(np.abs(QD).max(axis=0), 1e-300)
+        amax = np.maximum(np.abs(QDD).max(axis=0), 1e-300)
+        ratios = np.array([0.98 * (self.hi - self.lo) / span, 0.98 * self.vel / vmax,
+                           0.98 * self.acc / amax])
+        active = ratios.argmin(axis=0)
+        s = ratios.min(axis=0)
+        c = 0.5 * (Q.max(axis=0) + Q.min(axis=0))
+        g_s = (np.sum(gq * (Qt - c), axis=0) + np.sum(gqd * QDt, axis=0)
+               + np.sum(gqdd * QDDt, axis=0))
+        g_c = -s * gq.sum(axis=0)
+        out = []
+        for P, D, A, Pg, Dg, Ag in ((ts.qs, ts.ds, ts.as_, gr.qs, gr.ds, gr.as_),
+                                    (ts.qc, ts.dc, ts.ac, gr.qc, gr.dc, gr.ac)):
+            direct = s[:, None] * (gq.T @ P + gqd.T @ D + gqdd.T @ A)     # (n, H)
+            j = np.arange(n)
+            dc = 0.5 * (Pg[iM] + Pg[im])                                  # (n, H)
+            ds = np.where(active[:, None] == 0, -(ratios[0] / span)[:, None]
+                          * (Pg[iM] - Pg[im]),
+                          np.where(active[:, None] == 1,
+                                   -(ratios[1] / vmax * np.sign(QD[iv, j]))[:, None] * Dg[iv],
+                                   -(ratios[2] / amax * np.sign(QDD[ia, j]))[:, None]
+                                   * Ag[ia]))
+            out.append(direct + g_s[:, None] * ds + g_c[:, None] * dc)
+        return np.concatenate([out[0].ravel(), out[1].ravel()])
+
+
 #: the cost of a singular stack (log cond of a numerically singular one is below 40)
 _SINGULAR = 1e3
 
@@ -284,8 +389,14 @@ def excite(model: RobotModel, opts: ExcitationOptions | None = None,
 
     x = x0
     if opts.max_iterations:
-        res = scipy.optimize.minimize(cost, x0, method="L-BFGS-B", callback=step,
-                                      options={"maxiter": opts.max_iterations})
+        objective = _Objective(model, ranges, grid, ts, T, H)
+        # hundreds of products of 1400 x 62 matrices: BLAS threads only spin on them (22 ms
+        # a cost on a busy 2-core machine against 1.5 ms on one thread, the same numbers)
+        with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
+            res = scipy.optimize.minimize(objective, x0, jac=True, method="L-BFGS-B",
+                                          callback=step,
+                                          options={"maxiter": opts.max_iterations,
+                                                   "maxcor": _MEMORY})
         x = res.x if res.fun <= cost(x0) else x0
     a, b, offset = parts(x)
     after = _cond(cost(x))
