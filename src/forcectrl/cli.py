@@ -25,7 +25,7 @@ from forcectrl.cache import CacheWarning
 from forcectrl.excitation import ExcitationError
 from forcectrl.exprs import angle_arg, negative_angles
 from forcectrl.identify import LogError
-from forcectrl.model import ModelError, StaleSpecWarning, load_model
+from forcectrl.model import ModelError, StaleSpecWarning, load_model, read_model_manifest
 from forcectrl.outputs import OutputError, plan_file, plan_output, write_file, write_folder
 from forcectrl.progress import ProgressBar
 from forcectrl.safeyaml import YamlError, load_yaml
@@ -282,10 +282,12 @@ def _cmd_export_c(args: argparse.Namespace) -> int:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    m = load_model(args.robot)
-    print(f"{m.name}: {m.n} joints, {m.backend} functions from {m.folder}")
-    width = max(len(name) for name in m.manifest["functions"])
-    for name, info in m.manifest["functions"].items():
+    # the manifest alone, checked: nothing is loaded or compiled
+    folder, manifest = read_model_manifest(args.robot)
+    n = len(manifest["chain"]["joints"])
+    print(f"{manifest['robot']}: {n} joints, generated functions in {folder}")
+    width = max(len(name) for name in manifest["functions"])
+    for name, info in manifest["functions"].items():
         print(f"  {name:<{width}} {info['op_count']:>6} ops  {info['doc']}")
     return 0
 

@@ -25,6 +25,8 @@ True
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import ctypes
 import dataclasses
 import functools
@@ -35,6 +37,7 @@ import math
 import os
 import re
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -75,6 +78,8 @@ __all__ = [
     "is_model_path",
     "load_model",
     "model_candidates",
+    "read_model_manifest",
+    "reusing_models",
     "shipped_root",
 ]
 
@@ -653,6 +658,58 @@ def load_model(name_or_path: str | os.PathLike, backend: str = "auto") -> RobotM
     """
     if backend not in ("auto", "compiled", "serialized"):
         raise ValueError(f"backend must be auto, compiled or serialized, got {backend!r}")
+    reused = _REUSE.get()
+    if reused is not None and (str(name_or_path), backend) in reused:
+        return reused[str(name_or_path), backend]
+    model = _load_model(name_or_path, backend)
+    if reused is not None:
+        reused[str(name_or_path), backend] = model
+    return model
+
+
+#: the models loaded (and checked) within a :func:`reusing_models` block
+_REUSE: contextvars.ContextVar[dict | None] = contextvars.ContextVar("forcectrl_reuse",
+                                                                    default=None)
+
+
+@contextlib.contextmanager
+def reusing_models() -> Iterator[None]:
+    """Within the block, each model is read and checked once: a second
+    :func:`load_model` of the same name or path returns the first's (one ``simulate``
+    call asks for its model from several places; the folder is checked once per call,
+    not once per question)."""
+    if _REUSE.get() is not None:  # nested: the outer block's models
+        yield
+        return
+    token = _REUSE.set({})
+    try:
+        yield
+    finally:
+        _REUSE.reset(token)
+
+
+def read_model_manifest(name_or_path: str | os.PathLike) -> tuple[Path, dict]:
+    """The folder and manifest of a generated model, checked as :func:`load_model` checks
+    them (seal, layout, staleness against the shipped generator; a stale spec warns), with
+    nothing loaded or compiled (``forcectrl info``).
+
+    Raises
+    ------
+    ModelError
+        As :func:`load_model`.
+    """
+    folder = _locate(name_or_path)
+    manifest = _read_manifest(folder)
+    _check_seal(folder, manifest)
+    _validate_manifest(folder, manifest)
+    stale = _check(folder, manifest)
+    if stale is not None:
+        warnings.warn(stale, StaleSpecWarning, stacklevel=2)
+    return folder, manifest
+
+
+def _load_model(name_or_path: str | os.PathLike, backend: str) -> RobotModel:
+    """:func:`load_model` without the reuse of :func:`reusing_models`."""
     folder = _locate(name_or_path)
     manifest = _read_manifest(folder)
     key = (str(folder.resolve()), backend, str(cache_root()), compiler(),

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import hashlib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -310,6 +311,10 @@ class Scenario:
     """The null-space posture of a redundant arm (None for n = m)."""
     joint_stops: tuple[JointStop, ...] = ()
     """The plant's joint stops (``plant.joint_stops``)."""
+    memo: dict = field(default_factory=dict, init=False, compare=False, repr=False)
+    """Values derived from the scenario alone, kept once computed (its plant's modes,
+    :func:`forcectrl.stiffness.plant_modes`): a scenario never changes, and a copy with
+    other values (:meth:`with_overrides`, ``dataclasses.replace``) starts with none."""
 
     @property
     def steps(self) -> int:
@@ -566,11 +571,28 @@ def parse_scenario(text: str | bytes, source: str = "<string>",
     ScenarioError
         Naming the source, the field and the reason.
     """
-    try:
-        doc = load_yaml(text)
-    except YamlError as exc:
-        raise ScenarioError(source, "", str(exc)) from None
-    return _parse_doc(doc, source, name)
+    return _parse_doc(_document(text, source), source, name)
+
+
+#: parsed scenario documents by the sha256 of their bytes: a repeated run (a notebook, a
+#: sweep) re-reads the file, not its YAML
+_DOCUMENTS: dict[str, Any] = {}
+
+
+def _document(text: str | bytes, source: str) -> Any:
+    """The YAML document of ``text`` (a copy of the one parsed before for the same bytes)."""
+    data = text.encode("utf-8", "surrogatepass") if isinstance(text, str) else bytes(text)
+    key = hashlib.sha256(data).hexdigest()
+    doc = _DOCUMENTS.get(key)
+    if doc is None:
+        try:
+            doc = load_yaml(text)
+        except YamlError as exc:
+            raise ScenarioError(source, "", str(exc)) from None
+        if len(_DOCUMENTS) > 256:
+            _DOCUMENTS.clear()
+        _DOCUMENTS[key] = doc
+    return copy.deepcopy(doc)
 
 
 def _unit(src: str, field: str, v: Any) -> tuple[float, float, float]:
@@ -1000,10 +1022,7 @@ def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
                                            f"{shipped}") from None
     if not overrides:
         return parse_scenario(raw, str(p), p.stem)
-    try:
-        doc = load_yaml(raw)
-    except YamlError as exc:
-        raise ScenarioError(str(p), "", str(exc)) from None
+    doc = _document(raw, str(p))
     src = f"{p} (with overrides)"
     return _parse_doc(apply_overrides(doc, overrides, src), src, p.stem)
 

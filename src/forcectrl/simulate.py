@@ -40,7 +40,7 @@ from forcectrl.closedloop import (
     run_params,
 )
 from forcectrl.limits import limit_events, limit_warning, stop_events, stop_warning
-from forcectrl.model import RobotModel, load_model
+from forcectrl.model import RobotModel, load_model, reusing_models
 from forcectrl.runs import (
     CHUNK,
     CompiledRun,
@@ -274,6 +274,13 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_ever
         When the gains lie outside the region proven stable (:func:`forcectrl.analysis.analyze`);
         the warnings are also listed in ``Result.metrics["warnings"]``.
     """
+    with reusing_models():  # the models are read and checked once per call
+        return _simulate(scenario, engine, log_every, progress, overrides)
+
+
+def _simulate(scenario: Scenario | str | Path, engine: str, log_every: int,
+              progress: Callable[[int, int], None] | None, overrides: dict) -> Result:
+    """:func:`simulate`'s steps."""
     if isinstance(scenario, Scenario):
         sc = scenario.with_overrides(**overrides) if overrides else scenario
     else:  # the overrides join the file before it is validated (they may add a field)

@@ -118,7 +118,15 @@ def _fastest(D: np.ndarray, B: np.ndarray, names: list[str]) -> tuple[float, str
 
 def plant_modes(sc: Scenario) -> PlantModes:
     """The plant's fastest friction and contact modes at ``sc``'s start configuration, and
-    the rate of the friction the controller compensates but the plant lacks."""
+    the rate of the friction the controller compensates but the plant lacks (computed once
+    per scenario: :attr:`Scenario.memo`)."""
+    modes = sc.memo.get("plant_modes")
+    if modes is None:
+        modes = sc.memo["plant_modes"] = _plant_modes(sc)
+    return modes
+
+
+def _plant_modes(sc: Scenario) -> PlantModes:
     ps = sc.plant
     arm = load_model(ps.robot if ps is not None and ps.robot else sc.robot)
     q0 = np.array(sc.q0)
