@@ -396,3 +396,48 @@ def test_validate_takes_the_sensor(smart3_exact):
     beta = m.base_parameters.values
     assert validate(m, log, beta) > 1e-3
     assert validate(m, log, beta, sensor=Sensor(tuple(m.joint_names), offsets)) < 1e-12
+
+
+# ------------------------------------------------------------------ excitation in seconds
+def test_the_excitation_gradient_is_exact():
+    """The objective's analytic gradient (eigenvalues, the regressor's vector-Jacobian
+    product, the basis, _fit's scale and offset) against central differences, on a
+    3-joint and a 7-joint arm; its value is log cond, softened, within 0.1 of the exact."""
+    exc = importlib.import_module("forcectrl.excitation")
+    for name in ("smart3", "panda"):
+        m = load_model(name)
+        opts = ExcitationOptions()
+        n, H = m.n, opts.harmonics
+        ranges = exc.joint_ranges(m, opts)
+        grid = exc._Basis(H, opts.period, np.linspace(0, opts.period, 1000, endpoint=False))
+        ts = exc._Basis(H, opts.period, np.linspace(0, opts.period, 200, endpoint=False))
+        T = weak_directions(m).T
+        obj = exc._Objective(m, ranges, grid, ts, T, H)
+        x = np.random.default_rng(1).normal(size=2 * n * H)
+        cost, grad = obj(x)
+        exact = math.log(exc._condition(m, *exc._fit(x[:n * H].reshape(n, H),
+                                                     x[n * H:].reshape(n, H), ranges, grid),
+                                        ts, T))
+        assert exact <= cost <= exact + 0.1
+        h = 1e-6
+        fd = np.array([(obj(x + h * e)[0] - obj(x - h * e)[0]) / (2 * h)
+                       for e in np.eye(x.size)])
+        assert np.abs(grad - fd).max() <= 1e-5 * np.abs(fd).max(), name
+
+
+def test_the_standard_deviations_account_for_the_filter():
+    """The estimates' standard deviations from filtered residuals: the filter correlates the
+    noise over about 1 / sum(h^2) samples (100 at 5 Hz and 1 kHz), and the white-noise
+    formula alone reported 10 times too little (so every offset looked significant). Over
+    12 noise seeds the spread of the OLS estimates is the reported one within a factor 2."""
+    m = load_model("smart3")
+    ex = excite(m, ExcitationOptions(max_iterations=3, duration=8.0))
+    betas, stds = [], []
+    for seed in range(12):
+        _, noisy = simulate_log(m, ex, 0.01, seed)
+        res = identify(m, Log(ex.t, ex.q, noisy), method="ols", check_realisable=False,
+                       options=IdentifyOptions(offsets=False))
+        betas.append(res.beta)
+        stds.append(res.std)
+    ratio = np.std(betas, axis=0, ddof=1) / np.mean(stds, axis=0)
+    assert 0.5 < np.median(ratio) < 2, np.median(ratio)
