@@ -105,6 +105,7 @@ __all__ = [
     "transient",
     "validate",
     "validation",
+    "zero_phase_kernel",
 ]
 
 METHODS = ("lmi", "ols", "wls")
@@ -249,16 +250,22 @@ _EDGE_TOL = 1e-4
 _TOL = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9}
 
 
-def edge(sos: np.ndarray, tol: float = _EDGE_TOL) -> int:
+def zero_phase_kernel(sos: np.ndarray, pad: int) -> np.ndarray:
+    """The impulse response of the zero-phase filter ``sos`` (``sosfiltfilt``), centred
+    at index ``2 pad`` of ``4 pad + 1`` samples (``pad``: its :func:`transient`)."""
+    x = np.zeros(4 * pad + 1)
+    x[2 * pad] = 1.0
+    return scipy.signal.sosfiltfilt(sos, x, padlen=0)
+
+
+def edge(sos: np.ndarray, tol: float = _EDGE_TOL, pad: int | None = None) -> int:
     """Samples from an end of a log after which the zero-phase filter ``sos``
     (``sosfiltfilt``) has settled: its step response stays within ``tol`` of 1. Measured on
     the filter (its kernel), so a low cutoff drops what it needs and no more (about 3.3
-    periods of the cutoff for the 4th-order Butterworth at 1e-4)."""
-    P = transient(sos)
-    x = np.zeros(4 * P + 1)
-    x[2 * P] = 1.0
-    k = scipy.signal.sosfiltfilt(sos, x, padlen=0)
-    tail = np.abs(1.0 - np.cumsum(k)[2 * P:])
+    periods of the cutoff for the 4th-order Butterworth at 1e-4). ``pad``: the filter's
+    :func:`transient`, if known."""
+    P = transient(sos) if pad is None else pad
+    tail = np.abs(1.0 - np.cumsum(zero_phase_kernel(sos, P))[2 * P:])
     above = np.flatnonzero(tail > tol)
     return int(above[-1]) + 1 if above.size else 1
 
@@ -309,9 +316,7 @@ class Prepared:
         noise's variance it passes (1 without a filter; 0.01 at 5 Hz and 1 kHz)."""
         if self.sos is None:
             return 1.0
-        x = np.zeros(4 * self.pad + 1)
-        x[2 * self.pad] = 1.0
-        return float(np.sum(scipy.signal.sosfiltfilt(self.sos, x, padlen=0) ** 2))
+        return float(np.sum(zero_phase_kernel(self.sos, self.pad) ** 2))
 
     @property
     def samples(self) -> int:
@@ -450,11 +455,12 @@ def prepare(log: Log, cutoff: float | None = None, order: int = 4, offsets: bool
         raise LogError(f"{log.source}: the cutoff {fc:g} Hz must be between 0 and half the "
                        f"sample rate ({0.5 * rate:g} Hz)")
     sos = scipy.signal.butter(order, fc, fs=rate, output="sos")
-    drop = edge(sos)
+    pad = transient(sos)
+    drop = edge(sos, pad=pad)
     if N <= 2 * drop + 3 * (order + 1):
         raise LogError(f"{log.source}: {N} samples are too few to filter at "
                        f"{fc:g} Hz (the filter's ends drop {drop} samples each)")
-    return Prepared(log, fc, sos, (drop, N - drop), transient(sos, cap=N), offsets)
+    return Prepared(log, fc, sos, (drop, N - drop), min(pad, N), offsets)
 
 
 # ---------------------------------------------------------------------- the stack
