@@ -26,7 +26,8 @@ from forcectrl.identify import (
     LogError,
     identify,
     read_log,
-    validation,
+    validation_errors,
+    validation_stack,
 )
 from forcectrl.model import ModelError, load_model
 from forcectrl.outputs import plan_output, write_folder
@@ -87,19 +88,19 @@ def _cmd_excite(args: argparse.Namespace) -> int:
 
 def _validations(m, res, val: list, opts: IdentifyOptions, names: list[str]) -> dict:
     """The validation block of the report: each method's error (and the nominal model's)
-    on the validation logs, per joint for the result's, with the same cutoff and sensor."""
-    same = dataclasses.replace(opts, cutoff=res.cutoff)
+    on the validation logs, per joint for the result's, with the same cutoff and sensor:
+    the logs are read, prepared and stacked once for all of them."""
+    st = validation_stack(m, val, dataclasses.replace(opts, cutoff=res.cutoff), res.delay)
     nominal = np.asarray(res.torque_scale * m.base_parameters.values)
-    got = validation(m, val, res.beta, same, res.sensor)
+    got = validation_errors(st, res.beta, res.sensor.offsets)
     out = {"logs": names, "relative_error": got["relative_error"],
-           "nominal_relative_error": validation(m, val, nominal, same, res.sensor)[
+           "nominal_relative_error": validation_errors(st, nominal, res.sensor.offsets)[
                "relative_error"],
            "per_joint": {j: {"rms": float(r), "relative": float(e)} for j, r, e in
                          zip(m.joint_names, got["rms"], got["relative"], strict=True)}}
     if res.estimates:
-        out["methods"] = {k: validation(m, val, v["beta"], same,
-                                        _sensor_of(res, v))["relative_error"]
-                          for k, v in res.estimates.items()}
+        out["methods"] = {k: validation_errors(st, v["beta"], _sensor_of(res, v).offsets)[
+            "relative_error"] for k, v in res.estimates.items()}
     return out
 
 
