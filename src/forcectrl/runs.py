@@ -6,13 +6,15 @@ per-user cache (:mod:`forcectrl.cache`) by what its code depends on
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import ctypes
 import hashlib
 import json
 import os
 import threading
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import casadi as ca
@@ -76,6 +78,9 @@ def _compiled_run(make_step: Callable[[], ca.Function], steps: int, key: str
         return VMRun(make_run())
 
     def build(work: Path) -> Path:
+        tell = _ON_BUILD.get()
+        if tell is not None:
+            tell()
         cg = ca.CodeGenerator("run.c", {"casadi_int": "long long int"})
         cg.add(make_run())
         cg.generate(str(work) + os.sep)
@@ -88,6 +93,23 @@ def _compiled_run(make_step: Callable[[], ca.Function], steps: int, key: str
                       CacheWarning, stacklevel=3)
         return VMRun(make_run())
     return CompiledRun(lib, funcs["closed_loop_run"])
+
+
+#: called (no arguments) when a compiled run is about to be generated and compiled, the
+#: disk cache having none (a sweep's progress bar says so: :func:`announcing_builds`)
+_ON_BUILD: contextvars.ContextVar[Callable[[], None] | None] = contextvars.ContextVar(
+    "forcectrl_on_build", default=None)
+
+
+@contextlib.contextmanager
+def announcing_builds(tell: Callable[[], None]) -> Iterator[None]:
+    """Within the block, ``tell()`` is called before a compiled run is built (generated
+    and compiled because neither this process nor the disk cache holds it)."""
+    token = _ON_BUILD.set(tell)
+    try:
+        yield
+    finally:
+        _ON_BUILD.reset(token)
 
 
 class VMRun:

@@ -38,7 +38,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from forcectrl.model import ModelError, is_model_path, load_model
+from forcectrl.model import ModelError, is_model_path, load_model, reusing_models
+from forcectrl.runs import announcing_builds
 from forcectrl.safeyaml import YamlError, load_yaml, show
 from forcectrl.scenario import (
     Scenario,
@@ -225,8 +226,24 @@ def _local(base: Scenario, runs: list[dict], workers: int, bar) -> list[dict]:
     rows: list[dict | None] = [None] * len(runs)
     lock = threading.Lock()
 
+    models: dict = {}  # the sweep's models, read and checked once for all its runs
+    built = [0]
+
+    def tell() -> None:  # a run of a new structure is compiled, once, for all its runs
+        with lock:
+            built[0] += 1
+            if bar is not None:
+                bar.set_description_str(f"sweep (compiling closed loop #{built[0]}, once "
+                                        f"for every run of its structure)")
+                bar.refresh()
+
     def task(i: int) -> None:
-        rows[i] = _one(base, runs[i])
+        with reusing_models(models), announcing_builds(tell):
+            rows[i] = _one(base, runs[i])
+        if bar is not None and built[0]:
+            with lock:
+                bar.set_description_str(f"sweep ({built[0]} closed loop(s) compiled)",
+                                        refresh=False)
         if bar is not None:
             with lock:
                 bar.update(1)
