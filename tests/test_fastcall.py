@@ -235,3 +235,67 @@ def test_broadcast_inputs_are_never_copied_to_full_size(monkeypatch):
     # strided and reversed views take no copy either
     Q = np.random.default_rng(5).uniform(-1, 1, (20, 12))
     np.testing.assert_array_equal(m.g(Q[::-2, 3:9]), m.g(Q[::-2, 3:9].copy()))
+
+
+# ------------------------------------------------------------ lanes kernels (issue 30)
+
+def test_lanes_kernels_give_the_single_calls_bit_for_bit():
+    """Every function the Puma's batches run through a lanes kernel (four samples per
+    vector): batches of 1 to 9 samples (a short last block), strided and broadcast inputs,
+    and 20,000 states, each sample equal bit for bit to its single call, and to CasADi's
+    own evaluation to 1e-14 relative."""
+    m = load_model("puma560")
+    lanes = {name for name in m.functions
+             if (c := m.calls.caller(name)) is not None and c._lanes is not None}
+    assert {"rnea", "nle", "C", "J", "fk", "terms", "regressor"} <= lanes
+    S = _states(m.n, 20_000, seed=7)
+    S["q"][:40] *= 1e3  # far from the first turn: sin and cos still the libm's
+    for name, names in METHODS.items():
+        args = [S[k] for k in names.split()]
+        method = getattr(m, name)
+        full = method(*args)
+        for count in (1, 2, 3, 4, 5, 7, 9):
+            part = method(*(a[:count] for a in args))
+            assert np.array_equal(part, full[:count]), (name, count)
+        for s in range(0, 20_000, 2_003):
+            assert np.array_equal(full[s], method(*(a[s] for a in args))), (name, s)
+        strided = method(*(a[::-3] for a in args))
+        assert np.array_equal(strided, full[::-3]), name
+        ref = _casadi(m, name, *(a[11] for a in args))
+        assert np.abs(full[11] - ref).max() <= 1e-14 * max(1.0, np.abs(ref).max()), name
+    one = m.rnea(S["q"][5], np.broadcast_to(S["qd"][5], (9, m.n)), S["qdd"][:9])
+    assert np.array_equal(one[3], m.rnea(S["q"][5], S["qd"][5], S["qdd"][3]))
+
+
+def test_sin_and_cos_of_one_variable_share_a_sincos_only_while_it_holds():
+    """A sin and a cos of the same variable become one sincos at the first; a variable
+    assigned between them (CasADi reuses its temporaries) keeps two calls."""
+    from forcectrl.lanes import _sincos_pairs
+
+    lines = ["  a1=sin(a0);", "  a2=(a1*a1);", "  a3=cos(a0);",   # paired
+             "  a4=sin(a5);", "  a5=(a2+a3);", "  a6=cos(a5);",   # a5 changed between
+             "  a7=cos(a8);", "  a8=sin(a8);"]                    # cos first, overwritten
+    out = _sincos_pairs(lines)
+    assert set(out) == {0, 2, 6, 7}
+    assert "fc_l_sincos(a0, &fc_t0s, &fc_t0c); a1=fc_t0s;" in out[0]
+    assert out[2] == "  a3=fc_t0c;" and out[7] == "  a8=fc_t6s;"
+
+
+def test_auto_workers_are_bounded_and_change_nothing(monkeypatch):
+    """``workers="auto"`` (the default) takes one thread per 8192 samples at most and no
+    more than the free cores; its results are the serial ones bit for bit."""
+    import forcectrl.fastcall as fc
+
+    monkeypatch.setattr(fc.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    cores = len(fc.os.sched_getaffinity(0))
+    assert fc.auto_workers(100) == 1 and fc.auto_workers(8191) == 1
+    assert fc.auto_workers(10**9) == min(cores, fc.MAX_WORKERS)
+    monkeypatch.setattr(fc.os, "getloadavg", lambda: (50.0, 0.0, 0.0))
+    assert fc.auto_workers(10**9) == 1  # a busy machine: no thread added
+    m = load_model("puma560")
+    S = _states(m.n, 3 * fc.AUTO_SAMPLES + 5)
+    monkeypatch.setattr(fc.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert np.array_equal(m.rnea(S["q"], S["qd"], S["qdd"]),
+                          m.rnea(S["q"], S["qd"], S["qdd"], workers=1))
+    with pytest.raises(ValueError, match="'auto'"):
+        m.B(S["q"], workers="all")

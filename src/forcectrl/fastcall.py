@@ -30,89 +30,28 @@ import os
 import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any
+from pathlib import Path
+from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
 
-__all__ = ["EXT_C", "HELPER_C", "MAX_IO", "MAX_WORKERS", "FunctionCaller", "ModelCalls",
-           "extension", "out_shape"]
+from forcectrl.lanes import LANES, lanes_symbol
+
+__all__ = ["AUTO_SAMPLES", "EXT_C", "HELPER_C", "MAX_IO", "MAX_WORKERS", "FunctionCaller",
+           "ModelCalls", "Workers", "auto_workers", "extension", "out_shape"]
+
+#: a batch's threads: a whole number >= 1, or ``"auto"`` (:func:`auto_workers`)
+Workers = int | Literal["auto"]
 
 #: most inputs or outputs of a function the helper calls
 MAX_IO = 16
 #: most threads a batched call uses, whatever ``workers`` asks (one per sample at most)
 MAX_WORKERS = 64
 
-#: the C helper compiled beside the generated functions (one translation unit)
-HELPER_C = r"""
-/* forcectrl: run a generated CasADi function over N samples on dense numpy memory. */
-#include <math.h>
-#include <string.h>
-
-#define FC_MAX_IO 16
-typedef int (*fc_casadi_fn)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*,
-                            int);
-typedef struct {
-  void* f;                          /* the generated function */
-  long long n_in, n_out;
-  const double* arg[FC_MAX_IO];     /* sample 0 of each input */
-  long long in_size[FC_MAX_IO];     /* entries of one sample */
-  long long in_stride[FC_MAX_IO];   /* doubles from one sample to the next (0: broadcast) */
-  double* res[FC_MAX_IO];           /* sample 0 of each dense output */
-  long long nnz[FC_MAX_IO];         /* structural non-zeros of each output */
-  long long numel[FC_MAX_IO];       /* dense entries of one output sample */
-  const long long* dst[FC_MAX_IO];  /* position of each non-zero in the dense sample, or
-                                       NULL: the non-zeros are the dense sample */
-  casadi_int* iw;
-  double* w;
-  double* nz;                       /* room for the non-zeros of every output */
-  long long bad_arg;                /* set with a non-finite input */
-} fc_plan;
-
-/* 0 when every input of the n samples is finite; else 1 + the first sample with a
-   non-finite input (its argument in bad_arg). Run before a batch writes anything. */
-long long fc_check(fc_plan* p, long long n) {
-  for (long long s = 0; s < n; ++s) {
-    for (long long i = 0; i < p->n_in; ++i) {
-      const double* a = p->arg[i] + s * p->in_stride[i];
-      for (long long k = 0; k < p->in_size[i]; ++k) {
-        if (!isfinite(a[k])) { p->bad_arg = i; return s + 1; }
-      }
-    }
-  }
-  return 0;
-}
-
-/* 0 when done; 1 + the sample index of a non-finite input (its argument in bad_arg);
-   -1 when the function reports an error. */
-long long fc_run(fc_plan* p, long long n) {
-  const casadi_real* argv[FC_MAX_IO];
-  casadi_real* resv[FC_MAX_IO];
-  fc_casadi_fn f = (fc_casadi_fn)p->f;
-  for (long long s = 0; s < n; ++s) {
-    for (long long i = 0; i < p->n_in; ++i) {
-      const double* a = p->arg[i] + s * p->in_stride[i];
-      for (long long k = 0; k < p->in_size[i]; ++k) {
-        if (!isfinite(a[k])) { p->bad_arg = i; return s + 1; }
-      }
-      argv[i] = a;
-    }
-    double* nz = p->nz;
-    for (long long j = 0; j < p->n_out; ++j) {
-      if (p->dst[j]) { resv[j] = nz; nz += p->nnz[j]; }
-      else resv[j] = p->res[j] + s * p->numel[j];
-    }
-    if (f(argv, resv, p->iw, p->w, 0)) return -1;
-    for (long long j = 0; j < p->n_out; ++j) {
-      if (!p->dst[j]) continue;
-      double* o = p->res[j] + s * p->numel[j];
-      memset(o, 0, (size_t)p->numel[j] * sizeof(double));
-      for (long long k = 0; k < p->nnz[j]; ++k) o[p->dst[j][k]] = resv[j][k];
-    }
-  }
-  return 0;
-}
-"""
+#: the C helper compiled beside the generated functions (one translation unit): the
+#: batch loops and the lanes kernels' helpers (``csrc/fc_batch.c``)
+HELPER_C = (Path(__file__).resolve().parent / "csrc" / "fc_batch.c").read_text(encoding="utf-8")
 
 _DP = ctypes.POINTER(ctypes.c_double)
 _LLP = ctypes.POINTER(ctypes.c_longlong)
@@ -126,7 +65,8 @@ class _Plan(ctypes.Structure):
                 ("nnz", ctypes.c_longlong * MAX_IO), ("numel", ctypes.c_longlong * MAX_IO),
                 ("dst", ctypes.c_void_p * MAX_IO), ("iw", ctypes.c_void_p),
                 ("w", ctypes.c_void_p), ("nz", ctypes.c_void_p),
-                ("bad_arg", ctypes.c_longlong)]
+                ("bad_arg", ctypes.c_longlong), ("lanes", ctypes.c_void_p),
+                ("lanebuf", ctypes.c_void_p)]
 
 
 class _Thread:
@@ -163,6 +103,9 @@ class FunctionCaller:
             raise ValueError(f"{symbol}: more than {MAX_IO} inputs or outputs")
         self.symbol = symbol
         self._f = ctypes.cast(getattr(dll, symbol), ctypes.c_void_p).value
+        kernel = getattr(dll, lanes_symbol(symbol), None)
+        self._lanes = None if kernel is None else ctypes.cast(kernel, ctypes.c_void_p).value
+        """The lanes kernel (:mod:`forcectrl.lanes`) of a batch, or None."""
         self.run = dll.fc_run
         """The helper ``fc_run(plan, n)``."""
         self.check = dll.fc_check
@@ -208,9 +151,10 @@ class FunctionCaller:
         self._local = threading.local()
 
     def plan(self, ins: Sequence[np.ndarray], strides: Sequence[int],
-             outs: Sequence[np.ndarray]) -> tuple[_Plan, list[Any]]:
+             outs: Sequence[np.ndarray], lanes: bool = False) -> tuple[_Plan, list[Any]]:
         """A plan over the given memory (sample 0 of each input and output) with its own
-        work arrays; returns it and the arrays it points at (keep them alive)."""
+        work arrays; returns it and the arrays it points at (keep them alive). ``lanes``:
+        a batch's, through the lanes kernel where the function has one."""
         p = _Plan()
         p.f = self._f
         p.n_in, p.n_out = len(ins), len(outs)
@@ -229,6 +173,10 @@ class FunctionCaller:
             dst = self._dst[j]
             p.dst[j] = None if dst is None else dst.ctypes.data
         p.iw, p.w, p.nz = iw.ctypes.data, w.ctypes.data, nz.ctypes.data
+        if lanes and self._lanes is not None:
+            buf = np.zeros(LANES * (sum(self.in_sizes) + sum(self._nnz)))
+            p.lanes, p.lanebuf = self._lanes, buf.ctypes.data
+            keep.append(buf)
         return p, keep
 
     def extension_caller(self, ext: Any, what: str) -> Any:
@@ -266,7 +214,7 @@ class FunctionCaller:
         return [o.copy() for o in st.outs]
 
     def batch(self, args: Sequence[np.ndarray], batched: Sequence[bool], count: int,
-              what: str, workers: int = 1,
+              what: str, workers: Workers = 1,
               out: Sequence[np.ndarray] | None = None) -> list[np.ndarray]:
         """``count`` evaluations. ``args[i]`` is (count, size) where ``batched[i]`` (float64,
         each sample contiguous, any whole-element step from one sample to the next, 0 for a
@@ -281,13 +229,14 @@ class FunctionCaller:
             raise self.failure(rc, p, what, rc - 1)
         outs = list(out) if out is not None else [np.empty((count, *s))
                                                   for s in self.out_shapes]
-        workers = max(1, min(int(workers), count, MAX_WORKERS))
+        workers = (auto_workers(count) if isinstance(workers, str)
+                   else max(1, min(int(workers), count, MAX_WORKERS)))
         edges = [count * k // workers for k in range(workers + 1)]
 
         def part(k: int) -> tuple[int, _Plan, int]:
             lo, hi = edges[k], edges[k + 1]
             ins = [a[lo:] if b else a for a, b in zip(args, batched, strict=True)]
-            p, keep = self.plan(ins, strides, [o[lo:] for o in outs])
+            p, keep = self.plan(ins, strides, [o[lo:] for o in outs], lanes=True)
             rc = self.run(ctypes.addressof(p), hi - lo)
             del keep
             return rc, p, lo
@@ -501,10 +450,11 @@ class ModelCalls:
         return self.meta(name)[2]
 
     def call1(self, name: str, args: Sequence[Any], out: Any = None,
-              workers: int = 1) -> np.ndarray:
+              workers: Workers = "auto") -> np.ndarray:
         """:meth:`call` of a one-output function: the output. A single call of 1-D float64
         arrays goes straight through the extension (:data:`EXT_C`)."""
-        if out is None and type(workers) is int and workers == 1:
+        if out is None and ((type(workers) is str and workers == "auto")
+                                or (type(workers) is int and workers == 1)):
             r = self._extension(name, args)
             if r is not NotImplemented:
                 return r
@@ -527,9 +477,11 @@ class ModelCalls:
         return f
 
     def call(self, name: str, args: Sequence[Any], out: Any = None,
-             workers: int = 1) -> list[np.ndarray]:
+             workers: Workers = "auto") -> list[np.ndarray]:
         """Evaluate ``name`` on ``args`` (single or batched): its outputs as arrays."""
-        if out is None and type(workers) is int and workers == 1 and self.dll is not None:
+        if (out is None and ((type(workers) is str and workers == "auto")
+                                or (type(workers) is int and workers == 1))
+                and self.dll is not None):
             r = self._extension(name, args)
             if r is not NotImplemented:
                 return list(r) if isinstance(r, tuple) else [r]
@@ -622,15 +574,40 @@ class ModelCalls:
                 outs[j][s] = (dense.T if flips[j] else dense).reshape(outs[j].shape[1:])
 
 
-def _workers(what: str, workers: Any) -> int:
-    """``workers`` as an int >= 1 (any integer type: numpy's too; never a bool or a float)."""
+def _workers(what: str, workers: Any) -> int | str:
+    """``workers`` as an int >= 1 (any integer type: numpy's too; never a bool or a float),
+    or ``"auto"`` (:func:`auto_workers`, resolved once the batch's size is known)."""
+    if isinstance(workers, str) and workers == "auto":
+        return "auto"
     try:
         k = operator.index(workers) if not isinstance(workers, bool) else None
     except TypeError:
         k = None
     if k is None or k < 1:
-        raise ValueError(f"{what}: workers must be a whole number >= 1, got {workers!r}")
+        raise ValueError(f"{what}: workers must be a whole number >= 1 or 'auto', got "
+                         f"{workers!r}")
     return k
+
+
+#: samples per thread below which ``workers="auto"`` adds no thread (a thread's start and
+#: join cost about what a few hundred samples do)
+AUTO_SAMPLES = 8192
+
+
+def auto_workers(count: int) -> int:
+    """Threads of a ``workers="auto"`` batch of ``count`` samples: the cores this process
+    may run on that the rest of the machine leaves free (the last minute's load average,
+    this call's own thread excepted), at most one per :data:`AUTO_SAMPLES` samples and
+    :data:`MAX_WORKERS`; at least 1."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    try:
+        busy = max(0, round(os.getloadavg()[0]) - 1)
+    except OSError:
+        busy = 0
+    return max(1, min(cores - busy, count // AUTO_SAMPLES, MAX_WORKERS))
 
 
 #: the Python extension behind the single calls: a callable per generated function that

@@ -56,9 +56,10 @@ from forcectrl.cache import (
     load_library,
     record_path,
 )
-from forcectrl.fastcall import HELPER_C, ModelCalls
+from forcectrl.fastcall import HELPER_C, ModelCalls, Workers
 from forcectrl.integrity import FIELD as _SEAL
 from forcectrl.integrity import check_seal
+from forcectrl.lanes import lanes_kernel
 from forcectrl.outputs import our_files, recover
 from forcectrl.parameters import (
     BaseParameters,
@@ -87,6 +88,8 @@ _PKG = Path(__file__).resolve().parent
 _MANIFEST = "manifest.json"
 _SCHEMA = 1
 _CFLAGS = (["-O2", "-fPIC", "-shared", "-std=c99"],)
+#: the code that writes a model library's lanes kernels (:mod:`forcectrl.lanes`): in its key
+_LANES_DIGEST = hashlib.sha256((_PKG / "lanes.py").read_bytes()).hexdigest()
 #: functions every generated folder must have (the methods of :class:`RobotModel`)
 MODEL_FUNCTIONS = ("fk", "J", "Jdot", "B", "C", "g", "friction", "nle", "rnea", "fd", "R", "Jg",
                    "Jg_drift", "frames", "terms")
@@ -466,7 +469,9 @@ class RobotModel:
     Every method takes one sample (``q`` of n entries: results of the shapes below) or a
     batch with numpy's conventions (``q`` of shape (N, n), or (..., n), broadcast against
     the other arguments: results of shape (N, ...)); ``out=`` writes into a given
-    C-contiguous float64 array, ``workers=`` splits a batch over threads. With a compiled
+    C-contiguous float64 array, ``workers=`` splits a batch over threads (``"auto"``, the
+    default: the free cores for a batch of thousands of samples, one thread for a small one;
+    the results are the same bit for bit whatever the workers). With a compiled
     library the calls go straight to the generated C (:mod:`forcectrl.fastcall`); a
     wrong length or a non-finite input is refused with a ``ValueError`` naming it.
     """
@@ -513,80 +518,86 @@ class RobotModel:
         return {j["name"]: dict(j["limits"]) for j in self.manifest["chain"]["joints"]
                 if isinstance(j.get("limits"), dict)}
 
-    def fk(self, q: ArrayLike, out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
+    def fk(self, q: ArrayLike, out: np.ndarray | None = None,
+           workers: Workers = "auto") -> np.ndarray:
         """Tool-point position p(q) in the base frame, shape (3,)."""
         return self.calls.call1("fk", (q,), out, workers)
 
-    def J(self, q: ArrayLike, out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
+    def J(self, q: ArrayLike, out: np.ndarray | None = None,
+          workers: Workers = "auto") -> np.ndarray:
         """Translational Jacobian (3, n) of eq. (2): pdot = J(q) qd."""
         return self.calls.call1("J", (q,), out, workers)
 
     def Jdot(self, q: ArrayLike, qd: ArrayLike, out: np.ndarray | None = None,
-             workers: int = 1) -> np.ndarray:
+             workers: Workers = "auto") -> np.ndarray:
         """Time derivative of the Jacobian (3, n)."""
         return self.calls.call1("Jdot", (q, qd), out, workers)
 
-    def B(self, q: ArrayLike, out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
+    def B(self, q: ArrayLike, out: np.ndarray | None = None,
+          workers: Workers = "auto") -> np.ndarray:
         """Inertia matrix (n, n) of eq. (1), rotor inertia included."""
         return self.calls.call1("B", (q,), out, workers)
 
     def C(self, q: ArrayLike, qd: ArrayLike, out: np.ndarray | None = None,
-          workers: int = 1) -> np.ndarray:
+          workers: Workers = "auto") -> np.ndarray:
         """Coriolis/centrifugal matrix (n, n) of eq. (1), Christoffel form."""
         return self.calls.call1("C", (q, qd), out, workers)
 
-    def g(self, q: ArrayLike, out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
+    def g(self, q: ArrayLike, out: np.ndarray | None = None,
+          workers: Workers = "auto") -> np.ndarray:
         """Gravity torques (n,) of eq. (1)."""
         return self.calls.call1("g", (q,), out, workers)
 
     def friction(self, qd: ArrayLike, out: np.ndarray | None = None,
-                 workers: int = 1) -> np.ndarray:
+                 workers: Workers = "auto") -> np.ndarray:
         """Friction torques d(qd), shape (n,), of eq. (1)."""
         return self.calls.call1("friction", (qd,), out, workers)
 
-    def R(self, q: ArrayLike, out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
+    def R(self, q: ArrayLike, out: np.ndarray | None = None,
+          workers: Workers = "auto") -> np.ndarray:
         """Tool frame rotation (3, 3) in the base frame."""
         return self.calls.call1("R", (q,), out, workers)
 
-    def Jg(self, q: ArrayLike, out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
+    def Jg(self, q: ArrayLike, out: np.ndarray | None = None,
+           workers: Workers = "auto") -> np.ndarray:
         """Geometric Jacobian (6, n) of the tool frame, base frame, linear rows on top."""
         return self.calls.call1("Jg", (q,), out, workers)
 
     def Jg_drift(self, q: ArrayLike, qd: ArrayLike, out: np.ndarray | None = None,
-                 workers: int = 1) -> np.ndarray:
+                 workers: Workers = "auto") -> np.ndarray:
         """Jg_dot qd, shape (6,): classical linear and angular acceleration at qdd = 0."""
         return self.calls.call1("Jg_drift", (q, qd), out, workers)
 
     def frames(self, q: ArrayLike, out: np.ndarray | None = None,
-               workers: int = 1) -> np.ndarray:
+               workers: Workers = "auto") -> np.ndarray:
         """The arm's skeleton at q, shape (n + 2, 3): the base origin, the origin of every
         link frame (base to tip) and the tool point, base frame."""
         return self.calls.call1("frames", (q,), out, workers)
 
     def nle(self, q: ArrayLike, qd: ArrayLike, out: np.ndarray | None = None,
-            workers: int = 1) -> np.ndarray:
+            workers: Workers = "auto") -> np.ndarray:
         """Nonlinear effects C(q, qd) qd + g(q), shape (n,)."""
         return self.calls.call1("nle", (q, qd), out, workers)
 
     def rnea(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: np.ndarray | None = None,
-             workers: int = 1) -> np.ndarray:
+             workers: Workers = "auto") -> np.ndarray:
         """Inverse dynamics B qdd + C qd + g of eq. (1) (friction excluded), shape (n,)."""
         return self.calls.call1("rnea", (q, qd, qdd), out, workers)
 
     def fd(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, out: np.ndarray | None = None,
-           workers: int = 1) -> np.ndarray:
+           workers: Workers = "auto") -> np.ndarray:
         """Forward dynamics qdd = B^-1 (tau - C qd - g) (friction excluded), shape (n,)."""
         return self.calls.call1("fd", (q, qd, tau), out, workers)
 
     def regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
-                  out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
+                  out: np.ndarray | None = None, workers: Workers = "auto") -> np.ndarray:
         """The regressor Y (n, 13 n): ``Y theta = rnea(q, qd, qdd) + friction(qd)`` with
         theta the standard parameters (:attr:`parameters`)."""
         self._has("regressor")
         return self.calls.call1("regressor", (q, qd, qdd), out, workers)
 
     def base_regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
-                       out: np.ndarray | None = None, workers: int = 1) -> np.ndarray:
+                       out: np.ndarray | None = None, workers: Workers = "auto") -> np.ndarray:
         """The base regressor Y_b (n, p_b): ``Y_b beta = Y theta`` with ``beta = K theta``
         (:attr:`base_parameters`)."""
         self._has("base_regressor")
@@ -615,7 +626,8 @@ class RobotModel:
             raise ModelError(f"{self.folder} has no {name} function (generated before the "
                              f"regressor existed); {_regen_hint(self.folder, self.manifest)}")
 
-    def terms(self, q: ArrayLike, qd: ArrayLike, workers: int = 1) -> dict[str, np.ndarray]:
+    def terms(self, q: ArrayLike, qd: ArrayLike,
+              workers: Workers = "auto") -> dict[str, np.ndarray]:
         """p, J, Jdot, B, C, g (and R, Jg, Jg_drift) in one call, by name."""
         f = self.functions["terms"]
         res = self.calls.call("terms", (q, qd), None, workers)
@@ -626,7 +638,7 @@ def _library_key(manifest: dict) -> str:
     """Cache key of a model library: the C source's sha256, flags, compiler, CasADi."""
     h = hashlib.sha256(manifest["files"][manifest["c"]["source"]].encode())
     h.update(json.dumps([_CFLAGS, compiler(), ca.__version__,
-                         hashlib.sha256(HELPER_C.encode()).hexdigest()]).encode())
+                         hashlib.sha256(HELPER_C.encode()).hexdigest(), _LANES_DIGEST]).encode())
     return h.hexdigest()
 
 
@@ -673,15 +685,19 @@ _REUSE: contextvars.ContextVar[dict | None] = contextvars.ContextVar("forcectrl_
 
 
 @contextlib.contextmanager
-def reusing_models() -> Iterator[None]:
+def reusing_models(store: dict | None = None) -> Iterator[None]:
     """Within the block, each model is read and checked once: a second
     :func:`load_model` of the same name or path returns the first's (one ``simulate``
     call asks for its model from several places; the folder is checked once per call,
-    not once per question)."""
+    not once per question).
+
+    ``store`` shares the models between blocks on several threads (a sweep's workers: a
+    context variable does not cross into a thread pool); by default the block has its own.
+    """
     if _REUSE.get() is not None:  # nested: the outer block's models
         yield
         return
-    token = _REUSE.set({})
+    token = _REUSE.set({} if store is None else store)
     try:
         yield
     finally:
@@ -739,9 +755,12 @@ def _load_model(name_or_path: str | os.PathLike, backend: str) -> RobotModel:
     if backend == "compiled" or (backend == "auto" and compiler() is not None):
         source = folder / manifest["c"]["source"]
 
-        def build(work: Path) -> Path:  # the generated C and the direct-call helper
+        def build(work: Path) -> Path:  # the generated C, the batch helper, the kernels
             unit = work / "unit.c"
-            unit.write_bytes(read_bounded(source, 1 << 30) + HELPER_C.encode())
+            text = read_bounded(source, 1 << 30).decode("utf-8", errors="replace")
+            kernels = [k for info in manifest["functions"].values()
+                       if (k := lanes_kernel(text, info["symbol"])) is not None]
+            unit.write_text(text + HELPER_C + "\n".join(kernels), encoding="utf-8")
             return compile_shared(unit, work / "lib.so", _CFLAGS)
 
         symbols = {short: info["symbol"] for short, info in manifest["functions"].items()}
