@@ -3,9 +3,15 @@
 Both use the same per-sample closed-loop function (controller + 4 RK4 substeps); the
 compiled run's one-off code generation and compilation are excluded (printed apart); the
 compiled time is the best of 20 calls (the shared machine is noisy).
-Run: ``python benchmarks/closed_loop.py [scenario ...]`` (default: paper_adaptive, the
-6-joint puma560_adaptive and the 7-joint panda_adaptive). CPU time of this thread
+Run from the repository top: ``python -m benchmarks.closed_loop [scenario ...]``
+(default: paper_adaptive, the 6-joint puma560_adaptive and the 7-joint panda_adaptive).
+CPU time of this thread
 (``CLOCK_THREAD_CPUTIME_ID``) beside the wall time.
+
+For the paper's setting, the same closed loop on Pinocchio + NumPy
+(``benchmarks/reference_loop.py``) in the same process, against a repeated
+``forcectrl.simulate()``, and where the time of such a call goes (cProfile on the thread's
+CPU clock).
 
 Then the cost of the world that pushes back (issue 28), per sample of the compiled run
 against the plain loop in the same process: friction at the contact, the force loop on the
@@ -105,7 +111,9 @@ def bench(name: str) -> None:
                                         stiffness=sc.environment.stiffness * 1.01))
                   for _ in range(10))
     print(f"  repeated forcectrl.simulate() with other gains: {api * 1e3:.1f} ms CPU "
-          f"({api / cpu:.2f}x the bare compiled call; target <= 1.2x)")
+          f"({api / cpu:.2f}x the bare compiled call; target <= 1.1x)")
+    breakdown(sc)
+    reference(sc, api)
     step = closed_loop_step(model, sc)
 
     def loop():
@@ -115,6 +123,62 @@ def bench(name: str) -> None:
     t_loop = _timed(loop)
     print(f"  Python loop over the same step: {t_loop * 1e3:.0f} ms per scenario "
           f"(x{t_loop / best:.0f})")
+
+
+#: the parts of a simulate() call timed by :func:`breakdown` (function, label)
+PARTS = (("_run_compiled", "compiled run (chunks, their checks, the log)"),
+         ("__call__", "  of which the compiled chunks themselves"),
+         ("_check_run", "  of which the per-chunk checks"),
+         ("load_scenario", "scenario (cached parse, overrides, validation)"),
+         ("load_model", "model lookups (read and checked once per call)"),
+         ("resolve_substeps", "substeps for the contact (plant modes)"),
+         ("gain_warnings", "stability analysis (Theorem 2, sampled loops)"),
+         ("compute_metrics", "metrics"),
+         ("limit_events", "joint limit events"))
+
+
+def breakdown(sc, calls: int = 20) -> None:
+    """Where a repeated simulate() call spends its CPU time: cProfile with the thread's CPU
+    clock over ``calls`` calls (each with other gains), cumulative time per part."""
+    import cProfile
+    import pstats
+
+    prof = cProfile.Profile(timer=time.thread_time)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prof.enable()
+        for i in range(calls):
+            simulate(sc.source if sc.source.endswith(".yaml") else sc,
+                     gamma=sc.gains.gamma * (1 + 0.01 * i) or None)
+        prof.disable()
+    stats = pstats.Stats(prof).stats  # (file, line, name) -> (cc, nc, tt, ct, callers)
+    total = sum(v[2] for v in stats.values()) / calls
+    print(f"  one repeated call under the profiler, {total * 1e3:.1f} ms CPU:")
+    for name, label in PARTS:
+        ct = sum(v[3] for (f, _, fn), v in stats.items() if fn == name
+                 and "forcectrl" in f) / calls
+        print(f"    {label:52s} {ct * 1e3:6.2f} ms ({ct / total:5.1%})")
+
+
+def reference(sc, api: float) -> None:
+    """The same closed loop on Pinocchio + NumPy (benchmarks/reference_loop.py), timed in
+    this process, against the repeated simulate() call's CPU time ``api``."""
+    from benchmarks.reference_loop import ReferenceLoop
+
+    try:
+        loop = ReferenceLoop(resolve_substeps(sc))
+    except ValueError as exc:
+        print(f"  Pinocchio + NumPy reference loop: not for this scenario ({exc})")
+        return
+    t0 = time.clock_gettime(time.CLOCK_THREAD_CPUTIME_ID)
+    ref = loop.run()
+    t_ref = time.clock_gettime(time.CLOCK_THREAD_CPUTIME_ID) - t0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ours = simulate(sc)
+    df = np.abs(ref["f"] - ours.f).max()
+    print(f"  Pinocchio + NumPy reference loop: {t_ref:.2f} s CPU (forces agree to "
+          f"{df:.1e} N); repeated simulate() is x{t_ref / api:.0f} faster (target x500)")
 
 
 def _cpu(fn) -> float:
