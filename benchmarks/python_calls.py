@@ -4,9 +4,10 @@ Per call (CPU us, best of 7 runs of 2000 calls over 64 random states): ``m.B``, 
 ``m.rnea``, ``m.fd`` (the compiled C called directly, :mod:`forcectrl.fastcall`) beside
 ``pin.crba``, ``pin.nonLinearEffects``, ``pin.rnea`` and ``pin.aba`` on the same arm, and
 the CasADi ``Function`` call the methods made before (``m.functions[name]``). Batched: ``rnea``
-over 20,000 states in one call (one thread, and ``workers=2``) beside a Python loop of
+over 20,000 states in one call (one thread; and the wall time of ``workers=2`` and of the
+default ``workers="auto"``) beside a Python loop of
 ``pin.rnea`` over the same states. ``CLOCK_THREAD_CPUTIME_ID`` for the single-thread
-figures, wall time for ``workers=2``.
+figures.
 
 Run from the repository top: ``python -m benchmarks.python_calls [robot ...]`` (default: the
 shipped ``puma560`` and the dense 6-joint test arm ``dense6``, generated into a temporary
@@ -25,6 +26,7 @@ import pinocchio as pin
 
 from benchmarks.model import _pinocchio_model
 from forcectrl import load_model
+from forcectrl.fastcall import auto_workers
 from modelgen.emit import generate
 from modelgen.robot import load_robot
 from tests.conftest import spec_path
@@ -79,11 +81,16 @@ def bench(robot: str, folder: Path | None) -> None:
     for i in range(BATCH):
         pin.rnea(pm, pd, Qb[i], QDb[i], QDDb[i])
     loop = _cpu() - t
-    batch = min(_timed_cpu(lambda: m.rnea(Qb, QDb, QDDb)) for _ in range(5))
+    batch = min(_timed_cpu(lambda: m.rnea(Qb, QDb, QDDb, workers=1)) for _ in range(5))
+    wall1 = min(_timed_wall(lambda: m.rnea(Qb, QDb, QDDb, workers=1)) for _ in range(5))
     wall2 = min(_timed_wall(lambda: m.rnea(Qb, QDb, QDDb, workers=2)) for _ in range(5))
-    print(f"\nrnea over {BATCH} states: one batched call {batch * 1e3:.2f} ms CPU "
-          f"({batch / BATCH * 1e9:.0f} ns per state), workers=2 {wall2 * 1e3:.2f} ms wall; "
-          f"a Python loop of pin.rnea {loop * 1e3:.1f} ms CPU: ratio {batch / loop:.3f}")
+    auto = min(_timed_wall(lambda: m.rnea(Qb, QDb, QDDb)) for _ in range(5))
+    print(f"\nrnea over {BATCH} states: one batched call on one thread {batch * 1e3:.2f} ms CPU "
+          f"({batch / BATCH * 1e9:.0f} ns per state); a Python loop of pin.rnea "
+          f"{loop * 1e3:.1f} ms CPU: ratio {batch / loop:.3f} (target <= 0.1)")
+    print(f"  wall time: one thread {wall1 * 1e3:.2f} ms, workers=2 {wall2 * 1e3:.2f} ms, "
+          f"workers='auto' (the default, {auto_workers(BATCH)} thread(s) now) "
+          f"{auto * 1e3:.2f} ms")
 
 
 def _timed_cpu(fn) -> float:

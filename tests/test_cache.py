@@ -326,7 +326,7 @@ def test_a_folder_like_an_entry_that_holds_other_files_is_never_removed(tmp_path
 #: forcectrl modules that run while a closed-loop step is built without shaping its
 #: expression: the loader of the generated functions and the validation of the scenario
 _LOADING = {"model", "cache", "integrity", "safeio", "safeyaml", "scenario", "parameters",
-            "pose", "outputs", "fastcall", "textsafe"}
+            "pose", "outputs", "fastcall", "lanes", "textsafe"}
 
 
 @pytest.mark.parametrize("overrides", [{}, {"controller.force_axes": "estimated",

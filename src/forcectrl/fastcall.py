@@ -57,6 +57,15 @@ _DP = ctypes.POINTER(ctypes.c_double)
 _LLP = ctypes.POINTER(ctypes.c_longlong)
 
 
+def _lanes_ok(dll: ctypes.CDLL) -> bool:
+    """Whether this CPU runs the library's lanes kernels (x86-64: AVX2)."""
+    ok = getattr(dll, "fc_lanes_ok", None)
+    if ok is None:
+        return False
+    ok.restype = ctypes.c_int
+    return bool(ok())
+
+
 class _Plan(ctypes.Structure):
     _fields_ = [("f", ctypes.c_void_p), ("n_in", ctypes.c_longlong),
                 ("n_out", ctypes.c_longlong),
@@ -103,7 +112,7 @@ class FunctionCaller:
             raise ValueError(f"{symbol}: more than {MAX_IO} inputs or outputs")
         self.symbol = symbol
         self._f = ctypes.cast(getattr(dll, symbol), ctypes.c_void_p).value
-        kernel = getattr(dll, lanes_symbol(symbol), None)
+        kernel = getattr(dll, lanes_symbol(symbol), None) if _lanes_ok(dll) else None
         self._lanes = None if kernel is None else ctypes.cast(kernel, ctypes.c_void_p).value
         """The lanes kernel (:mod:`forcectrl.lanes`) of a batch, or None."""
         self.run = dll.fc_run
@@ -220,13 +229,14 @@ class FunctionCaller:
         each sample contiguous, any whole-element step from one sample to the next, 0 for a
         broadcast one), else one sample (size,) used for all; returns (count, *shape)
         outputs, or fills ``out`` (C-contiguous float arrays of those shapes). Every input
-        is checked to be finite before anything is written."""
+        is checked to be finite; a given ``out`` is written only when every sample is."""
         strides = [a.strides[0] // 8 if b else 0 for a, b in zip(args, batched, strict=True)]
-        p, keep = self.plan(args, strides, [np.empty((1, *s)) for s in self.out_shapes])
-        rc = self.check(ctypes.addressof(p), count)
-        del keep
-        if rc:
-            raise self.failure(rc, p, what, rc - 1)
+        if out is not None:  # a given out is left as it was by a refused batch
+            p, keep = self.plan(args, strides, [np.empty((1, *s)) for s in self.out_shapes])
+            rc = self.check(ctypes.addressof(p), count)
+            del keep
+            if rc:
+                raise self.failure(rc, p, what, rc - 1)
         outs = list(out) if out is not None else [np.empty((count, *s))
                                                   for s in self.out_shapes]
         workers = (auto_workers(count) if isinstance(workers, str)

@@ -14,28 +14,38 @@
 #pragma GCC diagnostic ignored "-Wpsabi" /* vectors passed between inline helpers only */
 #endif
 typedef double fc_lanes __attribute__((vector_size(FC_LANES * sizeof(double))));
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && defined(__linux__)
-#define FC_LANES_KERNEL __attribute__((target_clones("avx2", "default")))
+/* x86-64: the kernels are compiled for AVX2 only (one version: a library compiles in
+   little more time than without them) and used where fc_lanes_ok() says the CPU has it;
+   elsewhere for the baseline instruction set. */
+#if defined(__x86_64__) && defined(__GNUC__)
+#define FC_LANES_TARGET __attribute__((target("avx2")))
+int fc_lanes_ok(void) {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") ? 1 : 0;
+}
 #else
-#define FC_LANES_KERNEL
+#define FC_LANES_TARGET
+int fc_lanes_ok(void) { return 1; }
 #endif
+#define FC_LANES_KERNEL FC_LANES_TARGET
+#define FC_L_INLINE static inline __attribute__((always_inline)) FC_LANES_TARGET
 typedef void (*fc_lanes_fn)(const double* const*, double* const*);
 
-static inline fc_lanes fc_l_load(const double* p) {
+FC_L_INLINE fc_lanes fc_l_load(const double* p) {
   fc_lanes v;
   memcpy(&v, p, sizeof v);
   return v;
 }
-static inline void fc_l_store(double* p, fc_lanes v) { memcpy(p, &v, sizeof v); }
-static inline fc_lanes fc_l_sq(fc_lanes x) { return x * x; }
+FC_L_INLINE void fc_l_store(double* p, fc_lanes v) { memcpy(p, &v, sizeof v); }
+FC_L_INLINE fc_lanes fc_l_sq(fc_lanes x) { return x * x; }
 #define FC_L_UNARY(name)                                         \
-  static inline fc_lanes fc_l_##name(fc_lanes x) {               \
+  FC_L_INLINE fc_lanes fc_l_##name(fc_lanes x) {                 \
     fc_lanes r;                                                  \
     for (int l = 0; l < FC_LANES; ++l) r[l] = name(x[l]);        \
     return r;                                                    \
   }
 /* sin and cos of each lane in one libm call: glibc's sincos gives sin's and cos's results */
-static inline void fc_l_sincos(fc_lanes x, fc_lanes* s, fc_lanes* c) {
+FC_L_INLINE void fc_l_sincos(fc_lanes x, fc_lanes* s, fc_lanes* c) {
   for (int l = 0; l < FC_LANES; ++l) {
     double sl, cl;
     __builtin_sincos(x[l], &sl, &cl);
@@ -88,9 +98,10 @@ long long fc_check(fc_plan* p, long long n) {
   return 0;
 }
 
-/* The n samples FC_LANES at a time through the lanes kernel (inputs already checked by
-   fc_check): gather each input into lane order (a last block short of FC_LANES repeats
-   its last sample), compute, scatter the outputs of the samples that exist. */
+/* The n samples FC_LANES at a time through the lanes kernel: gather each input into lane
+   order (a last block short of FC_LANES repeats its last sample; a non-finite entry stops
+   the run as fc_run's check does, the samples before it written), compute, scatter the
+   outputs of the samples that exist. */
 static long long fc_run_lanes(fc_plan* p, long long n) {
   fc_lanes_fn kernel = (fc_lanes_fn)p->lanes;
   double* in[FC_MAX_IO];
@@ -103,7 +114,10 @@ static long long fc_run_lanes(fc_plan* p, long long n) {
     for (long long i = 0; i < p->n_in; ++i) {
       for (long long l = 0; l < FC_LANES; ++l) {
         const double* a = p->arg[i] + (s0 + (l < m ? l : m - 1)) * p->in_stride[i];
-        for (long long k = 0; k < p->in_size[i]; ++k) in[i][k * FC_LANES + l] = a[k];
+        for (long long k = 0; k < p->in_size[i]; ++k) {
+          if (!isfinite(a[k])) { p->bad_arg = i; return s0 + (l < m ? l : m - 1) + 1; }
+          in[i][k * FC_LANES + l] = a[k];
+        }
       }
     }
     kernel((const double* const*)in, out);
@@ -125,7 +139,7 @@ static long long fc_run_lanes(fc_plan* p, long long n) {
 
 /* 0 when done; 1 + the sample index of a non-finite input (its argument in bad_arg);
    -1 when the function reports an error. With a lanes kernel and n >= FC_LANES the
-   samples go through it and are not checked here (fc_check has checked them). */
+   samples go through it. */
 long long fc_run(fc_plan* p, long long n) {
   if (p->lanes && n >= FC_LANES) return fc_run_lanes(p, n);
   const casadi_real* argv[FC_MAX_IO];
