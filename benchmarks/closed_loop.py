@@ -28,10 +28,10 @@ import warnings
 import numpy as np
 
 from forcectrl import load_model, load_scenario, simulate
-from forcectrl.closedloop import closed_loop_step, initial_closed_loop_state, run_params
-from forcectrl.controller import reference_controller_step
-from forcectrl.runs import CHUNK, compiled_run
-from forcectrl.stiffness import resolve_substeps
+from forcectrl.closedloop.controller import reference_controller_step
+from forcectrl.closedloop.runs import CHUNK, compiled_run
+from forcectrl.closedloop.sample import closed_loop_step, initial_closed_loop_state, run_params
+from forcectrl.closedloop.stiffness import resolve_substeps
 
 
 def main() -> None:

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from forcectrl import load_model, simulate
-from forcectrl.controller import reference_controller_step
+from forcectrl.closedloop.controller import reference_controller_step
 from forcectrl.export import export_c
 from forcectrl.simulate import controller_params, initial_controller_state
 

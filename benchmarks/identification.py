@@ -31,8 +31,8 @@ import time
 import numpy as np
 
 from forcectrl import load_model
-from forcectrl.excitation import ExcitationOptions, excite, simulate_log
-from forcectrl.identify import Log, identify
+from forcectrl.identification.excitation import ExcitationOptions, excite, simulate_log
+from forcectrl.identification.identify import Log, identify
 
 
 def _cpu(f, repeat: int = 3) -> float:
@@ -62,7 +62,7 @@ def _excite_by_differences(m) -> tuple[float, float]:
     import scipy.optimize
     import threadpoolctl
 
-    from forcectrl import excitation as exc
+    from forcectrl.identification import excitation as exc
 
     opts = ExcitationOptions()
     n, H = m.n, opts.harmonics
@@ -137,7 +137,7 @@ def bench(name: str) -> None:
 
 def bench_recorded(name: str) -> None:
     """identify on a recorded 20-s log (offsets, the delay scan) beside the even log."""
-    from forcectrl.identify import IdentifyOptions
+    from forcectrl.identification.identify import IdentifyOptions
     from tests.test_identify_logs import recorded
 
     m = load_model(name)

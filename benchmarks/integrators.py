@@ -18,9 +18,10 @@ import warnings
 import casadi as ca
 import numpy as np
 
-from forcectrl import closedloop, load_model, load_scenario
-from forcectrl import runs as sim
-from forcectrl.plant import plant_dynamics
+from forcectrl import load_model, load_scenario
+from forcectrl.closedloop import runs as sim
+from forcectrl.closedloop import sample as closedloop
+from forcectrl.closedloop.plant import plant_dynamics
 
 
 def _unrolled_step(model, sc) -> ca.Function:

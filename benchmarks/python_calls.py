@@ -1,7 +1,7 @@
 """The model's Python face against Pinocchio's Python bindings, in one process.
 
 Per call (CPU us, best of 7 runs of 2000 calls over 64 random states): ``m.B``, ``m.nle``,
-``m.rnea``, ``m.fd`` (the compiled C called directly, :mod:`forcectrl.fastcall`) beside
+``m.rnea``, ``m.fd`` (the compiled C called directly, :mod:`forcectrl.model.calls`) beside
 ``pin.crba``, ``pin.nonLinearEffects``, ``pin.rnea`` and ``pin.aba`` on the same arm, and
 the CasADi ``Function`` call the methods made before (``m.functions[name]``). Batched: ``rnea``
 over 20,000 states in one call (one thread; and the wall time of ``workers=2`` and of the
@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from benchmarks.model import _pinocchio_model
 from forcectrl import load_model
-from forcectrl.fastcall import auto_workers
+from forcectrl.model.calls import auto_workers
 from modelgen.emit import generate
 from modelgen.robot import load_robot
 from tests.conftest import spec_path

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from forcectrl.scenario import Scenario
+from forcectrl.closedloop.scenario import Scenario
 from modelgen.spec import load_spec
 from tests.conftest import spec_path
 from tests.pinocchio_ref import PinocchioArm

@@ -10,7 +10,7 @@ error (the message names the file, the field and the reason, and nothing is writ
 
 ``generate`` writes ``./generated/<robot>`` in the current folder unless ``--out`` is given;
 an existing folder holding files modelgen did not write is refused (``--force`` writes beside
-them), see :mod:`forcectrl.outputs`.
+them), see :mod:`forcectrl.io.outputs`.
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ from pathlib import Path
 
 import casadi as ca
 
-from forcectrl.cli import one_line, quiet_broken_pipe
-from forcectrl.exprs import angle_arg, negative_angles
-from forcectrl.outputs import OutputError
+from forcectrl.cli.main import one_line, quiet_broken_pipe
+from forcectrl.io.exprs import angle_arg, negative_angles
+from forcectrl.io.outputs import OutputError
 from modelgen import __version__
 from modelgen.chain import Chain
 from modelgen.emit import generate

@@ -20,7 +20,7 @@ Arms of any size (n >= 3). The task is the tool point's position (``none``, m = 
 tool frame's pose (``full``, m = 6, n >= 6) or the position and the tool's approach axis,
 its roll left free (``axis``, m = 5, n >= 5). For ``full`` the orientation action is
 ``a_o = -kD_o omega + kP_o e_O`` with ``omega = J_o qd`` and e_O the vector part (eta >= 0)
-of the quaternion of ``R_d R_e^T`` for a constant R_d (:mod:`forcectrl.orientation`); for
+of the quaternion of ``R_d R_e^T`` for a constant R_d (:mod:`forcectrl.symbolic.orientation`); for
 ``axis`` it is ``S (kP_o e_a - kD_o omega)`` with ``e_a = z_e x z_d`` (the turn that takes
 the tool's z axis onto R_d's) and S the tool frame's x and y rows, the two directions a
 turn of z_e moves in (the rows ``S J_o`` and the drift ``S Jg_drift``: ``dS/dt omega`` is
@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from forcectrl.layout import (  # the layout the runtime loads is the runtime's own
+from forcectrl.symbolic.layout import (  # the layout the runtime loads is the runtime's own
     LAWS,
     ORIENTATIONS,
     PARAMS,
@@ -56,8 +56,8 @@ from forcectrl.layout import (  # the layout the runtime loads is the runtime's 
     controller_name,
     task_dimension,
 )
-from forcectrl.linalg import spd_solve
-from forcectrl.orientation import axis_error, orientation_error
+from forcectrl.symbolic.linalg import spd_solve
+from forcectrl.symbolic.orientation import axis_error, orientation_error
 from modelgen.decl import FunctionDecl
 from modelgen.derive import SymbolicModel
 

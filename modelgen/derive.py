@@ -17,7 +17,7 @@ from typing import Any
 
 import casadi as ca
 
-from forcectrl.linalg import spd_solve
+from forcectrl.symbolic.linalg import spd_solve
 from modelgen import dynamics, kinematics, recursive, regressor
 from modelgen.base import BaseParameters, base_parameters
 from modelgen.chain import Chain, as_chain

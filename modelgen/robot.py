@@ -34,7 +34,7 @@ import hashlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from forcectrl.safeyaml import YamlError, load_yaml, show
+from forcectrl.io.safeyaml import YamlError, load_yaml, show
 from modelgen.chain import Chain, InputFile, from_dh
 from modelgen.spec import SpecError, _Checker, name_problem, parse_spec, read_spec_bytes
 from modelgen.urdf import load_urdf

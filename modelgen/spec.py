@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from forcectrl.exprs import eval_expr
-from forcectrl.safeyaml import MAX_BYTES, YamlError, load_yaml, read_limited, show
+from forcectrl.io.exprs import eval_expr
+from forcectrl.io.safeyaml import MAX_BYTES, YamlError, load_yaml, read_limited, show
 
 __all__ = [
     "LIMITS",

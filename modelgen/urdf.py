@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from forcectrl.safeyaml import show
+from forcectrl.io.safeyaml import show
 from modelgen.chain import (
     Chain,
     ChainJoint,

@@ -36,7 +36,7 @@ def assert_scenario_refused(doc: dict, field: str, reason: str, tmp_path: Path,
     ``reason``, and writes nothing."""
     import yaml
 
-    from forcectrl.cli import main
+    from forcectrl.cli.main import main
 
     f = tmp_path / "bad.yaml"
     f.write_text(yaml.safe_dump(doc))
@@ -100,7 +100,7 @@ def smart3_variant(root: Path, name: str, edit, duration: float) -> Path:
     ``edit(doc)``, generated as ``name`` into ``root``."""
     import yaml
 
-    from forcectrl.scenario import shipped_scenario_path
+    from forcectrl.closedloop.scenario import shipped_scenario_path
     from modelgen.emit import generate
     from modelgen.robot import load_robot
 

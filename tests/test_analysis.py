@@ -24,8 +24,8 @@ from forcectrl.analysis import (
     spr_check,
     theorem2_conditions,
 )
-from forcectrl.cli import main
-from forcectrl.scenario import shipped_scenario_path
+from forcectrl.cli.main import main
+from forcectrl.closedloop.scenario import shipped_scenario_path
 from forcectrl.simulate import GainWarning
 
 

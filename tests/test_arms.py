@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from forcectrl import ScenarioError, load_model, load_scenario, simulate
 from forcectrl.analysis import analyze, orientation_loop
-from forcectrl.scenario import parse_scenario, shipped_scenario_path
+from forcectrl.closedloop.scenario import parse_scenario, shipped_scenario_path
 from tests.conftest import assert_scenario_refused
 
 ARMS = ("puma560_adaptive", "panda_adaptive")

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import forcectrl.cache as fcache
+import forcectrl.model.cache as fcache
 from forcectrl import load_model, simulate
-from forcectrl.cache import CacheWarning
-from forcectrl.cli import main as forcectrl_main
+from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.model.cache import CacheWarning
 from tests.conftest import REPO, random_states
 
 pytestmark = pytest.mark.skipif(fcache.compiler() is None, reason="no C compiler")
@@ -281,7 +281,7 @@ def test_builds_are_byte_for_byte_reproducible(tmp_path, monkeypatch):
     """The same library built in two caches (two random working folders) has the same
     bytes: no path of a build is compiled in (the extension's numpy headers use
     __FILE__)."""
-    from forcectrl import fastcall
+    from forcectrl.model import calls as fastcall
 
     got = {}
     for name in ("a", "b"):
@@ -325,8 +325,9 @@ def test_a_folder_like_an_entry_that_holds_other_files_is_never_removed(tmp_path
 
 #: forcectrl modules that run while a closed-loop step is built without shaping its
 #: expression: the loader of the generated functions and the validation of the scenario
-_LOADING = {"model", "cache", "integrity", "safeio", "safeyaml", "scenario", "parameters",
-            "pose", "outputs", "fastcall", "lanes", "textsafe"}
+_LOADING = {"model/loader", "model/cache", "io/integrity", "io/safeio", "io/safeyaml",
+            "closedloop/scenario", "model/parameters", "closedloop/pose", "io/outputs",
+            "model/calls", "model/lanes", "io/textsafe"}
 
 
 @pytest.mark.parametrize("overrides", [{}, {"controller.force_axes": "estimated",
@@ -334,21 +335,21 @@ _LOADING = {"model", "cache", "integrity", "safeio", "safeyaml", "scenario", "pa
                                                                      "slip_velocity": 0.001}}])
 def test_the_compiled_run_key_covers_every_module_that_builds_it(overrides):
     """A compiled run is found again by a digest of the sources that build it
-    (forcectrl.runs._RUN_SOURCES): every forcectrl module whose code runs while the
+    (forcectrl.closedloop.runs._RUN_SOURCES): every forcectrl module whose code runs while the
     closed-loop step is built must be among them, or editing it would serve a stale run."""
     from forcectrl import load_scenario
-    from forcectrl.closedloop import closed_loop_step
-    from forcectrl.runs import _RUN_SOURCES
+    from forcectrl.closedloop.runs import _RUN_SOURCES
+    from forcectrl.closedloop.sample import closed_loop_step
 
     sc = load_scenario("ur5_adaptive").with_overrides(**overrides)
     model = load_model(sc.robot)
     ran: set[str] = set()
-    pkg = str(Path(fcache.__file__).resolve().parent)
+    pkg = Path(fcache.__file__).resolve().parents[1]  # forcectrl/
 
     def trace(frame, event, arg):
-        where = frame.f_code.co_filename
-        if event == "call" and where.startswith(pkg):
-            ran.add(Path(where).stem)
+        where = Path(frame.f_code.co_filename)
+        if event == "call" and where.is_relative_to(pkg) and where.name != "__init__.py":
+            ran.add(where.relative_to(pkg).with_suffix("").as_posix())
         return None
 
     sys.settrace(trace)
@@ -356,5 +357,5 @@ def test_the_compiled_run_key_covers_every_module_that_builds_it(overrides):
         closed_loop_step(model, sc)
     finally:
         sys.settrace(None)
-    assert "surface" in ran or not overrides
+    assert "closedloop/surface" in ran or not overrides
     assert ran - _LOADING <= set(_RUN_SOURCES), ran - _LOADING - set(_RUN_SOURCES)

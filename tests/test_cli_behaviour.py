@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from forcectrl.cli import build_parser as forcectrl_parser
+from forcectrl.cli.main import build_parser as forcectrl_parser
 from modelgen.cli import build_parser as modelgen_parser
 from tests.conftest import REPO
 
@@ -22,7 +22,8 @@ def _env(tmp_path):
 def test_ctrl_c_is_one_line_and_status_130(tmp_path):
     out = tmp_path / "res"
     # a fresh cache: the run compiles first; interrupt it once its build folder exists
-    proc = subprocess.Popen([sys.executable, "-m", "forcectrl.cli", "paper", "--out", str(out)],
+    proc = subprocess.Popen([sys.executable, "-m", "forcectrl.cli.main", "paper", "--out",
+    str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=_env(tmp_path), cwd=tmp_path)
     builds = tmp_path / "cache" / "tmp"
@@ -41,7 +42,8 @@ def test_ctrl_c_is_one_line_and_status_130(tmp_path):
     assert not any(builds.iterdir()), "the interrupted compile left its build folder"
 
 
-@pytest.mark.parametrize("argv", [["forcectrl.cli", "analyze", "paper_adaptive", "--no-figure"],
+@pytest.mark.parametrize("argv", [["forcectrl.cli", "analyze", "paper_adaptive",
+                                   "--no-figure"],
                                   ["forcectrl.cli", "info", "puma560"]])
 def test_closed_pipe_exits_quietly(tmp_path, argv):
     proc = subprocess.Popen([sys.executable, "-m", *argv], stdout=subprocess.PIPE,

@@ -8,12 +8,12 @@ import pytest
 import yaml
 
 from forcectrl import ScenarioError, SimulationError, load_model, load_scenario, simulate
-from forcectrl.cli import main
-from forcectrl.controller import controller_function, initial_state
-from forcectrl.outputs import plan_output, write_folder
-from forcectrl.plant import plant_dynamics
-from forcectrl.references import linear_motion
-from forcectrl.scenario import parse_scenario, shipped_scenario_path
+from forcectrl.cli.main import main
+from forcectrl.closedloop.controller import controller_function, initial_state
+from forcectrl.closedloop.plant import plant_dynamics
+from forcectrl.closedloop.references import linear_motion
+from forcectrl.closedloop.scenario import parse_scenario, shipped_scenario_path
+from forcectrl.io.outputs import plan_output, write_folder
 from tests.conftest import assert_scenario_refused
 
 

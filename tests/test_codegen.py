@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from forcectrl import load_model
-from forcectrl.integrity import seal
+from forcectrl.io.integrity import seal
 from modelgen.emit import generate
 from modelgen.robot import load_robot
 from tests.conftest import REPO, SHIPPED, random_states, spec_path

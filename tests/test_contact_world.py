@@ -19,9 +19,9 @@ import yaml
 
 from forcectrl import load_model, load_scenario, simulate
 from forcectrl.analysis import analyze
-from forcectrl.scenario import STOP_DEPTH, ScenarioError
-from forcectrl.stiffness import plant_modes, resolve_substeps
-from forcectrl.surface import (
+from forcectrl.closedloop.scenario import STOP_DEPTH, ScenarioError
+from forcectrl.closedloop.stiffness import plant_modes, resolve_substeps
+from forcectrl.closedloop.surface import (
     ESTIMATOR_PARAMS,
     estimator_state_size,
     plane_normal_step,
@@ -232,7 +232,7 @@ def test_estimated_axes_never_read_the_plane():
     plane, one told n0 = z and one told n0 = the plane's normal, differ; two runs from the
     same n0 on planes of different normal are different plants, not different
     controllers (the controller's parameters are equal)."""
-    from forcectrl.closedloop import controller_params
+    from forcectrl.closedloop.sample import controller_params
 
     base = load_scenario("paper_adaptive").with_overrides(**{
         "controller.force_axes": "estimated", "controller.normal0": [0, 0, 1]})
@@ -411,7 +411,7 @@ def test_the_axis_task_holds_a_five_joint_probe(tmp_path):
     (lambda c, e: c.update(posture={"k": 1}), "controller.posture", "redundant arm only"),
 ])
 def test_bad_contact_fields_are_refused(edit, field, reason, tmp_path, capsys):
-    from forcectrl.scenario import shipped_scenario_path
+    from forcectrl.closedloop.scenario import shipped_scenario_path
 
     doc = yaml.safe_load(shipped_scenario_path("paper_adaptive").read_text())
     edit(doc["controller"], doc["environment"])
@@ -419,7 +419,7 @@ def test_bad_contact_fields_are_refused(edit, field, reason, tmp_path, capsys):
 
 
 def test_bad_posture_and_stops_are_refused(tmp_path, capsys):
-    from forcectrl.scenario import shipped_scenario_path
+    from forcectrl.closedloop.scenario import shipped_scenario_path
 
     doc = yaml.safe_load(shipped_scenario_path("panda_adaptive").read_text())
     doc["controller"]["posture"] = {"q": [0, 0, 0]}
@@ -433,8 +433,8 @@ def test_bad_posture_and_stops_are_refused(tmp_path, capsys):
 @pytest.mark.parametrize("orientation", ["none", "full", "axis"])
 def test_the_runs_singularity_check_uses_the_tasks_own_jacobian(orientation):
     """The batched Jacobians behind a run's cond(J) check are the task's m x n Jacobian
-    (:func:`forcectrl.pose.task_jacobian`), the axis task's five rows included."""
-    from forcectrl.pose import task_jacobian
+    (:func:`forcectrl.closedloop.pose.task_jacobian`), the axis task's five rows included."""
+    from forcectrl.closedloop.pose import task_jacobian
     from forcectrl.simulate import _task_jacobians
 
     model = load_model("ur5")

@@ -8,7 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from forcectrl import ModelError, load_model
-from forcectrl.controller import LAWS, N_PARAMS, N_STATE, controller_function
+from forcectrl.closedloop.controller import LAWS, N_PARAMS, N_STATE, controller_function
 from modelgen.spec import load_spec
 from tests.conftest import spec_path
 from tests.pinocchio_ref import PinocchioArm

@@ -20,12 +20,12 @@ import numpy as np
 import pytest
 
 from forcectrl import load_model, load_scenario, simulate
-from forcectrl.cli import main
+from forcectrl.cli.main import main
+from forcectrl.closedloop.integrators import rk4_step
+from forcectrl.closedloop.plant import plant_dynamics
 from forcectrl.export import ARM_FLAGS, REALS, export_c
-from forcectrl.integrators import rk4_step
-from forcectrl.orientation import orientation_error
-from forcectrl.plant import plant_dynamics
 from forcectrl.simulate import Result, compute_metrics
+from forcectrl.symbolic.orientation import orientation_error
 
 HERE = Path(__file__).resolve().parent / "embedded"
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wno-unused-parameter", "-pedantic", "-Werror"]

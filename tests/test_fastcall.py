@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from forcectrl import load_model
-from forcectrl.fastcall import ModelCalls, extension
+from forcectrl.model.calls import ModelCalls, extension
 from tests.conftest import SHIPPED
 
 #: method -> its arguments (names of the random arrays)
@@ -218,7 +218,7 @@ def test_broadcast_inputs_are_never_copied_to_full_size(monkeypatch):
     """A stride-0 view of one row (np.broadcast_to) is passed as it is (issue 27: a
     (1e8, 6) view was copied to 4.5 GB before anything was checked), and a batch that
     could not fit in memory is refused before anything is allocated."""
-    import forcectrl.fastcall as fc
+    import forcectrl.model.calls as fc
 
     m = load_model("puma560")
     q = np.random.default_rng(4).uniform(-1, 1, 6)
@@ -270,7 +270,7 @@ def test_lanes_kernels_give_the_single_calls_bit_for_bit():
 def test_sin_and_cos_of_one_variable_share_a_sincos_only_while_it_holds():
     """A sin and a cos of the same variable become one sincos at the first; a variable
     assigned between them (CasADi reuses its temporaries) keeps two calls."""
-    from forcectrl.lanes import _sincos_pairs
+    from forcectrl.model.lanes import _sincos_pairs
 
     lines = ["  a1=sin(a0);", "  a2=(a1*a1);", "  a3=cos(a0);",   # paired
              "  a4=sin(a5);", "  a5=(a2+a3);", "  a6=cos(a5);",   # a5 changed between
@@ -284,7 +284,7 @@ def test_sin_and_cos_of_one_variable_share_a_sincos_only_while_it_holds():
 def test_auto_workers_are_bounded_and_change_nothing(monkeypatch):
     """``workers="auto"`` (the default) takes one thread per 8192 samples at most and no
     more than the free cores; its results are the serial ones bit for bit."""
-    import forcectrl.fastcall as fc
+    import forcectrl.model.calls as fc
 
     monkeypatch.setattr(fc.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
     cores = len(fc.os.sched_getaffinity(0))

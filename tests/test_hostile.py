@@ -20,21 +20,21 @@ import pytest
 import yaml
 
 from forcectrl import load_model
-from forcectrl.cli import main as forcectrl_main
-from forcectrl.integrity import seal
-from forcectrl.model import ModelError
-from forcectrl.outputs import MARKER, STALE_SECONDS, plan_output, write_folder
-from forcectrl.scenario import ScenarioError, load_scenario, shipped_scenario_path
+from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.closedloop.scenario import ScenarioError, load_scenario, shipped_scenario_path
+from forcectrl.io.integrity import seal
+from forcectrl.io.outputs import MARKER, STALE_SECONDS, plan_output, write_folder
+from forcectrl.model.loader import ModelError
 from modelgen.cli import main as modelgen_main
 from modelgen.emit import generate
 from modelgen.robot import load_robot
 from modelgen.spec import SpecError
 from tests.conftest import REPO
 
-CLI = [sys.executable, "-m", "forcectrl.cli"]
+CLI = [sys.executable, "-m", "forcectrl.cli.main"]
 #: the CLI in a process that prints its peak resident memory (KiB) last, as ``MAXRSS n``
 MEASURED = [sys.executable, "-c",
-            "import resource, sys\nfrom forcectrl.cli import main\ncode = main(sys.argv[1:])\n"
+            "import resource, sys\nfrom forcectrl.cli.main import main\ncode = main(sys.argv[1:])\n"
             "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
             "file=sys.stderr)\nsys.exit(code)"]
 
@@ -278,7 +278,7 @@ def test_resealed_manifest_with_a_wrong_controller_key_is_a_model_error(tmp_path
 def test_unreadable_serialized_function_is_a_model_error(tmp_path, monkeypatch, capsys):
     folder = tmp_path / "smart3"
     shutil.copytree(REPO / "generated" / "smart3", folder)
-    import forcectrl.model as fm
+    import forcectrl.model.loader as fm
 
     real = fm.file_sha256
 

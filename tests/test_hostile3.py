@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from forcectrl.cli import main
-from forcectrl.scenario import ScenarioError, load_scenario
+from forcectrl.cli.main import main
+from forcectrl.closedloop.scenario import ScenarioError, load_scenario
 from forcectrl.sweeps import parse_range
 
 

@@ -16,10 +16,16 @@ import numpy as np
 import pytest
 
 from forcectrl import load_model
-from forcectrl.cli import main
-from forcectrl.excitation import ExcitationOptions, excite, joint_ranges, simulate_log, write_csv
-from forcectrl.identified import identified_files
-from forcectrl.identify import (
+from forcectrl.cli.main import main
+from forcectrl.identification.excitation import (
+    ExcitationOptions,
+    excite,
+    joint_ranges,
+    simulate_log,
+    write_csv,
+)
+from forcectrl.identification.identified import identified_files
+from forcectrl.identification.identify import (
     IdentifyOptions,
     Log,
     identify,
@@ -27,7 +33,7 @@ from forcectrl.identify import (
     read_log,
     validate,
 )
-from forcectrl.sensor import read_sensor
+from forcectrl.identification.sensor import read_sensor
 from modelgen.cli import main as modelgen_main
 
 #: issue 22: the worst validation error of the reference identification, times 2
@@ -213,9 +219,8 @@ def test_bad_logs_exit_2_and_write_nothing(kind, message, smart3_log, tmp_path, 
     log = tmp_path / "log.csv"
     _bad(kind, *smart3_log, log)
     if kind == "large":
-        # the module (forcectrl.identify is also the function, as forcectrl.simulate is)
-        monkeypatch.setattr(importlib.import_module("forcectrl.logfile"), "max_file_bytes",
-                            lambda n: 1000)
+        monkeypatch.setattr(importlib.import_module("forcectrl.identification.logfile"),
+                            "max_file_bytes", lambda n: 1000)
     out = tmp_path / "out"
     assert main(["identify", "smart3", str(log), "--out", str(out)]) == 2
     err = capsys.readouterr().err
@@ -301,7 +306,7 @@ def test_weak_directions_are_taken_from_the_prior(tmp_path):
     the rank is clear, but no excitation sees that direction. It is found, left out of the
     condition number, and taken from the prior (scaled to the log's torque unit); the rest
     is identified."""
-    from forcectrl.observability import weak_directions
+    from forcectrl.identification.observability import weak_directions
 
     assert weak_directions(load_model("puma560")).names == []
     (tmp_path / "w.urdf").write_text(_LUMPED_URDF.replace('rpy="1.5707963267948966 0 0"',

@@ -21,11 +21,11 @@ import numpy as np
 import pytest
 
 from forcectrl import load_model
-from forcectrl.cli import main
-from forcectrl.excitation import ExcitationOptions, excite, simulate_log, write_csv
-from forcectrl.identified import identified_name
-from forcectrl.identify import Log, LogError, identify
-from forcectrl.logfile import read_log
+from forcectrl.cli.main import main
+from forcectrl.identification.excitation import ExcitationOptions, excite, simulate_log, write_csv
+from forcectrl.identification.identified import identified_name
+from forcectrl.identification.identify import Log, LogError, identify
+from forcectrl.identification.logfile import read_log
 from modelgen.cli import main as modelgen_main
 from tests.conftest import REPO
 
@@ -181,7 +181,7 @@ def test_csv_as_spreadsheets_write_it_is_read(newline, bom, smart3_noisy, tmp_pa
                                               monkeypatch):
     """A byte-order mark, CR-only or CRLF line ends, blank lines, read in small blocks (a
     CRLF cut in two between blocks): the same numbers as the plain file."""
-    import forcectrl.logfile as lf
+    import forcectrl.identification.logfile as lf
 
     _, ex, noisy = smart3_noisy
     monkeypatch.setattr(lf, "_BLOCK", 4099)  # many blocks, cuts everywhere
@@ -215,7 +215,7 @@ def test_excite_and_identify_agree_on_the_longest_log(tmp_path, monkeypatch, cap
     """excite refuses a trajectory longer than identify reads back, and identify reads the
     longest one excite writes (issue 27: excite accepted 5e6 samples, identify refused its
     own 579 MB log)."""
-    import forcectrl.logfile as lf
+    import forcectrl.identification.logfile as lf
 
     monkeypatch.setattr(lf, "MAX_SAMPLES", 3000)
     assert lf.max_samples(3) == 3000
@@ -300,7 +300,7 @@ def test_identified_spec_of_a_dh_spec_keeps_the_tool_frame(tmp_path):
 _LONG = """
 import resource, sys, numpy as np
 resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
-from forcectrl.cli import main
+from forcectrl.cli.main import main
 sys.exit(main(["identify", "smart3", sys.argv[1], "--out", sys.argv[2], "--quiet"]))
 """
 
@@ -322,14 +322,15 @@ def test_long_log_identifies_in_a_fixed_memory_budget(tmp_path):
                           capture_output=True, text=True, env=env, cwd=tmp_path, check=False)
     assert proc.returncode == 0, proc.stderr[-2000:]
     rep = json.loads((tmp_path / "out" / "report.json").read_text())
-    # the filter's settling at each end (forcectrl.identify.edge) is all that is dropped
+    # the filter's settling at each end (forcectrl.identification.identify.edge) is all that is
+    # dropped
     assert rep["samples"] > 1_498_000 and rep["relative_error"] < 1e-4
 
 
 def test_blocks_give_the_rows_of_the_whole_log(smart3_noisy):
     """The stack built in many small blocks (each filtered over its transient) equals the
     one-block stack to 1e-12: the same estimate."""
-    mod = importlib.import_module("forcectrl.identify")
+    mod = importlib.import_module("forcectrl.identification.identify")
     m, ex, noisy = smart3_noisy
     prep = mod.prepare(Log(ex.t, ex.q, noisy), cutoff=20.0)  # a short transient: many blocks
     whole = mod.stack(m, prep)
@@ -364,7 +365,7 @@ def test_semicolons_tabs_and_other_files(smart3_noisy, tmp_path, capsys):
 
 
 def test_time_in_milliseconds_and_angles_in_degrees_are_warned_of(smart3_noisy):
-    from forcectrl.identify import log_warnings
+    from forcectrl.identification.identify import log_warnings
 
     m, ex, noisy = smart3_noisy
     assert log_warnings(m, Log(ex.t, ex.q, noisy)) == []

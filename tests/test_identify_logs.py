@@ -17,16 +17,16 @@ import pytest
 import scipy.signal
 
 from forcectrl import load_model
-from forcectrl.cli import main
-from forcectrl.excitation import ExcitationOptions, excite, simulate_log, write_csv
-from forcectrl.identify import IdentifyOptions, Log, LogError, identify, validate
-from forcectrl.logprep import MAX_REPEATS, regularize, shift
-from forcectrl.observability import offset_joints, scaled_condition, weak_directions
-from forcectrl.sensor import Sensor, read_sensor, read_sensor_text, sensor_yaml
+from forcectrl.cli.main import main
+from forcectrl.identification.excitation import ExcitationOptions, excite, simulate_log, write_csv
+from forcectrl.identification.identify import IdentifyOptions, Log, LogError, identify, validate
+from forcectrl.identification.logprep import MAX_REPEATS, regularize, shift
+from forcectrl.identification.observability import offset_joints, scaled_condition, weak_directions
+from forcectrl.identification.sensor import Sensor, read_sensor, read_sensor_text, sensor_yaml
 from modelgen.cli import main as modelgen_main
 from tests.conftest import REPO
 
-ident = importlib.import_module("forcectrl.identify")
+ident = importlib.import_module("forcectrl.identification.identify")
 
 
 def recorded(ex, tau, rng, delay=7, offsets=None, qd_noise=0.02, tau_noise=0.01) -> Log:
@@ -302,7 +302,7 @@ def test_all_methods_on_one_stack_and_the_report_says_which_to_trust(tmp_path, c
 def test_a_fit_that_does_not_generalise_is_warned_of(smart3_exact):
     """The trust checks: a validation error far above the training residual, or above the
     nominal model's, is said."""
-    from forcectrl.identcli import _trust
+    from forcectrl.cli.identify import _trust
 
     m, ex, tau = smart3_exact
     res = identify(m, Log(ex.t, ex.q, tau, ex.qd, ex.qdd), method="ols",
@@ -403,7 +403,7 @@ def test_the_excitation_gradient_is_exact():
     """The objective's analytic gradient (eigenvalues, the regressor's vector-Jacobian
     product, the basis, _fit's scale and offset) against central differences, on a
     3-joint and a 7-joint arm; its value is log cond, softened, within 0.1 of the exact."""
-    exc = importlib.import_module("forcectrl.excitation")
+    exc = importlib.import_module("forcectrl.identification.excitation")
     for name in ("smart3", "panda"):
         m = load_model(name)
         opts = ExcitationOptions()

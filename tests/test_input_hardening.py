@@ -16,8 +16,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from forcectrl import ScenarioError, load_scenario, simulate
-from forcectrl.cli import main as forcectrl_main
-from forcectrl.scenario import parse_scenario, shipped_scenario_path
+from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.closedloop.scenario import parse_scenario, shipped_scenario_path
 from modelgen.cli import main as modelgen_main
 from modelgen.emit import generate
 from modelgen.spec import RobotSpec, SpecError, load_spec, parse_spec, shipped_spec_path

@@ -1,4 +1,5 @@
-"""The plant's integrators (forcectrl.integrators) against closed-form solutions of linear
+"""The plant's integrators (forcectrl.closedloop.integrators) against closed-form solutions of
+linear
 mechanical systems ``M qdd + D qd + K q = u`` (the matrix exponential), and the loop form
 of their substeps."""
 
@@ -10,7 +11,7 @@ import pytest
 import scipy.linalg
 
 from forcectrl import load_model, load_scenario
-from forcectrl.integrators import UNROLL, cvodes_step, rk4_step, rosenbrock_step, unroll
+from forcectrl.closedloop.integrators import UNROLL, cvodes_step, rk4_step, rosenbrock_step, unroll
 from forcectrl.simulate import closed_loop_step
 
 rng = np.random.default_rng(7)

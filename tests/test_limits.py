@@ -11,8 +11,8 @@ import pytest
 import yaml
 
 from forcectrl import load_model, simulate
+from forcectrl.closedloop.scenario import ScenarioError, load_scenario
 from forcectrl.export import default_bounds
-from forcectrl.scenario import ScenarioError, load_scenario
 from forcectrl.simulate import RunWarning
 from modelgen.spec import SpecError, parse_spec, shipped_spec_path
 from tests.conftest import smart3_variant

@@ -9,12 +9,12 @@ import warnings
 import numpy as np
 import pytest
 
-import forcectrl.cache as fcache
-import forcectrl.model as fm
+import forcectrl.model.cache as fcache
+import forcectrl.model.loader as fm
 from forcectrl import ModelError, load_model
-from forcectrl.cli import main as forcectrl_main
-from forcectrl.integrity import seal
-from forcectrl.model import StaleSpecWarning
+from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.io.integrity import seal
+from forcectrl.model.loader import StaleSpecWarning
 from modelgen.cli import main as modelgen_main
 from tests.conftest import REPO
 
@@ -53,22 +53,24 @@ def test_loads_fresh_copy(fake_repo):
 
 
 def test_a_change_to_a_runtime_module_generation_runs_marks_shipped_folders_stale(fake_repo):
-    """forcectrl.linalg (spd_solve) shapes the generated B solve: a change there is a stale
-    model, as a change to modelgen is; a runtime module generation never runs (the plant,
-    the loader, the sweeps) is not."""
+    """forcectrl.symbolic.linalg (spd_solve) shapes the generated B solve: a change there is
+    a stale model, as a change to modelgen is; a runtime module generation never runs (the
+    plant, the loader, the sweeps) is not."""
     load_model("smart3", backend="serialized")
     sources = _manifest(fake_repo / "generated" / "smart3")["generator"]["sources"]
-    assert {"forcectrl/linalg.py", "forcectrl/layout.py",
-            "forcectrl/orientation.py"} <= set(sources)
-    for free in ("sweeps.py", "plant.py", "controller.py", "model.py"):
+    assert {"forcectrl/symbolic/linalg.py", "forcectrl/symbolic/layout.py",
+            "forcectrl/symbolic/orientation.py"} <= set(sources)
+    for free in ("sweeps.py", "closedloop/plant.py", "closedloop/controller.py",
+                 "model/loader.py"):
         assert f"forcectrl/{free}" not in sources
         edited = fake_repo / "forcectrl" / free
         edited.write_text(edited.read_text() + "\n# edited\n")
         load_model("smart3", backend="serialized")
-    linalg = fake_repo / "forcectrl" / "linalg.py"
+    linalg = fake_repo / "forcectrl" / "symbolic" / "linalg.py"
     linalg.write_text(linalg.read_text() + "\n# edited\n")
-    with pytest.raises(ModelError, match=r"stale: forcectrl/linalg.py changed since it was "
-                                         r"generated \(generation runs it\).*modelgen generate"):
+    with pytest.raises(ModelError, match=r"stale: forcectrl/symbolic/linalg.py changed since "
+                                         r"it was generated \(generation runs it\).*modelgen "
+                                         r"generate"):
         load_model("smart3", backend="serialized")
 
 

@@ -32,11 +32,11 @@ import numpy as np
 import pytest
 
 from forcectrl import load_model, load_scenario, simulate
-from forcectrl.closedloop import controller_params, initial_controller_state
-from forcectrl.controller import N_STATE, reference_controller_step
-from forcectrl.orientation import axis_error, orientation_error
+from forcectrl.closedloop.controller import N_STATE, reference_controller_step
+from forcectrl.closedloop.sample import controller_params, initial_controller_state
+from forcectrl.closedloop.stiffness import RESOLVED, plant_modes, resolve_substeps
 from forcectrl.simulate import Result, compute_metrics
-from forcectrl.stiffness import RESOLVED, plant_modes, resolve_substeps
+from forcectrl.symbolic.orientation import axis_error, orientation_error
 from tests.conftest import REPO
 
 URDF = REPO / "modelgen" / "robots" / "ur5.urdf"

@@ -11,10 +11,10 @@ import time
 import pytest
 import yaml
 
-import forcectrl.cli as fcli
-from forcectrl.cli import main as forcectrl_main
-from forcectrl.outputs import MARKER, OutputError, plan_output, write_folder
-from forcectrl.scenario import shipped_scenario_path
+import forcectrl.cli.main as fcli
+from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.closedloop.scenario import shipped_scenario_path
+from forcectrl.io.outputs import MARKER, OutputError, plan_output, write_folder
 from modelgen.cli import main as modelgen_main
 from tests.conftest import REPO, spec_path
 
@@ -137,7 +137,7 @@ def replace(src, dst):
     if ".old-" in os.fspath(dst):  # the first of the two renames of the swap
         os.kill(os.getpid(), signal.SIGKILL)
 os.replace = replace
-from forcectrl.cli import main
+from forcectrl.cli.main import main
 sys.exit(main(sys.argv[1:]))
 """
 
@@ -259,7 +259,7 @@ def _disk_full(*_args, **_kw):
 def test_full_disk_at_the_start_leaves_no_working_folder(tmp_path, monkeypatch):
     """The working folder's marker cannot be written (ENOSPC): a clear OutputError, and no
     hidden ``.<out>.tmp-*`` folder with an empty marker is left behind, never to be swept."""
-    import forcectrl.outputs as fout
+    import forcectrl.io.outputs as fout
 
     plan = plan_output(tmp_path / "run")
     monkeypatch.setattr(fout, "_write_marker", _disk_full)

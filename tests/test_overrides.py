@@ -7,8 +7,8 @@ import pytest
 import yaml
 
 from forcectrl import simulate
-from forcectrl.cli import main as forcectrl_main
-from forcectrl.scenario import ScenarioError, load_scenario, shipped_scenario_path
+from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.closedloop.scenario import ScenarioError, load_scenario, shipped_scenario_path
 from forcectrl.sweeps import sweep
 
 

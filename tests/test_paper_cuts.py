@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from forcectrl import load_model, load_scenario, simulate
-from forcectrl.cli import main as forcectrl_main
+from forcectrl.cli.main import main as forcectrl_main
 from modelgen.cli import main as modelgen_main
 from modelgen.robot import load_robot
 from tests.conftest import REPO
@@ -51,7 +51,7 @@ def test_tool_rpy_on_the_command_line_turns_the_tool_frame():
 
 def test_analyze_prints_a_double_pole_as_real():
     from forcectrl.analysis import analyze
-    from forcectrl.scenario import load_scenario
+    from forcectrl.closedloop.scenario import load_scenario
 
     sc = load_scenario("paper_adaptive", {"kP": 2025.0})  # s^2 + 90 s + 2025 = (s + 45)^2
     text = analyze(sc).to_markdown()

@@ -10,10 +10,10 @@ import pytest
 import yaml
 
 from forcectrl import load_model
-from forcectrl.cli import main as forcectrl_main
-from forcectrl.orientation import rpy_matrix
-from forcectrl.pose import best_pose, find_poses
-from forcectrl.scenario import load_scenario, shipped_scenario_path
+from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.closedloop.pose import best_pose, find_poses
+from forcectrl.closedloop.scenario import load_scenario, shipped_scenario_path
+from forcectrl.symbolic.orientation import rpy_matrix
 
 
 def _seedless(tmp_path, name: str) -> str:

@@ -13,12 +13,12 @@ import numpy as np
 import yaml
 
 from forcectrl import load_scenario, simulate
-from forcectrl.cli import main
-from forcectrl.scenario import shipped_scenario_path
-from forcectrl.stiffness import plant_modes
+from forcectrl.cli.main import main
+from forcectrl.closedloop.scenario import shipped_scenario_path
+from forcectrl.closedloop.stiffness import plant_modes
 
-model_mod = importlib.import_module("forcectrl.model")
-scenario_mod = importlib.import_module("forcectrl.scenario")
+model_mod = importlib.import_module("forcectrl.model.loader")
+scenario_mod = importlib.import_module("forcectrl.closedloop.scenario")
 
 
 def test_a_call_checks_its_model_once(monkeypatch):
@@ -32,7 +32,7 @@ def test_a_call_checks_its_model_once(monkeypatch):
 
 
 def test_the_plant_modes_are_computed_once_per_scenario(monkeypatch):
-    stiffness = importlib.import_module("forcectrl.stiffness")
+    stiffness = importlib.import_module("forcectrl.closedloop.stiffness")
     calls = []
     real = stiffness._plant_modes
     monkeypatch.setattr(stiffness, "_plant_modes", lambda sc: calls.append(sc) or real(sc))

@@ -8,8 +8,8 @@ import yaml
 
 from forcectrl import ScenarioError, load_model, simulate
 from forcectrl.analysis import payload_offset
-from forcectrl.model import shipped_root
-from forcectrl.scenario import parse_scenario, shipped_scenario_path
+from forcectrl.closedloop.scenario import parse_scenario, shipped_scenario_path
+from forcectrl.model.loader import shipped_root
 from forcectrl.sweeps import sweep
 
 FREE = {"environment.rest_point": [0, 0, 0.0], "motion.displacement": [0, 0, 0],
@@ -87,7 +87,7 @@ def test_bad_plant_fields_are_named(key, value, words):
 
 
 def test_payload_mass_is_bounded():
-    from forcectrl.scenario import ScenarioError, load_scenario
+    from forcectrl.closedloop.scenario import ScenarioError, load_scenario
 
     with pytest.raises(ScenarioError, match=r"plant.payload.mass: 1e\+308 kg is beyond the "
                                             r"1e\+07 kg"):

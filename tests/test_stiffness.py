@@ -14,9 +14,9 @@ import yaml
 
 from forcectrl import load_model, simulate
 from forcectrl.analysis import analyze
-from forcectrl.scenario import load_scenario, shipped_scenario_path
+from forcectrl.closedloop.scenario import load_scenario, shipped_scenario_path
+from forcectrl.closedloop.stiffness import RESOLVED, plant_modes, plant_warnings
 from forcectrl.simulate import RunWarning, SimulationError, run_scenario
-from forcectrl.stiffness import RESOLVED, plant_modes, plant_warnings
 from tests.conftest import example_robot_data, smart3_variant
 
 SHIPPED = ["paper_adaptive", "paper_known_stiffness", "puma560_adaptive",
@@ -169,8 +169,8 @@ def test_a_plane_too_stiff_for_the_step_gets_the_substeps_it_needs(tmp_path):
     -408 N m (issue 27). Without substeps in the scenario a run takes the fewest that
     resolve the contact (h omega <= 1) and touches the plane, as CVODES does; with too few
     given it is refused, naming the number needed; beyond a run's limits it is refused."""
-    from forcectrl.scenario import ScenarioError
-    from forcectrl.stiffness import plant_modes, resolve_substeps
+    from forcectrl.closedloop.scenario import ScenarioError
+    from forcectrl.closedloop.stiffness import plant_modes, resolve_substeps
 
     sc = load_scenario("paper_adaptive").with_overrides(stiffness=7e8, duration=3.2)
     assert not sc.substeps_given and sc.substeps == 4

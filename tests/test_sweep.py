@@ -10,12 +10,12 @@ import pandas as pd
 import pytest
 
 from forcectrl import ScenarioError, load_model, load_scenario, simulate
-from forcectrl.cli import main
-from forcectrl.model import shipped_root
+from forcectrl.cli.main import main
+from forcectrl.model.loader import shipped_root
 from forcectrl.sweeps import METRICS, parse_range, runs_of, sweep
 
 SIM = importlib.import_module("forcectrl.simulate")
-RUNS = importlib.import_module("forcectrl.runs")
+RUNS = importlib.import_module("forcectrl.closedloop.runs")
 
 
 def test_repeated_runs_reuse_the_compiled_run(monkeypatch):

@@ -38,9 +38,15 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from forcectrl.model import RobotModel
-from forcectrl.scenario import Scenario
-from forcectrl.stiffness import RK4_IMAGINARY, RK4_REAL, PlantModes, plant_modes, plant_warnings
+from forcectrl.closedloop.scenario import Scenario
+from forcectrl.closedloop.stiffness import (
+    RK4_IMAGINARY,
+    RK4_REAL,
+    PlantModes,
+    plant_modes,
+    plant_warnings,
+)
+from forcectrl.model.loader import RobotModel
 
 __all__ = [
     "AnalysisReport",
@@ -531,7 +537,7 @@ class AnalysisReport:
     step cannot resolve, in words."""
     plant: PlantModes | None = None
     """The plant's fastest friction and contact modes and the integrator's step
-    (:mod:`forcectrl.stiffness`)."""
+    (:mod:`forcectrl.closedloop.stiffness`)."""
     force_axes: str = "all"
     """Where the force loop acts (``controller.force_axes``)."""
     force_axes_statement: str = ""
@@ -643,9 +649,9 @@ def axes_statement(mode: str, friction: float | None) -> str:
     if mode == "normal":
         return "nu is the scenario's normal n; " + text
     return ("nu is the controller's own estimate n_hat, a recursive least-squares fit of the "
-            "plane and its compliance to p, J qd and f (forcectrl.surface); with n_hat at the "
-            "true normal, " + text + " Not proven here: that n_hat converges (it does under "
-            "the fit's assumptions, a compliant plane and friction along the sliding "
+            "plane and its compliance to p, J qd and f (forcectrl.closedloop.surface); with "
+            "n_hat at the true normal, " + text + " Not proven here: that n_hat converges (it "
+            "does under the fit's assumptions, a compliant plane and friction along the sliding "
             "velocity, when the task separates the tilt from the compliance: a motion along "
             "each tangent at constant force, or a force change at rest), nor the loop's "
             "stability while n_hat moves. An estimate off by an angle e leaves about e times "

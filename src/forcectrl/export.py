@@ -13,7 +13,7 @@
     Makefile, CMakeLists.txt, README.md
     manifest.json      inputs (scenario and model manifest sha256), flops, sizes, file hashes
 
-The step is :func:`forcectrl.controller.reference_controller_step`, the function the
+The step is :func:`forcectrl.closedloop.controller.reference_controller_step`, the function the
 simulation runs, so the board computes what ``forcectrl simulate`` computed.
 
 Examples
@@ -42,7 +42,7 @@ from string import Template
 import casadi as ca
 import numpy as np
 
-from forcectrl.controller import (
+from forcectrl.closedloop.controller import (
     AXES_PARAMS,
     FORCE_AXES,
     N_PARAMS,
@@ -53,12 +53,12 @@ from forcectrl.controller import (
     force_axes_state,
     reference_controller_step,
 )
-from forcectrl.integrity import seal
-from forcectrl.model import _sha256, load_model
-from forcectrl.outputs import MARKER, plan_output, write_folder
-from forcectrl.scenario import ForceAxes, Scenario, load_scenario, scenario_file
+from forcectrl.closedloop.scenario import ForceAxes, Scenario, load_scenario, scenario_file
+from forcectrl.io.integrity import seal
+from forcectrl.io.outputs import MARKER, plan_output, write_folder
+from forcectrl.io.textsafe import code_text
+from forcectrl.model.loader import _sha256, load_model
 from forcectrl.simulate import controller_params
-from forcectrl.textsafe import code_text
 
 __all__ = ["REALS", "ExportResult", "arm_sizes", "default_bounds", "export_c"]
 
@@ -67,7 +67,7 @@ TEMPLATES = Path(__file__).resolve().parent / "embedded"
 _MATH = ("sin", "cos", "tan", "tanh", "sinh", "cosh", "exp", "log", "sqrt", "floor", "ceil",
          "fabs", "fmin", "fmax", "fmod", "pow", "atan", "atan2", "asin", "acos", "erf")
 #: template fields that carry text (the scenario's name, the robot's name and the chosen
-#: options): written through :func:`forcectrl.textsafe.code_text` into C, Make and CMake
+#: options): written through :func:`forcectrl.io.textsafe.code_text` into C, Make and CMake
 _TEXT_FIELDS = ("robot", "law", "real", "scenario", "orientation", "axes")
 #: target flags of the single-precision build (Cortex-M4F)
 ARM_FLAGS = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-O2"]
@@ -222,7 +222,7 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         Receives a message at each stage.
     force : bool
         Write into a folder that holds files of someone else's, beside them (nothing is
-        deleted; see :mod:`forcectrl.outputs`).
+        deleted; see :mod:`forcectrl.io.outputs`).
     u_max, f_max : float, optional
         Bounds of ``fc_params`` in ``FC_SCENARIO_PARAMS_INIT``: ``fc_step`` refuses a
         sample whose torque exceeds ``u_max`` (N m) or whose force reading exceeds ``f_max``
@@ -230,7 +230,7 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
 
     Raises
     ------
-    forcectrl.outputs.OutputError
+    forcectrl.io.outputs.OutputError
         If ``out`` cannot be used; checked before anything is built.
     """
     if real not in REALS:

@@ -25,9 +25,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from forcectrl.model import load_model
+from forcectrl.closedloop.scenario import Scenario
+from forcectrl.model.loader import load_model
 from forcectrl.plots import plane_frame
-from forcectrl.scenario import Scenario
 
 __all__ = ["AXIS_COLORS", "StartScene", "describe", "plot_start", "start_scene"]
 

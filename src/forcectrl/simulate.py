@@ -2,8 +2,9 @@
 teeth; the run's checks, metrics and :class:`Result`.
 
 The whole sample — force sensing, the contact trigger, the references, the controller
-(:mod:`forcectrl.controller`) and the plant's integration (:mod:`forcectrl.plant`,
-:mod:`forcectrl.integrators`) — is one
+(:mod:`forcectrl.closedloop.controller`) and the plant's integration
+(:mod:`forcectrl.closedloop.plant`,
+:mod:`forcectrl.closedloop.integrators`) — is one
 CasADi function of a closed-loop state, composed from the generated model functions. A
 run is that function accumulated over all samples (``mapaccum``): one call. The plain
 Python loop over the same per-sample functions (``engine="loop"``) is kept as the
@@ -28,7 +29,16 @@ from typing import Any
 import numpy as np
 
 from forcectrl.analysis import analyze, gain_warnings
-from forcectrl.closedloop import (
+from forcectrl.closedloop.limits import limit_events, limit_warning, stop_events, stop_warning
+from forcectrl.closedloop.runs import (
+    CHUNK,
+    CompiledRun,
+    SimulationError,
+    VMRun,
+    compiled_run,
+    run_structure,
+)
+from forcectrl.closedloop.sample import (
     AUX,
     LOG_FIELDS,
     closed_loop_step,
@@ -39,18 +49,9 @@ from forcectrl.closedloop import (
     plant_noise,
     run_params,
 )
-from forcectrl.limits import limit_events, limit_warning, stop_events, stop_warning
-from forcectrl.model import RobotModel, load_model, reusing_models
-from forcectrl.runs import (
-    CHUNK,
-    CompiledRun,
-    SimulationError,
-    VMRun,
-    compiled_run,
-    run_structure,
-)
-from forcectrl.scenario import Scenario, load_scenario
-from forcectrl.stiffness import plant_integrator, plant_warnings, resolve_substeps
+from forcectrl.closedloop.scenario import Scenario, load_scenario
+from forcectrl.closedloop.stiffness import plant_integrator, plant_warnings, resolve_substeps
+from forcectrl.model.loader import RobotModel, load_model, reusing_models
 
 __all__ = [
     "CHUNK",
@@ -116,7 +117,7 @@ class Result:
     reports the tool's orientation."""
     n_hat: np.ndarray
     """The normal the force loop acts on (N, 3), after each sample: the online estimate
-    for ``controller.force_axes: estimated`` (:mod:`forcectrl.surface`), the scenario's
+    for ``controller.force_axes: estimated`` (:mod:`forcectrl.closedloop.surface`), the scenario's
     normal for ``normal``, NaN for ``all``."""
     metrics: dict[str, Any] = field(default_factory=dict)
     """See :func:`compute_metrics`."""
@@ -175,7 +176,8 @@ def compute_metrics(r: Result) -> dict[str, Any]:
 
 
 def _task_jacobians(model: RobotModel, orientation: str, q: np.ndarray) -> np.ndarray:
-    """The m x n task Jacobians (:func:`forcectrl.pose.task_jacobian`) at the rows of q."""
+    """The m x n task Jacobians (:func:`forcectrl.closedloop.pose.task_jacobian`) at the rows of
+    q."""
     k, n = q.shape
     if orientation == "none":
         return np.array(model.functions["J"].map(k)(q.T)).reshape(3, k, n).transpose(1, 0, 2)
@@ -222,7 +224,7 @@ def _check_run(model: RobotModel, sc: Scenario, logs: np.ndarray, offset: int = 
 
 def divergence_cause(sc: Scenario) -> str:
     """The likely cause of a diverging run, in the order that decides it: a plant mode the
-    integrator cannot follow (:mod:`forcectrl.stiffness`), a control loop unstable as
+    integrator cannot follow (:mod:`forcectrl.closedloop.stiffness`), a control loop unstable as
     sampled at Ts (:func:`forcectrl.analysis.analyze`), else the gains or the task."""
     plant = plant_warnings(sc)
     if plant:
@@ -249,9 +251,9 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_ever
         A scenario, a scenario file, or the name of a shipped scenario.
     engine : {"compiled", "loop", "reference"}
         ``compiled`` runs the whole scenario as one compiled ``mapaccum`` call (cached in
-        the per-user cache, :mod:`forcectrl.cache`); ``loop`` calls the per-sample function
+        the per-user cache, :mod:`forcectrl.model.cache`); ``loop`` calls the per-sample function
         from Python; ``reference`` does so with the plant integrated by CVODES (BDF,
-        tolerance 1e-10: :func:`forcectrl.integrators.cvodes_step`) instead of the
+        tolerance 1e-10: :func:`forcectrl.closedloop.integrators.cvodes_step`) instead of the
         scenario's fixed-step integrator, to check it (slow: seconds per simulated
         second).
     log_every : int
@@ -361,7 +363,7 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
         On a singular Jacobian or a diverging run; the message names the time.
     ScenarioError
         When the plane is too stiff for the given substeps
-        (:func:`forcectrl.stiffness.resolve_substeps`).
+        (:func:`forcectrl.closedloop.stiffness.resolve_substeps`).
     """
     sc = resolve_substeps(sc)
     if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:

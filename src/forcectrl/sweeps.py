@@ -1,7 +1,7 @@
 """Parameter sweeps: many runs of one scenario, on all local cores or on a Dask cluster.
 
 :func:`sweep` varies any scenario field (the override names of
-:meth:`forcectrl.scenario.Scenario.with_overrides`: short names such as ``stiffness``,
+:meth:`forcectrl.closedloop.scenario.Scenario.with_overrides`: short names such as ``stiffness``,
 ``gamma``, ``kP`` or dotted YAML paths such as ``environment.stiffness``) over a grid or
 along zipped lists and returns a pandas DataFrame with one row per run: the varied values,
 every metric of :func:`forcectrl.simulate.compute_metrics`, a ``status`` (``ok``,
@@ -38,16 +38,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from forcectrl.model import ModelError, is_model_path, load_model, reusing_models
-from forcectrl.runs import announcing_builds
-from forcectrl.safeyaml import YamlError, load_yaml, show
-from forcectrl.scenario import (
+from forcectrl.closedloop.runs import announcing_builds
+from forcectrl.closedloop.scenario import (
     Scenario,
     ScenarioError,
     _parse_doc,
     load_scenario,
     override_path,
 )
+from forcectrl.io.safeyaml import YamlError, load_yaml, show
+from forcectrl.model.loader import ModelError, is_model_path, load_model, reusing_models
 from forcectrl.simulate import SimulationError, run_scenario
 
 if TYPE_CHECKING:

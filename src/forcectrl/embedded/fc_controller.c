@@ -3,7 +3,7 @@
 
 #include "fc_controller.h"
 
-/* The parameter vector of the generated step, in the order of forcectrl.controller.PARAMS,
+/* The parameter vector of the generated step, in the order of forcectrl.closedloop.controller.PARAMS,
  * REFERENCE_PARAMS, the posture and (force axes other than all) AXES_PARAMS. */
 static void fc_pack_params(const fc_params *p, fc_real v[FC_N_PARAMS])
 {

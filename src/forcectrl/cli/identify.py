@@ -1,0 +1,333 @@
+"""The ``excite`` and ``identify`` verbs of the ``forcectrl`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from forcectrl.identification.excitation import (
+    ExcitationOptions,
+    excite,
+    plot_excitation,
+    simulate_log,
+    write_csv,
+)
+from forcectrl.identification.identified import identified_files, plot_torques, report, write_report
+from forcectrl.identification.identify import (
+    METHODS,
+    IdentifyOptions,
+    LogError,
+    identify,
+    read_log,
+    validation_errors,
+    validation_stack,
+)
+from forcectrl.identification.sensor import MAX_DELAY, Sensor, read_sensor, sensor_yaml
+from forcectrl.io.exprs import angle_arg
+from forcectrl.io.outputs import plan_output, write_folder
+from forcectrl.io.progress import ProgressBar
+from forcectrl.model.loader import ModelError, load_model
+
+__all__ = ["add_parsers"]
+
+_FORCE = ("write into an existing --out that holds files forcectrl did not write, beside "
+          "them (never over them)")
+
+
+def _cmd_excite(args: argparse.Namespace) -> int:
+    m = load_model(args.robot)
+    plant = None
+    if args.simulate:
+        plant = load_model(args.simulate)
+        if plant.n != m.n:
+            raise ModelError(f"--simulate {args.simulate}: {plant.n} joints, {m.name} has {m.n}")
+    if not (math.isfinite(args.noise) and 0 <= args.noise <= 1):
+        raise LogError(f"--noise must be 0 ... 1 (a fraction of each joint's RMS torque), got "
+                       f"{args.noise}")
+    opts = ExcitationOptions(harmonics=args.harmonics, period=args.period,
+                             duration=args.duration, rate=args.rate,
+                             position_range=args.position_range,
+                             velocity_limit=args.velocity_limit,
+                             acceleration_limit=args.acceleration_limit,
+                             max_iterations=args.iterations, seed=args.seed)
+    opts.check(m.n)
+    names = ["excitation.csv", "report.json", "excitation.png"] + (["log.csv"] if plant else [])
+    plan = plan_output(args.out or f"out/{m.name}-excitation", force=args.force, expect=names,
+                       inputs=[m.folder, plant.folder if plant is not None else None])
+    ex = excite(m, opts, progress=None if args.quiet else
+                lambda s: print(f"  .. {s}", flush=True))
+    n = m.n
+    cols = [f"q{i + 1}" for i in range(n)]
+    header = ["t", *cols, *(f"qd{i + 1}" for i in range(n)), *(f"qdd{i + 1}" for i in range(n))]
+    rep = ex.report()
+    rep["robot"] = m.name
+
+    def fill(tmp: Path) -> None:
+        write_csv(tmp / "excitation.csv", header, [ex.t, ex.q, ex.qd, ex.qdd])
+        if plant is not None:
+            _, noisy = simulate_log(plant, ex, args.noise, args.seed)
+            write_csv(tmp / "log.csv", ["t", *cols, *(f"tau{i + 1}" for i in range(n))],
+                      [ex.t, ex.q, noisy])
+            rep["log"] = {"plant": plant.name, "noise": args.noise, "seed": args.seed}
+        (tmp / "report.json").write_text(json.dumps(rep, indent=2) + "\n")
+        plot_excitation(ex, tmp / "excitation.png", m.joint_names)
+
+    write_folder(plan, fill)
+    what = "optimised" if opts.max_iterations else "kept: --iterations 0"
+    print(f"{m.name}: cond(W_b) {ex.condition_before:.4g} (random start) -> "
+          f"{ex.condition_after:.4g} ({what}; columns scaled), {ex.t.size} samples")
+    print(f"wrote {plan.path}: {', '.join(names)}")
+    return 0
+
+
+def _validations(m, res, val: list, opts: IdentifyOptions, names: list[str]) -> dict:
+    """The validation block of the report: each method's error (and the nominal model's)
+    on the validation logs, per joint for the result's, with the same cutoff and sensor:
+    the logs are read, prepared and stacked once for all of them."""
+    st = validation_stack(m, val, dataclasses.replace(opts, cutoff=res.cutoff), res.delay)
+    nominal = np.asarray(res.torque_scale * m.base_parameters.values)
+    got = validation_errors(st, res.beta, res.sensor.offsets)
+    out = {"logs": names, "relative_error": got["relative_error"],
+           "nominal_relative_error": validation_errors(st, nominal, res.sensor.offsets)[
+               "relative_error"],
+           "per_joint": {j: {"rms": float(r), "relative": float(e)} for j, r, e in
+                         zip(m.joint_names, got["rms"], got["relative"], strict=True)}}
+    if res.estimates:
+        out["methods"] = {k: validation_errors(st, v["beta"], _sensor_of(res, v).offsets)[
+            "relative_error"] for k, v in res.estimates.items()}
+    return out
+
+
+def _sensor_of(res, est: dict):
+    """The calibration an estimate found (its own offsets, the run's delay)."""
+    if res.offsets is None:
+        return res.sensor
+    return Sensor(res.sensor.joints, tuple(float(x) for x in est["offsets"]), res.sensor.delay)
+
+
+def _trust(res, v: dict | None) -> list[str]:
+    """How far to trust the estimate: the validation error against the training residual
+    and against the nominal model's, and the methods' spread on validation."""
+    if v is None:
+        return ["no --validate log: the residual on the training log says how well the "
+                "model fits, not how well it predicts; pass a second log (other phases or "
+                "another trajectory) to judge it"]
+    out = []
+    if v["relative_error"] > _GENERALISE * res.relative_error:
+        out.append(f"the validation error {v['relative_error']:.4g} is "
+                   f"{v['relative_error'] / res.relative_error:.3g} times the training "
+                   f"residual {res.relative_error:.4g}: the estimate fits the training log's "
+                   f"trajectory better than it predicts others (a richer excitation, or "
+                   f"--method lmi, generalises better)")
+    if v["relative_error"] >= v["nominal_relative_error"]:
+        out.append(f"the identified model predicts the validation log no better than the "
+                   f"nominal one ({v['relative_error']:.4g} against "
+                   f"{v['nominal_relative_error']:.4g}): keep the nominal model")
+    methods = v.get("methods") or {}
+    if len(methods) > 1:
+        best, worst = min(methods.values()), max(methods.values())
+        if worst > _SPREAD * best:
+            pick = min(methods, key=methods.get)
+            out.append("the methods differ on validation beyond their noise ("
+                       + ", ".join(f"{k} {e:.4g}" for k, e in methods.items())
+                       + f"): {pick} predicts best")
+    return out
+
+
+#: a validation error this many times the training residual is worth a warning
+_GENERALISE = 1.5
+#: methods whose validation errors differ by this factor are not equally good
+_SPREAD = 1.1
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    m = load_model(args.robot)
+    method = args.method
+    opts = IdentifyOptions(method=method if method != "all" else "lmi", cutoff=args.cutoff,
+                           margin=args.margin, offsets=args.offsets, delay=args.delay)
+    opts.check()
+    sensor = read_sensor(args.sensor, m.joint_names) if args.sensor else None
+    logs = [read_log(p, m.n) for p in args.log]
+    val = [read_log(p, m.n) for p in args.validate or []]
+    names = ["identified.yaml", "report.json", "report.md", "torques.png"]
+    if m.manifest.get("urdf") is not None or m.manifest["spec"]["copy"].endswith(".urdf"):
+        names.append("identified.urdf")
+    if sensor is None:
+        names.append("sensor.yaml")
+    plan = plan_output(args.out or f"out/{m.name}-identified", force=args.force, expect=names,
+                       inputs=[m.folder, *args.log, *(args.validate or []), args.sensor])
+    bar = ProgressBar(args.quiet, "identify")
+    try:
+        # ols and wls estimate beta only: the spec takes the LMI's theta, on the same stack
+        res = identify(m, logs, method="all" if method != "lmi" else "lmi", options=opts,
+                       progress=bar, sensor=sensor)
+    finally:
+        bar.close()
+    theta = res.theta
+    if method in ("ols", "wls"):
+        est = res.estimates[method]
+        res = dataclasses.replace(res, method=method, beta=est["beta"], std=est["std"],
+                                  theta=None, offsets=est["offsets"] if res.offsets is not None
+                                  else None, offsets_std=est["offsets_std"]
+                                  if res.offsets is not None else None,
+                                  sensor=_sensor_of(res, est))
+    elif method == "lmi":
+        res = dataclasses.replace(res, estimates={})
+    v = _validations(m, res, val, opts, list(args.validate)) if val else None
+    res.warnings.extend(_trust(res, v))
+    for w in res.warnings:
+        print(f"forcectrl: warning: {w}", file=sys.stderr)
+    if v is not None:
+        res.data["validation"] = v
+    files = identified_files(m, np.asarray(theta), ", ".join(args.log), method)
+    rep = report(m, res, list(args.log))
+    if method == "all" and v is not None:
+        rep["recommended"] = min(v["methods"], key=v["methods"].get)
+    if res.theta is None or method == "all":
+        rep["identified_spec"] = ("the spec holds the physically consistent (lmi) estimate: an "
+                                  "ols or wls estimate of the base parameters is no spec")
+
+    def fill(tmp: Path) -> None:
+        for name, data in files.items():
+            (tmp / name).write_bytes(data)
+        if sensor is None:
+            (tmp / "sensor.yaml").write_text(sensor_yaml(res.sensor, m.name))
+        write_report(rep, tmp)
+        plot_torques(m, res, tmp / "torques.png")
+
+    write_folder(plan, fill)
+    print(f"{m.name}: {res.method if method != 'all' else 'ols, wls, lmi'} on {res.samples} "
+          f"samples, cond {res.condition:.4g} (columns scaled), relative torque residual "
+          f"{res.relative_error:.4g}, OLS realisable: {res.ols_realisable}")
+    if res.offsets is not None or res.delay:
+        print(f"  sensor: delay {res.delay:g} s" + (
+            ", offsets " + " ".join(f"{o:.4g}" for o in res.offsets)
+            if res.offsets is not None else ""))
+    if v is not None:
+        print(f"  validation on {', '.join(args.validate)}: relative torque error "
+              f"{v['relative_error']:.4g} (nominal model {v['nominal_relative_error']:.4g})")
+        if "methods" in v:
+            print("  by method: " + ", ".join(f"{k} {e:.4g}" for k, e in v["methods"].items())
+                  + (f"; recommended: {rep['recommended']}" if "recommended" in rep else ""))
+    print(f"wrote {plan.path}: {', '.join(sorted(set(files) | set(names)))}")
+    return 0
+
+
+def _delay_arg(text: str) -> float | str:
+    if text == "auto":
+        return "auto"
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"auto or seconds, got {text!r}") from None
+    if not (math.isfinite(x) and abs(x) <= MAX_DELAY):
+        raise argparse.ArgumentTypeError(f"|delay| must be at most {MAX_DELAY:g} s, got {text}")
+    return x
+
+
+def _count(lo: int, hi: int):
+    def parse(text: str) -> int:
+        try:
+            x = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        if not lo <= x <= hi:
+            raise argparse.ArgumentTypeError(f"must be {lo} ... {hi}, got {x}")
+        return x
+    return parse
+
+
+def _bounded(hi: float, unit: str):
+    """An argparse type: a finite number in (0, hi], named with its unit."""
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not (math.isfinite(x) and 0 < x <= hi):
+            raise argparse.ArgumentTypeError(f"must be in (0, {hi:g}] {unit}, got {text}")
+        return x
+    return parse
+
+
+_seconds, _hz = _bounded(3600, "s"), _bounded(1e6, "Hz")
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    """Add ``excite`` and ``identify`` to the ``forcectrl`` subcommands."""
+    exc = sub.add_parser(
+        "excite", help="an optimised Fourier excitation trajectory for identification",
+        description="A finite Fourier series per joint (Swevers et al. 1997), q, qd, qdd "
+                    "analytic, optimised for the condition number of the stacked base "
+                    "regressor within the joint position limits (URDF limits, else +-1.5 rad, "
+                    "+-0.1 m), |qd| <= 1.5 rad/s (or the URDF velocity limit) and |qdd| <= "
+                    "5 rad/s^2: excitation.csv, report.json, excitation.png; with --simulate, "
+                    "log.csv, the torques of another model along it with noise.")
+    exc.add_argument("robot", help="robot name (generated/<robot>) or folder")
+    exc.add_argument("--harmonics", type=_count(1, 50), default=5, help="harmonics (5)")
+    exc.add_argument("--period", type=_seconds, default=10.0, help="period, s (10)")
+    exc.add_argument("--duration", type=_seconds, help="length written, s (one period)")
+    exc.add_argument("--rate", type=_hz, default=1000.0, help="sample rate, Hz (1000)")
+    exc.add_argument("--position-range", type=angle_arg, default=1.5, metavar="RAD",
+                     help="half-range around 0 of a joint without URDF limits, rad (1.5; a "
+                          "prismatic joint gets 0.1 m)")
+    exc.add_argument("--velocity-limit", type=float, default=1.5, metavar="RAD_S",
+                     help="largest |qd|, rad/s (1.5; below a URDF's velocity limit)")
+    exc.add_argument("--acceleration-limit", type=float, default=5.0, metavar="RAD_S2",
+                     help="largest |qdd|, rad/s^2 (5)")
+    exc.add_argument("--iterations", type=_count(0, 10000), default=60,
+                     help="optimiser iterations (60; 0 keeps the random start)")
+    exc.add_argument("--seed", type=_count(0, 2**32 - 1), default=0,
+                     help="seed of the start coefficients and of the noise (0)")
+    exc.add_argument("--simulate", metavar="PLANT_ROBOT",
+                     help="also write log.csv: the torques (rnea + friction) of this generated "
+                          "model, the 'true' arm, along the trajectory")
+    exc.add_argument("--noise", type=float, default=0.01,
+                     help="noise on the simulated torques, fraction of each joint's RMS (0.01)")
+    exc.add_argument("--out", help="output folder (default out/<robot>-excitation)")
+    exc.add_argument("--force", action="store_true", help=_FORCE)
+    exc.add_argument("--quiet", action="store_true", help="no progress lines")
+    exc.set_defaults(func=_cmd_excite)
+    idf = sub.add_parser(
+        "identify", help="identify a model's dynamic parameters from a torque log",
+        description="Base parameters by OLS or WLS, or physically consistent standard "
+                    "parameters by an LMI (every link's pseudo-inertia >= --margin, rotor "
+                    "inertia and friction >= 0, regularised towards ROBOT's own values) with "
+                    "cvxpy + Clarabel. Writes identified.yaml (a spec modelgen regenerates; "
+                    "for a URDF robot with identified.urdf), report.json, report.md and "
+                    "torques.png.")
+    idf.add_argument("robot", help="the generated model the log belongs to (its parameters "
+                                   "are the prior)")
+    idf.add_argument("log", nargs="+",
+                     help="CSV (t, q1..qn, tau1..taun[, qd*, qdd*]) or NPZ (t, q, tau[, qd, "
+                          "qdd]), as recorded (uneven steps and repeated samples are evened "
+                          "out); several logs are prepared one by one and stacked")
+    idf.add_argument("--method", choices=(*METHODS, "all"), default="lmi",
+                     help="lmi (default), ols, wls, or all: the three on one stack, compared "
+                          "on --validate")
+    idf.add_argument("--cutoff", type=_hz, help="low-pass cutoff of q and tau, Hz (default "
+                                                "10 x the excitation's band, 1 ... "
+                                                "min(20, rate / 5))")
+    idf.add_argument("--offsets", action=argparse.BooleanOptionalAction, default=True,
+                     help="estimate a constant torque offset per joint (default: on)")
+    idf.add_argument("--delay", type=_delay_arg, default=0.0, metavar="auto|SECONDS",
+                     help="the states' lag behind the torques, s, or auto: scanned over "
+                          "+-20 ms for the least residual (default 0)")
+    idf.add_argument("--sensor", metavar="SENSOR_YAML",
+                     help="a known calibration (sensor.yaml of an earlier identify): its "
+                          "offsets and delay are applied, none estimated")
+    idf.add_argument("--margin", type=float, default=1e-6,
+                     help="smallest pseudo-inertia eigenvalue, kg m^2 (1e-6)")
+    idf.add_argument("--validate", metavar="LOG2", nargs="+",
+                     help="other logs: the report gives the identified and the nominal "
+                          "model's torque error on them")
+    idf.add_argument("--out", help="output folder (default out/<robot>-identified)")
+    idf.add_argument("--force", action="store_true", help=_FORCE)
+    idf.add_argument("--quiet", action="store_true", help="no progress bar")
+    idf.set_defaults(func=_cmd_identify)

@@ -1,0 +1,546 @@
+"""Command line of the runtime: ``forcectrl simulate|sweep|paper|analyze|export-c|info|cache``.
+
+Exit status: 0 on success, 2 for a bad scenario, model folder or output location, 3 for a
+run that stopped (singular Jacobian, divergence). Output locations are checked before the
+work starts and written by the rules of :mod:`forcectrl.io.outputs`: nothing the tool did not
+write is deleted, and a failed run leaves previous results intact.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import sys
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from forcectrl.cli import identify as identcli
+from forcectrl.closedloop.scenario import (
+    MAGNITUDES,
+    SCENARIOS_DIR,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    override_path,
+    scenario_file,
+)
+from forcectrl.closedloop.stiffness import resolve_substeps
+from forcectrl.identification.excitation import ExcitationError
+from forcectrl.identification.identify import LogError
+from forcectrl.io.exprs import angle_arg, negative_angles
+from forcectrl.io.outputs import OutputError, plan_file, plan_output, write_file, write_folder
+from forcectrl.io.progress import ProgressBar
+from forcectrl.io.safeyaml import YamlError, load_yaml
+from forcectrl.model import cache
+from forcectrl.model.cache import CacheWarning
+from forcectrl.model.loader import ModelError, StaleSpecWarning, load_model, read_model_manifest
+from forcectrl.simulate import GainWarning, Result, RunWarning, SimulationError, simulate
+from forcectrl.sweeps import METRICS, SweepError, parse_range, sweep
+
+__all__ = ["main", "one_line", "quiet_broken_pipe", "write_result"]
+
+_PAPER = ("paper_known_stiffness", "paper_adaptive")
+
+
+def write_result(r: Result, folder: Path, figure: bool = True) -> None:
+    """trajectory.npz, metrics.json and (unless ``figure`` is false) figure.png of one run
+    into ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(folder / "trajectory.npz", **r.arrays())
+    (folder / "metrics.json").write_text(json.dumps(r.metrics, indent=2) + "\n")
+    if figure:
+        r.plot(folder / "figure.png")
+
+
+def _print_metrics(name: str, m: dict) -> None:
+    print(f"{name}:")
+    for k, v in m.items():
+        if k in ("warnings", "limits", "start"):
+            continue  # printed as warning: lines while the run went
+        if k == "integration":
+            how = "given" if v["substeps_given"] else "chosen to resolve the contact"
+            print(f"  {k:<24} {v['integrator']}, {v['substeps']} substeps ({how})")
+            continue
+        shown = v if v is None or isinstance(v, bool | list) else f"{v:.6g}"
+        print(f"  {k:<24} {shown}")
+
+
+#: warnings of ours, printed as one ``forcectrl: warning:`` line each
+_OUR_WARNINGS = (GainWarning, CacheWarning, StaleSpecWarning, RunWarning)
+
+
+@contextlib.contextmanager
+def _one_line_warnings() -> Iterator[None]:
+    """Print each warning of forcectrl once, as it happens, as a ``forcectrl: warning:`` line."""
+    said: set[str] = set()
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        default = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if not issubclass(category, _OUR_WARNINGS):
+                default(message, category, filename, lineno, file, line)
+            elif str(message) not in said:
+                said.add(str(message))
+                print(f"forcectrl: warning: {message}", file=sys.stderr, flush=True)
+
+        warnings.showwarning = show
+        yield
+
+
+def _scenario(args: argparse.Namespace):
+    """The command's scenario with ``--set key=value`` applied to the document before it is
+    validated (values parsed as YAML; an override may add a field the file lacks)."""
+    values = {}
+    for item in getattr(args, "set", None) or ():
+        key, text = _key_value(args.scenario, item, "--set takes key=value (a short override "
+                                                    "name or a dotted YAML path)")
+        try:
+            values[key] = load_yaml(text) if text.strip() else None
+        except YamlError as exc:
+            raise ScenarioError(args.scenario, key, f"--set value: {exc}") from None
+    return load_scenario(args.scenario, values)
+
+
+def scenario_inputs(scenario: str | Path, sc: Scenario) -> list[Path]:
+    """What a command on a scenario reads: the scenario file and the model folders of the
+    controller and the plant (an output is never one of them, nor holds one)."""
+    out = [scenario_file(scenario), load_model(sc.robot).folder]
+    if sc.plant is not None and sc.plant.robot is not None:
+        out.append(load_model(sc.plant.robot).folder)
+    return out
+
+
+def _key_value(source: str, item: str, usage: str) -> tuple[str, str]:
+    """``KEY=TEXT`` of a --set or --vary argument, or a ScenarioError naming it."""
+    key, sep, text = item.partition("=")
+    if not sep or not key.strip():
+        raise ScenarioError(source, item, usage)
+    return key.strip(), text
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    sc = _scenario(args)
+    names = ["trajectory.npz", "metrics.json"] + ([] if args.no_figure else ["figure.png"])
+    plan = plan_output(args.out or f"out/{sc.name}", force=args.force, expect=names,
+                       inputs=scenario_inputs(args.scenario, sc))
+    bar = ProgressBar(args.quiet)
+    try:
+        r = simulate(sc, log_every=args.log_every, progress=bar)
+    finally:
+        bar.close()
+    write_folder(plan, lambda tmp: write_result(r, tmp, figure=not args.no_figure))
+    _print_metrics(r.scenario.name, r.metrics)
+    files = "trajectory.npz, metrics.json" + ("" if args.no_figure else ", figure.png")
+    print(f"wrote {plan.path}: {files}")
+    return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from forcectrl.plots import plot_sweep
+
+    sc = _scenario(args)
+    vary: dict = {}
+    fields: dict[tuple[str, ...], str] = {}
+    for item in args.vary:
+        key, text = _key_value(sc.source, item,
+                               "--vary takes key=a:b:n[:log] or key=v1,v2,...")
+        path = override_path(key, sc.source)
+        if path in fields:
+            raise ScenarioError(sc.source, key, f"--vary names {'.'.join(path)} twice (as "
+                                                f"{fields[path]} and {key}); give each field "
+                                                f"once, with all its values")
+        fields[path] = key
+        try:
+            vary[key] = parse_range(text)
+        except ValueError as exc:
+            raise ScenarioError(sc.source, key, f"--vary: {exc}") from None
+    plan = plan_output(args.out or f"out/{sc.name}-sweep", force=args.force,
+                       inputs=scenario_inputs(args.scenario, sc))
+    df = sweep(sc, vary, mode=args.mode, workers=args.workers, scheduler=args.scheduler,
+               progress=not args.quiet)
+
+    def fill(tmp: Path) -> None:
+        df.to_csv(tmp / "results.csv", index=False)
+        # a varied field of mixed kinds (1 and "abc") is one column of text in Parquet
+        mixed = {k: df[k].astype(str) for k in vary if df[k].dtype == object}
+        df.assign(**mixed).to_parquet(tmp / "results.parquet", index=False)
+        for metric in METRICS:
+            if metric != "contact" and df[metric].notna().any():
+                plot_sweep(df, list(vary), metric, tmp / f"{metric}.png", scenario=sc.name)
+
+    write_folder(plan, fill)
+    counts = df["status"].value_counts().to_dict()
+    print(f"{len(df)} runs: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
+    cols = [*vary, "force_rms_error", "second_tooth_rms_error", "theta_final_k", "status"]
+    with pd_options():
+        print(df[cols].to_string(index=False, max_rows=40))
+    print(f"wrote {plan.path}: results.csv, results.parquet and one figure per metric")
+    return 0
+
+
+@contextlib.contextmanager
+def pd_options() -> Iterator[None]:
+    """Compact floats in the printed summary."""
+    import pandas as pd
+
+    with pd.option_context("display.float_format", "{:.5g}".format, "display.width", 120):
+        yield
+
+
+_METRIC_ROWS = ("t_contact", "force_rms_error", "force_max_error", "second_tooth_rms_error",
+                "force_min", "theta_final", "tangential_max_error")
+
+
+def _table(results: list[Result]) -> str:
+    head = "| metric | " + " | ".join(r.scenario.name for r in results) + " |"
+    lines = [head, "|---" * (len(results) + 1) + "|"]
+    for k in _METRIC_ROWS:
+        vals = [r.metrics[k] for r in results]
+        lines.append(f"| {k} | " + " | ".join("-" if v is None else f"{v:.6g}" for v in vals)
+                     + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from forcectrl.plots import plot_comparison
+
+    files = [SCENARIOS_DIR / f"{name}.yaml" for name in _PAPER]
+    scenarios = [load_scenario(f) for f in files]
+    inputs = [x for f, sc in zip(files, scenarios, strict=True) for x in scenario_inputs(f, sc)]
+    plan = plan_output(args.out or "out/paper", force=args.force, inputs=inputs)
+    results = []
+    for sc in scenarios:
+        print(f"running {sc.name} ...", flush=True)
+        results.append(simulate(sc))
+
+    def fill(tmp: Path) -> None:
+        for r in results:
+            write_result(r, tmp / r.scenario.name)
+        plot_comparison(results, tmp / "paper_comparison.png")
+        (tmp / "metrics.md").write_text("# Paper experiments (section 6)\n\n" + _table(results))
+
+    write_folder(plan, fill)
+    print(_table(results))
+    print(f"wrote {plan.path}: paper_comparison.png, metrics.md and one folder per run")
+    return 0
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from forcectrl.analysis import analyze
+    from forcectrl.plots import plot_spr
+
+    sc = load_scenario(args.scenario)
+    if not sc.substeps_given:  # what a run takes (a stiff plane: more substeps)
+        sc = resolve_substeps(sc)
+    rep = analyze(sc)
+    fig = None
+    if rep.spr is not None and not args.no_figure:
+        fig = plan_file(args.figure or f"out/{sc.name}/spr.png", force=args.force,
+                        inputs=scenario_inputs(args.scenario, sc))
+    if args.json:
+        print(json.dumps(rep.to_dict(), indent=2))
+    else:
+        print(rep.to_markdown(), end="")
+    if fig is not None:
+        spr = rep.spr
+        write_file(fig, lambda tmp: plot_spr(spr, tmp))
+        print(f"wrote {fig.path}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from forcectrl.scene import describe, plot_start, start_scene
+
+    sc = _scenario(args)
+    plan = plan_file(args.out or f"out/{sc.name}/start.png", force=args.force,
+                     inputs=scenario_inputs(args.scenario, sc))
+    scene = start_scene(sc)
+    print(describe(scene))
+    write_file(plan, lambda tmp: plot_start(scene, tmp))
+    print(f"wrote {plan.path}")
+    return 0
+
+
+def _cmd_export_c(args: argparse.Namespace) -> int:
+    from forcectrl.export import export_c
+
+    res = export_c(args.scenario, args.out, real=args.real,
+                   progress=lambda m: print(f"  .. {m}", flush=True), force=args.force,
+                   u_max=args.u_max, f_max=args.f_max)
+    sizes = (f"Cortex-M4F text {res.sizes['text']} B, data {res.sizes['data']} B, "
+             f"bss {res.sizes['bss']} B, stack {res.sizes['stack']} B" if res.sizes else
+             "Cortex-M4F sizes not measured (install gcc-arm-none-eabi)")
+    print(f"wrote {res.out}: {', '.join(res.files)}")
+    print(f"  {res.real}: {res.flops} floating-point operations per step; {sizes}")
+    return 0
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    # the manifest alone, checked: nothing is loaded or compiled
+    folder, manifest = read_model_manifest(args.robot)
+    n = len(manifest["chain"]["joints"])
+    print(f"{manifest['robot']}: {n} joints, generated functions in {folder}")
+    width = max(len(name) for name in manifest["functions"])
+    for name, info in manifest["functions"].items():
+        print(f"  {name:<{width}} {info['op_count']:>6} ops  {info['doc']}")
+    return 0
+
+
+def _cmd_pose(args: argparse.Namespace) -> int:
+    from forcectrl.closedloop.pose import find_poses
+
+    m = load_model(args.robot)
+    for flag, v, kind in (("--point", args.point, "length"), ("--rpy", args.rpy, "angle"),
+                          ("--seed", args.seed, "angle")):
+        if v is not None and not all(math.isfinite(x) for x in v):
+            raise ScenarioError("pose", flag, f"every value must be finite, got {v}")
+        bound, unit = MAGNITUDES[kind]
+        if v is not None and max(abs(x) for x in v) > bound:
+            raise ScenarioError("pose", flag, f"{max(abs(x) for x in v):g} {unit} is beyond "
+                                              f"the {bound:g} {unit} of any arm's task (SI "
+                                              f"units are expected)")
+    if args.seed is not None and len(args.seed) != m.n:
+        raise ScenarioError("pose", "--seed", f"expected {m.n} joint values, got "
+                                              f"{len(args.seed)}")
+    found = find_poses(m, args.point, args.rpy, [args.seed] if args.seed else None)
+    what = f"point {list(args.point)}" + (f" with rpy {list(args.rpy)}" if args.rpy else "")
+    if not found:
+        raise ScenarioError("pose", "--point", f"no joint solution of {m.name} reaches the "
+                                               f"{what}")
+    task = "6 x n" if args.rpy else "3 x n"
+    print(f"{m.name}: {len(found)} joint solution{'s' if len(found) > 1 else ''} of the "
+          f"{what}, best first (cond of the {task} task Jacobian)")
+    print(f"  {'#':>2}  {'q (rad, m)':<{9 * m.n}}  {'cond(J)':>9}  limits  {'margin':>8}  "
+          f"middle")
+    for i, f in enumerate(found[:args.max], 1):
+        q = " ".join(f"{x:8.4f}" for x in f.q)
+        margin = "-" if not np.isfinite(f.margin) else f"{f.margin:8.4f}"
+        print(f"  {i:>2}  {q:<{9 * m.n}}  {f.cond:9.3g}  {'in ' if f.within_limits else 'OUT'}"
+              f"     {margin:>8}  {f.middle:.3f}")
+    R = np.array(found[0].R)
+    print("tool frame of #1 in the base frame (columns of R):")
+    for k, axis in enumerate("xyz"):
+        print(f"  {axis}: [{', '.join(f'{v:7.4f}' for v in R[:, k])}]")
+    print(f"start.seed for a scenario: [{', '.join(f'{x:.6g}' for x in found[0].q)}]")
+    return 0
+
+
+def _mib(n: int) -> str:
+    return f"{n / 2**20:.1f} MiB"
+
+
+def _cmd_cache(args: argparse.Namespace) -> int:
+    if args.action == "clear":
+        count, freed = cache.cache_clear()
+        print(f"removed {count} compiled libraries ({_mib(freed)}) from {cache.cache_root()}")
+        return 0
+    info = cache.cache_info()
+    print(f"cache:   {info['root']}  (set FORCECTRL_CACHE to move it)")
+    print(f"limit:   {_mib(info['limit'])}  (set FORCECTRL_CACHE_MAX_MB to change it; least "
+          f"recently used libraries are removed past it)")
+    kinds = ", ".join(f"{k} {v}" for k, v in info["entries"].items())
+    print(f"entries: {sum(info['entries'].values())} ({kinds}), {_mib(info['bytes'])}")
+    return 0
+
+
+def _whole(text: str) -> int:
+    try:
+        x = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if x < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    return x
+
+
+def _positive(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return x
+
+
+_FORCE_HELP = ("write into an existing folder that holds files forcectrl did not write, "
+               "beside them (nothing is deleted)")
+
+
+def _version() -> str:
+    import casadi as ca
+
+    from forcectrl import __version__
+
+    return f"forcectrl {__version__} (CasADi {ca.__version__}, numpy {np.__version__})"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser."""
+    parser = argparse.ArgumentParser(
+        prog="forcectrl",
+        description="Simulate, analyse and export the adaptive parallel force/position "
+                    "controller on generated robot models.",
+        epilog="Exit status: 0 success, 2 bad input (scenario, model folder, output), 3 a run "
+               "that stopped (singular Jacobian, divergence), 130 interrupted.")
+    parser.add_argument("--version", action="version", version=_version())
+    sub = parser.add_subparsers(dest="command", required=True)
+    sim = sub.add_parser("simulate", help="run a scenario; write trajectory, metrics, figure")
+    sim.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
+    sim.add_argument("--out", help="output folder (default out/<scenario>)")
+    sim.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    sim.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a scenario field (short name or dotted YAML path; the "
+                          "value is YAML, validated as in the file); repeatable")
+    sim.add_argument("--no-figure", action="store_true", help="do not draw figure.png")
+    sim.add_argument("--log-every", type=_whole, default=1, metavar="N",
+                     help="keep every N-th sample in trajectory.npz (the run is checked at "
+                          "every sample; metrics use the kept ones)")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.set_defaults(func=_cmd_simulate)
+    swp = sub.add_parser("sweep", help="run a scenario over a grid of values; tabulate",
+                         description="One run per combination of the --vary values (or "
+                                     "per position, --mode zip), on all cores or a Dask "
+                                     "cluster: results.csv, results.parquet, one figure "
+                                     "per metric and a summary table.")
+    swp.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
+    swp.add_argument("--vary", action="append", required=True, metavar="KEY=RANGE",
+                     help="a field and its values: a:b:n (linear), a:b:n:log, or v1,v2,...; "
+                          "repeatable")
+    swp.add_argument("--mode", choices=("grid", "zip"), default="grid",
+                     help="every combination (grid) or the i-th values together (zip)")
+    swp.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a field for every run; repeatable")
+    swp.add_argument("--workers", type=_whole, help="local threads (default: CPU count) or "
+                                                    "LocalCluster processes")
+    swp.add_argument("--scheduler", help="Dask scheduler: local, or tcp://HOST:8786")
+    swp.add_argument("--out", help="output folder (default out/<scenario>-sweep)")
+    swp.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    swp.add_argument("--quiet", action="store_true", help="no progress bar")
+    swp.set_defaults(func=_cmd_sweep)
+    pap = sub.add_parser("paper", help="run both experiments of the paper, side by side")
+    pap.add_argument("--out", help="output folder (default out/paper)")
+    pap.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    pap.set_defaults(func=_cmd_paper)
+    ana = sub.add_parser("analyze", help="check a scenario's gains: theorems, SPR/KYP, poles",
+                         description="Theorem 1/2 hypotheses (with the corrected (40)), "
+                                     "strict positive realness of G(s) of eq. (37) and a KYP "
+                                     "pair, the position and contact loop poles, continuous and "
+                                     "as sampled at Ts (plant under a zero-order hold, "
+                                     "controller by forward Euler) with the largest stable Ts. "
+                                     "Markdown to stdout, or JSON.")
+    ana.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
+    ana.add_argument("--json", action="store_true", help="print the report as JSON")
+    ana.add_argument("--figure", help="Re G(jw) figure (default out/<scenario>/spr.png; "
+                                      "adaptive law only)")
+    ana.add_argument("--no-figure", action="store_true", help="do not write the figure")
+    ana.add_argument("--force", action="store_true",
+                     help="overwrite an existing figure file that forcectrl did not write")
+    ana.set_defaults(func=_cmd_analyze)
+    exp = sub.add_parser("export-c", help="write a self-contained C controller for a board",
+                         description="The scenario's force law with references, the robot "
+                                     "model baked in, a fixed C99 API (fc_init/fc_step), "
+                                     "Makefile, CMakeLists.txt and README.")
+    exp.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
+    exp.add_argument("--out", required=True, help="output folder (replaced as a whole when "
+                                                  "it is new, empty or written by forcectrl)")
+    exp.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    exp.add_argument("--u-max", type=_positive,
+                     help="largest |torque| fc_step accepts, N m (default: the largest effort "
+                          "limit of the model's joints, else 1e5; set the actuators' limit)")
+    exp.add_argument("--f-max", type=_positive, help="largest |force reading| fc_step accepts, "
+                                                      "N (default 100 x the task's largest force)")
+    exp.add_argument("--real", choices=("double", "float"), default="double",
+                     help="floating-point type (float for single-precision FPUs)")
+    exp.set_defaults(func=_cmd_export_c)
+    pose = sub.add_parser("pose", help="joint solutions of a tool point (and orientation)",
+                          description="Inverse kinematics from several seeded initial "
+                                      "guesses: every distinct solution, best first (inside "
+                                      "the joint limits, lowest cond(J); for a redundant arm "
+                                      "nearest the limits' middle), and the tool frame.")
+    pose.add_argument("robot", help="robot name (generated/<robot>) or folder")
+    pose.add_argument("--point", nargs=3, type=float, required=True, metavar=("X", "Y", "Z"),
+                      help="tool point in the base frame, m")
+    pose.add_argument("--rpy", nargs=3, type=angle_arg, metavar=("R", "P", "Y"),
+                      help="tool frame, rad, R = Rz(Y) Ry(P) Rx(R) (default: position only)")
+    pose.add_argument("--seed", nargs="+", type=float, metavar="Q",
+                      help="an initial guess tried first (n joint values)")
+    pose.add_argument("--max", type=_whole, default=8, help="solutions printed (default 8)")
+    pose.set_defaults(func=_cmd_pose)
+    show = sub.add_parser("show", help="picture of a scenario's start: arm, tool frame, plane",
+                          description="A 3-D picture (PNG) of the arm at the scenario's start "
+                                      "configuration: the links, the tool frame's axes (x red, "
+                                      "y green, z blue), the plane and the reference path; the "
+                                      "tool axes are printed against the plane's normal.")
+    show.add_argument("scenario", help="scenario file or shipped name")
+    show.add_argument("--out", help="PNG file (default out/<scenario>/start.png)")
+    show.add_argument("--force", action="store_true",
+                      help="overwrite --out even if forcectrl did not write it")
+    show.add_argument("--set", action="append", metavar="KEY=VALUE",
+                      help="override a scenario field before validation (repeatable)")
+    show.set_defaults(func=_cmd_show)
+    identcli.add_parsers(sub)
+    info = sub.add_parser("info", help="load a generated model and list its functions")
+    info.add_argument("robot", help="robot name (generated/<robot>) or folder")
+    info.set_defaults(func=_cmd_info)
+    cch = sub.add_parser("cache", help="show or clear the cache of compiled libraries",
+                         description="The per-user cache of compiled model and closed-loop "
+                                     "libraries: where it is, its size bound and use "
+                                     "(info), or remove every library in it (clear).")
+    cch.add_argument("action", choices=("info", "clear"))
+    cch.set_defaults(func=_cmd_cache)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``forcectrl`` console script."""
+    args = build_parser().parse_args(negative_angles(sys.argv[1:] if argv is None else argv))
+    try:
+        with _one_line_warnings():
+            return args.func(args)
+    except (ScenarioError, ModelError, OutputError) as exc:
+        print(f"forcectrl: error: {exc}", file=sys.stderr)
+        return 2
+    except SimulationError as exc:
+        print(f"forcectrl: error: {exc}", file=sys.stderr)
+        return 3
+    except (SweepError, LogError, ExcitationError) as exc:
+        print(f"forcectrl: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("forcectrl: interrupted; outputs of this run were not written", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return quiet_broken_pipe()
+    except (OSError, ValueError, TypeError, OverflowError, RecursionError, MemoryError) as exc:
+        # input the checks above did not name: still one line, exit 2, nothing written
+        print(f"forcectrl: error: {one_line(exc)}", file=sys.stderr)
+        return 2
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception as one line of at most 500 characters: ``OSError: [Errno 36] ...``."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    if not isinstance(exc, ScenarioError | ModelError | OutputError | SweepError):
+        text = f"{type(exc).__name__}: {text}"
+    return text if len(text) <= 500 else text[:500] + "..."
+
+
+def quiet_broken_pipe() -> int:
+    """Exit status 141 (128 + SIGPIPE) after the reader of stdout went away (``| head``),
+    with stdout pointed at /dev/null so that the interpreter's final flush stays silent."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return 141
+
+
+if __name__ == "__main__":
+    sys.exit(main())

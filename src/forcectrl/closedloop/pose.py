@@ -1,0 +1,238 @@
+"""Start poses: joint solutions of a tool pose, found from several seeded initial guesses.
+
+A scenario's ``start.seed`` is optional: without it, :func:`find_poses` runs the inverse
+kinematics of :func:`inverse_kinematics` from the zero configuration and
+from :data:`N_SEEDS` initial guesses drawn (seeded, so the same every time) inside the joint
+position limits (``[-pi, pi]`` for a revolute joint without limits, ``[-1, 1]`` m for a
+prismatic one), and :func:`best_pose` returns, among the solutions inside the limits, the one
+with the lowest cond(J) (n = m), or the one nearest the middle of the limits (n > m, where
+the solutions form a family), cond(J) breaking ties. ``forcectrl pose`` prints them.
+
+Examples
+--------
+>>> from forcectrl import load_model
+>>> m = load_model("smart3", backend="serialized")
+>>> best = best_pose(m, [0.80, -0.125, 0.80])
+>>> bool(abs(m.fk(best.q) - [0.80, -0.125, 0.80]).max() < 1e-9), best.within_limits
+(True, True)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from forcectrl.model.loader import RobotModel
+from forcectrl.symbolic.layout import task_dimension
+from forcectrl.symbolic.orientation import orientation_error, rpy_matrix
+
+__all__ = ["N_SEEDS", "PoseSolution", "best_pose", "find_poses", "inverse_kinematics",
+           "seeds_for", "task_error", "task_jacobian"]
+
+#: seeded initial guesses tried besides the zero configuration (and any given seed)
+N_SEEDS = 24
+
+
+@dataclass(frozen=True)
+class PoseSolution:
+    """One joint solution of a tool pose."""
+
+    q: tuple[float, ...]
+    """The joint values (rad, m)."""
+    seed: tuple[float, ...]
+    """The initial guess the inverse kinematics started from."""
+    cond: float
+    """cond(J) of the task Jacobian (3 x n for the position, 6 x n for the pose)."""
+    within_limits: bool
+    """Whether every joint lies inside its position limits (True where there are none)."""
+    margin: float
+    """The smallest distance of a joint to one of its position limits (rad or m; inf
+    without limits; negative outside)."""
+    middle: float
+    """RMS distance to the middle of the limits, each joint scaled by half its range (0 at
+    the middle, 1 at a limit; 0 for joints without limits)."""
+    R: tuple[tuple[float, ...], ...]
+    """The tool frame's rotation: its x, y, z axes are the columns, in the base frame."""
+
+
+def _axis_basis(R: np.ndarray) -> np.ndarray:
+    """The rows x_e^T, y_e^T of the tool frame: the plane a rotation of the approach axis
+    z_e moves in (a turn about z_e leaves it alone)."""
+    return R[:, :2].T
+
+
+def task_jacobian(model: RobotModel, q: np.ndarray, orientation: str) -> np.ndarray:
+    """The m x n task Jacobian: J (``none``), the geometric Jacobian Jg (``full``), or
+    ``[J; S J_o]`` for the approach axis (``axis``, m = 5: S the tool frame's x and y
+    rows, J_o Jg's angular rows)."""
+    if orientation == "none":
+        return model.J(q)
+    Jg = model.Jg(q)
+    if orientation == "full":
+        return Jg
+    return np.vstack([Jg[:3], _axis_basis(model.R(q)) @ Jg[3:]])
+
+
+def task_error(model: RobotModel, q: np.ndarray, target: np.ndarray,
+               R_d: np.ndarray | None, orientation: str) -> np.ndarray:
+    """The task's error at q: ``target - p`` and, for ``full``, ``2 e_O(R_d, R)`` (twice the
+    quaternion error is the rotation vector to first order), for ``axis`` ``S (z_e x z_d)``
+    (the turn that brings the tool's approach axis z_e onto z_d, in the tool's x-y plane)."""
+    err = target - model.fk(q)
+    if orientation == "none":
+        return err
+    R = model.R(q)
+    if orientation == "full":
+        return np.concatenate([err, 2 * orientation_error(R_d, R)])
+    return np.concatenate([err, _axis_basis(R) @ np.cross(R[:, 2], R_d[:, 2])])
+
+
+def inverse_kinematics(model: RobotModel, target: np.ndarray, seed: np.ndarray,
+                       R_d: np.ndarray | None = None, tol: float = 1e-12,
+                       max_iter: int = 100, orientation: str | None = None) -> np.ndarray:
+    """Newton iterations from ``seed`` on the tool position (and orientation, with R_d).
+
+    The residual is :func:`task_error`: ``target - p(q)`` (m = 3), with ``R_d`` the full
+    pose (m = 6) or, with ``orientation="axis"``, the approach axis (m = 5); the step the
+    minimum-norm least-squares solution with :func:`task_jacobian`, so that for n > m the
+    solution stays near the seed.
+
+    Raises
+    ------
+    ValueError
+        If the iteration does not reach ``target`` (an unreachable pose or a singular
+        Jacobian on the way).
+    """
+    task = orientation or ("full" if R_d is not None else "none")
+    q = np.array(seed, dtype=float)
+    for _ in range(max_iter):
+        err = task_error(model, q, target, R_d, task)
+        if np.linalg.norm(err) < tol:
+            return q
+        J = task_jacobian(model, q, task)
+        if np.linalg.cond(J) > 1e10:
+            raise ValueError(f"singular Jacobian at q = {np.round(q, 6).tolist()}")
+        step = np.linalg.lstsq(J, err, rcond=None)[0]
+        q = q + step * min(1.0, 0.5 / max(np.linalg.norm(step), 1e-300))
+    raise ValueError(f"Newton did not converge (residual {np.linalg.norm(err):.3g} "
+                     f"after {max_iter} iterations)")
+
+
+def _ranges(model: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lower and upper position limits per joint (+-inf where none) and the sampling box."""
+    lim = model.joint_limits
+    lo = np.array([lim.get(j, {}).get("lower", -np.inf) for j in model.joint_names])
+    hi = np.array([lim.get(j, {}).get("upper", np.inf) for j in model.joint_names])
+    prismatic = [j.get("type") == "prismatic" for j in model.manifest["chain"]["joints"]]
+    default = np.where(prismatic, 1.0, np.pi)
+    box_lo = np.where(np.isfinite(lo), lo, -default)
+    box_hi = np.where(np.isfinite(hi), hi, default)
+    return lo, hi, np.stack([box_lo, box_hi])
+
+
+def seeds_for(model: RobotModel, count: int = N_SEEDS, seed: int = 0) -> list[np.ndarray]:
+    """The zero configuration (clipped into the limits) and ``count`` seeded random guesses
+    inside the position limits."""
+    _, _, box = _ranges(model)
+    rng = np.random.default_rng(seed)
+    zero = np.clip(np.zeros(model.n), box[0], box[1])
+    return [zero] + [rng.uniform(box[0], box[1]) for _ in range(count)]
+
+
+def _solution(model: RobotModel, q: np.ndarray, seed: np.ndarray, task: str) -> PoseSolution:
+    lo, hi, _ = _ranges(model)
+    J = task_jacobian(model, q, task)
+    margin = float(np.min(np.minimum(q - lo, hi - q)))
+    limited = np.isfinite(lo) & np.isfinite(hi)
+    half = np.where(limited, (hi - lo) / 2, 1.0)
+    mid = np.where(limited, lo, 0.0) / 2 + np.where(limited, hi, 0.0) / 2
+    scaled = np.where(limited, (q - mid) / half, 0.0)
+    return PoseSolution(tuple(float(x) for x in q), tuple(float(x) for x in seed),
+                        float(np.linalg.cond(J)), bool(margin >= 0), margin,
+                        float(np.sqrt(np.mean(scaled ** 2))),
+                        tuple(tuple(float(x) for x in row) for row in model.R(q)))
+
+
+def find_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float] | None = None,
+               seeds: Sequence[Sequence[float]] | None = None, count: int = N_SEEDS,
+               rng_seed: int = 0, orientation: str | None = None) -> list[PoseSolution]:
+    """Every distinct joint solution of the tool at ``point`` (and ``rpy``, the tool frame
+    ``Rz(yaw) Ry(pitch) Rx(roll)``), best first (see the module docstring).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm.
+    point : 3 floats
+        The tool point in the base frame, m.
+    rpy : 3 floats, optional
+        The tool frame's orientation; None: the position only.
+    seeds : list of n-vectors, optional
+        Initial guesses tried first (a scenario's ``start.seed``).
+    count, rng_seed : int
+        Number of seeded random guesses, and the seed of their generator.
+    orientation : {"none", "full", "axis"}, optional
+        The task; default ``full`` with ``rpy``, else ``none``; ``axis`` reaches the tool's
+        approach axis (rpy's z) and leaves its roll free.
+
+    Returns
+    -------
+    list of PoseSolution
+        Empty when no guess reaches the pose.
+    """
+    target = np.asarray(point, dtype=float)
+    R_d = rpy_matrix(tuple(rpy)) if rpy is not None else None
+    task = orientation or ("full" if R_d is not None else "none")
+    tries = [np.asarray(s, dtype=float) for s in (seeds or ())] + seeds_for(model, count,
+                                                                             rng_seed)
+    found: list[PoseSolution] = []
+    for s in tries:
+        try:
+            q = inverse_kinematics(model, target, s, R_d, orientation=task)
+        except ValueError:
+            continue
+        if any(np.allclose(q, f.q, atol=1e-6) for f in found):
+            continue
+        found.append(_solution(model, q, s, task))
+    redundant = model.n > task_dimension(task)
+    if redundant:
+        return sorted(found, key=lambda f: (not f.within_limits, round(f.middle, 9), f.cond))
+    return sorted(found, key=lambda f: (not f.within_limits, f.cond))
+
+
+def best_pose(model: RobotModel, point: Sequence[float], rpy: Sequence[float] | None = None,
+              seeds: Sequence[Sequence[float]] | None = None,
+              orientation: str | None = None) -> PoseSolution:
+    """The first of :func:`find_poses`.
+
+    Raises
+    ------
+    ValueError
+        If no initial guess reaches the pose.
+    """
+    found = find_poses(model, point, rpy, seeds, orientation=orientation)
+    if not found:
+        what = "pose" if rpy is not None else "point"
+        task = orientation or ("full" if rpy is not None else "none")
+        raise ValueError(f"no joint solution reaches the {what} from {N_SEEDS + 1} seeded "
+                         f"initial guesses" + _structural_rank(model, task))
+    return found[0]
+
+
+def _structural_rank(model: RobotModel, task: str) -> str:
+    """Why no guess can succeed, when the task's Jacobian is singular at every seeded
+    configuration (a task the arm's joints cannot span); else the empty string."""
+    m = task_dimension(task)
+    ranks = [int(np.linalg.matrix_rank(task_jacobian(model, q, task), tol=1e-9))
+             for q in seeds_for(model, 8, 1)]
+    if max(ranks) >= m:
+        return ""
+    why = {"axis": "the joints turn the tool's approach axis z in fewer than the two "
+                   "directions the task needs (a last joint that turns the tool about z, such "
+                   "as a wrist roll with the tool along it, does not move it)",
+           "full": "the joints cannot move the tool frame in all six directions",
+           "none": "the joints cannot move the tool point in all three directions"}[task]
+    return (f": the {task} task's Jacobian ({m} x {model.n}) has rank {max(ranks)} < {m} at "
+            f"every configuration tried: {why}")

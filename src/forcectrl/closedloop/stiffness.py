@@ -1,0 +1,276 @@
+"""The plant's own fastest time constants, against the step that integrates it.
+
+The plant of eq. (1) is integrated in steps ``h = Ts / substeps``
+(:mod:`forcectrl.closedloop.integrators`). Two of its modes can be far faster than anything the
+controller does:
+
+* **friction**: the velocity-dependent friction ``d(qd)`` has the Jacobian
+  ``D = diag(viscous + coulomb / coulomb_velocity)`` at rest (the slope of the tanh Coulomb
+  law is largest there); with the inertia B it damps the joints at the rates ``lambda`` of
+  ``D v = lambda B v``. A light wrist with 1 N m of Coulomb friction and
+  ``coulomb_velocity`` 0.01 rad/s has lambda = 100 / 1.4e-4 = 7e5 1/s: a time constant of
+  1.4 us against a step of 250 us.
+* **contact**: the plane of eq. (7) against the task-space mass along its normal,
+  ``m_n = 1 / (n^T J B^-1 J^T n)``, oscillates at ``omega = sqrt(k / m_n)``.
+
+RK4 is stable for ``h lambda < 2.785`` on the real axis and ``h omega < 2.828`` on the
+imaginary one, and accurate only well inside. The linearly implicit ROS2 holds both modes
+in its matrix, so it is stable at any step, and it damps a friction mode it cannot
+resolve the way the plant does (the joint sticks). It does not hold the contact, which is
+one-sided: a step that starts off the plane has no spring in its matrix, and with ``h
+omega`` above 1 the tool bounces off between two samples, so that no sample sees a force
+(issue 27: at 7e8 N/m the tool hovered 1 um above the plane with f = 0 while joint 2 pushed
+at -408 N m). So the contact is always resolved (:func:`resolve_substeps`): without
+``simulation.substeps`` in the scenario a run takes the substeps that give ``h omega <=``
+:data:`RESOLVED`; with too few given it is refused, naming the number needed.
+``simulation.integrator: auto`` (the default, :func:`plant_integrator`) keeps RK4 where
+``h lambda`` and ``h omega`` are below :data:`RESOLVED` and takes ROS2 elsewhere;
+:func:`plant_warnings` warns where the chosen integrator cannot follow a mode, naming the
+joint and what to change. They are evaluated at the start configuration, with the plant's
+scale factors.
+
+Examples
+--------
+>>> from forcectrl import load_scenario
+>>> modes = plant_modes(load_scenario("paper_adaptive"))
+>>> modes.friction_joint, round(modes.step * modes.friction_rate, 3) < RESOLVED
+('j3', True)
+>>> plant_integrator(load_scenario("paper_adaptive"))
+'rk4'
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from forcectrl.closedloop.scenario import LIMITS, Scenario, ScenarioError
+from forcectrl.model.loader import load_model
+
+__all__ = ["PRACTICAL_SUBSTEPS", "RESOLVED", "RK4_IMAGINARY", "RK4_REAL", "PlantModes",
+           "contact_substeps", "plant_integrator", "plant_modes", "plant_warnings",
+           "resolve_substeps"]
+
+#: RK4's stability bound on the negative real axis, h |lambda|
+RK4_REAL = 2.785
+#: RK4's stability bound on the imaginary axis, h omega (2 sqrt 2)
+RK4_IMAGINARY = 2 * math.sqrt(2)
+#: h lambda (or h omega) past which the step no longer resolves the mode
+RESOLVED = 1.0
+#: most substeps a warning recommends (the run's time grows with them); past them it
+#: recommends the implicit integrator
+PRACTICAL_SUBSTEPS = 64
+
+
+@dataclass(frozen=True)
+class PlantModes:
+    """The plant's fastest modes at the start configuration."""
+
+    friction_rate: float
+    """Largest rate of the friction-damped joint motion, 1/s (0 without friction)."""
+    friction_joint: str
+    """The joint that dominates that mode."""
+    contact_omega: float
+    """Frequency of the tool on the plane along its normal, rad/s."""
+    step: float
+    """The integrator's step Ts / substeps, s."""
+    integrator: str
+    """The integrator a run uses (``rk4`` or ``rosenbrock``), see :func:`plant_integrator`."""
+    residual_rate: float = 0.0
+    """Rate of the friction slope the controller's model compensates (eq. (8)) but the
+    plant lacks (``plant.friction_scale`` < 1) or the plant has uncompensated (> 1), 1/s:
+    a feedback the controller applies only at its samples."""
+    contact_friction_rate: float = 0.0
+    """Rate of the friction at the contact at rest under the peak force, ``mu |f_peak| /
+    v_s`` against the tool's lightest mass in the plane, 1/s (0 without friction)."""
+    stop_omega: float = 0.0
+    """Frequency of the stiffest joint stop against its joint's inertia,
+    ``sqrt(k / B_ii)``, rad/s (0 without stops)."""
+    stop_joint: str = ""
+    """The joint of that stop."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        return asdict(self)
+
+
+def _friction_slopes(model: Any, n: int) -> np.ndarray:
+    """The slope of each joint's friction at rest, by central differences (exact enough:
+    the tanh law is smooth on the 1e-7 rad/s scale)."""
+    eps = 1e-7
+    return np.array([(model.friction(eps * e)[i] - model.friction(-eps * e)[i]) / (2 * eps)
+                     for i, e in enumerate(np.eye(n))])
+
+
+def _fastest(D: np.ndarray, B: np.ndarray, names: list[str]) -> tuple[float, str]:
+    """Largest rate of ``D v = lambda B v`` (D diagonal, >= 0) and the joint it moves most."""
+    if not np.any(D > 0):
+        return 0.0, names[0]
+    lam, vec = scipy.linalg.eigh(D, B)
+    k = int(np.argmax(lam))
+    return float(max(lam[k], 0.0)), names[int(np.argmax(np.abs(vec[:, k])))]
+
+
+def plant_modes(sc: Scenario) -> PlantModes:
+    """The plant's fastest friction and contact modes at ``sc``'s start configuration, and
+    the rate of the friction the controller compensates but the plant lacks (computed once
+    per scenario: :attr:`Scenario.memo`)."""
+    modes = sc.memo.get("plant_modes")
+    if modes is None:
+        modes = sc.memo["plant_modes"] = _plant_modes(sc)
+    return modes
+
+
+def _plant_modes(sc: Scenario) -> PlantModes:
+    ps = sc.plant
+    arm = load_model(ps.robot if ps is not None and ps.robot else sc.robot)
+    q0 = np.array(sc.q0)
+    s_i = ps.inertia_scale if ps is not None else 1.0
+    s_f = ps.friction_scale if ps is not None else 1.0
+    B = s_i * arm.B(q0)
+    slopes = _friction_slopes(arm, arm.n)
+    rate, joint = _fastest(s_f * np.diag(slopes), B, arm.joint_names)
+    residual = 0.0
+    if ps is not None:  # eq. (8) cancels the model's d(qd); the plant has s_f d_plant(qd)
+        model = load_model(sc.robot)
+        left = _friction_slopes(model, model.n) - s_f * slopes
+        residual = _fastest(np.diag(np.abs(left)), B, arm.joint_names)[0]
+    env = sc.environment
+    n = np.array(env.normal)
+    J = arm.J(q0)
+    mobility = J @ np.linalg.solve(B, J.T)  # the tool's inverse mass (3 x 3)
+    inv_mass = float(n @ mobility @ n)
+    omega = math.sqrt(env.stiffness * inv_mass) if inv_mass > 0 else 0.0
+    slide = 0.0
+    if env.friction is not None:  # the friction's slope at rest, mu |f_n| / v_s, in the plane
+        P = np.eye(3) - np.outer(n, n)
+        slope = env.friction.coefficient * float(np.linalg.norm(sc.force.peak)) \
+            / env.friction.slip_velocity
+        slide = slope * float(np.linalg.eigvalsh(P @ mobility @ P).max())
+    stop, stop_joint = 0.0, ""
+    for st in sc.joint_stops:
+        w = math.sqrt(st.stiffness / float(B[st.joint, st.joint]))
+        if w > stop:
+            stop, stop_joint = w, arm.joint_names[st.joint]
+    step = sc.Ts / sc.substeps
+    integrator = (sc.integrator if sc.integrator != "auto" else
+                  "rk4" if step * max(rate, omega, slide, stop) <= RESOLVED else "rosenbrock")
+    return PlantModes(rate, joint, omega, step, integrator, residual, slide, stop, stop_joint)
+
+
+def contact_substeps(sc: Scenario, modes: PlantModes | None = None) -> int:
+    """The fewest substeps whose step resolves the one-sided modes, the contact and the
+    joint stops: ``Ts / substeps x omega <=`` :data:`RESOLVED`."""
+    m = modes or plant_modes(sc)
+    return max(1, math.ceil(sc.Ts * max(m.contact_omega, m.stop_omega) / RESOLVED
+                            * (1 - 1e-12)))
+
+
+def resolve_substeps(sc: Scenario) -> Scenario:
+    """``sc`` with substeps that resolve the contact with the plane (see the module
+    docstring): the same scenario where they do; without ``simulation.substeps`` in it,
+    a copy with the fewest that do.
+
+    Raises
+    ------
+    ScenarioError
+        When ``simulation.substeps`` was given and is too few, or the substeps needed
+        pass the limits of a run (``simulation.substeps`` 1000, 5e7 plant steps).
+    """
+    m = plant_modes(sc)
+    need = contact_substeps(sc, m)
+    if need <= sc.substeps:
+        return sc
+    if m.stop_omega > m.contact_omega:
+        fix = "lower the joints' effort limits (the stop holds the effort within 0.5 mrad)"
+        what = (f"the stop of joint {m.stop_joint} oscillates at {m.stop_omega:.4g} rad/s (its "
+                f"stiffness against the joint's inertia at the start), too fast for the step "
+                f"Ts / substeps = {m.step:.3g} s (h x omega = {m.step * m.stop_omega:.3g} > "
+                f"{RESOLVED:g}): the joint would pass through its limit between two samples")
+        field = "plant.joint_stops"
+    else:
+        fix = "lower the stiffness"
+        what = (f"the contact with the plane oscillates at {m.contact_omega:.4g} rad/s "
+                f"(environment.stiffness = {sc.environment.stiffness:g} N/m against the "
+                f"tool's mass along the normal at the start), too fast for the step Ts / "
+                f"substeps = {m.step:.3g} s (h x omega = {m.step * m.contact_omega:.3g} > "
+                f"{RESOLVED:g}): the tool would bounce off the plane between two samples, and "
+                f"no sample would see the force")
+        field = "environment.stiffness"
+    if sc.substeps_given:
+        raise ScenarioError(sc.source, "simulation.substeps",
+                            f"{sc.substeps} substeps cannot follow it: {what}; raise it to at "
+                            f"least {need}, or leave it out (it is then chosen), or {fix}")
+    limit = min(LIMITS["substeps"], LIMITS["plant_steps"] // max(sc.steps, 1))
+    if need > limit:
+        raise ScenarioError(sc.source, field,
+                            f"{what}; resolving it takes {need} substeps, more than the {limit} "
+                            f"a run of {sc.steps} samples may take: {fix}, or Ts"
+                            + (", or set plant.joint_stops: false" if field.startswith("plant")
+                               else ""))
+    return dataclasses.replace(sc, substeps=need)
+
+
+def plant_integrator(sc: Scenario, modes: PlantModes | None = None) -> str:
+    """The integrator a run of ``sc`` uses: ``simulation.integrator``, or for ``auto``
+    ``rk4`` when its step resolves both modes (``h x rate <=`` :data:`RESOLVED`: the
+    paper's scenarios) and ``rosenbrock`` when it does not."""
+    if sc.integrator != "auto":
+        return sc.integrator
+    return (modes or plant_modes(sc)).integrator
+
+
+def plant_warnings(sc: Scenario, modes: PlantModes | None = None) -> list[str]:
+    """What the chosen integrator, Ts and substeps cannot follow, in words (empty when
+    they can): with RK4 a mode its step does not resolve (it may be unstable); with ROS2
+    a contact oscillation its step does not resolve (stable, but damped by the method)."""
+    m = modes or plant_modes(sc)
+    implicit = m.integrator == "rosenbrock"
+    out = []
+    for what, rate, bound, unit in (
+            (f"friction on joint {m.friction_joint}", m.friction_rate, RK4_REAL, "1/s"),
+            ("friction at the contact", m.contact_friction_rate, RK4_REAL, "1/s"),
+            ("contact with the plane", m.contact_omega, RK4_IMAGINARY, "rad/s"),
+            (f"stop of joint {m.stop_joint}", m.stop_omega, RK4_IMAGINARY, "rad/s")):
+        h_rate = m.step * rate
+        if h_rate <= RESOLVED or (implicit and what.startswith("friction")):
+            continue
+        need = math.ceil(sc.Ts * rate / RESOLVED)
+        more = f"raise simulation.substeps to at least {need}"
+        if implicit:  # the contact or a stop (friction is held by the implicit step)
+            stop = what.startswith("stop")
+            out.append(f"the plant's {what} oscillates at {rate:.3g} {unit}, too fast for the "
+                       f"step Ts / substeps = {m.step:.3g} s (h x omega = {h_rate:.3g}): "
+                       + ("the joint would pass through its limit" if stop else
+                          "the tool would bounce off the plane")
+                       + " between samples, unseen, so a run is refused; "
+                       + (more + " (or set simulation.substeps to auto: it is then chosen)"
+                          if need <= LIMITS["substeps"] else
+                          "lower the joints' effort limits or Ts" if stop else
+                          "lower the plane's stiffness or Ts"))
+            continue
+        state = "unstable" if h_rate >= bound else "not resolved"
+        fix = ("set simulation.integrator to auto (or rosenbrock): the linearly implicit "
+               "integrator is stable at any step" + (f", or {more}"
+                                                     if need <= PRACTICAL_SUBSTEPS else ""))
+        out.append(f"the plant's {what} has a time constant of {1 / rate:.3g} s ({rate:.3g} "
+                   f"{unit}), shorter than the RK4 step Ts / substeps = {m.step:.3g} s "
+                   f"(h x rate = {h_rate:.3g}; RK4 is stable below {bound:.3g}): the plant is "
+                   f"{state} at these settings; {fix}")
+    if sc.Ts * m.residual_rate > RESOLVED:
+        ps = sc.plant
+        out.append(f"the plant's friction differs from the model's (plant.friction_scale = "
+                   f"{ps.friction_scale:g}"
+                   + (f", plant.robot {ps.robot}" if ps.robot else "") +
+                   f"), and the controller's friction compensation (eq. (8)) leaves a "
+                   f"friction slope of rate {m.residual_rate:.3g} 1/s over, which it sees "
+                   f"only every Ts = {sc.Ts:g} s (Ts x rate = {sc.Ts * m.residual_rate:.3g}): "
+                   f"the sampled loop may be unstable whatever the integrator; bring the "
+                   f"scale nearer 1, or give the model a less steep Coulomb law (a larger "
+                   f"coulomb_velocity)")
+    return out

@@ -1,0 +1,180 @@
+"""The package's rooms (issue 31): imports run one way between forcectrl's subpackages and
+top modules, read from the sources (AST), with no cycle; the flat layout's module paths
+still work, with a DeprecationWarning, as the same module objects; no Python module holds
+C source."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import re
+import shutil
+import warnings
+from pathlib import Path
+
+import pytest
+
+import forcectrl
+
+PKG = Path(forcectrl.__file__).resolve().parent
+
+#: each room and the rank it sits at: a module may import its own room and rooms of a lower
+#: rank only (two rooms of one rank never import each other)
+RANKS = {"_moved": 0, "io": 0, "symbolic": 0, "model": 1, "closedloop": 2,
+         "identification": 2, "analysis": 3, "plots": 4, "simulate": 5, "sweeps": 6,
+         "scene": 6, "export": 6, "api": 7, "cli": 8}
+"""``api`` is ``forcectrl/__init__.py``, the public API (``_moved`` the old paths' finder it
+installs); only the command line sits above it."""
+
+
+def _room(module: str) -> str:
+    """``forcectrl.closedloop.plant`` -> ``closedloop``; ``forcectrl.simulate`` ->
+    ``simulate``; ``forcectrl`` (and a name it gives, ``forcectrl.__version__``) -> ``api``."""
+    parts = module.split(".")
+    if len(parts) == 1 or parts[1] not in RANKS or parts[1] == "api":
+        return "api"
+    return parts[1]
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(PKG.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _sources() -> list[Path]:
+    return [p for p in PKG.rglob("*.py") if "generated" not in p.relative_to(PKG).parts]
+
+
+def _imports(path: Path, modules: set[str]) -> set[str]:
+    """The forcectrl modules a source imports (at any depth: a function's own imports too);
+    ``from forcectrl.cli import identify`` is the module ``forcectrl.cli.identify``."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names if a.name.startswith("forcectrl")}
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("forcectrl"):
+            for a in node.names:
+                sub = f"{node.module}.{a.name}"
+                found.add(sub if sub in modules else node.module)
+    return found
+
+
+def _graph() -> dict[str, set[str]]:
+    modules = {_module_name(p) for p in _sources()}
+    return {_module_name(p): _imports(p, modules) for p in _sources()}
+
+
+def test_every_module_sits_in_a_room():
+    """Every module but the API's own file is in one of :data:`RANKS`' rooms."""
+    strays = {m for m in _graph() if m != "forcectrl" and m.split(".")[1] not in RANKS}
+    assert not strays, strays
+
+
+def test_imports_run_down_between_rooms():
+    """A module imports from its own room or a lower one; nothing imports the API on top."""
+    upward = []
+    for module, deps in _graph().items():
+        here = _room(module)
+        for dep in deps:
+            there = _room(dep)
+            if there != here and RANKS[there] >= RANKS[here]:
+                upward.append(f"{module} -> {dep} ({here} {RANKS[here]}, {there} "
+                              f"{RANKS[there]})")
+    assert not upward, "\n".join(sorted(upward))
+
+
+def test_no_import_cycle_between_modules():
+    """Depth-first search over the module graph: no module reaches itself again."""
+    graph = {m: {d for d in deps if d in _graph_names()} for m, deps in _graph().items()}
+    state: dict[str, int] = {}
+
+    def visit(m: str, path: list[str]) -> None:
+        state[m] = 1
+        for d in sorted(graph.get(m, ())):
+            if d == m:
+                continue
+            if state.get(d) == 1:
+                cycle = [*path[path.index(d):], d] if d in path else [m, d]
+                pytest.fail("import cycle: " + " -> ".join(cycle))
+            if d not in state:
+                visit(d, [*path, d])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+
+
+def _graph_names() -> set[str]:
+    return set(_graph())
+
+
+def test_the_flat_layouts_paths_still_work_with_a_warning():
+    """``forcectrl.scenario`` is ``forcectrl.closedloop.scenario``, the same object, with a
+    DeprecationWarning naming the new path; the packages that took an old module's name
+    keep its public names."""
+    from forcectrl._moved import MOVED
+
+    for old, new in MOVED.items():
+        importlib.import_module(new)
+        import sys
+        sys.modules.pop(old, None)
+        with pytest.warns(DeprecationWarning, match=re.escape(f"{old} moved to {new}")):
+            module = importlib.import_module(old)
+        assert module is importlib.import_module(new), old
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        from forcectrl.cli import main
+        from forcectrl.closedloop import closed_loop_step
+        from forcectrl.model import load_model, reusing_models
+    assert closed_loop_step and main and load_model and reusing_models
+
+
+def test_no_python_module_holds_c_source():
+    """C lives in .c and .h files (model/csrc, embedded): no string literal of a module
+    is a C source of more than 10 lines."""
+    c_line = re.compile(r"^\s*(#include|#define|.*[;{}]\s*$)")
+    offenders = []
+    for path in _sources():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str):
+                lines = [x for x in node.value.splitlines() if c_line.match(x)]
+                if len(lines) > 10:
+                    offenders.append(f"{path.relative_to(PKG)}:{node.lineno}")
+    assert not offenders, offenders
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc")
+def test_the_c_sources_build_with_every_warning_as_an_error(tmp_path):
+    """The extension (model/csrc/fc_ext.c) and the batch helper with the Puma's lanes
+    kernels (model/csrc/fc_batch.c, as the model library appends them) compile as C99 with
+    -Wall -Wextra -Werror."""
+    import json
+    import subprocess
+    import sysconfig
+
+    import numpy as np
+
+    from forcectrl.model.lanes import lanes_kernel
+
+    csrc = PKG / "model" / "csrc"
+    flags = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-c", "-o",
+             str(tmp_path / "out.o")]
+    ext = subprocess.run([*flags, f"-I{sysconfig.get_paths()['include']}",
+                          f"-I{np.get_include()}", str(csrc / "fc_ext.c")],
+                         capture_output=True, text=True)
+    assert ext.returncode == 0, ext.stderr
+    folder = PKG.parents[1] / "generated" / "puma560"
+    manifest = json.loads((folder / "manifest.json").read_text())
+    text = (folder / manifest["c"]["source"]).read_text()
+    kernels = [k for f in manifest["functions"].values()
+               if (k := lanes_kernel(text, f["symbol"])) is not None]
+    assert len(kernels) >= 10
+    unit = tmp_path / "batch.c"
+    unit.write_text("typedef double casadi_real;\ntypedef long long casadi_int;\n"
+                    + (csrc / "fc_batch.c").read_text() + "\n".join(kernels))
+    batch = subprocess.run([*flags, str(unit)], capture_output=True, text=True)
+    assert batch.returncode == 0, batch.stderr
