@@ -22,7 +22,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from forcectrl.cli.main import one_line, quiet_broken_pipe
+from forcectrl.cli.commands import one_line, quiet_broken_pipe
 from forcectrl.io.exprs import angle_arg, negative_angles
 from forcectrl.io.outputs import OutputError
 from modelgen import __version__

@@ -36,7 +36,7 @@ def assert_scenario_refused(doc: dict, field: str, reason: str, tmp_path: Path,
     ``reason``, and writes nothing."""
     import yaml
 
-    from forcectrl.cli.main import main
+    from forcectrl.cli.commands import main
 
     f = tmp_path / "bad.yaml"
     f.write_text(yaml.safe_dump(doc))

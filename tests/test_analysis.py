@@ -24,7 +24,7 @@ from forcectrl.analysis import (
     spr_check,
     theorem2_conditions,
 )
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 from forcectrl.closedloop.scenario import shipped_scenario_path
 from forcectrl.simulate import GainWarning
 

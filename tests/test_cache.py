@@ -22,7 +22,7 @@ import pytest
 
 import forcectrl.model.cache as fcache
 from forcectrl import load_model, simulate
-from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.cli.commands import main as forcectrl_main
 from forcectrl.model.cache import CacheWarning
 from tests.conftest import REPO, random_states
 

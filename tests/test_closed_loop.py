@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from forcectrl import ScenarioError, SimulationError, load_model, load_scenario, simulate
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 from forcectrl.closedloop.controller import controller_function, initial_state
 from forcectrl.closedloop.plant import plant_dynamics
 from forcectrl.closedloop.references import linear_motion

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from forcectrl import load_model, load_scenario, simulate
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 from forcectrl.closedloop.integrators import rk4_step
 from forcectrl.closedloop.plant import plant_dynamics
 from forcectrl.export import ARM_FLAGS, REALS, export_c

@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from forcectrl import load_model
-from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.cli.commands import main as forcectrl_main
 from forcectrl.closedloop.scenario import ScenarioError, load_scenario, shipped_scenario_path
 from forcectrl.io.integrity import seal
 from forcectrl.io.outputs import MARKER, STALE_SECONDS, plan_output, write_folder
@@ -31,10 +31,10 @@ from modelgen.robot import load_robot
 from modelgen.spec import SpecError
 from tests.conftest import REPO
 
-CLI = [sys.executable, "-m", "forcectrl.cli.main"]
+CLI = [sys.executable, "-m", "forcectrl.cli.commands"]
 #: the CLI in a process that prints its peak resident memory (KiB) last, as ``MAXRSS n``
 MEASURED = [sys.executable, "-c",
-            "import resource, sys\nfrom forcectrl.cli.main import main\ncode = main(sys.argv[1:])\n"
+            "import resource, sys\nfrom forcectrl.cli import main\ncode = main(sys.argv[1:])\n"
             "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
             "file=sys.stderr)\nsys.exit(code)"]
 

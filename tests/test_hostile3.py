@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 from forcectrl.closedloop.scenario import ScenarioError, load_scenario
 from forcectrl.sweeps import parse_range
 

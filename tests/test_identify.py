@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from forcectrl import load_model
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 from forcectrl.identification.excitation import (
     ExcitationOptions,
     excite,

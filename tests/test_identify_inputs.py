@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from forcectrl import load_model
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 from forcectrl.identification.excitation import ExcitationOptions, excite, simulate_log, write_csv
 from forcectrl.identification.identified import identified_name
 from forcectrl.identification.identify import Log, LogError, identify
@@ -300,7 +300,7 @@ def test_identified_spec_of_a_dh_spec_keeps_the_tool_frame(tmp_path):
 _LONG = """
 import resource, sys, numpy as np
 resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 sys.exit(main(["identify", "smart3", sys.argv[1], "--out", sys.argv[2], "--quiet"]))
 """
 

@@ -17,7 +17,7 @@ import pytest
 import scipy.signal
 
 from forcectrl import load_model
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 from forcectrl.identification.excitation import ExcitationOptions, excite, simulate_log, write_csv
 from forcectrl.identification.identify import IdentifyOptions, Log, LogError, identify, validate
 from forcectrl.identification.logprep import MAX_REPEATS, regularize, shift

@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from forcectrl import ScenarioError, load_scenario, simulate
-from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.cli.commands import main as forcectrl_main
 from forcectrl.closedloop.scenario import parse_scenario, shipped_scenario_path
 from modelgen.cli import main as modelgen_main
 from modelgen.emit import generate

@@ -12,7 +12,7 @@ import pytest
 import forcectrl.model.cache as fcache
 import forcectrl.model.loader as fm
 from forcectrl import ModelError, load_model
-from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.cli.commands import main as forcectrl_main
 from forcectrl.io.integrity import seal
 from forcectrl.model.loader import StaleSpecWarning
 from modelgen.cli import main as modelgen_main

@@ -11,8 +11,8 @@ import time
 import pytest
 import yaml
 
-import forcectrl.cli.main as fcli
-from forcectrl.cli.main import main as forcectrl_main
+import forcectrl.cli.commands as fcli
+from forcectrl.cli.commands import main as forcectrl_main
 from forcectrl.closedloop.scenario import shipped_scenario_path
 from forcectrl.io.outputs import MARKER, OutputError, plan_output, write_folder
 from modelgen.cli import main as modelgen_main
@@ -137,7 +137,7 @@ def replace(src, dst):
     if ".old-" in os.fspath(dst):  # the first of the two renames of the swap
         os.kill(os.getpid(), signal.SIGKILL)
 os.replace = replace
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 sys.exit(main(sys.argv[1:]))
 """
 

@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from forcectrl import simulate
-from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.cli.commands import main as forcectrl_main
 from forcectrl.closedloop.scenario import ScenarioError, load_scenario, shipped_scenario_path
 from forcectrl.sweeps import sweep
 

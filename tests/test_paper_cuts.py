@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from forcectrl import load_model, load_scenario, simulate
-from forcectrl.cli.main import main as forcectrl_main
+from forcectrl.cli.commands import main as forcectrl_main
 from modelgen.cli import main as modelgen_main
 from modelgen.robot import load_robot
 from tests.conftest import REPO

@@ -13,7 +13,7 @@ import numpy as np
 import yaml
 
 from forcectrl import load_scenario, simulate
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 from forcectrl.closedloop.scenario import shipped_scenario_path
 from forcectrl.closedloop.stiffness import plant_modes
 
@@ -76,3 +76,48 @@ def test_info_compiles_nothing(monkeypatch, capsys):
     assert main(["info", "panda"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("panda: 7 joints") and " ops " in out
+
+
+def test_info_joints_against_pinocchio(monkeypatch, capsys):
+    """``info --joints`` on the UR5 (compiling nothing): each joint's mass, centre of mass
+    and limits are the URDF's as Pinocchio reads them, its axis at q = 0 is Pinocchio's
+    joint axis in the world frame, and the tool frame is Pinocchio's ``tool0``."""
+    import pinocchio as pin
+    import pytest
+
+    from forcectrl.model.describe import describe_joints, tool_frame_at_zero
+    from forcectrl.model.loader import read_model_manifest
+    from forcectrl.symbolic.orientation import rpy_matrix
+    from tests.conftest import example_robot_data
+
+    def no(*a, **k):
+        raise AssertionError("info --joints compiled or loaded a model")
+
+    monkeypatch.setattr(model_mod, "_load_model", no)
+    assert main(["info", "ur5", "--joints"]) == 0
+    out = capsys.readouterr().out
+    assert "shoulder_pan_joint" in out and "tool frame at q = 0: p = [" in out
+    pm = pin.buildModelFromUrdf(str(example_robot_data("ur_description/urdf/ur5_robot.urdf")))
+    pd = pm.createData()
+    q0 = pin.neutral(pm)
+    pin.forwardKinematics(pm, pd, q0)
+    pin.updateFramePlacements(pm, pd)
+    folder, manifest = read_model_manifest("ur5")
+    joints = describe_joints(folder, manifest)
+    assert len(joints) == 6
+    for j in joints:
+        jid = pm.getJointId(j.name)
+        inertia = pm.inertias[jid]
+        assert j.mass == pytest.approx(inertia.mass, rel=1e-12)
+        assert np.abs(np.array(j.com) - inertia.lever).max() < 1e-12, j.name
+        J = pin.computeJointJacobian(pm, pd, q0, jid)  # LOCAL: the motion subspace
+        w_axis = pd.oMi[jid].rotation @ J[3:, pm.joints[jid].idx_v]
+        # the generator snaps the URDF's 1.57079632679 to pi/2 (off by 4.9e-12)
+        assert np.abs(np.array(j.axis) - w_axis).max() < 1e-10, j.name
+        assert j.limits["lower"] == pytest.approx(pm.lowerPositionLimit[jid - 1])
+        assert j.limits["upper"] == pytest.approx(pm.upperPositionLimit[jid - 1])
+        assert j.limits["effort"] == pytest.approx(pm.effortLimit[jid - 1])
+    tool = tool_frame_at_zero(folder, manifest)
+    frame = pd.oMf[pm.getFrameId("tool0")]
+    assert np.abs(np.array(tool.p) - frame.translation).max() < 1e-10
+    assert np.abs(rpy_matrix(tool.rpy) - frame.rotation).max() < 1e-10

@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from forcectrl import load_model, load_scenario
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 from forcectrl.scene import describe, plot_start, start_scene
 from tests.conftest import REPO
 

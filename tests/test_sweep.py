@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from forcectrl import ScenarioError, load_model, load_scenario, simulate
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 from forcectrl.model.loader import shipped_root
 from forcectrl.sweeps import METRICS, parse_range, runs_of, sweep
 

@@ -268,7 +268,7 @@ def test_shipped_ur5_loads_and_simulates(tmp_path):
     assert _rel(m.C(q, qd), pin.computeCoriolisMatrix(arm, data, q, qd)) < RTOL
     assert np.allclose(m.gravity, [0, 0, -9.81])
     out = tmp_path / "run"
-    from forcectrl.cli.main import main as forcectrl_main
+    from forcectrl.cli.commands import main as forcectrl_main
 
     rc = forcectrl_main(["simulate", "ur5_adaptive", "--set", "simulation.duration=4",
                          "--no-figure", "--quiet", "--out", str(out)])

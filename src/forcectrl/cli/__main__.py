@@ -2,6 +2,6 @@
 
 import sys
 
-from forcectrl.cli.main import main
+from forcectrl.cli.commands import main
 
 sys.exit(main())

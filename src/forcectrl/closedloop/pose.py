@@ -4,9 +4,14 @@ A scenario's ``start.seed`` is optional: without it, :func:`find_poses` runs the
 kinematics of :func:`inverse_kinematics` from the zero configuration and
 from :data:`N_SEEDS` initial guesses drawn (seeded, so the same every time) inside the joint
 position limits (``[-pi, pi]`` for a revolute joint without limits, ``[-1, 1]`` m for a
-prismatic one), and :func:`best_pose` returns, among the solutions inside the limits, the one
-with the lowest cond(J) (n = m), or the one nearest the middle of the limits (n > m, where
-the solutions form a family), cond(J) breaking ties. ``forcectrl pose`` prints them.
+prismatic one). Each solution's revolute angles are moved by whole turns into their limits
+(:func:`wrap_angles`; the turn that leaves the joint farthest from them), then judged.
+:func:`best_pose` returns the first of the ranking: the solutions inside the limits first,
+then (n = m) the largest margin to a limit, cond(J) breaking ties, or (n > m, where the
+solutions form a family whose smallest margin says little about its posture) the one nearest
+the middle of the limits, cond(J) breaking ties. A full pose with no solution inside the
+limits may have one with the tool turned about its own z axis, the approach axis that a
+plane's normal fixes (:func:`turned_poses`). ``forcectrl pose`` prints them.
 
 Examples
 --------
@@ -26,10 +31,11 @@ import numpy as np
 
 from forcectrl.model.loader import RobotModel
 from forcectrl.symbolic.layout import task_dimension
-from forcectrl.symbolic.orientation import orientation_error, rpy_matrix
+from forcectrl.symbolic.orientation import matrix_rpy, orientation_error, rpy_matrix
 
-__all__ = ["N_SEEDS", "PoseSolution", "best_pose", "find_poses", "inverse_kinematics",
-           "seeds_for", "task_error", "task_jacobian"]
+__all__ = ["N_SEEDS", "TURNS", "PoseSolution", "best_pose", "find_poses", "inverse_kinematics",
+           "seeds_for", "task_error", "task_jacobian", "turned_poses",
+           "wrap_angles"]
 
 #: seeded initial guesses tried besides the zero configuration (and any given seed)
 N_SEEDS = 24
@@ -141,6 +147,28 @@ def seeds_for(model: RobotModel, count: int = N_SEEDS, seed: int = 0) -> list[np
     return [zero] + [rng.uniform(box[0], box[1]) for _ in range(count)]
 
 
+def wrap_angles(model: RobotModel, q: Sequence[float]) -> np.ndarray:
+    """``q`` with every revolute joint's angle moved by whole turns: into its position limits
+    where a turn brings it there (of the turns that do, the one farthest from both limits),
+    else the turn nearest them; into ``[-pi, pi)`` for a joint without limits. Prismatic
+    joints are left alone. The tool's pose is the same (to round-off)."""
+    lo, hi, _ = _ranges(model)
+    revolute = [j.get("type") != "prismatic" for j in model.manifest["chain"]["joints"]]
+    out = np.array(q, dtype=float)
+    turn = 2 * np.pi
+    for i in np.flatnonzero(revolute):
+        x = out[i]
+        if np.isfinite(lo[i]) and np.isfinite(hi[i]):
+            k0 = np.round(((lo[i] + hi[i]) / 2 - x) / turn)
+            out[i] = max((x + k * turn for k in (k0 - 1, k0, k0 + 1)),
+                         key=lambda y, i=i: min(y - lo[i], hi[i] - y))
+        else:
+            y = (x + np.pi) % turn - np.pi
+            y = y + turn if np.isfinite(lo[i]) and y < lo[i] else y
+            out[i] = y - turn if np.isfinite(hi[i]) and y > hi[i] else y
+    return out
+
+
 def _solution(model: RobotModel, q: np.ndarray, seed: np.ndarray, task: str) -> PoseSolution:
     lo, hi, _ = _ranges(model)
     J = task_jacobian(model, q, task)
@@ -190,7 +218,7 @@ def find_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float] |
     found: list[PoseSolution] = []
     for s in tries:
         try:
-            q = inverse_kinematics(model, target, s, R_d, orientation=task)
+            q = wrap_angles(model, inverse_kinematics(model, target, s, R_d, orientation=task))
         except ValueError:
             continue
         if any(np.allclose(q, f.q, atol=1e-6) for f in found):
@@ -199,7 +227,29 @@ def find_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float] |
     redundant = model.n > task_dimension(task)
     if redundant:
         return sorted(found, key=lambda f: (not f.within_limits, round(f.middle, 9), f.cond))
-    return sorted(found, key=lambda f: (not f.within_limits, f.cond))
+    return sorted(found, key=lambda f: (not f.within_limits, -round(f.margin, 9), f.cond))
+
+
+#: the turns of the tool about its own z axis that :func:`turned_poses` tries, in order (rad)
+TURNS = (np.pi, np.pi / 2, -np.pi / 2)
+
+
+def turned_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float],
+                 seeds: Sequence[Sequence[float]] | None = None
+                 ) -> tuple[float, tuple[float, float, float], list[PoseSolution]] | None:
+    """For a full pose without a solution inside the limits: the tool frame turned about
+    its own z axis by each of :data:`TURNS` (the approach axis stays, so the tool still
+    points along a plane's normal; a gripper pointing down is ``[pi, 0, 0]`` and, turned by
+    pi, ``[0, pi, 0]``), the first turn whose best solution is inside the limits, as
+    ``(angle, rpy of the turned frame, its solutions)``; None when no turn has one."""
+    R_d = rpy_matrix(tuple(rpy))
+    for angle in TURNS:
+        c, s_ = np.cos(angle), np.sin(angle)
+        turned = matrix_rpy(R_d @ np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]))
+        found = find_poses(model, point, turned, seeds, orientation="full")
+        if found and found[0].within_limits:
+            return float(angle), turned, found
+    return None
 
 
 def best_pose(model: RobotModel, point: Sequence[float], rpy: Sequence[float] | None = None,

@@ -87,14 +87,15 @@ def angle_arg(text: str) -> float:
 
 
 def negative_angles(argv: Sequence[str]) -> list[str]:
-    """``argv`` with each negative expression of pi (``-pi/2``, ``-3*pi/4``) led by a space,
-    so that argparse takes it for a value rather than an option (it does so for ``-1.57``
-    only); the evaluators strip the space. No option of the tools is spelled so."""
+    """``argv`` with each negative expression of pi (``-pi/2``, ``-3*pi/4``) and each
+    negative number argparse would take for an option (``-9.6e-05``, ``-inf``; it takes
+    ``-1.57`` for a value by itself) led by a space, so that it is read as a value; the
+    evaluators strip the space. No option of the tools is spelled so."""
     out = []
     for a in argv:
-        if a.startswith("-") and not a.startswith("--") and "pi" in a:
+        if a.startswith("-") and not a.startswith("--"):
             try:
-                eval_expr(a)
+                float(a) if "pi" not in a else eval_expr(a)
             except ValueError:
                 pass
             else:

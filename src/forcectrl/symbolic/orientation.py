@@ -28,7 +28,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["axis_error", "orientation_error", "rpy_matrix"]
+__all__ = ["axis_error", "matrix_rpy", "orientation_error", "rpy_matrix"]
 
 
 def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
@@ -39,6 +39,20 @@ def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
     Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
     Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
     return Rz @ Ry @ Rx
+
+
+def matrix_rpy(R: np.ndarray) -> tuple[float, float, float]:
+    """``[roll, pitch, yaw]`` of a rotation matrix, the inverse of
+    :func:`rpy_matrix` (``Rz(yaw) Ry(pitch) Rx(roll)``;
+    pitch in ``[-pi/2, pi/2]``, yaw 0 at the poles). Zeros of round-off size are 0."""
+    R = np.asarray(R, dtype=float)
+    pitch = float(np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0])))
+    if np.hypot(R[0, 0], R[1, 0]) < 1e-12:  # gimbal lock: roll takes the whole turn
+        roll, yaw = float(np.arctan2(-R[1, 2], R[1, 1])), 0.0
+    else:
+        roll = float(np.arctan2(R[2, 1], R[2, 2]))
+        yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+    return tuple(0.0 if abs(a) < 1e-12 else a for a in (roll, pitch, yaw))
 
 
 def _sign(x: Any) -> Any:

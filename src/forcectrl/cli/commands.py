@@ -39,7 +39,13 @@ from forcectrl.io.progress import ProgressBar
 from forcectrl.io.safeyaml import YamlError, load_yaml
 from forcectrl.model import cache
 from forcectrl.model.cache import CacheWarning
-from forcectrl.model.loader import ModelError, StaleSpecWarning, load_model, read_model_manifest
+from forcectrl.model.loader import (
+    ModelError,
+    RobotModel,
+    StaleSpecWarning,
+    load_model,
+    read_model_manifest,
+)
 from forcectrl.simulate import GainWarning, Result, RunWarning, SimulationError, simulate
 from forcectrl.sweeps import METRICS, SweepError, parse_range, sweep
 
@@ -290,13 +296,77 @@ def _cmd_info(args: argparse.Namespace) -> int:
     width = max(len(name) for name in manifest["functions"])
     for name, info in manifest["functions"].items():
         print(f"  {name:<{width}} {info['op_count']:>6} ops  {info['doc']}")
+    if args.joints:
+        _print_joints(folder, manifest)
     return 0
 
 
+def _print_joints(folder: Path, manifest: dict) -> None:
+    """``info --joints``: per joint type, axis at q = 0, limits, mass, com, rotor inertia
+    and friction; the tool frame at q = 0."""
+    from forcectrl.model.describe import describe_joints, tool_frame_at_zero
+
+    def vec(v: tuple | None) -> str:
+        return "-" if v is None else "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
+
+    joints = describe_joints(folder, manifest)
+    width = max(len(j.name) for j in joints)
+    print("\njoints at q = 0 (axis in the base frame; com in the link's frame; limits lower "
+          "upper in rad or m, velocity, effort):")
+    print(f"  {'#':>2} {'name':<{width}} {'type':<9} {'axis':<22} {'lower':>8} {'upper':>8} "
+          f"{'vel':>6} {'effort':>7} {'mass kg':>8} {'com m':<24} {'Ia':>8} {'fv':>7} "
+          f"{'fc':>7}")
+    for i, j in enumerate(joints, 1):
+        lim = j.limits or {}
+        cells = [f"{lim[k]:.4g}" if isinstance(lim.get(k), int | float) else "-"
+                 for k in ("lower", "upper", "velocity", "effort")]
+        print(f"  {i:>2} {j.name:<{width}} {j.type:<9} {vec(j.axis):<22} {cells[0]:>8} "
+              f"{cells[1]:>8} {cells[2]:>6} {cells[3]:>7} {j.mass:8.4g} {vec(j.com):<24} "
+              f"{j.rotor_inertia:8.3g} {j.viscous:7.3g} {j.coulomb:7.3g}")
+    tool = tool_frame_at_zero(folder, manifest)
+    print(f"tool frame at q = 0: p = {vec(tool.p)} m, rpy = {vec(tool.rpy)} rad")
+
+
 def _cmd_pose(args: argparse.Namespace) -> int:
-    from forcectrl.closedloop.pose import find_poses
+    from forcectrl.closedloop.pose import find_poses, turned_poses
 
     m = load_model(args.robot)
+    _check_pose_args(args, m.n)
+    seeds = [args.seed] if args.seed else None
+    found = find_poses(m, args.point, args.rpy, seeds)
+    what = f"point {list(args.point)}" + (f" with rpy {list(args.rpy)}" if args.rpy else "")
+    if not found:
+        raise ScenarioError("pose", "--point", f"no joint solution of {m.name} reaches the "
+                                               f"{what}")
+    task = "6 x n" if args.rpy else "3 x n"
+    _print_poses(m, found, what, task, args.max)
+    best = found_first = found[0]
+    if args.rpy and not best.within_limits:
+        turned = turned_poses(m, args.point, args.rpy, seeds)
+        if turned is None:
+            print("no solution inside the limits; nor with the tool turned about its own z "
+                  "axis (by pi, pi/2 or -pi/2: the same approach axis)")
+        else:
+            angle, rpy, found = turned
+            turn = {np.pi: "pi", np.pi / 2: "pi/2", -np.pi / 2: "-pi/2"}[angle]
+            print(f"\nno solution inside the limits: turned by {turn} about its own z axis "
+                  f"(the same approach axis), the tool frame rpy "
+                  f"[{', '.join(f'{a:.6g}' for a in rpy)}] has solutions inside them:")
+            _print_poses(m, found, f"point {list(args.point)} with rpy "
+                                   f"[{', '.join(f'{a:.6g}' for a in rpy)}]", task, args.max)
+            best = found[0]
+            print(f"start.rpy for a scenario: [{', '.join(f'{a:.6g}' for a in rpy)}]")
+    R = np.array(best.R)
+    print(f"tool frame of #1{' of the turned pose' if best is not found_first else ''} in the base "
+          f"frame (columns of R):")
+    for k, axis in enumerate("xyz"):
+        print(f"  {axis}: [{', '.join(f'{v:7.4f}' for v in R[:, k])}]")
+    print(f"start.seed for a scenario: [{', '.join(f'{x:.6g}' for x in best.q)}]")
+    return 0
+
+
+def _check_pose_args(args: argparse.Namespace, n: int) -> None:
+    """``pose``'s numbers: finite, within any arm's task, n values for ``--seed``."""
     for flag, v, kind in (("--point", args.point, "length"), ("--rpy", args.rpy, "angle"),
                           ("--seed", args.seed, "angle")):
         if v is not None and not all(math.isfinite(x) for x in v):
@@ -306,30 +376,29 @@ def _cmd_pose(args: argparse.Namespace) -> int:
             raise ScenarioError("pose", flag, f"{max(abs(x) for x in v):g} {unit} is beyond "
                                               f"the {bound:g} {unit} of any arm's task (SI "
                                               f"units are expected)")
-    if args.seed is not None and len(args.seed) != m.n:
-        raise ScenarioError("pose", "--seed", f"expected {m.n} joint values, got "
+    if args.seed is not None and len(args.seed) != n:
+        raise ScenarioError("pose", "--seed", f"expected {n} joint values, got "
                                               f"{len(args.seed)}")
-    found = find_poses(m, args.point, args.rpy, [args.seed] if args.seed else None)
-    what = f"point {list(args.point)}" + (f" with rpy {list(args.rpy)}" if args.rpy else "")
-    if not found:
-        raise ScenarioError("pose", "--point", f"no joint solution of {m.name} reaches the "
-                                               f"{what}")
-    task = "6 x n" if args.rpy else "3 x n"
+
+
+def _print_poses(m: RobotModel, found: list, what: str, task: str, most: int) -> None:
+    """The header (how many found, inside the limits, printed) and the table of ``pose``."""
+    inside = sum(f.within_limits for f in found)
+    shown = min(most, len(found))
+    more = f"; the best {shown} below (--max N for more)" if shown < len(found) else ""
+    order = ("nearest the limits' middle" if m.n > int(task[0]) else
+             "largest margin to a limit")
     print(f"{m.name}: {len(found)} joint solution{'s' if len(found) > 1 else ''} of the "
-          f"{what}, best first (cond of the {task} task Jacobian)")
+          f"{what}, {inside} inside the limits{more}; best first (inside the limits, then "
+          f"{order}, then cond of the {task} task Jacobian; revolute angles by whole turns "
+          f"into the limits)")
     print(f"  {'#':>2}  {'q (rad, m)':<{9 * m.n}}  {'cond(J)':>9}  limits  {'margin':>8}  "
           f"middle")
-    for i, f in enumerate(found[:args.max], 1):
+    for i, f in enumerate(found[:most], 1):
         q = " ".join(f"{x:8.4f}" for x in f.q)
         margin = "-" if not np.isfinite(f.margin) else f"{f.margin:8.4f}"
         print(f"  {i:>2}  {q:<{9 * m.n}}  {f.cond:9.3g}  {'in ' if f.within_limits else 'OUT'}"
               f"     {margin:>8}  {f.middle:.3f}")
-    R = np.array(found[0].R)
-    print("tool frame of #1 in the base frame (columns of R):")
-    for k, axis in enumerate("xyz"):
-        print(f"  {axis}: [{', '.join(f'{v:7.4f}' for v in R[:, k])}]")
-    print(f"start.seed for a scenario: [{', '.join(f'{x:.6g}' for x in found[0].q)}]")
-    return 0
 
 
 def _mib(n: int) -> str:
@@ -462,9 +531,13 @@ def build_parser() -> argparse.ArgumentParser:
     exp.set_defaults(func=_cmd_export_c)
     pose = sub.add_parser("pose", help="joint solutions of a tool point (and orientation)",
                           description="Inverse kinematics from several seeded initial "
-                                      "guesses: every distinct solution, best first (inside "
-                                      "the joint limits, lowest cond(J); for a redundant arm "
-                                      "nearest the limits' middle), and the tool frame.")
+                                      "guesses: every distinct solution, its revolute angles "
+                                      "moved by whole turns into the limits, best first "
+                                      "(inside the joint limits, then the largest margin to "
+                                      "a limit, then the lowest cond(J); for a redundant arm "
+                                      "nearest the limits' middle), and the tool frame. A "
+                                      "full pose with no solution inside the limits is "
+                                      "tried with the tool turned about its own z axis.")
     pose.add_argument("robot", help="robot name (generated/<robot>) or folder")
     pose.add_argument("--point", nargs=3, type=float, required=True, metavar=("X", "Y", "Z"),
                       help="tool point in the base frame, m")
@@ -487,8 +560,15 @@ def build_parser() -> argparse.ArgumentParser:
                       help="override a scenario field before validation (repeatable)")
     show.set_defaults(func=_cmd_show)
     identcli.add_parsers(sub)
-    info = sub.add_parser("info", help="load a generated model and list its functions")
+    info = sub.add_parser("info", help="a generated model's functions (and its joints)",
+                          description="Reads and checks a generated folder's manifest (nothing "
+                                      "is compiled): its functions with their operation "
+                                      "counts; --joints adds, per joint, the type, axis, "
+                                      "limits, mass, centre of mass, rotor inertia and "
+                                      "friction, and the tool frame at q = 0.")
     info.add_argument("robot", help="robot name (generated/<robot>) or folder")
+    info.add_argument("--joints", action="store_true",
+                      help="print the arm joint by joint and the tool frame at q = 0")
     info.set_defaults(func=_cmd_info)
     cch = sub.add_parser("cache", help="show or clear the cache of compiled libraries",
                          description="The per-user cache of compiled model and closed-loop "
