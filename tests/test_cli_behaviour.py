@@ -22,7 +22,7 @@ def _env(tmp_path):
 def test_ctrl_c_is_one_line_and_status_130(tmp_path):
     out = tmp_path / "res"
     # a fresh cache: the run compiles first; interrupt it once its build folder exists
-    proc = subprocess.Popen([sys.executable, "-m", "forcectrl.cli.commands", "paper", "--out",
+    proc = subprocess.Popen([sys.executable, "-m", "forcectrl.cli", "paper", "--out",
     str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=_env(tmp_path), cwd=tmp_path)

@@ -31,7 +31,7 @@ from modelgen.robot import load_robot
 from modelgen.spec import SpecError
 from tests.conftest import REPO
 
-CLI = [sys.executable, "-m", "forcectrl.cli.commands"]
+CLI = [sys.executable, "-m", "forcectrl.cli"]
 #: the CLI in a process that prints its peak resident memory (KiB) last, as ``MAXRSS n``
 MEASURED = [sys.executable, "-c",
             "import resource, sys\nfrom forcectrl.cli import main\ncode = main(sys.argv[1:])\n"

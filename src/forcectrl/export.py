@@ -60,7 +60,9 @@ from forcectrl.io.textsafe import code_text
 from forcectrl.model.loader import _sha256, load_model
 from forcectrl.simulate import controller_params
 
-__all__ = ["REALS", "ExportResult", "arm_sizes", "default_bounds", "export_c"]
+__all__ = ["BOARDS", "MAX_REPLAY", "REALS", "REPLAY_TOLERANCE", "ExportResult", "ReplayCheck",
+           "arm_sizes", "check_export", "default_bounds", "export_c", "replay_tolerance",
+           "resolve_board"]
 
 REALS = ("double", "float")
 TEMPLATES = Path(__file__).resolve().parent / "embedded"
@@ -204,10 +206,99 @@ def _scenario_sha(sc: Scenario) -> str | None:
     return _sha256(path) if path.is_file() else None
 
 
+#: boards :func:`export_c` writes a harness for (``board/``), and their template folders
+BOARDS = {"mps2-an386": TEMPLATES / "board"}
+#: the replay's tolerance on the worst relative torque difference, per precision (the float
+#: build's plane fit drifts further: measured 6.4e-3 for the estimated force axes)
+REPLAY_TOLERANCE = {"double": 1e-9, "float": 3e-4}
+REPLAY_TOLERANCE_ESTIMATED_FLOAT = 1e-2
+#: most samples of the simulated run the replay carries (the first ones)
+MAX_REPLAY = 20_000
+
+
+def resolve_board(board: str | None) -> str | None:
+    """``auto``: ``mps2-an386`` where ``arm-none-eabi-gcc`` is found, else None; ``none``
+    (or None): no board folder; a name of :data:`BOARDS`: that board.
+
+    Raises
+    ------
+    ValueError
+        For another name.
+    """
+    if board is None or board == "none":
+        return None
+    if board == "auto":
+        return "mps2-an386" if shutil.which("arm-none-eabi-gcc") else None
+    if board not in BOARDS:
+        raise ValueError(f"board must be auto, none or one of {sorted(BOARDS)}, got {board!r}")
+    return board
+
+
+def replay_tolerance(sc: Scenario, real: str) -> float:
+    """The documented bound of an export's replay (:data:`REPLAY_TOLERANCE`)."""
+    if real == "float" and sc.force_axes.mode == "estimated":
+        return REPLAY_TOLERANCE_ESTIMATED_FLOAT
+    return REPLAY_TOLERANCE[real]
+
+
+def _replay_header(sc: Scenario, real: str) -> str | None:
+    """``fc_replay_data.h``: the scenario's simulated readings and torques (the first
+    :data:`MAX_REPLAY` samples), or None for a scenario with a ``plant`` section (the
+    controller there sees delayed, noisy or saturated readings the log does not hold)."""
+    if sc.plant is not None:
+        return None
+    import warnings
+
+    from forcectrl.simulate import run_scenario
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = run_scenario(sc.with_overrides(duration=min(sc.duration, MAX_REPLAY * sc.Ts)))
+    ins, u = np.hstack([r.q, r.qd, r.f]), r.u
+    rows_in = ",\n".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in ins)
+    rows_u = ",\n".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in u)
+    return (f"/* The simulated run of {code_text(sc.name)} (forcectrl simulate, {len(u)} samples):"
+            f" readings q, qd, f and torques u per sample. Written by forcectrl export-c. */\n"
+            f"#define FC_REPLAY_N {len(u)}\n"
+            f"#define FC_REPLAY_TOL {replay_tolerance(sc, real)!r}\n"
+            f"static const fc_real fc_replay_in[FC_REPLAY_N][{ins.shape[1]}] = {{\n{rows_in}}};\n"
+            f"static const double fc_replay_u[FC_REPLAY_N][{u.shape[1]}] = {{\n{rows_u}}};\n")
+
+
+def _board_make(board: str | None) -> str:
+    """The Makefile's ``qemu`` target for ``board`` (a refusal without one)."""
+    if board is None:
+        return ("\nqemu:\n\t@echo 'exported with --board none: no board/ folder (forcectrl "
+                "export-c ... --board mps2-an386)'; exit 1\n")
+    return ("\n# Cortex-M4F on QEMU's mps2-an386 (board/: start-up and linker script): the replay"
+            "\n# with newlib's semihosting (printf and exit reach the host)\n"
+            "ARM_CC ?= arm-none-eabi-gcc\n"
+            f"ARM_FLAGS ?= {' '.join(ARM_FLAGS)}\n"
+            "QEMU ?= qemu-system-arm\n\n"
+            "board/fc_replay.elf: fc_replay.c fc_replay_data.h fc_core.c fc_controller.c "
+            "board/startup_m4.c board/mps2_an386.ld\n"
+            "\t$(ARM_CC) $(ARM_FLAGS) -std=c99 --specs=rdimon.specs -T board/mps2_an386.ld -I. "
+            "board/startup_m4.c fc_replay.c fc_core.c fc_controller.c -lm -o $@\n\n"
+            "qemu: board/fc_replay.elf\n"
+            "\t$(QEMU) -M mps2-an386 -nographic -semihosting-config enable=on,target=native "
+            "-kernel board/fc_replay.elf > board/qemu.log; status=$$?; cat board/qemu.log; "
+            "test $$status -eq 0 && grep -q 'within tolerance' board/qemu.log\n")
+
+
+def _check_bounds(sc: Scenario, u_max: float | None, f_max: float | None
+                  ) -> tuple[float, float]:
+    du, df = default_bounds(sc)
+    u_max, f_max = (du if u_max is None else u_max), (df if f_max is None else f_max)
+    for name, v in (("u_max", u_max), ("f_max", f_max)):
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+    return u_max, f_max
+
+
 def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "double",
              progress: Callable[[str], None] | None = None,
              force: bool = False, u_max: float | None = None,
-             f_max: float | None = None) -> ExportResult:
+             f_max: float | None = None, board: str | None = "auto") -> ExportResult:
     """Write the board folder for ``scenario`` (see the module docstring).
 
     Parameters
@@ -227,6 +318,9 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         Bounds of ``fc_params`` in ``FC_SCENARIO_PARAMS_INIT``: ``fc_step`` refuses a
         sample whose torque exceeds ``u_max`` (N m) or whose force reading exceeds ``f_max``
         (N) in magnitude. Defaults: :func:`default_bounds`.
+    board : {"auto", "none", "mps2-an386"}
+        The harness in ``board/`` (:func:`resolve_board`): start-up code and linker script of
+        a Cortex-M4F, and ``make qemu`` to run the replay on it under QEMU.
 
     Raises
     ------
@@ -235,13 +329,10 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     """
     if real not in REALS:
         raise ValueError(f"real must be one of {REALS}, got {real!r}")
+    board = resolve_board(board)
     say = progress or (lambda _msg: None)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    du, df = default_bounds(sc)
-    u_max, f_max = (du if u_max is None else u_max), (df if f_max is None else f_max)
-    for name, v in (("u_max", u_max), ("f_max", f_max)):
-        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+    u_max, f_max = _check_bounds(sc, u_max, f_max)
     model = load_model(sc.robot, backend="serialized")
     source = (scenario_file(scenario) if not isinstance(scenario, Scenario)
               else Path(sc.source) if Path(sc.source).is_file() else None)
@@ -250,63 +341,161 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     step = reference_controller_step(model, sc.gains.law, sc.force, name="fc_core",
                                      orientation=sc.orientation, axes=sc.force_axes.mode)
     flops = int(step.n_instructions() - step.nnz_in() - step.nnz_out())
+    say("simulating the scenario for the replay")
+    replay = _replay_header(sc, real)
+    fields = _fields(sc, model, step, real, flops, u_max, f_max, board)
     measured: dict[str, dict[str, int] | None] = {"sizes": None}
 
     def fill(tmp: Path) -> None:
-        say(f"generating C ({real})")
-        cg = ca.CodeGenerator("fc_core.c", {"with_header": True, "casadi_real": real,
-                                            "casadi_int": "int", "verbose": False})
-        cg.add(step)
-        cg.generate(str(tmp) + "/")
-        if real == "float":
-            src = tmp / "fc_core.c"
-            src.write_text(_single_precision_math(src.read_text()))
-        for name in ("fc_controller.h", "fc_controller.c", "fc_example.c") + (
-                ("fc_math.h",) if real == "float" else ()):
-            shutil.copyfile(TEMPLATES / name, tmp / name)
-        fields = {
-            "robot": model.name, "law": sc.gains.law, "real": real, "scenario": sc.name,
-            "n": model.n, "n_state": N_STATE + 2 + force_axes_state(sc.force_axes.mode),
-            "n_params": step.size1_in(4), "normal_index": N_STATE + 2,
-            "axes": sc.force_axes.mode, "axes_id": FORCE_AXES.index(sc.force_axes.mode),
-            "theta_index": 9, "tc_index": N_STATE, "k_index": N_STATE + 1, "flops": flops,
-            "orientation": sc.orientation, "m": sc.m,
-            "orientation_id": ORIENTATIONS.index(sc.orientation),
-            "init": _scenario_init(sc, real, u_max, f_max), "teeth": sc.force.teeth,
-            "q0": "{ " + ", ".join(_c_number(x, real) for x in sc.q0) + " }",
-            "law_id": {"regulation": 0, "known_stiffness": 1, "adaptive": 2}[sc.gains.law],
-            "u_max": f"{u_max:g}", "f_max": f"{f_max:g}",
-            "real_bytes": 4 if real == "float" else 8,
-            "rise": sc.force.rise, "hold": sc.force.hold, "fall": sc.force.fall,
-            "rest": sc.force.rest, "arm_flags": " ".join(ARM_FLAGS),
-        }
-        # every text from outside (names, paths) goes through the one escaping rule
-        fields.update({k: code_text(str(fields[k])) for k in _TEXT_FIELDS})
+        _write_sources(tmp, step, real, replay, board, say)
         for name in ("fc_config.h", "fc_scenario.h", "Makefile", "CMakeLists.txt"):
             text = Template((TEMPLATES / f"{name}.in").read_text()).substitute(fields)
             (tmp / name).write_text(text)
         say("measuring Cortex-M4F code size")
-        sizes = arm_sizes(tmp)
-        size_text = ("text {text} B, data {data} B, bss {bss} B (fc_core.o + fc_controller.o, "
-                     "arm-none-eabi-gcc " + " ".join(ARM_FLAGS) + "); stack of one fc_step "
-                     "{stack} B plus libm leaf calls (gcc -fstack-usage)").format(**sizes) \
-            if sizes else "not measured (arm-none-eabi-gcc not installed); run `make size`"
-        fields["sizes"] = size_text
+        measured["sizes"] = sizes = arm_sizes(tmp)
+        fields["sizes"] = _size_text(sizes)
         (tmp / "README.md").write_text(
             Template((TEMPLATES / "README.md.in").read_text()).substitute(fields))
-        measured["sizes"] = sizes
-        files = sorted(p.name for p in tmp.iterdir() if p.name != MARKER)
-        manifest = {
-            "scenario": sc.name, "robot": sc.robot, "law": sc.gains.law, "real": real,
-            "n": model.n, "orientation": sc.orientation, "force_axes": sc.force_axes.mode,
-            "flops": flops, "sizes_cortex_m4f": sizes,
-            "inputs": {"scenario_sha256": _scenario_sha(sc),
-                       "model_manifest_sha256": _sha256(model.folder / "manifest.json"),
-                       "casadi_version": ca.__version__},
-            "files": {name: _sha256(tmp / name) for name in files},
-        }
-        (tmp / "manifest.json").write_text(json.dumps(seal(manifest), indent=2,
-                                                      sort_keys=True) + "\n")
+        _write_manifest(tmp, sc, model, real, flops, sizes, board)
 
     files = tuple(write_folder(plan, fill))
     return ExportResult(plan.path, real, flops, files, measured["sizes"])
+
+
+def _fields(sc: Scenario, model, step: ca.Function, real: str, flops: int, u_max: float,
+            f_max: float, board: str | None) -> dict:
+    """The template fields of an export (texts from outside escaped by one rule)."""
+    fields = {
+        "robot": model.name, "law": sc.gains.law, "real": real, "scenario": sc.name,
+        "n": model.n, "n_state": N_STATE + 2 + force_axes_state(sc.force_axes.mode),
+        "n_params": step.size1_in(4), "normal_index": N_STATE + 2,
+        "axes": sc.force_axes.mode, "axes_id": FORCE_AXES.index(sc.force_axes.mode),
+        "theta_index": 9, "tc_index": N_STATE, "k_index": N_STATE + 1, "flops": flops,
+        "orientation": sc.orientation, "m": sc.m,
+        "orientation_id": ORIENTATIONS.index(sc.orientation),
+        "init": _scenario_init(sc, real, u_max, f_max), "teeth": sc.force.teeth,
+        "q0": "{ " + ", ".join(_c_number(x, real) for x in sc.q0) + " }",
+        "law_id": {"regulation": 0, "known_stiffness": 1, "adaptive": 2}[sc.gains.law],
+        "u_max": f"{u_max:g}", "f_max": f"{f_max:g}",
+        "real_bytes": 4 if real == "float" else 8,
+        "rise": sc.force.rise, "hold": sc.force.hold, "fall": sc.force.fall,
+        "rest": sc.force.rest, "arm_flags": " ".join(ARM_FLAGS),
+        "board_make": _board_make(board), "board": board or "none",
+        "tolerance": f"{replay_tolerance(sc, real):g}",
+        "replay": (f"the first {min(sc.steps, MAX_REPLAY)} samples of the simulated run"
+                   if sc.plant is None else
+                   "no replay: the scenario's plant section (delays, noise, saturation) "
+                   "makes the controller see readings the simulation's log does not hold"),
+    }
+    # every text from outside (names, paths) goes through the one escaping rule
+    fields.update({k: code_text(str(fields[k])) for k in _TEXT_FIELDS})
+    return fields
+
+
+def _write_sources(tmp: Path, step: ca.Function, real: str, replay: str | None,
+                   board: str | None, say: Callable[[str], None]) -> None:
+    """The generated step, the hand-written API and example, the replay and the board."""
+    say(f"generating C ({real})")
+    cg = ca.CodeGenerator("fc_core.c", {"with_header": True, "casadi_real": real,
+                                        "casadi_int": "int", "verbose": False})
+    cg.add(step)
+    cg.generate(str(tmp) + "/")
+    if real == "float":
+        src = tmp / "fc_core.c"
+        src.write_text(_single_precision_math(src.read_text()))
+    for name in ("fc_controller.h", "fc_controller.c", "fc_example.c") + (
+            ("fc_math.h",) if real == "float" else ()):
+        shutil.copyfile(TEMPLATES / name, tmp / name)
+    if replay is not None:
+        shutil.copyfile(TEMPLATES / "fc_replay.c", tmp / "fc_replay.c")
+        (tmp / "fc_replay_data.h").write_text(replay)
+    if board is not None:
+        (tmp / "board").mkdir()
+        for f in sorted(BOARDS[board].iterdir()):
+            shutil.copyfile(f, tmp / "board" / f.name)
+
+
+def _size_text(sizes: dict[str, int] | None) -> str:
+    if not sizes:
+        return "not measured (arm-none-eabi-gcc not installed); run `make size`"
+    return ("text {text} B, data {data} B, bss {bss} B (fc_core.o + fc_controller.o, "
+            "arm-none-eabi-gcc " + " ".join(ARM_FLAGS) + "); stack of one fc_step "
+            "{stack} B plus libm leaf calls (gcc -fstack-usage)").format(**sizes)
+
+
+def _write_manifest(tmp: Path, sc: Scenario, model, real: str, flops: int,
+                    sizes: dict[str, int] | None, board: str | None) -> None:
+    files = sorted(p.relative_to(tmp).as_posix() for p in tmp.rglob("*")
+                   if p.is_file() and p.name != MARKER)
+    manifest = {
+        "scenario": sc.name, "robot": sc.robot, "law": sc.gains.law, "real": real,
+        "n": model.n, "orientation": sc.orientation, "force_axes": sc.force_axes.mode,
+        "flops": flops, "sizes_cortex_m4f": sizes, "board": board,
+        "replay_tolerance": replay_tolerance(sc, real) if sc.plant is None else None,
+        "inputs": {"scenario_sha256": _scenario_sha(sc),
+                   "model_manifest_sha256": _sha256(model.folder / "manifest.json"),
+                   "casadi_version": ca.__version__},
+        "files": {name: _sha256(tmp / name) for name in files},
+    }
+    (tmp / "manifest.json").write_text(json.dumps(seal(manifest), indent=2,
+                                                  sort_keys=True) + "\n")
+
+
+@dataclass(frozen=True)
+class ReplayCheck:
+    """What :func:`check_export` measured."""
+
+    samples: int
+    """Samples replayed."""
+    worst: float
+    """The worst torque difference relative to the run's largest torque: max over samples
+    and joints of |u - u_sim| over max |u_sim|."""
+    worst_abs: float
+    """The worst torque difference (N m)."""
+    scale: float
+    """The run's largest torque max |u_sim| (N m)."""
+    tolerance: float
+    """The bound (:data:`REPLAY_TOLERANCE`)."""
+    line: str
+    """The replay's own report."""
+
+    @property
+    def ok(self) -> bool:
+        """Within the tolerance."""
+        return self.worst <= self.tolerance
+
+
+def check_export(folder: str | Path) -> ReplayCheck:
+    """Build an export's replay (``fc_replay.c``) with the host's C compiler in a temporary
+    folder, run it, and read its report: the scenario's simulated readings through
+    ``fc_step`` against the simulation's torques.
+
+    Raises
+    ------
+    RuntimeError
+        Without a replay in the folder, a C compiler, or when the build or the run fails.
+    """
+    folder = Path(folder)
+    if not (folder / "fc_replay.c").is_file() or not (folder / "fc_replay_data.h").is_file():
+        raise RuntimeError(f"{folder} holds no replay (fc_replay.c, fc_replay_data.h): a "
+                           f"scenario with a plant section exports none")
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        raise RuntimeError("no C compiler (cc) to build the replay with")
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = Path(tmp) / "fc_replay"
+        build = subprocess.run([cc, "-std=c99", "-O2", "-I", str(folder),
+                                str(folder / "fc_replay.c"), str(folder / "fc_core.c"),
+                                str(folder / "fc_controller.c"), "-lm", "-o", str(exe)],
+                               capture_output=True, text=True, check=False)
+        if build.returncode != 0:
+            raise RuntimeError(f"the replay of {folder} does not build:\n{build.stderr[-2000:]}")
+        run = subprocess.run([str(exe)], capture_output=True, text=True, check=False,
+                             timeout=600)
+    line = run.stdout.strip().splitlines()[-1] if run.stdout.strip() else ""
+    m = re.search(r"fc_replay: (\d+) samples, worst torque difference (\S+) N m at sample "
+                  r"\d+, (\S+) of the largest torque (\S+) N m, tolerance (\S+):", line)
+    if run.returncode == 2 or m is None:
+        raise RuntimeError(f"the replay of {folder} failed: {line or run.stderr[-500:]}")
+    return ReplayCheck(int(m.group(1)), float(m.group(3)), float(m.group(2)),
+                       float(m.group(4)), float(m.group(5)), line)

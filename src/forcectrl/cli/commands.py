@@ -275,17 +275,37 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_c(args: argparse.Namespace) -> int:
-    from forcectrl.export import export_c
+    from forcectrl.export import check_export, export_c
 
-    res = export_c(args.scenario, args.out, real=args.real,
+    sc = _scenario(args)
+    if args.check and sc.plant is not None:
+        raise ScenarioError(args.scenario, "plant", "--check replays the simulated readings, "
+                                                    "which a plant section's delays, noise "
+                                                    "and saturation keep from the controller")
+    res = export_c(sc if args.set else args.scenario, args.out, real=args.real,
                    progress=lambda m: print(f"  .. {m}", flush=True), force=args.force,
-                   u_max=args.u_max, f_max=args.f_max)
+                   u_max=args.u_max, f_max=args.f_max, board=args.board)
     sizes = (f"Cortex-M4F text {res.sizes['text']} B, data {res.sizes['data']} B, "
              f"bss {res.sizes['bss']} B, stack {res.sizes['stack']} B" if res.sizes else
              "Cortex-M4F sizes not measured (install gcc-arm-none-eabi)")
     print(f"wrote {res.out}: {', '.join(res.files)}")
     print(f"  {res.real}: {res.flops} floating-point operations per step; {sizes}")
-    return 0
+    if (res.out / "board").is_dir():
+        print(f"  board/: run the replay on a Cortex-M4F under QEMU with: make -C {res.out} "
+              f"qemu")
+    if not args.check:
+        return 0
+    print("  .. building the replay on the host and running it")
+    try:
+        check = check_export(res.out)
+    except RuntimeError as exc:
+        print(f"forcectrl: error: check: {exc}", file=sys.stderr)
+        return 1
+    print(f"check: {check.samples} samples of the simulated run through fc_step: worst "
+          f"torque difference {check.worst_abs:.3e} N m, {check.worst:.3e} of the largest "
+          f"torque {check.scale:.4g} N m, tolerance {check.tolerance:g}: "
+          f"{'ok' if check.ok else 'FAILED'}")
+    return 0 if check.ok else 1
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
@@ -528,6 +548,17 @@ def build_parser() -> argparse.ArgumentParser:
                                                       "N (default 100 x the task's largest force)")
     exp.add_argument("--real", choices=("double", "float"), default="double",
                      help="floating-point type (float for single-precision FPUs)")
+    exp.add_argument("--board", choices=("auto", "none", "mps2-an386"), default="auto",
+                     help="write board/ for `make qemu`: start-up and linker script of a "
+                          "Cortex-M4F (default auto: mps2-an386 where arm-none-eabi-gcc is "
+                          "found, else none)")
+    exp.add_argument("--check", action="store_true",
+                     help="build the export on the host, replay the scenario's simulated run "
+                          "through fc_step and compare the torques (exit 1 beyond 1e-9 in "
+                          "double, 3e-4 in float)")
+    exp.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a scenario field before export (as simulate's --set; "
+                          "repeatable)")
     exp.set_defaults(func=_cmd_export_c)
     pose = sub.add_parser("pose", help="joint solutions of a tool point (and orientation)",
                           description="Inverse kinematics from several seeded initial "
