@@ -145,6 +145,53 @@ def _ops(expr: Any, inputs: list[Any]) -> int:
     return int(f.n_instructions() - f.nnz_in() - f.nnz_out())
 
 
+def _candidates(spec: Chain, method: str, q: ca.SX, qd: ca.SX, qdd: ca.SX,
+                say: Callable[[str], None], budget: int | None) -> dict[str, dict[str, Any]]:
+    """Per term, its forms: ``recursive`` (:mod:`modelgen.recursive`) and ``expanded``
+    (the trigonometric polynomials of :mod:`modelgen.trigpoly` in Horner form, abandoned
+    past ``budget`` terms), as ``method`` asks."""
+    n = spec.n
+    zero = ca.SX.zeros(n)
+    cands: dict[str, dict[str, Any]] = {k: {} for k in _TERM_INPUTS}
+    if method in ("auto", "recursive"):
+        say("recursive: Newton-Euler, composite rigid body, Christoffel C, tool kinematics")
+        p, J, Jdot = recursive.tool_kinematics(spec, q, qd)
+        C = recursive.coriolis(spec, q, qd)
+        terms = {"p": p, "J": J, "Jdot": Jdot, "B": recursive.crba(spec, q), "C": C,
+                 "g": recursive.rnea(spec, q, zero, zero), "nle": recursive.rnea(spec, q, qd, zero),
+                 "rnea": recursive.rnea(spec, q, qd, qdd)}
+        for k, v in terms.items():
+            cands[k]["recursive"] = v
+    if method in ("auto", "trigpoly"):
+        say("trigonometric polynomials: canonical forms of p, J, Jdot, B, C, g")
+        try:
+            poly = derive_polynomial(spec, budget)
+        except ExpansionBudgetExceeded as exc:
+            say(f"expanded forms abandoned ({exc}): the recursive forms are used")
+        else:
+            say("converting to CasADi (Horner form)")
+            pb = poly.backend_obj
+            pb.budget = None  # the budget bounds the derivation; its results are kept
+            nle = poly.C @ pb.sym("qd", n) + poly.g
+            vals = pb.to_casadi([poly.p, poly.J, poly.Jdot, poly.B, poly.C, poly.g, nle], q, qd)
+            for k, v in zip(("p", "J", "Jdot", "B", "C", "g", "nle"), vals, strict=True):
+                cands[k]["expanded"] = v
+            cands["rnea"]["expanded"] = cands["B"]["expanded"] @ qdd + cands["nle"]["expanded"]
+    return cands
+
+
+def _cheapest(cands: dict[str, dict[str, Any]], args: dict[str, ca.SX]
+              ) -> tuple[dict[str, Any], dict[str, str]]:
+    """Per term the form with fewer operations (ties: the expanded one), and its name."""
+    chosen, forms = {}, {}
+    for k, options in cands.items():
+        ins = [args[a] for a in _TERM_INPUTS[k].split(",")]
+        costs = {form: _ops(expr, ins) for form, expr in options.items()}
+        best = min(costs, key=lambda f: (costs[f], f != "expanded"))  # ties: expanded
+        chosen[k], forms[k] = options[best], best
+    return chosen, forms
+
+
 def derive_casadi(robot: RobotSpec | Chain, progress: Callable[[str], None] | None = None,
                   method: str = "auto",
                   expansion_budget: int | None = EXPANSION_BUDGET) -> SymbolicModel:
@@ -175,40 +222,11 @@ def derive_casadi(robot: RobotSpec | Chain, progress: Callable[[str], None] | No
     say = progress or (lambda _msg: None)
     bk, n = CasadiBackend(), spec.n
     q, qd, qdd, tau = (bk.sym(name, n) for name in ("q", "qd", "qdd", "tau"))
-    zero = ca.SX.zeros(n)
     args = {"q": q, "qd": qd, "qdd": qdd}
-    cands: dict[str, dict[str, Any]] = {k: {} for k in _TERM_INPUTS}
-    if method in ("auto", "recursive"):
-        say("recursive: Newton-Euler, composite rigid body, Christoffel C, tool kinematics")
-        p, J, Jdot = recursive.tool_kinematics(spec, q, qd)
-        C = recursive.coriolis(spec, q, qd)
-        terms = {"p": p, "J": J, "Jdot": Jdot, "B": recursive.crba(spec, q), "C": C,
-                 "g": recursive.rnea(spec, q, zero, zero), "nle": recursive.rnea(spec, q, qd, zero),
-                 "rnea": recursive.rnea(spec, q, qd, qdd)}
-        for k, v in terms.items():
-            cands[k]["recursive"] = v
-    if method in ("auto", "trigpoly"):
-        say("trigonometric polynomials: canonical forms of p, J, Jdot, B, C, g")
-        try:
-            poly = derive_polynomial(spec, expansion_budget if method == "auto" else None)
-        except ExpansionBudgetExceeded as exc:
-            say(f"expanded forms abandoned ({exc}): the recursive forms are used")
-        else:
-            say("converting to CasADi (Horner form)")
-            pb = poly.backend_obj
-            pb.budget = None  # the budget bounds the derivation; its results are kept
-            nle = poly.C @ pb.sym("qd", n) + poly.g
-            vals = pb.to_casadi([poly.p, poly.J, poly.Jdot, poly.B, poly.C, poly.g, nle], q, qd)
-            for k, v in zip(("p", "J", "Jdot", "B", "C", "g", "nle"), vals, strict=True):
-                cands[k]["expanded"] = v
-            cands["rnea"]["expanded"] = cands["B"]["expanded"] @ qdd + cands["nle"]["expanded"]
+    cands = _candidates(spec, method, q, qd, qdd, say,
+                        expansion_budget if method == "auto" else None)
     say("choosing, per term, the form with fewer operations")
-    chosen, forms = {}, {}
-    for k, options in cands.items():
-        ins = [args[a] for a in _TERM_INPUTS[k].split(",")]
-        costs = {form: _ops(expr, ins) for form, expr in options.items()}
-        best = min(costs, key=lambda f: (costs[f], f != "expanded"))  # ties: expanded
-        chosen[k], forms[k] = options[best], best
+    chosen, forms = _cheapest(cands, args)
     fd = spd_solve(chosen["B"], tau - chosen["nle"])
     forms["fd"] = f"B ({forms['B']}) + LDL^T"
     parts = ("p", "J", "Jdot", "B", "C", "g")

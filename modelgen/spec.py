@@ -403,47 +403,50 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
         raise chk.fail("joints", "a robot needs at least one joint")
     if len(rows) > MAX_JOINTS:
         raise chk.fail("joints", f"at most {MAX_JOINTS} joints are supported, got {len(rows)}")
-    joints = []
-    for i, row in enumerate(rows):
-        f = f"joints[{i}]"
-        row = chk.mapping(row, f, _JOINT_REQUIRED, (*_JOINT_DEFAULTS, "limits"))
-        jtype = row["type"]
-        if jtype not in ("revolute", "prismatic"):
-            raise chk.fail(f"{f}.type", f"must be 'revolute' or 'prismatic', got {show(jtype)}")
-        inertia = tuple(chk.bounded(x, f"{f}.inertia", "inertia")
-                        for x in _inertia(chk, row["inertia"], f"{f}.inertia"))
-        note = _check_inertia(chk, f"{f}.inertia", inertia, mode)
-        if note:
-            notes.append(note)
-        extra = {k: chk.nonneg(row.get(k, v), f"{f}.{k}") for k, v in _JOINT_DEFAULTS.items()}
-        if extra["coulomb_velocity"] <= 0:
-            raise chk.fail(f"{f}.coulomb_velocity",
-                           f"must be > 0, got {extra['coulomb_velocity']}")
-        angles = {k: chk.angle(row[k], f"{f}.{k}") for k in ("alpha", "theta")}
-        for k, x in angles.items():
-            note = _snap_warning(f"{f}.{k}", row[k], x)
-            if note:
-                notes.append(note)
-        joints.append(JointSpec(
-            type=jtype,
-            a=chk.bounded(chk.number(row["a"], f"{f}.a"), f"{f}.a", "length"),
-            alpha=angles["alpha"],
-            d=chk.bounded(chk.number(row["d"], f"{f}.d"), f"{f}.d", "length"),
-            theta=angles["theta"],
-            mass=chk.bounded(chk.nonneg(row["mass"], f"{f}.mass"), f"{f}.mass", "mass"),
-            com=tuple(chk.bounded(x, f"{f}.com[{k}]", "length")  # type: ignore[arg-type]
-                      for k, x in enumerate(chk.vector(row["com"], f"{f}.com", 3))),
-            inertia=inertia,  # type: ignore[arg-type]
-            alpha_text=str(row["alpha"]),
-            theta_text=str(row["theta"]),
-            limits=_limits(chk, row.get("limits"), f"{f}.limits", jtype),
-            **extra,
-        ))
+    joints = [_parse_joint(chk, row, f"joints[{i}]", mode, notes) for i, row in enumerate(rows)]
     return RobotSpec(name=name, convention=convention, gravity=gravity,  # type: ignore[arg-type]
                      tool=tool, joints=tuple(joints), source=source,  # type: ignore[arg-type]
                      sha256=hashlib.sha256(raw).hexdigest(), tool_rpy=tool_rpy,
                      inertia_check=mode,
                      warnings=tuple(notes))
+
+
+def _parse_joint(chk: _Checker, row: Any, f: str, mode: str, notes: list[str]) -> JointSpec:
+    """One row of ``joints``, checked (field names ``f.<key>`` in the errors); warnings of
+    snapped angles and of the inertia check go to ``notes``."""
+    row = chk.mapping(row, f, _JOINT_REQUIRED, (*_JOINT_DEFAULTS, "limits"))
+    jtype = row["type"]
+    if jtype not in ("revolute", "prismatic"):
+        raise chk.fail(f"{f}.type", f"must be 'revolute' or 'prismatic', got {show(jtype)}")
+    inertia = tuple(chk.bounded(x, f"{f}.inertia", "inertia")
+                    for x in _inertia(chk, row["inertia"], f"{f}.inertia"))
+    note = _check_inertia(chk, f"{f}.inertia", inertia, mode)
+    if note:
+        notes.append(note)
+    extra = {k: chk.nonneg(row.get(k, v), f"{f}.{k}") for k, v in _JOINT_DEFAULTS.items()}
+    if extra["coulomb_velocity"] <= 0:
+        raise chk.fail(f"{f}.coulomb_velocity",
+                       f"must be > 0, got {extra['coulomb_velocity']}")
+    angles = {k: chk.angle(row[k], f"{f}.{k}") for k in ("alpha", "theta")}
+    for k, x in angles.items():
+        note = _snap_warning(f"{f}.{k}", row[k], x)
+        if note:
+            notes.append(note)
+    return JointSpec(
+        type=jtype,
+        a=chk.bounded(chk.number(row["a"], f"{f}.a"), f"{f}.a", "length"),
+        alpha=angles["alpha"],
+        d=chk.bounded(chk.number(row["d"], f"{f}.d"), f"{f}.d", "length"),
+        theta=angles["theta"],
+        mass=chk.bounded(chk.nonneg(row["mass"], f"{f}.mass"), f"{f}.mass", "mass"),
+        com=tuple(chk.bounded(x, f"{f}.com[{k}]", "length")  # type: ignore[arg-type]
+                  for k, x in enumerate(chk.vector(row["com"], f"{f}.com", 3))),
+        inertia=inertia,  # type: ignore[arg-type]
+        alpha_text=str(row["alpha"]),
+        theta_text=str(row["theta"]),
+        limits=_limits(chk, row.get("limits"), f"{f}.limits", jtype),
+        **extra,
+    )
 
 
 def name_problem(name: Any) -> str | None:

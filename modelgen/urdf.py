@@ -376,8 +376,6 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
     SpecError
         Naming the element and the reason for any problem of the file or the chain.
     """
-    import yourdfpy
-
     path = Path(path)
     source = str(path)
     rd = _Reader(source)
@@ -389,20 +387,7 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
     root = _document(data, source)
     tree = _read_tree(rd, root, inertia_check)
     base, tip, path_joints = _chain_path(rd, tree, base, tip)
-    try:
-        model = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False,
-                                   build_collision_scene_graph=False, load_meshes=False,
-                                   load_collision_meshes=False)
-    except Exception as exc:  # the validation above should leave none
-        raise rd.fail("", f"yourdfpy cannot read it: {exc}") from None
-    walk = _Walk(rd, tree, set(path_joints))
-    walk.run(base, path_joints, {j.name: j for j in model.robot.joints}, overrides or {})
-    if not walk.out:
-        raise rd.fail("tip", f"no revolute, continuous or prismatic joint between {base!r} and "
-                             f"{tip!r}")
-    if len(walk.out) > MAX_JOINTS:
-        raise rd.fail("tip", f"the chain from {base!r} to {tip!r} has {len(walk.out)} moving "
-                             f"joints; at most {MAX_JOINTS} are supported")
+    walk = _walk_chain(rd, tree, data, base, tip, path_joints, overrides or {})
     final = walk.joints_with_bodies()
     tool_pieces = _tool_pieces(rd, walk.pending, tool, tool_rpy)
     name = _model_name(rd, root, name)
@@ -430,6 +415,31 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
                        # the first's <inertial> and empties the others')
                        "bodies": [{"link": lk, "lumped": list(b.links)} for lk, b in
                                   zip(walk.moving_links, walk.moving_bodies, strict=True)]})
+
+
+def _walk_chain(rd: _Reader, tree: _Tree, data: bytes, base: str, tip: str,
+                path_joints: list[str], overrides: Mapping[str, Mapping[str, float]]
+                ) -> _Walk:
+    """The chain's joints from ``base`` to ``tip`` (yourdfpy's reading of the file, walked
+    with the fixed joints merged and the side branches lumped), at least one moving joint
+    and at most :data:`MAX_JOINTS`."""
+    import yourdfpy
+
+    try:
+        model = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False,
+                                   build_collision_scene_graph=False, load_meshes=False,
+                                   load_collision_meshes=False)
+    except Exception as exc:  # the validation before should leave none
+        raise rd.fail("", f"yourdfpy cannot read it: {exc}") from None
+    walk = _Walk(rd, tree, set(path_joints))
+    walk.run(base, path_joints, {j.name: j for j in model.robot.joints}, overrides)
+    if not walk.out:
+        raise rd.fail("tip", f"no revolute, continuous or prismatic joint between {base!r} and "
+                             f"{tip!r}")
+    if len(walk.out) > MAX_JOINTS:
+        raise rd.fail("tip", f"the chain from {base!r} to {tip!r} has {len(walk.out)} moving "
+                             f"joints; at most {MAX_JOINTS} are supported")
+    return walk
 
 
 @dataclass

@@ -481,6 +481,21 @@ def build_parser() -> argparse.ArgumentParser:
                "that stopped (singular Jacobian, divergence), 130 interrupted.")
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", required=True)
+    _add_simulate(sub)
+    _add_sweep(sub)
+    _add_paper(sub)
+    _add_analyze(sub)
+    _add_export_c(sub)
+    _add_pose(sub)
+    _add_show(sub)
+    identcli.add_parsers(sub)
+    _add_info(sub)
+    _add_cache(sub)
+    return parser
+
+
+def _add_simulate(sub: argparse._SubParsersAction) -> None:
+    """The ``simulate`` verb's arguments."""
     sim = sub.add_parser("simulate", help="run a scenario; write trajectory, metrics, figure")
     sim.add_argument("scenario", help="scenario YAML, or a shipped scenario name")
     sim.add_argument("--out", help="output folder (default out/<scenario>)")
@@ -494,6 +509,10 @@ def build_parser() -> argparse.ArgumentParser:
                           "every sample; metrics use the kept ones)")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=_cmd_simulate)
+
+
+def _add_sweep(sub: argparse._SubParsersAction) -> None:
+    """The ``sweep`` verb's arguments."""
     swp = sub.add_parser("sweep", help="run a scenario over a grid of values; tabulate",
                          description="One run per combination of the --vary values (or "
                                      "per position, --mode zip), on all cores or a Dask "
@@ -514,10 +533,18 @@ def build_parser() -> argparse.ArgumentParser:
     swp.add_argument("--force", action="store_true", help=_FORCE_HELP)
     swp.add_argument("--quiet", action="store_true", help="no progress bar")
     swp.set_defaults(func=_cmd_sweep)
+
+
+def _add_paper(sub: argparse._SubParsersAction) -> None:
+    """The ``paper`` verb's arguments."""
     pap = sub.add_parser("paper", help="run both experiments of the paper, side by side")
     pap.add_argument("--out", help="output folder (default out/paper)")
     pap.add_argument("--force", action="store_true", help=_FORCE_HELP)
     pap.set_defaults(func=_cmd_paper)
+
+
+def _add_analyze(sub: argparse._SubParsersAction) -> None:
+    """The ``analyze`` verb's arguments."""
     ana = sub.add_parser("analyze", help="check a scenario's gains: theorems, SPR/KYP, poles",
                          description="Theorem 1/2 hypotheses (with the corrected (40)), "
                                      "strict positive realness of G(s) of eq. (37) and a KYP "
@@ -533,6 +560,10 @@ def build_parser() -> argparse.ArgumentParser:
     ana.add_argument("--force", action="store_true",
                      help="overwrite an existing figure file that forcectrl did not write")
     ana.set_defaults(func=_cmd_analyze)
+
+
+def _add_export_c(sub: argparse._SubParsersAction) -> None:
+    """The ``export-c`` verb's arguments."""
     exp = sub.add_parser("export-c", help="write a self-contained C controller for a board",
                          description="The scenario's force law with references, the robot "
                                      "model baked in, a fixed C99 API (fc_init/fc_step), "
@@ -560,6 +591,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override a scenario field before export (as simulate's --set; "
                           "repeatable)")
     exp.set_defaults(func=_cmd_export_c)
+
+
+def _add_pose(sub: argparse._SubParsersAction) -> None:
+    """The ``pose`` verb's arguments."""
     pose = sub.add_parser("pose", help="joint solutions of a tool point (and orientation)",
                           description="Inverse kinematics from several seeded initial "
                                       "guesses: every distinct solution, its revolute angles "
@@ -578,6 +613,10 @@ def build_parser() -> argparse.ArgumentParser:
                       help="an initial guess tried first (n joint values)")
     pose.add_argument("--max", type=_whole, default=8, help="solutions printed (default 8)")
     pose.set_defaults(func=_cmd_pose)
+
+
+def _add_show(sub: argparse._SubParsersAction) -> None:
+    """The ``show`` verb's arguments."""
     show = sub.add_parser("show", help="picture of a scenario's start: arm, tool frame, plane",
                           description="A 3-D picture (PNG) of the arm at the scenario's start "
                                       "configuration: the links, the tool frame's axes (x red, "
@@ -590,7 +629,10 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--set", action="append", metavar="KEY=VALUE",
                       help="override a scenario field before validation (repeatable)")
     show.set_defaults(func=_cmd_show)
-    identcli.add_parsers(sub)
+
+
+def _add_info(sub: argparse._SubParsersAction) -> None:
+    """The ``info`` verb's arguments."""
     info = sub.add_parser("info", help="a generated model's functions (and its joints)",
                           description="Reads and checks a generated folder's manifest (nothing "
                                       "is compiled): its functions with their operation "
@@ -601,13 +643,16 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--joints", action="store_true",
                       help="print the arm joint by joint and the tool frame at q = 0")
     info.set_defaults(func=_cmd_info)
+
+
+def _add_cache(sub: argparse._SubParsersAction) -> None:
+    """The ``cache`` verb's arguments."""
     cch = sub.add_parser("cache", help="show or clear the cache of compiled libraries",
                          description="The per-user cache of compiled model and closed-loop "
                                      "libraries: where it is, its size bound and use "
                                      "(info), or remove every library in it (clear).")
     cch.add_argument("action", choices=("info", "clear"))
     cch.set_defaults(func=_cmd_cache)
-    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
