@@ -327,7 +327,7 @@ def test_a_folder_like_an_entry_that_holds_other_files_is_never_removed(tmp_path
 #: expression: the loader of the generated functions and the validation of the scenario
 _LOADING = {"model/loader", "model/cache", "io/integrity", "io/safeio", "io/safeyaml",
             "closedloop/scenario", "model/parameters", "closedloop/pose", "io/outputs",
-            "model/calls", "model/lanes", "io/textsafe"}
+            "model/calls", "model/arguments", "model/methods", "model/lanes", "io/textsafe"}
 
 
 @pytest.mark.parametrize("overrides", [{}, {"controller.force_axes": "estimated",

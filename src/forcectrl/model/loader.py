@@ -44,7 +44,6 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import ArrayLike
 
 from forcectrl.io.integrity import FIELD as _SEAL
 from forcectrl.io.integrity import check_seal
@@ -60,8 +59,9 @@ from forcectrl.model.cache import (
     load_library,
     record_path,
 )
-from forcectrl.model.calls import HELPER_C, ModelCalls, Workers
+from forcectrl.model.calls import HELPER_C, ModelCalls
 from forcectrl.model.lanes import lanes_kernel
+from forcectrl.model.methods import ModelMethods
 from forcectrl.model.parameters import (
     BaseParameters,
     ParameterError,
@@ -465,8 +465,9 @@ def _check_shapes(folder: Path, manifest: dict, functions: dict[str, ca.Function
 
 
 @dataclass(frozen=True)
-class RobotModel:
-    """A loaded robot model: eqs. (1)-(2) terms as numpy-returning methods.
+class RobotModel(ModelMethods):
+    """A loaded robot model: what it is (name, joints, manifest, parameters) and the
+    eqs. (1)-(2) terms as numpy-returning methods (:class:`~forcectrl.model.methods.ModelMethods`).
 
     Every method takes one sample (``q`` of n entries: results of the shapes below) or a
     batch with numpy's conventions (``q`` of shape (N, n), or (..., n), broadcast against
@@ -520,91 +521,6 @@ class RobotModel:
         return {j["name"]: dict(j["limits"]) for j in self.manifest["chain"]["joints"]
                 if isinstance(j.get("limits"), dict)}
 
-    def fk(self, q: ArrayLike, out: np.ndarray | None = None,
-           workers: Workers = "auto") -> np.ndarray:
-        """Tool-point position p(q) in the base frame, shape (3,)."""
-        return self.calls.call1("fk", (q,), out, workers)
-
-    def J(self, q: ArrayLike, out: np.ndarray | None = None,
-          workers: Workers = "auto") -> np.ndarray:
-        """Translational Jacobian (3, n) of eq. (2): pdot = J(q) qd."""
-        return self.calls.call1("J", (q,), out, workers)
-
-    def Jdot(self, q: ArrayLike, qd: ArrayLike, out: np.ndarray | None = None,
-             workers: Workers = "auto") -> np.ndarray:
-        """Time derivative of the Jacobian (3, n)."""
-        return self.calls.call1("Jdot", (q, qd), out, workers)
-
-    def B(self, q: ArrayLike, out: np.ndarray | None = None,
-          workers: Workers = "auto") -> np.ndarray:
-        """Inertia matrix (n, n) of eq. (1), rotor inertia included."""
-        return self.calls.call1("B", (q,), out, workers)
-
-    def C(self, q: ArrayLike, qd: ArrayLike, out: np.ndarray | None = None,
-          workers: Workers = "auto") -> np.ndarray:
-        """Coriolis/centrifugal matrix (n, n) of eq. (1), Christoffel form."""
-        return self.calls.call1("C", (q, qd), out, workers)
-
-    def g(self, q: ArrayLike, out: np.ndarray | None = None,
-          workers: Workers = "auto") -> np.ndarray:
-        """Gravity torques (n,) of eq. (1)."""
-        return self.calls.call1("g", (q,), out, workers)
-
-    def friction(self, qd: ArrayLike, out: np.ndarray | None = None,
-                 workers: Workers = "auto") -> np.ndarray:
-        """Friction torques d(qd), shape (n,), of eq. (1)."""
-        return self.calls.call1("friction", (qd,), out, workers)
-
-    def R(self, q: ArrayLike, out: np.ndarray | None = None,
-          workers: Workers = "auto") -> np.ndarray:
-        """Tool frame rotation (3, 3) in the base frame."""
-        return self.calls.call1("R", (q,), out, workers)
-
-    def Jg(self, q: ArrayLike, out: np.ndarray | None = None,
-           workers: Workers = "auto") -> np.ndarray:
-        """Geometric Jacobian (6, n) of the tool frame, base frame, linear rows on top."""
-        return self.calls.call1("Jg", (q,), out, workers)
-
-    def Jg_drift(self, q: ArrayLike, qd: ArrayLike, out: np.ndarray | None = None,
-                 workers: Workers = "auto") -> np.ndarray:
-        """Jg_dot qd, shape (6,): classical linear and angular acceleration at qdd = 0."""
-        return self.calls.call1("Jg_drift", (q, qd), out, workers)
-
-    def frames(self, q: ArrayLike, out: np.ndarray | None = None,
-               workers: Workers = "auto") -> np.ndarray:
-        """The arm's skeleton at q, shape (n + 2, 3): the base origin, the origin of every
-        link frame (base to tip) and the tool point, base frame."""
-        return self.calls.call1("frames", (q,), out, workers)
-
-    def nle(self, q: ArrayLike, qd: ArrayLike, out: np.ndarray | None = None,
-            workers: Workers = "auto") -> np.ndarray:
-        """Nonlinear effects C(q, qd) qd + g(q), shape (n,)."""
-        return self.calls.call1("nle", (q, qd), out, workers)
-
-    def rnea(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, out: np.ndarray | None = None,
-             workers: Workers = "auto") -> np.ndarray:
-        """Inverse dynamics B qdd + C qd + g of eq. (1) (friction excluded), shape (n,)."""
-        return self.calls.call1("rnea", (q, qd, qdd), out, workers)
-
-    def fd(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, out: np.ndarray | None = None,
-           workers: Workers = "auto") -> np.ndarray:
-        """Forward dynamics qdd = B^-1 (tau - C qd - g) (friction excluded), shape (n,)."""
-        return self.calls.call1("fd", (q, qd, tau), out, workers)
-
-    def regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
-                  out: np.ndarray | None = None, workers: Workers = "auto") -> np.ndarray:
-        """The regressor Y (n, 13 n): ``Y theta = rnea(q, qd, qdd) + friction(qd)`` with
-        theta the standard parameters (:attr:`parameters`)."""
-        self._has("regressor")
-        return self.calls.call1("regressor", (q, qd, qdd), out, workers)
-
-    def base_regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
-                       out: np.ndarray | None = None, workers: Workers = "auto") -> np.ndarray:
-        """The base regressor Y_b (n, p_b): ``Y_b beta = Y theta`` with ``beta = K theta``
-        (:attr:`base_parameters`)."""
-        self._has("base_regressor")
-        return self.calls.call1("base_regressor", (q, qd, qdd), out, workers)
-
     @functools.cached_property
     def parameters(self) -> StandardParameters:
         """The standard parameters (``.names``, ``.values`` (p,), p = 13 n) the regressor's
@@ -628,12 +544,6 @@ class RobotModel:
             raise ModelError(f"{self.folder} has no {name} function (generated before the "
                              f"regressor existed); {_regen_hint(self.folder, self.manifest)}")
 
-    def terms(self, q: ArrayLike, qd: ArrayLike,
-              workers: Workers = "auto") -> dict[str, np.ndarray]:
-        """p, J, Jdot, B, C, g (and R, Jg, Jg_drift) in one call, by name."""
-        f = self.functions["terms"]
-        res = self.calls.call("terms", (q, qd), None, workers)
-        return {f.name_out(j): r for j, r in enumerate(res)}
 
 
 def _library_key(manifest: dict) -> str:
