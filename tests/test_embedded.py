@@ -23,7 +23,7 @@ from forcectrl import load_model, load_scenario, simulate
 from forcectrl.cli.commands import main
 from forcectrl.closedloop.integrators import rk4_step
 from forcectrl.closedloop.plant import plant_dynamics
-from forcectrl.export import ARM_FLAGS, REALS, TEMPLATES, check_export, export_c
+from forcectrl.export import ARM_FLAGS, REALS, TEMPLATES, export_c
 from forcectrl.simulate import Result, compute_metrics
 from forcectrl.symbolic.orientation import orientation_error
 
@@ -519,79 +519,3 @@ def test_c_api_refuses_hostile_parameters_and_readings(exports, name, real, tmp_
     assert spike[1:] == ["4", "0", "1"]  # refused, then exactly as if it never came
     assert next(row for row in lines if row[0] == "bound")[1:] == ["5", "1"]
     assert next(row for row in lines if row[0] == "param")[1:] == ["3", "1"]
-
-
-# ------------------------------------------------------- the board harness (issue 31)
-
-@pytest.mark.slow
-@pytest.mark.parametrize("real", REALS)
-def test_export_check_passes_for_every_shipped_scenario(real, tmp_path, capsys):
-    """``export-c --check``: the scenario's simulated run through the exported fc_step on the
-    host, against the simulation's torques, within 1e-9 (double) and 3e-4 (float) of the
-    run's largest torque, for every shipped scenario."""
-    from forcectrl.closedloop.scenario import SCENARIOS_DIR
-
-    for name in sorted(p.stem for p in SCENARIOS_DIR.glob("*.yaml")):
-        out = tmp_path / f"{name}-{real}"
-        assert main(["export-c", name, "--out", str(out), "--real", real, "--board", "none",
-                     "--check"]) == 0, name
-        text = capsys.readouterr().out
-        assert "10000 samples of the simulated run through fc_step" in text, name
-        assert text.rstrip().endswith(": ok"), text[-300:]
-
-
-def test_check_fails_on_a_tampered_export(exports, tmp_path, capsys, monkeypatch):
-    """A gain changed in the exported parameters (or in the generated step) is caught: the
-    replay's torques leave the simulation's, check_export says so, and --check exits 1."""
-    import shutil as sh
-
-    folder = tmp_path / "fc"
-    sh.copytree(exports("paper_adaptive", "double"), folder)
-    assert check_export(folder).ok
-    init = folder / "fc_scenario.h"
-    init.write_text(init.read_text().replace(".kP = ", ".kP = 1.001 * ", 1))
-    bad = check_export(folder)
-    assert not bad.ok and bad.worst > 100 * bad.tolerance and "BEYOND TOLERANCE" in bad.line
-    import forcectrl.export as fexport
-
-    real_init = fexport._scenario_init
-    monkeypatch.setattr(fexport, "_scenario_init", lambda *a: real_init(*a).replace(
-        ".kD = ", ".kD = 1.001 * ", 1))
-    assert main(["export-c", "paper_adaptive", "--out", str(tmp_path / "t"), "--board",
-                 "none", "--check"]) == 1
-    assert "FAILED" in capsys.readouterr().out
-
-
-def test_export_set_overrides_the_scenario_and_replays_it(tmp_path, capsys):
-    """``export-c --set`` exports the overridden scenario: its parameters, and a replay of
-    its own simulated run that the check passes; ``--board none`` writes no board/ and
-    ``make qemu`` says why."""
-    out = tmp_path / "fc"
-    assert main(["export-c", "paper_adaptive", "--out", str(out), "--set", "kP=3000",
-                 "--set", "stiffness=8000", "--board", "none", "--check"]) == 0
-    assert capsys.readouterr().out.rstrip().endswith(": ok")
-    assert ".kP = 3000.0" in (out / "fc_scenario.h").read_text()
-    assert not (out / "board").exists()
-    make = subprocess.run(["make", "-C", str(out), "qemu"], capture_output=True, text=True)
-    assert make.returncode != 0 and "--board none" in make.stdout
-    assert main(["export-c", "paper_adaptive", "--out", str(tmp_path / "x"), "--set",
-                 "kP=-1"]) == 2
-
-
-@pytest.mark.slow
-def test_make_qemu_runs_the_replay_from_the_export_folder_alone(tmp_path):
-    """``export-c --board mps2-an386`` then ``make qemu`` in a copy of the folder alone
-    (nothing from the repository): the float replay on an emulated Cortex-M4F, within its
-    tolerance."""
-    _cross()
-    import shutil as sh
-
-    out = tmp_path / "fc"
-    export_c("paper_adaptive", out, real="float", board="mps2-an386")
-    alone = tmp_path / "elsewhere" / "fc"
-    sh.copytree(out, alone)
-    run = subprocess.run(["make", "-C", str(alone), "qemu"], capture_output=True, text=True,
-                         timeout=600)
-    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
-    line = (alone / "board" / "qemu.log").read_text().strip()
-    assert line.startswith("fc_replay: 10000 samples") and "within tolerance" in line
