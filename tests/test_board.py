@@ -85,3 +85,17 @@ def test_make_qemu_runs_the_replay_from_the_export_folder_alone(tmp_path):
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
     line = (alone / "board" / "qemu.log").read_text().strip()
     assert line.startswith("fc_replay: 10000 samples") and "within tolerance" in line
+
+
+def test_a_run_that_stops_is_exported_without_a_replay(tmp_path, capsys):
+    """Gains whose sampled loop diverges still export (the board engineer may run them at
+    another Ts), without a replay, saying why; ``--check`` then exits 1 naming it."""
+    out = tmp_path / "fc"
+    assert main(["export-c", "paper_adaptive", "--out", str(out), "--set", "kP=1e30",
+                 "--board", "none"]) == 0
+    assert not (out / "fc_replay.c").exists()
+    assert "no replay: the simulation diverged at t = 0.001 s" in (out / "README.md").read_text()
+    capsys.readouterr()
+    assert main(["export-c", "paper_adaptive", "--out", str(tmp_path / "c"), "--set",
+                 "kP=1e30", "--board", "none", "--check"]) == 1
+    assert "holds no replay" in capsys.readouterr().err

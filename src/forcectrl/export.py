@@ -241,28 +241,37 @@ def replay_tolerance(sc: Scenario, real: str) -> float:
     return REPLAY_TOLERANCE[real]
 
 
-def _replay_header(sc: Scenario, real: str) -> str | None:
+def _replay_header(sc: Scenario, real: str) -> tuple[str | None, str]:
     """``fc_replay_data.h``: the scenario's simulated readings and torques (the first
-    :data:`MAX_REPLAY` samples), or None for a scenario with a ``plant`` section (the
-    controller there sees delayed, noisy or saturated readings the log does not hold)."""
+    :data:`MAX_REPLAY` samples), and what it holds in words; None, and why, for a scenario
+    with a ``plant`` section (the controller there sees delayed, noisy or saturated readings
+    the log does not hold) or a run that stops (the export is still written)."""
     if sc.plant is not None:
-        return None
+        return None, ("no replay: the scenario's plant section (delays, noise, saturation) "
+                      "makes the controller see readings the simulation's log does not hold")
     import warnings
 
-    from forcectrl.simulate import run_scenario
+    from forcectrl.simulate import SimulationError, run_scenario
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        r = run_scenario(sc.with_overrides(duration=min(sc.duration, MAX_REPLAY * sc.Ts)))
+    run = sc if sc.steps <= MAX_REPLAY else sc.with_overrides(duration=MAX_REPLAY * sc.Ts)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = run_scenario(run)
+    except SimulationError as exc:
+        first = str(exc).split(";")[0].split(": ")[-1]  # "the simulation diverged at t = ..."
+        return None, f"no replay: {first} (forcectrl simulate says why)"
     ins, u = np.hstack([r.q, r.qd, r.f]), r.u
     rows_in = ",\n".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in ins)
     rows_u = ",\n".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in u)
-    return (f"/* The simulated run of {code_text(sc.name)} (forcectrl simulate, {len(u)} samples):"
-            f" readings q, qd, f and torques u per sample. Written by forcectrl export-c. */\n"
+    header = (f"/* The simulated run of {code_text(sc.name)} (forcectrl simulate, {len(u)} "
+            f"samples): readings q, qd, f and torques u per sample. Written by forcectrl "
+            f"export-c. */\n"
             f"#define FC_REPLAY_N {len(u)}\n"
             f"#define FC_REPLAY_TOL {replay_tolerance(sc, real)!r}\n"
             f"static const fc_real fc_replay_in[FC_REPLAY_N][{ins.shape[1]}] = {{\n{rows_in}}};\n"
             f"static const double fc_replay_u[FC_REPLAY_N][{u.shape[1]}] = {{\n{rows_u}}};\n")
+    return header, f"the first {len(u)} samples of the simulated run"
 
 
 def _board_make(board: str | None) -> str:
@@ -342,8 +351,10 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
                                      orientation=sc.orientation, axes=sc.force_axes.mode)
     flops = int(step.n_instructions() - step.nnz_in() - step.nnz_out())
     say("simulating the scenario for the replay")
-    replay = _replay_header(sc, real)
-    fields = _fields(sc, model, step, real, flops, u_max, f_max, board)
+    replay, replay_text = _replay_header(sc, real)
+    if replay is None:
+        say(replay_text)
+    fields = _fields(sc, model, step, real, flops, u_max, f_max, board, replay_text)
     measured: dict[str, dict[str, int] | None] = {"sizes": None}
 
     def fill(tmp: Path) -> None:
@@ -356,14 +367,14 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         fields["sizes"] = _size_text(sizes)
         (tmp / "README.md").write_text(
             Template((TEMPLATES / "README.md.in").read_text()).substitute(fields))
-        _write_manifest(tmp, sc, model, real, flops, sizes, board)
+        _write_manifest(tmp, sc, model, real, flops, sizes, board, replay is not None)
 
     files = tuple(write_folder(plan, fill))
     return ExportResult(plan.path, real, flops, files, measured["sizes"])
 
 
 def _fields(sc: Scenario, model, step: ca.Function, real: str, flops: int, u_max: float,
-            f_max: float, board: str | None) -> dict:
+            f_max: float, board: str | None, replay: str) -> dict:
     """The template fields of an export (texts from outside escaped by one rule)."""
     fields = {
         "robot": model.name, "law": sc.gains.law, "real": real, "scenario": sc.name,
@@ -382,10 +393,7 @@ def _fields(sc: Scenario, model, step: ca.Function, real: str, flops: int, u_max
         "rest": sc.force.rest, "arm_flags": " ".join(ARM_FLAGS),
         "board_make": _board_make(board), "board": board or "none",
         "tolerance": f"{replay_tolerance(sc, real):g}",
-        "replay": (f"the first {min(sc.steps, MAX_REPLAY)} samples of the simulated run"
-                   if sc.plant is None else
-                   "no replay: the scenario's plant section (delays, noise, saturation) "
-                   "makes the controller see readings the simulation's log does not hold"),
+        "replay": replay,
     }
     # every text from outside (names, paths) goes through the one escaping rule
     fields.update({k: code_text(str(fields[k])) for k in _TEXT_FIELDS})
@@ -424,14 +432,14 @@ def _size_text(sizes: dict[str, int] | None) -> str:
 
 
 def _write_manifest(tmp: Path, sc: Scenario, model, real: str, flops: int,
-                    sizes: dict[str, int] | None, board: str | None) -> None:
+                    sizes: dict[str, int] | None, board: str | None, replay: bool) -> None:
     files = sorted(p.relative_to(tmp).as_posix() for p in tmp.rglob("*")
                    if p.is_file() and p.name != MARKER)
     manifest = {
         "scenario": sc.name, "robot": sc.robot, "law": sc.gains.law, "real": real,
         "n": model.n, "orientation": sc.orientation, "force_axes": sc.force_axes.mode,
         "flops": flops, "sizes_cortex_m4f": sizes, "board": board,
-        "replay_tolerance": replay_tolerance(sc, real) if sc.plant is None else None,
+        "replay_tolerance": replay_tolerance(sc, real) if replay else None,
         "inputs": {"scenario_sha256": _scenario_sha(sc),
                    "model_manifest_sha256": _sha256(model.folder / "manifest.json"),
                    "casadi_version": ca.__version__},
@@ -477,8 +485,8 @@ def check_export(folder: str | Path) -> ReplayCheck:
     """
     folder = Path(folder)
     if not (folder / "fc_replay.c").is_file() or not (folder / "fc_replay_data.h").is_file():
-        raise RuntimeError(f"{folder} holds no replay (fc_replay.c, fc_replay_data.h): a "
-                           f"scenario with a plant section exports none")
+        raise RuntimeError(f"{folder} holds no replay (fc_replay.c, fc_replay_data.h): its "
+                           f"README says why (a plant section, or a run that stopped)")
     cc = shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         raise RuntimeError("no C compiler (cc) to build the replay with")
