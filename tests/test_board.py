@@ -95,6 +95,8 @@ def test_a_run_that_stops_is_exported_without_a_replay(tmp_path, capsys):
                  "--board", "none"]) == 0
     assert not (out / "fc_replay.c").exists()
     assert "no replay: the simulation diverged at t = 0.001 s" in (out / "README.md").read_text()
+    make = subprocess.run(["make", "-C", str(out), "replay"], capture_output=True, text=True)
+    assert make.returncode != 0 and "holds no replay" in make.stdout
     capsys.readouterr()
     assert main(["export-c", "paper_adaptive", "--out", str(tmp_path / "c"), "--set",
                  "kP=1e30", "--board", "none", "--check"]) == 1

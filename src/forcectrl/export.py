@@ -274,8 +274,22 @@ def _replay_header(sc: Scenario, real: str) -> tuple[str | None, str]:
     return header, f"the first {len(u)} samples of the simulated run"
 
 
-def _board_make(board: str | None) -> str:
-    """The Makefile's ``qemu`` target for ``board`` (a refusal without one)."""
+def _replay_make(replay: bool) -> str:
+    """The Makefile's ``replay`` target (a refusal where the export holds no replay)."""
+    if not replay:
+        return ("replay:\n\t@echo 'this export holds no replay (fc_replay.c): README.md says "
+                "why'; exit 1\n")
+    return ("fc_replay: fc_replay.c fc_replay_data.h libforcectrl_fc.a fc_scenario.h\n"
+            "\t$(CC) $(CFLAGS) $(TARGET_FLAGS) fc_replay.c libforcectrl_fc.a -lm -o $@\n\n"
+            "replay: fc_replay\n\t./fc_replay\n")
+
+
+def _board_make(board: str | None, replay: bool = True) -> str:
+    """The Makefile's ``qemu`` target for ``board`` (a refusal without one, or without a
+    replay)."""
+    if board is not None and not replay:
+        return ("\nqemu:\n\t@echo 'this export holds no replay (fc_replay.c): README.md says "
+                "why'; exit 1\n")
     if board is None:
         return ("\nqemu:\n\t@echo 'exported with --board none: no board/ folder (forcectrl "
                 "export-c ... --board mps2-an386)'; exit 1\n")
@@ -354,7 +368,8 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     replay, replay_text = _replay_header(sc, real)
     if replay is None:
         say(replay_text)
-    fields = _fields(sc, model, step, real, flops, u_max, f_max, board, replay_text)
+    fields = _fields(sc, model, step, real, flops, u_max, f_max, board, replay_text,
+                     replay is not None)
     measured: dict[str, dict[str, int] | None] = {"sizes": None}
 
     def fill(tmp: Path) -> None:
@@ -374,7 +389,7 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
 
 
 def _fields(sc: Scenario, model, step: ca.Function, real: str, flops: int, u_max: float,
-            f_max: float, board: str | None, replay: str) -> dict:
+            f_max: float, board: str | None, replay: str, has_replay: bool) -> dict:
     """The template fields of an export (texts from outside escaped by one rule)."""
     fields = {
         "robot": model.name, "law": sc.gains.law, "real": real, "scenario": sc.name,
@@ -391,7 +406,8 @@ def _fields(sc: Scenario, model, step: ca.Function, real: str, flops: int, u_max
         "real_bytes": 4 if real == "float" else 8,
         "rise": sc.force.rise, "hold": sc.force.hold, "fall": sc.force.fall,
         "rest": sc.force.rest, "arm_flags": " ".join(ARM_FLAGS),
-        "board_make": _board_make(board), "board": board or "none",
+        "board_make": _board_make(board, has_replay), "board": board or "none",
+        "replay_make": _replay_make(has_replay),
         "tolerance": f"{replay_tolerance(sc, real):g}",
         "replay": replay,
     }
