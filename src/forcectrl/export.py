@@ -57,6 +57,7 @@ from forcectrl.closedloop.scenario import ForceAxes, Scenario, load_scenario, sc
 from forcectrl.io.integrity import seal
 from forcectrl.io.outputs import MARKER, plan_output, write_folder
 from forcectrl.io.textsafe import code_text
+from forcectrl.model.cache import compiler
 from forcectrl.model.loader import _sha256, load_model
 from forcectrl.simulate import controller_params
 
@@ -503,7 +504,7 @@ def check_export(folder: str | Path) -> ReplayCheck:
     if not (folder / "fc_replay.c").is_file() or not (folder / "fc_replay_data.h").is_file():
         raise RuntimeError(f"{folder} holds no replay (fc_replay.c, fc_replay_data.h): its "
                            f"README says why (a plant section, or a run that stopped)")
-    cc = shutil.which("cc") or shutil.which("gcc")
+    cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler (cc) to build the replay with")
     with tempfile.TemporaryDirectory() as tmp:

@@ -244,8 +244,7 @@ def turned_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float]
     ``(angle, rpy of the turned frame, its solutions)``; None when no turn has one."""
     R_d = rpy_matrix(tuple(rpy))
     for angle in TURNS:
-        c, s_ = np.cos(angle), np.sin(angle)
-        turned = matrix_rpy(R_d @ np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]))
+        turned = matrix_rpy(R_d @ rpy_matrix((0.0, 0.0, angle)))  # R_d Rz(angle)
         found = find_poses(model, point, turned, seeds, orientation="full")
         if found and found[0].within_limits:
             return float(angle), turned, found
