@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from forcectrl.symbolic.forcelaw import force_filter, force_state_next
 from forcectrl.symbolic.layout import (  # the layout the runtime loads is the runtime's own
     LAWS,
     ORIENTATIONS,
@@ -107,22 +108,9 @@ def controller_expressions(model: SymbolicModel, law: str, orientation: str = "n
     f_d, fd_d, fdd_d, x, prm = ins["f_d"], ins["fd_d"], ins["fdd_d"], ins["x"], ins["params"]
     kP, kD, l1, l2, l3, gamma, k_hat, Ts, kP_o, kD_o, kN, kq = (prm[i]
                                                                 for i in range(len(PARAMS)))
-    xi, xid, phibar, theta, init = x[0:3], x[3:6], x[6:9], x[9], x[10]
-
-    f_t = f_d - f                                     # force error f_tilde
-    phi = f_t + (fdd_d + l2 * fd_d) / l1              # eq. (16)
-    theta_dot = ca.SX(0)
-    phibar_dot = ca.SX.zeros(3)
-    if law == "regulation":
-        f_c = f_t                                     # eq. (13)
-    elif law == "known_stiffness":
-        f_c = phi / k_hat                             # eq. (15)
-    else:
-        phibar = ca.if_else(init > 0.5, phibar, phi)  # phibar(0) = phi(0)
-        theta_dot = gamma * ca.dot(phibar, f_t)       # eq. (26)
-        f_c = theta * phi + theta_dot * phibar        # eq. (24)
-        phibar_dot = phi - l3 * phibar                # eq. (25)
-    xidd = -l2 * xid + l1 * f_c                       # eq. (14)
+    # the force law and filter: eqs. (13)-(16), (24)-(26) and (14)
+    ff = force_filter(law, f, f_d, fd_d, fdd_d, x, l1, l2, l3, gamma, k_hat)
+    xi, xid, xidd = ff.xi, ff.xid, ff.xidd
     a_f = xidd + kD * xid + kP * xi                   # eq. (12)
     J_p = model.J
     a_p = pdd_d + kD * (pd_d - J_p @ qd) + kP * (p_d - model.p)  # eq. (11), corrected
@@ -152,9 +140,7 @@ def controller_expressions(model: SymbolicModel, law: str, orientation: str = "n
     # (densified: a structurally zero entry of qdd_c, as a joint that J does not move gives,
     # would not match the dense qdd it replaces)
     u = ca.substitute(model.rnea, model.qdd, ca.densify(qdd_c)) + model.d + J_p.T @ f
-    x_next = ca.vertcat(xi + Ts * xid, xid + Ts * xidd, phibar + Ts * phibar_dot,
-                        theta + Ts * theta_dot, 1)
-    return ins, {"u": u, "x_next": x_next}
+    return ins, {"u": u, "x_next": force_state_next(ff, Ts)}
 
 
 def declare_controllers(model: SymbolicModel) -> list[FunctionDecl]:

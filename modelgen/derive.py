@@ -93,6 +93,12 @@ class SymbolicModel:
     """The regressor (n x 13 n): ``Y theta = rnea + d`` (:mod:`modelgen.regressor`)."""
     base: BaseParameters | None = None
     """Its base parameters (:mod:`modelgen.base`)."""
+    qd_r: Any = None
+    """Reference velocities (n x 1 symbols), an input of ``regressor_sl``."""
+    Y_sl: Any = None
+    """Slotine and Li's regressor (n x 13 n): ``Y_sl(q, qd, qd_r, qdd_r) theta = B qdd_r +
+    C(q, qd) qd_r + g + d(qd)``, C in Christoffel form (:func:`modelgen.regressor.regressor`;
+    ``qdd`` stands for ``qdd_r``)."""
 
 
 def _rigid_body_terms(spec: Chain, bk: Backend, q: Any, qd: Any,
@@ -243,11 +249,14 @@ def derive_casadi(robot: RobotSpec | Chain, progress: Callable[[str], None] | No
     origins = [p for _, p in kinematics.forward_kinematics(bk, spec, q)]
     frames = ca.horzcat(ca.SX.zeros(3), *origins, chosen["p"])
     Y, base = _identification(spec, q, qd, qdd, say)
-    forms.update(regressor="recursive", base_regressor="recursive")
+    say("Slotine-Li regressor: Newton-Euler with the velocity products symmetrised")
+    qd_r = bk.sym("qd_r", n)
+    Y_sl = regressor.regressor(spec, q, qd, qdd, qd_r)
+    forms.update(regressor="recursive", base_regressor="recursive", regressor_sl="recursive")
     return SymbolicModel(spec, "casadi", q, qd, chosen["p"], chosen["J"], chosen["Jdot"],
                          chosen["B"], chosen["C"], chosen["g"], dynamics.friction(bk, spec, qd),
                          chosen["nle"], qdd, tau, chosen["rnea"], fd, forms, sets[best],
-                         R, Jg, drift, frames, Y, base)
+                         R, Jg, drift, frames, Y, base, qd_r, Y_sl)
 
 
 def _identification(spec: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,

@@ -48,6 +48,7 @@ from modelgen.chain import Chain, InputFile, as_chain
 from modelgen.controller import LAWS, PARAMS, STATE, declare_controllers, orientations
 from modelgen.decl import FunctionDecl
 from modelgen.derive import SymbolicModel, derive_casadi
+from modelgen.recursive import tool_in_link
 from modelgen.regressor import KINDS, parameter_names, parameter_values
 from modelgen.spec import RobotSpec, SpecError
 
@@ -158,6 +159,11 @@ def _declare_identification(model: SymbolicModel) -> list[FunctionDecl]:
         FunctionDecl("base_regressor", ins, (("Yb", Yb),),
                      "Yb(q, qd, qdd) beta = Y theta, beta = K theta: the regressor of the base "
                      "parameters", "recursive"),
+        *([] if model.Y_sl is None else [FunctionDecl(
+            "regressor_sl", (("q", model.q), ("qd", model.qd), ("qd_r", model.qd_r),
+                             ("qdd_r", model.qdd)), (("Y", model.Y_sl),),
+            "Slotine-Li regressor: Y(q, qd, qd_r, qdd_r) theta = B qdd_r + C(q, qd) qd_r + g "
+            "+ friction(qd), C in Christoffel form", "recursive")]),
     ]
 
 
@@ -171,7 +177,9 @@ def _parameters_entry(model: SymbolicModel) -> dict | None:
         "standard": {"names": parameter_names(n), "values": parameter_values(model.chain).tolist(),
                      "per_joint": list(KINDS),
                      "frame": "each link's frame (the spec's); inertia about its origin",
-                     "coulomb_velocity": [float(j.coulomb_velocity) for j in model.chain.joints]},
+                     "coulomb_velocity": [float(j.coulomb_velocity) for j in model.chain.joints],
+                     "tool_in_link": dict(zip(("R", "p"), tool_in_link(model.chain),
+                                              strict=True))},
         "base": {"names": b.names, "columns": b.columns, "values": b.values.tolist(),
                  "map": b.K.tolist(), "expressions": b.expressions, "no_effect": b.no_effect,
                  "singular_values": list(b.singular_values), "states": b.states},

@@ -49,7 +49,7 @@ from modelgen.kinematics import axis_rotation
 from modelgen.symbolic import CasadiBackend, _snap
 
 __all__ = ["LinkBody", "Links", "coriolis", "crba", "link_bodies", "links", "rnea", "tool_frame",
-           "tool_kinematics"]
+           "tool_in_link", "tool_kinematics"]
 
 _BK = CasadiBackend()
 
@@ -138,6 +138,16 @@ def links(chain: Chain, q: ca.SX) -> Links:
         c = h / m if m else ca.SX.zeros(3)
         bodies.append(Body(m, c, ca.blockcat(A), float(j.rotor_inertia)))
     return Links(R, p, [j.type == "revolute" for j in chain.joints], bodies)
+
+
+def tool_in_link(chain: Chain) -> tuple[list[list[float]], list[float]]:
+    """The tool frame in the last link's frame, ``(R, p)`` as numbers (row by row): where
+    a payload given in the tool frame sits among the last link's parameters."""
+    R, p = _pieces_transform([_piece(x) for x in chain.tool])
+    R = ca.DM.eye(3) if R is None else ca.evalf(R)
+    p = ca.DM.zeros(3) if p is None else ca.evalf(p)
+    return ([[float(R[r, c]) for c in range(3)] for r in range(3)],
+            [float(p[k]) for k in range(3)])
 
 
 def _tool_pieces(chain: Chain) -> tuple[ca.SX | None, ca.SX | None]:
@@ -317,7 +327,7 @@ def _hops(pieces) -> list[list[Piece]]:
 
 def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
          gravity: bool = True, bodies: list[LinkBody] | None = None,
-         rotors: ca.SX | None = None) -> ca.SX:
+         rotors: ca.SX | None = None, qd_r: ca.SX | None = None) -> ca.SX:
     """Inverse dynamics ``B qdd + C qd + g`` of eq. (1) (friction excluded), O(n).
 
     Recursive Newton-Euler in the joint frames of :func:`_joint_pieces`: the base
@@ -329,7 +339,18 @@ def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
     ``bodies`` and ``rotors`` replace the spec's inertial data (link frames, as
     :func:`link_bodies`) and rotor inertias, e.g. by symbols: the torques are linear in
     them, which is how :mod:`modelgen.regressor` derives the regressor.
+
+    With ``qd_r`` (a reference velocity) the result is Slotine and Li's
+    ``B qdd + C(q, qd) qd_r + g`` with C in Christoffel form: the velocity terms of
+    Newton-Euler are a quadratic form ``C(q, v) v`` whose symmetric bilinear form is
+    ``C(q, a) b`` (Christoffel symbols are symmetric in their last two indices), so every
+    product of two velocity-linear factors ``x(v) y(v)`` becomes ``(x(qd) y(qd_r) +
+    x(qd_r) y(qd)) / 2``. With ``qd_r = qd`` this is the plain recursion. (Grouping
+    ``C(q, qd) qd`` instead, as a plain Newton-Euler at ``qd_r`` would, gives another matrix
+    whose ``Bdot - 2C`` is not skew.)
     """
+    if qd_r is not None:
+        return _rnea_bilinear(chain, q, qd, qd_r, qdd, gravity, bodies, rotors)
     n = chain.n
     pieces = _joint_pieces(chain, q)
     frame_bodies = _joint_frame_bodies(chain, pieces, bodies)
@@ -359,6 +380,14 @@ def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
         fn, ff = A @ aw + _cross(h, av), m * av - _cross(h, aw)
         # f = I a + v x* (I v),  v x* h = (w x hn + v x hf, w x hf)
         forces.append([fn + _cross(w, hn) + _cross(v, hf), ff + _cross(w, hf)])
+    return _joint_torques(hops, forces, revolute, rotor, qdd)
+
+
+def _joint_torques(hops: list, forces: list, revolute: list[bool], rotor: list,
+                   qdd: ca.SX) -> ca.SX:
+    """Newton-Euler's backward pass: the links' forces carried from the tip to the base,
+    joint i's torque their z component (force for a prismatic joint) plus its rotor's."""
+    n = len(forces)
     tau = [None] * n
     for i in range(n - 1, -1, -1):
         fn, ff = forces[i]
@@ -369,6 +398,48 @@ def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
             forces[i - 1][0] = forces[i - 1][0] + fn
             forces[i - 1][1] = forces[i - 1][1] + ff
     return ca.vertcat(*tau)
+
+
+def _rnea_bilinear(chain: Chain, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd: ca.SX,
+                   gravity: bool, bodies: list[LinkBody] | None, rotors: ca.SX | None
+                   ) -> ca.SX:
+    """:func:`rnea` with each velocity product symmetrised between ``qd`` and ``qd_r``:
+    ``B qdd + C(q, qd) qd_r + g``, C the Christoffel matrix (Slotine and Li 1987)."""
+    n = chain.n
+    pieces = _joint_pieces(chain, q)
+    frame_bodies = _joint_frame_bodies(chain, pieces, bodies)
+    rotor = ([j.rotor_inertia for j in chain.joints] if rotors is None
+             else [rotors[i] for i in range(n)])
+    hops = _hops(pieces)
+    revolute = [j.type == "revolute" for j in chain.joints]
+    zero, z = ca.SX.zeros(3), _v(0, 0, 1)
+    w, v, wr, vr, aw = zero, zero, zero, zero, zero
+    av = _v(*(-float(g) for g in chain.gravity)) if gravity else zero
+    forces = []
+    for i in range(n):
+        for piece in reversed(hops[i]):
+            w, v = _motion_to_child(piece, w, v)
+            wr, vr = _motion_to_child(piece, wr, vr)
+            aw, av = _motion_to_child(piece, aw, av)
+        s, sr = z * qd[i], z * qd_r[i]
+        # a_i = X a_{i-1} + S qdd + (v_i x S qd_r + v_r,i x S qd) / 2
+        if revolute[i]:
+            aw = aw + z * qdd[i] + (_cross(w, sr) + _cross(wr, s)) / 2
+            av = av + (_cross(v, sr) + _cross(vr, s)) / 2
+            w, wr = w + s, wr + sr
+        else:
+            av = av + z * qdd[i] + (_cross(w, sr) + _cross(wr, s)) / 2
+            v, vr = v + s, vr + sr
+        m, h, A = frame_bodies[i]
+        A = ca.blockcat(A)
+        hn, hf = A @ w + _cross(h, v), m * v - _cross(h, w)        # I v
+        hnr, hfr = A @ wr + _cross(h, vr), m * vr - _cross(h, wr)  # I v_r
+        fn, ff = A @ aw + _cross(h, av), m * av - _cross(h, aw)
+        # f = I a + (v x* I v_r + v_r x* I v) / 2
+        fn = fn + (_cross(w, hnr) + _cross(v, hfr) + _cross(wr, hn) + _cross(vr, hf)) / 2
+        ff = ff + (_cross(w, hfr) + _cross(wr, hf)) / 2
+        forces.append([fn, ff])
+    return _joint_torques(hops, forces, revolute, rotor, qdd)
 
 
 def _base_frames(ch: Chain) -> list[tuple[ca.SX, ca.SX]]:

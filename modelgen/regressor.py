@@ -96,8 +96,14 @@ def _symbolic_bodies(theta: ca.SX, n: int) -> tuple[list, ca.SX]:
     return bodies, ca.vertcat(*rotors)
 
 
-def regressor(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+def regressor(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX, qd_r: ca.SX | None = None
+              ) -> ca.SX:
     """Y(q, qd, qdd) (n x 13 n) with ``Y theta = rnea(q, qd, qdd) + friction(qd)``, eq. (1).
+
+    With ``qd_r``, Slotine and Li's regressor ``Y(q, qd, qd_r, qdd_r)`` (``qdd`` standing
+    for the reference acceleration ``qdd_r``): ``Y theta = B qdd_r + C(q, qd) qd_r + g +
+    friction(qd)`` with C the Christoffel matrix (:func:`modelgen.recursive.rnea`), the
+    regressor of an adaptive law whose ``Bdot - 2C`` is skew (Slotine and Li 1987).
 
     Parameters
     ----------
@@ -105,11 +111,13 @@ def regressor(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
         The arm (any front end).
     q, qd, qdd : casadi.SX
         Joint positions, velocities and accelerations (n symbols each).
+    qd_r : casadi.SX, optional
+        The reference velocity (n symbols).
     """
     n = chain.n
     theta = ca.SX.sym("theta", PER_JOINT * n)
     bodies, rotors = _symbolic_bodies(theta, n)
-    tau = recursive.rnea(chain, q, qd, qdd, bodies=bodies, rotors=rotors)
+    tau = recursive.rnea(chain, q, qd, qdd, bodies=bodies, rotors=rotors, qd_r=qd_r)
     friction = []
     for i, j in enumerate(chain.joints):
         t = theta[i * PER_JOINT:(i + 1) * PER_JOINT]
@@ -117,7 +125,7 @@ def regressor(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
     Y = ca.jacobian(tau + ca.vertcat(*friction), theta)
     if ca.depends_on(Y, theta):  # the torques are linear in theta by construction
         raise AssertionError("the regressor depends on the parameters")
-    return _fold_zeros(Y, [q, qd, qdd])
+    return _fold_zeros(Y, [q, qd, qdd] if qd_r is None else [q, qd, qd_r, qdd])
 
 
 def _fold_zeros(Y: ca.SX, inputs: list[ca.SX], states: int = 4) -> ca.SX:

@@ -323,6 +323,24 @@ int panda_base_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define panda_base_regressor_SZ_RES 1
 #define panda_base_regressor_SZ_IW 0
 #define panda_base_regressor_SZ_W 0
+int panda_regressor_sl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int panda_regressor_sl_checkout(void);
+void panda_regressor_sl_release(int mem);
+void panda_regressor_sl_incref(void);
+void panda_regressor_sl_decref(void);
+casadi_int panda_regressor_sl_n_in(void);
+casadi_int panda_regressor_sl_n_out(void);
+casadi_real panda_regressor_sl_default_in(casadi_int i);
+const char* panda_regressor_sl_name_in(casadi_int i);
+const char* panda_regressor_sl_name_out(casadi_int i);
+const casadi_int* panda_regressor_sl_sparsity_in(casadi_int i);
+const casadi_int* panda_regressor_sl_sparsity_out(casadi_int i);
+int panda_regressor_sl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int panda_regressor_sl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define panda_regressor_sl_SZ_ARG 4
+#define panda_regressor_sl_SZ_RES 1
+#define panda_regressor_sl_SZ_IW 0
+#define panda_regressor_sl_SZ_W 0
 int panda_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int panda_controller_regulation_checkout(void);
 void panda_controller_regulation_release(int mem);

@@ -38,6 +38,7 @@ extern "C" {
 #define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
+#define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -2240,6 +2241,261 @@ CASADI_SYMBOL_EXPORT int planar2r_base_regressor_work(casadi_int *sz_arg, casadi
 
 CASADI_SYMBOL_EXPORT int planar2r_base_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar2r_regressor_sl:(q[2],qd[2],qd_r[2],qdd_r[2])->(Y[2x26]) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24;
+  a00=9.8100000000000005e+00;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=cos(a01);
+  a02=(a00*a02);
+  a03=arg[3]? arg[3][0] : 0;
+  a04=(a02+a03);
+  if (res[0]!=0) res[0][0]=a04;
+  a05=0.;
+  if (res[0]!=0) res[0][1]=a05;
+  a06=(2.*a03);
+  a02=(a02+a06);
+  if (res[0]!=0) res[0][2]=a02;
+  if (res[0]!=0) res[0][3]=a05;
+  a01=sin(a01);
+  a00=(a00*a01);
+  a01=(-a00);
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a05;
+  if (res[0]!=0) res[0][6]=a05;
+  if (res[0]!=0) res[0][7]=a05;
+  if (res[0]!=0) res[0][8]=a05;
+  if (res[0]!=0) res[0][9]=a05;
+  if (res[0]!=0) res[0][10]=a05;
+  if (res[0]!=0) res[0][11]=a05;
+  if (res[0]!=0) res[0][12]=a05;
+  if (res[0]!=0) res[0][13]=a05;
+  if (res[0]!=0) res[0][14]=a05;
+  if (res[0]!=0) res[0][15]=a05;
+  if (res[0]!=0) res[0][16]=a05;
+  if (res[0]!=0) res[0][17]=a05;
+  if (res[0]!=0) res[0][18]=a03;
+  if (res[0]!=0) res[0][19]=a05;
+  if (res[0]!=0) res[0][20]=a03;
+  if (res[0]!=0) res[0][21]=a05;
+  a01=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a05;
+  a02=1.0000000000000000e-02;
+  a06=(a01/a02);
+  a06=tanh(a06);
+  if (res[0]!=0) res[0][24]=a06;
+  if (res[0]!=0) res[0][25]=a05;
+  a06=arg[0]? arg[0][1] : 0;
+  a07=cos(a06);
+  a08=(a07*a04);
+  a06=sin(a06);
+  a09=(a06*a00);
+  a08=(a08-a09);
+  a09=(a06*a01);
+  a10=arg[2]? arg[2][1] : 0;
+  a11=(a09*a10);
+  a12=arg[2]? arg[2][0] : 0;
+  a13=(a06*a12);
+  a14=arg[1]? arg[1][1] : 0;
+  a15=(a13*a14);
+  a11=(a11+a15);
+  a15=2.;
+  a11=(a11/a15);
+  a08=(a08-a11);
+  a11=(a08*a07);
+  a00=(a07*a00);
+  a04=(a06*a04);
+  a00=(a00+a04);
+  a04=(a07*a01);
+  a16=(a04*a10);
+  a17=(a07*a12);
+  a18=(a17*a14);
+  a16=(a16+a18);
+  a16=(a16/a15);
+  a00=(a00+a16);
+  a16=(a00*a06);
+  a11=(a11+a16);
+  a12=(a12+a10);
+  a10=5.0000000000000000e-01;
+  a16=(a10*a07);
+  a15=(a12*a16);
+  a18=-5.0000000000000000e-01;
+  a19=(a18*a17);
+  a15=(a15+a19);
+  a20=(a09*a15);
+  a11=(a11+a20);
+  a20=(a10*a13);
+  a21=(a10*a06);
+  a22=(a12*a21);
+  a22=(a20-a22);
+  a23=(a04*a22);
+  a11=(a11+a23);
+  a01=(a01+a14);
+  a16=(a01*a16);
+  a18=(a18*a04);
+  a16=(a16+a18);
+  a23=(a13*a16);
+  a11=(a11+a23);
+  a10=(a10*a09);
+  a21=(a01*a21);
+  a21=(a10-a21);
+  a23=(a17*a21);
+  a11=(a11+a23);
+  a23=8.0000000000000004e-01;
+  a24=arg[3]? arg[3][1] : 0;
+  a03=(a03+a24);
+  a07=(a03*a07);
+  a22=(a01*a22);
+  a07=(a07+a22);
+  a21=(a12*a21);
+  a07=(a07+a21);
+  a07=(a07+a08);
+  a21=(a23*a07);
+  a11=(a11+a21);
+  a21=6.4000000000000012e-01;
+  a21=(a21*a03);
+  a11=(a11+a21);
+  if (res[0]!=0) res[0][26]=a11;
+  a09=(a09*a19);
+  a04=(a04*a20);
+  a09=(a09+a04);
+  a13=(a13*a18);
+  a09=(a09+a13);
+  a17=(a17*a10);
+  a09=(a09+a17);
+  a20=(a01*a20);
+  a10=(a12*a10);
+  a20=(a20+a10);
+  a20=(a20+a08);
+  a23=(a23*a20);
+  a09=(a09+a23);
+  a09=(a09+a21);
+  if (res[0]!=0) res[0][27]=a09;
+  a09=1.6000000000000001e+00;
+  a09=(a09*a03);
+  a07=(a07+a09);
+  if (res[0]!=0) res[0][28]=a07;
+  a20=(a20+a09);
+  if (res[0]!=0) res[0][29]=a20;
+  a06=(a03*a06);
+  a15=(a01*a15);
+  a06=(a06+a15);
+  a16=(a12*a16);
+  a06=(a06+a16);
+  a06=(a06+a00);
+  a06=(-a06);
+  if (res[0]!=0) res[0][30]=a06;
+  a01=(a01*a19);
+  a12=(a12*a18);
+  a01=(a01+a12);
+  a01=(a01+a00);
+  a01=(-a01);
+  if (res[0]!=0) res[0][31]=a01;
+  if (res[0]!=0) res[0][32]=a05;
+  if (res[0]!=0) res[0][33]=a05;
+  if (res[0]!=0) res[0][34]=a05;
+  if (res[0]!=0) res[0][35]=a05;
+  if (res[0]!=0) res[0][36]=a05;
+  if (res[0]!=0) res[0][37]=a05;
+  if (res[0]!=0) res[0][38]=a05;
+  if (res[0]!=0) res[0][39]=a05;
+  if (res[0]!=0) res[0][40]=a05;
+  if (res[0]!=0) res[0][41]=a05;
+  if (res[0]!=0) res[0][42]=a05;
+  if (res[0]!=0) res[0][43]=a05;
+  if (res[0]!=0) res[0][44]=a03;
+  if (res[0]!=0) res[0][45]=a03;
+  if (res[0]!=0) res[0][46]=a05;
+  if (res[0]!=0) res[0][47]=a24;
+  if (res[0]!=0) res[0][48]=a05;
+  if (res[0]!=0) res[0][49]=a14;
+  if (res[0]!=0) res[0][50]=a05;
+  a14=(a14/a02);
+  a14=tanh(a14);
+  if (res[0]!=0) res[0][51]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_regressor_sl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_regressor_sl_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_regressor_sl_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_regressor_sl_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_regressor_sl_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_regressor_sl_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_regressor_sl_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2r_regressor_sl_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_regressor_sl_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qd_r";
+    case 3: return "qdd_r";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_regressor_sl_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_regressor_sl_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_regressor_sl_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_regressor_sl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_regressor_sl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

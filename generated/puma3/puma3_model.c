@@ -42,6 +42,7 @@ extern "C" {
 #define casadi_f18 CASADI_PREFIX(f18)
 #define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
+#define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -4037,8 +4038,802 @@ CASADI_SYMBOL_EXPORT int puma3_base_regressor_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
+/* puma3_regressor_sl:(q[3],qd[3],qd_r[3],qdd_r[3])->(Y[3x39]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72;
+  a00=0.;
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a00;
+  if (res[0]!=0) res[0][6]=a00;
+  if (res[0]!=0) res[0][7]=a00;
+  if (res[0]!=0) res[0][8]=a00;
+  if (res[0]!=0) res[0][9]=a00;
+  if (res[0]!=0) res[0][10]=a00;
+  if (res[0]!=0) res[0][11]=a00;
+  if (res[0]!=0) res[0][12]=a00;
+  if (res[0]!=0) res[0][13]=a00;
+  if (res[0]!=0) res[0][14]=a00;
+  if (res[0]!=0) res[0][15]=a00;
+  if (res[0]!=0) res[0][16]=a00;
+  if (res[0]!=0) res[0][17]=a00;
+  a01=arg[3]? arg[3][0] : 0;
+  if (res[0]!=0) res[0][18]=a01;
+  if (res[0]!=0) res[0][19]=a00;
+  if (res[0]!=0) res[0][20]=a00;
+  if (res[0]!=0) res[0][21]=a00;
+  if (res[0]!=0) res[0][22]=a00;
+  if (res[0]!=0) res[0][23]=a00;
+  if (res[0]!=0) res[0][24]=a00;
+  if (res[0]!=0) res[0][25]=a00;
+  if (res[0]!=0) res[0][26]=a00;
+  if (res[0]!=0) res[0][27]=a00;
+  if (res[0]!=0) res[0][28]=a00;
+  if (res[0]!=0) res[0][29]=a00;
+  if (res[0]!=0) res[0][30]=a01;
+  if (res[0]!=0) res[0][31]=a00;
+  if (res[0]!=0) res[0][32]=a00;
+  a02=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][33]=a02;
+  if (res[0]!=0) res[0][34]=a00;
+  if (res[0]!=0) res[0][35]=a00;
+  a03=1.0000000000000000e-02;
+  a04=(a02/a03);
+  a04=tanh(a04);
+  if (res[0]!=0) res[0][36]=a04;
+  if (res[0]!=0) res[0][37]=a00;
+  if (res[0]!=0) res[0][38]=a00;
+  a04=1.8645124000000002e-01;
+  a05=arg[0]? arg[0][1] : 0;
+  a06=cos(a05);
+  a07=(a06*a01);
+  a05=sin(a05);
+  a08=(a05*a02);
+  a09=arg[2]? arg[2][1] : 0;
+  a10=(a08*a09);
+  a11=arg[2]? arg[2][0] : 0;
+  a12=(a05*a11);
+  a13=arg[1]? arg[1][1] : 0;
+  a14=(a12*a13);
+  a10=(a10+a14);
+  a14=2.;
+  a10=(a10/a14);
+  a07=(a07-a10);
+  a10=(a07*a06);
+  a02=(a06*a02);
+  a15=5.0000000000000000e-01;
+  a16=(a15*a05);
+  a17=(a09*a16);
+  a18=(a02*a17);
+  a10=(a10-a18);
+  a11=(a06*a11);
+  a18=(a13*a16);
+  a19=(a11*a18);
+  a10=(a10-a19);
+  a19=(a04*a10);
+  a20=(a11*a16);
+  a21=(a15*a06);
+  a22=(a12*a21);
+  a20=(a20-a22);
+  a22=(a13*a20);
+  a16=(a02*a16);
+  a23=(a08*a21);
+  a16=(a16-a23);
+  a23=(a09*a16);
+  a22=(a22+a23);
+  a23=(a04*a22);
+  a19=(a19+a23);
+  if (res[0]!=0) res[0][39]=a19;
+  a19=4.2359580000000001e+00;
+  a19=(a19*a06);
+  a23=(a15*a12);
+  a24=(a02*a23);
+  a25=(a15*a08);
+  a26=(a11*a25);
+  a24=(a24+a26);
+  a26=(a04*a24);
+  a19=(a19+a26);
+  a26=arg[3]? arg[3][1] : 0;
+  a04=(a04*a26);
+  a19=(a19+a04);
+  if (res[0]!=0) res[0][40]=a19;
+  if (res[0]!=0) res[0][41]=a00;
+  a19=8.6360000000000003e-01;
+  a04=(a19*a10);
+  a22=(a19*a22);
+  a04=(a04+a22);
+  if (res[0]!=0) res[0][42]=a04;
+  a04=9.8100000000000005e+00;
+  a22=(a04*a06);
+  a27=(a19*a24);
+  a27=(a22+a27);
+  a19=(a19*a26);
+  a27=(a27+a19);
+  if (res[0]!=0) res[0][43]=a27;
+  if (res[0]!=0) res[0][44]=a00;
+  a27=4.3180000000000002e-01;
+  a19=(a09*a21);
+  a28=(a02*a19);
+  a21=(a13*a21);
+  a29=(a11*a21);
+  a28=(a28+a29);
+  a01=(a05*a01);
+  a29=(a02*a09);
+  a30=(a11*a13);
+  a29=(a29+a30);
+  a29=(a29/a14);
+  a01=(a01+a29);
+  a29=(a01*a06);
+  a28=(a28+a29);
+  a29=(a08*a17);
+  a28=(a28-a29);
+  a29=(a12*a18);
+  a28=(a28-a29);
+  a29=(a07*a05);
+  a28=(a28+a29);
+  a29=(a27*a28);
+  a29=(-a29);
+  if (res[0]!=0) res[0][45]=a29;
+  a04=(a04*a05);
+  a29=-5.0000000000000000e-01;
+  a30=(a29*a11);
+  a31=(a02*a30);
+  a32=(a29*a02);
+  a33=(a11*a32);
+  a31=(a31+a33);
+  a33=(a08*a23);
+  a31=(a31+a33);
+  a33=(a12*a25);
+  a31=(a31+a33);
+  a33=(a27*a31);
+  a33=(a04+a33);
+  a33=(-a33);
+  if (res[0]!=0) res[0][46]=a33;
+  if (res[0]!=0) res[0][47]=a00;
+  a33=(a04*a06);
+  a34=(a22*a05);
+  a33=(a33-a34);
+  a34=(a13*a19);
+  a35=(a09*a21);
+  a34=(a34+a35);
+  a35=(a08*a20);
+  a34=(a34+a35);
+  a35=(a12*a16);
+  a34=(a34+a35);
+  a35=(a26*a05);
+  a34=(a34+a35);
+  a35=(a27*a34);
+  a33=(a33-a35);
+  if (res[0]!=0) res[0][48]=a33;
+  a33=(a13*a30);
+  a33=(a01+a33);
+  a35=(a09*a32);
+  a33=(a33+a35);
+  a35=(a27*a33);
+  a35=(-a35);
+  if (res[0]!=0) res[0][49]=a35;
+  if (res[0]!=0) res[0][50]=a00;
+  a19=(a08*a19);
+  a21=(a12*a21);
+  a19=(a19+a21);
+  a21=(a01*a05);
+  a19=(a19+a21);
+  if (res[0]!=0) res[0][51]=a19;
+  a30=(a08*a30);
+  a32=(a12*a32);
+  a30=(a30+a32);
+  if (res[0]!=0) res[0][52]=a30;
+  if (res[0]!=0) res[0][53]=a00;
+  if (res[0]!=0) res[0][54]=a28;
+  if (res[0]!=0) res[0][55]=a31;
+  if (res[0]!=0) res[0][56]=a00;
+  if (res[0]!=0) res[0][57]=a10;
+  if (res[0]!=0) res[0][58]=a24;
+  if (res[0]!=0) res[0][59]=a00;
+  if (res[0]!=0) res[0][60]=a34;
+  if (res[0]!=0) res[0][61]=a33;
+  if (res[0]!=0) res[0][62]=a00;
+  a33=(a26*a06);
+  a17=(a13*a17);
+  a33=(a33-a17);
+  a20=(a02*a20);
+  a33=(a33+a20);
+  a18=(a09*a18);
+  a33=(a33-a18);
+  a16=(a11*a16);
+  a33=(a33+a16);
+  if (res[0]!=0) res[0][63]=a33;
+  a23=(a13*a23);
+  a23=(a07+a23);
+  a25=(a09*a25);
+  a23=(a23+a25);
+  if (res[0]!=0) res[0][64]=a23;
+  if (res[0]!=0) res[0][65]=a00;
+  if (res[0]!=0) res[0][66]=a00;
+  if (res[0]!=0) res[0][67]=a26;
+  if (res[0]!=0) res[0][68]=a00;
+  if (res[0]!=0) res[0][69]=a00;
+  if (res[0]!=0) res[0][70]=a26;
+  if (res[0]!=0) res[0][71]=a00;
+  if (res[0]!=0) res[0][72]=a00;
+  if (res[0]!=0) res[0][73]=a13;
+  if (res[0]!=0) res[0][74]=a00;
+  if (res[0]!=0) res[0][75]=a00;
+  a23=(a13/a03);
+  a23=tanh(a23);
+  if (res[0]!=0) res[0][76]=a23;
+  if (res[0]!=0) res[0][77]=a00;
+  a23=(a27*a07);
+  a25=(a27*a06);
+  a33=(a23*a25);
+  a16=arg[0]? arg[0][2] : 0;
+  a18=sin(a16);
+  a20=(a27*a13);
+  a17=(a18*a20);
+  a16=cos(a16);
+  a34=(a16*a11);
+  a24=(a18*a12);
+  a34=(a34-a24);
+  a24=2.1590000000000001e-01;
+  a10=(a24*a06);
+  a31=(a34*a10);
+  a28=(a27*a11);
+  a30=(a16*a06);
+  a32=(a18*a05);
+  a30=(a30-a32);
+  a32=(a15*a30);
+  a19=(a28*a32);
+  a31=(a31-a19);
+  a19=(a17*a31);
+  a33=(a33+a19);
+  a19=(a27*a09);
+  a21=(a18*a19);
+  a35=(a16*a02);
+  a36=(a18*a08);
+  a35=(a35-a36);
+  a36=(a35*a10);
+  a37=(a27*a02);
+  a38=(a37*a32);
+  a36=(a36-a38);
+  a38=(a21*a36);
+  a33=(a33+a38);
+  a38=(a21*a32);
+  a19=(a16*a19);
+  a06=(a18*a06);
+  a05=(a16*a05);
+  a06=(a06+a05);
+  a05=(a15*a06);
+  a39=(a19*a05);
+  a38=(a38-a39);
+  a39=(a37*a38);
+  a33=(a33+a39);
+  a20=(a16*a20);
+  a39=(a28*a05);
+  a12=(a16*a12);
+  a11=(a18*a11);
+  a12=(a12+a11);
+  a11=(a12*a10);
+  a39=(a39-a11);
+  a11=(a20*a39);
+  a33=(a33+a11);
+  a11=(a17*a32);
+  a40=(a20*a05);
+  a11=(a11-a40);
+  a40=(a28*a11);
+  a33=(a33+a40);
+  a40=(a37*a05);
+  a08=(a16*a08);
+  a02=(a18*a02);
+  a08=(a08+a02);
+  a10=(a08*a10);
+  a40=(a40-a10);
+  a10=(a19*a40);
+  a33=(a33+a10);
+  a10=2.2927092499999996e-02;
+  a02=(a16*a07);
+  a41=(a18*a01);
+  a02=(a02-a41);
+  a41=arg[2]? arg[2][2] : 0;
+  a42=(a08*a41);
+  a43=arg[1]? arg[1][2] : 0;
+  a44=(a12*a43);
+  a42=(a42+a44);
+  a42=(a42/a14);
+  a02=(a02-a42);
+  a42=(a02*a30);
+  a09=(a09+a41);
+  a44=(a09*a05);
+  a45=(a35*a44);
+  a42=(a42-a45);
+  a13=(a13+a43);
+  a45=(a13*a05);
+  a46=(a34*a45);
+  a42=(a42-a46);
+  a46=(a10*a42);
+  a33=(a33+a46);
+  a46=2.0299999999999999e-02;
+  a47=(a02*a25);
+  a48=(a23*a30);
+  a47=(a47+a48);
+  a48=(a35*a38);
+  a47=(a47+a48);
+  a48=(a13*a39);
+  a47=(a47+a48);
+  a48=(a37*a44);
+  a47=(a47-a48);
+  a48=(a34*a05);
+  a49=(a12*a32);
+  a48=(a48-a49);
+  a49=(a20*a48);
+  a47=(a47+a49);
+  a49=(a34*a11);
+  a47=(a47+a49);
+  a49=(a09*a40);
+  a47=(a47+a49);
+  a49=(a28*a45);
+  a47=(a47-a49);
+  a05=(a35*a05);
+  a49=(a08*a32);
+  a05=(a05-a49);
+  a49=(a19*a05);
+  a47=(a47+a49);
+  a49=(a46*a47);
+  a33=(a33+a49);
+  a49=4.1208999999999994e-04;
+  a50=(a13*a48);
+  a51=(a09*a05);
+  a50=(a50+a51);
+  a51=(a49*a50);
+  a33=(a33+a51);
+  a51=1.5004999999999999e-01;
+  a52=(a35*a31);
+  a53=(a09*a32);
+  a54=(a20*a53);
+  a52=(a52-a54);
+  a54=(a34*a36);
+  a52=(a52+a54);
+  a32=(a13*a32);
+  a54=(a19*a32);
+  a52=(a52-a54);
+  a54=(a16*a04);
+  a55=(a27*a26);
+  a22=(a22+a55);
+  a55=(a18*a22);
+  a54=(a54+a55);
+  a55=(a20*a41);
+  a56=(a19*a43);
+  a55=(a55+a56);
+  a55=(a55/a14);
+  a54=(a54+a55);
+  a55=(a54*a30);
+  a52=(a52+a55);
+  a39=(a08*a39);
+  a52=(a52-a39);
+  a39=(a17*a44);
+  a52=(a52-a39);
+  a40=(a12*a40);
+  a52=(a52-a40);
+  a40=(a21*a45);
+  a52=(a52-a40);
+  a22=(a16*a22);
+  a04=(a18*a04);
+  a22=(a22-a04);
+  a04=(a17*a41);
+  a40=(a21*a43);
+  a04=(a04+a40);
+  a04=(a04/a14);
+  a22=(a22-a04);
+  a04=(a22*a06);
+  a52=(a52-a04);
+  a04=(a51*a52);
+  a33=(a33+a04);
+  a04=3.0460149999999996e-03;
+  a40=(a13*a53);
+  a39=(a09*a32);
+  a40=(a40+a39);
+  a39=(a08*a48);
+  a40=(a40+a39);
+  a39=(a12*a05);
+  a40=(a40+a39);
+  a39=arg[3]? arg[3][2] : 0;
+  a26=(a26+a39);
+  a55=(a26*a06);
+  a40=(a40+a55);
+  a55=(a04*a40);
+  a33=(a33-a55);
+  a55=2.2515002499999996e-02;
+  a56=(a08*a53);
+  a57=(a12*a32);
+  a56=(a56+a57);
+  a01=(a16*a01);
+  a07=(a18*a07);
+  a01=(a01+a07);
+  a41=(a35*a41);
+  a07=(a34*a43);
+  a41=(a41+a07);
+  a41=(a41/a14);
+  a01=(a01+a41);
+  a41=(a01*a06);
+  a56=(a56+a41);
+  a41=(a55*a56);
+  a33=(a33+a41);
+  if (res[0]!=0) res[0][78]=a33;
+  a33=(a27*a16);
+  a41=(a22*a33);
+  a27=(a27*a18);
+  a14=(a54*a27);
+  a41=(a41+a14);
+  a16=(a24*a16);
+  a14=(a09*a16);
+  a07=(a29*a19);
+  a14=(a14+a07);
+  a57=(a17*a14);
+  a41=(a41+a57);
+  a57=(a13*a16);
+  a58=(a29*a20);
+  a57=(a57+a58);
+  a59=(a21*a57);
+  a41=(a41+a59);
+  a59=(a12*a16);
+  a24=(a24*a18);
+  a18=(a34*a24);
+  a59=(a59-a18);
+  a18=(a37*a59);
+  a41=(a41+a18);
+  a18=(a15*a21);
+  a60=(a09*a24);
+  a60=(a18-a60);
+  a61=(a20*a60);
+  a41=(a41+a61);
+  a16=(a08*a16);
+  a61=(a35*a24);
+  a16=(a16-a61);
+  a61=(a28*a16);
+  a41=(a41+a61);
+  a61=(a15*a17);
+  a24=(a13*a24);
+  a24=(a61-a24);
+  a62=(a19*a24);
+  a41=(a41+a62);
+  a62=(a15*a12);
+  a63=(a35*a62);
+  a15=(a15*a08);
+  a64=(a34*a15);
+  a63=(a63+a64);
+  a10=(a10*a63);
+  a41=(a41+a10);
+  a64=(a26*a33);
+  a64=(a64+a22);
+  a65=(a35*a59);
+  a64=(a64+a65);
+  a65=(a13*a60);
+  a64=(a64+a65);
+  a65=(a37*a62);
+  a64=(a64+a65);
+  a66=(a34*a16);
+  a64=(a64+a66);
+  a66=(a09*a24);
+  a64=(a64+a66);
+  a66=(a28*a15);
+  a64=(a64+a66);
+  a67=(a46*a64);
+  a41=(a41+a67);
+  a49=(a49*a26);
+  a41=(a41+a49);
+  a67=(a02*a27);
+  a33=(a01*a33);
+  a67=(a67-a33);
+  a33=(a35*a14);
+  a67=(a67+a33);
+  a33=(a29*a34);
+  a68=(a20*a33);
+  a67=(a67-a68);
+  a69=(a34*a57);
+  a67=(a67+a69);
+  a29=(a29*a35);
+  a69=(a19*a29);
+  a67=(a67-a69);
+  a60=(a08*a60);
+  a67=(a67-a60);
+  a60=(a17*a62);
+  a67=(a67+a60);
+  a24=(a12*a24);
+  a67=(a67-a24);
+  a24=(a21*a15);
+  a67=(a67+a24);
+  a70=(a51*a67);
+  a41=(a41+a70);
+  a70=(a13*a33);
+  a70=(a01+a70);
+  a71=(a09*a29);
+  a70=(a70+a71);
+  a04=(a04*a70);
+  a41=(a41-a04);
+  a71=(a08*a33);
+  a72=(a12*a29);
+  a71=(a71+a72);
+  a55=(a55*a71);
+  a41=(a41+a55);
+  if (res[0]!=0) res[0][79]=a41;
+  a41=(a17*a07);
+  a72=(a21*a58);
+  a41=(a41+a72);
+  a20=(a20*a18);
+  a41=(a41+a20);
+  a19=(a19*a61);
+  a41=(a41+a19);
+  a41=(a41+a10);
+  a10=(a13*a18);
+  a22=(a22+a10);
+  a22=(a22+a65);
+  a65=(a09*a61);
+  a22=(a22+a65);
+  a22=(a22+a66);
+  a66=(a46*a22);
+  a41=(a41+a66);
+  a41=(a41+a49);
+  a49=(a35*a07);
+  a49=(a49-a68);
+  a68=(a34*a58);
+  a49=(a49+a68);
+  a49=(a49-a69);
+  a18=(a08*a18);
+  a49=(a49-a18);
+  a49=(a49+a60);
+  a61=(a12*a61);
+  a49=(a49-a61);
+  a49=(a49+a24);
+  a24=(a51*a49);
+  a41=(a41+a24);
+  a41=(a41-a04);
+  a41=(a41+a55);
+  if (res[0]!=0) res[0][80]=a41;
+  a41=4.0599999999999997e-02;
+  a55=(a41*a42);
+  a55=(a55+a47);
+  a50=(a41*a50);
+  a55=(a55+a50);
+  a50=(a51*a40);
+  a55=(a55-a50);
+  if (res[0]!=0) res[0][81]=a55;
+  a55=(a41*a63);
+  a64=(a55+a64);
+  a41=(a41*a26);
+  a64=(a64+a41);
+  a50=(a51*a70);
+  a64=(a64-a50);
+  if (res[0]!=0) res[0][82]=a64;
+  a55=(a55+a22);
+  a55=(a55+a41);
+  a55=(a55-a50);
+  if (res[0]!=0) res[0][83]=a55;
+  a55=(a46*a40);
+  a50=3.0009999999999998e-01;
+  a41=(a50*a42);
+  a41=(a41+a52);
+  a55=(a55-a41);
+  a41=(a50*a56);
+  a55=(a55-a41);
+  if (res[0]!=0) res[0][84]=a55;
+  a55=(a46*a70);
+  a41=(a50*a63);
+  a67=(a41+a67);
+  a67=(a55-a67);
+  a50=(a50*a71);
+  a67=(a67-a50);
+  if (res[0]!=0) res[0][85]=a67;
+  a41=(a41+a49);
+  a55=(a55-a41);
+  a55=(a55-a50);
+  if (res[0]!=0) res[0][86]=a55;
+  a55=(a13*a44);
+  a50=(a26*a30);
+  a55=(a55-a50);
+  a50=(a35*a48);
+  a55=(a55-a50);
+  a50=(a09*a45);
+  a55=(a55+a50);
+  a50=(a34*a05);
+  a55=(a55-a50);
+  a50=(a51*a55);
+  a25=(a01*a25);
+  a31=(a13*a31);
+  a25=(a25+a31);
+  a31=(a37*a53);
+  a25=(a25+a31);
+  a36=(a09*a36);
+  a25=(a25+a36);
+  a36=(a28*a32);
+  a25=(a25+a36);
+  a38=(a08*a38);
+  a25=(a25+a38);
+  a17=(a17*a48);
+  a25=(a25+a17);
+  a11=(a12*a11);
+  a25=(a25+a11);
+  a21=(a21*a05);
+  a25=(a25+a21);
+  a50=(a50-a25);
+  a23=(a23*a06);
+  a50=(a50-a23);
+  a53=(a35*a53);
+  a32=(a34*a32);
+  a53=(a53+a32);
+  a01=(a01*a30);
+  a53=(a53+a01);
+  a44=(a08*a44);
+  a53=(a53-a44);
+  a45=(a12*a45);
+  a53=(a53-a45);
+  a06=(a02*a06);
+  a53=(a53+a06);
+  a06=(a46*a53);
+  a50=(a50-a06);
+  if (res[0]!=0) res[0][87]=a50;
+  a27=(a26*a27);
+  a27=(a27+a54);
+  a14=(a13*a14);
+  a27=(a27+a14);
+  a37=(a37*a33);
+  a27=(a27+a37);
+  a57=(a09*a57);
+  a27=(a27+a57);
+  a28=(a28*a29);
+  a27=(a27+a28);
+  a59=(a08*a59);
+  a27=(a27+a59);
+  a16=(a12*a16);
+  a27=(a27+a16);
+  a16=(a13*a62);
+  a02=(a02+a16);
+  a16=(a09*a15);
+  a02=(a02+a16);
+  a51=(a51*a02);
+  a27=(a27+a51);
+  a35=(a35*a33);
+  a34=(a34*a29);
+  a35=(a35+a34);
+  a08=(a08*a62);
+  a35=(a35+a08);
+  a12=(a12*a15);
+  a35=(a35+a12);
+  a46=(a46*a35);
+  a27=(a27+a46);
+  a27=(-a27);
+  if (res[0]!=0) res[0][88]=a27;
+  a13=(a13*a07);
+  a54=(a54+a13);
+  a54=(a54+a37);
+  a09=(a09*a58);
+  a54=(a54+a09);
+  a54=(a54+a28);
+  a54=(a54+a51);
+  a54=(a54+a46);
+  a54=(-a54);
+  if (res[0]!=0) res[0][89]=a54;
+  if (res[0]!=0) res[0][90]=a56;
+  if (res[0]!=0) res[0][91]=a71;
+  if (res[0]!=0) res[0][92]=a71;
+  a40=(-a40);
+  if (res[0]!=0) res[0][93]=a40;
+  a70=(-a70);
+  if (res[0]!=0) res[0][94]=a70;
+  if (res[0]!=0) res[0][95]=a70;
+  if (res[0]!=0) res[0][96]=a00;
+  if (res[0]!=0) res[0][97]=a26;
+  if (res[0]!=0) res[0][98]=a26;
+  if (res[0]!=0) res[0][99]=a53;
+  if (res[0]!=0) res[0][100]=a35;
+  if (res[0]!=0) res[0][101]=a35;
+  if (res[0]!=0) res[0][102]=a55;
+  a02=(-a02);
+  if (res[0]!=0) res[0][103]=a02;
+  if (res[0]!=0) res[0][104]=a02;
+  if (res[0]!=0) res[0][105]=a42;
+  if (res[0]!=0) res[0][106]=a63;
+  if (res[0]!=0) res[0][107]=a63;
+  if (res[0]!=0) res[0][108]=a00;
+  if (res[0]!=0) res[0][109]=a00;
+  if (res[0]!=0) res[0][110]=a39;
+  if (res[0]!=0) res[0][111]=a00;
+  if (res[0]!=0) res[0][112]=a00;
+  if (res[0]!=0) res[0][113]=a43;
+  if (res[0]!=0) res[0][114]=a00;
+  if (res[0]!=0) res[0][115]=a00;
+  a43=(a43/a03);
+  a43=tanh(a43);
+  if (res[0]!=0) res[0][116]=a43;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_regressor_sl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_regressor_sl_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_regressor_sl_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_regressor_sl_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_regressor_sl_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_regressor_sl_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_regressor_sl_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_regressor_sl_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_regressor_sl_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qd_r";
+    case 3: return "qdd_r";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_regressor_sl_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_regressor_sl_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_regressor_sl_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_regressor_sl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_regressor_sl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4544,7 +5339,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation_checkout(void) {
@@ -4641,7 +5436,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work_bytes(casadi_int *sz_a
 }
 
 /* puma3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -5169,7 +5964,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_checkout(void) {
@@ -5266,7 +6061,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work_bytes(casadi_int 
 }
 
 /* puma3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -5835,7 +6630,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_checkout(void) {

@@ -42,6 +42,7 @@ extern "C" {
 #define casadi_f18 CASADI_PREFIX(f18)
 #define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
+#define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -4573,8 +4574,826 @@ CASADI_SYMBOL_EXPORT int smart3_base_regressor_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
+/* smart3_regressor_sl:(q[3],qd[3],qd_r[3],qdd_r[3])->(Y[3x39]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67;
+  a00=2.2499999999999999e-02;
+  a01=arg[3]? arg[3][0] : 0;
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a02=0.;
+  if (res[0]!=0) res[0][1]=a02;
+  if (res[0]!=0) res[0][2]=a02;
+  a03=2.9999999999999999e-01;
+  a03=(a03*a01);
+  if (res[0]!=0) res[0][3]=a03;
+  if (res[0]!=0) res[0][4]=a02;
+  if (res[0]!=0) res[0][5]=a02;
+  if (res[0]!=0) res[0][6]=a02;
+  if (res[0]!=0) res[0][7]=a02;
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a02;
+  if (res[0]!=0) res[0][10]=a02;
+  if (res[0]!=0) res[0][11]=a02;
+  if (res[0]!=0) res[0][12]=a02;
+  if (res[0]!=0) res[0][13]=a02;
+  if (res[0]!=0) res[0][14]=a02;
+  if (res[0]!=0) res[0][15]=a02;
+  if (res[0]!=0) res[0][16]=a02;
+  if (res[0]!=0) res[0][17]=a02;
+  if (res[0]!=0) res[0][18]=a01;
+  if (res[0]!=0) res[0][19]=a02;
+  if (res[0]!=0) res[0][20]=a02;
+  if (res[0]!=0) res[0][21]=a02;
+  if (res[0]!=0) res[0][22]=a02;
+  if (res[0]!=0) res[0][23]=a02;
+  if (res[0]!=0) res[0][24]=a02;
+  if (res[0]!=0) res[0][25]=a02;
+  if (res[0]!=0) res[0][26]=a02;
+  if (res[0]!=0) res[0][27]=a02;
+  if (res[0]!=0) res[0][28]=a02;
+  if (res[0]!=0) res[0][29]=a02;
+  if (res[0]!=0) res[0][30]=a01;
+  if (res[0]!=0) res[0][31]=a02;
+  if (res[0]!=0) res[0][32]=a02;
+  a03=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][33]=a03;
+  if (res[0]!=0) res[0][34]=a02;
+  if (res[0]!=0) res[0][35]=a02;
+  a04=1.0000000000000000e-02;
+  a05=(a03/a04);
+  a05=tanh(a05);
+  if (res[0]!=0) res[0][36]=a05;
+  if (res[0]!=0) res[0][37]=a02;
+  if (res[0]!=0) res[0][38]=a02;
+  a05=6.5000000000000002e-01;
+  a06=1.4999999999999999e-01;
+  a07=arg[0]? arg[0][1] : 0;
+  a08=cos(a07);
+  a09=(a08*a01);
+  a07=sin(a07);
+  a10=(a07*a03);
+  a11=arg[2]? arg[2][1] : 0;
+  a12=(a10*a11);
+  a13=arg[2]? arg[2][0] : 0;
+  a14=(a07*a13);
+  a15=arg[1]? arg[1][1] : 0;
+  a16=(a14*a15);
+  a12=(a12+a16);
+  a16=2.;
+  a12=(a12/a16);
+  a09=(a09-a12);
+  a12=(a06*a09);
+  a17=(a06*a01);
+  a18=(a17*a08);
+  a12=(a12+a18);
+  a18=7.4999999999999997e-02;
+  a19=(a18*a14);
+  a20=(a06*a13);
+  a21=5.0000000000000000e-01;
+  a22=(a21*a07);
+  a23=(a20*a22);
+  a19=(a19-a23);
+  a23=(a15*a19);
+  a12=(a12-a23);
+  a06=(a06*a03);
+  a23=(a11*a22);
+  a24=(a06*a23);
+  a12=(a12-a24);
+  a18=(a18*a10);
+  a24=(a06*a22);
+  a18=(a18-a24);
+  a24=(a11*a18);
+  a12=(a12-a24);
+  a24=(a15*a22);
+  a25=(a20*a24);
+  a12=(a12-a25);
+  a25=(a05*a12);
+  a00=(a00+a25);
+  a25=4.2250000000000004e-01;
+  a26=(a09*a08);
+  a03=(a08*a03);
+  a27=(a03*a23);
+  a26=(a26-a27);
+  a13=(a08*a13);
+  a27=(a13*a24);
+  a26=(a26-a27);
+  a27=(a25*a26);
+  a00=(a00+a27);
+  a27=(a13*a22);
+  a28=(a21*a08);
+  a29=(a14*a28);
+  a27=(a27-a29);
+  a29=(a15*a27);
+  a22=(a03*a22);
+  a30=(a10*a28);
+  a22=(a22-a30);
+  a30=(a11*a22);
+  a29=(a29+a30);
+  a30=(a25*a29);
+  a00=(a00+a30);
+  if (res[0]!=0) res[0][39]=a00;
+  a00=9.8100000000000005e+00;
+  a30=(a00*a08);
+  a31=(a21*a14);
+  a32=(a06*a31);
+  a32=(a30+a32);
+  a33=(a21*a10);
+  a34=(a20*a33);
+  a32=(a32+a34);
+  a34=(a05*a32);
+  a35=(a03*a31);
+  a36=(a13*a33);
+  a35=(a35+a36);
+  a36=(a25*a35);
+  a34=(a34+a36);
+  a36=arg[3]? arg[3][1] : 0;
+  a25=(a25*a36);
+  a34=(a34+a25);
+  if (res[0]!=0) res[0][40]=a34;
+  if (res[0]!=0) res[0][41]=a02;
+  a34=1.3000000000000000e+00;
+  a25=(a34*a26);
+  a12=(a12+a25);
+  a29=(a34*a29);
+  a12=(a12+a29);
+  if (res[0]!=0) res[0][42]=a12;
+  a12=(a34*a35);
+  a32=(a32+a12);
+  a34=(a34*a36);
+  a32=(a32+a34);
+  if (res[0]!=0) res[0][43]=a32;
+  if (res[0]!=0) res[0][44]=a02;
+  a32=-1.4999999999999999e-01;
+  a01=(a07*a01);
+  a34=(a03*a11);
+  a12=(a13*a15);
+  a34=(a34+a12);
+  a34=(a34/a16);
+  a01=(a01+a34);
+  a34=(a32*a01);
+  a12=-7.4999999999999997e-02;
+  a29=(a12*a13);
+  a25=(a20*a28);
+  a29=(a29+a25);
+  a25=(a15*a29);
+  a34=(a34+a25);
+  a25=(a11*a28);
+  a37=(a06*a25);
+  a34=(a34-a37);
+  a12=(a12*a03);
+  a37=(a06*a28);
+  a12=(a12+a37);
+  a37=(a11*a12);
+  a34=(a34+a37);
+  a28=(a15*a28);
+  a37=(a20*a28);
+  a34=(a34-a37);
+  a37=(a17*a07);
+  a34=(a34-a37);
+  a37=(a03*a25);
+  a38=(a13*a28);
+  a37=(a37+a38);
+  a38=(a01*a08);
+  a37=(a37+a38);
+  a38=(a10*a23);
+  a37=(a37-a38);
+  a38=(a14*a24);
+  a37=(a37-a38);
+  a38=(a09*a07);
+  a37=(a37+a38);
+  a38=(a05*a37);
+  a34=(a34-a38);
+  if (res[0]!=0) res[0][45]=a34;
+  a00=(a00*a07);
+  a34=-5.0000000000000000e-01;
+  a38=(a34*a13);
+  a39=(a06*a38);
+  a39=(a00+a39);
+  a40=(a34*a03);
+  a41=(a20*a40);
+  a39=(a39+a41);
+  a41=(a03*a38);
+  a42=(a13*a40);
+  a41=(a41+a42);
+  a42=(a10*a31);
+  a41=(a41+a42);
+  a42=(a14*a33);
+  a41=(a41+a42);
+  a42=(a05*a41);
+  a39=(a39+a42);
+  a39=(-a39);
+  if (res[0]!=0) res[0][46]=a39;
+  if (res[0]!=0) res[0][47]=a02;
+  a39=(a00*a08);
+  a29=(a03*a29);
+  a12=(a13*a12);
+  a29=(a29+a12);
+  a39=(a39-a29);
+  a19=(a10*a19);
+  a39=(a39+a19);
+  a18=(a14*a18);
+  a39=(a39+a18);
+  a18=(a30*a07);
+  a39=(a39-a18);
+  a18=(a15*a25);
+  a19=(a11*a28);
+  a18=(a18+a19);
+  a19=(a10*a27);
+  a18=(a18+a19);
+  a19=(a14*a22);
+  a18=(a18+a19);
+  a19=(a36*a07);
+  a18=(a18+a19);
+  a19=(a05*a18);
+  a39=(a39-a19);
+  if (res[0]!=0) res[0][48]=a39;
+  a39=(a15*a38);
+  a39=(a01+a39);
+  a19=(a11*a40);
+  a39=(a39+a19);
+  a19=(a05*a39);
+  a19=(-a19);
+  if (res[0]!=0) res[0][49]=a19;
+  if (res[0]!=0) res[0][50]=a02;
+  a25=(a10*a25);
+  a28=(a14*a28);
+  a25=(a25+a28);
+  a28=(a01*a07);
+  a25=(a25+a28);
+  if (res[0]!=0) res[0][51]=a25;
+  a38=(a10*a38);
+  a40=(a14*a40);
+  a38=(a38+a40);
+  if (res[0]!=0) res[0][52]=a38;
+  if (res[0]!=0) res[0][53]=a02;
+  if (res[0]!=0) res[0][54]=a37;
+  if (res[0]!=0) res[0][55]=a41;
+  if (res[0]!=0) res[0][56]=a02;
+  if (res[0]!=0) res[0][57]=a26;
+  if (res[0]!=0) res[0][58]=a35;
+  if (res[0]!=0) res[0][59]=a02;
+  if (res[0]!=0) res[0][60]=a18;
+  if (res[0]!=0) res[0][61]=a39;
+  if (res[0]!=0) res[0][62]=a02;
+  a39=(a36*a08);
+  a23=(a15*a23);
+  a39=(a39-a23);
+  a27=(a03*a27);
+  a39=(a39+a27);
+  a24=(a11*a24);
+  a39=(a39-a24);
+  a22=(a13*a22);
+  a39=(a39+a22);
+  if (res[0]!=0) res[0][63]=a39;
+  a31=(a15*a31);
+  a31=(a09+a31);
+  a33=(a11*a33);
+  a31=(a31+a33);
+  if (res[0]!=0) res[0][64]=a31;
+  if (res[0]!=0) res[0][65]=a02;
+  if (res[0]!=0) res[0][66]=a02;
+  if (res[0]!=0) res[0][67]=a36;
+  if (res[0]!=0) res[0][68]=a02;
+  if (res[0]!=0) res[0][69]=a02;
+  if (res[0]!=0) res[0][70]=a36;
+  if (res[0]!=0) res[0][71]=a02;
+  if (res[0]!=0) res[0][72]=a02;
+  if (res[0]!=0) res[0][73]=a15;
+  if (res[0]!=0) res[0][74]=a02;
+  if (res[0]!=0) res[0][75]=a02;
+  a31=(a15/a04);
+  a31=tanh(a31);
+  if (res[0]!=0) res[0][76]=a31;
+  if (res[0]!=0) res[0][77]=a02;
+  a31=(a05*a03);
+  a06=(a06+a31);
+  a31=arg[0]? arg[0][2] : 0;
+  a33=sin(a31);
+  a39=(a05*a11);
+  a22=(a33*a39);
+  a31=cos(a31);
+  a24=(a31*a08);
+  a27=(a33*a07);
+  a24=(a24-a27);
+  a27=(a21*a24);
+  a23=(a22*a27);
+  a39=(a31*a39);
+  a18=(a33*a08);
+  a07=(a31*a07);
+  a18=(a18+a07);
+  a07=(a21*a18);
+  a35=(a39*a07);
+  a23=(a23-a35);
+  a35=(a06*a23);
+  a26=(a05*a09);
+  a17=(a17+a26);
+  a08=(a05*a08);
+  a32=(a32-a08);
+  a08=(a17*a32);
+  a26=(a05*a15);
+  a41=(a33*a26);
+  a37=(a31*a13);
+  a38=(a33*a14);
+  a37=(a37-a38);
+  a38=(a21*a32);
+  a40=(a37*a38);
+  a25=(a05*a13);
+  a20=(a20+a25);
+  a25=(a20*a27);
+  a40=(a40+a25);
+  a25=(a41*a40);
+  a08=(a08+a25);
+  a25=(a31*a03);
+  a28=(a33*a10);
+  a25=(a25-a28);
+  a28=(a25*a38);
+  a19=(a06*a27);
+  a28=(a28+a19);
+  a19=(a22*a28);
+  a08=(a08+a19);
+  a35=(a35-a08);
+  a26=(a31*a26);
+  a14=(a31*a14);
+  a13=(a33*a13);
+  a14=(a14+a13);
+  a13=(a14*a38);
+  a08=(a20*a07);
+  a13=(a13+a08);
+  a08=(a26*a13);
+  a35=(a35+a08);
+  a08=(a41*a27);
+  a19=(a26*a07);
+  a08=(a08-a19);
+  a19=(a20*a08);
+  a35=(a35+a19);
+  a10=(a31*a10);
+  a03=(a33*a03);
+  a10=(a10+a03);
+  a38=(a10*a38);
+  a03=(a06*a07);
+  a38=(a38+a03);
+  a03=(a39*a38);
+  a35=(a35+a03);
+  a03=1.0000000000000002e-02;
+  a19=(a31*a09);
+  a29=(a33*a01);
+  a19=(a19-a29);
+  a29=arg[2]? arg[2][2] : 0;
+  a12=(a10*a29);
+  a42=arg[1]? arg[1][2] : 0;
+  a43=(a14*a42);
+  a12=(a12+a43);
+  a12=(a12/a16);
+  a19=(a19-a12);
+  a12=(a19*a24);
+  a11=(a11+a29);
+  a43=(a11*a07);
+  a44=(a25*a43);
+  a12=(a12-a44);
+  a15=(a15+a42);
+  a44=(a15*a07);
+  a45=(a37*a44);
+  a12=(a12-a45);
+  a45=(a03*a12);
+  a35=(a35+a45);
+  a45=1.0000000000000001e-01;
+  a46=(a17*a24);
+  a47=(a19*a32);
+  a46=(a46-a47);
+  a47=(a25*a23);
+  a46=(a46+a47);
+  a47=(a15*a13);
+  a46=(a46+a47);
+  a47=(a06*a43);
+  a46=(a46-a47);
+  a47=(a37*a07);
+  a48=(a14*a27);
+  a47=(a47-a48);
+  a48=(a26*a47);
+  a46=(a46+a48);
+  a48=(a37*a08);
+  a46=(a46+a48);
+  a48=(a11*a38);
+  a46=(a46+a48);
+  a48=(a20*a44);
+  a46=(a46-a48);
+  a07=(a25*a07);
+  a48=(a10*a27);
+  a07=(a07-a48);
+  a48=(a39*a07);
+  a46=(a46+a48);
+  a48=(a45*a46);
+  a35=(a35+a48);
+  a48=(a15*a47);
+  a49=(a11*a07);
+  a48=(a48+a49);
+  a49=(a03*a48);
+  a35=(a35+a49);
+  if (res[0]!=0) res[0][78]=a35;
+  a35=(a05*a36);
+  a30=(a30+a35);
+  a35=(a31*a30);
+  a49=(a33*a00);
+  a35=(a35-a49);
+  a49=(a41*a29);
+  a50=(a22*a42);
+  a49=(a49+a50);
+  a49=(a49/a16);
+  a35=(a35-a49);
+  a49=(a05*a31);
+  a50=(a35*a49);
+  a00=(a31*a00);
+  a30=(a33*a30);
+  a00=(a00+a30);
+  a30=(a26*a29);
+  a51=(a39*a42);
+  a30=(a30+a51);
+  a30=(a30/a16);
+  a00=(a00+a30);
+  a05=(a05*a33);
+  a30=(a00*a05);
+  a50=(a50+a30);
+  a30=3.2500000000000001e-01;
+  a51=(a30*a31);
+  a52=(a11*a51);
+  a53=(a34*a39);
+  a52=(a52+a53);
+  a54=(a41*a52);
+  a50=(a50+a54);
+  a54=(a15*a51);
+  a55=(a34*a26);
+  a54=(a54+a55);
+  a56=(a22*a54);
+  a50=(a50+a56);
+  a56=(a14*a51);
+  a30=(a30*a33);
+  a57=(a37*a30);
+  a56=(a56-a57);
+  a57=(a06*a56);
+  a50=(a50+a57);
+  a57=(a21*a22);
+  a58=(a11*a30);
+  a58=(a57-a58);
+  a59=(a26*a58);
+  a50=(a50+a59);
+  a51=(a10*a51);
+  a59=(a25*a30);
+  a51=(a51-a59);
+  a59=(a20*a51);
+  a50=(a50+a59);
+  a59=(a21*a41);
+  a30=(a15*a30);
+  a30=(a59-a30);
+  a60=(a39*a30);
+  a50=(a50+a60);
+  a60=(a21*a14);
+  a61=(a25*a60);
+  a21=(a21*a10);
+  a62=(a37*a21);
+  a61=(a61+a62);
+  a62=(a03*a61);
+  a50=(a50+a62);
+  a63=arg[3]? arg[3][2] : 0;
+  a36=(a36+a63);
+  a64=(a36*a49);
+  a64=(a64+a35);
+  a65=(a25*a56);
+  a64=(a64+a65);
+  a65=(a15*a58);
+  a64=(a64+a65);
+  a65=(a06*a60);
+  a64=(a64+a65);
+  a66=(a37*a51);
+  a64=(a64+a66);
+  a66=(a11*a30);
+  a64=(a64+a66);
+  a66=(a20*a21);
+  a64=(a64+a66);
+  a67=(a45*a64);
+  a50=(a50+a67);
+  a03=(a03*a36);
+  a50=(a50+a03);
+  if (res[0]!=0) res[0][79]=a50;
+  a50=(a41*a53);
+  a67=(a22*a55);
+  a50=(a50+a67);
+  a67=(a26*a57);
+  a50=(a50+a67);
+  a67=(a39*a59);
+  a50=(a50+a67);
+  a50=(a50+a62);
+  a62=(a15*a57);
+  a62=(a35+a62);
+  a62=(a62+a65);
+  a65=(a11*a59);
+  a62=(a62+a65);
+  a62=(a62+a66);
+  a66=(a45*a62);
+  a50=(a50+a66);
+  a50=(a50+a03);
+  if (res[0]!=0) res[0][80]=a50;
+  a50=2.0000000000000001e-01;
+  a03=(a50*a12);
+  a03=(a03+a46);
+  a48=(a50*a48);
+  a03=(a03+a48);
+  if (res[0]!=0) res[0][81]=a03;
+  a03=(a50*a61);
+  a64=(a03+a64);
+  a50=(a50*a36);
+  a64=(a64+a50);
+  if (res[0]!=0) res[0][82]=a64;
+  a03=(a03+a62);
+  a03=(a03+a50);
+  if (res[0]!=0) res[0][83]=a03;
+  a03=(a00*a24);
+  a50=(a25*a40);
+  a62=(a11*a27);
+  a64=(a26*a62);
+  a50=(a50+a64);
+  a64=(a37*a28);
+  a50=(a50+a64);
+  a27=(a15*a27);
+  a64=(a39*a27);
+  a50=(a50+a64);
+  a03=(a03-a50);
+  a13=(a10*a13);
+  a03=(a03-a13);
+  a13=(a41*a43);
+  a03=(a03-a13);
+  a38=(a14*a38);
+  a03=(a03-a38);
+  a38=(a22*a44);
+  a03=(a03-a38);
+  a35=(a35*a18);
+  a03=(a03-a35);
+  a35=(a15*a62);
+  a38=(a11*a27);
+  a35=(a35+a38);
+  a38=(a10*a47);
+  a35=(a35+a38);
+  a38=(a14*a07);
+  a35=(a35+a38);
+  a38=(a36*a18);
+  a35=(a35+a38);
+  a38=(a45*a35);
+  a03=(a03-a38);
+  if (res[0]!=0) res[0][84]=a03;
+  a03=(a19*a05);
+  a31=(a31*a01);
+  a33=(a33*a09);
+  a31=(a31+a33);
+  a29=(a25*a29);
+  a33=(a37*a42);
+  a29=(a29+a33);
+  a29=(a29/a16);
+  a31=(a31+a29);
+  a49=(a31*a49);
+  a03=(a03-a49);
+  a49=(a25*a52);
+  a03=(a03+a49);
+  a49=(a34*a37);
+  a26=(a26*a49);
+  a03=(a03-a26);
+  a29=(a37*a54);
+  a03=(a03+a29);
+  a34=(a34*a25);
+  a39=(a39*a34);
+  a03=(a03-a39);
+  a58=(a10*a58);
+  a03=(a03-a58);
+  a58=(a41*a60);
+  a03=(a03+a58);
+  a30=(a14*a30);
+  a03=(a03-a30);
+  a30=(a22*a21);
+  a03=(a03+a30);
+  a29=(a15*a49);
+  a29=(a31+a29);
+  a16=(a11*a34);
+  a29=(a29+a16);
+  a16=(a45*a29);
+  a03=(a03-a16);
+  if (res[0]!=0) res[0][85]=a03;
+  a03=(a25*a53);
+  a03=(a03-a26);
+  a26=(a37*a55);
+  a03=(a03+a26);
+  a03=(a03-a39);
+  a57=(a10*a57);
+  a03=(a03-a57);
+  a03=(a03+a58);
+  a59=(a14*a59);
+  a03=(a03-a59);
+  a03=(a03+a30);
+  a03=(a03-a16);
+  if (res[0]!=0) res[0][86]=a03;
+  a03=(a06*a62);
+  a32=(a31*a32);
+  a40=(a15*a40);
+  a32=(a32+a40);
+  a03=(a03-a32);
+  a28=(a11*a28);
+  a03=(a03-a28);
+  a28=(a20*a27);
+  a03=(a03+a28);
+  a23=(a10*a23);
+  a03=(a03+a23);
+  a41=(a41*a47);
+  a03=(a03+a41);
+  a08=(a14*a08);
+  a03=(a03+a08);
+  a22=(a22*a07);
+  a03=(a03+a22);
+  a17=(a17*a18);
+  a03=(a03+a17);
+  a17=(a25*a62);
+  a22=(a37*a27);
+  a17=(a17+a22);
+  a22=(a31*a24);
+  a17=(a17+a22);
+  a22=(a10*a43);
+  a17=(a17-a22);
+  a22=(a14*a44);
+  a17=(a17-a22);
+  a22=(a19*a18);
+  a17=(a17+a22);
+  a22=(a45*a17);
+  a03=(a03+a22);
+  if (res[0]!=0) res[0][87]=a03;
+  a05=(a36*a05);
+  a05=(a05+a00);
+  a52=(a15*a52);
+  a05=(a05+a52);
+  a06=(a06*a49);
+  a05=(a05+a06);
+  a54=(a11*a54);
+  a05=(a05+a54);
+  a20=(a20*a34);
+  a05=(a05+a20);
+  a56=(a10*a56);
+  a05=(a05+a56);
+  a51=(a14*a51);
+  a05=(a05+a51);
+  a51=(a25*a49);
+  a56=(a37*a34);
+  a51=(a51+a56);
+  a56=(a10*a60);
+  a51=(a51+a56);
+  a56=(a14*a21);
+  a51=(a51+a56);
+  a45=(a45*a51);
+  a05=(a05+a45);
+  if (res[0]!=0) res[0][88]=a05;
+  a53=(a15*a53);
+  a00=(a00+a53);
+  a00=(a00+a06);
+  a55=(a11*a55);
+  a00=(a00+a55);
+  a00=(a00+a20);
+  a00=(a00+a45);
+  if (res[0]!=0) res[0][89]=a00;
+  a62=(a10*a62);
+  a27=(a14*a27);
+  a62=(a62+a27);
+  a31=(a31*a18);
+  a62=(a62+a31);
+  if (res[0]!=0) res[0][90]=a62;
+  a10=(a10*a49);
+  a14=(a14*a34);
+  a10=(a10+a14);
+  if (res[0]!=0) res[0][91]=a10;
+  if (res[0]!=0) res[0][92]=a10;
+  if (res[0]!=0) res[0][93]=a35;
+  if (res[0]!=0) res[0][94]=a29;
+  if (res[0]!=0) res[0][95]=a29;
+  if (res[0]!=0) res[0][96]=a02;
+  if (res[0]!=0) res[0][97]=a36;
+  if (res[0]!=0) res[0][98]=a36;
+  a17=(-a17);
+  if (res[0]!=0) res[0][99]=a17;
+  a51=(-a51);
+  if (res[0]!=0) res[0][100]=a51;
+  if (res[0]!=0) res[0][101]=a51;
+  a43=(a15*a43);
+  a36=(a36*a24);
+  a43=(a43-a36);
+  a25=(a25*a47);
+  a43=(a43-a25);
+  a44=(a11*a44);
+  a43=(a43+a44);
+  a37=(a37*a07);
+  a43=(a43-a37);
+  if (res[0]!=0) res[0][102]=a43;
+  a15=(a15*a60);
+  a19=(a19+a15);
+  a11=(a11*a21);
+  a19=(a19+a11);
+  a19=(-a19);
+  if (res[0]!=0) res[0][103]=a19;
+  if (res[0]!=0) res[0][104]=a19;
+  if (res[0]!=0) res[0][105]=a12;
+  if (res[0]!=0) res[0][106]=a61;
+  if (res[0]!=0) res[0][107]=a61;
+  if (res[0]!=0) res[0][108]=a02;
+  if (res[0]!=0) res[0][109]=a02;
+  if (res[0]!=0) res[0][110]=a63;
+  if (res[0]!=0) res[0][111]=a02;
+  if (res[0]!=0) res[0][112]=a02;
+  if (res[0]!=0) res[0][113]=a42;
+  if (res[0]!=0) res[0][114]=a02;
+  if (res[0]!=0) res[0][115]=a02;
+  a42=(a42/a04);
+  a42=tanh(a42);
+  if (res[0]!=0) res[0][116]=a42;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_regressor_sl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int smart3_regressor_sl_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void smart3_regressor_sl_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_regressor_sl_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_regressor_sl_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_regressor_sl_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_regressor_sl_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real smart3_regressor_sl_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_regressor_sl_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qd_r";
+    case 3: return "qdd_r";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_regressor_sl_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_regressor_sl_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_regressor_sl_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int smart3_regressor_sl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_regressor_sl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -5142,7 +5961,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation_checkout(void) {
@@ -5239,7 +6058,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_regulation_work_bytes(casadi_int *sz_
 }
 
 /* smart3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -5829,7 +6648,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_checkout(void) {
@@ -5926,7 +6745,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_work_bytes(casadi_int
 }
 
 /* smart3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -6557,7 +7376,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive_checkout(void) {

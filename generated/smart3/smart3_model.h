@@ -323,6 +323,24 @@ int smart3_base_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define smart3_base_regressor_SZ_RES 1
 #define smart3_base_regressor_SZ_IW 0
 #define smart3_base_regressor_SZ_W 0
+int smart3_regressor_sl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smart3_regressor_sl_checkout(void);
+void smart3_regressor_sl_release(int mem);
+void smart3_regressor_sl_incref(void);
+void smart3_regressor_sl_decref(void);
+casadi_int smart3_regressor_sl_n_in(void);
+casadi_int smart3_regressor_sl_n_out(void);
+casadi_real smart3_regressor_sl_default_in(casadi_int i);
+const char* smart3_regressor_sl_name_in(casadi_int i);
+const char* smart3_regressor_sl_name_out(casadi_int i);
+const casadi_int* smart3_regressor_sl_sparsity_in(casadi_int i);
+const casadi_int* smart3_regressor_sl_sparsity_out(casadi_int i);
+int smart3_regressor_sl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smart3_regressor_sl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smart3_regressor_sl_SZ_ARG 4
+#define smart3_regressor_sl_SZ_RES 1
+#define smart3_regressor_sl_SZ_IW 0
+#define smart3_regressor_sl_SZ_W 0
 int smart3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smart3_controller_regulation_checkout(void);
 void smart3_controller_regulation_release(int mem);

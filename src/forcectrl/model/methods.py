@@ -108,6 +108,14 @@ class ModelMethods:
         self._has("base_regressor")
         return self.calls.call1("base_regressor", (q, qd, qdd), out, workers)
 
+    def regressor_sl(self, q: ArrayLike, qd: ArrayLike, qd_r: ArrayLike, qdd_r: ArrayLike,
+                     out: np.ndarray | None = None, workers: Workers = "auto") -> np.ndarray:
+        """Slotine and Li's regressor Y (n, 13 n): ``Y theta = B qdd_r + C(q, qd) qd_r + g +
+        friction(qd)``, C the Christoffel matrix (so ``Bdot - 2C`` is skew); with ``qd_r =
+        qd`` it is :meth:`regressor`."""
+        self._has("regressor_sl")
+        return self.calls.call1("regressor_sl", (q, qd, qd_r, qdd_r), out, workers)
+
     def terms(self, q: ArrayLike, qd: ArrayLike,
               workers: Workers = "auto") -> dict[str, np.ndarray]:
         """p, J, Jdot, B, C, g (and R, Jg, Jg_drift) in one call, by name."""
