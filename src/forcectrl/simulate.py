@@ -121,10 +121,17 @@ class Result:
     normal for ``normal``, NaN for ``all``."""
     metrics: dict[str, Any] = field(default_factory=dict)
     """See :func:`compute_metrics`."""
+    theta_dyn: np.ndarray | None = None
+    """With ``controller.dynamics``: theta_hat of the standard parameters (N, 13 n), in the
+    regressor's layout (``m, mx, ..., fc`` link by link), at each sample before its
+    update; None otherwise."""
+    s_dyn: np.ndarray | None = None
+    """With ``controller.dynamics``: the sliding variable ``s = qd - qd_r`` (N, n)."""
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The logged arrays by name (as saved in trajectory.npz)."""
-        return {k: getattr(self, k) for k, _ in log_fields(self.q.shape[1])}
+        return {k: getattr(self, k) for k, _ in log_fields(self.q.shape[1],
+                                                           self.theta_dyn is not None)}
 
     def plot(self, path: str | Path | None = None):
         """Figure in the paper's form, saved if ``path``: the path in the plane's own frame
@@ -371,7 +378,7 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
     if engine not in ("compiled", "loop", "reference"):
         raise ValueError(f"engine must be 'compiled', 'loop' or 'reference', got {engine!r}")
     model = load_model(sc.robot)
-    fields = log_fields(model.n)
+    fields = log_fields(model.n, sc.dynamics is not None)
     width = sum(k for _, k in fields) + AUX
     kept = -(-sc.steps // log_every)
     logs = np.empty((kept, width), order="F")  # each signal contiguous: fast field arrays

@@ -27,10 +27,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
+from forcectrl.closedloop.dynamics import DynamicsSettings, dynamics_state_size, slotine_li_step
 from forcectrl.closedloop.references import ForceTeeth, linear_motion
 from forcectrl.closedloop.surface import ESTIMATOR_PARAMS, estimator_state_size, plane_normal_step
 from forcectrl.model.loader import ModelError, RobotModel, _regen_hint
+from forcectrl.symbolic.forcelaw import force_filter, force_state_next
 from forcectrl.symbolic.layout import (
     LAWS,
     N_PARAMS,
@@ -44,6 +47,7 @@ from forcectrl.symbolic.layout import (
 
 __all__ = ["AXES_PARAMS", "FORCE_AXES", "LAWS", "N_PARAMS", "N_STATE", "ORIENTATIONS", "PARAMS",
            "REFERENCE_PARAMS", "STATE", "Gains", "controller_function", "controller_name",
+           "dynamics_controller",
            "force_axes_state", "initial_state", "reference_controller_step", "task_dimension"]
 
 #: parameters of the references, after :data:`PARAMS` in :func:`reference_controller_step`
@@ -173,9 +177,61 @@ def _along(nu: ca.SX, x: ca.SX) -> ca.SX:
     return ca.vertcat(*(ca.dot(nu, x[i:i + 3]) * nu for i in (0, 3, 6)), x[9:])
 
 
+def dynamics_controller(model: RobotModel, law: str, orientation: str,
+                        dyn: DynamicsSettings, theta0: np.ndarray) -> ca.Function:
+    """The controller step with Slotine and Li's position loop in place of eq. (8)'s inverse
+    dynamics (:mod:`forcectrl.closedloop.dynamics`): the force law and filter of eqs.
+    (13)-(16), (24)-(26), (14) (:func:`forcectrl.symbolic.forcelaw.force_filter`) shift the
+    reference to ``p_c = p_d + xi``, which the adaptive position loop tracks.
+
+    Returns
+    -------
+    casadi.Function
+        The generated step's inputs (:func:`controller_function`) followed by ``th`` (the
+        adaptation's state) and ``dp`` (:meth:`DynamicsSettings.vector`); outputs ``u,
+        x_next, th_next, s`` (s the sliding variable ``qd - qd_r``).
+    """
+    ref = controller_function(model, law, orientation=orientation)  # its layout, checked
+    ins = ref.sx_in()
+    q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, R_d, x, prm, q_post = ins
+    n = model.n
+    th = ca.SX.sym("th", dynamics_state_size(dyn, n))
+    dp = ca.SX.sym("dp", len(dyn.vector()))
+    l1, l2, l3, gamma, k_hat, Ts, kN, kq = (prm[PARAMS.index(k)] for k in (
+        "lambda1", "lambda2", "lambda3", "gamma", "k_hat", "Ts", "kN", "kq"))
+    ff = force_filter(law, f, f_d, fd_d, fdd_d, x, l1, l2, l3, gamma, k_hat)
+    k_post = ca.if_else(kN > 0, kq / ca.fmax(kN, 1e-300), 0)
+    u, th_next, s = slotine_li_step(model, orientation, dyn, theta0)(
+        q, qd, f, p_d + ff.xi, pd_d + ff.xid, pdd_d + ff.xidd, R_d, q_post, k_post, Ts, th, dp)
+    return ca.Function("dynamics_controller", [*ins, th, dp],
+                       [u, force_state_next(ff, Ts), th_next, s],
+                       [*(ref.name_in(i) for i in range(ref.n_in())), "th", "dp"],
+                       ["u", "x_next", "th_next", "s"], {"cse": True})
+
+
+class _Step:
+    """The controller step a reference step calls: the generated one, or the Slotine-Li
+    loop with its state ``th`` and parameters ``dp`` (then it also gives s)."""
+
+    def __init__(self, model: RobotModel, law: str, orientation: str,
+                 dyn: DynamicsSettings | None, theta0: np.ndarray | None) -> None:
+        self.dyn = dyn
+        self.fn = (controller_function(model, law, orientation=orientation) if dyn is None
+                   else dynamics_controller(model, law, orientation, dyn, theta0))
+
+    def __call__(self, *args: ca.SX, th: ca.SX, dp: ca.SX) -> tuple[ca.SX, ...]:
+        """``(u, x_next, th_next, s)`` (the last two empty without adaptation)."""
+        if self.dyn is None:
+            u, x_next = self.fn(*args)
+            return u, x_next, ca.SX(0, 1), ca.SX(0, 1)
+        return tuple(self.fn(*args, th, dp))
+
+
 def reference_controller_step(model: RobotModel, law: str, teeth: ForceTeeth,
                               name: str = "reference_controller_step",
-                              orientation: str = "none", axes: str = "all") -> ca.Function:
+                              orientation: str = "none", axes: str = "all",
+                              dynamics: DynamicsSettings | None = None,
+                              theta0: np.ndarray | None = None) -> ca.Function:
     """The controller as deployed: contact trigger, references and the generated step.
 
     One sample: the contact trigger (first sample with ``|f| >= contact_threshold``), the
@@ -198,23 +254,33 @@ def reference_controller_step(model: RobotModel, law: str, teeth: ForceTeeth,
     wherever eqs. (13)-(16), (24)-(26) use it; the feed-forward ``J_p^T f`` of eq. (8)
     keeps the whole measured force (it cancels the friction the tool feels).
 
+    With ``dynamics`` (``controller.dynamics``) the position loop is Slotine and Li's with
+    adapted parameters (:func:`dynamics_controller`): its state (from theta_hat(0) =
+    ``theta0``) follows the others in ``s``, its parameters follow the others in
+    ``params``, and a fifth output gives the sliding variable s.
+
     Returns
     -------
     casadi.Function
-        ``(q, qd, f, s, params) -> (u, s_next, p_d, f_d)`` with ``s = [x (STATE), t_contact,
-        k(, the estimator's state)]`` (``t_contact = -1`` before the trigger, ``k`` the
-        sample index, t = k Ts) and ``params = [PARAMS, REFERENCE_PARAMS, q_post (n)(,
-        AXES_PARAMS)]`` (R_d row by row; q_post the null-space posture, used where n > m);
-        ``f_d`` is the desired force the loop tracks.
+        ``(q, qd, f, s, params) -> (u, s_next, p_d, f_d[, s_dyn])`` with ``s = [x (STATE),
+        t_contact, k(, the estimator's state)(, the adaptation's)]`` (``t_contact = -1``
+        before the trigger, ``k`` the sample index, t = k Ts) and ``params = [PARAMS,
+        REFERENCE_PARAMS, q_post (n)(, AXES_PARAMS)(, DynamicsSettings.vector)]`` (R_d row
+        by row; q_post the null-space posture, used where n > m); ``f_d`` is the desired
+        force the loop tracks.
     """
     if axes not in FORCE_AXES:
         raise ValueError(f"axes must be one of {FORCE_AXES}, got {axes!r}")
-    ctrl = controller_function(model, law, orientation=orientation)
+    ctrl = _Step(model, law, orientation, dynamics, theta0)
     n = model.n
     q, qd, f = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("f", 3)
-    s = ca.SX.sym("s", N_STATE + 2 + force_axes_state(axes))
-    prm = ca.SX.sym("params", N_PARAMS + len(REFERENCE_PARAMS) + n
-                    + (len(AXES_PARAMS) if axes != "all" else 0))
+    na = force_axes_state(axes)
+    nd = dynamics_state_size(dynamics, n)
+    s = ca.SX.sym("s", N_STATE + 2 + na + nd)
+    npa = N_PARAMS + len(REFERENCE_PARAMS) + n + (len(AXES_PARAMS) if axes != "all" else 0)
+    prm = ca.SX.sym("params", npa + (len(dynamics.vector()) if dynamics is not None else 0))
+    th, dp = s[N_STATE + 2 + na:], prm[npa:]
+    outs = ["u", "s_next", "p_d", "f_d", *(["s_dyn"] if dynamics is not None else [])]
     gains, Ts = prm[0:N_PARAMS], prm[PARAMS.index("Ts")]
     r = N_PARAMS
     thr, peak = prm[r], prm[r + 1:r + 4]
@@ -227,18 +293,20 @@ def reference_controller_step(model: RobotModel, law: str, teeth: ForceTeeth,
     p_d, pd_d, pdd_d = linear_motion(t, start, disp, T)
     f_d, fd_d, fdd_d = teeth(t, t_c, peak)
     if axes == "all":
-        u, x_next = ctrl(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, R_d, x, gains, q_post)
+        u, x_next, th_next, sl = ctrl(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, R_d, x,
+                                      gains, q_post, th=th, dp=dp)
         return ca.Function(name, [q, qd, f, s, prm],
-                           [u, ca.vertcat(x_next, t_c, k + 1), p_d, f_d],
-                           ["q", "qd", "f", "s", "params"], ["u", "s_next", "p_d", "f_d"],
-                           {"cse": True})
+                           [u, ca.vertcat(x_next, t_c, k + 1, th_next), p_d, f_d,
+                            *([sl] if dynamics is not None else [])],
+                           ["q", "qd", "f", "s", "params"], outs, {"cse": True})
     a = r + len(REFERENCE_PARAMS) + n
     rest = ca.vertcat(t_c, k + 1)
     if axes == "normal":
         nu = prm[a:a + 3]
     else:
-        nu, est = plane_normal_step(s[N_STATE + 2:], t_c < 0, model.functions["fk"](q),
-                                    model.functions["J"](q) @ qd, f, prm[a:], Ts, thr)
+        nu, est = plane_normal_step(s[N_STATE + 2:N_STATE + 2 + na], t_c < 0,
+                                    model.functions["fk"](q), model.functions["J"](q) @ qd,
+                                    f, prm[a:a + len(AXES_PARAMS)], Ts, thr)
         rest = ca.vertcat(rest, est)
     nu0 = prm[a:a + 3]
     f_in = ca.dot(nu, f) * nu
@@ -246,9 +314,11 @@ def reference_controller_step(model: RobotModel, law: str, teeth: ForceTeeth,
     # the force filter's states xi, xi' and phibar lie along the axis: kept there as it
     # turns (a part left behind would act across the plane, against the position loop)
     x = _along(nu, x)
-    u, x_next = ctrl(q, qd, f_in, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, R_d, x, gains, q_post)
+    u, x_next, th_next, sl = ctrl(q, qd, f_in, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, R_d, x,
+                                  gains, q_post, th=th, dp=dp)
     u = u + model.functions["J"](q).T @ (f - f_in)  # eq. (8)'s J^T f, the whole force
     x_next = _along(nu, x_next)
-    return ca.Function(name, [q, qd, f, s, prm], [u, ca.vertcat(x_next, rest), p_d, f_d],
-                       ["q", "qd", "f", "s", "params"], ["u", "s_next", "p_d", "f_d"],
-                       {"cse": True})
+    return ca.Function(name, [q, qd, f, s, prm],
+                       [u, ca.vertcat(x_next, rest, th_next), p_d, f_d,
+                        *([sl] if dynamics is not None else [])],
+                       ["q", "qd", "f", "s", "params"], outs, {"cse": True})

@@ -175,10 +175,12 @@ class CompiledRun:
 #: the forcectrl modules (paths in the package, no suffix) whose code is in a compiled run
 #: (the modules that build its expression; tests/test_cache.py traces the build and checks
 #: the list)
-_RUN_SOURCES = ("closedloop/sample", "closedloop/controller", "closedloop/environment",
+_RUN_SOURCES = ("closedloop/sample", "closedloop/controller", "closedloop/dynamics",
+                "closedloop/environment",
                 "closedloop/integrators", "closedloop/plant", "closedloop/references",
                 "closedloop/runs", "closedloop/stiffness", "closedloop/surface",
-                "symbolic/layout", "symbolic/linalg", "symbolic/orientation")
+                "symbolic/forcelaw", "symbolic/layout", "symbolic/linalg",
+                "symbolic/orientation")
 _SOURCES_DIGEST: list[str] = []
 
 
@@ -202,7 +204,8 @@ def run_structure(model: RobotModel, sc: Scenario) -> tuple:
     """What the code of a compiled run depends on: the model (its manifest, which hashes
     every generated file), the force law, the tooth timing, Ts, substeps and the plant's
     integrator, the chunk length, the task orientation, where the force loop acts, whether
-    the contact has friction and which joints have stops. Everything else (gains,
+    the contact has friction, which joints have stops and the adaptation's law and
+    adapted set (:meth:`~forcectrl.closedloop.dynamics.DynamicsSettings.structure`). Everything else (gains,
     stiffness, plane, friction coefficient, start, tooth peak, threshold, segment, R_d, the
     normal and its estimator's gains, the stops' limits) is a run-time value of the same
     compiled run."""
@@ -215,7 +218,8 @@ def run_structure(model: RobotModel, sc: Scenario) -> tuple:
     return (manifest, sc.gains.law, f.teeth, f.rise, f.hold, f.fall, f.rest, sc.Ts,
             sc.substeps, plant_integrator(sc), CHUNK, sc.orientation, plant,
             sc.force_axes.mode, sc.environment.friction is not None,
-            tuple(st.joint for st in sc.joint_stops))
+            tuple(st.joint for st in sc.joint_stops),
+            None if sc.dynamics is None else sc.dynamics.structure())
 
 
 def run_structure_digest(model: RobotModel) -> str:

@@ -23,6 +23,7 @@ from forcectrl.closedloop.controller import (
     initial_state,
     reference_controller_step,
 )
+from forcectrl.closedloop.dynamics import PER_JOINT, dynamics_state_size, initial_dynamics_state
 from forcectrl.closedloop.environment import contact_force, friction_force
 from forcectrl.closedloop.integrators import cvodes_step, rk4_step, rosenbrock_step
 from forcectrl.closedloop.plant import (
@@ -43,10 +44,13 @@ __all__ = ["AUX", "LOG_FIELDS", "closed_loop_step", "controller_params",
            "run_params"]
 
 
-def log_fields(n: int) -> tuple[tuple[str, int], ...]:
-    """Logged signals per sample of an n-joint run and their sizes."""
+def log_fields(n: int, dynamics: bool = False) -> tuple[tuple[str, int], ...]:
+    """Logged signals per sample of an n-joint run and their sizes; with adapted dynamics
+    (``controller.dynamics``) also theta_hat of the standard parameters (13 n, before the
+    sample's update) and the sliding variable ``s = qd - qd_r`` (n)."""
+    extra = (("theta_dyn", PER_JOINT * n), ("s_dyn", n)) if dynamics else ()
     return (("t", 1), ("q", n), ("qd", n), ("p", 3), ("p_d", 3), ("f", 3), ("f_d", 3),
-            ("u", n), ("theta_hat", 1), ("xi", 3), ("e_o", 3), ("n_hat", 3))
+            ("u", n), ("theta_hat", 1), ("xi", 3), ("e_o", 3), ("n_hat", 3), *extra)
 
 
 #: logged signals per sample and their sizes for a 3-joint arm (see :func:`log_fields`)
@@ -57,7 +61,8 @@ def controller_params(sc: Scenario) -> list[float]:
     """Run-time parameters of :func:`~forcectrl.closedloop.controller.reference_controller_step`."""
     posture = sc.posture.q if sc.posture is not None else sc.q0  # unused where n = m
     return [*sc.gains.vector(sc.Ts), sc.contact_threshold, *sc.force.peak,
-            *sc.motion.vector(), *sc.R_d.ravel().tolist(), *posture, *sc.force_axes.vector()]
+            *sc.motion.vector(), *sc.R_d.ravel().tolist(), *posture, *sc.force_axes.vector(),
+            *(sc.dynamics.vector() if sc.dynamics is not None else ())]
 
 
 def _stop_params(sc: Scenario) -> list[float]:
@@ -77,7 +82,8 @@ def _layout(sc: Scenario) -> tuple[int, int, int, int]:
     """Sizes of the parameter groups of :func:`run_params`: controller, plane, plant
     section, stops."""
     n = len(sc.q0)
-    return (N_PARAMS + len(REFERENCE_PARAMS) + n + len(sc.force_axes.vector()),
+    return (N_PARAMS + len(REFERENCE_PARAMS) + n + len(sc.force_axes.vector())
+            + (len(sc.dynamics.vector()) if sc.dynamics is not None else 0),
             environment_size(sc.environment.friction is not None), len(_plant_params(sc, n)),
             4 * len(sc.joint_stops))
 
@@ -141,7 +147,8 @@ def _sample_function(model: RobotModel, plant_model: RobotModel, sc: Scenario
     n = model.n
     ps = sc.plant
     nb = _buffer_size(sc, n)
-    nx = N_STATE + 2 + force_axes_state(sc.force_axes.mode)  # the controller's state
+    na = force_axes_state(sc.force_axes.mode)
+    nx = N_STATE + 2 + na + dynamics_state_size(sc.dynamics, n)  # the controller's state
     s = ca.SX.sym("s", 2 * n + nx + nb)
     nc, ne, npl, nsp = _layout(sc)
     prm = ca.SX.sym("params", nc + ne + npl + nsp)
@@ -154,10 +161,12 @@ def _sample_function(model: RobotModel, plant_model: RobotModel, sc: Scenario
     if sc.environment.friction is not None:                        # and the friction
         f = f + friction_force(f, out["J"] @ qd, env[1:4], env[7], env[8])
     ctrl = reference_controller_step(model, sc.gains.law, sc.force,
-                                     orientation=sc.orientation, axes=sc.force_axes.mode)
+                                     orientation=sc.orientation, axes=sc.force_axes.mode,
+                                     dynamics=sc.dynamics,
+                                     theta0=model.parameters.values if sc.dynamics else None)
     consts = [env]
     if ps is None:
-        u, sc_next, p_d, f_d = ctrl(q, qd, f, sc_state, prm[:nc])
+        u, sc_next, p_d, f_d, *s_dyn = ctrl(q, qd, f, sc_state, prm[:nc])
         u_plant = u
         buffers = ca.SX(0, 1)
     else:
@@ -170,7 +179,8 @@ def _sample_function(model: RobotModel, plant_model: RobotModel, sc: Scenario
         y_seen = yb[:2 * n] if ps.position_delay else y_now
         buffers = ca.vertcat(fb[3:], f_now if ps.force_delay else ca.SX(0, 1),
                              yb[2 * n:], y_now if ps.position_delay else ca.SX(0, 1))
-        u, sc_next, p_d, f_d = ctrl(y_seen[:n], y_seen[n:], f_seen, sc_state, prm[:nc])
+        u, sc_next, p_d, f_d, *s_dyn = ctrl(y_seen[:n], y_seen[n:], f_seen, sc_state,
+                                            prm[:nc])
         u_plant = ca.fmin(ca.fmax(u, -limit), limit)              # saturation
         consts.append(pp)
     if nsp:
@@ -183,8 +193,9 @@ def _sample_function(model: RobotModel, plant_model: RobotModel, sc: Scenario
            orientation_error(R_d=R_d, R_e=out["R"]))
     J = _task_jacobian(out, sc.orientation)
     M = J @ J.T
+    dyn = (sc_state[N_STATE + 2 + na:N_STATE + 2 + na + PER_JOINT * n], *s_dyn) if s_dyn else ()
     log = ca.vertcat(t, q, qd, p, p_d, f, f_d, u_plant, xc[9], xc[0:3], e_o,  # log_fields
-                     _acting_normal(sc, sc_next, prm[:nc]), ca.trace(M), spd_det(M))  # AUX
+                     _acting_normal(sc, sc_next, prm[:nc]), *dyn, ca.trace(M), spd_det(M))  # AUX
     names = ["z", "u", "env", *(["pp"] if ps is not None else []), *(["sp"] if nsp else [])]
     return ca.Function("closed_loop_sample", [s, prm],
                        [z, u_plant, *consts, ca.vertcat(sc_next, buffers), log],
@@ -223,7 +234,9 @@ def initial_controller_state(sc: Scenario) -> list[float]:
     """State ``[x, t_contact = -1, k = 0(, the plane fit's, zeros)]`` of the reference
     controller step at t = 0."""
     est = [0.0] * force_axes_state(sc.force_axes.mode)  # the plane fit's prior
-    return [*initial_state(sc.gains), -1.0, 0.0, *est]
+    dyn = (initial_dynamics_state(sc.dynamics, load_model(sc.robot).parameters.values)
+           if sc.dynamics is not None else [])  # theta_hat(0): the model's parameters
+    return [*initial_state(sc.gains), -1.0, 0.0, *est, *dyn]
 
 
 def initial_closed_loop_state(sc: Scenario) -> np.ndarray:

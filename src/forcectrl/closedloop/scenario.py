@@ -34,6 +34,13 @@ from forcectrl.closedloop.controller import (
     Gains,
     task_dimension,
 )
+from forcectrl.closedloop.dynamics import (
+    DYNAMICS_LAWS,
+    Adapt,
+    Composite,
+    DynamicsSettings,
+    parameter_metric,
+)
 from forcectrl.closedloop.environment import CompliantPlane, ContactFriction
 from forcectrl.closedloop.pose import best_pose, inverse_kinematics, task_jacobian
 from forcectrl.closedloop.references import ForceTeeth, LinearMotion
@@ -77,7 +84,7 @@ _SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "force": (("peak", "teeth"), ("contact_threshold", "rise", "hold", "fall", "rest")),
     "controller": (("law", "kP", "kD", "lambda1", "lambda2"),
                    ("lambda3", "gamma", "k_hat", "theta0", "max_condition", "kP_o", "kD_o",
-                    "kN", "force_axes", "normal0", "estimator", "posture")),
+                    "kN", "force_axes", "normal0", "estimator", "posture", "dynamics")),
     "simulation": (("Ts", "duration"), ("substeps", "integrator")),
 }
 
@@ -312,6 +319,10 @@ class Scenario:
     """The null-space posture of a redundant arm (None for n = m)."""
     joint_stops: tuple[JointStop, ...] = ()
     """The plant's joint stops (``plant.joint_stops``)."""
+    dynamics: DynamicsSettings | None = None
+    """Slotine and Li's position loop with adapted dynamic parameters
+    (``controller.dynamics``, :mod:`forcectrl.closedloop.dynamics`); None: eq. (8)'s inverse
+    dynamics on the model as generated."""
     memo: dict = field(default_factory=dict, init=False, compare=False, repr=False)
     """Values derived from the scenario alone, kept once computed (its plant's modes,
     :func:`forcectrl.closedloop.stiffness.plant_modes`): a scenario never changes, and a copy with
@@ -354,6 +365,10 @@ _NESTED: dict[tuple[str, str], tuple[str, ...]] = {
     ("plant", "payload"): ("mass", "com"),
     ("environment", "friction"): ("coefficient", "slip_velocity"),
     ("controller", "posture"): ("q", "k"),
+    ("controller", "dynamics"): ("law", "gamma", "lambda", "kd", "epsilon", "composite",
+                                 "adapt"),
+    ("controller", "dynamics", "composite"): ("kappa", "filter"),
+    ("controller", "dynamics", "adapt"): ("links", "inertial", "rotor", "friction"),
 }
 
 
@@ -372,8 +387,8 @@ def override_path(key: str, source: str = "<overrides>") -> tuple[str, ...]:
         ok = parts[0] in top and parts[0] not in _SCHEMA
     else:
         sec = _SCHEMA.get(parts[0]) if parts[0] else None
-        ok = sec is not None and parts[1] in sec[0] + sec[1] and (
-            len(parts) == 2 or (len(parts) == 3 and parts[2] in _NESTED.get(parts[:2], ())))
+        ok = sec is not None and parts[1] in sec[0] + sec[1] and all(
+            parts[k] in _NESTED.get(parts[:k], ()) for k in range(2, len(parts)))
     if not ok:
         raise ScenarioError(source, str(key), "unknown override (accepted: "
                                               f"{', '.join(sorted(OVERRIDES))}, or a dotted "
@@ -881,10 +896,105 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
         gains = dataclasses.replace(gains, kq=posture.k)
     plant = _plant(src, doc, top, model)
     stops = _joint_stops(src, doc, top, model, plant, q0, Ts / sub)
+    dyn = _dynamics(src, c_s, model, q0) if "dynamics" in c_s else None
+    if dyn is not None:
+        _check_log_size(src, duration / Ts, model.n, dynamics=True)
     return Scenario(name, src, robot, env, orientation, start,
                     None if rpy is None else tuple(rpy), seed, tuple(q0.tolist()), motion,
                     force, thr, gains, max_cond, Ts, sub, integrator, duration, plant,
-                    copy.deepcopy(dict(doc)), given, axes, posture, stops)
+                    copy.deepcopy(dict(doc)), given, axes, posture, stops, dyn)
+
+
+def _mapping(src: str, field: str, v: Any, keys: tuple[str, ...]) -> Mapping[str, Any]:
+    if not isinstance(v, Mapping):
+        raise ScenarioError(src, field, f"expected a mapping, got {show(v)}")
+    for k in v:
+        if k not in keys:
+            raise ScenarioError(src, f"{field}.{show(k, 40).strip(chr(39))}",
+                                f"unknown key (allowed: {', '.join(sorted(keys))})")
+    return v
+
+
+def _flag(src: str, field: str, v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise ScenarioError(src, field, f"expected true or false, got {show(v)}")
+    return v
+
+
+def _adapt(src: str, d_s: Mapping, n: int) -> Adapt:
+    """``controller.dynamics.adapt``: the links (from 1; all by default) and groups."""
+    field = "controller.dynamics.adapt"
+    a_s = _mapping(src, field, d_s.get("adapt", {}), _NESTED[("controller", "dynamics",
+                                                              "adapt")])
+    links = a_s.get("links", list(range(1, n + 1)))
+    if (not isinstance(links, list) or not links or len(set(map(str, links))) != len(links)
+            or not all(isinstance(i, int) and not isinstance(i, bool) and 1 <= i <= n
+                       for i in links)):
+        raise ScenarioError(src, f"{field}.links", f"expected a list of distinct link "
+                                                   f"numbers 1 ... {n}, got {show(links)}")
+    groups = {k: _flag(src, f"{field}.{k}", a_s[k]) for k in ("inertial", "rotor", "friction")
+              if k in a_s}
+    return Adapt(tuple(sorted(i - 1 for i in links)), **groups)
+
+
+def _damping(src: str, v: Any, model: RobotModel, q0: np.ndarray
+             ) -> tuple[tuple[tuple[float, ...], ...], float | None]:
+    """K_D: ``kd B_hat(q0)`` for a number kd (1/s), or a symmetric positive definite n x n
+    matrix (N m s/rad)."""
+    field, n = "controller.dynamics.kd", model.n
+    if not isinstance(v, list):
+        kd = _num(src, field, v, positive=True)
+        return tuple(map(tuple, (kd * np.asarray(model.B(q0))).tolist())), kd
+    if len(v) != n or not all(isinstance(r, list) and len(r) == n for r in v):
+        raise ScenarioError(src, field, f"expected a number (1/s) or {n} rows of {n} numbers, "
+                                        f"got {show(v)}")
+    K = np.array([[_num(src, f"{field}[{i}][{j}]", x) for j, x in enumerate(r)]
+                  for i, r in enumerate(v)])
+    if not np.allclose(K, K.T, rtol=1e-12, atol=0) or np.linalg.eigvalsh(K).min() <= 0:
+        raise ScenarioError(src, field, "the matrix must be symmetric positive definite")
+    return tuple(map(tuple, K.tolist())), None
+
+
+def _dynamics(src: str, c_s: Mapping, model: RobotModel, q0: np.ndarray) -> DynamicsSettings:
+    """``controller.dynamics``: the Slotine-Li loop's gains, law and adapted set."""
+    field = "controller.dynamics"
+    d_s = _mapping(src, field, c_s["dynamics"], _NESTED[("controller", "dynamics")])
+    for k in ("lambda", "kd"):
+        if k not in d_s:
+            raise ScenarioError(src, f"{field}.{k}", "missing required field")
+    law = d_s.get("law", "logdet")
+    if not isinstance(law, str) or law not in DYNAMICS_LAWS:
+        raise ScenarioError(src, f"{field}.law", f"must be one of {', '.join(DYNAMICS_LAWS)}, "
+                                                 f"got {show(law)}")
+    if "regressor_sl" not in model.functions:
+        raise ScenarioError(src, field, f"{model.folder} has no Slotine-Li regressor "
+                                        f"(regressor_sl): regenerate it with this modelgen")
+    comp = None
+    if "composite" in d_s:
+        c = _mapping(src, f"{field}.composite", d_s["composite"], ("kappa", "filter"))
+        if "kappa" not in c:
+            raise ScenarioError(src, f"{field}.composite.kappa", "missing required field")
+        comp = Composite(_num(src, f"{field}.composite.kappa", c["kappa"], positive=True),
+                         _num(src, f"{field}.composite.filter", c.get("filter", 5.0),
+                              positive=True))
+    eps = _num(src, f"{field}.epsilon", d_s.get("epsilon", 0.01), positive=True)
+    if eps >= 1:
+        raise ScenarioError(src, f"{field}.epsilon", f"must be below 1 (L >= epsilon L(0)), "
+                                                     f"got {eps:g}")
+    K_D, kd = _damping(src, d_s["kd"], model, q0)
+    dyn = DynamicsSettings(law, _num(src, f"{field}.gamma", d_s.get("gamma", 1.0),
+                                     positive=True),
+                           _num(src, f"{field}.lambda", d_s["lambda"], positive=True), K_D, kd,
+                           _adapt(src, d_s, model.n), comp, eps)
+    a = dyn.adapt
+    if law != "none" and not (a.inertial or a.rotor or a.friction):
+        raise ScenarioError(src, f"{field}.adapt", f"adapts nothing, so the {law} law has "
+                                                   f"nothing to do (law: none)")
+    try:
+        parameter_metric(dyn, model.parameters.values)
+    except ModelError as exc:
+        raise ScenarioError(src, f"{field}.adapt", str(exc)) from None
+    return dyn
 
 
 def _whole(src: str, field: str, v: Any, lo: int, hi: int) -> int:
@@ -994,8 +1104,9 @@ def _model_efforts(src: str, arm: RobotModel) -> tuple[float, ...]:
     return tuple(float(limits[j]["effort"]) for j in arm.joint_names)
 
 
-def _check_log_size(src: str, samples: float, n: int) -> None:
-    need = samples * _bytes_per_sample(n)
+def _check_log_size(src: str, samples: float, n: int, dynamics: bool = False) -> None:
+    # the adaptation logs theta_hat (13 n) and s (n) too, and takes its gains per sample
+    need = samples * (_bytes_per_sample(n) + (8 * (15 * n + n * n + 5) if dynamics else 0))
     if need > LIMITS["log_bytes"]:
         raise ScenarioError(src, "simulation.duration",
                             f"the logs would take {need / 2**20:.0f} MiB "

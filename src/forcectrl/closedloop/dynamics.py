@@ -1,0 +1,498 @@
+"""Adaptation of the arm's dynamic parameters online: Slotine and Li's position loop on the
+generated regressor, with physically consistent laws on each link's pseudo-inertia.
+
+The paper's controller (eq. (8)) cancels the arm's dynamics with a model nobody measured.
+With ``controller.dynamics`` the position loop is Slotine and Li's (1987) instead, its
+parameters adapted online, while the force loop of eqs. (13)-(16), (24)-(26), (14) is
+unchanged: it shifts the position reference to ``p_c = p_d + xi`` as it does today.
+
+**The loop** (one sample):
+
+* ``v_r = pd_c + lambda (p_c - p)`` (position rows); ``lambda e_O`` (``full``: the
+  quaternion error towards the constant R_d) or ``lambda S e_a`` (``axis``);
+* ``qd_r = J^-1 v_r`` (n = m), or ``J^+ v_r + (I - J^+ J) qd_0`` with ``J^+ = J^T (J
+  J^T)^-1`` and ``qd_0 = (k / kN) (q_post - q)``, the velocity at which the inverse-dynamics
+  loop's null-space law ``-kN qd + k (q_post - q)`` rests (n > m);
+* ``qdd_r = d/dt qd_r``, by forward differentiation of the expression above along (qd,
+  pd_c, pdd_c): for n = m it is ``J^-1 (vd_r - Jdot qd_r)``; for n > m it also holds the
+  rate of the null-space projector, so that ``s' = qdd - qdd_r`` exactly;
+* ``s = qd - qd_r``, ``u = Y(q, qd, qd_r, qdd_r) theta_hat - K_D s + J_p^T f``, with
+  ``Y theta = B qdd_r + C(q, qd) qd_r + g + d(qd)`` the generated Slotine-Li regressor
+  (``regressor_sl``, C in Christoffel form).
+
+With the true parameters theta, ``B s' + C s + K_D s = Y theta_tilde`` (theta_tilde =
+theta_hat - theta; the contact's ``J^T f`` cancels against its feed-forward), so ``V = s^T B
+s / 2 + V_theta`` has ``V' = -s^T K_D s`` when ``V_theta' = -theta_tilde^T Y^T s``.
+
+**The laws**, on the standard parameters (m, m c, the inertia about the link frame's
+origin) of the adapted links, with ``g = Y^T s`` (+ ``kappa W_f^T e``, composite):
+
+* ``none``: theta_hat fixed (the same loop, no adaptation);
+* ``gradient``: ``theta_hat' = -Gamma g`` with ``Gamma = gamma H0^-1``, H0 the Hessian of
+  ``-log det L`` at theta_hat(0) (block per link: ``H_ab = tr(L0^-1 E_a L0^-1 E_b)``,
+  ``E_a = dL/dtheta_a``), so that gamma is dimensionless; ``V_theta = theta_tilde^T H0
+  theta_tilde / (2 gamma)``;
+* ``projection``: ``gradient``, then each link projected onto ``L >= eps L0`` in Gamma's
+  metric: whitened by ``L0 = C C^T``, the metric is Frobenius's and the projection clips
+  the eigenvalues of ``C^-1 L C^-T`` at eps (Jacobi's method, five sweeps);
+* ``logdet``: the natural law on each link's pseudo-inertia ``L = [[Sigma, h], [h^T, m]]``
+  (``Sigma = tr(I)/2 1 - I``), ``L' = -gamma L G L`` with G the symmetric matrix of
+  ``tr(G L(theta)) = g^T theta`` (Lee, Wensing and Park 2019; Wensing, Kim and Slotine
+  2018): ``V_theta = sum_i D(L_i || L_hat_i) / gamma``, D the log-det Bregman divergence
+  ``log det L_hat - log det L + tr(L_hat^-1 L) - 4``. Positive definite by construction.
+
+Rotor inertia and friction (``adapt.rotor``, ``adapt.friction``) adapt as positive
+scalars: ``x' = -gamma x^2 g`` (``logdet``, the one-dimensional natural law; discretely
+``x+ = x exp(-gamma Ts x g)``), ``-gamma x0^2 g`` kept >= 0 (``gradient``) or >= eps x0
+(``projection``).
+
+**Composite** (optional): a prediction error of the filtered torques. With the momentum
+regressor ``Y_p theta = B qd`` and ``Y_beta theta = -C^T qd + g + d`` (``Bdot = C + C^T``),
+the torques ``tau = u - J_p^T f`` filtered by ``a / (s + a)`` are ``W_f theta`` with ``W_f =
+a Y_p + F[Y_beta - a Y_p]``: no acceleration is measured. ``e = W_f theta_hat - tau_f`` and
+``g += kappa W_f^T e``.
+
+**Discrete time** (Ts, the controller's sample): the log-det law as a congruence,
+``L+ = A L A^T`` with ``A = I + X + X^2 / 2``, ``X = -gamma Ts L G / 2``, the second-order
+truncation of ``exp(X)``. X is similar to the symmetric ``-gamma Ts L^1/2 G L^1/2 / 2``, so
+its eigenvalues are real, and ``1 + x + x^2 / 2 > 0`` for every real x: A is never
+singular and every L stays positive definite at every sample, whatever the step. The other
+states advance by forward Euler, as the force loop's do.
+
+Examples
+--------
+>>> import numpy as np
+>>> theta = np.array([2.0, 0.2, 0.0, 0.0, 0.1, 0.0, 0.12, 0.0, 0.0, 0.05])
+>>> L = pseudo_inertia(theta)
+>>> bool(np.all(np.linalg.eigvalsh(L) > 0)), float(L[3, 3])
+(True, 2.0)
+>>> np.allclose(theta_from_pseudo(L), theta)
+True
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from forcectrl.model.loader import ModelError, RobotModel, _regen_hint
+from forcectrl.symbolic.orientation import axis_error, orientation_error
+
+__all__ = ["DYNAMICS_LAWS", "PER_JOINT", "Adapt", "Composite", "DynamicsSettings",
+           "adapted_mask", "bregman_logdet", "dynamics_state_size", "initial_dynamics_state",
+           "logdet_metric", "parameter_metric", "pseudo_inertia", "slotine_li_step",
+           "theta_from_pseudo"]
+
+#: the laws of ``controller.dynamics.law``
+DYNAMICS_LAWS = ("none", "gradient", "projection", "logdet")
+#: standard parameters per joint (the regressor's: m, mx, my, mz, Ixx, Ixy, Iyy, Ixz, Iyz,
+#: Izz, Ia, fv, fc)
+PER_JOINT = 13
+#: (row, column) of Ixx, Ixy, Iyy, Ixz, Iyz, Izz in the 3x3 tensor
+_TENSOR = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
+#: sweeps of Jacobi's method in the projection (a 4x4 converges to double precision in 4-5)
+_JACOBI_SWEEPS = 5
+
+
+@dataclass(frozen=True)
+class Composite:
+    """The composite term of the adaptation: a prediction error of filtered torques."""
+
+    kappa: float
+    """Weight of the prediction error beside the tracking error (rad / (s N m))."""
+    filter: float
+    """Corner frequency of the first-order filter ``a / (s + a)``, Hz (a = 2 pi filter)."""
+
+
+@dataclass(frozen=True)
+class Adapt:
+    """Which standard parameters adapt (the others keep the model's values)."""
+
+    links: tuple[int, ...]
+    """The links whose parameters adapt (indices from 0)."""
+    inertial: bool = True
+    """Their ten inertial parameters (m, m c, the inertia about the link frame's origin)."""
+    rotor: bool = False
+    """Their rotor inertia Ia (kept >= 0)."""
+    friction: bool = False
+    """Their viscous and Coulomb friction fv, fc (kept >= 0)."""
+
+
+@dataclass(frozen=True)
+class DynamicsSettings:
+    """``controller.dynamics``: Slotine and Li's position loop and its adaptation law."""
+
+    law: str
+    """``none``, ``gradient``, ``projection`` or ``logdet`` (:data:`DYNAMICS_LAWS`)."""
+    gamma: float
+    """Adaptation gain (dimensionless: the metric is the log-det Hessian at theta_hat(0))."""
+    lam: float
+    """lambda (1/s): the reference velocity's pull ``v_r = pd_c + lambda (p_c - p)``."""
+    K_D: tuple[tuple[float, ...], ...]
+    """The n x n damping of ``-K_D s`` (N m s/rad): ``kd B_hat(q0)`` or the given matrix."""
+    kd: float | None
+    """The scalar ``controller.dynamics.kd`` (1/s) that gave K_D, None for a matrix."""
+    adapt: Adapt
+    """Which parameters adapt."""
+    composite: Composite | None = None
+    """The composite term (None: the tracking error alone)."""
+    epsilon: float = 0.01
+    """``projection``: the floor ``L >= epsilon L(0)`` of every adapted link."""
+
+    def vector(self) -> list[float]:
+        """Run-time parameters: gamma, lambda, K_D (row by row), epsilon, kappa, a."""
+        c = self.composite
+        return [self.gamma, self.lam, *np.ravel(self.K_D).tolist(), self.epsilon,
+                0.0 if c is None else c.kappa, 0.0 if c is None else 2 * np.pi * c.filter]
+
+    def structure(self) -> tuple:
+        """What the compiled code depends on: the law, the adapted set, the composite term's
+        presence."""
+        a = self.adapt
+        return (self.law, a.links, a.inertial, a.rotor, a.friction, self.composite is not None)
+
+
+def adapted_mask(adapt: Adapt, n: int) -> np.ndarray:
+    """Which of the 13 n standard parameters adapt (bool)."""
+    mask = np.zeros(PER_JOINT * n, dtype=bool)
+    for i in adapt.links:
+        b = PER_JOINT * i
+        mask[b:b + 10] = adapt.inertial
+        mask[b + 10] = adapt.rotor
+        mask[b + 11:b + 13] = adapt.friction
+    return mask
+
+
+def dynamics_state_size(dyn: DynamicsSettings | None, n: int) -> int:
+    """Entries the adaptation adds to the controller's state: theta_hat (13 n) and, with
+    the composite term, the filtered regressor (n x 13 n) and torques (n)."""
+    if dyn is None:
+        return 0
+    p = PER_JOINT * n
+    return p + (n * p + n if dyn.composite is not None else 0)
+
+
+def initial_dynamics_state(dyn: DynamicsSettings | None, theta0: np.ndarray) -> list[float]:
+    """theta_hat(0) (the controller model's standard parameters) and zero filter states."""
+    if dyn is None:
+        return []
+    n = theta0.size // PER_JOINT
+    return [*theta0.tolist(), *([0.0] * (dynamics_state_size(dyn, n) - theta0.size))]
+
+
+# --- the pseudo-inertia, numbers ------------------------------------------------------------
+
+def pseudo_inertia(theta: np.ndarray) -> np.ndarray:
+    """The pseudo-inertia ``[[Sigma, h], [h^T, m]]`` (..., 4, 4) of standard parameters
+    (..., 10): ``Sigma = tr(I)/2 1 - I``, I the inertia about the link frame's origin.
+
+    A body is physical exactly when it is positive semidefinite (Wensing, Kim and Slotine
+    2018)."""
+    t = np.asarray(theta, dtype=float)
+    Io = np.zeros((*t.shape[:-1], 3, 3))
+    for k, (r, c) in enumerate(_TENSOR):
+        Io[..., r, c] = Io[..., c, r] = t[..., 4 + k]
+    L = np.zeros((*t.shape[:-1], 4, 4))
+    L[..., :3, :3] = (np.trace(Io, axis1=-2, axis2=-1) / 2)[..., None, None] * np.eye(3) - Io
+    L[..., :3, 3] = L[..., 3, :3] = t[..., 1:4]
+    L[..., 3, 3] = t[..., 0]
+    return L
+
+
+def theta_from_pseudo(L: np.ndarray) -> np.ndarray:
+    """The ten standard parameters (..., 10) of a pseudo-inertia (..., 4, 4)."""
+    L = np.asarray(L, dtype=float)
+    S = L[..., :3, :3]
+    Io = np.trace(S, axis1=-2, axis2=-1)[..., None, None] * np.eye(3) - S
+    parts = [L[..., 3, 3][..., None], L[..., :3, 3]]
+    parts += [Io[..., r, c][..., None] for r, c in _TENSOR]
+    return np.concatenate(parts, axis=-1)
+
+
+def _basis() -> np.ndarray:
+    """E_a = dL/dtheta_a (10, 4, 4): the pseudo-inertia is linear in theta."""
+    return np.array([pseudo_inertia(e) for e in np.eye(10)])
+
+
+def logdet_metric(theta: np.ndarray) -> np.ndarray:
+    """The Hessian of ``-log det L(theta)`` (10 x 10): ``H_ab = tr(L^-1 E_a L^-1 E_b)``."""
+    Li = np.linalg.inv(pseudo_inertia(theta))
+    P = np.einsum("ij,ajk->aik", Li, _basis())
+    return np.einsum("aij,bji->ab", P, P)
+
+
+def bregman_logdet(L: np.ndarray, L_hat: np.ndarray) -> np.ndarray:
+    """``D(L || L_hat) = log det L_hat - log det L + tr(L_hat^-1 L) - 4`` (batched)."""
+    return (np.linalg.slogdet(L_hat)[1] - np.linalg.slogdet(L)[1]
+            + np.trace(np.linalg.solve(L_hat, L), axis1=-2, axis2=-1) - 4)
+
+
+def parameter_metric(dyn: DynamicsSettings, theta0: np.ndarray) -> dict[str, np.ndarray]:
+    """The constants of the laws, from theta_hat(0): per adapted link the inverse metric
+    ``H0^-1`` (``gradient``, ``projection``) and the Cholesky factor C of ``L0 = C C^T``
+    (``projection``); per adapted scalar its ``x0^2``.
+
+    Raises
+    ------
+    ModelError
+        When an adapted link's pseudo-inertia at theta_hat(0) is not positive definite (a
+        massless link: the metric is not defined there), or an adapted scalar is not > 0.
+    """
+    out: dict[str, Any] = {"Hinv": {}, "C": {}}
+    for i in dyn.adapt.links:
+        t = theta0[PER_JOINT * i:PER_JOINT * i + 10]
+        if dyn.adapt.inertial:
+            lam = np.linalg.eigvalsh(pseudo_inertia(t))
+            if not lam.min() > 1e-12 * max(1.0, lam.max()):
+                raise ModelError(f"link {i + 1}'s pseudo-inertia is not positive definite in "
+                                 f"the controller's model (smallest eigenvalue "
+                                 f"{lam.min():.3g}: a massless or flat link), so its "
+                                 f"parameters have no log-det metric to adapt in; leave it "
+                                 f"out of controller.dynamics.adapt.links")
+            out["Hinv"][i] = np.linalg.inv(logdet_metric(t))
+            out["C"][i] = np.linalg.cholesky(pseudo_inertia(t))
+    mask = adapted_mask(dyn.adapt, theta0.size // PER_JOINT)
+    for j in np.flatnonzero(mask):
+        if j % PER_JOINT >= 10 and not theta0[j] > 0:
+            raise ModelError(f"parameter {j % PER_JOINT} of link {j // PER_JOINT + 1} "
+                             f"(rotor inertia or friction) is {theta0[j]:g} in the "
+                             f"controller's model: a positive scalar adapts only from a "
+                             f"positive estimate")
+    return out
+
+
+# --- the pseudo-inertia, symbols ------------------------------------------------------------
+
+def _pseudo_sx(t: ca.SX) -> ca.SX:
+    """:func:`pseudo_inertia` of ten symbols."""
+    Io = [[None] * 3 for _ in range(3)]
+    for k, (r, c) in enumerate(_TENSOR):
+        Io[r][c] = Io[c][r] = t[4 + k]
+    half = (Io[0][0] + Io[1][1] + Io[2][2]) / 2
+    L = ca.SX(4, 4)
+    for r in range(3):
+        for c in range(3):
+            L[r, c] = (half if r == c else 0) - Io[r][c]
+        L[r, 3] = L[3, r] = t[1 + r]
+    L[3, 3] = t[0]
+    return L
+
+
+def _theta_sx(L: ca.SX) -> ca.SX:
+    """:func:`theta_from_pseudo` of a symbolic 4 x 4 (its upper triangle is read)."""
+    tr = L[0, 0] + L[1, 1] + L[2, 2]
+    Io = [[(tr if r == c else 0) - L[min(r, c), max(r, c)] for c in range(3)]
+          for r in range(3)]
+    return ca.vertcat(L[3, 3], L[0, 3], L[1, 3], L[2, 3], *(Io[r][c] for r, c in _TENSOR))
+
+
+def _dual_sx(g: ca.SX) -> ca.SX:
+    """The symmetric G with ``tr(G L(theta)) = g^T theta`` for every theta (4 x 4).
+
+    With ``G_I`` the symmetric matrix of ``tr(G_I I) = g_I^T (Ixx, Ixy, ...)``, the inertia
+    block is ``tr(G_I) 1 - G_I`` (since ``I = tr(Sigma) 1 - Sigma``), the first moments
+    take ``g_h / 2`` off the diagonal and the mass ``g_m``."""
+    GI = [[None] * 3 for _ in range(3)]
+    for k, (r, c) in enumerate(_TENSOR):
+        GI[r][c] = GI[c][r] = g[4 + k] if r == c else g[4 + k] / 2
+    tr = GI[0][0] + GI[1][1] + GI[2][2]
+    G = ca.SX(4, 4)
+    for r in range(3):
+        for c in range(3):
+            G[r, c] = (tr if r == c else 0) - GI[r][c]
+        G[r, 3] = G[3, r] = g[1 + r] / 2
+    G[3, 3] = g[0]
+    return G
+
+
+def _logdet_step(t: ca.SX, g: ca.SX, h: ca.SX) -> ca.SX:
+    """One sample of ``L' = -gamma L G L`` as the congruence ``A L A^T``, ``A = I + X +
+    X^2/2``, ``X = -h L G / 2`` (h = gamma Ts): positive definite for every step."""
+    L = _pseudo_sx(t)
+    X = -h / 2 * (L @ _dual_sx(g))
+    A = ca.SX.eye(4) + X + (X @ X) / 2
+    return _theta_sx(A @ L @ A.T)
+
+
+def _jacobi(M: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Eigenvalues (diagonal, 4) and eigenvectors (columns) of a symmetric 4 x 4 by
+    :data:`_JACOBI_SWEEPS` cyclic sweeps of Jacobi rotations (Golub and Van Loan 8.5)."""
+    A = [[M[r, c] for c in range(4)] for r in range(4)]
+    V = [[ca.SX(1.0 if r == c else 0.0) for c in range(4)] for r in range(4)]
+    for _ in range(_JACOBI_SWEEPS):
+        for p in range(3):
+            for q in range(p + 1, 4):
+                d, apq = A[q][q] - A[p][p], A[p][q]
+                den = ca.fabs(d) + ca.sqrt(d * d + 4 * apq * apq)
+                t = ca.if_else(den > 0, 2 * apq * ca.if_else(d >= 0, 1, -1) / den, 0)
+                c = 1 / ca.sqrt(1 + t * t)
+                s = t * c
+                for r in range(4):  # A J, V J
+                    A[r][p], A[r][q] = c * A[r][p] - s * A[r][q], s * A[r][p] + c * A[r][q]
+                    V[r][p], V[r][q] = c * V[r][p] - s * V[r][q], s * V[r][p] + c * V[r][q]
+                for r in range(4):  # J^T A
+                    A[p][r], A[q][r] = c * A[p][r] - s * A[q][r], s * A[p][r] + c * A[q][r]
+    return ca.vertcat(*(A[k][k] for k in range(4))), ca.blockcat(V)
+
+
+def _project(t: ca.SX, C: np.ndarray, eps: ca.SX) -> ca.SX:
+    """theta of the nearest ``L >= eps L0`` in the metric of ``L0 = C C^T``: in ``M = C^-1 L
+    C^-T`` the metric is Frobenius's, so the eigenvalues of M below eps are raised to it
+    (``M + V max(eps - lambda, 0) V^T``: M itself where nothing is below)."""
+    Ci = ca.DM(np.linalg.inv(C))
+    M = Ci @ _pseudo_sx(t) @ Ci.T
+    M = (M + M.T) / 2
+    lam, V = _jacobi(M)
+    lift = V @ ca.diag(ca.fmax(eps - lam, 0)) @ V.T
+    return _theta_sx(ca.DM(C) @ (M + lift) @ ca.DM(C).T)
+
+
+def _advance(dyn: DynamicsSettings, metric: dict, theta0: np.ndarray, th: ca.SX, g: ca.SX,
+             gamma: ca.SX, Ts: ca.SX, eps: ca.SX) -> ca.SX:
+    """theta_hat after one sample of the law, from the gradient g (13 n)."""
+    if dyn.law == "none":
+        return th
+    n = theta0.size // PER_JOINT
+    out = [th[k] for k in range(th.numel())]
+    for i in dyn.adapt.links:
+        b = PER_JOINT * i
+        ti, gi = th[b:b + 10], g[b:b + 10]
+        if dyn.adapt.inertial:
+            if dyn.law == "logdet":
+                new = _logdet_step(ti, gi, gamma * Ts)
+            else:
+                new = ti - gamma * Ts * (ca.DM(metric["Hinv"][i]) @ gi)
+                if dyn.law == "projection":
+                    new = _project(new, metric["C"][i], eps)
+            out[b:b + 10] = [new[k] for k in range(10)]
+    mask = adapted_mask(dyn.adapt, n)
+    for j in np.flatnonzero(mask):
+        if j % PER_JOINT < 10:
+            continue
+        x, x0 = th[int(j)], float(theta0[j])
+        if dyn.law == "logdet":
+            out[j] = x * ca.exp(-gamma * Ts * x * g[int(j)])
+        else:
+            floor = eps * x0 if dyn.law == "projection" else 0
+            out[j] = ca.fmax(floor, x - gamma * Ts * x0 ** 2 * g[int(j)])
+    return ca.vertcat(*out)
+
+
+# --- the loop ------------------------------------------------------------------------------
+
+def _reference_velocity(model: RobotModel, orientation: str) -> ca.Function:
+    """``(q, qd, p_c, pd_c, pdd_c, R_d, q_post, lambda, k_post) -> (qd_r, qdd_r, J_p)``:
+    the reference velocity of the task and its exact time derivative (see the module
+    docstring)."""
+    n = model.n
+    q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    p_c, pd_c, pdd_c = (ca.SX.sym(k, 3) for k in ("p_c", "pd_c", "pdd_c"))
+    R_d, q_post = ca.SX.sym("R_d", 3, 3), ca.SX.sym("q_post", n)
+    lam, k_post = ca.SX.sym("lambda"), ca.SX.sym("k_post")
+    out = model.functions["terms"](q=q, qd=qd)
+    J_p = out["J"]
+    v, J = pd_c + lam * (p_c - out["p"]), J_p
+    if orientation == "full":
+        v = ca.vertcat(v, lam * orientation_error(R_d=R_d, R_e=out["R"]))
+        J = ca.vertcat(J_p, out["Jg"][3:, :])
+    elif orientation == "axis":
+        S = out["R"][:, :2].T
+        v = ca.vertcat(v, lam * (S @ axis_error(R_d, out["R"])))
+        J = ca.vertcat(J_p, S @ out["Jg"][3:, :])
+    if J.shape[0] == n:
+        qd_r = ca.solve(J, v)
+    else:
+        qd_0 = k_post * (q_post - q)
+        Jp = J.T @ ca.solve(J @ J.T, ca.SX.eye(J.shape[0]))
+        qd_r = Jp @ v + qd_0 - Jp @ (J @ qd_0)
+    qdd_r = ca.jtimes(qd_r, ca.vertcat(q, p_c, pd_c), ca.vertcat(qd, pd_c, pdd_c))
+    return ca.Function("reference_velocity",
+                       [q, qd, p_c, pd_c, pdd_c, R_d, q_post, lam, k_post], [qd_r, qdd_r, J_p],
+                       ["q", "qd", "p_c", "pd_c", "pdd_c", "R_d", "q_post", "lambda",
+                        "k_post"], ["qd_r", "qdd_r", "J_p"], {"cse": True})
+
+
+def _composite(Ysl: ca.Function, q: ca.SX, qd: ca.SX, tau: ca.SX, z: ca.SX, a: ca.SX,
+               Ts: ca.SX, p: int) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """The filtered regressor ``W_f = a Y_p + Z`` and torque ``tau_f`` (the states ``z =
+    [Z (n x p, column-major), tau_f]``) and the states after the sample (forward Euler of
+    ``Z' = a (Y_beta - a Y_p - Z)``, ``tau_f' = a (tau - tau_f)``)."""
+    n = q.numel()
+    zero = ca.SX.zeros(n)
+    g = Ysl(q, zero, zero, zero)
+    Y_p = Ysl(q, zero, zero, qd) - g                       # Y_p theta = B qd
+    v = ca.SX.sym("v", n)
+    Yv = ca.reshape(Ysl(q, zero, zero, v) - g, -1, 1)
+    Bdot = ca.reshape(ca.substitute(ca.jtimes(Yv, q, qd), v, qd), n, p)  # (Bdot qd) theta
+    Y_beta = Ysl(q, qd, qd, zero) - Bdot                   # -C^T qd + g + d
+    Z, tau_f = ca.reshape(z[:n * p], n, p), z[n * p:]
+    W_f = a * Y_p + Z
+    z_next = ca.vertcat(ca.reshape(Z + Ts * a * (Y_beta - a * Y_p - Z), -1, 1),
+                        tau_f + Ts * a * (tau - tau_f))
+    return W_f, tau_f, z_next
+
+
+def slotine_li_step(model: RobotModel, orientation: str, dyn: DynamicsSettings,
+                    theta0: np.ndarray) -> ca.Function:
+    """The position loop and the adaptation of one sample (see the module docstring).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The controller's model: its ``terms`` and ``regressor_sl``.
+    orientation : str
+        The task: ``none``, ``full`` or ``axis``.
+    dyn : DynamicsSettings
+        The law and what adapts (its numbers are run-time parameters).
+    theta0 : ndarray
+        theta_hat(0) (13 n): the metric's constants come from it.
+
+    Returns
+    -------
+    casadi.Function
+        ``(q, qd, f, p_c, pd_c, pdd_c, R_d, q_post, k_post, Ts, th, dp) -> (u, th_next, s)``
+        with ``th`` the adaptation's state (:func:`dynamics_state_size`) and ``dp`` the
+        vector :meth:`DynamicsSettings.vector`.
+
+    Raises
+    ------
+    ModelError
+        When the model has no Slotine-Li regressor (generated by an older modelgen) or an
+        adapted link no metric (:func:`parameter_metric`).
+    """
+    if "regressor_sl" not in model.functions:
+        raise ModelError(f"{model.folder} has no regressor_sl function (generated before "
+                         f"controller.dynamics existed); "
+                         f"{_regen_hint(model.folder, model.manifest)}")
+    n, p = model.n, PER_JOINT * model.n
+    metric = parameter_metric(dyn, theta0)
+    q, qd, f = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("f", 3)
+    p_c, pd_c, pdd_c = (ca.SX.sym(k, 3) for k in ("p_c", "pd_c", "pdd_c"))
+    R_d, q_post, k_post, Ts = (ca.SX.sym("R_d", 3, 3), ca.SX.sym("q_post", n),
+                               ca.SX.sym("k_post"), ca.SX.sym("Ts"))
+    th = ca.SX.sym("th", dynamics_state_size(dyn, n))
+    dp = ca.SX.sym("dp", len(dyn.vector()))
+    gamma, lam = dp[0], dp[1]
+    K_D = ca.reshape(dp[2:2 + n * n], n, n).T  # row by row
+    eps, kappa, a = dp[2 + n * n], dp[3 + n * n], dp[4 + n * n]
+    qd_r, qdd_r, J_p = _reference_velocity(model, orientation)(
+        q, qd, p_c, pd_c, pdd_c, R_d, q_post, lam, k_post)
+    Ysl = model.functions["regressor_sl"]
+    Y = Ysl(q, qd, qd_r, qdd_r)
+    theta_hat = th[:p]
+    s = qd - qd_r
+    u = Y @ theta_hat - K_D @ s + J_p.T @ f
+    grad = Y.T @ s
+    rest = ca.SX(0, 1)
+    if dyn.composite is not None:
+        W_f, tau_f, rest = _composite(Ysl, q, qd, u - J_p.T @ f, th[p:], a, Ts, p)
+        grad = grad + kappa * (W_f.T @ (W_f @ theta_hat - tau_f))
+    th_next = ca.vertcat(_advance(dyn, metric, theta0, theta_hat, grad, gamma, Ts, eps), rest)
+    return ca.Function("slotine_li_step",
+                       [q, qd, f, p_c, pd_c, pdd_c, R_d, q_post, k_post, Ts, th, dp],
+                       [u, th_next, s],
+                       ["q", "qd", "f", "p_c", "pd_c", "pdd_c", "R_d", "q_post", "k_post", "Ts",
+                        "th", "dp"], ["u", "th_next", "s"], {"cse": True})
