@@ -205,8 +205,8 @@ def run_structure(model: RobotModel, sc: Scenario) -> tuple:
     every generated file), the force law, the tooth timing, Ts, substeps and the plant's
     integrator, the chunk length, the task orientation, where the force loop acts, whether
     the contact has friction, which joints have stops and the adaptation's law and
-    adapted set (:meth:`~forcectrl.closedloop.dynamics.DynamicsSettings.structure`). Everything else (gains,
-    stiffness, plane, friction coefficient, start, tooth peak, threshold, segment, R_d, the
+    adapted set (:meth:`~forcectrl.closedloop.dynamics.DynamicsSettings.structure`).
+    Everything else (gains, stiffness, plane, friction coefficient, start, tooth peak, threshold, segment, R_d, the
     normal and its estimator's gains, the stops' limits) is a run-time value of the same
     compiled run."""
     f = sc.force
