@@ -206,9 +206,9 @@ def run_structure(model: RobotModel, sc: Scenario) -> tuple:
     integrator, the chunk length, the task orientation, where the force loop acts, whether
     the contact has friction, which joints have stops and the adaptation's law and
     adapted set (:meth:`~forcectrl.closedloop.dynamics.DynamicsSettings.structure`).
-    Everything else (gains, stiffness, plane, friction coefficient, start, tooth peak, threshold, segment, R_d, the
-    normal and its estimator's gains, the stops' limits) is a run-time value of the same
-    compiled run."""
+    Everything else (gains, stiffness, plane, friction coefficient, start, tooth peak,
+    threshold, segment, R_d, the normal and its estimator's gains, the stops' limits, the
+    adaptation's gains) is a run-time value of the same compiled run."""
     f = sc.force
     manifest = run_structure_digest(model)
     ps = sc.plant
