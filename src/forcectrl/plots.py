@@ -22,7 +22,8 @@ from forcectrl.analysis import SPRResult, re_G
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["Run", "plane_frame", "plot_comparison", "plot_result", "plot_spr", "plot_sweep"]
+__all__ = ["Run", "plane_frame", "plot_comparison", "plot_dynamics", "plot_result", "plot_spr",
+           "plot_sweep"]
 
 
 class Run(Protocol):
@@ -232,6 +233,51 @@ def plot_spr(spr: SPRResult, path: str | Path | None = None):
                          f"lambda3 = {spr.lambda3:g}, k = {spr.k:g}: "
                          f"{'SPR' if spr.spr else 'not SPR'}")
     axes[0, 0].legend(fontsize=8)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return fig
+
+
+def plot_dynamics(r: Any, path: str | Path | None = None):
+    """The adaptation of a run with ``controller.dynamics``: the adapted links' masses
+    against the plant's (dashed), each adapted link's pseudo-inertia against its start (the
+    smallest eigenvalue of ``L0^-1/2 L_hat L0^-1/2``: > 0 is physical), and the Lyapunov
+    function V with ``V(0) - int s^T K_D s``, which it follows in continuous time
+    (:mod:`forcectrl.closedloop.adaptation`); PNG if path."""
+    from forcectrl.closedloop.adaptation import lyapunov, true_parameters
+    from forcectrl.closedloop.dynamics import PER_JOINT, pseudo_inertia
+
+    sc, th = r.scenario, r.theta_dyn
+    dyn = sc.dynamics
+    theta = true_parameters(sc)
+    fig, (ax_m, ax_l, ax_v) = plt.subplots(1, 3, figsize=(15, 4.2))
+    for i in dyn.adapt.links:
+        b = PER_JOINT * i
+        line, = ax_m.plot(r.t, th[:, b], label=f"m{i + 1}")
+        if theta is not None:
+            ax_m.axhline(theta[b], ls="--", color=line.get_color(), lw=0.8)
+        Ci = np.linalg.inv(np.linalg.cholesky(pseudo_inertia(th[0, b:b + 10])))
+        lam = np.linalg.eigvalsh(Ci @ pseudo_inertia(th[:, b:b + 10]) @ Ci.T).min(axis=1)
+        ax_l.plot(r.t, lam, label=f"link {i + 1}")
+    ax_m.set_title(f"adapted masses ({dyn.law}; dashed: the plant's)")
+    ax_m.set_ylabel("kg")
+    ax_l.set_title("min eig of L0^-1/2 L_hat L0^-1/2")
+    ax_l.axhline(0, color="k", lw=0.8)
+    if theta is not None:
+        lyap = lyapunov(sc, r.t, r.q, r.s_dyn, th, theta)
+        ax_v.plot(r.t, lyap["V"], label="V = s^T B s / 2 + V_theta")
+        ax_v.plot(r.t, lyap["V"][0] - lyap["dissipated"], "--",
+                  label="V(0) - int s^T K_D s")
+        ax_v.legend()
+    ax_v.set_title("Lyapunov function")
+    ax_v.set_ylabel("J")
+    for ax in (ax_m, ax_l, ax_v):
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+    ax_m.legend()
+    ax_l.legend()
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=110)

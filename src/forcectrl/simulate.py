@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from forcectrl.analysis import analyze, gain_warnings
+from forcectrl.closedloop.adaptation import dynamics_metrics
 from forcectrl.closedloop.limits import limit_events, limit_warning, stop_events, stop_warning
 from forcectrl.closedloop.runs import (
     CHUNK,
@@ -171,6 +172,15 @@ def compute_metrics(r: Result) -> dict[str, Any]:
     tang = np.abs((r.p_d - r.p) @ P.T).max(axis=1)
     late = r.t >= 1.0
     out["tangential_max_error"] = float(tang[late].max()) if late.any() else None
+    # the length of the in-plane error (m), RMS over the samples before the contact and
+    # from it to the end
+    e_in = np.linalg.norm((r.p_d - r.p) @ P.T, axis=1)
+    tc = out["t_contact"]
+    before = r.t < tc if tc is not None else np.ones(r.t.size, dtype=bool)
+    out["in_plane_rms_before_contact"] = (float(np.sqrt(np.mean(e_in[before] ** 2)))
+                                          if before.any() else None)
+    out["in_plane_rms_after_contact"] = (float(np.sqrt(np.mean(e_in[~before] ** 2)))
+                                         if (~before).any() else None)
     # |e_O| (about half the rotation angle) for the pose; |z_e x z_d| (the sine of the
     # approach axis' angle) for the axis task
     out["orientation_max_error"] = (float(np.linalg.norm(r.e_o, axis=1).max())
@@ -398,6 +408,8 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
         cols["n_hat"] = np.full((kept, 3), np.nan)
     r = Result(sc, **cols)
     r.metrics = compute_metrics(r)
+    if sc.dynamics is not None:  # from the log and the plant's own regressor
+        r.metrics["dynamics"] = dynamics_metrics(sc, r.t, r.q, r.s_dyn, r.theta_dyn)
     r.metrics["contact"] = r.metrics["t_contact"] is not None
     r.metrics["warnings"] = gain_warnings(sc)
     # where the run started: the inverse kinematics' seed (start.seed, or the one found)

@@ -62,6 +62,10 @@ def write_result(r: Result, folder: Path, figure: bool = True) -> None:
     (folder / "metrics.json").write_text(json.dumps(r.metrics, indent=2) + "\n")
     if figure:
         r.plot(folder / "figure.png")
+        if r.theta_dyn is not None:
+            from forcectrl.plots import plot_dynamics
+
+            plot_dynamics(r, folder / "dynamics.png")
 
 
 def _print_metrics(name: str, m: dict) -> None:
@@ -72,6 +76,13 @@ def _print_metrics(name: str, m: dict) -> None:
         if k == "integration":
             how = "given" if v["substeps_given"] else "chosen to resolve the contact"
             print(f"  {k:<24} {v['integrator']}, {v['substeps']} substeps ({how})")
+            continue
+        if isinstance(v, dict):  # dynamics: its numbers one a line, the Lyapunov's too
+            flat = {f"{k}.{a}": b for a, b in v.items() if not isinstance(b, dict)}
+            flat.update({f"{k}.{a}.{c}": d for a, b in v.items() if isinstance(b, dict)
+                         for c, d in b.items()})
+            for name, x in flat.items():
+                print(f"  {name:<24} {x if x is None or isinstance(x, str) else f'{x:.6g}'}")
             continue
         shown = v if v is None or isinstance(v, bool | list) else f"{v:.6g}"
         print(f"  {k:<24} {shown}")
@@ -133,7 +144,8 @@ def _key_value(source: str, item: str, usage: str) -> tuple[str, str]:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     sc = _scenario(args)
-    names = ["trajectory.npz", "metrics.json"] + ([] if args.no_figure else ["figure.png"])
+    names = ["trajectory.npz", "metrics.json"] + ([] if args.no_figure else ["figure.png"]) + (
+        ["dynamics.png"] if sc.dynamics is not None and not args.no_figure else [])
     plan = plan_output(args.out or f"out/{sc.name}", force=args.force, expect=names,
                        inputs=scenario_inputs(args.scenario, sc))
     bar = ProgressBar(args.quiet)
@@ -143,8 +155,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         bar.close()
     write_folder(plan, lambda tmp: write_result(r, tmp, figure=not args.no_figure))
     _print_metrics(r.scenario.name, r.metrics)
-    files = "trajectory.npz, metrics.json" + ("" if args.no_figure else ", figure.png")
-    print(f"wrote {plan.path}: {files}")
+    print(f"wrote {plan.path}: {', '.join(names)}")
     return 0
 
 
