@@ -17,6 +17,12 @@ Then the cost of the world that pushes back (issue 28), per sample of the compil
 against the plain loop in the same process: friction at the contact, the force loop on the
 normal, and the normal estimator on a tilted plane with friction; and the operations of one
 controller step (the exported C's) per force-axes mode.
+
+Last, the controller step with adapted dynamics (``controller.dynamics``, issue 35) against
+the fixed-model step, both compiled to C and timed in a C loop on the thread's CPU clock,
+and per sample of the whole compiled closed loop (``python -m benchmarks.closed_loop``
+prints all; ``dynamics_costs`` alone: ``python -c "from benchmarks.closed_loop import
+dynamics_costs; dynamics_costs('paper_adaptive')"``).
 """
 
 from __future__ import annotations
@@ -40,6 +46,107 @@ def main() -> None:
         bench(name)
     for name in names:
         contact_costs(name)
+    for name in [*dict.fromkeys([*names, "ur5_adaptive"])]:
+        dynamics_costs(name)
+
+
+#: the adaptive-dynamics settings timed by :func:`dynamics_costs` (``controller.dynamics``)
+DYNAMICS = {"logdet": {"law": "logdet"}, "gradient": {"law": "gradient"},
+            "projection": {"law": "projection"}, "none": {"law": "none"},
+            "logdet + composite": {"law": "logdet", "composite": {"kappa": 1e-3}}}
+
+#: a C loop timing one controller step: best of 7 runs of `reps` calls, thread CPU time
+_STEP_TIMER = r"""#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <time.h>
+#include "step.h"
+static double cpu_s(void) {
+    struct timespec t; clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return t.tv_sec + 1e-9 * t.tv_nsec;
+}
+int main(void) {
+    static double q[NQ], qd[NQ], f[3], s[NS], prm[NP], u[NQ], s_next[NS], o1[3], o2[3],
+        o3[NQ], w[step_SZ_W + 1], sink = 0;
+    static const double s0[NS] = S0, p0[NP] = P0;
+    static casadi_int iw[step_SZ_IW + 1];
+    double best = 1e30;
+    for (int run = 0; run < 7; ++run) {
+        double t0 = cpu_s();
+        for (long r = 0; r < REPS; ++r) {
+            for (int i = 0; i < NQ; ++i) { q[i] = 0.3 + 0.1 * i + 1e-7 * r; qd[i] = 0.01 * i; }
+            f[2] = -1e-6 * (r % 1000);
+            for (int i = 0; i < NS; ++i) s[i] = s0[i];
+            for (int i = 0; i < NP; ++i) prm[i] = p0[i];
+            const double *arg[5] = {q, qd, f, s, prm};
+            double *res[5] = {u, s_next, o1, o2, o3};
+            step(arg, res, iw, w, 0);
+            sink += u[0];
+        }
+        double dt = (cpu_s() - t0) / REPS;
+        if (dt < best) best = dt;
+    }
+    printf("%.1f %g\n", 1e9 * best, sink);
+    return 0;
+}
+"""
+
+
+def step_ns(step, s0: np.ndarray, p0: np.ndarray, reps: int = 20000) -> float:
+    """CPU ns per call of a controller step compiled to C (gcc -O3 -march=native, the flags
+    of the compiled runs), timed in C; the inputs change a little at every call."""
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    import casadi as ca
+
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        cg = ca.CodeGenerator("step.c", {"with_header": True})
+        ins = step.sx_in()
+        cg.add(ca.Function("step", ins, step(*ins), {"cse": True}))
+        cg.generate(str(work) + "/")
+        nums = lambda a: "{" + ", ".join(repr(float(x)) for x in a) + "}"  # noqa: E731
+        (work / "main.c").write_text(
+            f"#define NQ {step.size1_in(0)}\n#define NS {s0.size}\n#define NP {p0.size}\n"
+            f"#define REPS {reps}\n#define S0 {nums(s0)}\n#define P0 {nums(p0)}\n"
+            + _STEP_TIMER)
+        exe = work / "t"
+        subprocess.run(["gcc", "-O3", "-march=native", "-std=c99", str(work / "main.c"),
+                        str(work / "step.c"), "-lm", "-o", str(exe)], check=True)
+        out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+    return float(out.split()[0])
+
+
+def dynamics_costs(name: str) -> None:
+    """The controller step with adapted dynamics (:data:`DYNAMICS`) against the fixed-model
+    step of eq. (8), each compiled to C and timed there (issue 35's bound: 3x), and per
+    sample of the whole compiled closed loop."""
+    from forcectrl.closedloop.sample import controller_params, initial_controller_state
+
+    base = load_scenario(name)
+    model = load_model(base.robot)
+    n = model.n
+    print(f"{name}: the controller step with adapted dynamics (lambda 50, kd 50)")
+    first = None
+    for label, dyn in {"fixed model (eq. (8))": None, **DYNAMICS}.items():
+        sc = base if dyn is None else base.with_overrides(**{
+            "controller.dynamics": {"gamma": 1, "lambda": 50, "kd": 50, **dyn}})
+        step = reference_controller_step(
+            model, sc.gains.law, sc.force, orientation=sc.orientation, axes=sc.force_axes.mode,
+            dynamics=sc.dynamics, theta0=model.parameters.values if sc.dynamics else None)
+        ops = step.n_instructions() - step.nnz_in() - step.nnz_out()
+        ns = step_ns(step, np.array(initial_controller_state(sc)),
+                     np.array(controller_params(sc)))
+        sc = resolve_substeps(sc)
+        run = compiled_run(model, sc)
+        s0, prm = initial_closed_loop_state(sc), np.array(run_params(sc))
+        P = np.asfortranarray(np.repeat(prm[:, None], CHUNK, axis=1))
+        cpu = min(_cpu(lambda run=run, s0=s0, P=P: run(s0, P)) for _ in range(10)) / CHUNK
+        first = first or (ns, cpu)
+        print(f"  {label:24s} step {ns:7.0f} ns CPU ({ns / first[0]:4.2f}x), {ops:6d} "
+              f"operations; closed loop {cpu * 1e9:6.0f} ns per sample "
+              f"({cpu / first[1]:4.2f}x); n = {n}")
 
 
 #: the variants of :func:`contact_costs`: overrides on the scenario

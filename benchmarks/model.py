@@ -16,6 +16,8 @@ rnea        rnea
 fd          aba
 regressor   computeJointTorqueRegressor (ours has 13 columns per joint: Pinocchio's 10 plus
             rotor inertia, viscous and Coulomb friction)
+regressor_  computeJointTorqueRegressor: Pinocchio has no Slotine-Li regressor
+sl          Y(q, qd, qd_r, qdd_r), so its plain regressor stands beside ours
 B+C+g       crba + computeCoriolisMatrix + computeGeneralizedGravity
 terms       the above + computeJointJacobiansTimeVariation + frame placement, Jacobian and
             its time variation (p, J, Jdot of the tool)
@@ -58,12 +60,14 @@ from modelgen.emit import generate
 from modelgen.spec import load_spec, shipped_robots, shipped_spec_path
 from tests.conftest import TEST_SPECS, example_robot_data
 
-FUNCS = ("terms", "B", "C", "g", "nle", "rnea", "fd", "regressor")
+FUNCS = ("terms", "B", "C", "g", "nle", "rnea", "fd", "regressor", "regressor_sl")
 PIN = {"B": "crba(model, data, q)", "C": "computeCoriolisMatrix(model, data, q, v)",
        "g": "computeGeneralizedGravity(model, data, q)",
        "nle": "nonLinearEffects(model, data, q, v)", "rnea": "rnea(model, data, q, v, a)",
        "fd": "aba(model, data, q, v, a)",
        "regressor": "computeJointTorqueRegressor(model, data, q, v, a)",
+       # Pinocchio has no Slotine-Li regressor (four inputs): its own regressor stands beside
+       "regressor_sl": "computeJointTorqueRegressor(model, data, q, v, a)",
        "B+C+g": "crba(model, data, q); computeCoriolisMatrix(model, data, q, v); "
                 "computeGeneralizedGravity(model, data, q)",
        "terms": "crba(model, data, q); computeCoriolisMatrix(model, data, q, v); "
@@ -103,7 +107,7 @@ static void inputs(long r, const double *q0, const double *v0) {
 #define BENCH(NAME, BODY) double bench_##NAME(long reps, const double *q0, const double *v0) { \
     double best = 1e30; int run; long r; \
     for (run = 0; run < 7; ++run) { double t0 = cpu_s(), dt; \
-        for (r = 0; r < reps; ++r) { const double *arg[3] = {qq, vv, aa}; \
+        for (r = 0; r < reps; ++r) { const double *arg[4] = {qq, vv, aa, aa}; \
             double *res[NRES]; int k; for (k = 0; k < NRES; ++k) res[k] = out[k]; \
             inputs(r, q0, v0); BODY; sink += out[0][0]; } \
         dt = (cpu_s() - t0) / reps; if (dt < best) best = dt; } \
@@ -187,7 +191,8 @@ int main(int argc, char **argv) {
 
 
 def _gen_benches(robot: str) -> str:
-    nargs = {"terms": 2, "B": 1, "C": 2, "g": 1, "nle": 2, "rnea": 3, "fd": 3, "regressor": 3}
+    nargs = {"terms": 2, "B": 1, "C": 2, "g": 1, "nle": 2, "rnea": 3, "fd": 3, "regressor": 3,
+             "regressor_sl": 4}
     out = [f"BENCH({f}, {robot}_{f}(arg, res, iw, w, 0))" for f in FUNCS if f in nargs]
     out.append(f"BENCH(BCg, {robot}_B(arg, res, iw, w, 0); res[0] = out[1];"
                f" {robot}_C(arg, res, iw, w, 0); res[0] = out[2]; {robot}_g(arg, res, iw, w, 0))")
@@ -264,6 +269,7 @@ def _pin_python(model, frame_id: int, reps: int) -> dict[str, float]:
              "rnea": lambda q, v: pin.rnea(model, data, q, v, a),
              "fd": lambda q, v: pin.aba(model, data, q, v, a),
              "regressor": lambda q, v: pin.computeJointTorqueRegressor(model, data, q, v, a)}
+    calls["regressor_sl"] = calls["regressor"]  # Pinocchio has no Slotine-Li regressor
     calls["B+C+g"] = lambda q, v: (calls["B"](q, v), calls["C"](q, v), calls["g"](q, v))
 
     def terms(q, v):

@@ -35,7 +35,7 @@ origin) of the adapted links, with ``g = Y^T s`` (+ ``kappa W_f^T e``, composite
 * ``projection``: ``gradient``, then each link projected onto ``L >= eps L0`` in Gamma's
   metric: whitened by ``L0 = C C^T``, the metric is Frobenius's and the projection clips
   the eigenvalues of ``C^-1 L C^-T`` at eps (Jacobi's method, five sweeps);
-* ``logdet``: the natural law on each link's pseudo-inertia ``L = [[Sigma, h], [h^T, m]]``
+* ``logdet`` (the default): the natural law on each link's pseudo-inertia ``L = [[Sigma, h], [h^T, m]]``
   (``Sigma = tr(I)/2 1 - I``), ``L' = -gamma L G L`` with G the symmetric matrix of
   ``tr(G L(theta)) = g^T theta`` (Lee, Wensing and Park 2019; Wensing, Kim and Slotine
   2018): ``V_theta = sum_i D(L_i || L_hat_i) / gamma``, D the log-det Bregman divergence
@@ -53,11 +53,12 @@ a Y_p + F[Y_beta - a Y_p]``: no acceleration is measured. ``e = W_f theta_hat - 
 ``g += kappa W_f^T e``.
 
 **Discrete time** (Ts, the controller's sample): the log-det law as a congruence,
-``L+ = A L A^T`` with ``A = I + X + X^2 / 2``, ``X = -gamma Ts L G / 2``, the second-order
-truncation of ``exp(X)``. X is similar to the symmetric ``-gamma Ts L^1/2 G L^1/2 / 2``, so
-its eigenvalues are real, and ``1 + x + x^2 / 2 > 0`` for every real x: A is never
-singular and every L stays positive definite at every sample, whatever the step. The other
-states advance by forward Euler, as the force loop's do.
+``L+ = A L A^T`` with ``A = I - h L G / 2`` (h = gamma Ts), which agrees with
+``L - h L G L`` to first order (forward Euler, as the other states advance). ``L G`` is
+similar to the symmetric ``L^1/2 G L^1/2``, so its eigenvalues are real and bounded by
+``sqrt(tr((L G)^2))``; h is capped so that they stay within +-1/2 of ``h L G / 2``
+(:func:`_logdet_step`), so A is never singular and every L stays positive definite at every
+sample, whatever the step.
 
 Examples
 --------
@@ -309,12 +310,19 @@ def _dual_sx(g: ca.SX) -> ca.SX:
 
 
 def _logdet_step(t: ca.SX, g: ca.SX, h: ca.SX) -> ca.SX:
-    """One sample of ``L' = -gamma L G L`` as the congruence ``A L A^T``, ``A = I + X +
-    X^2/2``, ``X = -h L G / 2`` (h = gamma Ts): positive definite for every step."""
+    """One sample of ``L' = -gamma L G L`` (h = gamma Ts) as the congruence ``A L A^T`` with
+    ``A = I - h' L G / 2``: ``L+ = L - h' S + h'^2 P S / 4``, ``P = L G``, ``S = P L``.
+
+    The eigenvalues of ``P`` are real (it is similar to ``L^1/2 G L^1/2``) and bounded by
+    ``rho = sqrt(tr(P^2))``, so with ``h' = h min(1, 1 / (h rho))`` those of ``h' P / 2``
+    lie within +-1/2: A is never singular and L+ is positive definite for every step
+    (``h' = h`` unless one step would change L by its own size)."""
     L = _pseudo_sx(t)
-    X = -h / 2 * (L @ _dual_sx(g))
-    A = ca.SX.eye(4) + X + (X @ X) / 2
-    return _theta_sx(A @ L @ A.T)
+    P = L @ _dual_sx(g)
+    rho = ca.sqrt(sum(P[i, j] * P[j, i] for i in range(4) for j in range(4)))
+    hh = h * ca.fmin(1, 1 / ca.fmax(h * rho, 1e-300))
+    S = P @ L
+    return _theta_sx(L - hh * S + (hh * hh / 4) * (P @ S))
 
 
 def _jacobi(M: ca.SX) -> tuple[ca.SX, ca.SX]:
