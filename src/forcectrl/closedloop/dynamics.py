@@ -38,8 +38,9 @@ origin) of the adapted links, with ``g = Y^T s`` (+ ``kappa W_f^T e``, composite
 * ``logdet`` (the default): the natural law on each link's pseudo-inertia
   ``L = [[Sigma, h], [h^T, m]]`` (``Sigma = tr(I)/2 1 - I``), ``L' = -gamma L G L`` with
   G the symmetric matrix of ``tr(G L(theta)) = g^T theta`` (Lee, Wensing and Park 2019;
-  Wensing, Kim and Slotine 2018): ``V_theta = sum_i D(L_i || L_hat_i) / gamma``, D the log-det Bregman divergence
-  ``log det L_hat - log det L + tr(L_hat^-1 L) - 4``. Positive definite by construction.
+  Wensing, Kim and Slotine 2018): ``V_theta = sum_i D(L_i || L_hat_i) / gamma``, D the
+  log-det Bregman divergence ``log det L_hat - log det L + tr(L_hat^-1 L) - 4``. Positive
+  definite by construction.
 
 Rotor inertia and friction (``adapt.rotor``, ``adapt.friction``) adapt as positive
 scalars: ``x' = -gamma x^2 g`` (``logdet``, the one-dimensional natural law; discretely
