@@ -30,6 +30,7 @@ True
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -46,7 +47,7 @@ from forcectrl.closedloop.stiffness import (
     plant_modes,
     plant_warnings,
 )
-from forcectrl.model.loader import RobotModel
+from forcectrl.model.loader import RobotModel, load_model
 
 __all__ = [
     "AnalysisReport",
@@ -58,6 +59,7 @@ __all__ = [
     "axes_statement",
     "contact_loop",
     "contact_step_map",
+    "dynamics_statement",
     "filter_loop",
     "force_loop_known_stiffness",
     "gain_warnings",
@@ -69,6 +71,7 @@ __all__ = [
     "position_loop",
     "position_step_map",
     "realization",
+    "slotine_li_loop",
     "spr_check",
     "theorem1_conditions",
     "theorem2_conditions",
@@ -542,6 +545,9 @@ class AnalysisReport:
     """Where the force loop acts (``controller.force_axes``)."""
     force_axes_statement: str = ""
     """What the analysis proves, and does not, about the force axes (:func:`axes_statement`)."""
+    dynamics_statement: str = ""
+    """With ``controller.dynamics``: what the analysis proves, and does not, about the
+    adaptive position loop (:func:`dynamics_statement`)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready report."""
@@ -553,6 +559,7 @@ class AnalysisReport:
                 "plant": self.plant.to_dict() if self.plant else None,
                 "force_axes": {"mode": self.force_axes,
                                "statement": self.force_axes_statement},
+                "dynamics": self.dynamics_statement or None,
                 "warnings": list(self.warnings)}
 
     def to_markdown(self) -> str:
@@ -623,6 +630,8 @@ class AnalysisReport:
             out.append("")
         if self.force_axes_statement:
             out += ["## Force axes", "", f"`{self.force_axes}`: {self.force_axes_statement}", ""]
+        if self.dynamics_statement:
+            out += ["## Adapted dynamics", "", self.dynamics_statement, ""]
         out += ["## Warnings", ""] + ([f"- {w}" for w in self.warnings] or ["none"])
         return "\n".join(out) + "\n"
 
@@ -670,7 +679,12 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
         :func:`gain_warnings` skips the search (it is most of the cost).
     """
     g, k = sc.gains, sc.environment.stiffness
-    loops = [position_loop(g.kP, g.kD, sc.Ts)]
+    loops, dyn_text = [position_loop(g.kP, g.kD, sc.Ts)], ""
+    if sc.dynamics is not None:  # the force loop sees Slotine-Li's loop as this PD
+        kds = _slotine_li_rates(sc)
+        loops = [slotine_li_loop(sc.dynamics.lam, kd, sc.Ts) for kd in kds]
+        g = dataclasses.replace(g, kP=sc.dynamics.lam * kds[0], kD=sc.dynamics.lam + kds[0])
+        dyn_text = dynamics_statement(sc, kds)
     spr = kyp = None
     warn: list[str] = []
     if g.law == "known_stiffness":
@@ -704,9 +718,18 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
         theorem, conds = "none", []
         loops.append(contact_loop(g.kP, g.kD, g.lambda1, g.lambda2, k, sc.Ts,
                                   "contact, regulation (13), k lambda1"))
-    if sc.orientation == "full":
+    if sc.dynamics is not None:
+        lam, kd = sc.dynamics.lam, _slotine_li_rates(sc)[0]
+        if sc.orientation == "full":  # (s + lambda/2)(s + kd): s^2 + kD_o s + kP_o / 2
+            loops.append(orientation_loop(lam * kd, kd + lam / 2, sc.Ts))
+        if len(sc.q0) > sc.m:  # (s + kd)(s + k / kN)
+            k_post = g.kq / g.kN if g.kN > 0 else 0.0
+            lp = position_loop(kd * k_post, kd + k_post, sc.Ts)
+            loops.append(dataclasses.replace(lp, name=f"null space, (s + kd)(s + k / kN) = "
+                                                      f"(s + {kd:.4g})(s + {k_post:.4g})"))
+    elif sc.orientation == "full":
         loops.append(orientation_loop(g.kP_o, g.kD_o, sc.Ts))
-    if len(sc.q0) > sc.m:
+    if sc.dynamics is None and len(sc.q0) > sc.m:
         loops.append(null_space_loop(g.kN, sc.Ts))
     for c in conds:
         if not c.holds and "lambda3" not in c.name:
@@ -726,7 +749,56 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
                     f"(or estimated)")
     statement = axes_statement(sc.force_axes.mode, fr.coefficient if fr is not None else None)
     return AnalysisReport(sc.name, g.law, theorem, conds, spr, kyp, loops, warn, modes,
-                          sc.force_axes.mode, statement)
+                          sc.force_axes.mode, statement, dyn_text)
+
+
+def _slotine_li_rates(sc: Scenario) -> list[float]:
+    """The damping rates of Slotine and Li's loop at the start: the eigenvalues of
+    ``B_hat(q0)^-1 K_D`` (all kd for ``K_D = kd B_hat(q0)``), smallest first (the first and
+    the last, or the one)."""
+    if sc.dynamics.kd is not None:
+        return [sc.dynamics.kd]
+    B = np.asarray(load_model(sc.robot).B(np.array(sc.q0)))
+    lam = np.sort(np.real(np.linalg.eigvals(np.linalg.solve(B, np.asarray(sc.dynamics.K_D)))))
+    return [float(lam[0])] if math.isclose(lam[0], lam[-1]) else [float(lam[0]),
+                                                                  float(lam[-1])]
+
+
+def slotine_li_loop(lam: float, kd: float, Ts: float) -> LoopPoles:
+    """Slotine and Li's position loop with the exact model, ``(s + lambda)(s + kd)``.
+
+    With ``s = qd - qd_r`` and ``qdd = qdd_r - kd s`` (``B^-1 K_D = kd`` at the start), the
+    task error ``e = p - p_c`` obeys ``e'' + (lambda + kd) e' + lambda kd e = 0``: the PD loop
+    of eqs. (17)-(18) with ``kP = lambda kd``, ``kD = lambda + kd``, sampled the same way
+    (the acceleration computed at the sample and held: :func:`position_step_map`).
+    """
+    lp = position_loop(lam * kd, lam + kd, Ts)
+    return dataclasses.replace(lp, name=f"position, Slotine-Li (s + lambda)(s + kd) = "
+                                        f"(s + {lam:.4g})(s + {kd:.4g})")
+
+
+def dynamics_statement(sc: Scenario, kds: list[float]) -> str:
+    """What the analysis proves about the adaptive position loop (``controller.dynamics``)
+    and what it does not."""
+    d = sc.dynamics
+    rates = " to ".join(f"{x:.4g}" for x in kds)
+    return (
+        f"the position loop is Slotine and Li's with the {d.law} law (lambda = {d.lam:g} 1/s, "
+        f"damping rates {rates} 1/s). Proven, in continuous time, with the plant's parameters "
+        f"inside the adapted set (rigid links, a payload on the last link) and the contact "
+        f"force fed forward exactly: V = s^T B s / 2 + V_theta has V' = -s^T K_D s <= 0, so s "
+        f"-> 0, the tracking error e (e' + lambda e = J s) -> 0 and theta_hat stays bounded "
+        f"(Slotine and Li 1987); the log-det law keeps every pseudo-inertia positive definite "
+        f"(Lee, Wensing and Park 2019). With the exact model the loop is the PD of eqs. "
+        f"(17)-(18) with kP = lambda kd, kD = lambda + kd, and the force loop's theorems and "
+        f"poles above are evaluated at those gains. Not proven: the loop as sampled (zero-order "
+        f"hold, one step of the law per sample; the run's dynamics.lyapunov.balance_error "
+        f"measures what the sampling adds to V, and it halves with Ts); that theta_hat "
+        f"converges to the true parameters (that needs persistent excitation, and parameters "
+        f"without effect never move); the force loop while theta_hat moves (Theorems 1-2 "
+        f"assume an exact inverse dynamics; the residual s acts on them as a disturbance); and "
+        f"anything the parameters cannot represent (friction not adapted, joint flexibility, "
+        f"noise and delays of a plant section).")
 
 
 def payload_offset(model: RobotModel, q: Sequence[float], mass: float, kP: float,

@@ -53,6 +53,7 @@ from forcectrl.closedloop.controller import (
     force_axes_state,
     reference_controller_step,
 )
+from forcectrl.closedloop.dynamics import PER_JOINT, dynamics_state_size
 from forcectrl.closedloop.scenario import ForceAxes, Scenario, load_scenario, scenario_file
 from forcectrl.io.integrity import seal
 from forcectrl.io.outputs import MARKER, plan_output, write_folder
@@ -63,7 +64,7 @@ from forcectrl.simulate import controller_params
 
 __all__ = ["BOARDS", "MAX_REPLAY", "REALS", "REPLAY_TOLERANCE", "ExportResult", "ReplayCheck",
            "arm_sizes", "check_export", "default_bounds", "export_c", "replay_tolerance",
-           "resolve_board"]
+           "replayable", "resolve_board"]
 
 REALS = ("double", "float")
 TEMPLATES = Path(__file__).resolve().parent / "embedded"
@@ -71,7 +72,7 @@ _MATH = ("sin", "cos", "tan", "tanh", "sinh", "cosh", "exp", "log", "sqrt", "flo
          "fabs", "fmin", "fmax", "fmod", "pow", "atan", "atan2", "asin", "acos", "erf")
 #: template fields that carry text (the scenario's name, the robot's name and the chosen
 #: options): written through :func:`forcectrl.io.textsafe.code_text` into C, Make and CMake
-_TEXT_FIELDS = ("robot", "law", "real", "scenario", "orientation", "axes")
+_TEXT_FIELDS = ("robot", "law", "real", "scenario", "orientation", "axes", "dynamics_law")
 #: target flags of the single-precision build (Cortex-M4F)
 ARM_FLAGS = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-O2"]
 
@@ -145,8 +146,13 @@ def _scenario_init(sc: Scenario, real: str, u_max: float, f_max: float) -> str:
     scenario's force loop acts on all axes)."""
     n = len(sc.q0)
     v = controller_params(sc)
-    axes = v[N_PARAMS + len(REFERENCE_PARAMS) + n:] or ForceAxes("estimated", (0.0, 0.0, 1.0)
-                                                                 ).vector()
+    na = len(sc.force_axes.vector())
+    axes = (v[N_PARAMS + len(REFERENCE_PARAMS) + n:N_PARAMS + len(REFERENCE_PARAMS) + n + na]
+            or ForceAxes("estimated", (0.0, 0.0, 1.0)).vector())
+    d = sc.dynamics
+    dyn = d.vector() if d is not None else [1.0, 1.0, *np.eye(n).ravel(), 0.01, 0.0, 0.0]
+    theta0 = (load_model(sc.robot, backend="serialized").parameters.values.tolist()
+              if d is not None else [0.0])
     fields: list[tuple[str, list[float] | float]] = [*zip(PARAMS, v[:N_PARAMS], strict=True)]
     r = N_PARAMS
     fields += [("contact_threshold", v[r]), ("force_peak", v[r + 1:r + 4]),
@@ -154,7 +160,10 @@ def _scenario_init(sc: Scenario, real: str, u_max: float, f_max: float) -> str:
                ("motion_duration", v[r + 10]), ("R_d", v[r + 11:r + 20]),
                ("q_post", v[r + 20:r + 20 + n]), ("normal0", axes[:3]),
                *zip(AXES_PARAMS[3:], axes[3:], strict=True),
-               ("theta0", sc.gains.theta0), ("u_max", u_max), ("f_max", f_max)]
+               ("theta0", sc.gains.theta0), ("dyn_gamma", dyn[0]), ("dyn_lambda", dyn[1]),
+               ("dyn_K_D", dyn[2:2 + n * n]), ("dyn_epsilon", dyn[2 + n * n]),
+               ("dyn_kappa", dyn[3 + n * n]), ("dyn_filter_a", dyn[4 + n * n]),
+               ("dyn_theta0", theta0), ("u_max", u_max), ("f_max", f_max)]
 
     def text(x: list[float] | float) -> str:
         if isinstance(x, list):
@@ -213,6 +222,12 @@ BOARDS = {"mps2-an386": TEMPLATES / "board"}
 #: build's plane fit drifts further: measured 6.4e-3 for the estimated force axes)
 REPLAY_TOLERANCE = {"double": 1e-9, "float": 3e-4}
 REPLAY_TOLERANCE_ESTIMATED_FLOAT = 1e-2
+#: the float build's adaptation of the dynamic parameters (controller.dynamics) drifts from
+#: the double simulation: the sliding variable s = qd - qd_r is a difference of velocities
+#: near 1 rad/s with a float resolution near 1e-7, which the law integrates (measured
+#: 2.6e-3 at 10 s on the payload case; the same readings rounded to float and run in double
+#: give 9e-6, so it is the arithmetic, and a compensated sum of theta_hat does not help)
+REPLAY_TOLERANCE_DYNAMICS_FLOAT = 1e-2
 #: most samples of the simulated run the replay carries (the first ones)
 MAX_REPLAY = 20_000
 
@@ -239,6 +254,8 @@ def replay_tolerance(sc: Scenario, real: str) -> float:
     """The documented bound of an export's replay (:data:`REPLAY_TOLERANCE`)."""
     if real == "float" and sc.force_axes.mode == "estimated":
         return REPLAY_TOLERANCE_ESTIMATED_FLOAT
+    if real == "float" and sc.dynamics is not None and sc.dynamics.law != "none":
+        return REPLAY_TOLERANCE_DYNAMICS_FLOAT
     return REPLAY_TOLERANCE[real]
 
 
@@ -247,7 +264,7 @@ def _replay_header(sc: Scenario, real: str) -> tuple[str | None, str]:
     :data:`MAX_REPLAY` samples), and what it holds in words; None, and why, for a scenario
     with a ``plant`` section (the controller there sees delayed, noisy or saturated readings
     the log does not hold) or a run that stops (the export is still written)."""
-    if sc.plant is not None:
+    if not replayable(sc):
         return None, ("no replay: the scenario's plant section (delays, noise, saturation) "
                       "makes the controller see readings the simulation's log does not hold")
     import warnings
@@ -273,6 +290,15 @@ def _replay_header(sc: Scenario, real: str) -> tuple[str | None, str]:
             f"static const fc_real fc_replay_in[FC_REPLAY_N][{ins.shape[1]}] = {{\n{rows_in}}};\n"
             f"static const double fc_replay_u[FC_REPLAY_N][{u.shape[1]}] = {{\n{rows_u}}};\n")
     return header, f"the first {len(u)} samples of the simulated run"
+
+
+def replayable(sc: Scenario) -> bool:
+    """Whether the simulation's log holds what the controller read and sent: no plant
+    section, or one that changes the plant alone (another model, a payload, scales), with
+    no delays, noise or torque limit."""
+    ps = sc.plant
+    return ps is None or (ps.force_delay == 0 and ps.position_delay == 0
+                          and ps.force_noise_std == 0 and ps.torque_limit is None)
 
 
 def _replay_make(replay: bool) -> str:
@@ -363,7 +389,9 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     plan = plan_output(out, force=force, inputs=[source, model.folder])
     say(f"building the {sc.gains.law} step of {sc.robot} with references")
     step = reference_controller_step(model, sc.gains.law, sc.force, name="fc_core",
-                                     orientation=sc.orientation, axes=sc.force_axes.mode)
+                                     orientation=sc.orientation, axes=sc.force_axes.mode,
+                                     dynamics=sc.dynamics,
+                                     theta0=model.parameters.values if sc.dynamics else None)
     flops = int(step.n_instructions() - step.nnz_in() - step.nnz_out())
     say("simulating the scenario for the replay")
     replay, replay_text = _replay_header(sc, real)
@@ -394,7 +422,12 @@ def _fields(sc: Scenario, model, step: ca.Function, real: str, flops: int, u_max
     """The template fields of an export (texts from outside escaped by one rule)."""
     fields = {
         "robot": model.name, "law": sc.gains.law, "real": real, "scenario": sc.name,
-        "n": model.n, "n_state": N_STATE + 2 + force_axes_state(sc.force_axes.mode),
+        "n": model.n, "n_state": (N_STATE + 2 + force_axes_state(sc.force_axes.mode)
+                                  + dynamics_state_size(sc.dynamics, model.n)),
+        "dynamics": int(sc.dynamics is not None),
+        "dynamics_law": sc.dynamics.law if sc.dynamics is not None else "none",
+        "n_theta": PER_JOINT * model.n if sc.dynamics is not None else 1,
+        "theta_dyn_index": N_STATE + 2 + force_axes_state(sc.force_axes.mode),
         "n_params": step.size1_in(4), "normal_index": N_STATE + 2,
         "axes": sc.force_axes.mode, "axes_id": FORCE_AXES.index(sc.force_axes.mode),
         "theta_index": 9, "tc_index": N_STATE, "k_index": N_STATE + 1, "flops": flops,
@@ -454,6 +487,7 @@ def _write_manifest(tmp: Path, sc: Scenario, model, real: str, flops: int,
                    if p.is_file() and p.name != MARKER)
     manifest = {
         "scenario": sc.name, "robot": sc.robot, "law": sc.gains.law, "real": real,
+        "dynamics": sc.dynamics.law if sc.dynamics is not None else None,
         "n": model.n, "orientation": sc.orientation, "force_axes": sc.force_axes.mode,
         "flops": flops, "sizes_cortex_m4f": sizes, "board": board,
         "replay_tolerance": replay_tolerance(sc, real) if replay else None,

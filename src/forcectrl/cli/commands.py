@@ -286,10 +286,10 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_c(args: argparse.Namespace) -> int:
-    from forcectrl.export import check_export, export_c
+    from forcectrl.export import check_export, export_c, replayable
 
     sc = _scenario(args)
-    if args.check and sc.plant is not None:
+    if args.check and not replayable(sc):
         raise ScenarioError(args.scenario, "plant", "--check replays the simulated readings, "
                                                     "which a plant section's delays, noise "
                                                     "and saturation keep from the controller")

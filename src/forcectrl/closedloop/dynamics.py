@@ -311,8 +311,9 @@ def _dual_sx(g: ca.SX) -> ca.SX:
 
 
 def _logdet_step(t: ca.SX, g: ca.SX, h: ca.SX) -> ca.SX:
-    """One sample of ``L' = -gamma L G L`` (h = gamma Ts) as the congruence ``A L A^T`` with
-    ``A = I - h' L G / 2``: ``L+ = L - h' S + h'^2 P S / 4``, ``P = L G``, ``S = P L``.
+    """The change of theta in one sample of ``L' = -gamma L G L`` (h = gamma Ts) as the
+    congruence ``A L A^T`` with ``A = I - h' L G / 2``: ``L+ - L = -h' S + h'^2 P S / 4``,
+    ``P = L G``, ``S = P L`` (theta is linear in L, so this is theta+ - theta).
 
     The eigenvalues of ``P`` are real (it is similar to ``L^1/2 G L^1/2``) and bounded by
     ``rho = sqrt(tr(P^2))``, so with ``h' = h min(1, 1 / (h rho))`` those of ``h' P / 2``
@@ -323,7 +324,7 @@ def _logdet_step(t: ca.SX, g: ca.SX, h: ca.SX) -> ca.SX:
     rho = ca.sqrt(sum(P[i, j] * P[j, i] for i in range(4) for j in range(4)))
     hh = h * ca.fmin(1, 1 / ca.fmax(h * rho, 1e-300))
     S = P @ L
-    return _theta_sx(L - hh * S + (hh * hh / 4) * (P @ S))
+    return _theta_sx(-hh * S + (hh * hh / 4) * (P @ S))
 
 
 def _jacobi(M: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -359,34 +360,33 @@ def _project(t: ca.SX, C: np.ndarray, eps: ca.SX) -> ca.SX:
     return _theta_sx(ca.DM(C) @ (M + lift) @ ca.DM(C).T)
 
 
-def _advance(dyn: DynamicsSettings, metric: dict, theta0: np.ndarray, th: ca.SX, g: ca.SX,
-             gamma: ca.SX, Ts: ca.SX, eps: ca.SX) -> ca.SX:
-    """theta_hat after one sample of the law, from the gradient g (13 n)."""
-    if dyn.law == "none":
-        return th
+def _increment(dyn: DynamicsSettings, metric: dict, theta0: np.ndarray, th: ca.SX, g: ca.SX,
+               gamma: ca.SX, Ts: ca.SX, eps: ca.SX) -> ca.SX:
+    """``theta_hat+ - theta_hat`` of one sample of the law, from the gradient g (13 n)."""
     n = theta0.size // PER_JOINT
-    out = [th[k] for k in range(th.numel())]
+    out = [ca.SX(0)] * th.numel()
+    if dyn.law == "none":
+        return ca.vertcat(*out)
     for i in dyn.adapt.links:
         b = PER_JOINT * i
         ti, gi = th[b:b + 10], g[b:b + 10]
         if dyn.adapt.inertial:
             if dyn.law == "logdet":
-                new = _logdet_step(ti, gi, gamma * Ts)
+                d = _logdet_step(ti, gi, gamma * Ts)
             else:
-                new = ti - gamma * Ts * (ca.DM(metric["Hinv"][i]) @ gi)
+                d = -gamma * Ts * (ca.DM(metric["Hinv"][i]) @ gi)
                 if dyn.law == "projection":
-                    new = _project(new, metric["C"][i], eps)
-            out[b:b + 10] = [new[k] for k in range(10)]
-    mask = adapted_mask(dyn.adapt, n)
-    for j in np.flatnonzero(mask):
+                    d = _project(ti + d, metric["C"][i], eps) - ti
+            out[b:b + 10] = [d[k] for k in range(10)]
+    for j in np.flatnonzero(adapted_mask(dyn.adapt, n)):
         if j % PER_JOINT < 10:
             continue
         x, x0 = th[int(j)], float(theta0[j])
         if dyn.law == "logdet":
-            out[j] = x * ca.exp(-gamma * Ts * x * g[int(j)])
+            out[j] = x * (ca.exp(-gamma * Ts * x * g[int(j)]) - 1)
         else:
             floor = eps * x0 if dyn.law == "projection" else 0
-            out[j] = ca.fmax(floor, x - gamma * Ts * x0 ** 2 * g[int(j)])
+            out[j] = ca.fmax(floor, x - gamma * Ts * x0 ** 2 * g[int(j)]) - x
     return ca.vertcat(*out)
 
 
@@ -499,7 +499,8 @@ def slotine_li_step(model: RobotModel, orientation: str, dyn: DynamicsSettings,
     if dyn.composite is not None:
         W_f, tau_f, rest = _composite(Ysl, q, qd, u - J_p.T @ f, th[p:], a, Ts, p)
         grad = grad + kappa * (W_f.T @ (W_f @ theta_hat - tau_f))
-    th_next = ca.vertcat(_advance(dyn, metric, theta0, theta_hat, grad, gamma, Ts, eps), rest)
+    th_next = ca.vertcat(
+        theta_hat + _increment(dyn, metric, theta0, theta_hat, grad, gamma, Ts, eps), rest)
     return ca.Function("slotine_li_step",
                        [q, qd, f, p_c, pd_c, pdd_c, R_d, q_post, k_post, Ts, th, dp],
                        [u, th_next, s],

@@ -4,7 +4,8 @@
 #include "fc_controller.h"
 
 /* The parameter vector of the generated step, in the order of forcectrl.closedloop.controller.PARAMS,
- * REFERENCE_PARAMS, the posture and (force axes other than all) AXES_PARAMS. */
+ * REFERENCE_PARAMS, the posture, (force axes other than all) AXES_PARAMS and (FC_DYNAMICS) the
+ * adaptation's, forcectrl.closedloop.dynamics.DynamicsSettings.vector. */
 static void fc_pack_params(const fc_params *p, fc_real v[FC_N_PARAMS])
 {
     int i;
@@ -44,9 +45,22 @@ static void fc_pack_params(const fc_params *p, fc_real v[FC_N_PARAMS])
     v[axes + 6] = p->normal_position_noise;
     v[axes + 7] = p->normal_direction_noise;
     v[axes + 8] = p->normal_compliance;
-#else
-    (void)axes;
 #endif
+#if FC_DYNAMICS
+    {
+        const int dyn = axes + (FC_FORCE_AXES_ID != FC_FORCE_AXES_ALL ? 9 : 0);
+        const int nn = FC_N_JOINTS * FC_N_JOINTS;
+        v[dyn] = p->dyn_gamma;
+        v[dyn + 1] = p->dyn_lambda;
+        for (i = 0; i < nn; ++i) {
+            v[dyn + 2 + i] = p->dyn_K_D[i];
+        }
+        v[dyn + 2 + nn] = p->dyn_epsilon;
+        v[dyn + 3 + nn] = p->dyn_kappa;
+        v[dyn + 4 + nn] = p->dyn_filter_a;
+    }
+#endif
+    (void)axes;
 }
 
 static fc_real fc_abs(fc_real x)
@@ -148,6 +162,23 @@ const char *fc_param_error(const fc_params *p)
     if (!fc_finite3(p->motion_start)) return "motion_start";
     if (!fc_finite3(p->motion_displacement)) return "motion_displacement";
     if (!fc_finite_pos(p->motion_duration)) return "motion_duration";
+#if FC_DYNAMICS
+    if (!fc_finite_pos(p->dyn_gamma)) return "dyn_gamma";
+    if (!fc_finite_pos(p->dyn_lambda)) return "dyn_lambda";
+    for (i = 0; i < FC_N_JOINTS * FC_N_JOINTS; ++i) {
+        if (!isfinite(p->dyn_K_D[i])) return "dyn_K_D";
+    }
+    for (i = 0; i < FC_N_JOINTS; ++i) {
+        if (!(p->dyn_K_D[i * (FC_N_JOINTS + 1)] > 0)) return "dyn_K_D";
+    }
+    if (!(isfinite(p->dyn_epsilon) && p->dyn_epsilon > 0 && p->dyn_epsilon < 1))
+        return "dyn_epsilon";
+    if (!(isfinite(p->dyn_kappa) && p->dyn_kappa >= 0)) return "dyn_kappa";
+    if (!(isfinite(p->dyn_filter_a) && p->dyn_filter_a >= 0)) return "dyn_filter_a";
+    for (i = 0; i < FC_N_THETA; ++i) {
+        if (!isfinite(p->dyn_theta0[i])) return "dyn_theta0";
+    }
+#endif
     if (!fc_finite_pos(p->u_max)) return "u_max";
     if (!fc_finite_pos(p->f_max)) return "f_max";
     return 0;
@@ -170,6 +201,11 @@ int fc_init(fc_controller *c, const fc_params *p)
     c->state[FC_STATE_THETA_HAT] = p->theta0;
     c->state[FC_STATE_T_CONTACT] = -1;
     c->state[FC_STATE_SAMPLE] = 0;
+#if FC_DYNAMICS
+    for (i = 0; i < FC_N_THETA; ++i) {
+        c->state[FC_STATE_THETA_DYN + i] = p->dyn_theta0[i];
+    }
+#endif
     for (i = 0; i < FC_SZ_W; ++i) {
         c->work[i] = 0;
     }
@@ -212,6 +248,9 @@ int fc_step(fc_controller *c, const fc_inputs *in, fc_outputs *out)
     res[1] = next;
     res[2] = out->p_d;
     res[3] = out->f_d;
+#if FC_DYNAMICS
+    res[4] = 0; /* the sliding variable s: not needed */
+#endif
     if (FC_CORE(arg, res, iw, c->work, 0) != 0) {
         return FC_ERR_EVAL;
     }
@@ -234,6 +273,13 @@ int fc_step(fc_controller *c, const fc_inputs *in, fc_outputs *out)
         c->state[i] = next[i];
     }
     out->theta_hat = c->state[FC_STATE_THETA_HAT];
+    for (i = 0; i < FC_N_THETA; ++i) {
+#if FC_DYNAMICS
+        out->theta_dyn[i] = c->state[FC_STATE_THETA_DYN + i];
+#else
+        out->theta_dyn[i] = 0;
+#endif
+    }
     out->in_contact = c->state[FC_STATE_T_CONTACT] >= 0;
     for (i = 0; i < 3; ++i) {
 #if FC_FORCE_AXES_ID == FC_FORCE_AXES_ESTIMATED

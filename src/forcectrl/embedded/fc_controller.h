@@ -74,6 +74,16 @@ typedef struct fc_params {
                                         uncertainty, rad */
     fc_real normal_compliance;     /**< estimated: prior contact compliance, m/N */
     fc_real theta0;                /**< initial compliance estimate theta_hat(0), m/N (fc_init) */
+    fc_real dyn_gamma;             /**< FC_DYNAMICS: adaptation gain (dimensionless) */
+    fc_real dyn_lambda;            /**< FC_DYNAMICS: lambda of v_r = pd_c + lambda (p_c - p), 1/s */
+    fc_real dyn_K_D[FC_N_JOINTS * FC_N_JOINTS]; /**< FC_DYNAMICS: damping K_D, row by row,
+                                        N m s/rad (symmetric positive definite) */
+    fc_real dyn_epsilon;           /**< FC_DYNAMICS, projection law: the floor L >= eps L(0) */
+    fc_real dyn_kappa;             /**< FC_DYNAMICS, composite term: its weight (0: none) */
+    fc_real dyn_filter_a;          /**< FC_DYNAMICS, composite term: filter pole a, rad/s */
+    fc_real dyn_theta0[FC_N_THETA]; /**< FC_DYNAMICS: theta_hat(0), the standard parameters
+                                        m, mx, my, mz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz, Ia, fv, fc
+                                        link by link (fc_init) */
     fc_real u_max;                 /**< largest |u_i| accepted, N m: a sample asking more is
                                         refused (FC_ERR_BOUND); the actuators' limit */
     fc_real f_max;                 /**< largest |f_i| reading accepted, N: a larger one is
@@ -97,6 +107,8 @@ typedef struct fc_outputs {
                                         sample: the estimate (estimated), normal0 (normal);
                                         zeros for all */
     int in_contact;                /**< 1 once the contact trigger has fired */
+    fc_real theta_dyn[FC_N_THETA]; /**< FC_DYNAMICS: the adapted standard parameters after
+                                        this sample (dyn_theta0's layout); zeros without */
 } fc_outputs;
 
 /** One controller instance: parameters, state and work memory (FC_CONTROLLER_BYTES). */
