@@ -258,7 +258,10 @@ def plot_dynamics(r: Any, path: str | Path | None = None):
         line, = ax_m.plot(r.t, th[:, b], label=f"m{i + 1}")
         if theta is not None:
             ax_m.axhline(theta[b], ls="--", color=line.get_color(), lw=0.8)
-        Ci = np.linalg.inv(np.linalg.cholesky(pseudo_inertia(th[0, b:b + 10])))
+        try:
+            Ci = np.linalg.inv(np.linalg.cholesky(pseudo_inertia(th[0, b:b + 10])))
+        except np.linalg.LinAlgError:
+            continue  # a singular link keeps its rank: no ratio
         lam = np.linalg.eigvalsh(Ci @ pseudo_inertia(th[:, b:b + 10]) @ Ci.T).min(axis=1)
         ax_l.plot(r.t, lam, label=f"link {i + 1}")
     ax_m.set_title(f"adapted masses ({dyn.law}; dashed: the plant's)")
@@ -267,6 +270,9 @@ def plot_dynamics(r: Any, path: str | Path | None = None):
     ax_l.axhline(0, color="k", lw=0.8)
     if theta is not None:
         lyap = lyapunov(sc, r.t, r.q, r.s_dyn, th, theta)
+        if not np.all(np.isfinite(lyap["V"])):
+            lyap = None  # a singular true link: its divergence is infinite
+    if theta is not None and lyap is not None:
         ax_v.plot(r.t, lyap["V"], label="V = s^T B s / 2 + V_theta")
         ax_v.plot(r.t, lyap["V"][0] - lyap["dissipated"], "--",
                   label="V(0) - int s^T K_D s")

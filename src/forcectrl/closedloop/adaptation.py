@@ -110,8 +110,11 @@ def _theta_energy(dyn: DynamicsSettings, theta_hat: np.ndarray, theta: np.ndarra
         b = PER_JOINT * i
         if dyn.adapt.inertial:
             if dyn.law == "logdet":
-                V += bregman_logdet(pseudo_inertia(theta[b:b + 10]),
-                                    pseudo_inertia(theta_hat[:, b:b + 10]))
+                try:
+                    V += bregman_logdet(pseudo_inertia(theta[b:b + 10]),
+                                        pseudo_inertia(theta_hat[:, b:b + 10]))
+                except np.linalg.LinAlgError:  # a singular (massless) link: no divergence
+                    V += np.inf
             else:
                 d = theta_hat[:, b:b + 10] - theta[b:b + 10]
                 V += 0.5 * np.einsum("ka,ab,kb->k", d, logdet_metric(theta0[b:b + 10]), d)
@@ -151,10 +154,13 @@ def _min_pseudo_inertia(dyn: DynamicsSettings, theta_hat: np.ndarray) -> float |
     worst = np.inf
     for i in dyn.adapt.links:
         b = PER_JOINT * i
-        Ci = np.linalg.inv(np.linalg.cholesky(pseudo_inertia(theta_hat[0, b:b + 10])))
+        try:
+            Ci = np.linalg.inv(np.linalg.cholesky(pseudo_inertia(theta_hat[0, b:b + 10])))
+        except np.linalg.LinAlgError:
+            continue  # a singular link (logdet law): it keeps its rank, no ratio to report
         M = Ci @ pseudo_inertia(theta_hat[:, b:b + 10]) @ Ci.T
         worst = min(worst, float(np.linalg.eigvalsh(M).min()))
-    return worst
+    return worst if np.isfinite(worst) else None
 
 
 def dynamics_metrics(sc: Scenario, t: np.ndarray, q: np.ndarray, s: np.ndarray,
@@ -171,7 +177,8 @@ def dynamics_metrics(sc: Scenario, t: np.ndarray, q: np.ndarray, s: np.ndarray,
     ``int s^T K_D s`` and ``balance_error = (V(T) - V(0) + dissipated) / (V(0) +
     dissipated)``, the energy the sampling added relative to all the balance accounts for
     (None with a composite term, whose own dissipation ``kappa |W_f theta_tilde|^2`` is not
-    logged, and for ``none``, whose V is fed by the model's error).
+    logged, for ``none``, whose V is fed by the model's error, and where a true link is
+    singular, whose log-det divergence is infinite).
     """
     dyn = sc.dynamics
     theta = true_parameters(sc)
@@ -197,7 +204,8 @@ def dynamics_metrics(sc: Scenario, t: np.ndarray, q: np.ndarray, s: np.ndarray,
                                    / np.linalg.norm(theta[mask]))
     lyap = lyapunov(sc, t, q, s, theta_hat, theta)
     V, D = lyap["V"], lyap["dissipated"][-1]
-    balance = (None if dyn.composite is not None or dyn.law == "none" or V[0] + D <= 0
+    balance = (None if dyn.composite is not None or dyn.law == "none"
+               or not np.isfinite(V[0] + V[-1]) or V[0] + D <= 0
                else float((V[-1] - V[0] + D) / (V[0] + D)))
     out["lyapunov"] = {"V0": float(V[0]), "V_end": float(V[-1]), "dissipated": float(D),
                        "balance_error": balance}

@@ -240,22 +240,30 @@ def parameter_metric(dyn: DynamicsSettings, theta0: np.ndarray) -> dict[str, np.
     Raises
     ------
     ModelError
-        When an adapted link's pseudo-inertia at theta_hat(0) is not positive definite (a
-        massless link: the metric is not defined there), or an adapted scalar is not > 0.
+        When an adapted link's pseudo-inertia at theta_hat(0) is not positive semidefinite
+        (no body has it), or, for ``gradient`` and ``projection``, not positive definite (a
+        massless or flat link: the metric is not defined there; the log-det law adapts such
+        a link in the directions it has, its rank kept), or an adapted scalar is not > 0.
     """
     out: dict[str, Any] = {"Hinv": {}, "C": {}}
     for i in dyn.adapt.links:
         t = theta0[PER_JOINT * i:PER_JOINT * i + 10]
-        if dyn.adapt.inertial:
-            lam = np.linalg.eigvalsh(pseudo_inertia(t))
-            if not lam.min() > 1e-12 * max(1.0, lam.max()):
-                raise ModelError(f"link {i + 1}'s pseudo-inertia is not positive definite in "
-                                 f"the controller's model (smallest eigenvalue "
-                                 f"{lam.min():.3g}: a massless or flat link), so its "
-                                 f"parameters have no log-det metric to adapt in; leave it "
-                                 f"out of controller.dynamics.adapt.links")
+        if not dyn.adapt.inertial:
+            continue
+        lam = np.linalg.eigvalsh(pseudo_inertia(t))
+        tol = 1e-12 * max(1.0, float(np.abs(lam).max()))
+        if lam.min() < -tol:
+            raise ModelError(f"link {i + 1}'s pseudo-inertia has a negative eigenvalue "
+                             f"({lam.min():.3g}) in the controller's model: no body has it")
+        if lam.min() > tol:
             out["Hinv"][i] = np.linalg.inv(logdet_metric(t))
             out["C"][i] = np.linalg.cholesky(pseudo_inertia(t))
+        elif dyn.law in ("gradient", "projection"):
+            raise ModelError(f"link {i + 1}'s pseudo-inertia is singular in the controller's "
+                             f"model (smallest eigenvalue {lam.min():.3g}: a massless or flat "
+                             f"link), so the {dyn.law} law has no metric there; leave it out "
+                             f"of controller.dynamics.adapt.links, or use the logdet law "
+                             f"(which adapts it in the directions it has)")
     mask = adapted_mask(dyn.adapt, theta0.size // PER_JOINT)
     for j in np.flatnonzero(mask):
         if j % PER_JOINT >= 10 and not theta0[j] > 0:
