@@ -353,3 +353,90 @@ def test_payload_case_converges_on_6_and_7_joints(name, gamma):
     th = r.theta_dyn.reshape(len(r.t), nl, 13)[:, :, :10]
     assert np.linalg.eigvalsh(D.pseudo_inertia(th)).min() > 0
     assert r.metrics["orientation_max_error"] < 0.02
+
+
+# --- on a board -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("real, law", [("double", "logdet"), ("float", "logdet"),
+                                       ("float", "gradient"),
+                                       pytest.param("double", "projection",
+                                                    marks=pytest.mark.slow)])
+def test_export_check_with_the_law_on(real, law, payload_case, tmp_path, capsys):
+    """export-c --check on the payload case: the board's fc_step, theta_hat(0) set by
+    fc_init from dyn_theta0, replays the simulated run within the bound of its precision
+    (double 1e-9; float: an adapting law's 1e-2, see export.REPLAY_TOLERANCE_DYNAMICS_FLOAT)."""
+    from forcectrl.cli.commands import main
+
+    doc = yaml.safe_load(payload_case.read_text())
+    doc["controller"]["dynamics"] = {**DYN, "law": law}
+    sc = tmp_path / "sc.yaml"
+    sc.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "fc"
+    assert main(["export-c", str(sc), "--out", str(out), "--real", real, "--board", "none",
+                 "--check"]) == 0
+    text = capsys.readouterr().out
+    assert "10000 samples of the simulated run through fc_step" in text
+    worst = float(text.split(" of the largest torque")[0].rsplit(", ", 1)[1])
+    assert worst <= (1e-9 if real == "double" else 5e-3), worst
+    assert "#define FC_DYNAMICS 1" in (out / "fc_config.h").read_text()
+    assert ".dyn_theta0 = {" in (out / "fc_scenario.h").read_text()
+
+
+@pytest.mark.slow
+def test_make_qemu_with_the_law_on(payload_case, tmp_path):
+    import subprocess
+
+    from forcectrl.export import export_c
+    from tests.test_embedded import _cross
+
+    _cross()
+    sc = load_scenario(payload_case, {"controller.dynamics": DYN, "duration": 3.0})
+    out = export_c(sc, tmp_path / "fc", board="mps2-an386").out
+    make = subprocess.run(["make", "-C", str(out), "qemu"], capture_output=True, text=True,
+                          timeout=900)
+    assert make.returncode == 0, make.stdout[-2000:] + make.stderr[-2000:]
+    assert "within tolerance" in make.stdout
+
+
+def test_cli_writes_the_dynamics_figure_and_metrics(payload_case, tmp_path, capsys):
+    import json
+
+    from forcectrl.cli.commands import main
+
+    out = tmp_path / "run"
+    assert main(["simulate", str(payload_case), "--out", str(out), "--quiet", "--set",
+                 "duration=2", "--set", "controller.dynamics={law: logdet, lambda: 50, kd: 50}"]
+                ) == 0
+    text = capsys.readouterr().out
+    assert "dynamics.torque_prediction_error" in text and "dynamics.png" in text
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["dynamics"]["law"] == "logdet" and (out / "dynamics.png").stat().st_size > 10000
+    arrays = np.load(out / "trajectory.npz")
+    assert arrays["theta_dyn"].shape == (2000, 39) and arrays["s_dyn"].shape == (2000, 3)
+
+
+@pytest.mark.parametrize("robot, orientation", [("panda", "full"), ("panda", "axis"),
+                                                ("ur5", "full"), ("puma560", "axis")])
+def test_reference_acceleration_is_the_rate_of_the_reference_velocity(robot, orientation):
+    """qdd_r against central differences of qd_r along the motion q + t qd, p_c + t pd_c +
+    t^2/2 pdd_c: exact for a square task and for a redundant one, whose null-space
+    projector turns with q."""
+    model = load_model(robot)
+    f = D._reference_velocity(model, orientation)
+    n = model.n
+    rng = np.random.default_rng(6)
+    q, qd = rng.uniform(-1, 1, n), rng.uniform(-0.5, 0.5, n)
+    p_c, pd_c, pdd_c = model.fk(q) + 0.01, rng.uniform(-0.2, 0.2, 3), rng.uniform(-1, 1, 3)
+    R_d = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    R_d *= np.linalg.det(R_d)
+    q_post = q + 0.1
+
+    def qd_r(t):
+        return np.array(f(q + t * qd, qd, p_c + t * pd_c + t * t / 2 * pdd_c, pd_c + t * pdd_c,
+                          pdd_c, R_d, q_post, 7.0, 3.0)[0]).ravel()
+
+    _, qdd_r, _ = (np.array(v).ravel() for v in f(q, qd, p_c, pd_c, pdd_c, R_d, q_post, 7.0,
+                                                   3.0))
+    h = 1e-5
+    num = (qd_r(h) - qd_r(-h)) / (2 * h)
+    np.testing.assert_allclose(qdd_r, num, rtol=0, atol=1e-6 * max(1.0, np.abs(num).max()))

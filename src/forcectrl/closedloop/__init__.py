@@ -6,6 +6,9 @@ and its compiled run.
   (:func:`forcectrl.load_scenario`);
 - :mod:`~forcectrl.closedloop.references`: the section-6 references;
 - :mod:`~forcectrl.closedloop.controller`: eqs. (8), (10)-(16), (24)-(26);
+- :mod:`~forcectrl.closedloop.dynamics`, :mod:`~forcectrl.closedloop.adaptation`: Slotine
+  and Li's position loop with the dynamic parameters adapted online
+  (``controller.dynamics``), and what a run of it measured;
 - :mod:`~forcectrl.closedloop.surface`: the estimated plane normal;
 - :mod:`~forcectrl.closedloop.environment`, :mod:`~forcectrl.closedloop.plant`: eqs. (1)
   and (7), friction at the contact, joint stops;

@@ -13,9 +13,11 @@ unchanged: it shifts the position reference to ``p_c = p_d + xi`` as it does tod
 * ``qd_r = J^-1 v_r`` (n = m), or ``J^+ v_r + (I - J^+ J) qd_0`` with ``J^+ = J^T (J
   J^T)^-1`` and ``qd_0 = (k / kN) (q_post - q)``, the velocity at which the inverse-dynamics
   loop's null-space law ``-kN qd + k (q_post - q)`` rests (n > m);
-* ``qdd_r = d/dt qd_r``, by forward differentiation of the expression above along (qd,
-  pd_c, pdd_c): for n = m it is ``J^-1 (vd_r - Jdot qd_r)``; for n > m it also holds the
-  rate of the null-space projector, so that ``s' = qdd - qdd_r`` exactly;
+* ``qdd_r = d/dt qd_r`` exactly: for n = m ``J^-1 (vd_r - Jdot qd_r)``; for n > m, with
+  ``qd_r = qd_0 + J^T w`` and ``J J^T w = v_r - J qd_0``, ``qdd_r = qd_0' + Jdot^T w + J^T
+  w'``, ``J J^T w' = vd_r - Jdot qd_0 - J qd_0' - (Jdot J^T + J Jdot^T) w`` (the rate of the
+  null-space projector too), so that ``s' = qdd - qdd_r`` (``vd_r`` and ``Jdot`` by forward
+  differentiation along (qd, pd_c, pdd_c));
 * ``s = qd - qd_r``, ``u = Y(q, qd, qd_r, qdd_r) theta_hat - K_D s + J_p^T f``, with
   ``Y theta = B qdd_r + C(q, qd) qd_r + g + d(qd)`` the generated Slotine-Li regressor
   (``regressor_sl``, C in Christoffel form).
@@ -81,6 +83,7 @@ import casadi as ca
 import numpy as np
 
 from forcectrl.model.loader import ModelError, RobotModel, _regen_hint
+from forcectrl.symbolic.linalg import spd_solve
 from forcectrl.symbolic.orientation import axis_error, orientation_error
 
 __all__ = ["DYNAMICS_LAWS", "PER_JOINT", "Adapt", "Composite", "DynamicsSettings",
@@ -419,13 +422,27 @@ def _reference_velocity(model: RobotModel, orientation: str) -> ca.Function:
         S = out["R"][:, :2].T
         v = ca.vertcat(v, lam * (S @ axis_error(R_d, out["R"])))
         J = ca.vertcat(J_p, S @ out["Jg"][3:, :])
-    if J.shape[0] == n:
+    # the rates along the motion: vd = dv/dt, and Jdot x, Jdot^T y for a held x, y
+    vd = ca.jtimes(v, ca.vertcat(q, p_c, pd_c), ca.vertcat(qd, pd_c, pdd_c))
+    x, y = ca.SX.sym("x", n), ca.SX.sym("y", J.shape[0])
+    Jd_x, JdT_y = ca.jtimes(J @ x, q, qd), ca.jtimes(J.T @ y, q, qd)
+
+    def Jdot(a: ca.SX) -> ca.SX:
+        return ca.substitute(Jd_x, x, a)
+
+    def JdotT(b: ca.SX) -> ca.SX:
+        return ca.substitute(JdT_y, y, b)
+
+    if J.shape[0] == n:  # qd_r = J^-1 v, qdd_r = J^-1 (vd - Jdot qd_r)
         qd_r = ca.solve(J, v)
-    else:
-        qd_0 = k_post * (q_post - q)
-        Jp = J.T @ ca.solve(J @ J.T, ca.SX.eye(J.shape[0]))
-        qd_r = Jp @ v + qd_0 - Jp @ (J @ qd_0)
-    qdd_r = ca.jtimes(qd_r, ca.vertcat(q, p_c, pd_c), ca.vertcat(qd, pd_c, pdd_c))
+        qdd_r = ca.solve(J, vd - Jdot(qd_r))
+    else:  # qd_r = qd_0 + J^T w, (J J^T) w = v - J qd_0, and its rate
+        qd_0, qd_0d = k_post * (q_post - q), -k_post * qd
+        M = J @ J.T
+        w = spd_solve(M, v - J @ qd_0)
+        qd_r = qd_0 + J.T @ w
+        wd = spd_solve(M, vd - Jdot(qd_0) - J @ qd_0d - Jdot(J.T @ w) - J @ JdotT(w))
+        qdd_r = qd_0d + JdotT(w) + J.T @ wd
     return ca.Function("reference_velocity",
                        [q, qd, p_c, pd_c, pdd_c, R_d, q_post, lam, k_post], [qd_r, qdd_r, J_p],
                        ["q", "qd", "p_c", "pd_c", "pdd_c", "R_d", "q_post", "lambda",
