@@ -91,9 +91,10 @@ int main(void) {
 """
 
 
-def step_ns(step, s0: np.ndarray, p0: np.ndarray, reps: int = 20000) -> float:
+def step_ns(step, s0: np.ndarray, p0: np.ndarray, reps: int = 20000, rounds: int = 3) -> float:
     """CPU ns per call of a controller step compiled to C (gcc -O3 -march=native, the flags
-    of the compiled runs), timed in C; the inputs change a little at every call."""
+    of the compiled runs), timed in C (best of 7 runs of ``reps`` calls, over ``rounds``
+    runs of the program); the inputs change a little at every call."""
     import subprocess
     import tempfile
     from pathlib import Path
@@ -114,8 +115,9 @@ def step_ns(step, s0: np.ndarray, p0: np.ndarray, reps: int = 20000) -> float:
         exe = work / "t"
         subprocess.run(["gcc", "-O3", "-march=native", "-std=c99", str(work / "main.c"),
                         str(work / "step.c"), "-lm", "-o", str(exe)], check=True)
-        out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
-    return float(out.split()[0])
+        runs = [subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+                for _ in range(rounds)]  # the best of whole runs: load spikes hit one
+    return min(float(out.split()[0]) for out in runs)
 
 
 def dynamics_costs(name: str) -> None:

@@ -99,6 +99,10 @@ class SymbolicModel:
     """Slotine and Li's regressor (n x 13 n): ``Y_sl(q, qd, qd_r, qdd_r) theta = B qdd_r +
     C(q, qd) qd_r + g + d(qd)``, C in Christoffel form (:func:`modelgen.regressor.regressor`;
     ``qdd`` stands for ``qdd_r``)."""
+    slotine_li: tuple | None = None
+    """``(theta, s, tau, Yt_s)``: symbols of the 13 n parameters and the sliding variable,
+    ``tau = Y_sl theta`` and ``Y_sl^T s`` in the cheaper form
+    (:func:`modelgen.regressor.slotine_li_terms`; ``forms["slotine_li"]`` names it)."""
 
 
 def _rigid_body_terms(spec: Chain, bk: Backend, q: Any, qd: Any,
@@ -252,11 +256,14 @@ def derive_casadi(robot: RobotSpec | Chain, progress: Callable[[str], None] | No
     say("Slotine-Li regressor: Newton-Euler with the velocity products symmetrised")
     qd_r = bk.sym("qd_r", n)
     Y_sl = regressor.regressor(spec, q, qd, qdd, qd_r)
-    forms.update(regressor="recursive", base_regressor="recursive", regressor_sl="recursive")
+    theta, s = bk.sym("theta", regressor.PER_JOINT * n), bk.sym("s", n)
+    tau_sl, grad, form = regressor.slotine_li_terms(spec, q, qd, qd_r, qdd, theta, s, Y_sl)
+    forms.update(regressor="recursive", base_regressor="recursive", regressor_sl="recursive",
+                 slotine_li=form)
     return SymbolicModel(spec, "casadi", q, qd, chosen["p"], chosen["J"], chosen["Jdot"],
                          chosen["B"], chosen["C"], chosen["g"], dynamics.friction(bk, spec, qd),
                          chosen["nle"], qdd, tau, chosen["rnea"], fd, forms, sets[best],
-                         R, Jg, drift, frames, Y, base, qd_r, Y_sl)
+                         R, Jg, drift, frames, Y, base, qd_r, Y_sl, (theta, s, tau_sl, grad))
 
 
 def _identification(spec: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,

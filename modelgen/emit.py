@@ -164,6 +164,13 @@ def _declare_identification(model: SymbolicModel) -> list[FunctionDecl]:
                              ("qdd_r", model.qdd)), (("Y", model.Y_sl),),
             "Slotine-Li regressor: Y(q, qd, qd_r, qdd_r) theta = B qdd_r + C(q, qd) qd_r + g "
             "+ friction(qd), C in Christoffel form", "recursive")]),
+        *([] if model.slotine_li is None else [FunctionDecl(
+            "slotine_li", (("q", model.q), ("qd", model.qd), ("qd_r", model.qd_r),
+                           ("qdd_r", model.qdd), ("theta", model.slotine_li[0]),
+                           ("s", model.slotine_li[1])),
+            (("tau", model.slotine_li[2]), ("Yt_s", model.slotine_li[3])),
+            "an adaptive law's sample: tau = Y theta and Y^T s, Y the Slotine-Li regressor",
+            (model.forms or {}).get("slotine_li", "regressor"))]),
     ]
 
 

@@ -44,7 +44,8 @@ from modelgen import recursive
 from modelgen.chain import Chain
 from modelgen.floats import dot
 
-__all__ = ["KINDS", "PER_JOINT", "parameter_names", "parameter_values", "priority", "regressor"]
+__all__ = ["KINDS", "PER_JOINT", "parameter_names", "parameter_values", "priority", "regressor",
+           "slotine_li_terms"]
 
 #: the standard parameters of one joint, in the regressor's column order
 KINDS = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz", "Ia", "fv", "fc")
@@ -118,14 +119,52 @@ def regressor(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX, qd_r: ca.SX | None 
     theta = ca.SX.sym("theta", PER_JOINT * n)
     bodies, rotors = _symbolic_bodies(theta, n)
     tau = recursive.rnea(chain, q, qd, qdd, bodies=bodies, rotors=rotors, qd_r=qd_r)
-    friction = []
-    for i, j in enumerate(chain.joints):
-        t = theta[i * PER_JOINT:(i + 1) * PER_JOINT]
-        friction.append(t[11] * qd[i] + t[12] * ca.tanh(qd[i] / float(j.coulomb_velocity)))
-    Y = ca.jacobian(tau + ca.vertcat(*friction), theta)
+    Y = ca.jacobian(tau + _friction(chain, theta, qd), theta)
     if ca.depends_on(Y, theta):  # the torques are linear in theta by construction
         raise AssertionError("the regressor depends on the parameters")
     return _fold_zeros(Y, [q, qd, qdd] if qd_r is None else [q, qd, qd_r, qdd])
+
+
+def _friction(chain: Chain, theta: ca.SX, qd: ca.SX) -> ca.SX:
+    """The spec's friction law, linear in the symbolic fv, fc of each joint."""
+    return ca.vertcat(*(theta[i * PER_JOINT + 11] * qd[i] + theta[i * PER_JOINT + 12]
+                        * ca.tanh(qd[i] / float(j.coulomb_velocity))
+                        for i, j in enumerate(chain.joints)))
+
+
+def _ops(outs: list[ca.SX], ins: list[ca.SX]) -> int:
+    f = ca.Function("f", ins, [ca.densify(o) for o in outs], {"cse": True})
+    return int(f.n_instructions() - f.nnz_in() - f.nnz_out())
+
+
+def slotine_li_terms(chain: Chain, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.SX,
+                     theta: ca.SX, s: ca.SX, Y: ca.SX) -> tuple[ca.SX, ca.SX, str]:
+    """What an adaptive law needs of the regressor at one sample: ``tau = Y theta`` and
+    ``Y^T s`` (13 n), Y Slotine and Li's (:func:`regressor` with ``qd_r``), in the cheaper of
+    two forms, and its name: ``regressor`` (the products with Y) or ``parametric`` (the
+    symmetrised Newton-Euler over the parameters theta, and its gradient ``d(s^T tau) /
+    d theta``, which CasADi forms in reverse mode: on the Panda half the operations).
+
+    Parameters
+    ----------
+    chain : Chain
+        The arm.
+    q, qd, qd_r, qdd_r, theta, s : casadi.SX
+        Symbols: the state, the reference velocity and acceleration, the 13 n standard
+        parameters and the sliding variable.
+    Y : casadi.SX
+        The Slotine-Li regressor of these q, qd, qd_r, qdd_r.
+    """
+    n = chain.n
+    bodies, rotors = _symbolic_bodies(theta, n)
+    tau = (recursive.rnea(chain, q, qd, qdd_r, bodies=bodies, rotors=rotors, qd_r=qd_r)
+           + _friction(chain, theta, qd))
+    forms = {"regressor": (Y @ theta, Y.T @ s),
+             "parametric": (tau, ca.gradient(ca.dot(s, tau), theta))}
+    ins = [q, qd, qd_r, qdd_r, theta, s]
+    cost = {k: _ops(list(v), ins) for k, v in forms.items()}
+    best = min(cost, key=lambda k: (cost[k], k != "regressor"))  # ties: the products
+    return *forms[best], best
 
 
 def _fold_zeros(Y: ca.SX, inputs: list[ca.SX], states: int = 4) -> ca.SX:

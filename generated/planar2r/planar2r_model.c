@@ -39,6 +39,7 @@ extern "C" {
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
+#define casadi_f18 CASADI_PREFIX(f18)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -49,6 +50,7 @@ extern "C" {
 #define casadi_f9 CASADI_PREFIX(f9)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
+#define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -95,6 +97,7 @@ static const casadi_int casadi_s6[3] = {6, 1, 1};
 static const casadi_int casadi_s7[3] = {3, 4, 1};
 static const casadi_int casadi_s8[3] = {2, 26, 1};
 static const casadi_int casadi_s9[3] = {2, 11, 1};
+static const casadi_int casadi_s10[3] = {26, 1, 1};
 
 /* planar2r_fk:(q[2])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -2497,6 +2500,312 @@ CASADI_SYMBOL_EXPORT int planar2r_regressor_sl_work(casadi_int *sz_arg, casadi_i
 CASADI_SYMBOL_EXPORT int planar2r_regressor_sl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar2r_slotine_li:(q[2],qd[2],qd_r[2],qdd_r[2],theta[26],s[2])->(tau[2],Yt_s[26]) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33;
+  a00=9.8100000000000005e+00;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=cos(a01);
+  a02=(a00*a02);
+  a03=arg[3]? arg[3][0] : 0;
+  a04=(a02+a03);
+  a05=arg[4]? arg[4][0] : 0;
+  a05=(a04*a05);
+  a06=(2.*a03);
+  a02=(a02+a06);
+  a06=arg[4]? arg[4][1] : 0;
+  a06=(a02*a06);
+  a05=(a05+a06);
+  a01=sin(a01);
+  a00=(a00*a01);
+  a01=arg[4]? arg[4][2] : 0;
+  a01=(a00*a01);
+  a05=(a05-a01);
+  a01=arg[4]? arg[4][9] : 0;
+  a01=(a03*a01);
+  a05=(a05+a01);
+  a01=arg[4]? arg[4][10] : 0;
+  a01=(a03*a01);
+  a05=(a05+a01);
+  a01=arg[1]? arg[1][0] : 0;
+  a06=arg[4]? arg[4][11] : 0;
+  a06=(a01*a06);
+  a05=(a05+a06);
+  a06=1.0000000000000000e-02;
+  a07=(a01/a06);
+  a07=tanh(a07);
+  a08=arg[4]? arg[4][12] : 0;
+  a08=(a07*a08);
+  a05=(a05+a08);
+  a08=arg[0]? arg[0][1] : 0;
+  a09=cos(a08);
+  a10=(a09*a04);
+  a08=sin(a08);
+  a11=(a08*a00);
+  a10=(a10-a11);
+  a11=(a08*a01);
+  a12=arg[2]? arg[2][1] : 0;
+  a13=(a11*a12);
+  a14=arg[2]? arg[2][0] : 0;
+  a15=(a08*a14);
+  a16=arg[1]? arg[1][1] : 0;
+  a17=(a15*a16);
+  a13=(a13+a17);
+  a17=2.;
+  a13=(a13/a17);
+  a10=(a10-a13);
+  a13=(a10*a09);
+  a18=(a09*a00);
+  a19=(a08*a04);
+  a18=(a18+a19);
+  a19=(a09*a01);
+  a20=(a19*a12);
+  a21=(a09*a14);
+  a22=(a21*a16);
+  a20=(a20+a22);
+  a20=(a20/a17);
+  a18=(a18+a20);
+  a20=(a18*a08);
+  a13=(a13+a20);
+  a14=(a14+a12);
+  a12=5.0000000000000000e-01;
+  a20=(a12*a09);
+  a17=(a14*a20);
+  a22=-5.0000000000000000e-01;
+  a23=(a22*a21);
+  a17=(a17+a23);
+  a24=(a11*a17);
+  a13=(a13+a24);
+  a24=(a12*a15);
+  a25=(a12*a08);
+  a26=(a14*a25);
+  a26=(a24-a26);
+  a27=(a19*a26);
+  a13=(a13+a27);
+  a27=(a01+a16);
+  a20=(a27*a20);
+  a22=(a22*a19);
+  a20=(a20+a22);
+  a28=(a15*a20);
+  a13=(a13+a28);
+  a12=(a12*a11);
+  a25=(a27*a25);
+  a25=(a12-a25);
+  a28=(a21*a25);
+  a13=(a13+a28);
+  a28=8.0000000000000004e-01;
+  a29=arg[3]? arg[3][1] : 0;
+  a30=(a03+a29);
+  a09=(a30*a09);
+  a26=(a27*a26);
+  a09=(a09+a26);
+  a25=(a14*a25);
+  a09=(a09+a25);
+  a09=(a09+a10);
+  a25=(a28*a09);
+  a13=(a13+a25);
+  a25=6.4000000000000012e-01;
+  a25=(a25*a30);
+  a13=(a13+a25);
+  a26=arg[4]? arg[4][13] : 0;
+  a31=(a13*a26);
+  a05=(a05+a31);
+  a31=1.6000000000000001e+00;
+  a31=(a31*a30);
+  a09=(a09+a31);
+  a32=arg[4]? arg[4][14] : 0;
+  a33=(a09*a32);
+  a05=(a05+a33);
+  a08=(a30*a08);
+  a17=(a27*a17);
+  a08=(a08+a17);
+  a20=(a14*a20);
+  a08=(a08+a20);
+  a08=(a08+a18);
+  a20=arg[4]? arg[4][15] : 0;
+  a17=(a08*a20);
+  a05=(a05-a17);
+  a17=arg[4]? arg[4][22] : 0;
+  a17=(a30*a17);
+  a05=(a05+a17);
+  if (res[0]!=0) res[0][0]=a05;
+  a11=(a11*a23);
+  a19=(a19*a24);
+  a11=(a11+a19);
+  a15=(a15*a22);
+  a11=(a11+a15);
+  a21=(a21*a12);
+  a11=(a11+a21);
+  a24=(a27*a24);
+  a12=(a14*a12);
+  a24=(a24+a12);
+  a24=(a24+a10);
+  a28=(a28*a24);
+  a11=(a11+a28);
+  a11=(a11+a25);
+  a26=(a11*a26);
+  a24=(a24+a31);
+  a32=(a24*a32);
+  a26=(a26+a32);
+  a27=(a27*a23);
+  a14=(a14*a22);
+  a27=(a27+a14);
+  a27=(a27+a18);
+  a20=(a27*a20);
+  a26=(a26-a20);
+  a26=(a26+a17);
+  a17=arg[4]? arg[4][23] : 0;
+  a17=(a29*a17);
+  a26=(a26+a17);
+  a17=arg[4]? arg[4][24] : 0;
+  a17=(a16*a17);
+  a26=(a26+a17);
+  a06=(a16/a06);
+  a06=tanh(a06);
+  a17=arg[4]? arg[4][25] : 0;
+  a17=(a06*a17);
+  a26=(a26+a17);
+  if (res[0]!=0) res[0][1]=a26;
+  a26=arg[5]? arg[5][0] : 0;
+  a04=(a04*a26);
+  if (res[1]!=0) res[1][0]=a04;
+  a02=(a02*a26);
+  if (res[1]!=0) res[1][1]=a02;
+  a00=(a00*a26);
+  a00=(-a00);
+  if (res[1]!=0) res[1][2]=a00;
+  a00=0.;
+  if (res[1]!=0) res[1][3]=a00;
+  if (res[1]!=0) res[1][4]=a00;
+  if (res[1]!=0) res[1][5]=a00;
+  if (res[1]!=0) res[1][6]=a00;
+  if (res[1]!=0) res[1][7]=a00;
+  if (res[1]!=0) res[1][8]=a00;
+  a03=(a03*a26);
+  if (res[1]!=0) res[1][9]=a03;
+  if (res[1]!=0) res[1][10]=a03;
+  a01=(a01*a26);
+  if (res[1]!=0) res[1][11]=a01;
+  a07=(a07*a26);
+  if (res[1]!=0) res[1][12]=a07;
+  a13=(a13*a26);
+  a07=arg[5]? arg[5][1] : 0;
+  a11=(a11*a07);
+  a13=(a13+a11);
+  if (res[1]!=0) res[1][13]=a13;
+  a09=(a09*a26);
+  a24=(a24*a07);
+  a09=(a09+a24);
+  if (res[1]!=0) res[1][14]=a09;
+  a08=(a08*a26);
+  a27=(a27*a07);
+  a08=(a08+a27);
+  a08=(-a08);
+  if (res[1]!=0) res[1][15]=a08;
+  if (res[1]!=0) res[1][16]=a00;
+  if (res[1]!=0) res[1][17]=a00;
+  if (res[1]!=0) res[1][18]=a00;
+  if (res[1]!=0) res[1][19]=a00;
+  if (res[1]!=0) res[1][20]=a00;
+  if (res[1]!=0) res[1][21]=a00;
+  a26=(a30*a26);
+  a30=(a30*a07);
+  a26=(a26+a30);
+  if (res[1]!=0) res[1][22]=a26;
+  a29=(a29*a07);
+  if (res[1]!=0) res[1][23]=a29;
+  a16=(a16*a07);
+  if (res[1]!=0) res[1][24]=a16;
+  a06=(a06*a07);
+  if (res[1]!=0) res[1][25]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_slotine_li(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f18(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_slotine_li_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_slotine_li_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_slotine_li_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2r_slotine_li_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_slotine_li_n_in(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2r_slotine_li_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2r_slotine_li_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_slotine_li_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qd_r";
+    case 3: return "qdd_r";
+    case 4: return "theta";
+    case 5: return "s";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2r_slotine_li_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "Yt_s";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_slotine_li_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s10;
+    case 5: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2r_slotine_li_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_slotine_li_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2r_slotine_li_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

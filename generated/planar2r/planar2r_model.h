@@ -341,6 +341,24 @@ int planar2r_regressor_sl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define planar2r_regressor_sl_SZ_RES 1
 #define planar2r_regressor_sl_SZ_IW 0
 #define planar2r_regressor_sl_SZ_W 0
+int planar2r_slotine_li(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int planar2r_slotine_li_checkout(void);
+void planar2r_slotine_li_release(int mem);
+void planar2r_slotine_li_incref(void);
+void planar2r_slotine_li_decref(void);
+casadi_int planar2r_slotine_li_n_in(void);
+casadi_int planar2r_slotine_li_n_out(void);
+casadi_real planar2r_slotine_li_default_in(casadi_int i);
+const char* planar2r_slotine_li_name_in(casadi_int i);
+const char* planar2r_slotine_li_name_out(casadi_int i);
+const casadi_int* planar2r_slotine_li_sparsity_in(casadi_int i);
+const casadi_int* planar2r_slotine_li_sparsity_out(casadi_int i);
+int planar2r_slotine_li_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int planar2r_slotine_li_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define planar2r_slotine_li_SZ_ARG 6
+#define planar2r_slotine_li_SZ_RES 2
+#define planar2r_slotine_li_SZ_IW 0
+#define planar2r_slotine_li_SZ_W 0
 void planar2r_model_casadi_version(int* major, int* minor, int* patch);
 int planar2r_model_casadi_int_size(void);
 int planar2r_model_casadi_real_size(void);

@@ -43,6 +43,7 @@ extern "C" {
 #define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
+#define casadi_f21 CASADI_PREFIX(f21)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -59,6 +60,7 @@ extern "C" {
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_s8 CASADI_PREFIX(s8)
+#define casadi_s9 CASADI_PREFIX(s9)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -94,8 +96,9 @@ static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {3, 5, 1};
 static const casadi_int casadi_s5[3] = {3, 39, 1};
 static const casadi_int casadi_s6[3] = {3, 22, 1};
-static const casadi_int casadi_s7[3] = {11, 1, 1};
-static const casadi_int casadi_s8[3] = {12, 1, 1};
+static const casadi_int casadi_s7[3] = {39, 1, 1};
+static const casadi_int casadi_s8[3] = {11, 1, 1};
+static const casadi_int casadi_s9[3] = {12, 1, 1};
 
 /* puma3_fk:(q[3])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -4832,8 +4835,953 @@ CASADI_SYMBOL_EXPORT int puma3_regressor_sl_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
+/* puma3_slotine_li:(q[3],qd[3],qd_r[3],qdd_r[3],theta[39],s[3])->(tau[3],Yt_s[39]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  casadi_real a84, a85, a86, a87, a88, a89, a90, a91, a92, a93, a94, a95;
+  casadi_real a96, a97, a98, a99;
+  a00=arg[3]? arg[3][0] : 0;
+  a01=arg[4]? arg[4][6] : 0;
+  a01=(a00*a01);
+  a02=arg[4]? arg[4][10] : 0;
+  a02=(a00*a02);
+  a01=(a01+a02);
+  a02=arg[1]? arg[1][0] : 0;
+  a03=arg[4]? arg[4][11] : 0;
+  a03=(a02*a03);
+  a01=(a01+a03);
+  a03=1.0000000000000000e-02;
+  a04=(a02/a03);
+  a04=tanh(a04);
+  a05=arg[4]? arg[4][12] : 0;
+  a05=(a04*a05);
+  a01=(a01+a05);
+  a05=1.8645124000000002e-01;
+  a06=arg[0]? arg[0][1] : 0;
+  a07=cos(a06);
+  a08=(a07*a00);
+  a06=sin(a06);
+  a09=(a06*a02);
+  a10=arg[2]? arg[2][1] : 0;
+  a11=(a09*a10);
+  a12=arg[2]? arg[2][0] : 0;
+  a13=(a06*a12);
+  a14=arg[1]? arg[1][1] : 0;
+  a15=(a13*a14);
+  a11=(a11+a15);
+  a15=2.;
+  a11=(a11/a15);
+  a08=(a08-a11);
+  a11=(a08*a07);
+  a16=(a07*a02);
+  a17=5.0000000000000000e-01;
+  a18=(a17*a06);
+  a19=(a10*a18);
+  a20=(a16*a19);
+  a11=(a11-a20);
+  a12=(a07*a12);
+  a20=(a14*a18);
+  a21=(a12*a20);
+  a11=(a11-a21);
+  a21=(a05*a11);
+  a22=(a12*a18);
+  a23=(a17*a07);
+  a24=(a13*a23);
+  a22=(a22-a24);
+  a24=(a14*a22);
+  a18=(a16*a18);
+  a25=(a09*a23);
+  a18=(a18-a25);
+  a25=(a10*a18);
+  a24=(a24+a25);
+  a25=(a05*a24);
+  a21=(a21+a25);
+  a25=arg[4]? arg[4][13] : 0;
+  a26=(a21*a25);
+  a01=(a01+a26);
+  a26=8.6360000000000003e-01;
+  a27=(a26*a11);
+  a24=(a26*a24);
+  a27=(a27+a24);
+  a24=arg[4]? arg[4][14] : 0;
+  a28=(a27*a24);
+  a01=(a01+a28);
+  a28=4.3180000000000002e-01;
+  a29=(a10*a23);
+  a30=(a16*a29);
+  a23=(a14*a23);
+  a31=(a12*a23);
+  a30=(a30+a31);
+  a31=(a06*a00);
+  a32=(a16*a10);
+  a33=(a12*a14);
+  a32=(a32+a33);
+  a32=(a32/a15);
+  a31=(a31+a32);
+  a32=(a31*a07);
+  a30=(a30+a32);
+  a32=(a09*a19);
+  a30=(a30-a32);
+  a32=(a13*a20);
+  a30=(a30-a32);
+  a32=(a08*a06);
+  a30=(a30+a32);
+  a32=(a28*a30);
+  a33=arg[4]? arg[4][15] : 0;
+  a34=(a32*a33);
+  a01=(a01-a34);
+  a34=9.8100000000000005e+00;
+  a35=(a34*a06);
+  a36=(a35*a07);
+  a34=(a34*a07);
+  a37=(a34*a06);
+  a36=(a36-a37);
+  a37=(a14*a29);
+  a38=(a10*a23);
+  a37=(a37+a38);
+  a38=(a09*a22);
+  a37=(a37+a38);
+  a38=(a13*a18);
+  a37=(a37+a38);
+  a38=arg[3]? arg[3][1] : 0;
+  a39=(a38*a06);
+  a37=(a37+a39);
+  a39=(a28*a37);
+  a36=(a36-a39);
+  a39=arg[4]? arg[4][16] : 0;
+  a40=(a36*a39);
+  a01=(a01+a40);
+  a29=(a09*a29);
+  a23=(a13*a23);
+  a29=(a29+a23);
+  a23=(a31*a06);
+  a29=(a29+a23);
+  a23=arg[4]? arg[4][17] : 0;
+  a40=(a29*a23);
+  a01=(a01+a40);
+  a40=arg[4]? arg[4][18] : 0;
+  a41=(a30*a40);
+  a01=(a01+a41);
+  a41=arg[4]? arg[4][19] : 0;
+  a42=(a11*a41);
+  a01=(a01+a42);
+  a42=arg[4]? arg[4][20] : 0;
+  a43=(a37*a42);
+  a01=(a01+a43);
+  a43=(a38*a07);
+  a19=(a14*a19);
+  a43=(a43-a19);
+  a22=(a16*a22);
+  a43=(a43+a22);
+  a20=(a10*a20);
+  a43=(a43-a20);
+  a18=(a12*a18);
+  a43=(a43+a18);
+  a18=arg[4]? arg[4][21] : 0;
+  a20=(a43*a18);
+  a01=(a01+a20);
+  a20=(a28*a08);
+  a22=(a28*a07);
+  a19=(a20*a22);
+  a44=arg[0]? arg[0][2] : 0;
+  a45=sin(a44);
+  a46=(a28*a14);
+  a47=(a45*a46);
+  a44=cos(a44);
+  a48=(a44*a12);
+  a49=(a45*a13);
+  a48=(a48-a49);
+  a49=2.1590000000000001e-01;
+  a50=(a49*a07);
+  a51=(a48*a50);
+  a52=(a28*a12);
+  a53=(a44*a07);
+  a54=(a45*a06);
+  a53=(a53-a54);
+  a54=(a17*a53);
+  a55=(a52*a54);
+  a51=(a51-a55);
+  a55=(a47*a51);
+  a19=(a19+a55);
+  a55=(a28*a10);
+  a56=(a45*a55);
+  a57=(a44*a16);
+  a58=(a45*a09);
+  a57=(a57-a58);
+  a58=(a57*a50);
+  a59=(a28*a16);
+  a60=(a59*a54);
+  a58=(a58-a60);
+  a60=(a56*a58);
+  a19=(a19+a60);
+  a60=(a56*a54);
+  a55=(a44*a55);
+  a61=(a45*a07);
+  a06=(a44*a06);
+  a61=(a61+a06);
+  a06=(a17*a61);
+  a62=(a55*a06);
+  a60=(a60-a62);
+  a62=(a59*a60);
+  a19=(a19+a62);
+  a46=(a44*a46);
+  a62=(a52*a06);
+  a63=(a44*a13);
+  a64=(a45*a12);
+  a63=(a63+a64);
+  a64=(a63*a50);
+  a62=(a62-a64);
+  a64=(a46*a62);
+  a19=(a19+a64);
+  a64=(a47*a54);
+  a65=(a46*a06);
+  a64=(a64-a65);
+  a65=(a52*a64);
+  a19=(a19+a65);
+  a65=(a59*a06);
+  a66=(a44*a09);
+  a67=(a45*a16);
+  a66=(a66+a67);
+  a50=(a66*a50);
+  a65=(a65-a50);
+  a50=(a55*a65);
+  a19=(a19+a50);
+  a50=2.2927092499999996e-02;
+  a67=(a44*a08);
+  a68=(a45*a31);
+  a67=(a67-a68);
+  a68=arg[2]? arg[2][2] : 0;
+  a69=(a66*a68);
+  a70=arg[1]? arg[1][2] : 0;
+  a71=(a63*a70);
+  a69=(a69+a71);
+  a69=(a69/a15);
+  a67=(a67-a69);
+  a69=(a67*a53);
+  a71=(a10+a68);
+  a72=(a71*a06);
+  a73=(a57*a72);
+  a69=(a69-a73);
+  a73=(a14+a70);
+  a74=(a73*a06);
+  a75=(a48*a74);
+  a69=(a69-a75);
+  a75=(a50*a69);
+  a19=(a19+a75);
+  a75=2.0299999999999999e-02;
+  a76=(a67*a22);
+  a77=(a20*a53);
+  a76=(a76+a77);
+  a77=(a57*a60);
+  a76=(a76+a77);
+  a77=(a73*a62);
+  a76=(a76+a77);
+  a77=(a59*a72);
+  a76=(a76-a77);
+  a77=(a48*a06);
+  a78=(a63*a54);
+  a77=(a77-a78);
+  a78=(a46*a77);
+  a76=(a76+a78);
+  a78=(a48*a64);
+  a76=(a76+a78);
+  a78=(a71*a65);
+  a76=(a76+a78);
+  a78=(a52*a74);
+  a76=(a76-a78);
+  a06=(a57*a06);
+  a78=(a66*a54);
+  a06=(a06-a78);
+  a78=(a55*a06);
+  a76=(a76+a78);
+  a78=(a75*a76);
+  a19=(a19+a78);
+  a78=4.1208999999999994e-04;
+  a79=(a73*a77);
+  a80=(a71*a06);
+  a79=(a79+a80);
+  a80=(a78*a79);
+  a19=(a19+a80);
+  a80=1.5004999999999999e-01;
+  a81=(a57*a51);
+  a82=(a71*a54);
+  a83=(a46*a82);
+  a81=(a81-a83);
+  a83=(a48*a58);
+  a81=(a81+a83);
+  a54=(a73*a54);
+  a83=(a55*a54);
+  a81=(a81-a83);
+  a83=(a44*a35);
+  a84=(a28*a38);
+  a84=(a34+a84);
+  a85=(a45*a84);
+  a83=(a83+a85);
+  a85=(a46*a68);
+  a86=(a55*a70);
+  a85=(a85+a86);
+  a85=(a85/a15);
+  a83=(a83+a85);
+  a85=(a83*a53);
+  a81=(a81+a85);
+  a62=(a66*a62);
+  a81=(a81-a62);
+  a62=(a47*a72);
+  a81=(a81-a62);
+  a65=(a63*a65);
+  a81=(a81-a65);
+  a65=(a56*a74);
+  a81=(a81-a65);
+  a84=(a44*a84);
+  a65=(a45*a35);
+  a84=(a84-a65);
+  a65=(a47*a68);
+  a62=(a56*a70);
+  a65=(a65+a62);
+  a65=(a65/a15);
+  a84=(a84-a65);
+  a65=(a84*a61);
+  a81=(a81-a65);
+  a65=(a80*a81);
+  a19=(a19+a65);
+  a65=3.0460149999999996e-03;
+  a62=(a73*a82);
+  a85=(a71*a54);
+  a62=(a62+a85);
+  a85=(a66*a77);
+  a62=(a62+a85);
+  a85=(a63*a06);
+  a62=(a62+a85);
+  a85=arg[3]? arg[3][2] : 0;
+  a86=(a38+a85);
+  a87=(a86*a61);
+  a62=(a62+a87);
+  a87=(a65*a62);
+  a19=(a19-a87);
+  a87=2.2515002499999996e-02;
+  a88=(a66*a82);
+  a89=(a63*a54);
+  a88=(a88+a89);
+  a89=(a44*a31);
+  a90=(a45*a08);
+  a89=(a89+a90);
+  a68=(a57*a68);
+  a90=(a48*a70);
+  a68=(a68+a90);
+  a68=(a68/a15);
+  a89=(a89+a68);
+  a68=(a89*a61);
+  a88=(a88+a68);
+  a68=(a87*a88);
+  a19=(a19+a68);
+  a68=arg[4]? arg[4][26] : 0;
+  a15=(a19*a68);
+  a01=(a01+a15);
+  a15=4.0599999999999997e-02;
+  a90=(a15*a69);
+  a90=(a90+a76);
+  a79=(a15*a79);
+  a90=(a90+a79);
+  a79=(a80*a62);
+  a90=(a90-a79);
+  a79=arg[4]? arg[4][27] : 0;
+  a76=(a90*a79);
+  a01=(a01+a76);
+  a76=(a75*a62);
+  a91=3.0009999999999998e-01;
+  a92=(a91*a69);
+  a92=(a92+a81);
+  a76=(a76-a92);
+  a92=(a91*a88);
+  a76=(a76-a92);
+  a92=arg[4]? arg[4][28] : 0;
+  a81=(a76*a92);
+  a01=(a01+a81);
+  a81=(a73*a72);
+  a93=(a86*a53);
+  a81=(a81-a93);
+  a93=(a57*a77);
+  a81=(a81-a93);
+  a93=(a71*a74);
+  a81=(a81+a93);
+  a93=(a48*a06);
+  a81=(a81-a93);
+  a93=(a80*a81);
+  a22=(a89*a22);
+  a51=(a73*a51);
+  a22=(a22+a51);
+  a51=(a59*a82);
+  a22=(a22+a51);
+  a58=(a71*a58);
+  a22=(a22+a58);
+  a58=(a52*a54);
+  a22=(a22+a58);
+  a60=(a66*a60);
+  a22=(a22+a60);
+  a77=(a47*a77);
+  a22=(a22+a77);
+  a64=(a63*a64);
+  a22=(a22+a64);
+  a06=(a56*a06);
+  a22=(a22+a06);
+  a93=(a93-a22);
+  a20=(a20*a61);
+  a93=(a93-a20);
+  a82=(a57*a82);
+  a54=(a48*a54);
+  a82=(a82+a54);
+  a53=(a89*a53);
+  a82=(a82+a53);
+  a72=(a66*a72);
+  a82=(a82-a72);
+  a74=(a63*a74);
+  a82=(a82-a74);
+  a61=(a67*a61);
+  a82=(a82+a61);
+  a61=(a75*a82);
+  a93=(a93-a61);
+  a61=arg[4]? arg[4][29] : 0;
+  a74=(a93*a61);
+  a01=(a01+a74);
+  a74=arg[4]? arg[4][30] : 0;
+  a72=(a88*a74);
+  a01=(a01+a72);
+  a72=arg[4]? arg[4][31] : 0;
+  a53=(a62*a72);
+  a01=(a01-a53);
+  a53=arg[4]? arg[4][33] : 0;
+  a54=(a82*a53);
+  a01=(a01+a54);
+  a54=arg[4]? arg[4][34] : 0;
+  a20=(a81*a54);
+  a01=(a01+a20);
+  a20=arg[4]? arg[4][35] : 0;
+  a22=(a69*a20);
+  a01=(a01+a22);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=4.2359580000000001e+00;
+  a01=(a01*a07);
+  a07=(a17*a13);
+  a22=(a16*a07);
+  a06=(a17*a09);
+  a64=(a12*a06);
+  a22=(a22+a64);
+  a64=(a05*a22);
+  a01=(a01+a64);
+  a05=(a05*a38);
+  a01=(a01+a05);
+  a25=(a01*a25);
+  a05=(a26*a22);
+  a34=(a34+a05);
+  a26=(a26*a38);
+  a34=(a34+a26);
+  a24=(a34*a24);
+  a25=(a25+a24);
+  a24=-5.0000000000000000e-01;
+  a26=(a24*a12);
+  a05=(a16*a26);
+  a16=(a24*a16);
+  a12=(a12*a16);
+  a05=(a05+a12);
+  a12=(a09*a07);
+  a05=(a05+a12);
+  a12=(a13*a06);
+  a05=(a05+a12);
+  a12=(a28*a05);
+  a35=(a35+a12);
+  a33=(a35*a33);
+  a25=(a25-a33);
+  a33=(a14*a26);
+  a31=(a31+a33);
+  a33=(a10*a16);
+  a31=(a31+a33);
+  a33=(a28*a31);
+  a39=(a33*a39);
+  a25=(a25-a39);
+  a09=(a09*a26);
+  a13=(a13*a16);
+  a09=(a09+a13);
+  a23=(a09*a23);
+  a25=(a25+a23);
+  a40=(a05*a40);
+  a25=(a25+a40);
+  a41=(a22*a41);
+  a25=(a25+a41);
+  a42=(a31*a42);
+  a25=(a25+a42);
+  a07=(a14*a07);
+  a08=(a08+a07);
+  a10=(a10*a06);
+  a08=(a08+a10);
+  a18=(a08*a18);
+  a25=(a25+a18);
+  a18=arg[4]? arg[4][22] : 0;
+  a18=(a38*a18);
+  a25=(a25+a18);
+  a18=arg[4]? arg[4][23] : 0;
+  a18=(a38*a18);
+  a25=(a25+a18);
+  a18=arg[4]? arg[4][24] : 0;
+  a18=(a14*a18);
+  a25=(a25+a18);
+  a18=(a14/a03);
+  a18=tanh(a18);
+  a10=arg[4]? arg[4][25] : 0;
+  a10=(a18*a10);
+  a25=(a25+a10);
+  a10=(a28*a44);
+  a06=(a84*a10);
+  a28=(a28*a45);
+  a07=(a83*a28);
+  a06=(a06+a07);
+  a44=(a49*a44);
+  a07=(a71*a44);
+  a42=(a24*a55);
+  a07=(a07+a42);
+  a41=(a47*a07);
+  a06=(a06+a41);
+  a41=(a73*a44);
+  a40=(a24*a46);
+  a41=(a41+a40);
+  a23=(a56*a41);
+  a06=(a06+a23);
+  a23=(a63*a44);
+  a49=(a49*a45);
+  a45=(a48*a49);
+  a23=(a23-a45);
+  a45=(a59*a23);
+  a06=(a06+a45);
+  a45=(a17*a56);
+  a13=(a71*a49);
+  a13=(a45-a13);
+  a16=(a46*a13);
+  a06=(a06+a16);
+  a44=(a66*a44);
+  a16=(a57*a49);
+  a44=(a44-a16);
+  a16=(a52*a44);
+  a06=(a06+a16);
+  a16=(a17*a47);
+  a49=(a73*a49);
+  a49=(a16-a49);
+  a26=(a55*a49);
+  a06=(a06+a26);
+  a26=(a17*a63);
+  a39=(a57*a26);
+  a17=(a17*a66);
+  a12=(a48*a17);
+  a39=(a39+a12);
+  a50=(a50*a39);
+  a06=(a06+a50);
+  a12=(a86*a10);
+  a12=(a12+a84);
+  a64=(a57*a23);
+  a12=(a12+a64);
+  a64=(a73*a13);
+  a12=(a12+a64);
+  a64=(a59*a26);
+  a12=(a12+a64);
+  a77=(a48*a44);
+  a12=(a12+a77);
+  a77=(a71*a49);
+  a12=(a12+a77);
+  a77=(a52*a17);
+  a12=(a12+a77);
+  a60=(a75*a12);
+  a06=(a06+a60);
+  a78=(a78*a86);
+  a06=(a06+a78);
+  a60=(a67*a28);
+  a10=(a89*a10);
+  a60=(a60-a10);
+  a10=(a57*a07);
+  a60=(a60+a10);
+  a10=(a24*a48);
+  a58=(a46*a10);
+  a60=(a60-a58);
+  a51=(a48*a41);
+  a60=(a60+a51);
+  a24=(a24*a57);
+  a51=(a55*a24);
+  a60=(a60-a51);
+  a13=(a66*a13);
+  a60=(a60-a13);
+  a13=(a47*a26);
+  a60=(a60+a13);
+  a49=(a63*a49);
+  a60=(a60-a49);
+  a49=(a56*a17);
+  a60=(a60+a49);
+  a94=(a80*a60);
+  a06=(a06+a94);
+  a94=(a73*a10);
+  a89=(a89+a94);
+  a94=(a71*a24);
+  a89=(a89+a94);
+  a65=(a65*a89);
+  a06=(a06-a65);
+  a94=(a66*a10);
+  a95=(a63*a24);
+  a94=(a94+a95);
+  a87=(a87*a94);
+  a06=(a06+a87);
+  a95=(a06*a68);
+  a25=(a25+a95);
+  a95=(a15*a39);
+  a12=(a95+a12);
+  a15=(a15*a86);
+  a12=(a12+a15);
+  a96=(a80*a89);
+  a12=(a12-a96);
+  a97=(a12*a79);
+  a25=(a25+a97);
+  a97=(a75*a89);
+  a98=(a91*a39);
+  a60=(a98+a60);
+  a60=(a97-a60);
+  a91=(a91*a94);
+  a60=(a60-a91);
+  a99=(a60*a92);
+  a25=(a25+a99);
+  a28=(a86*a28);
+  a28=(a28+a83);
+  a07=(a73*a07);
+  a28=(a28+a07);
+  a59=(a59*a10);
+  a28=(a28+a59);
+  a41=(a71*a41);
+  a28=(a28+a41);
+  a52=(a52*a24);
+  a28=(a28+a52);
+  a23=(a66*a23);
+  a28=(a28+a23);
+  a44=(a63*a44);
+  a28=(a28+a44);
+  a44=(a73*a26);
+  a67=(a67+a44);
+  a44=(a71*a17);
+  a67=(a67+a44);
+  a44=(a80*a67);
+  a28=(a28+a44);
+  a10=(a57*a10);
+  a24=(a48*a24);
+  a10=(a10+a24);
+  a26=(a66*a26);
+  a10=(a10+a26);
+  a17=(a63*a17);
+  a10=(a10+a17);
+  a17=(a75*a10);
+  a28=(a28+a17);
+  a26=(a28*a61);
+  a25=(a25-a26);
+  a74=(a94*a74);
+  a25=(a25+a74);
+  a72=(a89*a72);
+  a25=(a25-a72);
+  a26=arg[4]? arg[4][32] : 0;
+  a26=(a86*a26);
+  a25=(a25+a26);
+  a53=(a10*a53);
+  a25=(a25+a53);
+  a54=(a67*a54);
+  a25=(a25-a54);
+  a20=(a39*a20);
+  a25=(a25+a20);
+  if (res[0]!=0) res[0][1]=a25;
+  a47=(a47*a42);
+  a56=(a56*a40);
+  a47=(a47+a56);
+  a46=(a46*a45);
+  a47=(a47+a46);
+  a55=(a55*a16);
+  a47=(a47+a55);
+  a47=(a47+a50);
+  a50=(a73*a45);
+  a84=(a84+a50);
+  a84=(a84+a64);
+  a64=(a71*a16);
+  a84=(a84+a64);
+  a84=(a84+a77);
+  a75=(a75*a84);
+  a47=(a47+a75);
+  a47=(a47+a78);
+  a57=(a57*a42);
+  a57=(a57-a58);
+  a48=(a48*a40);
+  a57=(a57+a48);
+  a57=(a57-a51);
+  a66=(a66*a45);
+  a57=(a57-a66);
+  a57=(a57+a13);
+  a63=(a63*a16);
+  a57=(a57-a63);
+  a57=(a57+a49);
+  a80=(a80*a57);
+  a47=(a47+a80);
+  a47=(a47-a65);
+  a47=(a47+a87);
+  a68=(a47*a68);
+  a95=(a95+a84);
+  a95=(a95+a15);
+  a95=(a95-a96);
+  a79=(a95*a79);
+  a68=(a68+a79);
+  a98=(a98+a57);
+  a97=(a97-a98);
+  a97=(a97-a91);
+  a92=(a97*a92);
+  a68=(a68+a92);
+  a73=(a73*a42);
+  a83=(a83+a73);
+  a83=(a83+a59);
+  a71=(a71*a40);
+  a83=(a83+a71);
+  a83=(a83+a52);
+  a83=(a83+a44);
+  a83=(a83+a17);
+  a61=(a83*a61);
+  a68=(a68-a61);
+  a68=(a68+a74);
+  a68=(a68-a72);
+  a68=(a68+a26);
+  a68=(a68+a53);
+  a68=(a68-a54);
+  a68=(a68+a20);
+  a20=arg[4]? arg[4][36] : 0;
+  a20=(a85*a20);
+  a68=(a68+a20);
+  a20=arg[4]? arg[4][37] : 0;
+  a20=(a70*a20);
+  a68=(a68+a20);
+  a03=(a70/a03);
+  a03=tanh(a03);
+  a20=arg[4]? arg[4][38] : 0;
+  a20=(a03*a20);
+  a68=(a68+a20);
+  if (res[0]!=0) res[0][2]=a68;
+  a68=0.;
+  if (res[1]!=0) res[1][0]=a68;
+  if (res[1]!=0) res[1][1]=a68;
+  if (res[1]!=0) res[1][2]=a68;
+  if (res[1]!=0) res[1][3]=a68;
+  if (res[1]!=0) res[1][4]=a68;
+  if (res[1]!=0) res[1][5]=a68;
+  a20=arg[5]? arg[5][0] : 0;
+  a00=(a00*a20);
+  if (res[1]!=0) res[1][6]=a00;
+  if (res[1]!=0) res[1][7]=a68;
+  if (res[1]!=0) res[1][8]=a68;
+  if (res[1]!=0) res[1][9]=a68;
+  if (res[1]!=0) res[1][10]=a00;
+  a02=(a02*a20);
+  if (res[1]!=0) res[1][11]=a02;
+  a04=(a04*a20);
+  if (res[1]!=0) res[1][12]=a04;
+  a21=(a21*a20);
+  a04=arg[5]? arg[5][1] : 0;
+  a01=(a01*a04);
+  a21=(a21+a01);
+  if (res[1]!=0) res[1][13]=a21;
+  a27=(a27*a20);
+  a34=(a34*a04);
+  a27=(a27+a34);
+  if (res[1]!=0) res[1][14]=a27;
+  a32=(a32*a20);
+  a35=(a35*a04);
+  a32=(a32+a35);
+  a32=(-a32);
+  if (res[1]!=0) res[1][15]=a32;
+  a36=(a36*a20);
+  a33=(a33*a04);
+  a36=(a36-a33);
+  if (res[1]!=0) res[1][16]=a36;
+  a29=(a29*a20);
+  a09=(a09*a04);
+  a29=(a29+a09);
+  if (res[1]!=0) res[1][17]=a29;
+  a30=(a30*a20);
+  a05=(a05*a04);
+  a30=(a30+a05);
+  if (res[1]!=0) res[1][18]=a30;
+  a11=(a11*a20);
+  a22=(a22*a04);
+  a11=(a11+a22);
+  if (res[1]!=0) res[1][19]=a11;
+  a37=(a37*a20);
+  a31=(a31*a04);
+  a37=(a37+a31);
+  if (res[1]!=0) res[1][20]=a37;
+  a43=(a43*a20);
+  a08=(a08*a04);
+  a43=(a43+a08);
+  if (res[1]!=0) res[1][21]=a43;
+  a38=(a38*a04);
+  if (res[1]!=0) res[1][22]=a38;
+  if (res[1]!=0) res[1][23]=a38;
+  a14=(a14*a04);
+  if (res[1]!=0) res[1][24]=a14;
+  a18=(a18*a04);
+  if (res[1]!=0) res[1][25]=a18;
+  a19=(a19*a20);
+  a06=(a06*a04);
+  a19=(a19+a06);
+  a06=arg[5]? arg[5][2] : 0;
+  a47=(a47*a06);
+  a19=(a19+a47);
+  if (res[1]!=0) res[1][26]=a19;
+  a90=(a90*a20);
+  a12=(a12*a04);
+  a90=(a90+a12);
+  a95=(a95*a06);
+  a90=(a90+a95);
+  if (res[1]!=0) res[1][27]=a90;
+  a76=(a76*a20);
+  a60=(a60*a04);
+  a76=(a76+a60);
+  a97=(a97*a06);
+  a76=(a76+a97);
+  if (res[1]!=0) res[1][28]=a76;
+  a93=(a93*a20);
+  a28=(a28*a04);
+  a93=(a93-a28);
+  a83=(a83*a06);
+  a93=(a93-a83);
+  if (res[1]!=0) res[1][29]=a93;
+  a88=(a88*a20);
+  a93=(a94*a04);
+  a88=(a88+a93);
+  a94=(a94*a06);
+  a88=(a88+a94);
+  if (res[1]!=0) res[1][30]=a88;
+  a62=(a62*a20);
+  a88=(a89*a04);
+  a62=(a62+a88);
+  a89=(a89*a06);
+  a62=(a62+a89);
+  a62=(-a62);
+  if (res[1]!=0) res[1][31]=a62;
+  a62=(a86*a04);
+  a86=(a86*a06);
+  a62=(a62+a86);
+  if (res[1]!=0) res[1][32]=a62;
+  a82=(a82*a20);
+  a62=(a10*a04);
+  a82=(a82+a62);
+  a10=(a10*a06);
+  a82=(a82+a10);
+  if (res[1]!=0) res[1][33]=a82;
+  a81=(a81*a20);
+  a82=(a67*a04);
+  a81=(a81-a82);
+  a67=(a67*a06);
+  a81=(a81-a67);
+  if (res[1]!=0) res[1][34]=a81;
+  a69=(a69*a20);
+  a04=(a39*a04);
+  a69=(a69+a04);
+  a39=(a39*a06);
+  a69=(a69+a39);
+  if (res[1]!=0) res[1][35]=a69;
+  a85=(a85*a06);
+  if (res[1]!=0) res[1][36]=a85;
+  a70=(a70*a06);
+  if (res[1]!=0) res[1][37]=a70;
+  a03=(a03*a06);
+  if (res[1]!=0) res[1][38]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_slotine_li(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f18(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_slotine_li_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_slotine_li_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_slotine_li_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_slotine_li_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_slotine_li_n_in(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_slotine_li_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_slotine_li_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_slotine_li_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qd_r";
+    case 3: return "qdd_r";
+    case 4: return "theta";
+    case 5: return "s";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_slotine_li_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "Yt_s";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_slotine_li_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s7;
+    case 5: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_slotine_li_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_slotine_li_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_slotine_li_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -5339,7 +6287,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_regulation_checkout(void) {
@@ -5404,8 +6352,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_in(c
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s7;
-    case 11: return casadi_s8;
+    case 10: return casadi_s8;
+    case 11: return casadi_s9;
     case 12: return casadi_s0;
     default: return 0;
   }
@@ -5414,7 +6362,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_regulation_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -5436,7 +6384,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_regulation_work_bytes(casadi_int *sz_a
 }
 
 /* puma3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -5964,7 +6912,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_checkout(void) {
@@ -6029,8 +6977,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s7;
-    case 11: return casadi_s8;
+    case 10: return casadi_s8;
+    case 11: return casadi_s9;
     case 12: return casadi_s0;
     default: return 0;
   }
@@ -6039,7 +6987,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_known_stiffness_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -6061,7 +7009,7 @@ CASADI_SYMBOL_EXPORT int puma3_controller_known_stiffness_work_bytes(casadi_int 
 }
 
 /* puma3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -6630,7 +7578,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_controller_adaptive_checkout(void) {
@@ -6695,8 +7643,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_in(cas
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s7;
-    case 11: return casadi_s8;
+    case 10: return casadi_s8;
+    case 11: return casadi_s9;
     case 12: return casadi_s0;
     default: return 0;
   }
@@ -6705,7 +7653,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_controller_adaptive_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }

@@ -341,6 +341,24 @@ int puma560_regressor_sl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define puma560_regressor_sl_SZ_RES 1
 #define puma560_regressor_sl_SZ_IW 0
 #define puma560_regressor_sl_SZ_W 0
+int puma560_slotine_li(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int puma560_slotine_li_checkout(void);
+void puma560_slotine_li_release(int mem);
+void puma560_slotine_li_incref(void);
+void puma560_slotine_li_decref(void);
+casadi_int puma560_slotine_li_n_in(void);
+casadi_int puma560_slotine_li_n_out(void);
+casadi_real puma560_slotine_li_default_in(casadi_int i);
+const char* puma560_slotine_li_name_in(casadi_int i);
+const char* puma560_slotine_li_name_out(casadi_int i);
+const casadi_int* puma560_slotine_li_sparsity_in(casadi_int i);
+const casadi_int* puma560_slotine_li_sparsity_out(casadi_int i);
+int puma560_slotine_li_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_slotine_li_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define puma560_slotine_li_SZ_ARG 6
+#define puma560_slotine_li_SZ_RES 2
+#define puma560_slotine_li_SZ_IW 0
+#define puma560_slotine_li_SZ_W 0
 int puma560_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_controller_regulation_checkout(void);
 void puma560_controller_regulation_release(int mem);

@@ -43,6 +43,7 @@ extern "C" {
 #define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
+#define casadi_f21 CASADI_PREFIX(f21)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -59,6 +60,7 @@ extern "C" {
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_s8 CASADI_PREFIX(s8)
+#define casadi_s9 CASADI_PREFIX(s9)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -94,8 +96,9 @@ static const casadi_int casadi_s3[3] = {6, 1, 1};
 static const casadi_int casadi_s4[3] = {3, 5, 1};
 static const casadi_int casadi_s5[3] = {3, 39, 1};
 static const casadi_int casadi_s6[3] = {3, 22, 1};
-static const casadi_int casadi_s7[3] = {11, 1, 1};
-static const casadi_int casadi_s8[3] = {12, 1, 1};
+static const casadi_int casadi_s7[3] = {39, 1, 1};
+static const casadi_int casadi_s8[3] = {11, 1, 1};
+static const casadi_int casadi_s9[3] = {12, 1, 1};
 
 /* smart3_fk:(q[3])->(p[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -5392,8 +5395,987 @@ CASADI_SYMBOL_EXPORT int smart3_regressor_sl_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
+/* smart3_slotine_li:(q[3],qd[3],qd_r[3],qdd_r[3],theta[39],s[3])->(tau[3],Yt_s[39]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  casadi_real a84, a85, a86, a87, a88, a89, a90, a91, a92, a93, a94;
+  a00=2.2499999999999999e-02;
+  a01=arg[3]? arg[3][0] : 0;
+  a00=(a00*a01);
+  a02=arg[4]? arg[4][0] : 0;
+  a02=(a00*a02);
+  a03=2.9999999999999999e-01;
+  a03=(a03*a01);
+  a04=arg[4]? arg[4][1] : 0;
+  a04=(a03*a04);
+  a02=(a02+a04);
+  a04=arg[4]? arg[4][6] : 0;
+  a04=(a01*a04);
+  a02=(a02+a04);
+  a04=arg[4]? arg[4][10] : 0;
+  a04=(a01*a04);
+  a02=(a02+a04);
+  a04=arg[1]? arg[1][0] : 0;
+  a05=arg[4]? arg[4][11] : 0;
+  a05=(a04*a05);
+  a02=(a02+a05);
+  a05=1.0000000000000000e-02;
+  a06=(a04/a05);
+  a06=tanh(a06);
+  a07=arg[4]? arg[4][12] : 0;
+  a07=(a06*a07);
+  a02=(a02+a07);
+  a07=6.5000000000000002e-01;
+  a08=1.4999999999999999e-01;
+  a09=arg[0]? arg[0][1] : 0;
+  a10=cos(a09);
+  a11=(a10*a01);
+  a09=sin(a09);
+  a12=(a09*a04);
+  a13=arg[2]? arg[2][1] : 0;
+  a14=(a12*a13);
+  a15=arg[2]? arg[2][0] : 0;
+  a16=(a09*a15);
+  a17=arg[1]? arg[1][1] : 0;
+  a18=(a16*a17);
+  a14=(a14+a18);
+  a18=2.;
+  a14=(a14/a18);
+  a11=(a11-a14);
+  a14=(a08*a11);
+  a19=(a08*a01);
+  a20=(a19*a10);
+  a14=(a14+a20);
+  a20=7.4999999999999997e-02;
+  a21=(a20*a16);
+  a22=(a08*a15);
+  a23=5.0000000000000000e-01;
+  a24=(a23*a09);
+  a25=(a22*a24);
+  a21=(a21-a25);
+  a25=(a17*a21);
+  a14=(a14-a25);
+  a08=(a08*a04);
+  a25=(a13*a24);
+  a26=(a08*a25);
+  a14=(a14-a26);
+  a20=(a20*a12);
+  a26=(a08*a24);
+  a20=(a20-a26);
+  a26=(a13*a20);
+  a14=(a14-a26);
+  a26=(a17*a24);
+  a27=(a22*a26);
+  a14=(a14-a27);
+  a27=(a07*a14);
+  a27=(a00+a27);
+  a28=4.2250000000000004e-01;
+  a29=(a11*a10);
+  a30=(a10*a04);
+  a31=(a30*a25);
+  a29=(a29-a31);
+  a15=(a10*a15);
+  a31=(a15*a26);
+  a29=(a29-a31);
+  a31=(a28*a29);
+  a27=(a27+a31);
+  a31=(a15*a24);
+  a32=(a23*a10);
+  a33=(a16*a32);
+  a31=(a31-a33);
+  a33=(a17*a31);
+  a24=(a30*a24);
+  a34=(a12*a32);
+  a24=(a24-a34);
+  a34=(a13*a24);
+  a33=(a33+a34);
+  a34=(a28*a33);
+  a27=(a27+a34);
+  a34=arg[4]? arg[4][13] : 0;
+  a35=(a27*a34);
+  a02=(a02+a35);
+  a35=1.3000000000000000e+00;
+  a36=(a35*a29);
+  a14=(a14+a36);
+  a33=(a35*a33);
+  a14=(a14+a33);
+  a33=arg[4]? arg[4][14] : 0;
+  a36=(a14*a33);
+  a02=(a02+a36);
+  a36=-1.4999999999999999e-01;
+  a37=(a09*a01);
+  a38=(a30*a13);
+  a39=(a15*a17);
+  a38=(a38+a39);
+  a38=(a38/a18);
+  a37=(a37+a38);
+  a38=(a36*a37);
+  a39=-7.4999999999999997e-02;
+  a40=(a39*a15);
+  a41=(a22*a32);
+  a40=(a40+a41);
+  a41=(a17*a40);
+  a38=(a38+a41);
+  a41=(a13*a32);
+  a42=(a08*a41);
+  a38=(a38-a42);
+  a39=(a39*a30);
+  a42=(a08*a32);
+  a39=(a39+a42);
+  a42=(a13*a39);
+  a38=(a38+a42);
+  a32=(a17*a32);
+  a42=(a22*a32);
+  a38=(a38-a42);
+  a42=(a19*a09);
+  a38=(a38-a42);
+  a42=(a30*a41);
+  a43=(a15*a32);
+  a42=(a42+a43);
+  a43=(a37*a10);
+  a42=(a42+a43);
+  a43=(a12*a25);
+  a42=(a42-a43);
+  a43=(a16*a26);
+  a42=(a42-a43);
+  a43=(a11*a09);
+  a42=(a42+a43);
+  a43=(a07*a42);
+  a38=(a38-a43);
+  a43=arg[4]? arg[4][15] : 0;
+  a44=(a38*a43);
+  a02=(a02+a44);
+  a44=9.8100000000000005e+00;
+  a45=(a44*a09);
+  a46=(a45*a10);
+  a40=(a30*a40);
+  a39=(a15*a39);
+  a40=(a40+a39);
+  a46=(a46-a40);
+  a21=(a12*a21);
+  a46=(a46+a21);
+  a20=(a16*a20);
+  a46=(a46+a20);
+  a44=(a44*a10);
+  a20=(a44*a09);
+  a46=(a46-a20);
+  a20=(a17*a41);
+  a21=(a13*a32);
+  a20=(a20+a21);
+  a21=(a12*a31);
+  a20=(a20+a21);
+  a21=(a16*a24);
+  a20=(a20+a21);
+  a21=arg[3]? arg[3][1] : 0;
+  a40=(a21*a09);
+  a20=(a20+a40);
+  a40=(a07*a20);
+  a46=(a46-a40);
+  a40=arg[4]? arg[4][16] : 0;
+  a39=(a46*a40);
+  a02=(a02+a39);
+  a41=(a12*a41);
+  a32=(a16*a32);
+  a41=(a41+a32);
+  a32=(a37*a09);
+  a41=(a41+a32);
+  a32=arg[4]? arg[4][17] : 0;
+  a39=(a41*a32);
+  a02=(a02+a39);
+  a39=arg[4]? arg[4][18] : 0;
+  a47=(a42*a39);
+  a02=(a02+a47);
+  a47=arg[4]? arg[4][19] : 0;
+  a48=(a29*a47);
+  a02=(a02+a48);
+  a48=arg[4]? arg[4][20] : 0;
+  a49=(a20*a48);
+  a02=(a02+a49);
+  a49=(a21*a10);
+  a25=(a17*a25);
+  a49=(a49-a25);
+  a31=(a30*a31);
+  a49=(a49+a31);
+  a26=(a13*a26);
+  a49=(a49-a26);
+  a24=(a15*a24);
+  a49=(a49+a24);
+  a24=arg[4]? arg[4][21] : 0;
+  a26=(a49*a24);
+  a02=(a02+a26);
+  a26=(a07*a30);
+  a26=(a08+a26);
+  a31=arg[0]? arg[0][2] : 0;
+  a25=sin(a31);
+  a50=(a07*a13);
+  a51=(a25*a50);
+  a31=cos(a31);
+  a52=(a31*a10);
+  a53=(a25*a09);
+  a52=(a52-a53);
+  a53=(a23*a52);
+  a54=(a51*a53);
+  a50=(a31*a50);
+  a55=(a25*a10);
+  a09=(a31*a09);
+  a55=(a55+a09);
+  a09=(a23*a55);
+  a56=(a50*a09);
+  a54=(a54-a56);
+  a56=(a26*a54);
+  a57=(a07*a11);
+  a19=(a19+a57);
+  a10=(a07*a10);
+  a36=(a36-a10);
+  a10=(a19*a36);
+  a57=(a07*a17);
+  a58=(a25*a57);
+  a59=(a31*a15);
+  a60=(a25*a16);
+  a59=(a59-a60);
+  a60=(a23*a36);
+  a61=(a59*a60);
+  a62=(a07*a15);
+  a62=(a22+a62);
+  a63=(a62*a53);
+  a61=(a61+a63);
+  a63=(a58*a61);
+  a10=(a10+a63);
+  a63=(a31*a30);
+  a64=(a25*a12);
+  a63=(a63-a64);
+  a64=(a63*a60);
+  a65=(a26*a53);
+  a64=(a64+a65);
+  a65=(a51*a64);
+  a10=(a10+a65);
+  a56=(a56-a10);
+  a57=(a31*a57);
+  a10=(a31*a16);
+  a65=(a25*a15);
+  a10=(a10+a65);
+  a65=(a10*a60);
+  a66=(a62*a09);
+  a65=(a65+a66);
+  a66=(a57*a65);
+  a56=(a56+a66);
+  a66=(a58*a53);
+  a67=(a57*a09);
+  a66=(a66-a67);
+  a67=(a62*a66);
+  a56=(a56+a67);
+  a67=(a31*a12);
+  a68=(a25*a30);
+  a67=(a67+a68);
+  a60=(a67*a60);
+  a68=(a26*a09);
+  a60=(a60+a68);
+  a68=(a50*a60);
+  a56=(a56+a68);
+  a68=1.0000000000000002e-02;
+  a69=(a31*a11);
+  a70=(a25*a37);
+  a69=(a69-a70);
+  a70=arg[2]? arg[2][2] : 0;
+  a71=(a67*a70);
+  a72=arg[1]? arg[1][2] : 0;
+  a73=(a10*a72);
+  a71=(a71+a73);
+  a71=(a71/a18);
+  a69=(a69-a71);
+  a71=(a69*a52);
+  a73=(a13+a70);
+  a74=(a73*a09);
+  a75=(a63*a74);
+  a71=(a71-a75);
+  a75=(a17+a72);
+  a76=(a75*a09);
+  a77=(a59*a76);
+  a71=(a71-a77);
+  a77=(a68*a71);
+  a56=(a56+a77);
+  a77=1.0000000000000001e-01;
+  a78=(a19*a52);
+  a79=(a69*a36);
+  a78=(a78-a79);
+  a79=(a63*a54);
+  a78=(a78+a79);
+  a79=(a75*a65);
+  a78=(a78+a79);
+  a79=(a26*a74);
+  a78=(a78-a79);
+  a79=(a59*a09);
+  a80=(a10*a53);
+  a79=(a79-a80);
+  a80=(a57*a79);
+  a78=(a78+a80);
+  a80=(a59*a66);
+  a78=(a78+a80);
+  a80=(a73*a60);
+  a78=(a78+a80);
+  a80=(a62*a76);
+  a78=(a78-a80);
+  a09=(a63*a09);
+  a80=(a67*a53);
+  a09=(a09-a80);
+  a80=(a50*a09);
+  a78=(a78+a80);
+  a80=(a77*a78);
+  a56=(a56+a80);
+  a80=(a75*a79);
+  a81=(a73*a09);
+  a80=(a80+a81);
+  a81=(a68*a80);
+  a56=(a56+a81);
+  a81=arg[4]? arg[4][26] : 0;
+  a82=(a56*a81);
+  a02=(a02+a82);
+  a82=2.0000000000000001e-01;
+  a83=(a82*a71);
+  a83=(a83+a78);
+  a80=(a82*a80);
+  a83=(a83+a80);
+  a80=arg[4]? arg[4][27] : 0;
+  a78=(a83*a80);
+  a02=(a02+a78);
+  a78=(a31*a45);
+  a84=(a07*a21);
+  a84=(a44+a84);
+  a85=(a25*a84);
+  a78=(a78+a85);
+  a85=(a57*a70);
+  a86=(a50*a72);
+  a85=(a85+a86);
+  a85=(a85/a18);
+  a78=(a78+a85);
+  a85=(a78*a52);
+  a86=(a63*a61);
+  a87=(a73*a53);
+  a88=(a57*a87);
+  a86=(a86+a88);
+  a88=(a59*a64);
+  a86=(a86+a88);
+  a53=(a75*a53);
+  a88=(a50*a53);
+  a86=(a86+a88);
+  a85=(a85-a86);
+  a65=(a67*a65);
+  a85=(a85-a65);
+  a65=(a58*a74);
+  a85=(a85-a65);
+  a60=(a10*a60);
+  a85=(a85-a60);
+  a60=(a51*a76);
+  a85=(a85-a60);
+  a84=(a31*a84);
+  a60=(a25*a45);
+  a84=(a84-a60);
+  a60=(a58*a70);
+  a65=(a51*a72);
+  a60=(a60+a65);
+  a60=(a60/a18);
+  a84=(a84-a60);
+  a60=(a84*a55);
+  a85=(a85-a60);
+  a60=(a75*a87);
+  a65=(a73*a53);
+  a60=(a60+a65);
+  a65=(a67*a79);
+  a60=(a60+a65);
+  a65=(a10*a09);
+  a60=(a60+a65);
+  a65=arg[3]? arg[3][2] : 0;
+  a86=(a21+a65);
+  a88=(a86*a55);
+  a60=(a60+a88);
+  a88=(a77*a60);
+  a85=(a85-a88);
+  a88=arg[4]? arg[4][28] : 0;
+  a89=(a85*a88);
+  a02=(a02+a89);
+  a89=(a26*a87);
+  a90=(a31*a37);
+  a91=(a25*a11);
+  a90=(a90+a91);
+  a70=(a63*a70);
+  a91=(a59*a72);
+  a70=(a70+a91);
+  a70=(a70/a18);
+  a90=(a90+a70);
+  a36=(a90*a36);
+  a61=(a75*a61);
+  a36=(a36+a61);
+  a89=(a89-a36);
+  a64=(a73*a64);
+  a89=(a89-a64);
+  a64=(a62*a53);
+  a89=(a89+a64);
+  a54=(a67*a54);
+  a89=(a89+a54);
+  a54=(a58*a79);
+  a89=(a89+a54);
+  a66=(a10*a66);
+  a89=(a89+a66);
+  a66=(a51*a09);
+  a89=(a89+a66);
+  a19=(a19*a55);
+  a89=(a89+a19);
+  a19=(a63*a87);
+  a66=(a59*a53);
+  a19=(a19+a66);
+  a66=(a90*a52);
+  a19=(a19+a66);
+  a66=(a67*a74);
+  a19=(a19-a66);
+  a66=(a10*a76);
+  a19=(a19-a66);
+  a66=(a69*a55);
+  a19=(a19+a66);
+  a66=(a77*a19);
+  a89=(a89+a66);
+  a66=arg[4]? arg[4][29] : 0;
+  a54=(a89*a66);
+  a02=(a02+a54);
+  a87=(a67*a87);
+  a53=(a10*a53);
+  a87=(a87+a53);
+  a55=(a90*a55);
+  a87=(a87+a55);
+  a55=arg[4]? arg[4][30] : 0;
+  a53=(a87*a55);
+  a02=(a02+a53);
+  a53=arg[4]? arg[4][31] : 0;
+  a54=(a60*a53);
+  a02=(a02+a54);
+  a54=arg[4]? arg[4][33] : 0;
+  a64=(a19*a54);
+  a02=(a02-a64);
+  a74=(a75*a74);
+  a52=(a86*a52);
+  a74=(a74-a52);
+  a79=(a63*a79);
+  a74=(a74-a79);
+  a76=(a73*a76);
+  a74=(a74+a76);
+  a09=(a59*a09);
+  a74=(a74-a09);
+  a09=arg[4]? arg[4][34] : 0;
+  a76=(a74*a09);
+  a02=(a02+a76);
+  a76=arg[4]? arg[4][35] : 0;
+  a79=(a71*a76);
+  a02=(a02+a79);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=(a23*a16);
+  a79=(a08*a02);
+  a44=(a44+a79);
+  a79=(a23*a12);
+  a52=(a22*a79);
+  a44=(a44+a52);
+  a52=(a07*a44);
+  a64=(a30*a02);
+  a36=(a15*a79);
+  a64=(a64+a36);
+  a36=(a28*a64);
+  a52=(a52+a36);
+  a28=(a28*a21);
+  a52=(a52+a28);
+  a34=(a52*a34);
+  a28=(a35*a64);
+  a44=(a44+a28);
+  a35=(a35*a21);
+  a44=(a44+a35);
+  a33=(a44*a33);
+  a34=(a34+a33);
+  a33=-5.0000000000000000e-01;
+  a35=(a33*a15);
+  a08=(a08*a35);
+  a45=(a45+a08);
+  a08=(a33*a30);
+  a22=(a22*a08);
+  a45=(a45+a22);
+  a30=(a30*a35);
+  a15=(a15*a08);
+  a30=(a30+a15);
+  a15=(a12*a02);
+  a30=(a30+a15);
+  a15=(a16*a79);
+  a30=(a30+a15);
+  a15=(a07*a30);
+  a45=(a45+a15);
+  a43=(a45*a43);
+  a34=(a34-a43);
+  a43=(a17*a35);
+  a37=(a37+a43);
+  a43=(a13*a08);
+  a37=(a37+a43);
+  a43=(a07*a37);
+  a40=(a43*a40);
+  a34=(a34-a40);
+  a12=(a12*a35);
+  a16=(a16*a08);
+  a12=(a12+a16);
+  a32=(a12*a32);
+  a34=(a34+a32);
+  a39=(a30*a39);
+  a34=(a34+a39);
+  a47=(a64*a47);
+  a34=(a34+a47);
+  a48=(a37*a48);
+  a34=(a34+a48);
+  a02=(a17*a02);
+  a11=(a11+a02);
+  a13=(a13*a79);
+  a11=(a11+a13);
+  a24=(a11*a24);
+  a34=(a34+a24);
+  a24=arg[4]? arg[4][22] : 0;
+  a24=(a21*a24);
+  a34=(a34+a24);
+  a24=arg[4]? arg[4][23] : 0;
+  a24=(a21*a24);
+  a34=(a34+a24);
+  a24=arg[4]? arg[4][24] : 0;
+  a24=(a17*a24);
+  a34=(a34+a24);
+  a24=(a17/a05);
+  a24=tanh(a24);
+  a13=arg[4]? arg[4][25] : 0;
+  a13=(a24*a13);
+  a34=(a34+a13);
+  a13=(a07*a31);
+  a79=(a84*a13);
+  a07=(a07*a25);
+  a02=(a78*a07);
+  a79=(a79+a02);
+  a02=3.2500000000000001e-01;
+  a31=(a02*a31);
+  a48=(a73*a31);
+  a47=(a33*a50);
+  a48=(a48+a47);
+  a39=(a58*a48);
+  a79=(a79+a39);
+  a39=(a75*a31);
+  a32=(a33*a57);
+  a39=(a39+a32);
+  a16=(a51*a39);
+  a79=(a79+a16);
+  a16=(a10*a31);
+  a02=(a02*a25);
+  a25=(a59*a02);
+  a16=(a16-a25);
+  a25=(a26*a16);
+  a79=(a79+a25);
+  a25=(a23*a51);
+  a08=(a73*a02);
+  a08=(a25-a08);
+  a35=(a57*a08);
+  a79=(a79+a35);
+  a31=(a67*a31);
+  a35=(a63*a02);
+  a31=(a31-a35);
+  a35=(a62*a31);
+  a79=(a79+a35);
+  a35=(a23*a58);
+  a02=(a75*a02);
+  a02=(a35-a02);
+  a40=(a50*a02);
+  a79=(a79+a40);
+  a40=(a23*a10);
+  a15=(a63*a40);
+  a23=(a23*a67);
+  a22=(a59*a23);
+  a15=(a15+a22);
+  a22=(a68*a15);
+  a79=(a79+a22);
+  a28=(a86*a13);
+  a28=(a28+a84);
+  a36=(a63*a16);
+  a28=(a28+a36);
+  a36=(a75*a08);
+  a28=(a28+a36);
+  a36=(a26*a40);
+  a28=(a28+a36);
+  a61=(a59*a31);
+  a28=(a28+a61);
+  a61=(a73*a02);
+  a28=(a28+a61);
+  a61=(a62*a23);
+  a28=(a28+a61);
+  a70=(a77*a28);
+  a79=(a79+a70);
+  a68=(a68*a86);
+  a79=(a79+a68);
+  a70=(a79*a81);
+  a34=(a34+a70);
+  a70=(a82*a15);
+  a28=(a70+a28);
+  a82=(a82*a86);
+  a28=(a28+a82);
+  a18=(a28*a80);
+  a34=(a34+a18);
+  a18=(a69*a07);
+  a13=(a90*a13);
+  a18=(a18-a13);
+  a13=(a63*a48);
+  a18=(a18+a13);
+  a13=(a33*a59);
+  a91=(a57*a13);
+  a18=(a18-a91);
+  a92=(a59*a39);
+  a18=(a18+a92);
+  a33=(a33*a63);
+  a92=(a50*a33);
+  a18=(a18-a92);
+  a08=(a67*a08);
+  a18=(a18-a08);
+  a08=(a58*a40);
+  a18=(a18+a08);
+  a02=(a10*a02);
+  a18=(a18-a02);
+  a02=(a51*a23);
+  a18=(a18+a02);
+  a93=(a75*a13);
+  a90=(a90+a93);
+  a93=(a73*a33);
+  a90=(a90+a93);
+  a93=(a77*a90);
+  a18=(a18-a93);
+  a94=(a18*a88);
+  a34=(a34+a94);
+  a07=(a86*a07);
+  a07=(a07+a78);
+  a48=(a75*a48);
+  a07=(a07+a48);
+  a26=(a26*a13);
+  a07=(a07+a26);
+  a39=(a73*a39);
+  a07=(a07+a39);
+  a62=(a62*a33);
+  a07=(a07+a62);
+  a16=(a67*a16);
+  a07=(a07+a16);
+  a31=(a10*a31);
+  a07=(a07+a31);
+  a31=(a63*a13);
+  a16=(a59*a33);
+  a31=(a31+a16);
+  a16=(a67*a40);
+  a31=(a31+a16);
+  a16=(a10*a23);
+  a31=(a31+a16);
+  a16=(a77*a31);
+  a07=(a07+a16);
+  a39=(a07*a66);
+  a34=(a34+a39);
+  a13=(a67*a13);
+  a33=(a10*a33);
+  a13=(a13+a33);
+  a55=(a13*a55);
+  a34=(a34+a55);
+  a53=(a90*a53);
+  a34=(a34+a53);
+  a33=arg[4]? arg[4][32] : 0;
+  a33=(a86*a33);
+  a34=(a34+a33);
+  a54=(a31*a54);
+  a34=(a34-a54);
+  a40=(a75*a40);
+  a69=(a69+a40);
+  a23=(a73*a23);
+  a69=(a69+a23);
+  a09=(a69*a09);
+  a34=(a34-a09);
+  a76=(a15*a76);
+  a34=(a34+a76);
+  if (res[0]!=0) res[0][1]=a34;
+  a58=(a58*a47);
+  a51=(a51*a32);
+  a58=(a58+a51);
+  a57=(a57*a25);
+  a58=(a58+a57);
+  a50=(a50*a35);
+  a58=(a58+a50);
+  a58=(a58+a22);
+  a22=(a75*a25);
+  a84=(a84+a22);
+  a84=(a84+a36);
+  a36=(a73*a35);
+  a84=(a84+a36);
+  a84=(a84+a61);
+  a77=(a77*a84);
+  a58=(a58+a77);
+  a58=(a58+a68);
+  a81=(a58*a81);
+  a70=(a70+a84);
+  a70=(a70+a82);
+  a80=(a70*a80);
+  a81=(a81+a80);
+  a63=(a63*a47);
+  a63=(a63-a91);
+  a59=(a59*a32);
+  a63=(a63+a59);
+  a63=(a63-a92);
+  a67=(a67*a25);
+  a63=(a63-a67);
+  a63=(a63+a08);
+  a10=(a10*a35);
+  a63=(a63-a10);
+  a63=(a63+a02);
+  a63=(a63-a93);
+  a88=(a63*a88);
+  a81=(a81+a88);
+  a75=(a75*a47);
+  a78=(a78+a75);
+  a78=(a78+a26);
+  a73=(a73*a32);
+  a78=(a78+a73);
+  a78=(a78+a62);
+  a78=(a78+a16);
+  a66=(a78*a66);
+  a81=(a81+a66);
+  a81=(a81+a55);
+  a81=(a81+a53);
+  a81=(a81+a33);
+  a81=(a81-a54);
+  a81=(a81-a09);
+  a81=(a81+a76);
+  a76=arg[4]? arg[4][36] : 0;
+  a76=(a65*a76);
+  a81=(a81+a76);
+  a76=arg[4]? arg[4][37] : 0;
+  a76=(a72*a76);
+  a81=(a81+a76);
+  a05=(a72/a05);
+  a05=tanh(a05);
+  a76=arg[4]? arg[4][38] : 0;
+  a76=(a05*a76);
+  a81=(a81+a76);
+  if (res[0]!=0) res[0][2]=a81;
+  a81=arg[5]? arg[5][0] : 0;
+  a00=(a00*a81);
+  if (res[1]!=0) res[1][0]=a00;
+  a03=(a03*a81);
+  if (res[1]!=0) res[1][1]=a03;
+  a03=0.;
+  if (res[1]!=0) res[1][2]=a03;
+  if (res[1]!=0) res[1][3]=a03;
+  if (res[1]!=0) res[1][4]=a03;
+  if (res[1]!=0) res[1][5]=a03;
+  a01=(a01*a81);
+  if (res[1]!=0) res[1][6]=a01;
+  if (res[1]!=0) res[1][7]=a03;
+  if (res[1]!=0) res[1][8]=a03;
+  if (res[1]!=0) res[1][9]=a03;
+  if (res[1]!=0) res[1][10]=a01;
+  a04=(a04*a81);
+  if (res[1]!=0) res[1][11]=a04;
+  a06=(a06*a81);
+  if (res[1]!=0) res[1][12]=a06;
+  a27=(a27*a81);
+  a06=arg[5]? arg[5][1] : 0;
+  a52=(a52*a06);
+  a27=(a27+a52);
+  if (res[1]!=0) res[1][13]=a27;
+  a14=(a14*a81);
+  a44=(a44*a06);
+  a14=(a14+a44);
+  if (res[1]!=0) res[1][14]=a14;
+  a38=(a38*a81);
+  a45=(a45*a06);
+  a38=(a38-a45);
+  if (res[1]!=0) res[1][15]=a38;
+  a46=(a46*a81);
+  a43=(a43*a06);
+  a46=(a46-a43);
+  if (res[1]!=0) res[1][16]=a46;
+  a41=(a41*a81);
+  a12=(a12*a06);
+  a41=(a41+a12);
+  if (res[1]!=0) res[1][17]=a41;
+  a42=(a42*a81);
+  a30=(a30*a06);
+  a42=(a42+a30);
+  if (res[1]!=0) res[1][18]=a42;
+  a29=(a29*a81);
+  a64=(a64*a06);
+  a29=(a29+a64);
+  if (res[1]!=0) res[1][19]=a29;
+  a20=(a20*a81);
+  a37=(a37*a06);
+  a20=(a20+a37);
+  if (res[1]!=0) res[1][20]=a20;
+  a49=(a49*a81);
+  a11=(a11*a06);
+  a49=(a49+a11);
+  if (res[1]!=0) res[1][21]=a49;
+  a21=(a21*a06);
+  if (res[1]!=0) res[1][22]=a21;
+  if (res[1]!=0) res[1][23]=a21;
+  a17=(a17*a06);
+  if (res[1]!=0) res[1][24]=a17;
+  a24=(a24*a06);
+  if (res[1]!=0) res[1][25]=a24;
+  a56=(a56*a81);
+  a79=(a79*a06);
+  a56=(a56+a79);
+  a79=arg[5]? arg[5][2] : 0;
+  a58=(a58*a79);
+  a56=(a56+a58);
+  if (res[1]!=0) res[1][26]=a56;
+  a83=(a83*a81);
+  a28=(a28*a06);
+  a83=(a83+a28);
+  a70=(a70*a79);
+  a83=(a83+a70);
+  if (res[1]!=0) res[1][27]=a83;
+  a85=(a85*a81);
+  a18=(a18*a06);
+  a85=(a85+a18);
+  a63=(a63*a79);
+  a85=(a85+a63);
+  if (res[1]!=0) res[1][28]=a85;
+  a89=(a89*a81);
+  a07=(a07*a06);
+  a89=(a89+a07);
+  a78=(a78*a79);
+  a89=(a89+a78);
+  if (res[1]!=0) res[1][29]=a89;
+  a87=(a87*a81);
+  a89=(a13*a06);
+  a87=(a87+a89);
+  a13=(a13*a79);
+  a87=(a87+a13);
+  if (res[1]!=0) res[1][30]=a87;
+  a60=(a60*a81);
+  a87=(a90*a06);
+  a60=(a60+a87);
+  a90=(a90*a79);
+  a60=(a60+a90);
+  if (res[1]!=0) res[1][31]=a60;
+  a60=(a86*a06);
+  a86=(a86*a79);
+  a60=(a60+a86);
+  if (res[1]!=0) res[1][32]=a60;
+  a19=(a19*a81);
+  a60=(a31*a06);
+  a19=(a19+a60);
+  a31=(a31*a79);
+  a19=(a19+a31);
+  a19=(-a19);
+  if (res[1]!=0) res[1][33]=a19;
+  a74=(a74*a81);
+  a19=(a69*a06);
+  a74=(a74-a19);
+  a69=(a69*a79);
+  a74=(a74-a69);
+  if (res[1]!=0) res[1][34]=a74;
+  a71=(a71*a81);
+  a06=(a15*a06);
+  a71=(a71+a06);
+  a15=(a15*a79);
+  a71=(a71+a15);
+  if (res[1]!=0) res[1][35]=a71;
+  a65=(a65*a79);
+  if (res[1]!=0) res[1][36]=a65;
+  a72=(a72*a79);
+  if (res[1]!=0) res[1][37]=a72;
+  a05=(a05*a79);
+  if (res[1]!=0) res[1][38]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_slotine_li(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f18(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int smart3_slotine_li_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void smart3_slotine_li_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_slotine_li_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void smart3_slotine_li_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_slotine_li_n_in(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_int smart3_slotine_li_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real smart3_slotine_li_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_slotine_li_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qd_r";
+    case 3: return "qdd_r";
+    case 4: return "theta";
+    case 5: return "s";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* smart3_slotine_li_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "Yt_s";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_slotine_li_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s7;
+    case 5: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* smart3_slotine_li_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int smart3_slotine_li_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int smart3_slotine_li_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* smart3_controller_regulation:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -5961,7 +6943,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_regulation_checkout(void) {
@@ -6026,8 +7008,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_in(
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s7;
-    case 11: return casadi_s8;
+    case 10: return casadi_s8;
+    case 11: return casadi_s9;
     case 12: return casadi_s0;
     default: return 0;
   }
@@ -6036,7 +7018,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_in(
 CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_regulation_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -6058,7 +7040,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_regulation_work_bytes(casadi_int *sz_
 }
 
 /* smart3_controller_known_stiffness:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -6648,7 +7630,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_checkout(void) {
@@ -6713,8 +7695,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsit
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s7;
-    case 11: return casadi_s8;
+    case 10: return casadi_s8;
+    case 11: return casadi_s9;
     case 12: return casadi_s0;
     default: return 0;
   }
@@ -6723,7 +7705,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsit
 CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_known_stiffness_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -6745,7 +7727,7 @@ CASADI_SYMBOL_EXPORT int smart3_controller_known_stiffness_work_bytes(casadi_int
 }
 
 /* smart3_controller_adaptive:(q[3],qd[3],f[3],p_d[3],pd_d[3],pdd_d[3],f_d[3],fd_d[3],fdd_d[3],R_d[3x3],x[11],params[12],q_post[3])->(u[3],x_next[11]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -7376,7 +8358,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int smart3_controller_adaptive_checkout(void) {
@@ -7441,8 +8423,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_in(ca
     case 7: return casadi_s0;
     case 8: return casadi_s0;
     case 9: return casadi_s1;
-    case 10: return casadi_s7;
-    case 11: return casadi_s8;
+    case 10: return casadi_s8;
+    case 11: return casadi_s9;
     case 12: return casadi_s0;
     default: return 0;
   }
@@ -7451,7 +8433,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_in(ca
 CASADI_SYMBOL_EXPORT const casadi_int* smart3_controller_adaptive_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }

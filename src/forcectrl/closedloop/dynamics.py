@@ -476,7 +476,7 @@ def slotine_li_step(model: RobotModel, orientation: str, dyn: DynamicsSettings,
     Parameters
     ----------
     model : RobotModel
-        The controller's model: its ``terms`` and ``regressor_sl``.
+        The controller's model: its ``terms``, ``regressor_sl`` and ``slotine_li``.
     orientation : str
         The task: ``none``, ``full`` or ``axis``.
     dyn : DynamicsSettings
@@ -515,11 +515,14 @@ def slotine_li_step(model: RobotModel, orientation: str, dyn: DynamicsSettings,
     qd_r, qdd_r, J_p = _reference_velocity(model, orientation)(
         q, qd, p_c, pd_c, pdd_c, R_d, q_post, lam, k_post)
     Ysl = model.functions["regressor_sl"]
-    Y = Ysl(q, qd, qd_r, qdd_r)
     theta_hat = th[:p]
     s = qd - qd_r
-    u = Y @ theta_hat - K_D @ s + J_p.T @ f
-    grad = Y.T @ s
+    if "slotine_li" in model.functions:  # Y theta_hat and Y^T s, in the cheaper form
+        tau, grad = model.functions["slotine_li"](q, qd, qd_r, qdd_r, theta_hat, s)
+    else:  # a folder from before it: the products with the regressor
+        Y = Ysl(q, qd, qd_r, qdd_r)
+        tau, grad = Y @ theta_hat, Y.T @ s
+    u = tau - K_D @ s + J_p.T @ f
     rest = ca.SX(0, 1)
     if dyn.composite is not None:
         W_f, tau_f, rest = _composite(Ysl, q, qd, u - J_p.T @ f, th[p:], a, Ts, p)
