@@ -87,3 +87,21 @@ def test_bdot_minus_2c_from_the_regressor_is_skew(robot):
     Bdot = (B(q + h * qd) - B(q - h * qd)) / (2 * h)
     N = Bdot - 2 * C
     assert np.abs(N + N.T).max() <= 1e-6 * max(1.0, np.abs(Bdot).max())
+
+
+@pytest.mark.parametrize("robot", ARMS)
+def test_slotine_li_function_gives_y_theta_and_y_transpose_s(robot):
+    """The generated slotine_li (either form) against the regressor: Y theta at random
+    parameters, and Y^T s."""
+    m = load_model(robot)
+    f = m.functions["slotine_li"]
+    rng = np.random.default_rng(8)
+    for q, qd, qd_r, qdd_r in _states(m.n, 4):
+        theta, s = rng.normal(size=13 * m.n), rng.normal(size=m.n)
+        Y = m.regressor_sl(q, qd, qd_r, qdd_r)
+        tau, grad = (np.array(v).ravel() for v in f(q, qd, qd_r, qdd_r, theta, s))
+        np.testing.assert_allclose(tau, Y @ theta, rtol=0,
+                                   atol=1e-12 * max(1.0, np.abs(Y @ theta).max()))
+        np.testing.assert_allclose(grad, Y.T @ s, rtol=0,
+                                   atol=1e-12 * max(1.0, np.abs(Y.T @ s).max()))
+    assert m.manifest["functions"]["slotine_li"]["form"] in ("regressor", "parametric")
