@@ -303,6 +303,13 @@ def test_analysis_poles_and_a_run_that_diverges():
     ({**DYN, "composite": {"filter": 5}}, "controller.dynamics.composite.kappa",
      "missing required field"),
     ({**DYN, "gain": 1}, "controller.dynamics.gain", "unknown key"),
+    ({**DYN, "gamma": "fast"}, "controller.dynamics.gamma", "expected a number"),
+    ({**DYN, "kd": 1e300}, "controller.dynamics.kd", "beyond 1e+09"),
+    ({**DYN, "lambda": -5}, "controller.dynamics.lambda", "must be > 0"),
+    ({**DYN, "adapt": [1, 2]}, "controller.dynamics.adapt", "expected a mapping"),
+    ({**DYN, "adapt": {"links": [True]}}, "controller.dynamics.adapt.links", "distinct link"),
+    ({**DYN, "adapt": {"rotor": "yes"}}, "controller.dynamics.adapt.rotor", "true or false"),
+    ("logdet", "controller.dynamics", "expected a mapping"),
 ])
 def test_refusals(value, field, reason, tmp_path, capsys):
     from tests.conftest import assert_scenario_refused
@@ -440,3 +447,18 @@ def test_reference_acceleration_is_the_rate_of_the_reference_velocity(robot, ori
     h = 1e-5
     num = (qd_r(h) - qd_r(-h)) / (2 * h)
     np.testing.assert_allclose(qdd_r, num, rtol=0, atol=1e-6 * max(1.0, np.abs(num).max()))
+
+
+def test_sweep_over_the_adaptation_gain(payload_case):
+    """A sweep of controller.dynamics.gamma: one compiled structure, each row the single
+    run's numbers, the dynamics metrics as columns."""
+    from forcectrl.sweeps import sweep
+
+    base = load_scenario(payload_case, {"controller.dynamics": DYN, "duration": 3.5})
+    df = sweep(base, {"controller.dynamics.gamma": [0.5, 2.0]}, progress=False)
+    assert list(df.status) == ["ok", "ok"]
+    one = _run(base.with_overrides(**{"controller.dynamics.gamma": 2.0}))
+    assert df["dynamics.torque_prediction_error"][1] == one.metrics["dynamics"][
+        "torque_prediction_error"]
+    assert df["in_plane_rms_after_contact"][1] == one.metrics["in_plane_rms_after_contact"]
+    assert df["dynamics.torque_prediction_error"][1] < df["dynamics.torque_prediction_error"][0]

@@ -97,7 +97,9 @@ def test_sweep_rows_equal_single_runs_and_failures_are_rows():
     assert list(df.columns) == [*vary, *METRICS, "status", "message"]
     one = simulate("paper_adaptive", duration=3.5)
     for k in METRICS:
-        assert df[k][0] == one.metrics[k], k
+        section, _, entry = k.rpartition(".")  # dynamics.<entry>: None without the section
+        want = (one.metrics.get(section) or {}).get(entry) if section else one.metrics[k]
+        assert df[k][0] == want or (want is None and df[k][0] is None), k
 
 
 def test_threads_give_the_same_results_as_one():

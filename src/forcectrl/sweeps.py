@@ -61,7 +61,9 @@ STATUSES = ("ok", "diverged", "singular", "no_contact", "invalid")
 #: metric columns of the results, in order (see forcectrl.simulate.compute_metrics)
 METRICS = ("t_contact", "force_rms_error", "force_max_error", "second_tooth_rms_error",
            "force_min", "theta_final", "theta_final_k", "tangential_max_error",
-           "orientation_max_error", "normal_final_error", "contact", "window_truncated")
+           "in_plane_rms_before_contact", "in_plane_rms_after_contact",
+           "orientation_max_error", "normal_final_error", "contact", "window_truncated",
+           "dynamics.torque_prediction_error", "dynamics.min_pseudo_inertia")
 #: runs per task sent to a Dask worker
 _BATCH = 25
 #: most runs of one sweep (about 30 min at the 55 runs/s of the 10-s paper scenario on two
@@ -198,6 +200,14 @@ def _status(exc: Exception | None, metrics: dict | None) -> str:
     return "ok" if metrics.get("contact") else "no_contact"
 
 
+def _metric(metrics: dict[str, Any] | None, key: str) -> Any:
+    """A metric by name, ``dynamics.<entry>`` inside its section (None where absent: a
+    run without ``controller.dynamics``, or one that failed)."""
+    section, _, entry = key.rpartition(".")
+    node = (metrics or {}).get(section) if section else metrics
+    return (node or {}).get(entry)
+
+
 def _one(base: Scenario, overrides: dict[str, Any]) -> dict[str, Any]:
     """One row: run ``base`` with ``overrides``; every failure becomes a status."""
     row: dict[str, Any] = dict(overrides)
@@ -208,7 +218,7 @@ def _one(base: Scenario, overrides: dict[str, Any]) -> dict[str, Any]:
         metrics = run_scenario(sc).metrics
     except (ScenarioError, SimulationError) as e:
         exc = e
-    row.update({k: (metrics or {}).get(k) for k in METRICS})
+    row.update({k: _metric(metrics, k) for k in METRICS})
     row["status"] = _status(exc, metrics)
     row["message"] = str(exc) if exc is not None else "; ".join(metrics.get("warnings", []))
     return row

@@ -943,16 +943,30 @@ def _damping(src: str, v: Any, model: RobotModel, q0: np.ndarray
     matrix (N m s/rad)."""
     field, n = "controller.dynamics.kd", model.n
     if not isinstance(v, list):
-        kd = _num(src, field, v, positive=True)
+        kd = _bounded_num(src, field, v)
         return tuple(map(tuple, (kd * np.asarray(model.B(q0))).tolist())), kd
     if len(v) != n or not all(isinstance(r, list) and len(r) == n for r in v):
         raise ScenarioError(src, field, f"expected a number (1/s) or {n} rows of {n} numbers, "
                                         f"got {show(v)}")
-    K = np.array([[_num(src, f"{field}[{i}][{j}]", x) for j, x in enumerate(r)]
+    K = np.array([[_num(src, f"{field}[{i}][{j}]", x, kind="torque") for j, x in enumerate(r)]
                   for i, r in enumerate(v)])
     if not np.allclose(K, K.T, rtol=1e-12, atol=0) or np.linalg.eigvalsh(K).min() <= 0:
         raise ScenarioError(src, field, "the matrix must be symmetric positive definite")
     return tuple(map(tuple, K.tolist())), None
+
+
+#: bounds of ``controller.dynamics``' numbers: past them no sampled loop holds them (a rate
+#: of 1e9 1/s is a nanosecond; the gains are dimensionless or per second)
+_DYNAMICS_BOUNDS = {"gamma": 1e12, "lambda": 1e9, "kd": 1e9, "kappa": 1e12, "filter": 1e9}
+
+
+def _bounded_num(src: str, field: str, v: Any) -> float:
+    x = _num(src, field, v, positive=True)
+    bound = _DYNAMICS_BOUNDS[field.rsplit(".", 1)[-1]]
+    if x > bound:
+        raise ScenarioError(src, field, f"{x:g} is beyond {bound:g}, more than any sampled "
+                                        f"loop can hold (a unit mistake?)")
+    return x
 
 
 def _dynamics(src: str, c_s: Mapping, model: RobotModel, q0: np.ndarray) -> DynamicsSettings:
@@ -974,17 +988,15 @@ def _dynamics(src: str, c_s: Mapping, model: RobotModel, q0: np.ndarray) -> Dyna
         c = _mapping(src, f"{field}.composite", d_s["composite"], ("kappa", "filter"))
         if "kappa" not in c:
             raise ScenarioError(src, f"{field}.composite.kappa", "missing required field")
-        comp = Composite(_num(src, f"{field}.composite.kappa", c["kappa"], positive=True),
-                         _num(src, f"{field}.composite.filter", c.get("filter", 5.0),
-                              positive=True))
+        comp = Composite(_bounded_num(src, f"{field}.composite.kappa", c["kappa"]),
+                         _bounded_num(src, f"{field}.composite.filter", c.get("filter", 5.0)))
     eps = _num(src, f"{field}.epsilon", d_s.get("epsilon", 0.01), positive=True)
     if eps >= 1:
         raise ScenarioError(src, f"{field}.epsilon", f"must be below 1 (L >= epsilon L(0)), "
                                                      f"got {eps:g}")
     K_D, kd = _damping(src, d_s["kd"], model, q0)
-    dyn = DynamicsSettings(law, _num(src, f"{field}.gamma", d_s.get("gamma", 1.0),
-                                     positive=True),
-                           _num(src, f"{field}.lambda", d_s["lambda"], positive=True), K_D, kd,
+    dyn = DynamicsSettings(law, _bounded_num(src, f"{field}.gamma", d_s.get("gamma", 1.0)),
+                           _bounded_num(src, f"{field}.lambda", d_s["lambda"]), K_D, kd,
                            _adapt(src, d_s, model.n), comp, eps)
     a = dyn.adapt
     if law != "none" and not (a.inertial or a.rotor or a.friction):
