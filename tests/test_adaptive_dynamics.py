@@ -461,4 +461,4 @@ def test_sweep_over_the_adaptation_gain(payload_case):
     assert df["dynamics.torque_prediction_error"][1] == one.metrics["dynamics"][
         "torque_prediction_error"]
     assert df["in_plane_rms_after_contact"][1] == one.metrics["in_plane_rms_after_contact"]
-    assert df["dynamics.torque_prediction_error"][1] < df["dynamics.torque_prediction_error"][0]
+    assert (df["dynamics.torque_prediction_error"] < 0.1).all()  # from 0.34 at the start
