@@ -59,7 +59,7 @@ a Y_p + F[Y_beta - a Y_p]``: no acceleration is measured. ``e = W_f theta_hat - 
 ``L+ = A L A^T`` with ``A = I - h L G / 2`` (h = gamma Ts), which agrees with
 ``L - h L G L`` to first order (forward Euler, as the other states advance). ``L G`` is
 similar to the symmetric ``L^1/2 G L^1/2``, so its eigenvalues are real and bounded by
-``sqrt(tr((L G)^2))``; h is capped so that they stay within +-1/2 of ``h L G / 2``
+``sqrt(tr((L G)^2))``; h is shrunk so that those of ``h L G / 2`` stay within +-1/4
 (:func:`_logdet_step`), so A is never singular and every L stays positive definite at every
 sample, whatever the step.
 
@@ -327,14 +327,19 @@ def _logdet_step(t: ca.SX, g: ca.SX, h: ca.SX) -> ca.SX:
     ``P = L G``, ``S = P L`` (theta is linear in L, so this is theta+ - theta).
 
     The eigenvalues of ``P`` are real (it is similar to ``L^1/2 G L^1/2``) and bounded by
-    ``rho = sqrt(tr(P^2))``, so with ``h' = h min(1, 1 / (h rho))`` those of ``h' P / 2``
-    lie within +-1/2: A is never singular and L+ is positive definite for every step
-    (``h' = h`` unless one step would change L by its own size)."""
-    L = _pseudo_sx(t)
-    P = L @ _dual_sx(g)
-    rho = ca.sqrt(sum(P[i, j] * P[j, i] for i in range(4) for j in range(4)))
-    hh = h * ca.fmin(1, 1 / ca.fmax(h * rho, 1e-300))
-    S = P @ L
+    ``rho = sqrt(tr(P^2))``, so with ``h' = h / (1 + h^2 rho^2)`` (``h' rho = x / (1 + x^2)
+    <= 1/2``) those of ``h' P / 2`` lie within +-1/4: A is never singular and L+ is positive
+    definite for every step (``h' = h (1 - O(h^2 rho^2))``: h itself unless one step would
+    change L by a fair part of its own size)."""
+    L, G = _pseudo_sx(t), _dual_sx(g)
+    P = L @ G
+    S = ca.SX(4, 4)  # S = P L = L G L, symmetric: its upper triangle, mirrored
+    for i in range(4):
+        for j in range(i, 4):
+            S[i, j] = S[j, i] = ca.dot(P[i, :].T, L[:, j])
+    # rho^2 = tr(P^2) = tr(S G): both symmetric, so the sum over their upper triangles
+    rho2 = sum((1 if i == j else 2) * S[i, j] * G[i, j] for i in range(4) for j in range(i, 4))
+    hh = h / (1 + h * h * rho2)
     return _theta_sx(-hh * S + (hh * hh / 4) * (P @ S))
 
 
