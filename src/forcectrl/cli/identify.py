@@ -86,16 +86,27 @@ def _cmd_excite(args: argparse.Namespace) -> int:
     return 0
 
 
-def _validations(m, res, val: list, opts: IdentifyOptions, names: list[str]) -> dict:
+def nominal_unit(torque_scale: float) -> float:
+    """The power of ten nearest the torque scale: the log's torque unit against the prior's
+    (1 for N m, 100 for N cm), by which the nominal model is scored, and nothing of the
+    scale's fit (0.95 is the nominal model's error, not a unit)."""
+    return 10.0 ** round(math.log10(torque_scale)) if torque_scale > 0 else 1.0
+
+
+def _validations(m, res, val: list, opts: IdentifyOptions, names: list[str],
+                 given: Sensor | None = None) -> dict:
     """The validation block of the report: each method's error (and the nominal model's)
-    on the validation logs, per joint for the result's, with the same cutoff and sensor:
-    the logs are read, prepared and stacked once for all of them."""
+    on the validation logs, per joint for the result's, with the same cutoff and delay:
+    the logs are read, prepared and stacked once for all of them. The nominal model is
+    scored once, on its own: its parameters in the log's unit (:func:`nominal_unit`) with
+    the offsets of the sensor file given (``given``; none without one), never an
+    identified calibration."""
     st = validation_stack(m, val, dataclasses.replace(opts, cutoff=res.cutoff), res.delay)
-    nominal = np.asarray(res.torque_scale * m.base_parameters.values)
+    nominal = np.asarray(nominal_unit(res.torque_scale) * m.base_parameters.values)
     got = validation_errors(st, res.beta, res.sensor.offsets)
     out = {"logs": names, "relative_error": got["relative_error"],
-           "nominal_relative_error": validation_errors(st, nominal, res.sensor.offsets)[
-               "relative_error"],
+           "nominal_relative_error": validation_errors(
+               st, nominal, given.offsets if given is not None else None)["relative_error"],
            "per_joint": {j: {"rms": float(r), "relative": float(e)} for j, r, e in
                          zip(m.joint_names, got["rms"], got["relative"], strict=True)}}
     if res.estimates:
@@ -111,9 +122,23 @@ def _sensor_of(res, est: dict):
     return Sensor(res.sensor.joints, tuple(float(x) for x in est["offsets"]), res.sensor.delay)
 
 
-def _trust(res, v: dict | None) -> list[str]:
+def _untried(method: str, delay: float | str) -> str:
+    """What the user could still try against a fit that does not generalise: a richer
+    excitation always, and of ``--method lmi`` and ``--delay auto`` what was not tried."""
+    out = ["a richer excitation"]
+    if method in ("ols", "wls"):
+        out.append("--method lmi (physically consistent)")
+    if delay != "auto":
+        out.append("--delay auto (states and torques may be sampled apart)")
+    return ", ".join(out[:-1]) + (" or " if len(out) > 1 else "") + out[-1]
+
+
+def _trust(res, v: dict | None, method: str | None = None,
+           delay: float | str = 0.0) -> list[str]:
     """How far to trust the estimate: the validation error against the training residual
-    and against the nominal model's, and the methods' spread on validation."""
+    and against the nominal model's, and the methods' spread on validation; the advice
+    names only what was not tried (``method`` as asked, ``all`` or one; ``delay`` the
+    option given)."""
     if v is None:
         return ["no --validate log: the residual on the training log says how well the "
                 "model fits, not how well it predicts; pass a second log (other phases or "
@@ -123,8 +148,8 @@ def _trust(res, v: dict | None) -> list[str]:
         out.append(f"the validation error {v['relative_error']:.4g} is "
                    f"{v['relative_error'] / res.relative_error:.3g} times the training "
                    f"residual {res.relative_error:.4g}: the estimate fits the training log's "
-                   f"trajectory better than it predicts others (a richer excitation, or "
-                   f"--method lmi, generalises better)")
+                   f"trajectory better than it predicts others (try "
+                   f"{_untried(method or res.method, delay)})")
     if v["relative_error"] >= v["nominal_relative_error"]:
         out.append(f"the identified model predicts the validation log no better than the "
                    f"nominal one ({v['relative_error']:.4g} against "
@@ -138,6 +163,36 @@ def _trust(res, v: dict | None) -> list[str]:
                        + ", ".join(f"{k} {e:.4g}" for k, e in methods.items())
                        + f"): {pick} predicts best")
     return out
+
+
+def _methods_block(m, res, v: dict | None) -> dict:
+    """``--method all``: every method's estimate (base parameters with their standard
+    deviations, sensor offsets) and validation error, in report.json."""
+    out = {}
+    for k, est in res.estimates.items():
+        out[k] = {"base_parameters": {nm: {"estimate": float(b), "std": float(sd)}
+                                      for nm, b, sd in zip(m.base_parameters.names,
+                                                           est["beta"], est["std"],
+                                                           strict=True)},
+                  "offsets": (None if est.get("offsets") is None else
+                              dict(zip(m.joint_names, np.asarray(est["offsets"]).tolist(),
+                                       strict=True))),
+                  "validation_relative_error": (v or {}).get("methods", {}).get(k)}
+    return out
+
+
+def _chosen(v: dict | None) -> dict:
+    """Which method ``--method all`` recommends, and why."""
+    if v is None or not v.get("methods"):
+        return {"method": "lmi", "why": "no --validate log to compare the methods by: the "
+                                        "physically consistent estimate (ols and wls need "
+                                        "not be realisable), which the spec holds"}
+    errs = v["methods"]
+    pick = min(errs, key=errs.get)
+    listed = ", ".join(f"{k} {e:.4g}" for k, e in errs.items())
+    return {"method": pick,
+            "why": f"the least validation error ({listed}); the spec holds the lmi estimate, "
+                   f"the only one that is a body"}
 
 
 #: a validation error this many times the training residual is worth a warning
@@ -179,16 +234,19 @@ def _cmd_identify(args: argparse.Namespace) -> int:
                                   sensor=_sensor_of(res, est))
     elif method == "lmi":
         res = dataclasses.replace(res, estimates={})
-    v = _validations(m, res, val, opts, list(args.validate)) if val else None
-    res.warnings.extend(_trust(res, v))
+    v = _validations(m, res, val, opts, list(args.validate), sensor) if val else None
+    res.warnings.extend(_trust(res, v, method, args.delay))
     for w in res.warnings:
         print(f"forcectrl: warning: {w}", file=sys.stderr)
     if v is not None:
         res.data["validation"] = v
     files = identified_files(m, np.asarray(theta), ", ".join(args.log), method)
     rep = report(m, res, list(args.log))
-    if method == "all" and v is not None:
-        rep["recommended"] = min(v["methods"], key=v["methods"].get)
+    if method == "all":
+        rep["methods"] = _methods_block(m, res, v)
+        rep["chosen"] = _chosen(v)
+        if v is not None:
+            rep["recommended"] = rep["chosen"]["method"]
     if res.theta is None or method == "all":
         rep["identified_spec"] = ("the spec holds the physically consistent (lmi) estimate: an "
                                   "ols or wls estimate of the base parameters is no spec")

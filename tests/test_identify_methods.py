@@ -1,0 +1,110 @@
+"""Issue 36's identification defects: the nominal model is scored once, on its own (no
+identified offsets), the same whichever method; the advice names only what was not tried;
+``--method all`` reports every method's estimates and validation, and which it chose and
+why."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from forcectrl import load_model
+from forcectrl.cli.commands import main
+from forcectrl.cli.identify import _trust, nominal_unit
+from forcectrl.identification.excitation import ExcitationOptions, excite, simulate_log, write_csv
+from forcectrl.identification.identify import Log, identify, validation
+
+
+@pytest.fixture(scope="module")
+def offset_logs(tmp_path_factory):
+    """A training and a validation log of smart3 with torque offsets and noise, and a
+    plant 10 % heavier than the model, so the methods and the nominal model differ."""
+    root = tmp_path_factory.mktemp("offset_logs")
+    m = load_model("smart3")
+    offsets = np.array([0.8, -0.5, 0.3])
+    paths = []
+    for name, seed, iters in (("train", 0, 3), ("val", 5, 0)):
+        ex = excite(m, ExcitationOptions(max_iterations=iters, seed=seed, duration=8.0))
+        tau, _ = simulate_log(m, ex, 0.0, seed)
+        rng = np.random.default_rng(seed)
+        tau = 1.1 * tau + offsets + 0.02 * rng.standard_normal(tau.shape)
+        path = root / f"{name}.csv"
+        n = m.n
+        write_csv(path, ["t", *(f"q{i + 1}" for i in range(n)), *(f"tau{i + 1}" for i in
+                                                                range(n))], [ex.t, ex.q, tau])
+        paths.append(path)
+    return m, paths
+
+
+def _report(tmp_path, m, train, val, method, *extra):
+    out = tmp_path / f"idf-{method}"
+    assert main(["identify", m.name, str(train), "--method", method, "--validate", str(val),
+                 "--out", str(out), "--quiet", *extra]) == 0
+    return json.loads((out / "report.json").read_text())
+
+
+def test_the_nominal_model_is_scored_once_on_its_own(offset_logs, tmp_path, capsys):
+    m, (train, val) = offset_logs
+    reps = {k: _report(tmp_path, m, train, val, k) for k in ("lmi", "ols", "wls", "all")}
+    nominal = {k: r["validation"]["nominal_relative_error"] for k, r in reps.items()}
+    assert len(set(nominal.values())) == 1, nominal
+    # the independent score: the spec's base parameters, no offsets, the same band
+    cutoff = reps["lmi"]["cutoff_hz"]
+    from forcectrl.identification.identify import IdentifyOptions
+
+    ref = validation(m, [str(val)], m.base_parameters.values,
+                     IdentifyOptions(cutoff=cutoff))["relative_error"]
+    assert nominal["lmi"] == pytest.approx(ref, rel=1e-12)
+    capsys.readouterr()
+
+
+def test_nominal_unit_is_a_power_of_ten():
+    assert nominal_unit(0.93) == 1.0 and nominal_unit(1.08) == 1.0
+    assert nominal_unit(98.0) == 100.0 and nominal_unit(0.011) == 0.01
+
+
+def test_method_all_reports_every_method_and_why(offset_logs, tmp_path):
+    m, (train, val) = offset_logs
+    rep = _report(tmp_path, m, train, val, "all")
+    assert set(rep["methods"]) == {"ols", "wls", "lmi"}
+    for k, block in rep["methods"].items():
+        assert set(block["base_parameters"]) == set(m.base_parameters.names), k
+        assert block["validation_relative_error"] == rep["validation"]["methods"][k]
+        assert set(block["offsets"]) == set(m.joint_names)
+    errs = rep["validation"]["methods"]
+    assert rep["chosen"]["method"] == min(errs, key=errs.get) == rep["recommended"]
+    assert "least validation error" in rep["chosen"]["why"]
+    # the estimates in the report are the methods' own, not copies of the chosen one
+    ols = [p["estimate"] for p in rep["methods"]["ols"]["base_parameters"].values()]
+    lmi = [p["estimate"] for p in rep["methods"]["lmi"]["base_parameters"].values()]
+    assert ols != lmi
+
+
+def test_method_all_without_validation_says_why_lmi(offset_logs, tmp_path):
+    m, (train, _) = offset_logs
+    out = tmp_path / "idf"
+    assert main(["identify", m.name, str(train), "--method", "all", "--out", str(out),
+                 "--quiet"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["chosen"]["method"] == "lmi" and "no --validate log" in rep["chosen"]["why"]
+    assert all(b["validation_relative_error"] is None for b in rep["methods"].values())
+
+
+def test_the_advice_names_only_what_was_not_tried():
+    m = load_model("smart3")
+    ex = excite(m, ExcitationOptions(max_iterations=0, duration=6.0))
+    tau, _ = simulate_log(m, ex, 0.0, 0)
+    res = identify(m, Log(ex.t, ex.q, tau, ex.qd, ex.qdd), method="lmi")
+    v = {"relative_error": 10 * res.relative_error + 1e-3, "nominal_relative_error": 1.0}
+
+    def advice(method, delay):
+        (w,) = [x for x in _trust(res, v, method, delay) if "training residual" in x]
+        return w
+
+    assert "--method lmi" not in advice("lmi", 0.0) and "--delay auto" in advice("lmi", 0.0)
+    assert "--method lmi" not in advice("all", "auto")
+    assert "--delay auto" not in advice("all", "auto")
+    assert "--method lmi" in advice("ols", "auto") and "a richer excitation" in advice(
+        "ols", "auto")
