@@ -108,3 +108,32 @@ def test_the_advice_names_only_what_was_not_tried():
     assert "--delay auto" not in advice("all", "auto")
     assert "--method lmi" in advice("ols", "auto") and "a richer excitation" in advice(
         "ols", "auto")
+
+
+def test_a_log_without_a_time_column_takes_its_rate(tmp_path, capsys):
+    """--rate HZ: a log recorded without a time column (a drive's recorder) identifies as
+    the same log with t = k / HZ; without --rate it is refused naming the option, and a log
+    with a time column is refused with it."""
+    m = load_model("smart3")
+    ex = excite(m, ExcitationOptions(max_iterations=0, duration=6.0))
+    tau, _ = simulate_log(m, ex, 0.0, 0)
+    n = m.n
+    qs, taus = [f"q{i + 1}" for i in range(n)], [f"tau{i + 1}" for i in range(n)]
+    timed, bare = tmp_path / "timed.csv", tmp_path / "bare.csv"
+    write_csv(timed, ["t", *qs, *taus], [ex.t, ex.q, tau])
+    write_csv(bare, [*qs, *taus], [ex.q, tau])
+    rate = 1.0 / float(ex.t[1] - ex.t[0])
+    assert main(["identify", "smart3", str(timed), "--out", str(tmp_path / "a"), "--quiet"]) == 0
+    assert main(["identify", "smart3", str(bare), "--rate", repr(rate), "--out",
+                 str(tmp_path / "b"), "--quiet"]) == 0
+    a = json.loads((tmp_path / "a" / "report.json").read_text())
+    b = json.loads((tmp_path / "b" / "report.json").read_text())
+    for pa, pb in zip(a["base_parameters"], b["base_parameters"], strict=True):
+        assert pb["estimate"] == pytest.approx(pa["estimate"], rel=1e-9, abs=1e-12)
+    capsys.readouterr()
+    assert main(["identify", "smart3", str(bare), "--out", str(tmp_path / "c")]) == 2
+    assert "column t is missing" in capsys.readouterr().err
+    assert main(["identify", "smart3", str(timed), "--rate", "1000", "--out",
+                 str(tmp_path / "d")]) == 2
+    assert "has a time column t" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists() and not (tmp_path / "d").exists()

@@ -208,8 +208,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
                            margin=args.margin, offsets=args.offsets, delay=args.delay)
     opts.check()
     sensor = read_sensor(args.sensor, m.joint_names) if args.sensor else None
-    logs = [read_log(p, m.n) for p in args.log]
-    val = [read_log(p, m.n) for p in args.validate or []]
+    logs = [read_log(p, m.n, args.rate) for p in args.log]
+    val = [read_log(p, m.n, args.rate) for p in args.validate or []]
     names = ["identified.yaml", "report.json", "report.md", "torques.png"]
     if m.manifest.get("urdf") is not None or m.manifest["spec"]["copy"].endswith(".urdf"):
         names.append("identified.urdf")
@@ -385,6 +385,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     idf.add_argument("--validate", metavar="LOG2", nargs="+",
                      help="other logs: the report gives the identified and the nominal "
                           "model's torque error on them")
+    idf.add_argument("--rate", type=_hz, metavar="HZ",
+                     help="the sample rate of logs without a time column (a drive's "
+                          "recorder): sample k at t = k / HZ")
     idf.add_argument("--out", help="output folder (default out/<robot>-identified)")
     idf.add_argument("--force", action="store_true", help=_FORCE)
     idf.add_argument("--quiet", action="store_true", help="no progress bar")

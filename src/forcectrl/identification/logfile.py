@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import re
 import warnings
 import zipfile
@@ -100,10 +101,19 @@ def max_file_bytes(n: int) -> int:
     return max_samples(n) * log_columns(n) * _VALUE_BYTES + (1 << 20)
 
 
-def _columns(header: list[str], n: int, source: str) -> dict[str, list[int]]:
+def _columns(header: list[str], n: int, source: str, timed: bool = True
+             ) -> dict[str, list[int]]:
     names = [h.strip() for h in header]
+    if not timed and "t" in names:
+        raise LogError(f"{source}: has a time column t; a sample rate (--rate) is for a log "
+                       f"without one")
     want = {"t": ["t"], "q": [f"q{i + 1}" for i in range(n)],
             "tau": [f"tau{i + 1}" for i in range(n)]}
+    if not timed:
+        del want["t"]
+    elif "t" not in names:
+        raise LogError(f"{source}: column t is missing (a log without a time column takes its "
+                       f"sample rate: --rate HZ)")
     opt = {"qd": [f"qd{i + 1}" for i in range(n)], "qdd": [f"qdd{i + 1}" for i in range(n)]}
     known = {c for cols in (*want.values(), *opt.values()) for c in cols}
     extra = [c for c in names if c not in known]
@@ -202,7 +212,7 @@ def _delimiter(header: str) -> str:
     return ","
 
 
-def _read_csv(fh, n: int, source: str) -> dict[str, np.ndarray]:
+def _read_csv(fh, n: int, source: str, timed: bool = True) -> dict[str, np.ndarray]:
     header: list[str] | None = None
     parts: list[np.ndarray] = []
     rows = 0
@@ -216,7 +226,7 @@ def _read_csv(fh, n: int, source: str) -> dict[str, np.ndarray]:
             numbers.pop(0)
             delimiter = _delimiter(head)
             header = next(csv.reader([head], delimiter=delimiter))
-            cols = _columns(header, n, source)
+            cols = _columns(header, n, source, timed)
         if not body:
             continue
         if rows + len(body) > max_samples(n):
@@ -285,7 +295,8 @@ def _check_member(info: zipfile.ZipInfo, shape: tuple[int, ...], dtype: np.dtype
 _BAD_ZIP = (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError)
 
 
-def _members(zf: zipfile.ZipFile, n: int, source: str) -> dict[str, zipfile.ZipInfo]:
+def _members(zf: zipfile.ZipFile, n: int, source: str, timed: bool = True
+             ) -> dict[str, zipfile.ZipInfo]:
     """The log's members by array name, each checked from its ``.npy`` header before any
     data is inflated."""
     infos: dict[str, zipfile.ZipInfo] = {}
@@ -307,24 +318,30 @@ def _members(zf: zipfile.ZipFile, n: int, source: str) -> dict[str, zipfile.ZipI
             raise LogError(f"{source}: array {name!r} cannot be read (a damaged zip member: "
                            f"{str(exc)[:120] or type(exc).__name__})") from None
         infos[name] = info
-    for k in ("t", "q", "tau"):
+    if not timed and "t" in infos:
+        raise LogError(f"{source}: has a time array t; a sample rate (--rate) is for a log "
+                       f"without one")
+    for k in ("t", "q", "tau") if timed else ("q", "tau"):
         if k not in infos:
-            raise LogError(f"{source}: array {k!r} is missing (t, q, tau; optionally qd, qdd)")
-    _check_member(infos["t"], *headers["t"], n, None, source)
-    N = headers["t"][0][0]
+            raise LogError(f"{source}: array {k!r} is missing (t, q, tau; optionally qd, qdd"
+                           + ("; a log without t takes its sample rate: --rate HZ)"
+                              if k == "t" else ")"))
+    first = "t" if timed else "q"
+    _check_member(infos[first], *headers[first], n, None, source)
+    N = headers[first][0][0]
     for name, info in infos.items():
         _check_member(info, *headers[name], n, N, source)
     return infos
 
 
-def _read_npz(fh, n: int, source: str) -> dict[str, np.ndarray]:
+def _read_npz(fh, n: int, source: str, timed: bool = True) -> dict[str, np.ndarray]:
     try:
         zf = zipfile.ZipFile(fh)
     except _BAD_ZIP as exc:
         raise LogError(f"{source}: not a readable NPZ (a damaged zip: {exc})") from None
     got: dict[str, np.ndarray] = {}
     with zf:
-        for name, info in _members(zf, n, source).items():
+        for name, info in _members(zf, n, source, timed).items():
             try:
                 with zf.open(info) as member:
                     got[name] = np.asarray(np.lib.format.read_array(member, allow_pickle=False),
@@ -335,18 +352,33 @@ def _read_npz(fh, n: int, source: str) -> dict[str, np.ndarray]:
     return got
 
 
-def read_log(path: str | Path, n: int) -> Log:
+def read_log(path: str | Path, n: int, rate: float | None = None) -> Log:
     """Read a CSV (header ``t, q1..qn, tau1..taun``, optionally ``qd*``, ``qdd*``) or NPZ
     (``t, q, tau``, optionally ``qd, qdd``) log of an n-joint arm, checked.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    n : int
+        The arm's joints.
+    rate : float, optional
+        The sample rate (Hz) of a log without a time column, as a drive's recorder writes
+        them: sample k is at ``t = k / rate``. A log with a time column is refused with it.
 
     Raises
     ------
     LogError
         Wrong columns or arrays for n, a bad line, non-finite values, t going back, more
-        than :data:`MAX_SAMPLES` samples, a damaged or non-log file.
+        than :data:`MAX_SAMPLES` samples, a damaged or non-log file, a rate that is not a
+        positive frequency.
     """
     path = Path(path)
     source = str(path)
+    if rate is not None and not (isinstance(rate, int | float) and not isinstance(rate, bool)
+                                 and math.isfinite(rate) and 0 < rate <= 1e6):
+        raise LogError(f"{source}: the sample rate must be a frequency in (0, 1e6] Hz, got "
+                       f"{rate!r}")
     try:
         with open_regular(path) as fh:
             size = fh.seek(0, io.SEEK_END)
@@ -362,10 +394,12 @@ def read_log(path: str | Path, n: int) -> Log:
             if magic.startswith(b"\x93NUMPY"):
                 raise LogError(f"{source}: a .npy file holds one array; a log is an NPZ (t, q, "
                                f"tau[, qd, qdd]) or a CSV")
-            got = (_read_npz(fh, n, source) if magic.startswith(b"PK\x03\x04")
-                   else _read_csv(fh, n, source))
+            got = (_read_npz(fh, n, source, rate is None) if magic.startswith(b"PK\x03\x04")
+                   else _read_csv(fh, n, source, rate is None))
     except OSError as exc:  # unreadable, not a regular file
         raise LogError(f"{source}: cannot be read ({exc.strerror or exc})") from None
+    if rate is not None:
+        got["t"] = np.arange(got["q"].shape[0]) / float(rate)
     log = Log(got["t"], got["q"], got["tau"], got.get("qd"), got.get("qdd"), source)
     check_log(log, even=False)  # as recorded: forcectrl.identification.logprep evens the clock
     return log
