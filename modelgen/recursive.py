@@ -325,6 +325,17 @@ def _hops(pieces) -> list[list[Piece]]:
             for i in range(len(pieces))]
 
 
+def _rnea_setup(chain: Chain, q: ca.SX, bodies: list[LinkBody] | None,
+                rotors: ca.SX | None) -> tuple[list, list, list, list[bool]]:
+    """What Newton-Euler walks: each link's inertia in its joint frame, the rotor inertias,
+    the pieces between the joint frames, and which joints turn."""
+    pieces = _joint_pieces(chain, q)
+    frame_bodies = _joint_frame_bodies(chain, pieces, bodies)
+    rotor = ([j.rotor_inertia for j in chain.joints] if rotors is None
+             else [rotors[i] for i in range(chain.n)])
+    return frame_bodies, rotor, _hops(pieces), [j.type == "revolute" for j in chain.joints]
+
+
 def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
          gravity: bool = True, bodies: list[LinkBody] | None = None,
          rotors: ca.SX | None = None, qd_r: ca.SX | None = None) -> ca.SX:
@@ -352,12 +363,7 @@ def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
     if qd_r is not None:
         return _rnea_bilinear(chain, q, qd, qd_r, qdd, gravity, bodies, rotors)
     n = chain.n
-    pieces = _joint_pieces(chain, q)
-    frame_bodies = _joint_frame_bodies(chain, pieces, bodies)
-    rotor = ([j.rotor_inertia for j in chain.joints] if rotors is None
-             else [rotors[i] for i in range(n)])
-    hops = _hops(pieces)
-    revolute = [j.type == "revolute" for j in chain.joints]
+    frame_bodies, rotor, hops, revolute = _rnea_setup(chain, q, bodies, rotors)
     zero, z = ca.SX.zeros(3), _v(0, 0, 1)
     w, v, aw = zero, zero, zero
     av = _v(*(-float(g) for g in chain.gravity)) if gravity else zero
@@ -406,12 +412,7 @@ def _rnea_bilinear(chain: Chain, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd: ca.SX,
     """:func:`rnea` with each velocity product symmetrised between ``qd`` and ``qd_r``:
     ``B qdd + C(q, qd) qd_r + g``, C the Christoffel matrix (Slotine and Li 1987)."""
     n = chain.n
-    pieces = _joint_pieces(chain, q)
-    frame_bodies = _joint_frame_bodies(chain, pieces, bodies)
-    rotor = ([j.rotor_inertia for j in chain.joints] if rotors is None
-             else [rotors[i] for i in range(n)])
-    hops = _hops(pieces)
-    revolute = [j.type == "revolute" for j in chain.joints]
+    frame_bodies, rotor, hops, revolute = _rnea_setup(chain, q, bodies, rotors)
     zero, z = ca.SX.zeros(3), _v(0, 0, 1)
     w, v, wr, vr, aw = zero, zero, zero, zero, zero
     av = _v(*(-float(g) for g in chain.gravity)) if gravity else zero
