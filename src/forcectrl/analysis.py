@@ -719,14 +719,7 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
         loops.append(contact_loop(g.kP, g.kD, g.lambda1, g.lambda2, k, sc.Ts,
                                   "contact, regulation (13), k lambda1"))
     if sc.dynamics is not None:
-        lam, kd = sc.dynamics.lam, _slotine_li_rates(sc)[0]
-        if sc.orientation == "full":  # (s + lambda/2)(s + kd): s^2 + kD_o s + kP_o / 2
-            loops.append(orientation_loop(lam * kd, kd + lam / 2, sc.Ts))
-        if len(sc.q0) > sc.m:  # (s + kd)(s + k / kN)
-            k_post = g.kq / g.kN if g.kN > 0 else 0.0
-            lp = position_loop(kd * k_post, kd + k_post, sc.Ts)
-            loops.append(dataclasses.replace(lp, name=f"null space, (s + kd)(s + k / kN) = "
-                                                      f"(s + {kd:.4g})(s + {k_post:.4g})"))
+        loops += _slotine_li_pose_loops(sc)
     elif sc.orientation == "full":
         loops.append(orientation_loop(g.kP_o, g.kD_o, sc.Ts))
     if sc.dynamics is None and len(sc.q0) > sc.m:
@@ -750,6 +743,22 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
     statement = axes_statement(sc.force_axes.mode, fr.coefficient if fr is not None else None)
     return AnalysisReport(sc.name, g.law, theorem, conds, spr, kyp, loops, warn, modes,
                           sc.force_axes.mode, statement, dyn_text)
+
+
+def _slotine_li_pose_loops(sc: Scenario) -> list[LoopPoles]:
+    """Slotine and Li's orientation loop, ``(s + lambda/2)(s + kd)`` (the quaternion's 1/2:
+    ``s^2 + kD_o s + kP_o / 2`` with ``kP_o = lambda kd``, ``kD_o = kd + lambda / 2``), and
+    for a redundant arm its null-space loop ``(s + kd)(s + k / kN)``."""
+    g, lam, kd = sc.gains, sc.dynamics.lam, _slotine_li_rates(sc)[0]
+    loops = []
+    if sc.orientation == "full":
+        loops.append(orientation_loop(lam * kd, kd + lam / 2, sc.Ts))
+    if len(sc.q0) > sc.m:
+        k_post = g.kq / g.kN if g.kN > 0 else 0.0
+        lp = position_loop(kd * k_post, kd + k_post, sc.Ts)
+        loops.append(dataclasses.replace(lp, name=f"null space, (s + kd)(s + k / kN) = "
+                                                  f"(s + {kd:.4g})(s + {k_post:.4g})"))
+    return loops
 
 
 def _slotine_li_rates(sc: Scenario) -> list[float]:

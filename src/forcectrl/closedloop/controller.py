@@ -292,33 +292,34 @@ def reference_controller_step(model: RobotModel, law: str, teeth: ForceTeeth,
     t_c = ca.if_else(ca.logic_and(t_c < 0, ca.norm_2(f) >= thr), t, t_c)
     p_d, pd_d, pdd_d = linear_motion(t, start, disp, T)
     f_d, fd_d, fdd_d = teeth(t, t_c, peak)
-    if axes == "all":
-        u, x_next, th_next, sl = ctrl(q, qd, f, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, R_d, x,
-                                      gains, q_post, th=th, dp=dp)
-        return ca.Function(name, [q, qd, f, s, prm],
-                           [u, ca.vertcat(x_next, t_c, k + 1, th_next), p_d, f_d,
-                            *([sl] if dynamics is not None else [])],
-                           ["q", "qd", "f", "s", "params"], outs, {"cse": True})
-    a = r + len(REFERENCE_PARAMS) + n
-    rest = ca.vertcat(t_c, k + 1)
-    if axes == "normal":
-        nu = prm[a:a + 3]
-    else:
-        nu, est = plane_normal_step(s[N_STATE + 2:N_STATE + 2 + na], t_c < 0,
-                                    model.functions["fk"](q), model.functions["J"](q) @ qd,
-                                    f, prm[a:a + len(AXES_PARAMS)], Ts, thr)
-        rest = ca.vertcat(rest, est)
-    nu0 = prm[a:a + 3]
-    f_in = ca.dot(nu, f) * nu
-    f_d, fd_d, fdd_d = (ca.dot(nu0, v) * nu for v in (f_d, fd_d, fdd_d))
-    # the force filter's states xi, xi' and phibar lie along the axis: kept there as it
-    # turns (a part left behind would act across the plane, against the position loop)
-    x = _along(nu, x)
+    rest, f_in = ca.vertcat(t_c, k + 1), f
+    if axes != "all":
+        a = r + len(REFERENCE_PARAMS) + n
+        nu, est = _acting_axis(model, axes, s[N_STATE + 2:N_STATE + 2 + na],
+                               prm[a:a + len(AXES_PARAMS)], q, qd, f, Ts, thr, t_c)
+        rest, nu0 = ca.vertcat(rest, est), prm[a:a + 3]
+        f_in = ca.dot(nu, f) * nu
+        f_d, fd_d, fdd_d = (ca.dot(nu0, v) * nu for v in (f_d, fd_d, fdd_d))
+        # the force filter's states xi, xi' and phibar lie along the axis: kept there as it
+        # turns (a part left behind would act across the plane, against the position loop)
+        x = _along(nu, x)
     u, x_next, th_next, sl = ctrl(q, qd, f_in, p_d, pd_d, pdd_d, f_d, fd_d, fdd_d, R_d, x,
                                   gains, q_post, th=th, dp=dp)
-    u = u + model.functions["J"](q).T @ (f - f_in)  # eq. (8)'s J^T f, the whole force
-    x_next = _along(nu, x_next)
+    if axes != "all":
+        u = u + model.functions["J"](q).T @ (f - f_in)  # eq. (8)'s J^T f, the whole force
+        x_next = _along(nu, x_next)
     return ca.Function(name, [q, qd, f, s, prm],
                        [u, ca.vertcat(x_next, rest, th_next), p_d, f_d,
                         *([sl] if dynamics is not None else [])],
                        ["q", "qd", "f", "s", "params"], outs, {"cse": True})
+
+
+def _acting_axis(model: RobotModel, axes: str, est: ca.SX, prm: ca.SX, q: ca.SX, qd: ca.SX,
+                 f: ca.SX, Ts: ca.SX, thr: ca.SX, t_c: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The direction nu the force loop acts along and the plane fit's state after the
+    sample: ``normal``, the parameter (no state); ``estimated``, the fit's estimate
+    (:func:`forcectrl.closedloop.surface.plane_normal_step`)."""
+    if axes == "normal":
+        return prm[0:3], ca.SX(0, 1)
+    return plane_normal_step(est, t_c < 0, model.functions["fk"](q),
+                             model.functions["J"](q) @ qd, f, prm, Ts, thr)
