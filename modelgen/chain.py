@@ -174,6 +174,10 @@ class Chain:
     info: dict[str, Any] = field(default_factory=dict)
     """Front-end details recorded in the manifest (URDF: base, tip, locked joints, the
     options that regenerate it)."""
+    transmission: Any = None
+    """Motors behind gears and coupled joints (a :class:`modelgen.transmission.Transmission`),
+    or None: the joints are driven directly (their ``rotor_inertia``, ``viscous`` and
+    ``coulomb`` joint-side)."""
 
     @property
     def n(self) -> int:
@@ -230,7 +234,8 @@ def from_dh(spec: RobotSpec) -> Chain:
                  source=spec.source, sha256=spec.sha256, front_end="dh",
                  convention=spec.convention,
                  inputs=(copy,) if Path(spec.source).is_file() else (),
-                 inertia_check=spec.inertia_check, warnings=spec.warnings)
+                 inertia_check=spec.inertia_check, warnings=spec.warnings,
+                 transmission=spec.transmission)
 
 
 def as_chain(robot: RobotSpec | Chain) -> Chain:

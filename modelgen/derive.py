@@ -18,7 +18,7 @@ from typing import Any
 import casadi as ca
 
 from forcectrl.symbolic.linalg import spd_solve
-from modelgen import dynamics, kinematics, recursive, regressor
+from modelgen import dynamics, kinematics, recursive, regressor, transmission
 from modelgen.base import BaseParameters, base_parameters
 from modelgen.chain import Chain, as_chain
 from modelgen.spec import RobotSpec
@@ -105,6 +105,14 @@ class SymbolicModel:
     (:func:`modelgen.regressor.slotine_li_terms`; ``forms["slotine_li"]`` names it)."""
 
 
+def _friction(bk: Backend, spec: Chain, qd: Any) -> Any:
+    """The joints' friction and, behind a transmission, the motors' ``R^T f_m(R qd)``."""
+    d = dynamics.friction(bk, spec, qd)
+    if spec.transmission is None:
+        return d
+    return d + transmission.motor_friction(spec.transmission, qd)
+
+
 def _rigid_body_terms(spec: Chain, bk: Backend, q: Any, qd: Any,
                       say: Callable[[str], None]) -> tuple[Any, ...]:
     """p, J, Jdot, B, C, g: every term of eqs. (1)-(2) but friction."""
@@ -136,7 +144,11 @@ def derive(robot: RobotSpec | Chain, bk: Backend,
     spec = as_chain(robot)
     q, qd = bk.sym("q", spec.n), bk.sym("qd", spec.n)
     p, J, Jdot, B, C, g = _rigid_body_terms(spec, bk, q, qd, say)
-    d = dynamics.friction(bk, spec, qd)
+    if spec.transmission is not None:
+        if bk.name != "casadi":
+            raise ValueError(f"{spec.name}: a transmission is derived in CasADi only")
+        B = B + ca.DM(transmission.inertia_term(spec.transmission))
+    d = _friction(bk, spec, qd)
     return SymbolicModel(spec, bk.name, q, qd, p, J, Jdot, B, C, g, d, C @ qd + g)
 
 
@@ -235,6 +247,12 @@ def derive_casadi(robot: RobotSpec | Chain, progress: Callable[[str], None] | No
     args = {"q": q, "qd": qd, "qdd": qdd}
     cands = _candidates(spec, method, q, qd, qdd, say,
                         expansion_budget if method == "auto" else None)
+    if spec.transmission is not None:  # the motors behind the gears: R^T diag(I_m) R
+        M = ca.DM(transmission.inertia_term(spec.transmission))
+        for form in cands["B"]:
+            cands["B"][form] = cands["B"][form] + M
+        for form in cands["rnea"]:
+            cands["rnea"][form] = cands["rnea"][form] + M @ qdd
     say("choosing, per term, the form with fewer operations")
     chosen, forms = _cheapest(cands, args)
     fd = spd_solve(chosen["B"], tau - chosen["nle"])
@@ -256,12 +274,12 @@ def derive_casadi(robot: RobotSpec | Chain, progress: Callable[[str], None] | No
     say("Slotine-Li regressor: Newton-Euler with the velocity products symmetrised")
     qd_r = bk.sym("qd_r", n)
     Y_sl = regressor.regressor(spec, q, qd, qdd, qd_r)
-    theta, s = bk.sym("theta", regressor.PER_JOINT * n), bk.sym("s", n)
+    theta, s = bk.sym("theta", Y_sl.shape[1]), bk.sym("s", n)
     tau_sl, grad, form = regressor.slotine_li_terms(spec, q, qd, qd_r, qdd, theta, s, Y_sl)
     forms.update(regressor="recursive", base_regressor="recursive", regressor_sl="recursive",
                  slotine_li=form)
     return SymbolicModel(spec, "casadi", q, qd, chosen["p"], chosen["J"], chosen["Jdot"],
-                         chosen["B"], chosen["C"], chosen["g"], dynamics.friction(bk, spec, qd),
+                         chosen["B"], chosen["C"], chosen["g"], _friction(bk, spec, qd),
                          chosen["nle"], qdd, tau, chosen["rnea"], fd, forms, sets[best],
                          R, Jg, drift, frames, Y, base, qd_r, Y_sl, (theta, s, tau_sl, grad))
 
@@ -272,9 +290,11 @@ def _identification(spec: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX,
     rank)."""
     say("regressor: Newton-Euler over symbolic parameters; base parameters by QR")
     Y = regressor.regressor(spec, q, qd, qdd)
+    motors = regressor.motor_count(spec)
     base = base_parameters(ca.Function("Y", [q, qd, qdd], [Y]),
-                           regressor.parameter_names(spec.n), regressor.parameter_values(spec),
-                           priority=regressor.priority(spec.n))
+                           regressor.parameter_names(spec.n, motors),
+                           regressor.parameter_values(spec),
+                           priority=regressor.priority(spec.n, motors))
     return Y, base
 
 

@@ -49,8 +49,9 @@ from modelgen.controller import LAWS, PARAMS, STATE, declare_controllers, orient
 from modelgen.decl import FunctionDecl
 from modelgen.derive import SymbolicModel, derive_casadi
 from modelgen.recursive import tool_in_link
-from modelgen.regressor import KINDS, parameter_names, parameter_values
+from modelgen.regressor import KINDS, motor_count, parameter_names, parameter_values
 from modelgen.spec import RobotSpec, SpecError
+from modelgen.transmission import MOTOR_KINDS
 
 __all__ = [
     "MANIFEST",
@@ -181,8 +182,12 @@ def _parameters_entry(model: SymbolicModel) -> dict | None:
     b = model.base
     n = model.chain.n
     return {
-        "standard": {"names": parameter_names(n), "values": parameter_values(model.chain).tolist(),
+        "standard": {"names": parameter_names(n, motor_count(model.chain)),
+                     "values": parameter_values(model.chain).tolist(),
                      "per_joint": list(KINDS),
+                     **({"per_motor": list(MOTOR_KINDS), "motors": n,
+                         "transmission": [list(r) for r in model.chain.transmission.R]}
+                        if model.chain.transmission is not None else {}),
                      "frame": "each link's frame (the spec's); inertia about its origin",
                      "coulomb_velocity": [float(j.coulomb_velocity) for j in model.chain.joints],
                      "tool_in_link": dict(zip(("R", "p"), tool_in_link(model.chain),

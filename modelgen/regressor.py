@@ -40,12 +40,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from modelgen import recursive
+from modelgen import recursive, transmission
 from modelgen.chain import Chain
 from modelgen.floats import dot
+from modelgen.transmission import MOTOR_KINDS
 
-__all__ = ["KINDS", "PER_JOINT", "parameter_names", "parameter_values", "priority", "regressor",
-           "slotine_li_terms"]
+__all__ = ["KINDS", "PER_JOINT", "motor_count", "parameter_names", "parameter_values", "priority",
+           "regressor", "slotine_li_terms"]
 
 #: the standard parameters of one joint, in the regressor's column order
 KINDS = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz", "Ia", "fv", "fc")
@@ -60,15 +61,26 @@ _PRIORITY = ("Ixx", "Ixy", "Ixz", "Iyz", "Izz", "mx", "my", "Iyy", "mz", "m", "I
 _TENSOR = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
 
 
-def parameter_names(n: int) -> list[str]:
-    """The regressor's column names, ``m1, mx1, ..., fc1, m2, ...`` (joint index from 1)."""
-    return [f"{k}{i + 1}" for i in range(n) for k in KINDS]
+def parameter_names(n: int, motors: int = 0) -> list[str]:
+    """The regressor's column names, ``m1, mx1, ..., fc1, m2, ...`` (joint index from 1),
+    and behind a transmission the motors' ``Im1, fvm1, fcm1, Im2, ...`` after them
+    (:mod:`modelgen.transmission`)."""
+    return ([f"{k}{i + 1}" for i in range(n) for k in KINDS]
+            + [f"{k}{i + 1}" for i in range(motors) for k in MOTOR_KINDS])
 
 
-def priority(n: int) -> list[int]:
+def motor_count(chain: Chain) -> int:
+    """The motors whose parameters follow the joints' (n behind a transmission, else 0)."""
+    return chain.n if chain.transmission is not None else 0
+
+
+def priority(n: int, motors: int = 0) -> list[int]:
     """Column indices in the order the base-parameter QR takes them: link by link from the
-    base, each in the order of Khalil's grouping rules (kept parameters first)."""
-    return [i * PER_JOINT + KINDS.index(k) for i in range(n) for k in _PRIORITY]
+    base, each in the order of Khalil's grouping rules (kept parameters first), then the
+    motors' (grouped into a joint's rotor inertia and friction where they are collinear,
+    as an uncoupled motor's are)."""
+    return ([i * PER_JOINT + KINDS.index(k) for i in range(n) for k in _PRIORITY]
+            + list(range(PER_JOINT * n, PER_JOINT * n + len(MOTOR_KINDS) * motors)))
 
 
 def parameter_values(chain: Chain) -> np.ndarray:
@@ -82,6 +94,8 @@ def parameter_values(chain: Chain) -> np.ndarray:
         A = j.inertia_matrix + m * (dot(c, c) * np.eye(3) - np.outer(c, c))
         out += [m, *(m * c), *(float(A[r, k]) for r, k in _TENSOR)]
         out += [j.rotor_inertia, j.viscous, j.coulomb]
+    if chain.transmission is not None:
+        out += chain.transmission.values()
     return np.array(out, dtype=float)
 
 
@@ -115,14 +129,27 @@ def regressor(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX, qd_r: ca.SX | None 
     qd_r : casadi.SX, optional
         The reference velocity (n symbols).
     """
-    n = chain.n
-    theta = ca.SX.sym("theta", PER_JOINT * n)
-    bodies, rotors = _symbolic_bodies(theta, n)
-    tau = recursive.rnea(chain, q, qd, qdd, bodies=bodies, rotors=rotors, qd_r=qd_r)
-    Y = ca.jacobian(tau + _friction(chain, theta, qd), theta)
+    theta = ca.SX.sym("theta", len(parameter_names(chain.n, motor_count(chain))))
+    Y = ca.jacobian(_torques(chain, q, qd, qdd, qd_r, theta), theta)
     if ca.depends_on(Y, theta):  # the torques are linear in theta by construction
         raise AssertionError("the regressor depends on the parameters")
     return _fold_zeros(Y, [q, qd, qdd] if qd_r is None else [q, qd, qd_r, qdd])
+
+
+def _torques(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX, qd_r: ca.SX | None,
+             theta: ca.SX) -> ca.SX:
+    """The torques of eq. (1) (Slotine and Li's with ``qd_r``) over symbolic standard
+    parameters theta: Newton-Euler, the joints' friction and the motors' terms."""
+    n = chain.n
+    bodies, rotors = _symbolic_bodies(theta, n)
+    tau = (recursive.rnea(chain, q, qd, qdd, bodies=bodies, rotors=rotors, qd_r=qd_r)
+           + _friction(chain, theta, qd))
+    t = chain.transmission
+    if t is not None:
+        motors = theta[PER_JOINT * n:]
+        tau = (tau + transmission.motor_inertia_torque(t, qdd, motors)
+               + transmission.motor_friction(t, qd, motors))
+    return tau
 
 
 def _friction(chain: Chain, theta: ca.SX, qd: ca.SX) -> ca.SX:
@@ -155,10 +182,7 @@ def slotine_li_terms(chain: Chain, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.S
     Y : casadi.SX
         The Slotine-Li regressor of these q, qd, qd_r, qdd_r.
     """
-    n = chain.n
-    bodies, rotors = _symbolic_bodies(theta, n)
-    tau = (recursive.rnea(chain, q, qd, qdd_r, bodies=bodies, rotors=rotors, qd_r=qd_r)
-           + _friction(chain, theta, qd))
+    tau = _torques(chain, q, qd, qdd_r, qd_r, theta)
     forms = {"regressor": (Y @ theta, Y.T @ s),
              "parametric": (tau, ca.gradient(ca.dot(s, tau), theta))}
     ins = [q, qd, qd_r, qdd_r, theta, s]

@@ -30,6 +30,7 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -37,6 +38,7 @@ from pathlib import Path
 from forcectrl.io.safeyaml import YamlError, load_yaml, show
 from modelgen.chain import Chain, InputFile, from_dh
 from modelgen.spec import SpecError, _Checker, name_problem, parse_spec, read_spec_bytes
+from modelgen.transmission import parse_transmission
 from modelgen.urdf import load_urdf
 
 __all__ = ["URDF_SUFFIXES", "is_urdf_path", "load_robot"]
@@ -44,7 +46,8 @@ __all__ = ["URDF_SUFFIXES", "is_urdf_path", "load_robot"]
 #: file names read as URDF
 URDF_SUFFIXES = (".urdf", ".xml")
 _URDF_REQUIRED = ("name", "urdf")
-_URDF_OPTIONAL = ("base", "tip", "tool", "tool_rpy", "gravity", "inertia_check", "joints")
+_URDF_OPTIONAL = ("base", "tip", "tool", "tool_rpy", "gravity", "inertia_check", "joints",
+                  "transmission")
 _OVERRIDES = ("viscous", "coulomb", "coulomb_velocity", "rotor_inertia")
 
 
@@ -143,4 +146,7 @@ def _urdf_spec(doc: Mapping, raw: bytes, path: Path) -> Chain:
     if unknown:
         raise chk.fail(f"joints.{unknown[0]}", f"no such joint on the chain (joints: "
                                                f"{', '.join(j.name for j in chain.joints)})")
+    if top.get("transmission") is not None:  # as a DH spec's, one entry per chain joint
+        chain = dataclasses.replace(chain, transmission=parse_transmission(
+            chk, top["transmission"], chain.n, [j.coulomb_velocity for j in chain.joints]))
     return chain

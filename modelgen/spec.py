@@ -27,6 +27,7 @@ import numpy as np
 
 from forcectrl.io.exprs import eval_expr
 from forcectrl.io.safeyaml import MAX_BYTES, YamlError, load_yaml, read_limited, show
+from modelgen.transmission import Transmission, parse_transmission
 
 __all__ = [
     "LIMITS",
@@ -47,7 +48,7 @@ __all__ = [
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
 
 _TOP_REQUIRED = ("name", "convention", "gravity", "tool", "joints")
-_TOP_OPTIONAL = ("inertia_check", "tool_rpy")
+_TOP_OPTIONAL = ("inertia_check", "tool_rpy", "transmission")
 #: longest robot name (it prefixes C symbols and names a folder)
 MAX_NAME = 64
 #: a numeric angle this close to a multiple of pi/12 (but not equal) is reported
@@ -163,6 +164,8 @@ class RobotSpec:
     it is accepted with a warning (positive semi-definiteness is always required)."""
     warnings: tuple[str, ...] = ()
     """What the validator accepted but reports (recorded in the manifest)."""
+    transmission: Transmission | None = None
+    """Motors behind gears and coupled joints (:mod:`modelgen.transmission`), or None."""
 
     @property
     def n(self) -> int:
@@ -404,11 +407,14 @@ def parse_spec(text: str | bytes, source: str = "<string>") -> RobotSpec:
     if len(rows) > MAX_JOINTS:
         raise chk.fail("joints", f"at most {MAX_JOINTS} joints are supported, got {len(rows)}")
     joints = [_parse_joint(chk, row, f"joints[{i}]", mode, notes) for i, row in enumerate(rows)]
+    trans = (parse_transmission(chk, top["transmission"], len(joints),
+                                [j.coulomb_velocity for j in joints])
+             if top.get("transmission") is not None else None)
     return RobotSpec(name=name, convention=convention, gravity=gravity,  # type: ignore[arg-type]
                      tool=tool, joints=tuple(joints), source=source,  # type: ignore[arg-type]
                      sha256=hashlib.sha256(raw).hexdigest(), tool_rpy=tool_rpy,
                      inertia_check=mode,
-                     warnings=tuple(notes))
+                     warnings=tuple(notes), transmission=trans)
 
 
 def _parse_joint(chk: _Checker, row: Any, f: str, mode: str, notes: list[str]) -> JointSpec:

@@ -356,6 +356,16 @@ def _print_joints(folder: Path, manifest: dict) -> None:
               f"{j.rotor_inertia:8.3g} {j.viscous:7.3g} {j.coulomb:7.3g}")
     tool = tool_frame_at_zero(folder, manifest)
     print(f"tool frame at q = 0: p = {vec(tool.p)} m, rpy = {vec(tool.rpy)} rad")
+    std = manifest["parameters"]["standard"]
+    if std.get("transmission"):  # motors behind gears: q_m = R q, their parameters last
+        n = int(manifest["n"])
+        motors = np.asarray(std["values"][13 * n:]).reshape(-1, 3)
+        print("motors (q_m = R q; inertia kg m^2, viscous N m s/rad, Coulomb N m, motor "
+              "side):")
+        for i, (row, (im, fv, fc)) in enumerate(zip(std["transmission"], motors,
+                                                    strict=True)):
+            print(f"  m{i + 1}: R row {vec(tuple(row))}  Im {im:.3g}  fvm {fv:.3g}  "
+                  f"fcm {fc:.3g}")
 
 
 def _cmd_pose(args: argparse.Namespace) -> int:

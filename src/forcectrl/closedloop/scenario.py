@@ -983,6 +983,9 @@ def _dynamics(src: str, c_s: Mapping, model: RobotModel, q0: np.ndarray) -> Dyna
     if "regressor_sl" not in model.functions:
         raise ScenarioError(src, field, f"{model.folder} has no Slotine-Li regressor "
                                         f"(regressor_sl): regenerate it with this modelgen")
+    if model.parameters.values.size != 13 * model.n:
+        raise ScenarioError(src, field, f"{model.folder} has a transmission (motors behind "
+                                        f"gears): its motors' parameters are not adapted yet")
     comp = None
     if "composite" in d_s:
         c = _mapping(src, f"{field}.composite", d_s["composite"], ("kappa", "filter"))

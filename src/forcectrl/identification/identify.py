@@ -940,6 +940,10 @@ def identify(model: RobotModel, log: Log | str | Path | list, method: str = "lmi
     opts.check()
     if method not in (*METHODS, "all"):
         raise LogError(f"method must be one of {', '.join(METHODS)} or all, got {method!r}")
+    if model.parameters.values.size != 13 * model.n:
+        raise LogError(f"{model.folder}: the arm has a transmission (motors behind gears, "
+                       f"their inertia and friction columns after the joints'), which "
+                       f"identification does not take yet")
     ready = _ready(model, log, opts, sensor)
     st = combine(_stacks(model, ready.preps, progress))
     off = _significant_offsets(model, st, opts, ready) if ready.offsets else []

@@ -98,12 +98,22 @@ def _names(x: Any, field: str, count: int) -> list[str]:
     return list(x)
 
 
+def parameter_count(manifest: dict) -> int:
+    """p: 13 per joint, and behind a transmission 3 per motor after them (``Im, fvm, fcm``:
+    ``standard.motors``)."""
+    s = _parameters(manifest, "standard")
+    motors = s.get("motors", 0)
+    if isinstance(motors, bool) or not isinstance(motors, int) or not 0 <= motors <= 64:
+        raise ParameterError("manifest parameters: standard.motors is not a motor count")
+    return 13 * int(manifest["n"]) + 3 * motors
+
+
 def standard_from_manifest(manifest: dict) -> StandardParameters:
     """The standard parameters recorded in a manifest (checked)."""
     s = _parameters(manifest, "standard")
     n = int(manifest["n"])
     kinds = _names(s.get("per_joint"), "standard.per_joint", 13)
-    p = 13 * n
+    p = parameter_count(manifest)
     return StandardParameters(_names(s.get("names"), "standard.names", p),
                               _floats(s.get("values"), "standard.values", (p,)), kinds,
                               _floats(s.get("coulomb_velocity"), "standard.coulomb_velocity",
@@ -113,7 +123,7 @@ def standard_from_manifest(manifest: dict) -> StandardParameters:
 def base_from_manifest(manifest: dict) -> BaseParameters:
     """The base parameters recorded in a manifest (checked)."""
     b = _parameters(manifest, "base")
-    p = 13 * int(manifest["n"])
+    p = parameter_count(manifest)
     names = b.get("names")
     pb = len(names) if isinstance(names, list) else -1
     K = _floats(b.get("map"), "base.map", (pb, p))

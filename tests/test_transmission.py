@@ -1,0 +1,197 @@
+"""Motors behind gears and a coupled wrist (issue 36, items 1-2 in part): the spec's
+``transmission`` section, the model's B, rnea and friction against an independent reference
+(Pinocchio's rnea and crba of the arm without it, plus ``R^T (I_m R qdd + f_m(R qd))``
+written here), the regressor's motor columns and base parameters against the SVD rank of
+the stacked regressor, an uncoupled transmission against the same joints' reflected
+parameters, the refusals, and the runs."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+
+from forcectrl import load_model, simulate
+from forcectrl.closedloop.scenario import ScenarioError, load_scenario
+from modelgen.cli import main as modelgen_main
+from modelgen.spec import load_spec, shipped_spec_path
+from tests.pinocchio_ref import PinocchioArm
+
+RATIOS = [-62.6, 107.8, -53.7, 76.0, 71.9, 76.7]
+MOTOR = {"motor_inertia": [2e-4, 2e-4, 2e-4, 3.3e-5, 3.3e-5, 3.3e-5],
+         "motor_viscous": [1.5e-3, 8e-4, 1.4e-3, 7e-5, 8e-5, 4e-5],
+         "motor_coulomb": [0.04, 0.07, 0.03, 0.01, 0.01, 0.004]}
+#: a coupled wrist: motor 6 turns joints 5 and 6, q_m6 = 76.7 (q5 + q6)
+COUPLING = [{"motor": 6, "joint": 5, "ratio": 76.7}]
+
+
+def _generate(root, name, transmission, edit=None):
+    from modelgen.emit import generate
+    from modelgen.robot import load_robot
+
+    doc = yaml.safe_load(shipped_spec_path("puma560").read_text())
+    doc["name"] = name
+    if transmission is not None:
+        doc["transmission"] = transmission
+    if edit is not None:
+        edit(doc)
+    spec = root / f"{name}.yaml"
+    spec.write_text(yaml.safe_dump(doc))
+    generate(load_robot(spec), root / name)
+    return root / name, spec
+
+
+@pytest.fixture(scope="module")
+def coupled(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tx")
+    return _generate(root, "puma_tx", {"ratios": RATIOS, "coupling": COUPLING, **MOTOR})
+
+
+def _R():
+    R = np.diag(RATIOS)
+    R[5, 4] += 76.7
+    return R
+
+
+def _states(n, count=6, seed=0):
+    rng = np.random.default_rng(seed)
+    return [tuple(rng.uniform(-2, 2, n) for _ in range(3)) for _ in range(count)]
+
+
+def test_coupled_model_against_pinocchio_plus_the_motors(coupled):
+    folder, spec_path = coupled
+    m, spec = load_model(folder), load_spec(spec_path)
+    arm = PinocchioArm(spec)  # the arm without its transmission
+    pm, pd = arm.model, arm.data
+    R = _R()
+    Im, fv, fc = (np.array(MOTOR[k]) for k in ("motor_inertia", "motor_viscous",
+                                                "motor_coulomb"))
+    vm = np.abs(np.diag(R)) * np.array([j.coulomb_velocity for j in spec.joints])
+    for q, qd, qdd in _states(m.n):
+        joint = np.array([j.viscous * qd[i] + j.coulomb * np.tanh(qd[i] / j.coulomb_velocity)
+                          for i, j in enumerate(spec.joints)])
+        w = R @ qd
+        ref = (pin.rnea(pm, pd, q, qd, qdd) + joint + R.T @ (Im * (R @ qdd))
+               + R.T @ (fv * w + fc * np.tanh(w / vm)))
+        got = m.rnea(q, qd, qdd) + m.friction(qd)
+        scale = np.abs(ref).max()
+        assert np.abs(got - ref).max() <= 1e-10 * scale
+        B = pin.crba(pm, pd, q)
+        B = np.triu(B) + np.triu(B, 1).T + R.T @ np.diag(Im) @ R
+        assert np.abs(m.B(q) - B).max() <= 1e-10 * np.abs(B).max()
+        assert B[4, 5] != pytest.approx(pin.crba(pm, pd, q)[4, 5])  # the coupling is there
+        # forward dynamics inverts it
+        tau = got - m.friction(qd)
+        assert np.abs(m.fd(q, qd, tau) - qdd).max() <= 1e-8 * max(1.0, np.abs(qdd).max())
+        # the regressor with the motors' columns
+        Y = m.regressor(q, qd, qdd)
+        assert Y.shape == (6, 13 * 6 + 3 * 6)
+        assert np.abs(Y @ m.parameters.values - ref).max() <= 1e-10 * scale
+        Ysl = m.regressor_sl(q, qd, qd, qdd)
+        assert np.abs(Ysl @ m.parameters.values - ref).max() <= 1e-10 * scale
+    assert m.parameters.names[-3:] == ["Im6", "fvm6", "fcm6"]
+
+
+def test_base_parameters_of_a_coupled_wrist_are_the_svd_rank(coupled):
+    """p_b equals the SVD rank of the stacked regressor; the Puma's 52 and the 3 columns
+    of motor 6, whose inertia and friction the coupling keeps apart from the joints'."""
+    m = load_model(coupled[0])
+    rng = np.random.default_rng(3)
+    W = np.vstack([m.regressor(rng.uniform(-np.pi, np.pi, 6), rng.normal(0, 1.5, 6),
+                               rng.normal(0, 3, 6)) for _ in range(60)])
+    W = W[:, np.linalg.norm(W, axis=0) > 0]
+    W = W / np.linalg.norm(W, axis=0)
+    sv = np.linalg.svd(W, compute_uv=False)
+    rank = int(np.sum(sv > 1e-8 * sv[0]))
+    assert len(m.base_parameters.names) == rank == 52 + 3
+    assert {"Im6", "fvm6", "fcm6"} <= set(m.base_parameters.names) | {
+        n.rstrip("R") for n in m.base_parameters.names}
+
+
+def test_an_uncoupled_transmission_is_the_joints_reflected_parameters(tmp_path):
+    """Without coupling a motor is its joint's: rotor inertia N^2 I_m, viscous N^2 fv_m,
+    Coulomb |N| fc_m (the motor's velocity scale |N| v_c makes its tanh the joint's)."""
+    geared, _ = _generate(tmp_path, "geared", {"ratios": RATIOS, **MOTOR})
+
+    def reflect(doc):
+        for i, j in enumerate(doc["joints"]):
+            N = RATIOS[i]
+            j["rotor_inertia"] = j.get("rotor_inertia", 0) + N * N * MOTOR["motor_inertia"][i]
+            j["viscous"] = j.get("viscous", 0) + N * N * MOTOR["motor_viscous"][i]
+            j["coulomb"] = j.get("coulomb", 0) + abs(N) * MOTOR["motor_coulomb"][i]
+
+    direct, _ = _generate(tmp_path, "direct", None, reflect)
+    a, b = load_model(geared), load_model(direct)
+    for q, qd, qdd in _states(6):
+        ta, tb = a.rnea(q, qd, qdd) + a.friction(qd), b.rnea(q, qd, qdd) + b.friction(qd)
+        assert np.abs(ta - tb).max() <= 1e-11 * np.abs(tb).max()
+    assert len(a.base_parameters.names) == len(b.base_parameters.names) == 52
+
+
+@pytest.mark.parametrize("transmission, field, reason", [
+    ({"ratios": [1, 1, 0, 1, 1, 1]}, "transmission.ratios[2]", "drives nothing"),
+    ({"ratios": [1, 1, 1]}, "transmission.ratios", "list of 6 numbers"),
+    ({"ratios": RATIOS, "coupling": [{"motor": 7, "joint": 5, "ratio": 2}]},
+     "transmission.coupling[0].motor", "1 ... 6"),
+    ({"ratios": [1, 1, 1, 1, 1, 1], "coupling": [{"motor": 1, "joint": 2, "ratio": 1},
+                                                 {"motor": 2, "joint": 1, "ratio": 1}]},
+     "transmission.coupling", "singular"),
+    ({"ratios": RATIOS, "motor_inertia": [-1, 0, 0, 0, 0, 0]},
+     "transmission.motor_inertia[0]", ">= 0"),
+    ({"ratios": RATIOS, "gears": 1}, "transmission.gears", "unknown key"),
+    ({"coupling": []}, "transmission.ratios", "missing required field"),
+])
+def test_a_bad_transmission_is_one_line_naming_the_field(transmission, field, reason,
+                                                         tmp_path, capsys):
+    doc = yaml.safe_load(shipped_spec_path("puma560").read_text())
+    doc["transmission"] = transmission
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(yaml.safe_dump(doc))
+    assert modelgen_main(["validate", str(spec)]) == 2
+    err = capsys.readouterr().err
+    assert f"{field}: " in err and reason in err, err
+
+
+def test_the_closed_loop_runs_on_the_coupled_arm_and_what_is_not_taken_yet(coupled):
+    sc = load_scenario("puma560_adaptive", {"robot": str(coupled[0]), "duration": 4.0})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = simulate(sc)
+    assert r.metrics["contact"] and r.metrics["tangential_max_error"] < 1e-4
+    with pytest.raises(ScenarioError, match="transmission"):
+        sc.with_overrides(**{"controller.dynamics": {"lambda": 50, "kd": 50}})
+    from forcectrl.identification.identify import Log, LogError, identify
+
+    t = np.arange(100) * 1e-3
+    with pytest.raises(LogError, match="transmission"):
+        identify(load_model(coupled[0]), Log(t, np.zeros((100, 6)), np.zeros((100, 6))))
+
+
+def test_a_urdf_spec_takes_the_same_section(tmp_path):
+    """The UR5's URDF spec with a coupled wrist: its model is the plain UR5's (itself
+    checked against Pinocchio's URDF parser) plus the motors' terms written here."""
+    from modelgen.emit import generate
+    from modelgen.robot import load_robot
+
+    doc = yaml.safe_load(shipped_spec_path("ur5").read_text())
+    doc["name"] = "ur5_tx"
+    doc["urdf"] = str(shipped_spec_path("ur5").parent / doc["urdf"])
+    doc["transmission"] = {"ratios": RATIOS, "coupling": COUPLING, **MOTOR}
+    spec = tmp_path / "ur5_tx.yaml"
+    spec.write_text(yaml.safe_dump(doc))
+    generate(load_robot(spec), tmp_path / "ur5_tx")
+    m, plain = load_model(tmp_path / "ur5_tx"), load_model("ur5")
+    R = _R()
+    Im, fv, fc = (np.array(MOTOR[k]) for k in ("motor_inertia", "motor_viscous",
+                                                "motor_coulomb"))
+    vm = np.abs(np.diag(R)) * 0.01  # the URDF gives no friction: the default velocity scale
+    for q, qd, qdd in _states(6):
+        w = R @ qd
+        ref = (plain.rnea(q, qd, qdd) + plain.friction(qd) + R.T @ (Im * (R @ qdd))
+               + R.T @ (fv * w + fc * np.tanh(w / vm)))
+        got = m.rnea(q, qd, qdd) + m.friction(qd)
+        assert np.abs(got - ref).max() <= 1e-10 * np.abs(ref).max()
+    assert "transmission" in m.manifest["parameters"]["standard"]
