@@ -111,7 +111,9 @@ def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
 
 def friction_slopes(model: RobotModel, qd: ca.SX) -> ca.SX:
     """The friction's slopes ``diag(d'(qd))`` (n), symbolic: each joint's friction
-    depends on its own velocity only, so this is its whole Jacobian."""
+    depends on its own velocity only, so this is its whole Jacobian, but behind a coupled
+    transmission (:mod:`modelgen.transmission`), whose motor friction ``R^T f_m(R qd)``
+    has off-diagonal slopes that the implicit step's matrix then leaves out."""
     return ca.diag(ca.jacobian(model.functions["friction"](qd), qd))
 
 
