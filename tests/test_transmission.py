@@ -7,6 +7,7 @@ parameters, the refusals, and the runs."""
 
 from __future__ import annotations
 
+import json
 import warnings
 
 import numpy as np
@@ -155,7 +156,7 @@ def test_a_bad_transmission_is_one_line_naming_the_field(transmission, field, re
     assert f"{field}: " in err and reason in err, err
 
 
-def test_the_closed_loop_runs_on_the_coupled_arm_and_what_is_not_taken_yet(coupled):
+def test_the_closed_loop_runs_on_the_coupled_arm_and_the_adaptation_refuses_it(coupled):
     sc = load_scenario("puma560_adaptive", {"robot": str(coupled[0]), "duration": 4.0})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -163,11 +164,6 @@ def test_the_closed_loop_runs_on_the_coupled_arm_and_what_is_not_taken_yet(coupl
     assert r.metrics["contact"] and r.metrics["tangential_max_error"] < 1e-4
     with pytest.raises(ScenarioError, match="transmission"):
         sc.with_overrides(**{"controller.dynamics": {"lambda": 50, "kd": 50}})
-    from forcectrl.identification.identify import Log, LogError, identify
-
-    t = np.arange(100) * 1e-3
-    with pytest.raises(LogError, match="transmission"):
-        identify(load_model(coupled[0]), Log(t, np.zeros((100, 6)), np.zeros((100, 6))))
 
 
 def test_a_urdf_spec_takes_the_same_section(tmp_path):
@@ -195,3 +191,38 @@ def test_a_urdf_spec_takes_the_same_section(tmp_path):
         got = m.rnea(q, qd, qdd) + m.friction(qd)
         assert np.abs(got - ref).max() <= 1e-10 * np.abs(ref).max()
     assert "transmission" in m.manifest["parameters"]["standard"]
+
+
+@pytest.mark.slow
+def test_a_coupled_wrist_is_identified_and_its_spec_regenerates(coupled, tmp_path, capsys):
+    """A plant whose motors are 1.5 x the model's: identify (LMI) from its simulated log
+    finds motor 6's parameters, which the coupling keeps apart, predicts another log better
+    than the nominal model, and writes a spec whose transmission regenerates."""
+    from forcectrl.cli.commands import main
+
+    scaled = {k: [1.5 * x for x in v] for k, v in MOTOR.items()}
+    plant, _ = _generate(tmp_path, "puma_tx_true", {"ratios": RATIOS, "coupling": COUPLING,
+                                                    **scaled})
+    model = str(coupled[0])
+    for out, seed, iters in (("exc", 0, 5), ("val", 7, 0)):
+        assert main(["excite", model, "--iterations", str(iters), "--seed", str(seed),
+                     "--simulate", str(plant), "--noise", "0.002", "--out",
+                     str(tmp_path / out), "--quiet"]) == 0
+    assert main(["identify", model, str(tmp_path / "exc" / "log.csv"), "--validate",
+                 str(tmp_path / "val" / "log.csv"), "--out", str(tmp_path / "idf"),
+                 "--quiet"]) == 0
+    capsys.readouterr()
+    rep = json.loads((tmp_path / "idf" / "report.json").read_text())
+    v = rep["validation"]
+    assert v["relative_error"] < 0.5 * v["nominal_relative_error"]
+    got = {p["name"]: (p["estimate"], p["prior"]) for p in rep["base_parameters"]}
+    for k, kind in (("Im6", "motor_inertia"), ("fvm6", "motor_viscous"),
+                    ("fcm6", "motor_coulomb")):
+        est, prior = got[k]
+        true = scaled[kind][5]  # from the prior (the model's) most of the way to the plant's
+        assert abs(est - true) < 0.3 * abs(prior - true), (k, est, prior, true)
+    doc = yaml.safe_load((tmp_path / "idf" / "identified.yaml").read_text())
+    assert doc["transmission"]["coupling"] == COUPLING
+    assert all(x >= 0 for k in MOTOR for x in doc["transmission"][k])
+    assert modelgen_main(["generate", str(tmp_path / "idf" / "identified.yaml"), "--out",
+                          str(tmp_path / "regen")]) == 0

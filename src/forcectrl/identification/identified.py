@@ -23,8 +23,8 @@ from forcectrl.identification.identify import Identification
 from forcectrl.io.safeyaml import load_yaml
 from forcectrl.model.loader import RobotModel
 
-__all__ = ["identified_files", "identified_name", "joint_values", "plot_torques", "report",
-           "report_markdown"]
+__all__ = ["identified_files", "identified_name", "joint_values", "motor_values", "plot_torques",
+           "report", "report_markdown"]
 
 
 def joint_values(theta: np.ndarray, i: int) -> dict:
@@ -41,6 +41,25 @@ def joint_values(theta: np.ndarray, i: int) -> dict:
                         float(Ic[0, 2]), float(Ic[1, 2])],
             "rotor_inertia": max(float(t[10]), 0.0), "viscous": max(float(t[11]), 0.0),
             "coulomb": max(float(t[12]), 0.0)}
+
+
+def motor_values(theta: np.ndarray, n: int) -> dict | None:
+    """A transmission's motor fields from standard parameters (the three per motor after
+    the joints': :mod:`modelgen.transmission`), or None without motors."""
+    t = np.asarray(theta, dtype=float)[13 * n:]
+    if not t.size:
+        return None
+    m = t.reshape(-1, 3)
+    return {k: [max(float(x), 0.0) for x in m[:, c]] for c, k in enumerate(
+        ("motor_inertia", "motor_viscous", "motor_coulomb"))}
+
+
+def _with_motors(doc: dict, theta: np.ndarray, n: int) -> dict:
+    """The spec document with its transmission's motor fields identified."""
+    motors = motor_values(theta, n)
+    if motors is not None and isinstance(doc.get("transmission"), dict):
+        doc["transmission"].update(motors)
+    return doc
 
 
 def _header(model: RobotModel, source: str, method: str) -> str:
@@ -66,8 +85,9 @@ def identified_files(model: RobotModel, theta: np.ndarray, source: str, method: 
         doc["inertia_check"] = "strict"
         for j, v in zip(doc["joints"], values, strict=True):
             j.update(v)
+        _with_motors(doc, theta, model.n)
         return {"identified.yaml": _header(model, source, method).encode() + _dump(doc)}
-    return _urdf_files(model, values, name, source, method)
+    return _urdf_files(model, values, name, source, method, theta)
 
 
 #: the suffix of an identified robot's name
@@ -104,8 +124,8 @@ def _urdf_options(chain: dict) -> dict:
     return out
 
 
-def _urdf_files(model: RobotModel, values: list[dict], name: str, source: str, method: str
-                ) -> dict[str, bytes]:
+def _urdf_files(model: RobotModel, values: list[dict], name: str, source: str, method: str,
+                theta: np.ndarray) -> dict[str, bytes]:
     from lxml import etree
 
     man = model.manifest
@@ -139,6 +159,7 @@ def _urdf_files(model: RobotModel, values: list[dict], name: str, source: str, m
                      for j, v in zip(chain["joints"], values, strict=True)}
     for j, vc in zip(chain["joints"], model.parameters.coulomb_velocity, strict=True):
         doc["joints"][j["name"]]["coulomb_velocity"] = float(vc)
+    _with_motors(doc, theta, model.n)
     return {"identified.urdf": urdf,
             "identified.yaml": _header(model, source, method).encode() + _dump(doc)}
 

@@ -659,6 +659,8 @@ def _lmi(RK: np.ndarray | None, z: np.ndarray | None, K: np.ndarray, prior: np.n
         h = cp.reshape(t[1:4], (3, 1), order="F")
         J = cp.bmat([[S, h], [h.T, cp.reshape(t[0], (1, 1), order="F")]])
         cons += [0.5 * (J + J.T) >> (margin * np.eye(4)), t[10] >= 0, t[11] >= 0, t[12] >= 0]
+    if p > 13 * n:  # a transmission's motors: inertia and friction, never negative
+        cons.append(theta[13 * n:] >= 0)
     with warnings.catch_warnings():  # "may be inaccurate": the status says so, and is reported
         warnings.simplefilter("ignore", UserWarning)
         if beta is not None:
@@ -940,10 +942,6 @@ def identify(model: RobotModel, log: Log | str | Path | list, method: str = "lmi
     opts.check()
     if method not in (*METHODS, "all"):
         raise LogError(f"method must be one of {', '.join(METHODS)} or all, got {method!r}")
-    if model.parameters.values.size != 13 * model.n:
-        raise LogError(f"{model.folder}: the arm has a transmission (motors behind gears, "
-                       f"their inertia and friction columns after the joints'), which "
-                       f"identification does not take yet")
     ready = _ready(model, log, opts, sensor)
     st = combine(_stacks(model, ready.preps, progress))
     off = _significant_offsets(model, st, opts, ready) if ready.offsets else []
