@@ -226,3 +226,36 @@ def test_a_coupled_wrist_is_identified_and_its_spec_regenerates(coupled, tmp_pat
     assert all(x >= 0 for k in MOTOR for x in doc["transmission"][k])
     assert modelgen_main(["generate", str(tmp_path / "idf" / "identified.yaml"), "--out",
                           str(tmp_path / "regen")]) == 0
+
+
+def test_a_motor_side_log_identifies_as_its_joint_side_one(coupled, tmp_path, capsys):
+    """--side motor: motor angles q_m = R q and torques tau_m = R^-T tau (as a drive logs
+    them) come back to the joint side within a few ulps (R^-1 R q is not q bit for bit in
+    floating point) and identify to the same parameters; an arm without a transmission
+    refuses it."""
+    from forcectrl.cli.commands import main
+    from forcectrl.identification.excitation import write_csv
+    from forcectrl.identification.logfile import Log, joint_side, read_log
+
+    model = str(coupled[0])
+    assert main(["excite", model, "--iterations", "0", "--simulate", model, "--noise",
+                 "0.002", "--out", str(tmp_path / "exc"), "--quiet"]) == 0
+    joint = read_log(tmp_path / "exc" / "log.csv", 6)
+    R = _R()
+    motor = Log(joint.t, joint.q @ R.T, np.linalg.solve(R.T, joint.tau.T).T)
+    back = joint_side(motor, R)
+    assert np.abs(back.q - joint.q).max() <= 4e-16 * np.abs(joint.q).max()
+    assert np.abs(back.tau - joint.tau).max() <= 1e-14 * np.abs(joint.tau).max()
+    cols = [f"q{i + 1}" for i in range(6)] + [f"tau{i + 1}" for i in range(6)]
+    write_csv(tmp_path / "motor.csv", ["t", *cols], [motor.t, motor.q, motor.tau])
+    for name, extra in (("j", []), ("m", ["--side", "motor"])):
+        log = tmp_path / ("exc/log.csv" if name == "j" else "motor.csv")
+        assert main(["identify", model, str(log), "--out", str(tmp_path / name), "--quiet",
+                     *extra]) == 0
+    a, b = (json.loads((tmp_path / k / "report.json").read_text()) for k in ("j", "m"))
+    for pa, pb in zip(a["base_parameters"], b["base_parameters"], strict=True):
+        assert pb["estimate"] == pytest.approx(pa["estimate"], rel=1e-6, abs=1e-12)
+    capsys.readouterr()
+    assert main(["identify", "puma560", str(tmp_path / "motor.csv"), "--side", "motor",
+                 "--out", str(tmp_path / "x")]) == 2
+    assert "needs a model with a transmission" in capsys.readouterr().err

@@ -28,6 +28,7 @@ from forcectrl.identification.identify import (
     validation_errors,
     validation_stack,
 )
+from forcectrl.identification.logfile import joint_side
 from forcectrl.identification.sensor import MAX_DELAY, Sensor, read_sensor, sensor_yaml
 from forcectrl.io.exprs import angle_arg
 from forcectrl.io.outputs import plan_output, write_folder
@@ -208,8 +209,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
                            margin=args.margin, offsets=args.offsets, delay=args.delay)
     opts.check()
     sensor = read_sensor(args.sensor, m.joint_names) if args.sensor else None
-    logs = [read_log(p, m.n, args.rate) for p in args.log]
-    val = [read_log(p, m.n, args.rate) for p in args.validate or []]
+    logs = [_side(m, read_log(p, m.n, args.rate), args.side) for p in args.log]
+    val = [_side(m, read_log(p, m.n, args.rate), args.side) for p in args.validate or []]
     names = ["identified.yaml", "report.json", "report.md", "torques.png"]
     if m.manifest.get("urdf") is not None or m.manifest["spec"]["copy"].endswith(".urdf"):
         names.append("identified.urdf")
@@ -275,6 +276,18 @@ def _cmd_identify(args: argparse.Namespace) -> int:
                   + (f"; recommended: {rep['recommended']}" if "recommended" in rep else ""))
     print(f"wrote {plan.path}: {', '.join(sorted(set(files) | set(names)))}")
     return 0
+
+
+def _side(m, log, side: str):
+    """A log on the joint side: as read, or, from the motor side (``--side motor``),
+    through the model's transmission (:func:`forcectrl.identification.logfile.joint_side`)."""
+    if side == "joint":
+        return log
+    R = m.manifest["parameters"]["standard"].get("transmission")
+    if not R:
+        raise LogError(f"{log.source}: --side motor needs a model with a transmission (the "
+                       f"spec's transmission section); {m.name} drives its joints directly")
+    return joint_side(log, np.asarray(R))
 
 
 def _delay_arg(text: str) -> float | str:
@@ -385,6 +398,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     idf.add_argument("--validate", metavar="LOG2", nargs="+",
                      help="other logs: the report gives the identified and the nominal "
                           "model's torque error on them")
+    idf.add_argument("--side", choices=("joint", "motor"), default="joint",
+                     help="the logs' side (default joint): motor angles and torques (a "
+                          "drive's) are taken to the joints through the model's "
+                          "transmission, q = R^-1 q_m, tau = R^T tau_m")
     idf.add_argument("--rate", type=_hz, metavar="HZ",
                      help="the sample rate of logs without a time column (a drive's "
                           "recorder): sample k at t = k / HZ")

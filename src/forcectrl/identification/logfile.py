@@ -44,8 +44,8 @@ import numpy as np
 
 from forcectrl.io.safeio import open_regular
 
-__all__ = ["MAX_SAMPLES", "MAX_VALUES", "Log", "LogError", "check_log", "log_columns",
-           "max_file_bytes", "max_samples", "read_log"]
+__all__ = ["MAX_SAMPLES", "MAX_VALUES", "Log", "LogError", "check_log", "joint_side",
+           "log_columns", "max_file_bytes", "max_samples", "read_log"]
 
 #: most samples of a log (``forcectrl excite`` writes at most as many)
 MAX_SAMPLES = 5_000_000
@@ -82,6 +82,20 @@ class Log:
     """Joint accelerations, if measured."""
     source: str = "log"
     """Where it came from, for messages."""
+
+
+def joint_side(log: Log, R: np.ndarray) -> Log:
+    """A motor-side log (motor angles ``q_m``, motor torques ``tau_m``, as a drive records
+    them) on the joint side of a transmission ``q_m = R q``
+    (:mod:`modelgen.transmission`): ``q = R^-1 q_m`` (and its rates), ``tau = R^T tau_m``
+    (power balance: ``tau^T qd = tau_m^T qd_m``)."""
+    R = np.asarray(R, dtype=float)
+
+    def back(x: np.ndarray | None) -> np.ndarray | None:
+        return None if x is None else np.linalg.solve(R, np.asarray(x).T).T
+
+    return Log(log.t, back(log.q), np.asarray(log.tau) @ R, back(log.qd), back(log.qdd),
+               log.source)
 
 
 def log_columns(n: int) -> int:
