@@ -259,3 +259,28 @@ def test_a_motor_side_log_identifies_as_its_joint_side_one(coupled, tmp_path, ca
     assert main(["identify", "puma560", str(tmp_path / "motor.csv"), "--side", "motor",
                  "--out", str(tmp_path / "x")]) == 2
     assert "needs a model with a transmission" in capsys.readouterr().err
+
+
+def test_excite_writes_the_motor_side(coupled, tmp_path):
+    """excite --side motor writes q_m = R q and tau_m = R^-T tau: identified with --side
+    motor it gives the estimate of the joint-side files."""
+    from forcectrl.cli.commands import main
+    from forcectrl.identification.logfile import read_log
+
+    model = str(coupled[0])
+    for side in ("joint", "motor"):
+        assert main(["excite", model, "--iterations", "0", "--simulate", model, "--noise",
+                     "0", "--side", side, "--out", str(tmp_path / side), "--quiet"]) == 0
+    j = read_log(tmp_path / "joint" / "log.csv", 6)
+    mo = read_log(tmp_path / "motor" / "log.csv", 6)
+    R = _R()
+    np.testing.assert_allclose(mo.q, j.q @ R.T, rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(mo.tau @ R, j.tau, rtol=1e-12, atol=1e-12 * np.abs(j.tau).max())
+    assert json.loads((tmp_path / "motor" / "report.json").read_text())["side"] == "motor"
+    for side in ("joint", "motor"):
+        assert main(["identify", model, str(tmp_path / side / "log.csv"), "--side", side,
+                     "--out", str(tmp_path / f"id-{side}"), "--quiet"]) == 0
+    a, b = (json.loads((tmp_path / f"id-{k}" / "report.json").read_text())
+            for k in ("joint", "motor"))
+    for pa, pb in zip(a["base_parameters"], b["base_parameters"], strict=True):
+        assert pb["estimate"] == pytest.approx(pa["estimate"], rel=1e-6, abs=1e-12)

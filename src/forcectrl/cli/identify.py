@@ -69,12 +69,21 @@ def _cmd_excite(args: argparse.Namespace) -> int:
     rep = ex.report()
     rep["robot"] = m.name
 
+    R = _motor_matrix(m, args.side)
+    if R is not None:
+        rep["side"], rep["transmission"] = "motor", R.tolist()
+
+    def motor(x: np.ndarray) -> np.ndarray:  # q_m = R q and its rates
+        return x if R is None else x @ R.T
+
     def fill(tmp: Path) -> None:
-        write_csv(tmp / "excitation.csv", header, [ex.t, ex.q, ex.qd, ex.qdd])
+        write_csv(tmp / "excitation.csv", header, [ex.t, motor(ex.q), motor(ex.qd),
+                                                   motor(ex.qdd)])
         if plant is not None:
             _, noisy = simulate_log(plant, ex, args.noise, args.seed)
+            tau = noisy if R is None else np.linalg.solve(R.T, noisy.T).T  # tau_m = R^-T tau
             write_csv(tmp / "log.csv", ["t", *cols, *(f"tau{i + 1}" for i in range(n))],
-                      [ex.t, ex.q, noisy])
+                      [ex.t, motor(ex.q), tau])
             rep["log"] = {"plant": plant.name, "noise": args.noise, "seed": args.seed}
         (tmp / "report.json").write_text(json.dumps(rep, indent=2) + "\n")
         plot_excitation(ex, tmp / "excitation.png", m.joint_names)
@@ -278,16 +287,22 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _motor_matrix(m, side: str, source: str = "--side motor") -> np.ndarray | None:
+    """The model's motor-from-joint matrix R for ``side`` ``motor`` (None for ``joint``)."""
+    if side == "joint":
+        return None
+    R = m.manifest["parameters"]["standard"].get("transmission")
+    if not R:
+        raise LogError(f"{source}: --side motor needs a model with a transmission (the "
+                       f"spec's transmission section); {m.name} drives its joints directly")
+    return np.asarray(R, dtype=float)
+
+
 def _side(m, log, side: str):
     """A log on the joint side: as read, or, from the motor side (``--side motor``),
     through the model's transmission (:func:`forcectrl.identification.logfile.joint_side`)."""
-    if side == "joint":
-        return log
-    R = m.manifest["parameters"]["standard"].get("transmission")
-    if not R:
-        raise LogError(f"{log.source}: --side motor needs a model with a transmission (the "
-                       f"spec's transmission section); {m.name} drives its joints directly")
-    return joint_side(log, np.asarray(R))
+    R = _motor_matrix(m, side, log.source)
+    return log if R is None else joint_side(log, R)
 
 
 def _delay_arg(text: str) -> float | str:
@@ -361,6 +376,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                           "model, the 'true' arm, along the trajectory")
     exc.add_argument("--noise", type=float, default=0.01,
                      help="noise on the simulated torques, fraction of each joint's RMS (0.01)")
+    exc.add_argument("--side", choices=("joint", "motor"), default="joint",
+                     help="the side the files are written on (default joint): motor angles "
+                          "q_m = R q (and their rates) and, with --simulate, motor torques "
+                          "tau_m = R^-T tau, through the model's transmission")
     exc.add_argument("--out", help="output folder (default out/<robot>-excitation)")
     exc.add_argument("--force", action="store_true", help=_FORCE)
     exc.add_argument("--quiet", action="store_true", help="no progress lines")
