@@ -246,8 +246,8 @@ def plot_dynamics(r: Any, path: str | Path | None = None):
     smallest eigenvalue of ``L0^-1/2 L_hat L0^-1/2``: > 0 is physical), and the Lyapunov
     function V with ``V(0) - int s^T K_D s``, which it follows in continuous time
     (:mod:`forcectrl.closedloop.adaptation`); PNG if path."""
-    from forcectrl.closedloop.adaptation import lyapunov, true_parameters
-    from forcectrl.closedloop.dynamics import PER_JOINT, pseudo_inertia
+    from forcectrl.closedloop.adaptation import lyapunov, pseudo_inertia_ratios, true_parameters
+    from forcectrl.closedloop.dynamics import PER_JOINT
 
     sc, th = r.scenario, r.theta_dyn
     dyn = sc.dynamics
@@ -258,11 +258,7 @@ def plot_dynamics(r: Any, path: str | Path | None = None):
         line, = ax_m.plot(r.t, th[:, b], label=f"m{i + 1}")
         if theta is not None:
             ax_m.axhline(theta[b], ls="--", color=line.get_color(), lw=0.8)
-        try:
-            Ci = np.linalg.inv(np.linalg.cholesky(pseudo_inertia(th[0, b:b + 10])))
-        except np.linalg.LinAlgError:
-            continue  # a singular link keeps its rank: no ratio
-        lam = np.linalg.eigvalsh(Ci @ pseudo_inertia(th[:, b:b + 10]) @ Ci.T).min(axis=1)
+    for i, lam in pseudo_inertia_ratios(dyn, th).items():  # a singular link has none
         ax_l.plot(r.t, lam, label=f"link {i + 1}")
     ax_m.set_title(f"adapted masses ({dyn.law}; dashed: the plant's)")
     ax_m.set_ylabel("kg")

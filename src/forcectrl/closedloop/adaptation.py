@@ -39,7 +39,7 @@ from forcectrl.closedloop.scenario import Scenario
 from forcectrl.model.loader import RobotModel, load_model
 
 __all__ = ["dynamics_metrics", "lyapunov", "point_mass_parameters", "prediction_states",
-           "true_parameters"]
+           "pseudo_inertia_ratios", "true_parameters"]
 
 #: random states of the torque prediction error
 PREDICTION_STATES = 200
@@ -146,21 +146,30 @@ def lyapunov(sc: Scenario, t: np.ndarray, q: np.ndarray, s: np.ndarray,
     return {"V": kin + V_theta, "V_theta": V_theta, "dissipated": dissipated}
 
 
-def _min_pseudo_inertia(dyn: DynamicsSettings, theta_hat: np.ndarray) -> float | None:
-    """The smallest eigenvalue of ``L0^-1/2 L_hat L0^-1/2`` over the samples and the
-    adapted links (1 while theta_hat = theta_hat(0); <= 0 is not physical)."""
+def pseudo_inertia_ratios(dyn: DynamicsSettings, theta_hat: np.ndarray
+                          ) -> dict[int, np.ndarray]:
+    """Per adapted link (index from 0), the smallest eigenvalue of ``L0^-1/2 L_hat L0^-1/2``
+    at each sample (1 while theta_hat = theta_hat(0); <= 0 is not physical); a singular
+    link (the log-det law keeps its rank) has no ratio and is left out."""
+    out: dict[int, np.ndarray] = {}
     if not dyn.adapt.inertial:
-        return None
-    worst = np.inf
+        return out
     for i in dyn.adapt.links:
         b = PER_JOINT * i
         try:
             Ci = np.linalg.inv(np.linalg.cholesky(pseudo_inertia(theta_hat[0, b:b + 10])))
         except np.linalg.LinAlgError:
-            continue  # a singular link (logdet law): it keeps its rank, no ratio to report
+            continue
         M = Ci @ pseudo_inertia(theta_hat[:, b:b + 10]) @ Ci.T
-        worst = min(worst, float(np.linalg.eigvalsh(M).min()))
-    return worst if np.isfinite(worst) else None
+        out[i] = np.linalg.eigvalsh(M).min(axis=1)
+    return out
+
+
+def _min_pseudo_inertia(dyn: DynamicsSettings, theta_hat: np.ndarray) -> float | None:
+    """The smallest :func:`pseudo_inertia_ratios` over the samples and the links (None
+    without one)."""
+    ratios = pseudo_inertia_ratios(dyn, theta_hat)
+    return min(float(r.min()) for r in ratios.values()) if ratios else None
 
 
 def dynamics_metrics(sc: Scenario, t: np.ndarray, q: np.ndarray, s: np.ndarray,

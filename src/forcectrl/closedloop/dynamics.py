@@ -83,6 +83,7 @@ import casadi as ca
 import numpy as np
 
 from forcectrl.model.loader import ModelError, RobotModel, _regen_hint
+from forcectrl.model.parameters import TENSOR, pseudo_inertia, theta_from_pseudo
 from forcectrl.symbolic.linalg import spd_solve
 from forcectrl.symbolic.orientation import axis_error, orientation_error
 
@@ -96,8 +97,6 @@ DYNAMICS_LAWS = ("none", "gradient", "projection", "logdet")
 #: standard parameters per joint (the regressor's: m, mx, my, mz, Ixx, Ixy, Iyy, Ixz, Iyz,
 #: Izz, Ia, fv, fc)
 PER_JOINT = 13
-#: (row, column) of Ixx, Ixy, Iyy, Ixz, Iyz, Izz in the 3x3 tensor
-_TENSOR = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
 #: sweeps of Jacobi's method in the projection (a 4x4 converges to double precision in 4-5)
 _JACOBI_SWEEPS = 5
 
@@ -190,33 +189,6 @@ def initial_dynamics_state(dyn: DynamicsSettings | None, theta0: np.ndarray) -> 
 
 # --- the pseudo-inertia, numbers ------------------------------------------------------------
 
-def pseudo_inertia(theta: np.ndarray) -> np.ndarray:
-    """The pseudo-inertia ``[[Sigma, h], [h^T, m]]`` (..., 4, 4) of standard parameters
-    (..., 10): ``Sigma = tr(I)/2 1 - I``, I the inertia about the link frame's origin.
-
-    A body is physical exactly when it is positive semidefinite (Wensing, Kim and Slotine
-    2018)."""
-    t = np.asarray(theta, dtype=float)
-    Io = np.zeros((*t.shape[:-1], 3, 3))
-    for k, (r, c) in enumerate(_TENSOR):
-        Io[..., r, c] = Io[..., c, r] = t[..., 4 + k]
-    L = np.zeros((*t.shape[:-1], 4, 4))
-    L[..., :3, :3] = (np.trace(Io, axis1=-2, axis2=-1) / 2)[..., None, None] * np.eye(3) - Io
-    L[..., :3, 3] = L[..., 3, :3] = t[..., 1:4]
-    L[..., 3, 3] = t[..., 0]
-    return L
-
-
-def theta_from_pseudo(L: np.ndarray) -> np.ndarray:
-    """The ten standard parameters (..., 10) of a pseudo-inertia (..., 4, 4)."""
-    L = np.asarray(L, dtype=float)
-    S = L[..., :3, :3]
-    Io = np.trace(S, axis1=-2, axis2=-1)[..., None, None] * np.eye(3) - S
-    parts = [L[..., 3, 3][..., None], L[..., :3, 3]]
-    parts += [Io[..., r, c][..., None] for r, c in _TENSOR]
-    return np.concatenate(parts, axis=-1)
-
-
 def _basis() -> np.ndarray:
     """E_a = dL/dtheta_a (10, 4, 4): the pseudo-inertia is linear in theta."""
     return np.array([pseudo_inertia(e) for e in np.eye(10)])
@@ -282,7 +254,7 @@ def parameter_metric(dyn: DynamicsSettings, theta0: np.ndarray) -> dict[str, np.
 def _pseudo_sx(t: ca.SX) -> ca.SX:
     """:func:`pseudo_inertia` of ten symbols."""
     Io = [[None] * 3 for _ in range(3)]
-    for k, (r, c) in enumerate(_TENSOR):
+    for k, (r, c) in enumerate(TENSOR):
         Io[r][c] = Io[c][r] = t[4 + k]
     half = (Io[0][0] + Io[1][1] + Io[2][2]) / 2
     L = ca.SX(4, 4)
@@ -299,7 +271,7 @@ def _theta_sx(L: ca.SX) -> ca.SX:
     tr = L[0, 0] + L[1, 1] + L[2, 2]
     Io = [[(tr if r == c else 0) - L[min(r, c), max(r, c)] for c in range(3)]
           for r in range(3)]
-    return ca.vertcat(L[3, 3], L[0, 3], L[1, 3], L[2, 3], *(Io[r][c] for r, c in _TENSOR))
+    return ca.vertcat(L[3, 3], L[0, 3], L[1, 3], L[2, 3], *(Io[r][c] for r, c in TENSOR))
 
 
 def _dual_sx(g: ca.SX) -> ca.SX:
@@ -309,7 +281,7 @@ def _dual_sx(g: ca.SX) -> ca.SX:
     block is ``tr(G_I) 1 - G_I`` (since ``I = tr(Sigma) 1 - Sigma``), the first moments
     take ``g_h / 2`` off the diagonal and the mass ``g_m``."""
     GI = [[None] * 3 for _ in range(3)]
-    for k, (r, c) in enumerate(_TENSOR):
+    for k, (r, c) in enumerate(TENSOR):
         GI[r][c] = GI[c][r] = g[4 + k] if r == c else g[4 + k] / 2
     tr = GI[0][0] + GI[1][1] + GI[2][2]
     G = ca.SX(4, 4)

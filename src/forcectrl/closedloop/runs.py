@@ -179,6 +179,7 @@ _RUN_SOURCES = ("closedloop/sample", "closedloop/controller", "closedloop/dynami
                 "closedloop/environment",
                 "closedloop/integrators", "closedloop/plant", "closedloop/references",
                 "closedloop/runs", "closedloop/stiffness", "closedloop/surface",
+                "model/parameters",  # the adaptation's metric constants (pseudo_inertia)
                 "symbolic/forcelaw", "symbolic/layout", "symbolic/linalg",
                 "symbolic/orientation")
 _SOURCES_DIGEST: list[str] = []

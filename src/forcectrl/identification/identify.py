@@ -81,6 +81,7 @@ from forcectrl.identification.logprep import bandwidth, regularize, shift
 from forcectrl.identification.observability import offset_joints, scaled_condition, weak_directions
 from forcectrl.identification.sensor import MAX_DELAY, Sensor
 from forcectrl.model.loader import RobotModel
+from forcectrl.model.parameters import pseudo_inertia
 
 __all__ = [
     "METHODS",
@@ -611,16 +612,10 @@ def regressor_stack(model: RobotModel, prep: Prepared) -> np.ndarray:
 
 
 def pseudo_inertias(theta: np.ndarray, n: int) -> list[np.ndarray]:
-    """Each link's 4x4 pseudo-inertia ``[[tr(I)/2 1 - I, h], [h^T, m]]`` from theta."""
-    out = []
-    for i in range(n):
-        t = theta[13 * i:13 * (i + 1)]
-        m, h = t[0], t[1:4]
-        ixx, ixy, iyy, ixz, iyz, izz = t[4:10]
-        I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        S = 0.5 * np.trace(I) * np.eye(3) - I
-        out.append(np.block([[S, h[:, None]], [h[None, :], np.array([[m]])]]))
-    return out
+    """Each link's 4x4 pseudo-inertia ``[[tr(I)/2 1 - I, h], [h^T, m]]`` from theta
+    (:func:`forcectrl.model.parameters.pseudo_inertia`)."""
+    return [pseudo_inertia(np.asarray(theta[13 * i:13 * i + 10], dtype=float))
+            for i in range(n)]
 
 
 def relative_error(tau: np.ndarray, predicted: np.ndarray) -> float:

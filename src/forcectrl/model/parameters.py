@@ -25,8 +25,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["BaseParameters", "ParameterError", "StandardParameters", "base_from_manifest",
-           "standard_from_manifest"]
+__all__ = ["TENSOR", "BaseParameters", "ParameterError", "StandardParameters",
+           "base_from_manifest", "pseudo_inertia", "standard_from_manifest",
+           "theta_from_pseudo"]
 
 
 class ParameterError(ValueError):
@@ -146,3 +147,34 @@ def gap(base: BaseParameters) -> float:
     dropped)."""
     kept, dropped = base.singular_values
     return math.inf if dropped == 0 else kept / dropped
+
+
+#: (row, column) of Ixx, Ixy, Iyy, Ixz, Iyz, Izz in the 3x3 tensor (the regressor's order)
+TENSOR = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
+
+
+def pseudo_inertia(theta: np.ndarray) -> np.ndarray:
+    """The pseudo-inertia ``[[Sigma, h], [h^T, m]]`` (..., 4, 4) of standard parameters
+    (..., 10): ``Sigma = tr(I)/2 1 - I``, I the inertia about the link frame's origin.
+
+    A body is physical exactly when it is positive semidefinite (Wensing, Kim and Slotine
+    2018)."""
+    t = np.asarray(theta, dtype=float)
+    Io = np.zeros((*t.shape[:-1], 3, 3))
+    for k, (r, c) in enumerate(TENSOR):
+        Io[..., r, c] = Io[..., c, r] = t[..., 4 + k]
+    L = np.zeros((*t.shape[:-1], 4, 4))
+    L[..., :3, :3] = (np.trace(Io, axis1=-2, axis2=-1) / 2)[..., None, None] * np.eye(3) - Io
+    L[..., :3, 3] = L[..., 3, :3] = t[..., 1:4]
+    L[..., 3, 3] = t[..., 0]
+    return L
+
+
+def theta_from_pseudo(L: np.ndarray) -> np.ndarray:
+    """The ten standard parameters (..., 10) of a pseudo-inertia (..., 4, 4)."""
+    L = np.asarray(L, dtype=float)
+    S = L[..., :3, :3]
+    Io = np.trace(S, axis1=-2, axis2=-1)[..., None, None] * np.eye(3) - S
+    parts = [L[..., 3, 3][..., None], L[..., :3, 3]]
+    parts += [Io[..., r, c][..., None] for r, c in TENSOR]
+    return np.concatenate(parts, axis=-1)
