@@ -53,7 +53,7 @@ from forcectrl.closedloop.controller import (
     force_axes_state,
     reference_controller_step,
 )
-from forcectrl.closedloop.dynamics import PER_JOINT, dynamics_state_size
+from forcectrl.closedloop.dynamics import PER_JOINT, Adapt, DynamicsSettings, dynamics_state_size
 from forcectrl.closedloop.scenario import ForceAxes, Scenario, load_scenario, scenario_file
 from forcectrl.io.integrity import seal
 from forcectrl.io.outputs import MARKER, plan_output, write_folder
@@ -150,7 +150,9 @@ def _scenario_init(sc: Scenario, real: str, u_max: float, f_max: float) -> str:
     axes = (v[N_PARAMS + len(REFERENCE_PARAMS) + n:N_PARAMS + len(REFERENCE_PARAMS) + n + na]
             or ForceAxes("estimated", (0.0, 0.0, 1.0)).vector())
     d = sc.dynamics
-    dyn = d.vector() if d is not None else [1.0, 1.0, *np.eye(n).ravel(), 0.01, 0.0, 0.0]
+    # without the section, the fields at harmless values: a placeholder law's
+    dyn = (d or DynamicsSettings("none", 1.0, 1.0, tuple(map(tuple, np.eye(n))), None,
+                                 Adapt(()))).vector()
     theta0 = (load_model(sc.robot, backend="serialized").parameters.values.tolist()
               if d is not None else [0.0])
     fields: list[tuple[str, list[float] | float]] = [*zip(PARAMS, v[:N_PARAMS], strict=True)]

@@ -127,18 +127,30 @@ def _theta_energy(dyn: DynamicsSettings, theta_hat: np.ndarray, theta: np.ndarra
     return V / dyn.gamma
 
 
+def _inertia_times(arm: RobotModel, q: np.ndarray, s: np.ndarray, theta: np.ndarray
+                   ) -> np.ndarray:
+    """``B(q) s`` (N, n) of the arm with parameters theta: ``Y(q, 0, s) theta - Y(q, 0, 0)
+    theta``, by the generated ``slotine_li`` (Y theta without forming Y), or the regressor
+    in blocks for a folder without it."""
+    zero = np.zeros_like(q)
+    if "slotine_li" in arm.functions:
+        th = np.broadcast_to(theta, (q.shape[0], theta.size))
+        a, b = (arm.calls.call("slotine_li", (q, zero, zero, x, th, zero))[0] for x in (s, zero))
+        return a - b
+    out = np.empty_like(q)
+    for k in range(0, q.shape[0], 2000):
+        w = slice(k, k + 2000)
+        out[w] = (arm.regressor(q[w], zero[w], s[w]) - arm.regressor(q[w], zero[w], zero[w])
+                  ) @ theta
+    return out
+
+
 def lyapunov(sc: Scenario, t: np.ndarray, q: np.ndarray, s: np.ndarray,
              theta_hat: np.ndarray, theta: np.ndarray) -> dict[str, np.ndarray]:
     """``V`` (N), ``V_theta`` (N) and the cumulative ``dissipated`` (N) = int_0^t s^T K_D s
     (trapezoids over the logged samples) of a run (see the module docstring)."""
     dyn = sc.dynamics
-    arm = _plant_model(sc)
-    zero = np.zeros_like(q)
-    kin = np.empty(q.shape[0])
-    for a in range(0, q.shape[0], 2000):  # B s by the regressor: Y(q, 0, s) - Y(q, 0, 0)
-        b = slice(a, a + 2000)
-        Bs = (arm.regressor(q[b], zero[b], s[b]) - arm.regressor(q[b], zero[b], zero[b])) @ theta
-        kin[b] = 0.5 * np.einsum("ki,ki->k", s[b], Bs)
+    kin = 0.5 * np.einsum("ki,ki->k", s, _inertia_times(_plant_model(sc), q, s, theta))
     V_theta = _theta_energy(dyn, theta_hat, theta, theta_hat[0])
     K = np.asarray(dyn.K_D)
     rate = np.einsum("ki,ij,kj->k", s, K, s)
