@@ -166,31 +166,90 @@ def test_the_closed_loop_runs_on_the_coupled_arm_and_the_adaptation_refuses_it(c
         sc.with_overrides(**{"controller.dynamics": {"lambda": 50, "kd": 50}})
 
 
-def test_a_urdf_spec_takes_the_same_section(tmp_path):
-    """The UR5's URDF spec with a coupled wrist: its model is the plain UR5's (itself
-    checked against Pinocchio's URDF parser) plus the motors' terms written here."""
+@pytest.fixture(scope="module")
+def ur5_coupled(tmp_path_factory):
+    """The UR5's URDF spec with a coupled wrist, generated once for the module."""
     from modelgen.emit import generate
     from modelgen.robot import load_robot
 
+    root = tmp_path_factory.mktemp("ur5tx")
     doc = yaml.safe_load(shipped_spec_path("ur5").read_text())
     doc["name"] = "ur5_tx"
     doc["urdf"] = str(shipped_spec_path("ur5").parent / doc["urdf"])
     doc["transmission"] = {"ratios": RATIOS, "coupling": COUPLING, **MOTOR}
-    spec = tmp_path / "ur5_tx.yaml"
+    spec = root / "ur5_tx.yaml"
     spec.write_text(yaml.safe_dump(doc))
-    generate(load_robot(spec), tmp_path / "ur5_tx")
-    m, plain = load_model(tmp_path / "ur5_tx"), load_model("ur5")
+    generate(load_robot(spec), root / "ur5_tx")
+    return load_model(root / "ur5_tx")
+
+
+def _motor_coulomb(qd):
+    """The motors' Coulomb torque at the joints, R^T fc_m tanh(R qd / v_m), v_m the URDF's
+    default velocity scale (0.01 rad/s at the joint) times |N|."""
     R = _R()
-    Im, fv, fc = (np.array(MOTOR[k]) for k in ("motor_inertia", "motor_viscous",
-                                                "motor_coulomb"))
-    vm = np.abs(np.diag(R)) * 0.01  # the URDF gives no friction: the default velocity scale
+    w = R @ qd
+    vm = np.abs(np.diag(R)) * 0.01
+    return R.T @ (np.array(MOTOR["motor_coulomb"]) * np.tanh(w / vm))
+
+
+def test_a_urdf_spec_takes_the_same_section(ur5_coupled):
+    """The UR5's URDF spec with a coupled wrist: its model is the plain UR5's (itself
+    checked against Pinocchio's URDF parser) plus the motors' terms written here."""
+    m, plain = ur5_coupled, load_model("ur5")
+    R = _R()
+    Im, fv = (np.array(MOTOR[k]) for k in ("motor_inertia", "motor_viscous"))
     for q, qd, qdd in _states(6):
-        w = R @ qd
         ref = (plain.rnea(q, qd, qdd) + plain.friction(qd) + R.T @ (Im * (R @ qdd))
-               + R.T @ (fv * w + fc * np.tanh(w / vm)))
+               + R.T @ (fv * (R @ qd)) + _motor_coulomb(qd))
         got = m.rnea(q, qd, qdd) + m.friction(qd)
         assert np.abs(got - ref).max() <= 1e-10 * np.abs(ref).max()
     assert "transmission" in m.manifest["parameters"]["standard"]
+
+
+def _mujoco_with_motor_tendons():
+    """The UR5 URDF in MuJoCo with one fixed tendon per motor: tendon i's length is row i
+    of R (q_m = R q), its ``armature`` the motor's inertia and its ``damping`` the motor's
+    viscous coefficient. MuJoCo adds ``armature J_t^T J_t`` to its mass matrix and
+    ``-damping J_t^T (J_t qd)`` to its passive force: R^T diag(I_m) R and R^T f_v R qd,
+    derived by MuJoCo from the tendons alone. (A tendon's ``frictionloss`` is a
+    constraint, not a smooth Coulomb law, so the motors' Coulomb term is left out.)"""
+    mujoco = pytest.importorskip("mujoco")
+    import re
+
+    text = (shipped_spec_path("ur5").parent / "ur5.urdf").read_text()
+    text = re.sub(r"<(visual|collision)>.*?</\1>", "", text, flags=re.S)
+    text = text.replace("</robot>", '<mujoco><compiler fusestatic="false" '
+                                    'discardvisual="true"/></mujoco></robot>', 1)
+    spec = mujoco.MjSpec.from_string(text)
+    joints = [j.name for j in spec.joints]
+    R = _R()
+    for i in range(6):
+        tendon = spec.add_tendon()
+        tendon.name = f"motor{i + 1}"
+        for j in np.flatnonzero(R[i]):
+            tendon.wrap_joint(joints[j], float(R[i, j]))
+        tendon.armature = MOTOR["motor_inertia"][i]
+        tendon.damping = [MOTOR["motor_viscous"][i], 0.0, 0.0]
+    return mujoco, spec.compile()
+
+
+def test_the_coupled_model_against_mujoco_fixed_tendons(ur5_coupled):
+    """The second reference: MuJoCo's inverse dynamics and mass matrix of the UR5 with the
+    motors as fixed tendons, against the generated model of the same URDF with the same
+    transmission, to 1e-10."""
+    mujoco, mm = _mujoco_with_motor_tendons()
+    d = mujoco.MjData(mm)
+    m = ur5_coupled
+    M = np.zeros((6, 6))
+    for q, qd, qdd in _states(6, seed=5):
+        d.qpos[:], d.qvel[:], d.qacc[:] = q, qd, qdd
+        mujoco.mj_inverse(mm, d)
+        ref = d.qfrc_inverse + _motor_coulomb(qd)
+        got = m.rnea(q, qd, qdd) + m.friction(qd)
+        assert np.abs(got - ref).max() <= 1e-10 * np.abs(ref).max()
+        mujoco.mj_fullM(mm, d, M)
+        assert np.abs(m.B(q) - M).max() <= 1e-10 * np.abs(M).max()
+        assert M[4, 5] != 0.0 and abs(M[4, 5] - load_model("ur5").B(q)[4, 5]) > 1e-3
 
 
 @pytest.mark.slow
@@ -284,3 +343,39 @@ def test_excite_writes_the_motor_side(coupled, tmp_path):
             for k in ("joint", "motor"))
     for pa, pb in zip(a["base_parameters"], b["base_parameters"], strict=True):
         assert pb["estimate"] == pytest.approx(pa["estimate"], rel=1e-6, abs=1e-12)
+
+
+def _replay_torques(folder):
+    """The torques of an export's fc_replay_data.h, as the board's replay reads them."""
+    text = (folder / "fc_replay_data.h").read_text()
+    body = text.split("fc_replay_u[")[1].split("= {", 1)[1].split("};", 1)[0]
+    return np.array([[float(x) for x in row.split(",")]
+                     for row in body.replace("\n", "").strip("{}").split("},{")])
+
+
+def test_export_c_on_the_motor_side(coupled, tmp_path, capsys):
+    """export-c --torque-side motor: fc_step returns tau_m = R^-T tau, the same power as the
+    joint torques (R^T tau_m = tau, sample by sample against the joint-side export), and the
+    board's replay of it passes; an arm without a transmission is refused, naming why."""
+    from forcectrl.cli.commands import main
+
+    base = ["export-c", "puma560_adaptive", "--set", f"robot={coupled[0]}",
+            "--set", "duration=0.5", "--board", "none"]
+    assert main([*base, "--out", str(tmp_path / "joint")]) == 0
+    assert main([*base, "--out", str(tmp_path / "motor"), "--torque-side", "motor", "--check"]) == 0
+    out = capsys.readouterr().out
+    worst = float(out.split(" of the largest torque")[0].rsplit(", ", 1)[1])
+    assert worst <= 1e-9, out
+    tau, tau_m = _replay_torques(tmp_path / "joint"), _replay_torques(tmp_path / "motor")
+    R = _R()
+    assert np.abs(tau_m @ R - tau).max() <= 1e-12 * np.abs(tau).max()
+    assert np.abs(tau_m[:, 5]).max() > 0 and not np.allclose(tau_m, tau / np.diag(R))
+    cfg = (tmp_path / "motor" / "fc_config.h").read_text()
+    assert '#define FC_TORQUE_SIDE "motor"' in cfg
+    manifest = json.loads((tmp_path / "motor" / "manifest.json").read_text())
+    assert manifest["torque_side"] == "motor"
+    assert main(["export-c", "puma560_adaptive", "--out", str(tmp_path / "plain"),
+                 "--torque-side", "motor", "--board", "none"]) == 2
+    err = capsys.readouterr().err
+    assert "--torque-side motor needs a model with a transmission" in err
+    assert not (tmp_path / "plain").exists()

@@ -13,6 +13,11 @@
     Makefile, CMakeLists.txt, README.md
     manifest.json      inputs (scenario and model manifest sha256), flops, sizes, file hashes
 
+``--torque-side motor`` (an arm behind a transmission ``q_m = R q``,
+:mod:`modelgen.transmission`) makes ``fc_step`` return the motors' torques
+``tau_m = R^-T tau`` for a drive that takes them, the same power ``tau_m^T qd_m = tau^T qd``;
+``u_max`` then bounds them, and the replay compares them.
+
 The step is :func:`forcectrl.closedloop.controller.reference_controller_step`, the function the
 simulation runs, so the board computes what ``forcectrl simulate`` computed.
 
@@ -60,19 +65,23 @@ from forcectrl.io.outputs import MARKER, plan_output, write_folder
 from forcectrl.io.textsafe import code_text
 from forcectrl.model.cache import compiler
 from forcectrl.model.loader import _sha256, load_model
+from forcectrl.model.parameters import transmission_matrix
 from forcectrl.simulate import controller_params
 
-__all__ = ["BOARDS", "MAX_REPLAY", "REALS", "REPLAY_TOLERANCE", "ExportResult", "ReplayCheck",
-           "arm_sizes", "check_export", "default_bounds", "export_c", "replay_tolerance",
-           "replayable", "resolve_board"]
+__all__ = ["BOARDS", "MAX_REPLAY", "REALS", "REPLAY_TOLERANCE", "TORQUE_SIDES", "ExportResult",
+           "ReplayCheck", "arm_sizes", "check_export", "default_bounds", "export_c",
+           "motor_torque_map", "replay_tolerance", "replayable", "resolve_board"]
 
 REALS = ("double", "float")
+#: where ``fc_outputs.u`` acts: at the joints, or at the motors behind a transmission
+TORQUE_SIDES = ("joint", "motor")
 TEMPLATES = Path(__file__).resolve().parent / "embedded"
 _MATH = ("sin", "cos", "tan", "tanh", "sinh", "cosh", "exp", "log", "sqrt", "floor", "ceil",
          "fabs", "fmin", "fmax", "fmod", "pow", "atan", "atan2", "asin", "acos", "erf")
 #: template fields that carry text (the scenario's name, the robot's name and the chosen
 #: options): written through :func:`forcectrl.io.textsafe.code_text` into C, Make and CMake
-_TEXT_FIELDS = ("robot", "law", "real", "scenario", "orientation", "axes", "dynamics_law")
+_TEXT_FIELDS = ("robot", "law", "real", "scenario", "orientation", "axes", "dynamics_law",
+                "torque_side")
 #: target flags of the single-precision build (Cortex-M4F)
 ARM_FLAGS = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-O2"]
 
@@ -126,17 +135,42 @@ def _c_number(x: float, real: str) -> str:
     return text + ("f" if real == "float" else "")
 
 
-def default_bounds(sc: Scenario) -> tuple[float, float]:
+def motor_torque_map(model, torque_side: str = "motor") -> np.ndarray | None:
+    """``R^-T``, which takes joint torques to the motors' (``tau_m = R^-T tau``), for
+    ``torque_side`` ``motor``; None for ``joint``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown side, or ``motor`` on a model without a transmission.
+    """
+    if torque_side not in TORQUE_SIDES:
+        raise ValueError(f"torque_side must be one of {TORQUE_SIDES}, got {torque_side!r}")
+    if torque_side == "joint":
+        return None
+    R = transmission_matrix(model.manifest)
+    if R is None:
+        raise ValueError(f"--torque-side motor needs a model with a transmission (the spec's "
+                         f"transmission section); {model.name} drives its joints directly")
+    return np.linalg.inv(R).T
+
+
+def default_bounds(sc: Scenario, torque_side: str = "joint") -> tuple[float, float]:
     """Default ``u_max`` (N m) and ``f_max`` (N) of an export: the largest effort limit of
     the model's joints where every joint has one (a URDF's ``<limit effort>``, ``limits`` in
-    a DH spec), else 1e5 N m; and 100 times the largest force of the task. ``u_max`` is one
-    number in ``fc_params``: set it, and ``f_max``, to the actuators' and the force sensor's
-    limits."""
+    a DH spec), else 1e5 N m; and 100 times the largest force of the task. On the motor
+    side, the largest motor torque those joint limits allow, ``max_i sum_j |R^-T_ij| e_j``.
+    ``u_max`` is one number in ``fc_params``: set it, and ``f_max``, to the actuators' and
+    the force sensor's limits."""
     f_task = max(float(np.linalg.norm(sc.force.peak)), sc.contact_threshold)
     model = load_model(sc.robot, backend="serialized")
     limits = model.joint_limits
     efforts = [limits.get(j, {}).get("effort") for j in model.joint_names]
-    u_max = max(efforts) if all(e is not None for e in efforts) else 1e5
+    if not all(e is not None for e in efforts):
+        return 1e5, 100.0 * f_task
+    to_motor = motor_torque_map(model, torque_side)
+    u_max = (max(efforts) if to_motor is None
+             else float(np.max(np.abs(to_motor) @ np.asarray(efforts, dtype=float))))
     return float(u_max), 100.0 * f_task
 
 
@@ -261,9 +295,11 @@ def replay_tolerance(sc: Scenario, real: str) -> float:
     return REPLAY_TOLERANCE[real]
 
 
-def _replay_header(sc: Scenario, real: str) -> tuple[str | None, str]:
+def _replay_header(sc: Scenario, real: str, to_motor: np.ndarray | None = None
+                   ) -> tuple[str | None, str]:
     """``fc_replay_data.h``: the scenario's simulated readings and torques (the first
-    :data:`MAX_REPLAY` samples), and what it holds in words; None, and why, for a scenario
+    :data:`MAX_REPLAY` samples; the motors' ``R^-T u`` with ``to_motor``), and what it holds
+    in words; None, and why, for a scenario
     with a ``plant`` section (the controller there sees delayed, noisy or saturated readings
     the log does not hold) or a run that stops (the export is still written)."""
     if not replayable(sc):
@@ -281,7 +317,7 @@ def _replay_header(sc: Scenario, real: str) -> tuple[str | None, str]:
     except SimulationError as exc:
         first = str(exc).split(";")[0].split(": ")[-1]  # "the simulation diverged at t = ..."
         return None, f"no replay: {first} (forcectrl simulate says why)"
-    ins, u = np.hstack([r.q, r.qd, r.f]), r.u
+    ins, u = np.hstack([r.q, r.qd, r.f]), (r.u if to_motor is None else r.u @ to_motor.T)
     rows_in = ",\n".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in ins)
     rows_u = ",\n".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in u)
     header = (f"/* The simulated run of {code_text(sc.name)} (forcectrl simulate, {len(u)} "
@@ -337,9 +373,9 @@ def _board_make(board: str | None, replay: bool = True) -> str:
             "test $$status -eq 0 && grep -q 'within tolerance' board/qemu.log\n")
 
 
-def _check_bounds(sc: Scenario, u_max: float | None, f_max: float | None
-                  ) -> tuple[float, float]:
-    du, df = default_bounds(sc)
+def _check_bounds(sc: Scenario, u_max: float | None, f_max: float | None,
+                  torque_side: str = "joint") -> tuple[float, float]:
+    du, df = default_bounds(sc, torque_side)
     u_max, f_max = (du if u_max is None else u_max), (df if f_max is None else f_max)
     for name, v in (("u_max", u_max), ("f_max", f_max)):
         if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -350,7 +386,8 @@ def _check_bounds(sc: Scenario, u_max: float | None, f_max: float | None
 def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "double",
              progress: Callable[[str], None] | None = None,
              force: bool = False, u_max: float | None = None,
-             f_max: float | None = None, board: str | None = "auto") -> ExportResult:
+             f_max: float | None = None, board: str | None = "auto",
+             torque_side: str = "joint") -> ExportResult:
     """Write the board folder for ``scenario`` (see the module docstring).
 
     Parameters
@@ -373,19 +410,25 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     board : {"auto", "none", "mps2-an386"}
         The harness in ``board/`` (:func:`resolve_board`): start-up code and linker script of
         a Cortex-M4F, and ``make qemu`` to run the replay on it under QEMU.
+    torque_side : {"joint", "motor"}
+        What ``fc_outputs.u`` holds: joint torques, or the motors' ``tau_m = R^-T tau`` of
+        an arm behind a transmission (:func:`motor_torque_map`).
 
     Raises
     ------
     forcectrl.io.outputs.OutputError
         If ``out`` cannot be used; checked before anything is built.
+    ValueError
+        For ``torque_side`` ``motor`` on an arm without a transmission, or a bad bound.
     """
     if real not in REALS:
         raise ValueError(f"real must be one of {REALS}, got {real!r}")
     board = resolve_board(board)
     say = progress or (lambda _msg: None)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    u_max, f_max = _check_bounds(sc, u_max, f_max)
     model = load_model(sc.robot, backend="serialized")
+    to_motor = motor_torque_map(model, torque_side)
+    u_max, f_max = _check_bounds(sc, u_max, f_max, torque_side)
     source = (scenario_file(scenario) if not isinstance(scenario, Scenario)
               else Path(sc.source) if Path(sc.source).is_file() else None)
     plan = plan_output(out, force=force, inputs=[source, model.folder])
@@ -394,13 +437,15 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
                                      orientation=sc.orientation, axes=sc.force_axes.mode,
                                      dynamics=sc.dynamics,
                                      theta0=model.parameters.values if sc.dynamics else None)
+    if to_motor is not None:
+        step = _on_the_motors(step, to_motor)
     flops = int(step.n_instructions() - step.nnz_in() - step.nnz_out())
     say("simulating the scenario for the replay")
-    replay, replay_text = _replay_header(sc, real)
+    replay, replay_text = _replay_header(sc, real, to_motor)
     if replay is None:
         say(replay_text)
     fields = _fields(sc, model, step, real, flops, u_max, f_max, board, replay_text,
-                     replay is not None)
+                     replay is not None, torque_side)
     measured: dict[str, dict[str, int] | None] = {"sizes": None}
 
     def fill(tmp: Path) -> None:
@@ -413,14 +458,24 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         fields["sizes"] = _size_text(sizes)
         (tmp / "README.md").write_text(
             Template((TEMPLATES / "README.md.in").read_text()).substitute(fields))
-        _write_manifest(tmp, sc, model, real, flops, sizes, board, replay is not None)
+        _write_manifest(tmp, sc, model, real, flops, sizes, board, replay is not None,
+                        torque_side)
 
     files = tuple(write_folder(plan, fill))
     return ExportResult(plan.path, real, flops, files, measured["sizes"])
 
 
+def _on_the_motors(step: ca.Function, to_motor: np.ndarray) -> ca.Function:
+    """The step with its torque output (the first) taken to the motors, ``R^-T u``."""
+    sym = step.sx_in() if step.is_a("SXFunction") else step.mx_in()
+    out = step.call(sym)
+    out[0] = ca.mtimes(ca.DM(to_motor), out[0])
+    return ca.Function(step.name(), sym, out, step.name_in(), step.name_out())
+
+
 def _fields(sc: Scenario, model, step: ca.Function, real: str, flops: int, u_max: float,
-            f_max: float, board: str | None, replay: str, has_replay: bool) -> dict:
+            f_max: float, board: str | None, replay: str, has_replay: bool,
+            torque_side: str = "joint") -> dict:
     """The template fields of an export (texts from outside escaped by one rule)."""
     fields = {
         "robot": model.name, "law": sc.gains.law, "real": real, "scenario": sc.name,
@@ -445,7 +500,8 @@ def _fields(sc: Scenario, model, step: ca.Function, real: str, flops: int, u_max
         "board_make": _board_make(board, has_replay), "board": board or "none",
         "replay_make": _replay_make(has_replay),
         "tolerance": f"{replay_tolerance(sc, real):g}",
-        "replay": replay,
+        "replay": replay, "torque_side": torque_side,
+        "torque_side_id": TORQUE_SIDES.index(torque_side),
     }
     # every text from outside (names, paths) goes through the one escaping rule
     fields.update({k: code_text(str(fields[k])) for k in _TEXT_FIELDS})
@@ -484,14 +540,15 @@ def _size_text(sizes: dict[str, int] | None) -> str:
 
 
 def _write_manifest(tmp: Path, sc: Scenario, model, real: str, flops: int,
-                    sizes: dict[str, int] | None, board: str | None, replay: bool) -> None:
+                    sizes: dict[str, int] | None, board: str | None, replay: bool,
+                    torque_side: str = "joint") -> None:
     files = sorted(p.relative_to(tmp).as_posix() for p in tmp.rglob("*")
                    if p.is_file() and p.name != MARKER)
     manifest = {
         "scenario": sc.name, "robot": sc.robot, "law": sc.gains.law, "real": real,
         "dynamics": sc.dynamics.law if sc.dynamics is not None else None,
         "n": model.n, "orientation": sc.orientation, "force_axes": sc.force_axes.mode,
-        "flops": flops, "sizes_cortex_m4f": sizes, "board": board,
+        "flops": flops, "sizes_cortex_m4f": sizes, "board": board, "torque_side": torque_side,
         "replay_tolerance": replay_tolerance(sc, real) if replay else None,
         "inputs": {"scenario_sha256": _scenario_sha(sc),
                    "model_manifest_sha256": _sha256(model.folder / "manifest.json"),

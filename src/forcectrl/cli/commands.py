@@ -295,7 +295,8 @@ def _cmd_export_c(args: argparse.Namespace) -> int:
                                                     "and saturation keep from the controller")
     res = export_c(sc if args.set else args.scenario, args.out, real=args.real,
                    progress=lambda m: print(f"  .. {m}", flush=True), force=args.force,
-                   u_max=args.u_max, f_max=args.f_max, board=args.board)
+                   u_max=args.u_max, f_max=args.f_max, board=args.board,
+                   torque_side=args.torque_side)
     sizes = (f"Cortex-M4F text {res.sizes['text']} B, data {res.sizes['data']} B, "
              f"bss {res.sizes['bss']} B, stack {res.sizes['stack']} B" if res.sizes else
              "Cortex-M4F sizes not measured (install gcc-arm-none-eabi)")
@@ -604,6 +605,9 @@ def _add_export_c(sub: argparse._SubParsersAction) -> None:
                      help="write board/ for `make qemu`: start-up and linker script of a "
                           "Cortex-M4F (default auto: mps2-an386 where arm-none-eabi-gcc is "
                           "found, else none)")
+    exp.add_argument("--torque-side", choices=("joint", "motor"), default="joint",
+                     help="what fc_step returns: joint torques, or the motors' tau_m = R^-T "
+                          "tau behind the spec's transmission (default: joint)")
     exp.add_argument("--check", action="store_true",
                      help="build the export on the host, replay the scenario's simulated run "
                           "through fc_step and compare the torques (exit 1 beyond 1e-9 in "

@@ -34,6 +34,7 @@ from forcectrl.io.exprs import angle_arg
 from forcectrl.io.outputs import plan_output, write_folder
 from forcectrl.io.progress import ProgressBar
 from forcectrl.model.loader import ModelError, load_model
+from forcectrl.model.parameters import transmission_matrix
 
 __all__ = ["add_parsers"]
 
@@ -291,11 +292,11 @@ def _motor_matrix(m, side: str, source: str = "--side motor") -> np.ndarray | No
     """The model's motor-from-joint matrix R for ``side`` ``motor`` (None for ``joint``)."""
     if side == "joint":
         return None
-    R = m.manifest["parameters"]["standard"].get("transmission")
-    if not R:
+    R = transmission_matrix(m.manifest)
+    if R is None:
         raise LogError(f"{source}: --side motor needs a model with a transmission (the "
                        f"spec's transmission section); {m.name} drives its joints directly")
-    return np.asarray(R, dtype=float)
+    return R
 
 
 def _side(m, log, side: str):

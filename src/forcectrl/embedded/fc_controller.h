@@ -99,7 +99,8 @@ typedef struct fc_inputs {
 
 /** Results of one sample. */
 typedef struct fc_outputs {
-    fc_real u[FC_N_JOINTS];        /**< joint torques to apply over the next sample, N m */
+    fc_real u[FC_N_JOINTS];        /**< torques to apply over the next sample, N m: the
+                                        joints', or the motors' (FC_TORQUE_SIDE) */
     fc_real p_d[3];                /**< desired position at this sample, m */
     fc_real f_d[3];                /**< desired force at this sample, N */
     fc_real theta_hat;             /**< compliance estimate after this sample, m/N */

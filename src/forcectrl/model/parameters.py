@@ -109,6 +109,17 @@ def parameter_count(manifest: dict) -> int:
     return 13 * int(manifest["n"]) + 3 * motors
 
 
+def transmission_matrix(manifest: dict) -> np.ndarray | None:
+    """The motor-from-joint matrix R of a model behind a transmission (``q_m = R q``,
+    ``standard.transmission``, :mod:`modelgen.transmission`), or None for one that drives
+    its joints directly."""
+    R = _parameters(manifest, "standard").get("transmission")
+    if not R:
+        return None
+    n = int(manifest["n"])
+    return _floats(R, "standard.transmission", (n, n))
+
+
 def standard_from_manifest(manifest: dict) -> StandardParameters:
     """The standard parameters recorded in a manifest (checked)."""
     s = _parameters(manifest, "standard")
