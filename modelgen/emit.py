@@ -186,7 +186,10 @@ def _parameters_entry(model: SymbolicModel) -> dict | None:
                      "values": parameter_values(model.chain).tolist(),
                      "per_joint": list(KINDS),
                      **({"per_motor": list(MOTOR_KINDS), "motors": n,
-                         "transmission": [list(r) for r in model.chain.transmission.R]}
+                         "transmission": [list(r) for r in model.chain.transmission.R],
+                         "motor_speed_limit": (
+                             list(model.chain.transmission.motor_speed_limit)
+                             if model.chain.transmission.motor_speed_limit else None)}
                         if model.chain.transmission is not None else {}),
                      "frame": "each link's frame (the spec's); inertia about its origin",
                      "coulomb_velocity": [float(j.coulomb_velocity) for j in model.chain.joints],

@@ -23,6 +23,8 @@ Schema (every list one entry a joint, motor i driving joint i through ``ratios[i
       motor_inertia: [3.0e-4, ...]          # optional (0), kg m^2, motor side
       motor_viscous: [1.0e-3, ...]          # optional (0), N m s/rad
       motor_coulomb: [0.05, ...]            # optional (0), N m
+      motor_speed_limit: [300, ...]         # optional (none), rad/s, motor side: what
+                                            # ``excite`` keeps |R qd| within
 
 Examples
 --------
@@ -45,7 +47,8 @@ __all__ = ["KEYS", "MOTOR_KINDS", "Transmission", "inertia_term", "motor_frictio
            "motor_inertia_torque", "parse_transmission"]
 
 #: the keys of ``transmission``
-KEYS = ("ratios", "coupling", "motor_inertia", "motor_viscous", "motor_coulomb")
+KEYS = ("ratios", "coupling", "motor_inertia", "motor_viscous", "motor_coulomb",
+        "motor_speed_limit")
 #: the standard parameters of one motor, after the joints' in the regressor's columns
 MOTOR_KINDS = ("Im", "fvm", "fcm")
 #: largest |ratio| and cond(R) accepted
@@ -67,6 +70,8 @@ class Transmission:
     """fc_m per motor, N m, motor side."""
     motor_velocity: tuple[float, ...]
     """v_m per motor (rad/s): ``|ratio| coulomb_velocity`` of its joint."""
+    motor_speed_limit: tuple[float, ...] | None = None
+    """Largest |qd_m| per motor (rad/s, motor side), or None where the spec gives none."""
 
     @property
     def matrix(self) -> np.ndarray:
@@ -138,6 +143,12 @@ def parse_transmission(chk: Any, value: Any, n: int, coulomb_velocity: list[floa
         return out
 
     ratios = numbers("ratios", None, False)
+    speed = None
+    if value.get("motor_speed_limit") is not None:
+        speed = tuple(numbers("motor_speed_limit", None, True))
+        for i, x in enumerate(speed):
+            if not x > 0:
+                raise chk.fail(f"{f}.motor_speed_limit[{i}]", f"must be > 0, got {x:g}")
     for i, x in enumerate(ratios):
         if x == 0:
             raise chk.fail(f"{f}.ratios[{i}]", "a gear ratio of 0 drives nothing")
@@ -170,4 +181,5 @@ def parse_transmission(chk: Any, value: Any, n: int, coulomb_velocity: list[floa
                         tuple(numbers("motor_viscous", 0.0, True)),
                         tuple(numbers("motor_coulomb", 0.0, True)),
                         tuple(abs(r) * v for r, v in zip(ratios, coulomb_velocity,
-                                                         strict=True)))
+                                                         strict=True)),
+                        speed)

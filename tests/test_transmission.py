@@ -379,3 +379,119 @@ def test_export_c_on_the_motor_side(coupled, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--torque-side motor needs a model with a transmission" in err
     assert not (tmp_path / "plain").exists()
+
+
+EXAMPLES = shipped_spec_path("ur5").parents[2] / "examples" / "tx40"
+
+
+@pytest.fixture(scope="module")
+def tx40(tmp_path_factory):
+    """The worked example's TX40-like arm (modified DH, published gear ratios, motor 6
+    turning joints 5 and 6) and its "real" arm, generated once."""
+    from modelgen.emit import generate
+    from modelgen.robot import load_robot
+
+    root = tmp_path_factory.mktemp("tx40")
+    for name in ("tx40", "tx40_arm"):
+        generate(load_robot(EXAMPLES / f"{name}.yaml"), root / name)
+    return root
+
+
+def test_the_tx40_example_is_its_published_geometry(tx40):
+    """The modified-DH table: the flange 0.515 m above the base and 0.035 m aside at q = 0
+    (0.225 + 0.225 + 0.065), R with motor 6 on joints 5 and 6 (q_m6 = 32 (q5 + q6))."""
+    m = load_model(tx40 / "tx40")
+    np.testing.assert_allclose(m.fk(np.zeros(6)), [0.0, 0.035, 0.515], atol=1e-12)
+    R = np.asarray(m.manifest["parameters"]["standard"]["transmission"])
+    assert R[5].tolist() == [0, 0, 0, 0, 32, 32]
+    assert np.diag(R).tolist() == [32, 32, 45, 48, 45, 32]
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.01])
+def test_a_geared_arms_lmi_reaches_the_least_squares_floor(tx40, tmp_path, noise):
+    """The LMI on a physically consistent arm's log fits as least squares does (within
+    1.02 times its residual, the issue's bar; noise-free, to 1e-4). The pull towards the
+    prior was scaled by the mean column of the regressor, which a motor's N^2 columns made
+    1e6 times a link's: the LMI stayed at a relative residual of 0.0102 where least squares
+    reached 1e-5."""
+    from forcectrl.cli.commands import main
+    from forcectrl.identification.identify import IdentifyOptions, identify
+    from forcectrl.identification.logfile import read_log
+
+    assert main(["excite", str(tx40 / "tx40"), "--iterations", "0", "--simulate",
+                 str(tx40 / "tx40_arm"), "--noise", str(noise), "--out",
+                 str(tmp_path / "e"), "--quiet"]) == 0
+    m = load_model(tx40 / "tx40")
+    log = read_log(tmp_path / "e" / "log.csv", 6)
+    opts = IdentifyOptions(offsets=False)
+    lmi, ols = identify(m, log, "lmi", opts), identify(m, log, "ols", opts)
+    assert lmi.relative_error <= 1.02 * ols.relative_error + (1e-4 if noise == 0 else 0), (
+        lmi.relative_error, ols.relative_error)
+
+
+def test_excite_keeps_the_motors_within_their_speed_limits(tx40, tmp_path):
+    """transmission.motor_speed_limit: excite keeps |R qd| within it on the motor side
+    (motor 6 shares its limit between joints 5 and 6), and reports the motor speeds it
+    reached."""
+    from forcectrl.cli.commands import main
+    from modelgen.emit import generate
+    from modelgen.robot import load_robot
+
+    doc = yaml.safe_load((EXAMPLES / "tx40.yaml").read_text())
+    doc["transmission"]["motor_speed_limit"] = [20, 200, 200, 200, 200, 40]
+    spec = tmp_path / "slow.yaml"
+    spec.write_text(yaml.safe_dump(doc))
+    generate(load_robot(spec), tmp_path / "slow")
+    assert main(["excite", str(tmp_path / "slow"), "--iterations", "3", "--out",
+                 str(tmp_path / "e"), "--quiet"]) == 0
+    rep = json.loads((tmp_path / "e" / "report.json").read_text())
+    speeds = rep["reached"]["motor_speed_max"]
+    assert speeds[0] <= 20 and speeds[5] <= 40 and max(speeds) > 0
+    assert rep["limits"][0]["velocity"] == pytest.approx(20 / 32)
+    assert rep["limits"][0]["velocity_from"] == "motor_speed_limit"
+    assert rep["limits"][4]["velocity"] == pytest.approx(40 / 64)  # motor 6: 32 + 32
+    doc["transmission"]["motor_speed_limit"] = [20, 0, 1, 1, 1, 1]
+    spec.write_text(yaml.safe_dump(doc))
+    with pytest.raises(Exception, match=r"transmission\.motor_speed_limit\[1\]"):
+        load_robot(spec)
+
+
+def test_method_all_without_offsets_writes_its_report(tx40, tmp_path, capsys):
+    """identify --method all --no-offsets wrote nothing and ended in "zip() argument 2 is
+    shorter than argument 1": no method had offsets to list."""
+    from forcectrl.cli.commands import main
+
+    assert main(["excite", str(tx40 / "tx40"), "--iterations", "0", "--simulate",
+                 str(tx40 / "tx40_arm"), "--out", str(tmp_path / "e"), "--quiet"]) == 0
+    assert main(["identify", str(tx40 / "tx40"), str(tmp_path / "e" / "log.csv"),
+                 "--method", "all", "--no-offsets", "--out", str(tmp_path / "i"),
+                 "--quiet"]) == 0
+    rep = json.loads((tmp_path / "i" / "report.json").read_text())
+    assert set(rep["methods"]) == {"lmi", "ols", "wls"}
+    assert all(v["offsets"] is None for v in rep["methods"].values())
+
+
+@pytest.mark.slow
+def test_the_readmes_worked_example_runs_as_written(tmp_path, capsys, monkeypatch):
+    """The README's worked example, line by line as a user types it from a clone: the
+    identified model predicts the validation log far better than the nominal one, and its
+    spec regenerates."""
+    import shlex
+
+    from forcectrl.cli.commands import main as forcectrl_main
+
+    readme = (EXAMPLES.parents[1] / "README.md").read_text()
+    block = readme.split("<!-- worked-example: tx40")[1].split("```bash\n")[1].split("```")[0]
+    (tmp_path / "examples").symlink_to(EXAMPLES.parent)
+    monkeypatch.chdir(tmp_path)
+    tools = {"modelgen": modelgen_main, "forcectrl": forcectrl_main}
+    lines = [ln.split("#")[0].strip() for ln in block.splitlines() if ln.strip()]
+    assert len(lines) == 6
+    for line in lines:
+        argv = shlex.split(line)
+        assert tools[argv[0]](argv[1:]) == 0, line
+    capsys.readouterr()
+    v = json.loads((tmp_path / "work" / "idf" / "report.json").read_text())["validation"]
+    assert v["relative_error"] < 0.01 * v["nominal_relative_error"]
+    assert v["per_joint"]["j5"]["relative"] < 0.01
+    assert (tmp_path / "work" / "tx40_identified" / "manifest.json").is_file()

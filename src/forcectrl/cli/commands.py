@@ -363,10 +363,12 @@ def _print_joints(folder: Path, manifest: dict) -> None:
         motors = np.asarray(std["values"][13 * n:]).reshape(-1, 3)
         print("motors (q_m = R q; inertia kg m^2, viscous N m s/rad, Coulomb N m, motor "
               "side):")
+        speed = std.get("motor_speed_limit") or [None] * n
         for i, (row, (im, fv, fc)) in enumerate(zip(std["transmission"], motors,
                                                     strict=True)):
+            top = "" if speed[i] is None else f"  speed <= {speed[i]:g} rad/s"
             print(f"  m{i + 1}: R row {vec(tuple(row))}  Im {im:.3g}  fvm {fv:.3g}  "
-                  f"fcm {fc:.3g}")
+                  f"fcm {fc:.3g}{top}")
 
 
 def _cmd_pose(args: argparse.Namespace) -> int:

@@ -185,7 +185,7 @@ def _methods_block(m, res, v: dict | None) -> dict:
                                       for nm, b, sd in zip(m.base_parameters.names,
                                                            est["beta"], est["std"],
                                                            strict=True)},
-                  "offsets": (None if est.get("offsets") is None else
+                  "offsets": (None if est.get("offsets") is None or not len(est["offsets"]) else
                               dict(zip(m.joint_names, np.asarray(est["offsets"]).tolist(),
                                        strict=True))),
                   "validation_relative_error": (v or {}).get("methods", {}).get(k)}

@@ -39,9 +39,10 @@ import threadpoolctl
 from forcectrl.identification.logfile import MAX_SAMPLES, max_samples
 from forcectrl.identification.observability import weak_directions
 from forcectrl.model.loader import RobotModel
+from forcectrl.model.parameters import transmission_matrix
 
 __all__ = ["Excitation", "ExcitationError", "ExcitationOptions", "excite", "fourier",
-           "joint_ranges", "plot_excitation", "simulate_log", "write_csv"]
+           "joint_ranges", "motor_speed_shares", "plot_excitation", "simulate_log", "write_csv"]
 
 
 class ExcitationError(ValueError):
@@ -160,7 +161,9 @@ class Excitation:
                 "reached": {"q_min": self.q.min(axis=0).tolist(),
                             "q_max": self.q.max(axis=0).tolist(),
                             "qd_max": np.abs(self.qd).max(axis=0).tolist(),
-                            "qdd_max": np.abs(self.qdd).max(axis=0).tolist()}}
+                            "qdd_max": np.abs(self.qdd).max(axis=0).tolist(),
+                            **({"motor_speed_max": np.abs(self.qd @ self.ranges["R"].T)
+                                .max(axis=0).tolist()} if "R" in self.ranges else {})}}
 
 
 class _Basis:
@@ -207,7 +210,24 @@ def joint_ranges(model: RobotModel, opts: ExcitationOptions) -> list[dict]:
         vel = min(opts.velocity_limit * unit, float(lim.get("velocity", math.inf)) or math.inf)
         out.append({"joint": j["name"], "lower": lo, "upper": hi, "velocity": vel,
                     "acceleration": opts.acceleration_limit * unit})
+    for row, v in zip(out, motor_speed_shares(model), strict=True):
+        if v < row["velocity"]:
+            row["velocity"], row["velocity_from"] = v, "motor_speed_limit"
     return out
+
+
+def motor_speed_shares(model: RobotModel) -> np.ndarray:
+    """Per joint, the largest |qd_j| that keeps every motor within its speed limit
+    (``transmission.motor_speed_limit``) whatever the other joints do: motor i's limit
+    ``v_i`` shared as ``|qd_j| <= v_i / sum_k |R_ik|`` among the joints it turns, so
+    ``|R qd|_i <= sum_k |R_ik| |qd_k| <= v_i``; inf without limits."""
+    n = model.n
+    R = transmission_matrix(model.manifest)
+    limit = model.manifest.get("parameters", {}).get("standard", {}).get("motor_speed_limit")
+    if R is None or not limit:
+        return np.full(n, math.inf)
+    share = np.asarray(limit, dtype=float) / np.abs(R).sum(axis=1)
+    return np.array([share[R[:, j] != 0].min() for j in range(n)])
 
 
 def _fit(a: np.ndarray, b: np.ndarray, ranges: list[dict], grid: _Basis
@@ -404,8 +424,10 @@ def excite(model: RobotModel, opts: ExcitationOptions | None = None,
     duration = opts.duration or opts.period
     t = np.arange(round(duration * opts.rate)) / opts.rate
     q, qd, qdd = fourier(a, b, offset, opts.period, t)
+    R = transmission_matrix(model.manifest)
     return Excitation(t, q, qd, qdd, a, b, offset, before, after, opts,
-                      {"joints": ranges, "weak": list(weak.names)})
+                      {"joints": ranges, "weak": list(weak.names),
+                       **({"R": R} if R is not None else {})})
 
 
 def write_csv(path: Path, header: list[str], columns: list[np.ndarray]) -> None:

@@ -629,10 +629,11 @@ class _SolverFailed(Exception):
 
 
 def _lmi(RK: np.ndarray | None, z: np.ndarray | None, K: np.ndarray, prior: np.ndarray,
-         n: int, margin: float, weight: float, beta: np.ndarray | None = None,
+         n: int, margin: float, weight: float | np.ndarray, beta: np.ndarray | None = None,
          status: list[str] | None = None, free: int = 0) -> np.ndarray | None:
-    """The LMI problem: argmin ||R K theta - z||^2 / ||z||^2 + weight ||theta - prior||^2
-    over physically consistent theta, with ``W = Q R`` and ``z = Q^T y`` (the same
+    """The LMI problem: argmin ||R K theta - z||^2 / ||z||^2 + sum_j weight_j (theta_j -
+    prior_j)^2 over physically consistent theta (``weight`` a number or one per
+    parameter), with ``W = Q R`` and ``z = Q^T y`` (the same
     minimiser as ``||W K theta - y||^2``); or, with ``beta``, any consistent theta with
     K theta = beta (None when there is none). ``free`` unconstrained unknowns (the
     sensor's offsets) follow theta in RK's columns and in the result.
@@ -672,7 +673,8 @@ def _lmi(RK: np.ndarray | None, z: np.ndarray | None, K: np.ndarray, prior: np.n
         s = float(np.linalg.norm(z)) or 1.0
         offsets = cp.Variable(free) if free else None
         x = cp.hstack([theta, offsets]) if free else theta
-        obj = cp.sum_squares((RK @ x - z) / s) + weight * cp.sum_squares(theta - prior)
+        pull = cp.multiply(np.sqrt(np.broadcast_to(weight, (p,))), theta - prior)
+        obj = cp.sum_squares((RK @ x - z) / s) + cp.sum_squares(pull)
         prob = cp.Problem(cp.Minimize(obj), cons)
         try:
             prob.solve(solver=cp.CLARABEL, **_TOL)
@@ -772,6 +774,20 @@ def _estimate(model: RobotModel, st: Stack, methods: tuple[str, ...], opts: Iden
     return out
 
 
+def _pull_scale(RK: np.ndarray, n: int) -> np.ndarray:
+    """Per standard parameter, the scale of the pull towards the prior: the mean squared
+    norm of the links' columns of ``R K`` (the data's weight of a typical parameter), and a
+    motor's parameter its own column's, where larger. A motor's columns are its gear ratio
+    squared (``N^2``, thousands) times a joint's: in the mean they would pull every link's
+    parameter 1e6 times harder than the data's weight of it, and a geared arm's LMI would
+    stay near the prior (a TX40-like arm's noise-free log: residual 0.0102 against 1e-5)."""
+    d = np.sum(RK ** 2, axis=0)
+    links = float(np.mean(d[:13 * n])) or 1.0
+    w = np.full(d.shape, links)
+    w[13 * n:] = np.maximum(d[13 * n:], links)
+    return w
+
+
 def _lmi_estimate(model: RobotModel, RW: np.ndarray, z: np.ndarray, c: float, no: int,
                   offsets: list[int], opts: IdentifyOptions, source: str
                   ) -> tuple[np.ndarray, np.ndarray, str | None]:
@@ -783,12 +799,12 @@ def _lmi_estimate(model: RobotModel, RW: np.ndarray, z: np.ndarray, c: float, no
     E = np.eye(no)[:, offsets] if no else np.zeros((0, 0))
     K = scipy.linalg.block_diag(base.map, E) if no else base.map
     RK = RW @ K
-    scale = float(np.mean(np.sum(RK[:, :p] ** 2, axis=0))) or 1.0
     s = float(z @ z) / c ** 2 or 1.0
     solver: list[str] = []
     try:
         v = c * _lmi(RK, z / c, base.map, prior, model.n, opts.margin,
-                     opts.regularization * scale / s, status=solver, free=E.shape[1])
+                     opts.regularization * _pull_scale(RK[:, :p], model.n) / s,
+                     status=solver, free=E.shape[1])
     except _SolverFailed as exc:
         raise LogError(f"{source}: the physically consistent (LMI) fit failed: Clarabel "
                        f"found no solution ({exc}); try --method ols or wls, or a "
