@@ -20,6 +20,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -169,12 +170,12 @@ def compute_metrics(r: Result) -> dict[str, Any]:
     out["theta_final_k"] = (out["theta_final"] * sc.environment.stiffness
                             if out["theta_final"] is not None else None)
     P = np.eye(3) - np.outer(n, n)
-    tang = np.abs((r.p_d - r.p) @ P.T).max(axis=1)
-    late = r.t >= 1.0
-    out["tangential_max_error"] = float(tang[late].max()) if late.any() else None
-    # the length of the in-plane error (m), RMS over the samples before the contact and
-    # from it to the end
+    # the length of the in-plane error (m): a length, not the largest of its base-frame
+    # components, which read up to sqrt(2) low on a plane turned 45 degrees about z
     e_in = np.linalg.norm((r.p_d - r.p) @ P.T, axis=1)
+    late = r.t >= 1.0
+    out["tangential_max_error"] = float(e_in[late].max()) if late.any() else None
+    # RMS over the samples before the contact and from it to the end
     tc = out["t_contact"]
     before = r.t < tc if tc is not None else np.ones(r.t.size, dtype=bool)
     out["in_plane_rms_before_contact"] = (float(np.sqrt(np.mean(e_in[before] ** 2)))
@@ -185,9 +186,12 @@ def compute_metrics(r: Result) -> dict[str, Any]:
     # approach axis' angle) for the axis task
     out["orientation_max_error"] = (float(np.linalg.norm(r.e_o, axis=1).max())
                                     if sc.orientation != "none" else None)
-    # the estimated normal's angle from the plane's true one at the end (rad)
+    # the estimated normal's angle from the plane's true one at the end (rad), as atan2 of
+    # |n_hat x n| and n_hat . n: arccos of the dot reads 0 below about 1e-8 rad; pi for an
+    # estimate pointing into the plane (the sign matters: it sets where free space is)
+    nh = r.n_hat[-1]
     out["normal_final_error"] = (
-        float(np.arccos(np.clip(r.n_hat[-1] @ n, -1.0, 1.0)))
+        float(math.atan2(float(np.linalg.norm(np.cross(nh, n))), float(nh @ n)))
         if sc.force_axes.mode == "estimated" else None)
     return out
 

@@ -1,0 +1,161 @@
+"""Right numbers, round four (issue 37): each class of the hostile probe as a user meets
+it, and the invariance of every metric under a rigid turn of the scenario about the base z
+axis."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+import yaml
+
+from forcectrl import simulate
+from forcectrl.closedloop.scenario import load_scenario, scenario_file
+from forcectrl.symbolic.orientation import matrix_rpy, rpy_matrix
+from tests.conftest import REPO
+
+SCENARIOS = sorted(p.stem for p in (REPO / "src" / "forcectrl" / "scenarios").glob("*.yaml"))
+
+
+def _rz(phi: float) -> np.ndarray:
+    c, s = math.cos(phi), math.sin(phi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def turned(doc: dict, phi: float) -> dict:
+    """The scenario ``doc`` turned by ``phi`` about the base z axis, as a whole: the plane,
+    the start, the motion, the force, the orientation, and joint 1 (about the base z axis on
+    every shipped arm) in the seed and the posture."""
+    doc = yaml.safe_load(yaml.safe_dump(doc))
+    Rz = _rz(phi)
+
+    def turn(section: str, key: str) -> None:
+        if key in doc.get(section, {}):
+            doc[section][key] = (Rz @ np.asarray(doc[section][key], dtype=float)).tolist()
+
+    for section, key in (("environment", "normal"), ("environment", "rest_point"),
+                         ("start", "point"), ("motion", "displacement"), ("force", "peak"),
+                         ("controller", "normal0")):
+        turn(section, key)
+    start = doc["start"]
+    if "rpy" in start:
+        start["rpy"] = list(matrix_rpy(Rz @ rpy_matrix(start["rpy"])))
+    if "seed" in start:
+        start["seed"] = [start["seed"][0] + phi, *start["seed"][1:]]
+    posture = doc.get("controller", {}).get("posture", {})
+    if "q" in posture:
+        posture["q"] = [posture["q"][0] + phi, *posture["q"][1:]]
+    return doc
+
+
+def _numbers(metrics: dict, prefix: str = "") -> dict[str, float]:
+    """The metrics' numbers by dotted path (the start's seed and q, which turn with the
+    scenario, and the warnings' words left out)."""
+    out: dict[str, float] = {}
+    for k, v in metrics.items():
+        path = f"{prefix}{k}"
+        if path in ("start", "warnings"):
+            continue
+        if isinstance(v, dict):
+            out.update(_numbers(v, path + "."))
+        elif isinstance(v, list):
+            for i, x in enumerate(v):
+                if isinstance(x, dict):
+                    out.update(_numbers(x, f"{path}[{i}]."))
+                elif isinstance(x, int | float) and not isinstance(x, bool):
+                    out[f"{path}[{i}]"] = float(x)
+        elif isinstance(v, int | float) and not isinstance(v, bool):
+            out[path] = float(v)
+        elif v is None or isinstance(v, bool | str):
+            out[path] = v  # type: ignore[assignment]
+    return out
+
+
+def _run(doc: dict, tmp_path, name: str) -> dict:
+    f = tmp_path / f"{name}.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return simulate(f).metrics
+
+
+def _assert_same(a: dict, b: dict) -> None:
+    na, nb = _numbers(a), _numbers(b)
+    assert na.keys() == nb.keys()
+    for k in na:
+        x, y = na[k], nb[k]
+        if isinstance(x, float) and isinstance(y, float):
+            assert y == pytest.approx(x, rel=2e-4, abs=1e-9), (k, x, y)
+        else:
+            assert x == y, (k, x, y)
+
+
+def _doc(name: str, **edits) -> dict:
+    doc = yaml.safe_load(scenario_file(name).read_text())
+    doc["robot"] = str(load_scenario(name).robot)
+    for path, value in edits.items():
+        node = doc
+        *head, leaf = path.split(".")
+        for key in head:
+            node = node.setdefault(key, {})
+        node[leaf] = value
+    return doc
+
+
+#: the world of issue 28 on the paper's task: friction, the normal estimated, a posture
+WORLDS = {"friction_estimated": ("paper_adaptive", {
+    "environment.friction": {"coefficient": 0.5, "slip_velocity": 0.001},
+    "controller.force_axes": "estimated"}),
+    "panda_posture": ("panda_adaptive", {"controller.posture": {"k": 400.0}})}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SCENARIOS + list(WORLDS))
+def test_every_metric_is_invariant_under_a_turn_about_base_z(name, tmp_path):
+    """Every shipped scenario (and the world of friction, an estimated normal and a
+    posture), turned 45 degrees about the base z axis as a whole, is the same physical run:
+    every number in metrics.json must be the same."""
+    base, edits = WORLDS.get(name, (name, {}))
+    doc = _doc(base, **{"simulation.duration": 7.0, **edits})
+    _assert_same(_run(doc, tmp_path, "a"), _run(turned(doc, math.pi / 4), tmp_path, "b"))
+
+
+def test_the_in_plane_error_is_a_length_not_a_component(tmp_path):
+    """The friction case turned 45 degrees: tangential_max_error was the largest
+    base-frame component of the in-plane error, 0.0930 m read 0.0658 m; a length reads the
+    same on both, and equals the largest in-plane error recomputed from the trajectory."""
+    doc = _doc("paper_adaptive", **{"environment.friction": {"coefficient": 0.5,
+                                                             "slip_velocity": 0.001}})
+    f = tmp_path / "b.yaml"
+    f.write_text(yaml.safe_dump(turned(doc, math.pi / 4)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = simulate(f)
+    a = _run(doc, tmp_path, "a")
+    assert a["tangential_max_error"] == pytest.approx(0.093, rel=0.05)  # the stall
+    assert r.metrics["tangential_max_error"] == pytest.approx(a["tangential_max_error"],
+                                                              rel=1e-4)
+    n = np.asarray(r.scenario.environment.normal)
+    e = (r.p_d - r.p) - np.outer((r.p_d - r.p) @ n, n)
+    late = r.t >= 1.0
+    assert r.metrics["tangential_max_error"] == pytest.approx(
+        np.linalg.norm(e[late], axis=1).max(), rel=1e-12)
+
+
+def test_normal_final_error_resolves_small_angles_and_the_wrong_side():
+    """normal_final_error is atan2(|n_hat x n|, n_hat . n): arccos of the dot read 0 below
+    about 1e-8 rad; an estimate pointing into the plane reads pi."""
+    from forcectrl.simulate import compute_metrics
+
+    sc = load_scenario("paper_adaptive", {"controller.force_axes": "estimated",
+                                          "duration": 0.01})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = simulate(sc)
+    for angle in (1e-10, 1e-6, 0.3, math.pi - 1e-9):
+        r.n_hat[-1] = [math.sin(angle), 0.0, math.cos(angle)]
+        assert compute_metrics(r)["normal_final_error"] == pytest.approx(angle, rel=1e-9)
+    r.n_hat[-1] = [0.0, 0.0, -1.0]
+    assert compute_metrics(r)["normal_final_error"] == pytest.approx(math.pi)
