@@ -159,3 +159,49 @@ def test_normal_final_error_resolves_small_angles_and_the_wrong_side():
         assert compute_metrics(r)["normal_final_error"] == pytest.approx(angle, rel=1e-9)
     r.n_hat[-1] = [0.0, 0.0, -1.0]
     assert compute_metrics(r)["normal_final_error"] == pytest.approx(math.pi)
+
+
+# ------------------------------------------------------------------ 2. analyze's posture
+
+@pytest.mark.parametrize("k", [100.0, 400.0, 2.5e4])
+def test_analyze_reports_the_posture_loops_true_poles(k):
+    """The null-space loop with controller.posture is s^2 + kN s + k (not s + kN): its
+    poles are the closed-form roots, sampled as the held acceleration it is."""
+    from forcectrl.analysis import analyze, position_step_map
+
+    sc = load_scenario("panda_adaptive", {"controller.posture": {"k": k}})
+    kN = sc.gains.kN
+    (lp,) = [lp for lp in analyze(sc).loops if lp.name.startswith("null space")]
+    roots = np.roots([1.0, kN, k])
+    assert sorted(lp.poles, key=lambda z: (z.real, z.imag)) == pytest.approx(
+        sorted(roots, key=lambda z: (z.real, z.imag)), rel=1e-9)
+    z = np.linalg.eigvals(position_step_map(k, kN, sc.Ts))
+    assert lp.z_radius == pytest.approx(max(abs(z)), rel=1e-12)
+
+
+def test_the_shipped_posture_default_is_a_double_pole():
+    """kq = kN^2 / 4 by default: a double pole at -kN / 2."""
+    from forcectrl.analysis import analyze
+
+    sc = load_scenario("panda_adaptive")
+    (lp,) = [lp for lp in analyze(sc).loops if lp.name.startswith("null space")]
+    assert [p.real for p in lp.poles] == pytest.approx([-sc.gains.kN / 2] * 2, rel=1e-6)
+
+
+def test_a_posture_unstable_as_sampled_is_said_so_and_diverges():
+    """k = 5e6: stable in continuous time, unstable as sampled at 1 ms (the held
+    acceleration needs k Ts < 2 kN). analyze says unstable, naming the loop, and the run
+    diverges with that loop named as the cause; analyze called it stable before."""
+    from forcectrl.analysis import analyze
+    from forcectrl.simulate import SimulationError
+
+    sc = load_scenario("panda_adaptive", {"controller.posture": {"k": 5e6}})
+    rep = analyze(sc)
+    (lp,) = [lp for lp in rep.loops if lp.name.startswith("null space")]
+    assert lp.stable and not lp.z_stable
+    assert any(w.startswith("null space with the posture") and "unstable" in w
+               for w in rep.warnings)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(SimulationError, match=r"diverged.*null space with the posture"):
+            simulate(sc, duration=1.0)

@@ -444,12 +444,28 @@ def orientation_loop(kP_o: float, kD_o: float, Ts: float) -> LoopPoles:
                  lambda T: position_step_map(kP_o / 2, kD_o, T), Ts)
 
 
-def null_space_loop(kN: float, Ts: float) -> LoopPoles:
-    """Joint motion in the null space of a redundant arm: ``qd' = -kN qd`` (pole -kN).
+def null_space_loop(kN: float, Ts: float, kq: float = 0.0) -> LoopPoles:
+    """Joint motion in the null space of a redundant arm, ``qdd = -kN qd + kq (q_post - q)``
+    projected on it (``controller.posture``): ``s^2 + kN s + kq``, the shipped default
+    ``kq = kN^2 / 4`` a double pole at ``-kN / 2``; without a posture (``kq = 0``) the
+    velocity loop ``s + kN``.
 
-    Sampled: the joint velocity under a zero-order hold of ``-kN qd_k``,
+    Sampled: the commanded acceleration is held over the sample, as the position loop's
+    (:func:`position_step_map` with ``kP = kq``, ``kD = kN``); ``s + kN`` as
     ``qd_{k+1} = (1 - kN Ts) qd_k``, stable for ``Ts < 2 / kN``.
+
+    Examples
+    --------
+    >>> lp = null_space_loop(20.0, 1e-3, kq=100.0)
+    >>> [round(p.real, 9) for p in lp.poles], lp.z_stable
+    ([-10.0, -10.0], True)
+    >>> null_space_loop(20.0, 1e-3, kq=1e7).z_stable
+    False
     """
+    if kq > 0:
+        A = np.array([[0.0, 1.0], [-kq, -kN]])
+        return _loop(f"null space with the posture, s^2 + kN s + k = s^2 + {kN:.4g} s + "
+                     f"{kq:.4g}", A, lambda T: position_step_map(kq, kN, T), Ts)
     return _loop("null space, s + kN", np.array([[-kN]]),
                  lambda T: np.array([[1 - kN * T]]), Ts)
 
@@ -723,7 +739,7 @@ def analyze(sc: Scenario, with_kyp: bool = True) -> AnalysisReport:
     elif sc.orientation == "full":
         loops.append(orientation_loop(g.kP_o, g.kD_o, sc.Ts))
     if sc.dynamics is None and len(sc.q0) > sc.m:
-        loops.append(null_space_loop(g.kN, sc.Ts))
+        loops.append(null_space_loop(g.kN, sc.Ts, g.kq))
     for c in conds:
         if not c.holds and "lambda3" not in c.name:
             warn.append(f"{theorem} needs {c.name} ({c.detail})")

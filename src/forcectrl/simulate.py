@@ -252,8 +252,11 @@ def divergence_cause(sc: Scenario) -> str:
         return "likely cause: " + plant[0]
     rep = analyze(sc, with_kyp=False)
     if sc.Ts > rep.Ts_max:
-        return (f"likely cause: the control loops as sampled are unstable at Ts = {sc.Ts:g} s "
-                f"(stable below {rep.Ts_max:.4g} s, forcectrl analyze): reduce Ts")
+        worst = [lp.name for lp in rep.loops if not lp.z_stable]
+        which = f" ({'; '.join(worst)})" if worst else ""
+        return (f"likely cause: the control loops as sampled are unstable at Ts = {sc.Ts:g} s"
+                f"{which}, stable below {rep.Ts_max:.4g} s (forcectrl analyze): reduce Ts "
+                f"or the gains")
     plant = (" or the plant section (a payload, scale or delay far from the model)"
              if sc.plant is not None else "")
     return ("the plant's modes are resolved (or integrated implicitly) and the sampled loops "
