@@ -4,6 +4,7 @@ axis."""
 
 from __future__ import annotations
 
+import json
 import math
 import warnings
 
@@ -205,3 +206,51 @@ def test_a_posture_unstable_as_sampled_is_said_so_and_diverges():
         warnings.simplefilter("ignore")
         with pytest.raises(SimulationError, match=r"diverged.*null space with the posture"):
             simulate(sc, duration=1.0)
+
+
+# ------------------------------------------------------------ 3-4. the delay, as applied
+
+@pytest.fixture(scope="module")
+def smart3_log():
+    """smart3's noise-free torques along an 8-s excitation at 1 kHz."""
+    from forcectrl import load_model
+    from forcectrl.identification.excitation import ExcitationOptions, excite, simulate_log
+
+    m = load_model("smart3")
+    ex = excite(m, ExcitationOptions(max_iterations=3, duration=8.0))
+    tau, _ = simulate_log(m, ex, 0.0, 0)
+    return m, ex, tau
+
+
+@pytest.mark.parametrize("lag", [30, 60])
+def test_delay_auto_finds_a_lag_beyond_its_first_scan(smart3_log, lag):
+    """States 30 or 60 ms behind the torques: the first scan (+-20 ms) has its least
+    residual at its edge, which was written as 0.02 s with a residual 5 times worse; the scan
+    widens, finds the lag to the sample, says so, and the fit is then exact."""
+    from forcectrl.identification.identify import IdentifyOptions, Log, identify
+
+    m, ex, tau = smart3_log
+    log = Log(ex.t[lag:], ex.q[:-lag], tau[lag:], ex.qd[:-lag], ex.qdd[:-lag])
+    res = identify(m, log, method="ols", check_realisable=False,
+                   options=IdentifyOptions(delay="auto", offsets=False))
+    assert res.delay == pytest.approx(lag * 1e-3, abs=1e-9)
+    assert res.relative_error < 1e-9
+    assert any("widened" in w for w in res.warnings)
+
+
+def test_a_fractional_delay_records_the_delay_applied(smart3_log, tmp_path, capsys):
+    """--delay 0.0006 on a 1-kHz log shifts one whole sample: the delay recorded (report,
+    sensor.yaml) is the 0.001 s applied, and a warning says so."""
+    from forcectrl.cli.commands import main
+    from forcectrl.identification.excitation import write_csv
+
+    m, ex, tau = smart3_log
+    write_csv(tmp_path / "log.csv", ["t", "q1", "q2", "q3", "tau1", "tau2", "tau3"],
+              [ex.t, ex.q, tau])
+    assert main(["identify", "smart3", str(tmp_path / "log.csv"), "--method", "ols",
+                 "--delay", "0.0006", "--out", str(tmp_path / "i")]) == 0
+    err = capsys.readouterr().err
+    assert "applied in whole samples" in err and "0.001 s" in err
+    rep = json.loads((tmp_path / "i" / "report.json").read_text())
+    assert rep["sensor"]["delay"] == pytest.approx(0.001, abs=1e-12)
+    assert "delay: 0.001" in (tmp_path / "i" / "sensor.yaml").read_text()

@@ -897,19 +897,64 @@ def _calibrated(log: Log, sensor: Sensor) -> Log:
 
 
 def _delay(model: RobotModel, logs: list[Log], cutoff: float | None, opts: IdentifyOptions,
-           offsets: bool) -> tuple[float, list[dict]]:
-    """The delay given, or (``auto``) the one of least OLS residual over the scan."""
+           offsets: bool) -> tuple[float, list[dict], list[str]]:
+    """The delay given, or (``auto``) the one of least OLS residual over the scan, and what
+    the user should know of it.
+
+    The scan is -``max_delay`` ... ``max_delay`` in whole samples. A minimum at its edge is
+    no minimum: the scan widens, doubling, on a coarse grid of about 80 shifts, up to
+    :data:`MAX_DELAY` or a quarter of the shortest log, and is refined to the sample around
+    the coarse minimum; a minimum still at the edge is said, with how to widen it."""
     if opts.delay != "auto":
-        return float(opts.delay), []
+        return float(opts.delay), [], []
     h = max(float(np.median(np.diff(log.t))) for log in logs)
-    S = max(1, round(opts.max_delay / h))
-    shifts = range(-S, S + 1)
     preps = [prepare(log, cutoff, opts.order, offsets) for log in logs]
-    rss, yy = delay_scan(model, preps, shifts)
-    rel = np.sqrt(rss / np.maximum(yy, 1e-300))
-    curve = [{"delay": s * h, "relative_error": float(r)} for s, r in zip(shifts, rel,
-                                                                           strict=True)]
-    return shifts[int(np.argmin(rel))] * h, curve
+
+    def scan(shifts: range) -> list[tuple[int, float]]:
+        rss, yy = delay_scan(model, preps, shifts)
+        return list(zip(shifts, np.sqrt(rss / np.maximum(yy, 1e-300)).tolist(), strict=True))
+
+    S = max(1, round(opts.max_delay / h))
+    points = scan(range(-S, S + 1))
+    best = min(points, key=lambda p: p[1])[0]
+    limit = max(S, min(round(MAX_DELAY / h), min(p.samples for p in preps) // 4))
+    while abs(best) == S and S < limit:
+        S = min(2 * S, limit)
+        stride = max(1, S // 40)
+        coarse = scan(range(-S, S + 1, stride))
+        best = min(coarse, key=lambda p: p[1])[0]
+        points += coarse
+        if abs(best) < S - stride or S == limit:
+            fine = scan(range(max(best - stride, -S), min(best + stride, S) + 1))
+            points += fine
+            best = min(fine, key=lambda p: p[1])[0]
+    curve = [{"delay": k * h, "relative_error": r}
+             for k, r in sorted(dict(points).items())]
+    notes = []
+    if abs(best) >= S:
+        notes.append(f"--delay auto: the least residual sits at the edge of the scan, "
+                     f"{best * h:+g} s, the widest this log allows (a quarter of its length, "
+                     f"at most {MAX_DELAY:g} s): the true delay may lie beyond it; give it "
+                     f"with --delay SECONDS, or a longer log")
+    elif S > round(opts.max_delay / h):
+        notes.append(f"--delay auto: the least residual lay beyond the first scan's "
+                     f"+-{opts.max_delay:g} s; the scan widened to +-{S * h:g} s and found "
+                     f"{best * h:+g} s")
+    return best * h, curve, notes
+
+
+def _applied_delay(logs: list[Log], delay: float) -> tuple[float, list[str]]:
+    """The delay as :func:`forcectrl.identification.logprep.shift` applies it, in whole
+    samples of each log's clock, and a note where that is not the delay asked for."""
+    if delay == 0 or not logs:
+        return delay, []
+    h = float(np.median(np.diff(logs[0].t)))
+    applied = round(delay / h) * h
+    if abs(applied - delay) <= 1e-9 * h:
+        return delay, []
+    return applied, [f"the delay {delay:g} s is applied in whole samples of the log's clock: "
+                     f"{round(delay / h)} of {h:g} s, {applied:g} s, which is what is "
+                     f"recorded"]
 
 
 def identify(model: RobotModel, log: Log | str | Path | list, method: str = "lmi",
@@ -997,6 +1042,7 @@ class _Ready:
     delay: float
     scan: list[dict]
     offsets: bool
+    notes: list[str] = field(default_factory=list)
 
 
 def _ready(model: RobotModel, log: Log | str | Path | list, opts: IdentifyOptions,
@@ -1011,8 +1057,10 @@ def _ready(model: RobotModel, log: Log | str | Path | list, opts: IdentifyOption
     cutoff, cutoff_source = ((float(opts.cutoff), "given") if opts.cutoff is not None
                              else default_cutoff(logs) if filtered else (None, "none"))
     use_offsets = opts.offsets and sensor is None
-    delay, scan = ((sensor.delay, []) if sensor is not None
-                   else _delay(model, logs, cutoff, opts, use_offsets))
+    delay, scan, notes = ((sensor.delay, [], []) if sensor is not None
+                          else _delay(model, logs, cutoff, opts, use_offsets))
+    delay, rounded = _applied_delay(logs, delay)
+    notes += rounded
     if sensor is None:
         logs = [shift(lg, delay) for lg in logs]
     preps = []
@@ -1025,7 +1073,8 @@ def _ready(model: RobotModel, log: Log | str | Path | list, opts: IdentifyOption
     if total < pb:
         raise LogError(f"{source}: {total} samples are left after the filter's ends; the "
                        f"{pb} base parameters need at least {pb}")
-    return _Ready(preps, clocks, source, cutoff, cutoff_source, delay, scan, use_offsets)
+    return _Ready(preps, clocks, source, cutoff, cutoff_source, delay, scan, use_offsets,
+                  notes)
 
 
 def _result(model: RobotModel, method: str, ready: _Ready, st: Stack, est: dict, main: dict,
@@ -1039,7 +1088,7 @@ def _result(model: RobotModel, method: str, ready: _Ready, st: Stack, est: dict,
     offsets = (main["offsets"] if ready.offsets else
                sensor.offsets if sensor is not None else np.zeros(n))
     found = Sensor(tuple(model.joint_names), tuple(float(v) for v in offsets), ready.delay)
-    warn = [w for p in ready.preps for w in log_warnings(model, p.log)]
+    warn = list(ready.notes) + [w for p in ready.preps for w in log_warnings(model, p.log)]
     warn += _unit_warnings(model, est["scale"])
     if ready.offsets:
         can = offset_joints(model)
