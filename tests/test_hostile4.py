@@ -244,7 +244,7 @@ def test_a_fractional_delay_records_the_delay_applied(smart3_log, tmp_path, caps
     from forcectrl.cli.commands import main
     from forcectrl.identification.excitation import write_csv
 
-    m, ex, tau = smart3_log
+    _, ex, tau = smart3_log
     write_csv(tmp_path / "log.csv", ["t", "q1", "q2", "q3", "tau1", "tau2", "tau3"],
               [ex.t, ex.q, tau])
     assert main(["identify", "smart3", str(tmp_path / "log.csv"), "--method", "ols",
