@@ -254,3 +254,26 @@ def test_a_fractional_delay_records_the_delay_applied(smart3_log, tmp_path, caps
     rep = json.loads((tmp_path / "i" / "report.json").read_text())
     assert rep["sensor"]["delay"] == pytest.approx(0.001, abs=1e-12)
     assert "delay: 0.001" in (tmp_path / "i" / "sensor.yaml").read_text()
+
+
+# --------------------------------------------------------------- 5. the same log twice
+
+def test_the_same_log_twice_is_refused(smart3_log, tmp_path, capsys):
+    """The same path twice, or two paths with the same bytes: stacked twice, the standard
+    deviations shrank by sqrt(2). Refused, naming both; nothing written."""
+    import shutil
+
+    from forcectrl.cli.commands import main
+    from forcectrl.identification.excitation import write_csv
+
+    _, ex, tau = smart3_log
+    a = tmp_path / "a.csv"
+    write_csv(a, ["t", "q1", "q2", "q3", "tau1", "tau2", "tau3"], [ex.t, ex.q, tau])
+    b = tmp_path / "copy.csv"
+    shutil.copyfile(a, b)
+    for logs in ([a, a], [a, b]):
+        out = tmp_path / "out"
+        assert main(["identify", "smart3", *map(str, logs), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "the same samples as" in err and str(logs[0]) in err and "give it once" in err
+        assert not out.exists()

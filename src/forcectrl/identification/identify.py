@@ -64,6 +64,7 @@ True
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 import warnings
@@ -881,13 +882,29 @@ def _read_logs(model: RobotModel, logs: Log | str | Path | list) -> tuple[list[L
     if not items:
         raise LogError("no log given")
     out, clocks = [], []
+    seen: dict[str, str] = {}
     for item in items:
         log = item if isinstance(item, Log) else read_log(item, model.n)
         check_log(log, model.n, even=False)
+        key = _log_digest(log)
+        if key in seen:
+            raise LogError(f"{log.source}: the same samples as {seen[key]} (the same file "
+                           f"given twice, or a copy of it): stacked twice, a log makes the "
+                           f"standard deviations sqrt(2) too small; give it once")
+        seen[key] = log.source
         even, clock = regularize(log)
         out.append(even)
         clocks.append({"log": log.source, **clock})
     return out, clocks
+
+
+def _log_digest(log: Log) -> str:
+    """The sha256 of a log's samples (t, q, tau and the rates it holds), whatever file or
+    name they came from."""
+    h = hashlib.sha256()
+    for a in (log.t, log.q, log.tau, log.qd, log.qdd):
+        h.update(b"-" if a is None else np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()
 
 
 def _calibrated(log: Log, sensor: Sensor) -> Log:
