@@ -277,3 +277,42 @@ def test_the_same_log_twice_is_refused(smart3_log, tmp_path, capsys):
         err = capsys.readouterr().err
         assert "the same samples as" in err and str(logs[0]) in err and "give it once" in err
         assert not out.exists()
+
+
+# ------------------------------------------------------- 6. pose's solutions on the circle
+
+def test_pose_lists_each_configuration_once_however_the_rotation_is_written():
+    """A joint without limits at +-pi: the same configuration was listed twice, and the
+    count depended on how the one rotation was written (0 or 2 pi). Compared on the circle,
+    no two solutions are one configuration, and 0 and 2 pi give the same solutions."""
+    from forcectrl import load_model
+    from forcectrl.closedloop.pose import find_poses
+
+    m = load_model("puma560")  # no joint limits
+    point = [0.5, 0.1, 0.3]
+
+    def circle(a, b):
+        d = (np.asarray(a) - np.asarray(b) + np.pi) % (2 * np.pi) - np.pi
+        return np.abs(d).max() < 1e-6
+
+    sets = [find_poses(m, point, rpy) for rpy in ([0, 0, 0], [2 * np.pi, 0, 0],
+                                                  [0, 2 * np.pi, -2 * np.pi])]
+    for found in sets:
+        for i, a in enumerate(found):
+            assert not any(circle(a.q, b.q) for b in found[i + 1:])
+    counts = {len(f) for f in sets}
+    assert len(counts) == 1
+    for a in sets[0]:
+        assert all(any(circle(a.q, b.q) for b in other) for other in sets[1:])
+
+
+def test_pose_seed_takes_expressions_of_pi(capsys):
+    """--seed took floats only, where --rpy took pi/2."""
+    from forcectrl.cli.commands import main
+
+    assert main(["pose", "puma560", "--point", "0.5", "0.1", "0.3", "--seed", "0", "-pi/2",
+                 "pi/4", "0", "pi/3", "0"]) == 0
+    assert "joint solutions of the point [0.5, 0.1, 0.3]" in capsys.readouterr().out
+    assert main(["pose", "puma560", "--point", "0.5", "0.1", "0.3", "--seed", "0", "-pi/2",
+                 "pi/x", "0", "0", "0"]) == 2
+    assert "pi/x" in capsys.readouterr().err

@@ -636,8 +636,9 @@ def _add_pose(sub: argparse._SubParsersAction) -> None:
                       help="tool point in the base frame, m")
     pose.add_argument("--rpy", nargs=3, type=angle_arg, metavar=("R", "P", "Y"),
                       help="tool frame, rad, R = Rz(Y) Ry(P) Rx(R) (default: position only)")
-    pose.add_argument("--seed", nargs="+", type=float, metavar="Q",
-                      help="an initial guess tried first (n joint values)")
+    pose.add_argument("--seed", nargs="+", type=angle_arg, metavar="Q",
+                      help="an initial guess tried first (n joint values; angles may be "
+                           "expressions of pi)")
     pose.add_argument("--max", type=_whole, default=8, help="solutions printed (default 8)")
     pose.set_defaults(func=_cmd_pose)
 

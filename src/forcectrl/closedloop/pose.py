@@ -169,6 +169,19 @@ def wrap_angles(model: RobotModel, q: Sequence[float]) -> np.ndarray:
     return out
 
 
+def _same_configuration(model: RobotModel, a: Sequence[float], b: Sequence[float],
+                        atol: float = 1e-6) -> bool:
+    """Whether two joint vectors are one configuration: within ``atol``, a revolute joint
+    without limits compared on the circle (its -pi and pi are one angle; one with limits
+    keeps its turns apart, since they are different places within its stops)."""
+    lo, hi, _ = _ranges(model)
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    revolute = np.array([j.get("type") != "prismatic" for j in model.manifest["chain"]["joints"]])
+    circle = revolute & ~(np.isfinite(lo) & np.isfinite(hi))
+    d[circle] = (d[circle] + np.pi) % (2 * np.pi) - np.pi
+    return bool(np.all(np.abs(d) <= atol))
+
+
 def _solution(model: RobotModel, q: np.ndarray, seed: np.ndarray, task: str) -> PoseSolution:
     lo, hi, _ = _ranges(model)
     J = task_jacobian(model, q, task)
@@ -221,7 +234,7 @@ def find_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float] |
             q = wrap_angles(model, inverse_kinematics(model, target, s, R_d, orientation=task))
         except ValueError:
             continue
-        if any(np.allclose(q, f.q, atol=1e-6) for f in found):
+        if any(_same_configuration(model, q, f.q) for f in found):
             continue
         found.append(_solution(model, q, s, task))
     redundant = model.n > task_dimension(task)
