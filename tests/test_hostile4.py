@@ -313,6 +313,7 @@ def test_pose_seed_takes_expressions_of_pi(capsys):
     assert main(["pose", "puma560", "--point", "0.5", "0.1", "0.3", "--seed", "0", "-pi/2",
                  "pi/4", "0", "pi/3", "0"]) == 0
     assert "joint solutions of the point [0.5, 0.1, 0.3]" in capsys.readouterr().out
-    assert main(["pose", "puma560", "--point", "0.5", "0.1", "0.3", "--seed", "0", "-pi/2",
-                 "pi/x", "0", "0", "0"]) == 2
-    assert "pi/x" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # refused by the argument parser, naming it
+        main(["pose", "puma560", "--point", "0.5", "0.1", "0.3", "--seed", "0", "-pi/2",
+              "pi/x", "0", "0", "0"])
+    assert exc.value.code == 2 and "pi/x" in capsys.readouterr().err
