@@ -81,8 +81,9 @@ def angle_arg(text: str) -> float:
         try:
             x = eval_expr(text)
         except ValueError as exc:
-            raise argparse.ArgumentTypeError(f"not an angle (a number of radians or an "
-                                             f"expression of pi such as pi/2): {exc}") from None
+            raise argparse.ArgumentTypeError(f"{text[:80]!r} is not an angle (a number of "
+                                             f"radians or an expression of pi such as "
+                                             f"pi/2): {exc}") from None
     return x
 
 
