@@ -512,7 +512,25 @@ def _check_joint(rd: _Reader, el: Any, where: str, links: dict[str, Any]) -> dic
         for attr in attrs:
             if sub is not None and sub.get(attr) is not None:
                 rd.floats(sub, attr, f"{where} <{tag}>", 1)
+    if jtype in _MOVING and el.find("limit") is not None:
+        _check_limit(rd, el.find("limit"), f"{where} <limit>", jtype)
     return ends
+
+
+def _check_limit(rd: _Reader, lim: Any, where: str, jtype: str) -> None:
+    """A moving joint's <limit>, as a DH spec's ``limits``: lower <= upper, and velocity and
+    effort not negative (0, which URDF writers put for "not given", means no limit)."""
+    def value(attr: str) -> float | None:
+        return rd.floats(lim, attr, where, 1)[0] if lim.get(attr) is not None else None
+
+    lo, hi = value("lower"), value("upper")
+    if jtype != "continuous" and lo is not None and hi is not None and lo > hi:
+        raise rd.fail(where, f"lower={lo:g} must be <= upper={hi:g}: both stops would press "
+                             f"the joint")
+    for attr in ("velocity", "effort"):
+        v = value(attr)
+        if v is not None and v < 0:
+            raise rd.fail(where, f"{attr}={v:g} must be >= 0 (0: no {attr} limit)")
 
 
 def _read_tree(rd: _Reader, root: Any, inertia_check: str) -> _Tree:
@@ -593,6 +611,8 @@ def _joint_limits(yj: Any, jtype: str) -> dict[str, float] | None:
         return None
     lim = {k: float(v) for k in ("lower", "upper", "velocity", "effort")
            if (v := getattr(yj.limit, k)) is not None}
+    # a velocity or effort of 0 is URDF writers' "not given" (the format requires both)
+    lim = {k: v for k, v in lim.items() if k in ("lower", "upper") or v > 0}
     if jtype == "continuous":
         lim = {k: v for k, v in lim.items() if k in ("velocity", "effort")}
     return lim or None

@@ -317,3 +317,44 @@ def test_pose_seed_takes_expressions_of_pi(capsys):
         main(["pose", "puma560", "--point", "0.5", "0.1", "0.3", "--seed", "0", "-pi/2",
               "pi/x", "0", "0", "0"])
     assert exc.value.code == 2 and "pi/x" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------ 7. a URDF's <limit>
+
+@pytest.mark.parametrize("old, new, reason", [
+    ('lower="-6.28318530718" upper="6.28318530718"', 'lower="1" upper="-1"',
+     "lower=1 must be <= upper=-1"),
+    ('effort="150.0"', 'effort="-150.0"', "effort=-150 must be >= 0"),
+    ('velocity="3.15"', 'velocity="-3.15"', "velocity=-3.15 must be >= 0"),
+])
+def test_a_urdf_limit_that_a_dh_spec_refuses_is_refused(tmp_path, capsys, old, new, reason):
+    """lower > upper made simulate run with both stops pressing the joint; a negative
+    velocity or effort made excite leave its limits and simulate end in 'math domain
+    error'. Refused as a DH spec's limits are, naming the joint."""
+    from modelgen.cli import main as modelgen_main
+
+    text = (REPO / "modelgen" / "robots" / "ur5.urdf").read_text()
+    assert old in text
+    f = tmp_path / "arm.urdf"
+    f.write_text(text.replace(old, new, 1))
+    assert modelgen_main(["generate", str(f), "--tip", "tool0", "--out",
+                          str(tmp_path / "arm")]) == 2
+    err = capsys.readouterr().err
+    assert "joint 'shoulder_pan_joint' <limit>" in err and reason in err, err
+    assert not (tmp_path / "arm").exists()
+
+
+def test_a_urdf_limit_of_zero_is_no_limit(tmp_path):
+    """effort="0" velocity="0", which URDF writers put for "not given": no limit (not a
+    limit of 0 that every sample leaves)."""
+    from forcectrl import load_model
+    from modelgen.cli import main as modelgen_main
+
+    text = (REPO / "modelgen" / "robots" / "ur5.urdf").read_text()
+    f = tmp_path / "arm.urdf"
+    f.write_text(text.replace('effort="150.0"', 'effort="0"', 1).replace(
+        'velocity="3.15"', 'velocity="0"', 1))
+    assert modelgen_main(["generate", str(f), "--tip", "tool0", "--out",
+                          str(tmp_path / "arm")]) == 0
+    lim = load_model(tmp_path / "arm").joint_limits["shoulder_pan_joint"]
+    assert "effort" not in lim and "velocity" not in lim and lim["lower"] < lim["upper"]
