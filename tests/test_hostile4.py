@@ -358,3 +358,37 @@ def test_a_urdf_limit_of_zero_is_no_limit(tmp_path):
                           str(tmp_path / "arm")]) == 0
     lim = load_model(tmp_path / "arm").joint_limits["shoulder_pan_joint"]
     assert "effort" not in lim and "velocity" not in lim and lim["lower"] < lim["upper"]
+
+
+# ------------------------------------------------------ 8. a start outside the stops
+
+def test_a_start_outside_a_joints_stops_is_refused(tmp_path, capsys):
+    """smart3 with joint 2 limited to +-0.5 rad, the paper's start at q2 = 0.895: the stop
+    threw the arm at t = 0 and the tool never reached the plane. Refused at validation,
+    naming the joint and its limits, as a start behind the plane is."""
+    from forcectrl.cli.commands import main
+    from tests.conftest import smart3_variant
+
+    def limit(doc):
+        doc["joints"][1]["limits"] = {"lower": -0.5, "upper": 0.5}
+
+    sc = smart3_variant(tmp_path, "smart3_tight", limit, 1.0)
+    out = tmp_path / "out"
+    assert main(["simulate", str(sc), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "start: " in err and "j2 at 0.8947" in err and "[-0.5, 0.5]" in err, err
+    assert not out.exists()
+    # without the stops the start is the user's to choose
+    assert main(["simulate", str(sc), "--set", "plant.joint_stops=false", "--out",
+                 str(out), "--quiet"]) == 0
+
+
+def test_joint_stops_on_an_arm_without_limits_is_refused(capsys, tmp_path):
+    """plant.joint_stops: true on an arm without position limits did nothing, silently."""
+    from forcectrl.cli.commands import main
+
+    out = tmp_path / "out"
+    assert main(["simulate", "paper_adaptive", "--set", "plant.joint_stops=true", "--out",
+                 str(out)]) == 2
+    assert "plant.joint_stops: true, but" in capsys.readouterr().err
+    assert not out.exists()

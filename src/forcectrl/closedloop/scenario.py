@@ -42,7 +42,7 @@ from forcectrl.closedloop.dynamics import (
     parameter_metric,
 )
 from forcectrl.closedloop.environment import CompliantPlane, ContactFriction
-from forcectrl.closedloop.pose import best_pose, inverse_kinematics, task_jacobian
+from forcectrl.closedloop.pose import best_pose, inverse_kinematics, task_jacobian, wrap_angles
 from forcectrl.closedloop.references import ForceTeeth, LinearMotion
 from forcectrl.io.exprs import eval_expr
 from forcectrl.io.safeyaml import MAX_DEPTH, YamlError, load_yaml, read_limited, show
@@ -532,6 +532,12 @@ def _start_configuration(model: RobotModel, start: tuple, seed: tuple | None,
         R_d = rpy_matrix(rpy) if rpy is not None else None
         q0 = inverse_kinematics(model, np.array(start), np.array(seed), R_d,
                                 orientation=orientation)
+        # a revolute joint found a whole turn outside its limits is the same place within
+        # them (a joint within its limits is left as found)
+        wrapped = wrap_angles(model, q0)
+        lo, hi = _limit_arrays(model)
+        outside = (q0 < lo) | (q0 > hi)
+        q0 = np.where(outside, wrapped, q0)
     else:
         best = best_pose(model, start, rpy, orientation=orientation)
         q0, seed = np.array(best.q), best.seed
@@ -539,6 +545,14 @@ def _start_configuration(model: RobotModel, start: tuple, seed: tuple | None,
         _STARTS.clear()
     _STARTS[key] = (model, q0, seed)
     return q0.copy(), seed
+
+
+def _limit_arrays(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint's lower and upper position limit (-inf, inf where none)."""
+    limits = model.joint_limits
+    lo = np.array([limits.get(j, {}).get("lower", -math.inf) for j in model.joint_names])
+    hi = np.array([limits.get(j, {}).get("upper", math.inf) for j in model.joint_names])
+    return lo.astype(float), hi.astype(float)
 
 
 def _robot_field(src: str, field: str, robot: Any) -> str:
@@ -1093,8 +1107,12 @@ def _joint_stops(src: str, doc: Any, top: Mapping, model: RobotModel,
     on = ps.get("joint_stops", bool(limited))
     if not isinstance(on, bool):
         raise ScenarioError(src, "plant.joint_stops", f"must be true or false, got {show(on)}")
-    if not on or not limited:
+    if on and not limited:
+        raise ScenarioError(src, "plant.joint_stops", f"true, but the plant's arm {arm.name} "
+                                                      f"has no position limits to stop at")
+    if not on:
         return ()
+    _check_start_within_stops(src, arm, limited, q0)
     scale = plant.inertia_scale if plant is not None else 1.0
     B, g = scale * arm.B(q0), arm.g(q0)
     out = []
@@ -1105,6 +1123,23 @@ def _joint_stops(src: str, doc: Any, top: Mapping, model: RobotModel,
         out.append(JointStop(i, float(lim.get("lower", -1e300)), float(lim.get("upper", 1e300)),
                              k, 2 * math.sqrt(k * float(B[i, i]))))
     return tuple(out)
+
+
+def _check_start_within_stops(src: str, arm: RobotModel, limited: list[int],
+                              q0: np.ndarray) -> None:
+    """A start configuration outside a joint's stops is refused: the stop would throw the
+    arm at t = 0 (2.8e4 N m on a 7-joint arm) before the task begins."""
+    limits = arm.joint_limits
+    for i in limited:
+        lim = limits[arm.joint_names[i]]
+        lo, hi = float(lim.get("lower", -math.inf)), float(lim.get("upper", math.inf))
+        if not lo <= q0[i] <= hi:
+            raise ScenarioError(src, "start", f"the start configuration puts joint "
+                                              f"{arm.joint_names[i]} at {q0[i]:.6g}, outside "
+                                              f"its limits [{lo:g}, {hi:g}]: its stop would "
+                                              f"throw the arm at t = 0; give start.seed near "
+                                              f"a solution within the limits (forcectrl pose "
+                                              f"lists them) or another start")
 
 
 def _model_efforts(src: str, arm: RobotModel) -> tuple[float, ...]:
