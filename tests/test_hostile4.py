@@ -392,3 +392,71 @@ def test_joint_stops_on_an_arm_without_limits_is_refused(capsys, tmp_path):
                  str(out)]) == 2
     assert "plant.joint_stops: true, but" in capsys.readouterr().err
     assert not out.exists()
+
+
+# ----------------------------------------------------------- 9-10. the sensor file
+
+@pytest.fixture()
+def sensor_case(smart3_log, tmp_path):
+    """A log of smart3 with offsets, and its sensor.yaml from identify."""
+    from forcectrl.cli.commands import main
+    from forcectrl.identification.excitation import write_csv
+
+    _, ex, tau = smart3_log
+    log = tmp_path / "log.csv"
+    write_csv(log, ["t", "q1", "q2", "q3", "tau1", "tau2", "tau3"],
+              [ex.t, ex.q, tau + np.array([0.3, -0.2, 0.05])])
+    assert main(["identify", "smart3", str(log), "--method", "ols", "--out",
+                 str(tmp_path / "first"), "--quiet"]) == 0
+    return log, tmp_path / "first" / "sensor.yaml"
+
+
+@pytest.mark.parametrize("extra, named", [(["--delay", "0"], "--delay"),
+                                          (["--offsets"], "--offsets/--no-offsets"),
+                                          (["--no-offsets"], "--offsets/--no-offsets")])
+def test_sensor_beside_a_contradicting_option_is_refused(sensor_case, tmp_path, capsys,
+                                                         extra, named):
+    """--sensor won silently over --delay 0 and --offsets: refused, naming both."""
+    from forcectrl.cli.commands import main
+
+    log, sensor = sensor_case
+    capsys.readouterr()
+    assert main(["identify", "smart3", str(log), "--sensor", str(sensor), *extra, "--out",
+                 str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "the sensor file gives the delay and the offsets" in err and named in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_sensor_yaml_of_another_robot_or_a_missing_joint_is_refused(sensor_case, tmp_path,
+                                                                    capsys):
+    """robot: was never read, and a joint missing from offsets: became 0."""
+    from forcectrl.cli.commands import main
+
+    log, sensor = sensor_case
+    text = sensor.read_text()
+    for bad, reason in ((text.replace("robot: smart3", "robot: puma560"),
+                         "robot: the calibration of 'puma560', not of 'smart3'"),
+                        ("\n".join(ln for ln in text.splitlines() if "j3:" not in ln),
+                         "offsets: joint 'j3' is missing")):
+        f = tmp_path / "bad.yaml"
+        f.write_text(bad)
+        capsys.readouterr()
+        assert main(["identify", "smart3", str(log), "--sensor", str(f), "--out",
+                     str(tmp_path / "x")]) == 2
+        assert reason in capsys.readouterr().err
+
+
+def test_report_says_which_offsets_the_sensor_applied(sensor_case, tmp_path):
+    from forcectrl.cli.commands import main
+
+    log, sensor = sensor_case
+    assert main(["identify", "smart3", str(log), "--sensor", str(sensor), "--method", "ols",
+                 "--out", str(tmp_path / "s"), "--quiet"]) == 0
+    given = json.loads((tmp_path / "s" / "report.json").read_text())["sensor"]["given"]
+    assert given["file"] == str(sensor)
+    from forcectrl.identification.sensor import read_sensor
+
+    applied = read_sensor(sensor, ["j1", "j2", "j3"])
+    assert [given["offsets"][j] for j in ("j1", "j2", "j3")] == list(applied.offsets)
+    assert given["offsets"]["j1"] == pytest.approx(0.3, abs=0.01)  # the log's own offset

@@ -212,13 +212,26 @@ _GENERALISE = 1.5
 _SPREAD = 1.1
 
 
+def _sensor_conflicts(args: argparse.Namespace) -> None:
+    """--sensor gives the delay and the offsets: --delay and --offsets/--no-offsets beside it
+    contradict it (it used to win silently)."""
+    given = [flag for flag, v in (("--delay", args.delay), ("--offsets/--no-offsets",
+                                                            args.offsets)) if v is not None]
+    if args.sensor and given:
+        raise LogError(f"--sensor {args.sensor}: the sensor file gives the delay and the "
+                       f"offsets, and {' and '.join(given)} contradict"
+                       f"{'s' if len(given) == 1 else ''} it: give one or the other")
+
+
 def _cmd_identify(args: argparse.Namespace) -> int:
+    _sensor_conflicts(args)
     m = load_model(args.robot)
     method = args.method
+    delay = 0.0 if args.delay is None else args.delay
     opts = IdentifyOptions(method=method if method != "all" else "lmi", cutoff=args.cutoff,
-                           margin=args.margin, offsets=args.offsets, delay=args.delay)
+                           margin=args.margin, offsets=args.offsets is not False, delay=delay)
     opts.check()
-    sensor = read_sensor(args.sensor, m.joint_names) if args.sensor else None
+    sensor = read_sensor(args.sensor, m.joint_names, m.name) if args.sensor else None
     logs = [_side(m, read_log(p, m.n, args.rate), args.side) for p in args.log]
     val = [_side(m, read_log(p, m.n, args.rate), args.side) for p in args.validate or []]
     names = ["identified.yaml", "report.json", "report.md", "torques.png"]
@@ -246,13 +259,17 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     elif method == "lmi":
         res = dataclasses.replace(res, estimates={})
     v = _validations(m, res, val, opts, list(args.validate), sensor) if val else None
-    res.warnings.extend(_trust(res, v, method, args.delay))
+    res.warnings.extend(_trust(res, v, method, delay))
     for w in res.warnings:
         print(f"forcectrl: warning: {w}", file=sys.stderr)
     if v is not None:
         res.data["validation"] = v
     files = identified_files(m, np.asarray(theta), ", ".join(args.log), method)
     rep = report(m, res, list(args.log))
+    if sensor is not None:  # what was taken off the torques, and from where
+        rep["sensor"]["given"] = {"file": args.sensor, "delay": sensor.delay,
+                                  "offsets": dict(zip(sensor.joints, sensor.offsets,
+                                                      strict=True))}
     if method == "all":
         rep["methods"] = _methods_block(m, res, v)
         rep["chosen"] = _chosen(v)
@@ -405,11 +422,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     idf.add_argument("--cutoff", type=_hz, help="low-pass cutoff of q and tau, Hz (default "
                                                 "10 x the excitation's band, 1 ... "
                                                 "min(20, rate / 5))")
-    idf.add_argument("--offsets", action=argparse.BooleanOptionalAction, default=True,
-                     help="estimate a constant torque offset per joint (default: on)")
-    idf.add_argument("--delay", type=_delay_arg, default=0.0, metavar="auto|SECONDS",
+    idf.add_argument("--offsets", action=argparse.BooleanOptionalAction, default=None,
+                     help="estimate a constant torque offset per joint (default: on; not "
+                          "with --sensor)")
+    idf.add_argument("--delay", type=_delay_arg, default=None, metavar="auto|SECONDS",
                      help="the states' lag behind the torques, s, or auto: scanned over "
-                          "+-20 ms for the least residual (default 0)")
+                          "+-20 ms for the least residual (default 0; not with --sensor)")
     idf.add_argument("--sensor", metavar="SENSOR_YAML",
                      help="a known calibration (sensor.yaml of an earlier identify): its "
                           "offsets and delay are applied, none estimated")

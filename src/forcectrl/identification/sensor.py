@@ -63,14 +63,15 @@ def sensor_yaml(sensor: Sensor, robot: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def read_sensor_text(text: str | bytes, joints: Sequence[str], source: str) -> Sensor:
-    """Parse ``sensor.yaml`` for the joints ``joints``.
+def read_sensor_text(text: str | bytes, joints: Sequence[str], source: str,
+                     robot: str | None = None) -> Sensor:
+    """Parse ``sensor.yaml`` for the joints ``joints`` (of the model named ``robot``).
 
     Raises
     ------
     LogError
-        Not a mapping, unknown keys, a joint missing or unknown, a value not a finite
-        number or out of range.
+        Not a mapping, unknown keys, a ``robot:`` that is not ``robot``, a joint missing or
+        unknown, a value not a finite number or out of range.
     """
     try:
         doc = load_yaml(text)
@@ -80,6 +81,9 @@ def read_sensor_text(text: str | bytes, joints: Sequence[str], source: str) -> S
         extra = sorted(set(doc) - {"robot", "offsets", "delay"}) if isinstance(doc, dict) else []
         raise LogError(f"{source}: expected a mapping of robot, offsets and delay"
                        + (f", got {', '.join(map(str, extra))}" if extra else ""))
+    if robot is not None and "robot" in doc and str(doc["robot"]) != robot:
+        raise LogError(f"{source}: robot: the calibration of {str(doc['robot'])[:80]!r}, "
+                       f"not of {robot!r}: another arm's sensor")
     offs = doc.get("offsets", {})
     if not isinstance(offs, dict):
         raise LogError(f"{source}: offsets must map joint names to numbers")
@@ -95,6 +99,10 @@ def read_sensor_text(text: str | bytes, joints: Sequence[str], source: str) -> S
             raise LogError(f"{source}: offsets.{j} must be a finite number of at most "
                            f"{_MAX_OFFSET:g}, got {v!r}")
         values.append(float(v))
+    missing = [j for j in joints if j not in offs]
+    if "offsets" in doc and missing:
+        raise LogError(f"{source}: offsets: joint {missing[0]!r} is missing (a calibration "
+                       f"lists every joint, 0 where the sensor has none)")
     d = doc.get("delay", 0.0)
     if isinstance(d, bool) or not isinstance(d, int | float) or not math.isfinite(d) \
             or abs(d) > MAX_DELAY:
@@ -103,7 +111,8 @@ def read_sensor_text(text: str | bytes, joints: Sequence[str], source: str) -> S
     return Sensor(tuple(joints), tuple(values), float(d))
 
 
-def read_sensor(path: str | os.PathLike, joints: Sequence[str]) -> Sensor:
+def read_sensor(path: str | os.PathLike, joints: Sequence[str],
+                robot: str | None = None) -> Sensor:
     """Read ``sensor.yaml`` (:func:`read_sensor_text`)."""
     try:
         data = read_limited(path)
@@ -111,4 +120,4 @@ def read_sensor(path: str | os.PathLike, joints: Sequence[str]) -> Sensor:
         raise LogError(f"{path}: {exc}") from None
     except OSError as exc:
         raise LogError(f"{path}: cannot be read ({exc.strerror or exc})") from None
-    return read_sensor_text(data, joints, str(path))
+    return read_sensor_text(data, joints, str(path), robot)
