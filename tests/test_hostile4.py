@@ -460,3 +460,27 @@ def test_report_says_which_offsets_the_sensor_applied(sensor_case, tmp_path):
     applied = read_sensor(sensor, ["j1", "j2", "j3"])
     assert [given["offsets"][j] for j in ("j1", "j2", "j3")] == list(applied.offsets)
     assert given["offsets"]["j1"] == pytest.approx(0.3, abs=0.01)  # the log's own offset
+
+
+# --------------------------------------------------------------- 11. a dropped row
+
+@pytest.mark.parametrize("dropped, rounded", [([5000], False), ([100, 5000, 7000], False),
+                                              ([2000, 2001, 4000, 6000, 9000], False),
+                                              ([5000], True)])
+def test_a_log_with_dropped_rows_is_read(smart3_log, tmp_path, dropped, rounded):
+    """A 1-kHz log with one (two, three, five) dropped rows, or stamps rounded to whole ms:
+    refused with 'tau is not finite at sample 9999' (the resampling grid ended 1e-14 past
+    the last stamp). It is read, resampled, and identifies as the whole log does."""
+    from forcectrl.identification.identify import IdentifyOptions, Log, identify
+
+    m, ex, tau = smart3_log
+    keep = np.setdiff1d(np.arange(ex.t.size), dropped)
+    t = ex.t[keep] * 1.0000001 if not rounded else np.round(ex.t[keep] * 1e3) / 1e3
+    log = Log(t, ex.q[keep], tau[keep], None, None, "dropped.csv")
+    res = identify(m, log, method="ols", check_realisable=False,
+                   options=IdentifyOptions(offsets=False))
+    full = identify(m, Log(ex.t, ex.q, tau, None, None, "whole.csv"), method="ols",
+                    check_realisable=False, options=IdentifyOptions(offsets=False))
+    assert res.clocks[0]["resampled"]
+    np.testing.assert_allclose(res.beta, full.beta, rtol=0,
+                               atol=1e-3 * np.abs(full.beta).max())

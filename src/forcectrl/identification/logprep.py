@@ -147,6 +147,9 @@ def regularize(log: Log) -> tuple[Log, dict[str, Any]]:
     if np.max(np.abs(dt - h)) <= _EVEN * h:
         return kept, clock
     grid = kept.t[0] + h * np.arange(int(np.floor((kept.t[-1] - kept.t[0]) / h + 1e-9)) + 1)
+    # the last point may land a rounding (1e-14 s) past the last stamp, where the
+    # interpolants return NaN: a log with one dropped row was refused as "not finite"
+    grid = np.minimum(grid, kept.t[-1])
 
     def smooth(x: np.ndarray) -> np.ndarray:  # q: C2, accurate where it is smooth
         return scipy.interpolate.CubicSpline(kept.t, x, axis=0)(grid)
