@@ -484,3 +484,34 @@ def test_a_log_with_dropped_rows_is_read(smart3_log, tmp_path, dropped, rounded)
     assert res.clocks[0]["resampled"]
     np.testing.assert_allclose(res.beta, full.beta, rtol=0,
                                atol=1e-3 * np.abs(full.beta).max())
+
+
+# ------------------------------------------------------------ 12. the old module paths
+
+def test_importing_an_old_path_leaves_the_public_function(tmp_path):
+    """``import forcectrl.identify`` made forcectrl.identify the old module for the whole
+    process, and forcectrl.identify(...) then raised TypeError. In a fresh process: the
+    alias is in sys.modules only, the public name stays the function, and the warning names
+    the release that removes the old path."""
+    import subprocess
+    import sys
+
+    code = ("import warnings, sys\n"
+            "warnings.simplefilter('error', DeprecationWarning)\n"
+            "import forcectrl\n"
+            "f = forcectrl.identify\n"
+            "try:\n"
+            "    import forcectrl.identify\n"
+            "except DeprecationWarning as w:\n"
+            "    print('warned:', w)\n"
+            "warnings.simplefilter('ignore', DeprecationWarning)\n"
+            "import forcectrl.identify\n"
+            "from forcectrl.identify import IdentifyOptions\n"
+            "assert forcectrl.identify is f and callable(forcectrl.identify)\n"
+            "assert sys.modules['forcectrl.identify'] is "
+            "sys.modules['forcectrl.identification.identify']\n"
+            "print('ok', IdentifyOptions.__name__)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=False, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "removed in forcectrl 0.2.0" in out.stdout and "ok IdentifyOptions" in out.stdout

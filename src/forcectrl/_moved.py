@@ -2,10 +2,13 @@
 
 ``import forcectrl.scenario`` (and ``from forcectrl.scenario import ...``) still works: the
 finder below imports the module's new home (``forcectrl.closedloop.scenario``), warns with
-a ``DeprecationWarning`` naming it, and makes the old name the same module object (so a
-monkeypatch through either name reaches the same code). ``forcectrl.model``,
+a ``DeprecationWarning`` naming it and the release that removes it (:data:`REMOVED_IN`),
+and makes the old name the same module object in ``sys.modules`` (so a monkeypatch through
+either name reaches the same code). The alias lives in ``sys.modules`` only: the package's
+own public names stay what they are (``import forcectrl.identify`` once replaced the
+function ``forcectrl.identify`` with the module for the whole process). ``forcectrl.model``,
 ``forcectrl.closedloop`` and ``forcectrl.cli`` are packages now and keep the old modules'
-public names. The old paths go in the next release.
+public names. The old paths go in release 0.2.0.
 """
 
 from __future__ import annotations
@@ -17,7 +20,10 @@ import sys
 import warnings
 from types import ModuleType
 
-__all__ = ["MOVED", "install"]
+__all__ = ["MOVED", "REMOVED_IN", "install"]
+
+#: the release that removes the old paths
+REMOVED_IN = "0.2.0"
 
 #: old module -> where it lives now
 MOVED = {
@@ -62,8 +68,8 @@ class _Alias(importlib.abc.Loader):
         self.new = new
 
     def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType:
-        warnings.warn(f"{spec.name} moved to {self.new}; the old path goes in the next "
-                      f"release", DeprecationWarning, stacklevel=2)
+        warnings.warn(f"{spec.name} moved to {self.new}; the old path is removed in "
+                      f"forcectrl {REMOVED_IN}", DeprecationWarning, stacklevel=2)
         module = importlib.import_module(self.new)
         sys.modules[spec.name] = module
         return module
@@ -80,7 +86,23 @@ class _Finder(importlib.abc.MetaPathFinder):
         return importlib.machinery.ModuleSpec(fullname, _Alias(new))
 
 
+class _Package(ModuleType):
+    """The ``forcectrl`` package's type: the import system binds a submodule it loads as an
+    attribute of its package; an old path's alias must not replace a public name there."""
+
+    def __setattr__(self, name: str, value: object) -> None:
+        old = self.__dict__.get(name)
+        if (isinstance(value, ModuleType) and f"{self.__name__}.{name}" in MOVED
+                and old is not None and not isinstance(old, ModuleType)):
+            return
+        super().__setattr__(name, value)
+
+
 def install() -> None:
-    """Put the finder of the old paths on ``sys.meta_path`` (once)."""
+    """Put the finder of the old paths on ``sys.meta_path`` (once), and keep the package's
+    public names from being replaced by their aliases."""
+    package = sys.modules.get("forcectrl")
+    if package is not None and type(package) is ModuleType:
+        package.__class__ = _Package
     if not any(isinstance(f, _Finder) for f in sys.meta_path):
         sys.meta_path.append(_Finder())
