@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -515,3 +516,59 @@ def test_importing_an_old_path_leaves_the_public_function(tmp_path):
                          check=False, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert "removed in forcectrl 0.2.0" in out.stdout and "ok IdentifyOptions" in out.stdout
+
+
+# ------------------------------------------------- 13. overrides keep the file's folder
+
+@pytest.fixture()
+def relative_case(tmp_path):
+    """A scenario folder holding a copy of smart3's generated model and a scenario naming it
+    by a relative path (robot and plant.robot), run from another folder."""
+    import shutil
+
+    folder = tmp_path / "study"
+    folder.mkdir()
+    shutil.copytree(REPO / "generated" / "smart3", folder / "models" / "smart3")
+    doc = _doc("paper_adaptive", **{"simulation.duration": 0.2})
+    doc["robot"] = "models/smart3"
+    doc["plant"] = {"robot": "./models/smart3", "friction_scale": 1.0}
+    (folder / "sc.yaml").write_text(yaml.safe_dump(doc))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    return folder / "sc.yaml", elsewhere
+
+
+def test_overrides_keep_a_relative_robot_path_the_files(relative_case, monkeypatch,
+                                                        capsys):
+    """With any --set (and in a sweep, and from Python) the relative robot: and
+    plant.robot: paths were read from the current folder, and the source became
+    '<file> (with overrides)', which is not a file."""
+    from forcectrl.cli.commands import main
+
+    sc, elsewhere = relative_case
+    monkeypatch.chdir(elsewhere)
+    folder = (sc.parent / "models" / "smart3").resolve()
+    for s in (load_scenario(sc, {"gamma": 5e-5}), load_scenario(sc).with_overrides(gamma=5e-5),
+              load_scenario(sc, {"gamma": 5e-5}).with_overrides(kP=2000)):
+        assert Path(s.robot) == folder and Path(s.plant.robot) == folder
+        assert s.source == str(sc)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert simulate(sc, gamma=5e-5).metrics["force_min"] is not None
+    assert main(["simulate", str(sc), "--set", "gamma=5e-5", "--out", "o", "--quiet"]) == 0
+    assert main(["sweep", str(sc), "--vary", "gamma=4e-5,5e-5", "--out", "w",
+                 "--quiet"]) == 0
+    capsys.readouterr()
+
+
+def test_an_override_path_is_the_callers(relative_case, monkeypatch):
+    """A relative path given as an override is where the caller is (the command line's
+    folder), not the file's."""
+    import shutil
+
+    sc, elsewhere = relative_case
+    shutil.copytree(REPO / "generated" / "smart3", elsewhere / "mine" / "smart3")
+    monkeypatch.chdir(elsewhere)
+    s = load_scenario(sc, {"plant.robot": "mine/smart3"})
+    assert Path(s.plant.robot) == (elsewhere / "mine" / "smart3").resolve()
+    assert Path(s.robot) == (sc.parent / "models" / "smart3").resolve()

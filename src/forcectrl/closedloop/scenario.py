@@ -356,7 +356,7 @@ class Scenario:
             For an unknown key (the message lists the accepted names) or a value the YAML
             file could not have either.
         """
-        src = f"{self.source} (with overrides)"
+        src = self.source + _OVERRIDDEN
         return _parse_doc(apply_overrides(self.document, kw, src), src, self.name)
 
 
@@ -400,7 +400,9 @@ def override_path(key: str, source: str = "<overrides>") -> tuple[str, ...]:
 def apply_overrides(document: Any, overrides: Mapping[str, Any], source: str) -> Any:
     """A copy of a scenario document with every override set at its YAML path, creating the
     sections and mappings on the way, before anything is validated (so an override may add
-    a field the file lacks, such as ``controller.kN``).
+    a field the file lacks, such as ``controller.kN``). A relative folder path given for
+    ``robot`` or ``plant.robot`` here is the caller's (the current folder's); the file's own
+    stay relative to the file.
 
     Raises
     ------
@@ -422,7 +424,11 @@ def apply_overrides(document: Any, overrides: Mapping[str, Any], source: str) ->
                 raise ScenarioError(source, ".".join(path[:i + 1]),
                                     f"is {show(nxt)}, not a mapping, so {key} cannot be set")
             node = nxt
-        node[path[-1]] = _plain(value, source, str(key))
+        value = _plain(value, source, str(key))
+        if (tuple(path) in (("robot",), ("plant", "robot")) and isinstance(value, str)
+                and is_model_path(value) and not Path(value).is_absolute()):
+            value = str(Path(value).resolve())  # given here: relative to where it is given
+        node[path[-1]] = value
     return doc
 
 
@@ -555,14 +561,26 @@ def _limit_arrays(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
     return lo.astype(float), hi.astype(float)
 
 
+#: what a message's source says of a scenario edited by overrides
+_OVERRIDDEN = " (with overrides)"
+
+
+def _file_of(src: str) -> str:
+    """The scenario file of a message's source (``src`` less :data:`_OVERRIDDEN`): the
+    folder a relative path in it is read from, overrides or not."""
+    return src[:-len(_OVERRIDDEN)] if src.endswith(_OVERRIDDEN) else src
+
+
 def _robot_field(src: str, field: str, robot: Any) -> str:
     """A scenario's robot field (``robot``, ``plant.robot``): a name, or a folder path made
-    absolute relative to the scenario file."""
+    absolute relative to the scenario file (with overrides too: they edit the file's
+    document, whose paths stay the file's)."""
     problem = _robot_problem(robot)
     if problem:
         raise ScenarioError(src, field, f"{problem}, got {show(robot)}")
-    if is_model_path(robot) and not Path(robot).is_absolute() and Path(src).is_file():
-        robot = str((Path(src).parent / robot).resolve())  # relative to the scenario file
+    base = Path(_file_of(src))
+    if is_model_path(robot) and not Path(robot).is_absolute() and base.is_file():
+        robot = str((base.parent / robot).resolve())  # relative to the scenario file
     return robot
 
 
@@ -913,7 +931,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     dyn = _dynamics(src, c_s, model, q0) if "dynamics" in c_s else None
     if dyn is not None:
         _check_log_size(src, duration / Ts, model.n, dynamics=True)
-    return Scenario(name, src, robot, env, orientation, start,
+    return Scenario(name, _file_of(src), robot, env, orientation, start,
                     None if rpy is None else tuple(rpy), seed, tuple(q0.tolist()), motion,
                     force, thr, gains, max_cond, Ts, sub, integrator, duration, plant,
                     copy.deepcopy(dict(doc)), given, axes, posture, stops, dyn)
@@ -1185,7 +1203,7 @@ def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
     if not overrides:
         return parse_scenario(raw, str(p), p.stem)
     doc = _document(raw, str(p))
-    src = f"{p} (with overrides)"
+    src = f"{p}{_OVERRIDDEN}"
     return _parse_doc(apply_overrides(doc, overrides, src), src, p.stem)
 
 
