@@ -572,3 +572,30 @@ def test_an_override_path_is_the_callers(relative_case, monkeypatch):
     s = load_scenario(sc, {"plant.robot": "mine/smart3"})
     assert Path(s.plant.robot) == (elsewhere / "mine" / "smart3").resolve()
     assert Path(s.robot) == (sc.parent / "models" / "smart3").resolve()
+
+
+# ------------------------------------------------------ 14. a sweep of invalid runs
+
+def test_a_sweep_whose_every_run_is_invalid_fails_naming_the_first_reason(tmp_path, capsys):
+    """16 invalid runs printed '16 invalid' and a table of None, exit 0; the reason was
+    only in results.csv."""
+    from forcectrl.cli.commands import main
+
+    out = tmp_path / "w"
+    assert main(["sweep", "paper_adaptive", "--vary", "stiffness=-4:-1:4", "--vary",
+                 "gamma=1e-5,2e-5,3e-5,4e-5", "--set", "duration=0.1", "--out", str(out),
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "every one of the 16 runs is invalid" in err and "environment.stiffness" in err
+    assert not out.exists()
+
+
+def test_a_sweep_with_some_invalid_runs_says_why(tmp_path, capsys):
+    from forcectrl.cli.commands import main
+
+    out = tmp_path / "w"
+    assert main(["sweep", "paper_adaptive", "--vary", "stiffness=-1,5000", "--set",
+                 "duration=0.1", "--out", str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "1 of 2 runs are invalid" in err and "environment.stiffness" in err
+    assert (out / "results.csv").is_file()

@@ -182,6 +182,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                        inputs=scenario_inputs(args.scenario, sc))
     df = sweep(sc, vary, mode=args.mode, workers=args.workers, scheduler=args.scheduler,
                progress=not args.quiet)
+    invalid = df[df["status"] == "invalid"]
+    if len(invalid) == len(df):
+        raise ScenarioError(sc.source, "--vary", f"every one of the {len(df)} runs is invalid "
+                                                 f"(nothing written); the first: "
+                                                 f"{invalid['message'].iloc[0]}")
+    if len(invalid):
+        print(f"forcectrl: warning: {len(invalid)} of {len(df)} runs are invalid (results.csv "
+              f"says why); the first: {invalid['message'].iloc[0]}", file=sys.stderr)
 
     def fill(tmp: Path) -> None:
         df.to_csv(tmp / "results.csv", index=False)
