@@ -53,12 +53,12 @@ def turned(doc: dict, phi: float) -> dict:
 
 
 def _numbers(metrics: dict, prefix: str = "") -> dict[str, float]:
-    """The metrics' numbers by dotted path (the start's seed and q, which turn with the
-    scenario, and the warnings' words left out)."""
+    """The metrics' numbers by dotted path (the records that turn with the scenario, the
+    start's seed and q and the prior normal, and the warnings' words left out)."""
     out: dict[str, float] = {}
     for k, v in metrics.items():
         path = f"{prefix}{k}"
-        if path in ("start", "warnings"):
+        if path in ("start", "warnings", "force_axes.normal0"):
             continue
         if isinstance(v, dict):
             out.update(_numbers(v, path + "."))
@@ -599,3 +599,34 @@ def test_a_sweep_with_some_invalid_runs_says_why(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "1 of 2 runs are invalid" in err and "environment.stiffness" in err
     assert (out / "results.csv").is_file()
+
+
+# ---------------------------------------------------- 15. the untold plane is untold
+
+def test_the_estimated_normals_prior_is_not_the_true_normal(tmp_path):
+    """controller.normal0 defaulted to environment.normal: a user testing an unknown plane
+    started from the answer. By default the prior is the direction opposite the desired
+    force (what the controller knows), recorded as such; a tilted plane's true normal is
+    not it."""
+    tilt = [math.sin(0.2), 0.0, math.cos(0.2)]
+    sc = load_scenario("paper_adaptive", {"controller.force_axes": "estimated",
+                                          "environment.normal": tilt})
+    assert sc.force_axes.normal0 == pytest.approx((0.0, 0.0, 1.0))  # -peak / |peak|
+    assert sc.force_axes.normal0_source == "desired force"
+    given = load_scenario("paper_adaptive", {"controller.force_axes": "estimated",
+                                             "controller.normal0": tilt})
+    assert given.force_axes.normal0 == pytest.approx(tilt)
+    assert given.force_axes.normal0_source == "given"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = simulate(sc, duration=0.05).metrics
+    assert m["force_axes"] == {"mode": "estimated", "normal0": [0.0, 0.0, 1.0],
+                               "normal0_source": "desired force"}
+
+
+def test_a_zero_desired_force_needs_a_prior_normal(tmp_path):
+    from forcectrl.closedloop.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"controller\.normal0: required"):
+        load_scenario("paper_adaptive", {"controller.force_axes": "estimated",
+                                         "force.peak": [0, 0, 0]})

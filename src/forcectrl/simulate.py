@@ -421,6 +421,9 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
     r.metrics["warnings"] = gain_warnings(sc)
     # where the run started: the inverse kinematics' seed (start.seed, or the one found)
     r.metrics["start"] = {"seed": list(sc.ik_seed), "q": list(sc.q0)}
+    if sc.force_axes.mode == "estimated":  # the prior the estimate started from, and whence
+        r.metrics["force_axes"] = {"mode": "estimated", "normal0": list(sc.force_axes.normal0),
+                                   "normal0_source": sc.force_axes.normal0_source}
     # how the plant was integrated (substeps chosen where the scenario gives none)
     r.metrics["integration"] = {"integrator": plant_integrator(sc), "substeps": sc.substeps,
                                 "substeps_given": sc.substeps_given}

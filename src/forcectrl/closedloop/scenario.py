@@ -203,6 +203,11 @@ class ForceAxes:
     compliance: float = 1e-4
     """``estimated``: the prior contact compliance theta0 (m/N); by default the law's own
     (theta0, 1 / k_hat), its standard deviation three times it."""
+    normal0_source: str = "environment"
+    """Where ``normal0`` came from: ``given`` (``controller.normal0``), ``desired force``
+    (``estimated`` without it: the direction opposite ``force.peak``, what the controller
+    knows; never the plane's true normal) or ``environment`` (``normal``: the scenario's
+    plane)."""
 
     def vector(self) -> list[float]:
         """Run-time parameters after the posture
@@ -701,8 +706,12 @@ _ESTIMATOR = {"memory": (2.0, 1e-6, 1e6, "s"), "tilt": (0.35, 1e-6, 1.5, "rad"),
               "direction_noise": (1e-2, 1e-9, 1.0, "rad"), "compliance": (None, 1e-15, 1.0, "m/N")}
 
 
-def _force_axes(src: str, c_s: Mapping, env: CompliantPlane, gains: Gains) -> ForceAxes:
-    """``controller.force_axes``, ``normal0`` and the normal estimator's settings."""
+def _force_axes(src: str, c_s: Mapping, env: CompliantPlane, gains: Gains,
+                force: ForceTeeth) -> ForceAxes:
+    """``controller.force_axes``, ``normal0`` and the normal estimator's settings. The
+    estimated normal's prior is what the controller knows: ``normal0`` as given, else the
+    direction opposite the desired force (the tool pushes along -n), never the plane's true
+    normal, which the controller is not told."""
     mode = c_s.get("force_axes", "all")
     if not isinstance(mode, str) or mode not in FORCE_AXES:
         raise ScenarioError(src, "controller.force_axes", f"must be one of "
@@ -714,8 +723,18 @@ def _force_axes(src: str, c_s: Mapping, env: CompliantPlane, gains: Gains) -> Fo
                 raise ScenarioError(src, f"controller.{k}", "applies to force_axes: "
                                                             "estimated only")
         return ForceAxes(mode, None if mode == "all" else env.normal)
-    normal0 = (_unit(src, "controller.normal0", c_s["normal0"]) if "normal0" in c_s
-               else env.normal)
+    if "normal0" in c_s:
+        normal0, origin = _unit(src, "controller.normal0", c_s["normal0"]), "given"
+    else:
+        peak = np.asarray(force.peak, dtype=float)
+        size = float(np.linalg.norm(peak))
+        if not size > 0:
+            raise ScenarioError(src, "controller.normal0", "required for force_axes: "
+                                                           "estimated when force.peak is "
+                                                           "zero (the prior normal is "
+                                                           "otherwise the direction "
+                                                           "opposite the desired force)")
+        normal0, origin = tuple(float(x) + 0.0 for x in -peak / size), "desired force"
     es = c_s.get("estimator", {})
     if not isinstance(es, Mapping) or set(es) - set(_ESTIMATOR):
         raise ScenarioError(src, "controller.estimator", f"expected a mapping of "
@@ -731,7 +750,7 @@ def _force_axes(src: str, c_s: Mapping, env: CompliantPlane, gains: Gains) -> Fo
         if not lo <= x <= hi:
             raise ScenarioError(src, field, f"must be {lo:g} ... {hi:g} {unit}, got {x:g}")
         got[k] = x
-    return ForceAxes(mode, normal0, **got)
+    return ForceAxes(mode, normal0, **got, normal0_source=origin)
 
 
 def _force(src: str, f_s: Mapping) -> tuple[ForceTeeth, float]:
@@ -899,7 +918,8 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     robot = _robot_field(src, "robot", top["robot"])
     env = _environment(src, env_s)
     gains = _gains(src, c_s)
-    axes = _force_axes(src, c_s, env, gains)
+    force, thr = _force(src, f_s)
+    axes = _force_axes(src, c_s, env, gains, force)
     task_s = _section(src, doc, "task") if "task" in top else {}
     rpy = _vec(src, "start.rpy", start_s["rpy"], kind="angle") if "rpy" in start_s else None
     max_cond = _num(src, "controller.max_condition", c_s.get("max_condition", 1e6),
@@ -910,7 +930,6 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
                                                              f"{MAX_CONDITION:g} J is singular "
                                                              f"in double precision), got "
                                                              f"{max_cond:g}")
-    force, thr = _force(src, f_s)
     Ts, duration, sub, given, integrator = _simulation(src, sim_s)
     start = _vec(src, "start.point", start_s["point"], kind="length")
     _check_start_outside(src, start, env, force, thr)
