@@ -630,3 +630,74 @@ def test_a_zero_desired_force_needs_a_prior_normal(tmp_path):
     with pytest.raises(ScenarioError, match=r"controller\.normal0: required"):
         load_scenario("paper_adaptive", {"controller.force_axes": "estimated",
                                          "force.peak": [0, 0, 0]})
+
+
+# ------------------------------------------------ 16. pose's first suggestion is usable
+
+@pytest.fixture(scope="module")
+def ur10(tmp_path_factory):
+    """The UR10 of example-robot-data, joint-limited (+-pi), as a new user generates it."""
+    from forcectrl import load_model
+    from modelgen.cli import main as modelgen_main
+    from tests.conftest import example_robot_data
+
+    out = tmp_path_factory.mktemp("ur10") / "ur10"
+    urdf = example_robot_data("ur_description/urdf/ur10_joint_limited_robot.urdf")
+    assert modelgen_main(["generate", str(urdf), "--tip", "tool0", "--out", str(out)]) == 0
+    return load_model(out)
+
+
+def test_pose_puts_no_link_below_a_urdf_arms_base_plane(ur10):
+    """The UR10's first suggestion put the elbow below the base plane (z = -0.03 m): the
+    solutions with a link below it come after every clear one, and say why."""
+    from forcectrl.closedloop.pose import find_poses
+
+    found = find_poses(ur10, [0.6, 0.2, 0.3], [np.pi, 0, 0])
+    clear = [f.clear for f in found]
+    assert clear[0] and clear == sorted(clear, reverse=True) and not all(clear)
+    assert all(np.asarray(ur10.frames(np.array(f.q)))[2:-1, 2].min() >= -1e-3
+               for f in found if f.clear)
+    assert all("below the base plane" in f.blocked for f in found if not f.clear)
+
+
+def test_pose_ranks_by_the_margin_kept_along_the_stroke(ur10, capsys):
+    """The best solution at the start (margin 1.42 rad) drives its wrist into a stop along
+    the stroke; ranked by the margin along the motion, the first keeps inside its limits all
+    the way, checked here by following the stroke with the inverse kinematics."""
+    from forcectrl.cli.commands import main
+    from forcectrl.closedloop.pose import Motion, _ranges, find_poses, inverse_kinematics
+
+    p0, dp = np.array([0.6, 0.2, 0.3]), np.array([-0.9, 0.7, 0.0])
+    stroke = Motion(tuple(tuple(p0 + s * dp) for s in np.linspace(0.1, 1.0, 10)))
+    alone = find_poses(ur10, p0, [np.pi, 0, 0])
+    along = find_poses(ur10, p0, [np.pi, 0, 0], motion=stroke)
+    assert alone[0].q != along[0].q
+    lo, hi, _ = _ranges(ur10)
+    R = rpy_matrix((np.pi, 0, 0))
+
+    def worst(q):
+        q, out = np.array(q), np.inf
+        for p in np.linspace(0, 1, 41)[1:]:
+            q = inverse_kinematics(ur10, p0 + p * dp, q, R, orientation="full")
+            out = min(out, float(np.min(np.minimum(q - lo, hi - q))))
+        return out
+
+    assert worst(alone[0].q) < 0 < worst(along[0].q)
+    assert main(["pose", str(ur10.folder), "--point", *map(str, p0), "--rpy", "pi", "0", "0",
+                 "--along", *map(str, dp)]) == 0
+    assert f"{along[0].q[0]:8.4f}" in capsys.readouterr().out.splitlines()[2]
+
+
+def test_a_seedless_start_takes_the_usable_solution(ur10, tmp_path):
+    """A scenario without start.seed takes the first usable solution for its stroke and
+    plane."""
+    doc = _doc("ur5_adaptive", **{"simulation.duration": 0.1})
+    doc["robot"] = str(ur10.folder)
+    del doc["start"]["seed"]
+    doc["start"]["point"], doc["motion"]["displacement"] = [0.6, 0.2, 0.35], [-0.9, 0.7, 0.0]
+    doc["start"]["rpy"] = [math.pi, 0, 0]
+    doc["environment"]["rest_point"] = [0, 0, 0.3]
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    sc = load_scenario(f)
+    assert np.asarray(ur10.frames(np.array(sc.q0)))[2:-1, 2].min() >= -1e-3

@@ -37,7 +37,10 @@ def test_a_seedless_scenario_finds_an_in_limit_start(tmp_path, name):
         lim = m.joint_limits.get(j, {})
         assert lim.get("lower", -np.inf) <= q <= lim.get("upper", np.inf), (j, q)
     # the best of the solutions the search found
-    found = find_poses(m, sc.start_point, sc.start_rpy)
+    from forcectrl.closedloop.scenario import task_motion
+
+    found = find_poses(m, sc.start_point, sc.start_rpy,
+                       motion=task_motion(sc.motion, sc.environment))
     assert tuple(q0) == found[0].q and len(sc.ik_seed) == m.n
 
 
@@ -104,8 +107,11 @@ def test_angles_are_reported_inside_the_limits_by_whole_turns():
     for f in find_poses(narrow, [0.4, 0.1, 0.3], [np.pi, 0, 0]):
         assert np.all(np.abs(f.q) <= np.pi) and f.within_limits
     found = find_poses(m, [0.4, 0.1, 0.3], [np.pi, 0, 0])
-    margins = [round(f.margin, 9) for f in found if f.within_limits]
-    assert margins == sorted(margins, reverse=True)
+    # the clear ones first (no link below the URDF arm's base plane), each set by margin
+    for clear in (True, False):
+        margins = [round(f.margin, 9) for f in found if f.within_limits and f.clear is clear]
+        assert margins == sorted(margins, reverse=True)
+    assert [f.clear for f in found] == sorted((f.clear for f in found), reverse=True)
 
 
 def test_pose_finds_the_pi_turn_when_only_it_is_inside_the_limits(capsys, monkeypatch):

@@ -380,12 +380,17 @@ def _print_joints(folder: Path, manifest: dict) -> None:
 
 
 def _cmd_pose(args: argparse.Namespace) -> int:
-    from forcectrl.closedloop.pose import find_poses, turned_poses
+    from forcectrl.closedloop.pose import Motion, find_poses, turned_poses
 
     m = load_model(args.robot)
     _check_pose_args(args, m.n)
     seeds = [args.seed] if args.seed else None
-    found = find_poses(m, args.point, args.rpy, seeds)
+    motion = None
+    if args.along:
+        p0, dp = np.asarray(args.point, dtype=float), np.asarray(args.along, dtype=float)
+        motion = Motion(tuple(tuple(float(x) for x in p0 + s * dp)
+                              for s in np.linspace(0.1, 1.0, 10)))
+    found = find_poses(m, args.point, args.rpy, seeds, motion=motion)
     what = f"point {list(args.point)}" + (f" with rpy {list(args.rpy)}" if args.rpy else "")
     if not found:
         raise ScenarioError("pose", "--point", f"no joint solution of {m.name} reaches the "
@@ -441,16 +446,20 @@ def _print_poses(m: RobotModel, found: list, what: str, task: str, most: int) ->
     order = ("nearest the limits' middle" if m.n > int(task[0]) else
              "largest margin to a limit")
     print(f"{m.name}: {len(found)} joint solution{'s' if len(found) > 1 else ''} of the "
-          f"{what}, {inside} inside the limits{more}; best first (inside the limits, then "
-          f"{order}, then cond of the {task} task Jacobian; revolute angles by whole turns "
-          f"into the limits)")
+          f"{what}, {inside} inside the limits{more}; best first (inside the limits, links "
+          f"clear of the base plane, the margin to a limit along --along's stroke up to "
+          f"0.2, then {order}, then cond of the {task} task Jacobian; revolute angles by "
+          f"whole turns into the limits)")
     print(f"  {'#':>2}  {'q (rad, m)':<{9 * m.n}}  {'cond(J)':>9}  limits  {'margin':>8}  "
-          f"middle")
+          f"{'along':>8}  middle  links")
     for i, f in enumerate(found[:most], 1):
         q = " ".join(f"{x:8.4f}" for x in f.q)
         margin = "-" if not np.isfinite(f.margin) else f"{f.margin:8.4f}"
+        along = ("lost" if f.path_margin == -np.inf else "-" if not np.isfinite(f.path_margin)
+                 else f"{f.path_margin:8.4f}")
         print(f"  {i:>2}  {q:<{9 * m.n}}  {f.cond:9.3g}  {'in ' if f.within_limits else 'OUT'}"
-              f"     {margin:>8}  {f.middle:.3f}")
+              f"     {margin:>8}  {along:>8}  {f.middle:.3f}   "
+              f"{'clear' if f.clear else 'BLOCKED: ' + f.blocked}")
 
 
 def _mib(n: int) -> str:
@@ -647,6 +656,10 @@ def _add_pose(sub: argparse._SubParsersAction) -> None:
     pose.add_argument("--seed", nargs="+", type=angle_arg, metavar="Q",
                       help="an initial guess tried first (n joint values; angles may be "
                            "expressions of pi)")
+    pose.add_argument("--along", nargs=3, type=float, metavar=("DX", "DY", "DZ"),
+                      help="the task's stroke from the point, m (a scenario's "
+                           "motion.displacement): solutions are ranked by the margin they "
+                           "keep to the limits along it")
     pose.add_argument("--max", type=_whole, default=8, help="solutions printed (default 8)")
     pose.set_defaults(func=_cmd_pose)
 

@@ -33,7 +33,8 @@ from forcectrl.model.loader import RobotModel
 from forcectrl.symbolic.layout import task_dimension
 from forcectrl.symbolic.orientation import matrix_rpy, orientation_error, rpy_matrix
 
-__all__ = ["N_SEEDS", "TURNS", "PoseSolution", "best_pose", "find_poses", "inverse_kinematics",
+__all__ = ["ENOUGH_MARGIN", "N_SEEDS", "TURNS", "Motion", "PoseSolution", "best_pose",
+           "find_poses", "inverse_kinematics",
            "seeds_for", "task_error", "task_jacobian", "turned_poses",
            "wrap_angles"]
 
@@ -61,6 +62,19 @@ class PoseSolution:
     the middle, 1 at a limit; 0 for joints without limits)."""
     R: tuple[tuple[float, ...], ...]
     """The tool frame's rotation: its x, y, z axes are the columns, in the base frame."""
+    path_margin: float = np.inf
+    """The smallest joint margin to a limit along the task's motion from this solution
+    (the inverse kinematics followed along it; -inf where it loses the path), the start's
+    own margin without a motion."""
+    blocked: str = ""
+    """Why the arm's links are in the way at the start or along the motion (a link below
+    the base plane of a URDF arm, or inside the plane the tool presses on); empty when
+    clear."""
+
+    @property
+    def clear(self) -> bool:
+        """No link in the way (:attr:`blocked` empty)."""
+        return not self.blocked
 
 
 def _axis_basis(R: np.ndarray) -> np.ndarray:
@@ -182,7 +196,69 @@ def _same_configuration(model: RobotModel, a: Sequence[float], b: Sequence[float
     return bool(np.all(np.abs(d) <= atol))
 
 
-def _solution(model: RobotModel, q: np.ndarray, seed: np.ndarray, task: str) -> PoseSolution:
+#: margins to a limit beyond this (rad, m) along the motion are all enough: past it the
+#: ranking's other criteria decide
+ENOUGH_MARGIN = 0.2
+#: how far (m) a link's origin may sit past the base plane or the pressed plane
+_CLEARANCE = 1e-3
+
+
+@dataclass(frozen=True)
+class Motion:
+    """What the start is for: the tool's later points (the task's straight stroke) at the
+    same orientation, and the plane it presses on, which the arm's links must stay out of.
+    """
+
+    points: tuple[tuple[float, float, float], ...] = ()
+    """Tool points after the start, in order (m)."""
+    plane: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    """(unit normal pointing to free space, a point of the plane), or None."""
+
+
+def _blocked(model: RobotModel, q: np.ndarray, plane: tuple | None) -> str:
+    """Why the links are in the way at q: a link frame's origin below the base plane (for a
+    URDF arm, whose base link is its mount, REP 103; a DH base frame need not be), or (but
+    the last link's and the tool's, which press) past the plane the tool presses on, where
+    the arm's base is on the plane's free side."""
+    P = np.asarray(model.frames(q), dtype=float).reshape(-1, 3)
+    links = P[2:-1]  # the link frames past the first joint's, without the tool point
+    g = np.asarray(model.gravity, dtype=float)
+    if model.manifest["chain"].get("front_end") == "urdf" and np.linalg.norm(g) > 0:
+        up = -g / np.linalg.norm(g)
+        height = links @ up
+        k = int(np.argmin(height))
+        if height[k] < -_CLEARANCE:
+            return (f"link {k + 2}'s frame {height[k]:+.3g} m below the base plane (the "
+                    f"arm's mount)")
+    if plane is not None:
+        # only where the base itself is on the free side: a base behind the infinite plane
+        # (an arm beside a table it presses on) says the surface is a patch, not a wall
+        n, p0 = np.asarray(plane[0], dtype=float), np.asarray(plane[1], dtype=float)
+        depth = (links[:-1] - p0) @ n
+        if (P[1] - p0) @ n > 0 and depth.size and depth.min() < -_CLEARANCE:
+            k = int(np.argmin(depth))
+            return f"link {k + 2}'s frame {-depth[k]:.3g} m inside the plane the tool presses on"
+    return ""
+
+
+def _along(model: RobotModel, q: np.ndarray, motion: Motion, R_d: np.ndarray | None,
+           task: str) -> tuple[float, str]:
+    """The smallest margin to a limit, and the first obstruction, along the motion from q
+    (the inverse kinematics followed point by point)."""
+    lo, hi, _ = _ranges(model)
+    worst, blocked = float(np.min(np.minimum(q - lo, hi - q))), _blocked(model, q, motion.plane)
+    for p in motion.points:
+        try:
+            q = inverse_kinematics(model, np.asarray(p, dtype=float), q, R_d, orientation=task)
+        except ValueError:
+            return -np.inf, blocked or "the inverse kinematics loses the motion's path"
+        worst = min(worst, float(np.min(np.minimum(q - lo, hi - q))))
+        blocked = blocked or _blocked(model, q, motion.plane)
+    return worst, blocked
+
+
+def _solution(model: RobotModel, q: np.ndarray, seed: np.ndarray, task: str,
+              motion: Motion | None = None, R_d: np.ndarray | None = None) -> PoseSolution:
     lo, hi, _ = _ranges(model)
     J = task_jacobian(model, q, task)
     margin = float(np.min(np.minimum(q - lo, hi - q)))
@@ -190,15 +266,18 @@ def _solution(model: RobotModel, q: np.ndarray, seed: np.ndarray, task: str) -> 
     half = np.where(limited, (hi - lo) / 2, 1.0)
     mid = np.where(limited, lo, 0.0) / 2 + np.where(limited, hi, 0.0) / 2
     scaled = np.where(limited, (q - mid) / half, 0.0)
+    path_margin, blocked = _along(model, q, motion or Motion(), R_d, task)
     return PoseSolution(tuple(float(x) for x in q), tuple(float(x) for x in seed),
                         float(np.linalg.cond(J)), bool(margin >= 0), margin,
                         float(np.sqrt(np.mean(scaled ** 2))),
-                        tuple(tuple(float(x) for x in row) for row in model.R(q)))
+                        tuple(tuple(float(x) for x in row) for row in model.R(q)),
+                        path_margin, blocked)
 
 
 def find_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float] | None = None,
                seeds: Sequence[Sequence[float]] | None = None, count: int = N_SEEDS,
-               rng_seed: int = 0, orientation: str | None = None) -> list[PoseSolution]:
+               rng_seed: int = 0, orientation: str | None = None,
+               motion: Motion | None = None) -> list[PoseSolution]:
     """Every distinct joint solution of the tool at ``point`` (and ``rpy``, the tool frame
     ``Rz(yaw) Ry(pitch) Rx(roll)``), best first (see the module docstring).
 
@@ -217,11 +296,17 @@ def find_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float] |
     orientation : {"none", "full", "axis"}, optional
         The task; default ``full`` with ``rpy``, else ``none``; ``axis`` reaches the tool's
         approach axis (rpy's z) and leaves its roll free.
+    motion : Motion, optional
+        What the start is for: each solution is followed along its points, and ranked by the
+        margin it keeps to the limits there; a solution whose links are in the way (below
+        a URDF arm's base plane, inside the pressed plane) comes after the clear ones.
 
     Returns
     -------
     list of PoseSolution
-        Empty when no guess reaches the pose.
+        Empty when no guess reaches the pose; best first: inside the limits, clear, the
+        margin along the motion (up to :data:`ENOUGH_MARGIN`), then the criteria of the
+        module docstring.
     """
     target = np.asarray(point, dtype=float)
     R_d = rpy_matrix(tuple(rpy)) if rpy is not None else None
@@ -236,11 +321,15 @@ def find_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float] |
             continue
         if any(_same_configuration(model, q, f.q) for f in found):
             continue
-        found.append(_solution(model, q, s, task))
+        found.append(_solution(model, q, s, task, motion, R_d))
     redundant = model.n > task_dimension(task)
+
+    def first(f: PoseSolution) -> tuple:
+        return (not f.within_limits, not f.clear, -round(min(f.path_margin, ENOUGH_MARGIN), 6))
+
     if redundant:
-        return sorted(found, key=lambda f: (not f.within_limits, round(f.middle, 9), f.cond))
-    return sorted(found, key=lambda f: (not f.within_limits, -round(f.margin, 9), f.cond))
+        return sorted(found, key=lambda f: (*first(f), round(f.middle, 9), f.cond))
+    return sorted(found, key=lambda f: (*first(f), -round(f.margin, 9), f.cond))
 
 
 #: the turns of the tool about its own z axis that :func:`turned_poses` tries, in order (rad)
@@ -266,7 +355,7 @@ def turned_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float]
 
 def best_pose(model: RobotModel, point: Sequence[float], rpy: Sequence[float] | None = None,
               seeds: Sequence[Sequence[float]] | None = None,
-              orientation: str | None = None) -> PoseSolution:
+              orientation: str | None = None, motion: Motion | None = None) -> PoseSolution:
     """The first of :func:`find_poses`.
 
     Raises
@@ -274,7 +363,7 @@ def best_pose(model: RobotModel, point: Sequence[float], rpy: Sequence[float] | 
     ValueError
         If no initial guess reaches the pose.
     """
-    found = find_poses(model, point, rpy, seeds, orientation=orientation)
+    found = find_poses(model, point, rpy, seeds, orientation=orientation, motion=motion)
     if not found:
         what = "pose" if rpy is not None else "point"
         task = orientation or ("full" if rpy is not None else "none")

@@ -42,7 +42,13 @@ from forcectrl.closedloop.dynamics import (
     parameter_metric,
 )
 from forcectrl.closedloop.environment import CompliantPlane, ContactFriction
-from forcectrl.closedloop.pose import best_pose, inverse_kinematics, task_jacobian, wrap_angles
+from forcectrl.closedloop.pose import (
+    Motion,
+    best_pose,
+    inverse_kinematics,
+    task_jacobian,
+    wrap_angles,
+)
 from forcectrl.closedloop.references import ForceTeeth, LinearMotion
 from forcectrl.io.exprs import eval_expr
 from forcectrl.io.safeyaml import MAX_DEPTH, YamlError, load_yaml, read_limited, show
@@ -68,6 +74,7 @@ __all__ = [
     "parse_scenario",
     "scenario_file",
     "shipped_scenario_path",
+    "task_motion",
 ]
 
 SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -530,12 +537,15 @@ _STARTS: dict[tuple, tuple[RobotModel, np.ndarray, tuple[float, ...]]] = {}
 
 
 def _start_configuration(model: RobotModel, start: tuple, seed: tuple | None,
-                         rpy: tuple | None, orientation: str = "none"
+                         rpy: tuple | None, orientation: str = "none",
+                         motion: Motion | None = None
                          ) -> tuple[np.ndarray, tuple[float, ...]]:
     """The start configuration and the seed it came from: the inverse kinematics from
     ``seed``, or without one the best of several seeded guesses
-    (:func:`forcectrl.closedloop.pose.best_pose`), for the task's orientation."""
-    key = (id(model), start, seed, rpy, orientation)
+    (:func:`forcectrl.closedloop.pose.best_pose`) for the task's orientation and its
+    ``motion`` (the stroke and the plane: ranked by the margin kept along it, links out of
+    the way)."""
+    key = (id(model), start, seed, rpy, orientation, motion)
     hit = _STARTS.get(key)
     if hit is not None and hit[0] is model:
         return hit[1].copy(), hit[2]
@@ -550,7 +560,7 @@ def _start_configuration(model: RobotModel, start: tuple, seed: tuple | None,
         outside = (q0 < lo) | (q0 > hi)
         q0 = np.where(outside, wrapped, q0)
     else:
-        best = best_pose(model, start, rpy, orientation=orientation)
+        best = best_pose(model, start, rpy, orientation=orientation, motion=motion)
         q0, seed = np.array(best.q), best.seed
     if len(_STARTS) > 4096:
         _STARTS.clear()
@@ -858,14 +868,25 @@ def _seed(src: str, start_s: Mapping, model: RobotModel) -> tuple[float, ...] | 
     return seed
 
 
+def task_motion(motion: LinearMotion, env: CompliantPlane) -> Motion:
+    """What a start without ``start.seed`` is chosen for
+    (:func:`forcectrl.closedloop.pose.find_poses`): ten points along the stroke and the
+    plane the tool presses on."""
+    stroke = tuple(tuple(float(x) for x in np.asarray(motion.start)
+                         + s * np.asarray(motion.displacement))
+                   for s in np.linspace(0.1, 1.0, 10))
+    return Motion(stroke, (env.normal, env.rest_point))
+
+
 def _start(src: str, model: RobotModel, start: tuple, seed: tuple | None, rpy: tuple | None,
-           orientation: str, max_cond: float) -> tuple[np.ndarray, tuple[float, ...]]:
+           orientation: str, max_cond: float, motion: Motion | None = None
+           ) -> tuple[np.ndarray, tuple[float, ...]]:
     """The start configuration by inverse kinematics, checked to be regular."""
     aim = rpy if orientation != "none" else None
     what = (f"start point {list(start)} with rpy {list(rpy)}" if aim is not None
             else f"start point {list(start)}")
     try:
-        q0, seed = _start_configuration(model, start, seed, aim, orientation)
+        q0, seed = _start_configuration(model, start, seed, aim, orientation, motion)
     except ValueError as exc:
         where = f"from seed {list(seed)}" if seed is not None else "(no start.seed given)"
         raise ScenarioError(src, "start.rpy" if aim is not None else "start.point",
@@ -941,7 +962,7 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     _check_log_size(src, duration / Ts, model.n)
     orientation = _task(src, task_s, c_s, rpy, model)
     q0, seed = _start(src, model, start, _seed(src, start_s, model), rpy, orientation,
-                      max_cond)
+                      max_cond, task_motion(motion, env))
     posture = _posture(src, c_s, model, task_dimension(orientation), q0, gains)
     if posture is not None:
         gains = dataclasses.replace(gains, kq=posture.k)
