@@ -392,8 +392,10 @@ def load_urdf(path: str | Path, *, base: str | None = None, tip: str | None = No
     tool_pieces = _tool_pieces(rd, walk.pending, tool, tool_rpy)
     name = _model_name(rd, root, name)
     fixed = [j for j in path_joints if tree.joints[j].get("type") == "fixed"]
-    notes = _notes(rd, fixed, walk.locked, walk.dropped)
-    warnings = [*rd.warnings, *(f"near miss: {s}" for s in rd.near)]
+    shaping = (set(path_joints) | {j.split(" (")[0] for j in walk.locked}
+               | set(walk.moving_links) | {lk for b in walk.moving_bodies for lk in b.links})
+    notes = _notes(rd, fixed, walk.locked, walk.dropped, shaping)
+    warnings = [*rd.warnings, *(f"near miss: {s}" for s in _on_chain(rd.near, shaping))]
     sha = hashlib.sha256(data).hexdigest()
     urdf_input = InputFile("urdf" if spec else "spec", source, sha,
                            "robot.urdf" if spec else "spec.urdf")
@@ -757,8 +759,39 @@ def _model_name(rd: _Reader, root: Any, name: str | None) -> str:
     return name
 
 
-def _notes(rd: _Reader, fixed: list[str], locked: list[str], dropped: list[str]) -> list[str]:
-    """What the front end did, for the manifest and the user."""
+def _on_chain(entries: dict[str, None], joints: set[str]) -> list[str]:
+    """The snap and near-miss entries of the joints that shape the model (the chain's, and
+    the branches lumped onto it); a joint dropped with the rest of the tree is no matter."""
+    out = []
+    for text in entries:
+        m = re.match(r"(?:joint|link) '([^']*)'", text)
+        if m is None or m.group(1) in joints:
+            out.append(text)
+    return out
+
+
+def _snap_note(snapped: list[str]) -> list[str]:
+    """The snapped angles: up to three one per line (the value and the angle taken), more
+    as one note (where, and by how much at most)."""
+    if len(snapped) <= 3:
+        return [f"snapped: {t}" for t in snapped]
+    offs = [float(m.group(1)) for t in snapped if (m := re.search(r"off by ([0-9.e+-]+)", t))]
+    where: dict[str, list[str]] = {}
+    for t in snapped:
+        m = re.match(r"(joint|link) '([^']*)'(.*?) = ", t)
+        name, what = ((f"{m.group(1)} {m.group(2)}", m.group(3).split()[-1]) if m
+                      else (t.split(" = ")[0], ""))
+        where.setdefault(name, []).append(what)
+    items = [f"{k} ({', '.join(w for w in v if w)})" if any(v) else k for k, v in where.items()]
+    shown = "; ".join(items[:8]) + (f"; and {len(items) - 8} more" if len(items) > 8 else "")
+    most = f" (off by at most {max(offs):.2g})" if offs else ""
+    return [f"snapped to exact multiples of pi/2{most}: {len(snapped)} angles of {shown}"]
+
+
+def _notes(rd: _Reader, fixed: list[str], locked: list[str], dropped: list[str],
+           joints: set[str] | None = None) -> list[str]:
+    """What the front end did, for the manifest and the user (the snapped angles of the
+    joints that shape the model, ``joints``, in one line)."""
     notes = []
     if fixed:
         notes.append(f"fixed joints merged: {', '.join(fixed)}")
@@ -767,4 +800,5 @@ def _notes(rd: _Reader, fixed: list[str], locked: list[str], dropped: list[str])
                      f"{', '.join(locked)}")
     if dropped:
         notes.append(f"fixed to the base and dropped: {', '.join(dropped)}")
-    return notes + [f"snapped: {s}" for s in rd.snapped]
+    snapped = list(rd.snapped) if joints is None else _on_chain(rd.snapped, joints)
+    return notes + _snap_note(snapped)

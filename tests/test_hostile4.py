@@ -701,3 +701,44 @@ def test_a_seedless_start_takes_the_usable_solution(ur10, tmp_path):
     f.write_text(yaml.safe_dump(doc))
     sc = load_scenario(f)
     assert np.asarray(ur10.frames(np.array(sc.q0)))[2:-1, 2].min() >= -1e-3
+
+
+# ------------------------------------------------------------------ 17. misleading hints
+
+def test_the_friction_mismatch_warning_names_the_cause_given(tmp_path):
+    """With plant.friction_scale = 1 and another plant model, the warning said 'bring the
+    scale nearer 1' (and read '1/s over,'): it names the plant model as the cause and does
+    not advise the scale."""
+    from forcectrl.closedloop.stiffness import plant_warnings
+    from tests.conftest import smart3_variant
+
+    def steep(doc):
+        for j in doc["joints"]:
+            j["coulomb_velocity"] = 1e-5
+
+    sc_file = smart3_variant(tmp_path, "smart3_steep", steep, 0.1)
+    plant = str(tmp_path / "smart3_steep")
+    sc = load_scenario("paper_adaptive", {"plant.robot": plant})
+    (w,) = [w for w in plant_warnings(sc) if "friction differs" in w]
+    assert "plant.robot" in w and "friction_scale" not in w and "1/s over" not in w, w
+    both = load_scenario("paper_adaptive", {"plant.robot": plant, "plant.friction_scale": 2})
+    (w,) = [w for w in plant_warnings(both) if "friction differs" in w]
+    assert "bring plant.friction_scale nearer 1" in w and "plant.robot" in w
+    assert sc_file.is_file()
+
+
+def test_modelgen_speaks_of_the_chain_only(tmp_path, capsys):
+    """The Baxter's left arm: about 50 note lines and near misses about the right arm's
+    joints, which are not on the chain. The snapped angles are one line, of the joints and
+    links that shape the model."""
+    from modelgen.cli import main as modelgen_main
+    from tests.conftest import example_robot_data
+
+    urdf = example_robot_data("baxter_description/urdf/baxter.urdf")
+    assert modelgen_main(["generate", str(urdf), "--tip", "left_gripper", "--out",
+                          str(tmp_path / "b")]) == 0
+    err = capsys.readouterr().err
+    notes = [ln for ln in err.splitlines() if ln.strip().startswith(("note:", "warning:"))]
+    assert len(notes) <= 6, notes
+    assert sum("snapped" in n for n in notes) == 1
+    assert not any("right_" in n for n in notes if "snapped" in n or "near miss" in n)

@@ -155,7 +155,7 @@ def _trust(res, v: dict | None, method: str | None = None,
                 "model fits, not how well it predicts; pass a second log (other phases or "
                 "another trajectory) to judge it"]
     out = []
-    if v["relative_error"] > _GENERALISE * res.relative_error:
+    if v["relative_error"] > max(_GENERALISE * res.relative_error, _NEGLIGIBLE):
         out.append(f"the validation error {v['relative_error']:.4g} is "
                    f"{v['relative_error'] / res.relative_error:.3g} times the training "
                    f"residual {res.relative_error:.4g}: the estimate fits the training log's "
@@ -208,6 +208,9 @@ def _chosen(v: dict | None) -> dict:
 
 #: a validation error this many times the training residual is worth a warning
 _GENERALISE = 1.5
+#: a validation error below this (relative) is no sign of overfitting whatever the ratio
+#: (a noise-free simulated log: 1.7e-5 against 9.8e-6 was called a poor generalisation)
+_NEGLIGIBLE = 1e-3
 #: methods whose validation errors differ by this factor are not equally good
 _SPREAD = 1.1
 

@@ -263,14 +263,25 @@ def plant_warnings(sc: Scenario, modes: PlantModes | None = None) -> list[str]:
                    f"(h x rate = {h_rate:.3g}; RK4 is stable below {bound:.3g}): the plant is "
                    f"{state} at these settings; {fix}")
     if sc.Ts * m.residual_rate > RESOLVED:
-        ps = sc.plant
-        out.append(f"the plant's friction differs from the model's (plant.friction_scale = "
-                   f"{ps.friction_scale:g}"
-                   + (f", plant.robot {ps.robot}" if ps.robot else "") +
-                   f"), and the controller's friction compensation (eq. (8)) leaves a "
-                   f"friction slope of rate {m.residual_rate:.3g} 1/s over, which it sees "
-                   f"only every Ts = {sc.Ts:g} s (Ts x rate = {sc.Ts * m.residual_rate:.3g}): "
-                   f"the sampled loop may be unstable whatever the integrator; bring the "
-                   f"scale nearer 1, or give the model a less steep Coulomb law (a larger "
-                   f"coulomb_velocity)")
+        out.append(_friction_mismatch(sc, m.residual_rate))
     return out
+
+
+def _friction_mismatch(sc: Scenario, rate: float) -> str:
+    """The warning of a plant whose friction the controller's compensation (eq. (8)) leaves
+    uncompensated at a rate the sampled loop cannot follow, naming the cause given: a
+    scale away from 1, another plant model, or both."""
+    ps = sc.plant
+    causes, fixes = [], []
+    if ps.friction_scale != 1.0:
+        causes.append(f"plant.friction_scale = {ps.friction_scale:g}")
+        fixes.append("bring plant.friction_scale nearer 1")
+    if ps.robot:
+        causes.append(f"plant.robot {ps.robot}, whose friction is not the model's")
+        fixes.append("give the controller's model the plant's friction")
+    fixes.append("give the model a less steep Coulomb law (a larger coulomb_velocity)")
+    return (f"the plant's friction differs from the model's ({'; '.join(causes)}): the "
+            f"controller's friction compensation (eq. (8)) leaves an uncompensated friction "
+            f"slope of rate {rate:.3g} 1/s, which the controller sees only every Ts = "
+            f"{sc.Ts:g} s (Ts x rate = {sc.Ts * rate:.3g}), so the sampled loop may be "
+            f"unstable whatever the integrator; " + ", or ".join(fixes))
