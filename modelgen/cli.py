@@ -23,6 +23,7 @@ from pathlib import Path
 import casadi as ca
 
 from forcectrl.cli.commands import one_line, quiet_broken_pipe
+from forcectrl.io import interrupt
 from forcectrl.io.exprs import angle_arg, negative_angles
 from forcectrl.io.outputs import OutputError
 from modelgen import __version__
@@ -147,7 +148,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``modelgen`` console script."""
     args = build_parser().parse_args(negative_angles(sys.argv[1:] if argv is None else argv))
     try:
-        return args.func(args)
+        with interrupt.watching():
+            status = args.func(args)
+            interrupt.check()  # a Ctrl-C some code swallowed is still the user's
+            return status
     except (SpecError, OutputError) as exc:
         print(f"modelgen: error: {exc}", file=sys.stderr)
         return 2
@@ -158,6 +162,9 @@ def main(argv: list[str] | None = None) -> int:
         return quiet_broken_pipe()
     except (OSError, RuntimeError, ValueError, TypeError, OverflowError, RecursionError,
             MemoryError) as exc:
+        if interrupt.interrupted():  # an interrupt a library turned into an error
+            print("modelgen: interrupted; nothing was written", file=sys.stderr)
+            return 130
         # input the checks above did not name: still one line, exit 2, nothing written
         print(f"modelgen: error: {one_line(exc)}", file=sys.stderr)
         return 2

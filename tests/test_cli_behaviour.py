@@ -19,27 +19,74 @@ def _env(tmp_path):
     return {**os.environ, "PYTHONPATH": str(REPO), "FORCECTRL_CACHE": str(tmp_path / "cache")}
 
 
-def test_ctrl_c_is_one_line_and_status_130(tmp_path):
+def _slow_compiler(tmp_path):
+    """A C compiler that says it started (a marker file) and then takes 60 s: a Ctrl-C sent
+    once the marker exists lands inside the compile, whatever the machine's speed (the
+    test raced a real compile: on a fast machine the signal could come after it)."""
+    import shutil
+
+    marker = tmp_path / "compiling"
+    cc = tmp_path / "slowcc"
+    real = shutil.which("cc") or shutil.which("gcc")
+    cc.write_text(f"#!/bin/sh\ntouch {marker}\nsleep 60\nexec {real} \"$@\"\n")
+    cc.chmod(0o755)
+    return cc, marker
+
+
+@pytest.mark.parametrize("group", [False, True])
+def test_ctrl_c_is_one_line_and_status_130(tmp_path, group):
+    """Ctrl-C during a compile: one line, status 130, nothing written, the build folder
+    gone; sent to the process alone or, as a terminal does, to its whole group (the
+    compiler dies of it too, and its failure must not be taken for a compile error)."""
     out = tmp_path / "res"
-    # a fresh cache: the run compiles first; interrupt it once its build folder exists
+    cc, marker = _slow_compiler(tmp_path)
     proc = subprocess.Popen([sys.executable, "-m", "forcectrl.cli", "paper", "--out",
-    str(out)],
+                             str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=_env(tmp_path), cwd=tmp_path)
+                            env={**_env(tmp_path), "CC": str(cc)}, cwd=tmp_path,
+                            start_new_session=group)
     builds = tmp_path / "cache" / "tmp"
     deadline = time.monotonic() + 120
-    while not (builds.is_dir() and any(builds.iterdir())):
+    while not marker.exists():
         assert proc.poll() is None, "the run ended before it compiled anything"
         assert time.monotonic() < deadline, "no compilation started within 120 s"
         time.sleep(0.02)
-    proc.send_signal(signal.SIGINT)
+    t0 = time.monotonic()
+    if group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
+    assert time.monotonic() - t0 < 30, "the interrupt waited for the compile to end"
     lines = [line for line in stderr.splitlines() if not line.startswith("forcectrl: warning:")]
     assert lines == ["forcectrl: interrupted; outputs of this run were not written"], stderr
     assert not out.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".res.")]
     assert not any(builds.iterdir()), "the interrupted compile left its build folder"
+
+
+def test_a_swallowed_ctrl_c_still_keeps_the_outputs_out(tmp_path, monkeypatch, capsys):
+    """Code on the way that swallows the KeyboardInterrupt (a library that catches it and
+    goes on) cannot lose it: the outputs are not committed and the status is 130."""
+    import forcectrl.cli.commands as commands
+
+    real = commands.simulate
+
+    def swallowing(*a, **k):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.1)
+        except KeyboardInterrupt:
+            pass  # swallowed, as a careless library might
+        return real(*a, **k)
+
+    monkeypatch.setattr(commands, "simulate", swallowing)
+    out = tmp_path / "o"
+    assert commands.main(["simulate", "paper_adaptive", "--set", "duration=0.05", "--out",
+                          str(out), "--quiet"]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert not out.exists()
 
 
 @pytest.mark.parametrize("argv", [["forcectrl.cli", "analyze", "paper_adaptive",

@@ -33,6 +33,7 @@ from forcectrl.closedloop.scenario import (
 from forcectrl.closedloop.stiffness import resolve_substeps
 from forcectrl.identification.excitation import ExcitationError
 from forcectrl.identification.identify import LogError
+from forcectrl.io import interrupt
 from forcectrl.io.exprs import angle_arg, negative_angles
 from forcectrl.io.outputs import OutputError, plan_file, plan_output, write_file, write_folder
 from forcectrl.io.progress import ProgressBar
@@ -708,8 +709,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``forcectrl`` console script."""
     args = build_parser().parse_args(negative_angles(sys.argv[1:] if argv is None else argv))
     try:
-        with _one_line_warnings():
-            return args.func(args)
+        with interrupt.watching(), _one_line_warnings():
+            status = args.func(args)
+            interrupt.check()  # a Ctrl-C some code swallowed is still the user's
+            return status
     except (ScenarioError, ModelError, OutputError) as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 2
@@ -725,6 +728,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         return quiet_broken_pipe()
     except (OSError, ValueError, TypeError, OverflowError, RecursionError, MemoryError) as exc:
+        if interrupt.interrupted():  # an interrupt a library turned into an error
+            print("forcectrl: interrupted; outputs of this run were not written",
+                  file=sys.stderr)
+            return 130
         # input the checks above did not name: still one line, exit 2, nothing written
         print(f"forcectrl: error: {one_line(exc)}", file=sys.stderr)
         return 2

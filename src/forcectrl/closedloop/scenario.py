@@ -660,9 +660,10 @@ def _document(text: str | bytes, source: str) -> Any:
 
 def _unit(src: str, field: str, v: Any) -> tuple[float, float, float]:
     x = np.array(_vec(src, field, v))
-    if abs(np.linalg.norm(x) - 1) > 1e-9:
-        raise ScenarioError(src, field, f"must be a unit vector, has norm "
-                                        f"{np.linalg.norm(x):.6g}")
+    big = float(np.max(np.abs(x)))
+    size = big * float(np.linalg.norm(x / big)) if big > 0 else 0.0  # no overflow at 1e300
+    if abs(size - 1) > 1e-9:
+        raise ScenarioError(src, field, f"must be a unit vector, has norm {size:.6g}")
     return tuple(float(c) for c in x)  # type: ignore[return-value]
 
 

@@ -51,6 +51,7 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from forcectrl.io import interrupt
 from forcectrl.io.safeio import open_regular, read_bounded
 
 __all__ = [
@@ -482,6 +483,7 @@ def write_folder(plan: OutputPlan, fill: Callable[[Path], None]) -> list[str]:
         raise
     try:
         fill(tmp)
+        interrupt.check()  # a Ctrl-C swallowed on the way still keeps the outputs out
         (tmp / MARKER).unlink()
         files = _files_under(tmp)
         if plan.merge:
@@ -599,6 +601,7 @@ def write_file(plan: FilePlan, write: Callable[[Path], None]) -> Path:
         write(tmp)
         _tag_png(tmp)
         os.chmod(tmp, 0o666 & ~_umask())
+        interrupt.check()  # a Ctrl-C swallowed on the way still keeps the file out
         os.replace(tmp, path)
     finally:
         if tmp.exists():

@@ -190,15 +190,15 @@ class Arguments:
         if out is None:
             return [np.empty(w) for w in want]
         outs = list(out) if isinstance(out, (list, tuple)) else [out]
-        if len(outs) != len(want) or not all(
-                isinstance(o, np.ndarray) and o.shape == w and o.dtype == np.float64
-                and o.flags.c_contiguous and o.flags.writeable
-                for o, w in zip(outs, want, strict=False)):
-            got = [getattr(o, "shape", type(o).__name__) for o in outs]
+        faults = [f for o, w in zip(outs, want, strict=False) if (f := _out_fault(o, w))]
+        if len(outs) != len(want) or faults:
+            fault = (faults[0] if faults else
+                     f"{len(outs)} array{'s' if len(outs) != 1 else ''} given for {len(want)} "
+                     f"outputs")
             raise ValueError(f"{self.robot}.{name}: out must be {'' if len(want) == 1 else 'a '}"
                              f"writable C-contiguous float64 array"
                              f"{'' if len(want) == 1 else 's'} of shape "
-                             f"{want[0] if len(want) == 1 else want}; got {got}")
+                             f"{want[0] if len(want) == 1 else want}; {fault}")
         return outs
 
     def fill(self, name: str, res: list[np.ndarray], out: Any) -> list[np.ndarray]:
@@ -207,3 +207,19 @@ class Arguments:
         for o, r in zip(outs, res, strict=True):
             o[...] = r
         return outs
+
+
+def _out_fault(o: Any, want: tuple[int, ...]) -> str:
+    """What is wrong with ``o`` as an output array of shape ``want`` (empty: nothing)."""
+    if not isinstance(o, np.ndarray):
+        return f"got a {type(o).__name__}, not an array"
+    if o.shape != want:
+        return f"got shape {o.shape}"
+    if o.dtype != np.float64:
+        return f"got dtype {o.dtype} (shape {o.shape} is right)"
+    if not o.flags.c_contiguous:
+        return f"got an array that is not C-contiguous (shape {o.shape} is right; a " \
+               f"transposed or strided view)"
+    if not o.flags.writeable:
+        return f"got a read-only array (shape {o.shape} is right)"
+    return ""
