@@ -238,7 +238,11 @@ def plant_warnings(sc: Scenario, modes: PlantModes | None = None) -> list[str]:
             ("contact with the plane", m.contact_omega, RK4_IMAGINARY, "rad/s"),
             (f"stop of joint {m.stop_joint}", m.stop_omega, RK4_IMAGINARY, "rad/s")):
         h_rate = m.step * rate
-        if h_rate <= RESOLVED or (implicit and what.startswith("friction")):
+        if h_rate <= RESOLVED:
+            continue
+        if implicit and what.startswith("friction"):
+            if what == "friction at the contact":  # held, but its stick-slip approximated
+                out.append(_stick_slip_trust(sc, rate, h_rate))
             continue
         need = math.ceil(sc.Ts * rate / RESOLVED)
         more = f"raise simulation.substeps to at least {need}"
@@ -285,3 +289,23 @@ def _friction_mismatch(sc: Scenario, rate: float) -> str:
             f"slope of rate {rate:.3g} 1/s, which the controller sees only every Ts = "
             f"{sc.Ts:g} s (Ts x rate = {sc.Ts * rate:.3g}), so the sampled loop may be "
             f"unstable whatever the integrator; " + ", or ".join(fixes))
+
+
+#: how far a stick-slip run's force metrics under ROS2 are from CVODES's, relative (or 1 %
+#: of the peak force, whichever is larger): on the paper's task, mu = 10 over a 1e-6 m/s
+#: slip and the force loop on all axes, the force RMS error is 9.44 N (4 substeps) and
+#: 9.52 N (64) against 9.85 N, the second tooth's 2.37 against 2.18 N
+STICK_SLIP_ERROR = 0.05
+
+
+def _stick_slip_trust(sc: Scenario, rate: float, h_rate: float) -> str:
+    """How far to trust a run whose contact friction at rest (stick) is far faster than the
+    step: the linearly implicit step holds it stable, but it smooths the stick-slip
+    transitions, which move the force by a few percent."""
+    return (f"the friction at the contact sticks at a rate of {rate:.3g} 1/s (mu |f_peak| / "
+            f"slip_velocity against the tool's mass), {h_rate:.3g} times what the step "
+            f"Ts / substeps resolves: the linearly implicit step holds it stable but smooths "
+            f"its stick-slip transitions, so trust the force metrics to about "
+            f"{100 * STICK_SLIP_ERROR:.0f} % (or 1 % of the peak force, whichever is larger; "
+            f"more substeps do not close the gap); check "
+            f"such a run against CVODES, forcectrl.simulate(scenario, engine='reference')")
