@@ -55,18 +55,14 @@ def test_the_shipped_scenarios_stay_within_the_bounds():
     (["--max", "2.5"], "argument --max: expected a whole number"),
 ])
 def test_pose_arguments(argv, needle, capsys):
-    with pytest.raises(SystemExit) if "--max" in argv else _noraise():
-        rc = main(["pose", "puma560", "--point", "0.5", "0", "0.3", *argv])
-        assert rc == 2
+    argv = ["pose", "puma560", "--point", "0.5", "0", "0.3", *argv]
+    if "--max" in argv:  # refused by the argument parser
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+    else:
+        assert main(argv) == 2
     assert needle in capsys.readouterr().err
-
-
-class _noraise:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def test_a_folder_that_is_not_a_model_gets_no_hint_to_write_into_it(tmp_path, capsys):

@@ -130,7 +130,13 @@ def test_the_flat_layouts_paths_still_work_with_a_warning():
         from forcectrl.cli import main
         from forcectrl.closedloop import closed_loop_step
         from forcectrl.model import load_model, reusing_models
-    assert closed_loop_step and main and load_model and reusing_models
+    from forcectrl.cli.commands import main as cli_main
+    from forcectrl.closedloop.sample import closed_loop_step as step
+    from forcectrl.model.loader import load_model as loader
+    from forcectrl.model.loader import reusing_models as reusing
+
+    assert (closed_loop_step, main, load_model, reusing_models) == (step, cli_main, loader,
+                                                                    reusing)
 
 
 def test_no_python_module_holds_c_source():
