@@ -764,3 +764,14 @@ def test_the_stick_slip_warning_says_how_far_to_trust_the_run():
     mild = load_scenario("paper_adaptive", {"environment.friction": {"coefficient": 0.5},
                                             "controller.force_axes": "normal"})
     assert not [w for w in plant_warnings(mild) if "sticks" in w]
+
+
+def test_simulate_prints_the_recorded_prior(tmp_path, capsys):
+    """The run's record of the prior normal is a vector: the CLI's metrics printer ended in
+    'unsupported format string passed to list.__format__'."""
+    from forcectrl.cli.commands import main
+
+    assert main(["simulate", "paper_adaptive", "--set", "controller.force_axes=estimated",
+                 "--set", "duration=0.05", "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "force_axes.normal0       [0, 0, 1]" in out and "desired force" in out

@@ -83,10 +83,18 @@ def _print_metrics(name: str, m: dict) -> None:
             flat.update({f"{k}.{a}.{c}": d for a, b in v.items() if isinstance(b, dict)
                          for c, d in b.items()})
             for name, x in flat.items():
-                print(f"  {name:<24} {x if x is None or isinstance(x, str) else f'{x:.6g}'}")
+                print(f"  {name:<24} {_shown(x)}")
             continue
-        shown = v if v is None or isinstance(v, bool | list) else f"{v:.6g}"
-        print(f"  {k:<24} {shown}")
+        print(f"  {k:<24} {_shown(v)}")
+
+
+def _shown(x: object) -> str:
+    """A metric as printed: numbers to 6 digits, a vector's each, words as they are."""
+    if isinstance(x, list | tuple):
+        return "[" + ", ".join(_shown(v) for v in x) + "]"
+    if x is None or isinstance(x, bool | str):
+        return str(x)
+    return f"{x:.6g}"
 
 
 #: warnings of ours, printed as one ``forcectrl: warning:`` line each
