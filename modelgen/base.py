@@ -52,6 +52,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from forcectrl.io.errors import InputError
 from modelgen import mpeval
 
 __all__ = [
@@ -88,7 +89,7 @@ _SNAP = 1e-10
 _EXACT = 1e-25
 
 
-class BaseParameterError(ValueError):
+class BaseParameterError(InputError):
     """The stacked regressor's rank is not clear (no gap in its singular values)."""
 
 

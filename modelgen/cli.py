@@ -22,8 +22,8 @@ from pathlib import Path
 
 import casadi as ca
 
-from forcectrl.cli.commands import one_line, quiet_broken_pipe
 from forcectrl.io import interrupt
+from forcectrl.io.errors import one_line, quiet_broken_pipe
 from forcectrl.io.exprs import angle_arg, negative_angles
 from forcectrl.io.outputs import OutputError
 from modelgen import __version__

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from forcectrl.io.errors import InputError
 from forcectrl.io.exprs import eval_expr
 from forcectrl.io.safeyaml import MAX_BYTES, YamlError, load_yaml, read_limited, show
 from modelgen.transmission import Transmission, parse_transmission
@@ -70,7 +71,7 @@ _INERTIA_TOL = 1e-12
 LIMITS = {"length": 1e4, "mass": 1e7, "inertia": 1e10, "gravity": 1e3, "angle": 100.0}
 
 
-class SpecError(ValueError):
+class SpecError(InputError):
     """A robot spec that cannot be used, with the file, field path and reason.
 
     Parameters

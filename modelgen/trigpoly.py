@@ -25,13 +25,14 @@ from typing import Any
 import casadi as ca
 import sympy as sp
 
+from forcectrl.io.errors import ForcectrlError
 from modelgen.chain import Chain
 from modelgen.symbolic import Backend, _snap
 
 __all__ = ["ExpansionBudgetExceeded", "PolyBackend", "PolyMat"]
 
 
-class ExpansionBudgetExceeded(RuntimeError):
+class ExpansionBudgetExceeded(ForcectrlError, RuntimeError):
     """The expanded form grew past its budget: it cannot win against the recursive one."""
 
 

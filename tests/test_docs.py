@@ -31,7 +31,7 @@ def site(tmp_path_factory):
 def test_every_public_name_has_an_api_entry(site):
     html = (site / "api" / "index.html").read_text()
     missing = [n for n in forcectrl.__all__ if n != "__version__"
-               and f'id="forcectrl.{n}"' not in html]
+               and f'id="{forcectrl._LAZY[n]}.{n}"' not in html]
     assert not missing, missing
 
 

@@ -15,21 +15,69 @@ excite
 identify
     Identify a model's parameters from a log of q and tau
     (:mod:`forcectrl.identification.identify`).
+
+The options, results, errors and warnings of these are exported beside them; every error
+raised on bad input derives from :class:`InputError`, every warning from
+:class:`ForcectrlWarning` (:mod:`forcectrl.io.errors`).
+
+The names load on first use (PEP 562): ``import forcectrl`` runs none of the rooms, so a
+caller that needs one room (``modelgen``, reading a YAML file) pays for that one only.
+
+Examples
+--------
+>>> import forcectrl
+>>> sorted(set(forcectrl.__all__) - set(dir(forcectrl)))
+[]
+>>> forcectrl.InputError.__module__
+'forcectrl.io.errors'
 """
 
-from forcectrl import _moved
-from forcectrl.closedloop.scenario import Scenario, ScenarioError, load_scenario
-from forcectrl.identification.excitation import excite
-from forcectrl.identification.identify import identify
-from forcectrl.model.loader import ModelError, RobotModel, load_model
-from forcectrl.simulate import Result, SimulationError, simulate
-from forcectrl.sweeps import sweep
+from __future__ import annotations
 
-__version__ = "0.1.0"
+import importlib
+from typing import Any
+
+from forcectrl import _moved
+from forcectrl._version import __version__
+
+#: public name -> the module that defines it (loaded on first use)
+_LAZY = {
+    "load_model": "forcectrl.model.loader", "RobotModel": "forcectrl.model.loader",
+    "ModelError": "forcectrl.model.loader",
+    "load_scenario": "forcectrl.closedloop.scenario", "Scenario": "forcectrl.closedloop.scenario",
+    "ScenarioError": "forcectrl.closedloop.scenario",
+    "simulate": "forcectrl.simulate", "Result": "forcectrl.simulate",
+    "SimulationError": "forcectrl.simulate", "GainWarning": "forcectrl.simulate",
+    "RunWarning": "forcectrl.simulate",
+    "sweep": "forcectrl.sweeps", "SweepError": "forcectrl.sweeps",
+    "excite": "forcectrl.identification.excitation",
+    "ExcitationOptions": "forcectrl.identification.excitation",
+    "Excitation": "forcectrl.identification.excitation",
+    "ExcitationError": "forcectrl.identification.excitation",
+    "identify": "forcectrl.identification.identify",
+    "IdentifyOptions": "forcectrl.identification.identify",
+    "Identification": "forcectrl.identification.identify",
+    "LogError": "forcectrl.identification.logfile",
+    "OutputError": "forcectrl.io.outputs",
+    "ForcectrlError": "forcectrl.io.errors", "InputError": "forcectrl.io.errors",
+    "ForcectrlWarning": "forcectrl.io.errors",
+}
+
+__all__ = ["__version__", *sorted(_LAZY)]
+
+
+def __getattr__(name: str) -> Any:
+    """A public name, imported from its module on first use (PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'forcectrl' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # the next access is a plain attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 _moved.install()  # the flat layout's module paths, for one release (DeprecationWarning)
-
-__all__ = ["ModelError", "Result", "RobotModel", "Scenario", "ScenarioError",
-           "SimulationError", "__version__", "excite", "identify", "load_model",
-           "load_scenario", "simulate", "sweep"]
-

@@ -88,13 +88,16 @@ class _Finder(importlib.abc.MetaPathFinder):
 
 class _Package(ModuleType):
     """The ``forcectrl`` package's type: the import system binds a submodule it loads as an
-    attribute of its package; an old path's alias must not replace a public name there."""
+    attribute of its package; neither a submodule (``forcectrl.simulate``) nor an old
+    path's alias may replace a public name (the function ``simulate``) there."""
 
     def __setattr__(self, name: str, value: object) -> None:
         old = self.__dict__.get(name)
-        if (isinstance(value, ModuleType) and f"{self.__name__}.{name}" in MOVED
-                and old is not None and not isinstance(old, ModuleType)):
-            return
+        public = name in self.__dict__.get("_LAZY", {})  # loaded on first use (PEP 562)
+        if isinstance(value, ModuleType) and (public or (
+                f"{self.__name__}.{name}" in MOVED and old is not None
+                and not isinstance(old, ModuleType))):
+            return  # the submodule ``forcectrl.simulate`` is not the function ``simulate``
         super().__setattr__(name, value)
 
 

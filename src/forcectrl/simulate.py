@@ -53,6 +53,7 @@ from forcectrl.closedloop.sample import (
 )
 from forcectrl.closedloop.scenario import Scenario, load_scenario
 from forcectrl.closedloop.stiffness import plant_integrator, plant_warnings, resolve_substeps
+from forcectrl.io.errors import ForcectrlWarning
 from forcectrl.model.loader import RobotModel, load_model, reusing_models
 
 __all__ = [
@@ -76,11 +77,11 @@ __all__ = [
 ]
 
 
-class GainWarning(UserWarning):
+class GainWarning(ForcectrlWarning):
     """Gains outside the region the paper's theorems prove stable (the run still goes on)."""
 
 
-class RunWarning(UserWarning):
+class RunWarning(ForcectrlWarning):
     """A run that finished without doing what the scenario is for (no contact with the
     plane), or in which a joint left its position, velocity or effort limit."""
 

@@ -46,6 +46,7 @@ from forcectrl.closedloop.scenario import (
     load_scenario,
     override_path,
 )
+from forcectrl.io.errors import InputError
 from forcectrl.io.safeyaml import YamlError, load_yaml, show
 from forcectrl.model.loader import ModelError, is_model_path, load_model, reusing_models
 from forcectrl.simulate import SimulationError, run_scenario
@@ -73,7 +74,7 @@ MAX_RUNS = 100_000
 MAX_VALUES = 100_000
 
 
-class SweepError(ValueError):
+class SweepError(InputError):
     """A sweep that cannot start: a malformed grid, no Dask installed, or no scheduler at
     the address."""
 

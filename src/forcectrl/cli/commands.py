@@ -12,7 +12,6 @@ import argparse
 import contextlib
 import json
 import math
-import os
 import sys
 import warnings
 from collections.abc import Iterator
@@ -34,6 +33,7 @@ from forcectrl.closedloop.stiffness import resolve_substeps
 from forcectrl.identification.excitation import ExcitationError
 from forcectrl.identification.identify import LogError
 from forcectrl.io import interrupt
+from forcectrl.io.errors import one_line, quiet_broken_pipe
 from forcectrl.io.exprs import angle_arg, negative_angles
 from forcectrl.io.outputs import OutputError, plan_file, plan_output, write_file, write_folder
 from forcectrl.io.progress import ProgressBar
@@ -743,23 +743,6 @@ def main(argv: list[str] | None = None) -> int:
         # input the checks above did not name: still one line, exit 2, nothing written
         print(f"forcectrl: error: {one_line(exc)}", file=sys.stderr)
         return 2
-
-
-def one_line(exc: BaseException) -> str:
-    """An exception as one line of at most 500 characters: ``OSError: [Errno 36] ...``."""
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    if not isinstance(exc, ScenarioError | ModelError | OutputError | SweepError):
-        text = f"{type(exc).__name__}: {text}"
-    return text if len(text) <= 500 else text[:500] + "..."
-
-
-def quiet_broken_pipe() -> int:
-    """Exit status 141 (128 + SIGPIPE) after the reader of stdout went away (``| head``),
-    with stdout pointed at /dev/null so that the interpreter's final flush stays silent."""
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, sys.stdout.fileno())
-    os.close(devnull)
-    return 141
 
 
 if __name__ == "__main__":

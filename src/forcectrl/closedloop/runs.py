@@ -23,6 +23,7 @@ import numpy as np
 from forcectrl.closedloop.sample import closed_loop_step
 from forcectrl.closedloop.scenario import Scenario
 from forcectrl.closedloop.stiffness import plant_integrator
+from forcectrl.io.errors import InputError
 from forcectrl.model.cache import (
     CacheError,
     CacheWarning,
@@ -48,7 +49,7 @@ _RUN_CFLAGS = (["-O3", "-march=native", "-freciprocal-math", "-fPIC", "-shared"]
 
 
 
-class SimulationError(RuntimeError):
+class SimulationError(InputError, RuntimeError):
     """A run that cannot go on: singular Jacobian or a diverging (non-finite) state."""
 
     def __init__(self, message: str, kind: str = "diverged") -> None:

@@ -50,6 +50,7 @@ from forcectrl.closedloop.pose import (
     wrap_angles,
 )
 from forcectrl.closedloop.references import ForceTeeth, LinearMotion
+from forcectrl.io.errors import InputError
 from forcectrl.io.exprs import eval_expr
 from forcectrl.io.safeyaml import MAX_DEPTH, YamlError, load_yaml, read_limited, show
 from forcectrl.model.loader import ModelError, RobotModel, is_model_name, is_model_path, load_model
@@ -139,7 +140,7 @@ def _bytes_per_sample(n: int) -> int:
     return 8 * (log_width(n) + N_PARAMS + len(REFERENCE_PARAMS) + 7)
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InputError):
     """A scenario that cannot be run, with the file, field path and reason."""
 
     def __init__(self, source: str, field: str, reason: str) -> None:

@@ -38,6 +38,7 @@ import threadpoolctl
 
 from forcectrl.identification.logfile import MAX_SAMPLES, max_samples
 from forcectrl.identification.observability import weak_directions
+from forcectrl.io.errors import InputError
 from forcectrl.model.loader import RobotModel
 from forcectrl.model.parameters import transmission_matrix
 
@@ -45,7 +46,7 @@ __all__ = ["Excitation", "ExcitationError", "ExcitationOptions", "excite", "four
            "joint_ranges", "motor_speed_shares", "plot_excitation", "simulate_log", "write_csv"]
 
 
-class ExcitationError(ValueError):
+class ExcitationError(InputError):
     """Options that admit no excitation (a zero range, a bad count)."""
 
 

@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from forcectrl.io.errors import InputError
 from forcectrl.io.safeio import open_regular
 
 __all__ = ["MAX_SAMPLES", "MAX_VALUES", "Log", "LogError", "check_log", "joint_side",
@@ -60,7 +61,7 @@ _MAX_LINE = 1 << 20
 _BLOCK = 1 << 24
 
 
-class LogError(ValueError):
+class LogError(InputError):
     """A log that cannot be used: the message names the file, column or sample."""
 
 

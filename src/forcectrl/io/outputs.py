@@ -52,6 +52,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from forcectrl.io import interrupt
+from forcectrl.io.errors import InputError
 from forcectrl.io.safeio import open_regular, read_bounded
 
 __all__ = [
@@ -82,7 +83,7 @@ _WORK_SUFFIX = len(".") + len(".tmp-") + 12
 _NAME_MAX = 255
 
 
-class OutputError(ValueError):
+class OutputError(InputError):
     """An output location that cannot be used as asked (the message names it and says why)."""
 
 

@@ -33,12 +33,14 @@ import stat
 from pathlib import Path
 from typing import BinaryIO
 
+from forcectrl.io.errors import InputError
+
 __all__ = ["FileRefused", "file_sha256", "open_regular", "read_bounded"]
 
 _BLOCK = 1 << 20
 
 
-class FileRefused(OSError):
+class FileRefused(InputError, OSError):
     """A file that is not a regular file, or is larger than the caller reads.
 
     An :class:`OSError`, so every caller that already turns an unreadable file into a

@@ -32,6 +32,7 @@ from typing import Any
 
 import yaml
 
+from forcectrl.io.errors import InputError
 from forcectrl.io.safeio import FileRefused, read_bounded
 
 __all__ = ["MAX_BYTES", "MAX_DEPTH", "YamlError", "load_yaml", "read_limited", "show"]
@@ -43,7 +44,7 @@ MAX_DEPTH = 32
 _SHOW = 80
 
 
-class YamlError(ValueError):
+class YamlError(InputError):
     """A document that is not acceptable YAML; the message says why (and where)."""
 
 

@@ -51,6 +51,7 @@ from typing import Any
 
 import casadi as ca
 
+from forcectrl.io.errors import ForcectrlError, ForcectrlWarning
 from forcectrl.io.safeio import file_sha256, read_bounded
 
 __all__ = [
@@ -89,15 +90,15 @@ _TRASH_PREFIX = "trash-"
 _STALE_SECONDS = 3600.0
 
 
-class CacheWarning(UserWarning):
+class CacheWarning(ForcectrlWarning):
     """A cache entry that was damaged and rebuilt, or a cache that cannot be used."""
 
 
-class CacheError(OSError):
+class CacheError(ForcectrlError, OSError):
     """The cache folder cannot be created or written."""
 
 
-class CompileError(RuntimeError):
+class CompileError(ForcectrlError, RuntimeError):
     """No C compiler, or the compiler failed (the message carries its output)."""
 
 

@@ -45,6 +45,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from forcectrl.io.errors import ForcectrlWarning, InputError
 from forcectrl.io.integrity import FIELD as _SEAL
 from forcectrl.io.integrity import check_seal
 from forcectrl.io.outputs import our_files, recover
@@ -113,11 +114,11 @@ def _sha256_or_none(path: Path) -> str | None:
         return None
 
 
-class ModelError(RuntimeError):
+class ModelError(InputError, RuntimeError):
     """A generated model folder that cannot be used (missing, corrupt or stale)."""
 
 
-class StaleSpecWarning(UserWarning):
+class StaleSpecWarning(ForcectrlWarning):
     """The spec a model folder was generated from has changed since (the model is old)."""
 
 

@@ -25,12 +25,14 @@ from typing import Any
 
 import numpy as np
 
+from forcectrl.io.errors import InputError
+
 __all__ = ["TENSOR", "BaseParameters", "ParameterError", "StandardParameters",
            "base_from_manifest", "pseudo_inertia", "standard_from_manifest",
            "theta_from_pseudo"]
 
 
-class ParameterError(ValueError):
+class ParameterError(InputError):
     """The manifest holds no (or damaged) parameter records."""
 
 
