@@ -40,7 +40,7 @@ __all__ = ["FileRefused", "file_sha256", "open_regular", "read_bounded"]
 _BLOCK = 1 << 20
 
 
-class FileRefused(InputError, OSError):
+class FileRefused(OSError, InputError):
     """A file that is not a regular file, or is larger than the caller reads.
 
     An :class:`OSError`, so every caller that already turns an unreadable file into a

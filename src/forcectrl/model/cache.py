@@ -94,7 +94,7 @@ class CacheWarning(ForcectrlWarning):
     """A cache entry that was damaged and rebuilt, or a cache that cannot be used."""
 
 
-class CacheError(ForcectrlError, OSError):
+class CacheError(OSError, ForcectrlError):
     """The cache folder cannot be created or written."""
 
 
