@@ -775,3 +775,17 @@ def test_simulate_prints_the_recorded_prior(tmp_path, capsys):
                  "--set", "duration=0.05", "--out", str(tmp_path / "o"), "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "force_axes.normal0       [0, 0, 1]" in out and "desired force" in out
+
+
+def test_analyze_and_paper_take_set(tmp_path, capsys):
+    """--set was missing on analyze and paper (issue 38): it edits the scenario as for
+    simulate, and its refusal names the field."""
+    from forcectrl.cli.commands import main
+
+    assert main(["analyze", "paper_adaptive", "--set", "lambda3=20", "--json",
+                 "--no-figure"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["spr"]["spr"] is True  # 0 < lambda3 < lambda2: the corrected (40) holds
+    assert main(["paper", "--set", "stiffness=-1", "--out", str(tmp_path / "p")]) == 2
+    assert "environment.stiffness" in capsys.readouterr().err
+    assert not (tmp_path / "p").exists()

@@ -120,6 +120,14 @@ def _one_line_warnings() -> Iterator[None]:
         yield
 
 
+def _add_set(parser: argparse.ArgumentParser,
+             what: str = "override a scenario field") -> None:
+    """``--set KEY=VALUE``, as every verb that reads a scenario takes it."""
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE",
+                        help=f"{what} (short name or dotted YAML path; the value is YAML, "
+                             f"validated as in the file); repeatable")
+
+
 def _scenario(args: argparse.Namespace):
     """The command's scenario with ``--set key=value`` applied to the document before it is
     validated (values parsed as YAML; an override may add a field the file lacks)."""
@@ -246,7 +254,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     from forcectrl.plots import plot_comparison
 
     files = [SCENARIOS_DIR / f"{name}.yaml" for name in _PAPER]
-    scenarios = [load_scenario(f) for f in files]
+    scenarios = [_scenario(argparse.Namespace(scenario=str(f), set=args.set)) for f in files]
     inputs = [x for f, sc in zip(files, scenarios, strict=True) for x in scenario_inputs(f, sc)]
     plan = plan_output(args.out or "out/paper", force=args.force, inputs=inputs)
     results = []
@@ -270,7 +278,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     from forcectrl.analysis import analyze
     from forcectrl.plots import plot_spr
 
-    sc = load_scenario(args.scenario)
+    sc = _scenario(args)
     if not sc.substeps_given:  # what a run takes (a stiff plane: more substeps)
         sc = resolve_substeps(sc)
     rep = analyze(sc)
@@ -590,6 +598,7 @@ def _add_paper(sub: argparse._SubParsersAction) -> None:
     pap = sub.add_parser("paper", help="run both experiments of the paper, side by side")
     pap.add_argument("--out", help="output folder (default out/paper)")
     pap.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    _add_set(pap, "override a field of both runs")
     pap.set_defaults(func=_cmd_paper)
 
 
@@ -609,6 +618,7 @@ def _add_analyze(sub: argparse._SubParsersAction) -> None:
     ana.add_argument("--no-figure", action="store_true", help="do not write the figure")
     ana.add_argument("--force", action="store_true",
                      help="overwrite an existing figure file that forcectrl did not write")
+    _add_set(ana)
     ana.set_defaults(func=_cmd_analyze)
 
 
