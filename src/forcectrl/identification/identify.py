@@ -99,11 +99,9 @@ __all__ = [
     "edge",
     "identify",
     "log_warnings",
-    "predict",
     "prepare",
     "pseudo_inertias",
     "read_log",
-    "regressor_stack",
     "relative_error",
     "stack",
     "transient",
@@ -603,13 +601,6 @@ def delay_scan(model: RobotModel, preps: list[Prepared], shifts: range
         rss[i] = float(np.sum(col[pb:] ** 2))
         yy[i] = float(np.sum(col ** 2))
     return rss, yy
-
-
-def regressor_stack(model: RobotModel, prep: Prepared) -> np.ndarray:
-    """The base regressor at the prepared samples, (N, n, p_b), through the same filter as
-    the prepared tau (:func:`prepare`); the whole array (for small logs and checks:
-    :func:`stack` keeps only its R factors)."""
-    return np.concatenate([prep.block(model, a, b)[0] for a, b in prep.blocks(model)])
 
 
 def pseudo_inertias(theta: np.ndarray, n: int) -> list[np.ndarray]:
@@ -1135,18 +1126,6 @@ def _stacks(model: RobotModel, preps: list[Prepared],
         out.append(stack(model, prep, tick))
         done += prep.samples
     return out
-
-
-def predict(model: RobotModel, log: Log, beta: np.ndarray, options: IdentifyOptions | None = None
-            ) -> tuple[Prepared, np.ndarray]:
-    """The log prepared as :func:`identify` does (on an even clock, filtered), and the
-    torques ``Y_b beta`` predicted there (filtered in the same way), (N, n)."""
-    opts = options or IdentifyOptions()
-    log = regularize(log)[0]
-    prep = prepare(log, opts.cutoff, opts.order)
-    beta = np.asarray(beta, dtype=float)
-    return prep, np.concatenate([prep.block(model, a, b)[0] @ beta
-                                 for a, b in prep.blocks(model)])
 
 
 def validation_stack(model: RobotModel, logs: Log | str | Path | list,

@@ -19,7 +19,6 @@ True
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -153,13 +152,6 @@ def base_from_manifest(manifest: dict) -> BaseParameters:
                           _floats(b.get("values"), "base.values", (pb,)), K,
                           _names(b.get("expressions"), "base.expressions", pb), list(cols),
                           list(no_effect), (float(sv[0]), float(sv[1])))
-
-
-def gap(base: BaseParameters) -> float:
-    """The ratio of the smallest kept to the largest dropped singular value (inf: none
-    dropped)."""
-    kept, dropped = base.singular_values
-    return math.inf if dropped == 0 else kept / dropped
 
 
 #: (row, column) of Ixx, Ixy, Iyy, Ixz, Iyz, Izz in the 3x3 tensor (the regressor's order)
