@@ -15,9 +15,13 @@ from modelgen.spec import load_spec, shipped_spec_path
 
 # compiled libraries of the test session go to a cache of its own, never the user's (set
 # before forcectrl is used; notebooks run in kernels that inherit the environment)
-_CACHE = tempfile.mkdtemp(prefix="forcectrl-test-cache-")
+# FORCECTRL_TEST_CACHE=DIR opts into a persistent one for local runs (a second run then
+# compiles nothing); CI leaves it unset and starts from nothing
+_KEEP = os.environ.get("FORCECTRL_TEST_CACHE")
+_CACHE = _KEEP or tempfile.mkdtemp(prefix="forcectrl-test-cache-")
 os.environ["FORCECTRL_CACHE"] = _CACHE
-atexit.register(shutil.rmtree, _CACHE, True)
+if not _KEEP:
+    atexit.register(shutil.rmtree, _CACHE, True)
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
