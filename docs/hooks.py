@@ -21,5 +21,5 @@ def _help(tool: str) -> str:
     return "\n".join(parts)
 
 
-def on_page_markdown(markdown: str, page, config, files) -> str:  # noqa: ARG001 (mkdocs API)
+def on_page_markdown(markdown: str, page: object, config: object, files: object) -> str:
     return _MARK.sub(lambda m: _help(m.group(1)), markdown)
