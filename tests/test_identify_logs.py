@@ -302,7 +302,7 @@ def test_all_methods_on_one_stack_and_the_report_says_which_to_trust(tmp_path, c
 def test_a_fit_that_does_not_generalise_is_warned_of(smart3_exact):
     """The trust checks: a validation error far above the training residual, or above the
     nominal model's, is said."""
-    from forcectrl.cli.identify import _trust
+    from forcectrl.identification.trust import trust as _trust
 
     m, ex, tau = smart3_exact
     res = identify(m, Log(ex.t, ex.q, tau, ex.qd, ex.qdd), method="ols",

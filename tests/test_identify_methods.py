@@ -12,9 +12,10 @@ import pytest
 
 from forcectrl import load_model
 from forcectrl.cli.commands import main
-from forcectrl.cli.identify import _trust, nominal_unit
 from forcectrl.identification.excitation import ExcitationOptions, excite, simulate_log, write_csv
 from forcectrl.identification.identify import Log, identify, validation
+from forcectrl.identification.trust import nominal_unit
+from forcectrl.identification.trust import trust as _trust
 
 
 @pytest.fixture(scope="module")
@@ -137,3 +138,33 @@ def test_a_log_without_a_time_column_takes_its_rate(tmp_path, capsys):
                  str(tmp_path / "d")]) == 2
     assert "has a time column t" in capsys.readouterr().err
     assert not (tmp_path / "c").exists() and not (tmp_path / "d").exists()
+
+
+@pytest.mark.parametrize("method", ["lmi", "all"])
+def test_the_api_returns_the_verdict_the_cli_prints(tmp_path, capsys, method):
+    """The identification policy lives in the API (issue 38): forcectrl.identify(...,
+    validate=) returns the validation, the trust warnings and (all) the choice, the same as
+    `forcectrl identify --validate` writes in report.json."""
+    import forcectrl
+    from forcectrl.cli.commands import main
+
+    for out, seed, it in (("exc", 0, 3), ("val", 5, 0)):
+        assert main(["excite", "smart3", "--iterations", str(it), "--seed", str(seed),
+                     "--simulate", "smart3", "--noise", "0.01", "--out",
+                     str(tmp_path / out), "--quiet"]) == 0
+    log, val = str(tmp_path / "exc" / "log.csv"), str(tmp_path / "val" / "log.csv")
+    assert main(["identify", "smart3", log, "--validate", val, "--method", method, "--out",
+                 str(tmp_path / "idf"), "--quiet"]) == 0
+    capsys.readouterr()
+    rep = json.loads((tmp_path / "idf" / "report.json").read_text())
+    res = forcectrl.identify(forcectrl.load_model("smart3"), [log], method, validate=[val])
+    assert res.validation["relative_error"] == pytest.approx(
+        rep["validation"]["relative_error"], rel=1e-9)
+    assert res.validation["nominal_relative_error"] == pytest.approx(
+        rep["validation"]["nominal_relative_error"], rel=1e-9)
+    assert res.warnings == rep["warnings"]
+    if method == "all":
+        assert res.chosen == rep["chosen"]
+        assert res.validation["methods"] == pytest.approx(rep["validation"]["methods"])
+    else:
+        assert res.chosen is None

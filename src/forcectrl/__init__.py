@@ -13,8 +13,8 @@ sweep
 excite
     An optimised Fourier excitation trajectory (:mod:`forcectrl.identification.excitation`).
 identify
-    Identify a model's parameters from a log of q and tau
-    (:mod:`forcectrl.identification.identify`).
+    Identify a model's parameters from a log of q and tau, judged on validation logs
+    (:mod:`forcectrl.identification.trust`, :mod:`forcectrl.identification.identify`).
 
 The options, results, errors and warnings of these are exported beside them; every error
 raised on bad input derives from :class:`InputError`, every warning from
@@ -54,7 +54,7 @@ _LAZY = {
     "ExcitationOptions": "forcectrl.identification.excitation",
     "Excitation": "forcectrl.identification.excitation",
     "ExcitationError": "forcectrl.identification.excitation",
-    "identify": "forcectrl.identification.identify",
+    "identify": "forcectrl.identification.trust",
     "IdentifyOptions": "forcectrl.identification.identify",
     "Identification": "forcectrl.identification.identify",
     "LogError": "forcectrl.identification.logfile",

@@ -25,11 +25,10 @@ from forcectrl.identification.identify import (
     LogError,
     identify,
     read_log,
-    validation_errors,
-    validation_stack,
 )
 from forcectrl.identification.logfile import joint_side
-from forcectrl.identification.sensor import MAX_DELAY, Sensor, read_sensor, sensor_yaml
+from forcectrl.identification.sensor import MAX_DELAY, read_sensor, sensor_yaml
+from forcectrl.identification.trust import chosen, sensor_of, trust, validations
 from forcectrl.io.exprs import angle_arg
 from forcectrl.io.outputs import plan_output, write_folder
 from forcectrl.io.progress import ProgressBar
@@ -97,85 +96,6 @@ def _cmd_excite(args: argparse.Namespace) -> int:
     return 0
 
 
-def nominal_unit(torque_scale: float) -> float:
-    """The power of ten nearest the torque scale: the log's torque unit against the prior's
-    (1 for N m, 100 for N cm), by which the nominal model is scored, and nothing of the
-    scale's fit (0.95 is the nominal model's error, not a unit)."""
-    return 10.0 ** round(math.log10(torque_scale)) if torque_scale > 0 else 1.0
-
-
-def _validations(m, res, val: list, opts: IdentifyOptions, names: list[str],
-                 given: Sensor | None = None) -> dict:
-    """The validation block of the report: each method's error (and the nominal model's)
-    on the validation logs, per joint for the result's, with the same cutoff and delay:
-    the logs are read, prepared and stacked once for all of them. The nominal model is
-    scored once, on its own: its parameters in the log's unit (:func:`nominal_unit`) with
-    the offsets of the sensor file given (``given``; none without one), never an
-    identified calibration."""
-    st = validation_stack(m, val, dataclasses.replace(opts, cutoff=res.cutoff), res.delay)
-    nominal = np.asarray(nominal_unit(res.torque_scale) * m.base_parameters.values)
-    got = validation_errors(st, res.beta, res.sensor.offsets)
-    out = {"logs": names, "relative_error": got["relative_error"],
-           "nominal_relative_error": validation_errors(
-               st, nominal, given.offsets if given is not None else None)["relative_error"],
-           "per_joint": {j: {"rms": float(r), "relative": float(e)} for j, r, e in
-                         zip(m.joint_names, got["rms"], got["relative"], strict=True)}}
-    if res.estimates:
-        out["methods"] = {k: validation_errors(st, v["beta"], _sensor_of(res, v).offsets)[
-            "relative_error"] for k, v in res.estimates.items()}
-    return out
-
-
-def _sensor_of(res, est: dict):
-    """The calibration an estimate found (its own offsets, the run's delay)."""
-    if res.offsets is None:
-        return res.sensor
-    return Sensor(res.sensor.joints, tuple(float(x) for x in est["offsets"]), res.sensor.delay)
-
-
-def _untried(method: str, delay: float | str) -> str:
-    """What the user could still try against a fit that does not generalise: a richer
-    excitation always, and of ``--method lmi`` and ``--delay auto`` what was not tried."""
-    out = ["a richer excitation"]
-    if method in ("ols", "wls"):
-        out.append("--method lmi (physically consistent)")
-    if delay != "auto":
-        out.append("--delay auto (states and torques may be sampled apart)")
-    return ", ".join(out[:-1]) + (" or " if len(out) > 1 else "") + out[-1]
-
-
-def _trust(res, v: dict | None, method: str | None = None,
-           delay: float | str = 0.0) -> list[str]:
-    """How far to trust the estimate: the validation error against the training residual
-    and against the nominal model's, and the methods' spread on validation; the advice
-    names only what was not tried (``method`` as asked, ``all`` or one; ``delay`` the
-    option given)."""
-    if v is None:
-        return ["no --validate log: the residual on the training log says how well the "
-                "model fits, not how well it predicts; pass a second log (other phases or "
-                "another trajectory) to judge it"]
-    out = []
-    if v["relative_error"] > max(_GENERALISE * res.relative_error, _NEGLIGIBLE):
-        out.append(f"the validation error {v['relative_error']:.4g} is "
-                   f"{v['relative_error'] / res.relative_error:.3g} times the training "
-                   f"residual {res.relative_error:.4g}: the estimate fits the training log's "
-                   f"trajectory better than it predicts others (try "
-                   f"{_untried(method or res.method, delay)})")
-    if v["relative_error"] >= v["nominal_relative_error"]:
-        out.append(f"the identified model predicts the validation log no better than the "
-                   f"nominal one ({v['relative_error']:.4g} against "
-                   f"{v['nominal_relative_error']:.4g}): keep the nominal model")
-    methods = v.get("methods") or {}
-    if len(methods) > 1:
-        best, worst = min(methods.values()), max(methods.values())
-        if worst > _SPREAD * best:
-            pick = min(methods, key=methods.get)
-            out.append("the methods differ on validation beyond their noise ("
-                       + ", ".join(f"{k} {e:.4g}" for k, e in methods.items())
-                       + f"): {pick} predicts best")
-    return out
-
-
 def _methods_block(m, res, v: dict | None) -> dict:
     """``--method all``: every method's estimate (base parameters with their standard
     deviations, sensor offsets) and validation error, in report.json."""
@@ -190,29 +110,6 @@ def _methods_block(m, res, v: dict | None) -> dict:
                                        strict=True))),
                   "validation_relative_error": (v or {}).get("methods", {}).get(k)}
     return out
-
-
-def _chosen(v: dict | None) -> dict:
-    """Which method ``--method all`` recommends, and why."""
-    if v is None or not v.get("methods"):
-        return {"method": "lmi", "why": "no --validate log to compare the methods by: the "
-                                        "physically consistent estimate (ols and wls need "
-                                        "not be realisable), which the spec holds"}
-    errs = v["methods"]
-    pick = min(errs, key=errs.get)
-    listed = ", ".join(f"{k} {e:.4g}" for k, e in errs.items())
-    return {"method": pick,
-            "why": f"the least validation error ({listed}); the spec holds the lmi estimate, "
-                   f"the only one that is a body"}
-
-
-#: a validation error this many times the training residual is worth a warning
-_GENERALISE = 1.5
-#: a validation error below this (relative) is no sign of overfitting whatever the ratio
-#: (a noise-free simulated log: 1.7e-5 against 9.8e-6 was called a poor generalisation)
-_NEGLIGIBLE = 1e-3
-#: methods whose validation errors differ by this factor are not equally good
-_SPREAD = 1.1
 
 
 def _sensor_conflicts(args: argparse.Namespace) -> None:
@@ -258,11 +155,11 @@ def _cmd_identify(args: argparse.Namespace) -> int:
                                   theta=None, offsets=est["offsets"] if res.offsets is not None
                                   else None, offsets_std=est["offsets_std"]
                                   if res.offsets is not None else None,
-                                  sensor=_sensor_of(res, est))
+                                  sensor=sensor_of(res, est))
     elif method == "lmi":
         res = dataclasses.replace(res, estimates={})
-    v = _validations(m, res, val, opts, list(args.validate), sensor) if val else None
-    res.warnings.extend(_trust(res, v, method, delay))
+    v = validations(m, res, val, opts, list(args.validate), sensor) if val else None
+    res.warnings.extend(trust(res, v, method, delay))
     for w in res.warnings:
         print(f"forcectrl: warning: {w}", file=sys.stderr)
     if v is not None:
@@ -275,7 +172,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
                                                       strict=True))}
     if method == "all":
         rep["methods"] = _methods_block(m, res, v)
-        rep["chosen"] = _chosen(v)
+        rep["chosen"] = chosen(v)
         if v is not None:
             rep["recommended"] = rep["chosen"]["method"]
     if res.theta is None or method == "all":

@@ -243,6 +243,12 @@ class Identification:
     offset_joints: list[str] = field(default_factory=list)
     """The joints whose offset was estimated: the others' were within :data:`SIGNIFICANT`
     standard deviations of 0 (or cannot be told from the arm's torques) and are 0."""
+    validation: dict | None = None
+    """With validation logs (:func:`forcectrl.identification.trust.identify`): each
+    method's and the nominal model's error on them (``relative_error``,
+    ``nominal_relative_error``, ``per_joint``, ``methods``); None without."""
+    chosen: dict | None = None
+    """With ``method="all"`` and validation logs: the method recommended and why."""
 
 
 # ---------------------------------------------------------------------- preparation
