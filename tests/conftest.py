@@ -120,3 +120,31 @@ def smart3_variant(root: Path, name: str, edit, duration: float) -> Path:
     path = root / "sc.yaml"
     path.write_text(yaml.safe_dump(sc))
     return path
+
+
+def _missing(marker: str) -> str | None:
+    """Why the tests marked ``marker`` cannot run here, or None when they can."""
+    import importlib.util
+    import shutil
+
+    if marker == "needs_cc":
+        return None if (shutil.which("cc") or shutil.which("gcc")) else "no C compiler (gcc)"
+    if marker == "needs_arm":
+        tools = ("arm-none-eabi-gcc", "qemu-system-arm")
+        gone = [t for t in tools if shutil.which(t) is None]
+        return (f"{', '.join(gone)} missing: apt-get install gcc-arm-none-eabi "
+                f"libnewlib-arm-none-eabi qemu-system-arm") if gone else None
+    if marker == "needs_mujoco":
+        return None if importlib.util.find_spec("mujoco") else "the mujoco wheel is missing"
+    return None
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``needs_cc``, ``needs_arm`` or ``needs_mujoco`` skip, saying why, where
+    the tool is missing."""
+    for item in items:
+        for name in ("needs_cc", "needs_arm", "needs_mujoco"):
+            if item.get_closest_marker(name) is not None:
+                why = _missing(name)
+                if why is not None:
+                    item.add_marker(pytest.mark.skip(reason=why))

@@ -389,6 +389,7 @@ def test_export_check_with_the_law_on(real, law, payload_case, tmp_path, capsys)
     assert ".dyn_theta0 = {" in (out / "fc_scenario.h").read_text()
 
 
+@pytest.mark.needs_arm
 @pytest.mark.slow
 def test_make_qemu_with_the_law_on(payload_case, tmp_path):
     import subprocess

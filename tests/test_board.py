@@ -68,6 +68,7 @@ def test_export_set_overrides_the_scenario_and_replays_it(tmp_path, capsys):
                  "kP=-1"]) == 2
 
 
+@pytest.mark.needs_arm
 @pytest.mark.slow
 def test_make_qemu_runs_the_replay_from_the_export_folder_alone(tmp_path):
     """``export-c --board mps2-an386`` then ``make qemu`` in a copy of the folder alone

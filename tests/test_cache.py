@@ -26,7 +26,7 @@ from forcectrl.cli.commands import main as forcectrl_main
 from forcectrl.model.cache import CacheWarning
 from tests.conftest import REPO, random_states
 
-pytestmark = pytest.mark.skipif(fcache.compiler() is None, reason="no C compiler")
+pytestmark = pytest.mark.needs_cc
 
 
 @pytest.fixture(scope="module")

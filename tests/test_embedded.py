@@ -164,6 +164,7 @@ def test_builds_warning_free_on_host(name, real, exports, tmp_path):
         assert proc.returncode == 0, proc.stderr
 
 
+@pytest.mark.needs_arm
 @pytest.mark.parametrize("real", ["double", "float"])
 def test_builds_warning_free_for_cortex_m4f_without_mutable_data(real, exports, tmp_path):
     cc, _ = _cross()
@@ -338,6 +339,7 @@ def test_float_closed_loop_keeps_force_rms_within_1_percent(name, runs, exports,
 
 # --------------------------------------------------------------------------- emulated target
 
+@pytest.mark.needs_arm
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["paper_adaptive", "puma560_adaptive", "paper_estimated"])
 def test_cortex_m4f_under_qemu_matches_host_float_and_python(name, runs, exports, tmp_path):

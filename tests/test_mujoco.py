@@ -39,6 +39,8 @@ from forcectrl.simulate import Result, compute_metrics
 from forcectrl.symbolic.orientation import axis_error, orientation_error
 from tests.conftest import REPO
 
+pytestmark = pytest.mark.needs_mujoco
+
 URDF = REPO / "modelgen" / "robots" / "ur5.urdf"
 TIP = "tool0"
 

@@ -233,6 +233,7 @@ def _mujoco_with_motor_tendons():
     return mujoco, spec.compile()
 
 
+@pytest.mark.needs_mujoco
 def test_the_coupled_model_against_mujoco_fixed_tendons(ur5_coupled):
     """The second reference: MuJoCo's inverse dynamics and mass matrix of the UR5 with the
     motors as fixed tendons, against the generated model of the same URDF with the same
