@@ -65,7 +65,7 @@ from forcectrl.io.outputs import MARKER, plan_output, write_folder
 from forcectrl.io.textsafe import code_text
 from forcectrl.model.cache import compiler
 from forcectrl.model.loader import _sha256, load_model
-from forcectrl.model.parameters import transmission_matrix
+from forcectrl.model.parameters import required_transmission
 from forcectrl.simulate import controller_params
 
 __all__ = ["BOARDS", "MAX_REPLAY", "REALS", "REPLAY_TOLERANCE", "TORQUE_SIDES", "ExportResult",
@@ -142,17 +142,14 @@ def motor_torque_map(model, torque_side: str = "motor") -> np.ndarray | None:
     Raises
     ------
     ValueError
-        For an unknown side, or ``motor`` on a model without a transmission.
+        For an unknown side, or ``motor`` on a model without a transmission
+        (:class:`forcectrl.model.parameters.ParameterError`).
     """
     if torque_side not in TORQUE_SIDES:
         raise ValueError(f"torque_side must be one of {TORQUE_SIDES}, got {torque_side!r}")
     if torque_side == "joint":
         return None
-    R = transmission_matrix(model.manifest)
-    if R is None:
-        raise ValueError(f"--torque-side motor needs a model with a transmission (the spec's "
-                         f"transmission section); {model.name} drives its joints directly")
-    return np.linalg.inv(R).T
+    return np.linalg.inv(required_transmission(model.manifest, "--torque-side motor")).T
 
 
 def default_bounds(sc: Scenario, torque_side: str = "joint") -> tuple[float, float]:

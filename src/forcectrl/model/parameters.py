@@ -27,8 +27,8 @@ import numpy as np
 from forcectrl.io.errors import InputError
 
 __all__ = ["TENSOR", "BaseParameters", "ParameterError", "StandardParameters",
-           "base_from_manifest", "pseudo_inertia", "standard_from_manifest",
-           "theta_from_pseudo"]
+           "base_from_manifest", "pseudo_inertia", "required_transmission",
+           "standard_from_manifest", "theta_from_pseudo", "transmission_matrix"]
 
 
 class ParameterError(InputError):
@@ -119,6 +119,24 @@ def transmission_matrix(manifest: dict) -> np.ndarray | None:
         return None
     n = int(manifest["n"])
     return _floats(R, "standard.transmission", (n, n))
+
+
+def required_transmission(manifest: dict, flag: str, where: str = "") -> np.ndarray:
+    """R (:func:`transmission_matrix`) for an option that needs it (``flag``, such as
+    ``--side motor``); refused, naming the option (and ``where``), on a model that drives its
+    joints directly.
+
+    Raises
+    ------
+    ParameterError
+        Without a transmission.
+    """
+    R = transmission_matrix(manifest)
+    if R is None:
+        raise ParameterError(f"{where + ': ' if where else ''}{flag} needs a model with a "
+                             f"transmission (the spec's transmission section); "
+                             f"{manifest.get('robot', 'the model')} drives its joints directly")
+    return R
 
 
 def standard_from_manifest(manifest: dict) -> StandardParameters:
