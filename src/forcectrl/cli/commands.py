@@ -402,11 +402,7 @@ def _cmd_pose(args: argparse.Namespace) -> int:
     m = load_model(args.robot)
     _check_pose_args(args, m.n)
     seeds = [args.seed] if args.seed else None
-    motion = None
-    if args.along:
-        p0, dp = np.asarray(args.point, dtype=float), np.asarray(args.along, dtype=float)
-        motion = Motion(tuple(tuple(float(x) for x in p0 + s * dp)
-                              for s in np.linspace(0.1, 1.0, 10)))
+    motion = Motion.along(args.point, args.along) if args.along else None
     found = find_poses(m, args.point, args.rpy, seeds, motion=motion)
     what = f"point {list(args.point)}" + (f" with rpy {list(args.rpy)}" if args.rpy else "")
     if not found:

@@ -34,7 +34,7 @@ from forcectrl.symbolic.layout import task_dimension
 from forcectrl.symbolic.orientation import matrix_rpy, orientation_error, rpy_matrix
 
 __all__ = ["ENOUGH_MARGIN", "N_SEEDS", "TURNS", "Motion", "PoseSolution", "best_pose",
-           "find_poses", "inverse_kinematics",
+           "find_poses", "inverse_kinematics", "position_limits",
            "seeds_for", "task_error", "task_jacobian", "turned_poses",
            "wrap_angles"]
 
@@ -140,11 +140,22 @@ def inverse_kinematics(model: RobotModel, target: np.ndarray, seed: np.ndarray,
                      f"after {max_iter} iterations)")
 
 
+def position_limits(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint's lower and upper position limit (-inf, inf where none)."""
+    lim = model.joint_limits
+    lo = np.array([lim.get(j, {}).get("lower", -np.inf) for j in model.joint_names], float)
+    hi = np.array([lim.get(j, {}).get("upper", np.inf) for j in model.joint_names], float)
+    return lo, hi
+
+
+def _margin(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """The smallest distance of a joint to one of its limits (negative outside)."""
+    return float(np.min(np.minimum(q - lo, hi - q)))
+
+
 def _ranges(model: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Lower and upper position limits per joint (+-inf where none) and the sampling box."""
-    lim = model.joint_limits
-    lo = np.array([lim.get(j, {}).get("lower", -np.inf) for j in model.joint_names])
-    hi = np.array([lim.get(j, {}).get("upper", np.inf) for j in model.joint_names])
+    lo, hi = position_limits(model)
     prismatic = [j.get("type") == "prismatic" for j in model.manifest["chain"]["joints"]]
     default = np.where(prismatic, 1.0, np.pi)
     box_lo = np.where(np.isfinite(lo), lo, -default)
@@ -166,7 +177,7 @@ def wrap_angles(model: RobotModel, q: Sequence[float]) -> np.ndarray:
     where a turn brings it there (of the turns that do, the one farthest from both limits),
     else the turn nearest them; into ``[-pi, pi)`` for a joint without limits. Prismatic
     joints are left alone. The tool's pose is the same (to round-off)."""
-    lo, hi, _ = _ranges(model)
+    lo, hi = position_limits(model)
     revolute = [j.get("type") != "prismatic" for j in model.manifest["chain"]["joints"]]
     out = np.array(q, dtype=float)
     turn = 2 * np.pi
@@ -183,15 +194,20 @@ def wrap_angles(model: RobotModel, q: Sequence[float]) -> np.ndarray:
     return out
 
 
-def _same_configuration(model: RobotModel, a: Sequence[float], b: Sequence[float],
-                        atol: float = 1e-6) -> bool:
-    """Whether two joint vectors are one configuration: within ``atol``, a revolute joint
-    without limits compared on the circle (its -pi and pi are one angle; one with limits
-    keeps its turns apart, since they are different places within its stops)."""
-    lo, hi, _ = _ranges(model)
-    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+def _on_the_circle(model: RobotModel) -> np.ndarray:
+    """The joints whose angle is compared on the circle: revolute without limits (its -pi
+    and pi are one angle; one with limits keeps its turns apart, since they are different
+    places within its stops)."""
+    lo, hi = position_limits(model)
     revolute = np.array([j.get("type") != "prismatic" for j in model.manifest["chain"]["joints"]])
-    circle = revolute & ~(np.isfinite(lo) & np.isfinite(hi))
+    return revolute & ~(np.isfinite(lo) & np.isfinite(hi))
+
+
+def _same_configuration(a: Sequence[float], b: Sequence[float], circle: np.ndarray,
+                        atol: float = 1e-6) -> bool:
+    """Whether two joint vectors are one configuration: within ``atol``, the ``circle``
+    joints (:func:`_on_the_circle`) compared on the circle."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
     d[circle] = (d[circle] + np.pi) % (2 * np.pi) - np.pi
     return bool(np.all(np.abs(d) <= atol))
 
@@ -213,6 +229,15 @@ class Motion:
     """Tool points after the start, in order (m)."""
     plane: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
     """(unit normal pointing to free space, a point of the plane), or None."""
+
+    @classmethod
+    def along(cls, start: Sequence[float], displacement: Sequence[float],
+              plane: tuple | None = None) -> Motion:
+        """Ten points along the straight stroke from ``start`` by ``displacement`` (the
+        start itself excluded), and the pressed ``plane``."""
+        p0, dp = np.asarray(start, dtype=float), np.asarray(displacement, dtype=float)
+        return cls(tuple(tuple(float(x) for x in p0 + s * dp)
+                         for s in np.linspace(0.1, 1.0, 10)), plane)
 
 
 def _blocked(model: RobotModel, q: np.ndarray, plane: tuple | None) -> str:
@@ -242,31 +267,30 @@ def _blocked(model: RobotModel, q: np.ndarray, plane: tuple | None) -> str:
 
 
 def _along(model: RobotModel, q: np.ndarray, motion: Motion, R_d: np.ndarray | None,
-           task: str) -> tuple[float, str]:
-    """The smallest margin to a limit, and the first obstruction, along the motion from q
-    (the inverse kinematics followed point by point)."""
-    lo, hi, _ = _ranges(model)
-    worst, blocked = float(np.min(np.minimum(q - lo, hi - q))), _blocked(model, q, motion.plane)
+           task: str, lo: np.ndarray, hi: np.ndarray) -> tuple[float, str]:
+    """The smallest margin to the limits ``lo``, ``hi``, and the first obstruction, along
+    the motion from q (the inverse kinematics followed point by point)."""
+    worst, blocked = _margin(q, lo, hi), _blocked(model, q, motion.plane)
     for p in motion.points:
         try:
             q = inverse_kinematics(model, np.asarray(p, dtype=float), q, R_d, orientation=task)
         except ValueError:
             return -np.inf, blocked or "the inverse kinematics loses the motion's path"
-        worst = min(worst, float(np.min(np.minimum(q - lo, hi - q))))
+        worst = min(worst, _margin(q, lo, hi))
         blocked = blocked or _blocked(model, q, motion.plane)
     return worst, blocked
 
 
 def _solution(model: RobotModel, q: np.ndarray, seed: np.ndarray, task: str,
               motion: Motion | None = None, R_d: np.ndarray | None = None) -> PoseSolution:
-    lo, hi, _ = _ranges(model)
+    lo, hi = position_limits(model)
     J = task_jacobian(model, q, task)
-    margin = float(np.min(np.minimum(q - lo, hi - q)))
+    margin = _margin(q, lo, hi)
     limited = np.isfinite(lo) & np.isfinite(hi)
     half = np.where(limited, (hi - lo) / 2, 1.0)
     mid = np.where(limited, lo, 0.0) / 2 + np.where(limited, hi, 0.0) / 2
     scaled = np.where(limited, (q - mid) / half, 0.0)
-    path_margin, blocked = _along(model, q, motion or Motion(), R_d, task)
+    path_margin, blocked = _along(model, q, motion or Motion(), R_d, task, lo, hi)
     return PoseSolution(tuple(float(x) for x in q), tuple(float(x) for x in seed),
                         float(np.linalg.cond(J)), bool(margin >= 0), margin,
                         float(np.sqrt(np.mean(scaled ** 2))),
@@ -313,13 +337,14 @@ def find_poses(model: RobotModel, point: Sequence[float], rpy: Sequence[float] |
     task = orientation or ("full" if R_d is not None else "none")
     tries = [np.asarray(s, dtype=float) for s in (seeds or ())] + seeds_for(model, count,
                                                                              rng_seed)
+    circle = _on_the_circle(model)
     found: list[PoseSolution] = []
     for s in tries:
         try:
             q = wrap_angles(model, inverse_kinematics(model, target, s, R_d, orientation=task))
         except ValueError:
             continue
-        if any(_same_configuration(model, q, f.q) for f in found):
+        if any(_same_configuration(q, f.q, circle) for f in found):
             continue
         found.append(_solution(model, q, s, task, motion, R_d))
     redundant = model.n > task_dimension(task)

@@ -46,6 +46,7 @@ from forcectrl.closedloop.pose import (
     Motion,
     best_pose,
     inverse_kinematics,
+    position_limits,
     task_jacobian,
     wrap_angles,
 )
@@ -557,7 +558,7 @@ def _start_configuration(model: RobotModel, start: tuple, seed: tuple | None,
         # a revolute joint found a whole turn outside its limits is the same place within
         # them (a joint within its limits is left as found)
         wrapped = wrap_angles(model, q0)
-        lo, hi = _limit_arrays(model)
+        lo, hi = position_limits(model)
         outside = (q0 < lo) | (q0 > hi)
         q0 = np.where(outside, wrapped, q0)
     else:
@@ -567,14 +568,6 @@ def _start_configuration(model: RobotModel, start: tuple, seed: tuple | None,
         _STARTS.clear()
     _STARTS[key] = (model, q0, seed)
     return q0.copy(), seed
-
-
-def _limit_arrays(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
-    """Each joint's lower and upper position limit (-inf, inf where none)."""
-    limits = model.joint_limits
-    lo = np.array([limits.get(j, {}).get("lower", -math.inf) for j in model.joint_names])
-    hi = np.array([limits.get(j, {}).get("upper", math.inf) for j in model.joint_names])
-    return lo.astype(float), hi.astype(float)
 
 
 #: what a message's source says of a scenario edited by overrides
@@ -874,10 +867,7 @@ def task_motion(motion: LinearMotion, env: CompliantPlane) -> Motion:
     """What a start without ``start.seed`` is chosen for
     (:func:`forcectrl.closedloop.pose.find_poses`): ten points along the stroke and the
     plane the tool presses on."""
-    stroke = tuple(tuple(float(x) for x in np.asarray(motion.start)
-                         + s * np.asarray(motion.displacement))
-                   for s in np.linspace(0.1, 1.0, 10))
-    return Motion(stroke, (env.normal, env.rest_point))
+    return Motion.along(motion.start, motion.displacement, (env.normal, env.rest_point))
 
 
 def _start(src: str, model: RobotModel, start: tuple, seed: tuple | None, rpy: tuple | None,
@@ -1189,14 +1179,12 @@ def _check_start_within_stops(src: str, arm: RobotModel, limited: list[int],
                               q0: np.ndarray) -> None:
     """A start configuration outside a joint's stops is refused: the stop would throw the
     arm at t = 0 (2.8e4 N m on a 7-joint arm) before the task begins."""
-    limits = arm.joint_limits
+    lo, hi = position_limits(arm)
     for i in limited:
-        lim = limits[arm.joint_names[i]]
-        lo, hi = float(lim.get("lower", -math.inf)), float(lim.get("upper", math.inf))
-        if not lo <= q0[i] <= hi:
+        if not lo[i] <= q0[i] <= hi[i]:
             raise ScenarioError(src, "start", f"the start configuration puts joint "
                                               f"{arm.joint_names[i]} at {q0[i]:.6g}, outside "
-                                              f"its limits [{lo:g}, {hi:g}]: its stop would "
+                                              f"its limits [{lo[i]:g}, {hi[i]:g}]: its stop would "
                                               f"throw the arm at t = 0; give start.seed near "
                                               f"a solution within the limits (forcectrl pose "
                                               f"lists them) or another start")
