@@ -78,7 +78,7 @@ import scipy.linalg
 import scipy.signal
 
 from forcectrl.identification.logfile import Log, LogError, check_log, read_log
-from forcectrl.identification.logprep import bandwidth, regularize, shift
+from forcectrl.identification.logprep import bandwidth, delay_samples, regularize, shift
 from forcectrl.identification.observability import offset_joints, scaled_condition, weak_directions
 from forcectrl.identification.sensor import MAX_DELAY, Sensor
 from forcectrl.model.loader import RobotModel
@@ -962,13 +962,12 @@ def _applied_delay(logs: list[Log], delay: float) -> tuple[float, list[str]]:
     samples of each log's clock, and a note where that is not the delay asked for."""
     if delay == 0 or not logs:
         return delay, []
-    h = float(np.median(np.diff(logs[0].t)))
-    applied = round(delay / h) * h
+    s, h = delay_samples(logs[0], delay)
+    applied = s * h
     if abs(applied - delay) <= 1e-9 * h:
         return delay, []
     return applied, [f"the delay {delay:g} s is applied in whole samples of the log's clock: "
-                     f"{round(delay / h)} of {h:g} s, {applied:g} s, which is what is "
-                     f"recorded"]
+                     f"{s} of {h:g} s, {applied:g} s, which is what is recorded"]
 
 
 def identify(model: RobotModel, log: Log | str | Path | list, method: str = "lmi",

@@ -56,7 +56,8 @@ import scipy.interpolate
 
 from forcectrl.identification.logfile import Log, LogError, check_log
 
-__all__ = ["INTERPOLATION", "MAX_REPEATS", "MAX_STEP", "bandwidth", "regularize", "shift"]
+__all__ = ["INTERPOLATION", "MAX_REPEATS", "MAX_STEP", "bandwidth", "delay_samples", "regularize",
+           "shift"]
 
 #: the longest run of exact repeats that is a logger's double read (longer: the arm rests)
 MAX_REPEATS = 3
@@ -164,13 +165,19 @@ def regularize(log: Log) -> tuple[Log, dict[str, Any]]:
     return out, clock
 
 
+def delay_samples(log: Log, delay: float) -> tuple[int, float]:
+    """``delay`` as :func:`shift` applies it: whole samples of the log's (even) clock, and
+    that clock's step (s)."""
+    h = float(np.median(np.diff(log.t)))
+    return round(delay / h), h
+
+
 def shift(log: Log, delay: float) -> Log:
     """Pair each torque with the state ``delay`` seconds later (``delay`` > 0: the states
     lag the torques, as a position and velocity pipeline behind a torque sensor does; < 0:
-    the torques lag), rounded to whole samples of the even clock; the samples without a
-    partner are dropped."""
-    h = float(np.median(np.diff(log.t)))
-    s = round(delay / h)
+    the torques lag), rounded to whole samples of the even clock
+    (:func:`delay_samples`); the samples without a partner are dropped."""
+    s, _ = delay_samples(log, delay)
     if s == 0:
         return log
     N = log.t.size
