@@ -26,14 +26,14 @@ from forcectrl.identification.identify import (
     identify,
     read_log,
 )
-from forcectrl.identification.logfile import joint_side
+from forcectrl.identification.logfile import Log, joint_side, motor_side
 from forcectrl.identification.sensor import MAX_DELAY, read_sensor, sensor_yaml
 from forcectrl.identification.trust import chosen, sensor_of, trust, validations
 from forcectrl.io.exprs import angle_arg
 from forcectrl.io.outputs import plan_output, write_folder
 from forcectrl.io.progress import ProgressBar
 from forcectrl.model.loader import ModelError, load_model
-from forcectrl.model.parameters import transmission_matrix
+from forcectrl.model.parameters import required_transmission
 
 __all__ = ["add_parsers"]
 
@@ -73,17 +73,15 @@ def _cmd_excite(args: argparse.Namespace) -> int:
     if R is not None:
         rep["side"], rep["transmission"] = "motor", R.tolist()
 
-    def motor(x: np.ndarray) -> np.ndarray:  # q_m = R q and its rates
-        return x if R is None else x @ R.T
-
     def fill(tmp: Path) -> None:
-        write_csv(tmp / "excitation.csv", header, [ex.t, motor(ex.q), motor(ex.qd),
-                                                   motor(ex.qdd)])
+        tau = (simulate_log(plant, ex, args.noise, args.seed)[1] if plant is not None
+               else np.zeros_like(ex.q))
+        out = Log(ex.t, ex.q, tau, ex.qd, ex.qdd, "excitation")
+        out = out if R is None else motor_side(out, R)  # q_m = R q, tau_m = R^-T tau
+        write_csv(tmp / "excitation.csv", header, [out.t, out.q, out.qd, out.qdd])
         if plant is not None:
-            _, noisy = simulate_log(plant, ex, args.noise, args.seed)
-            tau = noisy if R is None else np.linalg.solve(R.T, noisy.T).T  # tau_m = R^-T tau
             write_csv(tmp / "log.csv", ["t", *cols, *(f"tau{i + 1}" for i in range(n))],
-                      [ex.t, motor(ex.q), tau])
+                      [out.t, out.q, out.tau])
             rep["log"] = {"plant": plant.name, "noise": args.noise, "seed": args.seed}
         (tmp / "report.json").write_text(json.dumps(rep, indent=2) + "\n")
         plot_excitation(ex, tmp / "excitation.png", m.joint_names)
@@ -207,13 +205,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
 def _motor_matrix(m, side: str, source: str = "--side motor") -> np.ndarray | None:
     """The model's motor-from-joint matrix R for ``side`` ``motor`` (None for ``joint``)."""
-    if side == "joint":
-        return None
-    R = transmission_matrix(m.manifest)
-    if R is None:
-        raise LogError(f"{source}: --side motor needs a model with a transmission (the "
-                       f"spec's transmission section); {m.name} drives its joints directly")
-    return R
+    return None if side == "joint" else required_transmission(m.manifest, "--side motor",
+                                                                 source)
 
 
 def _side(m, log, side: str):

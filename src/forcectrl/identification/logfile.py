@@ -46,7 +46,7 @@ from forcectrl.io.errors import InputError
 from forcectrl.io.safeio import open_regular
 
 __all__ = ["MAX_SAMPLES", "MAX_VALUES", "Log", "LogError", "check_log", "joint_side",
-           "log_columns", "max_file_bytes", "max_samples", "read_log"]
+           "log_columns", "max_file_bytes", "max_samples", "motor_side", "read_log"]
 
 #: most samples of a log (``forcectrl excite`` writes at most as many)
 MAX_SAMPLES = 5_000_000
@@ -97,6 +97,18 @@ def joint_side(log: Log, R: np.ndarray) -> Log:
 
     return Log(log.t, back(log.q), np.asarray(log.tau) @ R, back(log.qd), back(log.qdd),
                log.source)
+
+
+def motor_side(log: Log, R: np.ndarray) -> Log:
+    """A joint-side log as a drive behind the transmission ``q_m = R q`` records it, the
+    inverse of :func:`joint_side`: ``q_m = R q`` (and its rates), ``tau_m = R^-T tau``."""
+    R = np.asarray(R, dtype=float)
+
+    def forth(x: np.ndarray | None) -> np.ndarray | None:
+        return None if x is None else np.asarray(x) @ R.T
+
+    return Log(log.t, forth(log.q), np.linalg.solve(R.T, np.asarray(log.tau).T).T,
+               forth(log.qd), forth(log.qdd), log.source)
 
 
 def log_columns(n: int) -> int:
