@@ -47,7 +47,7 @@ from forcectrl.closedloop.stiffness import (
     plant_modes,
     plant_warnings,
 )
-from forcectrl.model.loader import RobotModel, load_model
+from forcectrl.model.loader import RobotModel
 
 __all__ = [
     "AnalysisReport",
@@ -783,7 +783,7 @@ def _slotine_li_rates(sc: Scenario) -> list[float]:
     the last, or the one)."""
     if sc.dynamics.kd is not None:
         return [sc.dynamics.kd]
-    B = np.asarray(load_model(sc.robot).B(np.array(sc.q0)))
+    B = np.asarray(sc.model.B(np.array(sc.q0)))
     lam = np.sort(np.real(np.linalg.eigvals(np.linalg.solve(B, np.asarray(sc.dynamics.K_D)))))
     return [float(lam[0])] if math.isclose(lam[0], lam[-1]) else [float(lam[0]),
                                                                   float(lam[-1])]

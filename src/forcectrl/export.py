@@ -64,7 +64,7 @@ from forcectrl.io.integrity import seal
 from forcectrl.io.outputs import MARKER, plan_output, write_folder
 from forcectrl.io.textsafe import code_text
 from forcectrl.model.cache import compiler
-from forcectrl.model.loader import _sha256, load_model
+from forcectrl.model.loader import _sha256
 from forcectrl.model.parameters import required_transmission
 from forcectrl.simulate import controller_params
 
@@ -160,7 +160,7 @@ def default_bounds(sc: Scenario, torque_side: str = "joint") -> tuple[float, flo
     ``u_max`` is one number in ``fc_params``: set it, and ``f_max``, to the actuators' and
     the force sensor's limits."""
     f_task = max(float(np.linalg.norm(sc.force.peak)), sc.contact_threshold)
-    model = load_model(sc.robot, backend="serialized")
+    model = sc.model
     limits = model.joint_limits
     efforts = [limits.get(j, {}).get("effort") for j in model.joint_names]
     if not all(e is not None for e in efforts):
@@ -184,7 +184,7 @@ def _scenario_init(sc: Scenario, real: str, u_max: float, f_max: float) -> str:
     # without the section, the fields at harmless values: a placeholder law's
     dyn = (d or DynamicsSettings("none", 1.0, 1.0, tuple(map(tuple, np.eye(n))), None,
                                  Adapt(()))).vector()
-    theta0 = (load_model(sc.robot, backend="serialized").parameters.values.tolist()
+    theta0 = (sc.model.parameters.values.tolist()
               if d is not None else [0.0])
     fields: list[tuple[str, list[float] | float]] = [*zip(PARAMS, v[:N_PARAMS], strict=True)]
     r = N_PARAMS
@@ -423,7 +423,7 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     board = resolve_board(board)
     say = progress or (lambda _msg: None)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    model = load_model(sc.robot, backend="serialized")
+    model = sc.model
     to_motor = motor_torque_map(model, torque_side)
     u_max, f_max = _check_bounds(sc, u_max, f_max, torque_side)
     source = (scenario_file(scenario) if not isinstance(scenario, Scenario)

@@ -26,7 +26,6 @@ import numpy as np
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from forcectrl.closedloop.scenario import Scenario
-from forcectrl.model.loader import load_model
 from forcectrl.plots import plane_frame
 
 __all__ = ["AXIS_COLORS", "StartScene", "describe", "plot_start", "start_scene"]
@@ -61,7 +60,7 @@ class StartScene:
 
 def start_scene(sc: Scenario) -> StartScene:
     """The arm of ``sc`` at its start configuration, with the plane and the path."""
-    model = load_model(sc.robot)
+    model = sc.model
     q0 = np.array(sc.q0)
     skeleton = model.frames(q0)
     start = np.array(sc.motion.start)

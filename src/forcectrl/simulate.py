@@ -54,7 +54,7 @@ from forcectrl.closedloop.sample import (
 from forcectrl.closedloop.scenario import Scenario, load_scenario
 from forcectrl.closedloop.stiffness import plant_integrator, plant_warnings, resolve_substeps
 from forcectrl.io.errors import ForcectrlWarning
-from forcectrl.model.loader import RobotModel, load_model, reusing_models
+from forcectrl.model.loader import RobotModel, reusing_models
 
 __all__ = [
     "CHUNK",
@@ -395,7 +395,7 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
         raise ValueError(f"log_every must be a whole number >= 1, got {log_every!r}")
     if engine not in ("compiled", "loop", "reference"):
         raise ValueError(f"engine must be 'compiled', 'loop' or 'reference', got {engine!r}")
-    model = load_model(sc.robot)
+    model = sc.model
     fields = log_fields(model.n, sc.dynamics is not None)
     width = sum(k for _, k in fields) + AUX
     kept = -(-sc.steps // log_every)
@@ -428,7 +428,7 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
     # how the plant was integrated (substeps chosen where the scenario gives none)
     r.metrics["integration"] = {"integrator": plant_integrator(sc), "substeps": sc.substeps,
                                 "substeps_given": sc.substeps_given}
-    arm = load_model(sc.plant.robot) if sc.plant is not None and sc.plant.robot else model
+    arm = sc.arm
     r.metrics["limits"] = limit_events(arm.joint_limits, arm.joint_names, r.t, r.q, r.qd, r.u)
     stopped = {arm.joint_names[st.joint] for st in sc.joint_stops}
     # a joint held by its stop passes its position limit by the stop's depth: said once

@@ -48,7 +48,7 @@ from forcectrl.closedloop.scenario import (
 )
 from forcectrl.io.errors import InputError
 from forcectrl.io.safeyaml import YamlError, load_yaml, show
-from forcectrl.model.loader import ModelError, is_model_path, load_model, reusing_models
+from forcectrl.model.loader import is_model_path, reusing_models
 from forcectrl.simulate import SimulationError, run_scenario
 
 if TYPE_CHECKING:
@@ -409,10 +409,6 @@ def sweep(scenario: Scenario | str | Path, vary: Mapping[str, Sequence[Any]],
     runs = runs_of(vary, mode)
     for key in runs[0]:  # names are checked up front: a typo is not 1000 invalid runs
         override_path(key, f"{base.source} (sweep)")
-    try:
-        load_model(base.robot)
-    except ModelError as exc:
-        raise ScenarioError(base.source, "robot", str(exc)) from None
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 1):
         raise ValueError(f"workers must be a whole number >= 1, got {workers!r}")

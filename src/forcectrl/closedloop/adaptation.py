@@ -36,7 +36,7 @@ from forcectrl.closedloop.dynamics import (
     pseudo_inertia,
 )
 from forcectrl.closedloop.scenario import Scenario
-from forcectrl.model.loader import RobotModel, load_model
+from forcectrl.model.loader import RobotModel
 
 __all__ = ["dynamics_metrics", "lyapunov", "point_mass_parameters", "prediction_states",
            "pseudo_inertia_ratios", "true_parameters"]
@@ -53,16 +53,11 @@ def point_mass_parameters(mass: float, r: np.ndarray) -> np.ndarray:
     return np.array([mass, *(mass * r), I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2]])
 
 
-def _plant_model(sc: Scenario) -> RobotModel:
-    ps = sc.plant
-    return load_model(ps.robot if ps is not None and ps.robot else sc.robot)
-
-
 def true_parameters(sc: Scenario) -> np.ndarray | None:
     """The plant's standard parameters (13 n), as the module docstring says; None when a
     payload sits on a model whose manifest does not say where the tool is (generated
     before ``tool_in_link`` was recorded)."""
-    arm = _plant_model(sc)
+    arm = sc.arm
     theta = np.array(arm.parameters.values, dtype=float)
     ps = sc.plant
     if ps is None:
@@ -150,7 +145,7 @@ def lyapunov(sc: Scenario, t: np.ndarray, q: np.ndarray, s: np.ndarray,
     """``V`` (N), ``V_theta`` (N) and the cumulative ``dissipated`` (N) = int_0^t s^T K_D s
     (trapezoids over the logged samples) of a run (see the module docstring)."""
     dyn = sc.dynamics
-    kin = 0.5 * np.einsum("ki,ki->k", s, _inertia_times(_plant_model(sc), q, s, theta))
+    kin = 0.5 * np.einsum("ki,ki->k", s, _inertia_times(sc.arm, q, s, theta))
     V_theta = _theta_energy(dyn, theta_hat, theta, theta_hat[0])
     K = np.asarray(dyn.K_D)
     rate = np.einsum("ki,ij,kj->k", s, K, s)
@@ -215,7 +210,7 @@ def dynamics_metrics(sc: Scenario, t: np.ndarray, q: np.ndarray, s: np.ndarray,
     }
     if theta is None:
         return out
-    arm = _plant_model(sc)
+    arm = sc.arm
     Y = arm.regressor(*prediction_states(arm)).reshape(-1, theta.size)
     ref = np.linalg.norm(Y @ theta)
     out["torque_prediction_error"] = float(np.linalg.norm(Y @ (theta_hat[-1] - theta)) / ref)

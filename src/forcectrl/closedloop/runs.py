@@ -33,7 +33,7 @@ from forcectrl.model.cache import (
     compiler,
     load_library,
 )
-from forcectrl.model.loader import RobotModel, load_model
+from forcectrl.model.loader import RobotModel
 
 __all__ = ["CHUNK", "CompiledRun", "SimulationError", "VMRun", "compiled_run", "run_structure",
            "run_structure_digest"]
@@ -216,7 +216,7 @@ def run_structure(model: RobotModel, sc: Scenario) -> tuple:
     ps = sc.plant
     plant = None if ps is None else (
         ps.force_delay, ps.position_delay,
-        None if not ps.robot else run_structure_digest(load_model(ps.robot)))
+        None if not ps.robot else run_structure_digest(sc.arm))
     return (manifest, sc.gains.law, f.teeth, f.rise, f.hold, f.fall, f.rest, sc.Ts,
             sc.substeps, plant_integrator(sc), CHUNK, sc.orientation, plant,
             sc.force_axes.mode, sc.environment.friction is not None,

@@ -36,7 +36,7 @@ from forcectrl.closedloop.plant import (
 )
 from forcectrl.closedloop.scenario import Scenario
 from forcectrl.closedloop.stiffness import plant_integrator
-from forcectrl.model.loader import RobotModel, load_model
+from forcectrl.model.loader import RobotModel
 from forcectrl.symbolic.orientation import axis_error, orientation_error
 
 __all__ = ["AUX", "LOG_FIELDS", "closed_loop_step", "controller_params",
@@ -109,8 +109,7 @@ def closed_loop_step(model: RobotModel, sc: Scenario, integrator: str | None = N
     ``rk4``, ``rosenbrock`` or the reference ``cvodes``; by default the scenario's,
     :func:`forcectrl.closedloop.stiffness.plant_integrator`).
     """
-    ps = sc.plant
-    plant_model = load_model(ps.robot) if ps is not None and ps.robot else model
+    plant_model = sc.arm
     sample = _sample_function(model, plant_model, sc)
     plant = _plant_step(plant_model, sc, integrator or plant_integrator(sc))
     sx = plant.is_a("SXFunction")  # a few substeps: one graph, shared subexpressions
@@ -234,7 +233,7 @@ def initial_controller_state(sc: Scenario) -> list[float]:
     """State ``[x, t_contact = -1, k = 0(, the plane fit's, zeros)]`` of the reference
     controller step at t = 0."""
     est = [0.0] * force_axes_state(sc.force_axes.mode)  # the plane fit's prior
-    dyn = (initial_dynamics_state(sc.dynamics, load_model(sc.robot).parameters.values)
+    dyn = (initial_dynamics_state(sc.dynamics, sc.model.parameters.values)
            if sc.dynamics is not None else [])  # theta_hat(0): the model's parameters
     return [*initial_state(sc.gains), -1.0, 0.0, *est, *dyn]
 
@@ -246,7 +245,7 @@ def initial_closed_loop_state(sc: Scenario) -> np.ndarray:
     out = [*y0, *initial_controller_state(sc)]
     ps = sc.plant
     if ps is not None:
-        model = load_model(ps.robot or sc.robot)
+        model = sc.arm
         env = sc.environment
         f0 = np.asarray(contact_force(model.fk(sc.q0), np.array(env.normal),
                                       np.array(env.rest_point), env.stiffness)).ravel()

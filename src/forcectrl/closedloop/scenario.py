@@ -337,6 +337,11 @@ class Scenario:
     """Slotine and Li's position loop with adapted dynamic parameters
     (``controller.dynamics``, :mod:`forcectrl.closedloop.dynamics`); None: eq. (8)'s inverse
     dynamics on the model as generated."""
+    model: RobotModel | None = field(default=None, compare=False, repr=False)
+    """The controller's model, loaded from ``robot`` once, when the scenario is validated:
+    every room of a run uses this object (none looks the name up again)."""
+    arm: RobotModel | None = field(default=None, compare=False, repr=False)
+    """The arm the plant is: ``plant.robot``'s model, or :attr:`model` (loaded with it)."""
     memo: dict = field(default_factory=dict, init=False, compare=False, repr=False)
     """Values derived from the scenario alone, kept once computed (its plant's modes,
     :func:`forcectrl.closedloop.stiffness.plant_modes`): a scenario never changes, and a copy with
@@ -958,15 +963,15 @@ def _parse_doc(doc: Any, src: str, name: str) -> Scenario:
     posture = _posture(src, c_s, model, task_dimension(orientation), q0, gains)
     if posture is not None:
         gains = dataclasses.replace(gains, kq=posture.k)
-    plant = _plant(src, doc, top, model)
-    stops = _joint_stops(src, doc, top, model, plant, q0, Ts / sub)
+    plant, arm = _plant(src, doc, top, model)
+    stops = _joint_stops(src, doc, top, arm, plant, q0, Ts / sub)
     dyn = _dynamics(src, c_s, model, q0) if "dynamics" in c_s else None
     if dyn is not None:
         _check_log_size(src, duration / Ts, model.n, dynamics=True)
     return Scenario(name, _file_of(src), robot, env, orientation, start,
                     None if rpy is None else tuple(rpy), seed, tuple(q0.tolist()), motion,
                     force, thr, gains, max_cond, Ts, sub, integrator, duration, plant,
-                    copy.deepcopy(dict(doc)), given, axes, posture, stops, dyn)
+                    copy.deepcopy(dict(doc)), given, axes, posture, stops, dyn, model, arm)
 
 
 def _mapping(src: str, field: str, v: Any, keys: tuple[str, ...]) -> Mapping[str, Any]:
@@ -1082,10 +1087,12 @@ def _whole(src: str, field: str, v: Any, lo: int, hi: int) -> int:
     return v
 
 
-def _plant(src: str, doc: Any, top: Mapping, model: RobotModel) -> PlantSettings | None:
-    """The ``plant`` section (None when absent)."""
+def _plant(src: str, doc: Any, top: Mapping, model: RobotModel
+           ) -> tuple[PlantSettings | None, RobotModel]:
+    """The ``plant`` section (None when absent), and the arm the plant is (``plant.robot``'s
+    model, loaded here once, or the controller's model)."""
     if "plant" not in top:
-        return None
+        return None, model
     n = model.n
     ps = _section(src, doc, "plant")
     robot = ps.get("robot")
@@ -1139,10 +1146,10 @@ def _plant(src: str, doc: Any, top: Mapping, model: RobotModel) -> PlantSettings
         force_noise_std=_num(src, "plant.force_noise_std", ps.get("force_noise_std", 0.0),
                              nonneg=True, kind="force"),
         seed=_whole(src, "plant.seed", ps.get("seed", 0), 0, 2**63 - 1),
-        force_delay=fd, position_delay=pd, torque_limit=limits)
+        force_delay=fd, position_delay=pd, torque_limit=limits), arm
 
 
-def _joint_stops(src: str, doc: Any, top: Mapping, model: RobotModel,
+def _joint_stops(src: str, doc: Any, top: Mapping, arm: RobotModel,
                  plant: PlantSettings | None, q0: np.ndarray, h: float
                  ) -> tuple[JointStop, ...]:
     """``plant.joint_stops``: by default on when the plant's arm has position limits, a
@@ -1150,7 +1157,6 @@ def _joint_stops(src: str, doc: Any, top: Mapping, model: RobotModel,
     step h resolves (``h sqrt(k / B_ii) <= 0.9``: a light wrist's stop is softer than
     :data:`STOP_DEPTH` under its effort rather than a run's cost)."""
     ps = _section(src, doc, "plant") if "plant" in top else {}
-    arm = load_model(plant.robot) if plant is not None and plant.robot else model
     limits = arm.joint_limits
     limited = [i for i, j in enumerate(arm.joint_names)
                if "lower" in limits.get(j, {}) or "upper" in limits.get(j, {})]

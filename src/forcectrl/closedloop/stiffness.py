@@ -50,7 +50,6 @@ import numpy as np
 import scipy.linalg
 
 from forcectrl.closedloop.scenario import LIMITS, Scenario, ScenarioError
-from forcectrl.model.loader import load_model
 
 __all__ = ["PRACTICAL_SUBSTEPS", "RESOLVED", "RK4_IMAGINARY", "RK4_REAL", "PlantModes",
            "contact_substeps", "plant_integrator", "plant_modes", "plant_warnings",
@@ -128,7 +127,7 @@ def plant_modes(sc: Scenario) -> PlantModes:
 
 def _plant_modes(sc: Scenario) -> PlantModes:
     ps = sc.plant
-    arm = load_model(ps.robot if ps is not None and ps.robot else sc.robot)
+    arm = sc.arm
     q0 = np.array(sc.q0)
     s_i = ps.inertia_scale if ps is not None else 1.0
     s_f = ps.friction_scale if ps is not None else 1.0
@@ -137,7 +136,7 @@ def _plant_modes(sc: Scenario) -> PlantModes:
     rate, joint = _fastest(s_f * np.diag(slopes), B, arm.joint_names)
     residual = 0.0
     if ps is not None:  # eq. (8) cancels the model's d(qd); the plant has s_f d_plant(qd)
-        model = load_model(sc.robot)
+        model = sc.model
         left = _friction_slopes(model, model.n) - s_f * slopes
         residual = _fastest(np.diag(np.abs(left)), B, arm.joint_names)[0]
     env = sc.environment
