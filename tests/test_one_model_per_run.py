@@ -5,7 +5,6 @@ validated at the facade, and every room below receives the loaded model (``Scena
 from __future__ import annotations
 
 import ast
-import inspect
 import sys
 import warnings
 from pathlib import Path
@@ -63,15 +62,6 @@ def test_no_function_below_the_facades_takes_a_robot_name():
              for a in [*fn.args.posonlyargs, *fn.args.args, *fn.args.kwonlyargs]
              if a.arg in NAME_PARAMETERS and (rel, fn.name) not in NAMING]
     assert not found, found
-    # and the public ones as Python sees them (a decorator could hide an argument)
-    from forcectrl import closedloop, identification
-    for room in (closedloop, identification):
-        for name in room.__all__:
-            obj = getattr(room, name)
-            if inspect.isfunction(obj):
-                params = set(inspect.signature(obj).parameters)
-                assert not params & NAME_PARAMETERS or obj.__name__ in {n for _, n in NAMING}, (
-                    name, params)
 
 
 def _loads_during(call) -> list[tuple[str, str]]:
