@@ -19,7 +19,8 @@ import yaml
 
 from forcectrl import load_model, load_scenario, simulate
 from forcectrl.analysis import analyze
-from forcectrl.closedloop.scenario import STOP_DEPTH, ScenarioError
+from forcectrl.closedloop.scenario import ScenarioError
+from forcectrl.closedloop.settings import STOP_DEPTH
 from forcectrl.closedloop.stiffness import plant_modes, resolve_substeps
 from forcectrl.closedloop.surface import (
     ESTIMATOR_PARAMS,

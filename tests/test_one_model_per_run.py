@@ -19,11 +19,11 @@ BELOW = ("io", "symbolic", "closedloop", "identification")
 
 #: the one place below the facades that turns a name into a model: the scenario's validation
 #: of its ``robot`` and ``plant.robot`` fields, which the facades call
-RESOLVERS = {("closedloop/scenario.py", "_load_robot")}
+RESOLVERS = {("closedloop/parse_plant.py", "_load_robot")}
 
 #: functions that take a robot *name* to write or compare it, not to look a model up
-NAMING = {("closedloop/scenario.py", "_robot_field"), ("closedloop/scenario.py", "_robot_problem"),
-          ("closedloop/scenario.py", "_load_robot"),
+NAMING = {("closedloop/parse_plant.py", "_robot_field"), ("closedloop/parse_plant.py", "_robot_problem"),
+          ("closedloop/parse_plant.py", "_load_robot"),
           ("identification/identified.py", "identified_name"),
           ("identification/sensor.py", "sensor_yaml"),
           ("identification/sensor.py", "read_sensor_text"),
@@ -90,7 +90,7 @@ def test_a_run_resolves_its_model_once():
         warnings.simplefilter("ignore")
         simulate("paper_adaptive", duration=0.05)
         seen = _loads_during(lambda: simulate("paper_adaptive", duration=0.05, gamma=3.0))
-        assert seen == [("forcectrl.closedloop.scenario", "_load_robot")], seen
+        assert seen == [("forcectrl.closedloop.parse_plant", "_load_robot")], seen
         sc = forcectrl.load_scenario("paper_adaptive")
         other = _loads_during(lambda: sc.with_overrides(**{"plant.robot": "smart3",
                                                            "duration": 0.05}))

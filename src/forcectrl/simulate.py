@@ -31,6 +31,7 @@ import numpy as np
 
 from forcectrl.analysis import analyze, gain_warnings
 from forcectrl.closedloop.adaptation import dynamics_metrics
+from forcectrl.closedloop.layout import log_width
 from forcectrl.closedloop.limits import limit_events, limit_warning, stop_events, stop_warning
 from forcectrl.closedloop.runs import (
     CHUNK,
@@ -397,7 +398,7 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
         raise ValueError(f"engine must be 'compiled', 'loop' or 'reference', got {engine!r}")
     model = sc.model
     fields = log_fields(model.n, sc.dynamics is not None)
-    width = sum(k for _, k in fields) + AUX
+    width = log_width(model.n, sc.dynamics is not None)
     kept = -(-sc.steps // log_every)
     logs = np.empty((kept, width), order="F")  # each signal contiguous: fast field arrays
     if engine in ("loop", "reference"):

@@ -38,11 +38,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from forcectrl.closedloop.parsing import scenario_fields
 from forcectrl.closedloop.runs import announcing_builds
 from forcectrl.closedloop.scenario import (
     Scenario,
     ScenarioError,
-    _parse_doc,
     load_scenario,
     override_path,
 )
@@ -319,7 +319,7 @@ def _remote_batch(document: dict, source: str, name: str,
         doc["robot"] = _materialize(payload["robot"])
     if payload["plant"] is not None:
         doc["plant"] = {**doc["plant"], "robot": _materialize(payload["plant"])}
-    base = _parse_doc(doc, source, name)
+    base = Scenario(**scenario_fields(doc, source, name))
     return [_one(base, r) for r in runs]
 
 

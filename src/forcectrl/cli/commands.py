@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from forcectrl.cli import identify as identcli
+from forcectrl.closedloop.fields import MAGNITUDES
 from forcectrl.closedloop.scenario import (
-    MAGNITUDES,
     SCENARIOS_DIR,
     Scenario,
     ScenarioError,

@@ -26,6 +26,7 @@ from forcectrl.closedloop.controller import (
 from forcectrl.closedloop.dynamics import PER_JOINT, dynamics_state_size, initial_dynamics_state
 from forcectrl.closedloop.environment import contact_force, friction_force
 from forcectrl.closedloop.integrators import cvodes_step, rk4_step, rosenbrock_step
+from forcectrl.closedloop.layout import AUX, LOG_FIELDS, log_fields
 from forcectrl.closedloop.plant import (
     environment_size,
     mismatched_plant_dynamics,
@@ -42,19 +43,6 @@ from forcectrl.symbolic.orientation import axis_error, orientation_error
 __all__ = ["AUX", "LOG_FIELDS", "closed_loop_step", "controller_params",
            "initial_closed_loop_state", "initial_controller_state", "log_fields", "plant_noise",
            "run_params"]
-
-
-def log_fields(n: int, dynamics: bool = False) -> tuple[tuple[str, int], ...]:
-    """Logged signals per sample of an n-joint run and their sizes; with adapted dynamics
-    (``controller.dynamics``) also theta_hat of the standard parameters (13 n, before the
-    sample's update) and the sliding variable ``s = qd - qd_r`` (n)."""
-    extra = (("theta_dyn", PER_JOINT * n), ("s_dyn", n)) if dynamics else ()
-    return (("t", 1), ("q", n), ("qd", n), ("p", 3), ("p_d", 3), ("f", 3), ("f_d", 3),
-            ("u", n), ("theta_hat", 1), ("xi", 3), ("e_o", 3), ("n_hat", 3), *extra)
-
-
-#: logged signals per sample and their sizes for a 3-joint arm (see :func:`log_fields`)
-LOG_FIELDS = log_fields(3)
 
 
 def controller_params(sc: Scenario) -> list[float]:
@@ -224,9 +212,6 @@ def _task_jacobian(out: dict, orientation: str) -> ca.SX:
     return ca.vertcat(out["Jg"][:3, :], out["R"][:, :2].T @ out["Jg"][3:, :])
 
 
-#: columns logged after :func:`log_fields` for the singularity check: trace and determinant
-#: of J J^T (m x m), which bound cond(J)^2 <= trace^m / det
-AUX = 2
 
 
 def initial_controller_state(sc: Scenario) -> list[float]:
