@@ -17,6 +17,7 @@ import pytest
 
 from forcectrl import load_model
 from forcectrl.cli.commands import main
+from forcectrl.identification.estimators import pseudo_inertias
 from forcectrl.identification.excitation import (
     ExcitationOptions,
     excite,
@@ -25,15 +26,9 @@ from forcectrl.identification.excitation import (
     write_csv,
 )
 from forcectrl.identification.identified import identified_files
-from forcectrl.identification.identify import (
-    IdentifyOptions,
-    Log,
-    identify,
-    pseudo_inertias,
-    read_log,
-    validate,
-)
+from forcectrl.identification.identify import IdentifyOptions, Log, identify, read_log
 from forcectrl.identification.sensor import read_sensor
+from forcectrl.identification.validation import validate
 from modelgen.cli import main as modelgen_main
 
 #: issue 22: the worst validation error of the reference identification, times 2

@@ -322,7 +322,7 @@ def test_long_log_identifies_in_a_fixed_memory_budget(tmp_path):
                           capture_output=True, text=True, env=env, cwd=tmp_path, check=False)
     assert proc.returncode == 0, proc.stderr[-2000:]
     rep = json.loads((tmp_path / "out" / "report.json").read_text())
-    # the filter's settling at each end (forcectrl.identification.identify.edge) is all that is
+    # the filter's settling at each end (forcectrl.identification.logprep.edge) is all that is
     # dropped
     assert rep["samples"] > 1_498_000 and rep["relative_error"] < 1e-4
 
@@ -330,11 +330,12 @@ def test_long_log_identifies_in_a_fixed_memory_budget(tmp_path):
 def test_blocks_give_the_rows_of_the_whole_log(smart3_noisy):
     """The stack built in many small blocks (each filtered over its transient) equals the
     one-block stack to 1e-12: the same estimate."""
-    mod = importlib.import_module("forcectrl.identification.identify")
+    prepare = importlib.import_module("forcectrl.identification.logprep").prepare
+    stack = importlib.import_module("forcectrl.identification.stacking").stack
     m, ex, noisy = smart3_noisy
-    prep = mod.prepare(Log(ex.t, ex.q, noisy), cutoff=20.0)  # a short transient: many blocks
-    whole = mod.stack(m, prep)
-    small = mod.stack(m, prep, block_bytes=1)  # blocks of max(4 transients, 1024) samples
+    prep = prepare(Log(ex.t, ex.q, noisy), cutoff=20.0)  # a short transient: many blocks
+    whole = stack(m, prep)
+    small = stack(m, prep, block_bytes=1)  # blocks of max(4 transients, 1024) samples
     assert len(list(prep.blocks(m, 1))) > 1
     np.testing.assert_allclose(np.abs(small.R), np.abs(whole.R), rtol=0,
                                atol=1e-11 * np.abs(whole.R).max())

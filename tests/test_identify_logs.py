@@ -19,14 +19,18 @@ import scipy.signal
 from forcectrl import load_model
 from forcectrl.cli.commands import main
 from forcectrl.identification.excitation import ExcitationOptions, excite, simulate_log, write_csv
-from forcectrl.identification.identify import IdentifyOptions, Log, LogError, identify, validate
+from forcectrl.identification.identify import IdentifyOptions, Log, LogError, identify
 from forcectrl.identification.logprep import MAX_REPEATS, regularize, shift
 from forcectrl.identification.observability import offset_joints, scaled_condition, weak_directions
 from forcectrl.identification.sensor import Sensor, read_sensor, read_sensor_text, sensor_yaml
+from forcectrl.identification.validation import validate
 from modelgen.cli import main as modelgen_main
 from tests.conftest import REPO
 
 ident = importlib.import_module("forcectrl.identification.identify")
+logprep = importlib.import_module("forcectrl.identification.logprep")
+stacking = importlib.import_module("forcectrl.identification.stacking")
+estimators = importlib.import_module("forcectrl.identification.estimators")
 
 
 def recorded(ex, tau, rng, delay=7, offsets=None, qd_noise=0.02, tau_noise=0.01) -> Log:
@@ -334,12 +338,12 @@ def test_an_arm_with_rounded_angles_goes_through_excite_and_identify(tmp_path, c
     rep = json.loads((tmp_path / "idf" / "report.json").read_text())
     assert rep["weak"] and rep["condition_number"] < 200
     m = load_model(tmp_path / "m")
-    prep = ident.prepare(ident.read_log(tmp_path / "exc" / "log.csv", m.n))
-    Rc = ident.stack(m, prep).combined()
+    prep = logprep.prepare(ident.read_log(tmp_path / "exc" / "log.csv", m.n))
+    Rc = stacking.stack(m, prep).combined()
     # over every base parameter the raw condition number is 1e7; identify's is the
     # column-scaled one of the directions the torques see (and the sensor's offsets)
     assert np.linalg.cond(Rc[:-1, :-1]) > 1e6
-    RT = ident._triangular(Rc[:-1, :-1] @ weak_directions(m).T, Rc[:-1, -1])[0]
+    RT = estimators._triangular(Rc[:-1, :-1] @ weak_directions(m).T, Rc[:-1, -1])[0]
     assert scaled_condition(RT) < 200
     capsys.readouterr()
 

@@ -13,9 +13,10 @@ import pytest
 from forcectrl import load_model
 from forcectrl.cli.commands import main
 from forcectrl.identification.excitation import ExcitationOptions, excite, simulate_log, write_csv
-from forcectrl.identification.identify import Log, identify, validation
+from forcectrl.identification.identify import Log, identify
 from forcectrl.identification.trust import nominal_unit
 from forcectrl.identification.trust import trust as _trust
+from forcectrl.identification.validation import validation
 
 
 @pytest.fixture(scope="module")

@@ -22,7 +22,8 @@ BELOW = ("io", "symbolic", "closedloop", "identification")
 RESOLVERS = {("closedloop/parse_plant.py", "_load_robot")}
 
 #: functions that take a robot *name* to write or compare it, not to look a model up
-NAMING = {("closedloop/parse_plant.py", "_robot_field"), ("closedloop/parse_plant.py", "_robot_problem"),
+NAMING = {("closedloop/parse_plant.py", "_robot_field"),
+          ("closedloop/parse_plant.py", "_robot_problem"),
           ("closedloop/parse_plant.py", "_load_robot"),
           ("identification/identified.py", "identified_name"),
           ("identification/sensor.py", "sensor_yaml"),

@@ -55,7 +55,7 @@ _LAZY = {
     "Excitation": "forcectrl.identification.excitation",
     "ExcitationError": "forcectrl.identification.excitation",
     "identify": "forcectrl.identification.trust",
-    "IdentifyOptions": "forcectrl.identification.identify",
+    "IdentifyOptions": "forcectrl.identification.options",
     "Identification": "forcectrl.identification.identify",
     "LogError": "forcectrl.identification.logfile",
     "OutputError": "forcectrl.io.outputs",

@@ -25,15 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from forcectrl.identification.identify import (
-    Identification,
-    IdentifyOptions,
-    Log,
-    validation_errors,
-    validation_stack,
-)
+from forcectrl.identification.identify import Identification, IdentifyOptions, Log
 from forcectrl.identification.identify import identify as _identify
 from forcectrl.identification.sensor import Sensor
+from forcectrl.identification.validation import validation_errors, validation_stack
 from forcectrl.model.loader import RobotModel
 
 __all__ = ["GENERALISE", "NEGLIGIBLE", "SPREAD", "chosen", "identify", "nominal_unit",
