@@ -74,7 +74,8 @@ def test_spr_plot_has_no_symlog_kink():
     """The SPR figure's y axes are linear (symlog bent the curve near 770 rad/s, where it
     crossed its linear threshold); the not-SPR lobe of the paper's gains gets its own panel
     whose limits hold its minimum."""
-    from forcectrl.analysis import analyze, re_G
+    from forcectrl.analysis import analyze
+    from forcectrl.analysis.passivity import re_G
     from forcectrl.plots import plot_spr
 
     spr = analyze(load_scenario("paper_adaptive")).spr

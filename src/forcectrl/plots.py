@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from forcectrl.analysis import SPRResult, re_G
+from forcectrl.analysis.passivity import SPRResult, re_G
 
 if TYPE_CHECKING:
     import pandas as pd
