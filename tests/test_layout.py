@@ -112,6 +112,54 @@ def _graph_names() -> set[str]:
     return set(_graph())
 
 
+MODELGEN = PKG.parents[1] / "modelgen"
+
+
+def _modelgen_graph() -> dict[str, set[str]]:
+    """modelgen's modules and the modules (its own and forcectrl's) each imports."""
+    names = {f"modelgen.{p.stem}" for p in MODELGEN.glob("*.py") if p.stem != "__init__"}
+    graph = {}
+    for p in MODELGEN.glob("*.py"):
+        found = set()
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                found |= {a.name for a in node.names
+                          if a.name.startswith(("modelgen", "forcectrl"))}
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith(
+                    ("modelgen", "forcectrl")):
+                found |= {f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in names
+                          else node.module for a in node.names}
+        graph["modelgen" if p.stem == "__init__" else f"modelgen.{p.stem}"] = found
+    return graph
+
+
+def test_modelgen_imports_only_the_runtimes_ground_floor():
+    """The generator sits below the runtime: of forcectrl it imports ``io`` and
+    ``symbolic`` only (the runtime imports modelgen only to regenerate on request)."""
+    bad = sorted(f"{m} imports {d}" for m, deps in _modelgen_graph().items() for d in deps
+                 if d.startswith("forcectrl") and _room(d) not in ("io", "symbolic"))
+    assert not bad, bad
+    assert any(d.startswith("forcectrl.io") for deps in _modelgen_graph().values()
+               for d in deps)  # the check sees the imports there are
+
+
+def test_no_import_cycle_within_modelgen():
+    graph = {m: {d for d in deps if d.startswith("modelgen.") and d != m}
+             for m, deps in _modelgen_graph().items()}
+    done: set[str] = set()
+
+    def visit(m: str, path: list[str]) -> None:
+        for d in sorted(graph.get(m, ())):
+            assert d not in path, "import cycle: " + " -> ".join([*path, d])
+            if d not in done:
+                visit(d, [*path, d])
+        done.add(m)
+
+    for m in sorted(graph):
+        visit(m, [m])
+    assert len(graph) > 10
+
+
 def test_the_flat_layouts_paths_still_work_with_a_warning():
     """``forcectrl.scenario`` is ``forcectrl.closedloop.scenario``, the same object, with a
     DeprecationWarning naming the new path; the packages that took an old module's name

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import importlib.resources
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -76,7 +77,8 @@ __all__ = [
     "task_motion",
 ]
 
-SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+#: the shipped scenarios, the package resource ``forcectrl/scenarios``
+SCENARIOS_DIR = Path(str(importlib.resources.files("forcectrl").joinpath("scenarios")))
 
 
 

@@ -31,6 +31,7 @@ import ctypes
 import dataclasses
 import functools
 import hashlib
+import importlib.resources
 import importlib.util
 import json
 import math
@@ -123,18 +124,13 @@ class StaleSpecWarning(ForcectrlWarning):
 
 
 def shipped_root() -> Path | None:
-    """The folder of the models shipped with the package.
-
-    ``forcectrl/generated`` inside an installed wheel; in a source checkout (an editable
-    install) the checkout's top-level ``generated/``, which is their source.
+    """The folder of the models shipped with the package, the resource
+    ``forcectrl/generated`` (:mod:`importlib.resources`): the models themselves inside an
+    installed wheel; in a source checkout a link to the checkout's top-level ``generated/``,
+    their source (written only by ``modelgen``). None when the package has none.
     """
-    inside = _PKG / "generated"
-    if inside.is_dir():
-        return inside
-    repo = _PKG.parents[1]
-    if (repo / "pyproject.toml").is_file() and (repo / "generated").is_dir():
-        return repo / "generated"
-    return None
+    root = importlib.resources.files("forcectrl").joinpath("generated")
+    return Path(str(root)).resolve() if root.is_dir() else None
 
 
 def _runtime_dir() -> Path:
