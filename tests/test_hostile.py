@@ -278,7 +278,7 @@ def test_resealed_manifest_with_a_wrong_controller_key_is_a_model_error(tmp_path
 def test_unreadable_serialized_function_is_a_model_error(tmp_path, monkeypatch, capsys):
     folder = tmp_path / "smart3"
     shutil.copytree(REPO / "generated" / "smart3", folder)
-    import forcectrl.model.loader as fm
+    import forcectrl.model.locate as fm  # where a model file is hashed
 
     real = fm.file_sha256
 

@@ -11,6 +11,7 @@ import pytest
 
 import forcectrl.model.cache as fcache
 import forcectrl.model.loader as fm
+import forcectrl.model.locate as fl
 from forcectrl import ModelError, load_model
 from forcectrl.cli.commands import main as forcectrl_main
 from forcectrl.io.integrity import seal
@@ -27,11 +28,13 @@ def fake_repo(tmp_path, monkeypatch):
     shutil.copy(REPO / "modelgen" / "robots" / "smart3.yaml", tmp_path / "modelgen" / "robots")
     for f in (REPO / "modelgen").glob("*.py"):
         shutil.copy(f, tmp_path / "modelgen")
-    monkeypatch.setattr(fm, "shipped_root", lambda: tmp_path / "generated")
-    monkeypatch.setattr(fm, "_modelgen_dir", lambda: tmp_path / "modelgen")
+    for mod in (fm, fl):  # the loader uses them, and the lookup and staleness checks
+        monkeypatch.setattr(mod, "shipped_root", lambda: tmp_path / "generated")
+        monkeypatch.setattr(mod, "_modelgen_dir", lambda: tmp_path / "modelgen")
     shutil.copytree(REPO / "src" / "forcectrl", tmp_path / "forcectrl",
                     ignore=shutil.ignore_patterns("__pycache__", "scenarios", "embedded"))
-    monkeypatch.setattr(fm, "_runtime_dir", lambda: tmp_path / "forcectrl")
+    for mod in (fm, fl):
+        monkeypatch.setattr(mod, "_runtime_dir", lambda: tmp_path / "forcectrl")
     monkeypatch.delenv("FORCECTRL_GENERATED", raising=False)
     monkeypatch.setenv("FORCECTRL_CACHE", str(tmp_path / "cache"))
     monkeypatch.chdir(tmp_path / "modelgen")  # no ./generated here
@@ -196,7 +199,7 @@ def test_changed_c_gets_a_new_library(fake_repo):
     doc = _manifest(folder)
     src = folder / "smart3_model.c"
     src.write_text(src.read_text() + "\n/* changed */\n")
-    doc["files"]["smart3_model.c"] = fm._sha256(src)
+    doc["files"]["smart3_model.c"] = fl._sha256(src)
     (folder / "manifest.json").write_text(json.dumps(seal(doc)))
     second = load_model("smart3", backend="compiled").library
     assert second != first and second.is_file() and first.is_file()

@@ -64,7 +64,7 @@ from forcectrl.io.integrity import seal
 from forcectrl.io.outputs import MARKER, plan_output, write_folder
 from forcectrl.io.textsafe import code_text
 from forcectrl.model.cache import compiler
-from forcectrl.model.loader import _sha256
+from forcectrl.model.locate import _sha256
 from forcectrl.model.parameters import required_transmission
 from forcectrl.simulate import controller_params
 

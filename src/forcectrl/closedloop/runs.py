@@ -179,7 +179,8 @@ class CompiledRun:
 _RUN_SOURCES = ("closedloop/sample", "closedloop/controller", "closedloop/dynamics",
                 "closedloop/environment",
                 "closedloop/integrators", "closedloop/plant", "closedloop/references",
-                "closedloop/runs", "closedloop/stiffness", "closedloop/surface",
+                "closedloop/runs", "closedloop/settings", "closedloop/stiffness",
+                "closedloop/surface", "closedloop/layout",
                 "model/parameters",  # the adaptation's metric constants (pseudo_inertia)
                 "symbolic/forcelaw", "symbolic/layout", "symbolic/linalg",
                 "symbolic/orientation")
