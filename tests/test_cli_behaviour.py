@@ -70,8 +70,9 @@ def test_a_swallowed_ctrl_c_still_keeps_the_outputs_out(tmp_path, monkeypatch, c
     """Code on the way that swallows the KeyboardInterrupt (a library that catches it and
     goes on) cannot lose it: the outputs are not committed and the status is 130."""
     import forcectrl.cli.commands as commands
+    import forcectrl.cli.verbs as verbs  # where the verb calls simulate
 
-    real = commands.simulate
+    real = verbs.simulate
 
     def swallowing(*a, **k):
         try:
@@ -81,7 +82,7 @@ def test_a_swallowed_ctrl_c_still_keeps_the_outputs_out(tmp_path, monkeypatch, c
             pass  # swallowed, as a careless library might
         return real(*a, **k)
 
-    monkeypatch.setattr(commands, "simulate", swallowing)
+    monkeypatch.setattr(verbs, "simulate", swallowing)
     out = tmp_path / "o"
     assert commands.main(["simulate", "paper_adaptive", "--set", "duration=0.05", "--out",
                           str(out), "--quiet"]) == 130

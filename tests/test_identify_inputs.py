@@ -396,7 +396,7 @@ def test_no_figure_goes_into_a_model_folder(tmp_path, capsys):
     model = tmp_path / "model"
     shutil.copytree(REPO / "generated" / "smart3", model)
     before = (model / "manifest.json").read_bytes()
-    assert main(["show", "paper_adaptive", "--set", f"robot={model}", "--out",
+    assert main(["show", "paper_adaptive", "--set", f"robot={model}", "--figure",
                  str(model / "manifest.json"), "--force"]) == 2
     assert "lies inside" in capsys.readouterr().err
     assert (model / "manifest.json").read_bytes() == before

@@ -11,7 +11,7 @@ import time
 import pytest
 import yaml
 
-import forcectrl.cli.commands as fcli
+import forcectrl.cli.verbs as fverbs
 from forcectrl.cli.commands import main as forcectrl_main
 from forcectrl.closedloop.scenario import shipped_scenario_path
 from forcectrl.io.outputs import MARKER, OutputError, plan_output, write_folder
@@ -175,7 +175,7 @@ def test_unwritable_output_fails_before_the_run(short_scenario, tmp_path, monkey
     def no_run(*_args, **_kwargs):
         raise AssertionError("the run started although its output cannot be written")
 
-    monkeypatch.setattr(fcli, "simulate", no_run)
+    monkeypatch.setattr(fverbs, "simulate", no_run)
     assert forcectrl_main(["simulate", str(short_scenario), "--out", UNWRITABLE]) == 2
     assert "cannot write" in capsys.readouterr().err
     assert forcectrl_main(["paper", "--out", UNWRITABLE]) == 2
@@ -335,7 +335,7 @@ def test_no_command_writes_over_its_own_input(case, excited, tmp_path, capsys):
         "simulate-scenario": (["simulate", str(scen), "--out", str(work)], str(scen)),
         "sweep-scenario": (["sweep", str(scen), "--vary", "gamma=1e-5,2e-5", "--out",
                             str(work)], str(scen)),
-        "show-scenario": (["show", str(scen), "--out", str(scen)], str(scen)),
+        "show-scenario": (["show", str(scen), "--figure", str(scen)], str(scen)),
         "analyze-scenario": (["analyze", str(scen), "--figure", str(scen)], str(scen)),
         "export-scenario": (["export-c", str(scen), "--out", str(work)], str(scen)),
         "simulate-model": (["simulate", str(scen), "--set", f"robot={model}", "--out",
@@ -362,10 +362,10 @@ def test_show_twice_into_a_folder_of_someone_else(tmp_path, monkeypatch, capsys)
     replaces the figure it wrote (a PNG carries the tool's chunk), while a PNG of someone
     else's of that name is still refused without --force."""
     monkeypatch.chdir(tmp_path)
-    assert forcectrl_main(["show", "paper_adaptive", "--out", "a.png"]) == 0
+    assert forcectrl_main(["show", "paper_adaptive", "--figure", "a.png"]) == 0
     first = (tmp_path / "a.png").read_bytes()
     assert first.startswith(b"\x89PNG") and b"forcectrl-output" in first[:4096]
-    assert forcectrl_main(["show", "paper_adaptive", "--out", "a.png"]) == 0
+    assert forcectrl_main(["show", "paper_adaptive", "--figure", "a.png"]) == 0
     import matplotlib
 
     matplotlib.use("Agg")
@@ -376,7 +376,7 @@ def test_show_twice_into_a_folder_of_someone_else(tmp_path, monkeypatch, capsys)
     plt.close("all")
     mine = (tmp_path / "mine.png").read_bytes()
     capsys.readouterr()
-    assert forcectrl_main(["show", "paper_adaptive", "--out", "mine.png"]) == 2
+    assert forcectrl_main(["show", "paper_adaptive", "--figure", "mine.png"]) == 2
     assert "was not written by forcectrl" in capsys.readouterr().err
     assert (tmp_path / "mine.png").read_bytes() == mine
 

@@ -132,7 +132,7 @@ def test_pose_finds_the_pi_turn_when_only_it_is_inside_the_limits(capsys, monkey
     assert np.abs(np.array(found[0].q) - inside).max() < 1e-6
     R = rpy_matrix(turned)
     assert np.abs(R[:, 2] - m.R(q_star)[:, 2]).max() < 1e-9  # the approach axis kept
-    monkeypatch.setattr("forcectrl.cli.commands.load_model", lambda name: arm)
+    monkeypatch.setattr("forcectrl.cli.verbs.load_model", lambda name: arm)
     assert forcectrl_main(["pose", "ur5", "--point", *map(str, point), "--rpy",
                            *map(str, rpy)]) == 0
     out = capsys.readouterr().out

@@ -62,12 +62,12 @@ def test_describe_says_where_the_tool_points():
 
 def test_show_cli_writes_a_png_and_never_over_a_users_file(tmp_path, capsys):
     out = tmp_path / "start.png"
-    assert main(["show", "panda_adaptive", "--out", str(out)]) == 0
+    assert main(["show", "panda_adaptive", "--figure", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "tool z axis" in capsys.readouterr().out
     mine = tmp_path / "mine.png"
     mine.write_bytes(b"user's picture")
-    assert main(["show", "panda_adaptive", "--out", str(mine)]) == 2
+    assert main(["show", "panda_adaptive", "--figure", str(mine)]) == 2
     assert mine.read_bytes() == b"user's picture"
     assert "was not written by forcectrl" in capsys.readouterr().err
     assert main(["show", "paper_adaptive", "--set", "start.point=[0.8, -0.1, 0.8]",

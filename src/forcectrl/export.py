@@ -62,6 +62,7 @@ from forcectrl.closedloop.dynamics import PER_JOINT, Adapt, DynamicsSettings, dy
 from forcectrl.closedloop.scenario import ForceAxes, Scenario, load_scenario, scenario_file
 from forcectrl.io.integrity import seal
 from forcectrl.io.outputs import MARKER, plan_output, write_folder
+from forcectrl.io.progress import as_progress
 from forcectrl.io.textsafe import code_text
 from forcectrl.model.cache import compiler
 from forcectrl.model.locate import _sha256
@@ -381,7 +382,7 @@ def _check_bounds(sc: Scenario, u_max: float | None, f_max: float | None,
 
 
 def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "double",
-             progress: Callable[[str], None] | None = None,
+             progress: bool | Callable | None = None,
              force: bool = False, u_max: float | None = None,
              f_max: float | None = None, board: str | None = "auto",
              torque_side: str = "joint") -> ExportResult:
@@ -395,8 +396,10 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
         Target folder; replaced as a whole only when everything was written.
     real : {"double", "float"}
         Floating-point type of the generated code (``float`` for single-precision FPUs).
-    progress : callable, optional
-        Receives a message at each stage.
+    progress : bool or callable, optional
+        The package's progress protocol (:mod:`forcectrl.io.progress`): told
+        ``(stage, 4, message)`` at each of the four stages (building the step, simulating
+        the replay, generating C, measuring the code size).
     force : bool
         Write into a folder that holds files of someone else's, beside them (nothing is
         deleted; see :mod:`forcectrl.io.outputs`).
@@ -421,7 +424,12 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     if real not in REALS:
         raise ValueError(f"real must be one of {REALS}, got {real!r}")
     board = resolve_board(board)
-    say = progress or (lambda _msg: None)
+    tell, stage = as_progress(progress, "export-c", "stage"), [0]
+
+    def say(message: str, next_stage: bool = True) -> None:
+        stage[0] += next_stage
+        tell(stage[0], 4, message)
+
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     model = sc.model
     to_motor = motor_torque_map(model, torque_side)
@@ -440,7 +448,7 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     say("simulating the scenario for the replay")
     replay, replay_text = _replay_header(sc, real, to_motor)
     if replay is None:
-        say(replay_text)
+        say(replay_text, next_stage=False)
     fields = _fields(sc, model, step, real, flops, u_max, f_max, board, replay_text,
                      replay is not None, torque_side)
     measured: dict[str, dict[str, int] | None] = {"sizes": None}

@@ -55,6 +55,7 @@ from forcectrl.closedloop.sample import (
 from forcectrl.closedloop.scenario import Scenario, load_scenario
 from forcectrl.closedloop.stiffness import plant_integrator, plant_warnings, resolve_substeps
 from forcectrl.io.errors import ForcectrlWarning
+from forcectrl.io.progress import as_progress
 from forcectrl.model.loader import RobotModel, reusing_models
 
 __all__ = [
@@ -268,7 +269,7 @@ def divergence_cause(sc: Scenario) -> str:
 
 
 def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_every: int = 1,
-             progress: Callable[[int, int], None] | None = None, **overrides: Any) -> Result:
+             progress: bool | Callable | None = None, **overrides: Any) -> Result:
     """Run a scenario and return its :class:`Result`.
 
     Parameters
@@ -285,8 +286,9 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_ever
     log_every : int
         Keep every ``log_every``-th sample in the result (the run is checked at every
         sample; the metrics are computed on the kept ones).
-    progress : callable, optional
-        Called as ``progress(samples_done, samples)`` after each chunk of the compiled run.
+    progress : bool or callable, optional
+        The package's progress protocol (:mod:`forcectrl.io.progress`): told
+        ``(samples_done, samples)`` after each chunk of the compiled run; True for a bar.
     **overrides
         Scenario fields (``duration``, ``Ts``, ...), gain fields (``kP``, ``gamma``,
         ``k_hat``, ``law``...) or environment fields (``stiffness``, ...).
@@ -303,7 +305,9 @@ def simulate(scenario: Scenario | str | Path, engine: str = "compiled", log_ever
         the warnings are also listed in ``Result.metrics["warnings"]``.
     """
     with reusing_models():  # the models are read and checked once per call
-        return _simulate(scenario, engine, log_every, progress, overrides)
+        return _simulate(scenario, engine, log_every,
+                         None if progress is None else as_progress(progress, "simulate",
+                                                                   "sample"), overrides)
 
 
 def _simulate(scenario: Scenario | str | Path, engine: str, log_every: int,

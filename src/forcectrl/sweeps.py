@@ -31,7 +31,7 @@ import math
 import os
 import tempfile
 import threading
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -47,6 +47,7 @@ from forcectrl.closedloop.scenario import (
     override_path,
 )
 from forcectrl.io.errors import InputError
+from forcectrl.io.progress import Progress, as_progress
 from forcectrl.io.safeyaml import YamlError, load_yaml, show
 from forcectrl.model.loader import is_model_path, reusing_models
 from forcectrl.simulate import SimulationError, run_scenario
@@ -225,12 +226,37 @@ def _one(base: Scenario, overrides: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
-def _progress(total: int, enabled: bool):
-    if not enabled:
+def _progress(total: int, progress: bool | Callable | None):
+    """The sweep's bar: tqdm for ``True``, a :class:`~forcectrl.io.progress.Progress`
+    callable told each run and each compile, or None."""
+    if progress is None or progress is False:
         return None
-    from tqdm.auto import tqdm
+    if progress is True:
+        from tqdm.auto import tqdm
 
-    return tqdm(total=total, unit="run", desc="sweep", smoothing=0.1)
+        return tqdm(total=total, unit="run", desc="sweep", smoothing=0.1)
+    return _Told(as_progress(progress), total)
+
+
+class _Told:
+    """A :class:`~forcectrl.io.progress.Progress` callable behind the tqdm calls a sweep
+    makes: runs done of the total, and the compile messages."""
+
+    def __init__(self, tell: Progress, total: int) -> None:
+        self.tell, self.total, self.n = tell, total, 0
+
+    def update(self, k: int) -> None:
+        self.n += k
+        self.tell(self.n, self.total)
+
+    def set_description_str(self, text: str, refresh: bool = True) -> None:
+        self.tell(self.n, self.total, text)
+
+    def refresh(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
 
 
 def _local(base: Scenario, runs: list[dict], workers: int, bar) -> list[dict]:
@@ -367,7 +393,7 @@ def _cluster(base: Scenario, runs: list[dict], scheduler: str, workers: int | No
 
 def sweep(scenario: Scenario | str | Path, vary: Mapping[str, Sequence[Any]],
           mode: str = "grid", workers: int | None = None, scheduler: str | None = None,
-          progress: bool = True, **fixed: Any) -> pd.DataFrame:
+          progress: bool | Callable | None = True, **overrides: Any) -> pd.DataFrame:
     """Run ``scenario`` once per combination of ``vary`` and tabulate the metrics.
 
     Parameters
@@ -385,9 +411,11 @@ def sweep(scenario: Scenario | str | Path, vary: Mapping[str, Sequence[Any]],
     scheduler : str, optional
         ``"local"`` (a Dask ``LocalCluster``) or a scheduler address (``tcp://HOST:8786``);
         None runs on this machine's threads.
-    progress : bool
-        A tqdm progress bar (runs done, runs/s, ETA).
-    **fixed
+    progress : bool or callable
+        True: a tqdm progress bar (runs done, runs/s, ETA); a callable of the package's
+        progress protocol (:mod:`forcectrl.io.progress`) is told ``(runs_done, runs,
+        message)``; False or None: nothing.
+    **overrides
         Overrides applied to every run (``duration=4.0``).
 
     Returns
@@ -403,9 +431,9 @@ def sweep(scenario: Scenario | str | Path, vary: Mapping[str, Sequence[Any]],
         invalid *value* only marks its run ``invalid``).
     """
     if isinstance(scenario, Scenario):
-        base = scenario.with_overrides(**fixed) if fixed else scenario
+        base = scenario.with_overrides(**overrides) if overrides else scenario
     else:
-        base = load_scenario(scenario, fixed)
+        base = load_scenario(scenario, overrides)
     runs = runs_of(vary, mode)
     for key in runs[0]:  # names are checked up front: a typo is not 1000 invalid runs
         override_path(key, f"{base.source} (sweep)")

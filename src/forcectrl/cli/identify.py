@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from forcectrl.cli.options import FORCE_HELP, count, hz, seconds
 from forcectrl.identification.excitation import (
     ExcitationOptions,
     excite,
@@ -37,8 +38,6 @@ from forcectrl.model.parameters import required_transmission
 
 __all__ = ["add_parsers"]
 
-_FORCE = ("write into an existing --out that holds files forcectrl did not write, beside "
-          "them (never over them)")
 
 
 def _cmd_excite(args: argparse.Namespace) -> int:
@@ -62,7 +61,7 @@ def _cmd_excite(args: argparse.Namespace) -> int:
     plan = plan_output(args.out or f"out/{m.name}-excitation", force=args.force, expect=names,
                        inputs=[m.folder, plant.folder if plant is not None else None])
     ex = excite(m, opts, progress=None if args.quiet else
-                lambda s: print(f"  .. {s}", flush=True))
+                lambda _done, _total, s="": print(f"  .. {s}", flush=True) if s else None)
     n = m.n
     cols = [f"q{i + 1}" for i in range(n)]
     header = ["t", *cols, *(f"qd{i + 1}" for i in range(n)), *(f"qdd{i + 1}" for i in range(n))]
@@ -228,34 +227,6 @@ def _delay_arg(text: str) -> float | str:
     return x
 
 
-def _count(lo: int, hi: int):
-    def parse(text: str) -> int:
-        try:
-            x = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-        if not lo <= x <= hi:
-            raise argparse.ArgumentTypeError(f"must be {lo} ... {hi}, got {x}")
-        return x
-    return parse
-
-
-def _bounded(hi: float, unit: str):
-    """An argparse type: a finite number in (0, hi], named with its unit."""
-    def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if not (math.isfinite(x) and 0 < x <= hi):
-            raise argparse.ArgumentTypeError(f"must be in (0, {hi:g}] {unit}, got {text}")
-        return x
-    return parse
-
-
-_seconds, _hz = _bounded(3600, "s"), _bounded(1e6, "Hz")
-
-
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Add ``excite`` and ``identify`` to the ``forcectrl`` subcommands."""
     exc = sub.add_parser(
@@ -267,10 +238,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                     "5 rad/s^2: excitation.csv, report.json, excitation.png; with --simulate, "
                     "log.csv, the torques of another model along it with noise.")
     exc.add_argument("robot", help="robot name (generated/<robot>) or folder")
-    exc.add_argument("--harmonics", type=_count(1, 50), default=5, help="harmonics (5)")
-    exc.add_argument("--period", type=_seconds, default=10.0, help="period, s (10)")
-    exc.add_argument("--duration", type=_seconds, help="length written, s (one period)")
-    exc.add_argument("--rate", type=_hz, default=1000.0, help="sample rate, Hz (1000)")
+    exc.add_argument("--harmonics", type=count(1, 50), default=5, help="harmonics (5)")
+    exc.add_argument("--period", type=seconds, default=10.0, help="period, s (10)")
+    exc.add_argument("--duration", type=seconds, help="length written, s (one period)")
+    exc.add_argument("--rate", type=hz, default=1000.0, help="sample rate, Hz (1000)")
     exc.add_argument("--position-range", type=angle_arg, default=1.5, metavar="RAD",
                      help="half-range around 0 of a joint without URDF limits, rad (1.5; a "
                           "prismatic joint gets 0.1 m)")
@@ -278,9 +249,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                      help="largest |qd|, rad/s (1.5; below a URDF's velocity limit)")
     exc.add_argument("--acceleration-limit", type=float, default=5.0, metavar="RAD_S2",
                      help="largest |qdd|, rad/s^2 (5)")
-    exc.add_argument("--iterations", type=_count(0, 10000), default=60,
+    exc.add_argument("--iterations", type=count(0, 10000), default=60,
                      help="optimiser iterations (60; 0 keeps the random start)")
-    exc.add_argument("--seed", type=_count(0, 2**32 - 1), default=0,
+    exc.add_argument("--seed", type=count(0, 2**32 - 1), default=0,
                      help="seed of the start coefficients and of the noise (0)")
     exc.add_argument("--simulate", metavar="PLANT_ROBOT",
                      help="also write log.csv: the torques (rnea + friction) of this generated "
@@ -292,7 +263,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                           "q_m = R q (and their rates) and, with --simulate, motor torques "
                           "tau_m = R^-T tau, through the model's transmission")
     exc.add_argument("--out", help="output folder (default out/<robot>-excitation)")
-    exc.add_argument("--force", action="store_true", help=_FORCE)
+    exc.add_argument("--force", action="store_true", help=FORCE_HELP)
     exc.add_argument("--quiet", action="store_true", help="no progress lines")
     exc.set_defaults(func=_cmd_excite)
     idf = sub.add_parser(
@@ -312,7 +283,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     idf.add_argument("--method", choices=(*METHODS, "all"), default="lmi",
                      help="lmi (default), ols, wls, or all: the three on one stack, compared "
                           "on --validate")
-    idf.add_argument("--cutoff", type=_hz, help="low-pass cutoff of q and tau, Hz (default "
+    idf.add_argument("--cutoff", type=hz, help="low-pass cutoff of q and tau, Hz (default "
                                                 "10 x the excitation's band, 1 ... "
                                                 "min(20, rate / 5))")
     idf.add_argument("--offsets", action=argparse.BooleanOptionalAction, default=None,
@@ -333,10 +304,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                      help="the logs' side (default joint): motor angles and torques (a "
                           "drive's) are taken to the joints through the model's "
                           "transmission, q = R^-1 q_m, tau = R^T tau_m")
-    idf.add_argument("--rate", type=_hz, metavar="HZ",
+    idf.add_argument("--rate", type=hz, metavar="HZ",
                      help="the sample rate of logs without a time column (a drive's "
                           "recorder): sample k at t = k / HZ")
     idf.add_argument("--out", help="output folder (default out/<robot>-identified)")
-    idf.add_argument("--force", action="store_true", help=_FORCE)
+    idf.add_argument("--force", action="store_true", help=FORCE_HELP)
     idf.add_argument("--quiet", action="store_true", help="no progress bar")
     idf.set_defaults(func=_cmd_identify)

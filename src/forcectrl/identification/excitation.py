@@ -27,6 +27,7 @@ Examples
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -39,6 +40,7 @@ import threadpoolctl
 from forcectrl.identification.logfile import MAX_SAMPLES, max_samples
 from forcectrl.identification.observability import weak_directions
 from forcectrl.io.errors import InputError
+from forcectrl.io.progress import as_progress
 from forcectrl.model.loader import RobotModel
 from forcectrl.model.parameters import transmission_matrix
 
@@ -369,22 +371,30 @@ def _cond(cost: float) -> float:
     return math.inf if cost >= _SINGULAR else math.exp(cost)
 
 
-def excite(model: RobotModel, opts: ExcitationOptions | None = None,
-           progress: Callable[[str], None] | None = None) -> Excitation:
+def excite(model: RobotModel, options: ExcitationOptions | None = None,
+           progress: bool | Callable | None = None, *,
+           opts: ExcitationOptions | None = None) -> Excitation:
     """An optimised Fourier excitation for ``model`` (see the module docstring).
 
     Parameters
     ----------
     model : RobotModel
         The generated model whose base regressor is conditioned.
-    opts : ExcitationOptions, optional
-        Settings (defaults: 5 harmonics, 10-s period, 1 kHz).
-    progress : callable, optional
-        Receives a line per 10 iterations.
+    options : ExcitationOptions, optional
+        Settings (defaults: 5 harmonics, 10-s period, 1 kHz). ``opts=``, its old name,
+        still works with a DeprecationWarning until forcectrl 0.2.0.
+    progress : bool or callable, optional
+        The package's progress protocol (:mod:`forcectrl.io.progress`): told
+        ``(iteration, max_iterations, "iteration k: cond(W_b) = ...")`` every 10
+        iterations.
     """
-    opts = opts or ExcitationOptions()
+    if opts is not None:
+        warnings.warn("excite(opts=...) is now excite(options=...); opts= will be removed in "
+                      "forcectrl 0.2.0", DeprecationWarning, stacklevel=2)
+        options = options or opts
+    opts = options or ExcitationOptions()
     opts.check(model.n)
-    say = progress or (lambda _m: None)
+    tell = as_progress(progress, "excite", "iteration")
     n, H = model.n, opts.harmonics
     ranges = joint_ranges(model, opts)
     grid = _Basis(H, opts.period, np.linspace(0, opts.period, 1000, endpoint=False))
@@ -407,7 +417,8 @@ def excite(model: RobotModel, opts: ExcitationOptions | None = None,
     def step(xk: np.ndarray) -> None:
         count[0] += 1
         if count[0] % 10 == 0:
-            say(f"iteration {count[0]}: cond(W_b) = {_cond(cost(xk)):.4g}")
+            tell(count[0], opts.max_iterations,
+                 f"iteration {count[0]}: cond(W_b) = {_cond(cost(xk)):.4g}")
 
     x = x0
     if opts.max_iterations:

@@ -29,6 +29,7 @@ from forcectrl.identification.identify import Identification, IdentifyOptions, L
 from forcectrl.identification.identify import identify as _identify
 from forcectrl.identification.sensor import Sensor
 from forcectrl.identification.validation import validation_errors, validation_stack
+from forcectrl.io.progress import as_progress
 from forcectrl.model.loader import RobotModel
 
 __all__ = ["GENERALISE", "NEGLIGIBLE", "SPREAD", "chosen", "identify", "nominal_unit",
@@ -138,7 +139,7 @@ def chosen(v: dict | None) -> dict:
 
 def identify(model: RobotModel, log: Log | str | Path | list, method: str = "lmi",
              options: IdentifyOptions | None = None, check_realisable: bool = True,
-             progress: Callable[[int, int], None] | None = None,
+             progress: bool | Callable | None = None,
              sensor: Sensor | None = None,
              validate: Log | str | Path | list | None = None) -> Identification:
     """Identify ``model``'s parameters (:func:`forcectrl.identification.identify.identify`,
@@ -159,7 +160,8 @@ def identify(model: RobotModel, log: Log | str | Path | list, method: str = "lmi
         Without ``validate``, exactly the lower-level function's result.
     """
     opts = options or IdentifyOptions()
-    res = _identify(model, log, method, opts, check_realisable, progress, sensor)
+    tell = None if progress is None else as_progress(progress, "identify", "sample")
+    res = _identify(model, log, method, opts, check_realisable, tell, sensor)
     if validate is None:
         return res
     logs = list(validate) if isinstance(validate, list | tuple) else [validate]
