@@ -325,7 +325,8 @@ def test_a_folder_like_an_entry_that_holds_other_files_is_never_removed(tmp_path
 
 #: forcectrl modules that run while a closed-loop step is built without shaping its
 #: expression: the loader of the generated functions and the validation of the scenario
-_LOADING = {"model/loader", "model/locate", "model/manifest", "model/cache", "io/integrity", "io/safeio", "io/safeyaml",
+_LOADING = {"model/loader", "model/locate", "model/manifest", "model/cache",
+            "io/integrity", "io/safeio", "io/safeyaml",
             "closedloop/scenario", "model/parameters", "closedloop/pose", "io/outputs",
             "model/calls", "model/arguments", "model/methods", "model/lanes", "io/textsafe"}
 
