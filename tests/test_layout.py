@@ -160,6 +160,25 @@ def test_no_import_cycle_within_modelgen():
     assert len(graph) > 10
 
 
+def test_modules_and_functions_a_reader_can_hold_in_mind():
+    """No module of forcectrl or modelgen over 700 lines; no function over 80 lines
+    without a comment in its body saying why ("longer than 80 lines ...")."""
+    long_modules, long_functions = [], []
+    for path in [*_sources(), *MODELGEN.glob("*.py")]:
+        text = path.read_text(encoding="utf-8")
+        if len(text.splitlines()) > 700:
+            long_modules.append(f"{path.name}: {len(text.splitlines())}")
+        lines = text.splitlines()
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and (
+                    node.end_lineno - node.lineno + 1 > 80):
+                body = "\n".join(lines[node.lineno - 1:node.end_lineno])
+                if "# longer than 80 lines" not in body:
+                    long_functions.append(f"{path.name}:{node.lineno} {node.name}")
+    assert not long_modules, long_modules
+    assert not long_functions, long_functions
+
+
 def test_the_flat_layouts_paths_still_work_with_a_warning():
     """``forcectrl.scenario`` is ``forcectrl.closedloop.scenario``, the same object, with a
     DeprecationWarning naming the new path; the packages that took an old module's name

@@ -421,15 +421,12 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
     ValueError
         For ``torque_side`` ``motor`` on an arm without a transmission, or a bad bound.
     """
+    # longer than 80 lines with its docstring (the body is 40): the stages in the order they
+    # run, each a call of its own helper
     if real not in REALS:
         raise ValueError(f"real must be one of {REALS}, got {real!r}")
     board = resolve_board(board)
-    tell, stage = as_progress(progress, "export-c", "stage"), [0]
-
-    def say(message: str, next_stage: bool = True) -> None:
-        stage[0] += next_stage
-        tell(stage[0], 4, message)
-
+    say = _stages(progress, 4)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     model = sc.model
     to_motor = motor_torque_map(model, torque_side)
@@ -468,6 +465,18 @@ def export_c(scenario: Scenario | str | Path, out: str | Path, real: str = "doub
 
     files = tuple(write_folder(plan, fill))
     return ExportResult(plan.path, real, flops, files, measured["sizes"])
+
+
+def _stages(progress: bool | Callable | None, total: int) -> Callable[..., None]:
+    """``say(message, next_stage=True)``: the progress protocol told ``(stage, total,
+    message)``, the stage counted up unless the message belongs to the current one."""
+    tell, stage = as_progress(progress, "export-c", "stage"), [0]
+
+    def say(message: str, next_stage: bool = True) -> None:
+        stage[0] += next_stage
+        tell(stage[0], total, message)
+
+    return say
 
 
 def _on_the_motors(step: ca.Function, to_motor: np.ndarray) -> ca.Function:

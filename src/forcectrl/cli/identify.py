@@ -266,6 +266,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     exc.add_argument("--force", action="store_true", help=FORCE_HELP)
     exc.add_argument("--quiet", action="store_true", help="no progress lines")
     exc.set_defaults(func=_cmd_excite)
+    _add_identify(sub)
+
+
+def _add_identify(sub: argparse._SubParsersAction) -> None:
+    """The ``identify`` verb's arguments."""
     idf = sub.add_parser(
         "identify", help="identify a model's dynamic parameters from a torque log",
         description="Base parameters by OLS or WLS, or physically consistent standard "

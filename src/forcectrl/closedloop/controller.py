@@ -269,6 +269,9 @@ def reference_controller_step(model: RobotModel, law: str, teeth: ForceTeeth,
         by row; q_post the null-space posture, used where n > m); ``f_d`` is the desired
         force the loop tracks.
     """
+    # longer than 80 lines with its docstring (the body is 45): one symbolic sample written
+    # in the order it runs, the parameter vector sliced once; split, the slices would be
+    # written twice
     if axes not in FORCE_AXES:
         raise ValueError(f"axes must be one of {FORCE_AXES}, got {axes!r}")
     ctrl = _Step(model, law, orientation, dynamics, theta0)
