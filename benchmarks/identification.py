@@ -15,7 +15,7 @@ For the Panda (and the Puma 560) this prints, in one process, CPU seconds
   ``CLOCK_THREAD_CPUTIME_ID``, best of 5 runs;
 * a 20-s log as an asynchronous logger writes it (uneven steps, repeats, states 7 ms behind
   the torques, sensor offsets, 10-20 Hz noise on the measured qd; the generator of
-  ``tests/test_identify_logs.py``): ``identify`` with the defaults (offsets) and
+  ``tests/identification/test_logger_logs.py``): ``identify`` with the defaults (offsets) and
   ``delay="auto"``, beside the same call on the even 1-kHz log without the scan.
 
 The C-to-C comparison with Pinocchio C++ is in ``benchmarks/model.py`` (``regressor``).
@@ -138,7 +138,7 @@ def bench(name: str) -> None:
 def bench_recorded(name: str) -> None:
     """identify on a recorded 20-s log (offsets, the delay scan) beside the even log."""
     from forcectrl.identification.identify import IdentifyOptions
-    from tests.test_identify_logs import recorded
+    from tests.identification.test_logger_logs import recorded
 
     m = load_model(name)
     ex = excite(m, ExcitationOptions(max_iterations=10, period=10.0, duration=20.0))

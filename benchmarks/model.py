@@ -58,7 +58,7 @@ import platformdirs
 
 from modelgen.emit import generate
 from modelgen.spec import load_spec, shipped_robots, shipped_spec_path
-from tests.conftest import TEST_SPECS, example_robot_data
+from tests.helpers import TEST_SPECS, example_robot_data
 
 FUNCS = ("terms", "B", "C", "g", "nle", "rnea", "fd", "regressor", "regressor_sl")
 PIN = {"B": "crba(model, data, q)", "C": "computeCoriolisMatrix(model, data, q, v)",

@@ -29,7 +29,7 @@ from forcectrl import load_model
 from forcectrl.model.calls import auto_workers
 from modelgen.emit import generate
 from modelgen.robot import load_robot
-from tests.conftest import spec_path
+from tests.helpers import spec_path
 
 STATES, CALLS, RUNS, BATCH = 64, 2000, 7, 20_000
 

@@ -3,11 +3,11 @@
 
 Each sample: the contact force of eq. (7) at the tool point, the contact trigger, the
 section-6 references (quintic segment, force teeth), the controller step of
-``tests/test_controller.py`` (eqs. (8), (10)-(16), (24)-(26) on Pinocchio's terms), then the
-plant of eq. (1) over the sample by the scenario's RK4 substeps, with ``pin.aba`` for the
-forward dynamics (rotor inertia as Pinocchio's armature). Nothing here calls a forcectrl
-model function; it covers scenarios without a ``plant`` section, friction at the contact,
-joint stops or an orientation task (the paper's).
+``tests/closedloop/test_controller.py`` (eqs. (8), (10)-(16), (24)-(26) on Pinocchio's
+terms), then the plant of eq. (1) over the sample by the scenario's RK4 substeps, with
+``pin.aba`` for the forward dynamics (rotor inertia as Pinocchio's armature). Nothing here
+calls a forcectrl model function; it covers scenarios without a ``plant`` section,
+friction at the contact, joint stops or an orientation task (the paper's).
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ import pinocchio as pin
 
 from forcectrl.closedloop.scenario import Scenario
 from modelgen.spec import load_spec
-from tests.conftest import spec_path
+from tests.closedloop.test_controller import reference_step
+from tests.helpers import spec_path
 from tests.pinocchio_ref import PinocchioArm
-from tests.test_controller import reference_step
 
 
 def _quintic(tau: float) -> tuple[float, float, float]:

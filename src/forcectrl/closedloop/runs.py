@@ -174,8 +174,8 @@ class CompiledRun:
 
 
 #: the forcectrl modules (paths in the package, no suffix) whose code is in a compiled run
-#: (the modules that build its expression; tests/test_cache.py traces the build and checks
-#: the list)
+#: (the modules that build its expression; tests/model/test_compiled_cache.py traces the
+#: build and checks the list)
 _RUN_SOURCES = ("closedloop/sample", "closedloop/controller", "closedloop/dynamics",
                 "closedloop/environment",
                 "closedloop/integrators", "closedloop/plant", "closedloop/references",

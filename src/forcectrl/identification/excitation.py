@@ -276,7 +276,7 @@ class _Objective:
     by CasADi) and the Fourier basis, with :func:`_fit`'s scale and offset differentiated
     through the constraint and the grid point that set them. 60 L-BFGS iterations on the
     Panda take 1-2 s instead of the 25 s of finite differences (checked against central
-    differences in ``tests/test_identify_logs.py``)."""
+    differences in ``tests/identification/test_logger_logs.py``)."""
 
     def __init__(self, model: RobotModel, ranges: list[dict], grid: _Basis, ts: _Basis,
                  T: np.ndarray, H: int) -> None:
