@@ -10,6 +10,20 @@ run is that function accumulated over all samples (``mapaccum``): one call. The 
 Python loop over the same per-sample functions (``engine="loop"``) is kept as the
 reference the compiled run is tested against.
 
+Its own names are :func:`simulate`, :func:`run_scenario`, :class:`Result`,
+:func:`compute_metrics` and the warnings :class:`GainWarning` and :class:`RunWarning`. It
+also gives, announced here and kept for the code written before the rooms, the closed
+loop's building blocks from their homes: :data:`~forcectrl.closedloop.runs.CHUNK`,
+:class:`~forcectrl.closedloop.runs.CompiledRun`, :class:`~forcectrl.closedloop.runs.VMRun`,
+:func:`~forcectrl.closedloop.runs.compiled_run`,
+:func:`~forcectrl.closedloop.runs.run_structure`, :exc:`~forcectrl.closedloop.runs.SimulationError`
+(:mod:`forcectrl.closedloop.runs`), :data:`~forcectrl.closedloop.layout.LOG_FIELDS`,
+:func:`~forcectrl.closedloop.layout.log_fields` (:mod:`forcectrl.closedloop.layout`),
+:func:`~forcectrl.closedloop.sample.closed_loop_step`,
+:func:`~forcectrl.closedloop.sample.controller_params` and
+:func:`~forcectrl.closedloop.sample.initial_controller_state`
+(:mod:`forcectrl.closedloop.sample`). New code imports them from their homes.
+
 Examples
 --------
 >>> import forcectrl
