@@ -34,6 +34,7 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from collections.abc import Callable
@@ -45,6 +46,7 @@ import numpy as np
 
 from forcectrl.analysis import analyze, gain_warnings
 from forcectrl.closedloop.adaptation import dynamics_metrics
+from forcectrl.closedloop.integrators import ESTIMATED
 from forcectrl.closedloop.layout import log_width
 from forcectrl.closedloop.limits import limit_events, limit_warning, stop_events, stop_warning
 from forcectrl.closedloop.runs import (
@@ -67,7 +69,14 @@ from forcectrl.closedloop.sample import (
     run_params,
 )
 from forcectrl.closedloop.scenario import Scenario, load_scenario
-from forcectrl.closedloop.stiffness import plant_integrator, plant_warnings, resolve_substeps
+from forcectrl.closedloop.settings import LIMITS
+from forcectrl.closedloop.stiffness import (
+    explicit_substeps,
+    plant_integrator,
+    plant_modes,
+    plant_warnings,
+    resolve_substeps,
+)
 from forcectrl.io.errors import ForcectrlWarning
 from forcectrl.io.progress import as_progress
 from forcectrl.model.loader import RobotModel, reusing_models
@@ -347,9 +356,10 @@ def _simulate(scenario: Scenario | str | Path, engine: str, log_every: int,
 
 
 def _run_loop(model: RobotModel, sc: Scenario, engine: str, logs: np.ndarray,
-              log_every: int) -> None:
+              log_every: int) -> float:
     """The per-sample function called from Python (``loop``; ``reference``: its plant by
-    CVODES), every sample checked, the kept ones into ``logs``."""
+    CVODES), every sample checked, the kept ones into ``logs``; returns the sum of the
+    plant's error estimates over every sample."""
     step = closed_loop_step(model, sc, "cvodes" if engine == "reference" else None)
     s, prm = initial_closed_loop_state(sc), np.array(run_params(sc))
     full = np.empty((sc.steps, logs.shape[1]))
@@ -366,24 +376,27 @@ def _run_loop(model: RobotModel, sc: Scenario, engine: str, logs: np.ndarray,
                 break
     _check_run(model, sc, np.asfortranarray(full))
     logs[:] = full[::log_every]
+    return float(np.sum(full[:, -1]))
 
 
 def _run_compiled(model: RobotModel, sc: Scenario, logs: np.ndarray, log_every: int,
-                  progress: Callable[[int, int], None] | None) -> None:
+                  progress: Callable[[int, int], None] | None) -> float:
     """The compiled run in chunks of :data:`CHUNK` samples, each checked as it comes, the
-    kept samples into ``logs``."""
+    kept samples into ``logs``; returns the sum of the plant's error estimates over every
+    sample."""
     run = compiled_run(model, sc)
     steps, prm = sc.steps, np.array(run_params(sc))
     P = np.empty((prm.size, CHUNK), order="F")
     P[:] = prm[:, None]
     noise = plant_noise(sc)
-    s, done = initial_closed_loop_state(sc), 0
+    s, done, error = initial_closed_loop_state(sc), 0, 0.0
     while done < steps:
         if noise is not None:
             P[-3:] = noise(CHUNK).T
         S, L = run(s, P)
         take = min(CHUNK, steps - done)
         _check_run(model, sc, np.asfortranarray(L[:take]), done)
+        error += float(np.sum(L[:take, -1]))
         first = -done % log_every  # the first sample of this chunk that is kept
         rows = L[first:take:log_every]
         at = -(-done // log_every)
@@ -391,6 +404,85 @@ def _run_compiled(model: RobotModel, sc: Scenario, logs: np.ndarray, log_every: 
         s, done = S[take - 1], done + take
         if progress is not None:
             progress(done, steps)
+    return error
+
+
+#: the substeps with which a run structure last met its tolerance, keyed as the compiled
+#: runs are (:func:`~forcectrl.closedloop.runs.run_structure` at one substep, the
+#: tolerance): a repeated run starts there instead of searching again
+_CHOSEN: dict[tuple, int] = {}
+#: the order with which Dormand-Prince's summed estimate falls as the substeps grow
+_ESTIMATE_ORDER = 4
+
+
+def _integrate(sc: Scenario, engine: str, log_every: int,
+               progress: Callable[[int, int], None] | None
+               ) -> tuple[Scenario, np.ndarray, dict]:
+    """Run ``sc``'s plant, its step chosen by its error estimate: without
+    ``simulation.substeps``, and with Dormand-Prince, a run whose summed estimate passes
+    ``simulation.tolerance`` runs again with the substeps its order predicts (at least
+    twice as many), until it meets the tolerance or the limits of a run. Returns the
+    scenario as run, the kept logs and the ``integration`` metrics."""
+    integrator = plant_integrator(sc)
+    control = (not sc.substeps_given and integrator == "dopri5" and engine != "reference")
+    key = None
+    if control:  # from the fewest substeps that resolve the plant's modes, or those found
+        key = (run_structure(sc.model, dataclasses.replace(sc, substeps=1)), sc.tolerance)
+        sc = dataclasses.replace(sc, substeps=max(explicit_substeps(sc), _CHOSEN.get(key, 1)))
+    limit = min(LIMITS["substeps"], LIMITS["plant_steps"] // max(sc.steps, 1))
+    width = log_width(sc.model.n, sc.dynamics is not None)
+    while True:
+        logs = np.empty((-(-sc.steps // log_every), width), order="F")  # signals contiguous
+        if engine == "compiled":
+            error = _run_compiled(sc.model, sc, logs, log_every, progress)
+        else:
+            error = _run_loop(sc.model, sc, engine, logs, log_every)
+        if not control or error <= sc.tolerance or sc.substeps >= limit:
+            break
+        grow = (error / sc.tolerance) ** (1 / _ESTIMATE_ORDER) * 1.1
+        sc = dataclasses.replace(sc, substeps=min(limit, max(2 * sc.substeps,
+                                                             math.ceil(sc.substeps * grow))))
+    if control:
+        _CHOSEN[key] = sc.substeps
+    estimated = integrator in ESTIMATED and engine != "reference"
+    return sc, logs, {
+        "integrator": "cvodes" if engine == "reference" else integrator,
+        "method": _METHODS["cvodes" if engine == "reference" else integrator],
+        "substeps": sc.substeps, "substeps_given": sc.substeps_given,
+        "steps": sc.steps * sc.substeps, "tolerance": sc.tolerance,
+        "error_estimate": error if estimated else None,
+        "met": (error <= sc.tolerance) if integrator == "dopri5" and estimated else None}
+
+
+#: how each integrator's step is chosen, in words (``metrics.json`` ``integration.method``)
+_METHODS = {
+    "dopri5": "Dormand-Prince 5(4), equal substeps per sample chosen by the run's summed "
+              "embedded error estimate",
+    "rosenbrock": "ROS2 (linearly implicit), 4 substeps or as the stiff modes need; its "
+                  "estimate (the difference to the embedded first-order solution, far above "
+                  "the second-order solution's error) is reported, not held to the tolerance",
+    "rk4": "RK4, substeps as given or by the contact's floor; no error estimate",
+    "cvodes": "CVODES (BDF) at 1e-10 per sample, the reference",
+}
+
+
+def _integration_warnings(sc: Scenario, integration: dict) -> list[str]:
+    """A run whose estimate did not meet its tolerance, and what limits it."""
+    if integration["met"] is not False:
+        return []
+    m = plant_modes(sc)
+    what = ("stick-slip friction at the contact (its slope mu |f_n| / v_s)"
+            if m.contact_friction_rate * m.step > 1e-3 and sc.environment.friction is not None
+            else f"the stop of joint {m.stop_joint}" if m.stop_omega > m.contact_omega
+            else "the contact with the plane" if m.contact_omega * m.step > 0.1
+            else f"friction on joint {m.friction_joint}")
+    how = ("ROS2's step is set by the stiff modes, not by the tolerance: give "
+           "simulation.substeps, or check against engine='reference'"
+           if integration["integrator"] == "rosenbrock" else
+           f"the substeps reached the limit of a run ({integration['substeps']})"
+           if not sc.substeps_given else "simulation.substeps is given: leave it out or raise it")
+    return [f"the plant's integration error estimate {integration['error_estimate']:.3g} "
+            f"exceeds simulation.tolerance = {sc.tolerance:g} ({what} limits the step; {how})"]
 
 
 def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
@@ -416,13 +508,8 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
         raise ValueError(f"engine must be 'compiled', 'loop' or 'reference', got {engine!r}")
     model = sc.model
     fields = log_fields(model.n, sc.dynamics is not None)
-    width = log_width(model.n, sc.dynamics is not None)
-    kept = -(-sc.steps // log_every)
-    logs = np.empty((kept, width), order="F")  # each signal contiguous: fast field arrays
-    if engine in ("loop", "reference"):
-        _run_loop(model, sc, engine, logs, log_every)
-    elif engine == "compiled":
-        _run_compiled(model, sc, logs, log_every, progress)
+    sc, logs, integration = _integrate(sc, engine, log_every, progress)
+    kept = logs.shape[0]
     cols, i = {}, 0
     for name, size in fields:
         cols[name] = logs[:, i] if size == 1 else logs[:, i:i + size]
@@ -445,8 +532,8 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
         r.metrics["force_axes"] = {"mode": "estimated", "normal0": list(sc.force_axes.normal0),
                                    "normal0_source": sc.force_axes.normal0_source}
     # how the plant was integrated (substeps chosen where the scenario gives none)
-    r.metrics["integration"] = {"integrator": plant_integrator(sc), "substeps": sc.substeps,
-                                "substeps_given": sc.substeps_given}
+    r.metrics["integration"] = integration
+    r.metrics["warnings"] += _integration_warnings(sc, integration)
     arm = sc.arm
     r.metrics["limits"] = limit_events(arm.joint_limits, arm.joint_names, r.t, r.q, r.qd, r.u)
     stopped = {arm.joint_names[st.joint] for st in sc.joint_stops}

@@ -78,10 +78,10 @@ def test_a_diverging_stiff_run_names_the_plant(stiff):
         simulate(stiff, integrator="rk4")  # warned before the run, named again at divergence
 
 
-def test_shipped_scenarios_keep_rk4():
-    """auto picks RK4 wherever its step resolves the plant: the paper's scenarios run as
-    before (their metrics are compared with the CVODES reference in test_closed_loop)."""
-    assert {plant_modes(load_scenario(n)).integrator for n in SHIPPED} == {"rk4"}
+def test_shipped_scenarios_keep_an_explicit_step():
+    """auto picks the explicit Dormand-Prince 5(4) wherever an explicit step resolves the
+    plant (its metrics are compared with the CVODES reference in test_closed_loop)."""
+    assert {plant_modes(load_scenario(n)).integrator for n in SHIPPED} == {"dopri5"}
 
 
 def _errors(r):
@@ -177,9 +177,10 @@ def test_a_plane_too_stiff_for_the_step_gets_the_substeps_it_needs(tmp_path):
     omega = plant_modes(sc).contact_omega
     r = simulate(sc)
     need = math.ceil(sc.Ts * omega)
-    assert r.scenario.substeps == need == 5
-    assert r.metrics["integration"] == {"integrator": "rk4", "substeps": 5,
-                                        "substeps_given": False}
+    assert need == 5 and resolve_substeps(sc).substeps == need  # the contact's floor
+    integ = r.metrics["integration"]  # and above it what the tolerance needs (issue 39)
+    assert integ["integrator"] == "dopri5" and not integ["substeps_given"]
+    assert r.scenario.substeps == integ["substeps"] >= need and integ["met"]
     ref = simulate(sc, engine="reference", duration=3.0)
     assert r.metrics["contact"] and ref.metrics["contact"]
     assert r.metrics["t_contact"] == pytest.approx(ref.metrics["t_contact"], abs=2e-3)
@@ -191,5 +192,5 @@ def test_a_plane_too_stiff_for_the_step_gets_the_substeps_it_needs(tmp_path):
         resolve_substeps(sc.with_overrides(stiffness=1e14, duration=10))
     for name in ("paper_adaptive", "paper_known_stiffness", "puma560_adaptive",
                  "puma560_known_stiffness", "panda_adaptive", "ur5_adaptive"):
-        shipped = load_scenario(name)  # the shipped scenarios keep their 4 substeps
+        shipped = load_scenario(name)  # the shipped scenarios: 4 for choosing the integrator
         assert resolve_substeps(shipped) is shipped and shipped.substeps == 4

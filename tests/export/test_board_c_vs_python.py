@@ -21,7 +21,7 @@ import pytest
 
 from forcectrl import load_model, load_scenario, simulate
 from forcectrl.cli.commands import main
-from forcectrl.closedloop.integrators import rk4_step
+from forcectrl.closedloop.integrators import dopri5_step, rk4_step
 from forcectrl.closedloop.plant import plant_dynamics
 from forcectrl.export import ARM_FLAGS, REALS, TEMPLATES, export_c
 from forcectrl.simulate import Result, compute_metrics
@@ -276,7 +276,8 @@ def _shim(folder: Path, tmp: Path) -> ctypes.CDLL:
 
 
 def _closed_loop(name: str, real: str, runs, exports, tmp: Path) -> Result:
-    """The exported controller (via ctypes) over the Python RK4 plant of the simulation."""
+    """The exported controller (via ctypes) over the Python plant of the simulation: the
+    integrator and substeps the run used (its ``integration`` record)."""
     ref = runs[name]
     sc = ref.scenario
     dll = _shim(exports(name, real), tmp)
@@ -285,8 +286,9 @@ def _closed_loop(name: str, real: str, runs, exports, tmp: Path) -> Result:
     dll.shim_init(mem)
     model = load_model(sc.robot)
     env = sc.environment
-    rk4 = rk4_step(plant_dynamics(model, friction=env.friction is not None), sc.Ts,
-                   sc.substeps)
+    scheme = {"rk4": rk4_step, "dopri5": dopri5_step}[ref.metrics["integration"]["integrator"]]
+    rk4 = scheme(plant_dynamics(model, friction=env.friction is not None), sc.Ts,
+                 ref.metrics["integration"]["substeps"])
     z = np.array([*sc.q0, 0.0, 0.0, 0.0])
     buf_in, buf_out = (ctype * 9)(), (ctype * 16)()
     logs = {k: [] for k in ("t", "q", "qd", "p", "p_d", "f", "f_d", "u", "theta_hat", "xi",

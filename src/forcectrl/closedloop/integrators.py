@@ -1,6 +1,13 @@
 """The plant's integrators over one control sample Ts, the torque held (zero-order hold).
 
-Three schemes, all ``(z, u, *constants) -> z_next`` CasADi functions with ``z = [q; qd]``:
+Four schemes, all ``(z, u, *constants) -> z_next`` CasADi functions with ``z = [q; qd]``
+(with ``error=True`` a second output, the step's error estimate, below):
+
+* :func:`dopri5_step`: the Dormand-Prince 5(4) pair (Dormand and Prince 1980) in
+  ``substeps`` equal steps, propagating the fifth-order solution; its embedded
+  fourth-order solution gives each step's local error estimate
+  ``e = h sum_i (b_i - b*_i) k_i``. The default where an explicit scheme is stable: the
+  run's plant step is chosen by these estimates (:mod:`forcectrl.simulate`);
 
 * :func:`rk4_step`: classic RK4 in ``substeps`` equal steps ``h = Ts / substeps``. Fourth
   order, explicit: stable only for ``h lambda < 2.785`` on the friction's real modes and
@@ -21,8 +28,19 @@ The substeps are a loop in the generated code (``fold``) over a body of at most
 :data:`UNROLL` substeps written out: any ``substeps`` compiles in the time and memory of
 four. The paper's four substeps are one body, inlined in the sample's graph.
 
+**Error estimates.** A step's estimate is the scaled norm ``max_i |e_i| / max(1, |z_i|)``
+(absolute on q in rad and qd in rad/s, relative where a value is larger than 1), summed
+over the sample's substeps. Dormand-Prince's ``e`` is the error of its fourth-order
+solution, so it bounds the propagated fifth-order one from above; ROS2's is the difference
+to its embedded first-order solution ``z + h k1`` (Verwer et al. 1999), ``h (k1 + k2) / 2``
+in its stage notation, likewise conservative. RK4 has no embedded pair: its estimate is 0
+(``rk4`` is a fixed step, chosen by hand).
+
 References
 ----------
+J. R. Dormand, P. J. Prince, "A family of embedded Runge-Kutta formulae", J. Comput.
+Appl. Math. 6 (1980) 19-26.
+
 J. G. Verwer, E. J. Spee, J. G. Blom, W. Hundsdorfer, "A second-order Rosenbrock method
 applied to photochemical dispersion problems", SIAM J. Sci. Comput. 20 (1999) 1456-1480.
 """
@@ -35,11 +53,13 @@ import casadi as ca
 
 from forcectrl.symbolic.linalg import ldl, ldl_solve
 
-__all__ = ["INTEGRATORS", "ROS2_GAMMA", "UNROLL", "cvodes_step", "rk4_step", "rosenbrock_step",
-           "unroll"]
+__all__ = ["ESTIMATED", "INTEGRATORS", "ROS2_GAMMA", "UNROLL", "cvodes_step", "dopri5_step",
+           "rk4_step", "rosenbrock_step", "unroll"]
 
 #: the fixed-step schemes a scenario may choose (``simulation.integrator``)
-INTEGRATORS = ("rk4", "rosenbrock")
+INTEGRATORS = ("dopri5", "rk4", "rosenbrock")
+#: the schemes whose steps carry an error estimate
+ESTIMATED = ("dopri5", "rosenbrock")
 #: most substeps written out in the generated code: more run as a loop over such a body
 UNROLL = 4
 #: ROS2's gamma, 1 + 1/sqrt(2) (L-stable)
@@ -79,6 +99,79 @@ def _repeat(one: ca.Function, substeps: int, name: str) -> ca.Function:
     return ca.Function(name, mx, [body.fold(turns)(*mx)], names, ["z_next"])
 
 
+def _scaled(e: ca.SX, z: ca.SX) -> ca.SX:
+    """The scaled norm of an error estimate: ``max_i |e_i| / max(1, |z_i|)``."""
+    return ca.mmax(ca.fabs(e) / ca.fmax(1, ca.fabs(z)))
+
+
+def _repeat_with_error(one: ca.Function, substeps: int, name: str) -> ca.Function:
+    """:func:`_repeat` of a substep ``(z, u, *c) -> (z_next, e)``: ``(z, u, *c) ->
+    (z_next, error)``, the substeps' estimates summed (carried as one more state entry)."""
+    names = ["z", "u", *(one.name_in(i) for i in range(2, one.n_in()))]
+    args = one.sx_in()
+    za = ca.SX.sym("za", args[0].numel() + 1)
+    zn, e = one(za[:-1], *args[1:])
+    aug = ca.Function(name + "_substep", [za, *args[1:]], [ca.vertcat(zn, za[-1] + e)],
+                      names, ["z_next"])
+    rep = _repeat(aug, substeps, name)
+    sym = one.sx_in() if rep.is_a("SXFunction") else one.mx_in()
+    out = rep(ca.vertcat(sym[0], 0), *sym[1:])
+    n = args[0].numel()
+    return ca.Function(name, sym, [out[:n], out[n]], names, ["z_next", "error"],
+                       {"cse": True} if rep.is_a("SXFunction") else {})
+
+
+#: Dormand-Prince 5(4): the nodes, the stages' coefficients, the fifth-order weights and
+#: the difference to the embedded fourth-order ones (b - b*)
+_DP_A = ((), (1 / 5,), (3 / 40, 9 / 40), (44 / 45, -56 / 15, 32 / 9),
+         (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+         (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656))
+_DP_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
+_DP_E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
+
+
+def dopri5_step(dynamics: ca.Function, Ts: float, substeps: int, error: bool = False
+                ) -> ca.Function:
+    """Dormand-Prince 5(4) over one sample Ts in ``substeps`` equal steps, input held.
+
+    Per step ``k_i = f(z + h sum_j a_ij k_j)`` for the six stages, ``z_next = z + h sum_i
+    b_i k_i`` (fifth order), and with ``k_7 = f(z_next)`` the local error estimate
+    ``e = h sum_i (b_i - b*_i) k_i`` of the embedded fourth-order solution (see the module
+    docstring).
+
+    Parameters
+    ----------
+    dynamics : casadi.Function
+        ``(z, u, *constants) -> zdot``.
+    Ts : float
+        The sample time (s).
+    substeps : int
+        Steps per sample.
+    error : bool
+        Return the error estimate as a second output (``error``).
+
+    Returns
+    -------
+    casadi.Function
+        ``(z, u, *constants) -> z_next`` (``, error``).
+    """
+    z, u, rest, names = _symbols(dynamics)
+    h = Ts / substeps
+    k = []
+    for row in _DP_A:
+        k.append(dynamics(z + h * sum((a * kj for a, kj in zip(row, k, strict=True)),
+                                      ca.SX.zeros(z.shape)), u, *rest))
+    x = z + h * sum((b * ki for b, ki in zip(_DP_B, k, strict=True)), ca.SX.zeros(z.shape))
+    k.append(dynamics(x, u, *rest))
+    e = h * sum((c * ki for c, ki in zip(_DP_E, k, strict=True)), ca.SX.zeros(z.shape))
+    sub = ca.Function("dopri5_substep", [z, u, *rest], [x, _scaled(e, x)],
+                      ["z", "u", *names], ["z_next", "error"])
+    if error:
+        return _repeat_with_error(sub, substeps, "dopri5")
+    one = ca.Function("dopri5_substep", [z, u, *rest], [x], ["z", "u", *names], ["z_next"])
+    return _repeat(one, substeps, "dopri5")
+
+
 def rk4_step(dynamics: ca.Function, Ts: float, substeps: int) -> ca.Function:
     """Classic RK4 over one sample Ts in ``substeps`` equal steps, input held constant.
 
@@ -109,7 +202,8 @@ def rk4_step(dynamics: ca.Function, Ts: float, substeps: int) -> ca.Function:
     return _repeat(sub, substeps, "rk4")
 
 
-def rosenbrock_step(mechanics: ca.Function, Ts: float, substeps: int) -> ca.Function:
+def rosenbrock_step(mechanics: ca.Function, Ts: float, substeps: int, error: bool = False
+                    ) -> ca.Function:
     """ROS2 over one sample Ts in ``substeps`` equal steps, input held constant.
 
     With ``f(z) = [qd; M^-1 h]`` and the stiff Jacobian ``[[0, I], [-M^-1 K, -M^-1 D]]``,
@@ -129,11 +223,14 @@ def rosenbrock_step(mechanics: ca.Function, Ts: float, substeps: int) -> ca.Func
         The sample time (s).
     substeps : int
         Steps per sample: a loop of bodies of :func:`unroll` steps in the generated code.
+    error : bool
+        Return the error estimate against the embedded first-order solution as a second
+        output (``error``; see the module docstring).
 
     Returns
     -------
     casadi.Function
-        ``(z, u, *constants) -> z_next``.
+        ``(z, u, *constants) -> z_next`` (``, error``).
     """
     z, u, rest, names = _symbols(mechanics)
     n = z.shape[0] // 2
@@ -152,6 +249,10 @@ def rosenbrock_step(mechanics: ca.Function, Ts: float, substeps: int) -> ca.Func
     a2 = ldl_solve(*ldl(M2), f2)
     k2 = stage(z2[n:] - 2 * k1[:n], M @ (a2 - 2 * k1[n:]))
     x = z + h * (1.5 * k1 + 0.5 * k2)
+    if error:  # against the embedded first-order z + h k1
+        sub = ca.Function("ros2_substep", [z, u, *rest], [x, _scaled(h * 0.5 * (k1 + k2), x)],
+                          ["z", "u", *names], ["z_next", "error"])
+        return _repeat_with_error(sub, substeps, "rosenbrock")
     sub = ca.Function("ros2_substep", [z, u, *rest], [x], ["z", "u", *names], ["z_next"])
     return _repeat(sub, substeps, "rosenbrock")
 

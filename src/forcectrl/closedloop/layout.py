@@ -24,8 +24,10 @@ LOG_FIELDS = log_fields(3)
 
 
 #: columns logged after :func:`log_fields` for the singularity check: trace and determinant
-#: of J J^T (m x m), which bound cond(J)^2 <= trace^m / det
-AUX = 2
+#: columns logged after :func:`log_fields`: for the singularity check the trace and the
+#: determinant of J J^T (m x m), which bound cond(J)^2 <= trace^m / det; then the plant's
+#: error estimate over the sample (:mod:`forcectrl.closedloop.integrators`)
+AUX = 3
 
 
 def log_width(n: int, dynamics: bool = False) -> int:
@@ -35,6 +37,6 @@ def log_width(n: int, dynamics: bool = False) -> int:
     Examples
     --------
     >>> log_width(3), log_width(3, dynamics=True)
-    (34, 76)
+    (35, 77)
     """
     return sum(k for _, k in log_fields(n, dynamics)) + AUX

@@ -27,7 +27,7 @@ _SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "controller": (("law", "kP", "kD", "lambda1", "lambda2"),
                    ("lambda3", "gamma", "k_hat", "theta0", "max_condition", "kP_o", "kD_o",
                     "kN", "force_axes", "normal0", "estimator", "posture", "dynamics")),
-    "simulation": (("Ts", "duration"), ("substeps", "integrator")),
+    "simulation": (("Ts", "duration"), ("substeps", "integrator", "tolerance")),
 }
 
 

@@ -42,8 +42,11 @@ from forcectrl.closedloop.pose import (
 )
 from forcectrl.closedloop.references import ForceTeeth, LinearMotion
 from forcectrl.closedloop.settings import (
+    DEFAULT_TOLERANCE,
     LIMITS,
     MAX_CONDITION,
+    MAX_TOLERANCE,
+    MIN_TOLERANCE,
     SLIP_VELOCITY,
     ForceAxes,
     Posture,
@@ -202,12 +205,16 @@ def _force(src: str, f_s: Mapping) -> tuple[ForceTeeth, float]:
 
 
 def _simulation(src: str, sim_s: Mapping) -> tuple[float, float, int, bool, str]:
-    """Ts, duration, substeps (and whether they were given) and the integrator."""
+    """Ts, duration, substeps (and whether they were given), the integrator and the
+    tolerance on the plant's integration error."""
     Ts = _num(src, "simulation.Ts", sim_s["Ts"], positive=True)
     duration = _num(src, "simulation.duration", sim_s["duration"], positive=True)
     sub = sim_s.get("substeps", "auto")
     given = sub != "auto"
-    sub = 4 if not given else sub  # auto: 4, or more where the contact needs them
+    # auto: 4, the step by which the integrator is chosen (explicit where it resolves the
+    # plant's modes); a Dormand-Prince run then starts from the fewest substeps that do and
+    # takes what its tolerance needs (forcectrl.simulate)
+    sub = 4 if not given else sub
     if isinstance(sub, bool) or not isinstance(sub, int) or not 1 <= sub <= LIMITS["substeps"]:
         raise ScenarioError(src, "simulation.substeps", f"must be auto or a whole number 1.."
                                                         f"{LIMITS['substeps']}, got {show(sub)}")
@@ -226,11 +233,17 @@ def _simulation(src: str, sim_s: Mapping) -> tuple[float, float, int, bool, str]
                             f"{samples * sub:.4g} plant steps (samples x substeps) exceed the "
                             f"limit of {LIMITS['plant_steps']:.3g}")
     integrator = sim_s.get("integrator", "auto")
-    if integrator not in ("auto", "rk4", "rosenbrock"):
+    if integrator not in ("auto", "dopri5", "rk4", "rosenbrock"):
         raise ScenarioError(src, "simulation.integrator",
-                            f"must be auto, rk4 or rosenbrock, got {show(integrator)}")
+                            f"must be auto, dopri5, rk4 or rosenbrock, got {show(integrator)}")
+    tol = _num(src, "simulation.tolerance", sim_s.get("tolerance", DEFAULT_TOLERANCE),
+               positive=True)
+    if not MIN_TOLERANCE <= tol <= MAX_TOLERANCE:
+        raise ScenarioError(src, "simulation.tolerance",
+                            f"must lie in [{MIN_TOLERANCE:g}, {MAX_TOLERANCE:g}] (the bound on "
+                            f"the plant's integration error, rad and rad/s), got {tol:g}")
     _check_log_size(src, samples, 3)  # again with the arm's n once the model is loaded
-    return Ts, duration, sub, given, integrator
+    return Ts, duration, sub, given, integrator, tol
 
 
 def _check_start_outside(src: str, start: tuple, env: CompliantPlane, force: ForceTeeth,
@@ -379,7 +392,7 @@ def scenario_fields(doc: Any, src: str, name: str) -> dict[str, Any]:
                                                              f"{MAX_CONDITION:g} J is singular "
                                                              f"in double precision), got "
                                                              f"{max_cond:g}")
-    Ts, duration, sub, given, integrator = _simulation(src, sim_s)
+    Ts, duration, sub, given, integrator, tol = _simulation(src, sim_s)
     start = _vec(src, "start.point", start_s["point"], kind="length")
     _check_start_outside(src, start, env, force, thr)
     motion = LinearMotion(start, _vec(src, "motion.displacement", mot_s["displacement"],
@@ -405,7 +418,7 @@ def scenario_fields(doc: Any, src: str, name: str) -> dict[str, Any]:
         q0=tuple(q0.tolist()), motion=motion, force=force, contact_threshold=thr, gains=gains,
         max_condition=max_cond, Ts=Ts, substeps=sub, integrator=integrator, duration=duration,
         plant=plant, document=copy.deepcopy(dict(doc)), substeps_given=given, force_axes=axes,
-        posture=posture, joint_stops=stops, dynamics=dyn, model=model, arm=arm)
+        posture=posture, joint_stops=stops, dynamics=dyn, tolerance=tol, model=model, arm=arm)
 
 
 def _check_log_size(src: str, samples: float, n: int, dynamics: bool = False) -> None:

@@ -25,7 +25,7 @@ from forcectrl.closedloop.controller import (
 )
 from forcectrl.closedloop.dynamics import PER_JOINT, dynamics_state_size, initial_dynamics_state
 from forcectrl.closedloop.environment import contact_force, friction_force
-from forcectrl.closedloop.integrators import cvodes_step, rk4_step, rosenbrock_step
+from forcectrl.closedloop.integrators import cvodes_step, dopri5_step, rk4_step, rosenbrock_step
 from forcectrl.closedloop.layout import AUX, LOG_FIELDS, log_fields
 from forcectrl.closedloop.plant import (
     environment_size,
@@ -94,7 +94,7 @@ def closed_loop_step(model: RobotModel, sc: Scenario, integrator: str | None = N
     ``forcectrl export-c`` emits for a board; with a ``plant`` section the plant is
     :func:`~forcectrl.closedloop.plant.mismatched_plant_dynamics` of ``plant.robot`` (or the model).
     The plant goes over the sample by ``integrator`` (:mod:`forcectrl.closedloop.integrators`:
-    ``rk4``, ``rosenbrock`` or the reference ``cvodes``; by default the scenario's,
+    ``dopri5``, ``rk4``, ``rosenbrock`` or the reference ``cvodes``; by default the scenario's,
     :func:`forcectrl.closedloop.stiffness.plant_integrator`).
     """
     plant_model = sc.arm
@@ -103,27 +103,39 @@ def closed_loop_step(model: RobotModel, sc: Scenario, integrator: str | None = N
     sx = plant.is_a("SXFunction")  # a few substeps: one graph, shared subexpressions
     s, prm = sample.sx_in() if sx else sample.mx_in()
     out = sample(s, prm)
-    z_next = plant(*out[:plant.n_in()])
-    return ca.Function("closed_loop_step", [s, prm], [ca.vertcat(z_next, out[-2]), out[-1]],
+    z_next, error = plant(*out[:plant.n_in()])
+    log = ca.vertcat(out[-1], error)  # the last AUX column: the plant's error estimate
+    return ca.Function("closed_loop_step", [s, prm], [ca.vertcat(z_next, out[-2]), log],
                        ["s", "params"], ["s_next", "log"], {"cse": True} if sx else {})
 
 
 def _plant_step(plant_model: RobotModel, sc: Scenario, integrator: str) -> ca.Function:
-    """The plant over one sample: ``(z, u, env) -> z_next``, with ``pp`` after ``env``
-    for a scenario with a ``plant`` section and ``sp`` last with joint stops."""
+    """The plant over one sample: ``(z, u, env) -> (z_next, error)``, with ``pp`` after
+    ``env`` for a scenario with a ``plant`` section and ``sp`` last with joint stops;
+    ``error`` the step's error estimate (0 for RK4 and CVODES, which give none)."""
     opts = {"friction": sc.environment.friction is not None,
             "stops": tuple(st.joint for st in sc.joint_stops)}
     if integrator == "rosenbrock":
         mech = (plant_mechanics(plant_model, **opts) if sc.plant is None else
                 mismatched_plant_mechanics(plant_model, plant_model.gravity, **opts))
-        return rosenbrock_step(mech, sc.Ts, sc.substeps)
+        return rosenbrock_step(mech, sc.Ts, sc.substeps, error=True)
     dyn = (plant_dynamics(plant_model, **opts) if sc.plant is None else
            mismatched_plant_dynamics(plant_model, plant_model.gravity, **opts))
+    if integrator == "dopri5":
+        return dopri5_step(dyn, sc.Ts, sc.substeps, error=True)
     if integrator == "rk4":
-        return rk4_step(dyn, sc.Ts, sc.substeps)
+        return _no_estimate(rk4_step(dyn, sc.Ts, sc.substeps))
     if integrator == "cvodes":
-        return cvodes_step(dyn, sc.Ts)
-    raise ValueError(f"integrator must be 'rk4', 'rosenbrock' or 'cvodes', got {integrator!r}")
+        return _no_estimate(cvodes_step(dyn, sc.Ts))
+    raise ValueError(f"integrator must be 'dopri5', 'rk4', 'rosenbrock' or 'cvodes', got "
+                     f"{integrator!r}")
+
+
+def _no_estimate(step: ca.Function) -> ca.Function:
+    """A step without an error estimate, with ``error = 0`` as its second output."""
+    sym = step.sx_in() if step.is_a("SXFunction") else step.mx_in()
+    names = [step.name_in(i) for i in range(step.n_in())]
+    return ca.Function(step.name(), sym, [step(*sym), 0], names, ["z_next", "error"])
 
 
 def _sample_function(model: RobotModel, plant_model: RobotModel, sc: Scenario

@@ -142,8 +142,9 @@ class Scenario:
     substeps: int
     """Integrator steps of the plant per sample."""
     integrator: str
-    """The plant's integrator: ``auto`` (RK4 where it resolves the plant's modes, else
-    the linearly implicit ROS2: :func:`forcectrl.closedloop.stiffness.plant_integrator`), ``rk4`` or
+    """The plant's integrator: ``auto`` (Dormand-Prince 5(4) where an explicit step
+    resolves the plant's modes, else the linearly implicit ROS2:
+    :func:`forcectrl.closedloop.stiffness.plant_integrator`), ``dopri5``, ``rk4`` or
     ``rosenbrock`` (:mod:`forcectrl.closedloop.integrators`)."""
     duration: float
     """Simulated time (s)."""
@@ -170,6 +171,11 @@ class Scenario:
     every room of a run uses this object (none looks the name up again)."""
     arm: RobotModel | None = field(default=None, compare=False, repr=False)
     """The arm the plant is: ``plant.robot``'s model, or :attr:`model` (loaded with it)."""
+    tolerance: float = 1e-6
+    """The bound on the plant's integration error over the run (``simulation.tolerance``;
+    rad and rad/s, relative where a value is larger than 1): without
+    ``simulation.substeps`` the run takes the substeps whose error estimate meets it
+    (:func:`forcectrl.simulate.run_scenario`)."""
     memo: dict = field(default_factory=dict, init=False, compare=False, repr=False)
     """Values derived from the scenario alone, kept once computed (its plant's modes,
     :func:`forcectrl.closedloop.stiffness.plant_modes`): a scenario never changes, and a copy with

@@ -27,6 +27,13 @@ class ScenarioError(InputError):
         super().__init__(f"{source}: {field}: {reason}" if field else f"{source}: {reason}")
 
 
+#: the default bound on a run's plant integration error (``simulation.tolerance``): on q in
+#: rad and qd in rad/s, relative where a value is larger than 1
+DEFAULT_TOLERANCE = 1e-6
+#: the tightest and loosest tolerance a scenario may ask for
+MIN_TOLERANCE, MAX_TOLERANCE = 1e-12, 1e-1
+
+
 @dataclass(frozen=True)
 class PlantSettings:
     """How the simulated plant differs from the controller's model (robustness studies).

@@ -23,7 +23,8 @@ omega`` above 1 the tool bounces off between two samples, so that no sample sees
 at -408 N m). So the contact is always resolved (:func:`resolve_substeps`): without
 ``simulation.substeps`` in the scenario a run takes the substeps that give ``h omega <=``
 :data:`RESOLVED`; with too few given it is refused, naming the number needed.
-``simulation.integrator: auto`` (the default, :func:`plant_integrator`) keeps RK4 where
+``simulation.integrator: auto`` (the default, :func:`plant_integrator`) takes the explicit
+Dormand-Prince 5(4) where
 ``h lambda`` and ``h omega`` are below :data:`RESOLVED` and takes ROS2 elsewhere;
 :func:`plant_warnings` warns where the chosen integrator cannot follow a mode, naming the
 joint and what to change. They are evaluated at the start configuration, with the plant's
@@ -36,7 +37,7 @@ Examples
 >>> modes.friction_joint, round(modes.step * modes.friction_rate, 3) < RESOLVED
 ('j3', True)
 >>> plant_integrator(load_scenario("paper_adaptive"))
-'rk4'
+'dopri5'
 """
 
 from __future__ import annotations
@@ -51,9 +52,19 @@ import scipy.linalg
 
 from forcectrl.closedloop.scenario import LIMITS, Scenario, ScenarioError
 
-__all__ = ["PRACTICAL_SUBSTEPS", "RESOLVED", "RK4_IMAGINARY", "RK4_REAL", "PlantModes",
-           "contact_substeps", "plant_integrator", "plant_modes", "plant_warnings",
-           "resolve_substeps"]
+__all__ = [
+    "PRACTICAL_SUBSTEPS",
+    "RESOLVED",
+    "RK4_IMAGINARY",
+    "RK4_REAL",
+    "PlantModes",
+    "contact_substeps",
+    "explicit_substeps",
+    "plant_integrator",
+    "plant_modes",
+    "plant_warnings",
+    "resolve_substeps",
+]
 
 #: RK4's stability bound on the negative real axis, h |lambda|
 RK4_REAL = 2.785
@@ -79,7 +90,7 @@ class PlantModes:
     step: float
     """The integrator's step Ts / substeps, s."""
     integrator: str
-    """The integrator a run uses (``rk4`` or ``rosenbrock``), see :func:`plant_integrator`."""
+    """The integrator a run uses (``dopri5`` or ``rosenbrock``), see :func:`plant_integrator`."""
     residual_rate: float = 0.0
     """Rate of the friction slope the controller's model compensates (eq. (8)) but the
     plant lacks (``plant.friction_scale`` < 1) or the plant has uncompensated (> 1), 1/s:
@@ -158,7 +169,8 @@ def _plant_modes(sc: Scenario) -> PlantModes:
             stop, stop_joint = w, arm.joint_names[st.joint]
     step = sc.Ts / sc.substeps
     integrator = (sc.integrator if sc.integrator != "auto" else
-                  "rk4" if step * max(rate, omega, slide, stop) <= RESOLVED else "rosenbrock")
+                  "dopri5" if step * max(rate, omega, slide, stop) <= RESOLVED
+                  else "rosenbrock")
     return PlantModes(rate, joint, omega, step, integrator, residual, slide, stop, stop_joint)
 
 
@@ -168,6 +180,15 @@ def contact_substeps(sc: Scenario, modes: PlantModes | None = None) -> int:
     m = modes or plant_modes(sc)
     return max(1, math.ceil(sc.Ts * max(m.contact_omega, m.stop_omega) / RESOLVED
                             * (1 - 1e-12)))
+
+
+def explicit_substeps(sc: Scenario, modes: PlantModes | None = None) -> int:
+    """The fewest substeps whose step resolves every mode of the plant for an explicit
+    scheme, ``Ts / substeps x max(rates, omegas) <=`` :data:`RESOLVED`: where a
+    Dormand-Prince run starts (the floor its error estimate builds on)."""
+    m = modes or plant_modes(sc)
+    fastest = max(m.friction_rate, m.contact_omega, m.contact_friction_rate, m.stop_omega)
+    return max(1, math.ceil(sc.Ts * fastest / RESOLVED * (1 - 1e-12)))
 
 
 def resolve_substeps(sc: Scenario) -> Scenario:
@@ -217,8 +238,9 @@ def resolve_substeps(sc: Scenario) -> Scenario:
 
 def plant_integrator(sc: Scenario, modes: PlantModes | None = None) -> str:
     """The integrator a run of ``sc`` uses: ``simulation.integrator``, or for ``auto``
-    ``rk4`` when its step resolves both modes (``h x rate <=`` :data:`RESOLVED`: the
-    paper's scenarios) and ``rosenbrock`` when it does not."""
+    ``dopri5`` when its step resolves both modes (``h x rate <=`` :data:`RESOLVED`: the
+    paper's scenarios; Dormand-Prince's stability region holds RK4's, whose bounds
+    :func:`plant_warnings` checks) and ``rosenbrock`` when it does not."""
     if sc.integrator != "auto":
         return sc.integrator
     return (modes or plant_modes(sc)).integrator
