@@ -74,14 +74,20 @@ def _missing(marker: str) -> str | None:
                 f"libnewlib-arm-none-eabi qemu-system-arm") if gone else None
     if marker == "needs_mujoco":
         return None if importlib.util.find_spec("mujoco") else "the mujoco wheel is missing"
+    if marker == "needs_browser":
+        if os.environ.get("CI"):  # .ci/run installs chromium: missing there is a failure
+            return None
+        if importlib.util.find_spec("playwright") is None:
+            return "playwright is missing (the test extra)"
+        return None if shutil.which("chromium") else "no chromium: apt-get install chromium"
     return None
 
 
 def pytest_collection_modifyitems(config, items):
-    """Tests marked ``needs_cc``, ``needs_arm`` or ``needs_mujoco`` skip, saying why, where
-    the tool is missing."""
+    """Tests marked ``needs_cc``, ``needs_arm``, ``needs_mujoco`` or ``needs_browser`` skip,
+    saying why, where the tool is missing (a browser missing under CI fails instead)."""
     for item in items:
-        for name in ("needs_cc", "needs_arm", "needs_mujoco"):
+        for name in ("needs_cc", "needs_arm", "needs_mujoco", "needs_browser"):
             if item.get_closest_marker(name) is not None:
                 why = _missing(name)
                 if why is not None:

@@ -50,6 +50,7 @@ _LAZY = {
     "SimulationError": "forcectrl.simulate", "GainWarning": "forcectrl.simulate",
     "RunWarning": "forcectrl.simulate",
     "sweep": "forcectrl.sweeps", "SweepError": "forcectrl.sweeps",
+    "explore": "forcectrl.explore", "ExploreError": "forcectrl.explore",
     "excite": "forcectrl.identification.excitation",
     "ExcitationOptions": "forcectrl.identification.excitation",
     "Excitation": "forcectrl.identification.excitation",

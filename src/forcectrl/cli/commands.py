@@ -18,7 +18,7 @@ from forcectrl.closedloop.scenario import (
 from forcectrl.identification.excitation import ExcitationError
 from forcectrl.identification.identify import LogError
 from forcectrl.io import interrupt
-from forcectrl.io.errors import one_line, quiet_broken_pipe
+from forcectrl.io.errors import InputError, one_line, quiet_broken_pipe
 from forcectrl.io.exprs import negative_angles
 from forcectrl.io.outputs import OutputError
 from forcectrl.model.loader import (
@@ -28,17 +28,6 @@ from forcectrl.simulate import SimulationError
 from forcectrl.sweeps import SweepError
 
 __all__ = ["build_parser", "main", "one_line", "quiet_broken_pipe", "write_result"]
-
-
-
-
-
-
-
-
-
-
-
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationError as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 3
-    except (SweepError, LogError, ExcitationError) as exc:
+    except (SweepError, LogError, ExcitationError, InputError) as exc:
         print(f"forcectrl: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -16,6 +16,7 @@ from forcectrl.cli.options import (
     add_figure,
     add_output,
     add_scenario,
+    count,
     positive,
     whole,
 )
@@ -49,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_export_c(sub)
     _add_pose(sub)
     _add_show(sub)
+    _add_explore(sub)
     identcli.add_parsers(sub)
     _add_info(sub)
     _add_cache(sub)
@@ -207,3 +209,27 @@ def _add_cache(sub: argparse._SubParsersAction) -> None:
                                      "(info), or remove every library in it (clear).")
     cch.add_argument("action", choices=("info", "clear"))
     cch.set_defaults(func=verbs._cmd_cache)
+
+
+def _add_explore(sub: argparse._SubParsersAction) -> None:
+    """The ``explore`` verb's arguments."""
+    exp = sub.add_parser("explore", help="explore a scenario live in the browser",
+                         description="A local web app (Panel): every run-time value of the "
+                                     "scenario as a slider and an exact field; a change "
+                                     "re-runs and redraws the force, the in-plane error, the "
+                                     "height, theta_hat and the joints, with the metrics and "
+                                     "warnings. Needs the [explore] extra.")
+    exp.add_argument("scenario", nargs="?", default="paper_adaptive",
+                     help="scenario YAML, or a shipped scenario name (default paper_adaptive)")
+    add_scenario(exp, "start from a scenario field's override", positional=False)
+    exp.add_argument("--port", type=count(1, 65535), help="port (default: a free one)")
+    exp.add_argument("--host", default="127.0.0.1",
+                     help="address to bind (default 127.0.0.1; another needs --allow-remote)")
+    exp.add_argument("--allow-remote", action="store_true",
+                     help="allow a --host other than localhost (anyone who reaches it can run "
+                          "simulations on this machine)")
+    exp.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    exp.add_argument("--save", metavar="FILE",
+                     help="the scenario YAML the page's Save writes (the only file it writes)")
+    exp.add_argument("--force", action="store_true", help=FORCE_HELP)
+    exp.set_defaults(func=verbs._cmd_explore)

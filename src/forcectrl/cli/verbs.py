@@ -476,3 +476,47 @@ def _cmd_cache(args: argparse.Namespace) -> int:
     kinds = ", ".join(f"{k} {v}" for k, v in info["entries"].items())
     print(f"entries: {sum(info['entries'].values())} ({kinds}), {_mib(info['bytes'])}")
     return 0
+
+
+_LOCAL = ("127.0.0.1", "localhost", "::1")
+
+
+def _cmd_explore(args: argparse.Namespace) -> int:
+    """Serve the explorer until interrupted."""
+    from forcectrl.explore import ExploreError, serve
+
+    if args.host not in _LOCAL and not args.allow_remote:
+        raise ExploreError(f"--host {args.host}: serving beyond this machine needs "
+                           f"--allow-remote (anyone who reaches it can run simulations here)")
+    if args.host not in _LOCAL:
+        print(f"forcectrl: warning: serving on {args.host}: anyone who reaches this address "
+              f"can run simulations on this machine", file=sys.stderr)
+    sc = _scenario(args)  # checked before the server starts: a bad scenario is exit 2
+    save = _save_target(args, sc)
+    serve(sc if args.set else args.scenario, host=args.host, port=args.port,
+          show=not args.no_browser, save=save)
+    return 0
+
+
+def _save_target(args: argparse.Namespace, sc: Scenario) -> Path | None:
+    """``--save FILE``, checked up front: a .yaml or .yml, not an input of the run, not a
+    folder, and not someone's existing file without --force."""
+    if args.save is None:
+        return None
+    from forcectrl.explore import ExploreError
+
+    path = Path(args.save)
+    if path.suffix.lower() not in (".yaml", ".yml"):
+        raise ExploreError(f"--save {path}: a scenario is written as YAML; give a name ending "
+                           f"in .yaml")
+    if path.is_dir():
+        raise ExploreError(f"--save {path}: is a folder; give a file name")
+    if path.exists() and any(path.resolve() == p.resolve() for p in
+                             scenario_inputs(args.scenario, sc) if p.is_file()):
+        raise ExploreError(f"--save {path}: is the scenario being explored; give another name")
+    if path.exists() and not args.force:
+        raise ExploreError(f"--save {path}: exists; choose another name, or pass --force to "
+                           f"let Save replace it")
+    if not path.parent.resolve().is_dir():
+        raise ExploreError(f"--save {path}: its folder does not exist")
+    return path
