@@ -2,8 +2,9 @@
 
 Serves ``forcectrl explore SCENARIO`` on a free port, opens it in the system chromium
 (Playwright, ``executable_path``; nothing is downloaded), and times, on the page's own
-clock (``performance.now``), a keyboard step of the stiffness slider (after one warm-up step, printed apart) until the force
-figure's data have changed and two animation frames have been drawn. Prints the median
+clock (``performance.now``), a keyboard step of the stiffness slider (after one warm-up
+step, printed apart) until the force figure's data have changed and two animation frames
+have been drawn. Prints the median
 and the worst of ten moves, beside the server-side CPU time of the run itself (a repeated
 ``simulate()`` with that override). Targets: 150 ms on paper_adaptive, 1 s on
 panda_adaptive.

@@ -120,7 +120,7 @@ def test_an_invalid_value_shows_the_message(page):
 
 
 def test_save_runs_from_the_cli_to_the_same_metrics(page, served, tmp_path):
-    _, save, tmp = served
+    _, save, _ = served
     field = page.locator(".fc-environment-stiffness.fc-exact input").first
     field.fill("5100")
     field.press("Enter")
