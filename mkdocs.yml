@@ -19,6 +19,7 @@ nav:
   - What is simulated: simulation.md
   - The controller learns the arm: adaptive-dynamics.md
   - Sweeps: sweeps.md
+  - Explore: explore.md
   - Stability analysis: analysis.md
   - Embedded C: embedded.md
   - Identification: identification.md

@@ -44,6 +44,8 @@ def example_robot_data(rel: str) -> Path:
         if str(f).replace("\\", "/").endswith("robots/" + rel):
             return Path(dist.locate_file(f))
     raise FileNotFoundError(f"example-robot-data has no robots/{rel}")
+
+
 def spec_path(name: str) -> Path:
     """Path of a shipped or test robot spec."""
     return TEST_SPECS[name] if name in TEST_SPECS else shipped_spec_path(name)

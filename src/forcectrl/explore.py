@@ -351,7 +351,8 @@ class Explorer:
             self._figure(pn, "joints_source", "joints",
                          [(f"q{i + 1}", f"q{i + 1}") for i in range(n)], "rad or m"),
         ]
-        save = pn.widgets.Button(name="Save", button_type="primary", css_classes=["fc-save"],
+        label = {"label": "Save"} if "label" in pn.widgets.Button.param else {"name": "Save"}
+        save = pn.widgets.Button(**label, css_classes=["fc-save"],
                                  disabled=self.save_path is None)
         save.on_click(lambda _e: self.save())
         side = pn.Column(*[self._widget(pn, c) for c in self.controls], width=420,

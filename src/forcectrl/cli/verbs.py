@@ -62,8 +62,12 @@ def _print_metrics(name: str, m: dict) -> None:
         if k in ("warnings", "limits", "start"):
             continue  # printed as warning: lines while the run went
         if k == "integration":
-            how = "given" if v["substeps_given"] else "chosen to resolve the contact"
-            print(f"  {k:<24} {v['integrator']}, {v['substeps']} substeps ({how})")
+            how = ("given" if v["substeps_given"] else
+                   f"chosen by simulation.tolerance = {v['tolerance']:g}"
+                   if v["integrator"] == "dopri5" else "chosen to resolve the plant")
+            est = ("" if v.get("error_estimate") is None
+                   else f"; error estimate {v['error_estimate']:.3g}")
+            print(f"  {k:<24} {v['integrator']}, {v['substeps']} substeps ({how}{est})")
             continue
         if isinstance(v, dict):  # dynamics: its numbers one a line, the Lyapunov's too
             flat = {f"{k}.{a}": b for a, b in v.items() if not isinstance(b, dict)}
