@@ -117,7 +117,8 @@ class Scenario:
     environment: CompliantPlane
     """The compliant plane (eq. (7))."""
     orientation: str
-    """Task orientation: ``none`` (tool position, m = 3) or ``full`` (pose, m = 6)."""
+    """Task orientation: ``none`` (tool position, m = 3), ``axis`` (position and the tool's
+    approach axis, m = 5) or ``full`` (pose, m = 6)."""
     start_point: tuple[float, float, float]
     """Start position of the tool point (m); the arm starts at rest there."""
     start_rpy: tuple[float, float, float] | None
@@ -188,7 +189,7 @@ class Scenario:
 
     @property
     def m(self) -> int:
-        """Task dimension: 3 (position) or 6 (pose)."""
+        """Task dimension: 3 (position), 5 (position and approach axis) or 6 (pose)."""
         return task_dimension(self.orientation)
 
     @property
