@@ -20,10 +20,11 @@ import sys
 import warnings
 from types import ModuleType
 
+from forcectrl.io.errors import REMOVED_IN
+
 __all__ = ["MOVED", "REMOVED_IN", "install"]
 
 #: the release that removes the old paths
-REMOVED_IN = "0.2.0"
 
 #: old module -> where it lives now
 MOVED = {

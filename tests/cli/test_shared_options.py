@@ -12,8 +12,9 @@ import pytest
 
 import forcectrl
 from forcectrl.cli.commands import build_parser, main
-from forcectrl.cli.options import FORCE_HELP, REMOVAL
+from forcectrl.cli.options import FORCE_HELP
 from forcectrl.export import export_c
+from forcectrl.io.errors import REMOVED_IN as REMOVAL
 
 #: a valid value for each positional argument and required option, by destination
 SAMPLE = {"scenario": ["paper_adaptive"], "robot": ["smart3"], "log": ["log.csv"],

@@ -21,11 +21,11 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-__all__ = ["FORCE_HELP", "REMOVAL", "RenamedFlag", "add_figure", "add_output", "add_scenario",
+from forcectrl.io.errors import REMOVED_IN
+
+__all__ = ["FORCE_HELP", "RenamedFlag", "add_figure", "add_output", "add_scenario",
            "bounded", "count", "hz", "positive", "seconds", "whole"]
 
-#: the version that removes the renamed spellings (a flag, a keyword argument)
-REMOVAL = "0.2.0"
 
 FORCE_HELP = ("write into an existing output that holds files forcectrl did not write, beside "
               "them (nothing is deleted; a file forcectrl did not write is replaced only "
@@ -86,7 +86,8 @@ hz = bounded(1e6, "Hz")
 
 class RenamedFlag(argparse.Action):
     """An old spelling of a flag: stores into the new flag's destination and warns, naming
-    the new spelling and the version that removes the old one (:data:`REMOVAL`)."""
+    the new spelling and the version that removes the old one
+    (:data:`forcectrl.io.errors.REMOVED_IN`)."""
 
     def __init__(self, option_strings: Sequence[str], dest: str, new: str = "",
                  **kw: Any) -> None:
@@ -96,7 +97,7 @@ class RenamedFlag(argparse.Action):
     def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
                  values: Any, option_string: str | None = None) -> None:
         print(f"forcectrl: warning: {option_string} is now {self.new}; {option_string} will be "
-              f"removed in forcectrl {REMOVAL}", file=sys.stderr)
+              f"removed in forcectrl {REMOVED_IN}", file=sys.stderr)
         setattr(namespace, self.dest, values)
 
 

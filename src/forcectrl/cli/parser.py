@@ -11,7 +11,6 @@ from forcectrl.cli import identify as identcli
 from forcectrl.cli import verbs
 from forcectrl.cli.options import (
     FORCE_HELP,
-    REMOVAL,
     RenamedFlag,
     add_figure,
     add_output,
@@ -20,6 +19,7 @@ from forcectrl.cli.options import (
     positive,
     whole,
 )
+from forcectrl.io.errors import REMOVED_IN
 from forcectrl.io.exprs import angle_arg
 
 __all__ = ["build_parser"]
@@ -182,7 +182,7 @@ def _add_show(sub: argparse._SubParsersAction) -> None:
     show.add_argument("--figure", metavar="FILE",
                       help="the picture's PNG file (default out/<scenario>/start.png)")
     show.add_argument("--out", dest="figure", action=RenamedFlag, new="--figure",
-                      metavar="FILE", help=f"old spelling of --figure (removed in {REMOVAL})")
+                      metavar="FILE", help=f"old spelling of --figure (removed in {REMOVED_IN})")
     show.add_argument("--force", action="store_true", help=FORCE_HELP)
     show.set_defaults(func=verbs._cmd_show)
 

@@ -39,7 +39,7 @@ import threadpoolctl
 
 from forcectrl.identification.logfile import MAX_SAMPLES, max_samples
 from forcectrl.identification.observability import weak_directions
-from forcectrl.io.errors import InputError
+from forcectrl.io.errors import REMOVED_IN, InputError
 from forcectrl.io.progress import as_progress
 from forcectrl.model.loader import RobotModel
 from forcectrl.model.parameters import transmission_matrix
@@ -389,8 +389,8 @@ def excite(model: RobotModel, options: ExcitationOptions | None = None,
         iterations.
     """
     if opts is not None:
-        warnings.warn("excite(opts=...) is now excite(options=...); opts= will be removed in "
-                      "forcectrl 0.2.0", DeprecationWarning, stacklevel=2)
+        warnings.warn(f"excite(opts=...) is now excite(options=...); opts= will be removed "
+                      f"in forcectrl {REMOVED_IN}", DeprecationWarning, stacklevel=2)
         options = options or opts
     opts = options or ExcitationOptions()
     opts.check(model.n)

@@ -30,8 +30,12 @@ from __future__ import annotations
 import os
 import sys
 
-__all__ = ["ForcectrlError", "ForcectrlWarning", "InputError", "one_line",
+__all__ = ["REMOVED_IN", "ForcectrlError", "ForcectrlWarning", "InputError", "one_line",
            "quiet_broken_pipe"]
+
+#: the release that removes what is deprecated now: the flat layout's module paths, renamed
+#: flags and keywords, one-string progress callables (each warning names it)
+REMOVED_IN = "0.2.0"
 
 
 class ForcectrlError(Exception):

@@ -26,10 +26,10 @@ import warnings
 from collections.abc import Callable
 from typing import Any, Protocol
 
+from forcectrl.io.errors import REMOVED_IN
+
 __all__ = ["Progress", "ProgressBar", "as_progress"]
 
-#: the version that removes one-string progress callables
-REMOVAL = "0.2.0"
 
 
 class Progress(Protocol):
@@ -72,7 +72,7 @@ def as_progress(progress: bool | Callable | None, desc: str = "", unit: str = "i
     if _accepts(progress, ""):
         warnings.warn(f"a progress callable of one string is deprecated: take (done, total, "
                       f"message=''); the one-string form will be removed in forcectrl "
-                      f"{REMOVAL}", DeprecationWarning, stacklevel=3)
+                      f"{REMOVED_IN}", DeprecationWarning, stacklevel=3)
         return lambda done, total, message="": progress(message) if message else None
     raise TypeError("progress must take (done, total, message='')")
 
