@@ -128,9 +128,9 @@ def _scenario(args: argparse.Namespace):
 def scenario_inputs(scenario: str | Path, sc: Scenario) -> list[Path]:
     """What a command on a scenario reads: the scenario file and the model folders of the
     controller and the plant (an output is never one of them, nor holds one)."""
-    out = [scenario_file(scenario), load_model(sc.robot).folder]
-    if sc.plant is not None and sc.plant.robot is not None:
-        out.append(load_model(sc.plant.robot).folder)
+    out = [scenario_file(scenario), sc.model.folder]
+    if sc.arm is not sc.model:
+        out.append(sc.arm.folder)
     return out
 
 
