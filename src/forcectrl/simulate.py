@@ -408,8 +408,9 @@ def _run_compiled(model: RobotModel, sc: Scenario, logs: np.ndarray, log_every: 
 
 
 #: the substeps with which a run structure last met its tolerance, keyed as the compiled
-#: runs are (:func:`~forcectrl.closedloop.runs.run_structure` at one substep, the
-#: tolerance): a repeated run starts there instead of searching again
+#: runs are (:func:`~forcectrl.closedloop.runs.run_structure` at the fewest substeps that
+#: resolve the plant's modes, the tolerance): a repeated run starts there instead of
+#: searching again
 _CHOSEN: dict[tuple, int] = {}
 #: the order with which Dormand-Prince's summed estimate falls as the substeps grow
 _ESTIMATE_ORDER = 4
@@ -427,8 +428,10 @@ def _integrate(sc: Scenario, engine: str, log_every: int,
     control = (not sc.substeps_given and integrator == "dopri5" and engine != "reference")
     key = None
     if control:  # from the fewest substeps that resolve the plant's modes, or those found
-        key = (run_structure(sc.model, dataclasses.replace(sc, substeps=1)), sc.tolerance)
-        sc = dataclasses.replace(sc, substeps=max(explicit_substeps(sc), _CHOSEN.get(key, 1)))
+        sc = dataclasses.replace(sc, substeps=explicit_substeps(sc))
+        key = (run_structure(sc.model, sc), sc.tolerance)  # the structure at that floor
+        if _CHOSEN.get(key, 0) > sc.substeps:
+            sc = dataclasses.replace(sc, substeps=_CHOSEN[key])
     limit = min(LIMITS["substeps"], LIMITS["plant_steps"] // max(sc.steps, 1))
     width = log_width(sc.model.n, sc.dynamics is not None)
     while True:
