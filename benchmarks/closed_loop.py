@@ -27,6 +27,7 @@ dynamics_costs; dynamics_costs('paper_adaptive')"``).
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 import warnings
@@ -194,11 +195,17 @@ def bench(name: str) -> None:
     """Print the figures of one scenario."""
     sc = load_scenario(name)
     model = load_model(sc.robot)
+    with warnings.catch_warnings():  # the substeps simulate() chooses (simulation.tolerance)
+        warnings.simplefilter("ignore")
+        t0 = time.perf_counter()
+        chosen = simulate(sc).metrics["integration"]
+    sc = dataclasses.replace(resolve_substeps(sc), substeps=chosen["substeps"])
     s0, prm = initial_closed_loop_state(sc), np.array(run_params(sc))
-    t0 = time.perf_counter()
     run = compiled_run(model, sc)
-    print(f"{name}: {sc.steps} samples; build/load of the compiled run "
-          f"{time.perf_counter() - t0:.2f} s (cached after the first time)")
+    print(f"{name}: {sc.steps} samples, {chosen['integrator']} at {sc.substeps} substep(s) "
+          f"(chosen for tolerance {chosen['tolerance']:g}); first simulate() with the build or "
+          f"load of the compiled run {time.perf_counter() - t0:.2f} s (cached after the first "
+          "time)")
     P = np.asfortranarray(np.repeat(prm[:, None], CHUNK, axis=1))
     chunks = -(-sc.steps // CHUNK)
 

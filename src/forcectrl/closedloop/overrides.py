@@ -14,6 +14,23 @@ from forcectrl.closedloop.settings import ScenarioError
 from forcectrl.io.safeyaml import MAX_DEPTH, show
 from forcectrl.model.loader import is_model_path
 
+#: the types a YAML document's values have (:func:`forcectrl.io.safeyaml.load_yaml`)
+_ATOMS = (str, int, float, bool, type(None))
+
+
+def plain_copy(doc: Any) -> Any:
+    """A copy of a plain document (mappings, lists and scalars, as YAML gives them, where
+    an override may put a numpy array), several times cheaper than ``copy.deepcopy``, which
+    takes what it does not know."""
+    if isinstance(doc, dict):
+        return {k: v if isinstance(v, _ATOMS) else plain_copy(v) for k, v in doc.items()}
+    if isinstance(doc, list):
+        return [v if isinstance(v, _ATOMS) else plain_copy(v) for v in doc]
+    if isinstance(doc, _ATOMS):
+        return doc
+    return copy.deepcopy(doc)
+
+
 _SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "": (("robot", "environment", "start", "motion", "force", "controller", "simulation"),
          ("task", "plant")),
@@ -103,7 +120,7 @@ def apply_overrides(document: Any, overrides: Mapping[str, Any], source: str) ->
         For an unknown name, a path through a value that is not a mapping, or a value
         nested deeper than a YAML document may be.
     """
-    doc = copy.deepcopy(document)
+    doc = plain_copy(document)
     if not isinstance(doc, dict):
         return doc  # the validation names what is wrong with the document itself
     for key, value in overrides.items():

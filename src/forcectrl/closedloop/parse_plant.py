@@ -67,6 +67,20 @@ def _load_robot(src: str, field: str, robot: str) -> RobotModel:
         raise ScenarioError(src, field, f"cannot be read ({exc.strerror or exc})") from None
 
 
+def same_models(sc: Any) -> bool:
+    """Whether looking a validated scenario's robots up again gives the models it holds
+    (:func:`forcectrl.closedloop.scenario.load_scenario`'s memo: a folder regenerated,
+    damaged or gone since gives another model, or fails, and the scenario is validated
+    again)."""
+    try:
+        if _load_robot("", "robot", sc.robot) is not sc.model:
+            return False
+        arm = sc.plant.robot if sc.plant is not None and sc.plant.robot else None
+        return arm is None or _load_robot("", "plant.robot", arm) is sc.arm
+    except ScenarioError:
+        return False
+
+
 def _robot_problem(robot: Any) -> str | None:
     """Why ``robot`` names no generated model (a name or a folder path), or None."""
     if not isinstance(robot, str) or not robot:

@@ -6,7 +6,6 @@ configuration and the posture; the plant and the adaptation in
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 from collections.abc import Mapping
 from typing import Any
@@ -25,6 +24,7 @@ from forcectrl.closedloop.controller import (
 from forcectrl.closedloop.environment import CompliantPlane, ContactFriction
 from forcectrl.closedloop.fields import _file_of, _num, _section, _unit, _vec
 from forcectrl.closedloop.layout import log_width
+from forcectrl.closedloop.overrides import plain_copy
 from forcectrl.closedloop.parse_plant import (
     _dynamics,
     _joint_stops,
@@ -417,7 +417,7 @@ def scenario_fields(doc: Any, src: str, name: str) -> dict[str, Any]:
         start_point=start, start_rpy=None if rpy is None else tuple(rpy), ik_seed=seed,
         q0=tuple(q0.tolist()), motion=motion, force=force, contact_threshold=thr, gains=gains,
         max_condition=max_cond, Ts=Ts, substeps=sub, integrator=integrator, duration=duration,
-        plant=plant, document=copy.deepcopy(dict(doc)), substeps_given=given, force_axes=axes,
+        plant=plant, document=plain_copy(dict(doc)), substeps_given=given, force_axes=axes,
         posture=posture, joint_stops=stops, dynamics=dyn, tolerance=tol, model=model, arm=arm)
 
 

@@ -14,9 +14,11 @@ Examples
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import importlib.resources
+import json
+import os
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +35,14 @@ from forcectrl.closedloop.dynamics import (
 )
 from forcectrl.closedloop.environment import CompliantPlane
 from forcectrl.closedloop.layout import log_width
-from forcectrl.closedloop.overrides import _OVERRIDDEN, OVERRIDES, apply_overrides, override_path
+from forcectrl.closedloop.overrides import (
+    _OVERRIDDEN,
+    OVERRIDES,
+    apply_overrides,
+    override_path,
+    plain_copy,
+)
+from forcectrl.closedloop.parse_plant import same_models
 from forcectrl.closedloop.parsing import scenario_fields, task_motion
 from forcectrl.closedloop.pose import (
     inverse_kinematics,
@@ -79,29 +88,6 @@ __all__ = [
 
 #: the shipped scenarios, the package resource ``forcectrl/scenarios``
 SCENARIOS_DIR = Path(str(importlib.resources.files("forcectrl").joinpath("scenarios")))
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
 
 
 @dataclass(frozen=True)
@@ -215,36 +201,6 @@ class Scenario:
                                          self.name))
 
 
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
 def parse_scenario(text: str | bytes, source: str = "<string>",
                    name: str = "scenario") -> Scenario:
     """Parse and validate scenario YAML (the schema is in the README).
@@ -275,61 +231,7 @@ def _document(text: str | bytes, source: str) -> Any:
         if len(_DOCUMENTS) > 256:
             _DOCUMENTS.clear()
         _DOCUMENTS[key] = doc
-    return copy.deepcopy(doc)
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
+    return plain_copy(doc)
 
 
 def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -351,11 +253,46 @@ def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
         raise ScenarioError(str(path), "", f"cannot read file "
                                            f"({getattr(exc, 'strerror', None) or exc})"
                                            f"{shipped}") from None
-    if not overrides:
-        return parse_scenario(raw, str(p), p.stem)
-    doc = _document(raw, str(p))
-    src = f"{p}{_OVERRIDDEN}"
-    return Scenario(**scenario_fields(apply_overrides(doc, overrides, src), src, p.stem))
+    key = _validated_key(raw, p, overrides)
+    hit = _VALIDATED.get(key) if key is not None else None
+    if hit is not None and same_models(hit):
+        return hit
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        if not overrides:
+            sc = parse_scenario(raw, str(p), p.stem)
+        else:
+            src = f"{p}{_OVERRIDDEN}"
+            sc = Scenario(**scenario_fields(apply_overrides(_document(raw, str(p)), overrides,
+                                                            src), src, p.stem))
+    for w in said:  # said again, as if not recorded
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+    if key is not None and not said:  # a validation that warns is redone (and warns) each time
+        if len(_VALIDATED) >= 64:
+            _VALIDATED.pop(next(iter(_VALIDATED)))
+        _VALIDATED[key] = sc
+    return sc
+
+
+#: validated scenarios by the file's path and bytes and the overrides (:func:`_validated_key`):
+#: a repeated ``simulate(name, gain=...)`` validates a document once, not once per call
+_VALIDATED: dict[tuple, Scenario] = {}
+
+
+def _validated_key(raw: bytes, path: Path, overrides: Mapping[str, Any] | None
+                   ) -> tuple | None:
+    """The key of a validation: the file's resolved path (a robot path in it is relative to
+    it), the sha256 of its bytes and the overrides as JSON (None when they are not plain
+    JSON values: no memo)."""
+    try:
+        edits = json.dumps(dict(overrides or {}), sort_keys=True, allow_nan=True)
+    except (TypeError, ValueError):
+        return None
+    try:
+        here = os.getcwd()
+    except OSError:  # the working folder is gone: no memo
+        return None
+    return (str(path.resolve()), hashlib.sha256(raw).hexdigest(), edits, here)
 
 
 def scenario_file(path: str | Path) -> Path:

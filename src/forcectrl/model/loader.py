@@ -69,6 +69,7 @@ from forcectrl.model.locate import (
     shipped_root,
 )
 from forcectrl.model.manifest import (
+    _MANIFEST,
     MODEL_FUNCTIONS,
     _check_seal,
     _check_shapes,
@@ -328,7 +329,7 @@ def read_model_manifest(name_or_path: str | os.PathLike) -> tuple[Path, dict]:
 def _load_model(name_or_path: str | os.PathLike, backend: str) -> RobotModel:
     """:func:`load_model` without the reuse of :func:`reusing_models`."""
     folder = _locate(name_or_path)
-    manifest = _read_manifest(folder)
+    manifest = _manifest_of(folder)
     key = (str(folder.resolve()), backend, str(cache_root()), compiler(),
            _signature(folder, manifest))
     hit = _LOADED.get(key)
@@ -387,6 +388,31 @@ def _load_model(name_or_path: str | os.PathLike, backend: str) -> RobotModel:
     return model
 
 
+def _manifest_of(folder: Path) -> dict:
+    """The folder's manifest, parsed again only when its file's size, mtime or inode
+    changed since the last read (a repeated load reads no JSON); each failure as
+    :func:`~forcectrl.model.manifest._read_manifest` names it."""
+    path = folder / _MANIFEST
+    try:
+        st = path.stat()
+        stat = (st.st_size, st.st_mtime_ns, st.st_ino)
+    except OSError:
+        stat = None
+    memo = _MANIFESTS.get(str(path))
+    if stat is not None and memo is not None and memo[0] == stat:
+        return memo[1]
+    manifest = _read_manifest(folder)
+    if stat is not None:
+        if len(_MANIFESTS) >= 64:
+            _MANIFESTS.clear()
+        _MANIFESTS[str(path)] = (stat, manifest)
+    return manifest
+
+
+#: parsed manifests by path, with the stat they were read at (:func:`_manifest_of`)
+_MANIFESTS: dict[str, tuple[tuple, dict]] = {}
+
+
 #: models loaded in this process, by folder, backend, cache, compiler and the files' stat
 #: signature (:func:`_signature`), with the stale-spec warning they gave and the stat of
 #: their compiled library (a library replaced or damaged since means a full load)
@@ -411,10 +437,20 @@ def _file_stat(path: Path | None) -> tuple | None:
 def _signature(folder: Path, manifest: dict) -> tuple:
     """What a loaded model depends on, cheaply: size, mtime and inode of every file of the
     folder, of the spec (and the URDF it names) it came from and, for a shipped folder, of
-    the generator sources and the shipped robot files.
+    what its staleness check reads (:func:`~forcectrl.model.locate._check`): the generator's
+    modules (every ``modelgen/*.py``, a new one included), the shipped robot files the
+    manifest names and the runtime modules its generation ran (``generator.sources``).
     Any change (a regeneration, an edited spec, a damaged file rewritten) reloads and
     re-verifies the folder in full."""
     out: list[tuple] = []
+
+    def add(path: Path | str) -> None:
+        try:
+            st = os.stat(path)
+        except OSError:
+            out.append((str(path), None))
+        else:
+            out.append((str(path), st.st_size, st.st_mtime_ns, st.st_ino))
 
     def add_dir(path: Path, suffix: str = "") -> None:
         try:
@@ -430,21 +466,20 @@ def _signature(folder: Path, manifest: dict) -> tuple:
     for key in ("spec", "urdf"):
         source = _spec_source(folder, manifest, key)
         if source is not None:
-            try:
-                st = os.stat(source)
-                out.append((str(source), st.st_size, st.st_mtime_ns, st.st_ino))
-            except OSError:
-                pass
-    if folder.parent == shipped_root():
+            add(source)
+    if folder.parent == shipped_root():  # the manifest is not validated yet: read it warily
         mg = _modelgen_dir()
         if mg is not None:
             add_dir(mg, ".py")
-            add_dir(mg / "robots")
-        add_dir(_runtime_dir(), ".py")
-        for sub in _RUNTIME_PACKAGES:
-            add_dir(_runtime_dir() / sub, ".py")
+            for key in ("spec", "urdf"):
+                entry = manifest.get(key)
+                if isinstance(entry, dict) and isinstance(entry.get("file"), str):
+                    add(mg / "robots" / entry["file"])
+        generator = manifest.get("generator")
+        sources = generator.get("sources") if isinstance(generator, dict) else None
+        runtime = _runtime_dir()
+        for rel in sorted(sources) if isinstance(sources, dict) else ():
+            if isinstance(rel, str) and rel.startswith("forcectrl/"):
+                add(runtime / rel.removeprefix("forcectrl/"))
     return tuple(out)
 
-
-#: the runtime's subpackages, whose modules generation may run (the signature covers them)
-_RUNTIME_PACKAGES = ("cli", "closedloop", "identification", "io", "model", "symbolic")
