@@ -293,8 +293,28 @@ def reference(sc, api: float) -> None:
         warnings.simplefilter("ignore")
         ours = simulate(sc)
     df = np.abs(ref["f"] - ours.f).max()
-    print(f"  Pinocchio + NumPy reference loop: {t_ref:.2f} s CPU (forces agree to "
-          f"{df:.1e} N); repeated simulate() is x{t_ref / api:.0f} faster (target x500)")
+    print(f"  Pinocchio + NumPy reference loop at {sc.substeps} RK4 substep(s): {t_ref:.2f} s "
+          f"CPU (forces agree to {df:.1e} N); repeated simulate() is x{t_ref / api:.0f} "
+          f"faster (target x500)")
+    if sc.substeps != 4:  # the loop as issue 39 measured it: the old default of 4 substeps
+        t0 = time.clock_gettime(time.CLOCK_THREAD_CPUTIME_ID)
+        ReferenceLoop(dataclasses.replace(resolve_substeps(sc), substeps=4)).run()
+        t4 = time.clock_gettime(time.CLOCK_THREAD_CPUTIME_ID) - t0
+        print(f"  the same loop at 4 RK4 substeps (the issue's baseline): {t4:.2f} s CPU; "
+              f"repeated simulate() is x{t4 / api:.0f} faster")
+    else:
+        t4 = t_ref
+    from forcectrl.sweeps import sweep
+
+    vary = {"stiffness": np.linspace(2500, 20000, 200).tolist()}
+    sweep(sc, {"stiffness": vary["stiffness"][:8]}, progress=False)  # build the lanes run
+    t0 = time.perf_counter()
+    table = sweep(sc, vary, progress=False)
+    wall = time.perf_counter() - t0
+    print(f"  200-run sweep (stiffness 2500-20000 N/m, runs in lanes of 4 on every core): "
+          f"{wall:.2f} s wall, {wall / 200 * 1e3:.2f} ms per run = 1/{t4 / (wall / 200):.0f} "
+          f"of the 4-substep loop's time per run (target 1/1000); "
+          f"{(table.status == 'ok').sum()} ok")
 
 
 def _cpu(fn) -> float:

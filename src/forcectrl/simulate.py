@@ -37,7 +37,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,6 +55,7 @@ from forcectrl.closedloop.runs import (
     SimulationError,
     VMRun,
     compiled_run,
+    lanes_run,
     run_structure,
 )
 from forcectrl.closedloop.sample import (
@@ -77,8 +78,9 @@ from forcectrl.closedloop.stiffness import (
     plant_warnings,
     resolve_substeps,
 )
-from forcectrl.io.errors import ForcectrlWarning
+from forcectrl.io.errors import ForcectrlWarning, InputError
 from forcectrl.io.progress import as_progress
+from forcectrl.model.lanes import LANES
 from forcectrl.model.loader import RobotModel, reusing_models
 
 __all__ = [
@@ -424,15 +426,8 @@ def _integrate(sc: Scenario, engine: str, log_every: int,
     ``simulation.tolerance`` runs again with the substeps its order predicts (at least
     twice as many), until it meets the tolerance or the limits of a run. Returns the
     scenario as run, the kept logs and the ``integration`` metrics."""
-    integrator = plant_integrator(sc)
-    control = (not sc.substeps_given and integrator == "dopri5" and engine != "reference")
-    key = None
-    if control:  # from the fewest substeps that resolve the plant's modes, or those found
-        sc = dataclasses.replace(sc, substeps=explicit_substeps(sc))
-        key = (run_structure(sc.model, sc), sc.tolerance)  # the structure at that floor
-        if _CHOSEN.get(key, 0) > sc.substeps:
-            sc = dataclasses.replace(sc, substeps=_CHOSEN[key])
-    limit = min(LIMITS["substeps"], LIMITS["plant_steps"] // max(sc.steps, 1))
+    sc, control, key = _integration_start(sc, engine)
+    limit = _substeps_limit(sc)
     width = log_width(sc.model.n, sc.dynamics is not None)
     while True:
         logs = np.empty((-(-sc.steps // log_every), width), order="F")  # signals contiguous
@@ -447,14 +442,104 @@ def _integrate(sc: Scenario, engine: str, log_every: int,
                                                              math.ceil(sc.substeps * grow))))
     if control:
         _CHOSEN[key] = sc.substeps
+    return sc, logs, _integration_record(sc, engine, error)
+
+
+def _integration_start(sc: Scenario, engine: str) -> tuple[Scenario, bool, tuple | None]:
+    """Where a run's integration starts: the scenario at its first substeps, whether its
+    error estimate chooses them (no ``simulation.substeps``, Dormand-Prince) and the key of
+    :data:`_CHOSEN` (the structure at the plant's floor and the tolerance)."""
+    control = (not sc.substeps_given and plant_integrator(sc) == "dopri5"
+               and engine != "reference")
+    key = None
+    if control:  # from the fewest substeps that resolve the plant's modes, or those found
+        sc = dataclasses.replace(sc, substeps=explicit_substeps(sc))
+        key = (run_structure(sc.model, sc), sc.tolerance)  # the structure at that floor
+        if _CHOSEN.get(key, 0) > sc.substeps:
+            sc = dataclasses.replace(sc, substeps=_CHOSEN[key])
+    return sc, control, key
+
+
+def _substeps_limit(sc: Scenario) -> int:
+    """The most substeps a run may take (per sample, and in all)."""
+    return min(LIMITS["substeps"], LIMITS["plant_steps"] // max(sc.steps, 1))
+
+
+def _integration_record(sc: Scenario, engine: str, error: float) -> dict:
+    """``metrics.json``'s ``integration`` of a run as run, its summed estimate ``error``."""
+    integrator = plant_integrator(sc)
     estimated = integrator in ESTIMATED and engine != "reference"
-    return sc, logs, {
+    return {
         "integrator": "cvodes" if engine == "reference" else integrator,
         "method": _METHODS["cvodes" if engine == "reference" else integrator],
         "substeps": sc.substeps, "substeps_given": sc.substeps_given,
         "steps": sc.steps * sc.substeps, "tolerance": sc.tolerance,
         "error_estimate": error if estimated else None,
         "met": (error <= sc.tolerance) if integrator == "dopri5" and estimated else None}
+
+
+def lanes_key(sc: Scenario) -> tuple | None:
+    """What runs computed together in lanes must share (:func:`run_lanes`): the compiled
+    structure at the substeps their integration starts from, and the samples; None for a
+    run that goes alone (one that is not validated, or a ``reference`` of CVODES)."""
+    try:
+        start = _integration_start(resolve_substeps(sc), "compiled")[0]
+    except InputError:
+        return None  # run alone, to fail with its own message
+    return (run_structure(start.model, start), start.steps)
+
+
+def run_lanes(scs: Sequence[Scenario]) -> list[Result | SimulationError | None]:
+    """Up to :data:`~forcectrl.model.lanes.LANES` validated scenarios of one
+    :func:`lanes_key`, run together, each in a lane of one compiled kernel
+    (:class:`~forcectrl.closedloop.runs.LanesRun`): each run's :class:`Result` (the same
+    numbers as :func:`run_scenario`'s, bit for bit), its :class:`SimulationError` (a lane
+    that diverges or turns singular stops alone, the others go on), or None for a run to
+    give to :func:`run_scenario` (no lanes kernel for the structure, or an error estimate
+    over the tolerance: the single run chooses more substeps)."""
+    started = [_integration_start(resolve_substeps(sc), "compiled") for sc in scs]
+    first = started[0][0]
+    run = lanes_run(first.model, first) if 0 < len(scs) <= LANES else None
+    if run is None:
+        return [None] * len(scs)
+    pad = [*range(len(scs))] + [len(scs) - 1] * (LANES - len(scs))  # repeat the last run
+    s = np.array([initial_closed_loop_state(started[i][0]) for i in pad])
+    P = np.array([run_params(started[i][0]) for i in pad])
+    noises = [plant_noise(started[i][0]) for i in pad]
+    if any(n is not None for n in noises):
+        P = np.ascontiguousarray(np.repeat(P[:, None, :], CHUNK, axis=1))
+    logs = [np.empty((first.steps, run.nlog), order="F") for _ in scs]
+    errors, failed = [0.0] * len(scs), [None] * len(scs)
+    done = 0
+    while done < first.steps and any(f is None for f in failed):
+        for lane, noise in enumerate(noises):
+            if noise is not None:
+                P[lane, :, -3:] = noise(CHUNK)
+        s, L = run(s, P)
+        take = min(CHUNK, first.steps - done)
+        for i, (sc, _, _) in enumerate(started):
+            if failed[i] is None:
+                try:
+                    _check_run(sc.model, sc, L[i, :take], done)  # column-major already
+                except SimulationError as exc:
+                    failed[i] = exc
+                    continue
+                errors[i] += float(np.sum(L[i, :take, -1]))
+                logs[i][done:done + take] = L[i, :take]
+        done += take
+    return [failed[i] or _lane_result(sc, control, key, logs[i], errors[i])
+            for i, (sc, control, key) in enumerate(started)]
+
+
+def _lane_result(sc: Scenario, control: bool, key: tuple | None, logs: np.ndarray,
+                 error: float) -> Result | None:
+    """A lane's :class:`Result`, as :func:`_integrate` would end with these logs; None
+    when its estimate asks for more substeps than it started from."""
+    if control and error > sc.tolerance and sc.substeps < _substeps_limit(sc):
+        return None
+    if control:
+        _CHOSEN[key] = sc.substeps
+    return _result(sc, logs, _integration_record(sc, "compiled", error))
 
 
 #: how each integrator's step is chosen, in words (``metrics.json`` ``integration.method``)
@@ -509,9 +594,13 @@ def run_scenario(sc: Scenario, engine: str = "compiled", log_every: int = 1,
         raise ValueError(f"log_every must be a whole number >= 1, got {log_every!r}")
     if engine not in ("compiled", "loop", "reference"):
         raise ValueError(f"engine must be 'compiled', 'loop' or 'reference', got {engine!r}")
-    model = sc.model
-    fields = log_fields(model.n, sc.dynamics is not None)
     sc, logs, integration = _integrate(sc, engine, log_every, progress)
+    return _result(sc, logs, integration)
+
+
+def _result(sc: Scenario, logs: np.ndarray, integration: dict) -> Result:
+    """The :class:`Result` of a run as run, from its kept logs and its ``integration``."""
+    fields = log_fields(sc.model.n, sc.dynamics is not None)
     kept = logs.shape[0]
     cols, i = {}, 0
     for name, size in fields:

@@ -9,8 +9,11 @@ every metric of :func:`forcectrl.simulate.compute_metrics`, a ``status`` (``ok``
 never stops the sweep.
 
 Runs that differ only in run-time values (gains, stiffness, plane, start, tooth peak,
-threshold) share one compiled run (:func:`forcectrl.simulate.compiled_run`); the compiled
-call releases the GIL, so the local sweep runs them on a pool of threads, one per core.
+threshold) share one compiled run (:func:`forcectrl.closedloop.runs.compiled_run`), and the
+local sweep runs them four at a time, each in a lane of one compiled kernel
+(:func:`forcectrl.simulate.run_lanes`: the same numbers as :func:`~forcectrl.simulate` gives
+alone, bit for bit; a run that diverges stops alone). The compiled calls release the GIL, so
+the groups run on a pool of threads, one per core.
 With ``scheduler`` the runs go to a Dask distributed cluster in batches; each worker loads
 (or compiles) the model and the run itself, and a robot given as a folder is sent along
 with the batch, so nothing assumes a shared file system.
@@ -49,8 +52,9 @@ from forcectrl.closedloop.scenario import (
 from forcectrl.io.errors import InputError
 from forcectrl.io.progress import Progress, as_progress
 from forcectrl.io.safeyaml import YamlError, load_yaml, show
+from forcectrl.model.lanes import LANES
 from forcectrl.model.loader import is_model_path, reusing_models
-from forcectrl.simulate import SimulationError, run_scenario
+from forcectrl.simulate import Result, SimulationError, lanes_key, run_lanes, run_scenario
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -210,20 +214,49 @@ def _metric(metrics: dict[str, Any] | None, key: str) -> Any:
     return (node or {}).get(entry)
 
 
-def _one(base: Scenario, overrides: dict[str, Any]) -> dict[str, Any]:
-    """One row: run ``base`` with ``overrides``; every failure becomes a status."""
+def _one(base: Scenario, overrides: dict[str, Any], sc: Scenario | Exception | None = None,
+         outcome: Result | Exception | None = None) -> dict[str, Any]:
+    """One row: run ``base`` with ``overrides`` (the scenario ``sc`` already made of them,
+    and the ``outcome`` of its run in lanes, when given); every failure becomes a status."""
     row: dict[str, Any] = dict(overrides)
     metrics: dict[str, Any] | None = None
     exc: Exception | None = None
     try:
-        sc = base.with_overrides(**overrides) if overrides else base
-        metrics = run_scenario(sc).metrics
+        if sc is None:
+            sc = base.with_overrides(**overrides) if overrides else base
+        if isinstance(sc, Exception):
+            raise sc
+        if outcome is None:
+            outcome = run_scenario(sc)
+        if isinstance(outcome, Exception):
+            raise outcome
+        metrics = outcome.metrics
     except (ScenarioError, SimulationError) as e:
         exc = e
     row.update({k: _metric(metrics, k) for k in METRICS})
     row["status"] = _status(exc, metrics)
     row["message"] = str(exc) if exc is not None else "; ".join(metrics.get("warnings", []))
     return row
+
+
+def _prepared(base: Scenario, overrides: dict[str, Any]) -> Scenario | ScenarioError:
+    """The scenario of one run, or why its overrides make none."""
+    try:
+        return base.with_overrides(**overrides) if overrides else base
+    except ScenarioError as exc:
+        return exc
+
+
+def _lanes_groups(scs: list[Scenario | ScenarioError]) -> list[list[int]]:
+    """The runs in groups of up to :data:`~forcectrl.model.lanes.LANES` that share a
+    compiled structure and their samples (:func:`~forcectrl.simulate.lanes_key`), in the
+    order of the runs; a run that cannot share goes alone."""
+    groups: dict[Any, list[int]] = {}
+    for i, sc in enumerate(scs):
+        key = lanes_key(sc) if isinstance(sc, Scenario) else None
+        groups.setdefault(("alone", i) if key is None else key, []).append(i)
+    return sorted((g[j:j + LANES] for g in groups.values() for j in range(0, len(g), LANES)),
+                  key=lambda g: g[0])
 
 
 def _progress(total: int, progress: bool | Callable | None):
@@ -274,26 +307,33 @@ def _local(base: Scenario, runs: list[dict], workers: int, bar) -> list[dict]:
                                         f"for every run of its structure)")
                 bar.refresh()
 
-    def task(i: int) -> None:
+    with reusing_models(models):
+        scs = [_prepared(base, r) for r in runs]
+        groups = _lanes_groups(scs)
+
+    def task(group: list[int]) -> None:
         with reusing_models(models), announcing_builds(tell):
-            rows[i] = _one(base, runs[i])
+            outcomes = (run_lanes([scs[i] for i in group]) if len(group) > 1
+                        else [None])  # a lanes run of one would cost as much as four
+            for i, outcome in zip(group, outcomes, strict=True):
+                rows[i] = _one(base, runs[i], scs[i], outcome)
         if bar is not None and built[0]:
             with lock:
                 bar.set_description_str(f"sweep ({built[0]} closed loop(s) compiled)",
                                         refresh=False)
         if bar is not None:
             with lock:
-                bar.update(1)
+                bar.update(len(group))
 
     if workers == 1:
-        for i in range(len(runs)):
-            task(i)
+        for group in groups:
+            task(group)
     else:
-        # the first run builds (or loads) the compiled run before the pool starts
-        task(0)
+        # the first group builds (or loads) the compiled runs before the pool starts
+        task(groups[0])
         pool = ThreadPoolExecutor(max_workers=workers)
         try:
-            for fut in [pool.submit(task, i) for i in range(1, len(runs))]:
+            for fut in [pool.submit(task, g) for g in groups[1:]]:
                 fut.result()
         except BaseException:  # Ctrl-C: drop the queued runs, let the running ones end
             pool.shutdown(wait=False, cancel_futures=True)

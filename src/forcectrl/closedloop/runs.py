@@ -20,7 +20,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from forcectrl.closedloop.sample import closed_loop_step
+from forcectrl.closedloop.layout import log_width
+from forcectrl.closedloop.sample import closed_loop_step, initial_closed_loop_state, run_params
 from forcectrl.closedloop.scenario import Scenario
 from forcectrl.closedloop.stiffness import plant_integrator
 from forcectrl.io.errors import InputError
@@ -33,19 +34,21 @@ from forcectrl.model.cache import (
     compiler,
     load_library,
 )
+from forcectrl.model.lanes import LANES, LANES_C, lanes_kernel, lanes_symbol
 from forcectrl.model.loader import RobotModel
 
-__all__ = ["CHUNK", "CompiledRun", "SimulationError", "VMRun", "compiled_run", "run_structure",
-           "run_structure_digest"]
+__all__ = ["CHUNK", "CompiledRun", "LanesRun", "SimulationError", "VMRun", "compiled_run",
+           "lanes_run", "run_structure", "run_structure_digest"]
 
 
-#: flags for the closed-loop library, tried in order. The library is a local cache, so it
-#: may use this CPU's instruction set (FMA contraction included) and multiply by one
-#: reciprocal where the LDL^T solves divide by the same pivot (-freciprocal-math, 2-3% of a
-#: 6-joint run): the compiled run then differs from CasADi's virtual machine by rounding
-#: only, ~1e-12 in q and f.
-_RUN_CFLAGS = (["-O3", "-march=native", "-freciprocal-math", "-fPIC", "-shared"],
-               ["-O2", "-fPIC", "-shared"])
+#: flags for the closed-loop libraries, tried in order. The library is a local cache, so it
+#: may use this CPU's instruction set; nothing is contracted to FMA and no division becomes
+#: a product by a reciprocal, so a run in a sweep's lanes (:class:`LanesRun`) and the
+#: single run (:class:`CompiledRun`) give the same numbers bit for bit (with FMA contraction
+#: and -freciprocal-math the two differed by ~1e-11 after 1000 samples, for 2-3% of a run's
+#: time). The compiled run differs from CasADi's virtual machine by rounding only.
+_RUN_CFLAGS = (["-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared"],
+               ["-O2", "-ffp-contract=off", "-fPIC", "-shared"])
 
 
 
@@ -266,3 +269,170 @@ def compiled_run(model: RobotModel, sc: Scenario) -> CompiledRun | VMRun:
     return run
 
 
+
+
+# ------------------------------------------------------------------ runs in lanes
+
+#: the C loop of a lanes run: LANES runs of one structure, sample after sample, through
+#: the lanes kernel of the closed-loop step (:func:`forcectrl.model.lanes.lanes_kernel`);
+#: formatted with the step's sizes and the kernel's name
+_LANES_DRIVER = r"""
+#define FC_NS {ns}
+#define FC_NP {np}
+#define FC_NLOG {nlog}
+/* s0: LANES x ns (run after run); P: sample k of lane l at P + l * p_lane + k * p_step
+   (p_step 0: one column for every sample); S: LANES x ns, the final states; L: LANES x
+   nlog x steps, each run's signals one after the other. */
+FC_LANES_TARGET int fc_lanes_run(const double* s0, const double* P, long long p_lane,
+                                 long long p_step, double* S, double* L, long long steps) {{
+  double s[FC_NS * FC_LANES], sn[FC_NS * FC_LANES], p[FC_NP * FC_LANES];
+  double log[FC_NLOG * FC_LANES];
+  const double* in[2] = {{s, p}};
+  double* out[2] = {{sn, log}};
+  for (int l = 0; l < FC_LANES; ++l)
+    for (int i = 0; i < FC_NS; ++i) s[i * FC_LANES + l] = s0[l * FC_NS + i];
+  for (long long k = 0; k < steps; ++k) {{
+    if (k == 0 || p_step)
+      for (int l = 0; l < FC_LANES; ++l)
+        for (int i = 0; i < FC_NP; ++i) p[i * FC_LANES + l] = P[l * p_lane + k * p_step + i];
+    {kernel}(in, out);
+    for (int l = 0; l < FC_LANES; ++l)
+      for (int j = 0; j < FC_NLOG; ++j) L[(l * FC_NLOG + j) * steps + k] = log[j * FC_LANES + l];
+    memcpy(s, sn, sizeof s);
+  }}
+  for (int l = 0; l < FC_LANES; ++l)
+    for (int i = 0; i < FC_NS; ++i) S[l * FC_NS + i] = s[i * FC_LANES + l];
+  return 0;
+}}
+void fc_lanes_sizes(long long* out) {{ out[0] = FC_NS; out[1] = FC_NP; out[2] = FC_NLOG; }}
+"""
+
+
+class LanesRun:
+    """:data:`~forcectrl.model.lanes.LANES` runs of one compiled structure at once, each in
+    a lane of the closed-loop step's lanes kernel, called through ctypes on numpy memory
+    with the GIL released (the lanes of a sweep, :func:`forcectrl.simulate.run_lanes`).
+
+    Each lane computes the operations of the single run (:class:`CompiledRun`) in the same
+    order, the elementary functions by the same libm calls; a lane that diverges computes
+    non-finite numbers in its own lane only.
+    """
+
+    def __init__(self, lib: Path, ns: int, nprm: int, nlog: int, steps: int) -> None:
+        self._dll = ctypes.CDLL(str(lib))
+        self._f = self._dll.fc_lanes_run
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._f.argtypes = [dp, dp, ctypes.c_longlong, ctypes.c_longlong, dp, dp,
+                            ctypes.c_longlong]
+        self._f.restype = ctypes.c_int
+        self.ns, self.nprm, self.nlog, self.steps = ns, nprm, nlog, steps
+        """State, parameter and log sizes of a sample; samples per call."""
+
+    def __call__(self, s0: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Final states (LANES x ns) and logs (LANES x steps x nlog, each lane's a
+        column-major array: its signals contiguous, as a single run's checks read them)
+        from the start states ``s0`` (LANES x ns) and the parameters ``P``: LANES x np (the
+        same every sample) or LANES x steps x np (a column per sample, the plant's
+        noise)."""
+        s0 = np.ascontiguousarray(s0, dtype=float)
+        P = np.ascontiguousarray(P, dtype=float)
+        per_sample = P.ndim == 3
+        want = (LANES, self.steps, self.nprm) if per_sample else (LANES, self.nprm)
+        if s0.shape != (LANES, self.ns) or P.shape != want:
+            raise ValueError(f"expected s0 of {(LANES, self.ns)} and params {want}, got "
+                             f"{s0.shape} and {P.shape}")
+        S = np.empty((LANES, self.ns))
+        L = np.empty((LANES, self.nlog, self.steps))
+        dp = ctypes.POINTER(ctypes.c_double)
+        lane = self.steps * self.nprm if per_sample else self.nprm
+        self._f(s0.ctypes.data_as(dp), P.ctypes.data_as(dp), lane,
+                self.nprm if per_sample else 0, S.ctypes.data_as(dp), L.ctypes.data_as(dp),
+                self.steps)
+        return S, L.transpose(0, 2, 1)
+
+
+def _lanes_step(step: ca.Function) -> ca.Function | None:
+    """The closed-loop step with dense outputs (a lanes kernel writes every entry), or
+    None when it is not one SX graph (many substeps: a kernel would not be straight-line
+    code)."""
+    if not step.is_a("SXFunction"):
+        return None
+    s, prm = step.sx_in()
+    out = [ca.densify(x) for x in step(s, prm)]
+    return ca.Function("closed_loop_step", [s, prm], out, ["s", "params"],
+                       ["s_next", "log"], {"cse": True})
+
+
+#: lanes runs of this process by :func:`run_structure` (None: the structure has no kernel)
+_LANE_RUNS: dict[tuple, LanesRun | None] = {}
+
+
+def lanes_run(model: RobotModel, sc: Scenario) -> LanesRun | None:
+    """The lanes run of ``sc``'s structure: from this process, the disk cache, or built
+    now; None without a C compiler or a usable cache, on a CPU without the lanes' vector
+    instructions, or for a step that has no lanes kernel (the runs then go one by one)."""
+    structure = run_structure(model, sc)
+    here = (structure, str(cache_root()), compiler())
+    if here in _LANE_RUNS:
+        return _LANE_RUNS[here]
+    with _RUNS_LOCK:
+        if here not in _LANE_RUNS:
+            _LANE_RUNS[here] = _build_lanes_run(model, sc, structure)
+    return _LANE_RUNS[here]
+
+
+def _build_lanes_run(model: RobotModel, sc: Scenario, structure: tuple) -> LanesRun | None:
+    """:func:`lanes_run`'s build: the step's C, its lanes kernel and the loop over the
+    samples, compiled as the single runs are (:data:`_RUN_CFLAGS`)."""
+    if compiler() is None:
+        return None
+    made: dict[str, ca.Function | None] = {}
+
+    def step() -> ca.Function | None:
+        if "step" not in made:
+            made["step"] = _lanes_step(closed_loop_step(model, sc))
+        return made["step"]
+
+    def build(work: Path) -> Path:
+        fn = step()
+        if fn is None:
+            raise CompileError("the closed-loop step is not one SX graph")
+        tell = _ON_BUILD.get()
+        if tell is not None:
+            tell()
+        cg = ca.CodeGenerator("step.c", {"casadi_int": "long long int"})
+        cg.add(fn)
+        text = cg.dump()
+        kernel = lanes_kernel(text, "closed_loop_step")
+        if kernel is None:
+            raise CompileError("the closed-loop step has a statement the lanes do not take")
+        (work / "lanes.c").write_text(
+            text + LANES_C + kernel + _LANES_DRIVER.format(
+                ns=fn.size1_in(0), np=fn.size1_in(1), nlog=fn.size1_out(1),
+                kernel=lanes_symbol("closed_loop_step")), encoding="utf-8")
+        return compile_shared(work / "lanes.c", work / "lanes.so", _RUN_CFLAGS)
+
+    def load(lib: Path) -> dict:
+        dll = ctypes.CDLL(str(lib))
+        ok = dll.fc_lanes_ok
+        ok.restype = ctypes.c_int
+        sizes = (ctypes.c_longlong * 3)()
+        dll.fc_lanes_sizes(sizes)
+        return {"ok": bool(ok()), "sizes": tuple(sizes)}
+
+    key = hashlib.sha256((_key(structure) + _LANES_DIGEST).encode()).hexdigest()
+    try:
+        lib, got = load_library("runs", "lanes", key, build, ["fc_lanes_run"], loader=load)
+    except (CacheError, CompileError):
+        return None  # the runs go one by one, as without lanes
+    ns = len(initial_closed_loop_state(sc))
+    sizes = (ns, len(run_params(sc)), log_width(model.n, sc.dynamics is not None))
+    if not got["ok"] or got["sizes"] != sizes:
+        return None
+    return LanesRun(lib, *sizes, CHUNK)
+
+
+#: the code that turns the step into lanes (its kernel's rewriter and helpers): in the key
+_LANES_DIGEST = hashlib.sha256(
+    LANES_C.encode() + (Path(__file__).resolve().parents[1] / "model" / "lanes.py").read_bytes()
+).hexdigest()

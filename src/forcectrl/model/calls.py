@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 
 from forcectrl.model.arguments import Arguments, out_shape
-from forcectrl.model.lanes import LANES, lanes_symbol
+from forcectrl.model.lanes import LANES, LANES_C, lanes_symbol
 
 __all__ = ["AUTO_SAMPLES", "EXT_C", "HELPER_C", "MAX_IO", "MAX_WORKERS", "FunctionCaller",
            "ModelCalls", "Workers", "auto_workers", "extension", "out_shape"]
@@ -51,7 +51,8 @@ MAX_WORKERS = 64
 
 #: the C helper compiled beside the generated functions (one translation unit): the
 #: batch loops and the lanes kernels' helpers (``csrc/fc_batch.c``)
-HELPER_C = (Path(__file__).resolve().parent / "csrc" / "fc_batch.c").read_text(encoding="utf-8")
+HELPER_C = LANES_C + (Path(__file__).resolve().parent / "csrc" / "fc_batch.c").read_text(
+    encoding="utf-8")
 
 _DP = ctypes.POINTER(ctypes.c_double)
 _LLP = ctypes.POINTER(ctypes.c_longlong)

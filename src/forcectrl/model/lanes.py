@@ -9,9 +9,9 @@ library loads) and for the baseline instruction set elsewhere. The elementary fu
 FMA (the model library is built as ISO C99, ``-ffp-contract=off``), so every sample's result
 is the single call's, bit for bit.
 
-The batch helper (``fc_batch.c``) gathers four samples' inputs into lane order, calls the
-kernel and scatters its outputs; a body with any other statement (a call of another
-function, a work array) gets no kernel and runs sample by sample as before.
+The batch helper (``fc_batch.c``, after :data:`LANES_C`) gathers four samples' inputs into
+lane order, calls the kernel and scatters its outputs; a body with any other statement (a
+call of another function, a work array) gets no kernel and runs sample by sample as before.
 
 Examples
 --------
@@ -32,17 +32,30 @@ Examples
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
-__all__ = ["LANES", "lanes_kernel", "lanes_symbol"]
+__all__ = ["LANES", "LANES_C", "lanes_kernel", "lanes_symbol"]
 
 #: samples per kernel call (doubles per vector)
 LANES = 4
+
+#: the C of the vector type and the helpers the kernels call (``fc_lanes``, ``fc_l_load``,
+#: ``fc_l_sin``, ...), put before the kernels
+LANES_C = (Path(__file__).resolve().parent / "csrc" / "fc_lanes.c").read_text(encoding="utf-8")
 
 _DECL = re.compile(r"  casadi_real ((?:a\d+, )*a\d+);")
 _CONST = re.compile(r"  (a\d+)=([-+0-9.eE]+);")
 _ARG = re.compile(r"  (a\d+)=arg\[(\d+)\]\? arg\[\2\]\[(\d+)\] : 0;")
 _OP = re.compile(r"  a\d+=\((?:-?a\d+|a\d+[-+*/]a\d+)\);")
-_FUN = re.compile(r"  (a\d+)=(sin|cos|tan|sqrt|exp|log|tanh|fabs|casadi_sq)\((a\d+)\);")
+_FUN = re.compile(r"  (a\d+)=(sin|cos|tan|sqrt|exp|log|tanh|fabs|floor|casadi_sq|casadi_fabs)"
+                  r"\((a\d+)\);")
+#: a constant with a scalar (``(2.*a3)``): the vector operation takes the scalar as is
+_SCALED = re.compile(r"  a\d+=\((?:[-+0-9.eE]+[-+*/]a\d+|a\d+[-+*/][-+0-9.eE]+)\);")
+_CMP = re.compile(r"  (a\d+)=\((a\d+)(<=|<|==|!=|&&|\|\|)(a\d+)\);")
+_CMP_NAMES = {"<": "lt", "<=": "le", "==": "eq", "!=": "ne", "&&": "and", "||": "or"}
+_NOT = re.compile(r"  (a\d+)=\(!(a\d+)\);")
+_IFZ = re.compile(r"  (a\d+)=\((a\d+)\?(a\d+):0\);")
+_MINMAX = re.compile(r"  (a\d+)=casadi_(fmax|fmin)\((a\d+),(a\d+)\);")
 _RES = re.compile(r"  if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=(a\d+);")
 
 
@@ -76,11 +89,19 @@ def _line(line: str) -> str | None:
         return f"  {m.group(1)}=(fc_lanes){{{', '.join([c] * LANES)}}};"
     if m := _ARG.fullmatch(line):
         return f"  {m.group(1)}=fc_l_load(in[{m.group(2)}] + {int(m.group(3)) * LANES});"
-    if _OP.fullmatch(line):
+    if _OP.fullmatch(line) or _SCALED.fullmatch(line):
         return line
     if m := _FUN.fullmatch(line):
-        name = "sq" if m.group(2) == "casadi_sq" else m.group(2)
+        name = m.group(2).removeprefix("casadi_")
         return f"  {m.group(1)}=fc_l_{name}({m.group(3)});"
+    if m := _CMP.fullmatch(line):
+        return f"  {m.group(1)}=fc_l_{_CMP_NAMES[m.group(3)]}({m.group(2)},{m.group(4)});"
+    if m := _NOT.fullmatch(line):
+        return f"  {m.group(1)}=fc_l_not({m.group(2)});"
+    if m := _IFZ.fullmatch(line):
+        return f"  {m.group(1)}=fc_l_ifz({m.group(2)},{m.group(3)});"
+    if m := _MINMAX.fullmatch(line):
+        return f"  {m.group(1)}=fc_l_{m.group(2)}({m.group(3)},{m.group(4)});"
     if m := _RES.fullmatch(line):
         return f"  fc_l_store(out[{m.group(1)}] + {int(m.group(2)) * LANES}, {m.group(3)});"
     if line == "  return 0;":
@@ -120,7 +141,7 @@ def lanes_kernel(source: str, symbol: str) -> str | None:
 
     The kernel is ``void fc_lanes_<symbol>(const double* const* in, double* const* out)``:
     input i's entry k of lane l at ``in[i][k * LANES + l]``, output j's non-zero k of lane l
-    at ``out[j][k * LANES + l]``. It needs the helpers of ``fc_batch.c`` (``fc_lanes``,
+    at ``out[j][k * LANES + l]``. It needs the helpers of :data:`LANES_C` (``fc_lanes``,
     ``fc_l_load``, ...) before it.
     """
     lines = _body(source, symbol)

@@ -1,0 +1,94 @@
+"""Sweeps in lanes (issue 39): runs of one compiled structure go four to a kernel, each in
+a lane (:func:`forcectrl.simulate.run_lanes`); each row is the run's own ``simulate()``
+bit for bit, and a lane that diverges stops alone."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import forcectrl.sweeps as SW
+from forcectrl import load_scenario, simulate
+from forcectrl.simulate import Result, SimulationError, lanes_key, run_lanes, run_scenario
+from forcectrl.sweeps import METRICS, sweep
+
+pytestmark = pytest.mark.needs_cc
+
+#: a short run: every lane still crosses a chunk boundary (CHUNK = 1000 samples)
+DURATION = 3.5
+
+
+def _spy(monkeypatch) -> list:
+    """The outcomes run_lanes gave the sweep, group by group."""
+    seen: list = []
+
+    def spy(scs):
+        out = run_lanes(scs)
+        seen.append(out)
+        return out
+
+    monkeypatch.setattr(SW, "run_lanes", spy)
+    return seen
+
+
+def _same(a, b) -> bool:
+    """Equal, NaN equal to NaN and to None (a missing metric in a row)."""
+    missing = lambda x: x is None or (isinstance(x, float) and np.isnan(x))  # noqa: E731
+    return (missing(a) and missing(b)) or a == b
+
+
+def test_lanes_give_each_run_its_single_run_bit_for_bit():
+    base = load_scenario("paper_adaptive").with_overrides(duration=DURATION)
+    scs = [base.with_overrides(stiffness=k, gamma=g)
+           for k, g in ((2500, 4e-5), (6000, 2e-5), (12000, 6e-5), (20000, 4e-5))]
+    assert len({lanes_key(sc) for sc in scs}) == 1  # one structure: one kernel for all
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        got = run_lanes(scs)
+        alone = [run_scenario(sc) for sc in scs]
+    assert all(isinstance(r, Result) for r in got), got
+    for r, one in zip(got, alone, strict=True):
+        for name in ("q", "qd", "f", "u", "theta_hat"):
+            assert np.array_equal(getattr(r, name), getattr(one, name), equal_nan=True), name
+        assert r.metrics["integration"] == one.metrics["integration"]
+        assert all(_same(r.metrics.get(k), one.metrics.get(k)) for k in METRICS if "." not in k)
+
+
+def test_sweep_rows_from_lanes_equal_simulate(monkeypatch):
+    """Five runs: a group of four in lanes and one alone; every row equals simulate()."""
+    seen = _spy(monkeypatch)
+    ks = [2500.0, 5000.0, 9000.0, 14000.0, 20000.0]
+    df = sweep("paper_adaptive", {"stiffness": ks}, progress=False, duration=DURATION)
+    assert [len(g) for g in seen] == [4] and all(isinstance(r, Result) for r in seen[0])
+    for k, (_, row) in zip(ks, df.iterrows(), strict=True):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            m = simulate("paper_adaptive", stiffness=k, duration=DURATION).metrics
+        for key in METRICS:
+            section, _, entry = key.rpartition(".")
+            want = (m.get(section) or {}).get(entry) if section else m.get(key)
+            assert _same(row[key], want), (k, key, row[key], want)
+        assert row["status"] == "ok"
+
+
+def test_a_diverging_lane_stops_alone_with_its_status(monkeypatch):
+    """kP = 1e6 diverges at 0.146 s, in the second lane; the lanes beside it go on to the
+    end with the numbers they have alone, and its row says what simulate() says."""
+    seen = _spy(monkeypatch)
+    kps = [1000.0, 1e6, 1500.0, 1200.0]
+    base = load_scenario("paper_adaptive")
+    df = sweep("paper_adaptive", {"kP": kps}, progress=False,
+               duration=DURATION)
+    assert [len(g) for g in seen] == [4]
+    assert isinstance(seen[0][1], SimulationError)
+    assert list(df.status) == ["ok", "diverged", "ok", "ok"]
+    with pytest.raises(SimulationError) as err:
+        simulate(base, kP=1e6, duration=DURATION)
+    assert df.message[1] == str(err.value)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for i in (0, 2, 3):
+            one = simulate(base, kP=kps[i], duration=DURATION)
+            assert np.array_equal(seen[0][i].f, one.f) and np.array_equal(seen[0][i].q, one.q)
