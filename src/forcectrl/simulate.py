@@ -34,7 +34,6 @@ Examples
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import warnings
 from collections.abc import Callable, Sequence
@@ -77,6 +76,7 @@ from forcectrl.closedloop.stiffness import (
     plant_modes,
     plant_warnings,
     resolve_substeps,
+    with_substeps,
 )
 from forcectrl.io.errors import ForcectrlWarning, InputError
 from forcectrl.io.progress import as_progress
@@ -438,8 +438,7 @@ def _integrate(sc: Scenario, engine: str, log_every: int,
         if not control or error <= sc.tolerance or sc.substeps >= limit:
             break
         grow = (error / sc.tolerance) ** (1 / _ESTIMATE_ORDER) * 1.1
-        sc = dataclasses.replace(sc, substeps=min(limit, max(2 * sc.substeps,
-                                                             math.ceil(sc.substeps * grow))))
+        sc = with_substeps(sc, min(limit, max(2 * sc.substeps, math.ceil(sc.substeps * grow))))
     if control:
         _CHOSEN[key] = sc.substeps
     return sc, logs, _integration_record(sc, engine, error)
@@ -453,10 +452,10 @@ def _integration_start(sc: Scenario, engine: str) -> tuple[Scenario, bool, tuple
                and engine != "reference")
     key = None
     if control:  # from the fewest substeps that resolve the plant's modes, or those found
-        sc = dataclasses.replace(sc, substeps=explicit_substeps(sc))
+        sc = with_substeps(sc, explicit_substeps(sc))
         key = (run_structure(sc.model, sc), sc.tolerance)  # the structure at that floor
         if _CHOSEN.get(key, 0) > sc.substeps:
-            sc = dataclasses.replace(sc, substeps=_CHOSEN[key])
+            sc = with_substeps(sc, _CHOSEN[key])
     return sc, control, key
 
 
@@ -492,8 +491,9 @@ def lanes_key(sc: Scenario) -> tuple | None:
 def run_lanes(scs: Sequence[Scenario]) -> list[Result | SimulationError | None]:
     """Up to :data:`~forcectrl.model.lanes.LANES` validated scenarios of one
     :func:`lanes_key`, run together, each in a lane of one compiled kernel
-    (:class:`~forcectrl.closedloop.runs.LanesRun`): each run's :class:`Result` (the same
-    numbers as :func:`run_scenario`'s, bit for bit), its :class:`SimulationError` (a lane
+    (:class:`~forcectrl.closedloop.runs.LanesRun`): each run's :class:`Result` (the
+    numbers of :func:`run_scenario`'s to ~1e-13 relative, bit for bit where the lanes call
+    the scalar libm), its :class:`SimulationError` (a lane
     that diverges or turns singular stops alone, the others go on), or None for a run to
     give to :func:`run_scenario` (no lanes kernel for the structure, or an error estimate
     over the tolerance: the single run chooses more substeps)."""
@@ -508,27 +508,30 @@ def run_lanes(scs: Sequence[Scenario]) -> list[Result | SimulationError | None]:
     noises = [plant_noise(started[i][0]) for i in pad]
     if any(n is not None for n in noises):
         P = np.ascontiguousarray(np.repeat(P[:, None, :], CHUNK, axis=1))
-    logs = [np.empty((first.steps, run.nlog), order="F") for _ in scs]
-    errors, failed = [0.0] * len(scs), [None] * len(scs)
-    done = 0
-    while done < first.steps and any(f is None for f in failed):
+    total = -(-first.steps // CHUNK) * CHUNK  # the last chunk's samples past the end too
+    out = np.empty((LANES, run.nlog, total))  # lane l's log: out[l, :, :steps].T
+    done, shown = 0, np.zeros(LANES, bool)
+    while done < first.steps and not shown[:len(scs)].all():
         for lane, noise in enumerate(noises):
             if noise is not None:
                 P[lane, :, -3:] = noise(CHUNK)
-        s, L = run(s, P)
-        take = min(CHUNK, first.steps - done)
-        for i, (sc, _, _) in enumerate(started):
-            if failed[i] is None:
-                try:
-                    _check_run(sc.model, sc, L[i, :take], done)  # column-major already
-                except SimulationError as exc:
-                    failed[i] = exc
-                    continue
-                errors[i] += float(np.sum(L[i, :take, -1]))
-                logs[i][done:done + take] = L[i, :take]
-        done += take
-    return [failed[i] or _lane_result(sc, control, key, logs[i], errors[i])
+        entering = ~np.isfinite(s).all(axis=1)  # a lane that diverged logs it in this chunk
+        s, _ = run(s, P, out, done)
+        shown |= entering
+        done += min(CHUNK, first.steps - done)
+    return [_lane_outcome(sc, control, key, out[i, :, :done].T)
             for i, (sc, control, key) in enumerate(started)]
+
+
+def _lane_outcome(sc: Scenario, control: bool, key: tuple | None, logs: np.ndarray
+                  ) -> Result | SimulationError | None:
+    """A lane's run checked as a single run checks it (its first bad sample named), then
+    its :class:`Result` or None (:func:`_lane_result`)."""
+    try:
+        _check_run(sc.model, sc, logs)  # column-major already
+    except SimulationError as exc:
+        return exc
+    return _lane_result(sc, control, key, logs, float(np.sum(logs[:, -1])))
 
 
 def _lane_result(sc: Scenario, control: bool, key: tuple | None, logs: np.ndarray,

@@ -11,8 +11,8 @@ never stops the sweep.
 Runs that differ only in run-time values (gains, stiffness, plane, start, tooth peak,
 threshold) share one compiled run (:func:`forcectrl.closedloop.runs.compiled_run`), and the
 local sweep runs them four at a time, each in a lane of one compiled kernel
-(:func:`forcectrl.simulate.run_lanes`: the same numbers as :func:`~forcectrl.simulate` gives
-alone, bit for bit; a run that diverges stops alone). The compiled calls release the GIL, so
+(:func:`forcectrl.simulate.run_lanes`: the numbers :func:`~forcectrl.simulate` gives alone,
+to ~1e-13 relative; a run that diverges stops alone). The compiled calls release the GIL, so
 the groups run on a pool of threads, one per core.
 With ``scheduler`` the runs go to a Dask distributed cluster in batches; each worker loads
 (or compiles) the model and the run itself, and a robot given as a folder is sent along

@@ -34,13 +34,18 @@ def test_a_call_checks_its_model_once(monkeypatch):
 def test_the_plant_modes_are_computed_once_per_scenario(monkeypatch):
     stiffness = importlib.import_module("forcectrl.closedloop.stiffness")
     calls = []
-    real = stiffness._plant_modes
-    monkeypatch.setattr(stiffness, "_plant_modes", lambda sc: calls.append(sc) or real(sc))
+    real = stiffness._plant_rates
+    monkeypatch.setattr(stiffness, "_plant_rates", lambda sc: calls.append(sc) or real(sc))
+    monkeypatch.setattr(scenario_mod, "_VALIDATED", {})  # a scenario validated afresh
     sc = load_scenario("paper_adaptive")
     assert plant_modes(sc) is plant_modes(sc) and len(calls) == 1
     other = sc.with_overrides(stiffness=8000)  # another scenario: its own modes
     assert plant_modes(other).contact_omega > plant_modes(sc).contact_omega
     assert len(calls) == 2
+    # the same scenario at other substeps (a run whose substeps are chosen): the rates
+    # carried over, the step its own
+    finer = stiffness.with_substeps(sc, 2 * sc.substeps)
+    assert plant_modes(finer).step == plant_modes(sc).step / 2 and len(calls) == 2
 
 
 def test_a_scenario_file_is_parsed_once_per_content(tmp_path, monkeypatch):

@@ -1,6 +1,7 @@
 """Sweeps in lanes (issue 39): runs of one compiled structure go four to a kernel, each in
-a lane (:func:`forcectrl.simulate.run_lanes`); each row is the run's own ``simulate()``
-bit for bit, and a lane that diverges stops alone."""
+a lane (:func:`forcectrl.simulate.run_lanes`); each row is the run's own ``simulate()`` to
+1e-12 (bit for bit where the lanes call the scalar libm), and a lane that diverges stops
+alone."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import pytest
 
 import forcectrl.sweeps as SW
 from forcectrl import load_scenario, simulate
+from forcectrl.closedloop.runs import lanes_run
 from forcectrl.simulate import Result, SimulationError, lanes_key, run_lanes, run_scenario
 from forcectrl.sweeps import METRICS, sweep
 
@@ -33,13 +35,39 @@ def _spy(monkeypatch) -> list:
     return seen
 
 
-def _same(a, b) -> bool:
-    """Equal, NaN equal to NaN and to None (a missing metric in a row)."""
+#: how far a lane may be from its single run (issue 39); 0 where the lanes are exact
+RTOL = 1e-12
+
+
+def _exact() -> bool:
+    """Whether this machine's lanes call the scalar libm (bit for bit with a single run)."""
+    sc = load_scenario("paper_adaptive")
+    run = lanes_run(sc.model, sc)
+    assert run is not None, "no lanes run on a machine with a C compiler"
+    return run.exact
+
+
+def _same(a, b, exact: bool) -> bool:
+    """Equal (to RTOL unless ``exact``), NaN equal to NaN and to None (a missing metric)."""
     missing = lambda x: x is None or (isinstance(x, float) and np.isnan(x))  # noqa: E731
-    return (missing(a) and missing(b)) or a == b
+    if missing(a) or missing(b):
+        return missing(a) and missing(b)
+    if exact or isinstance(a, bool | str) or isinstance(b, bool | str):
+        return a == b
+    return abs(a - b) <= RTOL * max(abs(a), abs(b), 1e-300) + 1e-15
 
 
-def test_lanes_give_each_run_its_single_run_bit_for_bit():
+def _close(a: np.ndarray, b: np.ndarray, exact: bool) -> bool:
+    """Arrays equal (NaN where NaN), to RTOL of each signal's largest value unless exact."""
+    if exact:
+        return np.array_equal(a, b, equal_nan=True)
+    scale = np.nanmax(np.abs(b), axis=0) if b.ndim > 1 else np.nanmax(np.abs(b))
+    return bool(np.all(np.isnan(a) == np.isnan(b))
+                and np.all(np.nan_to_num(np.abs(a - b)) <= RTOL * np.maximum(scale, 1.0)))
+
+
+def test_lanes_give_each_run_its_single_run():
+    exact = _exact()
     base = load_scenario("paper_adaptive").with_overrides(duration=DURATION)
     scs = [base.with_overrides(stiffness=k, gamma=g)
            for k, g in ((2500, 4e-5), (6000, 2e-5), (12000, 6e-5), (20000, 4e-5))]
@@ -51,13 +79,17 @@ def test_lanes_give_each_run_its_single_run_bit_for_bit():
     assert all(isinstance(r, Result) for r in got), got
     for r, one in zip(got, alone, strict=True):
         for name in ("q", "qd", "f", "u", "theta_hat"):
-            assert np.array_equal(getattr(r, name), getattr(one, name), equal_nan=True), name
+            assert _close(getattr(r, name), getattr(one, name), exact), name
+        assert _same(r.metrics["integration"].pop("error_estimate"),
+                     one.metrics["integration"].pop("error_estimate"), exact)
         assert r.metrics["integration"] == one.metrics["integration"]
-        assert all(_same(r.metrics.get(k), one.metrics.get(k)) for k in METRICS if "." not in k)
+        assert all(_same(r.metrics.get(k), one.metrics.get(k), exact)
+                   for k in METRICS if "." not in k)
 
 
 def test_sweep_rows_from_lanes_equal_simulate(monkeypatch):
     """Five runs: a group of four in lanes and one alone; every row equals simulate()."""
+    exact = _exact()
     seen = _spy(monkeypatch)
     ks = [2500.0, 5000.0, 9000.0, 14000.0, 20000.0]
     df = sweep("paper_adaptive", {"stiffness": ks}, progress=False, duration=DURATION)
@@ -69,13 +101,14 @@ def test_sweep_rows_from_lanes_equal_simulate(monkeypatch):
         for key in METRICS:
             section, _, entry = key.rpartition(".")
             want = (m.get(section) or {}).get(entry) if section else m.get(key)
-            assert _same(row[key], want), (k, key, row[key], want)
+            assert _same(row[key], want, exact), (k, key, row[key], want)
         assert row["status"] == "ok"
 
 
 def test_a_diverging_lane_stops_alone_with_its_status(monkeypatch):
     """kP = 1e6 diverges at 0.146 s, in the second lane; the lanes beside it go on to the
     end with the numbers they have alone, and its row says what simulate() says."""
+    exact = _exact()
     seen = _spy(monkeypatch)
     kps = [1000.0, 1e6, 1500.0, 1200.0]
     base = load_scenario("paper_adaptive")
@@ -91,4 +124,4 @@ def test_a_diverging_lane_stops_alone_with_its_status(monkeypatch):
         warnings.simplefilter("ignore")
         for i in (0, 2, 3):
             one = simulate(base, kP=kps[i], duration=DURATION)
-            assert np.array_equal(seen[0][i].f, one.f) and np.array_equal(seen[0][i].q, one.q)
+            assert _close(seen[0][i].f, one.f, exact) and _close(seen[0][i].q, one.q, exact)

@@ -99,7 +99,11 @@ def test_sweep_rows_equal_single_runs_and_failures_are_rows():
     for k in METRICS:
         section, _, entry = k.rpartition(".")  # dynamics.<entry>: None without the section
         want = (one.metrics.get(section) or {}).get(entry) if section else one.metrics[k]
-        assert df[k][0] == want or (want is None and df[k][0] is None), k
+        got = df[k][0]
+        if isinstance(want, float) and not isinstance(want, bool):  # lanes: to 1e-12
+            assert got == pytest.approx(want, rel=1e-12, abs=1e-15, nan_ok=True), k
+        else:
+            assert got == want or (want is None and got is None), k
 
 
 def test_threads_give_the_same_results_as_one():

@@ -223,16 +223,18 @@ def test_no_python_module_holds_c_source():
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc")
 def test_the_c_sources_build_with_every_warning_as_an_error(tmp_path):
-    """The extension (model/csrc/fc_ext.c) and the batch helper with the Puma's lanes
-    kernels (model/csrc/fc_batch.c, as the model library appends them) compile as C99 with
-    -Wall -Wextra -Werror."""
+    """The extension (model/csrc/fc_ext.c), the batch helper with the Puma's lanes
+    kernels (model/csrc/fc_lanes.c and fc_batch.c, as the model library appends them) and
+    a lanes run's loop (fc_lanes_run.c, with and without the vector libm) compile as C99
+    with -Wall -Wextra -Werror."""
     import json
     import subprocess
     import sysconfig
 
     import numpy as np
 
-    from forcectrl.model.lanes import lanes_kernel
+    from forcectrl.model.calls import HELPER_C
+    from forcectrl.model.lanes import LANES_C, lanes_kernel
 
     csrc = PKG / "model" / "csrc"
     flags = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-c", "-o",
@@ -249,6 +251,17 @@ def test_the_c_sources_build_with_every_warning_as_an_error(tmp_path):
     assert len(kernels) >= 10
     unit = tmp_path / "batch.c"
     unit.write_text("typedef double casadi_real;\ntypedef long long casadi_int;\n"
-                    + (csrc / "fc_batch.c").read_text() + "\n".join(kernels))
+                    + HELPER_C + "\n".join(kernels))
     batch = subprocess.run([*flags, str(unit)], capture_output=True, text=True)
     assert batch.returncode == 0, batch.stderr
+    # a sweep's lanes run: the helpers with the vector libm's declarations, a kernel and
+    # the loop over the samples (model/csrc/fc_lanes_run.c)
+    run = tmp_path / "lanes_run.c"
+    run.write_text(LANES_C + "FC_LANES_KERNEL void step(const double* const* in, "
+                   "double* const* out) {\n  fc_l_store(out[0], fc_l_sin(fc_l_load(in[0])));"
+                   "\n  fc_l_store(out[1], fc_l_tanh(fc_l_load(in[1])));\n}\n"
+                   "#define FC_NS 1\n#define FC_NP 1\n#define FC_NLOG 1\n"
+                   "#define FC_LANES_STEP step\n" + (csrc / "fc_lanes_run.c").read_text())
+    for extra in ([], ["-DFC_LIBMVEC", "-mavx2"]):
+        built = subprocess.run([*flags, *extra, str(run)], capture_output=True, text=True)
+        assert built.returncode == 0, (extra, built.stderr)

@@ -123,7 +123,8 @@ class VMRun:
         self.fn = fn
         """The run as a CasADi Function."""
 
-    def __call__(self, s0: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, s0: np.ndarray, P: np.ndarray, out: np.ndarray | None = None,
+                 at: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Final-state history (steps x ns) and log (steps x nlog) from s0 and the
         per-sample parameter columns P (np x steps)."""
         s, log = self.fn(s0, P)
@@ -155,7 +156,8 @@ class CompiledRun:
         self.ns, self.nprm, self.steps = fn.size1_in(0), fn.size1_in(1), fn.size2_in(1)
         self.nlog = fn.size1_out(1)
 
-    def __call__(self, s0: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, s0: np.ndarray, P: np.ndarray, out: np.ndarray | None = None,
+                 at: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Final-state history (steps x ns) and log (steps x nlog) from s0 and the
         per-sample parameter columns P (np x steps)."""
         s0 = np.ascontiguousarray(s0, dtype=float).ravel()
@@ -273,39 +275,10 @@ def compiled_run(model: RobotModel, sc: Scenario) -> CompiledRun | VMRun:
 
 # ------------------------------------------------------------------ runs in lanes
 
-#: the C loop of a lanes run: LANES runs of one structure, sample after sample, through
-#: the lanes kernel of the closed-loop step (:func:`forcectrl.model.lanes.lanes_kernel`);
-#: formatted with the step's sizes and the kernel's name
-_LANES_DRIVER = r"""
-#define FC_NS {ns}
-#define FC_NP {np}
-#define FC_NLOG {nlog}
-/* s0: LANES x ns (run after run); P: sample k of lane l at P + l * p_lane + k * p_step
-   (p_step 0: one column for every sample); S: LANES x ns, the final states; L: LANES x
-   nlog x steps, each run's signals one after the other. */
-FC_LANES_TARGET int fc_lanes_run(const double* s0, const double* P, long long p_lane,
-                                 long long p_step, double* S, double* L, long long steps) {{
-  double s[FC_NS * FC_LANES], sn[FC_NS * FC_LANES], p[FC_NP * FC_LANES];
-  double log[FC_NLOG * FC_LANES];
-  const double* in[2] = {{s, p}};
-  double* out[2] = {{sn, log}};
-  for (int l = 0; l < FC_LANES; ++l)
-    for (int i = 0; i < FC_NS; ++i) s[i * FC_LANES + l] = s0[l * FC_NS + i];
-  for (long long k = 0; k < steps; ++k) {{
-    if (k == 0 || p_step)
-      for (int l = 0; l < FC_LANES; ++l)
-        for (int i = 0; i < FC_NP; ++i) p[i * FC_LANES + l] = P[l * p_lane + k * p_step + i];
-    {kernel}(in, out);
-    for (int l = 0; l < FC_LANES; ++l)
-      for (int j = 0; j < FC_NLOG; ++j) L[(l * FC_NLOG + j) * steps + k] = log[j * FC_LANES + l];
-    memcpy(s, sn, sizeof s);
-  }}
-  for (int l = 0; l < FC_LANES; ++l)
-    for (int i = 0; i < FC_NS; ++i) S[l * FC_NS + i] = s[i * FC_LANES + l];
-  return 0;
-}}
-void fc_lanes_sizes(long long* out) {{ out[0] = FC_NS; out[1] = FC_NP; out[2] = FC_NLOG; }}
-"""
+#: the C loop of a lanes run (``model/csrc/fc_lanes_run.c``): LANES runs of one structure,
+#: sample after sample, through the lanes kernel of the closed-loop step
+_LANES_RUN_C = (Path(__file__).resolve().parents[1] / "model" / "csrc" / "fc_lanes_run.c"
+                ).read_text(encoding="utf-8")
 
 
 class LanesRun:
@@ -313,27 +286,36 @@ class LanesRun:
     a lane of the closed-loop step's lanes kernel, called through ctypes on numpy memory
     with the GIL released (the lanes of a sweep, :func:`forcectrl.simulate.run_lanes`).
 
-    Each lane computes the operations of the single run (:class:`CompiledRun`) in the same
-    order, the elementary functions by the same libm calls; a lane that diverges computes
-    non-finite numbers in its own lane only.
+    Each lane computes the arithmetic of the single run (:class:`CompiledRun`) in the same
+    order; sin, cos and tanh go through glibc's vector libm where it links (four lanes a
+    call, within 4 ulp of the scalar libm: a lane then equals its single run to ~1e-13
+    relative), else through the same scalar libm calls, lane by lane (bit for bit:
+    :attr:`exact`). A lane that diverges computes non-finite numbers in its own lane only.
     """
 
-    def __init__(self, lib: Path, ns: int, nprm: int, nlog: int, steps: int) -> None:
+    def __init__(self, lib: Path, ns: int, nprm: int, nlog: int, steps: int,
+                 exact: bool = True) -> None:
+        self.exact = exact
+        """Whether the lanes call the scalar libm, lane by lane (each lane then equals its
+        single run bit for bit), rather than glibc's vector libm (to ~1e-13)."""
         self._dll = ctypes.CDLL(str(lib))
         self._f = self._dll.fc_lanes_run
         dp = ctypes.POINTER(ctypes.c_double)
         self._f.argtypes = [dp, dp, ctypes.c_longlong, ctypes.c_longlong, dp, dp,
-                            ctypes.c_longlong]
+                            ctypes.c_longlong, ctypes.c_longlong, ctypes.c_longlong]
         self._f.restype = ctypes.c_int
         self.ns, self.nprm, self.nlog, self.steps = ns, nprm, nlog, steps
         """State, parameter and log sizes of a sample; samples per call."""
 
-    def __call__(self, s0: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, s0: np.ndarray, P: np.ndarray, out: np.ndarray | None = None,
+                 at: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Final states (LANES x ns) and logs (LANES x steps x nlog, each lane's a
         column-major array: its signals contiguous, as a single run's checks read them)
         from the start states ``s0`` (LANES x ns) and the parameters ``P``: LANES x np (the
         same every sample) or LANES x steps x np (a column per sample, the plant's
-        noise)."""
+        noise). With ``out`` (LANES x nlog x total, C order) the logs are written into it
+        at samples ``at`` ... ``at + steps - 1`` (each lane's ``out[l].T`` its whole log,
+        nothing copied) and returned as views of it."""
         s0 = np.ascontiguousarray(s0, dtype=float)
         P = np.ascontiguousarray(P, dtype=float)
         per_sample = P.ndim == 3
@@ -342,13 +324,17 @@ class LanesRun:
             raise ValueError(f"expected s0 of {(LANES, self.ns)} and params {want}, got "
                              f"{s0.shape} and {P.shape}")
         S = np.empty((LANES, self.ns))
-        L = np.empty((LANES, self.nlog, self.steps))
+        L = np.empty((LANES, self.nlog, self.steps)) if out is None else out
+        if (L.shape[:2] != (LANES, self.nlog) or not L.flags.c_contiguous or L.dtype != float
+                or not 0 <= at <= L.shape[2] - self.steps):
+            raise ValueError(f"out must be a C-ordered {(LANES, self.nlog)} x total array of "
+                             f"float with room for {self.steps} samples at {at}")
         dp = ctypes.POINTER(ctypes.c_double)
         lane = self.steps * self.nprm if per_sample else self.nprm
         self._f(s0.ctypes.data_as(dp), P.ctypes.data_as(dp), lane,
                 self.nprm if per_sample else 0, S.ctypes.data_as(dp), L.ctypes.data_as(dp),
-                self.steps)
-        return S, L.transpose(0, 2, 1)
+                L.shape[2], at, self.steps)
+        return S, L[:, :, at:at + self.steps].transpose(0, 2, 1)
 
 
 def _lanes_step(step: ca.Function) -> ca.Function | None:
@@ -407,10 +393,12 @@ def _build_lanes_run(model: RobotModel, sc: Scenario, structure: tuple) -> Lanes
         if kernel is None:
             raise CompileError("the closed-loop step has a statement the lanes do not take")
         (work / "lanes.c").write_text(
-            text + LANES_C + kernel + _LANES_DRIVER.format(
-                ns=fn.size1_in(0), np=fn.size1_in(1), nlog=fn.size1_out(1),
-                kernel=lanes_symbol("closed_loop_step")), encoding="utf-8")
-        return compile_shared(work / "lanes.c", work / "lanes.so", _RUN_CFLAGS)
+            text + LANES_C + kernel
+            + f"#define FC_NS {fn.size1_in(0)}\n#define FC_NP {fn.size1_in(1)}\n"
+            f"#define FC_NLOG {fn.size1_out(1)}\n"
+            f"#define FC_LANES_STEP {lanes_symbol('closed_loop_step')}\n" + _LANES_RUN_C,
+            encoding="utf-8")
+        return compile_shared(work / "lanes.c", work / "lanes.so", _LANES_CFLAGS)
 
     def load(lib: Path) -> dict:
         dll = ctypes.CDLL(str(lib))
@@ -418,7 +406,8 @@ def _build_lanes_run(model: RobotModel, sc: Scenario, structure: tuple) -> Lanes
         ok.restype = ctypes.c_int
         sizes = (ctypes.c_longlong * 3)()
         dll.fc_lanes_sizes(sizes)
-        return {"ok": bool(ok()), "sizes": tuple(sizes)}
+        dll.fc_lanes_exact.restype = ctypes.c_int
+        return {"ok": bool(ok()), "sizes": tuple(sizes), "exact": bool(dll.fc_lanes_exact())}
 
     key = hashlib.sha256((_key(structure) + _LANES_DIGEST).encode()).hexdigest()
     try:
@@ -429,10 +418,19 @@ def _build_lanes_run(model: RobotModel, sc: Scenario, structure: tuple) -> Lanes
     sizes = (ns, len(run_params(sc)), log_width(model.n, sc.dynamics is not None))
     if not got["ok"] or got["sizes"] != sizes:
         return None
-    return LanesRun(lib, *sizes, CHUNK)
+    return LanesRun(lib, *sizes, CHUNK, exact=got["exact"])
 
 
-#: the code that turns the step into lanes (its kernel's rewriter and helpers): in the key
+#: flags of a lanes library, tried in order: with glibc's vector libm (sin, cos and tanh of
+#: the four lanes in one call, within 4 ulp of the scalar libm's: a lane then equals its
+#: single run to ~1e-13, not bit for bit), else the single runs' flags (the libm lane by
+#: lane, bit for bit); ``--no-undefined`` makes a libm without those functions fail the build
+_LANES_CFLAGS = ([*_RUN_CFLAGS[0], "-DFC_LIBMVEC", "-Wl,--no-undefined", "-lmvec"],
+                 *_RUN_CFLAGS)
+
+#: the code that turns the step into lanes (its kernel's rewriter and helpers, the flags):
+#: in the key
 _LANES_DIGEST = hashlib.sha256(
-    LANES_C.encode() + (Path(__file__).resolve().parents[1] / "model" / "lanes.py").read_bytes()
-).hexdigest()
+    LANES_C.encode() + _LANES_RUN_C.encode()
+    + (Path(__file__).resolve().parents[1] / "model" / "lanes.py").read_bytes()
+    + json.dumps(_LANES_CFLAGS).encode()).hexdigest()

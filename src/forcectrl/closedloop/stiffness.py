@@ -64,6 +64,7 @@ __all__ = [
     "plant_modes",
     "plant_warnings",
     "resolve_substeps",
+    "with_substeps",
 ]
 
 #: RK4's stability bound on the negative real axis, h |lambda|
@@ -137,6 +138,30 @@ def plant_modes(sc: Scenario) -> PlantModes:
 
 
 def _plant_modes(sc: Scenario) -> PlantModes:
+    rates = sc.memo.get("plant_rates")
+    if rates is None:
+        rates = sc.memo["plant_rates"] = _plant_rates(sc)
+    rate, joint, omega, residual, slide, stop, stop_joint = rates
+    step = sc.Ts / sc.substeps
+    integrator = (sc.integrator if sc.integrator != "auto" else
+                  "dopri5" if step * max(rate, omega, slide, stop) <= RESOLVED
+                  else "rosenbrock")
+    return PlantModes(rate, joint, omega, step, integrator, residual, slide, stop, stop_joint)
+
+
+def with_substeps(sc: Scenario, substeps: int) -> Scenario:
+    """``sc`` at other substeps, with the plant's rates it has computed (they do not depend
+    on the step: a run whose substeps are chosen computes them once)."""
+    out = dataclasses.replace(sc, substeps=substeps)
+    if "plant_rates" in sc.memo:
+        out.memo["plant_rates"] = sc.memo["plant_rates"]
+    return out
+
+
+def _plant_rates(sc: Scenario) -> tuple:
+    """The rates and frequencies of :class:`PlantModes` at ``sc``'s start, which the step
+    does not change: friction (rate, joint), contact, residual, contact friction, stop
+    (frequency, joint)."""
     ps = sc.plant
     arm = sc.arm
     q0 = np.array(sc.q0)
@@ -167,11 +192,7 @@ def _plant_modes(sc: Scenario) -> PlantModes:
         w = math.sqrt(st.stiffness / float(B[st.joint, st.joint]))
         if w > stop:
             stop, stop_joint = w, arm.joint_names[st.joint]
-    step = sc.Ts / sc.substeps
-    integrator = (sc.integrator if sc.integrator != "auto" else
-                  "dopri5" if step * max(rate, omega, slide, stop) <= RESOLVED
-                  else "rosenbrock")
-    return PlantModes(rate, joint, omega, step, integrator, residual, slide, stop, stop_joint)
+    return rate, joint, omega, residual, slide, stop, stop_joint
 
 
 def contact_substeps(sc: Scenario, modes: PlantModes | None = None) -> int:
@@ -233,7 +254,7 @@ def resolve_substeps(sc: Scenario) -> Scenario:
                             f"a run of {sc.steps} samples may take: {fix}, or Ts"
                             + (", or set plant.joint_stops: false" if field.startswith("plant")
                                else ""))
-    return dataclasses.replace(sc, substeps=need)
+    return with_substeps(sc, need)
 
 
 def plant_integrator(sc: Scenario, modes: PlantModes | None = None) -> str:

@@ -130,7 +130,8 @@ def compiler() -> str | None:
 
 
 def compile_shared(source: Path, target: Path, flag_sets: Sequence[Sequence[str]]) -> Path:
-    """Compile C ``source`` into the shared library ``target``, trying ``flag_sets`` in order.
+    """Compile C ``source`` into the shared library ``target``, trying ``flag_sets`` in order
+    (a flag ``-lNAME`` of a set links that library, after the source).
 
     The compiler runs in ``source``'s folder on relative names, so that no path of the
     build (a random working folder) ends up in the library (``__FILE__`` in a header, a
@@ -148,7 +149,9 @@ def compile_shared(source: Path, target: Path, flag_sets: Sequence[Sequence[str]
     out = os.path.relpath(target, here)
     err = ""
     for flags in flag_sets:
-        proc = subprocess.run([cc, *flags, source.name, "-o", out, "-lm"], cwd=here,
+        libs = [f for f in flags if f.startswith("-l")]  # after the source, as linkers want
+        opts = [f for f in flags if not f.startswith("-l")]
+        proc = subprocess.run([cc, *opts, source.name, "-o", out, *libs, "-lm"], cwd=here,
                               capture_output=True, text=True, check=False)
         if proc.returncode == 0:
             return target

@@ -43,6 +43,21 @@ FC_L_INLINE fc_lanes fc_l_sq(fc_lanes x) { return x * x; }
     for (int l = 0; l < FC_LANES; ++l) r[l] = name(x[l]);        \
     return r;                                                    \
   }
+#if defined(FC_LIBMVEC) && FC_LANES == 4
+/* glibc's vector libm (libmvec, AVX2 variants): sin, cos and tanh of the four lanes in one
+   call, within 4 ulp of the scalar libm's (not its bits): a sweep's lanes library only,
+   built with -DFC_LIBMVEC where the libmvec links. */
+fc_lanes _ZGVdN4v_sin(fc_lanes);
+fc_lanes _ZGVdN4v_cos(fc_lanes);
+fc_lanes _ZGVdN4v_tanh(fc_lanes);
+FC_L_INLINE fc_lanes fc_l_sin(fc_lanes x) { return _ZGVdN4v_sin(x); }
+FC_L_INLINE fc_lanes fc_l_cos(fc_lanes x) { return _ZGVdN4v_cos(x); }
+FC_L_INLINE fc_lanes fc_l_tanh(fc_lanes x) { return _ZGVdN4v_tanh(x); }
+FC_L_INLINE void fc_l_sincos(fc_lanes x, fc_lanes* s, fc_lanes* c) {
+  *s = _ZGVdN4v_sin(x);
+  *c = _ZGVdN4v_cos(x);
+}
+#else
 /* sin and cos of each lane in one libm call: glibc's sincos gives sin's and cos's results */
 FC_L_INLINE void fc_l_sincos(fc_lanes x, fc_lanes* s, fc_lanes* c) {
   for (int l = 0; l < FC_LANES; ++l) {
@@ -54,11 +69,12 @@ FC_L_INLINE void fc_l_sincos(fc_lanes x, fc_lanes* s, fc_lanes* c) {
 }
 FC_L_UNARY(sin)
 FC_L_UNARY(cos)
+FC_L_UNARY(tanh)
+#endif
 FC_L_UNARY(tan)
 FC_L_UNARY(sqrt)
 FC_L_UNARY(exp)
 FC_L_UNARY(log)
-FC_L_UNARY(tanh)
 FC_L_UNARY(fabs)
 FC_L_UNARY(floor)
 /* the comparisons, logic, if_else_zero, fmin and fmax of a generated body, lane by lane as
