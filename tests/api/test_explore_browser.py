@@ -22,7 +22,7 @@ import pytest
 
 import forcectrl
 from forcectrl.cli.commands import main
-from forcectrl.explore import free_port
+from forcectrl.explore import free_port, tilted
 
 pytestmark = [pytest.mark.needs_browser, pytest.mark.slow]
 
@@ -135,6 +135,48 @@ def test_save_runs_from_the_cli_to_the_same_metrics(page, served, tmp_path):
     for key, value in want.items():
         if isinstance(value, float) and np.isfinite(value):
             assert ran[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+
+
+def test_the_tilt_slider_pin_sweep_and_scrubber_work_in_the_page(page, served):
+    """The plane's tilt moves by keyboard and the force redrawn is simulate()'s with the
+    tilted normal; Pin keeps the run before as the overlay; Run sweep fills the sweep's
+    figure with the table's metric, run after run; the time scrubber moves the arm."""
+    before = page.evaluate(READ, "force_source")
+    page.locator(".fc-pin button").first.click()
+    _wait_for(page, lambda: len(page.evaluate(READ, "force_source_pin")["t"]) == 10000,
+              "the pinned run")
+    handle = page.locator(".fc-environment-normal-tilt-x [role=slider]").first
+    handle.focus()
+    page.keyboard.press("ArrowRight")  # one step: 0.5 deg about x
+    _wait_for(page, lambda: page.evaluate(READ, "force_source")["f_n"] != before["f_n"],
+              "the force on the tilted plane")
+    assert float(handle.get_attribute("aria-valuenow")) == 0.5
+    pinned = page.evaluate(READ, "force_source_pin")
+    assert pinned["f_n"] == before["f_n"]
+    stiffness = float(page.locator(".fc-environment-stiffness [role=slider]").first
+                      .get_attribute("aria-valuenow"))  # as the tests before left it
+    normal = tilted([0, 0, 1], 0.5, 0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = forcectrl.simulate("paper_adaptive", **{"environment.normal": normal,
+                                                    "environment.stiffness": stiffness})
+    shown = page.evaluate(READ, "force_source")
+    np.testing.assert_allclose(shown["f_n"], r.f @ np.array(normal), rtol=0, atol=1e-12)
+    page.locator(".fc-sweep-run button").first.click()
+    _wait_for(page, lambda: len(page.evaluate(READ, "sweep_source")["x"]) == 9,
+              "the sweep's points", timeout=120)
+    points = page.evaluate(READ, "sweep_source")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        table = forcectrl.sweep(r.scenario, {"environment.stiffness": points["x"]},
+                                progress=False)
+    np.testing.assert_allclose(points["y"], table["force_rms_error"], rtol=1e-12, atol=0)
+    arm = page.evaluate(READ, "scene_arm")
+    scrub = page.locator(".fc-scene-time [role=slider]").first
+    scrub.focus()
+    page.keyboard.press("Home")  # the scrubber to t = 0: the arm at its start
+    _wait_for(page, lambda: page.evaluate(READ, "scene_arm")["x"] != arm["x"],
+              "the arm at t = 0")
 
 
 def test_a_screenshot_is_kept(page, served):

@@ -22,8 +22,9 @@ PKG = Path(forcectrl.__file__).resolve().parent
 #: rank only (two rooms of one rank never import each other)
 RANKS = {"_moved": 1, "_version": 0, "io": 0, "symbolic": 0, "model": 1, "closedloop": 2,
          "identification": 2, "analysis": 3, "plots": 4, "simulate": 5, "sweeps": 6,
-         "scene": 6, "export": 6, "explore": 6, "api": 7, "cli": 8}
-"""``api`` is ``forcectrl/__init__.py``, the public API (``_moved`` the old paths' finder it
+         "scene": 6, "export": 6, "explore": 7, "api": 8, "cli": 9}
+"""``explore`` sits above ``sweeps`` and ``scene``, whose sweeps and arm it draws. ``api``
+is ``forcectrl/__init__.py``, the public API (``_moved`` the old paths' finder it
 installs, above ``io`` whose :data:`~forcectrl.io.errors.REMOVED_IN` it names; ``_version``
 its version); only the command line sits above it."""
 
