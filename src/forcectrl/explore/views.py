@@ -86,7 +86,21 @@ def _sweep_fields(vary: Mapping[str, Any], metric: str) -> dict[str, Any]:
                                f"whole, the normal rather than a tilt)")
     if metric not in METRICS or metric in ("contact", "window_truncated"):
         raise ExploreError(f"metric must be one of the sweep's numbers, got {metric!r}")
+    for k, v in vary.items():
+        if not isinstance(v, str | list | tuple | np.ndarray):
+            raise ExploreError(f"{k}: expected a range (a:b:n, a:b:n:log or v1,v2,...) or a "
+                               f"list of values, got {v!r}")
     try:
-        return {k: parse_range(v) if isinstance(v, str) else list(v) for k, v in vary.items()}
-    except ValueError as exc:
+        fields = {k: parse_range(v) if isinstance(v, str) else list(v) for k, v in vary.items()}
+    except (ValueError, TypeError) as exc:
         raise ExploreError(f"sweep range: {exc}") from None
+    runs = math.prod(len(v) for v in fields.values())
+    if not 1 <= runs <= PAGE_RUNS:
+        raise ExploreError(f"a sweep from the page runs 1 to {PAGE_RUNS} runs, these values "
+                           f"make {runs} (forcectrl sweep runs more, without the page)")
+    return fields
+
+
+#: most runs of a sweep started from the explorer (about 5 s of the 10-s paper scenario on
+#: two cores)
+PAGE_RUNS = 2000
