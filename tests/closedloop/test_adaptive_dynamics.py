@@ -459,7 +459,9 @@ def test_sweep_over_the_adaptation_gain(payload_case):
     df = sweep(base, {"controller.dynamics.gamma": [0.5, 2.0]}, progress=False)
     assert list(df.status) == ["ok", "ok"]
     one = _run(base.with_overrides(**{"controller.dynamics.gamma": 2.0}))
-    assert df["dynamics.torque_prediction_error"][1] == one.metrics["dynamics"][
-        "torque_prediction_error"]
-    assert df["in_plane_rms_after_contact"][1] == one.metrics["in_plane_rms_after_contact"]
+    # a sweep's runs go in lanes (glibc's vector libm): the single run's to 1e-12
+    assert df["dynamics.torque_prediction_error"][1] == pytest.approx(
+        one.metrics["dynamics"]["torque_prediction_error"], rel=1e-12)
+    assert df["in_plane_rms_after_contact"][1] == pytest.approx(
+        one.metrics["in_plane_rms_after_contact"], rel=1e-12)
     assert (df["dynamics.torque_prediction_error"] < 0.1).all()  # from 0.34 at the start

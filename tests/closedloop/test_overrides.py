@@ -35,7 +35,7 @@ def test_sweep_over_a_nested_field_has_a_flat_column(tmp_path):
     assert df["plant.payload.mass"].tolist() == [0.0, 2.5, 5.0]
     for m, rms in zip(df["plant.payload.mass"], df["force_rms_error"], strict=True):
         one = simulate("paper_adaptive", duration=4.0, **{"plant.payload.mass": m})
-        assert rms == one.metrics["force_rms_error"]
+        assert rms == pytest.approx(one.metrics["force_rms_error"], rel=1e-12)  # lanes
     out = tmp_path / "s"
     assert forcectrl_main(["sweep", "paper_adaptive", "--vary", "plant.payload.mass=0:5:3",
                            "--set", "duration=4", "--out", str(out), "--quiet"]) == 0
