@@ -34,7 +34,7 @@ import math
 import os
 import tempfile
 import threading
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -247,16 +247,24 @@ def _prepared(base: Scenario, overrides: dict[str, Any]) -> Scenario | ScenarioE
         return exc
 
 
-def _lanes_groups(scs: list[Scenario | ScenarioError]) -> list[list[int]]:
-    """The runs in groups of up to :data:`~forcectrl.model.lanes.LANES` that share a
-    compiled structure and their samples (:func:`~forcectrl.simulate.lanes_key`), in the
-    order of the runs; a run that cannot share goes alone."""
+def _lanes_groups(base: Scenario, runs: list[dict], scs: list) -> Iterator[list[int]]:
+    """The runs, each made a scenario into ``scs`` as it comes, in groups of up to
+    :data:`~forcectrl.model.lanes.LANES` that share a compiled structure and their samples
+    (:func:`~forcectrl.simulate.lanes_key`): a group is given as soon as it is full (its
+    runs go while the next are validated), the rest at the end; a run that cannot share
+    goes alone."""
     groups: dict[Any, list[int]] = {}
-    for i, sc in enumerate(scs):
+    for i, overrides in enumerate(runs):
+        sc = scs[i] = _prepared(base, overrides)
         key = lanes_key(sc) if isinstance(sc, Scenario) else None
-        groups.setdefault(("alone", i) if key is None else key, []).append(i)
-    return sorted((g[j:j + LANES] for g in groups.values() for j in range(0, len(g), LANES)),
-                  key=lambda g: g[0])
+        if key is None:
+            yield [i]
+            continue
+        group = groups.setdefault(key, [])
+        group.append(i)
+        if len(group) == LANES:
+            yield groups.pop(key)
+    yield from groups.values()
 
 
 def _progress(total: int, progress: bool | Callable | None):
@@ -307,9 +315,7 @@ def _local(base: Scenario, runs: list[dict], workers: int, bar) -> list[dict]:
                                         f"for every run of its structure)")
                 bar.refresh()
 
-    with reusing_models(models):
-        scs = [_prepared(base, r) for r in runs]
-        groups = _lanes_groups(scs)
+    scs: list[Scenario | ScenarioError | None] = [None] * len(runs)
 
     def task(group: list[int]) -> None:
         with reusing_models(models), announcing_builds(tell):
@@ -325,15 +331,17 @@ def _local(base: Scenario, runs: list[dict], workers: int, bar) -> list[dict]:
             with lock:
                 bar.update(len(group))
 
-    if workers == 1:
-        for group in groups:
-            task(group)
-    else:
+    with reusing_models(models):  # the runs validated here, while the groups before run
+        groups = _lanes_groups(base, runs, scs)
+        if workers == 1:
+            for group in groups:
+                task(group)
+            return rows  # type: ignore[return-value]
         # the first group builds (or loads) the compiled runs before the pool starts
-        task(groups[0])
+        task(next(groups))
         pool = ThreadPoolExecutor(max_workers=workers)
         try:
-            for fut in [pool.submit(task, g) for g in groups[1:]]:
+            for fut in [pool.submit(task, g) for g in groups]:
                 fut.result()
         except BaseException:  # Ctrl-C: drop the queued runs, let the running ones end
             pool.shutdown(wait=False, cancel_futures=True)
