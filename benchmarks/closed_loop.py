@@ -315,7 +315,8 @@ def reference(sc, api: float) -> None:
         walls.append(time.perf_counter() - t0)
     wall = min(walls)
     print(f"  200-run sweep (stiffness 2500-20000 N/m, runs in lanes of 4 on every core): "
-          f"{wall:.2f} s wall (best of 3), {wall / 200 * 1e3:.2f} ms per run = 1/{t4 / (wall / 200):.0f} "
+          f"{wall:.2f} s wall (best of 3), {wall / 200 * 1e3:.2f} ms per run = "
+          f"1/{t4 / (wall / 200):.0f} "
           f"of the 4-substep loop's time per run (target 1/1000); "
           f"{(table.status == 'ok').sum()} ok")
 
