@@ -482,10 +482,21 @@ def lanes_key(sc: Scenario) -> tuple | None:
     structure at the substeps their integration starts from, and the samples; None for a
     run that goes alone (one that is not validated, or a ``reference`` of CVODES)."""
     try:
-        start = _integration_start(resolve_substeps(sc), "compiled")[0]
+        started = _integration_start(resolve_substeps(sc), "compiled")
     except InputError:
         return None  # run alone, to fail with its own message
+    start = started[0]
+    sc.memo["lanes_start"] = (_CHOSEN.get(started[2]), started)  # for run_lanes, if unchanged
     return (run_structure(start.model, start), start.steps)
+
+
+def _lanes_start(sc: Scenario) -> tuple[Scenario, bool, tuple | None]:
+    """:func:`_integration_start` of a lanes run: the one :func:`lanes_key` found, unless
+    the substeps its structure last needed have changed since."""
+    memo = sc.memo.pop("lanes_start", None)
+    if memo is not None and _CHOSEN.get(memo[1][2]) == memo[0]:
+        return memo[1]
+    return _integration_start(resolve_substeps(sc), "compiled")
 
 
 def run_lanes(scs: Sequence[Scenario]) -> list[Result | SimulationError | None]:
@@ -497,7 +508,7 @@ def run_lanes(scs: Sequence[Scenario]) -> list[Result | SimulationError | None]:
     that diverges or turns singular stops alone, the others go on), or None for a run to
     give to :func:`run_scenario` (no lanes kernel for the structure, or an error estimate
     over the tolerance: the single run chooses more substeps)."""
-    started = [_integration_start(resolve_substeps(sc), "compiled") for sc in scs]
+    started = [_lanes_start(sc) for sc in scs]
     first = started[0][0]
     run = lanes_run(first.model, first) if 0 < len(scs) <= LANES else None
     if run is None:
