@@ -54,6 +54,7 @@ from forcectrl.closedloop.runs import (
     SimulationError,
     VMRun,
     compiled_run,
+    has_compiled_run,
     lanes_run,
     run_structure,
 )
@@ -97,7 +98,10 @@ __all__ = [
     "compute_metrics",
     "controller_params",
     "initial_controller_state",
+    "lanes_key",
     "log_fields",
+    "run_is_compiled",
+    "run_lanes",
     "run_scenario",
     "run_structure",
     "simulate",
@@ -497,6 +501,16 @@ def _lanes_start(sc: Scenario) -> tuple[Scenario, bool, tuple | None]:
     if memo is not None and _CHOSEN.get(memo[1][2]) == memo[0]:
         return memo[1]
     return _integration_start(resolve_substeps(sc), "compiled")
+
+
+def run_is_compiled(sc: Scenario) -> bool:
+    """Whether the compiled run ``sc`` starts with is in this process already (a run of it
+    builds nothing: no code generation, no compiler, no library to load)."""
+    try:
+        start = _integration_start(resolve_substeps(sc), "compiled")[0]
+    except InputError:
+        return True  # it fails at once, with its own message
+    return has_compiled_run(start.model, start)
 
 
 def run_lanes(scs: Sequence[Scenario]) -> list[Result | SimulationError | None]:

@@ -270,6 +270,7 @@ def test_served_a_newer_change_supersedes_a_run_in_flight(monkeypatch):
     e = Explorer("paper_adaptive", background=True)
     doc = _Doc()
     monkeypatch.setattr(e, "_doc", lambda: doc)
+    monkeypatch.setattr(e, "_in_background", lambda sc: True)  # a long run, as it were
     gate, real = threading.Event(), app.run_scenario
 
     def held(sc, **kw):  # the first run waits until the second change came
@@ -293,8 +294,9 @@ def test_served_a_newer_change_supersedes_a_run_in_flight(monkeypatch):
 
 
 def test_served_a_new_structure_says_it_compiles(monkeypatch):
-    """A change whose compiled run is built (a new structure, not in the cache) says so on
-    the page while it compiles; its result then replaces the message."""
+    """A change whose compiled run is not in the process (a new structure) runs in a
+    thread and says on the page that it compiles; its result then replaces the message.
+    A short run of a compiled structure goes in the page's callback."""
     import importlib
 
     runs = importlib.import_module("forcectrl.closedloop.runs")
@@ -313,6 +315,9 @@ def test_served_a_new_structure_says_it_compiles(monkeypatch):
     said = []
     real_say = e._say
     monkeypatch.setattr(e, "_say", lambda gen, text: said.append(text) or real_say(gen, text))
+    assert not e._in_background(e.base.with_overrides(**{"environment.stiffness": 6000}))
+    fresh = e.base.with_overrides(**{"simulation.Ts": 0.002, "force.teeth": 3})
+    assert e._in_background(fresh)  # no run of this structure compiled yet
     assert e.set("simulation.Ts", 0.002)
     for t in e.threads:
         t.join(120)

@@ -38,7 +38,7 @@ from forcectrl.model.lanes import LANES, LANES_C, lanes_kernel, lanes_symbol
 from forcectrl.model.loader import RobotModel
 
 __all__ = ["CHUNK", "CompiledRun", "LanesRun", "SimulationError", "VMRun", "compiled_run",
-           "lanes_run", "run_structure", "run_structure_digest"]
+           "has_compiled_run", "lanes_run", "run_structure", "run_structure_digest"]
 
 
 #: flags for the closed-loop libraries, tried in order. The library is a local cache, so it
@@ -251,6 +251,12 @@ def _key(structure: tuple) -> str:
 #: run-time values builds no graph and loads no library)
 _RUNS: dict[tuple, CompiledRun | VMRun] = {}
 _RUNS_LOCK = threading.Lock()
+
+
+def has_compiled_run(model: RobotModel, sc: Scenario) -> bool:
+    """Whether this process holds the compiled run of ``sc`` (:func:`compiled_run` would
+    build or load nothing)."""
+    return (run_structure(model, sc), str(cache_root()), compiler()) in _RUNS
 
 
 def compiled_run(model: RobotModel, sc: Scenario) -> CompiledRun | VMRun:

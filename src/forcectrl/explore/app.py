@@ -32,7 +32,7 @@ from forcectrl.explore.controls import (
 from forcectrl.explore.views import _metrics_markdown, _series, _sweep_fields, _view
 from forcectrl.io.errors import InputError
 from forcectrl.scene import start_scene
-from forcectrl.simulate import Result, SimulationError, run_scenario
+from forcectrl.simulate import Result, SimulationError, run_is_compiled, run_scenario
 from forcectrl.sweeps import METRICS, sweep
 
 __all__ = ["Explorer", "explore", "free_port", "serve"]
@@ -82,6 +82,23 @@ def _panel() -> Any:
 
 
 
+
+
+def _scheduler(doc: Any) -> Any:
+    """``schedule(fn)``: ``fn`` runs on the page's next tick, from any thread. A served
+    page's loop is woken at once (Bokeh's ``add_next_tick_callback`` called from a worker
+    thread alone waits for the loop's next wake-up: tens of ms); called on the loop's own
+    thread (where the page's callbacks run)."""
+    if getattr(doc, "session_context", None) is None:
+        return doc.add_next_tick_callback
+    from tornado.ioloop import IOLoop
+
+    loop = IOLoop.current()
+    return lambda fn: loop.add_callback(doc.add_next_tick_callback, fn)
+
+
+#: joint-samples of a run (samples x joints) past which a served change runs in a thread
+_LONG = 200_000
 
 
 class _Superseded(Exception):
@@ -163,7 +180,7 @@ class Explorer:
         before, self.overrides = self.overrides, trial
         if path in TILTS:
             self.tilts[path] = float(value)
-        if self.background and self._doc() is not None:
+        if self.background and self._doc() is not None and self._in_background(sc):
             self._start(sc)
             return True
         ok = self.run(sc)
@@ -237,17 +254,19 @@ class Explorer:
             self.sweep_status.object = f"**The sweep cannot run:** {exc}"
             return
 
+        on_page = _scheduler(doc)
+
         def told(done: int, total: int, message: str = "") -> None:
-            doc.add_next_tick_callback(lambda: self._sweep_told(done, total, message))
+            on_page(lambda: self._sweep_told(done, total, message))
 
         def work() -> None:
             try:
                 table = sweep(base, fields, progress=told)
             except (ExploreError, ScenarioError) as exc:
                 text = f"**The sweep cannot run:** {exc}"
-                doc.add_next_tick_callback(lambda: setattr(self.sweep_status, "object", text))
+                on_page(lambda: setattr(self.sweep_status, "object", text))
                 return
-            doc.add_next_tick_callback(lambda: self._sweep_done(table, list(fields), metric))
+            on_page(lambda: self._sweep_done(table, list(fields), metric))
 
         self.sweep_status.object = f"sweep: 0 of {math.prod(map(len, fields.values()))} runs"
         thread = threading.Thread(target=work, daemon=True, name="forcectrl-explore-sweep")
@@ -373,6 +392,14 @@ class Explorer:
         self._show(r, time.perf_counter() - t0)
         return True
 
+    def _in_background(self, sc: Scenario) -> bool:
+        """Whether a served change runs in a worker thread: when its closed loop is not
+        compiled in this process yet (it compiles: seconds) or the run is long (over
+        :data:`_LONG` joint-samples, about 0.1 s). A short run goes in the page's own
+        callback: its redraw then reaches the page 30-40 ms sooner than from a thread's
+        next-tick callback, and no newer change can come while it runs."""
+        return sc.steps * sc.model.n > _LONG or not run_is_compiled(sc)
+
     def _doc(self) -> Any:
         """The served page's document (None in JupyterLab or without a server)."""
         import panel as pn
@@ -383,10 +410,10 @@ class Explorer:
         """Run ``sc`` in a worker thread; its result is drawn on the page's next tick
         unless a newer change came first (:attr:`background`)."""
         self._generation += 1
-        gen, doc = self._generation, self._doc()
+        gen, on_page = self._generation, _scheduler(self._doc())
 
         def later(fn: Any, *args: Any) -> None:
-            doc.add_next_tick_callback(lambda: fn(gen, *args))
+            on_page(lambda: fn(gen, *args))
 
         def check(_done: int, _total: int, _message: str = "") -> None:
             if gen != self._generation:
@@ -405,7 +432,7 @@ class Explorer:
                 return
             later(self._finish, r, time.perf_counter() - t0)
 
-        self._say(gen, f"running {self.overrides or 'the scenario'} ...")
+        # no "running" message: a status change re-lays the page out (tens of ms)
         thread = threading.Thread(target=work, daemon=True, name="forcectrl-explore-run")
         self.threads = [*self.threads[-7:], thread]
         thread.start()
