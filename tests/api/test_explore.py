@@ -324,3 +324,24 @@ def test_served_a_new_structure_says_it_compiles(monkeypatch):
     doc.tick()
     assert any(text.startswith("compiling the closed loop") for text in said), said
     assert e.result.scenario.Ts == 0.002 and e.status.object.startswith("ran in")
+
+
+def test_joints_torques_and_the_normal_estimate_are_drawn_against_their_bounds():
+    """The joints beside their URDF limits and stops, the torques beside their effort
+    limits, the normal estimate beside the plane's normal (spans, hidden where absent)."""
+    e = Explorer("ur5_adaptive")
+    r = e.result
+    arm = r.scenario.arm
+    lim = arm.joint_limits[arm.joint_names[1]]
+    shown = [s.location for s in e.spans["joints_source"] if s.visible]
+    assert lim["lower"] in shown and lim["upper"] in shown
+    efforts = [s.location for s in e.spans["torques_source"] if s.visible]
+    assert lim["effort"] in efforts and -lim["effort"] in efforts
+    np.testing.assert_array_equal(e.sources["torques_source"].data["u2"], r.u[:, 1])
+    assert [s.location for s in e.spans["normal_source"]] == list(
+        map(float, r.scenario.environment.normal))
+    paper = Explorer("paper_adaptive")  # a DH arm: no limits, so no lines
+    assert not any(s.visible for s in paper.spans["joints_source"])
+    assert paper.set("controller.force_axes", "estimated")
+    np.testing.assert_array_equal(paper.sources["normal_source"].data["n3"],
+                                  paper.result.n_hat[:, 2])

@@ -29,7 +29,7 @@ from forcectrl.explore.controls import (
     controls,
     tilted,
 )
-from forcectrl.explore.views import _metrics_markdown, _series, _sweep_fields, _view
+from forcectrl.explore.views import _bounds, _metrics_markdown, _series, _sweep_fields, _view
 from forcectrl.io.errors import InputError
 from forcectrl.scene import start_scene
 from forcectrl.simulate import Result, SimulationError, run_is_compiled, run_scenario
@@ -146,6 +146,9 @@ class Explorer:
         self.tilts = dict.fromkeys(TILTS, 0.0)
         """The plane's tilt about x and about y now (degrees, :data:`TILTS`)."""
         self.sources: dict[str, Any] = {}
+        self.figures: dict[str, Any] = {}
+        self.spans: dict[str, list[Any]] = {}
+        """Per panel, its horizontal lines (limits, stops, the true normal)."""
         self.pins: dict[str, Any] = {}
         """Per data source, the pinned run's copy (drawn faint, dashed)."""
         self.messages: dict[str, Any] = {}
@@ -457,6 +460,7 @@ class Explorer:
         self._good, self._good_tilts = dict(self.overrides), dict(self.tilts)
         for name, data in _series(r).items():
             self.sources[name].data = data
+        self._draw_bounds(r)
         self.metrics.object = _metrics_markdown(r)
         warns = r.metrics.get("warnings") or []
         self.warnings.object = "\n".join(f"- {w}" for w in warns) or "no warnings"
@@ -558,7 +562,25 @@ class Explorer:
             fig.line("t", y, source=pin, color=color, alpha=0.35, line_dash="dashed")
             fig.line("t", y, source=src, legend_label=legend, color=color)
         fig.legend.location = "top_left"
+        self.figures[name] = fig
         return pn.pane.Bokeh(fig)
+
+    def _draw_bounds(self, r: Result) -> None:
+        """The panels' horizontal lines of run ``r`` (:func:`_bounds`): Bokeh spans, moved
+        in place (nothing sent but their positions), hidden where a line is absent."""
+        from bokeh.models import Span
+
+        for name, values in _bounds(r).items():
+            spans = self.spans.setdefault(name, [])
+            fig = self.figures[name]
+            while len(spans) < len(values):
+                span = Span(location=0.0, dimension="width", line_dash="dashed",
+                            line_color="#888888", line_width=1)
+                fig.add_layout(span)
+                spans.append(span)
+            for span, v in zip(spans, values, strict=False):
+                span.visible = bool(np.isfinite(v))
+                span.location = float(v) if np.isfinite(v) else 0.0
 
     def _sweep_view(self, pn: Any) -> Any:
         """The sweep's fields, ranges and metric, its button, progress and figure (a point
@@ -617,8 +639,12 @@ class Explorer:
             self._figure(pn, "height_source", "height above the plane", [("h", "h")], "m"),
             self._figure(pn, "theta_source", "theta_hat against 1/k",
                          [("theta_hat", "theta_hat"), ("inv_k", "1/k")], "m/N"),
-            self._figure(pn, "joints_source", "joints",
+            self._figure(pn, "joints_source", "joints against their limits and stops",
                          [(f"q{i + 1}", f"q{i + 1}") for i in range(n)], "rad or m"),
+            self._figure(pn, "torques_source", "torques against their limits",
+                         [(f"u{i + 1}", f"u{i + 1}") for i in range(n)], "N m or N"),
+            self._figure(pn, "normal_source", "the normal estimate against the plane's",
+                         [(f"n{i + 1}", f"n_hat {'xyz'[i]}") for i in range(3)], ""),
         ]
         if self.base.dynamics is not None:  # the adaptive-dynamics law's own panels
             figs += [

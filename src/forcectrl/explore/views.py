@@ -31,6 +31,9 @@ def _series(r: Result) -> dict[str, dict[str, np.ndarray]]:
         "theta_source": {"t": r.t, "theta_hat": np.asarray(r.theta_hat, dtype=float),
                          "inv_k": np.full(r.t.shape, 1.0 / k)},
         "joints_source": {"t": r.t, **{f"q{i + 1}": r.q[:, i] for i in range(r.q.shape[1])}},
+        "torques_source": {"t": r.t, **{f"u{i + 1}": r.u[:, i] for i in range(r.u.shape[1])}},
+        "normal_source": {"t": r.t, **{f"n{i + 1}": np.asarray(r.n_hat, dtype=float)[:, i]
+                                       for i in range(3)}},
         **(_dynamics_series(r) if sc.dynamics is not None else {}),
     }
 
@@ -54,6 +57,32 @@ def _dynamics_series(r: Result) -> dict[str, dict[str, np.ndarray]]:
     return {"params_source": {"t": r.t, "error": error, "drift": drift},
             "lyapunov_source": {"t": r.t, "V": lyap["V"],
                                 "balance": lyap["V"] + lyap["dissipated"]}}
+
+
+def _bounds(r: Result) -> dict[str, list[float]]:
+    """The horizontal lines of a run's panels, by data source: each joint's position limits
+    and its stop's (``plant.joint_stops``) beside the joints, the torque each joint may get
+    (``plant.torque_limit``, else its effort limit, +-) beside the torques, and the plane's
+    true normal beside its estimate; NaN where a line is absent (not drawn)."""
+    sc = r.scenario
+    arm = sc.arm
+    limits = arm.joint_limits
+    n = len(sc.q0)
+    nan = float("nan")
+    joints = []
+    for name in arm.joint_names[:n]:
+        lim = limits.get(name, {})
+        joints += [lim.get("lower", nan), lim.get("upper", nan)]
+    stops = [nan] * (2 * n)
+    for st in sc.joint_stops:
+        stops[2 * st.joint:2 * st.joint + 2] = [st.lower, st.upper]
+    given = sc.plant.torque_limit if sc.plant is not None else None
+    torques = []
+    for i, name in enumerate(arm.joint_names[:n]):
+        bound = given[i] if given else limits.get(name, {}).get("effort", nan)
+        torques += [-bound, bound]
+    return {"joints_source": joints + stops, "torques_source": torques,
+            "normal_source": [float(v) for v in sc.environment.normal]}
 
 
 def _metrics_markdown(r: Result) -> str:
