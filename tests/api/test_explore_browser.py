@@ -179,6 +179,17 @@ def test_the_tilt_slider_pin_sweep_and_scrubber_work_in_the_page(page, served):
               "the arm at t = 0")
 
 
+def test_a_closed_tab_draws_its_panel_when_opened(page):
+    """The torques' panel is in a tab drawn when opened: its data are then the run's."""
+    has = """(name) => Bokeh.documents[0].get_model_by_name(name) !== null"""
+    assert not page.evaluate(has, "torques_source")  # not sent while closed
+    page.locator(".bk-tab", has_text="torques").first.click()
+    _wait_for(page, lambda: page.evaluate(has, "torques_source"), "the torques' panel")
+    u = page.evaluate(READ, "torques_source")
+    q = page.evaluate(READ, "joints_source")
+    assert len(u["u1"]) == len(q["q1"]) == 10000 and np.all(np.isfinite(u["u1"]))
+
+
 def test_a_screenshot_is_kept(page, served):
     folder = Path(os.environ.get("FORCECTRL_TEST_ARTIFACTS") or served[2])
     folder.mkdir(parents=True, exist_ok=True)

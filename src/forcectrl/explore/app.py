@@ -641,19 +641,27 @@ class Explorer:
                          [("theta_hat", "theta_hat"), ("inv_k", "1/k")], "m/N"),
             self._figure(pn, "joints_source", "joints against their limits and stops",
                          [(f"q{i + 1}", f"q{i + 1}") for i in range(n)], "rad or m"),
-            self._figure(pn, "torques_source", "torques against their limits",
-                         [(f"u{i + 1}", f"u{i + 1}") for i in range(n)], "N m or N"),
-            self._figure(pn, "normal_source", "the normal estimate against the plane's",
-                         [(f"n{i + 1}", f"n_hat {'xyz'[i]}") for i in range(3)], ""),
         ]
+        # the other panels in tabs drawn when opened (a closed tab's data are not sent: a
+        # slider's redraw carries the open panels' only)
+        more = [("torques", self._figure(pn, "torques_source", "torques against their limits",
+                                         [(f"u{i + 1}", f"u{i + 1}") for i in range(n)],
+                                         "N m or N")),
+                ("normal estimate", self._figure(
+                    pn, "normal_source", "the normal estimate against the plane's",
+                    [(f"n{i + 1}", f"n_hat {'xyz'[i]}") for i in range(3)], ""))]
         if self.base.dynamics is not None:  # the adaptive-dynamics law's own panels
-            figs += [
-                self._figure(pn, "params_source", "adapted parameters (relative)",
-                             [("error", "|theta_hat - theta| / |theta|"),
-                              ("drift", "|theta_hat - theta_hat(0)| / |theta_hat(0)|")], ""),
-                self._figure(pn, "lyapunov_source", "Lyapunov function",
-                             [("V", "V"), ("balance", "V + int s^T K_D s")], "N m"),
+            more += [
+                ("adapted parameters", self._figure(
+                    pn, "params_source", "adapted parameters (relative)",
+                    [("error", "|theta_hat - theta| / |theta|"),
+                     ("drift", "|theta_hat - theta_hat(0)| / |theta_hat(0)|")], "")),
+                ("Lyapunov", self._figure(pn, "lyapunov_source", "Lyapunov function",
+                                          [("V", "V"), ("balance", "V + int s^T K_D s")],
+                                          "N m")),
             ]
+        figs.append(pn.Tabs(("(closed)", pn.pane.Markdown("open a tab to draw it")), *more,
+                            dynamic=True, css_classes=["fc-more"]))
         label = {"label": "Save"} if "label" in pn.widgets.Button.param else {"name": "Save"}
         save = pn.widgets.Button(**label, css_classes=["fc-save"],
                                  disabled=self.save_path is None)
