@@ -61,6 +61,13 @@ def test_the_controls_come_from_the_document():
     assert got["controller.law"].choices == ("known_stiffness", "adaptive", "regulation") or \
         "adaptive" in got["controller.law"].choices
     assert got["environment.stiffness"].unit == "N/m"
+    # the sliders keep within the validation's own bounds: > 0 from one step up, and a
+    # stiffness at the slider's low end is one the validation takes
+    for path in ("environment.stiffness", "controller.kP", "simulation.Ts",
+                 "force.contact_threshold"):
+        assert got[path].start == got[path].step > 0, path
+    ok = sc.with_overrides(**{"environment.stiffness": got["environment.stiffness"].start})
+    assert ok.environment.stiffness == 100.0
 
 
 def test_an_invalid_value_shows_the_validations_message_and_keeps_the_result():

@@ -3,8 +3,10 @@ sections, flags and whole numbers, each refused with the file, the field and the
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -25,8 +27,40 @@ MAGNITUDES = {"length": (1e4, "m"), "angle": (100.0, "rad"), "force": (1e8, "N")
 MIN_TIME = 1e-6
 
 
+#: the bounds of the numbers a validation reads, by field path, within
+#: :func:`recording_bounds` (None outside it)
+_BOUNDS: contextvars.ContextVar[dict | None] = contextvars.ContextVar("forcectrl_bounds",
+                                                                     default=None)
+
+
+@contextlib.contextmanager
+def recording_bounds() -> Iterator[dict[str, tuple[float, float, bool]]]:
+    """Within the block, every number a scenario's validation reads records the bounds it
+    is checked against, by field path (``environment.stiffness``, ``start.point[2]``):
+    ``(low, high, low_excluded)``, from ``> 0``, ``>= 0`` and the magnitude of its kind
+    (:data:`MAGNITUDES`); the explorer's sliders keep within them.
+
+    Examples
+    --------
+    >>> with recording_bounds() as seen:
+    ...     _ = _num("demo", "environment.stiffness", 5000, positive=True, kind="stiffness")
+    >>> seen["environment.stiffness"]
+    (0.0, 1000000000000000.0, True)
+    """
+    seen: dict[str, tuple[float, float, bool]] = {}
+    token = _BOUNDS.set(seen)
+    try:
+        yield seen
+    finally:
+        _BOUNDS.reset(token)
+
+
 def _num(src: str, field: str, v: Any, positive: bool = False, nonneg: bool = False,
          kind: str | None = None) -> float:
+    seen = _BOUNDS.get()
+    if seen is not None:
+        big = MAGNITUDES[kind][0] if kind is not None else math.inf
+        seen[field] = (0.0 if positive or nonneg else -big, big, positive)
     if isinstance(v, bool) or not isinstance(v, int | float | str):
         raise ScenarioError(src, field, f"expected a number, got {show(v)}")
     if isinstance(v, str) and len(v) > 64:

@@ -12,7 +12,10 @@ from typing import Any
 import numpy as np
 
 from forcectrl.closedloop.controller import FORCE_AXES, LAWS
+from forcectrl.closedloop.fields import recording_bounds
 from forcectrl.closedloop.integrators import INTEGRATORS
+from forcectrl.closedloop.overrides import plain_copy
+from forcectrl.closedloop.parsing import scenario_fields
 from forcectrl.closedloop.scenario import Scenario
 from forcectrl.io.errors import InputError
 
@@ -102,7 +105,9 @@ def _nice_step(v: float) -> float:
 
 def controls(sc: Scenario) -> list[Control]:
     """A control for every run-time value of ``sc``'s document: each number (the slider
-    from 0 to twice its value, or +-1 about 0; whole numbers by one), each entry of a
+    from 0 to twice its value, or +-1 about 0, kept within the bounds the validation checks
+    it against: ``> 0`` from one step up, ``>= 0``, its kind's magnitude; whole numbers by
+    one), each entry of a
     vector (``start.point[2]``), the plane's tilt about x and y (:data:`TILTS`, in place of
     the normal's entries), each choice of :data:`CHOICES`, and the values of :data:`ABSENT`
     the document lacks; the robot and the file's own structure are left as they are.
@@ -139,8 +144,13 @@ def controls(sc: Scenario) -> list[Control]:
         else:
             v = float(node)
             lo, hi = (0.0, 2 * v) if v > 0 else (2 * v, 0.0) if v < 0 else (-1.0, 1.0)
-            out.append(Control(path, node, lo, hi, _nice_step(v), _UNITS.get(key, "")))
+            step = _nice_step(v)
+            low, high, excluded = bounds.get(path, (-math.inf, math.inf, False))
+            lo, hi = max(lo, low + step if excluded else low), min(hi, high)
+            out.append(Control(path, node, lo, max(hi, lo), step, _UNITS.get(key, "")))
 
+    with recording_bounds() as bounds:  # the schema's own checks, read off a validation
+        scenario_fields(plain_copy(sc.document), sc.source, sc.name)
     walk(sc.document, "")
     present = {c.path for c in out}
     for path, (neutral, lo, hi, step) in ABSENT.items():
