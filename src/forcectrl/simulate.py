@@ -556,7 +556,10 @@ def _lane_outcome(sc: Scenario, control: bool, key: tuple | None, logs: np.ndarr
         _check_run(sc.model, sc, logs)  # column-major already
     except SimulationError as exc:
         return exc
-    return _lane_result(sc, control, key, logs, float(np.sum(logs[:, -1])))
+    error = 0.0  # summed chunk by chunk, in the order of a single run
+    for k in range(0, logs.shape[0], CHUNK):
+        error += float(np.sum(logs[k:k + CHUNK, -1]))
+    return _lane_result(sc, control, key, logs, error)
 
 
 def _lane_result(sc: Scenario, control: bool, key: tuple | None, logs: np.ndarray,
