@@ -125,3 +125,26 @@ def test_a_diverging_lane_stops_alone_with_its_status(monkeypatch):
         for i in (0, 2, 3):
             one = simulate(base, kP=kps[i], duration=DURATION)
             assert _close(seen[0][i].f, one.f, exact) and _close(seen[0][i].q, one.q, exact)
+
+
+def test_lanes_on_the_scalar_libm_are_bit_for_bit(monkeypatch):
+    """Built without the vector libm (as where it does not link), every lane computes the
+    single run's operations with the same libm calls: the same numbers, bit for bit."""
+    import importlib
+
+    runs = importlib.import_module("forcectrl.closedloop.runs")
+    monkeypatch.setattr(runs, "_LANES_CFLAGS", runs._RUN_CFLAGS)  # the scalar libm only
+    monkeypatch.setattr(runs, "_LANES_DIGEST", runs._LANES_DIGEST + "-scalar-libm")
+    monkeypatch.setattr(runs, "_LANE_RUNS", {})
+    base = load_scenario("paper_adaptive").with_overrides(duration=DURATION)
+    scs = [base.with_overrides(stiffness=k) for k in (3000, 9000, 15000)]
+    run = lanes_run(scs[0].model, scs[0])
+    assert run is not None and run.exact
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        got = run_lanes(scs)
+        for r, sc in zip(got, scs, strict=True):
+            one = run_scenario(sc)
+            for name in ("q", "qd", "f", "u", "theta_hat"):
+                assert np.array_equal(getattr(r, name), getattr(one, name)), name
+            assert r.metrics["integration"] == one.metrics["integration"]
