@@ -9,8 +9,8 @@ every metric of :func:`forcectrl.simulate.compute_metrics`, a ``status`` (``ok``
 never stops the sweep.
 
 Runs that differ only in run-time values (gains, stiffness, plane, start, tooth peak,
-threshold) share one compiled run (:func:`forcectrl.closedloop.runs.compiled_run`), and the
-local sweep runs them four at a time, each in a lane of one compiled kernel
+threshold) share one compiled run (:func:`forcectrl.closedloop.runs.compiled_run`), and a
+local sweep of :data:`LANES_MIN_RUNS` runs or more runs them four at a time, each in a lane of one compiled kernel
 (:func:`forcectrl.simulate.run_lanes`: the numbers :func:`~forcectrl.simulate` gives alone,
 to ~1e-13 relative; a run that diverges stops alone). The compiled calls release the GIL, so
 the groups run on a pool of threads, one per core.
@@ -59,8 +59,8 @@ from forcectrl.simulate import Result, SimulationError, lanes_key, run_lanes, ru
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["MAX_RUNS", "MAX_VALUES", "METRICS", "MODES", "STATUSES", "SweepError", "parse_range",
-           "runs_of", "sweep"]
+__all__ = ["LANES_MIN_RUNS", "MAX_RUNS", "MAX_VALUES", "METRICS", "MODES", "STATUSES",
+           "SweepError", "parse_range", "runs_of", "sweep"]
 
 MODES = ("grid", "zip")
 STATUSES = ("ok", "diverged", "singular", "no_contact", "invalid")
@@ -70,6 +70,11 @@ METRICS = ("t_contact", "force_rms_error", "force_max_error", "second_tooth_rms_
            "in_plane_rms_before_contact", "in_plane_rms_after_contact",
            "orientation_max_error", "normal_final_error", "contact", "window_truncated",
            "dynamics.torque_prediction_error", "dynamics.min_pseudo_inertia")
+#: the fewest runs of a sweep that go in lanes (:func:`forcectrl.simulate.run_lanes`):
+#: a smaller sweep runs them one by one, as building a structure's lanes library (1 s for
+#: the paper's arm, tens of seconds for a 7-joint one, once per cache) would cost more than
+#: the lanes save (about 3 ms a run of the paper's 10-s scenario)
+LANES_MIN_RUNS = 64
 #: runs per task sent to a Dask worker
 _BATCH = 25
 #: most runs of one sweep (about 30 min at the 55 runs/s of the 10-s paper scenario on two
@@ -317,10 +322,12 @@ def _local(base: Scenario, runs: list[dict], workers: int, bar) -> list[dict]:
 
     scs: list[Scenario | ScenarioError | None] = [None] * len(runs)
 
+    lanes = len(runs) >= LANES_MIN_RUNS
+
     def task(group: list[int]) -> None:
         with reusing_models(models), announcing_builds(tell):
-            outcomes = (run_lanes([scs[i] for i in group]) if len(group) > 1
-                        else [None])  # a lanes run of one would cost as much as four
+            outcomes = (run_lanes([scs[i] for i in group]) if lanes and len(group) > 1
+                        else [None] * len(group))  # a lane of one costs as much as four
             for i, outcome in zip(group, outcomes, strict=True):
                 rows[i] = _one(base, runs[i], scs[i], outcome)
         if bar is not None and built[0]:

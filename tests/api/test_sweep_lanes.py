@@ -23,7 +23,9 @@ DURATION = 3.5
 
 
 def _spy(monkeypatch) -> list:
-    """The outcomes run_lanes gave the sweep, group by group."""
+    """The outcomes run_lanes gave the sweep, group by group (lanes for a sweep of any
+    size: by default one of fewer than LANES_MIN_RUNS runs goes one by one)."""
+    monkeypatch.setattr(SW, "LANES_MIN_RUNS", 1)
     seen: list = []
 
     def spy(scs):
@@ -125,6 +127,16 @@ def test_a_diverging_lane_stops_alone_with_its_status(monkeypatch):
         for i in (0, 2, 3):
             one = simulate(base, kP=kps[i], duration=DURATION)
             assert _close(seen[0][i].f, one.f, exact) and _close(seen[0][i].q, one.q, exact)
+
+
+def test_a_small_sweep_runs_one_by_one(monkeypatch):
+    """Fewer than LANES_MIN_RUNS runs: no lanes library is built for them."""
+    calls = []
+    monkeypatch.setattr(SW, "run_lanes", lambda scs: calls.append(scs) or run_lanes(scs))
+    df = sweep("paper_adaptive", {"stiffness": [4000.0, 6000.0]}, progress=False,
+               duration=DURATION)
+    assert list(df.status) == ["ok", "ok"] and calls == []
+    assert SW.LANES_MIN_RUNS > 2
 
 
 def test_lanes_on_the_scalar_libm_are_bit_for_bit(monkeypatch):

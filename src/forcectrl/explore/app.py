@@ -19,6 +19,7 @@ import yaml
 from forcectrl.closedloop.overrides import apply_overrides
 from forcectrl.closedloop.runs import announcing_builds
 from forcectrl.closedloop.scenario import Scenario, ScenarioError, load_scenario
+from forcectrl.explore.background import _COMPILING, _LONG, _scheduler, _Superseded
 from forcectrl.explore.controls import (
     _REMOVE,
     _WHOLE,
@@ -84,30 +85,12 @@ def _panel() -> Any:
 
 
 
-def _scheduler(doc: Any) -> Any:
-    """``schedule(fn)``: ``fn`` runs on the page's next tick, from any thread. A served
-    page's loop is woken at once (Bokeh's ``add_next_tick_callback`` called from a worker
-    thread alone waits for the loop's next wake-up: tens of ms); called on the loop's own
-    thread (where the page's callbacks run)."""
-    if getattr(doc, "session_context", None) is None:
-        return doc.add_next_tick_callback
-    from tornado.ioloop import IOLoop
-
-    loop = IOLoop.current()
-    return lambda fn: loop.add_callback(doc.add_next_tick_callback, fn)
 
 
-#: joint-samples of a run (samples x joints) past which a served change runs in a thread
-_LONG = 200_000
 
 
-class _Superseded(Exception):
-    """A run stopped in flight: a newer change came."""
 
 
-#: what the page says while a change of the compiled structure compiles
-_COMPILING = ("compiling the closed loop for this structure (once: later runs of it reuse "
-              "it) ...")
 
 
 class Explorer:
