@@ -10,10 +10,11 @@ never stops the sweep.
 
 Runs that differ only in run-time values (gains, stiffness, plane, start, tooth peak,
 threshold) share one compiled run (:func:`forcectrl.closedloop.runs.compiled_run`), and a
-local sweep of :data:`LANES_MIN_RUNS` runs or more runs them four at a time, each in a lane of one compiled kernel
-(:func:`forcectrl.simulate.run_lanes`: the numbers :func:`~forcectrl.simulate` gives alone,
-to ~1e-13 relative; a run that diverges stops alone). The compiled calls release the GIL, so
-the groups run on a pool of threads, one per core.
+local sweep of :data:`LANES_MIN_RUNS` runs or more runs them four at a time, each in a lane
+of one compiled kernel (:func:`forcectrl.simulate.run_lanes`: the numbers
+:func:`~forcectrl.simulate` gives alone, to ~1e-13 relative; a run that diverges stops
+alone). The compiled calls release the GIL, so the groups run on a pool of threads, one per
+core.
 With ``scheduler`` the runs go to a Dask distributed cluster in batches; each worker loads
 (or compiles) the model and the run itself, and a robot given as a folder is sent along
 with the batch, so nothing assumes a shared file system.
