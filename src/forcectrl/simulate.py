@@ -481,12 +481,18 @@ def _integration_record(sc: Scenario, engine: str, error: float) -> dict:
         "met": (error <= sc.tolerance) if integrator == "dopri5" and estimated else None}
 
 
+def _compiled_start(sc: Scenario) -> tuple[Scenario, bool, tuple | None]:
+    """:func:`_integration_start` of a compiled run of a validated scenario (its substeps
+    resolved for the contact first, as :func:`run_scenario` does)."""
+    return _integration_start(resolve_substeps(sc), "compiled")
+
+
 def lanes_key(sc: Scenario) -> tuple | None:
     """What runs computed together in lanes must share (:func:`run_lanes`): the compiled
     structure at the substeps their integration starts from, and the samples; None for a
     run that goes alone (one that is not validated, or a ``reference`` of CVODES)."""
     try:
-        started = _integration_start(resolve_substeps(sc), "compiled")
+        started = _compiled_start(sc)
     except InputError:
         return None  # run alone, to fail with its own message
     start = started[0]
@@ -500,14 +506,14 @@ def _lanes_start(sc: Scenario) -> tuple[Scenario, bool, tuple | None]:
     memo = sc.memo.pop("lanes_start", None)
     if memo is not None and _CHOSEN.get(memo[1][2]) == memo[0]:
         return memo[1]
-    return _integration_start(resolve_substeps(sc), "compiled")
+    return _compiled_start(sc)
 
 
 def run_is_compiled(sc: Scenario) -> bool:
     """Whether the compiled run ``sc`` starts with is in this process already (a run of it
     builds nothing: no code generation, no compiler, no library to load)."""
     try:
-        start = _integration_start(resolve_substeps(sc), "compiled")[0]
+        start = _compiled_start(sc)[0]
     except InputError:
         return True  # it fails at once, with its own message
     return has_compiled_run(start.model, start)

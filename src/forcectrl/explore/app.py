@@ -163,9 +163,14 @@ class Explorer:
             self._message(path, str(exc))
             return False
         self._message(path, "")
-        before, self.overrides = self.overrides, trial
         if path in TILTS:
             self.tilts[path] = float(value)
+        return self._apply(sc, trial)
+
+    def _apply(self, sc: Scenario, trial: dict[str, Any]) -> bool:
+        """Make ``trial`` (validated as ``sc``) the settings and run them: served and slow,
+        in a worker thread; else here, the last good settings back when the run stops."""
+        before, self.overrides = self.overrides, trial
         if self.background and self._doc() is not None and self._in_background(sc):
             self._start(sc)
             return True
@@ -271,11 +276,7 @@ class Explorer:
         except (ScenarioError, InputError, ValueError, TypeError) as exc:
             self.status.object = f"**Run {i} cannot be loaded:** {exc}"
             return False
-        before, self.overrides = self.overrides, trial
-        ok = self.run(sc)
-        if not ok:
-            self.overrides = before
-        return ok
+        return self._apply(sc, trial)
 
     def _draw_sweep(self, table: Any, fields: list[str], metric: str) -> None:
         """The sweep's source: a point per run (x, y, the metric and its colour)."""
