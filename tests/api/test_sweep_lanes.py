@@ -1,7 +1,7 @@
 """Sweeps in lanes (issue 39): runs of one compiled structure go four to a kernel, each in
 a lane (:func:`forcectrl.simulate.run_lanes`); each row is the run's own ``simulate()`` to
-1e-12 (bit for bit where the lanes call the scalar libm), and a lane that diverges stops
-alone."""
+1e-12 (bit for bit where the lanes and the single run call the same libm), and a lane
+that diverges stops alone."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ import pytest
 
 import forcectrl.sweeps as SW
 from forcectrl import load_scenario, simulate
-from forcectrl.closedloop.runs import lanes_run
+from forcectrl.closedloop.runs import compiled_run, lanes_run
+from forcectrl.closedloop.stiffness import resolve_substeps
 from forcectrl.simulate import Result, SimulationError, lanes_key, run_lanes, run_scenario
 from forcectrl.sweeps import METRICS, sweep
 
@@ -42,11 +43,12 @@ RTOL = 1e-12
 
 
 def _exact() -> bool:
-    """Whether this machine's lanes call the scalar libm (bit for bit with a single run)."""
-    sc = load_scenario("paper_adaptive")
+    """Whether this machine's lanes and single runs call the same libm (then a lane equals
+    its single run bit for bit): both glibc's vector libm, or both the scalar one."""
+    sc = resolve_substeps(load_scenario("paper_adaptive"))
     run = lanes_run(sc.model, sc)
     assert run is not None, "no lanes run on a machine with a C compiler"
-    return run.exact
+    return run.libmvec == compiled_run(sc.model, sc).libmvec
 
 
 def _same(a, b, exact: bool) -> bool:
@@ -140,18 +142,22 @@ def test_a_small_sweep_runs_one_by_one(monkeypatch):
 
 
 def test_lanes_on_the_scalar_libm_are_bit_for_bit(monkeypatch):
-    """Built without the vector libm (as where it does not link), every lane computes the
-    single run's operations with the same libm calls: the same numbers, bit for bit."""
+    """Built without the vector libm (as where it does not link), the lanes and the single
+    runs make the same operations with the same scalar libm calls: the same numbers, bit
+    for bit."""
     import importlib
 
     runs = importlib.import_module("forcectrl.closedloop.runs")
-    monkeypatch.setattr(runs, "_LANES_CFLAGS", runs._RUN_CFLAGS)  # the scalar libm only
+    for name in ("_LANES_CFLAGS", "_RUN_CFLAGS"):  # the scalar libm only (the run's key
+        monkeypatch.setattr(runs, name, runs._SCALAR_CFLAGS)  # holds its flags)
     monkeypatch.setattr(runs, "_LANES_DIGEST", runs._LANES_DIGEST + "-scalar-libm")
     monkeypatch.setattr(runs, "_LANE_RUNS", {})
+    monkeypatch.setattr(runs, "_RUNS", {})
     base = load_scenario("paper_adaptive").with_overrides(duration=DURATION)
     scs = [base.with_overrides(stiffness=k) for k in (3000, 9000, 15000)]
     run = lanes_run(scs[0].model, scs[0])
-    assert run is not None and run.exact
+    assert run is not None and not run.libmvec
+    assert not compiled_run(scs[0].model, resolve_substeps(scs[0])).libmvec
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         got = run_lanes(scs)

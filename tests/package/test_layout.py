@@ -226,7 +226,8 @@ def test_no_python_module_holds_c_source():
 def test_the_c_sources_build_with_every_warning_as_an_error(tmp_path):
     """The extension (model/csrc/fc_ext.c), the batch helper with the Puma's lanes
     kernels (model/csrc/fc_lanes.c and fc_batch.c, as the model library appends them) and
-    a lanes run's loop (fc_lanes_run.c, with and without the vector libm) compile as C99
+    a lanes run's loop (fc_lanes_run.c, with and without the vector libm) and a single
+    run's preamble of vector calls (fc_vcalls.c, with and without it) compile as C99
     with -Wall -Wextra -Werror."""
     import json
     import subprocess
@@ -265,4 +266,8 @@ def test_the_c_sources_build_with_every_warning_as_an_error(tmp_path):
                    "#define FC_LANES_STEP step\n" + (csrc / "fc_lanes_run.c").read_text())
     for extra in ([], ["-DFC_LIBMVEC", "-mavx2"]):
         built = subprocess.run([*flags, *extra, str(run)], capture_output=True, text=True)
+        assert built.returncode == 0, (extra, built.stderr)
+        # a single run's preamble (model/csrc/fc_vcalls.c): libmvec's declarations
+        built = subprocess.run([*flags, *extra, str(csrc / "fc_vcalls.c")],
+                               capture_output=True, text=True)
         assert built.returncode == 0, (extra, built.stderr)

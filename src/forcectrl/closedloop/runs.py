@@ -11,7 +11,6 @@ import contextvars
 import ctypes
 import hashlib
 import json
-import os
 import threading
 import warnings
 from collections.abc import Callable, Iterator
@@ -36,20 +35,28 @@ from forcectrl.model.cache import (
 )
 from forcectrl.model.lanes import LANES, LANES_C, lanes_kernel, lanes_symbol
 from forcectrl.model.loader import RobotModel
+from forcectrl.model.vcalls import VCALLS_C, vector_calls
 
 __all__ = ["CHUNK", "CompiledRun", "LanesRun", "SimulationError", "VMRun", "compiled_run",
            "has_compiled_run", "lanes_run", "run_structure", "run_structure_digest"]
 
 
-#: flags for the closed-loop libraries, tried in order. The library is a local cache, so it
-#: may use this CPU's instruction set; nothing is contracted to FMA and no division becomes
-#: a product by a reciprocal, so a run in a sweep's lanes (:class:`LanesRun`) and the
-#: single run (:class:`CompiledRun`) give the same numbers bit for bit (with FMA contraction
-#: and -freciprocal-math the two differed by ~1e-11 after 1000 samples, for 2-3% of a run's
+#: the compiler flags of the closed-loop libraries. The library is a local cache, so it may
+#: use this CPU's instruction set; nothing is contracted to FMA and no division becomes a
+#: product by a reciprocal, so a run in a sweep's lanes (:class:`LanesRun`) and the single
+#: run (:class:`CompiledRun`) give the same numbers bit for bit (with FMA contraction and
+#: -freciprocal-math the two differed by ~1e-11 after 1000 samples, for 2-3% of a run's
 #: time). The compiled run differs from CasADi's virtual machine by rounding only.
-_RUN_CFLAGS = (["-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared"],
-               ["-O2", "-ffp-contract=off", "-fPIC", "-shared"])
-
+_NATIVE = ["-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared"]
+_BASELINE = ["-O2", "-ffp-contract=off", "-fPIC", "-shared"]
+#: with glibc's vector libm: sin, cos and tanh four arguments to a call (a single run's
+#: joints, :mod:`forcectrl.model.vcalls`; a sweep's lanes); ``--no-undefined`` makes a libm
+#: without those functions fail the build, which then takes the next flags
+_LIBMVEC = ["-DFC_LIBMVEC", "-Wl,--no-undefined", "-lmvec"]
+#: flags tried in order: this CPU with the vector libm, this CPU, the baseline
+_RUN_CFLAGS = ([*_NATIVE, *_LIBMVEC], _NATIVE, _BASELINE)
+#: the same without the vector libm (the scalar libm's calls, one by one)
+_SCALAR_CFLAGS = (_NATIVE, _BASELINE)
 
 
 class SimulationError(InputError, RuntimeError):
@@ -87,7 +94,7 @@ def _compiled_run(make_step: Callable[[], ca.Function], steps: int, key: str
             tell()
         cg = ca.CodeGenerator("run.c", {"casadi_int": "long long int"})
         cg.add(make_run())
-        cg.generate(str(work) + os.sep)
+        (work / "run.c").write_text(vector_calls(cg.dump()), encoding="utf-8")
         return compile_shared(work / "run.c", work / "run.so", _RUN_CFLAGS)
 
     try:
@@ -155,6 +162,12 @@ class CompiledRun:
         self._sz = [x.value for x in sizes]
         self.ns, self.nprm, self.steps = fn.size1_in(0), fn.size1_in(1), fn.size2_in(1)
         self.nlog = fn.size1_out(1)
+        flavour = getattr(self._dll, "fc_vcalls_libmvec", None)
+        if flavour is not None:
+            flavour.restype = ctypes.c_int
+        self.libmvec = flavour is not None and bool(flavour())
+        """Whether the run calls sin, cos and tanh through glibc's vector libm, four joints
+        to a call (:mod:`forcectrl.model.vcalls`), rather than the scalar libm."""
 
     def __call__(self, s0: np.ndarray, P: np.ndarray, out: np.ndarray | None = None,
                  at: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -187,6 +200,7 @@ _RUN_SOURCES = ("closedloop/sample", "closedloop/controller", "closedloop/dynami
                 "closedloop/runs", "closedloop/settings", "closedloop/stiffness",
                 "closedloop/surface", "closedloop/layout",
                 "model/parameters",  # the adaptation's metric constants (pseudo_inertia)
+                "model/vcalls",  # the rewrite of the run's C (vector libm calls)
                 "symbolic/forcelaw", "symbolic/layout", "symbolic/linalg",
                 "symbolic/orientation")
 _SOURCES_DIGEST: list[str] = []
@@ -198,6 +212,7 @@ def _sources_digest() -> str:
         h = hashlib.sha256()
         for name in _RUN_SOURCES:
             h.update((here / f"{name}.py").read_bytes())
+        h.update(VCALLS_C.encode())  # the C put before the run's functions
         _SOURCES_DIGEST.append(h.hexdigest())
     return _SOURCES_DIGEST[0]
 
@@ -294,16 +309,17 @@ class LanesRun:
 
     Each lane computes the arithmetic of the single run (:class:`CompiledRun`) in the same
     order; sin, cos and tanh go through glibc's vector libm where it links (four lanes a
-    call, within 4 ulp of the scalar libm: a lane then equals its single run to ~1e-13
-    relative), else through the same scalar libm calls, lane by lane (bit for bit:
-    :attr:`exact`). A lane that diverges computes non-finite numbers in its own lane only.
+    call, within 4 ulp of the scalar libm), else through the scalar libm, lane by lane. A
+    lane equals its single run bit for bit where both call the same libm
+    (:attr:`libmvec`, :attr:`CompiledRun.libmvec`), and to ~1e-13 relative where they do
+    not. A lane that diverges computes non-finite numbers in its own lane only.
     """
 
     def __init__(self, lib: Path, ns: int, nprm: int, nlog: int, steps: int,
-                 exact: bool = True) -> None:
-        self.exact = exact
-        """Whether the lanes call the scalar libm, lane by lane (each lane then equals its
-        single run bit for bit), rather than glibc's vector libm (to ~1e-13)."""
+                 libmvec: bool = False) -> None:
+        self.libmvec = libmvec
+        """Whether the lanes call glibc's vector libm (four lanes to a call) rather than
+        the scalar libm, lane by lane."""
         self._dll = ctypes.CDLL(str(lib))
         self._f = self._dll.fc_lanes_run
         dp = ctypes.POINTER(ctypes.c_double)
@@ -412,8 +428,9 @@ def _build_lanes_run(model: RobotModel, sc: Scenario, structure: tuple) -> Lanes
         ok.restype = ctypes.c_int
         sizes = (ctypes.c_longlong * 3)()
         dll.fc_lanes_sizes(sizes)
-        dll.fc_lanes_exact.restype = ctypes.c_int
-        return {"ok": bool(ok()), "sizes": tuple(sizes), "exact": bool(dll.fc_lanes_exact())}
+        dll.fc_lanes_libmvec.restype = ctypes.c_int
+        return {"ok": bool(ok()), "sizes": tuple(sizes),
+                "libmvec": bool(dll.fc_lanes_libmvec())}
 
     key = hashlib.sha256((_key(structure) + _LANES_DIGEST).encode()).hexdigest()
     try:
@@ -424,15 +441,12 @@ def _build_lanes_run(model: RobotModel, sc: Scenario, structure: tuple) -> Lanes
     sizes = (ns, len(run_params(sc)), log_width(model.n, sc.dynamics is not None))
     if not got["ok"] or got["sizes"] != sizes:
         return None
-    return LanesRun(lib, *sizes, CHUNK, exact=got["exact"])
+    return LanesRun(lib, *sizes, CHUNK, libmvec=got["libmvec"])
 
 
-#: flags of a lanes library, tried in order: with glibc's vector libm (sin, cos and tanh of
-#: the four lanes in one call, within 4 ulp of the scalar libm's: a lane then equals its
-#: single run to ~1e-13, not bit for bit), else the single runs' flags (the libm lane by
-#: lane, bit for bit); ``--no-undefined`` makes a libm without those functions fail the build
-_LANES_CFLAGS = ([*_RUN_CFLAGS[0], "-DFC_LIBMVEC", "-Wl,--no-undefined", "-lmvec"],
-                 *_RUN_CFLAGS)
+#: flags of a lanes library, tried in order: the single runs' (:data:`_RUN_CFLAGS`), with
+#: glibc's vector libm first (a lane then equals a single run on it bit for bit)
+_LANES_CFLAGS = _RUN_CFLAGS
 
 #: the code that turns the step into lanes (its kernel's rewriter and helpers, the flags):
 #: in the key

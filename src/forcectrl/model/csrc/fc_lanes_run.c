@@ -31,7 +31,7 @@ FC_LANES_TARGET int fc_lanes_run(const double* s0, const double* P, long long p_
 }
 void fc_lanes_sizes(long long* out) { out[0] = FC_NS; out[1] = FC_NP; out[2] = FC_NLOG; }
 #ifdef FC_LIBMVEC
-int fc_lanes_exact(void) { return 0; }
+int fc_lanes_libmvec(void) { return 1; }
 #else
-int fc_lanes_exact(void) { return 1; }
+int fc_lanes_libmvec(void) { return 0; }
 #endif
