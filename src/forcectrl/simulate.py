@@ -347,9 +347,11 @@ def _simulate(scenario: Scenario | str | Path, engine: str, log_every: int,
     else:  # the overrides join the file before it is validated (they may add a field)
         sc = load_scenario(scenario, overrides)
     sc = resolve_substeps(sc)  # a plane the step cannot follow: more substeps, or refused
-    # said before the run (a run they predict may diverge); gain_warnings remembers the
-    # analysis, so the run's own metrics reuse it
-    before = [w for w in gain_warnings(sc) if w.startswith("the plant's")]
+    # said before the run (a run they predict may diverge), of the plant at the substeps its
+    # integration starts from; gain_warnings remembers the analysis, so the run's own
+    # metrics reuse it (unless the run needs more substeps)
+    start = _integration_start(sc, engine)[0] if engine in ("compiled", "loop") else sc
+    before = [w for w in gain_warnings(start) if w.startswith("the plant's")]
     for w in before:
         warnings.warn(f"{sc.name}: {w}", RunWarning, stacklevel=2)
     r = run_scenario(sc, engine, log_every, progress)

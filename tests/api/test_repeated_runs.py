@@ -37,11 +37,17 @@ def test_the_plant_modes_are_computed_once_per_scenario(monkeypatch):
     real = stiffness._plant_rates
     monkeypatch.setattr(stiffness, "_plant_rates", lambda sc: calls.append(sc) or real(sc))
     monkeypatch.setattr(scenario_mod, "_VALIDATED", {})  # a scenario validated afresh
+    monkeypatch.setattr(stiffness, "_RATES", {})  # and its rates never computed
     sc = load_scenario("paper_adaptive")
     assert plant_modes(sc) is plant_modes(sc) and len(calls) == 1
-    other = sc.with_overrides(stiffness=8000)  # another scenario: its own modes
+    other = sc.with_overrides(stiffness=8000)  # another plane: its own modes
     assert plant_modes(other).contact_omega > plant_modes(sc).contact_omega
     assert len(calls) == 2
+    # other gains (a repeated simulate(), a sweep of a gain): the same plant, its rates
+    # remembered, and the same numbers as computed afresh
+    gains = sc.with_overrides(gamma=2 * sc.gains.gamma, kP=1.1 * sc.gains.kP)
+    assert plant_modes(gains) == plant_modes(sc) and len(calls) == 2
+    assert gains.memo["plant_rates"] == real(gains)
     # the same scenario at other substeps (a run whose substeps are chosen): the rates
     # carried over, the step its own
     finer = stiffness.with_substeps(sc, 2 * sc.substeps)
@@ -126,3 +132,32 @@ def test_info_joints_against_pinocchio(monkeypatch, capsys):
     frame = pd.oMf[pm.getFrameId("tool0")]
     assert np.abs(np.array(tool.p) - frame.translation).max() < 1e-10
     assert np.abs(rpy_matrix(tool.rpy) - frame.rotation).max() < 1e-10
+
+
+def test_a_run_with_other_gains_analyzes_its_gains_once(monkeypatch):
+    """simulate() says the plant's warnings before the run at the substeps its integration
+    starts from, the ones the run's metrics list: one stability analysis per call, not one
+    at the default substeps and another at the chosen ones (issue 39); a loop whose gains
+    did not change is not solved again, and the warnings equal a fresh analysis's."""
+    report = importlib.import_module("forcectrl.analysis.report")
+    loops = importlib.import_module("forcectrl.analysis.loops")
+    calls = []
+    real = report.analyze
+    monkeypatch.setattr(report, "analyze", lambda sc, **kw: calls.append(sc) or real(sc, **kw))
+    gamma = load_scenario("paper_adaptive").gains.gamma
+    simulate("paper_adaptive", duration=3.0, gamma=1.1 * gamma)
+    assert len(calls) == 1
+    r = simulate("paper_adaptive", duration=3.0, gamma=1.2 * gamma)
+    assert len(calls) == 2
+    cached = real(r.scenario, with_kyp=False)  # its unchanged loops remembered
+    for fn in ("position_loop", "contact_loop", "filter_loop", "force_loop_known_stiffness",
+               "orientation_loop", "null_space_loop"):  # solved afresh, as never before
+        plain = getattr(loops, fn).__wrapped__
+        for mod in (loops, report):
+            if hasattr(mod, fn):
+                monkeypatch.setattr(mod, fn, plain)
+    again = real(r.scenario, with_kyp=False)
+    assert [(lp.name, lp.z_poles, lp.poles) for lp in again.loops] == [
+        (lp.name, lp.z_poles, lp.poles) for lp in cached.loops]
+    assert cached.warnings == again.warnings
+    assert r.metrics["warnings"][:len(again.warnings)] == again.warnings

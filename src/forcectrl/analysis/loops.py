@@ -13,6 +13,7 @@ True"""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -114,6 +115,22 @@ def largest_stable_Ts(step_map: Any, hi: float = 10.0) -> float:
     return math.inf
 
 
+def _remembered(fn):
+    """``fn`` (a loop of scalar gains) remembered for its arguments: a repeated simulate()
+    or a sweep changes a gain or two, and the other loops are the same (a call with an
+    argument that cannot be a key, an array, is not remembered)."""
+    cached = functools.lru_cache(maxsize=4096)(fn)
+
+    @functools.wraps(fn)
+    def call(*args: Any, **kwargs: Any) -> LoopPoles:
+        try:
+            return cached(*args, **kwargs)
+        except TypeError:  # unhashable
+            return fn(*args, **kwargs)
+
+    return call
+
+
 def _loop(name: str, A: np.ndarray, step_map: Any, Ts: float) -> LoopPoles:
     poly = tuple(float(c) for c in np.real(np.poly(A)))
     poles = tuple(complex(v) for v in np.linalg.eigvals(A))
@@ -129,6 +146,7 @@ def position_step_map(kP: float, kD: float, Ts: float) -> np.ndarray:
     return np.array([[1 - kP * T * T / 2, T - kD * T * T / 2], [-kP * T, 1 - kD * T]])
 
 
+@_remembered
 def position_loop(kP: float, kD: float, Ts: float) -> LoopPoles:
     """Position error dynamics (17)-(18), s^2 + kD s + kP, and its sampled loop.
 
@@ -140,6 +158,7 @@ def position_loop(kP: float, kD: float, Ts: float) -> LoopPoles:
     return _loop("position, eqs. (17)-(18)", A, lambda T: position_step_map(kP, kD, T), Ts)
 
 
+@_remembered
 def orientation_loop(kP_o: float, kD_o: float, Ts: float) -> LoopPoles:
     """Orientation error dynamics of the full-pose task, linearized: s^2 + kD_o s + kP_o / 2.
 
@@ -154,6 +173,7 @@ def orientation_loop(kP_o: float, kD_o: float, Ts: float) -> LoopPoles:
                  lambda T: position_step_map(kP_o / 2, kD_o, T), Ts)
 
 
+@_remembered
 def null_space_loop(kN: float, Ts: float, kq: float = 0.0) -> LoopPoles:
     """Joint motion in the null space of a redundant arm, ``qdd = -kN qd + kq (q_post - q)``
     projected on it (``controller.posture``): ``s^2 + kN s + kq``, the shipped default
@@ -201,6 +221,7 @@ def contact_step_map(kP: float, kD: float, lambda1: float, lambda2: float, kg: f
     return M
 
 
+@_remembered
 def contact_loop(kP: float, kD: float, lambda1: float, lambda2: float, kg: float, Ts: float,
                  name: str) -> LoopPoles:
     """The loop along the normal in contact (:func:`contact_step_map`).
@@ -217,6 +238,7 @@ def contact_loop(kP: float, kD: float, lambda1: float, lambda2: float, kg: float
     return _loop(name, A, lambda T: contact_step_map(kP, kD, lambda1, lambda2, kg, T), Ts)
 
 
+@_remembered
 def force_loop_known_stiffness(kP: float, kD: float, lambda1: float, lambda2: float,
                                ratio: float, Ts: float, name: str | None = None) -> LoopPoles:
     """Force loop of the known-stiffness law with k_hat != k, in contact.
@@ -230,6 +252,7 @@ def force_loop_known_stiffness(kP: float, kD: float, lambda1: float, lambda2: fl
                         name or f"contact, known stiffness, k/k_hat = {ratio:.4g}")
 
 
+@_remembered
 def filter_loop(lambda3: float, Ts: float) -> LoopPoles:
     """The phibar filter (25), s + lambda3, by forward Euler: z = 1 - Ts lambda3."""
     A = np.array([[-lambda3]])
@@ -248,6 +271,7 @@ def _slotine_li_rates(sc: Scenario) -> list[float]:
                                                                   float(lam[-1])]
 
 
+@_remembered
 def slotine_li_loop(lam: float, kd: float, Ts: float) -> LoopPoles:
     """Slotine and Li's position loop with the exact model, ``(s + lambda)(s + kd)``.
 

@@ -140,7 +140,7 @@ def plant_modes(sc: Scenario) -> PlantModes:
 def _plant_modes(sc: Scenario) -> PlantModes:
     rates = sc.memo.get("plant_rates")
     if rates is None:
-        rates = sc.memo["plant_rates"] = _plant_rates(sc)
+        rates = sc.memo["plant_rates"] = _remembered_rates(sc)
     rate, joint, omega, residual, slide, stop, stop_joint = rates
     step = sc.Ts / sc.substeps
     integrator = (sc.integrator if sc.integrator != "auto" else
@@ -156,6 +156,29 @@ def with_substeps(sc: Scenario, substeps: int) -> Scenario:
     if "plant_rates" in sc.memo:
         out.memo["plant_rates"] = sc.memo["plant_rates"]
     return out
+
+
+#: the rates of :func:`_plant_rates` by what they depend on (a repeated simulate() with
+#: other gains, a sweep of the gains: computed once), with the models they were found for
+_RATES: dict[tuple, tuple] = {}
+
+
+def _remembered_rates(sc: Scenario) -> tuple:
+    """:func:`_plant_rates`, remembered for the models (by identity: a regenerated model is
+    another object), the start, the plant, the plane, the force's peak and the stops."""
+    key = (id(sc.arm), id(sc.model), sc.q0, sc.plant, sc.environment, sc.force.peak,
+           sc.joint_stops)
+    try:
+        found = _RATES.get(key)
+    except TypeError:  # a field that cannot be a key: computed each time
+        return _plant_rates(sc)
+    if found is not None and found[0] is sc.arm and found[1] is sc.model:
+        return found[2]
+    rates = _plant_rates(sc)
+    if len(_RATES) >= 1024:
+        _RATES.clear()
+    _RATES[key] = (sc.arm, sc.model, rates)
+    return rates
 
 
 def _plant_rates(sc: Scenario) -> tuple:

@@ -125,8 +125,19 @@ def cache_limit() -> int:
 
 
 def compiler() -> str | None:
-    """The C compiler: ``$CC`` (default ``cc``), else ``gcc``; None if there is none."""
-    return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+    """The C compiler: ``$CC`` (default ``cc``), else ``gcc``; None if there is none.
+
+    Looked up on ``PATH`` once per value of ``$CC`` and ``$PATH`` (every run and model
+    lookup asks), as long as the file found is still there."""
+    key = (os.environ.get("CC", "cc"), os.environ.get("PATH"))
+    found = _COMPILERS.get(key)
+    if found is None or (found[0] is not None and not os.path.isfile(found[0])):
+        found = _COMPILERS[key] = (shutil.which(key[0]) or shutil.which("gcc"),)
+    return found[0]
+
+
+#: the compiler found per ($CC, $PATH) (:func:`compiler`)
+_COMPILERS: dict[tuple, tuple[str | None]] = {}
 
 
 def compile_shared(source: Path, target: Path, flag_sets: Sequence[Sequence[str]]) -> Path:

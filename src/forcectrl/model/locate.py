@@ -66,8 +66,13 @@ def shipped_root() -> Path | None:
     installed wheel; in a source checkout a link to the checkout's top-level ``generated/``,
     their source (written only by ``modelgen``). None when the package has none.
     """
-    root = importlib.resources.files("forcectrl").joinpath("generated")
-    return Path(str(root)).resolve() if root.is_dir() else None
+    if not _SHIPPED:  # where the package is does not change in a process
+        root = importlib.resources.files("forcectrl").joinpath("generated")
+        _SHIPPED.append(Path(str(root)).resolve() if root.is_dir() else None)
+    return _SHIPPED[0]
+
+
+_SHIPPED: list[Path | None] = []
 
 
 def _runtime_dir() -> Path:
