@@ -13,10 +13,11 @@ For the paper's setting, the same closed loop on Pinocchio + NumPy
 ``forcectrl.simulate()``, and where the time of such a call goes (cProfile on the thread's
 CPU clock).
 
-Then the cost of the world that pushes back (issue 28), per sample of the compiled run
-against the plain loop in the same process: friction at the contact, the force loop on the
-normal, and the normal estimator on a tilted plane with friction; and the operations of one
-controller step (the exported C's) per force-axes mode.
+Then the single run's joints on glibc's vector libm against the scalar libm (issue 39,
+:func:`vector_call_costs`), and the cost of the world that pushes back (issue 28), per
+sample of the compiled run against the plain loop in the same process: friction at the
+contact, the force loop on the normal, and the normal estimator on a tilted plane with
+friction; and the operations of one controller step (the exported C's) per force-axes mode.
 
 Last, the controller step with adapted dynamics (``controller.dynamics``, issue 35) against
 the fixed-model step, both compiled to C and timed in a C loop on the thread's CPU clock,
@@ -45,6 +46,8 @@ def main() -> None:
     names = sys.argv[1:] or ["paper_adaptive", "puma560_adaptive", "panda_adaptive"]
     for name in names:
         bench(name)
+    for name in [*dict.fromkeys([*names, "ur5_adaptive"])]:
+        vector_call_costs(name)
     for name in names:
         contact_costs(name)
     for name in [*dict.fromkeys([*names, "ur5_adaptive"])]:
@@ -164,6 +167,46 @@ VARIANTS = {
         "environment.normal": [0.0, -float(np.sin(_TILT)), float(np.cos(_TILT))],
         "controller.force_axes": "estimated", "controller.normal0": [0, 0, 1]},
 }
+
+
+def vector_call_costs(name: str) -> None:
+    """CPU per sample of a compiled run whose joints' sin, cos and tanh go four to a call
+    of glibc's vector libm (the default where it links, :mod:`forcectrl.model.vcalls`)
+    against the same run built on the scalar libm, alternated in one process, best of 15
+    chunks each; and the largest difference of their logs over a chunk, relative to each
+    signal's scale."""
+    from forcectrl.closedloop import runs as R
+    from forcectrl.closedloop.sample import closed_loop_step
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        chosen = simulate(name).metrics["integration"]["substeps"]
+    sc = dataclasses.replace(resolve_substeps(load_scenario(name)), substeps=chosen)
+    model = load_model(sc.robot)
+    key = R._key(R.run_structure(model, sc))
+    vector = R.compiled_run(model, sc)
+    flags = R._RUN_CFLAGS
+    try:
+        R._RUN_CFLAGS = R._SCALAR_CFLAGS  # the same run on the scalar libm, its own entry
+        scalar = R._compiled_run(lambda: closed_loop_step(model, sc), CHUNK,
+                                 "scalar" + key[:14])
+    finally:
+        R._RUN_CFLAGS = flags
+    s0, prm = initial_closed_loop_state(sc), np.array(run_params(sc))
+    P = np.asfortranarray(np.repeat(prm[:, None], CHUNK, axis=1))
+    best = {"vector": np.inf, "scalar": np.inf}
+    for _ in range(15):
+        for label, run in (("vector", vector), ("scalar", scalar)):
+            best[label] = min(best[label], _cpu(lambda run=run: run(s0, P)))
+    La, Lb = vector(s0, P)[1], scalar(s0, P)[1]
+    scale = np.maximum(np.abs(Lb).max(axis=0), 1e-300)
+    diff = float((np.abs(La - Lb).max(axis=0) / scale).max())
+    print(f"{name}: sin, cos, tanh four joints to a libmvec call "
+          f"(built so: {getattr(vector, 'libmvec', False)}): "
+          f"{best['vector'] / CHUNK * 1e9:.0f} ns CPU per sample against "
+          f"{best['scalar'] / CHUNK * 1e9:.0f} on the scalar libm "
+          f"({1 - best['vector'] / best['scalar']:.0%} less); logs within {diff:.1e} of each "
+          f"signal's scale after {CHUNK} samples")
 
 
 def contact_costs(name: str) -> None:

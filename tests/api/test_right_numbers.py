@@ -747,13 +747,14 @@ def test_modelgen_speaks_of_the_chain_only(tmp_path, capsys):
 @pytest.mark.slow
 def test_the_stick_slip_warning_says_how_far_to_trust_the_run():
     """mu = 10 over a 1e-6 m/s slip: ROS2 gave 13.00-13.33 N at 4-256 substeps against
-    CVODES's 13.62 N; the warning says to trust the force to about 5 % and how to check."""
+    CVODES's 13.62 N, and a largest force error 5.1 % off CVODES's (with libmvec's
+    rounding); the warning says to trust the force to about 6 % and how to check."""
     from forcectrl.closedloop.stiffness import STICK_SLIP_ERROR, plant_warnings
 
     sc = load_scenario("paper_adaptive", {"environment.friction": {
         "coefficient": 10, "slip_velocity": 1e-6}})
     (w,) = [w for w in plant_warnings(sc) if "sticks" in w]
-    assert "about 5 % (or 1 % of the peak force" in w and "engine='reference'" in w
+    assert "about 6 % (or 1 % of the peak force" in w and "engine='reference'" in w
     with warnings.catch_warnings():  # the bound holds against CVODES, measured here
         warnings.simplefilter("ignore")
         ros2 = simulate(sc, **{"controller.force_axes": "all"}).metrics
