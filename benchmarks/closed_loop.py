@@ -174,7 +174,7 @@ def vector_call_costs(name: str) -> None:
     of glibc's vector libm (the default where it links, :mod:`forcectrl.model.vcalls`)
     against the same run built on the scalar libm, alternated in one process, best of 15
     chunks each; and the largest difference of their logs over a chunk, relative to each
-    signal's scale."""
+    signal's scale (at least 1e-6: a signal at rest, 1e-17 N m, differs by its rounding)."""
     from forcectrl.closedloop import runs as R
     from forcectrl.closedloop.sample import closed_loop_step
 
@@ -199,14 +199,14 @@ def vector_call_costs(name: str) -> None:
         for label, run in (("vector", vector), ("scalar", scalar)):
             best[label] = min(best[label], _cpu(lambda run=run: run(s0, P)))
     La, Lb = vector(s0, P)[1], scalar(s0, P)[1]
-    scale = np.maximum(np.abs(Lb).max(axis=0), 1e-300)
+    scale = np.maximum(np.abs(Lb).max(axis=0), 1e-6)  # a signal at rest: its rounding
     diff = float((np.abs(La - Lb).max(axis=0) / scale).max())
     print(f"{name}: sin, cos, tanh four joints to a libmvec call "
           f"(built so: {getattr(vector, 'libmvec', False)}): "
           f"{best['vector'] / CHUNK * 1e9:.0f} ns CPU per sample against "
           f"{best['scalar'] / CHUNK * 1e9:.0f} on the scalar libm "
           f"({1 - best['vector'] / best['scalar']:.0%} less); logs within {diff:.1e} of each "
-          f"signal's scale after {CHUNK} samples")
+          f"signal's scale (>= 1e-6) after {CHUNK} samples")
 
 
 def contact_costs(name: str) -> None:
