@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from forcectrl.closedloop.runs import _RUN_CFLAGS, _SCALAR_CFLAGS
+from forcectrl.closedloop.runs import _NATIVE, _RUN_CFLAGS, _SCALAR_CFLAGS
 from forcectrl.model.cache import compile_shared
 from forcectrl.model.vcalls import vector_calls
 
@@ -20,16 +20,17 @@ N_IN, N_OUT = 7, 5
 
 
 def _graph(seed: int) -> ca.Function:
-    """A random SX graph of arithmetic and sin, cos and tanh on several levels (the calls of
-    a level independent, later ones on earlier results), outputs on every level."""
+    """A random SX graph of arithmetic, CasADi's helpers (fmax, fmin, sq) and sin, cos and
+    tanh on several levels (the calls of a level independent, later ones on earlier
+    results), outputs on every level."""
     rng = np.random.default_rng(seed)
     x = ca.SX.sym("x", N_IN)
     pool = [x[i] for i in range(N_IN)]
     for _ in range(120):
         a, b = (pool[i] for i in rng.integers(0, len(pool), 2))
-        kind = rng.integers(0, 6)
+        kind = rng.integers(0, 9)
         new = (ca.sin(a + b), ca.cos(a * 0.5), ca.tanh(a - b), a * b, a + 0.3 * b,
-               a / (1.5 + b * b))[kind]
+               a / (1.5 + b * b), ca.fmax(a, b), ca.fmin(a, 0.5 * b), a ** 2)[kind]
         pool.append(new)
     outs = [pool[i] for i in rng.integers(N_IN, len(pool), N_OUT)]
     return ca.Function("g", [x], [ca.vertcat(*outs)], {"cse": True})
@@ -60,14 +61,15 @@ def _call(lib: ctypes.CDLL, x: np.ndarray) -> np.ndarray:
 def test_the_rewritten_body_computes_casadis_function(tmp_path, seed):
     """At random inputs, the vector-call build equals CasADi's own evaluation to a few ulp
     of the values (libmvec is within 4 ulp of the libm), and the build without the vector
-    libm compiles CasADi's body: the same numbers as the unrewritten source, bit for bit."""
+    libm compiles CasADi's body: the same numbers as the unrewritten source, bit for bit,
+    with CasADi's helpers inlined (-fno-semantic-interposition) or called."""
     fn = _graph(seed)
-    (tmp_path / "v").mkdir()
-    (tmp_path / "s").mkdir()
-    (tmp_path / "o").mkdir()
+    for sub in "vsoc":
+        (tmp_path / sub).mkdir()
     vec = _build(fn, _RUN_CFLAGS, tmp_path / "v")
     scalar = _build(fn, _SCALAR_CFLAGS, tmp_path / "s")
     plain = _build(fn, _SCALAR_CFLAGS, tmp_path / "o", rewrite=False)
+    called = _build(fn, [_NATIVE], tmp_path / "c", rewrite=False)
     assert scalar.fc_vcalls_libmvec() == 0
     assert (tmp_path / "v" / "g.c").read_text().count("y=_ZGVdN4v_") >= 5  # calls batched
     rng = np.random.default_rng(100 + seed)
@@ -77,6 +79,7 @@ def test_the_rewritten_body_computes_casadis_function(tmp_path, seed):
         got = _call(vec, x)
         assert np.allclose(got, want, rtol=1e-12, atol=1e-13), (got - want)
         assert np.array_equal(_call(scalar, x), _call(plain, x))
+        assert np.array_equal(_call(plain, x), _call(called, x))
 
 
 def test_the_vector_build_calls_libmvec_where_it_links(tmp_path):

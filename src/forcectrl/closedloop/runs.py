@@ -49,14 +49,19 @@ __all__ = ["CHUNK", "CompiledRun", "LanesRun", "SimulationError", "VMRun", "comp
 #: time). The compiled run differs from CasADi's virtual machine by rounding only.
 _NATIVE = ["-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared"]
 _BASELINE = ["-O2", "-ffp-contract=off", "-fPIC", "-shared"]
+#: lets the compiler inline CasADi's helpers (``casadi_sq``, ``casadi_fmax``...: global
+#: functions of a shared library, otherwise each a call through the PLT, 332 call sites in
+#: the paper's run): 11-18 % off a sample, the same numbers bit for bit
+_INLINE = ["-fno-semantic-interposition"]
 #: with glibc's vector libm: sin, cos and tanh four arguments to a call (a single run's
 #: joints, :mod:`forcectrl.model.vcalls`; a sweep's lanes); ``--no-undefined`` makes a libm
 #: without those functions fail the build, which then takes the next flags
 _LIBMVEC = ["-DFC_LIBMVEC", "-Wl,--no-undefined", "-lmvec"]
-#: flags tried in order: this CPU with the vector libm, this CPU, the baseline
-_RUN_CFLAGS = ([*_NATIVE, *_LIBMVEC], _NATIVE, _BASELINE)
+#: flags tried in order: this CPU with the vector libm, this CPU, the baseline (the helpers
+#: inlined where the compiler takes the flag)
+_RUN_CFLAGS = ([*_NATIVE, *_INLINE, *_LIBMVEC], [*_NATIVE, *_INLINE], _NATIVE, _BASELINE)
 #: the same without the vector libm (the scalar libm's calls, one by one)
-_SCALAR_CFLAGS = (_NATIVE, _BASELINE)
+_SCALAR_CFLAGS = ([*_NATIVE, *_INLINE], _NATIVE, _BASELINE)
 
 
 class SimulationError(InputError, RuntimeError):
