@@ -106,3 +106,30 @@ def test_a_body_it_does_not_know_stays_casadis():
     out = vector_calls(body)
     assert "#if FC_VCALLS" not in out and out.endswith(body)
     assert "fc_vcalls_libmvec" in out
+
+
+def test_the_inline_fmax_and_fmin_give_the_libms_bits(tmp_path):
+    """fmax and fmin inline (model/csrc/fc_minmax.c, before every run's C) return what
+    the libm's return, bit for bit, on signed zeros, infinities, NaN, subnormals and random
+    numbers: a run's numbers do not change (its ``(fmax)`` is the libm's function)."""
+    import platform
+
+    from forcectrl.model.vcalls import inline_minmax
+
+    if platform.libc_ver()[0] != "glibc":  # another libm may give either zero for fmax(0, -0)
+        pytest.skip("the inline fmax and fmin follow glibc's")
+    src = tmp_path / "mm.c"
+    src.write_text(inline_minmax(
+        "#include <string.h>\n"
+        "static int same(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }\n"
+        "int check(const double* x, int n) {\n  int bad = 0;\n"
+        "  for (int i = 0; i < n; ++i) for (int j = 0; j < n; ++j)\n"
+        "    bad += !same(fmax(x[i], x[j]), (fmax)(x[i], x[j]))"
+        " + !same(fmin(x[i], x[j]), (fmin)(x[i], x[j]));\n  return bad;\n}\n"))
+    lib = ctypes.CDLL(str(compile_shared(src, tmp_path / "mm.so", _RUN_CFLAGS)))
+    rng = np.random.default_rng(7)
+    xs = np.concatenate([[0.0, -0.0, 1.0, -1.0, np.inf, -np.inf, np.nan, 5e-324, -5e-324],
+                         rng.normal(size=40), rng.normal(size=10) * 1e300])
+    xs = np.ascontiguousarray(xs)
+    dp = ctypes.POINTER(ctypes.c_double)
+    assert lib.check(xs.ctypes.data_as(dp), len(xs)) == 0

@@ -35,7 +35,7 @@ from forcectrl.model.cache import (
 )
 from forcectrl.model.lanes import LANES, LANES_C, lanes_kernel, lanes_symbol
 from forcectrl.model.loader import RobotModel
-from forcectrl.model.vcalls import VCALLS_C, vector_calls
+from forcectrl.model.vcalls import MINMAX_C, VCALLS_C, inline_minmax, vector_calls
 
 __all__ = ["CHUNK", "CompiledRun", "LanesRun", "SimulationError", "VMRun", "compiled_run",
            "has_compiled_run", "lanes_run", "run_structure", "run_structure_digest"]
@@ -99,7 +99,7 @@ def _compiled_run(make_step: Callable[[], ca.Function], steps: int, key: str
             tell()
         cg = ca.CodeGenerator("run.c", {"casadi_int": "long long int"})
         cg.add(make_run())
-        (work / "run.c").write_text(vector_calls(cg.dump()), encoding="utf-8")
+        (work / "run.c").write_text(inline_minmax(vector_calls(cg.dump())), encoding="utf-8")
         return compile_shared(work / "run.c", work / "run.so", _RUN_CFLAGS)
 
     try:
@@ -217,7 +217,7 @@ def _sources_digest() -> str:
         h = hashlib.sha256()
         for name in _RUN_SOURCES:
             h.update((here / f"{name}.py").read_bytes())
-        h.update(VCALLS_C.encode())  # the C put before the run's functions
+        h.update((VCALLS_C + MINMAX_C).encode())  # the C put before the run's functions
         _SOURCES_DIGEST.append(h.hexdigest())
     return _SOURCES_DIGEST[0]
 
@@ -419,11 +419,11 @@ def _build_lanes_run(model: RobotModel, sc: Scenario, structure: tuple) -> Lanes
         kernel = lanes_kernel(text, "closed_loop_step")
         if kernel is None:
             raise CompileError("the closed-loop step has a statement the lanes do not take")
-        (work / "lanes.c").write_text(
+        (work / "lanes.c").write_text(inline_minmax(
             text + LANES_C + kernel
             + f"#define FC_NS {fn.size1_in(0)}\n#define FC_NP {fn.size1_in(1)}\n"
             f"#define FC_NLOG {fn.size1_out(1)}\n"
-            f"#define FC_LANES_STEP {lanes_symbol('closed_loop_step')}\n" + _LANES_RUN_C,
+            f"#define FC_LANES_STEP {lanes_symbol('closed_loop_step')}\n" + _LANES_RUN_C),
             encoding="utf-8")
         return compile_shared(work / "lanes.c", work / "lanes.so", _LANES_CFLAGS)
 
@@ -456,6 +456,6 @@ _LANES_CFLAGS = _RUN_CFLAGS
 #: the code that turns the step into lanes (its kernel's rewriter and helpers, the flags):
 #: in the key
 _LANES_DIGEST = hashlib.sha256(
-    LANES_C.encode() + _LANES_RUN_C.encode()
+    LANES_C.encode() + _LANES_RUN_C.encode() + MINMAX_C.encode()
     + (Path(__file__).resolve().parents[1] / "model" / "lanes.py").read_bytes()
     + json.dumps(_LANES_CFLAGS).encode()).hexdigest()

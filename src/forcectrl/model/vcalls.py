@@ -45,7 +45,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["VCALLS_C", "VECTOR_FUNCTIONS", "vector_calls"]
+__all__ = ["MINMAX_C", "VCALLS_C", "VECTOR_FUNCTIONS", "inline_minmax", "vector_calls"]
 
 #: the functions called four arguments at a time (libmvec's AVX2 variants, ``_ZGVdN4v_``):
 #: the ones a sweep's lanes call through libmvec too
@@ -54,6 +54,10 @@ VECTOR_FUNCTIONS = ("sin", "cos", "tanh")
 #: the C put before the generated functions: the vector type, libmvec's declarations and
 #: ``FC_VCALLS`` (whether the build takes the vector form)
 VCALLS_C = (Path(__file__).resolve().parent / "csrc" / "fc_vcalls.c").read_text(encoding="utf-8")
+
+#: fmax and fmin inline, the libm's results (``csrc/fc_minmax.c``): put before a source by
+#: :func:`inline_minmax`
+MINMAX_C = (Path(__file__).resolve().parent / "csrc" / "fc_minmax.c").read_text(encoding="utf-8")
 
 _HEAD = re.compile(r"static int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
                    r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n")
@@ -176,3 +180,10 @@ def vector_calls(source: str) -> str:
     text = "".join([*pieces, source[at:]])
     cut = first.start() if first else len(text)
     return text[:cut] + VCALLS_C + text[cut:]
+
+
+def inline_minmax(source: str) -> str:
+    """``source`` with :data:`MINMAX_C` before it: its ``fmax`` and ``fmin`` (CasADi's
+    ``casadi_fmax``, a lanes kernel's per-lane ones) computed inline, with glibc's results,
+    rather than called through the PLT."""
+    return MINMAX_C + source
