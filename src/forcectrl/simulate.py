@@ -398,18 +398,24 @@ def _run_compiled(model: RobotModel, sc: Scenario, logs: np.ndarray, log_every: 
     P[:] = prm[:, None]
     noise = plant_noise(sc)
     s, done, error = initial_closed_loop_state(sc), 0, 0.0
+    buffers = run.buffers()  # one chunk's memory, reused by the next (a call reads s first)
     while done < steps:
         if noise is not None:
             P[-3:] = noise(CHUNK).T
-        S, L = run(s, P)
+        S, L = run(s, P, buffers=buffers)
         take = min(CHUNK, steps - done)
-        _check_run(model, sc, np.asfortranarray(L[:take]), done)
-        error += float(np.sum(L[:take, -1]))
-        first = -done % log_every  # the first sample of this chunk that is kept
-        rows = L[first:take:log_every]
-        at = -(-done // log_every)
-        logs[at:at + rows.shape[0]] = rows
-        s, done = S[take - 1], done + take
+        if log_every == 1:  # every sample kept: checked where it lands, signals contiguous
+            kept = logs[done:done + take]
+            kept[:] = L[:take]
+        else:
+            kept = np.asfortranarray(L[:take])
+            first = -done % log_every  # the first sample of this chunk that is kept
+            rows = L[first:take:log_every]
+            at = -(-done // log_every)
+            logs[at:at + rows.shape[0]] = rows
+        _check_run(model, sc, kept, done)
+        error += float(np.sum(kept[:, -1]))
+        s, done = S[take - 1].copy(), done + take
         if progress is not None:
             progress(done, steps)
     return error

@@ -161,3 +161,31 @@ def test_a_run_with_other_gains_analyzes_its_gains_once(monkeypatch):
         (lp.name, lp.z_poles, lp.poles) for lp in cached.loops]
     assert cached.warnings == again.warnings
     assert r.metrics["warnings"][:len(again.warnings)] == again.warnings
+
+
+def test_a_runs_chunks_reuse_their_memory_with_the_same_numbers():
+    """A compiled run's chunks write into one set of buffers (issue 39: fresh work, state
+    and log memory every chunk was 1.2 MB of new pages each time for the paper's arm): the
+    chunk after the first reads its start from the buffers it then overwrites, and gives
+    the numbers of fresh memory, bit for bit; buffers of another shape are refused."""
+    import pytest
+
+    from forcectrl.closedloop.runs import CHUNK, compiled_run
+    from forcectrl.closedloop.sample import initial_closed_loop_state, run_params
+    from forcectrl.closedloop.stiffness import resolve_substeps
+
+    sc = resolve_substeps(load_scenario("paper_adaptive"))
+    run = compiled_run(sc.model, sc)
+    if not hasattr(run, "_f"):
+        pytest.skip("no C compiler: the run is CasADi's virtual machine")
+    P = np.asfortranarray(np.repeat(np.array(run_params(sc))[:, None], CHUNK, axis=1))
+    s0 = initial_closed_loop_state(sc)
+    S1, L1 = run(s0, P)
+    S2, L2 = run(S1[-1], P)
+    buffers = run.buffers()
+    A, LA = run(s0, P, buffers=buffers)
+    assert np.array_equal(A, S1) and np.array_equal(LA, L1)
+    B, LB = run(A[-1], P, buffers=buffers)  # s0 a row of the memory being written
+    assert np.array_equal(B, S2) and np.array_equal(LB, L2)
+    with pytest.raises(ValueError, match="buffers"):
+        run(s0, P, buffers=(buffers[0][:-1], buffers[1], buffers[2]))

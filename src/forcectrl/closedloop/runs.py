@@ -135,8 +135,12 @@ class VMRun:
         self.fn = fn
         """The run as a CasADi Function."""
 
+    def buffers(self) -> None:
+        """No memory to reuse (the virtual machine allocates its own)."""
+        return None
+
     def __call__(self, s0: np.ndarray, P: np.ndarray, out: np.ndarray | None = None,
-                 at: int = 0) -> tuple[np.ndarray, np.ndarray]:
+                 at: int = 0, buffers: None = None) -> tuple[np.ndarray, np.ndarray]:
         """Final-state history (steps x ns) and log (steps x nlog) from s0 and the
         per-sample parameter columns P (np x steps)."""
         s, log = self.fn(s0, P)
@@ -174,23 +178,36 @@ class CompiledRun:
         """Whether the run calls sin, cos and tanh through glibc's vector libm, four joints
         to a call (:mod:`forcectrl.model.vcalls`), rather than the scalar libm."""
 
+    def buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Memory for one call's state history, log and work (``buffers=`` of a call): a
+        run of many chunks reuses it instead of touching fresh pages every chunk (the work
+        alone is ~0.8 MB for the paper's arm)."""
+        return (np.empty((self.steps, self.ns)), np.empty((self.steps, self.nlog)),
+                np.empty(max(self._sz[3], 1)))
+
     def __call__(self, s0: np.ndarray, P: np.ndarray, out: np.ndarray | None = None,
-                 at: int = 0) -> tuple[np.ndarray, np.ndarray]:
+                 at: int = 0, buffers: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """Final-state history (steps x ns) and log (steps x nlog) from s0 and the
-        per-sample parameter columns P (np x steps)."""
-        s0 = np.ascontiguousarray(s0, dtype=float).ravel()
+        per-sample parameter columns P (np x steps); with ``buffers`` (from
+        :meth:`buffers`, not shared between threads) written into them, and s0 read before
+        anything is written."""
+        s0 = np.array(s0, dtype=float).ravel()  # a copy: s0 may be a row of the buffers
         P = np.asfortranarray(P, dtype=float)
         if s0.size != self.ns or P.shape != (self.nprm, self.steps):
             raise ValueError(f"expected s0 of {self.ns} and params {self.nprm} x {self.steps}, "
                              f"got {s0.size} and {P.shape}")
-        S = np.empty((self.steps, self.ns))  # column-major ns x steps
-        L = np.empty((self.steps, self.nlog))
+        S, L, w = buffers if buffers is not None else self.buffers()
+        if not all(isinstance(b, np.ndarray) and b.dtype == float and b.flags.c_contiguous
+                   and b.shape == want for b, want in zip(
+                       (S, L, w), ((self.steps, self.ns), (self.steps, self.nlog),
+                                   (max(self._sz[3], 1),)), strict=True)):
+            raise ValueError("buffers must be the arrays CompiledRun.buffers() makes")
         dp = ctypes.POINTER(ctypes.c_double)
-        sz_arg, sz_res, sz_iw, sz_w = self._sz
+        sz_arg, sz_res, sz_iw = self._sz[:3]
         arg = (dp * max(sz_arg, 2))(s0.ctypes.data_as(dp), P.ctypes.data_as(dp))
         res = (dp * max(sz_res, 2))(S.ctypes.data_as(dp), L.ctypes.data_as(dp))
         iw = (ctypes.c_longlong * max(sz_iw, 1))()
-        w = np.empty(max(sz_w, 1))
         if self._f(arg, res, iw, w.ctypes.data_as(dp), 0) != 0:
             raise SimulationError("the compiled run reported an evaluation error")
         return S, L
