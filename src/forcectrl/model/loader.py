@@ -99,12 +99,11 @@ __all__ = [
     "shipped_root",
 ]
 
-#: a model library's flags, tried in order. ``-fno-semantic-interposition`` lets the
-#: compiler inline the generated helpers (``casadi_sq``, ``casadi_fmax``: global functions
-#: of a shared library, otherwise each a call through the PLT, 597 of them in the Panda's
-#: library); the numbers are the same bit for bit (ISO C99: nothing contracted to FMA)
-_CFLAGS = (["-O2", "-fPIC", "-shared", "-std=c99", "-fno-semantic-interposition"],
-           ["-O2", "-fPIC", "-shared", "-std=c99"])
+#: a model library's flags. Not ``-fno-semantic-interposition``, which inlines the generated
+#: helpers (``casadi_sq`` ...) as the closed-loop runs do (:mod:`forcectrl.closedloop.runs`):
+#: measured on the Panda's library, its batch B took 217 ns a sample with it and 135
+#: without, rnea and J the same or slower
+_CFLAGS = (["-O2", "-fPIC", "-shared", "-std=c99"],)
 #: the code that writes a model library's lanes kernels (:mod:`forcectrl.model.lanes`): in its key
 _LANES_DIGEST = hashlib.sha256((_PKG / "model" / "lanes.py").read_bytes()).hexdigest()
 
