@@ -339,29 +339,38 @@ def reference(sc, api: float) -> None:
     print(f"  Pinocchio + NumPy reference loop at {sc.substeps} RK4 substep(s): {t_ref:.2f} s "
           f"CPU (forces agree to {df:.1e} N); repeated simulate() is x{t_ref / api:.0f} "
           f"faster (target x500)")
-    if sc.substeps != 4:  # the loop as issue 39 measured it: the old default of 4 substeps
-        t0 = time.clock_gettime(time.CLOCK_THREAD_CPUTIME_ID)
-        ReferenceLoop(dataclasses.replace(resolve_substeps(sc), substeps=4)).run()
-        t4 = time.clock_gettime(time.CLOCK_THREAD_CPUTIME_ID) - t0
-        print(f"  the same loop at 4 RK4 substeps (the issue's baseline): {t4:.2f} s CPU; "
-              f"repeated simulate() is x{t4 / api:.0f} faster")
-    else:
-        t4 = t_ref
+    # the loop as issue 39 measured it (the old default of 4 substeps), interleaved three
+    # times with ten repeated simulate() calls and a 200-run sweep: the shared machine's
+    # speed drifts by tens of percent over a minute, so each figure is the best of its own
+    # samples, taken at the same times as the others'
     from forcectrl.sweeps import sweep
 
+    loop4 = ReferenceLoop(dataclasses.replace(resolve_substeps(sc), substeps=4))
     vary = {"stiffness": np.linspace(2500, 20000, 200).tolist()}
-    sweep(sc, {"stiffness": vary["stiffness"][:8]}, progress=False)  # build the lanes run
-    walls = []
-    for _ in range(3):  # best of three: the shared machine is noisy
+    sweep(sc, {"stiffness": vary["stiffness"][:8]}, progress=False)
+    sweep(sc, vary, progress=False)  # builds the lanes run, once per cache
+    t4s, apis, walls = [], [], []
+    g = sc.gains.gamma or 1.0
+    for r in range(3):
+        t0 = time.clock_gettime(time.CLOCK_THREAD_CPUTIME_ID)
+        loop4.run()
+        t4s.append(time.clock_gettime(time.CLOCK_THREAD_CPUTIME_ID) - t0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            apis += [_cpu(lambda j=10 * r + i: simulate(sc, gamma=g * (1 + 1e-4 * j)))
+                     for i in range(10)]
         t0 = time.perf_counter()
         table = sweep(sc, vary, progress=False)
         walls.append(time.perf_counter() - t0)
-    wall = min(walls)
-    print(f"  200-run sweep (stiffness 2500-20000 N/m, runs in lanes of 4 on every core): "
-          f"{wall:.2f} s wall (best of 3), {wall / 200 * 1e3:.2f} ms per run = "
-          f"1/{t4 / (wall / 200):.0f} "
-          f"of the 4-substep loop's time per run (target 1/1000); "
-          f"{(table.status == 'ok').sum()} ok")
+    t4, api4, wall = min(t4s), min(apis), min(walls)
+    print(f"  the same loop at 4 RK4 substeps (the issue's baseline), interleaved with "
+          f"repeated simulate() calls: {min(t4s):.2f}-{max(t4s):.2f} s CPU against "
+          f"{api4 * 1e3:.1f} ms: repeated simulate() is x{t4 / api4:.0f} faster (best of "
+          f"each; target x500)")
+    print(f"  200-run sweep (stiffness 2500-20000 N/m, runs in lanes of 4 on every core), "
+          f"interleaved too: {min(walls):.2f}-{max(walls):.2f} s wall, best "
+          f"{wall / 200 * 1e3:.2f} ms per run = 1/{t4 / (wall / 200):.0f} of the "
+          f"4-substep loop's time per run (target 1/1000); {(table.status == 'ok').sum()} ok")
 
 
 def _cpu(fn) -> float:
