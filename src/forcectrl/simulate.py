@@ -415,7 +415,7 @@ def _run_compiled(model: RobotModel, sc: Scenario, logs: np.ndarray, log_every: 
             logs[at:at + rows.shape[0]] = rows
         _check_run(model, sc, kept, done)
         error += float(np.sum(kept[:, -1]))
-        s, done = S[take - 1].copy(), done + take
+        s, done = S[take - 1], done + take  # read (copied) before the next call writes
         if progress is not None:
             progress(done, steps)
     return error

@@ -45,6 +45,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from forcectrl.model.lanes import _DECL, _RES  # CasADi's declaration and output lines
+
 __all__ = ["MINMAX_C", "VCALLS_C", "VECTOR_FUNCTIONS", "inline_minmax", "vector_calls"]
 
 #: the functions called four arguments at a time (libmvec's AVX2 variants, ``_ZGVdN4v_``):
@@ -61,10 +63,8 @@ MINMAX_C = (Path(__file__).resolve().parent / "csrc" / "fc_minmax.c").read_text(
 
 _HEAD = re.compile(r"static int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
                    r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n")
-_DECL = re.compile(r"  casadi_real (?:a\d+, )*a\d+;")
 _ASSIGN = re.compile(r"  (a\d+)=(.+);")
 _ARG = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
-_RES = re.compile(r"  if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=(a\d+);")
 _VAR = re.compile(r"\ba\d+\b")
 _NAME = re.compile(r"\b[A-Za-z_]\w*")
 _CALL = re.compile(rf"({'|'.join(VECTOR_FUNCTIONS)})\((v\d+)\)")
